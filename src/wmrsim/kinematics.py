@@ -1,0 +1,424 @@
+"""Stacked wheel constraints, Jacobians, forward/inverse kinematics and mobility class.
+
+Physics (physics.md §1.2–1.3; Siegwart & Nourbakhsh §3.2–3.3; Campion et al. 1996)::
+
+    [J1(β_s); C1(β_s)] R(θ) ξ̇_I = [J2 φ̇; 0],   J2 = diag(r_i)  (Swedish: r_i cos γ_i)
+    forward:  ξ̇_R = pinv([J1_d; C1]) [J2_d φ̇_d; 0]      (d: driven wheels; least squares)
+    inverse:  φ̇ = J2⁻¹ J1(β_s) ξ̇_R,   admissible iff C1(β_s) ξ̇_R = 0
+    δm = 3 − rank C1(β_s),  δs = rank C1s(β_s) over independent steering coordinates
+
+The matrix builders take an array namespace ``xp`` (``numpy``, ``jax.numpy`` or ``sympy``) so
+that :mod:`wmrsim.symbolic` and the jax models evaluate the very same rows.
+
+Example (differential drive, half axle 0.25 m, r = 0.1 m)::
+
+    >>> from wmrsim.robot import robot_from_dict
+    >>> dd = robot_from_dict({"wheels": [
+    ...     {"name": "R", "type": "fixed", "alpha": "-pi/2", "beta": "pi", "l": 0.25, "r": 0.1},
+    ...     {"name": "L", "type": "fixed", "alpha": "pi/2", "beta": 0, "l": 0.25, "r": 0.1},
+    ...     {"name": "c", "type": "castor", "alpha": "pi", "l": 0.3, "r": 0.05, "d": 0.05}]})
+    >>> mobility(dd).name
+    'differential'
+    >>> forward_kinematics(dd, [10.0, 10.0]).twist.round(6).tolist()
+    [1.0, 0.0, 0.0]
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InputError, LayoutError
+from .robot import Robot
+from .wheels import rolling_row, sliding_row
+
+__all__ = [
+    "Constraints",
+    "Mobility",
+    "rotation",
+    "wheel_betas",
+    "constraint_matrices",
+    "forward_jacobian",
+    "world_jacobian",
+    "forward_kinematics",
+    "inverse_kinematics",
+    "mobility",
+    "diagnose",
+    "check_layout",
+    "describe_motion",
+    "CAMPION_CLASSES",
+]
+
+#: Campion's five admissible classes (δm, δs) → name.
+CAMPION_CLASSES = {
+    (3, 0): "omnidirectional",
+    (2, 0): "differential",
+    (2, 1): "omni-steer",
+    (1, 1): "car-like",
+    (1, 2): "two-steer",
+}
+
+#: Generic steering values (rad) at which the structural class is evaluated; chosen away from
+#: the special angles 0, ±π/4, ±π/2 so that rank drops are structural, not accidental.
+_GENERIC_STEER = (0.3719, -0.5287, 0.2143, 0.6911, -0.1537, 0.4409)
+
+
+def _ns(xp):
+    """(sin, cos, atan, tan, stack-rows) for an array namespace."""
+    if getattr(xp, "__name__", "") == "sympy":
+        return xp.sin, xp.cos, xp.atan, xp.tan, lambda rows: xp.Matrix(rows)
+    stack = (lambda rows: xp.stack([xp.stack(r) for r in rows])) if rows_needed_stack(xp) else (
+        lambda rows: xp.array(rows, dtype=float))
+    return xp.sin, xp.cos, xp.arctan, xp.tan, stack
+
+
+def rows_needed_stack(xp) -> bool:
+    return getattr(xp, "__name__", "") != "numpy"
+
+
+def rotation(theta, xp=np):
+    """World→robot rotation ``R(θ) = [[cos, sin, 0], [−sin, cos, 0], [0, 0, 1]]`` (3×3)."""
+    _, _, _, _, stack = _ns(xp)
+    c, s = xp.cos(theta), xp.sin(theta)
+    z, o = c * 0, c * 0 + 1
+    return stack([[c, s, z], [-s, c, z], [z, z, o]])
+
+
+def _table(robot: Robot, xp):
+    if getattr(xp, "__name__", "") == "sympy":
+        from .symbolic import exact_table  # local: sympy path only
+
+        return exact_table(robot)
+    return robot.table()
+
+
+def wheel_betas(robot: Robot, steer=None, xp=np, table=None) -> list:
+    """β of every wheel for steering coordinates ``steer`` (one per group, rad).
+
+    Fixed, castor, Swedish and spherical wheels keep their table β (castor and spherical β are
+    free; the table value is their current orientation). A steered wheel in group g gets
+    ``β0 + δ_g`` (``single``/``linked``) or ``β0 + atan(x tan δ_g / (L − y tan δ_g))``
+    (``ackermann``, wheel at ``(x, y)``, wheelbase L).
+    """
+    sin, cos, atan, tan, _ = _ns(xp)
+    tab = table if table is not None else _table(robot, xp)
+    ng = len(robot.groups)
+    if steer is None:
+        steer = [0.0] * ng
+    if len(steer) != ng:
+        raise InputError(f"expected {ng} steering values {list(robot.steering_names)}, got "
+                         f"{len(steer)}", "steer")
+    index = {w.name: i for i, w in enumerate(robot.wheels)}
+    betas = list(tab["beta"])
+    for g, delta in zip(robot.groups, steer):
+        for wn in g.wheels:
+            i = index[wn]
+            if g.kind == "ackermann":
+                L = robot.value(g.wheelbase) if xp is not None and _is_num(xp) else g.wheelbase.exact
+                x = tab["l"][i] * cos(tab["alpha"][i])
+                y = tab["l"][i] * sin(tab["alpha"][i])
+                td = tan(delta)
+                betas[i] = tab["beta"][i] + atan(x * td / (L - y * td))
+            else:
+                betas[i] = tab["beta"][i] + delta
+    return betas
+
+
+def _is_num(xp) -> bool:
+    return getattr(xp, "__name__", "") != "sympy"
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Stacked constraint matrices at one steering configuration.
+
+    Attributes
+    ----------
+    J1: (n, 3) rolling rows of all wheels, in table order.
+    J2: (n,) effective radii ``r_i`` (Swedish ``r_i cos γ_i``) [m].
+    C1: (k, 3) sliding rows of the fixed then steered standard wheels.
+    C1f, C1s: the fixed and the steered parts of C1.
+    driven: (n,) bool mask of driven wheels.
+    """
+
+    J1: object
+    J2: object
+    C1: object
+    C1f: object
+    C1s: object
+    driven: tuple[bool, ...]
+
+
+def constraint_matrices(robot: Robot, steer=None, xp=np, table=None) -> Constraints:
+    """Rolling and sliding constraint matrices ``J1(β_s), J2, C1(β_s)`` (physics.md §1.1).
+
+    ``steer``: one steering angle per group (rad), default 0. ``xp``: array namespace.
+    """
+    _, _, _, _, stack = _ns(xp)
+    tab = table if table is not None else _table(robot, xp)
+    betas = wheel_betas(robot, steer, xp, tab)
+    j1, j2, cf, cs = [], [], [], []
+    for i, w in enumerate(robot.wheels):
+        row, reff = rolling_row(xp, w.kind, tab["alpha"][i], betas[i], tab["l"][i], tab["r"][i],
+                                tab["gamma"][i])
+        j1.append(row)
+        j2.append(reff)
+        if w.constrains_sliding:
+            (cs if w.steerable else cf).append(sliding_row(xp, tab["alpha"][i], betas[i],
+                                                           tab["l"][i]))
+    def mat(rows):
+        if rows:
+            return stack(rows)
+        return xp.zeros((0, 3)) if _is_num(xp) else xp.zeros(0, 3)
+    J2 = xp.stack(j2) if rows_needed_stack(xp) and _is_num(xp) else (
+        np.array(j2, dtype=float) if _is_num(xp) else j2)
+    return Constraints(mat(j1), J2, mat(cf + cs), mat(cf), mat(cs), robot.driven)
+
+
+def _rank(a: np.ndarray, scale: float | None = None) -> int:
+    if a.size == 0:
+        return 0
+    s = np.linalg.svd(a, compute_uv=False)
+    ref = max(scale or 0.0, s[0] if s.size else 0.0, 1.0)
+    return int(np.sum(s > 1e-9 * ref))
+
+
+def _null_space(a: np.ndarray) -> np.ndarray:
+    """Orthonormal basis (3, k) of the null space of ``a`` (k, 3), by SVD."""
+    if a.size == 0:
+        return np.eye(3)
+    _, s, vt = np.linalg.svd(a)
+    rank = int(np.sum(s > 1e-9 * max(1.0, s[0])))
+    return vt[rank:].T
+
+
+def forward_jacobian(robot: Robot, steer=None, xp=np, table=None):
+    """Forward Jacobian J (3 × n_driven): ``ξ̇_R = J φ̇_d``, ``J = pinv([J1_d; C1]) [diag(r_d); 0]``.
+
+    For a robot with only Swedish wheels this is the seed's ``J = A# B`` (eq. 7).
+    """
+    c = constraint_matrices(robot, steer, xp, table)
+    idx = [i for i, d in enumerate(c.driven) if d]
+    if _is_num(xp):
+        A = xp.concatenate([c.J1[np.array(idx, dtype=int)], c.C1], axis=0)
+        B = xp.concatenate([xp.diag(c.J2[np.array(idx, dtype=int)]),
+                            xp.zeros((c.C1.shape[0], len(idx)))], axis=0)
+        return xp.linalg.pinv(A) @ B
+    import sympy as sp
+
+    A = sp.Matrix.vstack(*[c.J1[i, :] for i in idx], c.C1) if c.C1.rows else sp.Matrix.vstack(
+        *[c.J1[i, :] for i in idx])
+    B = sp.diag(*[c.J2[i] for i in idx])
+    if c.C1.rows:
+        B = sp.Matrix.vstack(B, sp.zeros(c.C1.rows, len(idx)))
+    from .symbolic import exact_pinv
+
+    return exact_pinv(A) * B
+
+
+def world_jacobian(robot: Robot, theta: float, steer=None) -> np.ndarray:
+    """World-frame Jacobian (3 × n_driven): ``ξ̇_I = R(θ)ᵀ J φ̇_d`` (seed eqs. 10–12)."""
+    return rotation(theta).T @ forward_jacobian(robot, steer)
+
+
+@dataclass(frozen=True)
+class ForwardResult:
+    """Result of :func:`forward_kinematics`.
+
+    twist: (3,) ``(ẋ, ẏ, θ̇)`` in the robot frame (or world frame if θ was given) [m/s, rad/s].
+    residual: (n_driven + k,) ``[J1_d; C1] ξ̇_R − [J2 φ̇; 0]`` [m/s]: zero for consistent speeds.
+    consistent: bool, residual norm below 1e-9 relative to the wheel rim speeds.
+    """
+
+    twist: np.ndarray
+    residual: np.ndarray
+    consistent: bool
+
+
+def forward_kinematics(robot: Robot, phi_dot, steer=None, theta: float | None = None):
+    """Twist from driven-wheel spin rates ``phi_dot`` (n_driven,) [rad/s], least squares.
+
+    Returns a :class:`ForwardResult`; with ``theta`` the twist is in the world frame.
+    """
+    phi = np.asarray(phi_dot, dtype=float)
+    c = constraint_matrices(robot, steer)
+    d = np.array(c.driven)
+    if phi.shape != (int(d.sum()),):
+        raise InputError(f"expected {int(d.sum())} spin rates for driven wheels "
+                         f"{list(robot.driven_names)}, got shape {phi.shape}", "phi_dot")
+    A = np.vstack([c.J1[d], c.C1])
+    b = np.concatenate([c.J2[d] * phi, np.zeros(c.C1.shape[0])])
+    twist = np.linalg.pinv(A) @ b
+    res = A @ twist - b
+    scale = max(1.0, float(np.abs(b).max(initial=0.0)))
+    if theta is not None:
+        twist = rotation(theta).T @ twist
+    return ForwardResult(twist, res, bool(np.linalg.norm(res) <= 1e-9 * scale))
+
+
+def inverse_kinematics(robot: Robot, twist, steer=None, theta: float | None = None,
+                       check: bool = True) -> np.ndarray:
+    """Spin rates of all wheels (n,) [rad/s] for a twist ``(ẋ, ẏ, θ̇)``.
+
+    ``φ̇ = J2⁻¹ J1(β_s) ξ̇_R``; with ``theta`` the twist is in the world frame and is first
+    rotated, ``ξ̇_R = R(θ) ξ̇_I``. With ``check`` an :class:`InputError` is raised when the twist
+    violates the sliding constraints (``C1 ξ̇_R ≠ 0``) — it says which wheels would slip.
+    """
+    xi = np.asarray(twist, dtype=float)
+    if xi.shape != (3,):
+        raise InputError(f"expected a twist of shape (3,), got {xi.shape}", "twist")
+    if theta is not None:
+        xi = rotation(theta) @ xi
+    c = constraint_matrices(robot, steer)
+    if check and c.C1.shape[0]:
+        slip = c.C1 @ xi
+        tol = 1e-9 * max(1.0, float(np.abs(xi).max()))
+        if np.abs(slip).max() > tol:
+            sliders = [w.name for w in robot.wheels if w.constrains_sliding]
+            bad = [f"{n} ({s:+.3g} m/s)" for n, s in zip(sliders, slip) if abs(s) > tol]
+            raise InputError(f"twist {xi.tolist()} is not admissible: wheels {', '.join(bad)} "
+                             "would slide sideways", "twist")
+    return (c.J1 @ xi) / c.J2
+
+
+def describe_motion(v: np.ndarray, tol: float = 1e-9) -> str:
+    """Words for one robot-frame twist ``(vx, vy, ω)``: a translation or a rotation about a point."""
+    vx, vy, w = (float(a) for a in v)
+    if abs(w) <= tol * max(1.0, abs(vx), abs(vy)):
+        ang = math.degrees(math.atan2(vy, vx))
+        return f"translation along the direction ({vx / math.hypot(vx, vy):.3g}, " \
+               f"{vy / math.hypot(vx, vy):.3g}) of the robot frame ({ang:.1f}° from x)"
+    px, py = -vy / w, vx / w
+    if math.hypot(px, py) < 1e-9:
+        return "rotation about the reference point P (spin in place)"
+    return f"rotation about the point ({px:.4g}, {py:.4g}) m of the robot frame"
+
+
+@dataclass(frozen=True)
+class Mobility:
+    """Mobility of a wheel layout (Campion et al. 1996; physics.md §1.2).
+
+    delta_m, delta_s, delta_M: degrees of mobility, steerability, maneuverability at a generic
+    steering configuration. ``class_`` is ``(δm, δs)``; ``name`` the Campion class name or
+    ``"degenerate"``/``"immobile"``. ``null_space`` (3, δm) spans the admissible robot-frame
+    twists at the evaluated configuration; ``motions`` describes them in words.
+    ``steering_effective`` is False when steering does not change the admissible motions.
+    ``diagnosis`` is empty for an admissible layout, otherwise the reasons.
+    """
+
+    delta_m: int
+    delta_s: int
+    delta_M: int
+    class_: tuple[int, int]
+    name: str
+    null_space: np.ndarray
+    motions: tuple[str, ...]
+    steering_effective: bool
+    diagnosis: tuple[str, ...]
+
+    @property
+    def admissible(self) -> bool:
+        return not self.diagnosis
+
+    def as_dict(self) -> dict:
+        return {
+            "delta_m": self.delta_m,
+            "delta_s": self.delta_s,
+            "delta_M": self.delta_M,
+            "class": list(self.class_),
+            "name": self.name,
+            "admissible": self.admissible,
+            "motions": list(self.motions),
+            "diagnosis": " ".join(self.diagnosis) if self.diagnosis else None,
+        }
+
+
+def _generic(robot: Robot, k: int = 0) -> list[float]:
+    n = len(robot.groups)
+    return [_GENERIC_STEER[(i + k) % len(_GENERIC_STEER)] for i in range(n)]
+
+
+def mobility(robot: Robot, steer=None) -> Mobility:
+    """Degrees of mobility/steerability and the Campion class, with a diagnosis.
+
+    The class is evaluated at generic steering angles (``steer`` overrides them). δs is the
+    rank of C1s capped by the number of independent steering groups (an Ackermann pair counts
+    once). Steering is *effective* when the admissible twist space changes with the steering
+    angles; if it does not, the layout behaves as class (δm, 0).
+    """
+    s0 = list(steer) if steer is not None else _generic(robot)
+    c = constraint_matrices(robot, s0)
+    rank_c1 = _rank(c.C1)
+    dm = 3 - rank_c1
+    ds = min(_rank(c.C1s), len(robot.groups))
+    N = _null_space(c.C1)
+    effective = True
+    if ds > 0 and dm > 0:
+        spans = [N] + [_null_space(constraint_matrices(robot, _generic(robot, k)).C1)
+                       for k in (1, 2, 3)]
+        effective = _rank(np.hstack(spans).T) > dm
+    motions = tuple(describe_motion(N[:, j]) for j in range(N.shape[1]))
+    diag = []
+    if dm == 0:
+        diag.append("The robot cannot move: the sliding constraints of its fixed and steered "
+                    f"wheels have rank 3, so no twist satisfies all of them (δm = 0).")
+        if len(robot.groups) >= 2:
+            diag.append("If some steered wheels are mechanically coupled (e.g. Ackermann), "
+                        "declare them as one [[steering]] group.")
+    elif ds > 0 and not effective:
+        diag.append(f"Steering has no effect: for every steering angle the only admissible "
+                    f"motion is the same ({'; '.join(motions)}). The layout is effectively "
+                    f"class ({dm}, 0)" + (", which can only run on one fixed circle." if dm == 1
+                                          else "."))
+        ds_eff = 0
+        dm_eff = dm
+        _ = (ds_eff, dm_eff)
+    elif (dm, ds) not in CAMPION_CLASSES:
+        if (dm, ds) == (1, 0):
+            diag.append(f"Class (1, 0): the robot can only run on one fixed circle "
+                        f"({motions[0]}).")
+        else:
+            diag.append(f"(δm, δs) = ({dm}, {ds}) is not one of Campion's five admissible "
+                        "classes.")
+    cls = (dm, ds if effective else 0)
+    name = CAMPION_CLASSES.get(cls, "immobile" if dm == 0 else "degenerate")
+    if diag and name != "immobile":
+        name = "degenerate"
+    return Mobility(dm, ds, dm + ds, (dm, ds), name, N, motions, effective, tuple(diag))
+
+
+def diagnose(robot: Robot) -> list[str]:
+    """Every reason the layout cannot be simulated, in words (empty list: fine).
+
+    Checks coincident wheels, absence of driven wheels able to produce the admissible motions,
+    and the mobility class (:func:`mobility`).
+    """
+    out = []
+    pos = robot.positions()
+    scale = max([math.hypot(x, y) for x, y in pos] + [1e-3])
+    for i in range(len(pos)):
+        for j in range(i + 1, len(pos)):
+            if math.dist(pos[i], pos[j]) <= 1e-9 * scale:
+                out.append(f"Wheels {robot.wheels[i].name!r} and {robot.wheels[j].name!r} are "
+                           f"at the same point ({pos[i][0]:.4g}, {pos[i][1]:.4g}) m.")
+    m = mobility(robot)
+    out.extend(m.diagnosis)
+    if m.delta_m > 0 and not m.diagnosis:
+        c = constraint_matrices(robot, _generic(robot))
+        d = np.array(c.driven)
+        if not d.any():
+            out.append("No wheel is driven: declare at least one wheel driven = true.")
+        elif _rank(c.J1[d] @ m.null_space) < m.delta_m:
+            out.append(f"The driven wheels ({', '.join(robot.driven_names)}) cannot produce all "
+                       f"{m.delta_m} admissible motions; drive more wheels.")
+    return out
+
+
+def check_layout(robot: Robot, where: str | None = None) -> Mobility:
+    """Raise :class:`LayoutError` with the diagnosis if the layout is not simulable."""
+    problems = diagnose(robot)
+    if problems:
+        raise LayoutError(" ".join(problems), where or f"robot {robot.name!r}")
+    return mobility(robot)
