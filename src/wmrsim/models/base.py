@@ -1,0 +1,88 @@
+"""The model contract every wheeled-robot model follows.
+
+A model is a small, frozen, hashable description of *structure* (which states, which inputs,
+which wheels) plus pure functions over a separate parameter pytree::
+
+    ẋ = model.rhs(t, x, u, params)          x: (n_x,), u: (n_u,), returns (n_x,)
+    d = model.derived(t, x, u, params)      returns (n_d,)
+
+``rhs`` and ``derived`` are written in ``jax.numpy`` with no Python branching on traced values,
+so they can be jit-compiled, vmapped over robots and differentiated. Because the model object is
+the static part, simulations compile once per model structure; new parameter values reuse the
+compiled code. Parameters are frozen pytrees (equinox modules) of floats/arrays.
+
+To add a model: one new file in ``wmrsim/models/`` with a subclass of :class:`Model`, registered
+in :mod:`wmrsim.registry` (see docs/extending.md), plus its tests; the contract test in
+``tests/test_models.py`` runs over every registered model.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import ClassVar
+
+import numpy as np
+
+__all__ = ["Model"]
+
+
+class Model(abc.ABC):
+    """Abstract base of every model (see module docstring).
+
+    Subclasses are frozen dataclasses and define the class attributes :attr:`name`,
+    :attr:`description` and the name/unit properties.
+    """
+
+    name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
+    #: Names of the pose states drawn by plots and animations.
+    pose_names: ClassVar[tuple[str, str, str]] = ("x", "y", "theta")
+
+    @property
+    @abc.abstractmethod
+    def state_names(self) -> tuple[str, ...]: ...
+
+    @property
+    @abc.abstractmethod
+    def state_units(self) -> tuple[str, ...]: ...
+
+    @property
+    @abc.abstractmethod
+    def input_names(self) -> tuple[str, ...]: ...
+
+    @property
+    @abc.abstractmethod
+    def input_units(self) -> tuple[str, ...]: ...
+
+    @property
+    def derived_names(self) -> tuple[str, ...]:
+        return ()
+
+    @property
+    def derived_units(self) -> tuple[str, ...]:
+        return ()
+
+    @abc.abstractmethod
+    def default_params(self):
+        """The parameter pytree with the model's own values."""
+
+    @abc.abstractmethod
+    def rhs(self, t, x, u, params):
+        """State derivative ``ẋ = f(t, x, u, params)``: (n_x,) jax array."""
+
+    def derived(self, t, x, u, params):
+        """Derived quantities at one sample: (n_d,) jax array (default: none)."""
+        import jax.numpy as jnp
+
+        return jnp.zeros((0,), dtype=x.dtype)
+
+    def params_dict(self, params) -> dict:
+        """Parameters as plain floats/lists for ``meta.json``."""
+        out = {}
+        for k, v in vars(params).items():
+            a = np.asarray(v)
+            out[k] = a.item() if a.ndim == 0 else a.tolist()
+        return out
+
+    def validate_params(self, params) -> None:
+        """Host-side checks of parameter values; raise InputError naming the parameter."""

@@ -1,0 +1,351 @@
+"""The compiled simulation core: :func:`simulate` on diffrax.
+
+``simulate(model, x0, inputs, t_span, params)`` integrates ``ẋ = model.rhs(t, x, u(t), params)``
+and returns a :class:`~wmrsim.trajectory.Trajectory`. The work is done by :func:`solve`, a pure
+jax function of ``(x0, inputs, params)`` that can be used inside ``jax.vmap`` (batches) and
+``jax.grad`` (identification); it is compiled once per model structure, solver and output grid
+shape — new parameter values, initial states or input values reuse the executable, and JAX's
+persistent cache (see :mod:`wmrsim._jax`) reuses it across processes.
+
+A run ends early, with ``status = "failed"`` and what was computed up to then, when the state
+becomes non-finite or the solver fails (step-size underflow, too many steps). Diffrax is called
+with ``throw=False`` and its result code is checked here (``throw=True`` would add a host
+callback that stops the executable from being cached).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import time
+from collections.abc import Mapping
+from functools import lru_cache, partial
+
+import numpy as np
+
+from . import _jax
+from .errors import InputError, suggest
+from .inputs import evaluate, jump_times, parse_signal
+from .models.base import Model
+from .solvers import get_solver, make_solver
+from .trajectory import Trajectory, atomic_write_bytes
+
+__all__ = ["simulate", "solve", "prepare"]
+
+#: diffrax's ``RESULTS.successful`` code (checked by the tests; avoids importing diffrax to
+#: read a result that was loaded from the cache).
+SUCCESS_CODE = 0
+
+#: Ceiling on |state| past which a run is declared diverged (treated like a non-finite state).
+BLOW_UP = 1e12
+
+
+def prepare(model: Model, x0, inputs, params=None):
+    """Validate and order ``x0`` and ``inputs`` by the model's names.
+
+    ``x0``: mapping state name → value (missing states are 0) or a sequence of length n_x.
+    ``inputs``: mapping input name → number, :class:`~wmrsim.inputs.Table` or file spec
+    (``{table = ..., interp = ...}``); every model input must be given.
+    Returns ``(x0 (n_x,) float array, tuple of Tables, params)``.
+    """
+    names = model.state_names
+    if isinstance(x0, Mapping):
+        for k in x0:
+            if k not in names:
+                raise InputError(f"unknown state {k!r}{suggest(k, names)}; states: "
+                                 f"{', '.join(names)}", "x0")
+        x = np.array([float(x0.get(n, 0.0)) for n in names])
+    else:
+        x = np.asarray(x0, dtype=float).reshape(-1)
+        if x.shape != (len(names),):
+            raise InputError(f"expected {len(names)} values ({', '.join(names)}), got "
+                             f"{x.shape[0]}", "x0")
+    if not np.all(np.isfinite(x)):
+        raise InputError(f"initial state {x.tolist()} is not finite", "x0")
+    if not isinstance(inputs, Mapping):
+        raise InputError("expected a mapping of input name → signal", "inputs")
+    for k in inputs:
+        if k not in model.input_names:
+            raise InputError(f"unknown input {k!r}{suggest(k, model.input_names)}; the "
+                             f"{model.name} model's inputs are: {', '.join(model.input_names)}",
+                             "inputs")
+    missing = [n for n in model.input_names if n not in inputs]
+    if missing:
+        raise InputError(f"missing input(s) {', '.join(missing)}", "inputs")
+    sig = tuple(parse_signal(inputs[n], f"inputs.{n}") for n in model.input_names)
+    p = model.default_params() if params is None else params
+    model.validate_params(p)
+    return x, sig, p
+
+
+def _rms_norm(y):
+    import jax.numpy as jnp
+
+    return jnp.sqrt(jnp.mean(y**2))
+
+
+@lru_cache(maxsize=None)
+def _compiled(model: Model, solver: str, n_out: int, has_jumps: bool, max_steps: int):
+    """One jit-compiled solve per (model structure, solver, grid size, jumps?, max_steps)."""
+    jax = _jax.setup()
+    fn = partial(solve, model, solver=solver, max_steps=max_steps)
+
+    def run(x0, signals, params, t0, t1, ts, dt, rtol, atol, jumps):
+        return fn(x0, signals, params, t0, t1, ts, dt=dt, rtol=rtol, atol=atol,
+                  jump_ts=jumps if has_jumps else None)
+
+    return jax.jit(run)
+
+
+_EXPORTED: dict[str, object] = {}
+_OUT_KEYS = ("derived", "event", "num_accepted_steps", "num_rejected_steps", "num_steps",
+             "result", "t_end", "u", "x")
+
+
+def _run_cached(model: Model, solver: str, max_steps: int, args: tuple) -> dict:
+    """Run the compiled solve, reusing a traced program saved on disk when possible.
+
+    Tracing diffrax costs about a second per process; the traced program (StableHLO, via
+    :mod:`jax.export`) is saved in the cache folder keyed by the model structure, solver,
+    argument shapes and library versions, and the persistent compilation cache then skips the
+    XLA compile too. Without a cache folder this is a plain ``jax.jit`` call.
+    """
+    jax = _jax.setup()
+    has_jumps = args[-1] is not None
+    fn = _compiled(model, solver, int(args[5].shape[0]), has_jumps, max_steps)
+    folder = _jax.cache_dir()
+    if folder is None:
+        return fn(*args)
+    leaves, tdef = jax.tree_util.tree_flatten(args)
+    sig = [(tuple(np.shape(v)), str(np.asarray(v).dtype) if not hasattr(v, "dtype") else
+            str(v.dtype)) for v in leaves]
+    key_src = repr((type(model).__qualname__, _model_key(model), solver,
+                    max_steps, str(tdef), sig, _versions()))
+    key = hashlib.sha256(key_src.encode()).hexdigest()[:32]
+    if key not in _EXPORTED:
+        from jax import export
+
+        path = folder / "exported" / f"{type(model).name}-{solver}-{key}.bin"
+        exp = None
+        if path.exists():
+            try:
+                exp = export.deserialize(bytearray(path.read_bytes()))
+            except Exception:  # a stale or corrupt entry is rebuilt
+                exp = None
+        if exp is None:
+            def flat(*lv):
+                out = fn(*jax.tree_util.tree_unflatten(tdef, lv))
+                return tuple(out[k] for k in _OUT_KEYS)
+
+            try:
+                exp = export.export(jax.jit(flat))(*leaves)
+                atomic_write_bytes(path, bytes(exp.serialize()))
+            except Exception:  # export unsupported for this program: plain jit
+                _EXPORTED[key] = None
+                return fn(*args)
+        _EXPORTED[key] = exp
+    exp = _EXPORTED[key]
+    if exp is None:
+        return fn(*args)
+    return dict(zip(_OUT_KEYS, exp.call(*leaves)))
+
+
+def _model_key(model: Model):
+    k = getattr(model, "_key", None)
+    return k() if callable(k) else repr(model)
+
+
+@lru_cache(maxsize=1)
+def _versions() -> tuple:
+    from importlib.metadata import version
+
+    return tuple(version(p) for p in ("jax", "jaxlib", "diffrax", "equinox", "wmrsim"))
+
+
+def solve(model: Model, x0, signals, params, t0, t1, ts, *, solver="dopri5", dt=None,
+          rtol=1e-6, atol=1e-9, jump_ts=None, max_steps=100_000):
+    """Pure jax solve: returns a dict of arrays (traceable, vmappable, differentiable).
+
+    Returns ``{"x": (n_out, n_x), "u": (n_out, n_u), "derived": (n_out, n_d), "result": int,
+    "num_steps", "num_accepted_steps", "num_rejected_steps", "t_end"}``; samples after an early
+    stop are ``inf`` (diffrax's convention).
+    """
+    _jax.setup()
+    import diffrax as dfx
+    import jax
+    import jax.numpy as jnp
+
+    info = get_solver(solver)
+
+    def f(t, y, args):
+        sig, p = args
+        return model.rhs(t, y, evaluate(sig, t), p)
+
+    def bad(t, y, args, **kw):
+        return jnp.logical_not(jnp.all(jnp.isfinite(y)) & jnp.all(jnp.abs(y) < BLOW_UP))
+
+    if info.adaptive:
+        ctrl = dfx.PIDController(rtol=rtol, atol=atol, norm=_rms_norm)
+        if jump_ts is not None:
+            ctrl = dfx.ClipStepSizeController(ctrl, jump_ts=jump_ts)
+        dt0 = None
+    else:
+        ctrl = dfx.ConstantStepSize()
+        dt0 = dt
+    sol = dfx.diffeqsolve(
+        dfx.ODETerm(f), make_solver(solver), t0, t1, dt0, jnp.asarray(x0),
+        args=(signals, params), saveat=dfx.SaveAt(ts=ts), stepsize_controller=ctrl,
+        event=dfx.Event(bad), max_steps=max_steps, throw=False,
+    )
+    xs = sol.ys
+    us = jax.vmap(lambda t: evaluate(signals, t))(ts)
+    ds = jax.vmap(lambda t, x, u: model.derived(t, x, u, params))(ts, xs, us)
+    return {
+        "x": xs, "u": us, "derived": ds, "result": sol.result._value,
+        "event": sol.event_mask if sol.event_mask is not None else jnp.asarray(False),
+        "num_steps": sol.stats["num_steps"],
+        "num_accepted_steps": sol.stats["num_accepted_steps"],
+        "num_rejected_steps": sol.stats["num_rejected_steps"],
+        "t_end": sol.ts[-1] if sol.ts is not None else t1,
+    }
+
+
+def _grid(t0, t1, dt_out, ts):
+    if ts is not None:
+        g = np.asarray(ts, dtype=float)
+        if g.ndim != 1 or g.size < 1 or np.any(np.diff(g) <= 0) or g[0] < t0 or g[-1] > t1:
+            raise InputError("expected strictly increasing sample times within t_span", "ts")
+        return g
+    n = int(math.floor((t1 - t0) / dt_out + 1e-9)) + 1
+    g = t0 + dt_out * np.arange(n)
+    if t1 - g[-1] > 1e-9 * max(1.0, abs(t1)):
+        g = np.append(g, t1)
+    return g
+
+
+def simulate(model: Model, x0, inputs, t_span, params=None, *, solver: str = "dopri5",
+             rtol: float = 1e-6, atol: float = 1e-9, dt: float | None = None,
+             dt_out: float | None = None, ts=None, max_steps: int = 100_000) -> Trajectory:
+    """Simulate one robot and return its :class:`~wmrsim.trajectory.Trajectory`.
+
+    Parameters
+    ----------
+    model: a :class:`~wmrsim.models.base.Model` (e.g. ``Unicycle()``).
+    x0: initial state, mapping by state name (missing = 0) or (n_x,) sequence.
+    inputs: mapping input name → number | ``Table`` | ``{table=[[t, v], ...], interp=...}``.
+    t_span: ``(t0, t1)`` in s, t1 > t0.
+    params: the model's parameter pytree (default: ``model.default_params()``).
+    solver: ``dopri5`` (default), ``tsit5``, ``kvaerno5``, ``euler``, ``rk4``.
+    rtol, atol: tolerances of adaptive solvers (RMS norm over states, as ode45/solve_ivp).
+    dt: fixed step of ``euler``/``rk4`` [s] (required for them).
+    dt_out: output sample interval [s] (default: t_span/200, at most dt); or ``ts`` explicit.
+
+    The run never raises on a simulation failure: the Trajectory has ``status="failed"``, a
+    message, and the samples computed before the failure. Bad arguments raise
+    :class:`~wmrsim.errors.InputError`.
+
+    Example
+    -------
+    >>> from wmrsim import simulate
+    >>> from wmrsim.models import Unicycle
+    >>> tr = simulate(Unicycle(), {}, {"v": 1.0, "omega": 0.5}, (0.0, 2.0))
+    >>> round(float(tr["theta"][-1]), 6)
+    1.0
+    """
+    info = get_solver(solver)
+    try:
+        t0, t1 = (float(t_span[0]), float(t_span[1]))
+    except (TypeError, ValueError, IndexError):
+        raise InputError(f"expected (t0, t1), got {t_span!r}", "t_span") from None
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise InputError(f"expected finite t0 < t1, got ({t0}, {t1})", "t_span")
+    if not info.adaptive:
+        if dt is None or not (float(dt) > 0) or not math.isfinite(float(dt)):
+            raise InputError(f"solver {solver!r} has a fixed step: give dt > 0 (got {dt!r})",
+                             "dt")
+    for nm, v in (("rtol", rtol), ("atol", atol)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise InputError(f"{nm} = {v!r}; expected a number > 0", nm)
+    if dt_out is None:
+        dt_out = (t1 - t0) / 200 if dt is None else float(dt)
+    elif not (float(dt_out) > 0):
+        raise InputError(f"dt_out = {dt_out!r}; expected > 0", "dt_out")
+    if not isinstance(max_steps, int) or max_steps < 1:
+        raise InputError(f"max_steps = {max_steps!r}; expected a positive integer", "max_steps")
+    x, sig, p = prepare(model, x0, inputs, params)
+    grid = _grid(t0, t1, float(dt_out), ts)
+    if not info.adaptive:
+        nsteps = (t1 - t0) / float(dt)
+        max_steps = max(max_steps, int(math.ceil(nsteps)) + 2)
+    jumps = jump_times(sig, t0, t1)
+
+    jax = _jax.setup()
+    import jax.numpy as jnp
+
+    tic = time.perf_counter()
+    args = (jnp.asarray(x), sig, p, t0, t1, jnp.asarray(grid),
+            float(dt) if dt is not None else 0.0, float(rtol), float(atol),
+            jnp.asarray(jumps) if jumps is not None else None)
+    out = jax.device_get(_run_cached(model, solver, max_steps, args))
+    wall = time.perf_counter() - tic
+    return _to_trajectory(model, p, grid, out, info, rtol, atol, dt, wall)
+
+
+def _to_trajectory(model, p, grid, out, info, rtol, atol, dt, wall) -> Trajectory:
+    xs, us, ds = (np.asarray(out[k]) for k in ("x", "u", "derived"))
+    finite = np.all(np.isfinite(xs), axis=1) & np.all(np.abs(xs) < BLOW_UP, axis=1)
+    code = int(out["result"])
+    ok_code = code == SUCCESS_CODE
+    event = bool(np.any(out["event"]))
+    n_ok = int(np.argmin(finite)) if not finite.all() else finite.size
+    steps = int(out["num_steps"])
+    stats = {
+        "solver": info.name,
+        "rtol": rtol if info.adaptive else None,
+        "atol": atol if info.adaptive else None,
+        "dt": dt,
+        "num_steps": steps,
+        "num_accepted_steps": int(out["num_accepted_steps"]),
+        "num_rejected_steps": int(out["num_rejected_steps"]),
+        "num_rhs_evals": (steps * info.evals_per_step + (1 if info.first_same_as_last else 0))
+        if info.evals_per_step else None,
+        "wall_s": wall,
+    }
+    if event or not finite.all():
+        status = "failed"
+        t_bad = grid[n_ok] if n_ok < grid.size else grid[-1]
+        last = grid[n_ok - 1] if n_ok > 0 else grid[0]
+        message = (f"state became non-finite or exceeded {BLOW_UP:g} near t = {t_bad:.6g} s; "
+                   f"kept {n_ok} samples up to t = {last:.6g} s")
+    elif not ok_code:
+        status = "failed"
+        message = f"solver {info.name} failed: {_result_message(code)}"
+        if n_ok < grid.size:
+            message += f"; kept {n_ok} samples up to t = {grid[max(n_ok - 1, 0)]:.6g} s"
+    else:
+        status, message = "success", f"integrated to t = {grid[-1]:.6g} s in {steps} steps"
+    keep = slice(0, n_ok)
+    return Trajectory(
+        t=grid[keep], x=xs[keep], u=us[keep], derived=ds[keep],
+        state_names=tuple(model.state_names), state_units=tuple(model.state_units),
+        input_names=tuple(model.input_names), input_units=tuple(model.input_units),
+        derived_names=tuple(model.derived_names), derived_units=tuple(model.derived_units),
+        model=model.name, params=model.params_dict(p), stats=stats, status=status,
+        message=message,
+    )
+
+
+def _result_message(code: int) -> str:
+    import diffrax as dfx
+
+    for name in ("max_steps_reached", "singular", "breakdown", "dt_min_reached",
+                 "event_occurred", "nonlinear_max_steps_reached", "nonlinear_divergence"):
+        r = getattr(dfx.RESULTS, name, None)
+        if r is not None and r._value == code:
+            return {
+                "max_steps_reached": "too many steps (max_steps); the problem may be stiff — "
+                                     "try solver = \"kvaerno5\"",
+                "dt_min_reached": "step size underflow",
+            }.get(name, name.replace("_", " "))
+    return f"result code {code}"
+
