@@ -19,7 +19,7 @@ import hashlib
 import math
 import time
 from collections.abc import Mapping
-from functools import lru_cache, partial
+from functools import cache, lru_cache, partial
 
 import numpy as np
 
@@ -84,7 +84,7 @@ def _rms_norm(y):
     return jnp.sqrt(jnp.mean(y**2))
 
 
-@lru_cache(maxsize=None)
+@cache
 def _compiled(model: Model, solver: str, n_out: int, has_jumps: bool, max_steps: int):
     """One jit-compiled solve per (model structure, solver, grid size, jumps?, max_steps)."""
     jax = _jax.setup()

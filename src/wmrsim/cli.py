@@ -1,0 +1,192 @@
+"""Command line: ``wmrsim run | derive | validate | list``. A thin shell over the library.
+
+Exit codes: 0 success, 1 a simulation failed, 2 bad input (the message names the file and key).
+Commands that do not simulate (``list``, ``validate``, ``derive``) never import jax.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from .errors import InputError, WmrsimError
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _err(msg: str) -> None:
+    print(f"wmrsim: error: {msg}", file=sys.stderr)
+
+
+def cmd_run(args) -> int:
+    from .scenario import find_scenarios, load_scenario, run_scenario
+
+    t_start = time.perf_counter()
+    files = find_scenarios(args.paths)
+    if not files:
+        raise InputError("no scenario files found", " ".join(args.paths))
+    # Validate everything first: a typo in the last file should not cost the first runs.
+    scenarios = [load_scenario(f) for f in files]
+    names = [s.name for s in scenarios]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise InputError(f"several scenarios share the name(s) {dup}; their outputs would "
+                         "overwrite each other", "name")
+    from tqdm import tqdm
+
+    show = not args.quiet and (len(scenarios) > 1 or not args.no_animation) and sys.stderr.isatty()
+    failed = 0
+    bar = tqdm(scenarios, desc="scenarios", unit="scn", disable=not show, leave=False)
+    for scn in bar:
+        bar.set_postfix_str(scn.name)
+        res = run_scenario(scn, args.out, animation=False if args.no_animation else None,
+                           fmt=args.format)
+        tr = res.trajectory
+        status = "ok" if tr.status == "success" else tr.status.upper()
+        if not args.quiet:
+            tqdm.write(f"{scn.name}: {status} — {tr.message} → {res.folder}/ "
+                       f"({len(res.files)} files)")
+        if not res.ok:
+            failed += 1
+            _err(f"{scn.source}: simulation failed: {tr.message}")
+    if not args.quiet:
+        print(f"{len(scenarios) - failed}/{len(scenarios)} scenarios succeeded in "
+              f"{time.perf_counter() - t_start:.2f} s", file=sys.stderr)
+    return EXIT_FAILED if failed else EXIT_OK
+
+
+def _is_robot_file(path: Path) -> bool:
+    import tomllib
+
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return False
+    return "wheels" in data and "model" not in data
+
+
+def cmd_validate(args) -> int:
+    from . import kinematics
+    from .robot import load_robot
+    from .scenario import find_scenarios, load_scenario
+
+    bad = 0
+    for f in find_scenarios(args.paths) if args.paths else []:
+        try:
+            if _is_robot_file(f):
+                robot = load_robot(f)
+                m = kinematics.check_layout(robot, str(f))
+                print(f"{f}: robot ok — class ({m.delta_m}, {m.delta_s}) {m.name}")
+            else:
+                s = load_scenario(f)
+                print(f"{f}: scenario ok — model {s.model.name}, {len(s.inputs)} inputs, "
+                      f"t = {s.t_span[0]:g}…{s.t_span[1]:g} s")
+        except InputError as e:
+            bad += 1
+            _err(str(e))
+    return EXIT_BAD_INPUT if bad else EXIT_OK
+
+
+def cmd_list(args) -> int:
+    from .registry import listing
+
+    data = listing()
+    if args.json:
+        print(json.dumps(data, indent=2))
+        return EXIT_OK
+    for cat, items in data.items():
+        print(f"{cat}:")
+        w = max(len(k) for k in items)
+        for k, v in items.items():
+            print(f"  {k:<{w}}  {v}")
+    return EXIT_OK
+
+
+def cmd_derive(args) -> int:
+    from .derive import derive_report, format_text
+
+    robot = _load_robot_or_scenario_robot(Path(args.file))
+    rep = derive_report(robot, latex=args.latex)
+    if args.json:
+        print(json.dumps(rep, indent=2))
+    else:
+        print(format_text(rep, latex=args.latex))
+    return EXIT_OK
+
+
+def _load_robot_or_scenario_robot(p: Path):
+    import tomllib
+
+    from .robot import load_robot, robot_from_dict
+
+    if not p.exists():
+        raise InputError("file not found", str(p))
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"not valid TOML: {e}", str(p)) from None
+    if "model" in data:  # a scenario: derive its robot
+        rd = data.get("robot")
+        if rd is None:
+            raise InputError("this scenario has no robot table to derive", str(p))
+        if isinstance(rd, str):
+            return load_robot(p.parent / rd)
+        return robot_from_dict(rd, f"{p}: robot")
+    return load_robot(p)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    ap = argparse.ArgumentParser(
+        prog="wmrsim", description="Model and simulate wheeled mobile robots.",
+        epilog="exit codes: 0 success, 1 simulation failed, 2 bad input")
+    ap.add_argument("--version", action="version", version=f"wmrsim {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    r = sub.add_parser("run", help="run scenario files or folders into out/<name>/")
+    r.add_argument("paths", nargs="+", metavar="PATH", help="scenario files or folders")
+    r.add_argument("--out", default="out", help="output folder (default: out)")
+    r.add_argument("--no-animation", action="store_true", help="skip the animation")
+    r.add_argument("--format", choices=("gif", "mp4"), default=None,
+                   help="animation format (mp4 needs ffmpeg); default: the scenario's, gif")
+    r.add_argument("-q", "--quiet", action="store_true", help="print errors only")
+    r.set_defaults(fn=cmd_run)
+
+    d = sub.add_parser("derive", help="constraint matrices, Jacobian, mobility class, model")
+    d.add_argument("file", metavar="FILE", help="a robot file (or a scenario with a robot)")
+    d.add_argument("--latex", action="store_true", help="also print LaTeX")
+    d.add_argument("--json", action="store_true", help="machine-readable output")
+    d.set_defaults(fn=cmd_derive)
+
+    v = sub.add_parser("validate", help="check scenario and robot files without running")
+    v.add_argument("paths", nargs="+", metavar="FILE")
+    v.set_defaults(fn=cmd_validate)
+
+    ls = sub.add_parser("list", help="models, wheel types, friction laws, solvers")
+    ls.add_argument("--json", action="store_true")
+    ls.set_defaults(fn=cmd_list)
+    return ap
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``wmrsim`` console script; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.fn(args)
+    except InputError as e:
+        _err(str(e))
+        return EXIT_BAD_INPUT
+    except WmrsimError as e:
+        _err(str(e))
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        _err("interrupted")
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

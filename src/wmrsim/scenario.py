@@ -1,0 +1,502 @@
+"""Scenario files (TOML): schema, strict loading, running, and the output folder.
+
+A scenario names a model, a robot (file or inline table), initial state, inputs, simulation
+settings and the outputs wanted. See ``docs/scenarios.md`` for the format with one example per
+model. Loading is strict: an unknown key, an unknown name or a value of the wrong type is an
+:class:`~wmrsim.errors.InputError` naming the file, the key and what was expected (with a
+suggestion for near misses). Nothing in a file is evaluated: numbers may be written as
+arithmetic of numbers and ``pi`` (:mod:`wmrsim.expr`).
+
+:func:`run_scenario` writes ``<out>/<name>/``: ``trajectory.csv``, ``meta.json``, PNG plots,
+``animation.gif`` (or ``.mp4``), and for path scenarios ``wheel_speeds.csv``. Every file is
+written whole or not at all. A failed simulation still writes what it computed, with
+``status = "failed"`` in ``meta.json``.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, suggest
+from .expr import parse_quantity
+from .inputs import Table, parse_signal
+from .registry import get_model_entry
+from .robot import Robot, load_robot, robot_from_dict
+from .solvers import get_solver
+from .trajectory import Trajectory, write_json
+
+__all__ = ["Scenario", "RunResult", "load_scenario", "scenario_from_dict", "run_scenario",
+           "find_scenarios"]
+
+_TOP = {"name", "description", "model", "robot", "steering", "params", "initial", "inputs",
+        "path", "simulation", "output"}
+_SIM = {"t_end", "t_span", "solver", "rtol", "atol", "dt", "dt_out", "max_steps"}
+_OUT = {"plots", "animation", "fps", "max_frames", "format"}
+PLOTS = ("path", "states", "inputs", "derived", "poses", "wheel_speeds")
+_PATH_EXTRA = {"method", "file", "ts", "t0"}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario, ready to run (see module docstring)."""
+
+    name: str
+    source: str
+    model: object
+    params: object
+    x0: dict[str, float]
+    inputs: dict[str, Table]
+    t_span: tuple[float, float]
+    solver: str = "dopri5"
+    rtol: float = 1e-6
+    atol: float = 1e-9
+    dt: float | None = None
+    dt_out: float | None = None
+    max_steps: int = 100_000
+    robot: Robot | None = None
+    description: str = ""
+    plots: tuple[str, ...] = ()
+    animation: bool = True
+    fps: float = 20.0
+    max_frames: int = 200
+    fmt: str = "gif"
+    path: object = None  # paths.PosePath
+    wheel_speeds: object = None  # paths.WheelSpeeds
+    raw: dict = field(default_factory=dict)
+
+
+def _keys(d: Mapping, allowed: set[str], where: str) -> None:
+    if not isinstance(d, Mapping):
+        raise InputError(f"expected a table, got {type(d).__name__}", where)
+    for k in d:
+        if k not in allowed:
+            raise InputError(f"unknown key {k!r}{suggest(k, allowed)}; allowed: "
+                             f"{', '.join(sorted(allowed))}", where)
+
+
+def _num(v, where: str, positive: bool = False) -> float:
+    return parse_quantity(v, where, positive=positive).value
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file. Errors name the file and the key."""
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError("file not found", str(p)) from None
+    except IsADirectoryError:
+        raise InputError("is a folder; expected a scenario .toml file", str(p)) from None
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"not valid TOML: {e}", str(p)) from None
+    except UnicodeDecodeError:
+        raise InputError("not a UTF-8 text file", str(p)) from None
+    try:
+        return scenario_from_dict(data, base=p.parent, default_name=p.stem, source=str(p))
+    except InputError as e:
+        if e.where and e.where.startswith(str(p)):
+            raise
+        raise e.within(str(p)) from None
+
+
+def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: str = "scenario",
+                       source: str = "<dict>") -> Scenario:
+    """Validate a parsed scenario table (see :func:`load_scenario`)."""
+    base = base or Path.cwd()
+    _keys(data, _TOP, "scenario")
+    name = str(data.get("name", default_name))
+    if not name or any(c in name for c in "/\\") or name in (".", ".."):
+        raise InputError(f"name = {name!r}; expected a plain folder name", "name")
+    if "model" not in data:
+        raise InputError("missing key 'model'", "model")
+    entry = get_model_entry(data["model"], "model")
+    robot = None
+    if "robot" in data:
+        rd = data["robot"]
+        if isinstance(rd, str):
+            robot = load_robot(base / rd)
+        else:
+            robot = robot_from_dict(rd, "robot")
+    elif entry.needs_robot:
+        raise InputError(f"the {entry.name} model needs a robot (a file name or an inline "
+                         "table)", "robot")
+    model, params = _build_model(entry, robot, data)
+
+    sim = data.get("simulation", {})
+    _keys(sim, _SIM, "simulation")
+    solver = str(sim.get("solver", "dopri5"))
+    info = get_solver(solver, "simulation.solver")
+    rtol = _num(sim.get("rtol", 1e-6), "simulation.rtol", True)
+    atol = _num(sim.get("atol", 1e-9), "simulation.atol", True)
+    dt = _num(sim["dt"], "simulation.dt", True) if "dt" in sim else None
+    if not info.adaptive and dt is None:
+        raise InputError(f"solver {solver!r} has a fixed step: give dt [s]", "simulation.dt")
+    dt_out = _num(sim["dt_out"], "simulation.dt_out", True) if "dt_out" in sim else None
+    max_steps = sim.get("max_steps", 100_000)
+    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
+        raise InputError(f"max_steps = {max_steps!r}; expected a positive integer",
+                         "simulation.max_steps")
+
+    path_obj = speeds = None
+    inputs_data = data.get("inputs", {})
+    if not isinstance(inputs_data, Mapping):
+        raise InputError("expected a table of input name = signal", "inputs")
+    inputs: dict[str, Table] = {}
+    if "path" in data:
+        if entry.name != "wheeled":
+            raise InputError("path following needs the 'wheeled' model (wheel speeds from the "
+                             "path by inverse kinematics)", "path")
+        path_obj, speeds = _path_inputs(data["path"], robot, base)
+        t_rows, values = speeds.table()
+        for j, n in enumerate(speeds.names):
+            inputs[n] = Table(np.asarray(t_rows, float), np.asarray(values[:, j], float),
+                              "previous" if speeds.hold == "previous" else "linear")
+    for k, v in inputs_data.items():
+        if k not in model.input_names:
+            raise InputError(f"unknown input {k!r}{suggest(k, model.input_names)}; the "
+                             f"{entry.name} model's inputs are: {', '.join(model.input_names)}",
+                             f"inputs.{k}")
+        if k in inputs:
+            raise InputError("this input is computed from [path]; do not also give it",
+                             f"inputs.{k}")
+        inputs[k] = parse_signal(v, f"inputs.{k}")
+    missing = [n for n in model.input_names if n not in inputs]
+    if missing:
+        raise InputError(f"missing input(s) {', '.join(missing)} (the {entry.name} model's "
+                         f"inputs are: {', '.join(model.input_names)})", "inputs")
+
+    init = data.get("initial", {})
+    if not isinstance(init, Mapping):
+        raise InputError("expected a table of state name = value", "initial")
+    x0 = {}
+    for k, v in init.items():
+        if k not in model.state_names:
+            raise InputError(f"unknown state {k!r}{suggest(k, model.state_names)}; states: "
+                             f"{', '.join(model.state_names)}", f"initial.{k}")
+        x0[k] = _num(v, f"initial.{k}")
+    if path_obj is not None:
+        for k, v in zip(("x", "y", "theta"), path_obj.pose[0]):
+            x0.setdefault(k, float(v))
+
+    if "t_span" in sim and "t_end" in sim:
+        raise InputError("give t_end or t_span, not both", "simulation")
+    if "t_span" in sim:
+        ts_ = sim["t_span"]
+        if not isinstance(ts_, list) or len(ts_) != 2:
+            raise InputError(f"t_span = {ts_!r}; expected [t0, t1]", "simulation.t_span")
+        t_span = (_num(ts_[0], "simulation.t_span[0]"), _num(ts_[1], "simulation.t_span[1]"))
+    elif "t_end" in sim:
+        t_span = (0.0, _num(sim["t_end"], "simulation.t_end", True))
+    elif path_obj is not None:
+        t_span = (float(path_obj.t[0]), float(path_obj.t[-1]))
+    else:
+        raise InputError("missing t_end (s) or t_span", "simulation")
+    if not t_span[1] > t_span[0]:
+        raise InputError(f"t_span = {list(t_span)}; expected t0 < t1", "simulation.t_span")
+
+    out = data.get("output", {})
+    _keys(out, _OUT, "output")
+    default_plots = ["path", "states", "inputs"] + (["derived"] if model.derived_names else [])
+    if path_obj is not None:
+        default_plots += ["poses", "wheel_speeds"]
+    plots = out.get("plots", default_plots)
+    if not isinstance(plots, list):
+        raise InputError(f"plots = {plots!r}; expected a list of {', '.join(PLOTS)}",
+                         "output.plots")
+    for pl in plots:
+        if pl not in PLOTS:
+            raise InputError(f"unknown plot {pl!r}{suggest(str(pl), PLOTS)}; expected some of "
+                             f"{', '.join(PLOTS)}", "output.plots")
+        if pl in ("poses", "wheel_speeds") and path_obj is None:
+            raise InputError(f"plot {pl!r} needs a [path]", "output.plots")
+    anim = out.get("animation", True)
+    if not isinstance(anim, bool):
+        raise InputError(f"animation = {anim!r}; expected true or false", "output.animation")
+    fps = _num(out.get("fps", 20), "output.fps", True)
+    max_frames = out.get("max_frames", 200)
+    if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 2:
+        raise InputError(f"max_frames = {max_frames!r}; expected an integer ≥ 2",
+                         "output.max_frames")
+    fmt = out.get("format", "gif")
+    if fmt not in ("gif", "mp4"):
+        raise InputError(f"format = {fmt!r}; expected 'gif' or 'mp4'", "output.format")
+
+    return Scenario(
+        name=name, source=source, model=model, params=params, x0=x0, inputs=inputs,
+        t_span=t_span, solver=solver, rtol=rtol, atol=atol, dt=dt, dt_out=dt_out,
+        max_steps=max_steps, robot=robot, description=str(data.get("description", "")),
+        plots=tuple(plots), animation=anim, fps=fps, max_frames=max_frames, fmt=fmt,
+        path=path_obj, wheel_speeds=speeds, raw=dict(data),
+    )
+
+
+def _build_model(entry, robot: Robot | None, data: Mapping):
+    cls = entry.load()
+    pdata = data.get("params", {})
+    if not isinstance(pdata, Mapping):
+        raise InputError("expected a table of parameter = value", "params")
+    if entry.name == "wheeled":
+        from . import kinematics
+
+        kinematics.check_layout(robot, "robot")
+        steering = data.get("steering", "angle")
+        model = cls(robot, steering=steering)
+        if pdata:
+            raise InputError("the wheeled model takes its numbers from the robot table; set "
+                             "them under robot parameters", "params")
+        return model, model.default_params()
+    if "steering" in data:
+        raise InputError(f"steering applies to the wheeled model, not {entry.name!r}",
+                         "steering")
+    if entry.name == "bicycle":
+        model = cls.from_robot(robot) if robot is not None else cls()
+        p = model.default_params()
+        allowed = {"d", "b", "r"}
+        _keys(pdata, allowed, "params")
+        if pdata:
+            vals = {k: float(getattr(p, k)) for k in allowed}
+            vals.update({k: _num(v, f"params.{k}") for k, v in pdata.items()})
+            p = type(p)(**vals)
+        try:
+            model.validate_params(p)
+        except InputError as e:
+            raise InputError(e.detail, e.where) from None
+        return model, p
+    model = cls()
+    _keys(pdata, set(), "params")
+    return model, model.default_params()
+
+
+def _path_inputs(pd, robot: Robot, base: Path):
+    from . import paths
+
+    if not isinstance(pd, Mapping):
+        raise InputError("expected a table", "path")
+    method = pd.get("method", "difference")
+    if method not in paths.METHODS:
+        raise InputError(f"method = {method!r}{suggest(str(method), paths.METHODS)}; expected "
+                         f"one of {', '.join(paths.METHODS)}", "path.method")
+    if "file" in pd:
+        extra = set(pd) - _PATH_EXTRA
+        if extra:
+            raise InputError(f"unknown key {sorted(extra)[0]!r} (a path from a file takes "
+                             "file, ts, t0, method)", "path")
+        ts = _num(pd["ts"], "path.ts", True) if "ts" in pd else None
+        t0 = _num(pd.get("t0", 0), "path.t0")
+        pp = paths.load_path_csv(base / str(pd["file"]), ts=ts, t0=t0)
+    else:
+        pp = paths.path_from_dict({k: v for k, v in pd.items() if k != "method"}, "path")
+    steer = [0.0] * len(robot.groups) if robot.groups else None
+    return pp, paths.wheel_speeds(robot, pp, method, steer=steer)
+
+
+def find_scenarios(targets) -> list[Path]:
+    """Scenario files from files and folders (folders: every ``*.toml`` below them that has a
+    top-level ``model`` key — robot files are skipped), sorted, without duplicates."""
+    out: list[Path] = []
+    for t in targets:
+        p = Path(t)
+        if p.is_dir():
+            for f in sorted(p.rglob("*.toml")):
+                try:
+                    if "model" in tomllib.loads(f.read_text(encoding="utf-8")):
+                        out.append(f)
+                except (tomllib.TOMLDecodeError, UnicodeDecodeError):
+                    out.append(f)  # reported as bad input when loaded
+        elif p.exists():
+            out.append(p)
+        else:
+            raise InputError("no such file or folder", str(p))
+    seen, uniq = set(), []
+    for f in out:
+        if f.resolve() not in seen:
+            seen.add(f.resolve())
+            uniq.append(f)
+    return uniq
+
+
+@dataclass
+class RunResult:
+    """What :func:`run_scenario` produced: the trajectory, files written, meta, timings."""
+
+    scenario: Scenario
+    trajectory: Trajectory
+    folder: Path
+    files: list[Path]
+    meta: dict
+
+    @property
+    def ok(self) -> bool:
+        return self.trajectory.ok
+
+
+def _versions() -> dict:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version()}
+    for pkg in ("wmrsim", "jax", "jaxlib", "diffrax", "numpy", "sympy", "matplotlib"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def _steer_columns(scn: Scenario) -> tuple[str, ...]:
+    m = scn.model
+    if getattr(m, "name", "") == "bicycle":
+        return ("beta_s",)
+    if getattr(m, "name", "") == "wheeled":
+        pre = "beta_"
+        return tuple(pre + g for g in m.robot.steering_names)
+    return ()
+
+
+def _drawing(scn: Scenario):
+    from .viz import draw
+
+    if scn.robot is not None:
+        return draw.drawing_from_robot(scn.robot)
+    if getattr(scn.model, "name", "") == "bicycle":
+        p = scn.params
+        d, b, r = float(p.d), float(p.b) or 0.3 * float(p.d), float(p.r)
+        tric = robot_from_dict({"name": "tricycle", "wheels": [
+            {"name": "L", "type": "fixed", "alpha": "pi/2", "beta": 0, "l": b, "r": r},
+            {"name": "R", "type": "fixed", "alpha": "pi/2", "beta": 0, "l": -b, "r": r},
+            {"name": "F", "type": "steered", "alpha": 0, "beta": "pi/2", "l": d, "r": r,
+             "driven": False}]})
+        return draw.drawing_from_robot(tric)
+    return draw.unicycle_drawing()
+
+
+def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool | None = None,
+                 fmt: str | None = None,
+                 progress: Callable[[int, int], object] | None = None) -> RunResult:
+    """Simulate a scenario and write its output folder ``out_root/<name>/``.
+
+    Returns a :class:`RunResult`; ``result.ok`` is False when the simulation failed (the
+    files then hold what was computed, and ``meta.json`` says why).
+    """
+    from .sim import simulate
+
+    folder = Path(out_root) / scn.name
+    folder.mkdir(parents=True, exist_ok=True)
+    timings: dict[str, float] = {}
+    tic = time.perf_counter()
+    traj = simulate(scn.model, scn.x0, scn.inputs, scn.t_span, scn.params, solver=scn.solver,
+                    rtol=scn.rtol, atol=scn.atol, dt=scn.dt, dt_out=scn.dt_out,
+                    max_steps=scn.max_steps)
+    timings["simulate_s"] = time.perf_counter() - tic
+    files: list[Path] = []
+    traj.to_csv(folder / "trajectory.csv")
+    files.append(folder / "trajectory.csv")
+
+    meta: dict = {
+        "scenario": {"name": scn.name, "source": scn.source, "description": scn.description,
+                     "file": scn.raw},
+        "model": traj.model,
+        "params": traj.params,
+        "solver": traj.stats.get("solver"),
+        "stats": traj.stats,
+        "status": traj.status,
+        "message": traj.message,
+        "t_span": list(scn.t_span),
+        "columns": traj.summary()["columns"],
+    }
+    if scn.robot is not None:
+        from . import kinematics
+
+        meta["robot"] = {"name": scn.robot.name, "mobility": kinematics.mobility(
+            scn.robot).as_dict()}
+    if scn.path is not None:
+        meta["path"] = _path_report(scn, traj, folder, files)
+
+    tic = time.perf_counter()
+    drawing = _drawing(scn) if ("path" in scn.plots or animation is not False) else None
+    _write_plots(scn, traj, folder, files, drawing)
+    timings["plots_s"] = time.perf_counter() - tic
+    want_anim = scn.animation if animation is None else animation
+    if want_anim and traj.t.size >= 2:
+        from .viz import animate
+
+        tic = time.perf_counter()
+        f = folder / f"animation.{fmt or scn.fmt}"
+        animate(traj, drawing, f, fps=scn.fps, max_frames=scn.max_frames,
+                steer_columns=_steer_columns(scn) or None, fmt=fmt or scn.fmt,
+                progress=progress, title=scn.name)
+        files.append(f)
+        timings["animation_s"] = time.perf_counter() - tic
+    meta["timings"] = timings
+    meta["versions"] = _versions()
+    meta["files"] = [f.name for f in files] + ["meta.json"]
+    write_json(folder / "meta.json", meta)
+    files.append(folder / "meta.json")
+    return RunResult(scn, traj, folder, files, meta)
+
+
+def _path_report(scn: Scenario, traj: Trajectory, folder: Path, files: list[Path]) -> dict:
+    from . import paths
+
+    ws = scn.wheel_speeds
+    t_rows, values = ws.table()
+    paths.write_wheel_speeds_csv(folder / "wheel_speeds.csv", t_rows, values, ws.names)
+    files.append(folder / "wheel_speeds.csv")
+    pp = scn.path
+    rep: dict = {"samples": int(pp.t.size), "method": ws.method, "hold": ws.hold,
+                 "max_unrealisable_twist": float(np.abs(ws.residual).max())
+                 if ws.residual.size else 0.0}
+    # Reconstruction 1: the compiled ODE simulation, sampled at the path's times.
+    if traj.ok:
+        pose = np.column_stack([np.interp(pp.t, traj.t, traj[n]) for n in ("x", "y", "theta")])
+        rep["reconstruction_ode"] = paths.path_error(pp, pose)
+    # Reconstruction 2: exact arc integration of the same speeds (independent check).
+    steer = [0.0] * len(scn.robot.groups) if scn.robot.groups else None
+    rec = paths.reconstruct(scn.robot, ws.t, ws.phi_dot, pp.pose[0], steer=steer, hold=ws.hold)
+    rep["reconstruction_exact"] = paths.path_error(pp, rec)
+    return rep
+
+
+def _write_plots(scn: Scenario, traj: Trajectory, folder: Path, files: list[Path], drawing):
+    if not scn.plots:
+        return
+    from .viz import plots as P
+
+    model = scn.model
+    for kind in scn.plots:
+        f = folder / f"{kind}.png"
+        if kind == "path":
+            fig = P.plot_path(traj, drawing=drawing, steer_columns=_steer_columns(scn) or None) \
+                if _accepts(P.plot_path, "steer_columns") else P.plot_path(traj, drawing=drawing)
+            if scn.path is not None:
+                ax = fig.axes[0]
+                ax.plot(scn.path.pose[:, 0], scn.path.pose[:, 1], "k.", ms=4,
+                        label="requested poses")
+                ax.legend(loc="best", fontsize="small")
+        elif kind == "states":
+            fig = P.plot_columns(traj, list(model.state_names))
+        elif kind == "inputs":
+            fig = P.plot_columns(traj, list(model.input_names))
+        elif kind == "derived":
+            fig = P.plot_columns(traj, list(model.derived_names))
+        elif kind == "poses":
+            fig = P.plot_poses(scn.path.pose[:, 0], scn.path.pose[:, 1], scn.path.pose[:, 2])
+        else:  # wheel_speeds
+            ws = scn.wheel_speeds
+            t_rows, values = ws.table()
+            fig = P.plot_wheel_speeds(t_rows, values, list(ws.names))
+        P.save_figure(fig, f)
+        files.append(f)
+
+
+def _accepts(fn, name: str) -> bool:
+    import inspect
+
+    return name in inspect.signature(fn).parameters
+
