@@ -1,0 +1,104 @@
+"""wmrsim benchmarks: ``make bench`` runs them all and writes a JSON results file.
+
+Each benchmark prints what it measured and the command that reproduces it. Absolute times
+drift ±20 % on a shared machine; ratios measured in one run are the reliable figures.
+
+* ``omni_warm_run``: ``wmrsim run scenarios/guide1/p2_omni5_line.toml --no-animation``, the
+  second of two runs (warm compilation cache), wall-clock, with the split into import,
+  simulate, plots (from ``meta.json``) and the rest. Target ≤ 2.5 s.
+* ``omni_gif_100``: a 100-frame 640×480 GIF of the omni robot, in-process after one warm-up.
+  Target ≤ 2 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+OMNI = ROOT / "scenarios" / "guide1" / "p2_omni5_line.toml"
+
+
+def _wmrsim() -> list[str]:
+    exe = Path(sys.executable).with_name("wmrsim")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "wmrsim.cli"]
+
+
+def bench_omni_warm_run(repeats: int = 3) -> dict:
+    out = Path(tempfile.mkdtemp(prefix="wmrsim-bench-"))
+    cmd = _wmrsim() + ["run", str(OMNI), "--no-animation", "-q", "--out", str(out)]
+    subprocess.run(cmd, check=True)  # cold (fills the caches)
+    walls = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        subprocess.run(cmd, check=True)
+        walls.append(time.perf_counter() - t)
+    meta = json.loads((out / "p2_omni5_line" / "meta.json").read_text())
+    imp = subprocess.run([sys.executable, "-c", "import time; t=time.perf_counter(); "
+                          "import wmrsim.scenario, wmrsim.sim, jax, diffrax; "
+                          "print(time.perf_counter()-t)"], capture_output=True, text=True,
+                         check=True)
+    return {
+        "command": " ".join(["wmrsim", "run", str(OMNI.relative_to(ROOT)), "--no-animation"]),
+        "wall_s_best": min(walls),
+        "wall_s_all": walls,
+        "split": {
+            "python_and_imports_s": float(imp.stdout.strip()),
+            "simulate_s": meta["timings"]["simulate_s"],
+            "plots_s": meta["timings"]["plots_s"],
+        },
+        "target_s": 2.5,
+    }
+
+
+def bench_omni_gif(frames: int = 100) -> dict:
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    from wmrsim.scenario import _drawing, load_scenario
+    from wmrsim.sim import simulate
+    from wmrsim.viz import animate
+
+    scn = load_scenario(OMNI)
+    tr = simulate(scn.model, scn.x0, scn.inputs, scn.t_span, scn.params, rtol=scn.rtol,
+                  atol=scn.atol, dt_out=scn.dt_out)
+    drawing = _drawing(scn)
+    out = Path(tempfile.mkdtemp(prefix="wmrsim-bench-")) / "omni.gif"
+    fps = frames / (tr.t[-1] - tr.t[0])
+    animate(tr, drawing, out, fps=fps, max_frames=frames)  # warm-up (fonts, caches)
+    best = float("inf")
+    for _ in range(3):
+        t = time.perf_counter()
+        anim = animate(tr, drawing, out, fps=fps, max_frames=frames)
+        best = min(best, time.perf_counter() - t)
+    return {"frames": getattr(anim, "frames", frames), "size": [640, 480], "wall_s_best": best,
+            "bytes": out.stat().st_size, "target_s": 2.0}
+
+
+BENCHES = {"omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(ROOT / "bench" / "results.json"))
+    ap.add_argument("--only", nargs="*", choices=sorted(BENCHES))
+    args = ap.parse_args(argv)
+    results = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
+                           "platform": platform.platform()}, "results": {}}
+    for name in args.only or BENCHES:
+        print(f"[bench] {name} …", flush=True)
+        r = BENCHES[name]()
+        results["results"][name] = r
+        print(json.dumps(r, indent=2), flush=True)
+    Path(args.out).write_text(json.dumps(results, indent=2) + "\n")
+    print(f"[bench] results written to {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
