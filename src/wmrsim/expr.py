@@ -37,6 +37,8 @@ _BINOPS = {
 _UNARY = {ast.UAdd: operator.pos, ast.USub: operator.neg}
 _CONSTANTS = {"pi": sp.pi}
 _MAX_LEN = 200
+#: Largest |value| (and smallest non-zero |value|) of any intermediate result, as log10.
+_MAX_LOG10 = 300
 
 
 @dataclass(frozen=True)
@@ -68,18 +70,28 @@ class Quantity:
         return float(self.exact)
 
     def subs(self, values: dict[str, float]) -> Quantity:
-        """Return the quantity with symbols replaced by numbers from ``values``."""
+        """Return the quantity with symbols replaced by numbers from ``values``.
+
+        Each number enters as the exact decimal it prints as (``0.2`` → ``1/5``), the same rule
+        as for numbers written in a file; nothing is guessed (``0.7071067811865476`` stays that
+        decimal, not ``sqrt(2)/2``).
+        """
         if self.is_numeric:
             return self
-        repl = {s: values[str(s)] for s in self.exact.free_symbols if str(s) in values}
-        return Quantity(sp.nsimplify(self.exact.subs(repl)) if repl else self.exact, self.text)
+        repl = {s: _to_exact(values[str(s)]) for s in self.exact.free_symbols
+                if str(s) in values}
+        return Quantity(self.exact.subs(repl) if repl else self.exact, self.text)
 
 
 def _to_exact(x: float | int) -> sp.Expr:
     if isinstance(x, bool):
         raise TypeError("bool")
+    if isinstance(x, sp.Basic):
+        return x
     if isinstance(x, int):
         return sp.Integer(x)
+    if not math.isfinite(x):
+        raise InputError(f"got {x!r}; expected a finite number")
     # Floats written in a file are decimals: keep them as the decimal the user wrote.
     return sp.Rational(repr(float(x)))
 
@@ -129,7 +141,9 @@ def parse_quantity(
             raise InputError(f"{value!r} has no finite value", where) from None
         if exact.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
             raise InputError(f"{value!r} has no finite value", where)
-        q = Quantity(sp.nsimplify(exact) if exact.is_Float else exact, text)
+        if exact.is_number and exact.is_extended_real is not True:
+            raise InputError(f"{value!r} is not a real number", where)
+        q = Quantity(exact, text)
     if positive and q.is_numeric and not q.value > 0:
         raise InputError(f"got {q.text} = {q.value:g}; expected a value > 0", where)
     return q
@@ -143,6 +157,8 @@ def _walk(node: ast.AST, symbols: bool) -> sp.Expr:
     if isinstance(node, ast.Constant):
         if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
             raise _Reject(f"{node.value!r} is not a number")
+        if isinstance(node.value, float) and not math.isfinite(node.value):
+            raise _Reject(f"{node.value!r} is not a finite number")
         return _to_exact(node.value)
     if isinstance(node, ast.Name):
         if node.id in _CONSTANTS:
@@ -152,11 +168,34 @@ def _walk(node: ast.AST, symbols: bool) -> sp.Expr:
         raise _Reject(f"unknown name {node.id!r}")
     if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
         left, right = _walk(node.left, symbols), _walk(node.right, symbols)
-        if isinstance(node.op, ast.Pow) and right.is_number and abs(float(right)) > 64:
-            raise _Reject("exponent too large")
+        if isinstance(node.op, ast.Pow) and right.is_number:
+            if right.is_extended_real is not True:
+                raise _Reject("the exponent is not a real number")
+            if abs(float(right)) > 64:
+                raise _Reject("exponent too large")
+            # Bound |left|**right before computing it: chains like ((9**64)**64)**64 would
+            # otherwise build integers of millions of digits.
+            if left.is_number and left != 0 and abs(
+                    float(right) * _log10_abs(left)) > _MAX_LOG10:
+                raise _Reject(f"magnitude out of range (beyond 1e±{_MAX_LOG10})")
         if isinstance(node.op, ast.Div) and right == 0:
             raise ZeroDivisionError
-        return _BINOPS[type(node.op)](left, right)
+        return _bounded(_BINOPS[type(node.op)](left, right))
     if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
         return _UNARY[type(node.op)](_walk(node.operand, symbols))
     raise _Reject(f"{type(node).__name__} is not allowed")
+
+
+def _log10_abs(x: sp.Expr) -> float:
+    """log10 |x| of a non-zero SymPy number (real or complex), without forming a float of x."""
+    return float(sp.log(sp.Abs(x), 10).evalf(15))
+
+
+def _bounded(x: sp.Expr) -> sp.Expr:
+    """``x`` unchanged, or :class:`_Reject` if it is a number with |x| > 1e300 or < 1e-300."""
+    if x.is_number and x != 0:
+        if x.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
+            raise ZeroDivisionError
+        if abs(_log10_abs(x)) > _MAX_LOG10:
+            raise _Reject(f"magnitude out of range (beyond 1e±{_MAX_LOG10})")
+    return x

@@ -19,7 +19,7 @@ Example (differential drive, half axle 0.25 m, r = 0.1 m)::
     ...     {"name": "c", "type": "castor", "alpha": "pi", "l": 0.3, "r": 0.05, "d": 0.05}]})
     >>> mobility(dd).name
     'differential'
-    >>> forward_kinematics(dd, [10.0, 10.0]).twist.round(6).tolist()
+    >>> (forward_kinematics(dd, [10.0, 10.0]).twist.round(6) + 0.0).tolist()  # + 0.0: no -0.0
     [1.0, 0.0, 0.0]
 """
 
@@ -116,7 +116,7 @@ def wheel_betas(robot: Robot, steer=None, xp=np, table=None) -> list:
         for wn in g.wheels:
             i = index[wn]
             if g.kind == "ackermann":
-                L = robot.value(g.wheelbase) if xp is not None and _is_num(xp) else g.wheelbase.exact
+                L = robot.value(g.wheelbase) if _is_num(xp) else g.wheelbase.exact
                 x = tab["l"][i] * cos(tab["alpha"][i])
                 y = tab["l"][i] * sin(tab["alpha"][i])
                 td = tan(delta)
@@ -154,7 +154,14 @@ class Constraints:
 def constraint_matrices(robot: Robot, steer=None, xp=np, table=None) -> Constraints:
     """Rolling and sliding constraint matrices ``J1(β_s), J2, C1(β_s)`` (physics.md §1.1).
 
-    ``steer``: one steering angle per group (rad), default 0. ``xp``: array namespace.
+    ``steer``: one steering angle per group (rad), default 0. ``xp``: array namespace
+    (``numpy``, ``jax.numpy`` or ``sympy``). ``table``: the numbers of the wheel table, a dict
+    with ``alpha, beta, l, r, gamma`` (each indexable per wheel, e.g. arrays of shape (n,));
+    default :meth:`Robot.table` (numeric) or the exact table (sympy). With ``xp=jax.numpy`` the
+    table and ``steer`` may be traced values: the function is pure and works under
+    ``jax.jit``/``vmap``/``grad`` (only the wheel kinds, the driven mask, the steering groups
+    and Ackermann wheelbases are read from ``robot``). Shapes: J1 (n, 3), J2 (n,),
+    C1 (k, 3) = [C1f; C1s].
     """
     _, _, _, _, stack = _ns(xp)
     tab = table if table is not None else _table(robot, xp)
@@ -284,7 +291,8 @@ def inverse_kinematics(robot: Robot, twist, steer=None, theta: float | None = No
 
 
 def describe_motion(v: np.ndarray, tol: float = 1e-9) -> str:
-    """Words for one robot-frame twist ``(vx, vy, ω)``: a translation or a rotation about a point."""
+    """Words for one robot-frame twist ``(vx, vy, ω)``: a translation or a rotation about a
+    point (the instantaneous centre of rotation ``(−vy/ω, vx/ω)``)."""
     vx, vy, w = (float(a) for a in v)
     if abs(w) <= tol * max(1.0, abs(vx), abs(vy)):
         ang = math.degrees(math.atan2(vy, vx))
@@ -301,7 +309,9 @@ class Mobility:
     """Mobility of a wheel layout (Campion et al. 1996; physics.md §1.2).
 
     delta_m, delta_s, delta_M: degrees of mobility, steerability, maneuverability at a generic
-    steering configuration. ``class_`` is ``(δm, δs)``; ``name`` the Campion class name or
+    steering configuration (δs: rank of C1s, counted over independent steering groups).
+    ``class_`` is the effective ``(δm, δs)``: ``(δm, 0)`` when steering has no effect on the
+    admissible motions (e.g. the seed's tricycle table); ``name`` the Campion class name or
     ``"degenerate"``/``"immobile"``. ``null_space`` (3, δm) spans the admissible robot-frame
     twists at the evaluated configuration; ``motions`` describes them in words.
     ``steering_effective`` is False when steering does not change the admissible motions.
@@ -359,22 +369,25 @@ def mobility(robot: Robot, steer=None) -> Mobility:
         spans = [N] + [_null_space(constraint_matrices(robot, _generic(robot, k)).C1)
                        for k in (1, 2, 3)]
         effective = _rank(np.hstack(spans).T) > dm
-    motions = tuple(describe_motion(N[:, j]) for j in range(N.shape[1]))
+    motions = tuple(describe_motion(N[:, j]) + _at_wheel(robot, N[:, j])
+                    for j in range(N.shape[1]))
     diag = []
     if dm == 0:
         diag.append("The robot cannot move: the sliding constraints of its fixed and steered "
-                    f"wheels have rank 3, so no twist satisfies all of them (δm = 0).")
+                    "wheels have rank 3, so no twist satisfies all of them (δm = 0).")
         if len(robot.groups) >= 2:
             diag.append("If some steered wheels are mechanically coupled (e.g. Ackermann), "
                         "declare them as one [[steering]] group.")
+        linked = [g.name for g in robot.groups if g.kind == "linked" and len(g.wheels) > 1]
+        if linked:
+            diag.append(f"Steering group(s) {', '.join(map(repr, linked))} turn all their wheels "
+                        "by the same angle, so their axles cannot meet in one point; for car "
+                        "steering use type = \"ackermann\".")
     elif ds > 0 and not effective:
         diag.append(f"Steering has no effect: for every steering angle the only admissible "
                     f"motion is the same ({'; '.join(motions)}). The layout is effectively "
                     f"class ({dm}, 0)" + (", which can only run on one fixed circle." if dm == 1
                                           else "."))
-        ds_eff = 0
-        dm_eff = dm
-        _ = (ds_eff, dm_eff)
     elif (dm, ds) not in CAMPION_CLASSES:
         if (dm, ds) == (1, 0):
             diag.append(f"Class (1, 0): the robot can only run on one fixed circle "
@@ -386,7 +399,25 @@ def mobility(robot: Robot, steer=None) -> Mobility:
     name = CAMPION_CLASSES.get(cls, "immobile" if dm == 0 else "degenerate")
     if diag and name != "immobile":
         name = "degenerate"
-    return Mobility(dm, ds, dm + ds, (dm, ds), name, N, motions, effective, tuple(diag))
+    return Mobility(dm, ds, dm + ds, cls, name, N, motions, effective, tuple(diag))
+
+
+def _at_wheel(robot: Robot, v: np.ndarray, tol: float = 1e-9) -> str:
+    """``", the contact point of wheel 'F'"`` when twist ``v`` rotates about a wheel centre."""
+    vx, vy, w = (float(a) for a in v)
+    if abs(w) <= tol * max(1.0, abs(vx), abs(vy)):
+        return ""
+    icr = (-vy / w, vx / w)
+    try:
+        pos = robot.positions()
+    except InputError:  # symbolic table without parameter values
+        return ""
+    scale = max([math.hypot(x, y) for x, y in pos] + [1e-3])
+    names = [w_.name for w_, p in zip(robot.wheels, pos) if math.dist(p, icr) <= 1e-6 * scale]
+    if not names:
+        return ""
+    return ", the contact point of wheel" + ("s " if len(names) > 1 else " ") + ", ".join(
+        map(repr, names))
 
 
 def diagnose(robot: Robot) -> list[str]:

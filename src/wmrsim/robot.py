@@ -226,10 +226,19 @@ def robot_from_dict(data: dict, where: str = "robot") -> Robot:
         try:
             w = cls(**kw)
         except InputError as e:
-            raise InputError(e.detail, ww) from None
+            # The wheel's own checks are on gamma ("gamma = ...") and r ("radius r = ...").
+            key = ".gamma" if e.detail.startswith("gamma") else (
+                ".r" if e.detail.startswith("radius") else "")
+            raise InputError(e.detail, ww + key) from None
         if kw["r"].subs(pvals).is_numeric and not kw["r"].subs(pvals).value > 0:
             raise InputError(f"r = {kw['r'].text} = {kw['r'].subs(pvals).value:g}; a wheel "
                              "radius must be > 0", f"{ww}.r")
+        g = w.gamma_q.subs(pvals)
+        if w.driven and g.is_numeric and abs(math.cos(g.value)) < 1e-9:
+            # Same check as SwedishWheel's, for a roller angle given by a parameter.
+            raise InputError(f"gamma = {g.text} = {g.value:g}: at a roller angle of ±π/2 the "
+                             "rolling row loses φ̇, so the wheel cannot drive the robot; declare "
+                             "it driven = false or use another γ", f"{ww}.gamma")
         wheels.append(w)
     groups = []
     for i, gd in enumerate(data.get("steering", [])):

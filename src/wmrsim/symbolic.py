@@ -20,7 +20,7 @@ import sympy as sp
 from .robot import Robot
 
 __all__ = ["exact_table", "steering_symbols", "constraints", "jacobian", "world_jacobian",
-           "exact_pinv", "latex", "theta"]
+           "exact_pinv", "display_form", "latex", "theta"]
 
 theta = sp.Symbol("theta", real=True)
 
@@ -54,21 +54,51 @@ def constraints(robot: Robot, steer=None, numeric: bool = False):
     c = kinematics.constraint_matrices(robot, s, xp=sp)
     if numeric:
         rep = _param_subs(robot)
-        c = kinematics.Constraints(c.J1.subs(rep), [sp.nsimplify(x).subs(rep) for x in c.J2],
+        c = kinematics.Constraints(c.J1.subs(rep), [sp.sympify(x).subs(rep) for x in c.J2],
                                    c.C1.subs(rep), c.C1f.subs(rep), c.C1s.subs(rep), c.driven)
     return c
 
 
 def _param_subs(robot: Robot) -> dict:
-    return {sp.Symbol(k, positive=True): sp.nsimplify(v) for k, v in robot.parameters.items()}
+    # Parameter values enter as the exact decimals they print as (0.2 -> 1/5), never as a
+    # numerical guess (nsimplify would turn 0.7071067811865476 into sqrt(2)/2).
+    return {sp.Symbol(k, positive=True): sp.Rational(repr(float(v)))
+            for k, v in robot.parameters.items()}
 
 
 def exact_pinv(A: sp.Matrix) -> sp.Matrix:
-    """Moore–Penrose pseudo-inverse, exact: ``(AᵀA)⁻¹Aᵀ`` at full column rank, else SymPy's."""
-    AtA = sp.simplify(A.T * A)
+    """Moore–Penrose pseudo-inverse, exact: ``(AᵀA)⁻¹Aᵀ`` at full column rank, else SymPy's.
+
+    Numeric coefficients of ``AᵀA`` that are rational numbers in disguise (e.g.
+    ``sin(pi/7)**2 + sin(4*pi/21)**2 + sin(10*pi/21)**2 = 3/2``, which ``simplify`` does not
+    see) are replaced by that rational after an exact check, so that the inverse stays small.
+    """
+    AtA = sp.simplify((A.T * A).applyfunc(_rational_coefficients))
     if AtA.rank(simplify=True) == A.cols:
         return sp.simplify(AtA.inv() * A.T)
     return sp.simplify(A.pinv())
+
+
+def _rational_coefficients(e: sp.Expr) -> sp.Expr:
+    """``e`` with each numeric coefficient (per symbolic monomial) that equals a rational number
+    replaced by it; found at 50 digits, then proved with :func:`_is_zero`. Value unchanged."""
+    e = sp.expand(e)
+    groups: dict[sp.Expr, sp.Expr] = {}
+    for t in sp.Add.make_args(e):
+        c, rest = t.as_independent(*t.free_symbols, as_Add=False)
+        groups[rest] = groups.get(rest, sp.Integer(0)) + c
+    out = []
+    for rest, c in groups.items():
+        if c.is_number and not c.is_Rational and c.is_extended_real:
+            from fractions import Fraction
+
+            v = sp.N(c, 50)
+            fr = Fraction(float(v)).limit_denominator(10**6)
+            q = sp.Rational(fr.numerator, fr.denominator)
+            if abs(v - q) < 1e-40 * max(1, abs(q)) and _is_zero(c - q):
+                c = q
+        out.append(c * rest)
+    return sp.Add(*out)
 
 
 def jacobian(robot: Robot, steer=None, numeric: bool = False) -> sp.Matrix:
@@ -79,7 +109,10 @@ def jacobian(robot: Robot, steer=None, numeric: bool = False) -> sp.Matrix:
     J = kinematics.forward_jacobian(robot, s, xp=sp)
     if numeric:
         J = J.subs(_param_subs(robot))
-    return J.applyfunc(lambda e: sp.factor(sp.nsimplify(sp.simplify(e))))
+    # rational=True: only Floats become Rationals. A plain nsimplify guesses a closed form for
+    # numeric entries from 15 digits (cos(3/10) -> 2**(20/137)*3**(555/959)*...), i.e. a
+    # different number.
+    return J.applyfunc(lambda e: sp.factor(sp.nsimplify(sp.simplify(e), rational=True)))
 
 
 def world_jacobian(robot: Robot, steer=None, numeric: bool = False) -> sp.Matrix:
@@ -92,3 +125,144 @@ def world_jacobian(robot: Robot, steer=None, numeric: bool = False) -> sp.Matrix
 def latex(expr) -> str:
     """LaTeX of a SymPy expression or matrix (``bmatrix``)."""
     return sp.latex(expr, mat_delim="", mat_str="bmatrix")
+
+
+# -- display -------------------------------------------------------------------------------------
+def display_form(expr, robot: Robot, max_multiple: int = 4):
+    """Rewrite numeric irrational coefficients as ``q·sin(a)`` / ``q·cos(a)``, value unchanged.
+
+    SymPy evaluates ``sin(2*pi/5)`` to ``sqrt(2)*sqrt(sqrt(5) + 5)/4``, so the exact Jacobian of
+    the seed's 5-wheel omni robot prints with nested radicals. ``display_form`` finds, for every
+    numeric irrational coefficient ``c`` (grouped per symbolic factor), a rational ``q`` and an
+    angle ``a`` of the wheel table with ``c = q·sin(a)`` or ``c = q·cos(a)`` **exactly** (checked
+    with a minimal polynomial, or ``simplify`` for transcendental angles), and writes it with the
+    trigonometric function kept unevaluated (``sympy.sin(a, evaluate=False)``).
+
+    Candidate angles, in order of preference: ``α_i + β_i + γ_i``, ``α_i + β_i``, ``α_i``,
+    ``β_i + γ_i``, ``β_i``, ``γ_i`` of each wheel (table order, numeric entries only), then their
+    multiples ``k·a`` for ``k = 2..max_multiple`` (reduced to [0, 2π) when a rational multiple
+    of π). A table angle is preferred to a multiple, then a positive ``q``, then table order.
+    Coefficients without such a form (and rational multiples of π) are left as they are.
+
+    Parameters
+    ----------
+    expr: sympy expression or matrix (any shape)
+    robot: Robot whose wheel table provides the angles.
+
+    Returns
+    -------
+    The same type and shape; ``display_form(e, robot).doit()`` equals ``e`` exactly.
+
+    >>> from wmrsim.robot import robot_from_dict
+    >>> omni5 = robot_from_dict({"wheels": [
+    ...     {"name": str(i + 1), "type": "swedish", "alpha": f"2*pi*{i}/5", "l": "R", "r": "r"}
+    ...     for i in range(5)]})
+    >>> J = jacobian(omni5)
+    >>> J[0, 1]
+    sqrt(2)*r*sqrt(sqrt(5) + 5)/10
+    >>> display_form(J, omni5)[0, 1]
+    2*r*sin(2*pi/5)/5
+    """
+    angles = _display_angles(robot, max_multiple)
+    cache: dict = {}
+    if isinstance(expr, sp.MatrixBase):
+        return expr.applyfunc(lambda e: _display(sp.sympify(e), angles, cache))
+    return _display(sp.sympify(expr), angles, cache)
+
+
+def _display_angles(robot: Robot, max_multiple: int) -> list[tuple[int, sp.Expr]]:
+    """Candidate angles ``(k, k·a)`` from the exact table, without duplicates mod 2π."""
+    tab = exact_table(robot)
+    base: list[sp.Expr] = []
+    for al, be, ga in zip(tab["alpha"], tab["beta"], tab["gamma"]):
+        base += [al + be + ga, al + be, al, be + ga, be, ga]
+    out: list[tuple[int, sp.Expr]] = []
+    seen: set[float] = set()
+    two_pi = 2 * sp.pi
+    for k in range(1, max_multiple + 1):
+        for a in base:
+            if a.free_symbols or a == 0:
+                continue
+            ka = sp.Integer(k) * a
+            if k > 1 and (ka / sp.pi).is_Rational:
+                ka = ka - two_pi * sp.floor(ka / two_pi)
+            key = round(float(ka % two_pi), 12) % round(float(two_pi), 12)
+            if key in seen:
+                continue
+            seen.add(key)
+            out.append((k, ka))
+    return out
+
+
+def _display(e: sp.Expr, angles, cache) -> sp.Expr:
+    if e.is_number:
+        return _as_trig(e, angles, cache)
+    if e.is_Add:
+        groups: dict[sp.Expr, sp.Expr] = {}
+        for t in e.args:
+            c, rest = t.as_independent(*t.free_symbols, as_Add=False)
+            groups[rest] = groups.get(rest, sp.Integer(0)) + c
+        return sp.Add(*[_as_trig(c, angles, cache) * _display(rest, angles, cache)
+                        for rest, c in groups.items()])
+    if e.is_Mul:
+        c, rest = e.as_independent(*e.free_symbols, as_Add=False)
+        factors = list(sp.Mul.make_args(rest))
+        if c.is_Rational and c != 1:
+            # r*(a*sin(θ) + b*cos(θ))/10: move 1/10 into the sum so that a/10, b/10 are matched.
+            for i, f in enumerate(factors):
+                if f.is_Add and any(not t.as_independent(*t.free_symbols, as_Add=False)[0]
+                                    .is_Rational for t in f.args):
+                    factors[i], c = c * f, sp.Integer(1)
+                    break
+        return _as_trig(c, angles, cache) * sp.Mul(
+            *[_display(f, angles, cache) for f in factors])
+    if e.is_Atom or not e.args:
+        return e
+    return e.func(*[_display(a, angles, cache) for a in e.args])
+
+
+def _as_trig(c: sp.Expr, angles, cache) -> sp.Expr:
+    """``q·f(a)`` (f unevaluated) equal to the number ``c``, or ``c`` itself."""
+    if (c.is_Rational or c == 0 or c.is_extended_real is not True
+            or (c / sp.pi).is_Rational or not c.is_number):
+        return c
+    if c in cache:
+        return cache[c]
+    from fractions import Fraction
+
+    cv = sp.N(c, 40)
+    best = None
+    for order, (k, a) in enumerate(angles):
+        for f in (sp.sin, sp.cos):
+            fv = sp.N(f(a), 40)
+            if abs(fv) < 1e-30:
+                continue
+            ratio = cv / fv
+            fr = Fraction(float(ratio)).limit_denominator(1000)
+            q = sp.Rational(fr.numerator, fr.denominator)
+            if q == 0 or abs(ratio - q) > 1e-30 * max(1, abs(ratio)):
+                continue
+            key = (k > 1, bool(q < 0), order)
+            if best is not None and key >= best[0]:
+                continue
+            if _is_zero(c - q * f(a)):
+                best = (key, q * f(a, evaluate=False))
+        if best is not None and best[0][:2] == (False, False):
+            break
+    out = best[1] if best is not None else c
+    cache[c] = out
+    return out
+
+
+def _is_zero(d: sp.Expr) -> bool:
+    """Exact test that the number ``d`` is zero."""
+    from sympy.polys.polyerrors import NotAlgebraic
+
+    d = sp.expand(d)
+    if d == 0:
+        return True
+    x = sp.Dummy("x")
+    try:
+        return sp.minimal_polynomial(d, x) == x
+    except (NotAlgebraic, NotImplementedError, ValueError):
+        return sp.simplify(d) == 0

@@ -9,15 +9,17 @@ Each wheel type writes its rows **once**, as a function of an array namespace ``
 (``numpy``, ``jax.numpy`` or ``sympy``), so the numeric simulation and the exact symbolic model
 come from the same formula:
 
-=============  ==========================================================  =====================================================
-wheel          rolling row ``· ξ̇_R = r_eff φ̇``                             sliding row ``· ξ̇_R = 0``
-=============  ==========================================================  =====================================================
-fixed          ``[sin(α+β), −cos(α+β), −l cos β]``, r_eff = r              ``[cos(α+β), sin(α+β), l sin β]``
-steered        same, with β = β0 + steering                                same, with β(t)
-castor         same as fixed, β free                                       none on the chassis (``+ d β̇`` absorbs it)
-swedish        ``[sin(α+β+γ), −cos(α+β+γ), −l cos(β+γ)]``, r_eff = r cos γ   none on the chassis
-spherical      same as fixed, β free                                       none on the chassis
-=============  ==========================================================  =====================================================
+=========  ==============================================  ==================================
+wheel      rolling row ``· ξ̇_R = r_eff φ̇``                 sliding row ``· ξ̇_R = 0``
+=========  ==============================================  ==================================
+fixed      ``[sin(α+β), −cos(α+β), −l cos β]``, r_eff = r  ``[cos(α+β), sin(α+β), l sin β]``
+steered    same, with β = β0 + steering                    same, with β(t)
+castor     same as fixed, β free                           none on the chassis (``+ d β̇``
+                                                           absorbs it)
+swedish    ``[sin(α+β+γ), −cos(α+β+γ), −l cos(β+γ)]``,     none on the chassis
+           r_eff = r cos γ
+spherical  same as fixed, β free                           none on the chassis
+=========  ==============================================  ==================================
 """
 
 from __future__ import annotations
@@ -89,7 +91,8 @@ class Wheel:
 
     def position(self) -> tuple[float, float]:
         """Wheel centre in the robot frame, ``(l cos α, l sin α)`` in m."""
-        return (self.l.value * math.cos(self.alpha.value), self.l.value * math.sin(self.alpha.value))
+        a, l = self.alpha.value, self.l.value
+        return (l * math.cos(a), l * math.sin(a))
 
 
 @dataclass(frozen=True)
