@@ -1,7 +1,8 @@
 """Command line: ``wmrsim run | derive | validate | list``. A thin shell over the library.
 
 Exit codes: 0 success, 1 a simulation failed, 2 bad input (the message names the file and key).
-Commands that do not simulate (``list``, ``validate``, ``derive``) never import jax.
+``list``, ``derive`` and ``validate`` of robot files never import jax; validating a scenario
+builds its model and input tables (equinox pytrees), which imports jax but compiles nothing.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ def _err(msg: str) -> None:
 
 
 def cmd_run(args) -> int:
-    from .scenario import find_scenarios, load_scenario, run_scenario
+    from .scenario import check_animation, find_scenarios, load_scenario, run_scenario
 
     t_start = time.perf_counter()
     files = find_scenarios(args.paths)
@@ -35,6 +36,14 @@ def cmd_run(args) -> int:
     if dup:
         raise InputError(f"several scenarios share the name(s) {dup}; their outputs would "
                          "overwrite each other", "name")
+    anim = False if args.no_animation else None
+    for scn in scenarios:  # e.g. MP4 without ffmpeg: refuse before the first run
+        try:
+            check_animation(scn, anim, args.format)
+        except InputError as e:
+            if args.format is None:
+                raise
+            raise InputError(e.detail, f"--format {args.format}") from None
     from tqdm import tqdm
 
     show = not args.quiet and (len(scenarios) > 1 or not args.no_animation) and sys.stderr.isatty()
@@ -42,8 +51,7 @@ def cmd_run(args) -> int:
     bar = tqdm(scenarios, desc="scenarios", unit="scn", disable=not show, leave=False)
     for scn in bar:
         bar.set_postfix_str(scn.name)
-        res = run_scenario(scn, args.out, animation=False if args.no_animation else None,
-                           fmt=args.format)
+        res = run_scenario(scn, args.out, animation=anim, fmt=args.format)
         tr = res.trajectory
         status = "ok" if tr.status == "success" else tr.status.upper()
         if not args.quiet:
@@ -74,7 +82,11 @@ def cmd_validate(args) -> int:
     from .scenario import find_scenarios, load_scenario
 
     bad = 0
-    for f in find_scenarios(args.paths) if args.paths else []:
+    files = find_scenarios(args.paths)
+    if not files:
+        raise InputError("no scenario files found (robot files are validated when named "
+                         "explicitly)", " ".join(args.paths))
+    for f in files:
         try:
             if _is_robot_file(f):
                 robot = load_robot(f)
@@ -124,10 +136,14 @@ def _load_robot_or_scenario_robot(p: Path):
 
     if not p.exists():
         raise InputError("file not found", str(p))
+    if p.is_dir():
+        raise InputError("is a folder; expected a robot or scenario .toml file", str(p))
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as e:
         raise InputError(f"not valid TOML: {e}", str(p)) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"cannot read: {getattr(e, 'strerror', None) or e}", str(p)) from None
     if "model" in data:  # a scenario: derive its robot
         rd = data.get("robot")
         if rd is None:

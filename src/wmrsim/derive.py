@@ -24,6 +24,14 @@ def _show(e, robot):
     return f(e, robot) if f is not None else e
 
 
+def _world(J: sp.Matrix) -> sp.Matrix:
+    """``R(θ)ᵀ J`` from an exact J already computed: :func:`symbolic.world_jacobian` would
+    derive J a second time (tens of seconds for a robot with steering)."""
+    th = symbolic.theta
+    c, s = sp.cos(th), sp.sin(th)
+    return (sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]]) * J).applyfunc(sp.simplify)
+
+
 def _mat_str(m) -> list[list[str]]:
     return [[str(m[i, j]) for j in range(m.cols)] for i in range(m.rows)]
 
@@ -89,7 +97,7 @@ def derive_report(robot: Robot, latex: bool = False) -> dict:
     if any(robot.driven):
         Jx = symbolic.jacobian(robot)
         rep["jacobian_exact"] = _mat_str(_show(Jx, robot))
-        Jw = symbolic.world_jacobian(robot)
+        Jw = _world(Jx)
         rep["world_jacobian_exact"] = _mat_str(_show(Jw, robot))
         rep["jacobian_columns"] = [f"phi_dot_{n}" for n in robot.driven_names]
         if numeric_ok:

@@ -50,6 +50,9 @@ FRICTION_LAWS: dict[str, str] = {}
 
 def get_model_entry(name: str, where: str = "model") -> ModelEntry:
     """Look a model up by name; :class:`InputError` with a suggestion otherwise."""
+    if not isinstance(name, str):
+        raise InputError(f"model = {name!r}; expected a model name (a string), one of "
+                         f"{', '.join(MODELS)}", where)
     if name not in MODELS:
         raise InputError(f"unknown model {name!r}{suggest(str(name), MODELS)}; expected one of "
                          f"{', '.join(MODELS)}", where)

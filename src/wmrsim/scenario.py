@@ -16,24 +16,28 @@ written whole or not at all. A failed simulation still writes what it computed, 
 from __future__ import annotations
 
 import platform
+import shutil
 import time
 import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import InputError, suggest
 from .expr import parse_quantity
-from .inputs import Table, parse_signal
 from .registry import get_model_entry
 from .robot import Robot, load_robot, robot_from_dict
 from .solvers import get_solver
 from .trajectory import Trajectory, write_json
 
+if TYPE_CHECKING:
+    from .inputs import Table
+
 __all__ = ["Scenario", "RunResult", "load_scenario", "scenario_from_dict", "run_scenario",
-           "find_scenarios"]
+           "check_animation", "find_scenarios"]
 
 _TOP = {"name", "description", "model", "robot", "steering", "params", "initial", "inputs",
         "path", "simulation", "output"}
@@ -109,25 +113,41 @@ def load_scenario(path: str | Path) -> Scenario:
 def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: str = "scenario",
                        source: str = "<dict>") -> Scenario:
     """Validate a parsed scenario table (see :func:`load_scenario`)."""
+    from .inputs import Table, parse_signal  # equinox (and so jax) only when building
+
     base = base or Path.cwd()
     _keys(data, _TOP, "scenario")
-    name = str(data.get("name", default_name))
-    if not name or any(c in name for c in "/\\") or name in (".", ".."):
-        raise InputError(f"name = {name!r}; expected a plain folder name", "name")
+    name = data.get("name", default_name)
+    if (not isinstance(name, str) or not name or name in (".", "..")
+            or any(c in name for c in "/\\") or not name.isprintable()):
+        raise InputError(f"name = {name!r}; expected a plain folder name (a string without "
+                         "/, \\ or control characters)", "name")
+    desc = data.get("description", "")
+    if not isinstance(desc, str):
+        raise InputError(f"description = {desc!r}; expected a string", "description")
     if "model" not in data:
         raise InputError("missing key 'model'", "model")
     entry = get_model_entry(data["model"], "model")
     robot = None
+    robot_where = "robot"
     if "robot" in data:
         rd = data["robot"]
         if isinstance(rd, str):
-            robot = load_robot(base / rd)
+            rp = base / rd
+            robot_where = f"robot = {rd!r}"
+            try:
+                robot = load_robot(rp)
+            except InputError as e:  # name the key that pointed at the robot file
+                raise e.within(robot_where) from None
+            except (OSError, UnicodeDecodeError) as e:
+                raise InputError(f"cannot read the robot file {str(rp)!r}: "
+                                 f"{getattr(e, 'strerror', None) or e}", robot_where) from None
         else:
             robot = robot_from_dict(rd, "robot")
     elif entry.needs_robot:
         raise InputError(f"the {entry.name} model needs a robot (a file name or an inline "
                          "table)", "robot")
-    model, params = _build_model(entry, robot, data)
+    model, params = _build_model(entry, robot, data, robot_where)
 
     sim = data.get("simulation", {})
     _keys(sim, _SIM, "simulation")
@@ -231,13 +251,13 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
     return Scenario(
         name=name, source=source, model=model, params=params, x0=x0, inputs=inputs,
         t_span=t_span, solver=solver, rtol=rtol, atol=atol, dt=dt, dt_out=dt_out,
-        max_steps=max_steps, robot=robot, description=str(data.get("description", "")),
+        max_steps=max_steps, robot=robot, description=desc,
         plots=tuple(plots), animation=anim, fps=fps, max_frames=max_frames, fmt=fmt,
         path=path_obj, wheel_speeds=speeds, raw=dict(data),
     )
 
 
-def _build_model(entry, robot: Robot | None, data: Mapping):
+def _build_model(entry, robot: Robot | None, data: Mapping, robot_where: str = "robot"):
     cls = entry.load()
     pdata = data.get("params", {})
     if not isinstance(pdata, Mapping):
@@ -245,7 +265,7 @@ def _build_model(entry, robot: Robot | None, data: Mapping):
     if entry.name == "wheeled":
         from . import kinematics
 
-        kinematics.check_layout(robot, "robot")
+        kinematics.check_layout(robot, robot_where)
         steering = data.get("steering", "angle")
         model = cls(robot, steering=steering)
         if pdata:
@@ -256,7 +276,10 @@ def _build_model(entry, robot: Robot | None, data: Mapping):
         raise InputError(f"steering applies to the wheeled model, not {entry.name!r}",
                          "steering")
     if entry.name == "bicycle":
-        model = cls.from_robot(robot) if robot is not None else cls()
+        try:
+            model = cls.from_robot(robot) if robot is not None else cls()
+        except InputError as e:  # a layout the bicycle model cannot use: name the robot key
+            raise type(e)(e.detail, robot_where) from None
         p = model.default_params()
         allowed = {"d", "b", "r"}
         _keys(pdata, allowed, "params")
@@ -290,7 +313,12 @@ def _path_inputs(pd, robot: Robot, base: Path):
                              "file, ts, t0, method)", "path")
         ts = _num(pd["ts"], "path.ts", True) if "ts" in pd else None
         t0 = _num(pd.get("t0", 0), "path.t0")
-        pp = paths.load_path_csv(base / str(pd["file"]), ts=ts, t0=t0)
+        if not isinstance(pd["file"], str):
+            raise InputError(f"file = {pd['file']!r}; expected a CSV file name", "path.file")
+        try:
+            pp = paths.load_path_csv(base / pd["file"], ts=ts, t0=t0)
+        except InputError as e:  # name the key that pointed at the file
+            raise e.within(f"path.file = {pd['file']!r}") from None
     else:
         pp = paths.path_from_dict({k: v for k, v in pd.items() if k != "method"}, "path")
     steer = [0.0] * len(robot.groups) if robot.groups else None
@@ -376,16 +404,39 @@ def _drawing(scn: Scenario):
     return draw.unicycle_drawing()
 
 
+def check_animation(scn: Scenario, animation: bool | None = None,
+                    fmt: str | None = None) -> str | None:
+    """The animation format a run will write (``None``: no animation).
+
+    Raises :class:`InputError` before any work when ``fmt`` is not ``gif``/``mp4`` or an MP4
+    is wanted and the ``ffmpeg`` program is not on ``PATH``.
+    """
+    want = scn.animation if animation is None else animation
+    if not want:
+        return None
+    f = fmt or scn.fmt
+    if f not in ("gif", "mp4"):
+        raise InputError(f"format = {f!r}; expected 'gif' or 'mp4'", "argument fmt")
+    if f == "mp4" and shutil.which("ffmpeg") is None:
+        raise InputError("an MP4 animation needs the ffmpeg program on PATH, and none was "
+                         "found; install ffmpeg, write a GIF (format = \"gif\") or skip the "
+                         "animation", f"{scn.source}: output.format" if fmt is None
+                         else "argument fmt")
+    return f
+
+
 def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool | None = None,
                  fmt: str | None = None,
                  progress: Callable[[int, int], object] | None = None) -> RunResult:
     """Simulate a scenario and write its output folder ``out_root/<name>/``.
 
     Returns a :class:`RunResult`; ``result.ok`` is False when the simulation failed (the
-    files then hold what was computed, and ``meta.json`` says why).
+    files then hold what was computed, and ``meta.json`` says why). An animation that cannot
+    be written (MP4 without ``ffmpeg``) is an :class:`InputError` raised before simulating.
     """
     from .sim import simulate
 
+    anim_fmt = check_animation(scn, animation, fmt)
     folder = Path(out_root) / scn.name
     folder.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
@@ -419,17 +470,16 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
         meta["path"] = _path_report(scn, traj, folder, files)
 
     tic = time.perf_counter()
-    drawing = _drawing(scn) if ("path" in scn.plots or animation is not False) else None
+    drawing = _drawing(scn) if ("path" in scn.plots or anim_fmt is not None) else None
     _write_plots(scn, traj, folder, files, drawing)
     timings["plots_s"] = time.perf_counter() - tic
-    want_anim = scn.animation if animation is None else animation
-    if want_anim and traj.t.size >= 2:
+    if anim_fmt is not None and traj.t.size >= 2:
         from .viz import animate
 
         tic = time.perf_counter()
-        f = folder / f"animation.{fmt or scn.fmt}"
+        f = folder / f"animation.{anim_fmt}"
         animate(traj, drawing, f, fps=scn.fps, max_frames=scn.max_frames,
-                steer_columns=_steer_columns(scn) or None, fmt=fmt or scn.fmt,
+                steer_columns=_steer_columns(scn) or None, fmt=anim_fmt,
                 progress=progress, title=scn.name)
         files.append(f)
         timings["animation_s"] = time.perf_counter() - tic

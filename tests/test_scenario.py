@@ -1,0 +1,495 @@
+"""Scenario files end to end: every bundled scenario runs and writes the files it promises,
+the physics in those files is right (bicycle ODE, the seed's eq. 13, the path
+reconstructions), bad files are rejected with messages that name the file and the key, output
+files are whole or absent, and a diverging run still writes what it computed.
+
+The bundled scenarios are run once per module (:func:`bundled`); several tests read their
+outputs. Extra runs reuse the compiled program of ``p1_tricycle``: :func:`p1_variant` keeps
+its input tables' shapes, time grid and solver and changes only values and outputs (the tests
+that run variants take the ``bundled`` fixture so that the program is compiled before them).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import wmrsim
+from wmrsim.errors import InputError, LayoutError
+from wmrsim.scenario import find_scenarios, load_scenario, run_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "scenarios"
+GUIDE = SCENARIOS / "guide1"
+ROBOTS = SCENARIOS / "robots"
+BUNDLED = ("p1_tricycle", "p2_omni5_circle_spline", "p2_omni5_line", "p2_omni5_line_arc")
+PATH_SCENARIOS = BUNDLED[1:]
+ANIMATED = "p2_omni5_line"  # the one bundled scenario run with its animation
+META_KEYS = {"scenario", "model", "solver", "stats", "status", "message", "versions", "timings"}
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    """Header and (n, k) float data of a CSV file written by wmrsim."""
+    with path.open(newline="") as f:
+        rows = list(csv.reader(f))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def column(header: list[str], data: np.ndarray, name: str) -> np.ndarray:
+    return data[:, header.index(name)]
+
+
+def leftovers(folder: Path) -> list[str]:
+    """Temporary files of interrupted atomic writes (``.<name>.<random>.tmp``)."""
+    return sorted(p.name for p in folder.glob(".*.tmp"))
+
+
+# p1_tricycle's input tables, rewritten with the same number of rows so that variants reuse its
+# compiled program (8 rows of beta_s; the values are the only change).
+P1_BETA = 'beta_s = { table = [[0, 0], [2, 0], [3, 0.4], [6, 0.4], [7, -0.35], [10, -0.35], ' \
+          '[11, 0], [16, 0]], interp = "linear" }'
+DIVERGING_BETA = 'beta_s = { table = [[0, 0], [2, 0], [3, "pi/2"], [6, "pi/2"], [7, "pi/2"], ' \
+                 '[10, "pi/2"], [11, "pi/2"], [16, "pi/2"]], interp = "linear" }'
+
+
+def p1_variant(folder: Path, name: str, *, beta: str | None = None, output: str = "") -> Path:
+    """Write a copy of p1_tricycle.toml to ``folder/<name>.toml`` with another name, optional
+    steering table ``beta`` (8 rows) and ``output`` as the lines of its ``[output]`` table;
+    returns its path."""
+    text = (GUIDE / "p1_tricycle.toml").read_text(encoding="utf-8")
+    assert P1_BETA in text, "p1_tricycle.toml changed: update P1_BETA"
+    text = text.replace('name = "p1_tricycle"', f'name = "{name}"')
+    text = text.replace('robot = "../robots/tricycle.toml"',
+                        f'robot = {json.dumps(str(ROBOTS / "tricycle.toml"))}')
+    if beta is not None:
+        text = text.replace(P1_BETA, beta)
+    head, sep, _ = text.partition("\n[output]\n")
+    assert sep, "p1_tricycle.toml: no [output] table"
+    f = folder / f"{name}.toml"
+    f.write_text(f"{head}\n[output]\n{output}\n", encoding="utf-8")
+    return f
+
+
+@pytest.fixture(scope="module")
+def bundled(tmp_path_factory):
+    """Every bundled scenario run once into a temporary folder: name → RunResult."""
+    out = tmp_path_factory.mktemp("bundled")
+    results = {}
+    for f in find_scenarios([SCENARIOS]):
+        scn = load_scenario(f)
+        results[scn.name] = run_scenario(scn, out, animation=(scn.name == ANIMATED))
+    return results
+
+
+# -- bundled scenarios: files ----------------------------------------------------------------
+def test_find_scenarios_finds_the_bundled_ones_and_skips_robot_files():
+    files = find_scenarios([SCENARIOS])
+    assert [f.stem for f in files] == list(BUNDLED)
+    assert all(f.parent == GUIDE for f in files)
+    # a file named twice (directly and through its folder) is listed once
+    assert find_scenarios([GUIDE / "p1_tricycle.toml", GUIDE]) == files
+
+
+def test_every_bundled_scenario_succeeds(bundled):
+    assert sorted(bundled) == sorted(BUNDLED)
+    for name, res in bundled.items():
+        assert res.ok, (name, res.trajectory.message)
+        assert res.trajectory.status == "success"
+        assert res.folder.name == name
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_trajectory_csv_columns_follow_the_model(bundled, name):
+    res = bundled[name]
+    scn, m = res.scenario, res.scenario.model
+    header, data = read_csv(res.folder / "trajectory.csv")
+    assert header == ["t", *m.state_names, *m.input_names, *m.derived_names]
+    assert data.shape[1] == len(header) and np.all(np.isfinite(data))
+    t = column(header, data, "t")
+    t0, t1 = scn.t_span
+    n = round((t1 - t0) / scn.dt_out) + 1
+    np.testing.assert_allclose(t, t0 + scn.dt_out * np.arange(n), rtol=0, atol=1e-12)
+    assert t[-1] == pytest.approx(t1)
+    # the file holds exactly what run_scenario returned
+    np.testing.assert_array_equal(data, res.trajectory.table())
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_meta_json(bundled, name):
+    res = bundled[name]
+    meta = json.loads((res.folder / "meta.json").read_text(encoding="utf-8"))
+    assert META_KEYS <= set(meta)
+    assert meta["scenario"]["name"] == name
+    assert meta["scenario"]["source"].endswith(f"{name}.toml")
+    assert meta["model"] == res.scenario.model.name
+    assert meta["solver"] == meta["stats"]["solver"] == res.scenario.solver
+    assert meta["stats"]["num_steps"] > 0
+    assert meta["status"] == "success" and meta["message"]
+    assert meta["versions"]["wmrsim"] == wmrsim.__version__ and meta["versions"]["python"]
+    assert meta["timings"]["simulate_s"] >= 0 and meta["timings"]["plots_s"] >= 0
+    assert ("animation_s" in meta["timings"]) == (name == ANIMATED)
+    assert ("path" in meta) == (name in PATH_SCENARIOS)
+    # "files" lists exactly what is in the folder, and no temporary file was left behind
+    assert sorted(meta["files"]) == sorted(p.name for p in res.folder.iterdir())
+    assert sorted(f.name for f in res.files) == sorted(meta["files"])
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_png_plots(bundled, name):
+    from PIL import Image
+
+    res = bundled[name]
+    expected = {"path", "states", "inputs", "derived"} | (
+        {"poses", "wheel_speeds"} if name in PATH_SCENARIOS else set())
+    assert set(res.scenario.plots) == expected
+    for kind in expected:
+        f = res.folder / f"{kind}.png"
+        assert f.read_bytes()[:8] == PNG_MAGIC, f
+        with Image.open(f) as im:
+            im.verify()
+    assert sorted(p.stem for p in res.folder.glob("*.png")) == sorted(expected)
+
+
+def test_exactly_one_animation(bundled):
+    from PIL import Image
+
+    for name, res in bundled.items():
+        anims = sorted(p.name for p in res.folder.glob("animation.*"))
+        assert anims == (["animation.gif"] if name == ANIMATED else []), name
+    gif = bundled[ANIMATED].folder / "animation.gif"
+    assert gif.read_bytes()[:6] == b"GIF89a"
+    scn = bundled[ANIMATED].scenario
+    duration = scn.t_span[1] - scn.t_span[0]
+    with Image.open(gif) as im:  # frames: min(max_frames, round(T·fps) + 1) (viz.animate)
+        assert im.n_frames == min(scn.max_frames, round(duration * scn.fps) + 1)
+        assert im.size == (640, 480)
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_wheel_speeds_csv_only_for_path_scenarios(bundled, name):
+    res = bundled[name]
+    f = res.folder / "wheel_speeds.csv"
+    if name not in PATH_SCENARIOS:
+        assert not f.exists()
+        return
+    header, data = read_csv(f)
+    assert header == ["t"] + [f"phi_dot_{i}" for i in range(1, 6)]
+    np.testing.assert_allclose(data[:, 0], res.scenario.path.t, rtol=0, atol=1e-12)
+    assert np.all(np.isfinite(data))
+
+
+# -- physics in the outputs ------------------------------------------------------------------
+def _central_rate_check(t, y, rate, breaks):
+    """Check ẏ = rate on a uniform grid with central differences; returns the worst errors.
+
+    ``(y[k+1] − y[k−1]) / 2h`` is the mean of ẏ over ``[t_k − h, t_k + h]``, so it differs
+    from ``rate(t_k)`` by at most ``L h / 2`` with ``L`` a bound on |d rate/dt| (first order,
+    valid everywhere), and by ``h² |rate''| / 6`` where the rate is smooth on the whole window
+    (second order; windows that contain a break point of the piecewise-linear input tables are
+    left out of that check). ``L`` and ``|rate''|`` are estimated from the sampled rate with a
+    factor 2 of safety; 1e-5 covers the solver error (rtol 1e-8) divided by 2h.
+    """
+    h = float(t[1] - t[0])
+    fd = (y[2:] - y[:-2]) / (2 * h)
+    err = np.abs(fd - rate[1:-1])
+    lip = np.max(np.abs(np.diff(rate))) / h
+    assert np.all(err <= 2 * lip * h / 2 + 1e-5), err.max()
+    tm = t[1:-1]
+    smooth = np.array([not np.any(np.abs(breaks - tk) <= h + 1e-12) for tk in tm])
+    dd = (rate[2:] - 2 * rate[1:-1] + rate[:-2]) / h**2  # same windows as fd
+    curv = np.max(np.abs(dd[smooth]))
+    assert np.all(err[smooth] <= 2 * curv * h**2 / 6 + 1e-5), err[smooth].max()
+    return err.max(), err[smooth].max()
+
+
+def test_p1_tricycle_obeys_the_bicycle_model(bundled):
+    """θ̇ = v tan(β_s)/d, ẋ = v cos θ, ẏ = v sin θ with d from the robot file (0.5 m)."""
+    res = bundled["p1_tricycle"]
+    header, data = read_csv(res.folder / "trajectory.csv")
+    t, x, y, th, v, beta = (column(header, data, n) for n in
+                            ("t", "x", "y", "theta", "v", "beta_s"))
+    robot = tomllib.loads((ROBOTS / "tricycle.toml").read_text(encoding="utf-8"))
+    d = robot["parameters"]["d"]
+    assert d == 0.5
+    breaks = np.array([0, 2, 3, 6, 7, 10, 11, 14, 16], dtype=float)  # table times of v, beta_s
+    omega = v * np.tan(beta) / d
+    _central_rate_check(t, th, omega, breaks)
+    _central_rate_check(t, x, v * np.cos(th), breaks)
+    _central_rate_check(t, y, v * np.sin(th), breaks)
+    # the check has teeth: the robot really turns, and a 5 % error in d is caught
+    assert np.max(np.abs(omega)) > 0.4
+    with pytest.raises(AssertionError):
+        _central_rate_check(t, th, v * np.tan(beta) / (1.05 * d), breaks)
+    # the derived omega column is the same formula
+    np.testing.assert_allclose(column(header, data, "omega"), omega, rtol=1e-12, atol=1e-15)
+
+
+def test_p2_omni5_line_wheel_speeds_are_the_seeds_eq13(bundled):
+    """φ̇_k = pinv(R(θ_k)ᵀ J) (P_{k+1} − P_k)/t_s, J = r(2/5)[sin α; −cos α; −1/(2R)],
+    computed here from the seed's numbers only: 20 poses on the line (0,0)→(2,0), θ: 0→2π,
+    t_s = 0.5 s, r = 0.04 m, R = 0.2 m, α_i = 2π(i−1)/5. The last row holds the last value."""
+    res = bundled["p2_omni5_line"]
+    header, data = read_csv(res.folder / "wheel_speeds.csv")
+    r, R, n, ts = 0.04, 0.2, 20, 0.5
+    alpha = 2 * np.pi * np.arange(5) / 5
+    J = r * (2 / 5) * np.vstack([np.sin(alpha), -np.cos(alpha), -np.ones(5) / (2 * R)])
+    P = np.column_stack([np.linspace(0, 2, n), np.zeros(n), np.linspace(0, 2 * np.pi, n)])
+    dP = np.diff(P, axis=0)
+    dP[:, 2] = np.angle(np.exp(1j * dP[:, 2]))  # heading differences wrapped to (−π, π]
+    expected = []
+    for k in range(n - 1):
+        c, s = math.cos(P[k, 2]), math.sin(P[k, 2])
+        Rt = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])  # R(θ)ᵀ: robot → world
+        expected.append(np.linalg.pinv(Rt @ J) @ (dP[k] / ts))
+    expected = np.array(expected + [expected[-1]])
+    np.testing.assert_allclose(data[:, 0], ts * np.arange(n), atol=1e-12)
+    np.testing.assert_allclose(data[:, 1:], expected, rtol=1e-10, atol=1e-12)
+    # the simulation was driven by these speeds, held over each interval
+    th, tr = read_csv(res.folder / "trajectory.csv")
+    k = np.minimum(np.floor(column(th, tr, "t") / ts + 1e-9).astype(int), n - 1)
+    for i in range(5):
+        np.testing.assert_array_equal(column(th, tr, f"phi_dot_{i + 1}"), data[k, i + 1])
+
+
+@pytest.mark.parametrize("name", PATH_SCENARIOS)
+def test_ode_reconstruction_matches_the_exact_arc_one(bundled, name):
+    meta = json.loads((bundled[name].folder / "meta.json").read_text(encoding="utf-8"))
+    rep = meta["path"]
+    assert rep["samples"] == bundled[name].scenario.path.t.size
+    ode, exact = rep["reconstruction_ode"], rep["reconstruction_exact"]
+    for k in ("max_position", "rms_position", "final_position"):
+        assert abs(ode[k] - exact[k]) <= 1e-6, (k, ode[k], exact[k])
+    assert ode["max_heading"] < 1e-9 and exact["max_heading"] < 1e-9
+    if name == "p2_omni5_line":  # eq. 13 drifts sideways by 0.33 m (paths.py docstring)
+        assert 0.32 < exact["max_position"] < 0.34
+    if name == "p2_omni5_line_arc":  # the arc rule is exact
+        assert exact["max_position"] < 1e-12 and ode["max_position"] < 1e-8
+
+
+# -- bad scenario files ----------------------------------------------------------------------
+GOOD = """\
+model = "bicycle"
+
+[initial]
+x = 0
+theta = 0
+
+[inputs]
+v = 1
+beta_s = 0.1
+
+[simulation]
+t_end = 2
+"""
+
+BAD = {
+    # case: (file text, regex the message must match after "bad.toml: ")
+    "unknown top-level key": (GOOD.replace("[inputs]", "[inptus]"),
+                              r"scenario: unknown key 'inptus' \(did you mean 'inputs'\?\)"),
+    "unknown input": (GOOD.replace("beta_s = 0.1", "beta_s = 0.1\nomega = 1"),
+                      r"inputs\.omega: unknown input 'omega'.*inputs are: v, beta_s"),
+    "missing input": (GOOD.replace("beta_s = 0.1", ""), r"inputs: missing input\(s\) beta_s"),
+    "unknown state": (GOOD.replace("theta = 0", "thetta = 0"),
+                      r"initial\.thetta: unknown state 'thetta' \(did you mean 'theta'\?\)"),
+    "unknown model": (GOOD.replace('"bicycle"', '"bicylce"'),
+                      r"model: unknown model 'bicylce' \(did you mean 'bicycle'\?\)"),
+    "model not a string": (GOOD.replace('"bicycle"', '["bicycle"]'),
+                           r"model: model = \['bicycle'\]; expected a model name"),
+    "unknown solver": (GOOD.replace("t_end = 2", 't_end = 2\nsolver = "rk45"'),
+                       r"simulation\.solver: unknown solver 'rk45'.*expected one of dopri5"),
+    "euler without dt": (GOOD.replace("t_end = 2", 't_end = 2\nsolver = "euler"'),
+                         r"simulation\.dt: solver 'euler' has a fixed step: give dt"),
+    "non-increasing table times": (
+        GOOD.replace("v = 1", "v = { table = [[0, 1], [2, 1], [1, 0]] }"),
+        r"inputs\.v\.table: times \[0\.0, 2\.0, 1\.0\] must be strictly increasing"),
+    "table row not a pair": (GOOD.replace("v = 1", "v = { table = [[0, 1, 2]] }"),
+                             r"inputs\.v\.table: row 0 is \[0, 1, 2\]; expected \[t, value\]"),
+    "unknown simulation key": (GOOD.replace("t_end = 2", "t_end = 2\nrtoll = 1e-6"),
+                               r"simulation: unknown key 'rtoll' \(did you mean 'rtol'\?\)"),
+    "unknown param": (GOOD + "\n[params]\ndd = 1\n",
+                      r"params: unknown key 'dd' \(did you mean 'd'\?\)"),
+    "invalid TOML": (GOOD + "\n[[[\n", r"not valid TOML"),
+    "missing robot file": (GOOD.replace('model = "bicycle"',
+                                        'model = "bicycle"\nrobot = "no_such_robot.toml"'),
+                           r"robot = 'no_such_robot\.toml': .*no_such_robot\.toml: file not found"),
+    "degenerate layout (seed Table I)": (
+        'model = "wheeled"\n'
+        f'robot = {json.dumps(str(ROBOTS / "tricycle_seed_table1.toml"))}\n'
+        "[inputs]\nphi_dot_L = 1\nphi_dot_R = 1\nbeta_F = 0\n[simulation]\nt_end = 1\n",
+        r"robot = '.*tricycle_seed_table1\.toml': Steering has no effect.*class \(1, 0\)"),
+    "degenerate layout for the bicycle": (
+        GOOD.replace('model = "bicycle"', 'model = "bicycle"\nrobot = '
+                     + json.dumps(str(ROBOTS / "tricycle_seed_table1.toml"))),
+        r"robot = '.*tricycle_seed_table1\.toml': Steering has no effect"),
+    "expression is never evaluated": (GOOD.replace("beta_s = 0.1", "beta_s = \"__import__('os')\""),
+                                      r"inputs\.beta_s: .*__import__.*is not allowed"),
+    "name with ..": ('name = "../evil"\n' + GOOD,
+                     r"name: name = '\.\./evil'; expected a plain folder name"),
+    "name with a separator": ('name = "a/b"\n' + GOOD, r"name: name = 'a/b'"),
+    "name not a string": ("name = 5\n" + GOOD, r"name: name = 5; expected a plain folder name"),
+    "unknown plot": (GOOD + '\n[output]\nplots = ["paht"]\n',
+                     r"output\.plots: unknown plot 'paht' \(did you mean 'path'\?\)"),
+    "bad animation format": (GOOD + '\n[output]\nformat = "avi"\n',
+                             r"output\.format: format = 'avi'; expected 'gif' or 'mp4'"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_scenario_file_is_rejected_naming_file_and_key(tmp_path, case):
+    text, pattern = BAD[case]
+    f = tmp_path / "bad.toml"
+    f.write_text(text, encoding="utf-8")
+    with pytest.raises(InputError) as e:
+        load_scenario(f)
+    msg = str(e.value)
+    assert msg.startswith(f"{f}: "), msg
+    assert re.search(pattern, msg[len(str(f)) + 2:]), msg
+    if case.startswith("degenerate"):
+        assert isinstance(e.value, LayoutError)
+
+
+def test_missing_scenario_file_and_folder(tmp_path):
+    with pytest.raises(InputError, match="file not found"):
+        load_scenario(tmp_path / "nope.toml")
+    with pytest.raises(InputError, match="is a folder"):
+        load_scenario(tmp_path)
+    with pytest.raises(InputError, match="no such file or folder"):
+        find_scenarios([tmp_path / "nope"])
+
+
+def test_values_are_never_evaluated(tmp_path):
+    """An expression that would create a file if it were evaluated is rejected, and the file
+    does not appear (both in a scenario input and in a robot's wheel table)."""
+    marker = tmp_path / "pwned"
+    payload = f"__import__('pathlib').Path({str(marker)!r}).touch()"
+    robot = (f'name = "r"\n[[wheels]]\nname = "a"\ntype = "fixed"\nalpha = {json.dumps(payload)}'
+             '\nbeta = 0\nl = 0.2\nr = 0.1\n')
+    (tmp_path / "robot.toml").write_text(robot, encoding="utf-8")
+    cases = {
+        "input.toml": (GOOD.replace("beta_s = 0.1", f"beta_s = {json.dumps(payload)}"),
+                       "inputs.beta_s"),
+        "robot_file.toml": ('model = "wheeled"\nrobot = "robot.toml"\n[simulation]\nt_end = 1\n',
+                            "wheels[0].alpha"),
+        "inline.toml": ('model = "wheeled"\n[robot]\n' + robot.replace("[[wheels]]",
+                                                                        "[[robot.wheels]]")
+                        + "[simulation]\nt_end = 1\n", "wheels[0].alpha"),
+    }
+    for fname, (text, key) in cases.items():
+        f = tmp_path / fname
+        f.write_text(text, encoding="utf-8")
+        with pytest.raises(InputError) as e:
+            load_scenario(f)
+        assert str(e.value).startswith(f"{f}: ") and key in str(e.value), str(e.value)
+        assert "not allowed" in str(e.value)
+    assert not marker.exists()
+
+
+def test_name_cannot_escape_the_output_folder(tmp_path):
+    f = tmp_path / "scn" / "evil.toml"
+    f.parent.mkdir()
+    f.write_text('name = "../evil"\n' + GOOD, encoding="utf-8")
+    with pytest.raises(InputError, match="plain folder name"):
+        load_scenario(f)
+    assert not (tmp_path / "evil").exists()
+
+
+# -- whole or nothing ------------------------------------------------------------------------
+def test_png_writer_failing_midway_leaves_no_partial_file(bundled, tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    scn = load_scenario(p1_variant(tmp_path, "p1_png", output='plots = ["path"]\n'
+                                   'animation = false'))
+    folder = tmp_path / "out" / "p1_png"
+    folder.mkdir(parents=True)
+    (folder / "path.png").write_bytes(b"old")  # a previous run's file stays as it was
+
+    def broken_savefig(self, fname, *args, **kwargs):
+        fname.write(PNG_MAGIC + b"partial")
+        raise RuntimeError("renderer crashed midway")
+
+    monkeypatch.setattr(Figure, "savefig", broken_savefig)
+    with pytest.raises(RuntimeError, match="midway"):
+        run_scenario(scn, tmp_path / "out")
+    assert (folder / "path.png").read_bytes() == b"old"
+    assert leftovers(folder) == []
+
+
+def test_gif_writer_failing_midway_leaves_no_partial_file(bundled, tmp_path, monkeypatch):
+    from PIL import Image
+
+    scn = load_scenario(p1_variant(tmp_path, "p1_gif", output="plots = []\nmax_frames = 4"))
+
+    def broken_save(self, fp, *args, **kwargs):
+        fp.write(b"GIF89a partial")
+        raise OSError("encoder crashed midway")
+
+    monkeypatch.setattr(Image.Image, "save", broken_save)
+    with pytest.raises(OSError, match="midway"):
+        run_scenario(scn, tmp_path / "out")
+    folder = tmp_path / "out" / "p1_gif"
+    assert not (folder / "animation.gif").exists()
+    assert (folder / "trajectory.csv").exists()
+    assert leftovers(folder) == []
+
+
+def test_disk_full_while_writing_leaves_no_partial_file(bundled, tmp_path, monkeypatch):
+    """The writes themselves fail halfway (as on a full disk): nothing at the target path."""
+    import os
+
+    from wmrsim import trajectory
+
+    scn = load_scenario(p1_variant(tmp_path, "p1_full", output="plots = []\nanimation = false"))
+    real_fdopen = os.fdopen
+
+    class HalfWriter:
+        def __init__(self, f):
+            self.f = f
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.f.close()
+            return False
+
+        def write(self, data):
+            self.f.write(data[: len(data) // 2])
+            self.f.flush()
+            raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(trajectory.os, "fdopen", lambda fd, *a, **k: HalfWriter(
+        real_fdopen(fd, *a, **k)))
+    with pytest.raises(OSError, match="No space left"):
+        run_scenario(scn, tmp_path / "out")
+    monkeypatch.setattr(trajectory.os, "fdopen", real_fdopen)
+    folder = tmp_path / "out" / "p1_full"
+    assert sorted(p.name for p in folder.iterdir()) == []
+
+
+# -- a failing simulation --------------------------------------------------------------------
+def test_diverging_simulation_writes_what_it_computed(bundled, tmp_path):
+    """beta_s ramps to exactly pi/2 at t = 3 s and stays there: tan(pi/2) ≈ 1.6e16."""
+    scn = load_scenario(p1_variant(tmp_path, "p1_diverge", beta=DIVERGING_BETA,
+                                   output="plots = []"))
+    res = run_scenario(scn, tmp_path / "out", animation=False)
+    assert not res.ok and res.trajectory.status == "failed"
+    folder = tmp_path / "out" / "p1_diverge"
+    meta = json.loads((folder / "meta.json").read_text(encoding="utf-8"))
+    assert meta["status"] == "failed"
+    # the solver either steps into the blow-up (non-finite state) or stalls at the tan
+    # singularity (too many steps); both are failures with a message
+    assert meta["message"] and meta["message"] == res.trajectory.message
+    assert sorted(meta["files"]) == ["meta.json", "trajectory.csv"]
+    header, data = read_csv(folder / "trajectory.csv")
+    t = column(header, data, "t")
+    assert np.all(np.isfinite(data[:, : 1 + 3]))  # t and the states kept are finite
+    assert 2.0 < t[-1] <= 3.0  # everything before the blow-up is kept, nothing after
+    np.testing.assert_array_equal(t, res.trajectory.t)
