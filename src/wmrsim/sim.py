@@ -17,9 +17,11 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import time
 from collections.abc import Mapping
 from functools import cache, lru_cache, partial
+from pathlib import Path
 
 import numpy as np
 
@@ -119,8 +121,12 @@ def _run_cached(model: Model, solver: str, max_steps: int, args: tuple) -> dict:
     leaves, tdef = jax.tree_util.tree_flatten(args)
     sig = [(tuple(np.shape(v)), str(np.asarray(v).dtype) if not hasattr(v, "dtype") else
             str(v.dtype)) for v in leaves]
+    code = _code_fingerprint(type(model))
+    if code is None:  # model code with no source file: a stale program could not be detected
+        return fn(*args)
     key_src = repr((type(model).__qualname__, _model_key(model), solver,
-                    max_steps, str(tdef), sig, _versions()))
+                    max_steps, str(tdef), sig, _versions(), code, jax.default_backend(),
+                    os.environ.get("EQX_ON_ERROR", "")))
     key = hashlib.sha256(key_src.encode()).hexdigest()[:32]
     if key not in _EXPORTED:
         from jax import export
@@ -156,6 +162,42 @@ def _model_key(model: Model):
 
 
 @lru_cache(maxsize=1)
+def _package_fingerprint() -> str:
+    """Hash of wmrsim's own source files: an edited checkout never reuses a stale program."""
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent
+    for f in sorted(root.rglob("*.py")):
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+@cache
+def _code_fingerprint(cls: type) -> str | None:
+    """Hash of the code a traced program of model class ``cls`` depends on, or None.
+
+    The package's files plus the source files of every :class:`Model` class in ``cls``'s MRO
+    defined outside the package (a user's or a test's model). None when such a class has no
+    readable source file (defined in an interactive session): its programs are not saved.
+    """
+    import inspect
+
+    h = hashlib.sha256(_package_fingerprint().encode())
+    root = Path(__file__).resolve().parent
+    for c in cls.__mro__:
+        if not (isinstance(c, type) and issubclass(c, Model)):
+            continue
+        try:
+            f = Path(inspect.getsourcefile(c) or "").resolve()
+            if root in f.parents:
+                continue
+            h.update(f.read_bytes())
+        except (TypeError, OSError):
+            return None
+    return h.hexdigest()[:16]
+
+
+@lru_cache(maxsize=1)
 def _versions() -> tuple:
     from importlib.metadata import version
 
@@ -167,8 +209,9 @@ def solve(model: Model, x0, signals, params, t0, t1, ts, *, solver="dopri5", dt=
     """Pure jax solve: returns a dict of arrays (traceable, vmappable, differentiable).
 
     Returns ``{"x": (n_out, n_x), "u": (n_out, n_u), "derived": (n_out, n_d), "result": int,
-    "num_steps", "num_accepted_steps", "num_rejected_steps", "t_end"}``; samples after an early
-    stop are ``inf`` (diffrax's convention).
+    "event": bool, "num_steps", "num_accepted_steps", "num_rejected_steps", "t_end"}``;
+    ``t_end`` is the time the integration reached (``t1``, or where it stopped early); samples
+    after an early stop are ``inf`` (diffrax's convention).
     """
     _jax.setup()
     import diffrax as dfx
@@ -194,10 +237,15 @@ def solve(model: Model, x0, signals, params, t0, t1, ts, *, solver="dopri5", dt=
         dt0 = dt
     sol = dfx.diffeqsolve(
         dfx.ODETerm(f), make_solver(solver), t0, t1, dt0, jnp.asarray(x0),
-        args=(signals, params), saveat=dfx.SaveAt(ts=ts), stepsize_controller=ctrl,
+        args=(signals, params), saveat=dfx.SaveAt(ts=ts, t1=True), stepsize_controller=ctrl,
         event=dfx.Event(bad), max_steps=max_steps, throw=False,
     )
-    xs = sol.ys
+    # With t1=True diffrax stores the final state right after the last sample it reached and
+    # pads the rest with inf: after an early stop that entry sits inside the first n_out rows.
+    n_out = ts.shape[0]
+    on_grid = sol.ts[:n_out] == ts
+    xs = jnp.where(on_grid[:, None], sol.ys[:n_out], jnp.inf)
+    t_end = jnp.max(jnp.where(jnp.isfinite(sol.ts), sol.ts, -jnp.inf))
     us = jax.vmap(lambda t: evaluate(signals, t))(ts)
     ds = jax.vmap(lambda t, x, u: model.derived(t, x, u, params))(ts, xs, us)
     return {
@@ -206,7 +254,7 @@ def solve(model: Model, x0, signals, params, t0, t1, ts, *, solver="dopri5", dt=
         "num_steps": sol.stats["num_steps"],
         "num_accepted_steps": sol.stats["num_accepted_steps"],
         "num_rejected_steps": sol.stats["num_rejected_steps"],
-        "t_end": sol.ts[-1] if sol.ts is not None else t1,
+        "t_end": t_end,
     }
 
 
@@ -288,10 +336,11 @@ def simulate(model: Model, x0, inputs, t_span, params=None, *, solver: str = "do
             jnp.asarray(jumps) if jumps is not None else None)
     out = jax.device_get(_run_cached(model, solver, max_steps, args))
     wall = time.perf_counter() - tic
-    return _to_trajectory(model, p, grid, out, info, rtol, atol, dt, wall)
+    return _to_trajectory(model, p, grid, out, info, rtol, atol, dt, wall, max_steps)
 
 
-def _to_trajectory(model, p, grid, out, info, rtol, atol, dt, wall) -> Trajectory:
+def _to_trajectory(model, p, grid, out, info, rtol, atol, dt, wall,
+                   max_steps=None) -> Trajectory:
     xs, us, ds = (np.asarray(out[k]) for k in ("x", "u", "derived"))
     finite = np.all(np.isfinite(xs), axis=1) & np.all(np.abs(xs) < BLOW_UP, axis=1)
     code = int(out["result"])
@@ -311,17 +360,22 @@ def _to_trajectory(model, p, grid, out, info, rtol, atol, dt, wall) -> Trajector
         if info.evals_per_step else None,
         "wall_s": wall,
     }
-    if event or not finite.all():
+    t_end = float(out["t_end"])
+    kept = (f"kept {n_ok} samples up to t = {grid[n_ok - 1]:.6g} s" if n_ok else
+            "kept no samples")
+    # Order matters: after a solver failure (e.g. max_steps) the unreached samples are inf
+    # too, which must not be reported as a blow-up.
+    if event or (ok_code and not finite.all()):
         status = "failed"
-        t_bad = grid[n_ok] if n_ok < grid.size else grid[-1]
-        last = grid[n_ok - 1] if n_ok > 0 else grid[0]
-        message = (f"state became non-finite or exceeded {BLOW_UP:g} near t = {t_bad:.6g} s; "
-                   f"kept {n_ok} samples up to t = {last:.6g} s")
+        t_bad = t_end if math.isfinite(t_end) else (grid[n_ok] if n_ok < grid.size else grid[-1])
+        message = (f"state became non-finite or exceeded {BLOW_UP:g} at t = {t_bad:.6g} s; "
+                   f"{kept}")
     elif not ok_code:
         status = "failed"
-        message = f"solver {info.name} failed: {_result_message(code)}"
+        at = f" at t = {t_end:.6g} s" if math.isfinite(t_end) else ""
+        message = f"solver {info.name} failed{at}: {_result_message(code, max_steps)}"
         if n_ok < grid.size:
-            message += f"; kept {n_ok} samples up to t = {grid[max(n_ok - 1, 0)]:.6g} s"
+            message += f"; {kept}"
     else:
         status, message = "success", f"integrated to t = {grid[-1]:.6g} s in {steps} steps"
     keep = slice(0, n_ok)
@@ -335,16 +389,17 @@ def _to_trajectory(model, p, grid, out, info, rtol, atol, dt, wall) -> Trajector
     )
 
 
-def _result_message(code: int) -> str:
+def _result_message(code: int, max_steps: int | None = None) -> str:
     import diffrax as dfx
 
+    limit = f"max_steps = {max_steps}" if max_steps is not None else "max_steps"
     for name in ("max_steps_reached", "singular", "breakdown", "dt_min_reached",
                  "event_occurred", "nonlinear_max_steps_reached", "nonlinear_divergence"):
         r = getattr(dfx.RESULTS, name, None)
         if r is not None and r._value == code:
             return {
-                "max_steps_reached": "too many steps (max_steps); the problem may be stiff — "
-                                     "try solver = \"kvaerno5\"",
+                "max_steps_reached": f"too many steps ({limit}); raise max_steps, or the "
+                                     "problem may be stiff — try solver = \"kvaerno5\"",
                 "dt_min_reached": "step size underflow",
             }.get(name, name.replace("_", " "))
     return f"result code {code}"

@@ -1,0 +1,89 @@
+"""Input signals (wmrsim.inputs): table semantics, constants, parsing, jump times, errors.
+
+Evaluated eagerly with jax (no diffrax, nothing compiled): these tests cost milliseconds. The
+simulation-level checks (a step input integrated exactly, tables inside the solver) are in
+tests/test_sim.py.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wmrsim.errors import InputError
+from wmrsim.inputs import Table, constant, evaluate, jump_times, parse_signal, table
+
+ROWS = [[0.5, 1.0], [1.0, 3.0], [2.0, -1.0]]
+
+
+def at(sig: Table, ts) -> np.ndarray:
+    return np.array([float(sig(t)) for t in ts])
+
+
+def test_previous_is_a_zero_order_hold():
+    s = table(ROWS, "previous")
+    # before the first row the first value holds; at a break point the new value applies;
+    # after the last row the last value holds.
+    ts = [-3.0, 0.0, 0.5, 0.75, 1.0 - 1e-12, 1.0, 1.5, 2.0, 2.5, 1e6]
+    np.testing.assert_array_equal(at(s, ts), [1, 1, 1, 1, 1, 3, 3, -1, -1, -1])
+
+
+def test_linear_interpolates_and_holds_the_ends():
+    s = table(ROWS, "linear")
+    ts = [-3.0, 0.5, 0.75, 1.0, 1.5, 1.75, 2.0, 2.5]
+    np.testing.assert_allclose(at(s, ts), [1, 1, 2, 3, 1, 0, -1, -1], rtol=0, atol=1e-15)
+
+
+def test_constant_and_one_row_tables_are_constant_for_all_t():
+    for s in (constant(0.25), table([[1.0, 0.25]], "linear"), parse_signal(0.25, "u")):
+        np.testing.assert_array_equal(at(s, [-1.0, 0.0, 1.0, 1e3]), 0.25)
+
+
+def test_parse_signal_forms():
+    assert float(parse_signal("pi/4", "u")(0.0)) == pytest.approx(np.pi / 4, abs=1e-15)
+    s = parse_signal({"table": ROWS, "interp": "linear"}, "u")
+    assert s.interp == "linear" and float(s(0.75)) == pytest.approx(2.0)
+    assert parse_signal({"table": ROWS}, "u").interp == "previous"  # the default
+    t = Table(np.array([0.0, 1.0]), np.array([2.0, 4.0]), "linear")
+    assert parse_signal(t, "u") is t
+
+
+def test_evaluate_stacks_signals_in_order():
+    u = evaluate((constant(1.0), table(ROWS, "linear")), 0.75)
+    assert u.shape == (2,)
+    np.testing.assert_allclose(np.asarray(u), [1.0, 2.0])
+    assert evaluate((), 0.0).shape == (0,)
+
+
+def test_jump_times_are_the_inner_break_points_of_previous_tables():
+    sig = (table(ROWS, "previous"), table([[0.2, 0.0], [0.7, 1.0]], "linear"),
+           table([[0.0, 0.0], [1.0, 2.0], [3.0, 1.0]], "previous"), constant(2.0))
+    # A first row is no jump (its value also holds before it); 1.0 is in two tables (kept
+    # once); linear tables and constants have none; 3.0 lies outside (t0, t1).
+    np.testing.assert_array_equal(jump_times(sig, 0.0, 2.5), [1.0, 2.0])
+    np.testing.assert_array_equal(jump_times(sig, 0.5, 2.0), [1.0])  # strictly inside
+    assert jump_times((constant(1.0),), 0.0, 1.0) is None
+
+
+@pytest.mark.parametrize(
+    ("spec", "fragment"),
+    [
+        ({"table": [[0.0, 1.0], [0.0, 2.0]]}, "strictly increasing"),
+        ({"table": [[1.0, 1.0], [0.5, 2.0]]}, "strictly increasing"),
+        ({"table": ROWS, "interp": "cubic"}, "interp = 'cubic'"),
+        ({"table": []}, "non-empty"),
+        ({"table": [[0.0, 1.0, 2.0]]}, "row 0"),
+        ({"table": [[0.0, "x"]]}, "u.table[0][1]"),
+        ({"table": [[0.0, float("nan")]]}, "finite"),
+        ({"rows": ROWS}, "unknown key 'rows'"),
+        ({"interp": "linear"}, "missing key 'table'"),
+        (float("inf"), "finite"),
+        ("1 +", "cannot parse"),
+        (None, "expected a number"),
+    ],
+)
+def test_bad_signals_raise_input_error_naming_where(spec, fragment):
+    with pytest.raises(InputError) as e:
+        parse_signal(spec, "u")
+    assert e.value.where.startswith("u")
+    assert fragment in str(e.value)
