@@ -27,7 +27,7 @@ import pytest
 
 from wmrsim import sim, simulate
 from wmrsim.errors import InputError
-from wmrsim.inputs import Table
+from wmrsim.inputs import Table, kink_times
 from wmrsim.models import Bicycle, BicycleParams, Model, Unicycle
 
 T = 2.0
@@ -192,13 +192,14 @@ def batched_bicycle():
     import jax
     import jax.numpy as jnp
 
-    def final_x(d, x0, signals):
+    def final_x(d, x0, signals, kinks):
+        # simulate() steps onto the rows of linear tables (step_ts): so does this solve.
         out = sim.solve(Bicycle(), x0, signals, BicycleParams(d=d, b=0.2, r=0.1), 0.0, T,
-                        jnp.asarray(TS), rtol=1e-10, atol=1e-10)
+                        jnp.asarray(TS), rtol=1e-10, atol=1e-10, step_ts=kinks)
         return out["x"][-1, 0], out["x"]
 
     return jax.jit(jax.vmap(jax.value_and_grad(final_x, argnums=(0, 2), has_aux=True),
-                            in_axes=(0, 0, None)))
+                            in_axes=(0, 0, None, None)))
 
 
 def test_vmap_over_states_and_params_equals_individual_runs(batched_bicycle):
@@ -208,7 +209,7 @@ def test_vmap_over_states_and_params_equals_individual_runs(batched_bicycle):
     sig = (lin([[0.0, 0.8], [1.0, 1.0], [2.0, 1.2]]), lin([[0.0, 0.3], [1.0, 0.2], [2.0, 0.1]]))
     x0s = np.array([[0.0, 0.0, 0.0], [0.1, -0.2, 0.3], [1.0, 2.0, -1.0]])
     ds = np.array([0.5, 0.7, 1.3])
-    (_, xs), _ = batched_bicycle(ds, x0s, sig)
+    (_, xs), _ = batched_bicycle(ds, x0s, sig, kink_times(sig, 0.0, T))
     assert xs.shape == (3, TS.size, 3)
     for i in range(3):
         tr = simulate(Bicycle(), x0s[i], {"v": sig[0], "beta_s": sig[1]}, (0.0, T),
@@ -221,7 +222,9 @@ def test_grad_of_final_x_matches_finite_difference_and_closed_form(batched_bicyc
     jax.grad w.r.t. the wheelbase d = central finite difference = analytic derivative."""
     v, beta, d, h = 1.0, 0.3, 0.7, 1e-4
     ds = np.array([d - h, d, d + h])
-    ((xT, _), (dxdd, dsig)) = batched_bicycle(ds, np.zeros((3, 3)), (flat(v), flat(beta)))
+    # Constant tables have no kinks; one forced step at T/2 keeps the compiled program shared.
+    ((xT, _), (dxdd, dsig)) = batched_bicycle(ds, np.zeros((3, 3)), (flat(v), flat(beta)),
+                                              np.array([T / 2]))
     tb = math.tan(beta)
     w = v * tb / d
     np.testing.assert_allclose(np.asarray(xT), ds / tb * np.sin(v * T * tb / ds), rtol=1e-9)

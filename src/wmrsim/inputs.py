@@ -8,7 +8,8 @@ Every input is a :class:`Table` ``(ts, values)`` with an interpolation rule:
 Before the first row the first value holds, after the last the last value holds. A constant is
 a one-row table. Tables are JAX pytrees, so a batch of robots can have a batch of inputs
 (``vmap``) and gradients flow to the values. The break points of ``"previous"`` tables are
-passed to the step-size controller as jump times, so adaptive solvers step exactly onto them.
+passed to the step-size controller as jump times, and the rows of ``"linear"`` tables (kinks)
+as step times, so adaptive solvers step exactly onto them instead of stumbling over them.
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ import numpy as np
 from .errors import InputError
 from .expr import parse_quantity
 
-__all__ = ["Table", "constant", "table", "parse_signal", "evaluate", "jump_times"]
+__all__ = ["Table", "constant", "table", "parse_signal", "evaluate", "jump_times",
+           "kink_times"]
 
 INTERPS = ("previous", "linear")
 
@@ -105,4 +107,11 @@ def jump_times(signals: tuple[Table, ...], t0: float, t1: float) -> np.ndarray |
     """Sorted break points of ``"previous"`` tables strictly inside (t0, t1), or None."""
     pts = sorted({float(x) for s in signals if s.interp == "previous"
                   for x in np.atleast_1d(np.asarray(s.ts))[1:] if t0 < float(x) < t1})
+    return np.array(pts) if pts else None
+
+
+def kink_times(signals: tuple[Table, ...], t0: float, t1: float) -> np.ndarray | None:
+    """Sorted rows of ``"linear"`` tables strictly inside (t0, t1) (slope changes), or None."""
+    pts = sorted({float(x) for s in signals if s.interp == "linear"
+                  for x in np.atleast_1d(np.asarray(s.ts)) if t0 < float(x) < t1})
     return np.array(pts) if pts else None

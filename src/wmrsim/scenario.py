@@ -39,11 +39,27 @@ if TYPE_CHECKING:
 __all__ = ["Scenario", "RunResult", "load_scenario", "scenario_from_dict", "run_scenario",
            "check_animation", "find_scenarios"]
 
-_TOP = {"name", "description", "model", "robot", "steering", "params", "initial", "inputs",
+_TOP = {"name", "description", "model", "robot", "options", "params", "initial", "inputs",
         "path", "simulation", "output"}
 _SIM = {"t_end", "t_span", "solver", "rtol", "atol", "dt", "dt_out", "max_steps"}
 _OUT = {"plots", "animation", "fps", "max_frames", "format"}
 PLOTS = ("path", "states", "inputs", "derived", "poses", "wheel_speeds")
+
+#: Model-specific plots: model name → {plot name: "module:function"}; the function takes
+#: ``(scenario, trajectory)`` and returns a matplotlib Figure. They are offered in
+#: ``output.plots`` for that model and drawn by default.
+MODEL_PLOTS: dict[str, dict[str, str]] = {}
+
+#: Model-specific animations: model name → "module:function" with the signature
+#: ``fn(scenario, trajectory, path, *, fmt, progress)``; the default animates one rigid body.
+MODEL_ANIMATIONS: dict[str, str] = {}
+
+
+def _resolve(ref: str):
+    import importlib
+
+    mod, fn = ref.split(":")
+    return getattr(importlib.import_module(mod), fn)
 _PATH_EXTRA = {"method", "file", "ts", "t0"}
 
 
@@ -223,7 +239,9 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
 
     out = data.get("output", {})
     _keys(out, _OUT, "output")
-    default_plots = ["path", "states", "inputs"] + (["derived"] if model.derived_names else [])
+    extra = MODEL_PLOTS.get(model.name, {})
+    default_plots = [k for k in model.default_plots
+                     if k != "derived" or model.derived_names] + list(extra)
     if path_obj is not None:
         default_plots += ["poses", "wheel_speeds"]
     plots = out.get("plots", default_plots)
@@ -231,9 +249,10 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
         raise InputError(f"plots = {plots!r}; expected a list of {', '.join(PLOTS)}",
                          "output.plots")
     for pl in plots:
-        if pl not in PLOTS:
-            raise InputError(f"unknown plot {pl!r}{suggest(str(pl), PLOTS)}; expected some of "
-                             f"{', '.join(PLOTS)}", "output.plots")
+        if pl not in PLOTS and pl not in extra:
+            known = PLOTS + tuple(extra)
+            raise InputError(f"unknown plot {pl!r}{suggest(str(pl), known)}; expected some of "
+                             f"{', '.join(known)}", "output.plots")
         if pl in ("poses", "wheel_speeds") and path_obj is None:
             raise InputError(f"plot {pl!r} needs a [path]", "output.plots")
     anim = out.get("animation", True)
@@ -258,43 +277,18 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
 
 
 def _build_model(entry, robot: Robot | None, data: Mapping, robot_where: str = "robot"):
+    from .models.base import Model
+
     cls = entry.load()
-    pdata = data.get("params", {})
+    pdata, odata = data.get("params", {}), data.get("options", {})
     if not isinstance(pdata, Mapping):
         raise InputError("expected a table of parameter = value", "params")
-    if entry.name == "wheeled":
-        from . import kinematics
-
-        kinematics.check_layout(robot, robot_where)
-        steering = data.get("steering", "angle")
-        model = cls(robot, steering=steering)
-        if pdata:
-            raise InputError("the wheeled model takes its numbers from the robot table; set "
-                             "them under robot parameters", "params")
-        return model, model.default_params()
-    if "steering" in data:
-        raise InputError(f"steering applies to the wheeled model, not {entry.name!r}",
-                         "steering")
-    if entry.name == "bicycle":
-        try:
-            model = cls.from_robot(robot) if robot is not None else cls()
-        except InputError as e:  # a layout the bicycle model cannot use: name the robot key
-            raise type(e)(e.detail, robot_where) from None
-        p = model.default_params()
-        allowed = {"d", "b", "r"}
-        _keys(pdata, allowed, "params")
-        if pdata:
-            vals = {k: float(getattr(p, k)) for k in allowed}
-            vals.update({k: _num(v, f"params.{k}") for k, v in pdata.items()})
-            p = type(p)(**vals)
-        try:
-            model.validate_params(p)
-        except InputError as e:
-            raise InputError(e.detail, e.where) from None
-        return model, p
-    model = cls()
-    _keys(pdata, set(), "params")
-    return model, model.default_params()
+    if not isinstance(odata, Mapping):
+        raise InputError("expected a table of option = value", "options")
+    if robot is not None and not getattr(cls, "needs_robot", False) and \
+            cls.from_scenario.__func__ is Model.from_scenario.__func__:
+        raise InputError(f"the {entry.name} model takes no robot table", "robot")
+    return cls.from_scenario(robot, pdata, odata, robot_where)
 
 
 def _path_inputs(pd, robot: Robot, base: Path):
@@ -378,13 +372,7 @@ def _versions() -> dict:
 
 
 def _steer_columns(scn: Scenario) -> tuple[str, ...]:
-    m = scn.model
-    if getattr(m, "name", "") == "bicycle":
-        return ("beta_s",)
-    if getattr(m, "name", "") == "wheeled":
-        pre = "beta_"
-        return tuple(pre + g for g in m.robot.steering_names)
-    return ()
+    return tuple(scn.model.steer_columns)
 
 
 def _drawing(scn: Scenario):
@@ -468,6 +456,11 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
             scn.robot).as_dict()}
     if scn.path is not None:
         meta["path"] = _path_report(scn, traj, folder, files)
+    report = scn.model.report(traj, scn.params)
+    if report:
+        meta["report"] = report
+    if traj.events:
+        meta["events"] = list(traj.events)
 
     tic = time.perf_counter()
     drawing = _drawing(scn) if ("path" in scn.plots or anim_fmt is not None) else None
@@ -478,9 +471,13 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
 
         tic = time.perf_counter()
         f = folder / f"animation.{anim_fmt}"
-        animate(traj, drawing, f, fps=scn.fps, max_frames=scn.max_frames,
-                steer_columns=_steer_columns(scn) or None, fmt=anim_fmt,
-                progress=progress, title=scn.name)
+        if scn.model.name in MODEL_ANIMATIONS:
+            _resolve(MODEL_ANIMATIONS[scn.model.name])(scn, traj, f, fmt=anim_fmt,
+                                                      progress=progress)
+        else:
+            animate(traj, drawing, f, fps=scn.fps, max_frames=scn.max_frames,
+                    steer_columns=_steer_columns(scn) or None, fmt=anim_fmt,
+                    progress=progress, title=scn.name)
         files.append(f)
         timings["animation_s"] = time.perf_counter() - tic
     meta["timings"] = timings
@@ -535,6 +532,8 @@ def _write_plots(scn: Scenario, traj: Trajectory, folder: Path, files: list[Path
             fig = P.plot_columns(traj, list(model.input_names))
         elif kind == "derived":
             fig = P.plot_columns(traj, list(model.derived_names))
+        elif kind in MODEL_PLOTS.get(model.name, {}):
+            fig = _resolve(MODEL_PLOTS[model.name][kind])(scn, traj)
         elif kind == "poses":
             fig = P.plot_poses(scn.path.pose[:, 0], scn.path.pose[:, 1], scn.path.pose[:, 2])
         else:  # wheel_speeds

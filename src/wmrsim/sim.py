@@ -27,7 +27,7 @@ import numpy as np
 
 from . import _jax
 from .errors import InputError, suggest
-from .inputs import evaluate, jump_times, parse_signal
+from .inputs import evaluate, jump_times, kink_times, parse_signal
 from .models.base import Model
 from .solvers import get_solver, make_solver
 from .trajectory import Trajectory, atomic_write_bytes
@@ -87,21 +87,23 @@ def _rms_norm(y):
 
 
 @cache
-def _compiled(model: Model, solver: str, n_out: int, has_jumps: bool, max_steps: int):
-    """One jit-compiled solve per (model structure, solver, grid size, jumps?, max_steps)."""
+def _compiled(model: Model, solver: str, n_out: int, has_jumps: bool, max_steps: int,
+              has_kinks: bool = False):
+    """One jit-compiled solve per (model structure, solver, grid size, jumps?, kinks?,
+    max_steps)."""
     jax = _jax.setup()
     fn = partial(solve, model, solver=solver, max_steps=max_steps)
 
-    def run(x0, signals, params, t0, t1, ts, dt, rtol, atol, jumps):
+    def run(x0, signals, params, t0, t1, ts, dt, rtol, atol, jumps, kinks):
         return fn(x0, signals, params, t0, t1, ts, dt=dt, rtol=rtol, atol=atol,
-                  jump_ts=jumps if has_jumps else None)
+                  jump_ts=jumps if has_jumps else None, step_ts=kinks if has_kinks else None)
 
     return jax.jit(run)
 
 
 _EXPORTED: dict[str, object] = {}
 _OUT_KEYS = ("derived", "event", "num_accepted_steps", "num_rejected_steps", "num_steps",
-             "result", "t_end", "u", "x")
+             "result", "stopped_by_event", "t_end", "u", "x", "x_end")
 
 
 def _run_cached(model: Model, solver: str, max_steps: int, args: tuple) -> dict:
@@ -113,8 +115,8 @@ def _run_cached(model: Model, solver: str, max_steps: int, args: tuple) -> dict:
     XLA compile too. Without a cache folder this is a plain ``jax.jit`` call.
     """
     jax = _jax.setup()
-    has_jumps = args[-1] is not None
-    fn = _compiled(model, solver, int(args[5].shape[0]), has_jumps, max_steps)
+    has_jumps, has_kinks = args[-2] is not None, args[-1] is not None
+    fn = _compiled(model, solver, int(args[5].shape[0]), has_jumps, max_steps, has_kinks)
     folder = _jax.cache_dir()
     if folder is None:
         return fn(*args)
@@ -205,7 +207,7 @@ def _versions() -> tuple:
 
 
 def solve(model: Model, x0, signals, params, t0, t1, ts, *, solver="dopri5", dt=None,
-          rtol=1e-6, atol=1e-9, jump_ts=None, max_steps=100_000):
+          rtol=1e-6, atol=1e-9, jump_ts=None, step_ts=None, max_steps=100_000):
     """Pure jax solve: returns a dict of arrays (traceable, vmappable, differentiable).
 
     Returns ``{"x": (n_out, n_x), "u": (n_out, n_u), "derived": (n_out, n_d), "result": int,
@@ -227,10 +229,24 @@ def solve(model: Model, x0, signals, params, t0, t1, ts, *, solver="dopri5", dt=
     def bad(t, y, args, **kw):
         return jnp.logical_not(jnp.all(jnp.isfinite(y)) & jnp.all(jnp.abs(y) < BLOW_UP))
 
+    conds = [bad]
+    for i in range(len(model.event_names)):
+        def cond(t, y, args, _i=i, **kw):
+            sig, p = args
+            return model.events(t, y, evaluate(sig, t), p)[_i]
+
+        conds.append(cond)
+    if len(conds) > 1:
+        import optimistix as optx
+
+        event = dfx.Event(conds, root_finder=optx.Newton(rtol=1e-10, atol=1e-10))
+    else:
+        event = dfx.Event(bad)
+
     if info.adaptive:
         ctrl = dfx.PIDController(rtol=rtol, atol=atol, norm=_rms_norm)
-        if jump_ts is not None:
-            ctrl = dfx.ClipStepSizeController(ctrl, jump_ts=jump_ts)
+        if jump_ts is not None or step_ts is not None:
+            ctrl = dfx.ClipStepSizeController(ctrl, jump_ts=jump_ts, step_ts=step_ts)
         dt0 = None
     else:
         ctrl = dfx.ConstantStepSize()
@@ -238,24 +254,39 @@ def solve(model: Model, x0, signals, params, t0, t1, ts, *, solver="dopri5", dt=
     sol = dfx.diffeqsolve(
         dfx.ODETerm(f), make_solver(solver), t0, t1, dt0, jnp.asarray(x0),
         args=(signals, params), saveat=dfx.SaveAt(ts=ts, t1=True), stepsize_controller=ctrl,
-        event=dfx.Event(bad), max_steps=max_steps, throw=False,
+        event=event, max_steps=max_steps, throw=False,
     )
     # With t1=True diffrax stores the final state right after the last sample it reached and
     # pads the rest with inf: after an early stop that entry sits inside the first n_out rows.
     n_out = ts.shape[0]
     on_grid = sol.ts[:n_out] == ts
     xs = jnp.where(on_grid[:, None], sol.ys[:n_out], jnp.inf)
-    t_end = jnp.max(jnp.where(jnp.isfinite(sol.ts), sol.ts, -jnp.inf))
+    i_end = jnp.argmax(jnp.where(jnp.isfinite(sol.ts), sol.ts, -jnp.inf))
+    t_end, x_end = sol.ts[i_end], sol.ys[i_end]
     us = jax.vmap(lambda t: evaluate(signals, t))(ts)
     ds = jax.vmap(lambda t, x, u: model.derived(t, x, u, params))(ts, xs, us)
     return {
         "x": xs, "u": us, "derived": ds, "result": sol.result._value,
-        "event": sol.event_mask if sol.event_mask is not None else jnp.asarray(False),
+        "event": (jnp.stack([jnp.asarray(m) for m in sol.event_mask]) if len(conds) > 1
+                  else jnp.asarray(sol.event_mask)[None]) if sol.event_mask is not None
+        else jnp.zeros(len(conds), dtype=bool),
+        "x_end": x_end,
+        "stopped_by_event": sol.result == dfx.RESULTS.event_occurred,
         "num_steps": sol.stats["num_steps"],
         "num_accepted_steps": sol.stats["num_accepted_steps"],
         "num_rejected_steps": sol.stats["num_rejected_steps"],
         "t_end": t_end,
     }
+
+
+def _pad_times(times, t1: float) -> np.ndarray:
+    """Break points padded with values beyond ``t1`` to a length of 16, 32, 64, …"""
+    n = 0 if times is None else times.size
+    size = 16
+    while size < n:
+        size *= 2
+    pad = t1 + 1.0 + np.arange(size - n, dtype=float)
+    return np.concatenate([np.asarray(times if times is not None else [], float), pad])
 
 
 def _grid(t0, t1, dt_out, ts):
@@ -325,7 +356,12 @@ def simulate(model: Model, x0, inputs, t_span, params=None, *, solver: str = "do
     if not info.adaptive:
         nsteps = (t1 - t0) / float(dt)
         max_steps = max(max_steps, int(math.ceil(nsteps)) + 2)
-    jumps = jump_times(sig, t0, t1)
+    if info.adaptive:
+        # Padded to a power-of-two length past t1, so tables with other break points reuse the
+        # same compiled program (the padding is never reached).
+        jumps, kinks = (_pad_times(f(sig, t0, t1), t1) for f in (jump_times, kink_times))
+    else:
+        jumps = kinks = None
 
     jax = _jax.setup()
     import jax.numpy as jnp
@@ -333,19 +369,31 @@ def simulate(model: Model, x0, inputs, t_span, params=None, *, solver: str = "do
     tic = time.perf_counter()
     args = (jnp.asarray(x), sig, p, t0, t1, jnp.asarray(grid),
             float(dt) if dt is not None else 0.0, float(rtol), float(atol),
-            jnp.asarray(jumps) if jumps is not None else None)
+            jnp.asarray(jumps) if jumps is not None else None,
+            jnp.asarray(kinks) if kinks is not None else None)
     out = jax.device_get(_run_cached(model, solver, max_steps, args))
     wall = time.perf_counter() - tic
-    return _to_trajectory(model, p, grid, out, info, rtol, atol, dt, wall, max_steps)
+    return _to_trajectory(model, p, grid, out, info, rtol, atol, dt, wall, max_steps, sig)
+
+
+def _at(model, p, signals, t, x):
+    """Inputs and derived quantities at one (t, x), eagerly (for an event's final sample)."""
+    import jax.numpy as jnp
+
+    u = evaluate(signals, jnp.asarray(t))
+    return u, model.derived(jnp.asarray(t), jnp.asarray(x), u, p)
 
 
 def _to_trajectory(model, p, grid, out, info, rtol, atol, dt, wall,
-                   max_steps=None) -> Trajectory:
+                   max_steps=None, signals=()) -> Trajectory:
     xs, us, ds = (np.asarray(out[k]) for k in ("x", "u", "derived"))
     finite = np.all(np.isfinite(xs), axis=1) & np.all(np.abs(xs) < BLOW_UP, axis=1)
     code = int(out["result"])
-    ok_code = code == SUCCESS_CODE
-    event = bool(np.any(out["event"]))
+    stopped_by_event = bool(out["stopped_by_event"])
+    ok_code = code == SUCCESS_CODE or stopped_by_event
+    mask = np.atleast_1d(np.asarray(out["event"], dtype=bool))
+    event = bool(mask[0])  # the blow-up guard
+    fired = [n for n, m in zip(model.event_names, mask[1:]) if m]
     n_ok = int(np.argmin(finite)) if not finite.all() else finite.size
     steps = int(out["num_steps"])
     stats = {
@@ -365,7 +413,25 @@ def _to_trajectory(model, p, grid, out, info, rtol, atol, dt, wall,
             "kept no samples")
     # Order matters: after a solver failure (e.g. max_steps) the unreached samples are inf
     # too, which must not be reported as a blow-up.
-    if event or (ok_code and not finite.all()):
+    events: list[dict] = []
+    if fired and ok_code:
+        x_end = np.asarray(out["x_end"], dtype=float)
+        name = fired[0]
+        events.append({"name": name, "t": t_end,
+                       "state": dict(zip(model.state_names, x_end.tolist()))})
+        status = "event"
+        message = f"event {name!r} at t = {t_end:.6g} s: " + model.event_message(name, t_end,
+                                                                               x_end)
+        # The trajectory ends exactly at the event.
+        if n_ok == 0 or t_end > grid[n_ok - 1]:
+            t_ev = np.asarray([t_end])
+            xs = np.vstack([xs[:n_ok], x_end[None]])
+            u_end, d_end = (np.asarray(a) for a in _at(model, p, signals, t_end, x_end))
+            us = np.vstack([us[:n_ok], u_end[None]])
+            ds = np.vstack([ds[:n_ok], d_end[None]])
+            grid = np.concatenate([grid[:n_ok], t_ev])
+            n_ok += 1
+    elif event or (ok_code and not finite.all()):
         status = "failed"
         t_bad = t_end if math.isfinite(t_end) else (grid[n_ok] if n_ok < grid.size else grid[-1])
         message = (f"state became non-finite or exceeded {BLOW_UP:g} at t = {t_bad:.6g} s; "
@@ -385,7 +451,7 @@ def _to_trajectory(model, p, grid, out, info, rtol, atol, dt, wall,
         input_names=tuple(model.input_names), input_units=tuple(model.input_units),
         derived_names=tuple(model.derived_names), derived_units=tuple(model.derived_units),
         model=model.name, params=model.params_dict(p), stats=stats, status=status,
-        message=message,
+        message=message, events=tuple(events),
     )
 
 

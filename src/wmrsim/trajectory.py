@@ -38,6 +38,7 @@ class Trajectory:
         ``num_rhs_evals``, ``solver``, ``rtol``, ``atol``).
     status: ``"success"``, ``"event"`` (stopped by an event, a valid outcome) or ``"failed"``.
     message: human-readable outcome.
+    events: model events that ended the run, each ``{"name", "t", "state"}``.
     """
 
     t: np.ndarray
@@ -55,6 +56,7 @@ class Trajectory:
     stats: dict = field(default_factory=dict)
     status: str = "success"
     message: str = ""
+    events: tuple = ()
 
     @property
     def ok(self) -> bool:
@@ -103,6 +105,7 @@ class Trajectory:
             "samples": int(self.t.shape[0]),
             "t_final": float(self.t[-1]) if self.t.size else None,
             "stats": self.stats,
+            "events": list(self.events),
             "columns": {n: u for n, u in zip(("t",) + self.names, ("s",) + self.units)},
             "params": self.params,
         }

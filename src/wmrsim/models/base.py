@@ -76,6 +76,49 @@ class Model(abc.ABC):
 
         return jnp.zeros((0,), dtype=x.dtype)
 
+    #: Names of the model's terminating events (e.g. ``jackknife_1``); see :meth:`events`.
+    event_names: ClassVar[tuple[str, ...]] = ()
+
+    def events(self, t, x, u, params):
+        """Event functions, (n_events,) real jax array: the run stops, with status ``"event"``,
+        where one crosses from positive to ≤ 0 (located by root finding). Default: none."""
+        import jax.numpy as jnp
+
+        return jnp.zeros((0,), dtype=x.dtype)
+
+    def event_message(self, name: str, t: float, x) -> str:
+        """Words for an event that ended a run (``x``: the state at the event, numpy)."""
+        return "the run stopped"
+
+    #: Trajectory columns holding one steering angle per steering group [rad] (for drawing).
+    steer_columns: ClassVar[tuple[str, ...]] = ()
+
+    #: Generic plots drawn by default for this model (``path`` needs ``x, y, theta`` columns).
+    default_plots: ClassVar[tuple[str, ...]] = ("path", "states", "inputs", "derived")
+
+    #: Whether scenario files must give a ``robot`` (a wheel table).
+    needs_robot: ClassVar[bool] = False
+
+    @classmethod
+    def from_scenario(cls, robot, params, options, robot_where: str = "robot"):
+        """Build ``(model, params)`` from a scenario's ``robot``, ``[params]`` and ``[options]``.
+
+        ``params``/``options`` are mappings from the file (values may be expression strings).
+        Errors are :class:`~wmrsim.errors.InputError` naming ``params.<key>`` or
+        ``options.<key>``. Default: a model with no parameters and no options.
+        """
+        from ..errors import InputError
+
+        for what, d in (("params", params), ("options", options)):
+            for k in d:
+                raise InputError(f"the {cls.name} model takes no {what}", f"{what}.{k}")
+        model = cls()
+        return model, model.default_params()
+
+    def report(self, traj, params) -> dict:
+        """Model-specific results for ``meta.json`` (e.g. feasibility, energy); default none."""
+        return {}
+
     def params_dict(self, params) -> dict:
         """Parameters as plain floats/lists for ``meta.json``."""
         out = {}
@@ -84,5 +127,5 @@ class Model(abc.ABC):
             out[k] = a.item() if a.ndim == 0 else a.tolist()
         return out
 
-    def validate_params(self, params) -> None:
+    def validate_params(self, params) -> None:  # noqa: B027 - optional hook, default: no checks
         """Host-side checks of parameter values; raise InputError naming the parameter."""

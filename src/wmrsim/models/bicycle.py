@@ -22,7 +22,7 @@ from typing import ClassVar
 
 import equinox as eqx
 
-from ..errors import InputError, LayoutError
+from ..errors import InputError, LayoutError, suggest
 from .base import Model
 
 __all__ = ["Bicycle", "BicycleParams"]
@@ -51,6 +51,31 @@ class Bicycle(Model):
     input_units = ("m/s", "rad")
     derived_names = ("omega", "phi_dot_L", "phi_dot_R", "phi_dot_F")
     derived_units = ("rad/s", "rad/s", "rad/s", "rad/s")
+
+    steer_columns: ClassVar[tuple[str, ...]] = ("beta_s",)
+
+    @classmethod
+    def from_scenario(cls, robot, params, options, robot_where: str = "robot"):
+        """``robot`` (optional): a tricycle table read by :meth:`from_robot`; ``[params]``:
+        ``d``, ``b``, ``r`` [m] override it. No options."""
+        from ..expr import parse_quantity
+
+        for k in options:
+            raise InputError("the bicycle model takes no options", f"options.{k}")
+        try:
+            model = cls.from_robot(robot) if robot is not None else cls()
+        except InputError as e:  # a layout the bicycle model cannot use: name the robot key
+            raise type(e)(e.detail, robot_where) from None
+        p = model.default_params()
+        vals = {k: float(getattr(p, k)) for k in ("d", "b", "r")}
+        for k, v in params.items():
+            if k not in vals:
+                raise InputError(f"unknown key {k!r}{suggest(k, vals)}; the bicycle model's "
+                                 "parameters are d, b, r (m)", "params")
+            vals[k] = parse_quantity(v, f"params.{k}").value
+        p = BicycleParams(**vals)
+        model.validate_params(p)
+        return model, p
 
     def _key(self):
         return ("bicycle",)

@@ -60,6 +60,33 @@ class WheeledRobot(Model):
             raise InputError(f"steering = {self.steering!r}; expected one of "
                              f"{', '.join(STEERING_MODES)}", "steering")
 
+    needs_robot: ClassVar[bool] = True
+
+    @classmethod
+    def from_scenario(cls, robot, params, options, robot_where: str = "robot"):
+        """``robot`` (required; its layout is checked); ``[options]``: ``steering`` =
+        ``"angle"`` | ``"rate"``. The numbers come from the robot table, so no ``[params]``."""
+        from .. import kinematics
+
+        for k in params:
+            raise InputError("the wheeled model takes its numbers from the robot table; set "
+                             "them under the robot's [parameters]", f"params.{k}")
+        for k in options:
+            if k != "steering":
+                raise InputError(f"unknown option {k!r}; the wheeled model's options: "
+                                 "steering", f"options.{k}")
+        kinematics.check_layout(robot, robot_where)
+        steering = options.get("steering", "angle")
+        if steering not in STEERING_MODES:
+            raise InputError(f"steering = {steering!r}; expected one of "
+                             f"{', '.join(STEERING_MODES)}", "options.steering")
+        model = cls(robot, steering=steering)
+        return model, model.default_params()
+
+    @property
+    def steer_columns(self):
+        return tuple(f"beta_{g}" for g in self._groups)
+
     # Structure only: robots differing in numbers compile once.
     def _key(self):
         r = self.robot
