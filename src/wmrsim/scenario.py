@@ -525,7 +525,7 @@ def _write_plots(scn: Scenario, traj: Trajectory, folder: Path, files: list[Path
                 ax = fig.axes[0]
                 ax.plot(scn.path.pose[:, 0], scn.path.pose[:, 1], "k.", ms=4,
                         label="requested poses")
-                ax.legend(loc="best", fontsize="small")
+                ax.legend(loc="upper right", fontsize="small")
         elif kind == "states":
             fig = P.plot_columns(traj, list(model.state_names))
         elif kind == "inputs":

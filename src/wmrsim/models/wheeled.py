@@ -34,6 +34,25 @@ __all__ = ["WheeledRobot", "WheeledParams"]
 STEERING_MODES = ("angle", "rate")
 
 
+def _solve3(M, v):
+    """Solve ``M x = v`` for one 3×3 matrix by cofactors (M well conditioned, e.g. AᵀA)."""
+    import jax.numpy as jnp
+
+    c00 = M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]
+    c01 = M[1, 2] * M[2, 0] - M[1, 0] * M[2, 2]
+    c02 = M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0]
+    c10 = M[0, 2] * M[2, 1] - M[0, 1] * M[2, 2]
+    c11 = M[0, 0] * M[2, 2] - M[0, 2] * M[2, 0]
+    c12 = M[0, 1] * M[2, 0] - M[0, 0] * M[2, 1]
+    c20 = M[0, 1] * M[1, 2] - M[0, 2] * M[1, 1]
+    c21 = M[0, 2] * M[1, 0] - M[0, 0] * M[1, 2]
+    c22 = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+    det = M[0, 0] * c00 + M[0, 1] * c01 + M[0, 2] * c02
+    adj = jnp.stack([jnp.stack([c00, c10, c20]), jnp.stack([c01, c11, c21]),
+                     jnp.stack([c02, c12, c22])])
+    return adj @ v / det
+
+
 class WheeledParams(eqx.Module):
     """Wheel table columns, each (n_wheels,): ``alpha, beta, l, r, gamma`` (rad, rad, m, m, rad)."""
 
@@ -151,8 +170,10 @@ class WheeledRobot(Model):
         b = jnp.concatenate([c.J2[idx] * phi, jnp.zeros(c.C1.shape[0])])
         # Least squares via the normal equations: [J1_d; C1] has full column rank for every
         # layout that passes kinematics.check_layout (and it is cheaper and smoothly
-        # differentiable, unlike an SVD-based pinv).
-        xi = jnp.linalg.solve(A.T @ A, A.T @ b)
+        # differentiable, unlike an SVD-based pinv). The 3×3 solve is written out (Cramer's
+        # rule on the symmetric positive definite AᵀA): a LAPACK call per right-hand-side
+        # evaluation costs more than the arithmetic, and loading LAPACK adds ~0.3 s to start-up.
+        xi = _solve3(A.T @ A, A.T @ b)
         return xi, jnp.linalg.norm(A @ xi - b)
 
     def rhs(self, t, x, u, p):

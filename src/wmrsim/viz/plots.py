@@ -42,15 +42,21 @@ __all__ = ["new_figure", "plot_path", "plot_poses", "plot_columns", "plot_wheel_
 
 
 def new_figure(figsize=(6.4, 4.8), dpi: float = 100, nrows: int = 1, sharex: bool = True):
-    """A headless figure (``Figure`` + Agg canvas, constrained layout) with ``nrows``
-    stacked axes. Returns ``(fig, axes)``: a single ``Axes`` when ``nrows == 1``, else a list.
+    """A headless figure (``Figure`` + Agg canvas) with ``nrows`` stacked axes.
+
+    Margins are fixed (no layout engine): constrained or tight layout re-measure every text
+    artist and doubled the cost of saving a figure. Returns ``(fig, axes)``: a single ``Axes``
+    when ``nrows == 1``, else a list.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=figsize, dpi=dpi, layout="constrained")
+    fig = Figure(figsize=figsize, dpi=dpi)
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0].tolist()
+    w, h = figsize
+    fig.subplots_adjust(left=0.8 / w, right=1 - 0.2 / w, bottom=0.6 / h, top=1 - 0.45 / h,
+                        hspace=0.08 + 0.1 * (nrows > 1))
     return fig, (axes[0] if nrows == 1 else axes)
 
 
@@ -118,7 +124,7 @@ def plot_path(traj: Trajectory, ax: Axes | None = None, drawing: RobotDrawing | 
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(True, alpha=0.4)
-    ax.legend(loc="best", fontsize="small")
+    ax.legend(loc="upper right", fontsize="small")
     return fig
 
 
@@ -192,9 +198,18 @@ def plot_columns(traj: Trajectory, names: Sequence[str], ax=None) -> Figure:
     for a, (unit, cols) in zip(axes, groups.items()):
         for c in cols:
             a.plot(t, traj[c], label=c, lw=1.3)
+        a.ticklabel_format(axis="y", useOffset=False)
+        vals = np.concatenate([np.asarray(traj[c], float) for c in cols])
+        vals = vals[np.isfinite(vals)]
+        if vals.size:
+            lo, hi = float(vals.min()), float(vals.max())
+            mid = 0.5 * (lo + hi)
+            if hi - lo <= 1e-9 * max(1.0, abs(mid)):  # constant: a readable, centred range
+                half = max(1e-3 * abs(mid), 1e-3)
+                a.set_ylim(mid - half, mid + half)
         a.set_ylabel(f"[{unit}]" if unit else "[–]")
         a.grid(True, alpha=0.4)
-        a.legend(loc="best", fontsize="small")
+        a.legend(loc="upper right", fontsize="small")
     axes[-1].set_xlabel("t [s]")
     return fig
 
@@ -226,7 +241,8 @@ def plot_wheel_speeds(t, speeds, names: Sequence[str] | None = None, ax: Axes | 
     ax.set_xlabel("t [s]")
     ax.set_ylabel(f"wheel speed φ̇ [{unit}]")
     ax.grid(True, alpha=0.4)
-    ax.legend(loc="best", fontsize="small", ncol=min(len(names), 5))
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), fontsize="small",
+              ncol=min(len(names), 5), frameon=False)
     return fig
 
 
