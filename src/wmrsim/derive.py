@@ -95,7 +95,13 @@ def derive_report(robot: Robot, latex: bool = False) -> dict:
     }
     numeric_ok = robot.is_numeric
     if any(robot.driven):
-        Jx = symbolic.jacobian(robot)
+        # With steering, the least-squares Jacobian as a function of the steering angles is a
+        # large rational function of sin/cos that takes SymPy tens of seconds and says little;
+        # it is given exactly at zero steering, and the steering dependence is carried by the
+        # kinematic model (null space of C1) below, which is exact in the angles.
+        zero = [sp.Integer(0)] * len(robot.groups) if robot.groups else None
+        Jx = symbolic.jacobian(robot, steer=zero)
+        rep["jacobian_at"] = "zero steering" if robot.groups else "any configuration"
         rep["jacobian_exact"] = _mat_str(_show(Jx, robot))
         Jw = _world(Jx)
         rep["world_jacobian_exact"] = _mat_str(_show(Jw, robot))
@@ -151,7 +157,8 @@ def format_text(rep: dict, latex: bool = False) -> str:
     if rep["diagnosis"]:
         out.append(f"DIAGNOSIS: {rep['diagnosis']}")
     if "jacobian_exact" in rep:
-        out.append("forward Jacobian J (ξ̇_R = J φ̇; columns " +
+        at = " at zero steering" if rep.get("jacobian_at") == "zero steering" else ""
+        out.append(f"forward Jacobian J{at} (ξ̇_R = J φ̇; columns " +
                    ", ".join(rep["jacobian_columns"]) + "):")
         out.append(_fmt_matrix(rep["jacobian_exact"]))
         if "jacobian" in rep:

@@ -299,6 +299,8 @@ def describe_motion(v: np.ndarray, tol: float = 1e-9) -> str:
         return f"translation along the direction ({vx / math.hypot(vx, vy):.3g}, " \
                f"{vy / math.hypot(vx, vy):.3g}) of the robot frame ({ang:.1f}° from x)"
     px, py = -vy / w, vx / w
+    scale = max(abs(px), abs(py))
+    px, py = (0.0 if abs(c) <= 1e-12 * scale else c for c in (px, py))
     if math.hypot(px, py) < 1e-9:
         return "rotation about the reference point P (spin in place)"
     return f"rotation about the point ({px:.4g}, {py:.4g}) m of the robot frame"
@@ -371,6 +373,9 @@ def mobility(robot: Robot, steer=None) -> Mobility:
         effective = _rank(np.hstack(spans).T) > dm
     motions = tuple(describe_motion(N[:, j]) + _at_wheel(robot, N[:, j])
                     for j in range(N.shape[1]))
+    if robot.groups and not (ds > 0 and not effective):
+        at = ", ".join(f"beta_{g.name} = {v:.4g} rad" for g, v in zip(robot.groups, s0))
+        motions = tuple(f"{m} (at steering {at})" for m in motions)
     diag = []
     if dm == 0:
         diag.append("The robot cannot move: the sliding constraints of its fixed and steered "

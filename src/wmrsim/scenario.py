@@ -427,6 +427,7 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
     anim_fmt = check_animation(scn, animation, fmt)
     folder = Path(out_root) / scn.name
     folder.mkdir(parents=True, exist_ok=True)
+    _remove_previous_outputs(folder)
     timings: dict[str, float] = {}
     tic = time.perf_counter()
     traj = simulate(scn.model, scn.x0, scn.inputs, scn.t_span, scn.params, solver=scn.solver,
@@ -486,6 +487,24 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
     write_json(folder / "meta.json", meta)
     files.append(folder / "meta.json")
     return RunResult(scn, traj, folder, files, meta)
+
+
+def _remove_previous_outputs(folder: Path) -> None:
+    """Delete the files a previous run listed in its ``meta.json`` (and nothing else), so a
+    rerun with fewer outputs (e.g. ``--no-animation``) leaves no stale files behind."""
+    import json
+
+    meta = folder / "meta.json"
+    try:
+        names = json.loads(meta.read_text(encoding="utf-8")).get("files", [])
+    except (OSError, ValueError, AttributeError):
+        return
+    for n in names:
+        if isinstance(n, str) and n == Path(n).name and not n.startswith("."):
+            try:
+                (folder / n).unlink()
+            except (FileNotFoundError, IsADirectoryError, PermissionError):
+                pass
 
 
 def _path_report(scn: Scenario, traj: Trajectory, folder: Path, files: list[Path]) -> dict:
