@@ -51,7 +51,13 @@ def cmd_run(args) -> int:
     bar = tqdm(scenarios, desc="scenarios", unit="scn", disable=not show, leave=False)
     for scn in bar:
         bar.set_postfix_str(scn.name)
-        res = run_scenario(scn, args.out, animation=anim, fmt=args.format)
+        frames = _FrameBar(scn.name) if show else None
+        try:
+            res = run_scenario(scn, args.out, animation=anim, fmt=args.format,
+                               progress=frames)
+        finally:
+            if frames is not None:
+                frames.close()
         tr = res.trajectory
         status = "ok" if tr.status == "success" else tr.status.upper()
         if not args.quiet:
@@ -64,6 +70,24 @@ def cmd_run(args) -> int:
         print(f"{len(scenarios) - failed}/{len(scenarios)} scenarios succeeded in "
               f"{time.perf_counter() - t_start:.2f} s", file=sys.stderr)
     return EXIT_FAILED if failed else EXIT_OK
+
+
+class _FrameBar:
+    """A tqdm bar over animation frames, created on the first frame (``progress`` callback)."""
+
+    def __init__(self, name: str):
+        self.name, self.bar = name, None
+
+    def __call__(self, i: int, n: int) -> None:
+        from tqdm import tqdm
+
+        if self.bar is None:
+            self.bar = tqdm(total=n, desc=f"{self.name}: animation", unit="frame", leave=False)
+        self.bar.update(i + 1 - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _is_robot_file(path: Path) -> bool:

@@ -32,6 +32,17 @@ def _world(J: sp.Matrix) -> sp.Matrix:
     return (sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]]) * J).applyfunc(sp.simplify)
 
 
+def _rolling_direction(robot: Robot, i: int) -> dict:
+    """Rolling direction ``u = (sin(α+β), −cos(α+β))`` of wheel i at zero steering, as an angle
+    from the body x axis [deg] — the quickest check of a wheel table (x is forward)."""
+    w = robot.wheels[i]
+    if w.kind not in ("fixed", "steered") or not robot.is_numeric:
+        return {}
+    a = robot.value(w.alpha) + robot.value(w.beta)
+    ang = float(np.degrees(np.arctan2(-np.cos(a), np.sin(a))))
+    return {"rolls_along_deg": 0.0 if abs(ang) < 1e-9 else round(ang, 6)}
+
+
 def _mat_str(m) -> list[list[str]]:
     return [[str(m[i, j]) for j in range(m.cols)] for i in range(m.rows)]
 
@@ -83,8 +94,9 @@ def derive_report(robot: Robot, latex: bool = False) -> dict:
         "parameters": robot.parameters,
         "wheels": [{"name": w.name, "type": w.kind, "driven": w.driven, "alpha": w.alpha.text,
                     "beta": w.beta.text, "l": w.l.text, "r": w.r.text,
-                    **({"gamma": w.gamma.text} if w.kind == "swedish" else {})}
-                   for w in robot.wheels],
+                    **({"gamma": w.gamma.text} if w.kind == "swedish" else {}),
+                    **_rolling_direction(robot, i)}
+                   for i, w in enumerate(robot.wheels)],
         "steering": [{"name": g.name, "type": g.kind, "wheels": list(g.wheels),
                       "symbol": str(s)} for g, s in zip(robot.groups, steer_syms)],
         "mobility": mob.as_dict(),
@@ -139,8 +151,15 @@ def format_text(rep: dict, latex: bool = False) -> str:
     out.append("wheels:")
     for w in rep["wheels"]:
         extra = f", γ = {w['gamma']}" if "gamma" in w else ""
+        rolls = ""
+        if "rolls_along_deg" in w:
+            d = w["rolls_along_deg"]
+            word = ("forward" if abs(d) < 1e-6 else "backward" if abs(abs(d) - 180) < 1e-6
+                    else "sideways" if abs(abs(d) - 90) < 1e-6 else "")
+            rolls = f"; rolls along {d:g}° from x" + (f" ({word})" if word else "")
         out.append(f"  {w['name']:>4}  {w['type']:<9} α = {w['alpha']}, β = {w['beta']}, "
-                   f"l = {w['l']}, r = {w['r']}{extra}{'' if w['driven'] else '  (passive)'}")
+                   f"l = {w['l']}, r = {w['r']}{extra}{'' if w['driven'] else '  (passive)'}"
+                   f"{rolls}")
     for g in rep["steering"]:
         out.append(f"steering group {g['name']} ({g['type']}): {', '.join(g['wheels'])}; "
                    f"angle {g['symbol']}")
