@@ -1,0 +1,518 @@
+"""Plots and animation of a tractor with N trailers (model ``trailers``; seed figs. 6 and 7).
+
+Everything reads the trajectory's columns ``x_i, y_i, theta_i`` (i = 0 tractor … N),
+``beta_i``, hitch points ``xh_i, yh_i`` (i ≥ 1) and inputs ``omega_0, v_0``; nothing here runs
+physics. Each segment is drawn as a rectangle centred on its axle midpoint (sizes from
+:class:`~wmrsim.models.trailers.TrailerSizes`: tractor 0.508 × 0.430 m, trailers
+0.66 × 0.60 m by default, as the seed's code), with its wheels (four on the tractor, two on
+each trailer axle), a heading mark on the tractor and the drawbars P_{i−1} → H_i → P_i.
+
+* :func:`plot_segment_paths` — the path of every axle midpoint, the chain at start and end;
+* :func:`plot_joint_angles` — β_i(t) with the jackknife limit and the steady angles;
+* :func:`plot_offtracking` — each trailer's signed distance from the tractor's path;
+* :func:`animate_chain` — GIF/MP4 with the fast technique of :mod:`wmrsim.viz.animate`
+  (static background drawn once, the chain and the new trail pieces blitted, one palette;
+  its GIF/MP4 writers are reused as they are).
+
+The ``scenario_*`` functions are the hooks registered in ``scenario.MODEL_PLOTS`` and
+``MODEL_ANIMATIONS``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import InputError
+from .animate import (
+    _MARGINS,
+    Animation,
+    _frame_times,
+    _limits,
+    _Renderer,
+    _resolve_fmt,
+    _TimeLabel,
+    _write_gif,
+    _write_mp4,
+)
+from .plots import _axes
+
+if TYPE_CHECKING:
+    from ..trajectory import Trajectory
+
+__all__ = ["ChainArrays", "chain_arrays", "chain_polygons", "segment_color",
+           "plot_segment_paths", "plot_joint_angles", "plot_offtracking", "animate_chain"]
+
+#: Segment colours (edge/path); faces are these mixed with white.
+SEGMENT_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
+                  "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
+_DARK = "#222222"
+
+
+def segment_color(i: int, face: bool = False) -> str:
+    """Colour of segment ``i`` (0 tractor); ``face``: the lighter body fill."""
+    c = SEGMENT_COLORS[i % len(SEGMENT_COLORS)]
+    if not face:
+        return c
+    rgb = np.array([int(c[k:k + 2], 16) for k in (1, 3, 5)], dtype=float)
+    m = np.round(255 - 0.45 * (255 - rgb)).astype(int)
+    return "#" + "".join(f"{v:02x}" for v in m)
+
+
+@dataclass(frozen=True)
+class ChainArrays:
+    """Columns of a trailers trajectory as arrays: ``t`` (n,), ``X, Y, TH`` (n, N+1) [m, m,
+    rad] (TH unwrapped per segment), ``XH, YH, BETA`` (n, N) [m, m, rad]."""
+
+    t: np.ndarray
+    X: np.ndarray
+    Y: np.ndarray
+    TH: np.ndarray
+    XH: np.ndarray
+    YH: np.ndarray
+    BETA: np.ndarray
+
+    @property
+    def n_trailers(self) -> int:
+        return self.X.shape[1] - 1
+
+    def at(self, times) -> ChainArrays:
+        """Linear interpolation at ``times`` (m,) [s] (headings unwrapped first)."""
+        tq = np.atleast_1d(np.asarray(times, dtype=float))
+
+        def f(A):
+            if A.shape[1] == 0:
+                return np.zeros((tq.size, 0))
+            return np.column_stack([np.interp(tq, self.t, A[:, k]) for k in range(A.shape[1])])
+
+        return ChainArrays(tq, f(self.X), f(self.Y), f(self.TH), f(self.XH), f(self.YH),
+                           f(self.BETA))
+
+
+def chain_arrays(traj: Trajectory) -> ChainArrays:
+    """The segment columns of a trailers trajectory, finite samples only."""
+    names = set(traj.names)
+    n = 0
+    while f"theta_{n + 1}" in names:
+        n += 1
+    if "theta_0" not in names or f"x_{n}" not in names:
+        raise InputError("not a trailers trajectory (no columns theta_0 … theta_N, x_i, y_i)",
+                         "trajectory")
+
+    def cols(fmt, idx):
+        if not idx:
+            return np.zeros((traj.t.size, 0))
+        return np.column_stack([np.asarray(traj[fmt.format(i)], dtype=float) for i in idx])
+
+    seg, tr = list(range(n + 1)), list(range(1, n + 1))
+    X, Y, TH = cols("x_{}", seg), cols("y_{}", seg), cols("theta_{}", seg)
+    XH, YH, B = cols("xh_{}", tr), cols("yh_{}", tr), cols("beta_{}", tr)
+    t = np.asarray(traj.t, dtype=float)
+    ok = np.isfinite(t) & np.all(np.isfinite(X), axis=1) & np.all(np.isfinite(Y), axis=1) \
+        & np.all(np.isfinite(TH), axis=1)
+    if not ok.any():
+        raise InputError("no finite samples of the segment poses", "trajectory")
+    return ChainArrays(t[ok], X[ok], Y[ok], np.unwrap(TH[ok], axis=0), XH[ok], YH[ok], B[ok])
+
+
+def _sizes(sizes, n: int):
+    from ..models.trailers import TrailerSizes
+
+    s = sizes if sizes is not None else TrailerSizes()
+    return [s.tractor] + [s.trailer(i) for i in range(1, n + 1)]
+
+
+def chain_polygons(ca: ChainArrays, sizes=None) -> tuple[np.ndarray, list[str], list[str],
+                                                           np.ndarray]:
+    """World-frame quads of the whole chain at every sample of ``ca``.
+
+    Returns ``(verts, faces, edges, bars)``: ``verts`` (n, Q, 4, 2) [m] — per segment its body,
+    then its wheels, the tractor's heading mark and one small square per hitch; ``faces`` and
+    ``edges`` (Q,) colours; ``bars`` (n, 2N, 2, 2) [m] the drawbar segments P_{i−1} → H_i and
+    H_i → P_i. Vectorised over samples.
+    """
+    n_tr = ca.n_trailers
+    dims = _sizes(sizes, n_tr)
+    local, faces, edges, owner = [], [], [], []
+
+    def rect(cx, cy, length, width):
+        hl, hw = length / 2, width / 2
+        return np.array([[cx - hl, cy - hw], [cx + hl, cy - hw], [cx + hl, cy + hw],
+                         [cx - hl, cy + hw]])
+
+    for i, (length, width) in enumerate(dims):
+        local.append(rect(0, 0, length, width))
+        faces.append(segment_color(i, face=True))
+        edges.append(segment_color(i))
+        owner.append(i)
+        wl, ww = 0.34 * length, 0.16 * width
+        xs = (-0.3 * length, 0.3 * length) if i == 0 else (0.0,)
+        for wx in xs:
+            for side in (1, -1):
+                local.append(rect(wx, side * width / 2, wl, ww))
+                faces.append("#404040")
+                edges.append("#111111")
+                owner.append(i)
+        if i == 0:  # heading mark: a triangle (quad with a repeated tip)
+            a, b, h = 0.12 * length, 0.42 * length, 0.22 * width
+            local.append(np.array([[a, -h], [b, 0.0], [b, 0.0], [a, h]]))
+            faces.append("#d35400")
+            edges.append("#d35400")
+            owner.append(i)
+    local_arr = np.stack(local)                                     # (Q0, 4, 2)
+    owner_arr = np.array(owner)
+    c, s = np.cos(ca.TH[:, owner_arr]), np.sin(ca.TH[:, owner_arr])  # (n, Q0)
+    lx, ly = local_arr[None, :, :, 0], local_arr[None, :, :, 1]
+    vx = ca.X[:, owner_arr, None] + c[..., None] * lx - s[..., None] * ly
+    vy = ca.Y[:, owner_arr, None] + s[..., None] * lx + c[..., None] * ly
+    verts = np.stack([vx, vy], axis=-1)                              # (n, Q0, 4, 2)
+    if n_tr:
+        hs = 0.06 * min(min(d) for d in dims)
+        sq = np.array([[-hs, -hs], [hs, -hs], [hs, hs], [-hs, hs]])
+        hv = np.stack([ca.XH[..., None] + sq[None, None, :, 0],
+                       ca.YH[..., None] + sq[None, None, :, 1]], axis=-1)  # (n, N, 4, 2)
+        verts = np.concatenate([verts, hv], axis=1)
+        faces += [_DARK] * n_tr
+        edges += [_DARK] * n_tr
+        P0 = np.stack([ca.X[:, :-1], ca.Y[:, :-1]], -1)             # P_{i−1}
+        P1 = np.stack([ca.X[:, 1:], ca.Y[:, 1:]], -1)               # P_i
+        H = np.stack([ca.XH, ca.YH], -1)
+        bars = np.concatenate([np.stack([P0, H], axis=2), np.stack([H, P1], axis=2)], axis=1)
+    else:
+        bars = np.zeros((ca.t.size, 0, 2, 2))
+    return verts, faces, edges, bars
+
+
+def _extent(dims) -> float:
+    return max(math.hypot(length, width) / 2 for length, width in dims)
+
+
+def _steady(traj: Trajectory, params):
+    from ..models.trailers import steady_turn
+
+    try:
+        w, v = np.asarray(traj["omega_0"]), np.asarray(traj["v_0"])
+    except KeyError:
+        return None
+    if w.size == 0 or np.ptp(w) != 0 or np.ptp(v) != 0 or params is None:
+        return None
+    st = steady_turn(params.L, params.Lh, float(w[0]), float(v[0]), float(params.x_ICR))
+    return st if st.exists and st.kind in ("turn", "straight") else None
+
+
+# -- static plots ---------------------------------------------------------------------------
+
+def plot_segment_paths(traj: Trajectory, ax=None, *, sizes=None, outlines: int = 2,
+                       title: str | None = None):
+    """Paths of every axle midpoint (tractor and trailers) in the plane, equal scale (the seed's
+    figs. 6 and 7). ``outlines``: the chain is drawn at this many evenly spaced times from the
+    start (≥ 2: start and end). ``sizes``: :class:`TrailerSizes`. Returns the figure."""
+    from matplotlib.collections import LineCollection, PolyCollection
+
+    ca = chain_arrays(traj)
+    n = ca.n_trailers
+    fig, ax = _axes(ax, figsize=(6.4, 5.2))
+    for i in range(n + 1):
+        lbl = ("tractor (0)" if i == 0 else f"trailer {i}") if n <= 10 else None
+        ax.plot(ca.X[:, i], ca.Y[:, i], color=segment_color(i), lw=1.4 if i == 0 else 1.1,
+                label=lbl, zorder=2)
+    k = max(0, int(outlines))
+    if k:
+        times = np.linspace(ca.t[0], ca.t[-1], k) if k > 1 else ca.t[:1]
+        sub = ca.at(times)
+        verts, faces, edges, bars = chain_polygons(sub, sizes)
+        for j in range(len(times)):
+            ax.add_collection(PolyCollection(list(verts[j]), facecolors=faces,
+                                             edgecolors=edges, linewidths=0.6, alpha=0.55,
+                                             zorder=3))
+            if bars.shape[1]:
+                ax.add_collection(LineCollection(list(bars[j]), colors=_DARK, linewidths=1.0,
+                                                 zorder=4))
+        r = _extent(_sizes(sizes, n))
+        pts = np.column_stack([ca.X.ravel(), ca.Y.ravel()])
+        ax.update_datalim(pts + r)
+        ax.update_datalim(pts - r)
+        ax.autoscale_view()
+    ax.plot(ca.X[0, 0], ca.Y[0, 0], "o", color="#2ca02c", ms=6, zorder=5,
+            label="tractor start")
+    ax.plot(ca.X[-1, 0], ca.Y[-1, 0], "s", color="#d62728", ms=6, zorder=5, label="tractor end")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, alpha=0.4)
+    ax.legend(loc="best", fontsize="small", ncol=2 if n > 3 else 1)
+    ax.set_title(title or f"tractor + {n} trailer{'s' if n != 1 else ''}: axle-midpoint paths",
+                 fontsize=10)
+    return fig
+
+
+def plot_joint_angles(traj: Trajectory, ax=None, *, limit: float | None = None, steady=None):
+    """Joint angles β_i(t) [rad], the jackknife limit ±``limit`` (dashed), the steady
+    angles of ``steady`` (a :class:`SteadyTurn`, dotted) and, when the run ended in a
+    jackknife, a cross on the joint that reached the limit. Returns the figure."""
+    ca = chain_arrays(traj)
+    n = ca.n_trailers
+    fig, ax = _axes(ax, figsize=(6.4, 3.6))
+    for i in range(n):
+        ax.plot(ca.t, ca.BETA[:, i], color=segment_color(i + 1), lw=1.3,
+                label=f"beta_{i + 1}" if n <= 10 else None)
+        if steady is not None and i < len(steady.beta) and math.isfinite(steady.beta[i]):
+            ax.axhline(steady.beta[i], color=segment_color(i + 1), lw=0.9, ls=":")
+    if limit is not None:
+        for sgn in (1, -1):
+            ax.axhline(sgn * limit, color="#d62728", lw=1.0, ls="--",
+                       label="jackknife limit" if sgn == 1 else None)
+    if steady is not None and n:
+        ax.plot([], [], color="#555555", ls=":", lw=0.9,
+                label="steady state" + ("" if steady.stable else " (unstable)"))
+    if traj.status == "event" and n:
+        k = int(np.argmax(np.abs(ca.BETA[-1])))
+        ax.plot(ca.t[-1], ca.BETA[-1, k], "x", color="#d62728", ms=9, mew=2,
+                label=f"jackknife (joint {k + 1})")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("joint angle β [rad]")
+    ax.grid(True, alpha=0.4)
+    if n:
+        ax.legend(loc="best", fontsize="small", ncol=min(4, n + 1))
+    return fig
+
+
+def plot_offtracking(traj: Trajectory, ax=None, *, steady=None, x_ICR: float = 0.0):
+    """Off-tracking: signed distance [m] of each trailer's axle midpoint from the path the
+    tractor has driven so far (positive: to the left of it), against time; with ``steady`` the
+    steady values
+    ``sgn(R_0)·sqrt(R_0² + x_ICR²) − R_i`` dotted. Undefined (not drawn) while a trailer has
+    not reached the tractor's path. Returns the figure."""
+    from ..models.trailers import offtracking
+
+    ca = chain_arrays(traj)
+    n = ca.n_trailers
+    fig, ax = _axes(ax, figsize=(6.4, 3.6))
+    for i in range(1, n + 1):
+        d = offtracking(ca.X[:, 0], ca.Y[:, 0], ca.X[:, i], ca.Y[:, i],
+                        upto=np.arange(1, ca.t.size + 1))
+        ax.plot(ca.t, d, color=segment_color(i), lw=1.3, label=f"trailer {i}" if n <= 10 else None)
+        if steady is not None and steady.kind == "turn":
+            r0 = math.copysign(math.hypot(steady.R[0], x_ICR), steady.R[0])
+            ax.axhline(r0 - steady.R[i], color=segment_color(i), lw=0.9, ls=":")
+        elif steady is not None:
+            ax.axhline(0.0, color=segment_color(i), lw=0.9, ls=":")
+    if steady is not None and n:
+        ax.plot([], [], color="#555555", ls=":", lw=0.9, label="steady state")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("off-tracking [m]")
+    ax.grid(True, alpha=0.4)
+    if n:
+        ax.legend(loc="best", fontsize="small", ncol=min(4, n + 1))
+    return fig
+
+
+# -- animation ------------------------------------------------------------------------------
+
+class _ChainRenderer(_Renderer):
+    """:class:`~wmrsim.viz.animate._Renderer` for a chain of bodies: the moving artists are
+    one PolyCollection (bodies, wheels, hitches) and one LineCollection (drawbars); the trail
+    is one LineCollection with a piece per segment, added to the background frame by frame."""
+
+    def sample(self) -> np.ndarray:
+        self.canvas.restore_region(self.background)
+        if self.show_trail:
+            self.trail.set_segments([np.column_stack([self.tr_X[:, i], self.tr_Y[:, i]])
+                                     for i in range(self.tr_X.shape[1])])
+            self.ax.draw_artist(self.trail)
+        self._draw_chain(0)
+        self.label.paste(self.times[0])
+        out = np.asarray(self.canvas.buffer_rgba()).copy()
+        self.reset()
+        return out
+
+    def _draw_chain(self, i: int) -> None:
+        self.robot.set_verts(self.verts[i])
+        self.ax.draw_artist(self.robot)
+        if self.bars is not None:
+            self.bars.set_segments(self.bar_segs[i])
+            self.ax.draw_artist(self.bars)
+
+    def frame(self, i: int, on_background=None):
+        self.canvas.restore_region(self.bg)
+        trail_rect = None
+        if self.show_trail:
+            k = int(self.cut[i])
+            cur = self.now[i]                                        # (N+1, 2)
+            pieces, pts = [], []
+            for s in range(cur.shape[0]):
+                px = np.concatenate([[self.last[s, 0]] if self.last is not None else [],
+                                     self.tr_X[self.k:k, s], [cur[s, 0]]])
+                py = np.concatenate([[self.last[s, 1]] if self.last is not None else [],
+                                     self.tr_Y[self.k:k, s], [cur[s, 1]]])
+                if px.size >= 2:
+                    pieces.append(np.column_stack([px, py]))
+                    pts.append(pieces[-1])
+            self.k, self.last = k, cur.copy()
+            if pieces:
+                self.trail.set_segments(pieces)
+                self.ax.draw_artist(self.trail)
+                self.bg = self.canvas.copy_from_bbox(self.canvas.figure.bbox)
+                allp = np.concatenate(pts)
+                c, r = self.to_px(allp[:, 0], allp[:, 1])
+                pad = self.trail_pad
+                trail_rect = self._rect(r.min() - pad, r.max() + pad, c.min() - pad,
+                                        c.max() + pad)
+                if on_background is not None:
+                    on_background(trail_rect)
+        self._draw_chain(i)
+        self.label.paste(self.times[i])
+        return self.canvas.buffer_rgba(), self._rect(*self.robot_rects[i]), trail_rect
+
+
+def animate_chain(traj: Trajectory, path, *, sizes=None, fps: float = 20,
+                  max_frames: int | None = 200, size: tuple[int, int] = (640, 480),
+                  fmt: str | None = None, trail: bool = True, progress=None, dpi: float = 100,
+                  optimize: bool = True, title: str | None = None) -> Animation:
+    """Animate a trailers trajectory to a GIF or MP4 file.
+
+    Every segment is a rectangle of ``sizes`` (:class:`TrailerSizes`; the seed's defaults)
+    with its wheels, the drawbars run P_{i−1} → H_i → P_i, and each axle midpoint leaves a
+    trail in its segment's colour over the faint full paths. Frame timing, ``fps``,
+    ``max_frames``, ``size``, ``fmt``, ``optimize``, ``progress`` and the returned
+    :class:`~wmrsim.viz.animate.Animation` are as in :func:`wmrsim.viz.animate.animate`; the
+    GIF/MP4 encoding is that module's. A 25 s run of the seed's two-trailer chain (200
+    frames, 640 × 480) takes well under a second.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.collections import LineCollection, PolyCollection
+    from matplotlib.figure import Figure
+
+    p = Path(path)
+    fmt = _resolve_fmt(p, fmt)
+    ffmpeg = None
+    if fmt == "mp4":
+        import shutil
+
+        ffmpeg = shutil.which("ffmpeg")
+        if ffmpeg is None:
+            raise InputError("fmt='mp4' needs the ffmpeg program on PATH, and none was found; "
+                             "write a GIF (fmt='gif')", "argument fmt")
+    if not (math.isfinite(float(fps)) and float(fps) > 0):
+        raise InputError(f"fps = {fps!r}; expected a number > 0", "argument fps")
+    max_frames = 10**9 if max_frames is None else int(max_frames)
+    if max_frames < 1:
+        raise InputError(f"max_frames = {max_frames!r}; expected an integer >= 1 or None",
+                         "argument max_frames")
+    width, height = (int(v) for v in size)
+    if fmt == "mp4" and (width % 2 or height % 2):
+        raise InputError(f"size = {size!r}; H.264 needs even width and height", "argument size")
+
+    ca = chain_arrays(traj)
+    n_tr = ca.n_trailers
+    dims = _sizes(sizes, n_tr)
+    times, time_scale = _frame_times(ca.t, float(fps), max_frames)
+    n = len(times)
+    fr = ca.at(times)
+    verts, faces, edges, bars = chain_polygons(fr, sizes)
+    step = max(1, math.ceil(ca.t.size / 2000))
+    tr_t, tr_X, tr_Y = ca.t[::step], ca.X[::step], ca.Y[::step]
+    cut = np.searchsorted(tr_t, times, side="right")
+
+    sc = dpi / 100.0
+    ml, mb, mr, mt = (m * sc for m in _MARGINS)
+    fig = Figure(figsize=((width + 0.01) / dpi, (height + 0.01) / dpi), dpi=dpi,
+                 facecolor="white")
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((ml / width, mb / height, (width - ml - mr) / width,
+                       (height - mb - mt) / height))
+    box_w, box_h = width - ml - mr, height - mb - mt
+    allx = np.concatenate([ca.X.ravel(), ca.XH.ravel()])
+    ally = np.concatenate([ca.Y.ravel(), ca.YH.ravel()])
+    pad = _extent(dims) * 1.08 + 0.02 * max(np.ptp(allx), np.ptp(ally), 1e-9)
+    xmin, xmax, ymin, ymax = _limits(allx, ally, pad, box_w, box_h)
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, color="#e3e3e3", lw=0.8)
+    ax.set_axisbelow(True)
+    for i in range(n_tr + 1):
+        ax.plot(ca.X[:, i], ca.Y[:, i], color="#d0d0d0", lw=1.0, zorder=1)
+    ax.plot(ca.X[0, 0], ca.Y[0, 0], "o", color="#2ca02c", ms=5, zorder=1)
+    title = title if title is not None else f"tractor + {n_tr} trailers"
+    if abs(time_scale - 1) > 0.02:
+        title = f"{title}   (playback ×{time_scale:.3g})".strip()
+    if title:
+        ax.set_title(title, fontsize=10, loc="left")
+    robot_art = PolyCollection(list(verts[0]), facecolors=faces, edgecolors=edges,
+                               linewidths=0.8, animated=True, zorder=3)
+    ax.add_collection(robot_art, autolim=False)
+    bar_art = None
+    if bars.shape[1]:
+        bar_art = LineCollection(list(bars[0]), colors=_DARK, linewidths=1.4, animated=True,
+                                 zorder=4)
+        ax.add_collection(bar_art, autolim=False)
+    trail_art = LineCollection([], colors=[segment_color(i) for i in range(n_tr + 1)],
+                               linewidths=1.5, animated=True, zorder=2)
+    ax.add_collection(trail_art, autolim=False)
+    bb = ax.bbox
+    label = _TimeLabel(fig, canvas, times, right=bb.x1, baseline=bb.y1 + 7 * sc, floor=bb.y1,
+                       fontsize=9)
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    label.build(background)
+
+    sx, sy = (bb.x1 - bb.x0) / (xmax - xmin), (bb.y1 - bb.y0) / (ymax - ymin)
+    axes_box = (bb.x0, height - bb.y1, bb.x1, height - bb.y0)
+    vx = np.concatenate([verts[..., 0].reshape(n, -1), bars[..., 0].reshape(n, -1)], axis=1)
+    vy = np.concatenate([verts[..., 1].reshape(n, -1), bars[..., 1].reshape(n, -1)], axis=1)
+    edge = 2 + 1.4 * dpi / 72
+    robot_rects = np.column_stack([
+        axes_box[1] + (ymax - vy.max(axis=1)) * sy - edge,
+        axes_box[1] + (ymax - vy.min(axis=1)) * sy + edge,
+        axes_box[0] + (vx.min(axis=1) - xmin) * sx - edge,
+        axes_box[0] + (vx.max(axis=1) - xmin) * sx + edge,
+    ])
+    renderer = _ChainRenderer(
+        canvas=canvas, ax=ax, background=background, robot=robot_art, bars=bar_art,
+        trail=trail_art, label=label, verts=verts, bar_segs=bars, times=times, cut=cut,
+        tr_X=tr_X, tr_Y=tr_Y,
+        now=np.stack([fr.X, fr.Y], axis=-1), show_trail=trail, robot_rects=robot_rects,
+        axes_box=axes_box,
+        to_px=lambda x, y: (axes_box[0] + (x - xmin) * sx, axes_box[1] + (ymax - y) * sy),
+        trail_pad=2 + 1.5 * dpi / 72, size=(width, height),
+    )
+    result = Animation(p, fmt, n, times, float(fps), float(time_scale), (width, height),
+                       (xmin, xmax, ymin, ymax), axes_box)
+    if fmt == "gif":
+        _write_gif(p, renderer, fps, optimize, progress)
+    else:
+        _write_mp4(p, renderer, fps, progress, ffmpeg)
+    return result
+
+
+# -- scenario hooks (scenario.MODEL_PLOTS / MODEL_ANIMATIONS) -------------------------------
+
+def scenario_segment_paths(scn, traj):
+    """``segment_paths`` plot of a scenario."""
+    return plot_segment_paths(traj, sizes=getattr(scn.model, "sizes", None),
+                              title=f"{scn.name}: axle-midpoint paths")
+
+
+def scenario_joint_angles(scn, traj):
+    """``joint_angles`` plot of a scenario (limit and steady angles from its model/params)."""
+    m = scn.model
+    lim = m.jackknife_limit if m.event_names else None
+    return plot_joint_angles(traj, limit=lim, steady=_steady(traj, scn.params))
+
+
+def scenario_offtracking(scn, traj):
+    """``offtracking`` plot of a scenario."""
+    return plot_offtracking(traj, steady=_steady(traj, scn.params),
+                            x_ICR=float(scn.params.x_ICR))
+
+
+def scenario_animation(scn, traj, path, *, fmt, progress):
+    """The scenario's animation (its fps, max_frames and the model's drawn sizes)."""
+    return animate_chain(traj, path, sizes=getattr(scn.model, "sizes", None), fps=scn.fps,
+                         max_frames=scn.max_frames, fmt=fmt, progress=progress, title=scn.name)
