@@ -6,6 +6,9 @@ drift ±20 % on a shared machine; ratios measured in one run are the reliable fi
 * ``omni_warm_run``: ``wmrsim run scenarios/guide1/p2_omni5_line.toml --no-animation``, the
   second of two runs (warm compilation cache), wall-clock, with the split into import,
   simulate, plots (from ``meta.json``) and the rest. Target ≤ 2.5 s.
+* ``skid_steer``: seed problem 4, one side driven, 20 s — wmrsim per trajectory vs scipy
+  ``solve_ivp`` RK45 (numpy rhs) vs GNU Octave ``ode45`` (installed with apt-get if missing,
+  skipped if that fails); target ≥ 50× faster than scipy (bench/skid_steer.py).
 * ``omni_gif_100``: a 100-frame 640×480 GIF of the omni robot, in-process after one warm-up.
   Target ≤ 2 s.
 """
@@ -80,7 +83,26 @@ def bench_omni_gif(frames: int = 100) -> dict:
             "bytes": out.stat().st_size, "target_s": 2.0}
 
 
-BENCHES = {"omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif}
+def bench_trailers() -> dict:
+    """N-trailer model: cost per step vs N, N = 100 circle, compile times, vs scipy
+    (bench/trailers.py)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from trailers import bench_trailers as run
+
+    return run()
+
+
+def bench_skid_steer() -> dict:
+    """Skid-steer/LuGre one-wheel case over 20 s: wmrsim vs scipy RK45 vs Octave ode45
+    (bench/skid_steer.py)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from skid_steer import run
+
+    return run()
+
+
+BENCHES = {"omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
+           "trailers": bench_trailers, "skid_steer": bench_skid_steer}
 
 
 def main(argv=None) -> int:

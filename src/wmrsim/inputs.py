@@ -77,6 +77,10 @@ def table(rows, interp: str = "previous", where: str = "table") -> Table:
 
 def parse_signal(spec, where: str) -> Table:
     """A signal from a file value: a number/expression, or ``{table = [...], interp = ...}``."""
+    if isinstance(spec, Mapping) and ("ramp" in spec or "sine" in spec):
+        from .signals import parse_signal_kind  # ramps and sines (wmrsim.signals)
+
+        return parse_signal_kind(spec, where)
     if isinstance(spec, Mapping):
         extra = set(spec) - {"table", "interp"}
         if extra:
@@ -86,7 +90,7 @@ def parse_signal(spec, where: str) -> Table:
         if "table" not in spec:
             raise InputError("missing key 'table'", where)
         return table(spec["table"], spec.get("interp", "previous"), f"{where}.table")
-    if isinstance(spec, Table):
+    if isinstance(spec, Table) or getattr(spec, "interp", None) == "sine":
         return spec
     v = parse_quantity(spec, where).value
     if not math.isfinite(v):

@@ -12,7 +12,8 @@ from .errors import InputError, suggest
 from .solvers import SOLVERS
 from .wheels import WHEEL_TYPES
 
-__all__ = ["ModelEntry", "MODELS", "FRICTION_LAWS", "get_model_entry", "listing"]
+__all__ = ["ModelEntry", "MODELS", "FrictionEntry", "FRICTION_LAWS", "get_model_entry",
+           "get_friction_law", "listing"]
 
 
 @dataclass(frozen=True)
@@ -41,11 +42,60 @@ MODELS: dict[str, ModelEntry] = {
         ModelEntry("wheeled", "wmrsim.models.wheeled:WheeledRobot",
                    "any wheel table; inputs phi_dot_<wheel> [rad/s] and steering beta_<group>",
                    needs_robot=True),
+        ModelEntry("trailers", "wmrsim.models.trailers:Trailers",
+                   "tractor with N on/off-axle trailers (N-trailer kinematics); inputs "
+                   "omega_0 [rad/s], v_0 [m/s]"),
+        ModelEntry("skid_steer", "wmrsim.models.skid_steer:SkidSteer",
+                   "4-wheel skid-steer dynamics with friction laws per wheel; inputs tau_left, "
+                   "tau_right [N m]"),
+        ModelEntry("skid_steer_slip", "wmrsim.models.skid_steer:SkidSteerSlip",
+                   "skid-steer dynamics with wheel slip and wheel-spin states (tire LuGre); "
+                   "inputs tau_left, tau_right [N m]"),
     )
 }
 
-#: Friction laws (the skid-steer dynamics add their entries here).
-FRICTION_LAWS: dict[str, str] = {}
+@dataclass(frozen=True)
+class FrictionEntry:
+    """A registered friction law: ``factory`` is ``"module:Class"`` (a
+    :class:`~wmrsim.friction.base.FrictionLaw`); ``description`` one line for ``wmrsim list``."""
+
+    name: str
+    factory: str
+    description: str
+
+    def load(self):
+        import importlib
+
+        mod, cls = self.factory.split(":")
+        return getattr(importlib.import_module(mod), cls)
+
+
+#: Friction laws by name (wmrsim/friction/, one file each; docs/friction.md).
+FRICTION_LAWS: dict[str, FrictionEntry] = {
+    e.name: e
+    for e in (
+        FrictionEntry("viscous", "wmrsim.friction.viscous:Viscous",
+                      "viscous F = mu v [mu: N s/m]"),
+        FrictionEntry("coulomb", "wmrsim.friction.coulomb:Coulomb",
+                      "Coulomb regularised, F = Fc tanh(v / v_eps) [Fc: N, v_eps: m/s]"),
+        FrictionEntry("stribeck", "wmrsim.friction.stribeck:Stribeck",
+                      "static Stribeck curve F = g(v) tanh(v / v_eps) + sigma2 v"),
+        FrictionEntry("lugre", "wmrsim.friction.lugre:LuGre",
+                      "LuGre in force units, bristle state z [m]; optional sigma1(v) (vd)"),
+        FrictionEntry("tire_lugre", "wmrsim.friction.tire_lugre:TireLuGre",
+                      "normalised tire LuGre on the slip velocity (x normal load); "
+                      "skid_steer_slip only"),
+    )
+}
+
+
+def get_friction_law(name: str, where: str = "friction") -> FrictionEntry:
+    """Look a friction law up by name; :class:`InputError` with a suggestion otherwise."""
+    if not isinstance(name, str) or name not in FRICTION_LAWS:
+        hint = suggest(str(name), FRICTION_LAWS) if isinstance(name, str) else ""
+        raise InputError(f"unknown friction law {name!r}{hint}; expected one of "
+                         f"{', '.join(FRICTION_LAWS)}", where)
+    return FRICTION_LAWS[name]
 
 
 def get_model_entry(name: str, where: str = "model") -> ModelEntry:
@@ -64,6 +114,6 @@ def listing() -> dict[str, dict[str, str]]:
     return {
         "models": {k: v.description for k, v in MODELS.items()},
         "wheel types": {k: v.description for k, v in WHEEL_TYPES.items()},
-        "friction laws": dict(FRICTION_LAWS) or {"(none yet)": "arrive with the dynamic models"},
+        "friction laws": {k: v.description for k, v in FRICTION_LAWS.items()},
         "solvers": {k: v.description for k, v in SOLVERS.items()},
     }
