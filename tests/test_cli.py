@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from wmrsim import cli
+from wmrsim.scenario import find_scenarios
 from wmrsim.registry import listing
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -255,8 +256,9 @@ def test_validate_good_files(capsys):
     code, out, err = run(capsys, "validate", GUIDE, OMNI5, TRICYCLE)
     assert code == 0, err
     lines = out.splitlines()
-    assert len(lines) == 6
-    assert sum("scenario ok" in ln for ln in lines) == 4
+    n_guide = len(find_scenarios([GUIDE]))
+    assert n_guide >= 4 and len(lines) == n_guide + 2
+    assert sum("scenario ok" in ln for ln in lines) == n_guide
     assert f"{OMNI5}: robot ok — class (3, 0) omnidirectional" in lines
     assert f"{TRICYCLE}: robot ok — class (1, 1) car-like" in lines
 

@@ -84,6 +84,8 @@ def bundled(tmp_path_factory):
     out = tmp_path_factory.mktemp("bundled")
     results = {}
     for f in find_scenarios([SCENARIOS]):
+        if f.stem not in BUNDLED:
+            continue
         scn = load_scenario(f)
         results[scn.name] = run_scenario(scn, out, animation=(scn.name == ANIMATED))
     return results
@@ -92,10 +94,23 @@ def bundled(tmp_path_factory):
 # -- bundled scenarios: files ----------------------------------------------------------------
 def test_find_scenarios_finds_the_bundled_ones_and_skips_robot_files():
     files = find_scenarios([SCENARIOS])
-    assert [f.stem for f in files] == list(BUNDLED)
-    assert all(f.parent == GUIDE for f in files)
+    every = sorted(p for p in SCENARIOS.rglob("*.toml") if "model" in tomllib.loads(
+        p.read_text()))
+    assert files == every and set(BUNDLED) <= {f.stem for f in files}
+    assert not any(f.parent == ROBOTS for f in files)
     # a file named twice (directly and through its folder) is listed once
-    assert find_scenarios([GUIDE / "p1_tricycle.toml", GUIDE]) == files
+    guide = find_scenarios([GUIDE])
+    assert find_scenarios([GUIDE / "p1_tricycle.toml", GUIDE]) == guide
+
+
+@pytest.mark.parametrize("path", [f for f in find_scenarios([SCENARIOS])
+                                  if f.stem not in BUNDLED], ids=lambda p: p.stem)
+def test_every_other_bundled_scenario_runs(path, tmp_path):
+    """Every scenario shipped under scenarios/ (``make demo`` runs them all) completes: a
+    success, or a model event that is the scenario's point (e.g. a jackknife)."""
+    res = run_scenario(load_scenario(path), tmp_path, animation=False)
+    assert res.trajectory.status in ("success", "event"), res.trajectory.message
+    assert (res.folder / "trajectory.csv").exists() and (res.folder / "meta.json").exists()
 
 
 def test_every_bundled_scenario_succeeds(bundled):

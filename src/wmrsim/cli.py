@@ -1,4 +1,4 @@
-"""Command line: ``wmrsim run | derive | validate | list``. A thin shell over the library.
+"""Command line: ``wmrsim run | derive | validate | list | sweep``. A thin shell over the library.
 
 Exit codes: 0 success, 1 a simulation failed, 2 bad input (the message names the file and key).
 ``list``, ``derive`` and ``validate`` of robot files never import jax; validating a scenario
@@ -23,9 +23,21 @@ def _err(msg: str) -> None:
 
 
 def cmd_run(args) -> int:
+    t_start = time.perf_counter()
+    from .scenario import plot_pool
+
+    # Before anything imports JAX: a forked worker renders plots while this process simulates.
+    pool = plot_pool()
+    try:
+        return _run_all(args, t_start, pool)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_all(args, t_start: float, pool) -> int:
     from .scenario import check_animation, find_scenarios, load_scenario, run_scenario
 
-    t_start = time.perf_counter()
     files = find_scenarios(args.paths)
     if not files:
         raise InputError("no scenario files found", " ".join(args.paths))
@@ -54,7 +66,7 @@ def cmd_run(args) -> int:
         frames = _FrameBar(scn.name) if show else None
         try:
             res = run_scenario(scn, args.out, animation=anim, fmt=args.format,
-                               progress=frames)
+                               progress=frames, executor=pool)
         finally:
             if frames is not None:
                 frames.close()
@@ -124,6 +136,27 @@ def cmd_validate(args) -> int:
             bad += 1
             _err(str(e))
     return EXIT_BAD_INPUT if bad else EXIT_OK
+
+
+def cmd_sweep(args) -> int:
+    """``wmrsim sweep SCENARIO``: a thin shell over :func:`wmrsim.sweep.run_sweep`."""
+    import os
+
+    if "jax" not in sys.modules:  # blocks on every host core (before jax is imported)
+        os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count="
+                              f"{os.cpu_count() or 1}")
+    from .sweep import load_sweep, run_sweep
+
+    scn, spec = load_sweep(args.scenario)
+    res = run_sweep(scn, spec, args.out, samples=args.samples, seed=args.seed,
+                    chunk=args.chunk, cluster=args.cluster,
+                    progress=not args.quiet and sys.stderr.isatty())
+    c = res.summary["counts"]
+    if not args.quiet:
+        print(f"{scn.name}: {res.summary['samples']} robots — {c['success']} ok, {c['event']} "
+              f"stopped by an event, {c['failed']} failed in {res.summary['wall_s']:.2f} s → "
+              f"{Path(args.out) / (scn.name + '_sweep')}/", file=sys.stderr)
+    return EXIT_OK if res.ok else EXIT_FAILED
 
 
 def cmd_list(args) -> int:
@@ -209,6 +242,19 @@ def build_parser() -> argparse.ArgumentParser:
     ls = sub.add_parser("list", help="models, wheel types, friction laws, solvers")
     ls.add_argument("--json", action="store_true")
     ls.set_defaults(fn=cmd_list)
+
+    sw = sub.add_parser("sweep", help="many robots from a scenario's [sweep] table: "
+                        "statistics, fan chart, histograms, .npz")
+    sw.add_argument("scenario", metavar="SCENARIO", help="a scenario file with a [sweep] table")
+    sw.add_argument("--samples", type=int, default=None, help="robots (default: the file's)")
+    sw.add_argument("--seed", type=int, default=None, help="random seed (default: the file's)")
+    sw.add_argument("--chunk", type=int, default=None, help="robots per chunk (memory bound)")
+    sw.add_argument("--out", default="out", help="output folder (default: out)")
+    sw.add_argument("--cluster", default=None, metavar="ADDR",
+                    help="Dask scheduler tcp://HOST:PORT (default: $WMRSIM_CLUSTER; "
+                    "none: in-process)")
+    sw.add_argument("-q", "--quiet", action="store_true", help="print errors only")
+    sw.set_defaults(fn=cmd_sweep)
     return ap
 
 

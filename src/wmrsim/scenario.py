@@ -48,11 +48,22 @@ PLOTS = ("path", "states", "inputs", "derived", "poses", "wheel_speeds")
 #: Model-specific plots: model name → {plot name: "module:function"}; the function takes
 #: ``(scenario, trajectory)`` and returns a matplotlib Figure. They are offered in
 #: ``output.plots`` for that model and drawn by default.
-MODEL_PLOTS: dict[str, dict[str, str]] = {}
+MODEL_PLOTS: dict[str, dict[str, str]] = {
+    "trailers": {"segment_paths": "wmrsim.viz.trailers:scenario_segment_paths",
+                 "joint_angles": "wmrsim.viz.trailers:scenario_joint_angles",
+                 "offtracking": "wmrsim.viz.trailers:scenario_offtracking"},
+    **{m: {k: f"wmrsim.viz.skid_steer:plot_{k}" for k in
+           ("trajectory", "velocities", "friction", "energy")}
+       for m in ("skid_steer", "skid_steer_slip")},
+}
 
 #: Model-specific animations: model name → "module:function" with the signature
 #: ``fn(scenario, trajectory, path, *, fmt, progress)``; the default animates one rigid body.
-MODEL_ANIMATIONS: dict[str, str] = {}
+MODEL_ANIMATIONS: dict[str, str] = {
+    "trailers": "wmrsim.viz.trailers:scenario_animation",
+    "skid_steer": "wmrsim.viz.skid_steer:scenario_animation",
+    "skid_steer_slip": "wmrsim.viz.skid_steer:scenario_animation",
+}
 
 
 def _resolve(ref: str):
@@ -168,7 +179,8 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
     sim = data.get("simulation", {})
     _keys(sim, _SIM, "simulation")
     solver = str(sim.get("solver", "dopri5"))
-    info = get_solver(solver, "simulation.solver")
+    # "auto": explicit or implicit from a stiffness estimate (wmrsim.solver_choice)
+    info = get_solver("dopri5" if solver == "auto" else solver, "simulation.solver")
     rtol = _num(sim.get("rtol", 1e-6), "simulation.rtol", True)
     atol = _num(sim.get("atol", 1e-9), "simulation.atol", True)
     dt = _num(sim["dt"], "simulation.dt", True) if "dt" in sim else None
@@ -415,8 +427,12 @@ def check_animation(scn: Scenario, animation: bool | None = None,
 
 def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool | None = None,
                  fmt: str | None = None,
-                 progress: Callable[[int, int], object] | None = None) -> RunResult:
+                 progress: Callable[[int, int], object] | None = None,
+                 executor=None) -> RunResult:
     """Simulate a scenario and write its output folder ``out_root/<name>/``.
+
+    ``executor`` (optional, e.g. :func:`plot_pool`) renders the generic plots in parallel; the
+    run waits for them before writing ``meta.json``.
 
     Returns a :class:`RunResult`; ``result.ok`` is False when the simulation failed (the
     files then hold what was computed, and ``meta.json`` says why). An animation that cannot
@@ -430,7 +446,15 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
     _remove_previous_outputs(folder)
     timings: dict[str, float] = {}
     tic = time.perf_counter()
-    traj = simulate(scn.model, scn.x0, scn.inputs, scn.t_span, scn.params, solver=scn.solver,
+    solver, choice = scn.solver, None
+    if solver == "auto":
+        from .solver_choice import choose_solver
+
+        solver, choice = choose_solver(scn.model, scn.x0, scn.inputs, scn.t_span, scn.params)
+    early: list = []
+    if executor is not None:  # plots of the requested path need no simulation: start them now
+        early = _write_plots(scn, None, folder, [], None, executor, only=_PATH_PLOTS)
+    traj = simulate(scn.model, scn.x0, scn.inputs, scn.t_span, scn.params, solver=solver,
                     rtol=scn.rtol, atol=scn.atol, dt=scn.dt, dt_out=scn.dt_out,
                     max_steps=scn.max_steps)
     timings["simulate_s"] = time.perf_counter() - tic
@@ -450,6 +474,8 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
         "t_span": list(scn.t_span),
         "columns": traj.summary()["columns"],
     }
+    if choice is not None:
+        meta["solver_choice"] = choice
     if scn.robot is not None:
         from . import kinematics
 
@@ -465,7 +491,8 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
 
     tic = time.perf_counter()
     drawing = _drawing(scn) if ("path" in scn.plots or anim_fmt is not None) else None
-    _write_plots(scn, traj, folder, files, drawing)
+    futures = early + _write_plots(scn, traj, folder, files, drawing, executor,
+                                   skip=_PATH_PLOTS if early else ())
     timings["plots_s"] = time.perf_counter() - tic
     if anim_fmt is not None and traj.t.size >= 2:
         from .viz import animate
@@ -481,6 +508,11 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
                     progress=progress, title=scn.name)
         files.append(f)
         timings["animation_s"] = time.perf_counter() - tic
+    if futures:
+        tic = time.perf_counter()
+        for fu in futures:
+            fu.result()  # re-raises a plotting error here
+        timings["plots_wait_s"] = time.perf_counter() - tic
     meta["timings"] = timings
     meta["versions"] = _versions()
     meta["files"] = [f.name for f in files] + ["meta.json"]
@@ -529,38 +561,92 @@ def _path_report(scn: Scenario, traj: Trajectory, folder: Path, files: list[Path
     return rep
 
 
-def _write_plots(scn: Scenario, traj: Trajectory, folder: Path, files: list[Path], drawing):
-    if not scn.plots:
-        return
-    from .viz import plots as P
+_PATH_PLOTS = ("poses", "wheel_speeds")
 
+
+def _write_plots(scn: Scenario, traj: Trajectory | None, folder: Path, files: list[Path],
+                 drawing, executor=None, only=None, skip=()) -> list:
+    """Write the scenario's plots; returns futures when ``executor`` renders the generic ones.
+
+    Generic plots need only plain data (the trajectory, the drawing, the path), so with an
+    ``executor`` (a process pool, see :func:`plot_pool`) they are rendered in parallel with the
+    rest of the run; model-specific plots take the scenario itself and are drawn here.
+    """
+    if not scn.plots:
+        return []
     model = scn.model
+    futures = []
     for kind in scn.plots:
         f = folder / f"{kind}.png"
-        if kind == "path":
-            fig = P.plot_path(traj, drawing=drawing, steer_columns=_steer_columns(scn) or None) \
-                if _accepts(P.plot_path, "steer_columns") else P.plot_path(traj, drawing=drawing)
-            if scn.path is not None:
-                ax = fig.axes[0]
-                ax.plot(scn.path.pose[:, 0], scn.path.pose[:, 1], "k.", ms=4,
-                        label="requested poses")
-                ax.legend(loc="upper right", fontsize="small")
-        elif kind == "states":
-            fig = P.plot_columns(traj, list(model.state_names))
-        elif kind == "inputs":
-            fig = P.plot_columns(traj, list(model.input_names))
-        elif kind == "derived":
-            fig = P.plot_columns(traj, list(model.derived_names))
-        elif kind in MODEL_PLOTS.get(model.name, {}):
-            fig = _resolve(MODEL_PLOTS[model.name][kind])(scn, traj)
-        elif kind == "poses":
-            fig = P.plot_poses(scn.path.pose[:, 0], scn.path.pose[:, 1], scn.path.pose[:, 2])
-        else:  # wheel_speeds
-            ws = scn.wheel_speeds
-            t_rows, values = ws.table()
-            fig = P.plot_wheel_speeds(t_rows, values, list(ws.names))
-        P.save_figure(fig, f)
+        if (only is not None and kind not in only) or kind in skip:
+            if kind in skip:
+                files.append(f)
+            continue
+        if kind in MODEL_PLOTS.get(model.name, {}):
+            from .viz import plots as P
+
+            P.save_figure(_resolve(MODEL_PLOTS[model.name][kind])(scn, traj), f)
+        else:
+            job = (kind, f, traj, drawing, _steer_columns(scn) or None,
+                   None if scn.path is None else scn.path.pose,
+                   None if scn.wheel_speeds is None else
+                   (*scn.wheel_speeds.table(), list(scn.wheel_speeds.names)))
+            if executor is None:
+                _plot_job(*job)
+            else:
+                futures.append(executor.submit(_plot_job, *job))
         files.append(f)
+    return futures
+
+
+def _plot_job(kind, f, traj, drawing, steer_columns, pose, speeds) -> None:
+    """Render one generic plot to ``f`` (module-level: runs in a plot worker process too)."""
+    from .viz import plots as P
+
+    if kind == "path":
+        fig = P.plot_path(traj, drawing=drawing, steer_columns=steer_columns)
+        if pose is not None:
+            ax = fig.axes[0]
+            ax.plot(pose[:, 0], pose[:, 1], "k.", ms=4, label="requested poses")
+            ax.legend(loc="upper right", fontsize="small")
+    elif kind in ("states", "inputs", "derived"):
+        names = {"states": traj.state_names, "inputs": traj.input_names,
+                 "derived": traj.derived_names}[kind]
+        fig = P.plot_columns(traj, list(names))
+    elif kind == "poses":
+        fig = P.plot_poses(pose[:, 0], pose[:, 1], pose[:, 2])
+    elif kind == "wheel_speeds":
+        t_rows, values, names = speeds
+        fig = P.plot_wheel_speeds(t_rows, values, names)
+    else:
+        raise InputError(f"unknown plot {kind!r}", "output.plots")
+    P.save_figure(fig, f)
+
+
+def _warm_plot_worker() -> None:
+    from .viz import plots as P
+
+    P.new_figure()
+
+
+def plot_pool():
+    """A two-process pool that renders plots in parallel with simulation and animation.
+
+    Made with ``fork`` *before* JAX is imported in this process (forking after would be
+    unsafe), and warmed up at once (matplotlib imported in the worker while the main process
+    imports JAX). Returns None where ``fork`` is unavailable; callers then plot in-process.
+    """
+    import multiprocessing as mp
+    import sys
+    from concurrent.futures import ProcessPoolExecutor
+
+    if "jax" in sys.modules or "fork" not in mp.get_all_start_methods():
+        return None
+    ex = ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("fork"),
+                             initializer=_warm_plot_worker)
+    ex.submit(int)  # start the workers now (they import matplotlib while JAX loads here)
+    ex.submit(int)
+    return ex
 
 
 def _accepts(fn, name: str) -> bool:

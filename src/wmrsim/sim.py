@@ -151,11 +151,13 @@ def _run_cached(model: Model, solver: str, max_steps: int, args: tuple) -> dict:
             except Exception:  # export unsupported for this program: plain jit
                 _EXPORTED[key] = None
                 return fn(*args)
-        _EXPORTED[key] = exp
-    exp = _EXPORTED[key]
-    if exp is None:
+        # jit once around the imported program: calling ``exp.call`` directly re-dispatches
+        # (milliseconds) on every call.
+        _EXPORTED[key] = jax.jit(exp.call)
+    call = _EXPORTED[key]
+    if call is None:
         return fn(*args)
-    return dict(zip(_OUT_KEYS, exp.call(*leaves)))
+    return dict(zip(_OUT_KEYS, call(*leaves)))
 
 
 def _model_key(model: Model):
@@ -239,7 +241,14 @@ def solve(model: Model, x0, signals, params, t0, t1, ts, *, solver="dopri5", dt=
     if len(conds) > 1:
         import optimistix as optx
 
-        event = dfx.Event(conds, root_finder=optx.Newton(rtol=1e-10, atol=1e-10))
+        import lineax as lx
+
+        # Newton's linear solve by CG on the normal equations: the default QR lowers to a
+        # LAPACK call that jax.export cannot save, which would disable the program cache for
+        # every model with events. Events fire on crossings from > 0 to ≤ 0 only.
+        event = dfx.Event(conds, root_finder=optx.Newton(
+            rtol=1e-10, atol=1e-10, linear_solver=lx.Normal(lx.CG(rtol=1e-12, atol=1e-30))),
+            direction=[False] * len(conds))
     else:
         event = dfx.Event(bad)
 
@@ -314,7 +323,10 @@ def simulate(model: Model, x0, inputs, t_span, params=None, *, solver: str = "do
     inputs: mapping input name → number | ``Table`` | ``{table=[[t, v], ...], interp=...}``.
     t_span: ``(t0, t1)`` in s, t1 > t0.
     params: the model's parameter pytree (default: ``model.default_params()``).
-    solver: ``dopri5`` (default), ``tsit5``, ``kvaerno5``, ``euler``, ``rk4``.
+    solver: ``dopri5`` (default), ``tsit5``, ``kvaerno5``, ``euler``, ``rk4``, or ``auto``
+        (``kvaerno5`` when a stiffness estimate says an explicit solver would need more than
+        10 000 steps, else ``dopri5``; see :mod:`wmrsim.solver_choice`; the choice and its
+        reasons are in ``stats["solver_choice"]``).
     rtol, atol: tolerances of adaptive solvers (RMS norm over states, as ode45/solve_ivp).
     dt: fixed step of ``euler``/``rk4`` [s] (required for them).
     dt_out: output sample interval [s] (default: t_span/200, at most dt); or ``ts`` explicit.
@@ -331,6 +343,11 @@ def simulate(model: Model, x0, inputs, t_span, params=None, *, solver: str = "do
     >>> round(float(tr["theta"][-1]), 6)
     1.0
     """
+    choice = None
+    if solver == "auto":  # explicit unless a stiffness estimate says it would crawl
+        from .solver_choice import choose_solver
+
+        solver, choice = choose_solver(model, x0, inputs, t_span, params)
     info = get_solver(solver)
     try:
         t0, t1 = (float(t_span[0]), float(t_span[1]))
@@ -373,7 +390,10 @@ def simulate(model: Model, x0, inputs, t_span, params=None, *, solver: str = "do
             jnp.asarray(kinks) if kinks is not None else None)
     out = jax.device_get(_run_cached(model, solver, max_steps, args))
     wall = time.perf_counter() - tic
-    return _to_trajectory(model, p, grid, out, info, rtol, atol, dt, wall, max_steps, sig)
+    traj = _to_trajectory(model, p, grid, out, info, rtol, atol, dt, wall, max_steps, sig)
+    if choice is not None:
+        traj.stats["solver_choice"] = choice
+    return traj
 
 
 def _at(model, p, signals, t, x):
