@@ -55,7 +55,9 @@ def bench_omni_warm_run(repeats: int = 3) -> dict:
         "split": {
             "python_and_imports_s": float(imp.stdout.strip()),
             "simulate_s": meta["timings"]["simulate_s"],
+            # plots run in a worker pool in parallel: time spent submitting, then waiting
             "plots_s": meta["timings"]["plots_s"],
+            "plots_wait_s": meta["timings"].get("plots_wait_s", 0.0),
         },
         "target_s": 2.5,
     }
@@ -101,8 +103,16 @@ def bench_skid_steer() -> dict:
     return run()
 
 
+def bench_batch() -> dict:
+    """Batches (issue 5): robot-seconds per wall-second, stacked vs vmap vs a scipy loop
+    (bench/batch.py; run in a subprocess so it can use every host core as a jax device)."""
+    r = subprocess.run([sys.executable, str(Path(__file__).resolve().parent / "batch.py"),
+                        "--json"], capture_output=True, text=True, check=True)
+    return json.loads(r.stdout)
+
+
 BENCHES = {"omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
-           "trailers": bench_trailers, "skid_steer": bench_skid_steer}
+           "trailers": bench_trailers, "skid_steer": bench_skid_steer, "batch": bench_batch}
 
 
 def main(argv=None) -> int:
