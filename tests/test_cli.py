@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 
 from wmrsim import cli
-from wmrsim.scenario import find_scenarios
 from wmrsim.registry import listing
+from wmrsim.scenario import find_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 GUIDE = ROOT / "scenarios" / "guide1"

@@ -239,9 +239,8 @@ def solve(model: Model, x0, signals, params, t0, t1, ts, *, solver="dopri5", dt=
 
         conds.append(cond)
     if len(conds) > 1:
-        import optimistix as optx
-
         import lineax as lx
+        import optimistix as optx
 
         # Newton's linear solve by CG on the normal equations: the default QR lowers to a
         # LAPACK call that jax.export cannot save, which would disable the program cache for

@@ -1,0 +1,202 @@
+"""Batch benchmark (issue 5): robot-seconds simulated per wall-second.
+
+Run: ``python bench/batch.py`` (or ``make bench`` via bench/run.py ``--only batch``). It sets
+``XLA_FLAGS=--xla_force_host_platform_device_count=<cores>`` before importing jax so blocks run
+on every host core. Cases:
+
+* ``one_wheel_10k``: the skid-steer/LuGre one-wheel scenario (scenarios/guide1/
+  p4_one_wheel_20s.toml), 10,000 robots, 20 s, dopri5 rtol 1e-6 atol 1e-8, with randomised
+  torques (τ_L ~ U(−2, 2), τ_R ~ U(5, 15) N m) and masses (m ~ U(40, 60) kg): ``stacked`` vs
+  ``vmap`` vs a fixed-step rk4, with the flop estimate against the cores' peak.
+* ``throughput``: N = 1, 100, 10,000 for skid-steer and the 2-trailer model, against a scipy
+  ``solve_ivp`` RK45 loop (timed on a subset and extrapolated linearly, as said in the output).
+No GPU was available when these figures were taken; the code is device-agnostic.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+if "jax" not in sys.modules:
+    os.environ.setdefault("XLA_FLAGS",
+                          f"--xla_force_host_platform_device_count={os.cpu_count() or 1}")
+
+ROOT = Path(__file__).resolve().parents[1]
+ONE_WHEEL = ROOT / "scenarios" / "guide1" / "p4_one_wheel_20s.toml"
+
+
+def _one_wheel(n: int, seed: int = 0):
+    import numpy as np
+
+    from wmrsim.batch import stack_params  # noqa: F401
+    from wmrsim.scenario import load_scenario
+
+    scn = load_scenario(ONE_WHEEL)
+    rng = np.random.default_rng(seed)
+    import equinox as eqx
+
+    p = eqx.tree_at(lambda q: q.m, scn.params, rng.uniform(40, 60, n))
+    inputs = {"tau_left": rng.uniform(-2, 2, n), "tau_right": rng.uniform(5, 15, n)}
+    x0 = np.zeros((n, len(scn.model.state_names)))
+    return scn, x0, inputs, p
+
+
+def _time(fn, repeats=1):
+    fn()  # compile (and warm the caches)
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        r = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, r
+
+
+def _skid_numpy(m, tl, tr):
+    """Skid-steer/LuGre rhs in numpy (Table IV/V, x_ICR = 0), as bench/skid_steer.py."""
+    import numpy as np
+
+    C, R, I, S0, S1, S2, FC, FS, VS = 0.215, 0.1, 2.0, 20.0, 5.0, 20.0, 0.28, 0.34, 12.5
+    y = np.array([C, C, -C, -C])
+
+    def f(t, q):
+        th, vx, w, z = q[2], q[3], q[4], q[5:9]
+        v = vx - y * w
+        g = FC + (FS - FC) * np.exp(-((v / VS) ** 2))
+        zd = v - S0 * np.abs(v) * z / g
+        F = S0 * z + S1 * zd + S2 * v
+        out = np.empty(9)
+        out[:5] = (np.cos(th) * vx, np.sin(th) * vx, w, ((tl + tr) / R - F.sum()) / m,
+                   (C * (tr - tl) / R + (y * F).sum()) / I)
+        out[5:] = zd
+        return out
+
+    return f
+
+
+def _trailer_numpy(w0, v0, L=0.66, Lh=0.2):
+    import numpy as np
+
+    def f(t, q):
+        th = q[2:][::-1]
+        beta = th[:-1] - th[1:]
+        s, c = np.sin(beta), np.cos(beta)
+        w, v = [w0], [v0]
+        for i in range(2):
+            w.append(-Lh / L * c[i] * w[i] + s[i] / L * v[i])
+            v.append(Lh * s[i] * w[i] + c[i] * v[i])
+        return np.array([v[2] * np.cos(th[2]), v[2] * np.sin(th[2]), w[2], w[1], w[0]])
+
+    return f
+
+
+def _cases(n):
+    """(label, model, x0s, inputs, params, rtol, atol, scipy rhs of robot i)."""
+    import numpy as np
+
+    from wmrsim.models.trailers import Trailers
+
+    scn, x0, inputs, p = _one_wheel(n)
+    yield ("skid_steer", scn.model, x0, inputs, p, scn.rtol, scn.atol,
+           lambda i: _skid_numpy(float(p.m[i]), inputs["tau_left"][i], inputs["tau_right"][i]))
+    rng = np.random.default_rng(1)
+    tin = {"omega_0": rng.uniform(-0.3, 0.3, n), "v_0": rng.uniform(0.5, 1.5, n)}
+    yield ("trailers_2", Trailers(n=2), np.zeros((n, 5)), tin, None, 1e-6, 1e-9,
+           lambda i: _trailer_numpy(tin["omega_0"][i], tin["v_0"][i]))
+
+
+def throughput(ns=(1, 100, 10_000), t1: float = 20.0, scipy_subset: int = 20) -> dict:
+    """Robot-seconds per wall-second, wmrsim (method auto) vs a scipy RK45 loop (timed on
+    ``scipy_subset`` robots and extrapolated linearly)."""
+    from scipy.integrate import solve_ivp
+
+    from wmrsim.batch import simulate_batch
+
+    out: dict = {}
+    for n in ns:
+        for label, model, x0, inputs, p, rtol, atol, np_rhs in _cases(n):
+            def run(model=model, x0=x0, inputs=inputs, p=p, rtol=rtol, atol=atol):
+                return simulate_batch(model, x0, inputs, (0.0, t1), p, rtol=rtol, atol=atol,
+                                      ts=[0.0, t1], block=2500, validate=False)
+            wall, b = _time(run)
+            k = min(n, scipy_subset)
+            tic = time.perf_counter()
+            for i in range(k):
+                solve_ivp(np_rhs(i), (0.0, t1), x0[i], method="RK45", rtol=rtol, atol=atol)
+            sc = (time.perf_counter() - tic) / k * n
+            out[f"{label}_N{n}"] = {
+                "wall_s": wall, "method": b.stats["method"],
+                "robot_s_per_s": n * t1 / wall, "scipy_loop_s": sc,
+                "scipy_robot_s_per_s": n * t1 / sc, "scipy_extrapolated_from": k,
+                "speedup_vs_scipy": sc / wall, "failed": int((b.status == "failed").sum())}
+            print(label, n, out[f"{label}_N{n}"], file=sys.stderr, flush=True)
+    return out
+
+
+def rhs_flops(n: int = 2500) -> float:
+    """XLA's flop count of one vectorised skid-steer rhs evaluation, per robot."""
+    import jax
+    import jax.numpy as jnp
+
+    from wmrsim.batch import _batch_params
+
+    scn, x0, inputs, p = _one_wheel(n)
+    pp, pax, _ = _batch_params(scn.model, p, n)
+    u = jnp.stack([jnp.asarray(inputs["tau_left"]), jnp.asarray(inputs["tau_right"])])
+    f = jax.vmap(scn.model.rhs, in_axes=(None, 1, 1, pax), out_axes=1)
+    c = jax.jit(lambda y: f(0.0, y, u, pp)).lower(jnp.zeros((9, n))).compile().cost_analysis()
+    c = c[0] if isinstance(c, list) else c
+    return float(c.get("flops", float("nan"))) / n
+
+
+def one_wheel_10k(n: int = 10_000) -> dict:
+    """The issue's case: stacked vs vmap, flops against the cores' peak."""
+    from wmrsim.batch import simulate_batch
+
+    scn, x0, inputs, p = _one_wheel(n)
+    res: dict = {}
+    for method, block in (("stacked", 2500), ("stacked", 1000), ("vmap", 5000)):
+        def run(method=method, block=block):
+            return simulate_batch(scn.model, x0, inputs, scn.t_span, p, method=method,
+                                  rtol=scn.rtol, atol=scn.atol, ts=[0.0, 20.0], block=block,
+                                  validate=False)
+        wall, b = _time(run)
+        res[f"{method}_block{block}"] = {"wall_s": wall, "mean_steps": b.stats["mean_steps"],
+                                         "max_steps": int(b.num_steps.max()),
+                                         "failed": int((b.status == "failed").sum())}
+        print(method, block, res[f"{method}_block{block}"], file=sys.stderr, flush=True)
+    fl = rhs_flops()
+    stacked = res["stacked_block2500"]
+    # dopri5: 6 rhs evaluations per step (FSAL) + ~60 flops per state for the stages/error
+    per_step = 6 * fl + 60 * 9
+    total = per_step * stacked["mean_steps"] * n
+    ghz = 2.0
+    try:
+        mhz = [float(ln.split(":")[1]) for ln in open("/proc/cpuinfo") if "MHz" in ln]
+        ghz = max(mhz) / 1000 if mhz else ghz
+    except OSError:
+        pass
+    peak = (os.cpu_count() or 1) * ghz * 1e9 * 32     # AVX-512: 2 FMA units x 8 doubles x 2
+    res["flops"] = {"rhs_per_robot": fl, "per_robot_step": per_step, "total": total,
+                    "peak_flops_per_s": peak, "time_at_peak_s": total / peak,
+                    "fraction_of_peak": total / peak / stacked["wall_s"],
+                    "assumed": f"{os.cpu_count()} cores x {ghz:.2f} GHz x 32 flop/cycle"}
+    return res
+
+
+def main() -> int:
+    import jax
+
+    out = {"devices": [str(d) for d in jax.devices()], "gpu": any(
+        d.platform == "gpu" for d in jax.devices()),
+        "one_wheel_10k": one_wheel_10k(), "throughput": throughput(),
+        "n_1000000": "not run: at the measured rate it would take ~100x the 10,000 case"}
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

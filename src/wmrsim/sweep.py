@@ -1,0 +1,624 @@
+"""Sweeps: a scenario's ``[sweep]`` table → many robots → statistics, figures, ``.npz``.
+
+A ``[sweep]`` table in a scenario file draws per-robot values for parameters, initial states
+and inputs, and adds input noise::
+
+    [sweep]
+    samples = 1000          # robots (the command line's --samples overrides)
+    seed = 0
+    chunk = 1024            # robots per chunk (memory bound), a multiple of block
+    block = 1024            # robots per stacked solve (fixed by robot index)
+    quantities = ["vx"]     # derived/state columns summarised at the final time
+    keep = 500              # robots whose decimated trajectories go to trajectories.npz
+    decimate = 5            # keep every 5th output sample
+    [sweep.params]
+    m = { dist = "normal", std = 5 }                # mean: the scenario's value
+    friction = { Fc = { dist = "uniform", low = 0.2, high = 0.3 } }
+    [sweep.initial]
+    theta = { dist = "truncnormal", mean = 0, std = 0.1, low = -0.2, high = 0.2 }
+    [sweep.inputs]
+    tau_right = { dist = "choice", values = [5, 10, 15] }
+    v = { noise = { std = 0.1, per = "sample", dt = 0.1 } }
+
+Distributions: ``normal`` (mean, std ≥ 0), ``uniform`` (low < high), ``truncnormal`` (mean,
+std > 0, low < high, with non-negligible mass), ``choice`` (values, picked at random), ``grid``
+(values, robot i takes ``values[i % len]``). ``mean`` defaults to the scenario's value. Input
+noise is additive Gaussian, ``per = "robot"`` (one offset per robot) or ``per = "sample"`` (a
+new draw every ``dt`` seconds, held: a sampled motion model; the base input must be a constant
+or a ``"previous"`` table).
+
+Reproducibility: robot i's numbers come from ``fold_in(fold_in(PRNGKey(seed), i), id)`` with
+``id`` a stable hash of the variable's key, so they do not depend on the chunking, the number
+of robots or the other variables. Statistics are accumulated per block in robot order, so the
+same seed gives the same numbers, bit for bit, for any chunk size (a multiple of ``block``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+import tomllib
+import zlib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, suggest
+
+__all__ = ["Dist", "Noise", "SweepSpec", "load_sweep", "parse_sweep", "sample_batch",
+           "run_sweep", "SweepResult", "CLUSTER_ENV"]
+
+#: Environment variable holding a Dask scheduler address (``tcp://HOST:PORT``).
+CLUSTER_ENV = "WMRSIM_CLUSTER"
+DISTS = ("normal", "uniform", "truncnormal", "choice", "grid")
+_SWEEP_KEYS = {"samples", "seed", "chunk", "block", "quantities", "keep", "decimate",
+               "params", "initial", "inputs", "percentiles"}
+PERCENTILES = (5.0, 25.0, 50.0, 75.0, 95.0)
+
+
+@dataclass(frozen=True)
+class Dist:
+    """A per-robot distribution: ``kind`` in :data:`DISTS` and its numbers."""
+
+    kind: str
+    mean: float = 0.0
+    std: float = 0.0
+    low: float = -math.inf
+    high: float = math.inf
+    values: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Additive Gaussian input noise: ``std`` [input unit], ``per`` robot | sample, ``dt`` [s]."""
+
+    std: float
+    per: str = "robot"
+    dt: float = 0.0
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A parsed ``[sweep]`` table (see module docstring)."""
+
+    samples: int = 100
+    seed: int = 0
+    chunk: int = 1024
+    block: int = 1024
+    quantities: tuple[str, ...] = ()
+    keep: int = 500
+    decimate: int = 1
+    params: tuple = ()       # ((path tuple, Dist), ...)
+    initial: tuple = ()      # ((state name, Dist), ...)
+    inputs: tuple = ()       # ((input name, Dist | None, Noise | None), ...)
+    percentiles: tuple[float, ...] = PERCENTILES
+
+
+def _num(v, where):
+    from .expr import parse_quantity
+
+    return parse_quantity(v, where).value
+
+
+def _int(v, where, lo=1):
+    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+        raise InputError(f"{v!r}; expected an integer ≥ {lo}", where)
+    return v
+
+
+def _dist(d, where, base: float | None) -> Dist:
+    if not isinstance(d, Mapping):
+        raise InputError(f"expected a table {{ dist = ... }}, got {d!r}", where)
+    kind = d.get("dist")
+    if kind not in DISTS:
+        raise InputError(f"dist = {kind!r}{suggest(str(kind), DISTS)}; expected one of "
+                         f"{', '.join(DISTS)}", f"{where}.dist")
+    allowed = {"normal": {"mean", "std"}, "uniform": {"low", "high"},
+               "truncnormal": {"mean", "std", "low", "high"}, "choice": {"values"},
+               "grid": {"values"}}[kind] | {"dist"}
+    for k in d:
+        if k not in allowed:
+            raise InputError(f"unknown key {k!r} for dist = {kind!r}; allowed: "
+                             f"{', '.join(sorted(allowed))}", f"{where}.{k}")
+    if kind in ("choice", "grid"):
+        vals = d.get("values")
+        if not isinstance(vals, list) or not vals:
+            raise InputError("expected a non-empty list of values", f"{where}.values")
+        return Dist(kind, values=tuple(_num(v, f"{where}.values[{i}]")
+                                       for i, v in enumerate(vals)))
+    out = {}
+    for k in allowed - {"dist"}:
+        if k in d:
+            out[k] = _num(d[k], f"{where}.{k}")
+        elif k == "mean":
+            if base is None:
+                raise InputError("missing key 'mean' (this value has no scenario default)",
+                                 f"{where}.mean")
+            out[k] = float(base)
+        else:
+            raise InputError(f"missing key {k!r}", f"{where}.{k}")
+    if "std" in out and not (out["std"] >= 0 and math.isfinite(out["std"])):
+        raise InputError(f"std = {out['std']!r}; expected a finite number ≥ 0", f"{where}.std")
+    if "low" in out and not out["low"] < out["high"]:
+        raise InputError(f"low = {out['low']:g} ≥ high = {out['high']:g}; expected low < high",
+                         f"{where}.low")
+    if kind == "truncnormal":
+        if out["std"] <= 0:
+            raise InputError("std = 0; a truncated normal needs std > 0", f"{where}.std")
+        a, b = ((out[k] - out["mean"]) / out["std"] for k in ("low", "high"))
+        mass = 0.5 * (math.erf(b / math.sqrt(2)) - math.erf(a / math.sqrt(2)))
+        if not mass > 1e-9:
+            raise InputError(f"the interval [{out['low']:g}, {out['high']:g}] holds a "
+                             f"probability of {mass:.3g} of N({out['mean']:g}, "
+                             f"{out['std']:g}²): an impossible truncation", where)
+    return Dist(kind, **out)
+
+
+def _param_leaves(params) -> dict[tuple, float]:
+    """Parameter paths (tuple of names) → current value (scalars only)."""
+    import jax
+
+    flat, _ = jax.tree_util.tree_flatten_with_path(params)
+    out = {}
+    for path, v in flat:
+        names = tuple(str(getattr(k, "name", getattr(k, "key", k))) for k in path)
+        out[names] = v
+    return out
+
+
+def _walk(d, prefix, where):
+    """Yield (path, spec mapping) for the distribution tables of a nested [sweep.params]."""
+    if not isinstance(d, Mapping):
+        raise InputError(f"expected a table, got {d!r}", where)
+    for k, v in d.items():
+        w = f"{where}.{k}"
+        if isinstance(v, Mapping) and "dist" not in v and "noise" not in v:
+            yield from _walk(v, prefix + (k,), w)
+        else:
+            yield prefix + (k,), v, w
+
+
+def parse_sweep(data, scn, where: str = "sweep") -> SweepSpec:
+    """Validate a ``[sweep]`` table against a loaded :class:`~wmrsim.scenario.Scenario`.
+
+    Errors are :class:`~wmrsim.errors.InputError` naming ``sweep.<key>`` (unknown parameter,
+    negative std, impossible truncation, ...).
+    """
+    if not isinstance(data, Mapping):
+        raise InputError("expected a table", where)
+    for k in data:
+        if k not in _SWEEP_KEYS:
+            raise InputError(f"unknown key {k!r}{suggest(k, _SWEEP_KEYS)}; allowed: "
+                             f"{', '.join(sorted(_SWEEP_KEYS))}", f"{where}.{k}")
+    model = scn.model
+    kw: dict = {}
+    for k in ("samples", "chunk", "block", "keep", "decimate"):
+        if k in data:
+            kw[k] = _int(data[k], f"{where}.{k}", 0 if k == "keep" else 1)
+    if "seed" in data:
+        kw["seed"] = _int(data["seed"], f"{where}.seed", 0)
+    cols = tuple(model.state_names) + tuple(model.input_names) + tuple(model.derived_names)
+    q = data.get("quantities", [])
+    if not isinstance(q, list):
+        raise InputError(f"{q!r}; expected a list of column names", f"{where}.quantities")
+    for c in q:
+        if c not in cols:
+            raise InputError(f"unknown column {c!r}{suggest(str(c), cols)}; columns: "
+                             f"{', '.join(cols)}", f"{where}.quantities")
+    kw["quantities"] = tuple(q)
+    if "percentiles" in data:
+        pc = data["percentiles"]
+        if not isinstance(pc, list) or not all(isinstance(v, (int, float)) and 0 <= v <= 100
+                                               for v in pc):
+            raise InputError(f"{pc!r}; expected a list of numbers in [0, 100]",
+                             f"{where}.percentiles")
+        kw["percentiles"] = tuple(float(v) for v in pc)
+    leaves = _param_leaves(scn.params)
+    params = []
+    for path, spec, w in _walk(data.get("params", {}), (), f"{where}.params"):
+        if path not in leaves:
+            known = [".".join(p) for p in leaves]
+            raise InputError(f"unknown parameter {'.'.join(path)!r}"
+                             f"{suggest('.'.join(path), known)}; the {model.name} model's "
+                             f"parameters: {', '.join(known)}", w)
+        if np.ndim(leaves[path]) != 0:
+            raise InputError("only scalar parameters can be swept", w)
+        params.append((path, _dist(spec, w, float(leaves[path]))))
+    init = []
+    idata = data.get("initial", {})
+    for k, spec, w in _walk(idata, (), f"{where}.initial"):
+        k = k[0] if len(k) == 1 else ".".join(k)
+        if k not in model.state_names:
+            raise InputError(f"unknown state {k!r}{suggest(k, model.state_names)}; states: "
+                             f"{', '.join(model.state_names)}", w)
+        init.append((k, _dist(spec, w, float(scn.x0.get(k, 0.0)))))
+    inputs = []
+    for k, spec, w in _walk(data.get("inputs", {}), (), f"{where}.inputs"):
+        k = ".".join(k)
+        if k not in model.input_names:
+            raise InputError(f"unknown input {k!r}{suggest(k, model.input_names)}; inputs: "
+                             f"{', '.join(model.input_names)}", w)
+        if not isinstance(spec, Mapping):
+            raise InputError(f"expected {{ dist = ... }} or {{ noise = ... }}, got {spec!r}", w)
+        base = scn.inputs[k]
+        if not hasattr(base, "ts"):
+            raise InputError("only constant or table inputs can be swept", w)
+        const = np.size(base.ts) == 1
+        dist = noise = None
+        rest = {kk: v for kk, v in spec.items() if kk != "noise"}
+        if rest:
+            if not const:
+                raise InputError("a distribution needs a constant input in the scenario", w)
+            dist = _dist(rest, w, float(np.asarray(base.values).reshape(-1)[0]))
+        if "noise" in spec:
+            noise = _noise(spec["noise"], f"{w}.noise", base)
+        inputs.append((k, dist, noise))
+    return SweepSpec(params=tuple(params), initial=tuple(init), inputs=tuple(inputs), **kw)
+
+
+def _noise(d, where, base) -> Noise:
+    if not isinstance(d, Mapping):
+        raise InputError(f"expected {{ std = ..., per = \"robot\" | \"sample\" }}, got {d!r}",
+                         where)
+    for k in d:
+        if k not in ("std", "per", "dt"):
+            raise InputError(f"unknown key {k!r}; allowed: dt, per, std", f"{where}.{k}")
+    if "std" not in d:
+        raise InputError("missing key 'std'", f"{where}.std")
+    std = _num(d["std"], f"{where}.std")
+    if not (std >= 0 and math.isfinite(std)):
+        raise InputError(f"std = {std!r}; expected a finite number ≥ 0", f"{where}.std")
+    per = d.get("per", "robot")
+    if per not in ("robot", "sample"):
+        raise InputError(f"per = {per!r}; expected 'robot' or 'sample'", f"{where}.per")
+    dt = 0.0
+    if per == "sample":
+        if "dt" not in d:
+            raise InputError("missing key 'dt' (s): how often a new sample is drawn",
+                             f"{where}.dt")
+        dt = _num(d["dt"], f"{where}.dt")
+        if not dt > 0:
+            raise InputError(f"dt = {dt!r}; expected > 0 s", f"{where}.dt")
+        if getattr(base, "interp", None) != "previous":
+            raise InputError("sample noise needs a constant or a \"previous\" table input",
+                             where)
+    return Noise(std, per, dt)
+
+
+def load_sweep(path: str | Path):
+    """Read a scenario file with a ``[sweep]`` table: ``(Scenario, SweepSpec)``.
+
+    The ``sweep`` table is taken out before the strict scenario loader sees the rest, so plain
+    ``wmrsim run`` keeps rejecting it. Errors name the file and the key.
+    """
+    from .scenario import scenario_from_dict
+
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError("file not found", str(p)) from None
+    except IsADirectoryError:
+        raise InputError("is a folder; expected a scenario .toml file", str(p)) from None
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"not valid TOML: {e}", str(p)) from None
+    except UnicodeDecodeError:
+        raise InputError("not a UTF-8 text file", str(p)) from None
+    sweep = data.pop("sweep", {})
+    try:
+        scn = scenario_from_dict(data, base=p.parent, default_name=p.stem, source=str(p))
+        spec = parse_sweep(sweep, scn)
+    except InputError as e:
+        if e.where and e.where.startswith(str(p)):
+            raise
+        raise e.within(str(p)) from None
+    return scn, spec
+
+
+# ------------------------------------------------------------------------------------------
+# Sampling
+
+
+def _var_id(key: str) -> int:
+    return zlib.crc32(key.encode()) & 0x7FFFFFFF
+
+
+def _draw(dist: Dist, keys, idx):
+    import jax
+    import jax.numpy as jnp
+
+    if dist.kind == "grid":
+        return np.asarray(dist.values)[np.asarray(idx) % len(dist.values)]
+    if dist.kind == "choice":
+        vals = jnp.asarray(dist.values)
+        return np.asarray(vals[jax.vmap(lambda k: jax.random.randint(
+            k, (), 0, len(dist.values)))(keys)])
+    if dist.kind == "normal":
+        z = jax.vmap(lambda k: jax.random.normal(k, ()))(keys)
+        return np.asarray(dist.mean + dist.std * z)
+    if dist.kind == "uniform":
+        z = jax.vmap(lambda k: jax.random.uniform(k, ()))(keys)
+        return np.asarray(dist.low + (dist.high - dist.low) * z)
+    a, b = (dist.low - dist.mean) / dist.std, (dist.high - dist.mean) / dist.std
+    z = jax.vmap(lambda k: jax.random.truncated_normal(k, a, b, ()))(keys)
+    return np.clip(np.asarray(dist.mean + dist.std * z), dist.low, dist.high)
+
+
+def sample_batch(scn, spec: SweepSpec, lo: int, hi: int):
+    """Robots ``lo … hi−1`` of a sweep: ``(x0 (k, n_x), inputs mapping, params pytree)``
+    ready for :func:`~wmrsim.batch.simulate_batch`; deterministic per robot index."""
+    from . import _jax
+
+    jax = _jax.setup()
+    import equinox as eqx
+
+    from .inputs import Table
+
+    idx = np.arange(lo, hi)
+    root = jax.random.PRNGKey(spec.seed)
+    base = jax.vmap(lambda i: jax.random.fold_in(root, i))(jax.numpy.asarray(idx))
+
+    def keys(name):
+        return jax.vmap(lambda k: jax.random.fold_in(k, _var_id(name)))(base)
+
+    k = hi - lo
+    model = scn.model
+    x0 = np.tile(np.array([float(scn.x0.get(s, 0.0)) for s in model.state_names]), (k, 1))
+    for name, d in spec.initial:
+        x0[:, model.state_names.index(name)] = _draw(d, keys(f"initial.{name}"), idx)
+    p = scn.params
+    for path, d in spec.params:
+        vals = _draw(d, keys("params." + ".".join(path)), idx)
+
+        def get(q, path=path):
+            for nm in path:
+                q = getattr(q, nm)
+            return q
+
+        p = eqx.tree_at(get, p, vals)
+    inputs: dict = dict(scn.inputs)
+    t0, t1 = scn.t_span
+    for name, d, noise in spec.inputs:
+        sig = scn.inputs[name]
+        ts = np.atleast_1d(np.asarray(sig.ts, float))
+        vals = np.broadcast_to(np.asarray(sig.values, float).reshape(1, -1), (k, ts.size))
+        if d is not None:
+            vals = np.broadcast_to(_draw(d, keys(f"inputs.{name}"), idx)[:, None],
+                                   (k, ts.size))
+        if noise is not None and noise.std > 0:
+            kk = keys(f"inputs.{name}.noise")
+            if noise.per == "robot":
+                z = np.asarray(jax.vmap(lambda q: jax.random.normal(q, ()))(kk))
+                vals = vals + noise.std * z[:, None]
+            else:
+                m = int(math.ceil((t1 - t0) / noise.dt - 1e-9))
+                grid = t0 + noise.dt * np.arange(m)
+                allt = np.union1d(grid, ts[ts < t1])
+                allt = allt[allt >= min(t0, ts[0])]
+                j = np.clip(np.searchsorted(ts, allt, side="right") - 1, 0, ts.size - 1)
+                base_v = np.asarray(vals)[:, j]
+                z = np.asarray(jax.vmap(lambda q, m=m: jax.random.normal(q, (m,)))(kk))
+                kz = np.clip(np.searchsorted(grid, allt, side="right") - 1, 0, m - 1)
+                vals = base_v + noise.std * z[:, kz]
+                ts = allt
+        inputs[name] = Table(ts, np.ascontiguousarray(vals, float), sig.interp) \
+            if ts.size > 1 else np.ascontiguousarray(np.asarray(vals)[:, 0])
+    return x0, inputs, p
+
+
+# ------------------------------------------------------------------------------------------
+# Running
+
+
+def _run_chunk(scn, spec: SweepSpec, lo: int, hi: int) -> dict:
+    """Simulate robots lo…hi−1 and reduce them to what the summary needs (plain numpy)."""
+    from .batch import simulate_batch
+
+    x0, inputs, p = sample_batch(scn, spec, lo, hi)
+    b = simulate_batch(scn.model, x0, inputs, scn.t_span, p, solver=_solver(scn),
+                       rtol=scn.rtol, atol=scn.atol, dt=scn.dt, dt_out=scn.dt_out,
+                       max_steps=scn.max_steps, block=spec.block, validate=True)
+    pose = tuple(scn.model.pose_names) if all(
+        n in b.names for n in scn.model.pose_names) else tuple(scn.model.state_names[:2])
+    cols = tuple(dict.fromkeys(pose + spec.quantities))
+    finals = np.stack([b.final(c) for c in cols], axis=1)
+    ok = b.ok
+    # per-block sums of the pose over time (robots that did not fail, samples they reached)
+    valid = b.valid & ok[:, None]
+    xy = np.stack([np.where(valid, b[c], 0.0) for c in pose[:2]], axis=2)   # (k, n_t, 2)
+    sums, sqs, cnt = [], [], []
+    for s in range(0, hi - lo, spec.block):
+        sl = slice(s, s + spec.block)
+        sums.append(xy[sl].sum(axis=0))
+        sqs.append((xy[sl] ** 2).sum(axis=0))
+        cnt.append(valid[sl].sum(axis=0))
+    keep = max(0, min(hi, spec.keep) - lo)
+    dec = slice(None, None, spec.decimate)
+    return {"lo": lo, "hi": hi, "cols": cols, "finals": finals, "status": b.status,
+            "event": b.event, "t_end": b.t_end, "sums": sums, "sqs": sqs, "cnt": cnt,
+            "t": b.t, "keep_x": b.x[:keep, dec], "keep_u": b.u[:keep, dec],
+            "keep_d": b.derived[:keep, dec], "keep_status": b.status[:keep],
+            "names": (b.state_names, b.input_names, b.derived_names),
+            "units": (b.state_units, b.input_units, b.derived_units), "pose": pose,
+            "mean_steps": b.stats["mean_steps"], "method": b.stats["method"]}
+
+
+def _solver(scn) -> str:
+    return "dopri5" if scn.solver == "auto" else scn.solver
+
+
+@dataclass
+class SweepResult:
+    """What :func:`run_sweep` produced: ``summary`` (the JSON), ``finals`` (n, k) final values
+    of ``columns``, ``status`` (n,), and the files written."""
+
+    summary: dict
+    columns: tuple[str, ...]
+    finals: np.ndarray
+    status: np.ndarray
+    files: list[Path] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not bool(np.any(self.status == "failed"))
+
+
+def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
+              samples: int | None = None, seed: int | None = None, chunk: int | None = None,
+              cluster: str | None = None, progress: bool = False,
+              plots: bool = True) -> SweepResult:
+    """Run a sweep in chunks and write ``<out>/<name>_sweep/`` (``out=None``: write nothing).
+
+    Files: ``summary.json`` (counts of statuses and events, mean/std/percentiles of the final
+    pose and the ``quantities``, covariance of the final position), ``fan.png``,
+    ``final_poses.png``, ``histograms.png``, ``trajectories.npz`` (decimated trajectories of
+    the first ``keep`` robots). Memory: the chunk's batch arrays plus, for all N robots, the
+    final values (8 B × (3 + n_quantities) per robot) and statuses.
+
+    ``cluster``: a Dask scheduler address (``tcp://HOST:PORT``; default ``$WMRSIM_CLUSTER``)
+    — chunks are submitted there and gathered in order; results are the same bit for bit.
+    """
+    import dataclasses
+
+    changes = {k: v for k, v in (("samples", samples), ("seed", seed), ("chunk", chunk))
+               if v is not None}
+    for k, v in changes.items():
+        if isinstance(v, bool) or not isinstance(v, int) or v < (0 if k == "seed" else 1):
+            raise InputError(f"{v!r}; expected a {'non-negative' if k == 'seed' else 'positive'}"
+                             " integer", f"--{k}")
+    spec = dataclasses.replace(spec, **changes)
+    block = min(spec.block, spec.samples)
+    ch = max(block, (spec.chunk // block) * block)     # a whole number of blocks
+    spec = dataclasses.replace(spec, block=block, chunk=ch)
+    n = spec.samples
+    bounds = [(lo, min(lo + ch, n)) for lo in range(0, n, ch)]
+    cluster = cluster or os.environ.get(CLUSTER_ENV) or None
+    tic = time.perf_counter()
+    from tqdm import tqdm
+
+    bar = tqdm(total=n, desc=f"{scn.name}: sweep", unit="robot", disable=not progress,
+               leave=False)
+    results = []
+    if cluster:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise InputError("a cluster needs Dask: pip install 'wmrsim[cluster]'",
+                             "--cluster") from None
+        try:
+            client = Client(cluster, timeout=10) if isinstance(cluster, str) else cluster
+        except OSError as e:
+            raise InputError(f"cannot reach the Dask scheduler: {e}", "--cluster") from None
+        futs = [client.submit(_run_chunk, scn, spec, lo, hi, pure=False) for lo, hi in bounds]
+        for f in futs:               # in chunk order: statistics are accumulated in order
+            r = f.result()
+            results.append(r)
+            bar.update(r["hi"] - r["lo"])
+        if isinstance(cluster, str):
+            client.close()
+    else:
+        for lo, hi in bounds:
+            results.append(_run_chunk(scn, spec, lo, hi))
+            bar.update(hi - lo)
+    bar.close()
+    wall = time.perf_counter() - tic
+    return _summarise(scn, spec, results, out, wall, plots)
+
+
+def _stats(v: np.ndarray, pcs) -> dict:
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return {"n": 0}
+    d = {"n": int(v.size), "mean": float(np.mean(v)), "std": float(np.std(v, ddof=1))
+         if v.size > 1 else 0.0, "min": float(v.min()), "max": float(v.max())}
+    for q, val in zip(pcs, np.percentile(v, pcs)):
+        d[f"p{q:g}"] = float(val)
+    return d
+
+
+def _summarise(scn, spec, results, out, wall, plots) -> SweepResult:
+    r0 = results[0]
+    cols, pose = r0["cols"], r0["pose"]
+    finals = np.concatenate([r["finals"] for r in results])
+    status = np.concatenate([r["status"] for r in results])
+    event = np.concatenate([r["event"] for r in results])
+    ok = status != "failed"
+    s = sum((x for r in results for x in r["sums"]), start=np.zeros_like(r0["sums"][0]))
+    sq = sum((x for r in results for x in r["sqs"]), start=np.zeros_like(r0["sqs"][0]))
+    c = sum((x for r in results for x in r["cnt"]), start=np.zeros_like(r0["cnt"][0]))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_xy = s / c[:, None]
+        std_xy = np.sqrt(np.maximum(sq / c[:, None] - mean_xy**2, 0.0) * c[:, None]
+                         / np.maximum(c[:, None] - 1, 1))
+    fin_ok = finals[ok]
+    xy = fin_ok[:, :2]
+    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    cov = np.cov(xy.T).tolist() if xy.shape[0] > 1 else None
+    names, units = r0["names"], r0["units"]
+    unit = dict(zip(names[0] + names[1] + names[2], units[0] + units[1] + units[2]))
+    summary = {
+        "scenario": scn.name, "source": scn.source, "model": scn.model.name,
+        "samples": spec.samples, "seed": spec.seed, "chunk": spec.chunk, "block": spec.block,
+        "counts": {k: int(np.sum(status == k)) for k in ("success", "event", "failed")},
+        "events": {str(e): int(np.sum(event == e)) for e in np.unique(event) if e},
+        "final": {col: {"unit": unit.get(col, ""), **_stats(finals[ok, j], spec.percentiles)}
+                  for j, col in enumerate(cols)},
+        "final_position_covariance": cov, "position_columns": list(pose[:2]),
+        "method": r0["method"], "mean_steps": float(np.mean([r["mean_steps"]
+                                                             for r in results])),
+        "wall_s": wall, "robots_per_s": spec.samples / wall if wall > 0 else None,
+        "sweep": {"params": {".".join(p): vars(d) for p, d in spec.params},
+                  "initial": {k: vars(d) for k, d in spec.initial},
+                  "inputs": {k: {"dist": vars(d) if d else None,
+                                 "noise": vars(nz) if nz else None}
+                             for k, d, nz in spec.inputs}},
+    }
+    res = SweepResult(summary, cols, finals, status)
+    if out is None:
+        return res
+    from .trajectory import atomic_write_bytes, write_json
+
+    folder = Path(out) / f"{scn.name}_sweep"
+    folder.mkdir(parents=True, exist_ok=True)
+    t = r0["t"]
+    keep_x = np.concatenate([r["keep_x"] for r in results])
+    import io
+
+    buf = io.BytesIO()
+    np.savez_compressed(
+        buf, t=t[::spec.decimate], x=keep_x, u=np.concatenate([r["keep_u"] for r in results]),
+        derived=np.concatenate([r["keep_d"] for r in results]),
+        status=np.concatenate([r["keep_status"] for r in results]),
+        state_names=np.array(names[0]), input_names=np.array(names[1]),
+        derived_names=np.array(names[2]), final_columns=np.array(cols), finals=finals,
+        final_status=status, t_full=t, mean_xy=mean_xy, std_xy=std_xy)
+    atomic_write_bytes(folder / "trajectories.npz", buf.getvalue())
+    res.files.append(folder / "trajectories.npz")
+    if plots:
+        from .viz import batch as vb
+
+        kx = [names[0].index(p_) for p_ in pose[:2]] if all(
+            p_ in names[0] for p_ in pose[:2]) else [0, 1]
+        ok_keep = np.concatenate([r["keep_status"] for r in results]) != "failed"
+        figs = {
+            "fan.png": vb.plot_fan(t[::spec.decimate], keep_x[ok_keep][:, :, kx], pose[:2],
+                                   mean=mean_xy[::spec.decimate]),
+            "final_poses.png": vb.plot_final_poses(xy, pose[:2]),
+            "histograms.png": vb.plot_histograms(fin_ok, cols,
+                                                 [unit.get(c_, "") for c_ in cols]),
+        }
+        for fname, fig in figs.items():
+            b2 = io.BytesIO()
+            fig.savefig(b2, format="png", dpi=100)
+            atomic_write_bytes(folder / fname, b2.getvalue())
+            res.files.append(folder / fname)
+            import matplotlib.pyplot as plt
+
+            plt.close(fig)
+    summary["files"] = [f.name for f in res.files] + ["summary.json"]
+    write_json(folder / "summary.json", summary)
+    res.files.append(folder / "summary.json")
+    return res

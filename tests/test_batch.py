@@ -1,0 +1,126 @@
+"""simulate_batch: agreement with simulate (both methods), failure isolation, events, errors."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import equinox as eqx
+import numpy as np
+import pytest
+
+from wmrsim import simulate
+from wmrsim.batch import simulate_batch
+from wmrsim.errors import InputError
+from wmrsim.models.base import Model
+from wmrsim.models.unicycle import Unicycle
+
+
+class GrowthParams(eqx.Module):
+    a: float = 0.0
+
+
+@dataclass(frozen=True)
+class Growth(Model):
+    """ẋ = a x² (finite-time blow-up at t = 1/(a x0) for a x0 > 0): x = x0 / (1 − a x0 t)."""
+
+    name: ClassVar[str] = "growth"
+    state_names = ("x",)
+    state_units = ("m",)
+    input_names = ()
+    input_units = ()
+
+    def default_params(self):
+        return GrowthParams()
+
+    def rhs(self, t, x, u, p):
+        return p.a * x**2
+
+
+V = np.array([0.5, 1.0, 1.5, 2.0, -1.0])
+OMEGA = 0.7
+
+
+def _closed_form(v, t, w=OMEGA):
+    return np.stack([v[:, None] * np.sin(w * t)[None] / w,
+                     v[:, None] * (1 - np.cos(w * t))[None] / w], axis=2)
+
+
+def test_batch_of_one_equals_simulate():
+    m = Unicycle()
+    inputs = {"v": 1.2, "omega": {"table": [[0, 0.3], [1, -0.4]], "interp": "previous"}}
+    tr = simulate(m, {"theta": 0.1}, inputs, (0.0, 2.0))
+    b = simulate_batch(m, {"theta": 0.1}, inputs, (0.0, 2.0))
+    assert len(b) == 1 and b.stats["method"] == "vmap"
+    r = b.robot(0)
+    np.testing.assert_array_equal(r.t, tr.t)
+    np.testing.assert_allclose(r.x, tr.x, rtol=0, atol=1e-13)
+    assert (r.status, r.message) == (tr.status, tr.message)
+    np.testing.assert_allclose(b.final("x"), tr["x"][-1], atol=1e-13)
+
+
+@pytest.mark.parametrize("method", ["stacked", "vmap"])
+def test_each_robot_equals_its_own_simulate(method):
+    m = Unicycle()
+    rtol, atol = 1e-8, 1e-10
+    b = simulate_batch(m, np.zeros((V.size, 3)), {"v": V, "omega": OMEGA}, (0.0, 3.0),
+                       method=method, rtol=rtol, atol=atol)
+    assert b.stats["method"] == method
+    assert list(b.status) == ["success"] * V.size
+    assert b.x.shape == (V.size, b.t.size, 3) and b["theta"].shape == (V.size, b.t.size)
+    exact = _closed_form(V, b.t)
+    for i, v in enumerate(V):
+        tr = simulate(m, {}, {"v": float(v), "omega": OMEGA}, (0.0, 3.0), rtol=rtol, atol=atol)
+        np.testing.assert_allclose(b.x[i], tr.x, rtol=0, atol=1e-6)
+        # each robot is held to its own tolerance (max over robots of each robot's RMS)
+        err = np.max(np.abs(b.x[i, :, :2] - exact[i]))
+        assert err < 1e3 * (atol + rtol * abs(v) * 3), (i, err)
+
+
+def test_failing_robot_is_frozen_and_marked_others_go_on():
+    m = Growth()
+    a = np.array([0.0, 0.2, 1.0, 0.3])          # robot 2 blows up at t = 1 s
+    b = simulate_batch(m, np.ones((4, 1)), {}, (0.0, 2.0), GrowthParams(a=a), method="stacked",
+                       rtol=1e-8, atol=1e-10)
+    assert list(b.status) == ["success", "success", "failed", "success"]
+    assert b.stats["n_rerun"] == 1
+    ok = [0, 1, 3]
+    exact = 1.0 / (1.0 - a[ok, None] * b.t[None])
+    np.testing.assert_allclose(b.x[ok, :, 0], exact, rtol=1e-6)
+    tr = simulate(m, [1.0], {}, (0.0, 2.0), GrowthParams(a=1.0), rtol=1e-8, atol=1e-10)
+    assert b.robot(2).message == tr.message and "non-finite or exceeded" in tr.message
+    assert 0.99 < b.t_end[2] < 1.001
+    assert b.counts()["failed"] == 1
+
+
+@pytest.mark.slow
+def test_jackknife_robots_marked_like_simulate():
+    from wmrsim.models.trailers import Trailers
+
+    m = Trailers(n=2)
+    v = np.array([1.0, -1.0, 0.5])               # reversing jackknifes
+    x0 = np.zeros((3, 5))
+    x0[:, 3] = 0.2                               # theta_1: a bent first joint
+    b = simulate_batch(m, x0, {"omega_0": 0.0, "v_0": v}, (0.0, 10.0), method="stacked")
+    assert list(b.status) == ["success", "event", "success"]
+    assert b.event[1] == "jackknife"
+    tr = simulate(m, x0[1], {"omega_0": 0.0, "v_0": -1.0}, (0.0, 10.0))
+    assert tr.status == "event"
+    assert b.t_end[1] == pytest.approx(tr.events[0]["t"], abs=1e-12)
+    assert b.robot(1).message == tr.message
+
+
+def test_bad_specs_name_the_key():
+    m = Unicycle()
+    with pytest.raises(InputError, match="x0"):
+        simulate_batch(m, np.zeros((3, 2)), {"v": 1.0, "omega": 0.0}, (0, 1))
+    with pytest.raises(InputError, match="inputs.v"):
+        simulate_batch(m, np.zeros((3, 3)), {"v": np.ones(4), "omega": 0.0}, (0, 1))
+    with pytest.raises(InputError, match="inputs"):
+        simulate_batch(m, np.zeros((3, 3)), {"v": 1.0, "omegaa": 0.0}, (0, 1))
+    with pytest.raises(InputError, match="params.a"):
+        simulate_batch(Growth(), np.ones((3, 1)), {}, (0, 1), GrowthParams(a=np.ones((3, 2))))
+    with pytest.raises(InputError, match="method"):
+        simulate_batch(m, np.zeros((3, 3)), {"v": 1.0, "omega": 0.0}, (0, 1), method="x")
+    with pytest.raises(InputError, match="x0"):
+        simulate_batch(m, np.full((2, 3), np.nan), {"v": 1.0, "omega": 0.0}, (0, 1))

@@ -1,0 +1,143 @@
+"""Sweeps: analytic statistics, reproducibility whatever the chunking, Dask, CLI, bad specs."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from wmrsim.cli import main
+from wmrsim.errors import InputError
+from wmrsim.sweep import load_sweep, run_sweep
+
+V0, W, T, SIG = 1.0, 0.5, 4.0, 0.2
+
+BASE = f"""
+name = "uni"
+model = "unicycle"
+[inputs]
+v = {V0}
+omega = {W}
+[simulation]
+t_end = {T}
+dt_out = 0.5
+rtol = 1e-8
+atol = 1e-10
+"""
+
+
+def _write(tmp_path, sweep: str, name="s.toml"):
+    p = tmp_path / name
+    p.write_text(BASE + "[sweep]\n" + sweep)
+    return p
+
+
+def _check_moments(res, mean, var, n):
+    """Sample mean and variance of the final (x, y) against analytic values, 4 sigma."""
+    xy = res.finals[:, :2]
+    for j in range(2):
+        sd = math.sqrt(var[j])
+        assert abs(xy[:, j].mean() - mean[j]) < 4 * sd / math.sqrt(n), j
+        assert abs(xy[:, j].var(ddof=1) / var[j] - 1) < 4 * math.sqrt(2 / (n - 1)), j
+
+
+def test_gaussian_speed_per_robot_matches_analytic(tmp_path):
+    # v = V0 + e, e ~ N(0, SIG²), theta = W t: x(T) = v sin(WT)/W, y(T) = v (1 - cos WT)/W
+    n = 4000
+    p = _write(tmp_path, f"samples = {n}\nseed = 3\n[sweep.inputs]\n"
+                         f"v = {{ noise = {{ std = {SIG}, per = \"robot\" }} }}\n")
+    scn, spec = load_sweep(p)
+    res = run_sweep(scn, spec, None)
+    gx, gy = math.sin(W * T) / W, (1 - math.cos(W * T)) / W
+    _check_moments(res, (V0 * gx, V0 * gy), (SIG**2 * gx**2, SIG**2 * gy**2), n)
+
+
+def test_gaussian_speed_per_sample_matches_analytic(tmp_path):
+    # a new draw e_k every dt: x(T) = sum_k (V0 + e_k) (sin W t_{k+1} - sin W t_k) / W, so
+    # Var x = SIG² sum_k c_k², c_k = (sin W t_{k+1} - sin W t_k)/W (and cos for y)
+    n, dt = 4000, 0.5
+    p = _write(tmp_path, f"samples = {n}\nseed = 5\n[sweep.inputs]\n"
+                         f"v = {{ noise = {{ std = {SIG}, per = \"sample\", dt = {dt} }} }}\n")
+    scn, spec = load_sweep(p)
+    res = run_sweep(scn, spec, None)
+    tk = np.arange(0, T + 1e-9, dt)
+    c = np.diff(np.sin(W * tk)) / W
+    s = -np.diff(np.cos(W * tk)) / W
+    _check_moments(res, (V0 * c.sum(), V0 * s.sum()),
+                   (SIG**2 * np.sum(c**2), SIG**2 * np.sum(s**2)), n)
+
+
+SWEEP = """samples = 200
+seed = 7
+block = 32
+keep = 40
+[sweep.params]
+[sweep.initial]
+theta = { dist = "truncnormal", mean = 0, std = 0.2, low = -0.3, high = 0.3 }
+y = { dist = "grid", values = [0, 1] }
+[sweep.inputs]
+omega = { dist = "uniform", low = 0.2, high = 0.6 }
+v = { dist = "choice", values = [0.5, 1.0], noise = { std = 0.05, per = "sample", dt = 1 } }
+"""
+
+
+def test_same_seed_same_numbers_whatever_the_chunking(tmp_path):
+    scn, spec = load_sweep(_write(tmp_path, SWEEP))
+    a = run_sweep(scn, spec, tmp_path / "a", chunk=32)
+    b = run_sweep(scn, spec, None, chunk=96)
+    np.testing.assert_array_equal(a.finals, b.finals)
+    for k in ("final", "counts", "final_position_covariance"):
+        assert a.summary[k] == b.summary[k]
+    c = run_sweep(scn, spec, None, seed=8)
+    assert not np.array_equal(a.finals, c.finals)
+    th = a.finals[:, 2]
+    assert np.all(np.abs(th) <= 0.3 + 0.6 * T)   # truncated initial heading + bounded turn
+    folder = tmp_path / "a" / "uni_sweep"
+    summ = json.loads((folder / "summary.json").read_text())
+    assert summ["counts"] == {"success": 200, "event": 0, "failed": 0}
+    assert {"p5", "p50", "p95", "mean"} <= set(summ["final"]["x"])
+    z = np.load(folder / "trajectories.npz")
+    assert z["x"].shape == (40, z["t"].size, 3) and z["finals"].shape == (200, 3)
+    for f in ("fan.png", "final_poses.png", "histograms.png"):
+        assert (folder / f).stat().st_size > 1000
+
+
+def test_dask_local_cluster_equals_in_process(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    scn, spec = load_sweep(_write(tmp_path, SWEEP))
+    ref = run_sweep(scn, spec, None, chunk=64)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  protocol="tcp", host="127.0.0.1",
+                                  dashboard_address=":0") as cl:
+        assert cl.scheduler_address.startswith("tcp://127.0.0.1:")
+        got = run_sweep(scn, spec, None, chunk=64, cluster=cl.scheduler_address)
+    np.testing.assert_array_equal(ref.finals, got.finals)
+    assert ref.summary["final"] == got.summary["final"]
+
+
+@pytest.mark.parametrize("sweep, key", [
+    ("[sweep.params]\nmass = { dist = \"normal\", std = 1 }\n", "sweep.params.mass"),
+    ("[sweep.inputs]\nv = { dist = \"normal\", std = -1 }\n", "sweep.inputs.v.std"),
+    ("[sweep.initial]\nx = { dist = \"truncnormal\", mean = 0, std = 1, low = 50, high = 60 }\n",
+     "sweep.initial.x"),
+    ("[sweep.initial]\nx = { dist = \"uniform\", low = 1, high = 0 }\n", "sweep.initial.x.low"),
+    ("[sweep.initial]\nx = { dist = \"gauss\" }\n", "sweep.initial.x.dist"),
+    ("samplez = 3\n", "sweep.samplez"),
+])
+def test_bad_sweep_specs_exit_2_naming_the_key(tmp_path, capsys, sweep, key):
+    p = _write(tmp_path, sweep)
+    with pytest.raises(InputError, match=key.replace(".", r"\.")):
+        load_sweep(p)
+    assert main(["sweep", str(p), "--out", str(tmp_path / "o"), "-q"]) == 2
+    assert key in capsys.readouterr().err
+
+
+def test_cli_sweep_writes_summary(tmp_path):
+    p = _write(tmp_path, SWEEP)
+    assert main(["sweep", str(p), "--samples", "64", "--chunk", "32", "--out",
+                 str(tmp_path / "o"), "-q"]) == 0
+    s = json.loads((tmp_path / "o" / "uni_sweep" / "summary.json").read_text())
+    assert s["samples"] == 64 and s["counts"]["success"] == 64
+    assert main(["sweep", str(p), "--samples", "0", "--out", str(tmp_path / "o"), "-q"]) == 2
