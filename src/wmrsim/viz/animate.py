@@ -183,6 +183,32 @@ class _Quantizer:
         return idx
 
 
+def _map_axes(width: int, height: int, dpi: float, margins, xs, ys, pad: float):
+    """The static frame of a world-view animation: figure, Agg canvas and equal-scale axes.
+
+    ``margins`` = ``(left, bottom, right, top)`` [px]; the axes hold the points ``xs, ys``
+    [m] padded by ``pad`` [m], labelled and gridded. Returns ``(fig, canvas, ax, (xmin,
+    xmax, ymin, ymax))``.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    ml, mb, mr, mt = margins
+    fig = Figure(figsize=((width + 0.01) / dpi, (height + 0.01) / dpi), dpi=dpi,
+                 facecolor="white")
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((ml / width, mb / height, (width - ml - mr) / width,
+                       (height - mb - mt) / height))
+    lim = _limits(xs, ys, pad, width - ml - mr, height - mb - mt)
+    ax.set_xlim(lim[0], lim[1])
+    ax.set_ylim(lim[2], lim[3])
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, color="#e3e3e3", lw=0.8)
+    ax.set_axisbelow(True)
+    return fig, canvas, ax, lim
+
+
 def _resolve_fmt(path: Path, fmt: str | None) -> str:
     if fmt is None:
         fmt = path.suffix.lower().lstrip(".")
@@ -349,24 +375,11 @@ def animate(traj: Trajectory, drawing: RobotDrawing, path: str | Path, *, fps: f
     cut = np.searchsorted(tr_t, times, side="right")
 
     # ---- figure and static background ------------------------------------------------------
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.collections import PolyCollection
-    from matplotlib.figure import Figure
 
-    fig = Figure(figsize=((width + 0.01) / dpi, (height + 0.01) / dpi), dpi=dpi,
-                 facecolor="white")
-    canvas = FigureCanvasAgg(fig)
-    ax = fig.add_axes((ml / width, mb / height, (width - ml - mr) / width,
-                       (height - mb - mt) / height))
-    box_w, box_h = width - ml - mr, height - mb - mt
     pad = drawing.extent * 1.08 + 0.02 * max(np.ptp(full[:, 0]), np.ptp(full[:, 1]), 1e-9)
-    xmin, xmax, ymin, ymax = _limits(full[:, 0], full[:, 1], pad, box_w, box_h)
-    ax.set_xlim(xmin, xmax)
-    ax.set_ylim(ymin, ymax)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(True, color="#e3e3e3", lw=0.8)
-    ax.set_axisbelow(True)
+    fig, canvas, ax, (xmin, xmax, ymin, ymax) = _map_axes(width, height, dpi, (ml, mb, mr, mt),
+                                                          full[:, 0], full[:, 1], pad)
     ax.plot(full[:, 0], full[:, 1], color=COLORS["path"], lw=1.2, zorder=1)
     ax.plot(full[0, 0], full[0, 1], "o", color=COLORS["start"], ms=5, zorder=1)
     if title is None:

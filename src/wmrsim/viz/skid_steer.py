@@ -34,7 +34,7 @@ from .animate import (
     Animation,
     _finite_times,
     _frame_times,
-    _limits,
+    _map_axes,
     _Renderer,
     _resolve_fmt,
     _TimeLabel,
@@ -272,9 +272,7 @@ def animate_skid_steer(traj: Trajectory, params, path: str | Path, *, fps: float
     force of the run is 0.9 c long; the title gives that force in N. Returns an
     :class:`~wmrsim.viz.animate.Animation`.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.collections import PolyCollection
-    from matplotlib.figure import Figure
 
     p = Path(path)
     fmt = _resolve_fmt(p, fmt)
@@ -311,21 +309,10 @@ def animate_skid_steer(traj: Trajectory, params, path: str | Path, *, fps: float
     tr_t, tr_x, tr_y = t_fin[::step], full[::step, 0], full[::step, 1]
     cut = np.searchsorted(tr_t, times, side="right")
 
-    fig = Figure(figsize=((width + 0.01) / dpi, (height + 0.01) / dpi), dpi=dpi,
-                 facecolor="white")
-    canvas = FigureCanvasAgg(fig)
-    ax = fig.add_axes((ml / width, mb / height, (width - ml - mr) / width,
-                       (height - mb - mt) / height))
-    box_w, box_h = width - ml - mr, height - mb - mt
     pad = (drawing.extent + arrow_len) * 1.05 + 0.02 * max(np.ptp(full[:, 0]),
                                                           np.ptp(full[:, 1]), 1e-9)
-    xmin, xmax, ymin, ymax = _limits(full[:, 0], full[:, 1], pad, box_w, box_h)
-    ax.set_xlim(xmin, xmax)
-    ax.set_ylim(ymin, ymax)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(True, color="#e3e3e3", lw=0.8)
-    ax.set_axisbelow(True)
+    fig, canvas, ax, (xmin, xmax, ymin, ymax) = _map_axes(width, height, dpi, (ml, mb, mr, mt),
+                                                          full[:, 0], full[:, 1], pad)
     ax.plot(full[:, 0], full[:, 1], color=COLORS["path"], lw=1.2, zorder=1)
     ax.plot(full[0, 0], full[0, 1], "o", color=COLORS["start"], ms=5, zorder=1)
     head = title if title is not None else traj.model

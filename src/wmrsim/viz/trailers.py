@@ -32,7 +32,7 @@ from .animate import (
     _MARGINS,
     Animation,
     _frame_times,
-    _limits,
+    _map_axes,
     _Renderer,
     _resolve_fmt,
     _TimeLabel,
@@ -383,9 +383,7 @@ def animate_chain(traj: Trajectory, path, *, sizes=None, fps: float = 20,
     GIF/MP4 encoding is that module's. A 25 s run of the seed's two-trailer chain (200
     frames, 640 × 480) takes well under a second.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.collections import LineCollection, PolyCollection
-    from matplotlib.figure import Figure
 
     p = Path(path)
     fmt = _resolve_fmt(p, fmt)
@@ -420,22 +418,11 @@ def animate_chain(traj: Trajectory, path, *, sizes=None, fps: float = 20,
 
     sc = dpi / 100.0
     ml, mb, mr, mt = (m * sc for m in _MARGINS)
-    fig = Figure(figsize=((width + 0.01) / dpi, (height + 0.01) / dpi), dpi=dpi,
-                 facecolor="white")
-    canvas = FigureCanvasAgg(fig)
-    ax = fig.add_axes((ml / width, mb / height, (width - ml - mr) / width,
-                       (height - mb - mt) / height))
-    box_w, box_h = width - ml - mr, height - mb - mt
     allx = np.concatenate([ca.X.ravel(), ca.XH.ravel()])
     ally = np.concatenate([ca.Y.ravel(), ca.YH.ravel()])
     pad = _extent(dims) * 1.08 + 0.02 * max(np.ptp(allx), np.ptp(ally), 1e-9)
-    xmin, xmax, ymin, ymax = _limits(allx, ally, pad, box_w, box_h)
-    ax.set_xlim(xmin, xmax)
-    ax.set_ylim(ymin, ymax)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(True, color="#e3e3e3", lw=0.8)
-    ax.set_axisbelow(True)
+    fig, canvas, ax, (xmin, xmax, ymin, ymax) = _map_axes(width, height, dpi, (ml, mb, mr, mt),
+                                                          allx, ally, pad)
     for i in range(n_tr + 1):
         ax.plot(ca.X[:, i], ca.Y[:, i], color="#d0d0d0", lw=1.0, zorder=1)
     ax.plot(ca.X[0, 0], ca.Y[0, 0], "o", color="#2ca02c", ms=5, zorder=1)
