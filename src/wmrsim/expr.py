@@ -2,8 +2,10 @@
 
 Robot and scenario files may write ``alpha = "2*pi/5"``. Such a string is parsed with
 :mod:`ast` and only numbers, ``pi``, ``+ - * / **``, unary signs and parentheses are accepted;
-nothing is evaluated with ``eval``. The value is kept exact as a SymPy expression (so the
-symbolic model shows ``2*pi/5``, not 1.2566) and is available as a float.
+nothing is evaluated with ``eval``. The value is available as a float (computed with exact
+rational arithmetic where no ``pi`` or irrational power is involved, so ``"0.1 + 0.2"`` is
+0.3) and, for the symbolic model, exactly as a SymPy expression (``2*pi/5``, not 1.2566),
+built on first use so that commands which never need it do not import SymPy.
 
 Other names (e.g. ``"R"``, ``"r"``) are accepted only where the caller allows symbols: they
 become SymPy symbols, and the caller must give them a number before simulating.
@@ -19,9 +21,8 @@ from __future__ import annotations
 import ast
 import math
 import operator
-from dataclasses import dataclass
-
-import sympy as sp
+from dataclasses import dataclass, field
+from fractions import Fraction
 
 from .errors import InputError
 
@@ -35,39 +36,65 @@ _BINOPS = {
     ast.Pow: operator.pow,
 }
 _UNARY = {ast.UAdd: operator.pos, ast.USub: operator.neg}
-_CONSTANTS = {"pi": sp.pi}
 _MAX_LEN = 200
 #: Largest |value| (and smallest non-zero |value|) of any intermediate result, as log10.
 _MAX_LOG10 = 300
+_EXPECTED = "a number or an arithmetic expression of numbers and pi, e.g. \"2*pi/5\""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Quantity:
-    """A number given in a file: exact SymPy value and its free symbols.
+    """A number given in a file: its text, its value and (on demand) its exact SymPy form.
 
     Attributes
     ----------
-    exact: sympy.Expr
-        The exact value (``Rational``, ``pi`` multiples, or an expression of symbols).
     text: str
         What the file said.
+    names: frozenset[str]
+        Free symbols (names other than ``pi``) not yet given a value.
+    exact: sympy.Expr
+        The exact value (``Rational``, ``pi`` multiples, or an expression of symbols); built
+        (and SymPy imported) on first access.
     """
 
-    exact: sp.Expr
     text: str
+    _node: object = field(repr=False, default=None)  # ast node, or an int/float literal
+    _env: tuple = field(repr=False, default=())      # ((name, float), ...) bound by subs
+    names: frozenset = field(default=frozenset())
+
+    def __eq__(self, other):
+        return isinstance(other, Quantity) and (self.text, self._env) == (other.text, other._env)
+
+    def __hash__(self):
+        return hash((self.text, self._env))
 
     @property
     def is_numeric(self) -> bool:
         """True when the quantity has no free symbols."""
-        return not self.exact.free_symbols
+        return not self.names
 
     @property
     def value(self) -> float:
         """The float value; raises :class:`InputError` if the quantity has free symbols."""
         if not self.is_numeric:
-            names = ", ".join(sorted(str(s) for s in self.exact.free_symbols))
-            raise InputError(f"{self.text!r} depends on {names}, which has no numeric value")
-        return float(self.exact)
+            raise InputError(f"{self.text!r} depends on {', '.join(sorted(self.names))}, which "
+                             "has no numeric value")
+        v = _evaluate(self._node, dict(self._env))
+        return float(v)
+
+    @property
+    def exact(self):
+        """The exact SymPy expression (see class docstring)."""
+        cached = self.__dict__.get("_exact")
+        if cached is None:
+            e = _to_sympy(self._node)
+            if self._env:
+                import sympy as sp
+
+                e = e.subs({sp.Symbol(k, positive=True): _to_exact(v) for k, v in self._env})
+            object.__setattr__(self, "_exact", e)
+            cached = e
+        return cached
 
     def subs(self, values: dict[str, float]) -> Quantity:
         """Return the quantity with symbols replaced by numbers from ``values``.
@@ -78,12 +105,16 @@ class Quantity:
         """
         if self.is_numeric:
             return self
-        repl = {s: _to_exact(values[str(s)]) for s in self.exact.free_symbols
-                if str(s) in values}
-        return Quantity(self.exact.subs(repl) if repl else self.exact, self.text)
+        bind = {k: float(values[k]) for k in self.names if k in values}
+        if not bind:
+            return self
+        env = tuple(sorted(dict(self._env, **bind).items()))
+        return Quantity(self.text, self._node, env, frozenset(self.names - set(bind)))
 
 
-def _to_exact(x: float | int) -> sp.Expr:
+def _to_exact(x):
+    import sympy as sp
+
     if isinstance(x, bool):
         raise TypeError("bool")
     if isinstance(x, sp.Basic):
@@ -94,6 +125,11 @@ def _to_exact(x: float | int) -> sp.Expr:
         raise InputError(f"got {x!r}; expected a finite number")
     # Floats written in a file are decimals: keep them as the decimal the user wrote.
     return sp.Rational(repr(float(x)))
+
+
+def _fraction(x: int | float) -> Fraction:
+    """The decimal a number prints as, exactly (``0.1`` → 1/10)."""
+    return Fraction(x) if isinstance(x, int) else Fraction(repr(float(x)))
 
 
 def parse_quantity(
@@ -118,32 +154,30 @@ def parse_quantity(
     InputError
         On anything else, naming ``where``, the bad value and what is accepted.
     """
-    expected = "a number or an arithmetic expression of numbers and pi, e.g. \"2*pi/5\""
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-        raise InputError(f"got {value!r} ({type(value).__name__}); expected {expected}", where)
+        raise InputError(f"got {value!r} ({type(value).__name__}); expected {_EXPECTED}", where)
     if isinstance(value, (int, float)):
         if not math.isfinite(value):
             raise InputError(f"got {value!r}; expected a finite number", where)
-        q = Quantity(_to_exact(value), repr(value))
+        q = Quantity(repr(value), value)
     else:
         text = value.strip()
         if not text or len(text) > _MAX_LEN:
-            raise InputError(f"got {value!r}; expected {expected}", where)
+            raise InputError(f"got {value!r}; expected {_EXPECTED}", where)
         try:
             tree = ast.parse(text, mode="eval")
         except SyntaxError:
-            raise InputError(f"cannot parse {value!r}; expected {expected}", where) from None
+            raise InputError(f"cannot parse {value!r}; expected {_EXPECTED}", where) from None
+        names: set[str] = set()
         try:
-            exact = _walk(tree.body, symbols)
+            _check(tree.body, symbols, names)
         except _Reject as e:
-            raise InputError(f"{value!r}: {e}; expected {expected}", where) from None
+            raise InputError(f"{value!r}: {e}; expected {_EXPECTED}", where) from None
         except (ZeroDivisionError, OverflowError):
             raise InputError(f"{value!r} has no finite value", where) from None
-        if exact.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
-            raise InputError(f"{value!r} has no finite value", where)
-        if exact.is_number and exact.is_extended_real is not True:
-            raise InputError(f"{value!r} is not a real number", where)
-        q = Quantity(exact, text)
+        except _NotReal as e:
+            raise InputError(f"{value!r} {e}", where) from None
+        q = Quantity(text, tree.body, (), frozenset(names))
     if positive and q.is_numeric and not q.value > 0:
         raise InputError(f"got {q.text} = {q.value:g}; expected a value > 0", where)
     return q
@@ -153,49 +187,110 @@ class _Reject(Exception):
     pass
 
 
-def _walk(node: ast.AST, symbols: bool) -> sp.Expr:
+class _NotReal(Exception):
+    pass
+
+
+_SYMBOLIC = object()  # the value of a sub-expression that depends on a free symbol
+
+
+def _check(node: ast.AST, symbols: bool, names: set[str]):
+    """Validate ``node`` and evaluate what does not depend on symbols (see :func:`_num`)."""
+    v = _num(node, {}, symbols, names)
+    if isinstance(v, complex):
+        raise _NotReal("is not a real number")
+    return v
+
+
+def _evaluate(node, env: dict):
+    if isinstance(node, (int, float)):
+        return node
+    return _num(node, env, True, set())
+
+
+def _num(node: ast.AST, env: dict, symbols: bool, names: set[str]):
+    """Numeric value of an allowed expression: ``Fraction`` while exact, float once ``pi`` or
+    an irrational power enters (complex where a power leaves the reals; :func:`_check` rejects
+    a complex result); ``_SYMBOLIC`` for parts depending on unbound symbols.
+
+    Raises :class:`_Reject` (not allowed / out of range), :class:`_NotReal`,
+    ``ZeroDivisionError``.
+    """
     if isinstance(node, ast.Constant):
         if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
             raise _Reject(f"{node.value!r} is not a number")
         if isinstance(node.value, float) and not math.isfinite(node.value):
             raise _Reject(f"{node.value!r} is not a finite number")
-        return _to_exact(node.value)
+        return _bounded(_fraction(node.value))
     if isinstance(node, ast.Name):
-        if node.id in _CONSTANTS:
-            return _CONSTANTS[node.id]
+        if node.id == "pi":
+            return math.pi
         if symbols and node.id.isidentifier() and not node.id.startswith("_"):
-            return sp.Symbol(node.id, positive=True)
+            if node.id in env:
+                return _fraction(env[node.id])
+            names.add(node.id)
+            return _SYMBOLIC
         raise _Reject(f"unknown name {node.id!r}")
     if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
-        left, right = _walk(node.left, symbols), _walk(node.right, symbols)
-        if isinstance(node.op, ast.Pow) and right.is_number:
-            if right.is_extended_real is not True:
+        left = _num(node.left, env, symbols, names)
+        right = _num(node.right, env, symbols, names)
+        if isinstance(node.op, ast.Pow) and right is not _SYMBOLIC:
+            if isinstance(right, complex):
                 raise _Reject("the exponent is not a real number")
             if abs(float(right)) > 64:
                 raise _Reject("exponent too large")
             # Bound |left|**right before computing it: chains like ((9**64)**64)**64 would
             # otherwise build integers of millions of digits.
-            if left.is_number and left != 0 and abs(
+            if left is not _SYMBOLIC and left != 0 and abs(
                     float(right) * _log10_abs(left)) > _MAX_LOG10:
                 raise _Reject(f"magnitude out of range (beyond 1e±{_MAX_LOG10})")
-        if isinstance(node.op, ast.Div) and right == 0:
+        if isinstance(node.op, ast.Div) and right is not _SYMBOLIC and right == 0:
             raise ZeroDivisionError
-        return _bounded(_BINOPS[type(node.op)](left, right))
+        if left is _SYMBOLIC or right is _SYMBOLIC:
+            return _SYMBOLIC
+        if isinstance(node.op, ast.Pow) and left == 0 and not isinstance(right, complex) \
+                and right < 0:
+            raise ZeroDivisionError
+        try:
+            out = _BINOPS[type(node.op)](left, right)
+        except OverflowError:
+            raise _Reject(f"magnitude out of range (beyond 1e±{_MAX_LOG10})") from None
+        if out == 0 and left != 0 and (right != 0 or isinstance(node.op, ast.Pow)) \
+                and isinstance(node.op, (ast.Mult, ast.Div, ast.Pow)):
+            raise _Reject(f"magnitude out of range (beyond 1e±{_MAX_LOG10})")  # underflow
+        return _bounded(out)
     if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
-        return _UNARY[type(node.op)](_walk(node.operand, symbols))
+        v = _num(node.operand, env, symbols, names)
+        return v if v is _SYMBOLIC else _UNARY[type(node.op)](v)
     raise _Reject(f"{type(node).__name__} is not allowed")
 
 
-def _log10_abs(x: sp.Expr) -> float:
-    """log10 |x| of a non-zero SymPy number (real or complex), without forming a float of x."""
-    return float(sp.log(sp.Abs(x), 10).evalf(15))
+def _log10_abs(x) -> float:
+    """log10 |x| of a non-zero Fraction or float, without forming a float of a huge Fraction."""
+    if isinstance(x, Fraction):
+        return math.log10(abs(x.numerator)) - math.log10(x.denominator)
+    return math.log10(abs(x))
 
 
-def _bounded(x: sp.Expr) -> sp.Expr:
-    """``x`` unchanged, or :class:`_Reject` if it is a number with |x| > 1e300 or < 1e-300."""
-    if x.is_number and x != 0:
-        if x.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
-            raise ZeroDivisionError
-        if abs(_log10_abs(x)) > _MAX_LOG10:
-            raise _Reject(f"magnitude out of range (beyond 1e±{_MAX_LOG10})")
+def _bounded(x):
+    """``x`` unchanged, or :class:`_Reject` if |x| > 1e300 or 0 < |x| < 1e-300."""
+    if isinstance(x, float) and not math.isfinite(x):
+        raise _Reject(f"magnitude out of range (beyond 1e±{_MAX_LOG10})")
+    if x != 0 and abs(_log10_abs(x)) > _MAX_LOG10:
+        raise _Reject(f"magnitude out of range (beyond 1e±{_MAX_LOG10})")
     return x
+
+
+def _to_sympy(node):
+    """Exact SymPy expression of a validated node (the float/int literal of a number)."""
+    import sympy as sp
+
+    if isinstance(node, (int, float)):
+        return _to_exact(node)
+    if isinstance(node, ast.Constant):
+        return _to_exact(node.value)
+    if isinstance(node, ast.Name):
+        return sp.pi if node.id == "pi" else sp.Symbol(node.id, positive=True)
+    if isinstance(node, ast.BinOp):
+        return _BINOPS[type(node.op)](_to_sympy(node.left), _to_sympy(node.right))
+    return _UNARY[type(node.op)](_to_sympy(node.operand))

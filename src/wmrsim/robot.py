@@ -113,12 +113,12 @@ class Robot:
         """Float value of a table entry, substituting :attr:`parameters`."""
         q2 = q.subs(self.parameters)
         if not q2.is_numeric:
-            names = sorted(str(s) for s in q2.exact.free_symbols)
+            names = sorted(q2.names)
             raise InputError(
                 f"{q.text!r} uses {', '.join(names)}, which has no value; give it under "
                 "[parameters]", where or f"robot {self.name!r}"
             )
-        return float(q2.exact)
+        return q2.value
 
     def table(self) -> dict[str, list[float]]:
         """Numeric wheel table: lists ``alpha, beta, l, r, gamma, d`` (one entry per wheel)."""
