@@ -277,18 +277,9 @@ def _batch_x0(model: Model, x0s, n: int | None):
 
 
 def _batch_inputs(model: Model, inputs, n: int | None):
-    if not isinstance(inputs, Mapping):
-        raise InputError("expected a mapping of input name → signal", "inputs")
-    from .errors import suggest
+    from .sim import check_input_names
 
-    for k in inputs:
-        if k not in model.input_names:
-            raise InputError(f"unknown input {k!r}{suggest(k, model.input_names)}; the "
-                             f"{model.name} model's inputs are: {', '.join(model.input_names)}",
-                             "inputs")
-    missing = [k for k in model.input_names if k not in inputs]
-    if missing:
-        raise InputError(f"missing input(s) {', '.join(missing)}", "inputs")
+    check_input_names(model, inputs)
     sigs, axes = [], []
     for k in model.input_names:
         v = inputs[k]

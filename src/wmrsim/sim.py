@@ -42,6 +42,21 @@ SUCCESS_CODE = 0
 BLOW_UP = 1e12
 
 
+def check_input_names(model: Model, inputs) -> None:
+    """:class:`InputError` unless ``inputs`` is a mapping with exactly the model's input names
+    (an unknown name gets a suggestion; missing names are listed)."""
+    if not isinstance(inputs, Mapping):
+        raise InputError("expected a mapping of input name → signal", "inputs")
+    for k in inputs:
+        if k not in model.input_names:
+            raise InputError(f"unknown input {k!r}{suggest(k, model.input_names)}; the "
+                             f"{model.name} model's inputs are: {', '.join(model.input_names)}",
+                             "inputs")
+    missing = [n for n in model.input_names if n not in inputs]
+    if missing:
+        raise InputError(f"missing input(s) {', '.join(missing)}", "inputs")
+
+
 def prepare(model: Model, x0, inputs, params=None):
     """Validate and order ``x0`` and ``inputs`` by the model's names.
 
@@ -64,16 +79,7 @@ def prepare(model: Model, x0, inputs, params=None):
                              f"{x.shape[0]}", "x0")
     if not np.all(np.isfinite(x)):
         raise InputError(f"initial state {x.tolist()} is not finite", "x0")
-    if not isinstance(inputs, Mapping):
-        raise InputError("expected a mapping of input name → signal", "inputs")
-    for k in inputs:
-        if k not in model.input_names:
-            raise InputError(f"unknown input {k!r}{suggest(k, model.input_names)}; the "
-                             f"{model.name} model's inputs are: {', '.join(model.input_names)}",
-                             "inputs")
-    missing = [n for n in model.input_names if n not in inputs]
-    if missing:
-        raise InputError(f"missing input(s) {', '.join(missing)}", "inputs")
+    check_input_names(model, inputs)
     sig = tuple(parse_signal(inputs[n], f"inputs.{n}") for n in model.input_names)
     p = model.default_params() if params is None else params
     model.validate_params(p)
