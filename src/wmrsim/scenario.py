@@ -116,11 +116,12 @@ def _num(v, where: str, positive: bool = False) -> float:
     return parse_quantity(v, where, positive=positive).value
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file. Errors name the file and the key."""
+def read_toml(path: str | Path) -> dict:
+    """Parse a scenario TOML file; :class:`InputError` naming the file when it is missing, a
+    folder, not UTF-8 or not valid TOML."""
     p = Path(path)
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        return tomllib.loads(p.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError("file not found", str(p)) from None
     except IsADirectoryError:
@@ -129,6 +130,12 @@ def load_scenario(path: str | Path) -> Scenario:
         raise InputError(f"not valid TOML: {e}", str(p)) from None
     except UnicodeDecodeError:
         raise InputError("not a UTF-8 text file", str(p)) from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file. Errors name the file and the key."""
+    p = Path(path)
+    data = read_toml(p)
     try:
         return scenario_from_dict(data, base=p.parent, default_name=p.stem, source=str(p))
     except InputError as e:

@@ -38,7 +38,6 @@ from __future__ import annotations
 import math
 import os
 import time
-import tomllib
 import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -294,19 +293,10 @@ def load_sweep(path: str | Path):
     The ``sweep`` table is taken out before the strict scenario loader sees the rest, so plain
     ``wmrsim run`` keeps rejecting it. Errors name the file and the key.
     """
-    from .scenario import scenario_from_dict
+    from .scenario import read_toml, scenario_from_dict
 
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError("file not found", str(p)) from None
-    except IsADirectoryError:
-        raise InputError("is a folder; expected a scenario .toml file", str(p)) from None
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"not valid TOML: {e}", str(p)) from None
-    except UnicodeDecodeError:
-        raise InputError("not a UTF-8 text file", str(p)) from None
+    data = read_toml(p)
     sweep = data.pop("sweep", {})
     try:
         scn = scenario_from_dict(data, base=p.parent, default_name=p.stem, source=str(p))
