@@ -91,6 +91,11 @@ def test_failing_robot_is_frozen_and_marked_others_go_on():
     assert b.robot(2).message == tr.message and "non-finite or exceeded" in tr.message
     assert 0.99 < b.t_end[2] < 1.001
     assert b.counts()["failed"] == 1
+    # grouped by difficulty (the failing robot re-sorted among the others): same outcome
+    g = simulate_batch(m, np.ones((4, 1)), {}, (0.0, 2.0), GrowthParams(a=a), method="stacked",
+                       rtol=1e-8, atol=1e-10, block=2, sort_blocks=2)
+    assert list(g.status) == list(b.status) and g.robot(2).message == tr.message
+    np.testing.assert_allclose(g.x[ok, :, 0], exact, rtol=1e-6)
 
 
 @pytest.mark.slow
@@ -124,3 +129,60 @@ def test_bad_specs_name_the_key():
         simulate_batch(m, np.zeros((3, 3)), {"v": 1.0, "omega": 0.0}, (0, 1), method="x")
     with pytest.raises(InputError, match="x0"):
         simulate_batch(m, np.full((2, 3), np.nan), {"v": 1.0, "omega": 0.0}, (0, 1))
+
+
+class DecayParams(eqx.Module):
+    k: float = 1.0
+
+
+@dataclass(frozen=True)
+class Decay(Model):
+    """ẋ = −k x, ẏ = −y: stiff for large k (explicit steps bounded by h ≲ 3.3 / k)."""
+
+    name: ClassVar[str] = "decay"
+    state_names = ("x", "y")
+    state_units = ("m", "m")
+    input_names = ()
+    input_units = ()
+
+    def default_params(self):
+        return DecayParams()
+
+    def rhs(self, t, x, u, p):
+        import jax.numpy as jnp
+
+        return jnp.stack([-p.k * x[0], -x[1]])
+
+
+def test_stiff_robots_are_grouped_and_keep_their_accuracy():
+    from wmrsim.batch import _group_order
+
+    k = np.array([1.0, 800.0, 3.0, 600.0, 2.0, 900.0, 5.0, 700.0] * 2)     # interleaved
+    kw = dict(method="stacked", rtol=1e-6, atol=1e-9, block=4, ts=[0.0, 0.5, 1.0])
+    plain = simulate_batch(Decay(), np.ones((16, 2)), {}, (0.0, 1.0), DecayParams(k=k),
+                           sort_blocks=1, **kw)
+    grouped = simulate_batch(Decay(), np.ones((16, 2)), {}, (0.0, 1.0), DecayParams(k=k),
+                             sort_blocks=4, **kw)
+    assert plain.stats["sort_blocks"] == 1 and grouped.stats["sort_blocks"] == 4
+    # index blocks all hold a stiff robot; grouped blocks hold robots of similar stiffness
+    assert len(set(plain.num_steps[:8])) == 2
+    soft, stiff = k < 10, k > 10
+    assert grouped.num_steps[soft].max() < 0.2 * grouped.num_steps[stiff].min()
+    assert grouped.stats["mean_steps"] < 0.7 * plain.stats["mean_steps"]
+    # results come back in the caller's order, each robot to its own tolerance
+    exact = np.exp(-np.outer(k, grouped.t))
+    for b in (plain, grouped):
+        np.testing.assert_allclose(b.x[:, :, 0], exact, rtol=1e-4, atol=1e-8)
+        np.testing.assert_allclose(b.x[:, :, 1], np.exp(-b.t)[None].repeat(16, 0), rtol=1e-5)
+    # sorting stays inside its index group
+    order = _group_order(np.array([3.0, 1.0, 2.0, 0.0, 9.0, 8.0]), 4)
+    assert order.tolist() == [3, 1, 2, 0, 5, 4]
+
+
+def test_difficulty_is_the_spectral_radius():
+    from wmrsim.batch import _batch_params, difficulty
+
+    k = np.array([2.0, 50.0, 1000.0])
+    p, pax, _ = _batch_params(Decay(), DecayParams(k=k), 3)
+    s = difficulty(Decay(), np.ones((3, 2)), (), (), p, pax, 0.0, 1.0)
+    np.testing.assert_allclose(s, k, rtol=1e-3)

@@ -72,6 +72,7 @@ def test_gaussian_speed_per_sample_matches_analytic(tmp_path):
 SWEEP = """samples = 200
 seed = 7
 block = 32
+sort_blocks = 2
 keep = 40
 [sweep.params]
 [sweep.initial]
@@ -85,8 +86,8 @@ v = { dist = "choice", values = [0.5, 1.0], noise = { std = 0.05, per = "sample"
 
 def test_same_seed_same_numbers_whatever_the_chunking(tmp_path):
     scn, spec = load_sweep(_write(tmp_path, SWEEP))
-    a = run_sweep(scn, spec, tmp_path / "a", chunk=32)
-    b = run_sweep(scn, spec, None, chunk=96)
+    a = run_sweep(scn, spec, tmp_path / "a", chunk=64)     # groups of 2 blocks of 32
+    b = run_sweep(scn, spec, None, chunk=192)
     np.testing.assert_array_equal(a.finals, b.finals)
     for k in ("final", "counts", "final_position_covariance"):
         assert a.summary[k] == b.summary[k]

@@ -6,8 +6,9 @@ and inputs, and adds input noise::
     [sweep]
     samples = 1000          # robots (the command line's --samples overrides)
     seed = 0
-    chunk = 1024            # robots per chunk (memory bound), a multiple of block
-    block = 1024            # robots per stacked solve (fixed by robot index)
+    chunk = 4096            # robots per chunk (memory bound), a multiple of block × sort_blocks
+    block = 1024            # robots per stacked solve
+    sort_blocks = 4         # robots are grouped by difficulty within 4 blocks (1: by index)
     quantities = ["vx"]     # derived/state columns summarised at the final time
     keep = 500              # robots whose decimated trajectories go to trajectories.npz
     decimate = 5            # keep every 5th output sample
@@ -30,7 +31,9 @@ or a ``"previous"`` table).
 Reproducibility: robot i's numbers come from ``fold_in(fold_in(PRNGKey(seed), i), id)`` with
 ``id`` a stable hash of the variable's key, so they do not depend on the chunking, the number
 of robots or the other variables. Statistics are accumulated per block in robot order, so the
-same seed gives the same numbers, bit for bit, for any chunk size (a multiple of ``block``).
+same seed gives the same numbers, bit for bit, for any chunk size: chunks are whole groups of
+``block × sort_blocks`` robots (rounded so), and a robot's result depends only on its group
+(see :func:`wmrsim.batch.simulate_batch`).
 """
 
 from __future__ import annotations
@@ -53,7 +56,7 @@ __all__ = ["Dist", "Noise", "SweepSpec", "load_sweep", "parse_sweep", "sample_ba
 #: Environment variable holding a Dask scheduler address (``tcp://HOST:PORT``).
 CLUSTER_ENV = "WMRSIM_CLUSTER"
 DISTS = ("normal", "uniform", "truncnormal", "choice", "grid")
-_SWEEP_KEYS = {"samples", "seed", "chunk", "block", "quantities", "keep", "decimate",
+_SWEEP_KEYS = {"samples", "seed", "chunk", "block", "sort_blocks", "quantities", "keep", "decimate",
                "params", "initial", "inputs", "percentiles"}
 PERCENTILES = (5.0, 25.0, 50.0, 75.0, 95.0)
 
@@ -85,8 +88,9 @@ class SweepSpec:
 
     samples: int = 100
     seed: int = 0
-    chunk: int = 1024
+    chunk: int = 4096
     block: int = 1024
+    sort_blocks: int = 4
     quantities: tuple[str, ...] = ()
     keep: int = 500
     decimate: int = 1
@@ -194,9 +198,9 @@ def parse_sweep(data, scn, where: str = "sweep") -> SweepSpec:
                              f"{', '.join(sorted(_SWEEP_KEYS))}", f"{where}.{k}")
     model = scn.model
     kw: dict = {}
-    for k in ("samples", "chunk", "block", "keep", "decimate"):
+    for k in ("samples", "chunk", "block", "sort_blocks", "keep", "decimate"):
         if k in data:
-            kw[k] = _int(data[k], f"{where}.{k}", 0 if k == "keep" else 1)
+            kw[k] = _int(data[k], f"{where}.{k}", 0 if k in ("keep", "sort_blocks") else 1)
     if "seed" in data:
         kw["seed"] = _int(data["seed"], f"{where}.seed", 0)
     cols = tuple(model.state_names) + tuple(model.input_names) + tuple(model.derived_names)
@@ -410,7 +414,8 @@ def _run_chunk(scn, spec: SweepSpec, lo: int, hi: int) -> dict:
     x0, inputs, p = sample_batch(scn, spec, lo, hi)
     b = simulate_batch(scn.model, x0, inputs, scn.t_span, p, solver=_solver(scn),
                        rtol=scn.rtol, atol=scn.atol, dt=scn.dt, dt_out=scn.dt_out,
-                       max_steps=scn.max_steps, block=spec.block, validate=True)
+                       max_steps=scn.max_steps, block=spec.block,
+                       sort_blocks=spec.sort_blocks, validate=True)
     pose = tuple(scn.model.pose_names) if all(
         n in b.names for n in scn.model.pose_names) else tuple(scn.model.state_names[:2])
     cols = tuple(dict.fromkeys(pose + spec.quantities))
@@ -481,7 +486,8 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
                              " integer", f"--{k}")
     spec = dataclasses.replace(spec, **changes)
     block = min(spec.block, spec.samples)
-    ch = max(block, (spec.chunk // block) * block)     # a whole number of blocks
+    group = block * max(spec.sort_blocks, 1)          # robots sorted together (batch.py)
+    ch = max(group, (spec.chunk // group) * group)     # a whole number of groups
     spec = dataclasses.replace(spec, block=block, chunk=ch)
     n = spec.samples
     bounds = [(lo, min(lo + ch, n)) for lo in range(0, n, ch)]
@@ -552,6 +558,7 @@ def _summarise(scn, spec, results, out, wall, plots) -> SweepResult:
     summary = {
         "scenario": scn.name, "source": scn.source, "model": scn.model.name,
         "samples": spec.samples, "seed": spec.seed, "chunk": spec.chunk, "block": spec.block,
+        "sort_blocks": spec.sort_blocks,
         "counts": {k: int(np.sum(status == k)) for k in ("success", "event", "failed")},
         "events": {str(e): int(np.sum(event == e)) for e in np.unique(event) if e},
         "final": {col: {"unit": unit.get(col, ""), **_stats(finals[ok, j], spec.percentiles)}
