@@ -45,8 +45,9 @@ def _one_wheel(n: int, seed: int = 0):
     return scn, x0, inputs, p
 
 
-def _time(fn, repeats=1):
-    fn()  # compile (and warm the caches)
+def _time(fn, repeats=1, warm=True):
+    if warm:
+        fn()  # compile (and warm the caches)
     best = float("inf")
     for _ in range(repeats):
         t = time.perf_counter()
@@ -120,8 +121,9 @@ def throughput(ns=(1, 100, 10_000), t1: float = 20.0, scipy_subset: int = 20) ->
         for label, model, x0, inputs, p, rtol, atol, np_rhs in _cases(n):
             def run(model=model, x0=x0, inputs=inputs, p=p, rtol=rtol, atol=atol):
                 return simulate_batch(model, x0, inputs, (0.0, t1), p, rtol=rtol, atol=atol,
-                                      ts=[0.0, t1], block=2500, validate=False)
-            wall, b = _time(run)
+                                      ts=[0.0, t1], validate=False)
+            # the block shapes are compiled by the smaller runs before: no warm-up at 1M
+            wall, b = _time(run, warm=n < 100_000)
             k = min(n, scipy_subset)
             tic = time.perf_counter()
             for i in range(k):
@@ -131,7 +133,8 @@ def throughput(ns=(1, 100, 10_000), t1: float = 20.0, scipy_subset: int = 20) ->
                 "wall_s": wall, "method": b.stats["method"],
                 "robot_s_per_s": n * t1 / wall, "scipy_loop_s": sc,
                 "scipy_robot_s_per_s": n * t1 / sc, "scipy_extrapolated_from": k,
-                "speedup_vs_scipy": sc / wall, "failed": int((b.status == "failed").sum())}
+                "speedup_vs_scipy": sc / wall, "failed": int((b.status == "failed").sum()),
+                "mean_steps": b.stats["mean_steps"]}
             print(label, n, out[f"{label}_N{n}"], file=sys.stderr, flush=True)
     return out
 
@@ -152,27 +155,58 @@ def rhs_flops(n: int = 2500) -> float:
     return float(c.get("flops", float("nan"))) / n
 
 
-def one_wheel_10k(n: int = 10_000) -> dict:
-    """The issue's case: stacked vs vmap, flops against the cores' peak."""
+def _reference_final(scn, x0, inputs, p, idx):
+    """Final states of robots ``idx`` solved alone at rtol 1e-11 (the accuracy reference)."""
+    import numpy as np
+
+    from wmrsim.batch import simulate_batch
+
+    sub = {k: np.asarray(v)[idx] for k, v in inputs.items()}
+    import equinox as eqx
+
+    q = eqx.tree_at(lambda r: r.m, p, np.asarray(p.m)[idx])
+    b = simulate_batch(scn.model, x0[idx], sub, scn.t_span, q, method="vmap", rtol=1e-11,
+                       atol=1e-13, ts=[0.0, scn.t_span[1]], validate=False)
+    return b.x_end
+
+
+def one_wheel_10k(n: int = 10_000, n_check: int = 200) -> dict:
+    """The issue's case: stacked (grouped by stiffness, and by index) vs vmap vs fixed-step
+    rk4, each with its error against a tight per-robot reference; flops against the peak."""
+    import numpy as np
+
     from wmrsim.batch import simulate_batch
 
     scn, x0, inputs, p = _one_wheel(n)
+    idx = np.linspace(0, n - 1, n_check).astype(int)
+    ref = _reference_final(scn, x0, inputs, p, idx)
+    scale = scn.atol + scn.rtol * np.abs(ref)
     res: dict = {}
-    for method, block in (("stacked", 2500), ("stacked", 1000), ("vmap", 5000)):
-        def run(method=method, block=block):
-            return simulate_batch(scn.model, x0, inputs, scn.t_span, p, method=method,
-                                  rtol=scn.rtol, atol=scn.atol, ts=[0.0, 20.0], block=block,
-                                  validate=False)
+    cases = (("stacked_grouped", dict(method="stacked", block=1024, sort_blocks=8)),
+             ("stacked_by_index", dict(method="stacked", block=1024, sort_blocks=1)),
+             ("vmap", dict(method="vmap", block=5000)),
+             ("rk4_dt0.01", dict(method="stacked", block=1024, solver="rk4", dt=0.01)))
+    for label, kw in cases:
+        def run(kw=kw):
+            kw = dict(kw)
+            solver = kw.pop("solver", "dopri5")
+            return simulate_batch(scn.model, x0, inputs, scn.t_span, p, solver=solver,
+                                  rtol=scn.rtol, atol=scn.atol, ts=[0.0, 20.0],
+                                  validate=False, **kw)
         wall, b = _time(run)
-        res[f"{method}_block{block}"] = {"wall_s": wall, "mean_steps": b.stats["mean_steps"],
-                                         "max_steps": int(b.num_steps.max()),
-                                         "failed": int((b.status == "failed").sum())}
-        print(method, block, res[f"{method}_block{block}"], file=sys.stderr, flush=True)
+        err = np.abs(b.x_end[idx] - ref) / scale
+        res[label] = {"wall_s": wall, "mean_steps": b.stats["mean_steps"],
+                      "max_steps": int(b.num_steps.max()),
+                      "robot_steps_per_s": float(b.num_steps.sum() / wall),
+                      "pilot_s": b.stats.get("pilot_s", 0.0),
+                      "failed": int((b.status == "failed").sum()),
+                      "max_error_over_tolerance": float(np.max(err))}
+        print(label, res[label], file=sys.stderr, flush=True)
     fl = rhs_flops()
-    stacked = res["stacked_block2500"]
+    best = res["stacked_grouped"]
     # dopri5: 6 rhs evaluations per step (FSAL) + ~60 flops per state for the stages/error
     per_step = 6 * fl + 60 * 9
-    total = per_step * stacked["mean_steps"] * n
+    total = per_step * best["mean_steps"] * n
     ghz = 2.0
     try:
         mhz = [float(ln.split(":")[1]) for ln in open("/proc/cpuinfo") if "MHz" in ln]
@@ -182,18 +216,27 @@ def one_wheel_10k(n: int = 10_000) -> dict:
     peak = (os.cpu_count() or 1) * ghz * 1e9 * 32     # AVX-512: 2 FMA units x 8 doubles x 2
     res["flops"] = {"rhs_per_robot": fl, "per_robot_step": per_step, "total": total,
                     "peak_flops_per_s": peak, "time_at_peak_s": total / peak,
-                    "fraction_of_peak": total / peak / stacked["wall_s"],
+                    "fraction_of_peak": total / peak / best["wall_s"],
                     "assumed": f"{os.cpu_count()} cores x {ghz:.2f} GHz x 32 flop/cycle"}
     return res
 
 
-def main() -> int:
+def main(argv=None) -> int:
+    import argparse
+
     import jax
 
+    ap = argparse.ArgumentParser(description="wmrsim batch benchmark")
+    ap.add_argument("--json", action="store_true", help="print only the JSON on stdout")
+    ap.add_argument("--million", action="store_true",
+                    help="also N = 1,000,000 (skid-steer ≈ 6–10 min on 2 cores)")
+    args = ap.parse_args(argv)
+    ns = (1, 100, 10_000) + ((1_000_000,) if args.million else ())
     out = {"devices": [str(d) for d in jax.devices()], "gpu": any(
         d.platform == "gpu" for d in jax.devices()),
-        "one_wheel_10k": one_wheel_10k(), "throughput": throughput(),
-        "n_1000000": "not run: at the measured rate it would take ~100x the 10,000 case"}
+        "one_wheel_10k": one_wheel_10k(), "throughput": throughput(ns)}
+    if not args.million:
+        out["n_1000000"] = "not run (pass --million)"
     print(json.dumps(out, indent=2))
     return 0
 

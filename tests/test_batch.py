@@ -186,3 +186,31 @@ def test_difficulty_is_the_spectral_radius():
     p, pax, _ = _batch_params(Decay(), DecayParams(k=k), 3)
     s = difficulty(Decay(), np.ones((3, 2)), (), (), p, pax, 0.0, 1.0)
     np.testing.assert_allclose(s, k, rtol=1e-3)
+
+
+def test_staged_dopri5_takes_diffrax_dopri5_steps():
+    """The stacked path's Dopri5 with unrolled stages is diffrax's Dopri5 to rounding."""
+    import diffrax as dfx
+    import jax.numpy as jnp
+
+    from wmrsim import _jax
+    from wmrsim._dopri5 import StagedDopri5
+
+    jax = _jax.setup()
+    lam = jnp.array([[3.0], [40.0]])
+
+    def f(t, y, a):
+        return jnp.stack([-lam[0] * y[0] + jnp.sin(3 * t) * y[1], -lam[1] * (y[1] - jnp.cos(t))])
+
+    def run(solver):
+        ctrl = dfx.PIDController(rtol=1e-7, atol=1e-9, pcoeff=0.4, icoeff=0.3,
+                                 jump_ts=jnp.array([0.7]))
+        sol = dfx.diffeqsolve(dfx.ODETerm(f), solver, 0.0, 2.0, None, jnp.ones((2, 3)),
+                              saveat=dfx.SaveAt(ts=jnp.linspace(0, 2, 9)),
+                              stepsize_controller=ctrl, max_steps=10_000, throw=False)
+        return sol.ys, sol.stats["num_steps"], sol.stats["num_rejected_steps"]
+
+    ys_ref, n_ref, rej_ref = jax.jit(lambda: run(dfx.Dopri5()))()
+    ys, n, rej = jax.jit(lambda: run(StagedDopri5()))()
+    assert (int(n), int(rej)) == (int(n_ref), int(rej_ref)) and int(n) > 20
+    np.testing.assert_allclose(ys, ys_ref, rtol=1e-12, atol=1e-14)

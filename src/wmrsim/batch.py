@@ -21,9 +21,9 @@ Two ways of integrating a batch (``method``):
     stacked pass marked (below).
 
 Per-robot failure in the stacked system: a robot whose state leaves the finite range
-(non-finite, or ``|x| ≥ 1e12`` as in :func:`~wmrsim.sim.simulate`) is **frozen**: its
-derivative becomes NaN, so its column is NaN from then on, and the error norm ignores
-non-finite columns — it neither stops nor slows the others. Terminating events (e.g. a
+(non-finite, or ``|x| ≥ 1e12`` as in :func:`~wmrsim.sim.simulate`) is **frozen**: the
+derivative of every such component becomes NaN, so its column holds NaN from then on, and the
+error norm ignores non-finite columns — it neither stops nor slows the others. Terminating events (e.g. a
 jackknife) cannot stop one column of a shared system: the stacked pass checks the event
 functions at the output samples and marks robots whose event function reached ≤ 0. Every robot
 that failed or fired an event in the stacked pass is then re-run alone with ``"vmap"``, so its
@@ -337,7 +337,7 @@ def _max_rms_norm(r):
 
 def solve_stacked(model: Model, x0, signals, sig_axes, params, p_axes, t0, t1, ts, *,
                   solver="dopri5", dt=None, rtol=1e-6, atol=1e-9, jump_ts=None, step_ts=None,
-                  max_steps=100_000):
+                  max_steps=100_000, endpoints=False):
     """Pure jax solve of a block of robots as ONE system (traceable; see module docstring).
 
     ``x0``: (n_x, B) initial states (robots along the last axis); ``signals``/``params``:
@@ -346,6 +346,11 @@ def solve_stacked(model: Model, x0, signals, sig_axes, params, p_axes, t0, t1, t
     n_out, n_u), "derived": (B, n_out, n_d), "x_end", "u_end", "d_end", "t_end": (B,),
     "result": (B,), "event": (B, 1 + n_events) bool (blow-up guard, then the model's events,
     as seen at the output samples), "stopped_by_event": (B,), "num_steps", ...: (B,)}``.
+
+    ``dopri5`` is integrated by :class:`wmrsim._dopri5.StagedDopri5` (diffrax's Dopri5 with
+    the stages written out: same steps, ≈ 1.7× less work per step on a large block).
+    ``endpoints=True`` (static) declares ``ts == [t0, t1]``: the ends are saved directly, with
+    no dense output computed at every step.
     """
     _jax.setup()
     import diffrax as dfx
@@ -361,13 +366,18 @@ def solve_stacked(model: Model, x0, signals, sig_axes, params, p_axes, t0, t1, t
         return jax.vmap(lambda s: evaluate(s, t), in_axes=(sig_axes,), out_axes=1)(sig)
 
     u_ax = None if shared_u else 1
+    staged = solver == "dopri5"
     rhs_b = jax.vmap(model.rhs, in_axes=(None, 1, u_ax, p_axes), out_axes=1)
 
     def f(t, y, args):
         sig, p = args
         fx = rhs_b(t, y, inputs_at(sig, t), p)
-        alive = jnp.all(jnp.abs(y) < BLOW_UP, axis=0)       # NaN compares False: frozen
-        return jnp.where(alive[None, :], fx, jnp.nan)
+        if staged:          # the solver freezes the new state once per step (below)
+            return fx
+        # Freeze what left the finite range (NaN compares False): a NaN component makes its
+        # robot's error norm non-finite, which the norm ignores; the robot is then marked
+        # failed at the samples and re-run alone.
+        return jnp.where(jnp.abs(y) < BLOW_UP, fx, jnp.nan)
 
     if info.adaptive:
         # PI control (diffrax's suggested pcoeff 0.4, icoeff 0.3): a block's steps are often
@@ -382,8 +392,17 @@ def solve_stacked(model: Model, x0, signals, sig_axes, params, p_axes, t0, t1, t
     else:
         ctrl, dt0 = dfx.ConstantStepSize(), dt
     y0 = jnp.asarray(x0)
-    sol = dfx.diffeqsolve(dfx.ODETerm(f), make_solver(solver), t0, t1, dt0, y0,
-                          args=(signals, params), saveat=dfx.SaveAt(ts=ts),
+    if staged:
+        from ._dopri5 import StagedDopri5
+
+        # the blow-up guard once per step on the new state, not in every stage: inside the
+        # stages it changes how XLA fuses the rhs (measured: +10–300 % per step)
+        method = StagedDopri5(freeze_above=BLOW_UP)
+    else:
+        method = make_solver(solver)
+    saveat = dfx.SaveAt(t0=True, t1=True) if endpoints else dfx.SaveAt(ts=ts)
+    sol = dfx.diffeqsolve(dfx.ODETerm(f), method, t0, t1, dt0, y0,
+                          args=(signals, params), saveat=saveat,
                           stepsize_controller=ctrl, max_steps=max_steps, throw=False)
     B = y0.shape[1]
     xs = jnp.transpose(sol.ys, (2, 0, 1))                  # (B, n_out, n_x)
@@ -434,13 +453,14 @@ def _solve_one(model, x0, signals, params, t0, t1, ts, dt, rtol, atol, jumps, ki
 _COMPILED: dict = {}
 
 
-def _compiled(kind, model, solver, max_steps, sig_axes, p_axes, has_jumps, has_kinks):
+def _compiled(kind, model, solver, max_steps, sig_axes, p_axes, has_jumps, has_kinks,
+              endpoints=False):
     import jax
 
     key = (kind, model, solver, max_steps, repr(jax.tree_util.tree_structure(
         (sig_axes, p_axes), is_leaf=lambda x: x is None)),
         tuple(jax.tree_util.tree_leaves((sig_axes, p_axes), is_leaf=lambda x: x is None)),
-        has_jumps, has_kinks)
+        has_jumps, has_kinks, endpoints)
     fn = _COMPILED.get(key)
     if fn is not None:
         return fn
@@ -458,7 +478,8 @@ def _compiled(kind, model, solver, max_steps, sig_axes, p_axes, has_jumps, has_k
             return solve_stacked(model, x0.T, sig, sig_axes, p, p_axes, t0, t1, ts,
                                  solver=solver, dt=dt, rtol=rtol, atol=atol,
                                  jump_ts=jumps if has_jumps else None,
-                                 step_ts=kinks if has_kinks else None, max_steps=max_steps)
+                                 step_ts=kinks if has_kinks else None, max_steps=max_steps,
+                                 endpoints=endpoints)
     fn = jax.jit(run)
     _COMPILED[key] = fn
     return fn
@@ -723,8 +744,9 @@ def _run_blocks(method, model, solver, max_steps, x0, sigs, sig_axes, p, p_axes,
     import jax
 
     n = x0.shape[0]
+    endpoints = bool(grid.size == 2 and grid[0] == t0 and grid[-1] == t1)
     fn = _compiled(method, model, solver, max_steps, sig_axes, p_axes, jumps is not None,
-                   kinks is not None)
+                   kinks is not None, endpoints and method == "stacked")
     pending = []
     n_blocks = -(-n // B)
     for b in range(n_blocks):

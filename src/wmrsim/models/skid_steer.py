@@ -74,6 +74,7 @@ from typing import ClassVar
 import equinox as eqx
 import numpy as np
 
+from .._sincos import sincos
 from ..errors import InputError, suggest
 from ..friction.base import FrictionLaw, FrictionParams, FrictionWarning
 from ..friction.lugre import LuGre, LuGreParams
@@ -244,83 +245,102 @@ class SkidSteer(Model):
 
     # -- physics ----------------------------------------------------------------------------
     def _parts(self, x, u, p):
-        """Everything the right-hand side and the derived columns share (jnp)."""
+        """Everything the right-hand side and the derived columns share (jnp).
+
+        Per-wheel quantities are kept as four separate scalars (Python lists) and summed
+        explicitly rather than held in (4,) arrays: under ``vmap`` over a stacked batch a (4,)
+        intermediate becomes a (robots, 4) array whose short minor axis defeats vectorisation
+        (XLA keeps that layout), while four scalars become four contiguous (robots,) vectors —
+        the stacked batch's rhs ran ≈ 2× faster this way (docs/batch.md).
+        """
         import jax.numpy as jnp
 
-        X = jnp.stack([p.a, -p.b, -p.b, p.a])
-        Y = jnp.stack([p.c, p.c, -p.c, -p.c])
+        X = (p.a, -p.b, -p.b, p.a)
+        Y = (p.c, p.c, -p.c, -p.c)
         th, vx, w = x[2], x[3], x[4]
         vy = -p.x_icr * w
-        vlon = vx - Y * w
-        vlat = vy + X * w
+        vlon = [vx - Y[i] * w for i in range(4)]
+        vlat = [vy + X[i] * w for i in range(4)]
         k = 5
         if self.slip:
-            spin = x[5:9]
+            spin = [x[5 + i] for i in range(4)]
             k = 9
-            vcon = vlon - p.r * spin
+            vcon = [vlon[i] - p.r * spin[i] for i in range(4)]
         else:
             spin = None
             vcon = vlon
-        normal = normal_loads(p) if (self.friction.normalised or (
-            self.lateral is not None and self.lateral.normalised)) else None
+        if self.friction.normalised or (self.lateral is not None and self.lateral.normalised):
+            nf = p.m * p.g * p.b / (2 * (p.a + p.b))
+            nr = p.m * p.g * p.a / (2 * (p.a + p.b))
+            normal = (nf, nr, nr, nf)
+        else:
+            normal = None
 
         def law_terms(law, pl, v, k):
             n = law.n_states
-            z = x[k:k + 4 * n].reshape(n, 4).T                 # (4, n): state-major layout
-            scale = normal if law.normalised else 1.0
-            F = law.force(v, z, pl) * scale
-            zdot = law.state_rate(v, z, pl)
-            S = law.storage(z, pl) * scale
-            Sdot = law.storage_rate(v, z, pl) * scale
-            return F, zdot.T.reshape(-1), S, Sdot, k + 4 * n
+            F, zd, S, Sd = [], [], [], []
+            for i in range(4):
+                zi = x[k + i:k + 4 * n:4][None]                # (1, n): state-major layout
+                vi = v[i][None]
+                scale = normal[i] if law.normalised else 1.0
+                F.append(law.force(vi, zi, pl)[0] * scale)
+                zd.append(law.state_rate(vi, zi, pl)[0])       # (n,)
+                S.append(law.storage(zi, pl)[0] * scale)
+                Sd.append(law.storage_rate(vi, zi, pl)[0] * scale)
+            zdot = [zd[i][j] for j in range(n) for i in range(4)]
+            return F, zdot, S, Sd, k + 4 * n
 
         Fs, zsd, S1, Sd1, k = law_terms(self.friction, p.friction, vcon, k)
         if self.lateral is not None:
             Fl, zld, S2, Sd2, k = law_terms(self.lateral, p.lateral, vlat, k)
         else:
-            Fl = jnp.zeros(4)
-            zld = jnp.zeros(0)
-            S2 = Sd2 = jnp.zeros(4)
-        Frx, Fry = jnp.sum(Fs), jnp.sum(Fl)
-        Mr = jnp.sum(X * Fl - Y * Fs)
+            Fl, zld, S2, Sd2 = None, [], [], []
+        Frx = sum(Fs)
+        Fry = sum(Fl) if Fl is not None else 0.0
+        Mr = -sum(Y[i] * Fs[i] for i in range(4))
+        if Fl is not None:
+            Mr = Mr + sum(X[i] * Fl[i] for i in range(4))
         tl, tr = u[0], u[1]
         Jz = p.I + p.m * p.x_icr**2
+        p_fric = sum(Fs[i] * vcon[i] for i in range(4))
+        if Fl is not None:
+            p_fric = p_fric + sum(Fl[i] * vlat[i] for i in range(4))
         if self.slip:
-            tau_w = jnp.stack([tl, tl, tr, tr]) / 2
-            spin_dot = (tau_w + p.r * Fs - p.b_w * spin) / p.J_w
+            tau_w = (tl / 2, tl / 2, tr / 2, tr / 2)
+            spin_dot = [(tau_w[i] + p.r * Fs[i] - p.b_w * spin[i]) / p.J_w for i in range(4)]
             drive_f = drive_m = 0.0
-            p_in = jnp.sum(tau_w * spin)
-            p_fric = jnp.sum(Fs * vcon) + jnp.sum(Fl * vlat) + p.b_w * jnp.sum(spin**2)
-            ke_spin = 0.5 * p.J_w * jnp.sum(spin**2)
+            p_in = sum(tau_w[i] * spin[i] for i in range(4))
+            p_fric = p_fric + p.b_w * sum(s_**2 for s_ in spin)
+            ke_spin = 0.5 * p.J_w * sum(s_**2 for s_ in spin)
         else:
-            spin_dot = jnp.zeros(0)
+            spin_dot = []
             drive_f = (tl + tr) / p.r
             drive_m = p.c * (tr - tl) / p.r
             p_in = (tl * (vx - p.c * w) + tr * (vx + p.c * w)) / p.r
-            p_fric = jnp.sum(Fs * vcon) + jnp.sum(Fl * vlat)
             ke_spin = 0.0
         vx_dot = (drive_f - p.m * p.x_icr * w**2 - Frx) / p.m
         w_dot = (drive_m + p.m * p.x_icr * w * vx + p.x_icr * Fry - Mr) / Jz
-        s, co = jnp.sin(th), jnp.cos(th)
-        sdot = jnp.sum(Sd1) + jnp.sum(Sd2)
+        s, co = sincos(th)          # fused polynomial sin/cos (≈ 2× the stacked batch)
+        sdot = sum(Sd1) + sum(Sd2)
         p_diss = p_fric - sdot
-        pose = jnp.stack([co * vx + p.x_icr * s * w, s * vx - p.x_icr * co * w, w, vx_dot,
-                          w_dot])
-        parts = [pose, spin_dot, zsd, zld]
+        parts = [co * vx + p.x_icr * s * w, s * vx - p.x_icr * co * w, w, vx_dot, w_dot]
+        parts += spin_dot + zsd + zld
         if self.work:
-            parts.append(jnp.reshape(p_in - p_diss, (1,)))
-        xdot = jnp.concatenate(parts)
+            parts.append(p_in - p_diss)
+        xdot = jnp.stack([jnp.asarray(v_, dtype=x.dtype) for v_ in parts])
         ke = 0.5 * p.m * vx**2 + 0.5 * Jz * w**2 + ke_spin
         ke_dot = p.m * vx * vx_dot + Jz * w * w_dot + (
-            p.J_w * jnp.sum(spin * spin_dot) if self.slip else 0.0)
+            p.J_w * sum(spin[i] * spin_dot[i] for i in range(4)) if self.slip else 0.0)
         # d/dt(E) − (P_in − P_diss) is zero to round-off; values below 1e-11 of the powers
         # involved are reported as 0 so the column does not show noise (or differ between a
         # compiled and an eager evaluation)
         res = ke_dot + sdot - (p_in - p_diss)
         size = jnp.abs(ke_dot) + jnp.abs(sdot) + jnp.abs(p_in) + jnp.abs(p_fric)
         res = jnp.where(jnp.abs(res) <= 1e-11 * size, 0.0, res)
-        return {"xdot": xdot, "vy": vy, "vcon": vcon, "Fs": Fs, "Fl": Fl, "p_in": p_in,
-                "p_diss": p_diss, "ke": ke, "S": jnp.sum(S1) + jnp.sum(S2),
+        zeros = jnp.zeros(4, dtype=x.dtype)
+        return {"xdot": xdot, "vy": vy, "vcon": jnp.stack(vcon), "Fs": jnp.stack(Fs),
+                "Fl": jnp.stack(Fl) if Fl is not None else zeros, "p_in": p_in,
+                "p_diss": p_diss, "ke": ke, "S": sum(S1) + (sum(S2) if S2 else 0.0),
                 "residual": res, "vL": vx - p.c * w,
                 "vR": vx + p.c * w}
 
