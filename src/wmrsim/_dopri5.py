@@ -24,7 +24,7 @@ from typing import ClassVar
 import diffrax as dfx
 import jax
 import jax.numpy as jnp
-from diffrax._solver.dopri5 import _Dopri5Interpolation, _dopri5_tableau
+from diffrax._solver.dopri5 import _dopri5_tableau, _Dopri5Interpolation
 
 __all__ = ["StagedDopri5"]
 

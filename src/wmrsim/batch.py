@@ -23,13 +23,13 @@ Two ways of integrating a batch (``method``):
 Per-robot failure in the stacked system: a robot whose state leaves the finite range
 (non-finite, or ``|x| ≥ 1e12`` as in :func:`~wmrsim.sim.simulate`) is **frozen**: the
 derivative of every such component becomes NaN, so its column holds NaN from then on, and the
-error norm ignores non-finite columns — it neither stops nor slows the others. Terminating events (e.g. a
-jackknife) cannot stop one column of a shared system: the stacked pass checks the event
-functions at the output samples and marks robots whose event function reached ≤ 0. Every robot
-that failed or fired an event in the stacked pass is then re-run alone with ``"vmap"``, so its
-status, message, event time and samples are exactly those of :func:`~wmrsim.sim.simulate`.
-(An event that fires and clears again between two output samples is not seen by the stacked
-pass; use ``method="vmap"`` when that matters.)
+error norm ignores non-finite columns — it neither stops nor slows the others. Terminating
+events (e.g. a jackknife) cannot stop one column of a shared system: the stacked pass checks
+the event functions at the output samples and marks robots whose event function reached
+≤ 0. Every robot that failed or fired an event in the stacked pass is then re-run alone with
+``"vmap"``, so its status, message, event time and samples are exactly those of
+:func:`~wmrsim.sim.simulate`. (An event that fires and clears again between two output
+samples is not seen by the stacked pass; use ``method="vmap"`` when that matters.)
 
 Blocks and devices: robots are integrated in blocks of ``block`` robots fixed by robot index,
 so a robot's result never depends on how a caller chunks a large batch (a multiple of
