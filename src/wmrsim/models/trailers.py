@@ -56,6 +56,7 @@ from typing import ClassVar
 import equinox as eqx
 import numpy as np
 
+from .._sincos import sincos
 from ..errors import InputError, suggest
 from .base import Model
 
@@ -248,7 +249,7 @@ class Trailers(Model):
         if self.n == 0:
             return th, th[:0], w0[None], v0[None]
         beta = th[:-1] - th[1:]
-        s, c = (jnp.sin(beta), jnp.cos(beta)) if sc is None else sc
+        s, c = sincos(beta) if sc is None else sc
         L = jnp.asarray(p.L, dtype=th.dtype)
         lh = jnp.asarray(p.Lh, dtype=th.dtype).at[0].add(p.x_ICR)   # skid-steer: Lh_1 + x_ICR
         a, b, cc = -lh / L * c, s / L, lh * s             # J_i = [[a, b], [cc, c]]
@@ -268,10 +269,11 @@ class Trailers(Model):
 
         th, _, ws, vs = self._chain(x, u, p)
         vN, thN = vs[-1], th[-1]
-        xd, yd = vN * jnp.cos(thN), vN * jnp.sin(thN)
+        sN, cN = sincos(thN)
+        xd, yd = vN * cN, vN * sN
         if self.n == 0:  # the tractor's own lateral slip (skid-steer)
-            xd = xd + p.x_ICR * u[0] * jnp.sin(thN)
-            yd = yd - p.x_ICR * u[0] * jnp.cos(thN)
+            xd = xd + p.x_ICR * u[0] * sN
+            yd = yd - p.x_ICR * u[0] * cN
         return jnp.concatenate([jnp.stack([xd, yd]), ws[::-1]])
 
     def derived(self, t, x, u, p):
@@ -283,7 +285,7 @@ class Trailers(Model):
         if self.n == 0:
             return jnp.zeros((0,), dtype=x.dtype)
         th = x[2:][::-1]
-        cth, sth = jnp.cos(th), jnp.sin(th)
+        sth, cth = sincos(th)
         # sin, cos of β_i = θ_{i−1} − θ_i from those of the headings (no more sin/cos calls)
         sb = sth[:-1] * cth[1:] - cth[:-1] * sth[1:]
         cb = cth[:-1] * cth[1:] + sth[:-1] * sth[1:]

@@ -10,6 +10,7 @@ from typing import ClassVar
 
 import equinox as eqx
 
+from .._sincos import sincos
 from .base import Model
 
 __all__ = ["Unicycle", "UnicycleParams"]
@@ -38,4 +39,5 @@ class Unicycle(Model):
         import jax.numpy as jnp
 
         v, w = u[0], u[1]
-        return jnp.stack([v * jnp.cos(x[2]), v * jnp.sin(x[2]), w])
+        s, c = sincos(x[2])
+        return jnp.stack([v * c, v * s, w])
