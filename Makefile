@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test bench lint clean
+.PHONY: install demo test bench lint clean pyc
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -12,15 +12,21 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[dev]"
 	touch $(STAMP)
 
-install: $(STAMP)
+install: $(STAMP) pyc
 
-demo: $(STAMP)
+# Byte-compile wmrsim's own (editable) sources: where PYTHONDONTWRITEBYTECODE is set, Python
+# would otherwise compile them again in every process (≈ 0.2 s of each `wmrsim run`).
+# Only changed files are recompiled; a stale .pyc is never used (Python checks the mtime).
+pyc: $(STAMP)
+	$(PY) -m compileall -q src
+
+demo: $(STAMP) pyc
 	$(VENV)/bin/wmrsim run scenarios --out out
 
-test: $(STAMP)
+test: $(STAMP) pyc
 	$(PY) -m pytest -q
 
-bench: $(STAMP)
+bench: $(STAMP) pyc
 	$(PY) bench/run.py --out bench/results.json
 
 lint: $(STAMP)

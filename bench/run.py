@@ -44,10 +44,11 @@ def bench_omni_warm_run(repeats: int = 3) -> dict:
         subprocess.run(cmd, check=True)
         walls.append(time.perf_counter() - t)
     meta = json.loads((out / "p2_omni5_line" / "meta.json").read_text())
+    # what the run's own process imports (diffrax is not: the saved program is called)
     imp = subprocess.run([sys.executable, "-c", "import time; t=time.perf_counter(); "
-                          "import wmrsim.scenario, wmrsim.sim, jax, diffrax; "
-                          "print(time.perf_counter()-t)"], capture_output=True, text=True,
-                         check=True)
+                          "import wmrsim.cli, wmrsim.scenario, wmrsim.sim, wmrsim._jax; "
+                          "wmrsim._jax.setup(); print(time.perf_counter()-t)"],
+                         capture_output=True, text=True, check=True)
     return {
         "command": " ".join(["wmrsim", "run", str(OMNI.relative_to(ROOT)), "--no-animation"]),
         "wall_s_best": min(walls),

@@ -23,7 +23,7 @@ import pytest
 
 import wmrsim
 from wmrsim.errors import InputError, LayoutError
-from wmrsim.scenario import find_scenarios, load_scenario, run_scenario
+from wmrsim.scenario import find_scenarios, is_sweep_file, load_scenario, run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -104,13 +104,30 @@ def test_find_scenarios_finds_the_bundled_ones_and_skips_robot_files():
 
 
 @pytest.mark.parametrize("path", [f for f in find_scenarios([SCENARIOS])
-                                  if f.stem not in BUNDLED], ids=lambda p: p.stem)
+                                  if f.stem not in BUNDLED and not is_sweep_file(f)],
+                         ids=lambda p: p.stem)
 def test_every_other_bundled_scenario_runs(path, tmp_path):
     """Every scenario shipped under scenarios/ (``make demo`` runs them all) completes: a
     success, or a model event that is the scenario's point (e.g. a jackknife)."""
     res = run_scenario(load_scenario(path), tmp_path, animation=False)
     assert res.trajectory.status in ("success", "event"), res.trajectory.message
     assert (res.folder / "trajectory.csv").exists() and (res.folder / "meta.json").exists()
+
+
+@pytest.mark.parametrize("path", [f for f in find_scenarios([SCENARIOS]) if is_sweep_file(f)],
+                         ids=lambda p: p.stem)
+def test_every_bundled_sweep_runs(path, tmp_path):
+    """The bundled sweeps (``make demo`` runs them whole) on 48 robots: no robot fails, the
+    files are written."""
+    from wmrsim.sweep import load_sweep, run_sweep
+
+    scn, spec = load_sweep(path)
+    res = run_sweep(scn, spec, tmp_path, samples=48)
+    c = res.summary["counts"]
+    assert c["failed"] == 0 and c["success"] + c["event"] == 48
+    folder = tmp_path / f"{scn.name}_sweep"
+    assert {"summary.json", "fan.png", "final_poses.png", "histograms.png",
+            "trajectories.npz"} <= {f.name for f in folder.iterdir()}
 
 
 def test_every_bundled_scenario_succeeds(bundled):

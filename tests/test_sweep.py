@@ -142,3 +142,30 @@ def test_cli_sweep_writes_summary(tmp_path):
     s = json.loads((tmp_path / "o" / "uni_sweep" / "summary.json").read_text())
     assert s["samples"] == 64 and s["counts"]["success"] == 64
     assert main(["sweep", str(p), "--samples", "0", "--out", str(tmp_path / "o"), "-q"]) == 2
+
+
+def test_run_and_validate_take_sweep_files_beside_plain_ones(tmp_path, capsys):
+    folder = tmp_path / "scn"
+    folder.mkdir()
+    _write(folder, "samples = 40\nblock = 16\n[sweep.inputs]\n"
+                   "v = { noise = { std = 0.1, per = \"robot\" } }\n", name="s.toml")
+    (folder / "plain.toml").write_text(BASE.replace('"uni"', '"plain"'))
+    assert main(["validate", str(folder)]) == 0
+    out = capsys.readouterr().out
+    assert "s.toml: sweep ok" in out and "plain.toml: scenario ok" in out
+    assert main(["run", str(folder), "--out", str(tmp_path / "o"), "--no-animation", "-q"]) == 0
+    s = json.loads((tmp_path / "o" / "uni_sweep" / "summary.json").read_text())
+    assert s["samples"] == 40 and s["counts"]["success"] == 40
+    assert (tmp_path / "o" / "plain" / "trajectory.csv").exists()
+
+
+def test_bundled_sweeps_validate():
+    from pathlib import Path
+
+    from wmrsim.scenario import find_scenarios
+
+    files = find_scenarios([Path(__file__).parents[1] / "scenarios" / "sweeps"])
+    assert len(files) >= 3
+    for f in files:
+        scn, spec = load_sweep(f)
+        assert spec.samples >= 1000 and (spec.params or spec.initial or spec.inputs)

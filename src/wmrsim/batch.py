@@ -747,29 +747,35 @@ def _run_blocks(method, model, solver, max_steps, x0, sigs, sig_axes, p, p_axes,
     endpoints = bool(grid.size == 2 and grid[0] == t0 and grid[-1] == t1)
     fn = _compiled(method, model, solver, max_steps, sig_axes, p_axes, jumps is not None,
                    kinks is not None, endpoints and method == "stacked")
-    pending = []
+    # Blocks are dispatched ahead (jax runs them asynchronously, each device its own queue in
+    # order) and fetched in order, at most 4 per device in flight: a device does not wait for
+    # a slower block on another one (blocks grouped by stiffness differ in steps), and memory
+    # stays bounded by the window, not by n.
     n_blocks = -(-n // B)
-    for b in range(n_blocks):
+    window = 4 * len(devs)
+    pending: dict = {}
+    acc: dict = {}
+
+    def dispatch(b):
         idx = np.minimum(np.arange(b * B, (b + 1) * B), n - 1)     # pad: repeat the last
-        dev = devs[b % len(devs)]
         args = (x0[idx], _index_tree(sigs, sig_axes, idx), _index_tree(p, p_axes, idx), t0, t1,
                 grid, float(dt) if dt is not None else 0.0, float(rtol), float(atol),
                 jumps, kinks)
-        args = jax.device_put(args, dev)
-        pending.append((b, fn(*args)))
-        if len(pending) >= len(devs) or b == n_blocks - 1:   # keep every device busy
-            for bb, res in pending:
-                res = jax.device_get(res)
-                pending_out = {k: np.asarray(v) for k, v in res.items()}
-                if bb == 0:
-                    acc = {k: np.empty((n,) + v.shape[1:], v.dtype)
-                           for k, v in pending_out.items()}
-                lo, hi = bb * B, min((bb + 1) * B, n)
-                for k, v in pending_out.items():
-                    acc[k][lo:hi] = v[: hi - lo]
-                if progress is not None:
-                    progress(hi, n)
-            pending = []
+        pending[b] = fn(*jax.device_put(args, devs[b % len(devs)]))
+
+    for b in range(min(window, n_blocks)):
+        dispatch(b)
+    for b in range(n_blocks):
+        res = {k: np.asarray(v) for k, v in jax.device_get(pending.pop(b)).items()}
+        if b + window < n_blocks:
+            dispatch(b + window)
+        if b == 0:
+            acc = {k: np.empty((n,) + v.shape[1:], v.dtype) for k, v in res.items()}
+        lo, hi = b * B, min((b + 1) * B, n)
+        for k, v in res.items():
+            acc[k][lo:hi] = v[: hi - lo]
+        if progress is not None:
+            progress(hi, n)
     return acc
 
 

@@ -36,14 +36,25 @@ def cmd_run(args) -> int:
 
 
 def _run_all(args, t_start: float, pool) -> int:
-    from .scenario import check_animation, find_scenarios, load_scenario, run_scenario
+    from .scenario import (
+        check_animation,
+        find_scenarios,
+        is_sweep_file,
+        load_scenario,
+        run_scenario,
+    )
 
     files = find_scenarios(args.paths)
     if not files:
         raise InputError("no scenario files found", " ".join(args.paths))
+    sweep_files = [f for f in files if is_sweep_file(f)]
+    if sweep_files:
+        _use_every_core()
+        from .sweep import load_sweep
     # Validate everything first: a typo in the last file should not cost the first runs.
-    scenarios = [load_scenario(f) for f in files]
-    names = [s.name for s in scenarios]
+    scenarios = [load_scenario(f) for f in files if f not in sweep_files]
+    sweeps = [load_sweep(f) for f in sweep_files]
+    names = [s.name for s in scenarios] + [s.name + "_sweep" for s, _ in sweeps]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise InputError(f"several scenarios share the name(s) {dup}; their outputs would "
@@ -78,10 +89,41 @@ def _run_all(args, t_start: float, pool) -> int:
         if not res.ok:
             failed += 1
             _err(f"{scn.source}: simulation failed: {tr.message}")
+    bar.close()
+    for scn, spec in sweeps:
+        if not _sweep(scn, spec, args.out, quiet=args.quiet):
+            failed += 1
+            _err(f"{scn.source}: some robots of the sweep failed (see its summary.json)")
+    total = len(scenarios) + len(sweeps)
     if not args.quiet:
-        print(f"{len(scenarios) - failed}/{len(scenarios)} scenarios succeeded in "
+        print(f"{total - failed}/{total} scenarios succeeded in "
               f"{time.perf_counter() - t_start:.2f} s", file=sys.stderr)
     return EXIT_FAILED if failed else EXIT_OK
+
+
+def _use_every_core() -> None:
+    """Batches run their blocks on every host core as separate jax devices; must be set
+    before jax is imported (no effect afterwards, or where XLA_FLAGS already says so)."""
+    import os
+
+    if "jax" not in sys.modules:
+        os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count="
+                              f"{os.cpu_count() or 1}")
+
+
+def _sweep(scn, spec, out, *, quiet: bool, samples=None, seed=None, chunk=None,
+           cluster=None) -> bool:
+    """Run one sweep, print its line; True when no robot failed."""
+    from .sweep import run_sweep
+
+    res = run_sweep(scn, spec, out, samples=samples, seed=seed, chunk=chunk, cluster=cluster,
+                    progress=not quiet and sys.stderr.isatty())
+    c = res.summary["counts"]
+    if not quiet:
+        print(f"{scn.name}: {res.summary['samples']} robots — {c['success']} ok, {c['event']} "
+              f"stopped by an event, {c['failed']} failed in {res.summary['wall_s']:.2f} s → "
+              f"{Path(out) / (scn.name + '_sweep')}/", file=sys.stderr)
+    return res.ok
 
 
 class _FrameBar:
@@ -115,7 +157,7 @@ def _is_robot_file(path: Path) -> bool:
 def cmd_validate(args) -> int:
     from . import kinematics
     from .robot import load_robot
-    from .scenario import find_scenarios, load_scenario
+    from .scenario import find_scenarios, is_sweep_file, load_scenario
 
     bad = 0
     files = find_scenarios(args.paths)
@@ -128,6 +170,12 @@ def cmd_validate(args) -> int:
                 robot = load_robot(f)
                 m = kinematics.check_layout(robot, str(f))
                 print(f"{f}: robot ok — class ({m.delta_m}, {m.delta_s}) {m.name}")
+            elif is_sweep_file(f):
+                from .sweep import load_sweep
+
+                s, spec = load_sweep(f)
+                print(f"{f}: sweep ok — model {s.model.name}, {spec.samples} robots, "
+                      f"t = {s.t_span[0]:g}…{s.t_span[1]:g} s")
             else:
                 s = load_scenario(f)
                 print(f"{f}: scenario ok — model {s.model.name}, {len(s.inputs)} inputs, "
@@ -140,23 +188,13 @@ def cmd_validate(args) -> int:
 
 def cmd_sweep(args) -> int:
     """``wmrsim sweep SCENARIO``: a thin shell over :func:`wmrsim.sweep.run_sweep`."""
-    import os
-
-    if "jax" not in sys.modules:  # blocks on every host core (before jax is imported)
-        os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count="
-                              f"{os.cpu_count() or 1}")
-    from .sweep import load_sweep, run_sweep
+    _use_every_core()
+    from .sweep import load_sweep
 
     scn, spec = load_sweep(args.scenario)
-    res = run_sweep(scn, spec, args.out, samples=args.samples, seed=args.seed,
-                    chunk=args.chunk, cluster=args.cluster,
-                    progress=not args.quiet and sys.stderr.isatty())
-    c = res.summary["counts"]
-    if not args.quiet:
-        print(f"{scn.name}: {res.summary['samples']} robots — {c['success']} ok, {c['event']} "
-              f"stopped by an event, {c['failed']} failed in {res.summary['wall_s']:.2f} s → "
-              f"{Path(args.out) / (scn.name + '_sweep')}/", file=sys.stderr)
-    return EXIT_OK if res.ok else EXIT_FAILED
+    ok = _sweep(scn, spec, args.out, quiet=args.quiet, samples=args.samples, seed=args.seed,
+                chunk=args.chunk, cluster=args.cluster)
+    return EXIT_OK if ok else EXIT_FAILED
 
 
 def cmd_list(args) -> int:

@@ -338,6 +338,15 @@ def _path_inputs(pd, robot: Robot, base: Path):
     return pp, paths.wheel_speeds(robot, pp, method, steer=steer)
 
 
+def is_sweep_file(path) -> bool:
+    """True when the TOML file at ``path`` has a top-level ``[sweep]`` table (run it with
+    :func:`wmrsim.sweep.run_sweep`). Unreadable files are False: the loader reports them."""
+    try:
+        return "sweep" in tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return False
+
+
 def find_scenarios(targets) -> list[Path]:
     """Scenario files from files and folders (folders: every ``*.toml`` below them that has a
     top-level ``model`` key — robot files are skipped), sorted, without duplicates."""

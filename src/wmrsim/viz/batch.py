@@ -107,7 +107,14 @@ def plot_histograms(values, names, units=None, bins: int = 40):
         v = values[:, j]
         v = v[np.isfinite(v)]
         if v.size:
-            a.hist(v, bins=bins, color="C0", alpha=0.8)
+            lo, hi = float(v.min()), float(v.max())
+            if hi - lo <= 1e-9 * max(1.0, abs(lo), abs(hi)):
+                # every robot ends at the same value (to rounding): one bar, centred on it
+                pad = 0.5 * max(1e-9, 1e-6 * abs(lo))
+                a.hist(v, bins=1, range=(lo - pad, hi + pad), color="C0", alpha=0.8)
+                a.set_title(f"all {v.size} robots: {lo:.6g}", fontsize=8)
+            else:
+                a.hist(v, bins=bins, color="C0", alpha=0.8)
         u = f" [{units[j]}]" if units and units[j] else ""
         a.set_xlabel(f"final {names[j]}{u}")
         a.set_ylabel("robots")
