@@ -169,3 +169,29 @@ def test_bundled_sweeps_validate():
     for f in files:
         scn, spec = load_sweep(f)
         assert spec.samples >= 1000 and (spec.params or spec.initial or spec.inputs)
+
+
+def test_a_chunk_keeps_only_its_summaries_alive(tmp_path):
+    """Memory stays bounded by the chunk: what a chunk hands back must not hold views of its
+    trajectories (a view of an (n, n_t, n_x) array keeps all of it alive)."""
+    from wmrsim.sweep import _run_chunk
+
+    scn, spec = load_sweep(_write(tmp_path, "samples = 64\nblock = 16\nkeep = 0\n"
+                                             "[sweep.inputs]\nv = { noise = { std = 0.1, "
+                                             "per = \"robot\" } }\n"))
+    r = _run_chunk(scn, spec, 0, 64)
+
+    def retained(v):
+        if isinstance(v, np.ndarray):
+            base = v
+            while isinstance(base.base, np.ndarray):
+                base = base.base
+            return base.nbytes
+        if isinstance(v, (list, tuple)):
+            return sum(retained(e) for e in v)
+        return 0
+
+    per_robot = sum(retained(v) for v in r.values()) / 64
+    n_t = len(r["t"])
+    # finals, status, event, t_end per robot; the trajectories would be n_t × 5 × 8 B each
+    assert per_robot < n_t * 5 * 8 / 4, per_robot

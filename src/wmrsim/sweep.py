@@ -434,8 +434,10 @@ def _run_chunk(scn, spec: SweepSpec, lo: int, hi: int) -> dict:
     dec = slice(None, None, spec.decimate)
     return {"lo": lo, "hi": hi, "cols": cols, "finals": finals, "status": b.status,
             "event": b.event, "t_end": b.t_end, "sums": sums, "sqs": sqs, "cnt": cnt,
-            "t": b.t, "keep_x": b.x[:keep, dec], "keep_u": b.u[:keep, dec],
-            "keep_d": b.derived[:keep, dec], "keep_status": b.status[:keep],
+            # copies: a slice is a view that would keep the chunk's whole arrays alive (a
+            # 1,000,000-robot sweep grew by ~4 kB per robot before this)
+            "t": b.t.copy(), "keep_x": b.x[:keep, dec].copy(), "keep_u": b.u[:keep, dec].copy(),
+            "keep_d": b.derived[:keep, dec].copy(), "keep_status": b.status[:keep].copy(),
             "names": (b.state_names, b.input_names, b.derived_names),
             "units": (b.state_units, b.input_units, b.derived_units), "pose": pose,
             "mean_steps": b.stats["mean_steps"], "method": b.stats["method"]}
