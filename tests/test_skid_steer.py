@@ -445,3 +445,20 @@ def test_structure_is_the_laws_and_flags_not_the_numbers():
     assert SkidSteer().state_names == ("x", "y", "theta", "vx", "omega", "z_1", "z_2", "z_3",
                                        "z_4")                                  # seed eq. 15
     assert SkidSteerSlip().state_names[5:9] == tuple(f"phi_dot_{i}" for i in range(1, 5))
+
+
+@pytest.mark.filterwarnings("ignore::wmrsim.friction.base.FrictionWarning")  # tire_lugre set
+@pytest.mark.parametrize("model", [SkidSteer(), SkidSteer(lateral=Coulomb(), work=True),
+                                   SkidSteer(friction=Viscous()), SkidSteerSlip()],
+                         ids=["lugre", "lateral_work", "viscous", "slip"])
+def test_batch_rhs_equals_rhs(model):
+    """The stacked batch's per-wheel-scalar form gives the single robot's values."""
+    rng = np.random.default_rng(4)
+    p = model.default_params()
+    n_x = len(model.state_names)
+    for _ in range(5):
+        x = jnp.asarray(rng.normal(size=n_x) * np.r_[1, 1, 3, 2, 2, [0.01] * (n_x - 5)])
+        u = jnp.asarray(rng.uniform(-10, 10, 2))
+        a = np.asarray(model.rhs(0.0, x, u, p))
+        b = np.asarray(model.batch_rhs(0.0, x, u, p))
+        np.testing.assert_allclose(b, a, rtol=1e-13, atol=1e-13)

@@ -8,11 +8,11 @@ Two ways of integrating a batch (``method``):
 
 ``"stacked"`` (default for explicit solvers and n > 1)
     The robots of a *block* are one diffrax system with state laid out ``(n_x, n_block)``; the
-    right-hand side is ``vmap`` of ``model.rhs`` over the robot axis inside one ``ODETerm``, so
-    every stage is one vectorised array operation. The step-size controller's error norm is the
-    **maximum over robots of each robot's RMS** error, so every robot keeps the accuracy
-    ``rtol``/``atol`` it would have alone (a plain RMS over the block would let one robot's
-    error hide among the others). All robots of a block take the same steps.
+    right-hand side is ``vmap`` of ``model.batch_rhs`` over the robot axis inside one
+    ``ODETerm``, so every stage is one vectorised array operation. The step-size controller's
+    error norm is the **maximum over robots of each robot's RMS** error, so every robot keeps
+    the accuracy ``rtol``/``atol`` it would have alone (a plain RMS over the block would let
+    one robot's error hide among the others). All robots of a block take the same steps.
 ``"vmap"``
     ``jax.vmap`` of the per-robot :func:`wmrsim.sim.solve`: each robot has its own steps,
     its own event location, bit-for-bit its own result — but a vmapped while loop runs until the
@@ -367,7 +367,7 @@ def solve_stacked(model: Model, x0, signals, sig_axes, params, p_axes, t0, t1, t
 
     u_ax = None if shared_u else 1
     staged = solver == "dopri5"
-    rhs_b = jax.vmap(model.rhs, in_axes=(None, 1, u_ax, p_axes), out_axes=1)
+    rhs_b = jax.vmap(model.batch_rhs, in_axes=(None, 1, u_ax, p_axes), out_axes=1)
 
     def f(t, y, args):
         sig, p = args
@@ -697,7 +697,7 @@ def _spectral_radius_fn(model, sig_axes, p_axes):
     import jax.numpy as jnp
 
     def one(x, t, sig, q):
-        f = lambda y: model.rhs(t, y, evaluate(sig, t), q)  # noqa: E731
+        f = lambda y: model.batch_rhs(t, y, evaluate(sig, t), q)  # noqa: E731
         v = jnp.linspace(1.0, 2.0, x.shape[0])              # fixed start: deterministic
         v = v / jnp.linalg.norm(v)
         lam = 0.0

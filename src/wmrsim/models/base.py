@@ -70,6 +70,12 @@ class Model(abc.ABC):
     def rhs(self, t, x, u, params):
         """State derivative ``ẋ = f(t, x, u, params)``: (n_x,) jax array."""
 
+    def batch_rhs(self, t, x, u, params):
+        """:meth:`rhs` as the stacked batch evaluates it (``vmap`` over thousands of robots):
+        the same values, possibly arranged for vectorisation across robots (e.g. per-wheel
+        scalars instead of short arrays, see the skid-steer model). Default: :meth:`rhs`."""
+        return self.rhs(t, x, u, params)
+
     def derived(self, t, x, u, params):
         """Derived quantities at one sample: (n_d,) jax array (default: none)."""
         import jax.numpy as jnp

@@ -136,6 +136,47 @@ class SkidSteerSlipParams(eqx.Module):
     lateral: FrictionParams | None = None
 
 
+class _Four(tuple):
+    """Four per-wheel values as separate scalars with elementwise arithmetic (``+ − * /``,
+    ``**``, unary ``−``, with numbers or another :class:`_Four`) and :meth:`sum` — the
+    stand-in for a (4,) array in :meth:`SkidSteer._parts` (see there why)."""
+
+    def _zip(self, other, f):
+        if isinstance(other, _Four):
+            return _Four(f(a, b) for a, b in zip(self, other))
+        return _Four(f(a, other) for a in self)
+
+    def __add__(self, o):
+        return self._zip(o, lambda a, b: a + b)
+
+    def __radd__(self, o):
+        return self._zip(o, lambda a, b: b + a)
+
+    def __sub__(self, o):
+        return self._zip(o, lambda a, b: a - b)
+
+    def __rsub__(self, o):
+        return self._zip(o, lambda a, b: b - a)
+
+    def __mul__(self, o):
+        return self._zip(o, lambda a, b: a * b)
+
+    def __rmul__(self, o):
+        return self._zip(o, lambda a, b: b * a)
+
+    def __truediv__(self, o):
+        return self._zip(o, lambda a, b: a / b)
+
+    def __pow__(self, o):
+        return self._zip(o, lambda a, b: a**b)
+
+    def __neg__(self):
+        return _Four(-a for a in self)
+
+    def sum(self):
+        return self[0] + self[1] + self[2] + self[3]
+
+
 def normal_loads(p):
     """Static normal load per wheel [N], (4,): ``N_front = m g b/(2(a+b))`` for wheels 1 and 4,
     ``N_rear = m g a/(2(a+b))`` for wheels 2 and 3 (jnp)."""
@@ -244,76 +285,84 @@ class SkidSteer(Model):
         return self.params_class(**kw)
 
     # -- physics ----------------------------------------------------------------------------
-    def _parts(self, x, u, p):
+    def _parts(self, x, u, p, scalar_wheels: bool = False):
         """Everything the right-hand side and the derived columns share (jnp).
 
-        Per-wheel quantities are kept as four separate scalars (Python lists) and summed
-        explicitly rather than held in (4,) arrays: under ``vmap`` over a stacked batch a (4,)
-        intermediate becomes a (robots, 4) array whose short minor axis defeats vectorisation
-        (XLA keeps that layout), while four scalars become four contiguous (robots,) vectors —
-        the stacked batch's rhs ran ≈ 2× faster this way (docs/batch.md).
+        Per-wheel quantities are (4,) arrays, or with ``scalar_wheels`` four separate scalars
+        (:class:`_Four`) — the same arithmetic either way. The stacked batch uses the scalars
+        (:meth:`batch_rhs`): under ``vmap`` a (4,) intermediate becomes a (robots, 4) array
+        whose short minor axis defeats vectorisation (XLA keeps that layout), while four scalars
+        become four contiguous (robots,) vectors (rhs 81 → 29 ns per robot, docs/batch.md). A
+        single robot keeps the arrays: fewer, larger operations (≈ 25 % faster solve).
         """
         import jax.numpy as jnp
 
-        X = (p.a, -p.b, -p.b, p.a)
-        Y = (p.c, p.c, -p.c, -p.c)
+        four = _Four if scalar_wheels else (lambda v: jnp.stack(list(v)))
+        X = four((p.a, -p.b, -p.b, p.a))
+        Y = four((p.c, p.c, -p.c, -p.c))
         th, vx, w = x[2], x[3], x[4]
         vy = -p.x_icr * w
-        vlon = [vx - Y[i] * w for i in range(4)]
-        vlat = [vy + X[i] * w for i in range(4)]
+        vlon = vx - Y * w
+        vlat = vy + X * w
         k = 5
         if self.slip:
-            spin = [x[5 + i] for i in range(4)]
+            spin = four(x[5 + i] for i in range(4))
             k = 9
-            vcon = [vlon[i] - p.r * spin[i] for i in range(4)]
+            vcon = vlon - p.r * spin
         else:
             spin = None
             vcon = vlon
         if self.friction.normalised or (self.lateral is not None and self.lateral.normalised):
             nf = p.m * p.g * p.b / (2 * (p.a + p.b))
             nr = p.m * p.g * p.a / (2 * (p.a + p.b))
-            normal = (nf, nr, nr, nf)
+            normal = four((nf, nr, nr, nf))
         else:
             normal = None
 
         def law_terms(law, pl, v, k):
             n = law.n_states
+            scale = normal if law.normalised else 1.0
+            if not scalar_wheels:
+                z = x[k:k + 4 * n].reshape(n, 4).T                 # (4, n): state-major
+                F = law.force(v, z, pl) * scale
+                zdot = list(law.state_rate(v, z, pl).T.reshape(-1))
+                S = law.storage(z, pl) * scale
+                Sd = law.storage_rate(v, z, pl) * scale
+                return F, zdot, S, Sd, k + 4 * n
             F, zd, S, Sd = [], [], [], []
             for i in range(4):
-                zi = x[k + i:k + 4 * n:4][None]                # (1, n): state-major layout
+                zi = x[k + i:k + 4 * n:4][None]                    # (1, n)
                 vi = v[i][None]
-                scale = normal[i] if law.normalised else 1.0
-                F.append(law.force(vi, zi, pl)[0] * scale)
-                zd.append(law.state_rate(vi, zi, pl)[0])       # (n,)
-                S.append(law.storage(zi, pl)[0] * scale)
-                Sd.append(law.storage_rate(vi, zi, pl)[0] * scale)
+                si = scale[i] if law.normalised else 1.0
+                F.append(law.force(vi, zi, pl)[0] * si)
+                zd.append(law.state_rate(vi, zi, pl)[0])           # (n,)
+                S.append(law.storage(zi, pl)[0] * si)
+                Sd.append(law.storage_rate(vi, zi, pl)[0] * si)
             zdot = [zd[i][j] for j in range(n) for i in range(4)]
-            return F, zdot, S, Sd, k + 4 * n
+            return _Four(F), zdot, _Four(S), _Four(Sd), k + 4 * n
 
         Fs, zsd, S1, Sd1, k = law_terms(self.friction, p.friction, vcon, k)
         if self.lateral is not None:
             Fl, zld, S2, Sd2, k = law_terms(self.lateral, p.lateral, vlat, k)
         else:
-            Fl, zld, S2, Sd2 = None, [], [], []
-        Frx = sum(Fs)
-        Fry = sum(Fl) if Fl is not None else 0.0
-        Mr = -sum(Y[i] * Fs[i] for i in range(4))
-        if Fl is not None:
-            Mr = Mr + sum(X[i] * Fl[i] for i in range(4))
+            Fl, zld, S2, Sd2 = None, [], None, None
+        Frx = Fs.sum()
+        Fry = Fl.sum() if Fl is not None else 0.0
+        Mr = -(Y * Fs).sum() + ((X * Fl).sum() if Fl is not None else 0.0)
         tl, tr = u[0], u[1]
         Jz = p.I + p.m * p.x_icr**2
-        p_fric = sum(Fs[i] * vcon[i] for i in range(4))
-        if Fl is not None:
-            p_fric = p_fric + sum(Fl[i] * vlat[i] for i in range(4))
+        p_fric = (Fs * vcon).sum() + ((Fl * vlat).sum() if Fl is not None else 0.0)
         if self.slip:
-            tau_w = (tl / 2, tl / 2, tr / 2, tr / 2)
-            spin_dot = [(tau_w[i] + p.r * Fs[i] - p.b_w * spin[i]) / p.J_w for i in range(4)]
+            tau_w = four((tl / 2, tl / 2, tr / 2, tr / 2))
+            spin_dot = (tau_w + p.r * Fs - p.b_w * spin) / p.J_w
             drive_f = drive_m = 0.0
-            p_in = sum(tau_w[i] * spin[i] for i in range(4))
-            p_fric = p_fric + p.b_w * sum(s_**2 for s_ in spin)
-            ke_spin = 0.5 * p.J_w * sum(s_**2 for s_ in spin)
+            p_in = (tau_w * spin).sum()
+            p_fric = p_fric + p.b_w * (spin * spin).sum()
+            ke_spin = 0.5 * p.J_w * (spin * spin).sum()
+            spin_rows = list(spin_dot)
         else:
-            spin_dot = []
+            spin_dot = None
+            spin_rows = []
             drive_f = (tl + tr) / p.r
             drive_m = p.c * (tr - tl) / p.r
             p_in = (tl * (vx - p.c * w) + tr * (vx + p.c * w)) / p.r
@@ -321,16 +370,16 @@ class SkidSteer(Model):
         vx_dot = (drive_f - p.m * p.x_icr * w**2 - Frx) / p.m
         w_dot = (drive_m + p.m * p.x_icr * w * vx + p.x_icr * Fry - Mr) / Jz
         s, co = sincos(th)          # fused polynomial sin/cos (≈ 2× the stacked batch)
-        sdot = sum(Sd1) + sum(Sd2)
+        sdot = Sd1.sum() + (Sd2.sum() if Sd2 is not None else 0.0)
         p_diss = p_fric - sdot
-        parts = [co * vx + p.x_icr * s * w, s * vx - p.x_icr * co * w, w, vx_dot, w_dot]
-        parts += spin_dot + zsd + zld
+        rows = [co * vx + p.x_icr * s * w, s * vx - p.x_icr * co * w, w, vx_dot, w_dot]
+        rows += spin_rows + zsd + zld
         if self.work:
-            parts.append(p_in - p_diss)
-        xdot = jnp.stack([jnp.asarray(v_, dtype=x.dtype) for v_ in parts])
+            rows.append(p_in - p_diss)
+        xdot = jnp.stack([jnp.asarray(r_, dtype=x.dtype) for r_ in rows])
         ke = 0.5 * p.m * vx**2 + 0.5 * Jz * w**2 + ke_spin
         ke_dot = p.m * vx * vx_dot + Jz * w * w_dot + (
-            p.J_w * sum(spin[i] * spin_dot[i] for i in range(4)) if self.slip else 0.0)
+            p.J_w * (spin * spin_dot).sum() if self.slip else 0.0)
         # d/dt(E) − (P_in − P_diss) is zero to round-off; values below 1e-11 of the powers
         # involved are reported as 0 so the column does not show noise (or differ between a
         # compiled and an eager evaluation)
@@ -338,9 +387,11 @@ class SkidSteer(Model):
         size = jnp.abs(ke_dot) + jnp.abs(sdot) + jnp.abs(p_in) + jnp.abs(p_fric)
         res = jnp.where(jnp.abs(res) <= 1e-11 * size, 0.0, res)
         zeros = jnp.zeros(4, dtype=x.dtype)
-        return {"xdot": xdot, "vy": vy, "vcon": jnp.stack(vcon), "Fs": jnp.stack(Fs),
-                "Fl": jnp.stack(Fl) if Fl is not None else zeros, "p_in": p_in,
-                "p_diss": p_diss, "ke": ke, "S": sum(S1) + (sum(S2) if S2 else 0.0),
+        return {"xdot": xdot, "vy": vy, "vcon": jnp.stack(list(vcon)),
+                "Fs": jnp.stack(list(Fs)),
+                "Fl": jnp.stack(list(Fl)) if Fl is not None else zeros, "p_in": p_in,
+                "p_diss": p_diss, "ke": ke,
+                "S": S1.sum() + (S2.sum() if S2 is not None else 0.0),
                 "residual": res, "vL": vx - p.c * w,
                 "vR": vx + p.c * w}
 
@@ -348,6 +399,11 @@ class SkidSteer(Model):
         """``ẋ`` (n_x,) of the module docstring's equations; ``x`` (n_x,), ``u`` = (τ_L, τ_R)
         [N m], ``p`` a :class:`SkidSteerParams` (or :class:`SkidSteerSlipParams`)."""
         return self._parts(x, u, p)["xdot"]
+
+    def batch_rhs(self, t, x, u, p):
+        """:meth:`rhs` with the wheels as four scalars, for ``vmap`` over a stacked batch
+        (:meth:`_parts`); the same values."""
+        return self._parts(x, u, p, scalar_wheels=True)["xdot"]
 
     def derived(self, t, x, u, p):
         """Derived columns (see :attr:`derived_names`), (n_d,)."""
