@@ -603,7 +603,8 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
     order = None
     if method == "stacked" and info.adaptive and sort_blocks > 1 and n > B:
         steps = difficulty(model, x0, sigs, sig_axes, p, p_axes, t0, t1, solver=solver,
-                           rtol=rtol, atol=atol, devices=devs)
+                           rtol=rtol, atol=atol, devices=devs, n_out=grid.size,
+                           max_steps=max_steps, jumps=jumps, kinks=kinks, block=B)
         order = _group_order(steps, B * sort_blocks)
         x0, sigs, p = (x0[order], _index_tree(sigs, sig_axes, order),
                        _index_tree(p, p_axes, order))
@@ -645,7 +646,8 @@ _POWER_ITERATIONS = 12
 
 def difficulty(model: Model, x0, sigs, sig_axes, p, p_axes, t0: float, t1: float, *,
                solver: str = "dopri5", rtol: float = 1e-6, atol: float = 1e-9,
-               devices=None) -> np.ndarray:
+               devices=None, n_out: int = 2, max_steps: int = PILOT_MAX_STEPS, jumps=None,
+               kinks=None, block: int | None = None) -> np.ndarray:
     """Per-robot stiffness estimate for grouping a stacked batch: (n,) ``max(ρ(J(x0)),
     ρ(J(x_w)))``, the spectral radius [1/s] of ``J = ∂f/∂x`` at the initial state and at the
     state reached after the first :data:`PILOT_FRACTION` of ``[t0, t1]`` (a stacked pilot
@@ -664,10 +666,12 @@ def difficulty(model: Model, x0, sigs, sig_axes, p, p_axes, t0: float, t1: float
     n = x0.shape[0]
     w = (t1 - t0) * PILOT_FRACTION
     devs = list(devices) if devices is not None else jax.devices()
-    B = min(n, DEFAULT_BLOCK)
-    ts = np.array([t0, t0 + w])
-    out = _run_blocks("stacked", model, solver, PILOT_MAX_STEPS, x0, sigs, sig_axes, p,
-                      p_axes, t0, t0 + w, ts, None, rtol, atol, None, None, B, devs, None)
+    B = min(n, block or DEFAULT_BLOCK)
+    # The pilot calls the main run's compiled program (same block, output count, step budget,
+    # jump/kink arrays: only values differ), so it costs no second compilation.
+    ts = np.linspace(t0, t0 + w, max(n_out, 2))
+    out = _run_blocks("stacked", model, solver, max_steps, x0, sigs, sig_axes, p,
+                      p_axes, t0, t0 + w, ts, None, rtol, atol, jumps, kinks, B, devs, None)
     xw = np.where(np.isfinite(out["x_end"]), out["x_end"], x0)
     rho = _spectral_radius_fn(model, sig_axes, p_axes)
     score = np.empty(n)
