@@ -1,16 +1,16 @@
 """Dormand–Prince 5(4) with its stages written out, for the stacked batch (``batch.py``).
 
 Same method as :class:`diffrax.Dopri5` — its Butcher tableau and its dense-output class are
-diffrax's own objects, imported here — and the same step loop, step-size controller, saving
-and statistics (diffrax's, unchanged). Only the evaluation of one step differs. diffrax
-evaluates the stages of every explicit Runge–Kutta method in a loop over a ``(7, *y)`` stage
-buffer: each stage writes into the buffer and forms its increment as a dot product with a whole
-tableau row, zeros included. For a small state that costs nothing; for a stacked block of a
-thousand robots (a state ``(n_x, 1024)``) that memory traffic dominated the step: with a
-trivial right-hand side diffrax's Dopri5 took ≈ 270 ns per robot-step, this one ≈ 160 ns
-(≈ 70 ns when only the final state is saved), measured on the 2-core host (docs/batch.md).
-Here each stage increment is the sum over the nonzero coefficients only, which XLA fuses into
-one pass per stage.
+diffrax's own objects (``Dopri5.tableau``, ``Dopri5.interpolation_cls``) — and the same step
+loop, step-size controller, saving and statistics (diffrax's, unchanged). Only the evaluation
+of one step differs. diffrax evaluates the stages of every explicit Runge–Kutta method in a
+loop over a ``(7, *y)`` stage buffer: each stage writes into the buffer and forms its increment
+as a dot product with a whole tableau row, zeros included. For a small state that costs
+nothing; for a stacked block of a thousand robots (a state ``(n_x, 1024)``) that memory traffic
+dominated the step: with a trivial right-hand side diffrax's Dopri5 took ≈ 270 ns per robot-
+step, this one ≈ 160 ns (≈ 70 ns when only the final state is saved), measured on the 2-core
+host (docs/batch.md). Here each stage increment is the sum over the nonzero coefficients only,
+which XLA fuses into one pass per stage.
 
 ``tests/test_batch.py`` checks that it takes the same steps as :class:`diffrax.Dopri5` and
 agrees with it to rounding.
@@ -54,7 +54,7 @@ class StagedDopri5(dfx.AbstractAdaptiveSolver):
 
     freeze_above: float | None = None
     term_structure: ClassVar = dfx.ODETerm
-    interpolation_cls: ClassVar[Callable[..., _Dopri5Interpolation]] = _Dopri5Interpolation
+    interpolation_cls: ClassVar[Callable] = _Dopri5Interpolation
 
     def order(self, terms):
         return 5
