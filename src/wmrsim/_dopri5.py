@@ -7,10 +7,10 @@ of one step differs. diffrax evaluates the stages of every explicit Runge–Kutt
 loop over a ``(7, *y)`` stage buffer: each stage writes into the buffer and forms its increment
 as a dot product with a whole tableau row, zeros included. For a small state that costs
 nothing; for a stacked block of a thousand robots (a state ``(n_x, 1024)``) that memory traffic
-dominated the step: with a trivial right-hand side diffrax's Dopri5 took ≈ 270 ns per robot-
-step, this one ≈ 160 ns (≈ 70 ns when only the final state is saved), measured on the 2-core
-host (docs/batch.md). Here each stage increment is the sum over the nonzero coefficients only,
-which XLA fuses into one pass per stage.
+dominated the step: with a trivial right-hand side diffrax's Dopri5 took ≈ 210 ns per robot-
+step on one core, this one ≈ 135 ns with dense output and ≈ 55 ns when only the ends are saved
+(docs/batch.md). Here each stage increment is the sum over the nonzero coefficients only, which
+XLA fuses into one pass per stage.
 
 ``tests/test_batch.py`` checks that it takes the same steps as :class:`diffrax.Dopri5` and
 agrees with it to rounding.
