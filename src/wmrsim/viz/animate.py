@@ -398,33 +398,58 @@ def animate(traj: Trajectory, drawing: RobotDrawing, path: str | Path, *, fps: f
                                linewidths=0.8, animated=True, zorder=3)
     ax.add_collection(robot_art, autolim=False)
     (trail_art,) = ax.plot([], [], color=COLORS["trail"], lw=1.6, animated=True, zorder=2)
+    bb = ax.bbox
+    label, background = _static_background(fig, canvas, ax, times, sc)
+    axes_box, robot_rects, to_px = _pixel_map(bb, height, (xmin, xmax, ymin, ymax),
+                                              polys.verts[..., 0], polys.verts[..., 1],
+                                              2 + 0.8 * dpi / 72)
+    renderer = _Renderer(
+        canvas=canvas, ax=ax, background=background, robot=robot_art, trail=trail_art,
+        label=label, polys=polys, poses=poses, times=times, cut=cut, tr_x=tr_x, tr_y=tr_y,
+        full=full, show_trail=trail, robot_rects=robot_rects, axes_box=axes_box,
+        to_px=to_px, trail_pad=2 + 1.6 * dpi / 72, size=(width, height),
+    )
+    return _encode(p, fmt, renderer, n, times, fps, time_scale, (width, height),
+                   (xmin, xmax, ymin, ymax), axes_box, optimize, progress, ffmpeg)
+
+
+
+def _static_background(fig, canvas, ax, times, sc):
+    """Draw the static frame once: ``(time label, background)`` for blitting (world views)."""
     bb = ax.bbox                                          # fixed by add_axes: no draw needed
     label = _TimeLabel(fig, canvas, times, right=bb.x1, baseline=bb.y1 + 7 * sc, floor=bb.y1,
                        fontsize=9)
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
     label.build(background)
+    return label, background
 
-    # world -> pixel (column, row from the top-left), for the dirty rectangles
+
+def _pixel_map(bb, height, limits, vx, vy, edge):
+    """World → pixel geometry of a fixed axes box ``bb`` in a ``height``-pixel image:
+    ``(axes_box, robot_rects, to_px)``. ``vx``, ``vy``: (n_frames, k) vertex coordinates [m]
+    of the moving artists per frame; ``edge`` [px] of margin (antialiasing + line width).
+    ``robot_rects`` (n_frames, 4): each frame's dirty rectangle (top, bottom, left, right)."""
+    xmin, xmax, ymin, ymax = limits
     sx, sy = (bb.x1 - bb.x0) / (xmax - xmin), (bb.y1 - bb.y0) / (ymax - ymin)
     axes_box = (bb.x0, height - bb.y1, bb.x1, height - bb.y0)
-    vx, vy = polys.verts[..., 0], polys.verts[..., 1]
-    edge = 2 + 0.8 * dpi / 72                          # antialiasing + the edge width (pt)
     robot_rects = np.column_stack([
         axes_box[1] + (ymax - vy.max(axis=1)) * sy - edge,
         axes_box[1] + (ymax - vy.min(axis=1)) * sy + edge,
         axes_box[0] + (vx.min(axis=1) - xmin) * sx - edge,
         axes_box[0] + (vx.max(axis=1) - xmin) * sx + edge,
     ])
-    renderer = _Renderer(
-        canvas=canvas, ax=ax, background=background, robot=robot_art, trail=trail_art,
-        label=label, polys=polys, poses=poses, times=times, cut=cut, tr_x=tr_x, tr_y=tr_y,
-        full=full, show_trail=trail, robot_rects=robot_rects, axes_box=axes_box,
-        to_px=lambda x, y: (axes_box[0] + (x - xmin) * sx, axes_box[1] + (ymax - y) * sy),
-        trail_pad=2 + 1.6 * dpi / 72, size=(width, height),
-    )
-    result = Animation(p, fmt, n, times, float(fps), float(time_scale), (width, height),
-                       (xmin, xmax, ymin, ymax), axes_box)
+
+    def to_px(x, y):
+        return axes_box[0] + (x - xmin) * sx, axes_box[1] + (ymax - y) * sy
+
+    return axes_box, robot_rects, to_px
+
+
+def _encode(p, fmt, renderer, n, times, fps, time_scale, size, limits, axes_box, optimize,
+            progress, ffmpeg) -> Animation:
+    """Write the frames of ``renderer`` as GIF or MP4 and describe the result."""
+    result = Animation(p, fmt, n, times, float(fps), float(time_scale), size, limits, axes_box)
     if fmt == "gif":
         _write_gif(p, renderer, fps, optimize, progress)
     else:

@@ -32,14 +32,14 @@ from ..errors import InputError
 from .animate import (
     _MARGINS,
     Animation,
+    _encode,
     _finite_times,
     _frame_times,
     _map_axes,
+    _pixel_map,
     _Renderer,
     _resolve_fmt,
-    _TimeLabel,
-    _write_gif,
-    _write_mp4,
+    _static_background,
 )
 from .draw import COLORS, FramePolygons, RobotDrawing, WheelDrawing, frame_polygons, sample_poses
 from .plots import new_figure, plot_path
@@ -330,35 +330,17 @@ def animate_skid_steer(traj: Trajectory, params, path: str | Path, *, fps: float
                                linewidths=0.8, animated=True, zorder=3)
     ax.add_collection(robot_art, autolim=False)
     (trail_art,) = ax.plot([], [], color=COLORS["trail"], lw=1.6, animated=True, zorder=2)
-    bb = ax.bbox
-    label = _TimeLabel(fig, canvas, times, right=bb.x1, baseline=bb.y1 + 7 * sc, floor=bb.y1,
-                       fontsize=9)
-    canvas.draw()
-    background = canvas.copy_from_bbox(fig.bbox)
-    label.build(background)
-    sx, sy = (bb.x1 - bb.x0) / (xmax - xmin), (bb.y1 - bb.y0) / (ymax - ymin)
-    axes_box = (bb.x0, height - bb.y1, bb.x1, height - bb.y0)
-    vx, vy = polys.verts[..., 0], polys.verts[..., 1]
-    edge = 2 + 0.8 * dpi / 72
-    robot_rects = np.column_stack([
-        axes_box[1] + (ymax - vy.max(axis=1)) * sy - edge,
-        axes_box[1] + (ymax - vy.min(axis=1)) * sy + edge,
-        axes_box[0] + (vx.min(axis=1) - xmin) * sx - edge,
-        axes_box[0] + (vx.max(axis=1) - xmin) * sx + edge,
-    ])
+    label, background = _static_background(fig, canvas, ax, times, sc)
+    axes_box, robot_rects, to_px = _pixel_map(ax.bbox, height, (xmin, xmax, ymin, ymax),
+                                              polys.verts[..., 0], polys.verts[..., 1],
+                                              2 + 0.8 * dpi / 72)
     sizes = np.ptp(arrows, axis=1).sum(axis=1) if n else np.zeros(0)
     renderer = _ForceRenderer(
         canvas=canvas, ax=ax, background=background, robot=robot_art, trail=trail_art,
         label=label, polys=polys, poses=poses, times=times, cut=cut, tr_x=tr_x, tr_y=tr_y,
         full=full, show_trail=trail, robot_rects=robot_rects, axes_box=axes_box,
-        to_px=lambda x, y: (axes_box[0] + (x - xmin) * sx, axes_box[1] + (ymax - y) * sy),
-        trail_pad=2 + 1.6 * dpi / 72, size=(width, height),
+        to_px=to_px, trail_pad=2 + 1.6 * dpi / 72, size=(width, height),
         sample_frame=int(np.argmax(sizes)) if n else 0,
     )
-    result = Animation(p, fmt, n, times, fps, float(time_scale), (width, height),
-                       (xmin, xmax, ymin, ymax), axes_box)
-    if fmt == "gif":
-        _write_gif(p, renderer, fps, optimize, progress)
-    else:
-        _write_mp4(p, renderer, fps, progress, ffmpeg)
-    return result
+    return _encode(p, fmt, renderer, n, times, fps, time_scale, (width, height),
+                   (xmin, xmax, ymin, ymax), axes_box, optimize, progress, ffmpeg)

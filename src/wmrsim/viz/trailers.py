@@ -31,13 +31,13 @@ from ..errors import InputError
 from .animate import (
     _MARGINS,
     Animation,
+    _encode,
     _frame_times,
     _map_axes,
+    _pixel_map,
     _Renderer,
     _resolve_fmt,
-    _TimeLabel,
-    _write_gif,
-    _write_mp4,
+    _static_background,
 )
 from .plots import _axes
 
@@ -442,40 +442,20 @@ def animate_chain(traj: Trajectory, path, *, sizes=None, fps: float = 20,
     trail_art = LineCollection([], colors=[segment_color(i) for i in range(n_tr + 1)],
                                linewidths=1.5, animated=True, zorder=2)
     ax.add_collection(trail_art, autolim=False)
-    bb = ax.bbox
-    label = _TimeLabel(fig, canvas, times, right=bb.x1, baseline=bb.y1 + 7 * sc, floor=bb.y1,
-                       fontsize=9)
-    canvas.draw()
-    background = canvas.copy_from_bbox(fig.bbox)
-    label.build(background)
-
-    sx, sy = (bb.x1 - bb.x0) / (xmax - xmin), (bb.y1 - bb.y0) / (ymax - ymin)
-    axes_box = (bb.x0, height - bb.y1, bb.x1, height - bb.y0)
+    label, background = _static_background(fig, canvas, ax, times, sc)
     vx = np.concatenate([verts[..., 0].reshape(n, -1), bars[..., 0].reshape(n, -1)], axis=1)
     vy = np.concatenate([verts[..., 1].reshape(n, -1), bars[..., 1].reshape(n, -1)], axis=1)
-    edge = 2 + 1.4 * dpi / 72
-    robot_rects = np.column_stack([
-        axes_box[1] + (ymax - vy.max(axis=1)) * sy - edge,
-        axes_box[1] + (ymax - vy.min(axis=1)) * sy + edge,
-        axes_box[0] + (vx.min(axis=1) - xmin) * sx - edge,
-        axes_box[0] + (vx.max(axis=1) - xmin) * sx + edge,
-    ])
+    axes_box, robot_rects, to_px = _pixel_map(ax.bbox, height, (xmin, xmax, ymin, ymax), vx,
+                                              vy, 2 + 1.4 * dpi / 72)
     renderer = _ChainRenderer(
         canvas=canvas, ax=ax, background=background, robot=robot_art, bars=bar_art,
         trail=trail_art, label=label, verts=verts, bar_segs=bars, times=times, cut=cut,
         tr_X=tr_X, tr_Y=tr_Y,
         now=np.stack([fr.X, fr.Y], axis=-1), show_trail=trail, robot_rects=robot_rects,
-        axes_box=axes_box,
-        to_px=lambda x, y: (axes_box[0] + (x - xmin) * sx, axes_box[1] + (ymax - y) * sy),
-        trail_pad=2 + 1.5 * dpi / 72, size=(width, height),
+        axes_box=axes_box, to_px=to_px, trail_pad=2 + 1.5 * dpi / 72, size=(width, height),
     )
-    result = Animation(p, fmt, n, times, float(fps), float(time_scale), (width, height),
-                       (xmin, xmax, ymin, ymax), axes_box)
-    if fmt == "gif":
-        _write_gif(p, renderer, fps, optimize, progress)
-    else:
-        _write_mp4(p, renderer, fps, progress, ffmpeg)
-    return result
+    return _encode(p, fmt, renderer, n, times, fps, time_scale, (width, height),
+                   (xmin, xmax, ymin, ymax), axes_box, optimize, progress, ffmpeg)
 
 
 # -- scenario hooks (scenario.MODEL_PLOTS / MODEL_ANIMATIONS) -------------------------------
