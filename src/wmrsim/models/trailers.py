@@ -769,27 +769,4 @@ def offtracking(path_x, path_y, px, py, upto=None) -> np.ndarray:
         val[beyond | ~np.isfinite(dist)] = np.nan
         out[a:a + chunk] = val
     return out
-    sx, sy = np.diff(ax), np.diff(ay)
-    keep = (sx != 0) | (sy != 0)
-    x0, y0, sx, sy = ax[:-1][keep], ay[:-1][keep], sx[keep], sy[keep]
-    if x0.size == 0:
-        return out
-    l2 = sx**2 + sy**2
-    chunk = max(1, 2_000_000 // x0.size)
-    for a in range(0, qx.size, chunk):
-        bx, by = qx[a:a + chunk, None], qy[a:a + chunk, None]
-        u = ((bx - x0) * sx + (by - y0) * sy) / l2
-        uc = np.clip(u, 0.0, 1.0)
-        dx, dy = bx - (x0 + uc * sx), by - (y0 + uc * sy)
-        d2 = dx**2 + dy**2
-        j = np.nanargmin(np.where(np.isfinite(d2), d2, np.inf), axis=1)
-        r = np.arange(j.size)
-        dist = np.sqrt(d2[r, j])
-        side = np.sign(sx[j] * dy[r, j] - sy[j] * dx[r, j])
-        val = np.where(side == 0, 1.0, side) * dist
-        last = x0.size - 1
-        beyond = ((j == 0) & (u[r, 0] < 0)) | ((j == last) & (u[r, last] > 1))
-        val[beyond | ~(np.isfinite(bx[:, 0]) & np.isfinite(by[:, 0]))] = np.nan
-        out[a:a + chunk] = val
-    return out
 
