@@ -453,14 +453,23 @@ def _solve_one(model, x0, signals, params, t0, t1, ts, dt, rtol, atol, jumps, ki
 _COMPILED: dict = {}
 
 
+def _axes_key(sig_axes, p_axes):
+    """Hashable form of the batch-axes pytrees (which leaves carry a robot axis): part of
+    every compiled-program key of this module."""
+    import jax
+
+    is_leaf = lambda x: x is None  # noqa: E731
+    tree = (sig_axes, p_axes)
+    return (repr(jax.tree_util.tree_structure(tree, is_leaf=is_leaf)),
+            tuple(jax.tree_util.tree_leaves(tree, is_leaf=is_leaf)))
+
+
 def _compiled(kind, model, solver, max_steps, sig_axes, p_axes, has_jumps, has_kinks,
               endpoints=False):
     import jax
 
-    key = (kind, model, solver, max_steps, repr(jax.tree_util.tree_structure(
-        (sig_axes, p_axes), is_leaf=lambda x: x is None)),
-        tuple(jax.tree_util.tree_leaves((sig_axes, p_axes), is_leaf=lambda x: x is None)),
-        has_jumps, has_kinks, endpoints)
+    key = (kind, model, solver, max_steps, _axes_key(sig_axes, p_axes), has_jumps, has_kinks,
+           endpoints)
     fn = _COMPILED.get(key)
     if fn is not None:
         return fn
@@ -692,8 +701,7 @@ def difficulty(model: Model, x0, sigs, sig_axes, p, p_axes, t0: float, t1: float
 
 
 def _spectral_radius_fn(model, sig_axes, p_axes):
-    key = ("rho", model, repr(jax_tree_structure((sig_axes, p_axes))),
-           tuple(jax_leaves((sig_axes, p_axes))))
+    key = ("rho", model, _axes_key(sig_axes, p_axes))
     fn = _COMPILED.get(key)
     if fn is not None:
         return fn
@@ -719,18 +727,6 @@ def _spectral_radius_fn(model, sig_axes, p_axes):
     fn = jax.jit(run)
     _COMPILED[key] = fn
     return fn
-
-
-def jax_tree_structure(tree):
-    import jax
-
-    return jax.tree_util.tree_structure(tree, is_leaf=lambda x: x is None)
-
-
-def jax_leaves(tree):
-    import jax
-
-    return jax.tree_util.tree_leaves(tree, is_leaf=lambda x: x is None)
 
 
 def _group_order(score: np.ndarray, group: int) -> np.ndarray:
