@@ -7,7 +7,10 @@ on every host core. Cases:
 * ``one_wheel_10k``: the skid-steer/LuGre one-wheel scenario (scenarios/guide1/
   p4_one_wheel_20s.toml), 10,000 robots, 20 s, dopri5 rtol 1e-6 atol 1e-8, with randomised
   torques (τ_L ~ U(−2, 2), τ_R ~ U(5, 15) N m) and masses (m ~ U(40, 60) kg): ``stacked`` vs
-  ``vmap`` vs a fixed-step rk4, with the flop estimate against the cores' peak.
+  ``vmap`` vs a fixed-step rk4 vs the implicit kvaerno5 stacked, with the flop estimate
+  against the cores' peak.
+* ``stiff_2k``: the stiff LuGre scenario (σ0 = 1e5 N/m), 2048 robots, kvaerno5: the stacked
+  implicit block against vmap of per-robot implicit solves.
 * ``throughput``: N = 1, 100, 10,000 for skid-steer and the 2-trailer model, against a scipy
   ``solve_ivp`` RK45 loop (timed on a subset and extrapolated linearly, as said in the output).
 No GPU was available when these figures were taken; the code is device-agnostic.
@@ -185,7 +188,8 @@ def one_wheel_10k(n: int = 10_000, n_check: int = 200) -> dict:
     cases = (("stacked_grouped", dict(method="stacked", block=1024, sort_blocks=8)),
              ("stacked_by_index", dict(method="stacked", block=1024, sort_blocks=1)),
              ("vmap", dict(method="vmap", block=5000)),
-             ("rk4_dt0.01", dict(method="stacked", block=1024, solver="rk4", dt=0.01)))
+             ("rk4_dt0.01", dict(method="stacked", block=1024, solver="rk4", dt=0.01)),
+             ("stacked_kvaerno5", dict(method="stacked", block=1024, solver="kvaerno5")))
     for label, kw in cases:
         def run(kw=kw):
             kw = dict(kw)
@@ -221,6 +225,49 @@ def one_wheel_10k(n: int = 10_000, n_check: int = 200) -> dict:
     return res
 
 
+STIFF = ROOT / "scenarios" / "guide1" / "p4_stiff_lugre.toml"
+
+
+def stiff_2k(n: int = 2048, n_check: int = 32) -> dict:
+    """Stiff LuGre (σ0 = 1e5 N/m, scenarios/guide1/p4_stiff_lugre.toml), n robots with
+    τ_L, τ_R ~ U(5, 15) N m and m ~ U(40, 60) kg, 5 s, kvaerno5 rtol 1e-6 atol 1e-8: the
+    stacked implicit block (Newton systems robot by robot) against vmap of per-robot solves,
+    each with its error against a per-robot reference at rtol 1e-10."""
+    import equinox as eqx
+    import numpy as np
+
+    from wmrsim.batch import simulate_batch
+    from wmrsim.scenario import load_scenario
+
+    scn = load_scenario(STIFF)
+    rng = np.random.default_rng(0)
+    p = eqx.tree_at(lambda q: q.m, scn.params, rng.uniform(40, 60, n))
+    inputs = {"tau_left": rng.uniform(5, 15, n), "tau_right": rng.uniform(5, 15, n)}
+    x0 = np.zeros((n, len(scn.model.state_names)))
+    idx = np.linspace(0, n - 1, n_check).astype(int)
+    q = eqx.tree_at(lambda r: r.m, p, np.asarray(p.m)[idx])
+    ref = simulate_batch(scn.model, x0[idx], {k: v[idx] for k, v in inputs.items()},
+                         scn.t_span, q, solver="kvaerno5", method="vmap", rtol=1e-10,
+                         atol=1e-12, ts=list(scn.t_span), validate=False).x_end
+    scale = scn.atol + scn.rtol * np.abs(ref)
+    res: dict = {"n": n, "t_end": scn.t_span[1]}
+    for label, kw in (("stacked", dict(method="stacked", block=1024)),
+                      ("vmap", dict(method="vmap", block=1024))):
+        def run(kw=kw):
+            return simulate_batch(scn.model, x0, inputs, scn.t_span, p, solver="kvaerno5",
+                                  rtol=scn.rtol, atol=scn.atol, ts=list(scn.t_span),
+                                  validate=False, **kw)
+        wall, b = _time(run)
+        err = np.abs(b.x_end[idx] - ref) / scale
+        res[label] = {"wall_s": wall, "mean_steps": b.stats["mean_steps"],
+                      "robot_steps_per_s": float(b.num_steps.sum() / wall),
+                      "failed": int((b.status == "failed").sum()),
+                      "n_rerun": b.stats["n_rerun"],
+                      "max_error_over_tolerance": float(np.max(err))}
+        print("stiff", label, res[label], file=sys.stderr, flush=True)
+    return res
+
+
 def main(argv=None) -> int:
     import argparse
 
@@ -234,7 +281,8 @@ def main(argv=None) -> int:
     ns = (1, 100, 10_000) + ((1_000_000,) if args.million else ())
     out = {"devices": [str(d) for d in jax.devices()], "gpu": any(
         d.platform == "gpu" for d in jax.devices()),
-        "one_wheel_10k": one_wheel_10k(), "throughput": throughput(ns)}
+        "one_wheel_10k": one_wheel_10k(), "stiff_2k": stiff_2k(),
+        "throughput": throughput(ns)}
     if not args.million:
         out["n_1000000"] = "not run (pass --million)"
     print(json.dumps(out, indent=2))

@@ -179,6 +179,74 @@ def test_stiff_robots_are_grouped_and_keep_their_accuracy():
     assert order.tolist() == [3, 1, 2, 0, 5, 4]
 
 
+class RotParams(eqx.Module):
+    lam: float = 1e4
+    mu: float = 3.0
+
+
+@dataclass(frozen=True)
+class StiffRotation(Model):
+    """ẋ = A (x − c), A = [[−λ, μ], [−μ, −λ]], c = (1, 0): the deviation decays as
+    ``e^{−λt}`` while it turns at rate μ; a coupled 2 × 2 block, stiff for large λ."""
+
+    name: ClassVar[str] = "stiff_rotation"
+    state_names = ("x1", "x2")
+    state_units = ("m", "m")
+    input_names = ()
+    input_units = ()
+
+    def default_params(self):
+        return RotParams()
+
+    def rhs(self, t, x, u, p):
+        import jax.numpy as jnp
+
+        e1, e2 = x[0] - 1.0, x[1]
+        return jnp.stack([-p.lam * e1 + p.mu * e2, -p.mu * e1 - p.lam * e2])
+
+
+def _rotation_exact(lam, mu, e0, t):
+    d = np.exp(-np.outer(lam, t))
+    c, s = np.cos(np.outer(mu, t)), np.sin(np.outer(mu, t))
+    return np.stack([1.0 + d * (c * e0[0] + s * e0[1]), d * (-s * e0[0] + c * e0[1])], axis=2)
+
+
+def test_stacked_implicit_batch_keeps_each_robots_accuracy():
+    """kvaerno5 on a stacked block (Newton systems solved robot by robot): stiff robots at
+    λ = 1e6 /s, where an explicit solver would need ≈ 6e5 steps, each to its own tolerance."""
+    lam = np.array([1.0, 1e2, 1e4, 1e6, 3.0, 1e5])
+    mu = np.array([2.0, -5.0, 30.0, 1e3, 0.0, -1e4])
+    e0 = np.array([0.5, -0.2])
+    x0 = np.tile([1.0 + e0[0], e0[1]], (6, 1))
+    kw = dict(solver="kvaerno5", rtol=1e-8, atol=1e-10, ts=np.linspace(0.0, 2.0, 41))
+    b = simulate_batch(StiffRotation(), x0, {}, (0.0, 2.0), RotParams(lam=lam, mu=mu), **kw)
+    assert b.stats["method"] == "stacked" and b.stats["n_rerun"] == 0     # auto → stacked
+    assert list(b.status) == ["success"] * 6
+    assert b.num_steps.max() < 2000
+    exact = _rotation_exact(lam, mu, e0, b.t)
+    np.testing.assert_allclose(b.x, exact, rtol=0, atol=1e-7)
+    # alone, a robot takes its own (larger) steps: the same answer, to its own global error
+    for i in (0, 3):
+        tr = simulate(StiffRotation(), x0[i], {}, (0.0, 2.0), RotParams(lam=lam[i], mu=mu[i]),
+                      **kw)
+        np.testing.assert_allclose(tr.x, exact[i], rtol=0, atol=1e-6)
+
+
+def test_stacked_implicit_batch_isolates_a_failing_robot():
+    """A robot that blows up in a stacked implicit block: marked failed exactly as
+    ``simulate`` says, the others integrated to their tolerance."""
+    a = np.array([0.0, 0.2, 1.0, 0.3])          # robot 2 blows up at t = 1 s
+    kw = dict(solver="kvaerno5", rtol=1e-8, atol=1e-10)
+    b = simulate_batch(Growth(), np.ones((4, 1)), {}, (0.0, 2.0), GrowthParams(a=a),
+                       method="stacked", **kw)
+    assert list(b.status) == ["success", "success", "failed", "success"]
+    tr = simulate(Growth(), [1.0], {}, (0.0, 2.0), GrowthParams(a=1.0), **kw)
+    assert b.robot(2).message == tr.message
+    ok = [0, 1, 3]
+    np.testing.assert_allclose(b.x[ok, :, 0], 1.0 / (1.0 - a[ok, None] * b.t[None]),
+                               rtol=1e-6)
+
+
 def test_difficulty_is_the_spectral_radius():
     from wmrsim.batch import _batch_params, difficulty
 

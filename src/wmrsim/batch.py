@@ -6,19 +6,22 @@ arrays ``(n_robots, n_t, ...)`` with the model's names and units and a status pe
 
 Two ways of integrating a batch (``method``):
 
-``"stacked"`` (default for explicit solvers and n > 1)
+``"stacked"`` (default for n > 1)
     The robots of a *block* are one diffrax system with state laid out ``(n_x, n_block)``; the
     right-hand side is ``vmap`` of ``model.batch_rhs`` over the robot axis inside one
     ``ODETerm``, so every stage is one vectorised array operation. The step-size controller's
     error norm is the **maximum over robots of each robot's RMS** error, so every robot keeps
     the accuracy ``rtol``/``atol`` it would have alone (a plain RMS over the block would let
     one robot's error hide among the others). All robots of a block take the same steps.
+    An implicit solver (``kvaerno5``) works the same way: its Newton (chord) iteration solves
+    the block's ``n_x × n_x`` systems robot by robot (:class:`wmrsim._blockdiag.BlockDiagonalLU`:
+    the blocks read by ``n_x`` coloured Jacobian-vector products, all factorised at once)
+    instead of one dense system of size ``(n_x B)²``, and converges when every robot has.
 ``"vmap"``
     ``jax.vmap`` of the per-robot :func:`wmrsim.sim.solve`: each robot has its own steps,
     its own event location, bit-for-bit its own result — but a vmapped while loop runs until the
-    slowest robot of the block is done. Used for implicit solvers (a stacked implicit system
-    would need a Newton solve over the whole block), for n = 1, and to re-run the robots the
-    stacked pass marked (below).
+    slowest robot of the block is done. Used for n = 1 and to re-run the robots the stacked pass
+    marked (below).
 
 Per-robot failure in the stacked system: a robot whose state leaves the finite range
 (non-finite, or ``|x| ≥ 1e12`` as in :func:`~wmrsim.sim.simulate`) is **frozen**: the
@@ -327,12 +330,39 @@ def _has_batch(axes) -> bool:
 
 
 def _max_rms_norm(r):
-    """Error norm of a stacked block ``r`` (n_x, n_block): max over robots of each robot's RMS;
-    robots with a non-finite error (frozen, see module docstring) count 0."""
+    """Error norm of a stacked block ``r`` (n_x, n_block): max over robots of each robot's RMS.
+
+    ``r`` is the error scaled by ``atol + rtol |y|``. A frozen robot (state NaN, see module
+    docstring) has a NaN scale, so a NaN column: it counts 0. An infinite error with a finite
+    state — diffrax's mark of a failed implicit step (its Newton iteration diverged) — counts,
+    so such a step is rejected and retried smaller instead of being kept."""
     import jax.numpy as jnp
 
     rms = jnp.sqrt(jnp.mean(r**2, axis=0))
-    return jnp.max(jnp.where(jnp.isfinite(rms), rms, 0.0))
+    return jnp.max(jnp.where(jnp.isnan(rms), 0.0, rms))
+
+
+def _finite_max_norm(r):
+    """Newton-iteration norm of a stacked block: max of ``|r|`` over the finite entries (a
+    frozen robot's NaN column must not stop the others' iterations from converging)."""
+    import jax.numpy as jnp
+
+    return jnp.max(jnp.where(jnp.isfinite(r), jnp.abs(r), 0.0))
+
+
+def _stacked_implicit(solver: str, rtol, atol):
+    """The implicit ``solver`` for a stacked block: diffrax's method with its Newton (chord)
+    iteration solving the block-diagonal systems robot by robot (:mod:`wmrsim._blockdiag`)
+    instead of one dense system of size ``(n_x B)²``."""
+    import diffrax as dfx
+
+    from ._blockdiag import BlockDiagonalLU
+
+    chord = dfx.VeryChord(rtol=rtol, atol=atol, norm=_finite_max_norm,
+                          linear_solver=BlockDiagonalLU())
+    if solver == "kvaerno5":
+        return dfx.Kvaerno5(root_finder=chord)
+    raise InputError(f"no stacked form of the implicit solver {solver!r}", "solver")
 
 
 def solve_stacked(model: Model, x0, signals, sig_axes, params, p_axes, t0, t1, ts, *,
@@ -398,6 +428,8 @@ def solve_stacked(model: Model, x0, signals, sig_axes, params, p_axes, t0, t1, t
         # the blow-up guard once per step on the new state, not in every stage: inside the
         # stages it changes how XLA fuses the rhs (measured: +10–300 % per step)
         method = StagedDopri5(freeze_above=BLOW_UP)
+    elif info.implicit:
+        method = _stacked_implicit(solver, rtol, atol)
     else:
         method = make_solver(solver)
     saveat = dfx.SaveAt(t0=True, t1=True) if endpoints else dfx.SaveAt(ts=ts)
@@ -518,7 +550,7 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
         either shaped like the model's default parameters (shared) or carry a leading robot
         axis (n, ...).
     method: ``"auto"`` | ``"stacked"`` | ``"vmap"`` (module docstring). ``auto``: ``vmap`` for
-        n = 1 or an implicit solver, else ``stacked``.
+        n = 1, else ``stacked`` (explicit and implicit solvers alike).
     solver, rtol, atol, dt, dt_out, ts, max_steps: as :func:`~wmrsim.sim.simulate` (every robot
         is held to rtol/atol in its own RMS norm).
     block: robots per compiled solve (default 1024 stacked, 4096 vmap).
@@ -589,10 +621,7 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
                 raise InputError(f"robot {i}: {e.detail}", e.where) from None
 
     if method == "auto":
-        method = "vmap" if (n == 1 or info.implicit) else "stacked"
-    if method == "stacked" and info.implicit:
-        raise InputError(f"the implicit solver {solver!r} cannot integrate a stacked block; "
-                         "use method = 'vmap'", "method")
+        method = "vmap" if n == 1 else "stacked"
     grid = _grid(t0, t1, float(dt_out), ts)
     if not info.adaptive:
         max_steps = max(max_steps, int(math.ceil((t1 - t0) / float(dt))) + 2)
@@ -610,7 +639,8 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
     devs = list(devices) if devices is not None else jax.devices()
     tic = time.perf_counter()
     order = None
-    if method == "stacked" and info.adaptive and sort_blocks > 1 and n > B:
+    if (method == "stacked" and info.adaptive and not info.implicit and sort_blocks > 1
+            and n > B):
         steps = difficulty(model, x0, sigs, sig_axes, p, p_axes, t0, t1, solver=solver,
                            rtol=rtol, atol=atol, devices=devs, n_out=grid.size,
                            max_steps=max_steps, jumps=jumps, kinks=kinks, block=B)
