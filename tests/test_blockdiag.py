@@ -65,6 +65,11 @@ def test_lineax_solve_of_a_block_diagonal_jacobian():
     dense = jax.jacfwd(f)(y0).reshape(n * B, n * B)
     ref = np.linalg.solve(np.asarray(dense), np.asarray(rhs).ravel()).reshape(n, B)
     np.testing.assert_allclose(x, ref, rtol=1e-10, atol=1e-12)
-    with pytest.raises(ValueError, match="one \\(n_x, B\\) array"):
+    # one robot's (n_x,) state is one block (the vmapped per-robot solves use this)
+    x1 = lx.linear_solve(lx.linearise(lx.JacobianLinearOperator(
+        lambda y, a: y + 0.3 * W[:, :, 1] @ jnp.tanh(y), y0[:, 1])), rhs[:, 1],
+        BlockDiagonalLU()).value
+    np.testing.assert_allclose(x1, np.asarray(x)[:, 1], rtol=1e-12, atol=1e-14)
+    with pytest.raises(ValueError, match="\\(n_x,\\) or \\(n_x, B\\) array"):
         BlockDiagonalLU().init(lx.linearise(lx.JacobianLinearOperator(
-            lambda y, a: y, jnp.ones(3))), {})
+            lambda y, a: y, jnp.ones((3, 2, 2)))), {})

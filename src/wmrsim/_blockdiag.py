@@ -80,19 +80,22 @@ def block_solve(lu, b):
 
 class BlockDiagonalLU(lx.AbstractLinearSolver):
     """Solve ``A x = b`` for an operator on ``(n_x, B)`` arrays that is block-diagonal over the
-    last axis (module docstring). State: the packed LU factors (n_x, n_x, B)."""
+    last axis (module docstring), or on one robot's ``(n_x,)`` state (one block: used under
+    ``vmap`` so that a batch of single-robot solves vectorises and never calls LAPACK, see
+    :func:`wmrsim.solvers.make_solver`). State: the packed LU factors."""
 
     def init(self, operator, options: dict[str, Any]):
-        """Read the ``B`` blocks with ``n_x`` coloured JVPs and factorise them."""
+        """Read the blocks with ``n_x`` coloured JVPs and factorise them."""
         del options
         struct = operator.in_structure()
-        if not (isinstance(struct, jax.ShapeDtypeStruct) and len(struct.shape) == 2
+        if not (isinstance(struct, jax.ShapeDtypeStruct) and len(struct.shape) in (1, 2)
                 and operator.out_structure() == struct):
-            raise ValueError("BlockDiagonalLU needs a square operator on one (n_x, B) array")
-        n, B = struct.shape
-        tangents = jnp.broadcast_to(jnp.eye(n, dtype=struct.dtype)[:, :, None], (n, n, B))
-        cols = jax.vmap(operator.mv)(tangents)            # cols[k, i, b] = A_b[i, k]
-        return block_lu(jnp.swapaxes(cols, 0, 1))
+            raise ValueError("BlockDiagonalLU needs a square operator on one (n_x,) or "
+                             "(n_x, B) array")
+        n, rest = struct.shape[0], struct.shape[1:]
+        eye = jnp.eye(n, dtype=struct.dtype).reshape((n, n) + (1,) * len(rest))
+        cols = jax.vmap(operator.mv)(jnp.broadcast_to(eye, (n, n) + rest))
+        return block_lu(jnp.swapaxes(cols, 0, 1))         # cols[k, i, b] = A_b[i, k]
 
     def compute(self, state, vector, options: dict[str, Any]):
         """``x = A⁻¹ vector`` for every block; always reported successful (a singular block

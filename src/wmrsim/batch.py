@@ -472,7 +472,7 @@ def _solve_one(model, x0, signals, params, t0, t1, ts, dt, rtol, atol, jumps, ki
                solver, max_steps):
     """:func:`wmrsim.sim.solve` plus inputs and derived quantities at the end time."""
     out = solve(model, x0, signals, params, t0, t1, ts, solver=solver, dt=dt, rtol=rtol,
-                atol=atol, jump_ts=jumps, step_ts=kinks, max_steps=max_steps)
+                atol=atol, jump_ts=jumps, step_ts=kinks, max_steps=max_steps, batched=True)
     import jax.numpy as jnp
 
     t_end = jnp.where(jnp.isfinite(out["t_end"]), out["t_end"], t0)

@@ -215,13 +215,15 @@ def _versions() -> tuple:
 
 
 def solve(model: Model, x0, signals, params, t0, t1, ts, *, solver="dopri5", dt=None,
-          rtol=1e-6, atol=1e-9, jump_ts=None, step_ts=None, max_steps=100_000):
+          rtol=1e-6, atol=1e-9, jump_ts=None, step_ts=None, max_steps=100_000,
+          batched=False):
     """Pure jax solve: returns a dict of arrays (traceable, vmappable, differentiable).
 
     Returns ``{"x": (n_out, n_x), "u": (n_out, n_u), "derived": (n_out, n_d), "result": int,
     "event": bool, "num_steps", "num_accepted_steps", "num_rejected_steps", "t_end"}``;
     ``t_end`` is the time the integration reached (``t1``, or where it stopped early); samples
-    after an early stop are ``inf`` (diffrax's convention).
+    after an early stop are ``inf`` (diffrax's convention). ``batched`` (static): the call is
+    under ``jax.vmap``, see :func:`wmrsim.solvers.make_solver`.
     """
     _jax.setup()
     import diffrax as dfx
@@ -266,7 +268,7 @@ def solve(model: Model, x0, signals, params, t0, t1, ts, *, solver="dopri5", dt=
         ctrl = dfx.ConstantStepSize()
         dt0 = dt
     sol = dfx.diffeqsolve(
-        dfx.ODETerm(f), make_solver(solver), t0, t1, dt0, jnp.asarray(x0),
+        dfx.ODETerm(f), make_solver(solver, batched=batched), t0, t1, dt0, jnp.asarray(x0),
         args=(signals, params), saveat=dfx.SaveAt(ts=ts, t1=True), stepsize_controller=ctrl,
         event=event, max_steps=max_steps, throw=False,
     )

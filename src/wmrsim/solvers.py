@@ -53,8 +53,18 @@ def get_solver(name: str, where: str = "solver") -> SolverInfo:
     return SOLVERS[name]
 
 
-def make_solver(name: str):
-    """A diffrax solver instance for a registered name."""
+def make_solver(name: str, *, batched: bool = False):
+    """A diffrax solver instance for a registered name.
+
+    ``batched=True``: the solve will run under ``jax.vmap`` (a batch of single-robot solves).
+    Then ``kvaerno5`` solves its Newton systems with the unrolled elimination of
+    :mod:`wmrsim._blockdiag`, which vectorises over the batch, instead of LAPACK: under vmap
+    jaxlib's batched LAPACK kernels spread over the intra-op thread pool, and with several
+    host devices two such calls were seen to wait on each other forever (a benchmark run hung
+    in ``jax::ParallelBatchMap``). It is also faster there: 2,048 stiff skid-steer robots
+    (``p4_stiff_lugre``, vmap) 9.8–10.2 s with LAPACK, 6.6–7.8 s without. For one robot LAPACK
+    stays: the unrolled 9 × 9 elimination made that ``simulate`` 1.6× slower (12.9 → 20.5 ms).
+    """
     import diffrax as dfx
 
     get_solver(name)
@@ -63,7 +73,12 @@ def make_solver(name: str):
     if name == "tsit5":
         return dfx.Tsit5()
     if name == "kvaerno5":
-        return dfx.Kvaerno5()
+        if not batched:
+            return dfx.Kvaerno5()
+        from ._blockdiag import BlockDiagonalLU
+
+        chord = dfx.with_stepsize_controller_tols(dfx.VeryChord)(linear_solver=BlockDiagonalLU())
+        return dfx.Kvaerno5(root_finder=chord)
     if name == "euler":
         return dfx.Euler()
     from ._rk4 import RK4
