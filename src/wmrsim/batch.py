@@ -19,19 +19,21 @@ Two ways of integrating a batch (``method``):
     instead of one dense system of size ``(n_x B)²``, and converges when every robot has.
 ``"vmap"``
     ``jax.vmap`` of the per-robot :func:`wmrsim.sim.solve`: each robot has its own steps,
-    its own event location, bit-for-bit its own result — but a vmapped while loop runs until the
-    slowest robot of the block is done. Used for n = 1 and to re-run the robots the stacked pass
+    its own event location, its own result (bit for bit with explicit solvers; with
+    ``kvaerno5`` to the rounding of the Newton solves, which use the vectorised elimination
+    here and LAPACK in ``simulate``) — but a vmapped while loop runs until the slowest robot of
+    the block is done. Used for n = 1 and to re-run the robots the stacked pass
     marked (below).
 
 Per-robot failure in the stacked system: a robot whose state leaves the finite range
 (non-finite, or ``|x| ≥ 1e12`` as in :func:`~wmrsim.sim.simulate`) is **frozen**: the
 derivative of every such component becomes NaN, so its column holds NaN from then on, and the
-error norm ignores non-finite columns — it neither stops nor slows the others. Terminating
+error norm ignores NaN columns — it neither stops nor slows the others. Terminating
 events (e.g. a jackknife) cannot stop one column of a shared system: the stacked pass checks
 the event functions at the output samples and marks robots whose event function reached
 ≤ 0. Every robot that failed or fired an event in the stacked pass is then re-run alone with
-``"vmap"``, so its status, message, event time and samples are exactly those of
-:func:`~wmrsim.sim.simulate`. (An event that fires and clears again between two output
+``"vmap"``, so its status, message, event time and samples are those of
+:func:`~wmrsim.sim.simulate` (see ``"vmap"`` above). (An event that fires and clears again between two output
 samples is not seen by the stacked pass; use ``method="vmap"`` when that matters.)
 
 Blocks and devices: robots are integrated in blocks of ``block`` robots fixed by robot index,
