@@ -105,6 +105,21 @@ def test_same_seed_same_numbers_whatever_the_chunking(tmp_path):
         assert (folder / f).stat().st_size > 1000
 
 
+def test_method_vmap_agrees_with_stacked_and_ignores_chunking(tmp_path):
+    """``method`` in the [sweep] table: per-robot solves give the stacked pass's numbers to
+    the tolerance, and the same numbers bit for bit whatever the chunking."""
+    scn, spec = load_sweep(_write(tmp_path, SWEEP + "\n"))
+    scn_v, spec_v = load_sweep(_write(tmp_path, "method = \"vmap\"\n" + SWEEP, "v.toml"))
+    assert spec_v.method == "vmap" and spec.method == "auto"
+    a = run_sweep(scn_v, spec_v, None, chunk=64)
+    b = run_sweep(scn_v, spec_v, None, chunk=192)
+    assert a.summary["method"] == "vmap"
+    np.testing.assert_array_equal(a.finals, b.finals)
+    ref = run_sweep(scn, spec, None, chunk=64)
+    assert ref.summary["method"] == "stacked"
+    np.testing.assert_allclose(a.finals, ref.finals, rtol=0, atol=1e-6)
+
+
 def test_dask_local_cluster_equals_in_process(tmp_path):
     distributed = pytest.importorskip("distributed")
     scn, spec = load_sweep(_write(tmp_path, SWEEP))
@@ -126,6 +141,7 @@ def test_dask_local_cluster_equals_in_process(tmp_path):
     ("[sweep.initial]\nx = { dist = \"uniform\", low = 1, high = 0 }\n", "sweep.initial.x.low"),
     ("[sweep.initial]\nx = { dist = \"gauss\" }\n", "sweep.initial.x.dist"),
     ("samplez = 3\n", "sweep.samplez"),
+    ("method = \"stack\"\n", "sweep.method"),
 ])
 def test_bad_sweep_specs_exit_2_naming_the_key(tmp_path, capsys, sweep, key):
     p = _write(tmp_path, sweep)

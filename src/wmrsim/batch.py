@@ -552,7 +552,9 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
         either shaped like the model's default parameters (shared) or carry a leading robot
         axis (n, ...).
     method: ``"auto"`` | ``"stacked"`` | ``"vmap"`` (module docstring). ``auto``: ``vmap`` for
-        n = 1, else ``stacked`` (explicit and implicit solvers alike).
+        n = 1, else ``stacked`` (explicit and implicit solvers alike; with robots whose
+        right-hand sides have kinks at different times, e.g. stuck wheels under stiff
+        friction, a stacked block steps through all of them and ``vmap`` can be as fast).
     solver, rtol, atol, dt, dt_out, ts, max_steps: as :func:`~wmrsim.sim.simulate` (every robot
         is held to rtol/atol in its own RMS norm).
     block: robots per compiled solve (default 1024 stacked, 4096 vmap).

@@ -9,6 +9,7 @@ and inputs, and adds input noise::
     chunk = 4096            # robots per chunk (memory bound), a multiple of block × sort_blocks
     block = 1024            # robots per stacked solve
     sort_blocks = 4         # robots are grouped by difficulty within 4 blocks (1: by index)
+    method = "auto"         # "stacked" | "vmap": how blocks are integrated (simulate_batch)
     quantities = ["vx"]     # derived/state columns summarised at the final time
     keep = 500              # robots whose decimated trajectories go to trajectories.npz
     decimate = 5            # keep every 5th output sample
@@ -56,8 +57,8 @@ __all__ = ["Dist", "Noise", "SweepSpec", "load_sweep", "parse_sweep", "sample_ba
 #: Environment variable holding a Dask scheduler address (``tcp://HOST:PORT``).
 CLUSTER_ENV = "WMRSIM_CLUSTER"
 DISTS = ("normal", "uniform", "truncnormal", "choice", "grid")
-_SWEEP_KEYS = {"samples", "seed", "chunk", "block", "sort_blocks", "quantities", "keep", "decimate",
-               "params", "initial", "inputs", "percentiles"}
+_SWEEP_KEYS = {"samples", "seed", "chunk", "block", "sort_blocks", "method", "quantities", "keep",
+               "decimate", "params", "initial", "inputs", "percentiles"}
 PERCENTILES = (5.0, 25.0, 50.0, 75.0, 95.0)
 
 
@@ -91,6 +92,7 @@ class SweepSpec:
     chunk: int = 4096
     block: int = 1024
     sort_blocks: int = 4
+    method: str = "auto"
     quantities: tuple[str, ...] = ()
     keep: int = 500
     decimate: int = 1
@@ -203,6 +205,13 @@ def parse_sweep(data, scn, where: str = "sweep") -> SweepSpec:
             kw[k] = _int(data[k], f"{where}.{k}", 0 if k in ("keep", "sort_blocks") else 1)
     if "seed" in data:
         kw["seed"] = _int(data["seed"], f"{where}.seed", 0)
+    if "method" in data:
+        from .batch import METHODS
+
+        if data["method"] not in METHODS:
+            raise InputError(f"method = {data['method']!r}; expected one of "
+                             f"{', '.join(METHODS)}", f"{where}.method")
+        kw["method"] = data["method"]
     cols = tuple(model.state_names) + tuple(model.input_names) + tuple(model.derived_names)
     q = data.get("quantities", [])
     if not isinstance(q, list):
@@ -415,7 +424,7 @@ def _run_chunk(scn, spec: SweepSpec, lo: int, hi: int) -> dict:
     b = simulate_batch(scn.model, x0, inputs, scn.t_span, p, solver=_solver(scn),
                        rtol=scn.rtol, atol=scn.atol, dt=scn.dt, dt_out=scn.dt_out,
                        max_steps=scn.max_steps, block=spec.block,
-                       sort_blocks=spec.sort_blocks, validate=True)
+                       sort_blocks=spec.sort_blocks, method=spec.method, validate=True)
     pose = tuple(scn.model.pose_names) if all(
         n in b.names for n in scn.model.pose_names) else tuple(scn.model.state_names[:2])
     cols = tuple(dict.fromkeys(pose + spec.quantities))
