@@ -33,8 +33,9 @@ events (e.g. a jackknife) cannot stop one column of a shared system: the stacked
 the event functions at the output samples and marks robots whose event function reached
 ≤ 0. Every robot that failed or fired an event in the stacked pass is then re-run alone with
 ``"vmap"``, so its status, message, event time and samples are those of
-:func:`~wmrsim.sim.simulate` (see ``"vmap"`` above). (An event that fires and clears again between two output
-samples is not seen by the stacked pass; use ``method="vmap"`` when that matters.)
+:func:`~wmrsim.sim.simulate` (see ``"vmap"`` above). (An event that fires and clears again
+between two output samples is not seen by the stacked pass; use ``method="vmap"`` when that
+matters.)
 
 Blocks and devices: robots are integrated in blocks of ``block`` robots fixed by robot index,
 so a robot's result never depends on how a caller chunks a large batch (a multiple of
