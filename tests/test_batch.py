@@ -77,23 +77,25 @@ def test_each_robot_equals_its_own_simulate(method):
         assert err < 1e3 * (atol + rtol * abs(v) * 3), (i, err)
 
 
-def test_failing_robot_is_frozen_and_marked_others_go_on():
+@pytest.mark.parametrize("solver", ["dopri5", "tsit5"])
+def test_failing_robot_is_frozen_and_marked_others_go_on(solver):
     m = Growth()
     a = np.array([0.0, 0.2, 1.0, 0.3])          # robot 2 blows up at t = 1 s
     b = simulate_batch(m, np.ones((4, 1)), {}, (0.0, 2.0), GrowthParams(a=a), method="stacked",
-                       rtol=1e-8, atol=1e-10)
+                       solver=solver, rtol=1e-8, atol=1e-10)
     assert list(b.status) == ["success", "success", "failed", "success"]
     assert b.stats["n_rerun"] == 1
     ok = [0, 1, 3]
     exact = 1.0 / (1.0 - a[ok, None] * b.t[None])
     np.testing.assert_allclose(b.x[ok, :, 0], exact, rtol=1e-6)
-    tr = simulate(m, [1.0], {}, (0.0, 2.0), GrowthParams(a=1.0), rtol=1e-8, atol=1e-10)
+    tr = simulate(m, [1.0], {}, (0.0, 2.0), GrowthParams(a=1.0), solver=solver, rtol=1e-8,
+                  atol=1e-10)
     assert b.robot(2).message == tr.message and "non-finite or exceeded" in tr.message
     assert 0.99 < b.t_end[2] < 1.001
     assert b.counts()["failed"] == 1
     # grouped by difficulty (the failing robot re-sorted among the others): same outcome
     g = simulate_batch(m, np.ones((4, 1)), {}, (0.0, 2.0), GrowthParams(a=a), method="stacked",
-                       rtol=1e-8, atol=1e-10, block=2, sort_blocks=2)
+                       solver=solver, rtol=1e-8, atol=1e-10, block=2, sort_blocks=2)
     assert list(g.status) == list(b.status) and g.robot(2).message == tr.message
     np.testing.assert_allclose(g.x[ok, :, 0], exact, rtol=1e-6)
 

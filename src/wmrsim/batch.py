@@ -28,7 +28,7 @@ Two ways of integrating a batch (``method``):
 Per-robot failure in the stacked system: a robot whose state leaves the finite range
 (non-finite, or ``|x| ≥ 1e12`` as in :func:`~wmrsim.sim.simulate`) is **frozen**: the
 derivative of every such component becomes NaN, so its column holds NaN from then on, and the
-error norm ignores NaN columns — it neither stops nor slows the others. Terminating
+error norm ignores non-finite columns — it neither stops nor slows the others. Terminating
 events (e.g. a jackknife) cannot stop one column of a shared system: the stacked pass checks
 the event functions at the output samples and marks robots whose event function reached
 ≤ 0. Every robot that failed or fired an event in the stacked pass is then re-run alone with
@@ -335,14 +335,21 @@ def _has_batch(axes) -> bool:
 def _max_rms_norm(r):
     """Error norm of a stacked block ``r`` (n_x, n_block): max over robots of each robot's RMS.
 
-    ``r`` is the error scaled by ``atol + rtol |y|``. A frozen robot (state NaN, see module
-    docstring) has a NaN scale, so a NaN column: it counts 0. An infinite error with a finite
-    state — diffrax's mark of a failed implicit step (its Newton iteration diverged) — counts,
-    so such a step is rejected and retried smaller instead of being kept."""
+    ``r`` is the error scaled by ``atol + rtol |y|``. Robots whose RMS is not finite are left
+    out: a frozen robot (state NaN, see module docstring) has a NaN column, and a robot about
+    to blow up can have an infinite one (diffrax turns a NaN error into inf) — neither may
+    hold the others back. One case is different: when no robot is finite and some are
+    infinite, the step itself failed (diffrax marks a failed implicit step, whose Newton
+    iteration diverged, with an infinite error for every robot), and the norm is inf so that
+    the step is rejected and retried smaller. A block of frozen robots only (all NaN) counts 0.
+    """
     import jax.numpy as jnp
 
     rms = jnp.sqrt(jnp.mean(r**2, axis=0))
-    return jnp.max(jnp.where(jnp.isnan(rms), 0.0, rms))
+    finite = jnp.isfinite(rms)
+    worst = jnp.max(jnp.where(finite, rms, 0.0))
+    failed = ~jnp.any(finite) & jnp.any(jnp.isinf(rms))
+    return jnp.where(failed, jnp.inf, worst)
 
 
 def _finite_max_norm(r):
