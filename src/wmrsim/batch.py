@@ -352,29 +352,6 @@ def _max_rms_norm(r):
     return jnp.where(failed, jnp.inf, worst)
 
 
-def _finite_max_norm(r):
-    """Newton-iteration norm of a stacked block: max of ``|r|`` over the finite entries (a
-    frozen robot's NaN column must not stop the others' iterations from converging)."""
-    import jax.numpy as jnp
-
-    return jnp.max(jnp.where(jnp.isfinite(r), jnp.abs(r), 0.0))
-
-
-def _stacked_implicit(solver: str, rtol, atol):
-    """The implicit ``solver`` for a stacked block: diffrax's method with its Newton (chord)
-    iteration solving the block-diagonal systems robot by robot (:mod:`wmrsim._blockdiag`)
-    instead of one dense system of size ``(n_x B)²``."""
-    import diffrax as dfx
-
-    from ._blockdiag import BlockDiagonalLU
-
-    chord = dfx.VeryChord(rtol=rtol, atol=atol, norm=_finite_max_norm,
-                          linear_solver=BlockDiagonalLU())
-    if solver == "kvaerno5":
-        return dfx.Kvaerno5(root_finder=chord)
-    raise InputError(f"no stacked form of the implicit solver {solver!r}", "solver")
-
-
 def solve_stacked(model: Model, x0, signals, sig_axes, params, p_axes, t0, t1, ts, *,
                   solver="dopri5", dt=None, rtol=1e-6, atol=1e-9, jump_ts=None, step_ts=None,
                   max_steps=100_000, endpoints=False):
@@ -438,10 +415,11 @@ def solve_stacked(model: Model, x0, signals, sig_axes, params, p_axes, t0, t1, t
         # the blow-up guard once per step on the new state, not in every stage: inside the
         # stages it changes how XLA fuses the rhs (measured: +10–300 % per step)
         method = StagedDopri5(freeze_above=BLOW_UP)
-    elif info.implicit:
-        method = _stacked_implicit(solver, rtol, atol)
     else:
-        method = make_solver(solver)
+        # kvaerno5: its Newton iteration takes the controller's tolerances and norm (a robot
+        # with a non-finite iterate is left out, as in the error norm) and solves the block's
+        # systems robot by robot (wmrsim._blockdiag), not one dense (n_x B)² system
+        method = make_solver(solver, batched=True)
     saveat = dfx.SaveAt(t0=True, t1=True) if endpoints else dfx.SaveAt(ts=ts)
     sol = dfx.diffeqsolve(dfx.ODETerm(f), method, t0, t1, dt0, y0,
                           args=(signals, params), saveat=saveat,

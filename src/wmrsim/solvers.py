@@ -56,9 +56,11 @@ def get_solver(name: str, where: str = "solver") -> SolverInfo:
 def make_solver(name: str, *, batched: bool = False):
     """A diffrax solver instance for a registered name.
 
-    ``batched=True``: the solve will run under ``jax.vmap`` (a batch of single-robot solves).
-    Then ``kvaerno5`` solves its Newton systems with the unrolled elimination of
-    :mod:`wmrsim._blockdiag`, which vectorises over the batch, instead of LAPACK: under vmap
+    ``batched=True``: the solve integrates a batch — under ``jax.vmap`` (single-robot solves)
+    or as a stacked ``(n_x, B)`` block (``batch.py``). Then ``kvaerno5`` solves its Newton
+    systems with the unrolled elimination of :mod:`wmrsim._blockdiag`, robot by robot and
+    vectorised over the batch (a stacked block's dense Jacobian would be ``(n_x B)²``), instead
+    of LAPACK, with the step-size controller's tolerances and norm. Under vmap
     jaxlib's batched LAPACK kernels spread over the intra-op thread pool, and with several
     host devices two such calls were seen to wait on each other forever (a benchmark run hung
     in ``jax::ParallelBatchMap``). It is also faster there: 2,048 stiff skid-steer robots
