@@ -158,18 +158,18 @@ def rhs_flops(n: int = 2500) -> float:
     return float(c.get("flops", float("nan"))) / n
 
 
-def _reference_final(scn, x0, inputs, p, idx):
-    """Final states of robots ``idx`` solved alone at rtol 1e-11 (the accuracy reference)."""
+def _reference_final(scn, x0, inputs, p, idx, solver="dopri5", rtol=1e-11, atol=1e-13):
+    """Final states of robots ``idx`` solved alone at a tight tolerance (the accuracy
+    reference); ``p`` carries per-robot masses, as every case here draws them."""
+    import equinox as eqx
     import numpy as np
 
     from wmrsim.batch import simulate_batch
 
     sub = {k: np.asarray(v)[idx] for k, v in inputs.items()}
-    import equinox as eqx
-
     q = eqx.tree_at(lambda r: r.m, p, np.asarray(p.m)[idx])
-    b = simulate_batch(scn.model, x0[idx], sub, scn.t_span, q, method="vmap", rtol=1e-11,
-                       atol=1e-13, ts=[0.0, scn.t_span[1]], validate=False)
+    b = simulate_batch(scn.model, x0[idx], sub, scn.t_span, q, solver=solver, method="vmap",
+                       rtol=rtol, atol=atol, ts=list(scn.t_span), validate=False)
     return b.x_end
 
 
@@ -245,10 +245,7 @@ def stiff_2k(n: int = 2048, n_check: int = 32) -> dict:
     inputs = {"tau_left": rng.uniform(5, 15, n), "tau_right": rng.uniform(5, 15, n)}
     x0 = np.zeros((n, len(scn.model.state_names)))
     idx = np.linspace(0, n - 1, n_check).astype(int)
-    q = eqx.tree_at(lambda r: r.m, p, np.asarray(p.m)[idx])
-    ref = simulate_batch(scn.model, x0[idx], {k: v[idx] for k, v in inputs.items()},
-                         scn.t_span, q, solver="kvaerno5", method="vmap", rtol=1e-10,
-                         atol=1e-12, ts=list(scn.t_span), validate=False).x_end
+    ref = _reference_final(scn, x0, inputs, p, idx, solver="kvaerno5", rtol=1e-10, atol=1e-12)
     scale = scn.atol + scn.rtol * np.abs(ref)
     res: dict = {"n": n, "t_end": scn.t_span[1]}
     for label, kw in (("stacked", dict(method="stacked", block=1024)),
