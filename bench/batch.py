@@ -35,8 +35,8 @@ ONE_WHEEL = ROOT / "scenarios" / "guide1" / "p4_one_wheel_20s.toml"
 def _one_wheel(n: int, seed: int = 0):
     import numpy as np
 
-    from wmrsim.batch import stack_params  # noqa: F401
-    from wmrsim.scenario import load_scenario
+    from wmrsim.sim.batch import stack_params  # noqa: F401
+    from wmrsim.scenario.load import load_scenario
 
     scn = load_scenario(ONE_WHEEL)
     rng = np.random.default_rng(seed)
@@ -117,7 +117,7 @@ def throughput(ns=(1, 100, 10_000), t1: float = 20.0, scipy_subset: int = 20) ->
     ``scipy_subset`` robots and extrapolated linearly)."""
     from scipy.integrate import solve_ivp
 
-    from wmrsim.batch import simulate_batch
+    from wmrsim.sim.batch import simulate_batch
 
     out: dict = {}
     for n in ns:
@@ -147,7 +147,7 @@ def rhs_flops(n: int = 2500) -> float:
     import jax
     import jax.numpy as jnp
 
-    from wmrsim.batch import _batch_params
+    from wmrsim.sim.batch import _batch_params
 
     scn, x0, inputs, p = _one_wheel(n)
     pp, pax, _ = _batch_params(scn.model, p, n)
@@ -164,7 +164,7 @@ def _reference_final(scn, x0, inputs, p, idx, solver="dopri5", rtol=1e-11, atol=
     import equinox as eqx
     import numpy as np
 
-    from wmrsim.batch import simulate_batch
+    from wmrsim.sim.batch import simulate_batch
 
     sub = {k: np.asarray(v)[idx] for k, v in inputs.items()}
     q = eqx.tree_at(lambda r: r.m, p, np.asarray(p.m)[idx])
@@ -178,7 +178,7 @@ def one_wheel_10k(n: int = 10_000, n_check: int = 200) -> dict:
     rk4, each with its error against a tight per-robot reference; flops against the peak."""
     import numpy as np
 
-    from wmrsim.batch import simulate_batch
+    from wmrsim.sim.batch import simulate_batch
 
     scn, x0, inputs, p = _one_wheel(n)
     idx = np.linspace(0, n - 1, n_check).astype(int)
@@ -236,8 +236,8 @@ def stiff_2k(n: int = 2048, n_check: int = 32) -> dict:
     import equinox as eqx
     import numpy as np
 
-    from wmrsim.batch import simulate_batch
-    from wmrsim.scenario import load_scenario
+    from wmrsim.sim.batch import simulate_batch
+    from wmrsim.scenario.load import load_scenario
 
     scn = load_scenario(STIFF)
     rng = np.random.default_rng(0)

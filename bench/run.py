@@ -46,8 +46,8 @@ def bench_omni_warm_run(repeats: int = 3) -> dict:
     meta = json.loads((out / "p2_omni5_line" / "meta.json").read_text())
     # what the run's own process imports (diffrax is not: the saved program is called)
     imp = subprocess.run([sys.executable, "-c", "import time; t=time.perf_counter(); "
-                          "import wmrsim.cli, wmrsim.scenario, wmrsim.sim, wmrsim._jax; "
-                          "wmrsim._jax.setup(); print(time.perf_counter()-t)"],
+                          "import wmrsim.cli, wmrsim.scenario.load, wmrsim.sim.integrate, wmrsim.sim._jax; "
+                          "wmrsim.sim._jax.setup(); print(time.perf_counter()-t)"],
                          capture_output=True, text=True, check=True)
     return {
         "command": " ".join(["wmrsim", "run", str(OMNI.relative_to(ROOT)), "--no-animation"]),
@@ -66,8 +66,8 @@ def bench_omni_warm_run(repeats: int = 3) -> dict:
 
 def bench_omni_gif(frames: int = 100) -> dict:
     os.environ.setdefault("MPLBACKEND", "Agg")
-    from wmrsim.scenario import _drawing, load_scenario
-    from wmrsim.sim import simulate
+    from wmrsim.scenario.load import _drawing, load_scenario
+    from wmrsim.sim.integrate import simulate
     from wmrsim.viz import animate
 
     scn = load_scenario(OMNI)

@@ -157,8 +157,8 @@ def bench_scipy(ts) -> dict:
 
 def bench_wmrsim(repeats: int = 30) -> dict:
     os.environ.setdefault("MPLBACKEND", "Agg")
-    from wmrsim import sim
-    from wmrsim.scenario import load_scenario
+    from wmrsim.sim import integrate as sim
+    from wmrsim.scenario.load import load_scenario
 
     scn = load_scenario(SCENARIO)
     kw = dict(solver="dopri5", rtol=RTOL, atol=ATOL, dt_out=scn.dt_out)
@@ -174,7 +174,7 @@ def bench_wmrsim(repeats: int = 30) -> dict:
     import jax
     import jax.numpy as jnp
 
-    from wmrsim.inputs import parse_signal
+    from wmrsim.inputs.signals import parse_signal
 
     sig = tuple(parse_signal(scn.inputs[n], n) for n in scn.model.input_names)
     grid = jnp.asarray(tr.t)
@@ -210,7 +210,7 @@ def bench_wmrsim(repeats: int = 30) -> dict:
         rtimes.append(time.perf_counter() - tic)
     # a batch: jax.vmap of the compiled solve over 64 one-wheel variants (torques
     # τ_L ∈ [−1, 1], τ_R ∈ [8, 12] N m); all robots step together until the slowest is done
-    from wmrsim.inputs import Table
+    from wmrsim.inputs.signals import Table
 
     nb = 64
     rng = np.random.default_rng(0)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from wmrsim import simulate
-from wmrsim.batch import simulate_batch
+from wmrsim.sim.batch import simulate_batch
 from wmrsim.errors import InputError
 from wmrsim.models.base import Model
 from wmrsim.models.unicycle import Unicycle
@@ -157,7 +157,7 @@ class Decay(Model):
 
 
 def test_stiff_robots_are_grouped_and_keep_their_accuracy():
-    from wmrsim.batch import _group_order
+    from wmrsim.sim.batch import _group_order
 
     k = np.array([1.0, 800.0, 3.0, 600.0, 2.0, 900.0, 5.0, 700.0] * 2)     # interleaved
     kw = dict(method="stacked", rtol=1e-6, atol=1e-9, block=4, ts=[0.0, 0.5, 1.0])
@@ -250,7 +250,7 @@ def test_stacked_implicit_batch_isolates_a_failing_robot():
 
 
 def test_difficulty_is_the_spectral_radius():
-    from wmrsim.batch import _batch_params, difficulty
+    from wmrsim.sim.batch import _batch_params, difficulty
 
     k = np.array([2.0, 50.0, 1000.0])
     p, pax, _ = _batch_params(Decay(), DecayParams(k=k), 3)
@@ -263,8 +263,8 @@ def test_staged_dopri5_takes_diffrax_dopri5_steps():
     import diffrax as dfx
     import jax.numpy as jnp
 
-    from wmrsim import _jax
-    from wmrsim._dopri5 import StagedDopri5
+    from wmrsim.sim import _jax
+    from wmrsim.sim._dopri5 import StagedDopri5
 
     jax = _jax.setup()
     lam = jnp.array([[3.0], [40.0]])

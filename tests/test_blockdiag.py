@@ -1,4 +1,4 @@
-"""The block-diagonal linear solver of the stacked implicit batch (wmrsim._blockdiag)."""
+"""The block-diagonal linear solver of the stacked implicit batch (wmrsim.sim._blockdiag)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from wmrsim import _jax
-from wmrsim._blockdiag import BlockDiagonalLU, block_lu, block_solve
+from wmrsim.sim import _jax
+from wmrsim.sim._blockdiag import BlockDiagonalLU, block_lu, block_solve
 
 
 @pytest.fixture(autouse=True)

@@ -23,7 +23,7 @@ import pytest
 
 from wmrsim import cli
 from wmrsim.registry import listing
-from wmrsim.scenario import find_scenarios
+from wmrsim.scenario.load import find_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 GUIDE = ROOT / "scenarios" / "guide1"

@@ -1,4 +1,4 @@
-"""Input signals (wmrsim.inputs): table semantics, constants, parsing, jump times, errors.
+"""Input signals (wmrsim.inputs.signals): table semantics, constants, parsing, jump times, errors.
 
 Evaluated eagerly with jax (no diffrax, nothing compiled): these tests cost milliseconds. The
 simulation-level checks (a step input integrated exactly, tables inside the solver) are in
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from wmrsim.errors import InputError
-from wmrsim.inputs import Table, constant, evaluate, jump_times, parse_signal, table
+from wmrsim.inputs.signals import Table, constant, evaluate, jump_times, parse_signal, table
 
 ROWS = [[0.5, 1.0], [1.0, 3.0], [2.0, -1.0]]
 

@@ -15,11 +15,11 @@ import sympy as sp
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
-from wmrsim import kinematics as K
-from wmrsim import symbolic as S
+from wmrsim.kinematics import constraints as K
+from wmrsim.kinematics import symbolic as S
 from wmrsim.errors import InputError, LayoutError
-from wmrsim.robot import robot_from_dict
-from wmrsim.wheels import FixedWheel, SwedishWheel
+from wmrsim.kinematics.robot import robot_from_dict
+from wmrsim.kinematics.wheels import FixedWheel, SwedishWheel
 
 TIGHT = 1e-12
 

@@ -16,9 +16,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from wmrsim import kinematics, simulate
+from wmrsim import simulate
+from wmrsim.kinematics import constraints as kinematics
 from wmrsim.errors import InputError, LayoutError
-from wmrsim.inputs import Table
+from wmrsim.inputs.signals import Table
 from wmrsim.models import Bicycle, BicycleParams, Model, Unicycle, WheeledRobot
 from wmrsim.registry import MODELS
 

@@ -1,4 +1,4 @@
-"""Tests of wmrsim.paths: generators, CSV, wheel speeds (seed eq. 13) and exact reconstruction."""
+"""Tests of wmrsim.inputs.paths: generators, CSV, wheel speeds (seed eq. 13) and exact reconstruction."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from wmrsim.errors import InputError
-from wmrsim.kinematics import inverse_kinematics
-from wmrsim.paths import (
+from wmrsim.kinematics.constraints import inverse_kinematics
+from wmrsim.inputs.paths import (
     Heading,
     PosePath,
     WheelSpeeds,
@@ -27,7 +27,7 @@ from wmrsim.paths import (
     wrap_angle,
     write_wheel_speeds_csv,
 )
-from wmrsim.robot import robot_from_dict
+from wmrsim.kinematics.robot import robot_from_dict
 
 R_BODY, R_WHEEL, N_WHEELS = 0.2, 0.04, 5
 ALPHAS = 2 * np.pi * np.arange(N_WHEELS) / N_WHEELS
@@ -251,7 +251,7 @@ def test_csv_missing_file(tmp_path):
 
 # -- wheel speeds ----------------------------------------------------------------------------
 def test_forward_jacobian_is_the_closed_form(omni):
-    from wmrsim.kinematics import forward_jacobian
+    from wmrsim.kinematics.constraints import forward_jacobian
 
     np.testing.assert_allclose(forward_jacobian(omni), closed_form_J(), atol=1e-15)
 
@@ -520,7 +520,7 @@ def test_reconstruct_and_error_inputs(omni):
 
 
 def test_import_is_light():
-    code = "import sys, wmrsim.paths; print('interpax' in sys.modules, 'scipy' in sys.modules)"
+    code = "import sys, wmrsim.inputs.paths; print('interpax' in sys.modules, 'scipy' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.split()
     assert out == ["False", "False"]

@@ -23,7 +23,7 @@ import pytest
 
 import wmrsim
 from wmrsim.errors import InputError, LayoutError
-from wmrsim.scenario import find_scenarios, is_sweep_file, load_scenario, run_scenario
+from wmrsim.scenario.load import find_scenarios, is_sweep_file, load_scenario, run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -119,7 +119,7 @@ def test_every_other_bundled_scenario_runs(path, tmp_path):
 def test_every_bundled_sweep_runs(path, tmp_path):
     """The bundled sweeps (``make demo`` runs them whole) on 48 robots: no robot fails, the
     files are written."""
-    from wmrsim.sweep import load_sweep, run_sweep
+    from wmrsim.scenario.sweep import load_sweep, run_sweep
 
     scn, spec = load_sweep(path)
     res = run_sweep(scn, spec, tmp_path, samples=48)
@@ -476,7 +476,7 @@ def test_disk_full_while_writing_leaves_no_partial_file(bundled, tmp_path, monke
     """The writes themselves fail halfway (as on a full disk): nothing at the target path."""
     import os
 
-    from wmrsim import trajectory
+    from wmrsim.sim import trajectory
 
     scn = load_scenario(p1_variant(tmp_path, "p1_full", output="plots = []\nanimation = false"))
     real_fdopen = os.fdopen

@@ -1,4 +1,4 @@
-"""The simulation core (wmrsim.sim): accuracy, inputs inside the solver, batching, gradients,
+"""The simulation core (wmrsim.sim.integrate): accuracy, inputs inside the solver, batching, gradients,
 compilation reuse, failure handling, argument checks, trajectories and the on-disk cache.
 
 Accuracy is measured against closed-form solutions and against ``scipy.integrate.solve_ivp``
@@ -25,9 +25,10 @@ import equinox as eqx
 import numpy as np
 import pytest
 
-from wmrsim import sim, simulate
+from wmrsim import simulate
+from wmrsim.sim import integrate as sim
 from wmrsim.errors import InputError
-from wmrsim.inputs import Table, kink_times
+from wmrsim.inputs.signals import Table, kink_times
 from wmrsim.models import Bicycle, BicycleParams, Model, Unicycle
 
 T = 2.0

@@ -1,12 +1,12 @@
-"""The fused polynomial sin/cos (wmrsim._sincos) against NumPy, and its derivative."""
+"""The fused polynomial sin/cos (wmrsim.sim._sincos) against NumPy, and its derivative."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from wmrsim import _jax
-from wmrsim._sincos import sincos
+from wmrsim.sim import _jax
+from wmrsim.sim._sincos import sincos
 
 
 @pytest.mark.parametrize("limit", [1e-8, 0.78, 3.2, 100.0, 1e4, 1e6, 1e9])

@@ -23,7 +23,7 @@ from wmrsim import simulate
 from wmrsim.errors import InputError
 from wmrsim.friction import Coulomb, CoulombParams, LuGre, LuGreParams, TireLuGre, Viscous
 from wmrsim.friction.lugre import lugre_force, lugre_rate
-from wmrsim.inputs import Table
+from wmrsim.inputs.signals import Table
 from wmrsim.models.skid_steer import (
     SkidSteer,
     SkidSteerParams,
@@ -33,7 +33,7 @@ from wmrsim.models.skid_steer import (
     normal_loads,
     steady_side_speeds,
 )
-from wmrsim.solver_choice import choose_solver
+from wmrsim.sim.stiffness import choose_solver
 
 ROOT = Path(__file__).resolve().parents[1]
 GUIDE = ROOT / "scenarios" / "guide1"
@@ -355,7 +355,7 @@ P4 = sorted(p.stem for p in GUIDE.glob("p4_*.toml"))
 
 @pytest.mark.filterwarnings("ignore::wmrsim.friction.base.FrictionWarning")  # p4_tire_slip
 def test_bundled_p4_scenarios_load():
-    from wmrsim.scenario import load_scenario
+    from wmrsim.scenario.load import load_scenario
 
     assert {"p4_forward", "p4_backward", "p4_one_wheel", "p4_opposed", "p4_one_wheel_20s",
             "p4_lateral_xicr", "p4_stiff_lugre", "p4_stiff_auto", "p4_tire_slip"} <= set(P4)
@@ -376,7 +376,7 @@ def test_bundled_p4_scenarios_load():
 def test_stiff_auto_scenario_runs_and_reports(tmp_path):
     import json
 
-    from wmrsim.scenario import load_scenario, run_scenario
+    from wmrsim.scenario.load import load_scenario, run_scenario
 
     res = run_scenario(load_scenario(GUIDE / "p4_stiff_auto.toml"), tmp_path, animation=False)
     assert res.ok

@@ -1,4 +1,4 @@
-"""Exact symbolic kinematics (wmrsim.symbolic): world Jacobian, bicycle model, display, LaTeX."""
+"""Exact symbolic kinematics (wmrsim.kinematics.symbolic): world Jacobian, bicycle model, display, LaTeX."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from wmrsim import kinematics as K
-from wmrsim import symbolic as S
-from wmrsim.robot import robot_from_dict
+from wmrsim.kinematics import constraints as K
+from wmrsim.kinematics import symbolic as S
+from wmrsim.kinematics.robot import robot_from_dict
 
 r, R, b, d = sp.symbols("r R b d", positive=True)
 theta = S.theta

@@ -32,7 +32,7 @@ import pytest
 
 from wmrsim import simulate
 from wmrsim.errors import InputError
-from wmrsim.inputs import Table
+from wmrsim.inputs.signals import Table
 from wmrsim.models.trailers import (
     TrailerParams,
     Trailers,
@@ -43,7 +43,7 @@ from wmrsim.models.trailers import (
     state_from_tractor,
     steady_turn,
 )
-from wmrsim.scenario import load_scenario, run_scenario, scenario_from_dict
+from wmrsim.scenario.load import load_scenario, run_scenario, scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 GUIDE = ROOT / "scenarios" / "guide1"

@@ -15,9 +15,9 @@ from matplotlib.colors import to_rgb
 from PIL import Image
 
 from wmrsim.errors import InputError
-from wmrsim.kinematics import wheel_betas
-from wmrsim.robot import robot_from_dict
-from wmrsim.trajectory import Trajectory
+from wmrsim.kinematics.constraints import wheel_betas
+from wmrsim.kinematics.robot import robot_from_dict
+from wmrsim.sim.trajectory import Trajectory
 from wmrsim.viz import (
     COLORS,
     animate,

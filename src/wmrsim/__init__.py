@@ -19,11 +19,11 @@ _os.environ.setdefault("EQX_ON_ERROR", "nan")
 __version__ = "0.1.0"
 
 _LAZY = {
-    "simulate": ("wmrsim.sim", "simulate"),
-    "Trajectory": ("wmrsim.trajectory", "Trajectory"),
-    "Robot": ("wmrsim.robot", "Robot"),
-    "load_robot": ("wmrsim.robot", "load_robot"),
-    "robot_from_dict": ("wmrsim.robot", "robot_from_dict"),
+    "simulate": ("wmrsim.sim.integrate", "simulate"),
+    "Trajectory": ("wmrsim.sim.trajectory", "Trajectory"),
+    "Robot": ("wmrsim.kinematics.robot", "Robot"),
+    "load_robot": ("wmrsim.kinematics.robot", "load_robot"),
+    "robot_from_dict": ("wmrsim.kinematics.robot", "robot_from_dict"),
     "InputError": ("wmrsim.errors", "InputError"),
     "LayoutError": ("wmrsim.errors", "LayoutError"),
     "SimulationError": ("wmrsim.errors", "SimulationError"),

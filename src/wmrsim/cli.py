@@ -24,7 +24,7 @@ def _err(msg: str) -> None:
 
 def cmd_run(args) -> int:
     t_start = time.perf_counter()
-    from .scenario import plot_pool
+    from .scenario.load import plot_pool
 
     # Before anything imports JAX: a forked worker renders plots while this process simulates.
     pool = plot_pool()
@@ -36,7 +36,7 @@ def cmd_run(args) -> int:
 
 
 def _run_all(args, t_start: float, pool) -> int:
-    from .scenario import (
+    from .scenario.load import (
         check_animation,
         find_scenarios,
         is_sweep_file,
@@ -50,7 +50,7 @@ def _run_all(args, t_start: float, pool) -> int:
     sweep_files = [f for f in files if is_sweep_file(f)]
     if sweep_files:
         _use_every_core()
-        from .sweep import load_sweep
+        from .scenario.sweep import load_sweep
     # Validate everything first: a typo in the last file should not cost the first runs.
     scenarios = [load_scenario(f) for f in files if f not in sweep_files]
     sweeps = [load_sweep(f) for f in sweep_files]
@@ -114,7 +114,7 @@ def _use_every_core() -> None:
 def _sweep(scn, spec, out, *, quiet: bool, samples=None, seed=None, chunk=None,
            cluster=None) -> bool:
     """Run one sweep, print its line; True when no robot failed."""
-    from .sweep import run_sweep
+    from .scenario.sweep import run_sweep
 
     res = run_sweep(scn, spec, out, samples=samples, seed=seed, chunk=chunk, cluster=cluster,
                     progress=not quiet and sys.stderr.isatty())
@@ -155,9 +155,9 @@ def _is_robot_file(path: Path) -> bool:
 
 
 def cmd_validate(args) -> int:
-    from . import kinematics
-    from .robot import load_robot
-    from .scenario import find_scenarios, is_sweep_file, load_scenario
+    from .kinematics import constraints as kinematics
+    from .kinematics.robot import load_robot
+    from .scenario.load import find_scenarios, is_sweep_file, load_scenario
 
     bad = 0
     files = find_scenarios(args.paths)
@@ -171,7 +171,7 @@ def cmd_validate(args) -> int:
                 m = kinematics.check_layout(robot, str(f))
                 print(f"{f}: robot ok — class ({m.delta_m}, {m.delta_s}) {m.name}")
             elif is_sweep_file(f):
-                from .sweep import load_sweep
+                from .scenario.sweep import load_sweep
 
                 s, spec = load_sweep(f)
                 print(f"{f}: sweep ok — model {s.model.name}, {spec.samples} robots, "
@@ -189,7 +189,7 @@ def cmd_validate(args) -> int:
 def cmd_sweep(args) -> int:
     """``wmrsim sweep SCENARIO``: a thin shell over :func:`wmrsim.sweep.run_sweep`."""
     _use_every_core()
-    from .sweep import load_sweep
+    from .scenario.sweep import load_sweep
 
     scn, spec = load_sweep(args.scenario)
     ok = _sweep(scn, spec, args.out, quiet=args.quiet, samples=args.samples, seed=args.seed,
@@ -213,7 +213,7 @@ def cmd_list(args) -> int:
 
 
 def cmd_derive(args) -> int:
-    from .derive import derive_report, format_text
+    from .kinematics.derive import derive_report, format_text
 
     robot = _load_robot_or_scenario_robot(Path(args.file))
     rep = derive_report(robot, latex=args.latex)
@@ -227,7 +227,7 @@ def cmd_derive(args) -> int:
 def _load_robot_or_scenario_robot(p: Path):
     import tomllib
 
-    from .robot import load_robot, robot_from_dict
+    from .kinematics.robot import load_robot, robot_from_dict
 
     if not p.exists():
         raise InputError("file not found", str(p))

@@ -118,7 +118,7 @@ class Bicycle(Model):
         body x axis) and fixed wheels on one axle through P (perpendicular to x). Otherwise a
         :class:`LayoutError` explains what the table is.
         """
-        from .. import kinematics
+        from ..kinematics import constraints as kinematics
 
         m = kinematics.check_layout(robot)
         if m.class_ != (1, 1):

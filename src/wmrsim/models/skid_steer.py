@@ -74,7 +74,7 @@ from typing import ClassVar
 import equinox as eqx
 import numpy as np
 
-from .._sincos import sincos
+from ..sim._sincos import sincos
 from ..errors import InputError, suggest
 from ..friction.base import FrictionLaw, FrictionParams, FrictionWarning
 from ..friction.lugre import LuGre, LuGreParams
@@ -610,7 +610,7 @@ class SkidSteer(Model):
         import jax
         import jax.numpy as jnp
 
-        from ..inputs import evaluate
+        from ..inputs.signals import evaluate
 
         t0, t1 = t_span
         ts = np.linspace(t0, t1, 33)

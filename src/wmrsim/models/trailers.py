@@ -56,7 +56,7 @@ from typing import ClassVar
 import equinox as eqx
 import numpy as np
 
-from .._sincos import sincos
+from ..sim._sincos import sincos
 from ..errors import InputError, suggest
 from .base import Model
 

@@ -10,7 +10,7 @@ from typing import ClassVar
 
 import equinox as eqx
 
-from .._sincos import sincos
+from ..sim._sincos import sincos
 from .base import Model
 
 __all__ = ["Unicycle", "UnicycleParams"]

@@ -26,7 +26,7 @@ import equinox as eqx
 import numpy as np
 
 from ..errors import InputError
-from ..robot import Robot
+from ..kinematics.robot import Robot
 from .base import Model
 
 __all__ = ["WheeledRobot", "WheeledParams"]
@@ -85,7 +85,7 @@ class WheeledRobot(Model):
     def from_scenario(cls, robot, params, options, robot_where: str = "robot"):
         """``robot`` (required; its layout is checked); ``[options]``: ``steering`` =
         ``"angle"`` | ``"rate"``. The numbers come from the robot table, so no ``[params]``."""
-        from .. import kinematics
+        from ..kinematics import constraints as kinematics
 
         for k in params:
             raise InputError("the wheeled model takes its numbers from the robot table; set "
@@ -155,7 +155,7 @@ class WheeledRobot(Model):
     def _twist(self, x, u, p):
         import jax.numpy as jnp
 
-        from .. import kinematics
+        from ..kinematics import constraints as kinematics
 
         nd = len(self.robot.driven_names)
         phi = u[:nd]

@@ -44,11 +44,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import InputError
-from ..trajectory import atomic_write_bytes
+from ..sim.trajectory import atomic_write_bytes
 from .draw import COLORS, RobotDrawing, frame_polygons, sample_poses, wheel_steering_from_trajectory
 
 if TYPE_CHECKING:
-    from ..trajectory import Trajectory
+    from ..sim.trajectory import Trajectory
 
 __all__ = ["Animation", "animate"]
 

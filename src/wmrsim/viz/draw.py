@@ -37,8 +37,8 @@ import numpy as np
 from ..errors import InputError, suggest
 
 if TYPE_CHECKING:
-    from ..robot import Robot
-    from ..trajectory import Trajectory
+    from ..kinematics.robot import Robot
+    from ..sim.trajectory import Trajectory
 
 __all__ = [
     "WheelDrawing",
@@ -215,7 +215,7 @@ class RobotDrawing:
 
 def _robot_headings(robot: Robot, steer: np.ndarray) -> np.ndarray:
     """Coupling of :func:`drawing_from_robot`: ψ = α + β(steer) − π/2, shape (n, n_wheels)."""
-    from ..kinematics import wheel_betas
+    from ..kinematics.constraints import wheel_betas
 
     tab = robot.table()
     betas = wheel_betas(robot, [steer[:, k] for k in range(steer.shape[1])], xp=np, table=tab)

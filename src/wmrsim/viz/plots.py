@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import InputError, suggest
-from ..trajectory import Trajectory, atomic_write_bytes
+from ..sim.trajectory import Trajectory, atomic_write_bytes
 from .draw import (
     COLORS,
     RobotDrawing,

@@ -45,7 +45,7 @@ from .draw import COLORS, FramePolygons, RobotDrawing, WheelDrawing, frame_polyg
 from .plots import new_figure, plot_path
 
 if TYPE_CHECKING:
-    from ..trajectory import Trajectory
+    from ..sim.trajectory import Trajectory
 
 __all__ = ["skid_steer_drawing", "plot_path_with_chassis", "plot_speeds",
            "plot_friction_forces", "plot_power_energy", "animate_skid_steer",

@@ -42,7 +42,7 @@ from .animate import (
 from .plots import _axes
 
 if TYPE_CHECKING:
-    from ..trajectory import Trajectory
+    from ..sim.trajectory import Trajectory
 
 __all__ = ["ChainArrays", "chain_arrays", "chain_polygons", "segment_color",
            "plot_segment_paths", "plot_joint_angles", "plot_offtracking", "animate_chain"]

@@ -48,7 +48,7 @@ def constraints(robot: Robot, steer=None, numeric: bool = False):
     ``steer``: SymPy expressions per group (default: the symbols of :func:`steering_symbols`).
     ``numeric``: substitute the robot's parameter values.
     """
-    from . import kinematics
+    from . import constraints as kinematics
 
     s = list(steer) if steer is not None else steering_symbols(robot)
     c = kinematics.constraint_matrices(robot, s, xp=sp)
@@ -103,7 +103,7 @@ def _rational_coefficients(e: sp.Expr) -> sp.Expr:
 
 def jacobian(robot: Robot, steer=None, numeric: bool = False) -> sp.Matrix:
     """Exact forward Jacobian J (3 × n_driven): ``ξ̇_R = J φ̇`` (seed eq. 7, ``J = A# B``)."""
-    from . import kinematics
+    from . import constraints as kinematics
 
     s = list(steer) if steer is not None else steering_symbols(robot)
     J = kinematics.forward_jacobian(robot, s, xp=sp)

@@ -56,10 +56,10 @@ from functools import partial
 import numpy as np
 
 from . import _jax
-from .errors import InputError
-from .inputs import Table, evaluate, jump_times, kink_times, parse_signal
-from .models.base import Model
-from .sim import BLOW_UP, SUCCESS_CODE, _grid, _pad_times, _to_trajectory, solve
+from ..errors import InputError
+from ..inputs.signals import Table, evaluate, jump_times, kink_times, parse_signal
+from ..models.base import Model
+from .integrate import BLOW_UP, SUCCESS_CODE, _grid, _pad_times, _to_trajectory, solve
 from .solvers import get_solver, make_solver
 from .trajectory import Trajectory
 
@@ -258,7 +258,7 @@ def _batch_x0(model: Model, x0s, n: int | None):
     if isinstance(x0s, Mapping):
         for k in x0s:
             if k not in names:
-                from .errors import suggest
+                from ..errors import suggest
 
                 raise InputError(f"unknown state {k!r}{suggest(k, names)}; states: "
                                  f"{', '.join(names)}", "x0")
@@ -287,7 +287,7 @@ def _batch_x0(model: Model, x0s, n: int | None):
 
 
 def _batch_inputs(model: Model, inputs, n: int | None):
-    from .sim import check_input_names
+    from .integrate import check_input_names
 
     check_input_names(model, inputs)
     sigs, axes = [], []

@@ -37,8 +37,8 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from .errors import InputError, suggest
-from .expr import Quantity, parse_quantity
+from ..errors import InputError, suggest
+from ..expr import Quantity, parse_quantity
 from .wheels import WHEEL_TYPES, Wheel
 
 __all__ = ["SteeringGroup", "Robot", "load_robot", "robot_from_dict"]

@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 
 from . import _jax
-from .errors import InputError, suggest
-from .inputs import evaluate, jump_times, kink_times, parse_signal
-from .models.base import Model
+from ..errors import InputError, suggest
+from ..inputs.signals import evaluate, jump_times, kink_times, parse_signal
+from ..models.base import Model
 from .solvers import get_solver, make_solver
 from .trajectory import Trajectory, atomic_write_bytes
 
@@ -175,7 +175,7 @@ def _model_key(model: Model):
 def _package_fingerprint() -> str:
     """Hash of wmrsim's own source files: an edited checkout never reuses a stale program."""
     h = hashlib.sha256()
-    root = Path(__file__).resolve().parent
+    root = Path(__file__).resolve().parents[1]
     for f in sorted(root.rglob("*.py")):
         h.update(str(f.relative_to(root)).encode())
         h.update(f.read_bytes())
@@ -193,7 +193,7 @@ def _code_fingerprint(cls: type) -> str | None:
     import inspect
 
     h = hashlib.sha256(_package_fingerprint().encode())
-    root = Path(__file__).resolve().parent
+    root = Path(__file__).resolve().parents[1]
     for c in cls.__mro__:
         if not (isinstance(c, type) and issubclass(c, Model)):
             continue
@@ -352,7 +352,7 @@ def simulate(model: Model, x0, inputs, t_span, params=None, *, solver: str = "do
     """
     choice = None
     if solver == "auto":  # explicit unless a stiffness estimate says it would crawl
-        from .solver_choice import choose_solver
+        from .stiffness import choose_solver
 
         solver, choice = choose_solver(model, x0, inputs, t_span, params)
     info = get_solver(solver)

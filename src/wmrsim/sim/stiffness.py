@@ -72,8 +72,8 @@ def choose_solver(model, x0, inputs, t_span, params=None, *,
     """
     import jax.numpy as jnp
 
-    from .inputs import evaluate
-    from .sim import prepare
+    from ..inputs.signals import evaluate
+    from .integrate import prepare
 
     x, sig, p = prepare(model, x0, inputs, params)
     t0, t1 = float(t_span[0]), float(t_span[1])

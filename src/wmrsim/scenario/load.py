@@ -26,15 +26,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .errors import InputError, suggest
-from .expr import parse_quantity
-from .registry import get_model_entry
-from .robot import Robot, load_robot, robot_from_dict
-from .solvers import get_solver
-from .trajectory import Trajectory, write_json
+from ..errors import InputError, suggest
+from ..expr import parse_quantity
+from ..registry import get_model_entry
+from ..kinematics.robot import Robot, load_robot, robot_from_dict
+from ..sim.solvers import get_solver
+from ..sim.trajectory import Trajectory, write_json
 
 if TYPE_CHECKING:
-    from .inputs import Table
+    from ..inputs.signals import Table
 
 __all__ = ["Scenario", "RunResult", "load_scenario", "scenario_from_dict", "run_scenario",
            "check_animation", "find_scenarios"]
@@ -147,7 +147,7 @@ def load_scenario(path: str | Path) -> Scenario:
 def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: str = "scenario",
                        source: str = "<dict>") -> Scenario:
     """Validate a parsed scenario table (see :func:`load_scenario`)."""
-    from .inputs import Table, parse_signal  # equinox (and so jax) only when building
+    from ..inputs.signals import Table, parse_signal  # equinox (and so jax) only when building
 
     base = base or Path.cwd()
     _keys(data, _TOP, "scenario")
@@ -296,7 +296,7 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
 
 
 def _build_model(entry, robot: Robot | None, data: Mapping, robot_where: str = "robot"):
-    from .models.base import Model
+    from ..models.base import Model
 
     cls = entry.load()
     pdata, odata = data.get("params", {}), data.get("options", {})
@@ -311,7 +311,7 @@ def _build_model(entry, robot: Robot | None, data: Mapping, robot_where: str = "
 
 
 def _path_inputs(pd, robot: Robot, base: Path):
-    from . import paths
+    from ..inputs import paths
 
     if not isinstance(pd, Mapping):
         raise InputError("expected a table", "path")
@@ -404,7 +404,7 @@ def _steer_columns(scn: Scenario) -> tuple[str, ...]:
 
 
 def _drawing(scn: Scenario):
-    from .viz import draw
+    from ..viz import draw
 
     if scn.robot is not None:
         return draw.drawing_from_robot(scn.robot)
@@ -454,7 +454,7 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
     files then hold what was computed, and ``meta.json`` says why). An animation that cannot
     be written (MP4 without ``ffmpeg``) is an :class:`InputError` raised before simulating.
     """
-    from .sim import simulate
+    from ..sim.integrate import simulate
 
     anim_fmt = check_animation(scn, animation, fmt)
     folder = Path(out_root) / scn.name
@@ -464,7 +464,7 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
     tic = time.perf_counter()
     solver, choice = scn.solver, None
     if solver == "auto":
-        from .solver_choice import choose_solver
+        from ..sim.stiffness import choose_solver
 
         solver, choice = choose_solver(scn.model, scn.x0, scn.inputs, scn.t_span, scn.params)
     early: list = []
@@ -493,7 +493,7 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
     if choice is not None:
         meta["solver_choice"] = choice
     if scn.robot is not None:
-        from . import kinematics
+        from ..kinematics import constraints as kinematics
 
         meta["robot"] = {"name": scn.robot.name, "mobility": kinematics.mobility(
             scn.robot).as_dict()}
@@ -511,7 +511,7 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
                                    skip=_PATH_PLOTS if early else ())
     timings["plots_s"] = time.perf_counter() - tic
     if anim_fmt is not None and traj.t.size >= 2:
-        from .viz import animate
+        from ..viz import animate
 
         tic = time.perf_counter()
         f = folder / f"animation.{anim_fmt}"
@@ -556,7 +556,7 @@ def _remove_previous_outputs(folder: Path) -> None:
 
 
 def _path_report(scn: Scenario, traj: Trajectory, folder: Path, files: list[Path]) -> dict:
-    from . import paths
+    from ..inputs import paths
 
     ws = scn.wheel_speeds
     t_rows, values = ws.table()
@@ -599,7 +599,7 @@ def _write_plots(scn: Scenario, traj: Trajectory | None, folder: Path, files: li
                 files.append(f)
             continue
         if kind in MODEL_PLOTS.get(model.name, {}):
-            from .viz import plots as P
+            from ..viz import plots as P
 
             P.save_figure(_resolve(MODEL_PLOTS[model.name][kind])(scn, traj), f)
         else:
@@ -617,7 +617,7 @@ def _write_plots(scn: Scenario, traj: Trajectory | None, folder: Path, files: li
 
 def _plot_job(kind, f, traj, drawing, steer_columns, pose, speeds) -> None:
     """Render one generic plot to ``f`` (module-level: runs in a plot worker process too)."""
-    from .viz import plots as P
+    from ..viz import plots as P
 
     if kind == "path":
         fig = P.plot_path(traj, drawing=drawing, steer_columns=steer_columns)
@@ -640,7 +640,7 @@ def _plot_job(kind, f, traj, drawing, steer_columns, pose, speeds) -> None:
 
 
 def _warm_plot_worker() -> None:
-    from .viz import plots as P
+    from ..viz import plots as P
 
     P.new_figure()
 

@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from . import kinematics, symbolic
+from . import constraints as kinematics
+from . import symbolic
 from .robot import Robot
 
 __all__ = ["derive_report", "format_text"]

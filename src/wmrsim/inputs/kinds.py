@@ -31,8 +31,8 @@ from collections.abc import Mapping
 import equinox as eqx
 import numpy as np
 
-from .errors import InputError, suggest
-from .expr import parse_quantity
+from ..errors import InputError, suggest
+from ..expr import parse_quantity
 
 __all__ = ["Sine", "ramp", "parse_signal_kind", "KINDS", "is_signal"]
 
@@ -76,7 +76,7 @@ def is_signal(obj) -> bool:
 def ramp(t0: float, t1: float, start: float, end: float):
     """A ramp from ``start`` at ``t0`` to ``end`` at ``t1`` [s], held constant outside:
     a two-row ``"linear"`` :class:`~wmrsim.inputs.Table` (``t1 > t0``)."""
-    from .inputs import Table
+    from .signals import Table
 
     t0, t1 = float(t0), float(t1)
     if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError, LayoutError
+from ..errors import InputError, LayoutError
 from .robot import Robot
 from .wheels import rolling_row, sliding_row
 

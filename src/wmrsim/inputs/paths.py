@@ -63,10 +63,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, suggest
-from .expr import parse_quantity
-from .kinematics import forward_jacobian
-from .trajectory import write_csv
+from ..errors import InputError, suggest
+from ..expr import parse_quantity
+from ..kinematics.constraints import forward_jacobian
+from ..sim.trajectory import write_csv
 
 __all__ = [
     "PosePath",
@@ -677,7 +677,7 @@ def wheel_speeds(robot, path: PosePath, method: str = "difference", steer=None,
 
 def _spline_rates(path: PosePath, refine: int):
     """(t (m,), θ (m,), ξ̇_I (m, 3)) from a natural cubic spline of the unwrapped pose."""
-    from ._jax import setup
+    from ..sim._jax import setup
 
     setup()  # float64 on
     import interpax

@@ -28,8 +28,8 @@ import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-from .errors import InputError
-from .expr import Quantity, parse_quantity
+from ..errors import InputError
+from ..expr import Quantity, parse_quantity
 
 __all__ = [
     "Wheel",

@@ -20,8 +20,8 @@ from collections.abc import Mapping, Sequence
 import equinox as eqx
 import numpy as np
 
-from .errors import InputError
-from .expr import parse_quantity
+from ..errors import InputError
+from ..expr import parse_quantity
 
 __all__ = ["Table", "constant", "table", "parse_signal", "evaluate", "jump_times",
            "kink_times"]
@@ -78,7 +78,7 @@ def table(rows, interp: str = "previous", where: str = "table") -> Table:
 def parse_signal(spec, where: str) -> Table:
     """A signal from a file value: a number/expression, or ``{table = [...], interp = ...}``."""
     if isinstance(spec, Mapping) and ("ramp" in spec or "sine" in spec):
-        from .signals import parse_signal_kind  # ramps and sines (wmrsim.signals)
+        from .kinds import parse_signal_kind  # ramps and sines (wmrsim.signals)
 
         return parse_signal_kind(spec, where)
     if isinstance(spec, Mapping):

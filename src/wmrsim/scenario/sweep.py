@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, suggest
+from ..errors import InputError, suggest
 
 __all__ = ["Dist", "Noise", "SweepSpec", "load_sweep", "parse_sweep", "sample_batch",
            "run_sweep", "SweepResult", "CLUSTER_ENV"]
@@ -103,7 +103,7 @@ class SweepSpec:
 
 
 def _num(v, where):
-    from .expr import parse_quantity
+    from ..expr import parse_quantity
 
     return parse_quantity(v, where).value
 
@@ -206,7 +206,7 @@ def parse_sweep(data, scn, where: str = "sweep") -> SweepSpec:
     if "seed" in data:
         kw["seed"] = _int(data["seed"], f"{where}.seed", 0)
     if "method" in data:
-        from .batch import METHODS
+        from ..sim.batch import METHODS
 
         if data["method"] not in METHODS:
             raise InputError(f"method = {data['method']!r}; expected one of "
@@ -306,7 +306,7 @@ def load_sweep(path: str | Path):
     The ``sweep`` table is taken out before the strict scenario loader sees the rest, so plain
     ``wmrsim run`` keeps rejecting it. Errors name the file and the key.
     """
-    from .scenario import read_toml, scenario_from_dict
+    from .load import read_toml, scenario_from_dict
 
     p = Path(path)
     data = read_toml(p)
@@ -353,12 +353,12 @@ def _draw(dist: Dist, keys, idx):
 def sample_batch(scn, spec: SweepSpec, lo: int, hi: int):
     """Robots ``lo … hi−1`` of a sweep: ``(x0 (k, n_x), inputs mapping, params pytree)``
     ready for :func:`~wmrsim.batch.simulate_batch`; deterministic per robot index."""
-    from . import _jax
+    from ..sim import _jax
 
     jax = _jax.setup()
     import equinox as eqx
 
-    from .inputs import Table
+    from ..inputs.signals import Table
 
     idx = np.arange(lo, hi)
     root = jax.random.PRNGKey(spec.seed)
@@ -418,7 +418,7 @@ def sample_batch(scn, spec: SweepSpec, lo: int, hi: int):
 
 def _run_chunk(scn, spec: SweepSpec, lo: int, hi: int) -> dict:
     """Simulate robots lo…hi−1 and reduce them to what the summary needs (plain numpy)."""
-    from .batch import simulate_batch
+    from ..sim.batch import simulate_batch
 
     x0, inputs, p = sample_batch(scn, spec, lo, hi)
     b = simulate_batch(scn.model, x0, inputs, scn.t_span, p, solver=_solver(scn),
@@ -587,7 +587,7 @@ def _summarise(scn, spec, results, out, wall, plots) -> SweepResult:
     res = SweepResult(summary, cols, finals, status)
     if out is None:
         return res
-    from .trajectory import atomic_write_bytes, write_json
+    from ..sim.trajectory import atomic_write_bytes, write_json
 
     folder = Path(out) / f"{scn.name}_sweep"
     folder.mkdir(parents=True, exist_ok=True)
@@ -606,7 +606,7 @@ def _summarise(scn, spec, results, out, wall, plots) -> SweepResult:
     atomic_write_bytes(folder / "trajectories.npz", buf.getvalue())
     res.files.append(folder / "trajectories.npz")
     if plots:
-        from .viz import batch as vb
+        from ..viz import batch as vb
 
         kx = [names[0].index(p_) for p_ in pose[:2]] if all(
             p_ in names[0] for p_ in pose[:2]) else [0, 1]

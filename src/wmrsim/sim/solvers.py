@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .errors import InputError, suggest
+from ..errors import InputError, suggest
 
 __all__ = ["SolverInfo", "SOLVERS", "get_solver", "make_solver"]
 
