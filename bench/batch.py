@@ -35,8 +35,8 @@ ONE_WHEEL = ROOT / "scenarios" / "guide1" / "p4_one_wheel_20s.toml"
 def _one_wheel(n: int, seed: int = 0):
     import numpy as np
 
-    from wmrsim.sim.batch import stack_params  # noqa: F401
     from wmrsim.scenario.load import load_scenario
+    from wmrsim.sim.batch import stack_params  # noqa: F401
 
     scn = load_scenario(ONE_WHEEL)
     rng = np.random.default_rng(seed)
@@ -236,8 +236,8 @@ def stiff_2k(n: int = 2048, n_check: int = 32) -> dict:
     import equinox as eqx
     import numpy as np
 
-    from wmrsim.sim.batch import simulate_batch
     from wmrsim.scenario.load import load_scenario
+    from wmrsim.sim.batch import simulate_batch
 
     scn = load_scenario(STIFF)
     rng = np.random.default_rng(0)

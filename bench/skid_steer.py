@@ -157,8 +157,8 @@ def bench_scipy(ts) -> dict:
 
 def bench_wmrsim(repeats: int = 30) -> dict:
     os.environ.setdefault("MPLBACKEND", "Agg")
-    from wmrsim.sim import integrate as sim
     from wmrsim.scenario.load import load_scenario
+    from wmrsim.sim import integrate as sim
 
     scn = load_scenario(SCENARIO)
     kw = dict(solver="dopri5", rtol=RTOL, atol=ATOL, dt_out=scn.dt_out)

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from wmrsim import simulate
-from wmrsim.sim.batch import simulate_batch
 from wmrsim.errors import InputError
 from wmrsim.models.base import Model
 from wmrsim.models.unicycle import Unicycle
+from wmrsim.sim.batch import simulate_batch
 
 
 class GrowthParams(eqx.Module):

@@ -268,8 +268,8 @@ def test_params_check_on_construction():
 
 # -- ramp and sine inputs ------------------------------------------------------------------
 def test_ramp_and_sine_signals():
-    from wmrsim.inputs.signals import jump_times, kink_times, parse_signal
     from wmrsim.inputs.kinds import Sine
+    from wmrsim.inputs.signals import jump_times, kink_times, parse_signal
 
     r = parse_signal({"ramp": {"t0": 1, "t1": 3, "from": 2, "to": 10}}, "inputs.tau_left")
     assert [float(r(jnp.asarray(t))) for t in (0.0, 2.0, 3.0, 9.0)] == [2.0, 6.0, 10.0, 10.0]

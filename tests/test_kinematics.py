@@ -15,9 +15,9 @@ import sympy as sp
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
+from wmrsim.errors import InputError, LayoutError
 from wmrsim.kinematics import constraints as K
 from wmrsim.kinematics import symbolic as S
-from wmrsim.errors import InputError, LayoutError
 from wmrsim.kinematics.robot import robot_from_dict
 from wmrsim.kinematics.wheels import FixedWheel, SwedishWheel
 

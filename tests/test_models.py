@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from wmrsim import simulate
-from wmrsim.kinematics import constraints as kinematics
 from wmrsim.errors import InputError, LayoutError
 from wmrsim.inputs.signals import Table
+from wmrsim.kinematics import constraints as kinematics
 from wmrsim.models import Bicycle, BicycleParams, Model, Unicycle, WheeledRobot
 from wmrsim.registry import MODELS
 

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from wmrsim.errors import InputError
-from wmrsim.kinematics.constraints import inverse_kinematics
 from wmrsim.inputs.paths import (
     Heading,
     PosePath,
@@ -27,6 +26,7 @@ from wmrsim.inputs.paths import (
     wrap_angle,
     write_wheel_speeds_csv,
 )
+from wmrsim.kinematics.constraints import inverse_kinematics
 from wmrsim.kinematics.robot import robot_from_dict
 
 R_BODY, R_WHEEL, N_WHEELS = 0.2, 0.04, 5

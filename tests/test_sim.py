@@ -26,10 +26,10 @@ import numpy as np
 import pytest
 
 from wmrsim import simulate
-from wmrsim.sim import integrate as sim
 from wmrsim.errors import InputError
 from wmrsim.inputs.signals import Table, kink_times
 from wmrsim.models import Bicycle, BicycleParams, Model, Unicycle
+from wmrsim.sim import integrate as sim
 
 T = 2.0
 TS = np.linspace(0.0, T, 21)

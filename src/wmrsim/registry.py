@@ -9,8 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .errors import InputError, suggest
-from .sim.solvers import SOLVERS
 from .kinematics.wheels import WHEEL_TYPES
+from .sim.solvers import SOLVERS
 
 __all__ = ["ModelEntry", "MODELS", "FrictionEntry", "FRICTION_LAWS", "get_model_entry",
            "get_friction_law", "listing"]

@@ -74,11 +74,11 @@ from typing import ClassVar
 import equinox as eqx
 import numpy as np
 
-from ..sim._sincos import sincos
 from ..errors import InputError, suggest
 from ..friction.base import FrictionLaw, FrictionParams, FrictionWarning
 from ..friction.lugre import LuGre, LuGreParams
 from ..friction.tire_lugre import TireLuGre, TireLuGreParams
+from ..sim._sincos import sincos
 from .base import Model
 
 __all__ = ["SkidSteer", "SkidSteerSlip", "SkidSteerParams", "SkidSteerSlipParams",

@@ -56,8 +56,8 @@ from typing import ClassVar
 import equinox as eqx
 import numpy as np
 
-from ..sim._sincos import sincos
 from ..errors import InputError, suggest
+from ..sim._sincos import sincos
 from .base import Model
 
 __all__ = ["Trailers", "TrailerParams", "TrailerSizes", "SteadyTurn", "steady_turn",

@@ -28,8 +28,8 @@ import numpy as np
 
 from ..errors import InputError, suggest
 from ..expr import parse_quantity
-from ..registry import get_model_entry
 from ..kinematics.robot import Robot, load_robot, robot_from_dict
+from ..registry import get_model_entry
 from ..sim.solvers import get_solver
 from ..sim.trajectory import Trajectory, write_json
 

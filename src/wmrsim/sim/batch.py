@@ -55,10 +55,10 @@ from functools import partial
 
 import numpy as np
 
-from . import _jax
 from ..errors import InputError
 from ..inputs.signals import Table, evaluate, jump_times, kink_times, parse_signal
 from ..models.base import Model
+from . import _jax
 from .integrate import BLOW_UP, SUCCESS_CODE, _grid, _pad_times, _to_trajectory, solve
 from .solvers import get_solver, make_solver
 from .trajectory import Trajectory

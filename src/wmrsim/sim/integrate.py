@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _jax
 from ..errors import InputError, suggest
 from ..inputs.signals import evaluate, jump_times, kink_times, parse_signal
 from ..models.base import Model
+from . import _jax
 from .solvers import get_solver, make_solver
 from .trajectory import Trajectory, atomic_write_bytes
 
