@@ -1,4 +1,4 @@
-"""Dormand–Prince 5(4) with its stages written out, for the stacked batch (``batch.py``).
+"""Dormand–Prince 5(4) with its stages written out, for the stacked batch (``stacked.py``).
 
 Same method as :class:`diffrax.Dopri5` — its Butcher tableau and its dense-output class are
 diffrax's own objects (``Dopri5.tableau``, ``Dopri5.interpolation_cls``) — and the same step
@@ -7,12 +7,10 @@ of one step differs. diffrax evaluates the stages of every explicit Runge–Kutt
 loop over a ``(7, *y)`` stage buffer: each stage writes into the buffer and forms its increment
 as a dot product with a whole tableau row, zeros included. For a small state that costs
 nothing; for a stacked block of a thousand robots (a state ``(n_x, 1024)``) that memory traffic
-dominated the step: with a trivial right-hand side diffrax's Dopri5 took ≈ 210 ns per robot-
-step on one core, this one ≈ 135 ns with dense output and ≈ 55 ns when only the ends are saved
-(docs/batch.md). Here each stage increment is the sum over the nonzero coefficients only, which
-XLA fuses into one pass per stage.
+dominated the step (figures in docs/batch.md). Here each stage increment is the sum over the
+nonzero coefficients only, which XLA fuses into one pass per stage.
 
-``tests/test_batch.py`` checks that it takes the same steps as :class:`diffrax.Dopri5` and
+``tests/sim/test_batch.py`` checks that it takes the same steps as :class:`diffrax.Dopri5` and
 agrees with it to rounding.
 """
 
@@ -24,15 +22,16 @@ from typing import ClassVar
 import diffrax as dfx
 import jax
 import jax.numpy as jnp
-from diffrax._solver.dopri5 import _dopri5_tableau, _Dopri5Interpolation
 
 __all__ = ["StagedDopri5"]
 
-_A = tuple(tuple(float(a) for a in row) for row in _dopri5_tableau.a_lower)
-_C = tuple(float(c) for c in _dopri5_tableau.c)
-_E = tuple(float(e) for e in _dopri5_tableau.b_error)
+#: diffrax's own Dormand–Prince tableau and dense output (public class attributes)
+_TABLEAU = dfx.Dopri5.tableau
+_A = tuple(tuple(float(a) for a in row) for row in _TABLEAU.a_lower)
+_C = tuple(float(c) for c in _TABLEAU.c)
+_E = tuple(float(e) for e in _TABLEAU.b_error)
 # the last stage is evaluated at the new point: its row is b_sol (first same as last)
-assert _A[-1] == tuple(float(b) for b in _dopri5_tableau.b_sol[:6]) and _C[-1] == 1.0
+assert _A[-1] == tuple(float(b) for b in _TABLEAU.b_sol[:6]) and _C[-1] == 1.0
 
 
 def _dot(coeffs, fs):
@@ -49,12 +48,12 @@ class StagedDopri5(dfx.AbstractAdaptiveSolver):
 
     ``freeze_above``: if set, every component of the new state that is not finite or has
     ``|y| ≥ freeze_above`` becomes NaN (once per step, elementwise) — the stacked batch's way of
-    freezing a robot that blew up without touching the others (``batch.py``).
+    freezing a robot that blew up without touching the others (``stacked.py``).
     """
 
     freeze_above: float | None = None
     term_structure: ClassVar = dfx.ODETerm
-    interpolation_cls: ClassVar[Callable] = _Dopri5Interpolation
+    interpolation_cls: ClassVar[Callable] = dfx.Dopri5.interpolation_cls
 
     def order(self, terms):
         return 5

@@ -10,7 +10,7 @@ Method (the classic one of fdlibm, Sun Microsystems 1993, whose kernel coefficie
 Cody–Waite reduction ``θ = k π/2 + r``, ``|r| ≤ π/4``, with π/2 split in three parts (33, 33
 and 53 significant bits, so ``k·P1`` and ``k·P2`` are exact for ``|k| < 2^20``), then the
 degree-13 odd minimax polynomial for ``sin r`` and the degree-14 even one for ``cos r``, and
-the quadrant ``k mod 4`` picks signs and order. Accuracy (``tests/test_sincos.py``, against
+the quadrant ``k mod 4`` picks signs and order. Accuracy (``tests/sim/test_lowering.py``, against
 NumPy): within 1 ulp of 1 for ``|θ| ≤ 1e9`` rad (measured 0.5 ulp; ``k·P1`` is exact up to
 ``|θ| ≈ 1.6e6`` and the third part of π/2 absorbs the rounding beyond). Derivatives follow by
 automatic differentiation (``d/dθ`` of the reduction is 1).

@@ -57,15 +57,15 @@ def make_solver(name: str, *, batched: bool = False):
     """A diffrax solver instance for a registered name.
 
     ``batched=True``: the solve integrates a batch — under ``jax.vmap`` (single-robot solves)
-    or as a stacked ``(n_x, B)`` block (``batch.py``). Then ``kvaerno5`` solves its Newton
-    systems with the unrolled elimination of :mod:`wmrsim._blockdiag`, robot by robot and
-    vectorised over the batch (a stacked block's dense Jacobian would be ``(n_x B)²``), instead
-    of LAPACK, with the step-size controller's tolerances and norm. Under vmap
-    jaxlib's batched LAPACK kernels spread over the intra-op thread pool, and with several
-    host devices two such calls were seen to wait on each other forever (a benchmark run hung
-    in ``jax::ParallelBatchMap``). It is also faster there: 2,048 stiff skid-steer robots
-    (``p4_stiff_lugre``, vmap) 9.8–10.2 s with LAPACK, 6.6–7.8 s without. For one robot LAPACK
-    stays: the unrolled 9 × 9 elimination made that ``simulate`` 1.6× slower (12.9 → 20.5 ms).
+    or as a stacked ``(n_x, B)`` block (:mod:`wmrsim.sim.stacked`). Then ``kvaerno5`` solves
+    its Newton systems with the unrolled elimination of :mod:`wmrsim.sim._blockdiag`, robot by
+    robot and vectorised over the batch (a stacked block's dense Jacobian would be
+    ``(n_x B)²``), instead of LAPACK, with the step-size controller's tolerances and norm.
+    Under vmap jaxlib's batched LAPACK kernels spread over the intra-op thread pool, and with
+    several host devices two such calls were seen to wait on each other forever (a benchmark
+    run hung in ``jax::ParallelBatchMap``); the elimination is faster there too. For one robot
+    LAPACK stays: the unrolled elimination is slower for a single system (docs/batch.md has
+    the figures of both).
     """
     import diffrax as dfx
 

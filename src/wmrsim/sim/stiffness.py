@@ -1,4 +1,5 @@
-"""``solver = "auto"``: pick the explicit or the implicit solver from a stiffness estimate.
+"""Stiffness estimates: ``solver = "auto"`` for a run, and the difficulty of each robot of a
+batch.
 
 An explicit Runge–Kutta method is stable only while ``h |λ| ≲ C`` for every eigenvalue λ of
 the Jacobian ``∂f/∂x`` (``C ≈ 3.3`` for Dormand–Prince on the negative real axis), so a
@@ -7,87 +8,124 @@ the tolerance — LuGre friction with σ0 = 1e5 N/m has ``ρ ≈ σ0 |v| / g(v) 
 implicit ``kvaerno5`` (L-stable ESDIRK) has no such limit but costs several times more per
 step (Newton iterations, a linear solve).
 
-:func:`choose_solver` evaluates ``ρ`` with ``jax.jacfwd`` of the model's right-hand side at a
-few representative states — the initial state, plus the states a model returns from an
-optional ``stiffness_probes(x0, signals, t_span, params) -> [(t, x), ...]`` hook (the
-skid-steer models return the settled states at the largest torques, where the bristle
-dynamics are stiffest; at rest they are not stiff at all) — and picks ``kvaerno5`` when the
-explicit stability bound exceeds ``max_explicit_steps`` (default 10 000), ``dopri5``
-otherwise. It is an estimate, a few ms of work, and its reasoning is returned for
-``meta.json``.
+* :func:`choose_solver` — the one place where ``"auto"`` is resolved (``simulate``,
+  ``simulate_batch``, scenarios and sweeps all call it): ``ρ`` by ``jax.jacfwd`` of the model's
+  right-hand side at the states of :meth:`~wmrsim.models.base.Model.stiffness_probes` (the
+  initial state; the skid-steer models add the settled states at the largest torques, where
+  the bristle dynamics are stiffest), ``kvaerno5`` when the explicit stability bound exceeds
+  ``max_explicit_steps`` (default 10 000), else ``dopri5``. A few ms of work; its reasoning
+  is returned for ``meta.json``.
+* :func:`power_iteration` — ρ of every robot of a block by power iteration with
+  Jacobian-vector products, with which the stacked batch groups robots of similar stiffness
+  (:func:`wmrsim.sim.stacked.difficulty`).
 
 Example::
 
     >>> from wmrsim.models.skid_steer import SkidSteer, SkidSteerParams
     >>> from wmrsim.friction.lugre import LuGreParams
+    >>> from wmrsim.sim import prepare
     >>> m = SkidSteer()
-    >>> stiff = SkidSteerParams(friction=LuGreParams(sigma0=1e5))
-    >>> choose_solver(m, {}, {"tau_left": 10.0, "tau_right": 10.0}, (0.0, 5.0), stiff)[0]
+    >>> torques = {"tau_left": 10.0, "tau_right": 10.0}
+    >>> x, u, p = prepare(m, {}, torques, SkidSteerParams(friction=LuGreParams(sigma0=1e5)))
+    >>> choose_solver(m, x, u, (0.0, 5.0), p)[0]
     'kvaerno5'
-    >>> choose_solver(m, {}, {"tau_left": 10.0, "tau_right": 10.0}, (0.0, 5.0))[0]
+    >>> x, u, p = prepare(m, {}, torques)
+    >>> choose_solver(m, x, u, (0.0, 5.0), p)[0]
     'dopri5'
 """
 
 from __future__ import annotations
 
-from functools import cache
+from functools import lru_cache
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["choose_solver", "spectral_radius", "DOPRI5_STABILITY", "MAX_EXPLICIT_STEPS"]
+from .._float64 import with_float64
+from ..inputs.signals import evaluate
+from ._lowering import lowered
+
+__all__ = ["choose_solver", "spectral_radius", "power_iteration", "DOPRI5_STABILITY",
+           "MAX_EXPLICIT_STEPS"]
 
 #: Dormand–Prince 5(4): the stability region reaches ≈ −3.3 on the real axis.
 DOPRI5_STABILITY = 3.3
 #: Above this many stability-limited explicit steps, ``auto`` picks the implicit solver.
 MAX_EXPLICIT_STEPS = 10_000
+_POWER_ITERATIONS = 12
 
 
-@cache
-def _jacobian(model):
-    """``(t, x, u, params) -> ∂f/∂x``, jit-compiled once per model structure."""
-    from . import _jax
-
-    jax = _jax.setup()
-    return jax.jit(jax.jacfwd(lambda t, x, u, p: model.rhs(t, x, u, p), argnums=1))
+def _jacobian_of(model, t, x, u, params):
+    return jax.jacfwd(lambda y: lowered(model.rhs)(t, y, u, params))(x)
 
 
+#: ``∂f/∂x`` at one point, compiled once per model structure (JAX's ``jit`` cache).
+_JACOBIAN = jax.jit(_jacobian_of, static_argnums=0)
+
+
+@with_float64
 def spectral_radius(model, t, x, u, params) -> float:
-    """``max |λ(∂f/∂x)|`` [1/s] at one ``(t, x, u)``: ``x`` (n_x,), ``u`` (n_u,)."""
-    import jax.numpy as jnp
-
-    J = _jacobian(model)(jnp.asarray(t, dtype=float), jnp.asarray(x, dtype=float),
-                         jnp.asarray(u, dtype=float), params)
+    """``max |λ(∂f/∂x)|`` [1/s] at one ``(t, x, u)``: ``x`` (n_x,), ``u`` (n_u,); inf when the
+    Jacobian is not finite."""
+    J = _JACOBIAN(model, jnp.asarray(t, dtype=float), jnp.asarray(x, dtype=float),
+                  jnp.asarray(u, dtype=float), params)
     J = np.asarray(J, dtype=float)
     if not np.all(np.isfinite(J)):
         return float("inf")
     return float(np.max(np.abs(np.linalg.eigvals(J)))) if J.size else 0.0
 
 
-def choose_solver(model, x0, inputs, t_span, params=None, *,
+@with_float64
+def choose_solver(model, x0, inputs, t_span, params, *,
                   max_explicit_steps: int = MAX_EXPLICIT_STEPS) -> tuple[str, dict]:
-    """``("dopri5" | "kvaerno5", reasons)`` for one run (arguments as :func:`wmrsim.simulate`).
+    """``("dopri5" | "kvaerno5", reasons)`` for one run of a prepared problem: ``x0`` (n_x,),
+    ``inputs`` the model's signals in its input order, ``params`` its parameter pytree (as
+    :func:`wmrsim.sim.prepare` returns them), ``t_span`` ``(t0, t1)`` [s].
 
-    ``reasons``: ``spectral_radius`` [1/s] (largest over the probes), ``explicit_steps``
-    (``ρ (t1 − t0) / 3.3``), ``threshold`` and the number of probe states.
+    ``reasons``: ``spectral_radius_per_s`` (largest over the probes),
+    ``explicit_steps_estimate`` (``ρ (t1 − t0) / 3.3``), ``threshold_steps``, the number of
+    probe states and the rule.
     """
-    import jax.numpy as jnp
-
-    from ..inputs.signals import evaluate
-    from .integrate import prepare
-
-    x, sig, p = prepare(model, x0, inputs, params)
     t0, t1 = float(t_span[0]), float(t_span[1])
-    probes = [(t0, x)]
-    hook = getattr(model, "stiffness_probes", None)
-    if callable(hook):
-        probes = list(hook(x, sig, (t0, t1), p))
+    probes = list(model.stiffness_probes(np.asarray(x0, dtype=float), inputs, (t0, t1),
+                                         params))
     rho = 0.0
     for t, xp in probes:
-        u = np.asarray(evaluate(sig, jnp.asarray(t)))
-        rho = max(rho, spectral_radius(model, t, xp, u, p))
+        u = np.asarray(evaluate(inputs, jnp.asarray(t)))
+        rho = max(rho, spectral_radius(model, t, xp, u, params))
     steps = rho * (t1 - t0) / DOPRI5_STABILITY
     solver = "kvaerno5" if steps > max_explicit_steps else "dopri5"
     return solver, {"chosen": solver, "spectral_radius_per_s": rho,
                     "explicit_steps_estimate": steps, "threshold_steps": max_explicit_steps,
                     "probes": len(probes),
                     "rule": "kvaerno5 when rho*(t1 - t0)/3.3 > threshold, else dopri5"}
+
+
+@lru_cache(maxsize=32)
+def power_iteration(model, axes):
+    """Jitted ``(xs (2, B, n_x), ts (2,), inputs, params) -> (B,)``: for each robot of a block
+    the spectral radius [1/s] of ``∂f/∂x`` (of ``model.batch_rhs``) by 12 power iterations with
+    Jacobian-vector products, the larger of its two states. ``axes``: the block's
+    :class:`wmrsim.sim.stacked.Axes`."""
+    rhs = lowered(model.batch_rhs)
+
+    def one(x, t, u, q):
+        def f(y):
+            return rhs(t, y, evaluate(u, t), q)
+
+        v = jnp.linspace(1.0, 2.0, x.shape[0])              # fixed start: deterministic
+        v = v / jnp.linalg.norm(v)
+        lam = 0.0
+        for _ in range(_POWER_ITERATIONS):
+            jv = jax.jvp(f, (x,), (v,))[1]
+            lam = jnp.linalg.norm(jv)
+            v = jv / jnp.where(lam > 0, lam, 1.0)
+        return lam
+
+    per_robot = jax.vmap(one, in_axes=(0, None, axes.inputs, axes.params))
+
+    def run(xs, ts, u, q):
+        return jnp.maximum(per_robot(xs[0], ts[0], u, q), per_robot(xs[1], ts[1], u, q))
+
+    return jax.jit(run)

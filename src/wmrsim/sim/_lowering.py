@@ -1,0 +1,110 @@
+"""How the engine evaluates a model's functions: ``sin`` and ``cos`` as fused polynomials.
+
+Models are written in plain ``jax.numpy``. Before the engine calls a model function
+(``rhs``, ``batch_rhs``, ``derived``, ``events``) inside a compiled solve, :func:`lowered`
+traces it to a jaxpr and evaluates that jaxpr again with every ``sin`` and ``cos`` replaced by
+:func:`~wmrsim.sim._sincos.sincos` — plain multiply-adds that XLA fuses and vectorises —
+and every other primitive bound unchanged (the calls of nested ``jit`` functions, e.g.
+``jnp.where``, are entered so that their ``sin``/``cos`` are replaced too; the bodies of
+``scan``, ``while``, ``cond`` and custom-derivative rules are left as they are).
+
+Why: XLA's float64 ``sin`` and ``cos`` on the CPU cost ≈ 10 ns per element each, and XLA copies
+them into every fusion that uses them; in the stacked skid-steer batch they were half of the
+step. The polynomials cost ≈ 1.3 ns for both, and are within 1 ulp of NumPy (tests). The
+replacement is the same arithmetic a model would get by calling ``sincos`` itself, so a model
+author never needs to know about it: it is a detail of the engine, like the choice of
+integrator. It reads jaxprs through :mod:`jax.extend.core`; should a JAX version change that
+interface, the functions run as written (a one-time warning says so).
+"""
+
+from __future__ import annotations
+
+import functools
+import warnings
+
+import jax
+from jax import lax
+from jax.extend import core as jcore
+
+from ._sincos import sincos
+
+__all__ = ["lowered"]
+
+_CALLS = ("jit", "pjit", "closed_call", "core_call")
+
+
+def lowered(fn):
+    """``fn`` (a function of arrays and pytrees of arrays, returning the same) with its
+    ``sin``/``cos`` evaluated by :func:`~wmrsim.sim._sincos.sincos` (module docstring).
+    Same values up to the last bit of each ``sin``/``cos``; works under ``jit``, ``vmap`` and
+    automatic differentiation like ``fn`` itself."""
+
+    @functools.wraps(fn)
+    def wrapper(*args):
+        leaves, tree = jax.tree_util.tree_flatten(args)
+
+        def flat(*lv):
+            return fn(*jax.tree_util.tree_unflatten(tree, lv))
+
+        closed, shape = jax.make_jaxpr(flat, return_shape=True)(*leaves)
+        try:
+            out = _evaluate(closed.jaxpr, closed.consts, leaves)
+        except (AttributeError, TypeError, ValueError, NotImplementedError) as e:
+            # jax.extend carries no compatibility promise: should a future JAX change the
+            # jaxpr interface, evaluate the function as written (same values, XLA's sin/cos;
+            # an error of the function itself is raised again by this plain call)
+            _warn_once(e)
+            return fn(*args)
+        return jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(shape), out)
+
+    return wrapper
+
+
+_WARNED: list[bool] = []
+
+
+def _warn_once(error: Exception) -> None:
+    if not _WARNED:
+        _WARNED.append(True)
+        warnings.warn(f"wmrsim: the sin/cos lowering is not available with this JAX version "
+                      f"({type(error).__name__}: {error}); model functions run as written",
+                      RuntimeWarning, stacklevel=3)
+
+
+def _evaluate(jaxpr, consts, args) -> list:
+    env: dict = {}
+
+    def read(v):
+        return v.val if isinstance(v, jcore.Literal) else env[v]
+
+    for v, c in zip(jaxpr.constvars, consts):
+        env[v] = c
+    for v, a in zip(jaxpr.invars, args):
+        env[v] = a
+    for eqn in jaxpr.eqns:
+        ins = [read(v) for v in eqn.invars]
+        prim = eqn.primitive
+        plain = eqn.params.get("accuracy") is None
+        if prim is lax.sin_p and plain:
+            outs = [sincos(ins[0])[0]]
+        elif prim is lax.cos_p and plain:
+            outs = [sincos(ins[0])[1]]
+        elif prim.name in _CALLS and isinstance(eqn.params.get("jaxpr"), jcore.ClosedJaxpr):
+            sub = eqn.params["jaxpr"]
+            outs = _evaluate(sub.jaxpr, sub.consts, ins)
+        else:
+            # as jax's own ``eval_jaxpr`` binds an equation (older jax versions return
+            # ``(subfuns, params)`` from ``get_bind_params``, newer ones the params only)
+            bind = prim.get_bind_params(eqn.params)
+            subfuns, params = bind if isinstance(bind, tuple) else ((), bind)
+            ctx = getattr(eqn, "ctx", None)
+            if ctx is not None:
+                with ctx.manager:
+                    outs = prim.bind(*subfuns, *ins, **params)
+            else:
+                outs = prim.bind(*subfuns, *ins, **params)
+            if not prim.multiple_results:
+                outs = [outs]
+        for v, o in zip(eqn.outvars, outs):
+            env[v] = o
+    return [read(v) for v in jaxpr.outvars]
