@@ -7,12 +7,13 @@ Physics (physics.md §1.2–1.3; Siegwart & Nourbakhsh §3.2–3.3; Campion et a
     inverse:  φ̇ = J2⁻¹ J1(β_s) ξ̇_R,   admissible iff C1(β_s) ξ̇_R = 0
     δm = 3 − rank C1(β_s),  δs = rank C1s(β_s) over independent steering coordinates
 
-The matrix builders take an array namespace ``xp`` (``numpy``, ``jax.numpy`` or ``sympy``) so
-that :mod:`wmrsim.symbolic` and the jax models evaluate the very same rows.
+The matrix builders take an array namespace ``xp`` (``numpy``, ``jax.numpy``, or the SymPy
+namespace of :mod:`wmrsim.kinematics.symbolic`) so that the exact model and the jax models
+evaluate the very same rows; this module never imports SymPy.
 
 Example (differential drive, half axle 0.25 m, r = 0.1 m)::
 
-    >>> from wmrsim.robot import robot_from_dict
+    >>> from wmrsim.kinematics import robot_from_dict
     >>> dd = robot_from_dict({"wheels": [
     ...     {"name": "R", "type": "fixed", "alpha": "-pi/2", "beta": "pi", "l": 0.25, "r": 0.1},
     ...     {"name": "L", "type": "fixed", "alpha": "pi/2", "beta": 0, "l": 0.25, "r": 0.1},
@@ -65,33 +66,36 @@ CAMPION_CLASSES = {
 _GENERIC_STEER = (0.3719, -0.5287, 0.2143, 0.6911, -0.1537, 0.4409)
 
 
-def _ns(xp):
-    """(sin, cos, atan, tan, stack-rows) for an array namespace."""
-    if getattr(xp, "__name__", "") == "sympy":
-        return xp.sin, xp.cos, xp.atan, xp.tan, lambda rows: xp.Matrix(rows)
-    stack = (lambda rows: xp.stack([xp.stack(r) for r in rows])) if rows_needed_stack(xp) else (
-        lambda rows: xp.array(rows, dtype=float))
-    return xp.sin, xp.cos, xp.arctan, xp.tan, stack
+def _stack(xp, rows):
+    """A matrix from rows of scalars in namespace ``xp``: numpy, jax.numpy, or any namespace
+    with a ``matrix_from_rows(rows)`` of its own (the SymPy namespace of :mod:`.symbolic`)."""
+    if hasattr(xp, "matrix_from_rows"):
+        return xp.matrix_from_rows(rows)
+    if xp is np:
+        return np.array(rows, dtype=float)
+    return xp.stack([xp.stack(r) for r in rows])
 
 
-def rows_needed_stack(xp) -> bool:
-    return getattr(xp, "__name__", "") != "numpy"
+def _vector(xp, items):
+    if hasattr(xp, "vector_from_items"):
+        return xp.vector_from_items(items)
+    if xp is np:
+        return np.array(items, dtype=float)
+    return xp.stack(items)
+
+
+def _empty(xp):
+    """A (0, 3) matrix in namespace ``xp``."""
+    if hasattr(xp, "matrix_from_rows"):
+        return xp.matrix_from_rows([]).reshape(0, 3)
+    return xp.zeros((0, 3))
 
 
 def rotation(theta, xp=np):
     """World→robot rotation ``R(θ) = [[cos, sin, 0], [−sin, cos, 0], [0, 0, 1]]`` (3×3)."""
-    _, _, _, _, stack = _ns(xp)
     c, s = xp.cos(theta), xp.sin(theta)
     z, o = c * 0, c * 0 + 1
-    return stack([[c, s, z], [-s, c, z], [z, z, o]])
-
-
-def _table(robot: Robot, xp):
-    if getattr(xp, "__name__", "") == "sympy":
-        from .symbolic import exact_table  # local: sympy path only
-
-        return exact_table(robot)
-    return robot.table()
+    return _stack(xp, [[c, s, z], [-s, c, z], [z, z, o]])
 
 
 def wheel_betas(robot: Robot, steer=None, xp=np, table=None) -> list:
@@ -100,10 +104,11 @@ def wheel_betas(robot: Robot, steer=None, xp=np, table=None) -> list:
     Fixed, castor, Swedish and spherical wheels keep their table β (castor and spherical β are
     free; the table value is their current orientation). A steered wheel in group g gets
     ``β0 + δ_g`` (``single``/``linked``) or ``β0 + atan(x tan δ_g / (L − y tan δ_g))``
-    (``ackermann``, wheel at ``(x, y)``, wheelbase L).
+    (``ackermann``, wheel at ``(x, y)``, wheelbase L: ``table["wheelbases"][group]`` if the
+    table has them, else the robot's number).
     """
-    sin, cos, atan, tan, _ = _ns(xp)
-    tab = table if table is not None else _table(robot, xp)
+    sin, cos, atan, tan = xp.sin, xp.cos, xp.arctan, xp.tan
+    tab = table if table is not None else robot.table()
     ng = len(robot.groups)
     if steer is None:
         steer = [0.0] * ng
@@ -116,7 +121,8 @@ def wheel_betas(robot: Robot, steer=None, xp=np, table=None) -> list:
         for wn in g.wheels:
             i = index[wn]
             if g.kind == "ackermann":
-                L = robot.value(g.wheelbase) if _is_num(xp) else g.wheelbase.exact
+                L = (tab["wheelbases"][g.name] if "wheelbases" in tab
+                     else robot.value(g.wheelbase))
                 x = tab["l"][i] * cos(tab["alpha"][i])
                 y = tab["l"][i] * sin(tab["alpha"][i])
                 td = tan(delta)
@@ -124,10 +130,6 @@ def wheel_betas(robot: Robot, steer=None, xp=np, table=None) -> list:
             else:
                 betas[i] = tab["beta"][i] + delta
     return betas
-
-
-def _is_num(xp) -> bool:
-    return getattr(xp, "__name__", "") != "sympy"
 
 
 @dataclass(frozen=True)
@@ -155,16 +157,16 @@ def constraint_matrices(robot: Robot, steer=None, xp=np, table=None) -> Constrai
     """Rolling and sliding constraint matrices ``J1(β_s), J2, C1(β_s)`` (physics.md §1.1).
 
     ``steer``: one steering angle per group (rad), default 0. ``xp``: array namespace
-    (``numpy``, ``jax.numpy`` or ``sympy``). ``table``: the numbers of the wheel table, a dict
-    with ``alpha, beta, l, r, gamma`` (each indexable per wheel, e.g. arrays of shape (n,));
-    default :meth:`Robot.table` (numeric) or the exact table (sympy). With ``xp=jax.numpy`` the
+    (``numpy``, ``jax.numpy``, or :data:`wmrsim.kinematics.symbolic.SYMPY` with the exact
+    table). ``table``: the numbers of the wheel table, a dict with ``alpha, beta, l, r, gamma``
+    (each indexable per wheel, e.g. arrays of shape (n,)); default :meth:`Robot.table`. With
+    ``xp=jax.numpy`` the
     table and ``steer`` may be traced values: the function is pure and works under
     ``jax.jit``/``vmap``/``grad`` (only the wheel kinds, the driven mask, the steering groups
     and Ackermann wheelbases are read from ``robot``). Shapes: J1 (n, 3), J2 (n,),
     C1 (k, 3) = [C1f; C1s].
     """
-    _, _, _, _, stack = _ns(xp)
-    tab = table if table is not None else _table(robot, xp)
+    tab = table if table is not None else robot.table()
     betas = wheel_betas(robot, steer, xp, tab)
     j1, j2, cf, cs = [], [], [], []
     for i, w in enumerate(robot.wheels):
@@ -176,12 +178,9 @@ def constraint_matrices(robot: Robot, steer=None, xp=np, table=None) -> Constrai
             (cs if w.steerable else cf).append(sliding_row(xp, tab["alpha"][i], betas[i],
                                                            tab["l"][i]))
     def mat(rows):
-        if rows:
-            return stack(rows)
-        return xp.zeros((0, 3)) if _is_num(xp) else xp.zeros(0, 3)
-    J2 = xp.stack(j2) if rows_needed_stack(xp) and _is_num(xp) else (
-        np.array(j2, dtype=float) if _is_num(xp) else j2)
-    return Constraints(mat(j1), J2, mat(cf + cs), mat(cf), mat(cs), robot.driven)
+        return _stack(xp, rows) if rows else _empty(xp)
+
+    return Constraints(mat(j1), _vector(xp, j2), mat(cf + cs), mat(cf), mat(cs), robot.driven)
 
 
 def _rank(a: np.ndarray, scale: float | None = None) -> int:
@@ -202,31 +201,20 @@ def _null_space(a: np.ndarray) -> np.ndarray:
 
 
 def forward_jacobian(robot: Robot, steer=None, xp=np, table=None):
-    """Forward Jacobian J (3 × n_driven): ``ξ̇_R = J φ̇_d``, ``J = pinv([J1_d; C1]) [diag(r_d); 0]``.
+    """Forward Jacobian J (3 × n_driven): ``ξ̇_R = J φ̇_d``, ``J = pinv([J1_d; C1]) [diag(r_d); 0]``
+    (``xp``: numpy or jax.numpy; the exact form is :func:`wmrsim.kinematics.symbolic.jacobian`).
 
-    For a robot with only Swedish wheels this is the seed's ``J = A# B`` (eq. 7).
+    For a robot with only Swedish wheels this is Guide 1's ``J = A# B`` (eq. 7).
     """
     c = constraint_matrices(robot, steer, xp, table)
-    idx = [i for i, d in enumerate(c.driven) if d]
-    if _is_num(xp):
-        A = xp.concatenate([c.J1[np.array(idx, dtype=int)], c.C1], axis=0)
-        B = xp.concatenate([xp.diag(c.J2[np.array(idx, dtype=int)]),
-                            xp.zeros((c.C1.shape[0], len(idx)))], axis=0)
-        return xp.linalg.pinv(A) @ B
-    import sympy as sp
-
-    A = sp.Matrix.vstack(*[c.J1[i, :] for i in idx], c.C1) if c.C1.rows else sp.Matrix.vstack(
-        *[c.J1[i, :] for i in idx])
-    B = sp.diag(*[c.J2[i] for i in idx])
-    if c.C1.rows:
-        B = sp.Matrix.vstack(B, sp.zeros(c.C1.rows, len(idx)))
-    from .symbolic import exact_pinv
-
-    return exact_pinv(A) * B
+    idx = np.array([i for i, d in enumerate(c.driven) if d], dtype=int)
+    A = xp.concatenate([c.J1[idx], c.C1], axis=0)
+    B = xp.concatenate([xp.diag(c.J2[idx]), xp.zeros((c.C1.shape[0], idx.size))], axis=0)
+    return xp.linalg.pinv(A) @ B
 
 
 def world_jacobian(robot: Robot, theta: float, steer=None) -> np.ndarray:
-    """World-frame Jacobian (3 × n_driven): ``ξ̇_I = R(θ)ᵀ J φ̇_d`` (seed eqs. 10–12)."""
+    """World-frame Jacobian (3 × n_driven): ``ξ̇_I = R(θ)ᵀ J φ̇_d`` (Guide 1's eqs. 10–12)."""
     return rotation(theta).T @ forward_jacobian(robot, steer)
 
 
@@ -313,7 +301,7 @@ class Mobility:
     delta_m, delta_s, delta_M: degrees of mobility, steerability, maneuverability at a generic
     steering configuration (δs: rank of C1s, counted over independent steering groups).
     ``class_`` is the effective ``(δm, δs)``: ``(δm, 0)`` when steering has no effect on the
-    admissible motions (e.g. the seed's tricycle table); ``name`` the Campion class name or
+    admissible motions (e.g. Guide 1's tricycle table); ``name`` the Campion class name or
     ``"degenerate"``/``"immobile"``. ``null_space`` (3, δm) spans the admissible robot-frame
     twists at the evaluated configuration; ``motions`` describes them in words.
     ``steering_effective`` is False when steering does not change the admissible motions.

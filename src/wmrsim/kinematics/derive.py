@@ -4,7 +4,7 @@
 matrices ``J1(β_s)``, ``J2``, ``C1(β_s)``, the exact and numeric forward Jacobian (robot frame,
 at zero steering for the numbers), the world-frame Jacobian ``R(θ)ᵀ J``, the mobility class and,
 for a layout with steering, the kinematic model read off the null space of ``C1`` (for a
-tricycle: ``θ̇ = v tan β_s / d``, the unicycle form of the seed's eq. 4 with that ω).
+tricycle: ``θ̇ = v tan β_s / d``, the unicycle form of Guide 1's eq. 4 with that ω).
 A degenerate layout is reported, with the diagnosis, not rejected.
 """
 
@@ -164,7 +164,7 @@ def format_text(rep: dict, latex: bool = False) -> str:
     for g in rep["steering"]:
         out.append(f"steering group {g['name']} ({g['type']}): {', '.join(g['wheels'])}; "
                    f"angle {g['symbol']}")
-    seed = " — the seed's A ξ̇_R = B φ̇ (eq. 6): A = J1, B = J2" if not rep["C1"] else ""
+    seed = " — Guide 1's A ξ̇_R = B φ̇ (eq. 6): A = J1, B = J2" if not rep["C1"] else ""
     out.append(f"rolling constraints J1 (rows: wheels; J1 · ξ̇_R = J2 φ̇){seed}:")
     out.append(_fmt_matrix(rep["J1"]))
     out.append("J2 = diag(" + ", ".join(rep["J2"]) + ")")

@@ -1,11 +1,11 @@
 """Exact symbolic kinematics in SymPy: the same rows as :mod:`wmrsim.kinematics`, kept exact.
 
 Numbers written in the robot file stay exact (``2*pi/5`` stays ``2*pi/5``); symbols (``R``,
-``r``) stay symbolic; steering coordinates are symbols ``beta_<group>``. For the seed's
+``r``) stay symbolic; steering coordinates are symbols ``beta_<group>``. For Guide 1's
 5-wheel omni robot :func:`jacobian` gives ``r*[[0, 2*sin(2*pi/5)/5, ...], ...]`` and
-:func:`world_jacobian` the seed's eq. 12 exactly.
+:func:`world_jacobian` Guide 1's eq. 12 exactly.
 
->>> from wmrsim.robot import robot_from_dict
+>>> from wmrsim.kinematics import robot_from_dict
 >>> omni = robot_from_dict({"wheels": [
 ...     {"name": str(i + 1), "type": "swedish", "alpha": f"2*pi*{i}/3", "l": "R", "r": "r"}
 ...     for i in range(3)]})
@@ -17,23 +17,49 @@ from __future__ import annotations
 
 import sympy as sp
 
+from . import constraints as _constraints
 from .robot import Robot
 
-__all__ = ["exact_table", "steering_symbols", "constraints", "jacobian", "world_jacobian",
-           "exact_pinv", "display_form", "latex", "theta"]
+__all__ = ["SYMPY", "exact_table", "steering_symbols", "constraints", "jacobian",
+           "world_jacobian", "exact_pinv", "display_form", "latex", "theta"]
 
 theta = sp.Symbol("theta", real=True)
 
 
-def exact_table(robot: Robot) -> dict[str, list[sp.Expr]]:
-    """Wheel table as exact SymPy expressions (symbols kept; no parameter values substituted)."""
-    cols: dict[str, list[sp.Expr]] = {k: [] for k in ("alpha", "beta", "l", "r", "gamma", "d")}
+class _SympyNamespace:
+    """The array namespace of :mod:`wmrsim.kinematics.constraints` in SymPy: the functions the
+    constraint rows use, and how rows become matrices."""
+
+    sin, cos, tan, arctan = staticmethod(sp.sin), staticmethod(sp.cos), staticmethod(sp.tan), \
+        staticmethod(sp.atan)
+
+    @staticmethod
+    def matrix_from_rows(rows):
+        return sp.Matrix(rows)
+
+    @staticmethod
+    def vector_from_items(items):
+        return list(items)
+
+
+#: Pass as ``xp`` (with ``table=exact_table(robot)``) to the builders of
+#: :mod:`wmrsim.kinematics.constraints` to get exact SymPy matrices.
+SYMPY = _SympyNamespace()
+
+
+def exact_table(robot: Robot) -> dict:
+    """Wheel table as exact SymPy expressions (symbols kept; no parameter values substituted):
+    the columns ``alpha, beta, l, r, gamma, d`` (lists, one entry per wheel) and
+    ``wheelbases`` (Ackermann steering group name → its exact wheelbase)."""
+    cols: dict = {k: [] for k in ("alpha", "beta", "l", "r", "gamma", "d")}
     for w in robot.wheels:
         for k in ("alpha", "beta", "l", "r"):
             cols[k].append(getattr(w, k).exact)
         cols["gamma"].append(w.gamma_q.exact)
         d = getattr(w, "d", None)
         cols["d"].append(d.exact if d is not None else sp.Integer(0))
+    cols["wheelbases"] = {g.name: g.wheelbase.exact for g in robot.groups
+                          if g.wheelbase is not None}
     return cols
 
 
@@ -48,13 +74,11 @@ def constraints(robot: Robot, steer=None, numeric: bool = False):
     ``steer``: SymPy expressions per group (default: the symbols of :func:`steering_symbols`).
     ``numeric``: substitute the robot's parameter values.
     """
-    from . import constraints as kinematics
-
     s = list(steer) if steer is not None else steering_symbols(robot)
-    c = kinematics.constraint_matrices(robot, s, xp=sp)
+    c = _constraints.constraint_matrices(robot, s, xp=SYMPY, table=exact_table(robot))
     if numeric:
         rep = _param_subs(robot)
-        c = kinematics.Constraints(c.J1.subs(rep), [sp.sympify(x).subs(rep) for x in c.J2],
+        c = _constraints.Constraints(c.J1.subs(rep), [sp.sympify(x).subs(rep) for x in c.J2],
                                    c.C1.subs(rep), c.C1f.subs(rep), c.C1s.subs(rep), c.driven)
     return c
 
@@ -102,11 +126,16 @@ def _rational_coefficients(e: sp.Expr) -> sp.Expr:
 
 
 def jacobian(robot: Robot, steer=None, numeric: bool = False) -> sp.Matrix:
-    """Exact forward Jacobian J (3 × n_driven): ``ξ̇_R = J φ̇`` (seed eq. 7, ``J = A# B``)."""
-    from . import constraints as kinematics
-
-    s = list(steer) if steer is not None else steering_symbols(robot)
-    J = kinematics.forward_jacobian(robot, s, xp=sp)
+    """Exact forward Jacobian J (3 × n_driven): ``ξ̇_R = J φ̇``, ``J = pinv([J1_d; C1])
+    [diag(r_d); 0]`` (Guide 1's eq. 7, ``J = A# B``), by :func:`exact_pinv`."""
+    c = constraints(robot, steer)
+    idx = [i for i, d in enumerate(c.driven) if d]
+    rows = [c.J1[i, :] for i in idx]
+    A = sp.Matrix.vstack(*rows, c.C1) if c.C1.rows else sp.Matrix.vstack(*rows)
+    B = sp.diag(*[c.J2[i] for i in idx])
+    if c.C1.rows:
+        B = sp.Matrix.vstack(B, sp.zeros(c.C1.rows, len(idx)))
+    J = exact_pinv(A) * B
     if numeric:
         J = J.subs(_param_subs(robot))
     # rational=True: only Floats become Rationals. A plain nsimplify guesses a closed form for
@@ -116,7 +145,8 @@ def jacobian(robot: Robot, steer=None, numeric: bool = False) -> sp.Matrix:
 
 
 def world_jacobian(robot: Robot, steer=None, numeric: bool = False) -> sp.Matrix:
-    """Exact world-frame Jacobian ``R(θ)ᵀ J`` (3 × n_driven), seed eq. 12 (transposed there)."""
+    """Exact world-frame Jacobian ``R(θ)ᵀ J`` (3 × n_driven), Guide 1's eq. 12 (transposed
+    there)."""
     c, s = sp.cos(theta), sp.sin(theta)
     Rt = sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
     return (Rt * jacobian(robot, steer, numeric)).applyfunc(sp.simplify)
@@ -132,7 +162,7 @@ def display_form(expr, robot: Robot, max_multiple: int = 4):
     """Rewrite numeric irrational coefficients as ``q·sin(a)`` / ``q·cos(a)``, value unchanged.
 
     SymPy evaluates ``sin(2*pi/5)`` to ``sqrt(2)*sqrt(sqrt(5) + 5)/4``, so the exact Jacobian of
-    the seed's 5-wheel omni robot prints with nested radicals. ``display_form`` finds, for every
+    Guide 1's 5-wheel omni robot prints with nested radicals. ``display_form`` finds, for every
     numeric irrational coefficient ``c`` (grouped per symbolic factor), a rational ``q`` and an
     angle ``a`` of the wheel table with ``c = q·sin(a)`` or ``c = q·cos(a)`` **exactly** (checked
     with a minimal polynomial, or ``simplify`` for transcendental angles), and writes it with the
@@ -153,7 +183,7 @@ def display_form(expr, robot: Robot, max_multiple: int = 4):
     -------
     The same type and shape; ``display_form(e, robot).doit()`` equals ``e`` exactly.
 
-    >>> from wmrsim.robot import robot_from_dict
+    >>> from wmrsim.kinematics import robot_from_dict
     >>> omni5 = robot_from_dict({"wheels": [
     ...     {"name": str(i + 1), "type": "swedish", "alpha": f"2*pi*{i}/5", "l": "R", "r": "r"}
     ...     for i in range(5)]})
