@@ -10,18 +10,33 @@ lugre      LuGre in force units, optional σ1(v) damping                 ``z`` [
 tire_lugre normalised LuGre on the slip velocity (×F_n), wheel slip     ``z`` [m]
 ========== ============================================================ ===========
 
-Laws are looked up by name in :data:`wmrsim.registry.FRICTION_LAWS`
-(:func:`wmrsim.registry.get_friction_law`). Import cost: numpy and equinox only; jax is
-imported when a law is evaluated.
+:data:`FRICTION_LAWS` maps each name to its class (:func:`get_friction_law` looks one up,
+with a suggestion for a near miss); :mod:`wmrsim.registry` lists them with everything else.
+Import cost: numpy and equinox; jax computes only when a law is evaluated.
 """
 
+from ..errors import InputError, suggest
 from .base import FrictionLaw, FrictionParams, FrictionWarning
 from .coulomb import Coulomb, CoulombParams
-from .lugre import LuGre, LuGreParams
+from .lugre import AbstractLuGre, LuGre, LuGreParams
 from .stribeck import Stribeck, StribeckParams
 from .tire_lugre import TireLuGre, TireLuGreParams
 from .viscous import Viscous, ViscousParams
 
 __all__ = ["FrictionLaw", "FrictionParams", "FrictionWarning", "Viscous", "ViscousParams",
-           "Coulomb", "CoulombParams", "Stribeck", "StribeckParams", "LuGre", "LuGreParams",
-           "TireLuGre", "TireLuGreParams"]
+           "Coulomb", "CoulombParams", "Stribeck", "StribeckParams", "AbstractLuGre", "LuGre",
+           "LuGreParams", "TireLuGre", "TireLuGreParams", "FRICTION_LAWS", "get_friction_law"]
+
+#: Friction laws by name (one file each; docs/friction.md).
+FRICTION_LAWS: dict[str, type[FrictionLaw]] = {
+    law.name: law for law in (Viscous, Coulomb, Stribeck, LuGre, TireLuGre)}
+
+
+def get_friction_law(name: str, where: str = "friction") -> type[FrictionLaw]:
+    """The friction law class registered as ``name``; :class:`InputError` naming ``where``
+    (with a suggestion for a near miss) otherwise."""
+    if not isinstance(name, str) or name not in FRICTION_LAWS:
+        hint = suggest(str(name), FRICTION_LAWS) if isinstance(name, str) else ""
+        raise InputError(f"unknown friction law {name!r}{hint}; expected one of "
+                         f"{', '.join(FRICTION_LAWS)}", where)
+    return FRICTION_LAWS[name]

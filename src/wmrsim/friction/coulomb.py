@@ -24,7 +24,7 @@ __all__ = ["Coulomb", "CoulombParams"]
 
 
 class CoulombParams(FrictionParams):
-    """``Fc`` [N] ≥ 0 Coulomb level (default 0.28, the seed's); ``v_eps`` [m/s] > 0 width of
+    """``Fc`` [N] ≥ 0 Coulomb level (default 0.28, Guide 1's); ``v_eps`` [m/s] > 0 width of
     the tanh regularisation (default 1e-3)."""
 
     Fc: float = 0.28
@@ -42,7 +42,8 @@ class Coulomb(FrictionLaw):
     """``F = Fc tanh(v / v_eps)`` (see module docstring)."""
 
     name: ClassVar[str] = "coulomb"
-    description: ClassVar[str] = "Coulomb, regularised F = Fc tanh(v / v_eps) [Fc: N]"
+    description: ClassVar[str] = ("Coulomb regularised, F = Fc tanh(v / v_eps) [Fc: N, "
+                                  "v_eps: m/s]")
     params_class: ClassVar[type] = CoulombParams
 
     def force(self, v, z, p):

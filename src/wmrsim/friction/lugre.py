@@ -11,8 +11,8 @@ with ``σ1(v) = σ1`` (default) or, when ``vd`` is given, the velocity-dependent
 dissipative for any σ1.
 
 Units: ``sigma0`` [N/m] > 0, ``sigma1``, ``sigma2`` [N s/m] ≥ 0, ``Fc`` [N] > 0, ``Fs`` [N] ≥ Fc,
-``vs`` [m/s] > 0, ``vd`` [m/s] > 0. Defaults: the seed's Table V read in force units
-(σ0 = 20, σ1 = 5, σ2 = 20, Fc = 0.28, Fs = 0.34, vs = 12.5). The exponent δ (2 in the seed) is
+``vs`` [m/s] > 0, ``vd`` [m/s] > 0. Defaults: Guide 1's Table V read in force units
+(σ0 = 20, σ1 = 5, σ2 = 20, Fc = 0.28, Fs = 0.34, vs = 12.5). The exponent δ (2 in Guide 1) is
 structure, a field of the law (``LuGre(delta=2.0)``; key ``delta`` in a scenario's friction
 table): δ = 2 compiles to a product instead of a power, which halves the cost of the
 right-hand side.
@@ -36,7 +36,7 @@ import numpy as np
 from ..errors import InputError
 from .base import FrictionLaw, FrictionParams, check_nonneg, read_delta, stribeck_curve
 
-__all__ = ["LuGre", "LuGreParams", "LuGreLikeParams", "lugre_rate", "lugre_force",
+__all__ = ["LuGre", "AbstractLuGre", "LuGreParams", "LuGreLikeParams", "lugre_rate", "lugre_force",
            "passivity_bound"]
 
 
@@ -107,8 +107,10 @@ def passivity_bound(p) -> float:
 
 
 @dataclass(frozen=True)
-class LuGre(FrictionLaw):
-    """LuGre friction in force units (see module docstring).
+class AbstractLuGre(FrictionLaw):
+    """The LuGre equations (module docstring), shared by :class:`LuGre` (force units) and
+    :class:`~wmrsim.friction.tire_lugre.TireLuGre` (normalised, on the slip velocity), which
+    differ in their parameter class only.
 
     ``velocity_damping``: use ``σ1(v) = σ1 exp(−(v/vd)²)``; scenario files switch it on by
     giving ``vd``. ``delta``: the Stribeck exponent δ (> 0).
@@ -118,15 +120,13 @@ class LuGre(FrictionLaw):
     delta: float = 2.0
 
     def __post_init__(self):
+        if type(self) is AbstractLuGre:
+            raise TypeError("AbstractLuGre is abstract: use LuGre or TireLuGre")
         if not (isinstance(self.delta, int | float) and math.isfinite(self.delta)
                 and self.delta > 0):
             raise InputError(f"delta = {self.delta!r}; expected an exponent > 0", "delta")
         object.__setattr__(self, "delta", float(self.delta))
 
-    name: ClassVar[str] = "lugre"
-    description: ClassVar[str] = ("LuGre in force units, one bristle state z [m] per contact; "
-                                  "optional sigma1(v) = sigma1 exp(-(v/vd)^2)")
-    params_class: ClassVar[type] = LuGreParams
     state_names: ClassVar[tuple[str, ...]] = ("z",)
     state_units: ClassVar[tuple[str, ...]] = ("m",)
 
@@ -180,3 +180,13 @@ class LuGre(FrictionLaw):
                     "received (limit cycles, unphysical acceleration near v = 0). Lower sigma1 "
                     "or give vd to use sigma1(v) = sigma1 exp(-(v/vd)^2)."]
         return []
+
+
+@dataclass(frozen=True)
+class LuGre(AbstractLuGre):
+    """LuGre friction in force units (see module docstring)."""
+
+    name: ClassVar[str] = "lugre"
+    description: ClassVar[str] = ("LuGre in force units, bristle state z [m]; optional "
+                                  "sigma1(v) (vd)")
+    params_class: ClassVar[type] = LuGreParams

@@ -5,7 +5,7 @@ map of LuGre (``F_ss(v) = g(v) sgn(v) + σ2 v``) without the bristle dynamics, w
 regularised by ``tanh(v / v_eps)`` as in :mod:`~wmrsim.friction.coulomb`.
 
 ``Fc`` [N] ≥ 0, ``Fs`` [N] ≥ ``Fc``, ``vs`` [m/s] > 0, ``sigma2`` [N s/m] ≥ 0, ``v_eps``
-[m/s] > 0. Defaults: the seed's Table V (Fc 0.28, Fs 0.34, vs 12.5, σ2 20) and v_eps 1e-3.
+[m/s] > 0. Defaults: Guide 1's Table V (Fc 0.28, Fs 0.34, vs 12.5, σ2 20) and v_eps 1e-3.
 The exponent δ (default 2) is the law's ``delta`` field (structure, as for LuGre).
 """
 
@@ -48,8 +48,7 @@ class Stribeck(FrictionLaw):
     """``F = g(v) tanh(v / v_eps) + σ2 v`` (see module docstring)."""
 
     name: ClassVar[str] = "stribeck"
-    description: ClassVar[str] = ("static Stribeck curve F = g(v) tanh(v/v_eps) + sigma2 v, "
-                                  "g = Fc + (Fs - Fc) exp(-|v/vs|^delta)")
+    description: ClassVar[str] = "static Stribeck curve F = g(v) tanh(v / v_eps) + sigma2 v"
     params_class: ClassVar[type] = StribeckParams
 
     delta: float = 2.0

@@ -27,7 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from .lugre import LuGre, LuGreLikeParams
+from .lugre import AbstractLuGre, LuGreLikeParams
 
 __all__ = ["TireLuGre", "TireLuGreParams"]
 
@@ -49,14 +49,14 @@ class TireLuGreParams(LuGreLikeParams):
 
 
 @dataclass(frozen=True)
-class TireLuGre(LuGre):
+class TireLuGre(AbstractLuGre):
     """Normalised LuGre on the slip velocity (see module docstring). Same equations as
     :class:`~wmrsim.friction.lugre.LuGre` with μc, μs in place of Fc, Fs and the result a
     coefficient to multiply by the normal load."""
 
     name: ClassVar[str] = "tire_lugre"
-    description: ClassVar[str] = ("normalised (tire) LuGre on the wheel slip velocity, F = F_n "
-                                  "(sigma0 z + sigma1 z' + sigma2 v); needs skid_steer_slip")
+    description: ClassVar[str] = ("normalised tire LuGre on the slip velocity (x normal "
+                                  "load); skid_steer_slip only")
     params_class: ClassVar[type] = TireLuGreParams
     normalised: ClassVar[bool] = True
     needs_wheel_spin: ClassVar[bool] = True

@@ -20,7 +20,7 @@ __all__ = ["Viscous", "ViscousParams"]
 
 
 class ViscousParams(FrictionParams):
-    """``mu`` [N s/m] ≥ 0: viscous coefficient (default 20, the seed's σ2)."""
+    """``mu`` [N s/m] ≥ 0: viscous coefficient (default 20, Guide 1's σ2)."""
 
     mu: float = 20.0
     units: ClassVar[dict[str, str]] = {"mu": "N s/m"}

@@ -11,9 +11,15 @@ so they can be jit-compiled, vmapped over robots and differentiated. Because the
 the static part, simulations compile once per model structure; new parameter values reuse the
 compiled code. Parameters are frozen pytrees (equinox modules) of floats/arrays.
 
-To add a model: one new file in ``wmrsim/models/`` with a subclass of :class:`Model`, registered
+A model knows physics only: scenario files are read into models and parameters by the scenario
+layer (:mod:`wmrsim.scenario.readers`), and its figures are drawn by :mod:`wmrsim.viz`. The
+engine evaluates ``rhs``/``derived``/``events`` in its own way (e.g. it lowers ``sin`` and
+``cos`` to fused polynomials, :mod:`wmrsim.sim._lowering`): write them in plain
+``jax.numpy``.
+
+To add a model: one new file in ``wmrsim/models/`` with a subclass of :class:`Model`, one entry
 in :mod:`wmrsim.registry` (see docs/extending.md), plus its tests; the contract test in
-``tests/test_models.py`` runs over every registered model.
+``tests/models/test_contract.py`` runs over every registered model.
 """
 
 from __future__ import annotations
@@ -70,10 +76,27 @@ class Model(abc.ABC):
     def rhs(self, t, x, u, params):
         """State derivative ``ẋ = f(t, x, u, params)``: (n_x,) jax array."""
 
+    def structure_key(self):
+        """What decides the compiled program: everything about the model that is not a
+        parameter value (hashable). Models compare and hash by it, and the engine's caches key
+        on it, so two models with the same key share compiled simulations. Default:
+        ``repr(self)``."""
+        return repr(self)
+
+    def stiffness_probes(self, x0, inputs, t_span, params) -> list:
+        """Representative ``(t, x)`` pairs at which :func:`wmrsim.sim.stiffness.choose_solver`
+        estimates the stiffness of a run (``x0`` (n_x,), ``inputs`` the model's signals,
+        ``t_span`` ``(t0, t1)``). Default: the initial state only; a model whose stiffness
+        grows as it moves (the skid-steer's bristles) returns states it will reach."""
+        return [(float(t_span[0]), x0)]
+
     def batch_rhs(self, t, x, u, params):
-        """:meth:`rhs` as the stacked batch evaluates it (``vmap`` over thousands of robots):
-        the same values, possibly arranged for vectorisation across robots (e.g. per-wheel
-        scalars instead of short arrays, see the skid-steer model). Default: :meth:`rhs`."""
+        """Optional: :meth:`rhs` as the stacked batch evaluates it (``vmap`` over thousands of
+        robots). The same values, possibly arranged for vectorisation across robots: under
+        ``vmap`` a short per-wheel array becomes a ``(robots, 4)`` array whose minor axis of 4
+        defeats vectorisation, where four scalars become four contiguous ``(robots,)``
+        vectors, while a single robot runs faster on the arrays (the skid-steer model offers
+        both forms; docs/performance.md has the figures). Default: :meth:`rhs`."""
         return self.rhs(t, x, u, params)
 
     def derived(self, t, x, u, params):
@@ -98,28 +121,6 @@ class Model(abc.ABC):
 
     #: Trajectory columns holding one steering angle per steering group [rad] (for drawing).
     steer_columns: ClassVar[tuple[str, ...]] = ()
-
-    #: Generic plots drawn by default for this model (``path`` needs ``x, y, theta`` columns).
-    default_plots: ClassVar[tuple[str, ...]] = ("path", "states", "inputs", "derived")
-
-    #: Whether scenario files must give a ``robot`` (a wheel table).
-    needs_robot: ClassVar[bool] = False
-
-    @classmethod
-    def from_scenario(cls, robot, params, options, robot_where: str = "robot"):
-        """Build ``(model, params)`` from a scenario's ``robot``, ``[params]`` and ``[options]``.
-
-        ``params``/``options`` are mappings from the file (values may be expression strings).
-        Errors are :class:`~wmrsim.errors.InputError` naming ``params.<key>`` or
-        ``options.<key>``. Default: a model with no parameters and no options.
-        """
-        from ..errors import InputError
-
-        for what, d in (("params", params), ("options", options)):
-            for k in d:
-                raise InputError(f"the {cls.name} model takes no {what}", f"{what}.{k}")
-        model = cls()
-        return model, model.default_params()
 
     def report(self, traj, params) -> dict:
         """Model-specific results for ``meta.json`` (e.g. feasibility, energy); default none."""

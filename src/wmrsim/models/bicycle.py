@@ -1,4 +1,5 @@
-"""Bicycle / rear-drive tricycle reduced to the bicycle model (physics.md §1.4; seed problem 1).
+"""Bicycle / rear-drive tricycle reduced to the bicycle model (physics.md §1.4; Guide 1's
+problem 1).
 
 Reference point P at the rear-axle midpoint, front (steered) wheel at distance ``d`` ahead::
 
@@ -22,7 +23,7 @@ from typing import ClassVar
 
 import equinox as eqx
 
-from ..errors import InputError, LayoutError, suggest
+from ..errors import InputError, LayoutError
 from .base import Model
 
 __all__ = ["Bicycle", "BicycleParams"]
@@ -41,8 +42,8 @@ class Bicycle(Model):
     """Bicycle model (see module docstring)."""
 
     name: ClassVar[str] = "bicycle"
-    description: ClassVar[str] = ("bicycle / rear-drive tricycle kinematics, inputs v and "
-                                  "steering angle beta_s")
+    description: ClassVar[str] = ("bicycle / rear-drive tricycle kinematics; inputs v [m/s], "
+                                  "beta_s [rad]")
     default: BicycleParams = BicycleParams()
 
     state_names = ("x", "y", "theta")
@@ -54,30 +55,7 @@ class Bicycle(Model):
 
     steer_columns: ClassVar[tuple[str, ...]] = ("beta_s",)
 
-    @classmethod
-    def from_scenario(cls, robot, params, options, robot_where: str = "robot"):
-        """``robot`` (optional): a tricycle table read by :meth:`from_robot`; ``[params]``:
-        ``d``, ``b``, ``r`` [m] override it. No options."""
-        from ..expr import parse_quantity
-
-        for k in options:
-            raise InputError("the bicycle model takes no options", f"options.{k}")
-        try:
-            model = cls.from_robot(robot) if robot is not None else cls()
-        except InputError as e:  # a layout the bicycle model cannot use: name the robot key
-            raise type(e)(e.detail, robot_where) from None
-        p = model.default_params()
-        vals = {k: float(getattr(p, k)) for k in ("d", "b", "r")}
-        for k, v in params.items():
-            if k not in vals:
-                raise InputError(f"unknown key {k!r}{suggest(k, vals)}; the bicycle model's "
-                                 "parameters are d, b, r (m)", "params")
-            vals[k] = parse_quantity(v, f"params.{k}").value
-        p = BicycleParams(**vals)
-        model.validate_params(p)
-        return model, p
-
-    def _key(self):
+    def structure_key(self):
         return ("bicycle",)
 
     def __hash__(self):

@@ -1,6 +1,6 @@
 """Unicycle: the kinematic model of a differential-drive robot at its axle midpoint.
 
-``ẋ = v cos θ,  ẏ = v sin θ,  θ̇ = ω`` (the seed's eq. 4), inputs ``v`` [m/s], ``omega`` [rad/s].
+``ẋ = v cos θ,  ẏ = v sin θ,  θ̇ = ω`` (Guide 1's eq. 4), inputs ``v`` [m/s], ``omega`` [rad/s].
 """
 
 from __future__ import annotations
@@ -10,7 +10,6 @@ from typing import ClassVar
 
 import equinox as eqx
 
-from ..sim._sincos import sincos
 from .base import Model
 
 __all__ = ["Unicycle", "UnicycleParams"]
@@ -25,7 +24,8 @@ class Unicycle(Model):
     """Unicycle model (see module docstring). State ``(x, y, theta)``; inputs ``(v, omega)``."""
 
     name: ClassVar[str] = "unicycle"
-    description: ClassVar[str] = "unicycle / differential drive kinematics, inputs v and omega"
+    description: ClassVar[str] = ("unicycle / differential drive kinematics; inputs v [m/s], "
+                                  "omega [rad/s]")
 
     state_names = ("x", "y", "theta")
     state_units = ("m", "m", "rad")
@@ -39,5 +39,5 @@ class Unicycle(Model):
         import jax.numpy as jnp
 
         v, w = u[0], u[1]
-        s, c = sincos(x[2])
+        s, c = jnp.sin(x[2]), jnp.cos(x[2])
         return jnp.stack([v * c, v * s, w])

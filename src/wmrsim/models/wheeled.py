@@ -71,53 +71,30 @@ class WheeledRobot(Model):
     steering: str = "angle"
 
     name: ClassVar[str] = "wheeled"
-    description: ClassVar[str] = ("generic wheel-table robot, inputs: driven wheel spin rates "
-                                  "and steering angles (or rates)")
+    description: ClassVar[str] = ("any wheel table; inputs phi_dot_<wheel> [rad/s] and "
+                                  "steering beta_<group>")
 
     def __post_init__(self):
         if self.steering not in STEERING_MODES:
             raise InputError(f"steering = {self.steering!r}; expected one of "
                              f"{', '.join(STEERING_MODES)}", "steering")
 
-    needs_robot: ClassVar[bool] = True
-
-    @classmethod
-    def from_scenario(cls, robot, params, options, robot_where: str = "robot"):
-        """``robot`` (required; its layout is checked); ``[options]``: ``steering`` =
-        ``"angle"`` | ``"rate"``. The numbers come from the robot table, so no ``[params]``."""
-        from ..kinematics import constraints as kinematics
-
-        for k in params:
-            raise InputError("the wheeled model takes its numbers from the robot table; set "
-                             "them under the robot's [parameters]", f"params.{k}")
-        for k in options:
-            if k != "steering":
-                raise InputError(f"unknown option {k!r}; the wheeled model's options: "
-                                 "steering", f"options.{k}")
-        kinematics.check_layout(robot, robot_where)
-        steering = options.get("steering", "angle")
-        if steering not in STEERING_MODES:
-            raise InputError(f"steering = {steering!r}; expected one of "
-                             f"{', '.join(STEERING_MODES)}", "options.steering")
-        model = cls(robot, steering=steering)
-        return model, model.default_params()
-
     @property
     def steer_columns(self):
         return tuple(f"beta_{g}" for g in self._groups)
 
     # Structure only: robots differing in numbers compile once.
-    def _key(self):
+    def structure_key(self):
         r = self.robot
         groups = tuple((g.kind, g.wheels, r.value(g.wheelbase) if g.wheelbase else None)
                        for g in r.groups)
         return (tuple((w.kind, w.name, w.driven) for w in r.wheels), groups, self.steering)
 
     def __hash__(self):
-        return hash(self._key())
+        return hash(self.structure_key())
 
     def __eq__(self, other):
-        return isinstance(other, WheeledRobot) and self._key() == other._key()
+        return isinstance(other, WheeledRobot) and self.structure_key() == other.structure_key()
 
     @property
     def _groups(self):
