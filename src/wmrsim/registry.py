@@ -1,101 +1,124 @@
-"""One registry of names shared by the command line, scenario files, docs and tests.
+"""One registry: every name a scenario file or the command line can choose.
 
-Models, wheel types, friction laws and solvers are looked up here by name. To add a model,
-write its file in ``wmrsim/models/`` and add one entry to :data:`MODELS` (docs/extending.md).
+=============== ================================================ ===========================
+what            where it is defined                              looked up with
+=============== ================================================ ===========================
+models          :data:`MODELS` (here: class, reader, figures)    :func:`get_model_entry`
+friction laws   :data:`wmrsim.friction.FRICTION_LAWS`            :func:`get_friction_law`
+solvers         :data:`wmrsim.sim.solvers.SOLVERS`               :func:`get_solver`
+wheel types     :data:`wmrsim.kinematics.wheels.WHEEL_TYPES`     (robot files)
+=============== ================================================ ===========================
+
+Each entry holds real references — classes and functions, not strings — so a reader or a
+static tool can follow them. Friction laws, solvers and wheel types are tabled in their own
+layer (the engine looks solvers up without climbing up to this module); this module is where
+they meet, with the models, for scenario files, the command line, the docs and the tests.
+
+A :class:`ModelEntry` says everything the file and output layers need about a model besides
+its physics: how a scenario's ``[params]``/``[options]`` become the model
+(:mod:`wmrsim.scenario.readers`), whether it needs a robot table, its own figures and
+animation (:mod:`wmrsim.viz`), and how to draw it in the generic plots. To add a model, write
+its file in ``wmrsim/models/`` and add one entry to :data:`MODELS` (docs/extending.md).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
 
 from .errors import InputError, suggest
+from .friction import FRICTION_LAWS, get_friction_law
 from .kinematics.wheels import WHEEL_TYPES
-from .sim.solvers import SOLVERS
+from .models.base import Model
+from .models.bicycle import Bicycle
+from .models.skid_steer import SkidSteer, SkidSteerSlip
+from .models.trailers import Trailers
+from .models.unicycle import Unicycle
+from .models.wheeled import WheeledRobot
+from .scenario import readers
+from .sim.solvers import SOLVERS, get_solver
+from .viz import draw
+from .viz import skid_steer as viz_skid_steer
+from .viz import trailers as viz_trailers
 
-__all__ = ["ModelEntry", "MODELS", "FrictionEntry", "FRICTION_LAWS", "get_model_entry",
-           "get_friction_law", "listing"]
+__all__ = ["ModelEntry", "MODELS", "FRICTION_LAWS", "SOLVERS", "WHEEL_TYPES", "GENERIC_PLOTS",
+           "get_model_entry", "get_friction_law", "get_solver", "listing"]
+
+#: The plots every model can draw from its trajectory (``output.plots``); ``poses`` and
+#: ``wheel_speeds`` need a ``[path]``.
+GENERIC_PLOTS = ("path", "states", "inputs", "derived", "poses", "wheel_speeds")
+
+
+def _all_generic(model: Model) -> tuple[str, ...]:
+    return ("path", "states", "inputs", "derived")
+
+
+def _default_drawing(model: Model, params, robot) -> draw.RobotDrawing:
+    return draw.unicycle_drawing()
 
 
 @dataclass(frozen=True)
 class ModelEntry:
-    """A registered model: ``factory`` is ``"module:Class"``; ``needs_robot``: a wheel table."""
+    """A registered model (module docstring).
 
-    name: str
-    factory: str
-    description: str
+    ``model``: the :class:`~wmrsim.models.base.Model` class (its ``name`` and ``description``
+    are the entry's). ``read``: the scenario reader, ``read(cls, robot, params, options,
+    robot_where) -> ModelSetup``. ``needs_robot``: scenario files must give a wheel table.
+    ``plots``: model-specific figures by name, ``fn(traj, model, params, *, title, look) ->
+    Figure``, offered in ``output.plots`` and drawn by default. ``generic_plots``: which of
+    :data:`GENERIC_PLOTS` are drawn by default, ``fn(model) -> names``. ``drawing``: the robot
+    drawn in the generic ``path`` plot and animation, ``fn(model, params, robot) ->
+    RobotDrawing``. ``animation``: the model's own animation, ``fn(traj, model, params, path,
+    *, title, look, fps, max_frames, fmt, progress)``, or None for the generic one.
+    """
+
+    model: type[Model]
+    read: readers.Reader = readers.read_generic
     needs_robot: bool = False
+    plots: Mapping[str, Callable] = field(default_factory=dict)
+    generic_plots: Callable[[Model], tuple[str, ...]] = _all_generic
+    drawing: Callable = _default_drawing
+    animation: Callable | None = None
 
-    def load(self):
-        import importlib
+    @property
+    def name(self) -> str:
+        return self.model.name
 
-        mod, cls = self.factory.split(":")
-        return getattr(importlib.import_module(mod), cls)
-
-
-MODELS: dict[str, ModelEntry] = {
-    e.name: e
-    for e in (
-        ModelEntry("unicycle", "wmrsim.models.unicycle:Unicycle",
-                   "unicycle / differential drive kinematics; inputs v [m/s], omega [rad/s]"),
-        ModelEntry("bicycle", "wmrsim.models.bicycle:Bicycle",
-                   "bicycle / rear-drive tricycle kinematics; inputs v [m/s], beta_s [rad]"),
-        ModelEntry("wheeled", "wmrsim.models.wheeled:WheeledRobot",
-                   "any wheel table; inputs phi_dot_<wheel> [rad/s] and steering beta_<group>",
-                   needs_robot=True),
-        ModelEntry("trailers", "wmrsim.models.trailers:Trailers",
-                   "tractor with N on/off-axle trailers (N-trailer kinematics); inputs "
-                   "omega_0 [rad/s], v_0 [m/s]"),
-        ModelEntry("skid_steer", "wmrsim.models.skid_steer:SkidSteer",
-                   "4-wheel skid-steer dynamics with friction laws per wheel; inputs tau_left, "
-                   "tau_right [N m]"),
-        ModelEntry("skid_steer_slip", "wmrsim.models.skid_steer:SkidSteerSlip",
-                   "skid-steer dynamics with wheel slip and wheel-spin states (tire LuGre); "
-                   "inputs tau_left, tau_right [N m]"),
-    )
-}
-
-@dataclass(frozen=True)
-class FrictionEntry:
-    """A registered friction law: ``factory`` is ``"module:Class"`` (a
-    :class:`~wmrsim.friction.base.FrictionLaw`); ``description`` one line for ``wmrsim list``."""
-
-    name: str
-    factory: str
-    description: str
-
-    def load(self):
-        import importlib
-
-        mod, cls = self.factory.split(":")
-        return getattr(importlib.import_module(mod), cls)
+    @property
+    def description(self) -> str:
+        return self.model.description
 
 
-#: Friction laws by name (wmrsim/friction/, one file each; docs/friction.md).
-FRICTION_LAWS: dict[str, FrictionEntry] = {
-    e.name: e
-    for e in (
-        FrictionEntry("viscous", "wmrsim.friction.viscous:Viscous",
-                      "viscous F = mu v [mu: N s/m]"),
-        FrictionEntry("coulomb", "wmrsim.friction.coulomb:Coulomb",
-                      "Coulomb regularised, F = Fc tanh(v / v_eps) [Fc: N, v_eps: m/s]"),
-        FrictionEntry("stribeck", "wmrsim.friction.stribeck:Stribeck",
-                      "static Stribeck curve F = g(v) tanh(v / v_eps) + sigma2 v"),
-        FrictionEntry("lugre", "wmrsim.friction.lugre:LuGre",
-                      "LuGre in force units, bristle state z [m]; optional sigma1(v) (vd)"),
-        FrictionEntry("tire_lugre", "wmrsim.friction.tire_lugre:TireLuGre",
-                      "normalised tire LuGre on the slip velocity (x normal load); "
-                      "skid_steer_slip only"),
-    )
-}
+_SKID_STEER = dict(
+    read=readers.read_skid_steer,
+    plots={"trajectory": viz_skid_steer.figure_trajectory,
+           "velocities": viz_skid_steer.figure_velocities,
+           "friction": viz_skid_steer.figure_friction,
+           "energy": viz_skid_steer.figure_energy},
+    generic_plots=lambda model: ("inputs",),
+    animation=viz_skid_steer.animation,
+)
 
-
-def get_friction_law(name: str, where: str = "friction") -> FrictionEntry:
-    """Look a friction law up by name; :class:`InputError` with a suggestion otherwise."""
-    if not isinstance(name, str) or name not in FRICTION_LAWS:
-        hint = suggest(str(name), FRICTION_LAWS) if isinstance(name, str) else ""
-        raise InputError(f"unknown friction law {name!r}{hint}; expected one of "
-                         f"{', '.join(FRICTION_LAWS)}", where)
-    return FRICTION_LAWS[name]
+#: Models by name.
+MODELS: Mapping[str, ModelEntry] = MappingProxyType({e.name: e for e in (
+    ModelEntry(Unicycle),
+    ModelEntry(Bicycle, read=readers.read_bicycle,
+               drawing=lambda model, params, robot: (draw.drawing_from_robot(robot)
+                                                     if robot is not None
+                                                     else draw.bicycle_drawing(params))),
+    ModelEntry(WheeledRobot, read=readers.read_wheeled, needs_robot=True,
+               drawing=lambda model, params, robot: draw.drawing_from_robot(robot)),
+    ModelEntry(Trailers, read=readers.read_trailers,
+               plots={"segment_paths": viz_trailers.figure_segment_paths,
+                      "joint_angles": viz_trailers.figure_joint_angles,
+                      "offtracking": viz_trailers.figure_offtracking},
+               generic_plots=lambda model: (("states", "inputs") if model.n <= 3
+                                            else ("inputs",)),
+               animation=viz_trailers.animation),
+    ModelEntry(SkidSteer, **_SKID_STEER),
+    ModelEntry(SkidSteerSlip, **_SKID_STEER),
+)})
 
 
 def get_model_entry(name: str, where: str = "model") -> ModelEntry:

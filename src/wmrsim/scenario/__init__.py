@@ -1,1 +1,35 @@
-"""scenario"""
+"""Scenario files: TOML in, an output folder out.
+
+* :mod:`.load` — the schema and strict loading: :func:`~.load.load_scenario` →
+  :class:`~.load.Scenario`
+* :mod:`.readers` — a model's ``[params]``/``[options]`` → the model and its parameters
+* :mod:`.run` — :func:`~.run.run_scenario`: simulate and write ``<out>/<name>/``
+* :mod:`.sweep` — ``[sweep]`` tables: many robots, statistics, figures
+
+The submodules are imported on first use (``wmrsim.scenario.readers`` is imported by
+:mod:`wmrsim.registry`, which the loader imports in turn).
+"""
+
+from __future__ import annotations
+
+_LAZY = {
+    "Scenario": ("load", "Scenario"),
+    "load_scenario": ("load", "load_scenario"),
+    "scenario_from_dict": ("load", "scenario_from_dict"),
+    "find_scenarios": ("load", "find_scenarios"),
+    "run_scenario": ("run", "run_scenario"),
+    "RunResult": ("run", "RunResult"),
+    "load_sweep": ("sweep", "load_sweep"),
+    "run_sweep": ("sweep", "run_sweep"),
+}
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        mod, attr = _LAZY[name]
+        return getattr(importlib.import_module(f"{__name__}.{mod}"), attr)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -49,9 +49,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .._float64 import with_float64
 from ..errors import InputError, suggest
 
-__all__ = ["Dist", "Noise", "SweepSpec", "load_sweep", "parse_sweep", "sample_batch",
+__all__ = ["Dist", "Noise", "SweepSpec", "load_sweep", "parse_sweep", "sample_batch", "run_chunk",
            "run_sweep", "SweepResult", "CLUSTER_ENV"]
 
 #: Environment variable holding a Dask scheduler address (``tcp://HOST:PORT``).
@@ -306,7 +307,8 @@ def load_sweep(path: str | Path):
     The ``sweep`` table is taken out before the strict scenario loader sees the rest, so plain
     ``wmrsim run`` keeps rejecting it. Errors name the file and the key.
     """
-    from .load import read_toml, scenario_from_dict
+    from .files import read_toml
+    from .load import scenario_from_dict
 
     p = Path(path)
     data = read_toml(p)
@@ -350,13 +352,12 @@ def _draw(dist: Dist, keys, idx):
     return np.clip(np.asarray(dist.mean + dist.std * z), dist.low, dist.high)
 
 
+@with_float64
 def sample_batch(scn, spec: SweepSpec, lo: int, hi: int):
     """Robots ``lo … hi−1`` of a sweep: ``(x0 (k, n_x), inputs mapping, params pytree)``
     ready for :func:`~wmrsim.batch.simulate_batch`; deterministic per robot index."""
-    from ..sim import _jax
-
-    jax = _jax.setup()
     import equinox as eqx
+    import jax
 
     from ..inputs.signals import Table
 
@@ -416,12 +417,14 @@ def sample_batch(scn, spec: SweepSpec, lo: int, hi: int):
 # Running
 
 
-def _run_chunk(scn, spec: SweepSpec, lo: int, hi: int) -> dict:
-    """Simulate robots lo…hi−1 and reduce them to what the summary needs (plain numpy)."""
+def run_chunk(scn, spec: SweepSpec, lo: int, hi: int, solver: str) -> dict:
+    """Simulate robots lo…hi−1 with ``solver`` and reduce them to what the summary needs:
+    plain numpy (copies, never views of the chunk's trajectories), which is also what a Dask
+    worker sends back."""
     from ..sim.batch import simulate_batch
 
     x0, inputs, p = sample_batch(scn, spec, lo, hi)
-    b = simulate_batch(scn.model, x0, inputs, scn.t_span, p, solver=_solver(scn),
+    b = simulate_batch(scn.model, x0, inputs, scn.t_span, p, solver=solver,
                        rtol=scn.rtol, atol=scn.atol, dt=scn.dt, dt_out=scn.dt_out,
                        max_steps=scn.max_steps, block=spec.block,
                        sort_blocks=spec.sort_blocks, method=spec.method, validate=True)
@@ -450,10 +453,6 @@ def _run_chunk(scn, spec: SweepSpec, lo: int, hi: int) -> dict:
             "names": (b.state_names, b.input_names, b.derived_names),
             "units": (b.state_units, b.input_units, b.derived_units), "pose": pose,
             "mean_steps": b.stats["mean_steps"], "method": b.stats["method"]}
-
-
-def _solver(scn) -> str:
-    return "dopri5" if scn.solver == "auto" else scn.solver
 
 
 @dataclass
@@ -504,6 +503,7 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
     bounds = [(lo, min(lo + ch, n)) for lo in range(0, n, ch)]
     cluster = cluster or os.environ.get(CLUSTER_ENV) or None
     tic = time.perf_counter()
+    solver, choice = _resolve_solver(scn)
     from tqdm import tqdm
 
     bar = tqdm(total=n, desc=f"{scn.name}: sweep", unit="robot", disable=not progress,
@@ -519,7 +519,8 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
             client = Client(cluster, timeout=10) if isinstance(cluster, str) else cluster
         except OSError as e:
             raise InputError(f"cannot reach the Dask scheduler: {e}", "--cluster") from None
-        futs = [client.submit(_run_chunk, scn, spec, lo, hi, pure=False) for lo, hi in bounds]
+        futs = [client.submit(run_chunk, scn, spec, lo, hi, solver, pure=False)
+                for lo, hi in bounds]
         for f in futs:               # in chunk order: statistics are accumulated in order
             r = f.result()
             results.append(r)
@@ -528,11 +529,22 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
             client.close()
     else:
         for lo, hi in bounds:
-            results.append(_run_chunk(scn, spec, lo, hi))
+            results.append(run_chunk(scn, spec, lo, hi, solver))
             bar.update(hi - lo)
     bar.close()
     wall = time.perf_counter() - tic
-    return _summarise(scn, spec, results, out, wall, plots)
+    return _summarise(scn, spec, results, out, wall, plots, solver, choice)
+
+
+def _resolve_solver(scn) -> tuple[str, dict | None]:
+    """The sweep's solver: the scenario's, or for ``"auto"`` the choice made once on the
+    scenario's own robot (every robot of a sweep integrates with the same solver)."""
+    if scn.solver != "auto":
+        return scn.solver, None
+    from ..sim import choose_solver, prepare
+
+    x, u, p = prepare(scn.model, scn.x0, scn.inputs, scn.params)
+    return choose_solver(scn.model, x, u, scn.t_span, p)
 
 
 def _stats(v: np.ndarray, pcs) -> dict:
@@ -546,7 +558,7 @@ def _stats(v: np.ndarray, pcs) -> dict:
     return d
 
 
-def _summarise(scn, spec, results, out, wall, plots) -> SweepResult:
+def _summarise(scn, spec, results, out, wall, plots, solver, choice) -> SweepResult:
     r0 = results[0]
     cols, pose = r0["cols"], r0["pose"]
     finals = np.concatenate([r["finals"] for r in results])
@@ -575,6 +587,7 @@ def _summarise(scn, spec, results, out, wall, plots) -> SweepResult:
         "final": {col: {"unit": unit.get(col, ""), **_stats(finals[ok, j], spec.percentiles)}
                   for j, col in enumerate(cols)},
         "final_position_covariance": cov, "position_columns": list(pose[:2]),
+        "solver": solver, **({"solver_choice": choice} if choice is not None else {}),
         "method": r0["method"], "mean_steps": float(np.mean([r["mean_steps"]
                                                              for r in results])),
         "wall_s": wall, "robots_per_s": spec.samples / wall if wall > 0 else None,
@@ -587,7 +600,7 @@ def _summarise(scn, spec, results, out, wall, plots) -> SweepResult:
     res = SweepResult(summary, cols, finals, status)
     if out is None:
         return res
-    from ..sim.trajectory import atomic_write_bytes, write_json
+    from .._files import atomic_write_bytes, write_json
 
     folder = Path(out) / f"{scn.name}_sweep"
     folder.mkdir(parents=True, exist_ok=True)

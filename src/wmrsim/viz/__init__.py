@@ -5,6 +5,7 @@ arrays) and a :class:`RobotDrawing`, and draws on ``matplotlib.figure.Figure`` o
 an Agg canvas — no pyplot, no display, no ``plt.show()``.
 
 * :mod:`.draw` — :class:`RobotDrawing`, :func:`drawing_from_robot`, :func:`unicycle_drawing`,
+  :func:`bicycle_drawing`,
   :func:`wheel_steering_from_trajectory`, :func:`sample_poses`, :func:`frame_polygons`
 * :mod:`.plots` — :func:`plot_path`, :func:`plot_poses`, :func:`plot_columns`,
   :func:`plot_wheel_speeds`, :func:`save_figure`
@@ -23,6 +24,7 @@ from .draw import (
     FramePolygons,
     RobotDrawing,
     WheelDrawing,
+    bicycle_drawing,
     drawing_from_robot,
     frame_polygons,
     sample_poses,
@@ -45,6 +47,7 @@ __all__ = [
     "RobotDrawing",
     "WheelDrawing",
     "animate",
+    "bicycle_drawing",
     "drawing_from_robot",
     "frame_polygons",
     "new_figure",

@@ -343,6 +343,21 @@ def unicycle_drawing(radius: float = 0.2, wheel_radius: float = 0.05) -> RobotDr
     return RobotDrawing(body=_disc(radius), wheels=wheels, arrow=0.8 * radius, name="unicycle")
 
 
+def bicycle_drawing(params) -> RobotDrawing:
+    """The rear-drive tricycle of the bicycle model's parameters (``d`` wheelbase, ``b`` half
+    rear track — 0.3 d when 0 — and ``r`` wheel radius [m]): two fixed rear wheels on the
+    axle through P and the steered front wheel at ``(d, 0)``."""
+    from ..kinematics.robot import robot_from_dict
+
+    d, b, r = float(params.d), float(params.b) or 0.3 * float(params.d), float(params.r)
+    tricycle = robot_from_dict({"name": "tricycle", "wheels": [
+        {"name": "L", "type": "fixed", "alpha": "pi/2", "beta": 0, "l": b, "r": r},
+        {"name": "R", "type": "fixed", "alpha": "pi/2", "beta": 0, "l": -b, "r": r},
+        {"name": "F", "type": "steered", "alpha": 0, "beta": "pi/2", "l": d, "r": r,
+         "driven": False}]})
+    return drawing_from_robot(tricycle)
+
+
 def _finite_rows(traj: Trajectory, cols: Sequence[np.ndarray]) -> np.ndarray:
     ok = np.isfinite(traj.t)
     for c in cols:

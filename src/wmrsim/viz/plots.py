@@ -23,8 +23,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._files import atomic_write_bytes
 from ..errors import InputError, suggest
-from ..sim.trajectory import Trajectory, atomic_write_bytes
+from ..sim.trajectory import Trajectory
 from .draw import (
     COLORS,
     RobotDrawing,
@@ -130,7 +131,7 @@ def plot_path(traj: Trajectory, ax: Axes | None = None, drawing: RobotDrawing | 
 
 def plot_poses(x, y, theta, ax: Axes | None = None, *, length: float | None = None,
                label: str = "path") -> Figure:
-    """Arrows for poses along a path (the seed's fig. 3).
+    """Arrows for poses along a path (Guide 1's fig. 3).
 
     ``x``, ``y`` (n,) [m], ``theta`` (n,) [rad]. A thin line joins the positions, a dot marks
     each one and an arrow of ``length`` [m] points along each heading (default: 6 % of the
@@ -216,7 +217,7 @@ def plot_columns(traj: Trajectory, names: Sequence[str], ax=None) -> Figure:
 
 def plot_wheel_speeds(t, speeds, names: Sequence[str] | None = None, ax: Axes | None = None,
                       *, unit: str = "rad/s") -> Figure:
-    """Wheel angular speeds against time as a step plot (the seed's fig. 4).
+    """Wheel angular speeds against time as a step plot (Guide 1's fig. 4).
 
     ``t`` (n,) [s]; ``speeds`` (n, m) or (n − 1, m) [``unit``, default rad/s], one column per
     wheel, named by ``names`` (m,) (default ``1..m``). Speeds are piecewise constant: row k

@@ -5,8 +5,9 @@ Everything reads trajectory columns (``x, y, theta, vx, omega``, ``v_L, v_R``, `
 and the model's geometry parameters; nothing here runs physics.
 
 * :func:`skid_steer_drawing` — chassis rectangle and four wheels at ``(±a, ±c)``;
-* :func:`plot_path_with_chassis` — the x–y path with chassis outlines (seed figs. 8, 10, 12, 14);
-* :func:`plot_speeds` — ``v_x`` (and the side speeds) and ``ω`` against time (seed figs. 9,
+* :func:`plot_path_with_chassis` — the x–y path with chassis outlines (Guide 1's figs. 8, 10,
+  12, 14);
+* :func:`plot_speeds` — ``v_x`` (and the side speeds) and ``ω`` against time (Guide 1's figs. 9,
   11, 13, 15);
 * :func:`plot_friction_forces` — per-wheel friction forces on the robot, bristle states, slip;
 * :func:`plot_power_energy` — power in / dissipated, kinetic and friction energy, residual;
@@ -15,8 +16,8 @@ and the model's geometry parameters; nothing here runs physics.
   of :mod:`wmrsim.viz.animate` (background drawn once, moving polygons blitted, one palette;
   its renderer and GIF/MP4 writers are reused).
 
-The ``plot_<name>(scenario, trajectory)`` and :func:`scenario_animation` functions are the
-hooks registered in ``scenario.MODEL_PLOTS`` / ``MODEL_ANIMATIONS``.
+The ``figure_*`` functions and :func:`animation` are the skid-steer models' entries in
+:mod:`wmrsim.registry`.
 """
 
 from __future__ import annotations
@@ -49,8 +50,8 @@ if TYPE_CHECKING:
 
 __all__ = ["skid_steer_drawing", "plot_path_with_chassis", "plot_speeds",
            "plot_friction_forces", "plot_power_energy", "animate_skid_steer",
-           "force_arrows", "plot_trajectory", "plot_velocities", "plot_friction", "plot_energy",
-           "scenario_animation", "FORCE_COLOR"]
+           "force_arrows", "figure_trajectory", "figure_velocities", "figure_friction",
+           "figure_energy", "animation", "FORCE_COLOR"]
 
 #: Colour of the friction-force arrows.
 FORCE_COLOR = "#c0392b"
@@ -161,44 +162,44 @@ def plot_power_energy(traj: Trajectory):
     return fig
 
 
-# -- scenario hooks --------------------------------------------------------------------------
-def plot_trajectory(scn, traj):
-    """Scenario hook: :func:`plot_path_with_chassis`."""
-    fig = plot_path_with_chassis(traj, scn.params)
-    fig.axes[0].set_title(scn.name, fontsize=10, loc="left")
+# -- the registry's figures of the skid-steer models (wmrsim.registry) --------------------------
+def figure_trajectory(traj: Trajectory, model, params, *, title: str, look=None):
+    """``trajectory``: :func:`plot_path_with_chassis`."""
+    fig = plot_path_with_chassis(traj, params)
+    fig.axes[0].set_title(title, fontsize=10, loc="left")
     return fig
 
 
-def plot_velocities(scn, traj):
-    """Scenario hook: :func:`plot_speeds`."""
+def figure_velocities(traj: Trajectory, model, params, *, title: str, look=None):
+    """``velocities``: :func:`plot_speeds`."""
     fig = plot_speeds(traj)
-    fig.axes[0].set_title(scn.name, fontsize=10, loc="left")
+    fig.axes[0].set_title(title, fontsize=10, loc="left")
     return fig
 
 
-def plot_friction(scn, traj):
-    """Scenario hook: :func:`plot_friction_forces`."""
+def figure_friction(traj: Trajectory, model, params, *, title: str, look=None):
+    """``friction``: :func:`plot_friction_forces`, titled with the model's laws."""
     fig = plot_friction_forces(traj)
-    fig.axes[0].set_title(f"{scn.name}: friction ({scn.model.friction.name}"
-                          + (f", lateral {scn.model.lateral.name}" if scn.model.lateral else "")
+    fig.axes[0].set_title(f"{title}: friction ({model.friction.name}"
+                          + (f", lateral {model.lateral.name}" if model.lateral else "")
                           + ")", fontsize=10, loc="left")
     return fig
 
 
-def plot_energy(scn, traj):
-    """Scenario hook: :func:`plot_power_energy`."""
+def figure_energy(traj: Trajectory, model, params, *, title: str, look=None):
+    """``energy``: :func:`plot_power_energy`."""
     fig = plot_power_energy(traj)
-    fig.axes[0].set_title(scn.name, fontsize=10, loc="left")
+    fig.axes[0].set_title(title, fontsize=10, loc="left")
     return fig
 
 
-def scenario_animation(scn, traj, path, *, fmt=None, progress=None):
-    """Scenario hook: :func:`animate_skid_steer` with the scenario's fps and frame cap."""
-    return animate_skid_steer(traj, scn.params, path, fps=scn.fps, max_frames=scn.max_frames,
-                              fmt=fmt, progress=progress, title=scn.name)
+def animation(traj: Trajectory, model, params, path, *, title: str, look=None, fps: float = 20,
+              max_frames: int = 200, fmt=None, progress=None):
+    """The skid-steer models' animation: :func:`animate_skid_steer`."""
+    return animate_skid_steer(traj, params, path, fps=fps, max_frames=max_frames, fmt=fmt,
+                              progress=progress, title=title)
 
 
-# -- animation -------------------------------------------------------------------------------
 def _interp(traj: Trajectory, names, times) -> np.ndarray:
     t = np.asarray(traj.t, dtype=float)
     out = []

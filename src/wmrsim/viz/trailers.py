@@ -1,10 +1,10 @@
-"""Plots and animation of a tractor with N trailers (model ``trailers``; seed figs. 6 and 7).
+"""Plots and animation of a tractor with N trailers (model ``trailers``; Guide 1's figs. 6 and 7).
 
 Everything reads the trajectory's columns ``x_i, y_i, theta_i`` (i = 0 tractor … N),
 ``beta_i``, hitch points ``xh_i, yh_i`` (i ≥ 1) and inputs ``omega_0, v_0``; nothing here runs
 physics. Each segment is drawn as a rectangle centred on its axle midpoint (sizes from
-:class:`~wmrsim.models.trailers.TrailerSizes`: tractor 0.508 × 0.430 m, trailers
-0.66 × 0.60 m by default, as the seed's code), with its wheels (four on the tractor, two on
+:class:`TrailerSizes`: tractor 0.508 × 0.430 m, trailers
+0.66 × 0.60 m by default, as Guide 1's code), with its wheels (four on the tractor, two on
 each trailer axle), a heading mark on the tractor and the drawbars P_{i−1} → H_i → P_i.
 
 * :func:`plot_segment_paths` — the path of every axle midpoint, the chain at start and end;
@@ -14,8 +14,8 @@ each trailer axle), a heading mark on the tractor and the drawbars P_{i−1} →
   (static background drawn once, the chain and the new trail pieces blitted, one palette;
   its GIF/MP4 writers are reused as they are).
 
-The ``scenario_*`` functions are the hooks registered in ``scenario.MODEL_PLOTS`` and
-``MODEL_ANIMATIONS``.
+The ``figure_*`` functions and :func:`animation` are the trailers model's entries in
+:mod:`wmrsim.registry`.
 """
 
 from __future__ import annotations
@@ -45,7 +45,26 @@ if TYPE_CHECKING:
     from ..sim.trajectory import Trajectory
 
 __all__ = ["ChainArrays", "chain_arrays", "chain_polygons", "segment_color",
-           "plot_segment_paths", "plot_joint_angles", "plot_offtracking", "animate_chain"]
+           "plot_segment_paths", "plot_joint_angles", "plot_offtracking", "animate_chain",
+           "figure_segment_paths", "figure_joint_angles", "figure_offtracking", "animation",
+           "TrailerSizes", "TRACTOR_SIZE", "TRAILER_SIZE"]
+
+#: Drawn sizes (length, width) [m], as in Guide 1's code: a Clearpath Jackal tractor, half a
+#: Gorilla cart per trailer.
+TRACTOR_SIZE, TRAILER_SIZE = (0.508, 0.430), (0.66, 0.60)
+
+
+@dataclass(frozen=True)
+class TrailerSizes:
+    """Drawn sizes (not physics): ``tractor`` (length, width) [m] and one (length, width) per
+    trailer. Rectangles are centred on the axle midpoints."""
+
+    tractor: tuple[float, float] = TRACTOR_SIZE
+    trailers: tuple[tuple[float, float], ...] = ()
+
+    def trailer(self, i: int) -> tuple[float, float]:
+        """Size of trailer ``i`` (1-based); 0.66 × 0.60 m when not given."""
+        return self.trailers[i - 1] if i - 1 < len(self.trailers) else TRAILER_SIZE
 
 #: Segment colours (edge/path); faces are these mixed with white.
 SEGMENT_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
@@ -120,8 +139,6 @@ def chain_arrays(traj: Trajectory) -> ChainArrays:
 
 
 def _sizes(sizes, n: int):
-    from ..models.trailers import TrailerSizes
-
     s = sizes if sizes is not None else TrailerSizes()
     return [s.tractor] + [s.trailer(i) for i in range(1, n + 1)]
 
@@ -192,7 +209,7 @@ def _extent(dims) -> float:
 
 
 def _steady(traj: Trajectory, params):
-    from ..models.trailers import steady_turn
+    from ..models.trailer_turns import steady_turn
 
     try:
         w, v = np.asarray(traj["omega_0"]), np.asarray(traj["v_0"])
@@ -200,7 +217,7 @@ def _steady(traj: Trajectory, params):
         return None
     if w.size == 0 or np.ptp(w) != 0 or np.ptp(v) != 0 or params is None:
         return None
-    st = steady_turn(params.L, params.Lh, float(w[0]), float(v[0]), float(params.x_ICR))
+    st = steady_turn(params.L, params.Lh, float(w[0]), float(v[0]), float(params.x_icr))
     return st if st.exists and st.kind in ("turn", "straight") else None
 
 
@@ -208,7 +225,7 @@ def _steady(traj: Trajectory, params):
 
 def plot_segment_paths(traj: Trajectory, ax=None, *, sizes=None, outlines: int = 2,
                        title: str | None = None):
-    """Paths of every axle midpoint (tractor and trailers) in the plane, equal scale (the seed's
+    """Paths of every axle midpoint (tractor and trailers) in the plane, equal scale (Guide 1's
     figs. 6 and 7). ``outlines``: the chain is drawn at this many evenly spaced times from the
     start (≥ 2: start and end). ``sizes``: :class:`TrailerSizes`. Returns the figure."""
     from matplotlib.collections import LineCollection, PolyCollection
@@ -281,13 +298,13 @@ def plot_joint_angles(traj: Trajectory, ax=None, *, limit: float | None = None, 
     return fig
 
 
-def plot_offtracking(traj: Trajectory, ax=None, *, steady=None, x_ICR: float = 0.0):
+def plot_offtracking(traj: Trajectory, ax=None, *, steady=None, x_icr: float = 0.0):
     """Off-tracking: signed distance [m] of each trailer's axle midpoint from the path the
     tractor has driven so far (positive: to the left of it), against time; with ``steady`` the
     steady values
-    ``sgn(R_0)·sqrt(R_0² + x_ICR²) − R_i`` dotted. Undefined (not drawn) while a trailer has
+    ``sgn(R_0)·sqrt(R_0² + x_icr²) − R_i`` dotted. Undefined (not drawn) while a trailer has
     not reached the tractor's path. Returns the figure."""
-    from ..models.trailers import offtracking
+    from ..models.trailer_turns import offtracking
 
     ca = chain_arrays(traj)
     n = ca.n_trailers
@@ -297,7 +314,7 @@ def plot_offtracking(traj: Trajectory, ax=None, *, steady=None, x_ICR: float = 0
                         upto=np.arange(1, ca.t.size + 1))
         ax.plot(ca.t, d, color=segment_color(i), lw=1.3, label=f"trailer {i}" if n <= 10 else None)
         if steady is not None and steady.kind == "turn":
-            r0 = math.copysign(math.hypot(steady.R[0], x_ICR), steady.R[0])
+            r0 = math.copysign(math.hypot(steady.R[0], x_icr), steady.R[0])
             ax.axhline(r0 - steady.R[i], color=segment_color(i), lw=0.9, ls=":")
         elif steady is not None:
             ax.axhline(0.0, color=segment_color(i), lw=0.9, ls=":")
@@ -375,12 +392,12 @@ def animate_chain(traj: Trajectory, path, *, sizes=None, fps: float = 20,
                   optimize: bool = True, title: str | None = None) -> Animation:
     """Animate a trailers trajectory to a GIF or MP4 file.
 
-    Every segment is a rectangle of ``sizes`` (:class:`TrailerSizes`; the seed's defaults)
+    Every segment is a rectangle of ``sizes`` (:class:`TrailerSizes`; Guide 1's defaults)
     with its wheels, the drawbars run P_{i−1} → H_i → P_i, and each axle midpoint leaves a
     trail in its segment's colour over the faint full paths. Frame timing, ``fps``,
     ``max_frames``, ``size``, ``fmt``, ``optimize``, ``progress`` and the returned
     :class:`~wmrsim.viz.animate.Animation` are as in :func:`wmrsim.viz.animate.animate`; the
-    GIF/MP4 encoding is that module's. A 25 s run of the seed's two-trailer chain (200
+    GIF/MP4 encoding is that module's. A 25 s run of Guide 1's two-trailer chain (200
     frames, 640 × 480) takes well under a second.
     """
     from matplotlib.collections import LineCollection, PolyCollection
@@ -458,28 +475,28 @@ def animate_chain(traj: Trajectory, path, *, sizes=None, fps: float = 20,
                    (xmin, xmax, ymin, ymax), axes_box, optimize, progress, ffmpeg)
 
 
-# -- scenario hooks (scenario.MODEL_PLOTS / MODEL_ANIMATIONS) -------------------------------
+# -- the registry's figures of the trailers model (wmrsim.registry) -----------------------------
 
-def scenario_segment_paths(scn, traj):
-    """``segment_paths`` plot of a scenario."""
-    return plot_segment_paths(traj, sizes=getattr(scn.model, "sizes", None),
-                              title=f"{scn.name}: axle-midpoint paths")
-
-
-def scenario_joint_angles(scn, traj):
-    """``joint_angles`` plot of a scenario (limit and steady angles from its model/params)."""
-    m = scn.model
-    lim = m.jackknife_limit if m.event_names else None
-    return plot_joint_angles(traj, limit=lim, steady=_steady(traj, scn.params))
+def figure_segment_paths(traj: Trajectory, model, params, *, title: str, look=None):
+    """``segment_paths``: :func:`plot_segment_paths` with the drawn sizes ``look``
+    (:class:`TrailerSizes`)."""
+    return plot_segment_paths(traj, sizes=look, title=f"{title}: axle-midpoint paths")
 
 
-def scenario_offtracking(scn, traj):
-    """``offtracking`` plot of a scenario."""
-    return plot_offtracking(traj, steady=_steady(traj, scn.params),
-                            x_ICR=float(scn.params.x_ICR))
+def figure_joint_angles(traj: Trajectory, model, params, *, title: str, look=None):
+    """``joint_angles``: :func:`plot_joint_angles` with the model's jackknife limit and the
+    steady angles for constant inputs."""
+    lim = model.jackknife_limit if model.event_names else None
+    return plot_joint_angles(traj, limit=lim, steady=_steady(traj, params))
 
 
-def scenario_animation(scn, traj, path, *, fmt, progress):
-    """The scenario's animation (its fps, max_frames and the model's drawn sizes)."""
-    return animate_chain(traj, path, sizes=getattr(scn.model, "sizes", None), fps=scn.fps,
-                         max_frames=scn.max_frames, fmt=fmt, progress=progress, title=scn.name)
+def figure_offtracking(traj: Trajectory, model, params, *, title: str, look=None):
+    """``offtracking``: :func:`plot_offtracking` (steady values for constant inputs)."""
+    return plot_offtracking(traj, steady=_steady(traj, params), x_icr=float(params.x_icr))
+
+
+def animation(traj: Trajectory, model, params, path, *, title: str, look=None, fps: float = 20,
+              max_frames: int = 200, fmt=None, progress=None):
+    """The trailers model's animation: :func:`animate_chain` with the drawn sizes ``look``."""
+    return animate_chain(traj, path, sizes=look, fps=fps, max_frames=max_frames, fmt=fmt,
+                         progress=progress, title=title)

@@ -1,0 +1,281 @@
+"""Running a scenario: simulate it and write its output folder.
+
+:func:`run_scenario` writes ``<out>/<name>/``: ``trajectory.csv``, ``meta.json``, PNG plots,
+``animation.gif`` (or ``.mp4``), and for path scenarios ``wheel_speeds.csv``. Every file is
+written whole or not at all. A failed simulation still writes what it computed, with
+``status = "failed"`` in ``meta.json``. The figures are the model's entry in
+:mod:`wmrsim.registry` plus the generic ones of :mod:`wmrsim.viz`; the model's ``report``
+and, for a robot table, its mobility and the path-following checks go into ``meta.json``.
+"""
+
+from __future__ import annotations
+
+import platform
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._files import write_json
+from ..errors import InputError
+from ..registry import get_model_entry
+from ..sim.trajectory import Trajectory
+from .load import Scenario
+
+__all__ = ["RunResult", "run_scenario", "check_animation", "drawing"]
+
+
+@dataclass
+class RunResult:
+    """What :func:`run_scenario` produced: the trajectory, files written, meta, timings."""
+
+    scenario: Scenario
+    trajectory: Trajectory
+    folder: Path
+    files: list[Path]
+    meta: dict
+
+    @property
+    def ok(self) -> bool:
+        return self.trajectory.ok
+
+
+def _versions() -> dict:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version()}
+    for pkg in ("wmrsim", "jax", "jaxlib", "diffrax", "numpy", "sympy", "matplotlib"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def _steer_columns(scn: Scenario) -> tuple[str, ...]:
+    return tuple(scn.model.steer_columns)
+
+
+def drawing(scn: Scenario):
+    """The robot drawn in the scenario's generic ``path`` plot and animation (the model's
+    entry in :mod:`wmrsim.registry`)."""
+    return get_model_entry(scn.model.name).drawing(scn.model, scn.params, scn.robot)
+
+
+def check_animation(scn: Scenario, animation: bool | None = None,
+                    fmt: str | None = None) -> str | None:
+    """The animation format a run will write (``None``: no animation).
+
+    Raises :class:`InputError` before any work when ``fmt`` is not ``gif``/``mp4`` or an MP4
+    is wanted and the ``ffmpeg`` program is not on ``PATH``.
+    """
+    want = scn.animation if animation is None else animation
+    if not want:
+        return None
+    f = fmt or scn.fmt
+    if f not in ("gif", "mp4"):
+        raise InputError(f"format = {f!r}; expected 'gif' or 'mp4'", "argument fmt")
+    if f == "mp4" and shutil.which("ffmpeg") is None:
+        raise InputError("an MP4 animation needs the ffmpeg program on PATH, and none was "
+                         "found; install ffmpeg, write a GIF (format = \"gif\") or skip the "
+                         "animation", f"{scn.source}: output.format" if fmt is None
+                         else "argument fmt")
+    return f
+
+
+def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool | None = None,
+                 fmt: str | None = None,
+                 progress: Callable[[int, int], object] | None = None,
+                 executor=None) -> RunResult:
+    """Simulate a scenario and write its output folder ``out_root/<name>/``.
+
+    ``executor`` (optional, a ``concurrent.futures`` executor of worker processes, e.g. the
+    command line's plot pool) renders the generic plots in parallel; the run waits for them
+    before writing ``meta.json``.
+
+    Returns a :class:`RunResult`; ``result.ok`` is False when the simulation failed (the
+    files then hold what was computed, and ``meta.json`` says why). An animation that cannot
+    be written (MP4 without ``ffmpeg``) is an :class:`InputError` raised before simulating.
+    """
+    from ..sim.integrate import simulate
+
+    anim_fmt = check_animation(scn, animation, fmt)
+    folder = Path(out_root) / scn.name
+    folder.mkdir(parents=True, exist_ok=True)
+    _remove_previous_outputs(folder)
+    timings: dict[str, float] = {}
+    tic = time.perf_counter()
+    early: list = []
+    if executor is not None:  # plots of the requested path need no simulation: start them now
+        early = _write_plots(scn, None, folder, [], None, executor, only=_PATH_PLOTS)
+    traj = simulate(scn.model, scn.x0, scn.inputs, scn.t_span, scn.params, solver=scn.solver,
+                    rtol=scn.rtol, atol=scn.atol, dt=scn.dt, dt_out=scn.dt_out,
+                    max_steps=scn.max_steps)
+    timings["simulate_s"] = time.perf_counter() - tic
+    files: list[Path] = []
+    traj.to_csv(folder / "trajectory.csv")
+    files.append(folder / "trajectory.csv")
+
+    meta: dict = {
+        "scenario": {"name": scn.name, "source": scn.source, "description": scn.description,
+                     "file": scn.raw},
+        "model": traj.model,
+        "params": traj.params,
+        "solver": traj.stats.get("solver"),
+        "stats": {k: v for k, v in traj.stats.items() if k != "solver_choice"},
+        "status": traj.status,
+        "message": traj.message,
+        "t_span": list(scn.t_span),
+        "columns": traj.summary()["columns"],
+    }
+    if "solver_choice" in traj.stats:
+        meta["solver_choice"] = traj.stats["solver_choice"]
+    if scn.robot is not None:
+        from ..kinematics.constraints import mobility
+
+        meta["robot"] = {"name": scn.robot.name, "mobility": mobility(scn.robot).as_dict()}
+    if scn.path is not None:
+        meta["path"] = _path_report(scn, traj, folder, files)
+    report = scn.model.report(traj, scn.params)
+    if report:
+        meta["report"] = report
+    if traj.events:
+        meta["events"] = list(traj.events)
+
+    tic = time.perf_counter()
+    robot_drawing = drawing(scn) if ("path" in scn.plots or anim_fmt is not None) else None
+    futures = early + _write_plots(scn, traj, folder, files, robot_drawing, executor,
+                                   skip=_PATH_PLOTS if early else ())
+    timings["plots_s"] = time.perf_counter() - tic
+    if anim_fmt is not None and traj.t.size >= 2:
+        from ..viz import animate
+
+        tic = time.perf_counter()
+        f = folder / f"animation.{anim_fmt}"
+        own = get_model_entry(scn.model.name).animation
+        if own is not None:
+            own(traj, scn.model, scn.params, f, title=scn.name, look=scn.look, fps=scn.fps,
+                max_frames=scn.max_frames, fmt=anim_fmt, progress=progress)
+        else:
+            animate(traj, robot_drawing, f, fps=scn.fps, max_frames=scn.max_frames,
+                    steer_columns=_steer_columns(scn) or None, fmt=anim_fmt,
+                    progress=progress, title=scn.name)
+        files.append(f)
+        timings["animation_s"] = time.perf_counter() - tic
+    if futures:
+        tic = time.perf_counter()
+        for fu in futures:
+            fu.result()  # re-raises a plotting error here
+        timings["plots_wait_s"] = time.perf_counter() - tic
+    meta["timings"] = timings
+    meta["versions"] = _versions()
+    meta["files"] = [f.name for f in files] + ["meta.json"]
+    write_json(folder / "meta.json", meta)
+    files.append(folder / "meta.json")
+    return RunResult(scn, traj, folder, files, meta)
+
+
+def _remove_previous_outputs(folder: Path) -> None:
+    """Delete the files a previous run listed in its ``meta.json`` (and nothing else), so a
+    rerun with fewer outputs (e.g. ``--no-animation``) leaves no stale files behind."""
+    import json
+
+    meta = folder / "meta.json"
+    try:
+        names = json.loads(meta.read_text(encoding="utf-8")).get("files", [])
+    except (OSError, ValueError, AttributeError):
+        return
+    for n in names:
+        if isinstance(n, str) and n == Path(n).name and not n.startswith("."):
+            try:
+                (folder / n).unlink()
+            except (FileNotFoundError, IsADirectoryError, PermissionError):
+                pass
+
+
+def _path_report(scn: Scenario, traj: Trajectory, folder: Path, files: list[Path]) -> dict:
+    from ..inputs.wheel_speeds import path_error, reconstruct, write_wheel_speeds_csv
+
+    ws = scn.wheel_speeds
+    t_rows, values = ws.table()
+    write_wheel_speeds_csv(folder / "wheel_speeds.csv", t_rows, values, ws.names)
+    files.append(folder / "wheel_speeds.csv")
+    pp = scn.path
+    rep: dict = {"samples": int(pp.t.size), "method": ws.method, "hold": ws.hold,
+                 "max_unrealisable_twist": float(np.abs(ws.residual).max())
+                 if ws.residual.size else 0.0}
+    # Reconstruction 1: the compiled ODE simulation, sampled at the path's times.
+    if traj.ok:
+        pose = np.column_stack([np.interp(pp.t, traj.t, traj[n]) for n in ("x", "y", "theta")])
+        rep["reconstruction_ode"] = path_error(pp, pose)
+    # Reconstruction 2: exact arc integration of the same speeds (independent check).
+    steer = [0.0] * len(scn.robot.groups) if scn.robot.groups else None
+    rec = reconstruct(scn.robot, ws.t, ws.phi_dot, pp.pose[0], steer=steer, hold=ws.hold)
+    rep["reconstruction_exact"] = path_error(pp, rec)
+    return rep
+
+
+_PATH_PLOTS = ("poses", "wheel_speeds")
+
+
+def _write_plots(scn: Scenario, traj: Trajectory | None, folder: Path, files: list[Path],
+                 robot_drawing, executor=None, only=None, skip=()) -> list:
+    """Write the scenario's plots; returns futures when ``executor`` renders the generic ones.
+
+    Generic plots need only plain data (the trajectory, the drawing, the path), so with an
+    ``executor`` (worker processes) they are rendered in parallel with the rest of the run;
+    the model's own figures (:mod:`wmrsim.registry`) take the model and are drawn here.
+    """
+    if not scn.plots:
+        return []
+    model = scn.model
+    own = get_model_entry(model.name).plots
+    futures = []
+    for kind in scn.plots:
+        f = folder / f"{kind}.png"
+        if (only is not None and kind not in only) or kind in skip:
+            if kind in skip:
+                files.append(f)
+            continue
+        if kind in own:
+            from ..viz import plots as P
+
+            P.save_figure(own[kind](traj, model, scn.params, title=scn.name, look=scn.look), f)
+        else:
+            job = (kind, f, traj, robot_drawing, _steer_columns(scn) or None,
+                   None if scn.path is None else scn.path.pose,
+                   None if scn.wheel_speeds is None else
+                   (*scn.wheel_speeds.table(), list(scn.wheel_speeds.names)))
+            if executor is None:
+                _plot_job(*job)
+            else:
+                futures.append(executor.submit(_plot_job, *job))
+        files.append(f)
+    return futures
+
+
+def _plot_job(kind, f, traj, drawing, steer_columns, pose, speeds) -> None:
+    """Render one generic plot to ``f`` (module-level: runs in a plot worker process too)."""
+    from ..viz import plots as P
+
+    if kind == "path":
+        fig = P.plot_path(traj, drawing=drawing, steer_columns=steer_columns)
+        if pose is not None:
+            ax = fig.axes[0]
+            ax.plot(pose[:, 0], pose[:, 1], "k.", ms=4, label="requested poses")
+            ax.legend(loc="upper right", fontsize="small")
+    elif kind in ("states", "inputs", "derived"):
+        names = {"states": traj.state_names, "inputs": traj.input_names,
+                 "derived": traj.derived_names}[kind]
+        fig = P.plot_columns(traj, list(names))
+    elif kind == "poses":
+        fig = P.plot_poses(pose[:, 0], pose[:, 1], pose[:, 2])
+    elif kind == "wheel_speeds":
+        t_rows, values, names = speeds
+        fig = P.plot_wheel_speeds(t_rows, values, names)
+    else:
+        raise InputError(f"unknown plot {kind!r}", "output.plots")
+    P.save_figure(fig, f)
