@@ -1,32 +1,36 @@
-"""wmrsim: modelling and simulation of wheeled mobile robots.
+"""wmrsim: modelling, simulation and analysis of wheeled mobile robots.
 
-Kinematics from a wheel table (:mod:`wmrsim.kinematics`, exact in :mod:`wmrsim.symbolic`),
-models as pure jax functions (:mod:`wmrsim.models`), one compiled simulation core on diffrax
-(:func:`simulate`), scenarios in TOML (:mod:`wmrsim.scenario`) and plots/animations
-(:mod:`wmrsim.viz`). Heavy modules (jax, diffrax, matplotlib) are imported on first use.
+The package reads in the order the data flows: :mod:`wmrsim.kinematics` (wheel tables,
+constraints, exact forms) → :mod:`wmrsim.models` and :mod:`wmrsim.friction` (pure JAX
+physics) → :mod:`wmrsim.inputs` (signals, paths) → :mod:`wmrsim.sim` (the compiled engine) →
+:mod:`wmrsim.viz` (figures from results) → :mod:`wmrsim.scenario` (TOML files, runs, sweeps)
+→ :mod:`wmrsim.cli`; :mod:`wmrsim.registry` names everything a file or the command line can
+choose.
+
+The names below are the curated API, imported on first use: ``import wmrsim`` loads no
+numerical library and changes nothing in the process (no environment variable, no JAX
+setting).
 """
 
 from __future__ import annotations
-
-import os as _os
-
-# Equinox/diffrax runtime checks default to a host callback, which stops JAX from caching the
-# compiled executable across processes. With "nan" a failed check yields NaN instead, which the
-# simulator detects and reports as a failed run. Must be set before equinox is imported; a
-# user's own setting wins.
-_os.environ.setdefault("EQX_ON_ERROR", "nan")
 
 __version__ = "0.1.0"
 
 _LAZY = {
     "simulate": ("wmrsim.sim.integrate", "simulate"),
+    "simulate_batch": ("wmrsim.sim.batch", "simulate_batch"),
     "Trajectory": ("wmrsim.sim.trajectory", "Trajectory"),
+    "BatchTrajectory": ("wmrsim.sim.batch", "BatchTrajectory"),
+    "enable_cache": ("wmrsim.sim.cache", "enable_cache"),
     "Robot": ("wmrsim.kinematics.robot", "Robot"),
     "load_robot": ("wmrsim.kinematics.robot", "load_robot"),
     "robot_from_dict": ("wmrsim.kinematics.robot", "robot_from_dict"),
+    "Scenario": ("wmrsim.scenario.load", "Scenario"),
+    "load_scenario": ("wmrsim.scenario.load", "load_scenario"),
+    "run_scenario": ("wmrsim.scenario.run", "run_scenario"),
+    "WmrsimError": ("wmrsim.errors", "WmrsimError"),
     "InputError": ("wmrsim.errors", "InputError"),
     "LayoutError": ("wmrsim.errors", "LayoutError"),
-    "SimulationError": ("wmrsim.errors", "SimulationError"),
 }
 
 __all__ = ["__version__", *_LAZY]
@@ -39,3 +43,7 @@ def __getattr__(name: str):
         mod, attr = _LAZY[name]
         return getattr(importlib.import_module(mod), attr)
     raise AttributeError(f"module 'wmrsim' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(__all__)

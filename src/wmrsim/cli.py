@@ -1,8 +1,20 @@
 """Command line: ``wmrsim run | derive | validate | list | sweep``. A thin shell over the library.
 
 Exit codes: 0 success, 1 a simulation failed, 2 bad input (the message names the file and key).
-``list``, ``derive`` and ``validate`` of robot files never import jax; validating a scenario
-builds its model and input tables (equinox pytrees), which imports jax but compiles nothing.
+``derive`` and ``validate`` of robot files never import jax; ``list`` and validating a
+scenario import the models (and so jax) but compile nothing.
+
+The command line owns its process, so the process-wide settings the library never makes are
+made here, before anything imports JAX:
+
+* ``EQX_ON_ERROR=nan`` (unless set): equinox's runtime checks yield NaN — which the engine
+  reports as a failed run — instead of a host callback, so compiled programs can be saved;
+* the on-disk caches (:func:`wmrsim.sim.cache.enable_cache`) in ``$WMRSIM_CACHE_DIR``, else
+  ``$XDG_CACHE_HOME/wmrsim/jax``; ``WMRSIM_CACHE_DIR=off`` turns them off;
+* for sweeps, one JAX device per host core (``XLA_FLAGS``), so a batch's blocks run on all
+  of them;
+* a pool of two worker processes, forked before JAX is imported, that renders plots while
+  this process simulates.
 """
 
 from __future__ import annotations
@@ -22,27 +34,51 @@ def _err(msg: str) -> None:
     print(f"wmrsim: error: {msg}", file=sys.stderr)
 
 
+def _warm_plot_worker() -> None:
+    from .viz import plots as P
+
+    P.new_figure()
+
+
+def plot_pool():
+    """A two-process pool that renders plots in parallel with simulation and animation.
+
+    Made with ``fork`` *before* JAX is imported in this process (forking after would be
+    unsafe), and warmed up at once (matplotlib imported in the worker while the main process
+    imports JAX). Returns None where ``fork`` is unavailable or JAX is already imported;
+    the runs then plot in-process.
+    """
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    if "jax" in sys.modules or "fork" not in mp.get_all_start_methods():
+        return None
+    ex = ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("fork"),
+                             initializer=_warm_plot_worker)
+    ex.submit(int)  # start the workers now (they import matplotlib while JAX loads here)
+    ex.submit(int)
+    return ex
+
+
+def _enable_cache() -> None:
+    """The on-disk caches, where ``$WMRSIM_CACHE_DIR`` (default: the user cache folder) says;
+    a folder that cannot be created only costs compile time (a warning)."""
+    import os
+
+    env = os.environ.get("WMRSIM_CACHE_DIR")
+    if env is not None and env.strip().lower() in ("", "0", "off", "none", "false"):
+        return
+    from .sim.cache import enable_cache
+
+    try:
+        enable_cache(env if env is not None else None)
+    except InputError as e:
+        print(f"wmrsim: warning: {e}; running without the cache", file=sys.stderr)
+
+
 def cmd_run(args) -> int:
     t_start = time.perf_counter()
-    from .scenario.load import plot_pool
-
-    # Before anything imports JAX: a forked worker renders plots while this process simulates.
-    pool = plot_pool()
-    try:
-        return _run_all(args, t_start, pool)
-    finally:
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _run_all(args, t_start: float, pool) -> int:
-    from .scenario.load import (
-        check_animation,
-        find_scenarios,
-        is_sweep_file,
-        load_scenario,
-        run_scenario,
-    )
+    from .scenario.files import find_scenarios, is_sweep_file
 
     files = find_scenarios(args.paths)
     if not files:
@@ -50,7 +86,21 @@ def _run_all(args, t_start: float, pool) -> int:
     sweep_files = [f for f in files if is_sweep_file(f)]
     if sweep_files:
         _use_every_core()
-        from .scenario.sweep import load_sweep
+    # Before anything imports JAX: a forked worker renders plots while this process simulates.
+    pool = plot_pool()
+    try:
+        return _run_all(args, t_start, pool, files, sweep_files)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
+    from .scenario.load import load_scenario
+    from .scenario.run import check_animation, run_scenario
+    from .scenario.sweep import load_sweep
+
+    _enable_cache()
     # Validate everything first: a typo in the last file should not cost the first runs.
     scenarios = [load_scenario(f) for f in files if f not in sweep_files]
     sweeps = [load_sweep(f) for f in sweep_files]
@@ -144,20 +194,10 @@ class _FrameBar:
             self.bar.close()
 
 
-def _is_robot_file(path: Path) -> bool:
-    import tomllib
-
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
-        return False
-    return "wheels" in data and "model" not in data
-
-
 def cmd_validate(args) -> int:
-    from .kinematics import constraints as kinematics
+    from .kinematics.constraints import check_layout
     from .kinematics.robot import load_robot
-    from .scenario.load import find_scenarios, is_sweep_file, load_scenario
+    from .scenario.files import find_scenarios, is_robot_file, is_sweep_file
 
     bad = 0
     files = find_scenarios(args.paths)
@@ -166,9 +206,9 @@ def cmd_validate(args) -> int:
                          "explicitly)", " ".join(args.paths))
     for f in files:
         try:
-            if _is_robot_file(f):
+            if is_robot_file(f):
                 robot = load_robot(f)
-                m = kinematics.check_layout(robot, str(f))
+                m = check_layout(robot, str(f))
                 print(f"{f}: robot ok — class ({m.delta_m}, {m.delta_s}) {m.name}")
             elif is_sweep_file(f):
                 from .scenario.sweep import load_sweep
@@ -177,6 +217,8 @@ def cmd_validate(args) -> int:
                 print(f"{f}: sweep ok — model {s.model.name}, {spec.samples} robots, "
                       f"t = {s.t_span[0]:g}…{s.t_span[1]:g} s")
             else:
+                from .scenario.load import load_scenario
+
                 s = load_scenario(f)
                 print(f"{f}: scenario ok — model {s.model.name}, {len(s.inputs)} inputs, "
                       f"t = {s.t_span[0]:g}…{s.t_span[1]:g} s")
@@ -187,10 +229,11 @@ def cmd_validate(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    """``wmrsim sweep SCENARIO``: a thin shell over :func:`wmrsim.sweep.run_sweep`."""
+    """``wmrsim sweep SCENARIO``: a thin shell over :func:`wmrsim.scenario.sweep.run_sweep`."""
     _use_every_core()
     from .scenario.sweep import load_sweep
 
+    _enable_cache()
     scn, spec = load_sweep(args.scenario)
     ok = _sweep(scn, spec, args.out, quiet=args.quiet, samples=args.samples, seed=args.seed,
                 chunk=args.chunk, cluster=args.cluster)
@@ -298,6 +341,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Entry point of the ``wmrsim`` console script; returns the exit code."""
+    import os
+
+    # Before equinox is imported (module docstring); a user's own setting wins.
+    os.environ.setdefault("EQX_ON_ERROR", "nan")
     args = build_parser().parse_args(argv)
     try:
         return args.fn(args)

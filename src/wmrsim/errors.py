@@ -2,7 +2,8 @@
 
 Every error a user can cause is an :class:`InputError`: it names where the bad value came from
 (file and key, or argument), the value, and what was expected. The command line maps
-``InputError`` to exit code 2 and :class:`SimulationError` to exit code 1.
+``InputError`` to exit code 2. A simulation that fails is not an exception: its result says
+``status = "failed"`` and why (:mod:`wmrsim.sim.outcome`).
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable
 
-__all__ = ["WmrsimError", "InputError", "LayoutError", "SimulationError", "suggest"]
+__all__ = ["WmrsimError", "InputError", "LayoutError", "DeprecatedKeyWarning", "suggest"]
 
 
 class WmrsimError(Exception):
@@ -44,12 +45,9 @@ class LayoutError(InputError):
     """A wheel layout that cannot be simulated (degenerate, immobile, inconsistent)."""
 
 
-class SimulationError(WmrsimError, RuntimeError):
-    """A simulation that failed (solver failure, non-finite state). Carries the partial result."""
-
-    def __init__(self, message: str, trajectory=None):
-        super().__init__(message)
-        self.trajectory = trajectory
+class DeprecatedKeyWarning(FutureWarning):
+    """A file key that was renamed: it is still read, under its new name (the message says
+    which). A ``FutureWarning``, so Python shows it by default."""
 
 
 def suggest(name: str, choices: Iterable[str]) -> str:
