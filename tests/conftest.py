@@ -1,45 +1,41 @@
-"""Shared test set-up: an isolated cache folder, a headless plotting backend, robot fixtures.
+"""Shared test set-up: the test process's own settings, a headless plotting backend, robots.
 
-The traced-program and compilation caches (``wmrsim.sim._jax``) go to a fresh folder per test
-session, so tests never read or pollute the user's cache. ``wmrsim.sim._jax.setup()`` reads
-``WMRSIM_CACHE_DIR`` once, on first use; the session fixture below sets it and then runs the
-set-up itself (which also switches jax to float64 before any test builds an array).
+The test process owns its settings, as the command line owns its own: JAX works in float64
+here (``jax_enable_x64``) so that the pure JAX functions (a model's ``rhs``, ``solve``, the
+friction laws) can be tested directly in float64. wmrsim's host functions run in float64 by
+themselves, whatever the process does — ``tests/test_api.py`` checks that in a fresh process
+without this setting. Command-line subprocesses get a per-session cache folder
+(``WMRSIM_CACHE_DIR``), so tests never read or pollute the user's cache.
 """
 
 from __future__ import annotations
 
 import math
 import os
-import warnings
 from pathlib import Path
 
+import jax
 import pytest
 
 # Before anything can import matplotlib (collection imports test modules).
 os.environ["MPLBACKEND"] = "Agg"
+jax.config.update("jax_enable_x64", True)
 
-ROBOTS = Path(__file__).resolve().parent.parent / "scenarios" / "robots"
+ROOT = Path(__file__).resolve().parent.parent
+ROBOTS = ROOT / "scenarios" / "robots"
 
 
 @pytest.fixture(scope="session", autouse=True)
 def wmrsim_cache_dir(tmp_path_factory):
-    """Per-session ``WMRSIM_CACHE_DIR`` (yields its path), set before wmrsim's jax set-up."""
-    from wmrsim.sim import _jax
-
+    """Per-session ``WMRSIM_CACHE_DIR`` for the command-line subprocesses (yields its path)."""
     folder = tmp_path_factory.mktemp("wmrsim-cache")
-    if _jax._DONE:  # only the traced programs (read per call) then go to the session folder
-        warnings.warn("wmrsim.sim._jax.setup() ran before the test session set WMRSIM_CACHE_DIR; "
-                      "compiled executables go to the previous cache folder", stacklevel=1)
-    saved = {k: os.environ.get(k) for k in ("WMRSIM_CACHE_DIR", "MPLBACKEND")}
+    saved = os.environ.get("WMRSIM_CACHE_DIR")
     os.environ["WMRSIM_CACHE_DIR"] = str(folder)
-    os.environ["MPLBACKEND"] = "Agg"
-    _jax.setup()
     yield folder
-    for k, v in saved.items():
-        if v is None:
-            os.environ.pop(k, None)
-        else:
-            os.environ[k] = v
+    if saved is None:
+        os.environ.pop("WMRSIM_CACHE_DIR", None)
+    else:
+        os.environ["WMRSIM_CACHE_DIR"] = saved
 
 
 @pytest.fixture(scope="session")

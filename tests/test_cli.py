@@ -22,8 +22,7 @@ import numpy as np
 import pytest
 
 from wmrsim import cli
-from wmrsim.registry import listing
-from wmrsim.scenario.load import find_scenarios
+from wmrsim.scenario.files import find_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 GUIDE = ROOT / "scenarios" / "guide1"
@@ -288,6 +287,7 @@ def test_validate_a_folder_without_scenarios_is_exit_2(capsys):
 # -- list ------------------------------------------------------------------------------------
 def test_list(capsys):
     code, out, _ = run(capsys, "list")
+    out_text = out
     assert code == 0
     for heading in ("models:", "wheel types:", "friction laws:", "solvers:"):
         assert heading in out.splitlines()
@@ -297,11 +297,24 @@ def test_list(capsys):
     code, out, _ = run(capsys, "list", "--json")
     assert code == 0
     data = json.loads(out)
-    assert data == listing()
     assert list(data) == ["models", "wheel types", "friction laws", "solvers"]
+    # each description is the named class's own (one source), and the text lists the same
+    from wmrsim.friction import FRICTION_LAWS
+    from wmrsim.kinematics.wheels import WHEEL_TYPES
+    from wmrsim.models import Unicycle
+    from wmrsim.sim.solvers import SOLVERS
+
+    assert data["models"]["unicycle"] == Unicycle.description
+    assert data["friction laws"] == {k: c.description for k, c in FRICTION_LAWS.items()}
+    assert data["wheel types"] == {k: c.description for k, c in WHEEL_TYPES.items()}
+    assert data["solvers"] == {k: s.description for k, s in SOLVERS.items()}
+    for cat in data.values():
+        for name, desc in cat.items():
+            assert f"  {name} " in out_text and desc in out_text
 
 
-# -- the real console script; no jax for list, derive and validate of a robot ----------------
+# -- the real console script; no jax for derive and validate of a robot -----------------------
+@pytest.mark.slow
 def test_console_script_and_no_jax_import(tmp_path):
     exe = Path(sys.executable).with_name("wmrsim")
     if not exe.exists():
@@ -314,7 +327,6 @@ def test_console_script_and_no_jax_import(tmp_path):
     code = textwrap.dedent("""
         import sys
         from wmrsim import cli
-        assert cli.main(["list"]) == 0
         assert cli.main(["derive", "scenarios/robots/omni5.toml"]) == 0
         assert cli.main(["validate", "scenarios/robots/omni5.toml",
                          "scenarios/robots/tricycle.toml"]) == 0

@@ -1,7 +1,7 @@
 """Friction laws (wmrsim.friction): the plug-in contract over every registered law, the exact
 results of physics.md §4 (LuGre steady-state map and relaxation rate, the invariant set
 |z| ≤ Fs/σ0, the passivity condition), the regularisation bound of the Coulomb law, parameter
-checks that name the key, and the ramp/sine input signals the skid-steer scenarios use.
+checks that name the key.
 
 Nothing here integrates the robot: the laws are pure functions, checked pointwise (with
 hypothesis over random velocities and states) and with jax derivatives.
@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 
 from wmrsim.errors import InputError
 from wmrsim.friction import (
+    FRICTION_LAWS,
     Coulomb,
     CoulombParams,
     FrictionLaw,
@@ -31,10 +32,10 @@ from wmrsim.friction import (
     TireLuGre,
     TireLuGreParams,
     Viscous,
+    get_friction_law,
 )
 from wmrsim.friction.base import safe_pow
 from wmrsim.friction.lugre import passivity_bound
-from wmrsim.registry import FRICTION_LAWS, get_friction_law
 
 LAWS = sorted(FRICTION_LAWS)
 #: Velocities [m/s] (numpy: jax arrays are made inside the tests, after the session fixture
@@ -44,15 +45,14 @@ V_NP = np.array([-30.0, -2.5, -0.3, -1e-4, 0.0, 1e-4, 0.3, 2.5, 30.0])
 
 @pytest.fixture(params=LAWS)
 def law(request) -> FrictionLaw:
-    return FRICTION_LAWS[request.param].load()()
+    return FRICTION_LAWS[request.param]()
 
 
 # -- the contract --------------------------------------------------------------------------
-def test_registry_entries_load_their_law():
+def test_table_of_laws_names_each_class():
     assert set(LAWS) == {"viscous", "coulomb", "stribeck", "lugre", "tire_lugre"}
-    for name, entry in FRICTION_LAWS.items():
-        cls = entry.load()
-        assert issubclass(cls, FrictionLaw) and cls.name == name and entry.description
+    for name, cls in FRICTION_LAWS.items():
+        assert issubclass(cls, FrictionLaw) and cls.name == name and cls.description
     with pytest.raises(InputError, match="did you mean 'lugre'") as e:
         get_friction_law("lugr", "options.friction")
     assert e.value.where == "options.friction"
@@ -190,15 +190,15 @@ def test_passivity_warning_says_so_and_velocity_damping_silences_it():
     assert LuGre(velocity_damping=True).caveats(LuGreParams(sigma1=100.0)) == []
     # the published tire set violates it (σ1 = 4.95 vs 0.00225)
     assert "passivity" in TireLuGre().caveats(TireLuGreParams())[0]
-    # through the model: a FrictionWarning naming the key
-    from wmrsim.models.skid_steer import SkidSteer
+    # through the model's parameter check: a FrictionWarning naming the key
+    from wmrsim.models.skid_steer import SkidSteer, SkidSteerParams
 
     with pytest.warns(FrictionWarning, match=r"params\.friction: .*passivity"):
-        SkidSteer.from_scenario(None, {"friction": {"sigma1": 100}}, {})
+        SkidSteer().validate_params(SkidSteerParams(friction=LuGreParams(sigma1=100.0)))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        model, _ = SkidSteer.from_scenario(None, {"friction": {"sigma1": 100, "vd": 0.05}}, {})
-    assert model.friction == LuGre(velocity_damping=True)
+        SkidSteer(friction=LuGre(velocity_damping=True)).validate_params(
+            SkidSteerParams(friction=LuGreParams(sigma1=100.0, vd=0.05)))
 
 
 def test_velocity_damping_formula():
@@ -264,41 +264,6 @@ def test_params_check_on_construction():
         LuGreParams(Fc=0.5, Fs=0.4)
     with pytest.raises(InputError, match="sigma0"):
         LuGreParams(sigma0=-1.0)
-
-
-# -- ramp and sine inputs ------------------------------------------------------------------
-def test_ramp_and_sine_signals():
-    from wmrsim.inputs.kinds import Sine
-    from wmrsim.inputs.signals import jump_times, kink_times, parse_signal
-
-    r = parse_signal({"ramp": {"t0": 1, "t1": 3, "from": 2, "to": 10}}, "inputs.tau_left")
-    assert [float(r(jnp.asarray(t))) for t in (0.0, 2.0, 3.0, 9.0)] == [2.0, 6.0, 10.0, 10.0]
-    s = parse_signal({"sine": {"amplitude": 3, "frequency": 0.5, "offset": 1, "phase": "pi/2"}},
-                     "inputs.tau_right")
-    assert isinstance(s, Sine)
-    t = np.linspace(0, 4, 9)
-    np.testing.assert_allclose([float(s(jnp.asarray(x))) for x in t],
-                               1 + 3 * np.sin(np.pi * t + np.pi / 2), atol=1e-14)
-    assert parse_signal(s, "x") is s
-    assert kink_times((r, s), 0.0, 10.0).tolist() == [1.0, 3.0]
-    assert jump_times((r, s), 0.0, 10.0) is None
-
-
-@pytest.mark.parametrize(("spec", "where", "fragment"), [
-    ({"ramp": {"t0": 1, "t1": 3, "from": 0}}, "inputs.u.ramp", "missing key(s) to"),
-    ({"ramp": {"t0": 3, "t1": 1, "from": 0, "to": 1}}, "inputs.u.ramp", "t0 < t1"),
-    ({"ramp": {"t0": 0, "t1": 1, "from": 0, "to": 1, "slope": 2}}, "inputs.u.ramp", "slope"),
-    ({"sine": {"amplitude": 1}}, "inputs.u.sine", "frequency"),
-    ({"sine": {"amplitude": 1, "frequency": -1}}, "inputs.u.sine.frequency", "≥ 0"),
-    ({"sine": {"amplitude": "x", "frequency": 1}}, "inputs.u.sine.amplitude", "arithmetic"),
-    ({"sine": {"amplitude": 1, "frequency": 1}, "ramp": {}}, "inputs.u", "exactly one"),
-])
-def test_bad_signals_name_the_key(spec, where, fragment):
-    from wmrsim.inputs.signals import parse_signal
-
-    with pytest.raises(InputError) as e:
-        parse_signal(spec, "inputs.u")
-    assert e.value.where == where and fragment in str(e.value)
 
 
 def test_delta_is_structure_read_from_the_table():

@@ -2,16 +2,27 @@
 
 Evaluated eagerly with jax (no diffrax, nothing compiled): these tests cost milliseconds. The
 simulation-level checks (a step input integrated exactly, tables inside the solver) are in
-tests/test_sim.py.
+tests/sim/test_integrate.py.
 """
 
 from __future__ import annotations
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from wmrsim.errors import InputError
-from wmrsim.inputs.signals import Table, constant, evaluate, jump_times, parse_signal, table
+from wmrsim.inputs.signals import (
+    Signal,
+    Sine,
+    Table,
+    constant,
+    evaluate,
+    jump_times,
+    kink_times,
+    parse_signal,
+    table,
+)
 
 ROWS = [[0.5, 1.0], [1.0, 3.0], [2.0, -1.0]]
 
@@ -87,3 +98,47 @@ def test_bad_signals_raise_input_error_naming_where(spec, fragment):
         parse_signal(spec, "u")
     assert e.value.where.startswith("u")
     assert fragment in str(e.value)
+
+
+# -- ramp and sine inputs ------------------------------------------------------------------
+def test_ramp_and_sine_signals():
+
+    r = parse_signal({"ramp": {"t0": 1, "t1": 3, "from": 2, "to": 10}}, "inputs.tau_left")
+    assert [float(r(jnp.asarray(t))) for t in (0.0, 2.0, 3.0, 9.0)] == [2.0, 6.0, 10.0, 10.0]
+    s = parse_signal({"sine": {"amplitude": 3, "frequency": 0.5, "offset": 1, "phase": "pi/2"}},
+                     "inputs.tau_right")
+    assert isinstance(s, Sine)
+    t = np.linspace(0, 4, 9)
+    np.testing.assert_allclose([float(s(jnp.asarray(x))) for x in t],
+                               1 + 3 * np.sin(np.pi * t + np.pi / 2), atol=1e-14)
+    assert parse_signal(s, "x") is s
+    assert kink_times((r, s), 0.0, 10.0).tolist() == [1.0, 3.0]
+    assert jump_times((r, s), 0.0, 10.0) is None
+
+
+@pytest.mark.parametrize(("spec", "where", "fragment"), [
+    ({"ramp": {"t0": 1, "t1": 3, "from": 0}}, "inputs.u.ramp", "missing key(s) to"),
+    ({"ramp": {"t0": 3, "t1": 1, "from": 0, "to": 1}}, "inputs.u.ramp", "t0 < t1"),
+    ({"ramp": {"t0": 0, "t1": 1, "from": 0, "to": 1, "slope": 2}}, "inputs.u.ramp", "slope"),
+    ({"sine": {"amplitude": 1}}, "inputs.u.sine", "frequency"),
+    ({"sine": {"amplitude": 1, "frequency": -1}}, "inputs.u.sine.frequency", "≥ 0"),
+    ({"sine": {"amplitude": "x", "frequency": 1}}, "inputs.u.sine.amplitude", "arithmetic"),
+    ({"sine": {"amplitude": 1, "frequency": 1}, "ramp": {}}, "inputs.u", "exactly one"),
+])
+def test_bad_signals_name_the_key(spec, where, fragment):
+    with pytest.raises(InputError) as e:
+        parse_signal(spec, "inputs.u")
+    assert e.value.where == where and fragment in str(e.value)
+
+
+def test_every_signal_kind_follows_the_contract():
+    """Each kind is a Signal with its value, jump and kink times; parse_signal passes a
+    Signal through unchanged."""
+    for s, jumps, kinks in ((table(ROWS, "previous"), [1.0, 2.0], []),
+                            (table(ROWS, "linear"), [], [0.5, 1.0, 2.0]),
+                            (constant(2.0), [], []),
+                            (Sine(amplitude=1.0, frequency=1.0), [], [])):
+        assert isinstance(s, Signal) and parse_signal(s, "u") is s
+        assert s.jump_times().tolist() == jumps and s.kink_times().tolist() == kinks
+    with pytest.raises(TypeError):
+        Signal()            # abstract

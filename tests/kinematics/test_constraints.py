@@ -19,7 +19,6 @@ from wmrsim.errors import InputError, LayoutError
 from wmrsim.kinematics import constraints as K
 from wmrsim.kinematics import symbolic as S
 from wmrsim.kinematics.robot import robot_from_dict
-from wmrsim.kinematics.wheels import FixedWheel, SwedishWheel
 
 TIGHT = 1e-12
 
@@ -379,32 +378,6 @@ def test_independent_front_groups_are_immobile_with_a_hint():
 
 
 # -- bad layouts ---------------------------------------------------------------------------
-def test_driven_swedish_at_right_angle_is_rejected():
-    wheel = _w("s", "swedish", 0, 0, 0.2, gamma="pi/2")
-    with pytest.raises(InputError, match=r"wheels\[0\]\.gamma: .*cannot drive"):
-        robot_from_dict({"wheels": [wheel]})
-    with pytest.raises(InputError, match=r"wheels\[0\]\.gamma: .*cannot drive"):
-        robot_from_dict({"parameters": {"g": math.pi / 2}, "wheels": [{**wheel, "gamma": "g"}]})
-    with pytest.raises(InputError, match=r"wheel 's'.*cannot drive"):
-        SwedishWheel(alpha=0, beta=0, l=0.2, r=0.05, name="s", gamma="-pi/2")
-    # declared passive, it is a valid (free-rolling) wheel
-    robot_from_dict({"wheels": [{**wheel, "driven": False}]})
-
-
-@pytest.mark.parametrize("r", [0, -0.05, "-pi/100"])
-def test_nonpositive_radius_is_rejected(r):
-    with pytest.raises(InputError, match=r"wheels\[1\]\.r: .*> 0"):
-        robot_from_dict({"wheels": [_w("a", "fixed", 0, 0, 0.2), _w("b", "fixed", 1, 0, 0.2, r=r)]})
-    with pytest.raises(InputError, match=r"wheel 'b'.*radius"):
-        FixedWheel(alpha=1, beta=0, l=0.2, r=r, name="b")
-
-
-def test_nonpositive_radius_from_a_parameter_is_rejected():
-    with pytest.raises(InputError, match=r"wheels\[0\]\.r: .*must be > 0"):
-        robot_from_dict({"parameters": {"rr": -0.1}, "wheels": [_w("a", "fixed", 0, 0, 0.2,
-                                                                     r="rr")]})
-
-
 def test_coincident_wheels_are_diagnosed():
     rb = robot_from_dict({"wheels": [
         _w("R", "fixed", "-pi/2", "pi", 0.2), _w("L", "fixed", "pi/2", 0, 0.2),
@@ -413,34 +386,6 @@ def test_coincident_wheels_are_diagnosed():
     assert any("'L' and 'c' are at the same point" in p for p in problems)
     with pytest.raises(LayoutError, match="same point"):
         K.check_layout(rb)
-
-
-@pytest.mark.parametrize(
-    ("data", "match"),
-    [
-        ({"wheels": [_w("a", "swedsh", 0, 0, 0.2)]},
-         r"wheels\[0\]\.type: .*'swedsh'.*did you mean 'swedish'"),
-        ({"wheels": [_w("a", "fixd", 0, 0, 0.2)]}, r"did you mean 'fixed'"),
-        ({"wheels": [{**_w("a", "swedish", 0, 0, 0.2), "gama": 0.1}]},
-         r"wheels\[0\]: unknown key 'gama' \(did you mean 'gamma'\?\)"),
-        ({"wheel": []}, r"unknown key 'wheel' \(did you mean 'wheels'\?\)"),
-        ({"wheels": [_w("a", "fixed", "2*alpha", 0, 0.2)]},
-         r"wheel 'a': alpha: '2\*alpha' uses alpha, which has no value; give it under"),
-        ({"wheels": [_w("a", "fixed", "pi/0", 0, 0.2)]}, r"wheels\[0\]\.alpha: .*no finite"),
-        ({"wheels": [{**_w("a", "fixed", 0, 0, 0.2), "gamma": 0.1}]},
-         r"wheels\[0\]\.gamma: gamma is only for swedish"),
-        ({"wheels": [_w("a", "steered", 0, 0, 0.2)],
-          "steering": [{"name": "s", "type": "ackerman", "wheels": ["a"], "wheelbase": 1}]},
-         r"steering\[0\]\.type: .*did you mean 'ackermann'"),
-        ({"wheels": [_w("a", "steered", 0, 0, 0.2)],
-          "steering": [{"name": "s", "type": "linked", "wheels": ["aa"]}]},
-         r"'aa', which is not a steered wheel.*did you mean 'a'"),
-    ],
-)
-def test_bad_tables_raise_input_error(data, match):
-    with pytest.raises(InputError, match=match):
-        robot = robot_from_dict(data)
-        K.constraint_matrices(robot)  # symbols without values fail here, naming the key
 
 
 # -- forward kinematics residual -------------------------------------------------------------

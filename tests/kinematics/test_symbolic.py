@@ -1,4 +1,5 @@
-"""Exact symbolic kinematics (wmrsim.kinematics.symbolic): world Jacobian, bicycle model, display, LaTeX."""
+"""Exact symbolic kinematics (wmrsim.kinematics.symbolic): world Jacobian, bicycle model,
+display, LaTeX."""
 
 from __future__ import annotations
 

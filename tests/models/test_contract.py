@@ -45,7 +45,7 @@ CONTRACT_CASES = [
 
 
 def build(name, robot, steering):
-    cls = MODELS[name].load()
+    cls = MODELS[name].model
     if robot is None:
         return cls()
     return cls(robot, steering) if steering != "angle" else cls(robot)

@@ -24,18 +24,16 @@ from wmrsim.errors import InputError
 from wmrsim.friction import Coulomb, CoulombParams, LuGre, LuGreParams, TireLuGre, Viscous
 from wmrsim.friction.lugre import lugre_force, lugre_rate
 from wmrsim.inputs.signals import Table
-from wmrsim.models.skid_steer import (
-    SkidSteer,
-    SkidSteerParams,
-    SkidSteerSlip,
-    SkidSteerSlipParams,
+from wmrsim.models.skid_steer import SkidSteer, SkidSteerParams, SkidSteerSlip, SkidSteerSlipParams
+from wmrsim.models.skid_steer_analysis import (
     energy_balance,
     normal_loads,
+    settled_state,
     steady_side_speeds,
 )
-from wmrsim.sim.stiffness import choose_solver
+from wmrsim.sim import choose_solver, prepare
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 GUIDE = ROOT / "scenarios" / "guide1"
 N_OUT = 501
 SEED_RUNS = {"forward": (10.0, 10.0), "backward": (-10.0, -10.0), "one_wheel": (0.0, 10.0),
@@ -204,7 +202,7 @@ def test_friction_makes_the_linearisation_stable_and_the_seed_sign_does_not():
     """At rest with the robot coasting, the Jacobian of (v_x, ω, z) has eigenvalues with
     negative real parts; feeding LuGre −v (the seed's code) gives +4σ2/m-like growth."""
     model, p = SkidSteer(), SkidSteerParams()
-    x = jnp.asarray(model.settled_state(p, 1.0, 1.0))
+    x = jnp.asarray(settled_state(model, p, 1.0, 1.0))
     J = np.asarray(jax.jit(jax.jacfwd(lambda y: model.rhs(0.0, y, jnp.zeros(2), p)))(x))
     lam = np.linalg.eigvals(J[3:, 3:])
     assert lam.real.max() < 0
@@ -339,13 +337,14 @@ def test_stiff_lugre_with_the_implicit_solver_in_a_bounded_number_of_steps():
 
 
 def test_auto_picks_the_implicit_solver_for_stiff_friction_only():
-    solver, why = choose_solver(SkidSteer(), {}, {"tau_left": 10.0, "tau_right": 10.0},
-                                (0.0, 5.0), STIFF)
+    torques = {"tau_left": 10.0, "tau_right": 10.0}
+    x, u, p = prepare(SkidSteer(), {}, torques, STIFF)
+    solver, why = choose_solver(SkidSteer(), x, u, (0.0, 5.0), p)
     assert solver == "kvaerno5" and why["explicit_steps_estimate"] > 1e5
     # ρ ≈ σ0 |v| / g(v) at the settled speed (2.48 m/s, g ≈ Fs)
     assert why["spectral_radius_per_s"] == pytest.approx(1e5 * 2.48 / 0.34, rel=0.1)
-    solver, why = choose_solver(SkidSteer(), {}, {"tau_left": 10.0, "tau_right": 10.0},
-                                (0.0, 5.0))
+    x, u, p = prepare(SkidSteer(), {}, torques)
+    solver, why = choose_solver(SkidSteer(), x, u, (0.0, 5.0), p)
     assert solver == "dopri5" and why["explicit_steps_estimate"] < 1e3
 
 
@@ -376,7 +375,8 @@ def test_bundled_p4_scenarios_load():
 def test_stiff_auto_scenario_runs_and_reports(tmp_path):
     import json
 
-    from wmrsim.scenario.load import load_scenario, run_scenario
+    from wmrsim.scenario.load import load_scenario
+    from wmrsim.scenario.run import run_scenario
 
     res = run_scenario(load_scenario(GUIDE / "p4_stiff_auto.toml"), tmp_path, animation=False)
     assert res.ok
@@ -391,47 +391,17 @@ def test_stiff_auto_scenario_runs_and_reports(tmp_path):
 
 
 # -- bad input ------------------------------------------------------------------------------
-@pytest.mark.parametrize(("params", "options", "where", "fragment"), [
-    ({"m": 0}, {}, "params.m", "mass must be > 0"),
-    ({"I": -2}, {}, "params.I", "inertia must be > 0"),
-    ({"r": 0}, {}, "params.r", "radius must be > 0"),
-    ({"c": -0.1}, {}, "params.c", "half track must be > 0"),
-    ({"a": -0.1}, {}, "params.a", "≥ 0"),
-    ({"friction": {"Fs": 0.1}}, {}, "params.friction.Fs", "Coulomb level Fc"),
-    ({"friction": {"sigma0": -1}}, {}, "params.friction.sigma0", "> 0"),
-    ({"friction": {"sigma1": -1}}, {}, "params.friction.sigma1", "≥ 0"),
-    ({"friction": {"sigma2": -1}}, {}, "params.friction.sigma2", "≥ 0"),
-    ({"xicr": 3}, {}, "params.xicr", "did you mean 'x_icr'"),
-    ({"lateral": {"Fc": 3}}, {}, "params.lateral", "options.lateral"),
-    ({}, {"friction": "lugree"}, "options.friction", "did you mean 'lugre'"),
-    ({}, {"friction": "tire_lugre"}, "options.friction", "skid_steer_slip"),
-    ({}, {"lateral": "tire_lugre"}, "options.lateral", "wheel spin"),
-    ({}, {"work": "yes"}, "options.work", "true or false"),
-    ({}, {"solver": "x"}, "options.solver", "unknown option"),
-    ({"lateral": {"Fc": -1}}, {"lateral": "coulomb"}, "params.lateral.Fc", "≥ 0"),
-])
-def test_bad_input_names_the_key(params, options, where, fragment):
-    with pytest.raises(InputError) as e:
-        SkidSteer.from_scenario(None, params, options)
-    assert e.value.where == where, str(e.value)
-    assert fragment in str(e.value)
-
-
-def test_bad_input_slip_model_and_direct_params():
-    with pytest.raises(InputError) as e:
-        SkidSteerSlip.from_scenario(None, {"J_w": 0}, {})
-    assert e.value.where == "params.J_w"
-    with pytest.raises(InputError) as e:
-        SkidSteerSlip.from_scenario(None, {"b_w": -1}, {})
-    assert e.value.where == "params.b_w"
+def test_bad_direct_params_and_structure():
     with pytest.raises(InputError, match="skid_steer_slip"):
         SkidSteer(friction=TireLuGre())
     with pytest.raises(InputError) as e:         # simulate() checks parameters too
         simulate(SkidSteer(), {}, {"tau_left": 1.0, "tau_right": 1.0}, (0.0, 1.0),
                  SkidSteerParams(m=-1.0))
     assert e.value.where == "params.m"
-    with pytest.raises(InputError, match="robot table"):
-        SkidSteer.from_scenario(object(), {}, {})
+    with pytest.raises(InputError) as e:
+        simulate(SkidSteerSlip(), {}, {"tau_left": 1.0, "tau_right": 1.0}, (0.0, 1.0),
+                 SkidSteerSlipParams(J_w=0.0))
+    assert e.value.where == "params.J_w"
 
 
 def test_structure_is_the_laws_and_flags_not_the_numbers():

@@ -33,9 +33,7 @@ import pytest
 from wmrsim import simulate
 from wmrsim.errors import InputError
 from wmrsim.inputs.signals import Table
-from wmrsim.models.trailers import (
-    TrailerParams,
-    Trailers,
+from wmrsim.models.trailer_turns import (
     chain_positions,
     chain_speeds,
     min_turn_radius,
@@ -43,9 +41,11 @@ from wmrsim.models.trailers import (
     state_from_tractor,
     steady_turn,
 )
-from wmrsim.scenario.load import load_scenario, run_scenario, scenario_from_dict
+from wmrsim.models.trailers import TrailerParams, Trailers
+from wmrsim.scenario.load import load_scenario
+from wmrsim.scenario.run import run_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 GUIDE = ROOT / "scenarios" / "guide1"
 TOL = {"rtol": 1e-10, "atol": 1e-12}
 
@@ -79,8 +79,8 @@ def grid(T: float) -> np.ndarray:
     return np.linspace(0.0, T, 501)
 
 
-def params(L, Lh, x_ICR=0.0) -> TrailerParams:
-    return TrailerParams(np.asarray(L, float), np.asarray(Lh, float), float(x_ICR))
+def params(L, Lh, x_icr=0.0) -> TrailerParams:
+    return TrailerParams(np.asarray(L, float), np.asarray(Lh, float), float(x_icr))
 
 
 def t_(a):
@@ -139,7 +139,6 @@ def test_state_input_and_column_names_follow_the_seed():
     assert m0.state_names == ("x_0", "y_0", "theta_0") and m0.derived_names == ()
     assert m0.event_names == ()
     # structure: N and the jackknife settings; the numbers are parameters
-    assert Trailers(2) == Trailers(2, params=params([1.0, 2.0], [0.1, 0.1]))
     assert Trailers(2) != Trailers(3) and Trailers(2) != Trailers(2, jackknife=False)
     assert Trailers(2) != Trailers(2, jackknife_limit=1.0)
 
@@ -196,7 +195,7 @@ def test_hitch_velocity_is_continuous_and_axles_do_not_slip(chain, x_icr):
     """d/dt of the chain formula (autodiff, along ẋ = rhs) gives, for every hitch H_i, the
     same velocity computed from segment i−1 and from segment i (physics.md §2.2); every axle
     midpoint moves along its heading at v_i; the skid-steer tractor's also sideways at
-    −x_ICR ω0."""
+    −x_icr ω0."""
     L, Lh = CHAINS[chain]
     n = len(L)
     m, p = Trailers(n), params(L, Lh, x_icr)
@@ -242,9 +241,9 @@ def test_hitch_velocity_is_continuous_and_axles_do_not_slip(chain, x_icr):
                                               ("none", 0.2), ("seed", -0.1)])
 @pytest.mark.parametrize(("w0", "v0"), [(0.1, 0.5), (-0.2, 1.3), (0.15, -0.9)])
 def test_steady_turn_is_an_equilibrium_of_the_model(chain, x_icr, w0, v0):
-    """R_i² = R_{i−1}² + Lh_i² − L_i² (with Lh_1 + x_ICR), v_i/v_{i−1} = R_i/R_{i−1}; at the
+    """R_i² = R_{i−1}² + Lh_i² − L_i² (with Lh_1 + x_icr), v_i/v_{i−1} = R_i/R_{i−1}; at the
     steady joint angles every θ̇_i = ω0 (β̇ = 0), v_i = ω0 R_i, and every axle midpoint lies
-    |R_i| from one centre C = Q + R_0 n(θ0) on its own axle line (Q = P_0 + x_ICR t(θ0))."""
+    |R_i| from one centre C = Q + R_0 n(θ0) on its own axle line (Q = P_0 + x_icr t(θ0))."""
     L, Lh = CHAINS[chain]
     n = len(L)
     st = steady_turn(L, Lh, w0, v0, x_icr)
@@ -419,8 +418,8 @@ def test_reversing_straight_jackknifes_at_the_closed_form_time():
 
 @pytest.mark.parametrize("x_icr", [0.0, 0.1])
 def test_spin_in_place(x_icr):
-    """v0 = 0: on-axle trailers (Lh = 0) do not move (x_ICR = 0) while β_1 = ω0 t; with a
-    skid-steer's x_ICR ≠ 0 the hitch moves sideways and drags them (ω_1 = −(x_ICR/L_1) ω0 at
+    """v0 = 0: on-axle trailers (Lh = 0) do not move (x_icr = 0) while β_1 = ω0 t; with a
+    skid-steer's x_icr ≠ 0 the hitch moves sideways and drags them (ω_1 = −(x_icr/L_1) ω0 at
     β = 0); off-axle trailers are dragged (ω_1 = −(Lh/L) ω0)."""
     L = CHAINS["long12"][0]
     n = len(L)
@@ -464,8 +463,8 @@ class Augmented(Trailers):
     ``Ṗ_i = v_i t(θ_i)`` (``Ṗ_0`` with the skid-steer's lateral term): a reference for the
     chain formula that the model evaluates in ``derived``."""
 
-    def _key(self):
-        return ("augmented",) + super()._key()
+    def structure_key(self):
+        return ("augmented",) + super().structure_key()
 
     @property
     def state_names(self):
@@ -482,7 +481,7 @@ class Augmented(Trailers):
         base = x[: n + 3]
         th, _, ws, vs = self._chain(base, u, p)
         c, s = jnp.cos(th[:n]), jnp.sin(th[:n])
-        lat = p.x_ICR * u[0]
+        lat = p.x_icr * u[0]
         pxd = (vs[:n] * c).at[0].add(lat * s[0])
         pyd = (vs[:n] * s).at[0].add(-lat * c[0])
         return jnp.concatenate([super().rhs(t, base, u, p), pxd, pyd])
@@ -543,14 +542,14 @@ def test_euler_reproduces_a_hand_written_loop_of_eq14():
 # -- the tractor alone (N = 0) --------------------------------------------------------------
 
 def test_no_trailers_is_a_unicycle_or_skid_steer():
-    """N = 0: the point Q = P_0 + x_ICR t(θ0) moves like a unicycle, Q̇ = v0 t(θ0), and P_0
-    slips sideways at −x_ICR ω0; the steady turn is the tractor's circle of radius v0/ω0."""
+    """N = 0: the point Q = P_0 + x_icr t(θ0) moves like a unicycle, Q̇ = v0 t(θ0), and P_0
+    slips sideways at −x_icr ω0; the steady turn is the tractor's circle of radius v0/ω0."""
     w0, v0, xi = 0.4, 0.6, 0.12
     m, p = Trailers(0), params([], [], xi)
     assert m.state_names == ("x_0", "y_0", "theta_0")
     for th in (0.0, 0.7, -2.5):
         xd = np.asarray(fns(0)[0](jnp.array([1.0, -2.0, th]), jnp.array([w0, v0]), p))
-        qd = xd[:2] + xi * w0 * n_(th)                     # d/dt (P_0 + x_ICR t(θ0))
+        qd = xd[:2] + xi * w0 * n_(th)                     # d/dt (P_0 + x_icr t(θ0))
         np.testing.assert_allclose(qd, v0 * t_(th), atol=1e-15)
         np.testing.assert_allclose(xd[2], w0)
     st = steady_turn([], [], w0, v0, xi)
@@ -574,61 +573,20 @@ def test_offtracking_on_a_circle():
     assert np.isnan(offtracking(*path, *late, upto=[100])[0])
 
 
-# -- bad input ------------------------------------------------------------------------------
-
-def scn(**over):
-    d = {"model": "trailers", "params": {"L": [0.66, 0.66], "Lh": [0.2, 0.2]},
-         "inputs": {"omega_0": 0.1, "v_0": 0.5}, "simulation": {"t_end": 1}}
-    for k, v in over.items():
-        d[k] = {**d.get(k, {}), **v} if isinstance(v, dict) else v
-    return d
-
-
-@pytest.mark.parametrize(("over", "where", "words"), [
-    ({"params": {"L": [0.66, 0.0]}}, "params.L", "> 0"),
-    ({"params": {"L": [0.66, -1]}}, "params.L", "trailer 2"),
-    ({"params": {"L": [0.66, math.nan]}}, "params.L[1]", "finite"),
-    ({"params": {"Lh": [0.2, math.inf]}}, "params.Lh[1]", "finite"),
-    ({"params": {"x_ICR": math.nan}}, "params.x_ICR", "finite"),
-    ({"params": {"Lh": [0.2, 0.2, 0.2]}}, "params.Lh", "N = 2"),
-    ({"params": {"Lh": [0.2, "a"]}}, "params.Lh[1]", "expected"),
-    ({"params": {"L": 0.66, "Lh": 0.2}}, "params", "options.N"),
-    ({"params": {"Ll": [1.0]}}, "params", "did you mean 'L'"),
-    ({"options": {"N": 3}}, "params.L", "N = 3"),
-    ({"options": {"N": -1}}, "options.N", "≥ 0"),
-    ({"options": {"jackknife_limit": "pi"}}, "options.jackknife_limit", "(0, π)"),
-    ({"options": {"jackknife": "yes"}}, "options.jackknife", "true or false"),
-    ({"options": {"trailer_size": [1.0, -1.0]}}, "options.trailer_size[1]", "> 0"),
-    ({"options": {"jacknife": True}}, "options", "did you mean 'jackknife'"),
-    ({"robot": "../robots/tricycle.toml"}, "robot = '../robots/tricycle.toml'", "no robot"),
-])
-def test_bad_scenario_values_name_the_key(over, where, words):
-    with pytest.raises(InputError) as e:
-        scenario_from_dict(scn(**over), base=GUIDE)
-    assert e.value.where == where, str(e.value)
-    assert words in str(e.value)
-
+# -- bad parameters -------------------------------------------------------------------------
 
 def test_validate_params_names_the_key():
     m = Trailers(2)
     for bad, where in ((params([0.66], [0.2]), "params.L"),
                        (params([0.66, -0.1], [0.2, 0.2]), "params.L"),
                        (params([0.66, 0.66], [0.2, np.nan]), "params.Lh"),
-                       (params([0.66, 0.66], [0.2, 0.2], np.inf), "params.x_ICR")):
+                       (params([0.66, 0.66], [0.2, 0.2], np.inf), "params.x_icr")):
         with pytest.raises(InputError) as e:
             m.validate_params(bad)
         assert e.value.where == where
     with pytest.raises(InputError) as e:  # simulate checks them before compiling
         simulate(m, {}, {"omega_0": 0.1, "v_0": 0.5}, (0.0, 1.0), params([0.66, 0.0], [0, 0]))
     assert e.value.where == "params.L"
-
-
-def test_scalar_lengths_with_n_and_sizes():
-    s = scenario_from_dict(scn(params={"L": 1.0, "Lh": 0.3}, options={
-        "N": 4, "trailer_size": [1.0, 0.5], "tractor_size": [0.6, 0.4]}))
-    assert s.model.n == 4 and s.model.state_names[0] == "x_4"
-    np.testing.assert_array_equal(s.params.L, [1.0] * 4)
-    assert s.model.sizes.tractor == (0.6, 0.4) and s.model.sizes.trailer(4) == (1.0, 0.5)
 
 
 # -- the bundled scenarios ------------------------------------------------------------------

@@ -43,6 +43,7 @@ def _check_moments(res, mean, var, n):
         assert abs(xy[:, j].var(ddof=1) / var[j] - 1) < 4 * math.sqrt(2 / (n - 1)), j
 
 
+@pytest.mark.slow
 def test_gaussian_speed_per_robot_matches_analytic(tmp_path):
     # v = V0 + e, e ~ N(0, SIG²), theta = W t: x(T) = v sin(WT)/W, y(T) = v (1 - cos WT)/W
     n = 4000
@@ -54,6 +55,7 @@ def test_gaussian_speed_per_robot_matches_analytic(tmp_path):
     _check_moments(res, (V0 * gx, V0 * gy), (SIG**2 * gx**2, SIG**2 * gy**2), n)
 
 
+@pytest.mark.slow
 def test_gaussian_speed_per_sample_matches_analytic(tmp_path):
     # a new draw e_k every dt: x(T) = sum_k (V0 + e_k) (sin W t_{k+1} - sin W t_k) / W, so
     # Var x = SIG² sum_k c_k², c_k = (sin W t_{k+1} - sin W t_k)/W (and cos for y)
@@ -84,6 +86,7 @@ v = { dist = "choice", values = [0.5, 1.0], noise = { std = 0.05, per = "sample"
 """
 
 
+@pytest.mark.slow
 def test_same_seed_same_numbers_whatever_the_chunking(tmp_path):
     scn, spec = load_sweep(_write(tmp_path, SWEEP))
     a = run_sweep(scn, spec, tmp_path / "a", chunk=64)     # groups of 2 blocks of 32
@@ -120,6 +123,7 @@ def test_method_vmap_agrees_with_stacked_and_ignores_chunking(tmp_path):
     np.testing.assert_allclose(a.finals, ref.finals, rtol=0, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_equals_in_process(tmp_path):
     distributed = pytest.importorskip("distributed")
     scn, spec = load_sweep(_write(tmp_path, SWEEP))
@@ -178,9 +182,9 @@ def test_run_and_validate_take_sweep_files_beside_plain_ones(tmp_path, capsys):
 def test_bundled_sweeps_validate():
     from pathlib import Path
 
-    from wmrsim.scenario.load import find_scenarios
+    from wmrsim.scenario.files import find_scenarios
 
-    files = find_scenarios([Path(__file__).parents[1] / "scenarios" / "sweeps"])
+    files = find_scenarios([Path(__file__).parents[2] / "scenarios" / "sweeps"])
     assert len(files) >= 3
     for f in files:
         scn, spec = load_sweep(f)
@@ -190,12 +194,12 @@ def test_bundled_sweeps_validate():
 def test_a_chunk_keeps_only_its_summaries_alive(tmp_path):
     """Memory stays bounded by the chunk: what a chunk hands back must not hold views of its
     trajectories (a view of an (n, n_t, n_x) array keeps all of it alive)."""
-    from wmrsim.scenario.sweep import _run_chunk
+    from wmrsim.scenario.sweep import run_chunk
 
     scn, spec = load_sweep(_write(tmp_path, "samples = 64\nblock = 16\nkeep = 0\n"
                                              "[sweep.inputs]\nv = { noise = { std = 0.1, "
                                              "per = \"robot\" } }\n"))
-    r = _run_chunk(scn, spec, 0, 64)
+    r = run_chunk(scn, spec, 0, 64, "dopri5")
 
     def retained(v):
         if isinstance(v, np.ndarray):

@@ -157,7 +157,7 @@ class Decay(Model):
 
 
 def test_stiff_robots_are_grouped_and_keep_their_accuracy():
-    from wmrsim.sim.batch import _group_order
+    from wmrsim.sim.stacked import group_order
 
     k = np.array([1.0, 800.0, 3.0, 600.0, 2.0, 900.0, 5.0, 700.0] * 2)     # interleaved
     kw = dict(method="stacked", rtol=1e-6, atol=1e-9, block=4, ts=[0.0, 0.5, 1.0])
@@ -177,7 +177,7 @@ def test_stiff_robots_are_grouped_and_keep_their_accuracy():
         np.testing.assert_allclose(b.x[:, :, 0], exact, rtol=1e-4, atol=1e-8)
         np.testing.assert_allclose(b.x[:, :, 1], np.exp(-b.t)[None].repeat(16, 0), rtol=1e-5)
     # sorting stays inside its index group
-    order = _group_order(np.array([3.0, 1.0, 2.0, 0.0, 9.0, 8.0]), 4)
+    order = group_order(np.array([3.0, 1.0, 2.0, 0.0, 9.0, 8.0]), 4)
     assert order.tolist() == [3, 1, 2, 0, 5, 4]
 
 
@@ -250,23 +250,21 @@ def test_stacked_implicit_batch_isolates_a_failing_robot():
 
 
 def test_difficulty_is_the_spectral_radius():
-    from wmrsim.sim.batch import _batch_params, difficulty
+    from wmrsim.sim.stacked import difficulty
 
     k = np.array([2.0, 50.0, 1000.0])
-    p, pax, _ = _batch_params(Decay(), DecayParams(k=k), 3)
-    s = difficulty(Decay(), np.ones((3, 2)), (), (), p, pax, 0.0, 1.0)
+    s = difficulty(Decay(), np.ones((3, 2)), (), (), DecayParams(k=k), DecayParams(k=0),
+                   (0.0, 1.0))
     np.testing.assert_allclose(s, k, rtol=1e-3)
 
 
 def test_staged_dopri5_takes_diffrax_dopri5_steps():
     """The stacked path's Dopri5 with unrolled stages is diffrax's Dopri5 to rounding."""
     import diffrax as dfx
+    import jax
     import jax.numpy as jnp
 
-    from wmrsim.sim import _jax
     from wmrsim.sim._dopri5 import StagedDopri5
-
-    jax = _jax.setup()
     lam = jnp.array([[3.0], [40.0]])
 
     def f(t, y, a):

@@ -6,13 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from wmrsim.sim import _jax
 from wmrsim.sim._blockdiag import BlockDiagonalLU, block_lu, block_solve
-
-
-@pytest.fixture(autouse=True)
-def _float64():
-    _jax.setup()                                 # float64 and the compilation cache
 
 
 def _newton_like(n, B, seed=0, scale=0.4):

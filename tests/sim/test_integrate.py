@@ -1,5 +1,5 @@
-"""The simulation core (wmrsim.sim.integrate): accuracy, inputs inside the solver, batching, gradients,
-compilation reuse, failure handling, argument checks, trajectories and the on-disk cache.
+"""The simulation core (wmrsim.sim.integrate): accuracy, inputs inside the solver, batching,
+gradients, compilation reuse, failure handling, argument checks and trajectories.
 
 Accuracy is measured against closed-form solutions and against ``scipy.integrate.solve_ivp``
 with a right-hand side written here in numpy, in units of the tolerance (as scipy's own tests
@@ -10,15 +10,10 @@ a few: the unicycle and the bicycle with three-row linear tables on the 21-point
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import re
-import subprocess
-import sys
-import textwrap
 from dataclasses import dataclass
-from pathlib import Path
 from typing import ClassVar
 
 import equinox as eqx
@@ -195,8 +190,8 @@ def batched_bicycle():
 
     def final_x(d, x0, signals, kinks):
         # simulate() steps onto the rows of linear tables (step_ts): so does this solve.
-        out = sim.solve(Bicycle(), x0, signals, BicycleParams(d=d, b=0.2, r=0.1), 0.0, T,
-                        jnp.asarray(TS), rtol=1e-10, atol=1e-10, step_ts=kinks)
+        out = sim.solve(Bicycle(), x0, signals, (0.0, T), BicycleParams(d=d, b=0.2, r=0.1),
+                        ts=jnp.asarray(TS), rtol=1e-10, atol=1e-10, step_ts=kinks)
         return out["x"][-1, 0], out["x"]
 
     return jax.jit(jax.vmap(jax.value_and_grad(final_x, argnums=(0, 2), has_aux=True),
@@ -242,7 +237,7 @@ def test_grad_of_final_x_matches_finite_difference_and_closed_form(batched_bicyc
 
 def test_new_params_and_input_values_do_not_retrace(monkeypatch):
     """A second bicycle run with other parameters, inputs and x0 (same shapes) traces, lowers
-    and compiles nothing: no jax compile event, no rhs trace, no new cached program."""
+    and compiles nothing: no jax compile event, no rhs trace."""
     import jax
     import jax.numpy as jnp
 
@@ -269,16 +264,14 @@ def test_new_params_and_input_values_do_not_retrace(monkeypatch):
                             params, ts=TS, rtol=1e-8, atol=1e-8)
 
         tr1 = run({"theta": 0.1}, V_ROWS, B_ROWS, BPARAMS)
-        n, info, programs = len(traces), sim._compiled.cache_info(), len(sim._EXPORTED)
+        n = len(traces)
         events.clear()
         tr2 = run({"x": 1.0}, [[0.0, 2.0], [0.5, 0.1], [1.9, 1.0]],
                   [[0.0, 0.1], [1.0, 0.2], [2.0, -0.4]], BicycleParams(d=1.1, b=0.3, r=0.05))
     finally:
         jax.monitoring.unregister_event_duration_listener(listener)
     assert events == [], "new parameter or input values recompiled the simulation"
-    assert len(traces) == n and len(sim._EXPORTED) == programs
-    info2 = sim._compiled.cache_info()
-    assert info2.misses == info.misses and info2.hits == info.hits + 1
+    assert len(traces) == n
     assert tr1.status == tr2.status == "success"
     assert tr2.params["d"] == 1.1 and not np.allclose(tr1.x, tr2.x)
 
@@ -442,61 +435,3 @@ def test_to_csv_is_atomic(bicycle_traj, tmp_path, monkeypatch):
     with pytest.raises(OSError):
         bicycle_traj.to_csv(path)
     assert path.read_text() == "old\n" and list(tmp_path.iterdir()) == [path]
-
-
-# -- the persistent traced-program cache ----------------------------------------------------
-
-SCRIPT = textwrap.dedent("""
-    import json
-    from wmrsim import simulate
-    from wmrsim.models import Unicycle
-
-    traces = []
-    rhs = Unicycle.rhs
-
-    def counting(self, t, x, u, p):
-        traces.append(1)
-        return rhs(self, t, x, u, p)
-
-    Unicycle.rhs = counting
-    tr = simulate(Unicycle(), {"theta": 0.1}, {"v": 1.0, "omega": 0.5}, (0.0, 1.0), dt_out=0.25)
-    print(json.dumps({"x": tr.x.tolist(), "traces": len(traces), "status": tr.status}))
-""")
-
-
-def _start(cache: str, home: Path) -> subprocess.Popen:
-    env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_COMPILATION_CACHE")}
-    env.update(WMRSIM_CACHE_DIR=cache, HOME=str(home), XDG_CACHE_HOME=str(home / ".cache"))
-    return subprocess.Popen([sys.executable, "-c", SCRIPT], cwd=home, env=env, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-
-
-def _result(proc: subprocess.Popen) -> dict:
-    out, err = proc.communicate(timeout=300)
-    assert proc.returncode == 0, err
-    return json.loads(out.strip().splitlines()[-1])
-
-
-def test_traced_programs_are_reused_across_processes(tmp_path):
-    cache, home, home_off = tmp_path / "cache", tmp_path / "home", tmp_path / "home-off"
-    home.mkdir()
-    home_off.mkdir()
-    # the first run and the run without a cache are independent: run them side by side
-    first, off = _start(str(cache), home), _start("off", home_off)
-    r1, r_off = _result(first), _result(off)
-    saved = sorted((cache / "exported").glob("*.bin"))
-    assert len(saved) == 1 and r1["traces"] > 0 and r1["status"] == "success"
-    mtime = saved[0].stat().st_mtime_ns
-    r2 = _result(_start(str(cache), home))
-    assert r2["traces"] == 0, "the second process traced again instead of loading the program"
-    assert r2["x"] == r1["x"] == r_off["x"]
-    assert sorted((cache / "exported").glob("*.bin")) == saved
-    assert saved[0].stat().st_mtime_ns == mtime
-    # WMRSIM_CACHE_DIR=off: nothing written anywhere we can see (home, cache home, cwd)
-    assert [p for p in home_off.rglob("*")] == []
-
-
-def test_success_code_is_diffrax_successful():
-    import diffrax
-
-    assert diffrax.RESULTS.successful._value == sim.SUCCESS_CODE

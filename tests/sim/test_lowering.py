@@ -1,17 +1,17 @@
-"""The fused polynomial sin/cos (wmrsim.sim._sincos) against NumPy, and its derivative."""
+"""The fused polynomial sin/cos (wmrsim.sim._sincos) against NumPy and its derivative, and the
+engine's lowering of every model's sin and cos to it (wmrsim.sim._lowering)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from wmrsim.sim import _jax
 from wmrsim.sim._sincos import sincos
 
 
 @pytest.mark.parametrize("limit", [1e-8, 0.78, 3.2, 100.0, 1e4, 1e6, 1e9])
 def test_within_one_ulp_of_numpy(limit):
-    jax = _jax.setup()
+    import jax
     rng = np.random.default_rng(int(np.log10(limit) + 20))
     th = rng.uniform(-limit, limit, 100_000)
     # quadrant boundaries and exact multiples of pi/2, where the reduction is most delicate
@@ -28,9 +28,80 @@ def test_within_one_ulp_of_numpy(limit):
 
 
 def test_derivatives_are_cos_and_minus_sin():
-    jax = _jax.setup()
+    import jax
     th = np.linspace(-20, 20, 101)
     ds = jax.vmap(jax.grad(lambda t: sincos(t)[0]))(th)
     dc = jax.vmap(jax.grad(lambda t: sincos(t)[1]))(th)
     np.testing.assert_allclose(ds, np.cos(th), atol=4e-15)
     np.testing.assert_allclose(dc, -np.sin(th), atol=4e-15)
+
+
+# -- the engine's lowering of sin/cos (wmrsim.sim._lowering) -----------------------------------
+def test_lowered_functions_equal_explicit_sincos_bit_for_bit():
+    """A function written with jnp.sin/jnp.cos, lowered, computes exactly what the same
+    function written with sincos computes — also inside nested jit calls (jnp.where), under
+    vmap — and its derivatives agree with those of sin and cos to rounding."""
+    import jax
+    import jax.numpy as jnp
+
+    from wmrsim.sim._lowering import lowered
+
+    def plain(x, p):
+        s, c = jnp.sin(x), jnp.cos(x)
+        return jnp.stack([jnp.where(x[0] > 0, s[0] * p["a"], c[1]), (s * c).sum(),
+                          jnp.tan(x[2])])
+
+    def explicit(x, p):
+        s, c = sincos(x)
+        return jnp.stack([jnp.where(x[0] > 0, s[0] * p["a"], c[1]), (s * c).sum(),
+                          jnp.tan(x[2])])
+
+    p = {"a": 2.0}
+    X = np.random.default_rng(0).normal(size=(256, 3)) * 5
+    a = jax.jit(jax.vmap(lowered(plain), in_axes=(0, None)))(X, p)
+    b = jax.jit(jax.vmap(explicit, in_axes=(0, None)))(X, p)
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    # no sin or cos primitive is left in the lowered program
+    text = str(jax.make_jaxpr(lowered(plain))(X[0], p))
+    assert " sin " not in text and " cos " not in text and " tan " in text
+    ga = jax.jacfwd(lambda x: lowered(plain)(x, p))(X[1])
+    gb = jax.jacfwd(lambda x: plain(x, p))(X[1])
+    np.testing.assert_allclose(np.asarray(ga), np.asarray(gb), rtol=1e-14, atol=1e-14)
+
+
+def test_every_registered_model_is_lowered_without_changing_its_values(tricycle):
+    """Each model's rhs and derived, lowered, agree with the plain functions to rounding."""
+    import jax.numpy as jnp
+
+    from wmrsim.registry import MODELS
+    from wmrsim.sim._lowering import lowered
+
+    rng = np.random.default_rng(3)
+    for name, entry in MODELS.items():
+        setup = entry.read(entry.model, tricycle if entry.needs_robot else None, {}, {},
+                           "robot")
+        m, p = setup.model, setup.params
+        x = jnp.asarray(rng.normal(size=len(m.state_names)) * 0.3)
+        u = jnp.asarray(rng.normal(size=len(m.input_names)) * 0.3)
+        for f in (m.rhs, m.derived):
+            np.testing.assert_allclose(np.asarray(lowered(f)(0.0, x, u, p)),
+                                       np.asarray(f(0.0, x, u, p)), rtol=1e-13, atol=1e-13,
+                                       err_msg=name)
+
+
+def test_an_unreadable_jaxpr_falls_back_to_the_function_as_written(monkeypatch):
+    """Should a JAX version change the jaxpr interface, the function runs as written (same
+    values to rounding), with one warning."""
+    import jax.numpy as jnp
+
+    from wmrsim.sim import _lowering
+
+    def broken(*a):
+        raise AttributeError("no such field")
+
+    monkeypatch.setattr(_lowering, "_evaluate", broken)
+    monkeypatch.setattr(_lowering, "_WARNED", [])
+    f = _lowering.lowered(lambda x: jnp.sin(x) * 2.0)
+    with pytest.warns(RuntimeWarning, match="lowering is not available"):
+        y = f(jnp.asarray(0.3))
+    assert float(y) == pytest.approx(2 * np.sin(0.3), rel=1e-15)

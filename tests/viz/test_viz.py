@@ -1,4 +1,5 @@
-"""Tests of wmrsim.viz: drawings, plots and animations (headless, synthetic trajectories)."""
+"""wmrsim.viz: drawings, plots, animations and their writers (headless, synthetic
+trajectories; nothing here runs physics)."""
 
 from __future__ import annotations
 
@@ -427,16 +428,22 @@ def test_import_is_light():
 
 
 def test_dirty_rectangles_match_whole_frame_quantisation(tmp_path, monkeypatch, tricycle):
+    """The GIF writer's fast path (only the rectangles that can have changed are looked up)
+    gives the same frames as quantising and comparing whole frames."""
+    import functools
     import importlib
 
-    mod = importlib.import_module("wmrsim.viz.animate")
+    anim_mod = importlib.import_module("wmrsim.viz.animate")
+    from wmrsim.viz import _writers
+
     t = np.linspace(0.0, 3.0, 301)
     tr = make_traj(t, 0.6 * t, 0.3 * np.sin(2 * t), 0.6 * np.cos(2 * t),
                    {"beta_F": 0.5 * np.sin(3 * t)})
     d = drawing_from_robot(tricycle)
     fast, ref = tmp_path / "fast.gif", tmp_path / "ref.gif"
     animate(tr, d, fast, fps=10, steer_columns=("beta_F",), size=(320, 240))
-    monkeypatch.setattr(mod, "_DIRTY_RECTS", False)
+    monkeypatch.setattr(anim_mod, "write_gif",
+                        functools.partial(_writers.write_gif, dirty_rects=False))
     animate(tr, d, ref, fps=10, steer_columns=("beta_F",), size=(320, 240))
     a, b = gif_frames(fast), gif_frames(ref)
     assert len(a) == len(b) == 31

@@ -1,0 +1,70 @@
+"""wmrsim.sim.cache: the opt-in on-disk caches (traced programs and JAX's compilation cache)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+SCRIPT = textwrap.dedent("""
+    import json, sys
+    import wmrsim
+    from wmrsim import simulate
+    from wmrsim.models import Unicycle
+
+    if sys.argv[1] != "off":
+        wmrsim.enable_cache(sys.argv[1])
+
+    traces = []
+    rhs = Unicycle.rhs
+
+    def counting(self, t, x, u, p):
+        traces.append(1)
+        return rhs(self, t, x, u, p)
+
+    Unicycle.rhs = counting
+    tr = simulate(Unicycle(), {"theta": 0.1}, {"v": 1.0, "omega": 0.5}, (0.0, 1.0), dt_out=0.25)
+    print(json.dumps({"x": tr.x.tolist(), "traces": len(traces), "status": tr.status}))
+""")
+
+
+def _start(cache: str, home: Path) -> subprocess.Popen:
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith("JAX_COMPILATION_CACHE") and k != "WMRSIM_CACHE_DIR"}
+    # the process owner's setting that lets programs be saved (the command line sets it)
+    env.update(EQX_ON_ERROR="nan", HOME=str(home), XDG_CACHE_HOME=str(home / ".cache"))
+    return subprocess.Popen([sys.executable, "-c", SCRIPT, cache], cwd=home, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def _result(proc: subprocess.Popen) -> dict:
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    return json.loads(out.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_traced_programs_are_reused_across_processes(tmp_path):
+    """enable_cache(folder): the second process loads the saved program instead of tracing;
+    the same numbers with and without the cache; without enable_cache nothing is written."""
+    cache, home, home_off = tmp_path / "cache", tmp_path / "home", tmp_path / "home-off"
+    home.mkdir()
+    home_off.mkdir()
+    # the first run and the run without a cache are independent: run them side by side
+    first, off = _start(str(cache), home), _start("off", home_off)
+    r1, r_off = _result(first), _result(off)
+    saved = sorted((cache / "exported").glob("*.bin"))
+    assert len(saved) == 1 and r1["traces"] > 0 and r1["status"] == "success"
+    mtime = saved[0].stat().st_mtime_ns
+    r2 = _result(_start(str(cache), home))
+    assert r2["traces"] == 0, "the second process traced again instead of loading the program"
+    assert r2["x"] == r1["x"] == r_off["x"]
+    assert sorted((cache / "exported").glob("*.bin")) == saved
+    assert saved[0].stat().st_mtime_ns == mtime
+    # without enable_cache: nothing written anywhere we can see (home, cache home, cwd)
+    assert [p for p in home_off.rglob("*")] == []
