@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test bench lint clean pyc
+.PHONY: install demo test test-quick bench lint clean pyc
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -25,6 +25,10 @@ demo: $(STAMP) pyc
 
 test: $(STAMP) pyc
 	$(PY) -m pytest -q
+
+# Everything but the tests marked slow (subprocesses, bundled scenarios, sweeps).
+test-quick: $(STAMP) pyc
+	$(PY) -m pytest -q -m "not slow"
 
 bench: $(STAMP) pyc
 	$(PY) bench/run.py --out bench/results.json

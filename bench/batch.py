@@ -143,16 +143,21 @@ def throughput(ns=(1, 100, 10_000), t1: float = 20.0, scipy_subset: int = 20) ->
 
 
 def rhs_flops(n: int = 2500) -> float:
-    """XLA's flop count of one vectorised skid-steer rhs evaluation, per robot."""
+    """XLA's flop count of one vectorised skid-steer rhs evaluation, per robot (the rhs as the
+    engine evaluates it: sin/cos lowered)."""
     import jax
     import jax.numpy as jnp
+
+    from wmrsim.sim._lowering import lowered
+
+    jax.config.update("jax_enable_x64", True)
 
     from wmrsim.sim.batch import _batch_params
 
     scn, x0, inputs, p = _one_wheel(n)
     pp, pax, _ = _batch_params(scn.model, p, n)
     u = jnp.stack([jnp.asarray(inputs["tau_left"]), jnp.asarray(inputs["tau_right"])])
-    f = jax.vmap(scn.model.rhs, in_axes=(None, 1, 1, pax), out_axes=1)
+    f = jax.vmap(lowered(scn.model.rhs), in_axes=(None, 1, 1, pax), out_axes=1)
     c = jax.jit(lambda y: f(0.0, y, u, pp)).lower(jnp.zeros((9, n))).compile().cost_analysis()
     c = c[0] if isinstance(c, list) else c
     return float(c.get("flops", float("nan"))) / n

@@ -46,8 +46,8 @@ def bench_omni_warm_run(repeats: int = 3) -> dict:
     meta = json.loads((out / "p2_omni5_line" / "meta.json").read_text())
     # what the run's own process imports (diffrax is not: the saved program is called)
     imp = subprocess.run([sys.executable, "-c", "import time; t=time.perf_counter(); "
-                          "import wmrsim.cli, wmrsim.scenario.load, wmrsim.sim.integrate, wmrsim.sim._jax; "
-                          "wmrsim.sim._jax.setup(); print(time.perf_counter()-t)"],
+                          "import wmrsim.cli, wmrsim.scenario.run, wmrsim.sim.integrate; "
+                          "print(time.perf_counter()-t)"],
                          capture_output=True, text=True, check=True)
     return {
         "command": " ".join(["wmrsim", "run", str(OMNI.relative_to(ROOT)), "--no-animation"]),
@@ -66,21 +66,22 @@ def bench_omni_warm_run(repeats: int = 3) -> dict:
 
 def bench_omni_gif(frames: int = 100) -> dict:
     os.environ.setdefault("MPLBACKEND", "Agg")
-    from wmrsim.scenario.load import _drawing, load_scenario
+    from wmrsim.scenario.load import load_scenario
+    from wmrsim.scenario.run import drawing
     from wmrsim.sim.integrate import simulate
     from wmrsim.viz import animate
 
     scn = load_scenario(OMNI)
     tr = simulate(scn.model, scn.x0, scn.inputs, scn.t_span, scn.params, rtol=scn.rtol,
                   atol=scn.atol, dt_out=scn.dt_out)
-    drawing = _drawing(scn)
+    robot_drawing = drawing(scn)
     out = Path(tempfile.mkdtemp(prefix="wmrsim-bench-")) / "omni.gif"
     fps = frames / (tr.t[-1] - tr.t[0])
-    animate(tr, drawing, out, fps=fps, max_frames=frames)  # warm-up (fonts, caches)
+    animate(tr, robot_drawing, out, fps=fps, max_frames=frames)  # warm-up (fonts, caches)
     best = float("inf")
     for _ in range(3):
         t = time.perf_counter()
-        anim = animate(tr, drawing, out, fps=fps, max_frames=frames)
+        anim = animate(tr, robot_drawing, out, fps=fps, max_frames=frames)
         best = min(best, time.perf_counter() - t)
     return {"frames": getattr(anim, "frames", frames), "size": [640, 480], "wall_s_best": best,
             "bytes": out.stat().st_size, "target_s": 2.0}

@@ -171,15 +171,18 @@ def bench_wmrsim(repeats: int = 30) -> dict:
         tr = sim.simulate(scn.model, scn.x0, scn.inputs, scn.t_span, scn.params, **kw)
         times.append(time.perf_counter() - tic)
     # the compiled solve alone: the jitted program on device arrays, no Python around it
+    # (the pure functions follow the process's JAX setting: this benchmark asks for float64)
     import jax
     import jax.numpy as jnp
+
+    jax.config.update("jax_enable_x64", True)
 
     from wmrsim.inputs.signals import parse_signal
 
     sig = tuple(parse_signal(scn.inputs[n], n) for n in scn.model.input_names)
     grid = jnp.asarray(tr.t)
-    core = jax.jit(lambda x0, p: sim.solve(scn.model, x0, sig, p, 0.0, T1, grid, rtol=RTOL,
-                                           atol=ATOL)["x"])
+    core = jax.jit(lambda x0, p: sim.solve(scn.model, x0, sig, (0.0, T1), p, ts=grid,
+                                           rtol=RTOL, atol=ATOL)["x"])
     x0 = jnp.zeros(9)
     core(x0, scn.params).block_until_ready()
     ctimes = []
@@ -218,7 +221,7 @@ def bench_wmrsim(repeats: int = 30) -> dict:
     bsig = tuple(Table(np.zeros(1), tau[:, j:j + 1], "previous") for j in range(2))
     axes = tuple(Table(None, 0, "previous") for _ in range(2))
     batched = jax.jit(jax.vmap(
-        lambda s_: sim.solve(scn.model, jnp.zeros(9), s_, scn.params, 0.0, T1, grid,
+        lambda s_: sim.solve(scn.model, jnp.zeros(9), s_, (0.0, T1), scn.params, ts=grid,
                              rtol=RTOL, atol=ATOL)["x"], in_axes=(axes,)))
     batched(bsig).block_until_ready()
     btimes = []

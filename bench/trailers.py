@@ -2,9 +2,9 @@
 compile times, and scipy's ``solve_ivp`` (RK45, numpy right-hand side) on the same problem.
 
 Run alone: ``.venv/bin/python bench/trailers.py`` (prints JSON), or through ``make bench``
-(``bench/run.py --only trailers``). The measurements run in a child process with
-``WMRSIM_CACHE_DIR=off``, so compile times are real compiles (no persistent cache) and the
-parent's jax set-up does not interfere.
+(``bench/run.py --only trailers``). The measurements run in a child process with no on-disk
+cache (the library's default), so compile times are real compiles and the parent's jax
+set-up does not interfere.
 
 Problem: the chain L_i = 0.66 m, Lh_i = 0.2 m (the seed's Table III, repeated N times), starting
 straight, driven at v0 = 0.5 m/s on a circle of R_0 = 25 m (feasible for N ≤ 1000: the smallest
@@ -72,6 +72,10 @@ def _measure() -> dict:
 
     from wmrsim import simulate
     from wmrsim.models.trailers import TrailerParams, Trailers
+    from wmrsim.sim._lowering import lowered
+
+    # the rhs and derived timed alone: in float64, as the engine evaluates them (lowered)
+    jax.config.update("jax_enable_x64", True)
 
     w0 = V0 / R0
     inputs = {"omega_0": w0, "v_0": V0}
@@ -110,7 +114,7 @@ def _measure() -> dict:
             u = jax.numpy.array([w0, V0])
 
             def body(i, y):
-                return y + 1e-9 * m.rhs(0.0, y, u, prm)
+                return y + 1e-9 * lowered(m.rhs)(0.0, y, u, prm)
 
             return jax.lax.fori_loop(0, k, body, x)
 
@@ -123,7 +127,7 @@ def _measure() -> dict:
             rb = min(rb, time.perf_counter() - t0)
 
         # the derived columns at the 201 samples (post-processing inside the same program)
-        der = jax.jit(jax.vmap(lambda x, u, m=m, prm=prm: m.derived(0.0, x, u, prm)))
+        der = jax.jit(jax.vmap(lambda x, u, m=m, prm=prm: lowered(m.derived)(0.0, x, u, prm)))
         xs, us = jax.numpy.asarray(tr.x), jax.numpy.asarray(tr.u)
         der(xs, us).block_until_ready()
         db = math.inf
@@ -163,8 +167,9 @@ def _measure() -> dict:
 
 
 def bench_trailers() -> dict:
-    """Run :func:`_measure` in a child process without the persistent compilation cache."""
-    env = dict(os.environ, WMRSIM_CACHE_DIR="off", MPLBACKEND="Agg")
+    """Run :func:`_measure` in a child process (the library uses no on-disk cache unless
+    asked: compile times are real compiles)."""
+    env = dict(os.environ, MPLBACKEND="Agg")
     cmd = [sys.executable, os.path.abspath(__file__), "--child"]
     r = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     res = json.loads(r.stdout.strip().splitlines()[-1])
