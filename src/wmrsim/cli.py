@@ -28,6 +28,8 @@ from pathlib import Path
 from .errors import InputError, WmrsimError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+#: Environment variable holding a Dask scheduler address (``tcp://HOST:PORT``) for sweeps.
+CLUSTER_ENV = "WMRSIM_CLUSTER"
 
 
 def _err(msg: str) -> None:
@@ -164,8 +166,11 @@ def _use_every_core() -> None:
 def _sweep(scn, spec, out, *, quiet: bool, samples=None, seed=None, chunk=None,
            cluster=None) -> bool:
     """Run one sweep, print its line; True when no robot failed."""
-    from .scenario.sweep import run_sweep
+    import os
 
+    from .scenario.sweep_run import run_sweep
+
+    cluster = cluster or os.environ.get(CLUSTER_ENV) or None
     res = run_sweep(scn, spec, out, samples=samples, seed=seed, chunk=chunk, cluster=cluster,
                     progress=not quiet and sys.stderr.isatty())
     c = res.summary["counts"]
@@ -229,7 +234,7 @@ def cmd_validate(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    """``wmrsim sweep SCENARIO``: a thin shell over :func:`wmrsim.scenario.sweep.run_sweep`."""
+    """``wmrsim sweep SCENARIO``: a thin shell over :func:`wmrsim.scenario.sweep_run.run_sweep`."""
     _use_every_core()
     from .scenario.sweep import load_sweep
 

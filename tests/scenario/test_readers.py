@@ -158,3 +158,16 @@ def test_trailers_scalar_lengths_with_n_and_sizes():
     assert s.model.n == 4 and s.model.state_names[0] == "x_4"
     np.testing.assert_array_equal(s.params.L, [1.0] * 4)
     assert s.look.tractor == (0.6, 0.4) and s.look.trailer(4) == (1.0, 0.5)
+
+
+def test_a_sweep_of_the_old_trailer_key_is_read_as_the_new_one(tmp_path):
+    from wmrsim.scenario.sweep import load_sweep
+
+    f = tmp_path / "s.toml"
+    f.write_text('model = "trailers"\n[params]\nL = [0.66]\nLh = [0.2]\n'
+                 '[inputs]\nomega_0 = 0.1\nv_0 = 0.5\n[simulation]\nt_end = 1\n'
+                 '[sweep]\nsamples = 4\n[sweep.params]\nx_ICR = { dist = "normal", std = 0.01 }\n',
+                 encoding="utf-8")
+    with pytest.warns(DeprecatedKeyWarning, match="sweep.params.x_ICR is deprecated"):
+        _, spec = load_sweep(f)
+    assert [p for p, _ in spec.params] == [("x_icr",)]

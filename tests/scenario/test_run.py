@@ -110,7 +110,8 @@ def test_every_other_bundled_scenario_runs(path, tmp_path):
 def test_every_bundled_sweep_runs(path, tmp_path):
     """The bundled sweeps (``make demo`` runs them whole) on 48 robots: no robot fails, the
     files are written."""
-    from wmrsim.scenario.sweep import load_sweep, run_sweep
+    from wmrsim.scenario.sweep import load_sweep
+    from wmrsim.scenario.sweep_run import run_sweep
 
     scn, spec = load_sweep(path)
     res = run_sweep(scn, spec, tmp_path, samples=48)

@@ -10,7 +10,8 @@ import pytest
 
 from wmrsim.cli import main
 from wmrsim.errors import InputError
-from wmrsim.scenario.sweep import load_sweep, run_sweep
+from wmrsim.scenario.sweep import load_sweep
+from wmrsim.scenario.sweep_run import run_sweep
 
 V0, W, T, SIG = 1.0, 0.5, 4.0, 0.2
 
@@ -194,7 +195,7 @@ def test_bundled_sweeps_validate():
 def test_a_chunk_keeps_only_its_summaries_alive(tmp_path):
     """Memory stays bounded by the chunk: what a chunk hands back must not hold views of its
     trajectories (a view of an (n, n_t, n_x) array keeps all of it alive)."""
-    from wmrsim.scenario.sweep import run_chunk
+    from wmrsim.scenario.sweep_run import run_chunk
 
     scn, spec = load_sweep(_write(tmp_path, "samples = 64\nblock = 16\nkeep = 0\n"
                                              "[sweep.inputs]\nv = { noise = { std = 0.1, "

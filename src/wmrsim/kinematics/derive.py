@@ -21,8 +21,7 @@ __all__ = ["derive_report", "format_text"]
 
 
 def _show(e, robot):
-    f = getattr(symbolic, "display_form", None)
-    return f(e, robot) if f is not None else e
+    return symbolic.display_form(e, robot)
 
 
 def _world(J: sp.Matrix) -> sp.Matrix:

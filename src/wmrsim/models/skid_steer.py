@@ -87,12 +87,11 @@ from .skid_steer_analysis import (
 )
 
 __all__ = ["SkidSteer", "SkidSteerSlip", "AbstractSkidSteer", "SkidSteerParams",
-           "SkidSteerSlipParams", "PARAM_UNITS"]
+           "SkidSteerSlipParams"]
 
 _BODY = ("m", "I", "r", "c", "a", "b", "x_icr", "g")
-#: Units of the scalar parameters of both models.
-PARAM_UNITS = {"m": "kg", "I": "kg m^2", "r": "m", "c": "m", "a": "m", "b": "m", "x_icr": "m",
-          "g": "m/s^2", "J_w": "kg m^2", "b_w": "N m s"}
+_BODY_UNITS = {"m": "kg", "I": "kg m^2", "r": "m", "c": "m", "a": "m", "b": "m", "x_icr": "m",
+               "g": "m/s^2"}
 
 
 class SkidSteerParams(eqx.Module):
@@ -116,6 +115,8 @@ class SkidSteerParams(eqx.Module):
     g: float = 9.81
     friction: FrictionParams = eqx.field(default_factory=LuGreParams)
     lateral: FrictionParams | None = None
+    #: units of the scalar parameters (as the friction laws' parameter classes declare theirs)
+    units: ClassVar[dict[str, str]] = _BODY_UNITS
 
 
 class SkidSteerSlipParams(eqx.Module):
@@ -135,6 +136,7 @@ class SkidSteerSlipParams(eqx.Module):
     b_w: float = 0.2
     friction: FrictionParams = eqx.field(default_factory=TireLuGreParams)
     lateral: FrictionParams | None = None
+    units: ClassVar[dict[str, str]] = {**_BODY_UNITS, "J_w": "kg m^2", "b_w": "N m s"}
 
 
 @dataclass(frozen=True)
@@ -383,13 +385,14 @@ class AbstractSkidSteer(Model):
                 raise InputError(f"{k} = {v}; expected a finite number", f"params.{k}")
         what = {"m": "the mass", "I": "the yaw inertia", "r": "the wheel radius",
                 "c": "the half track", "g": "gravity", "J_w": "the wheel inertia"}
+        units = self.params_class.units
         for k, label in what.items():
             if k in vals and np.any(vals[k] <= 0):
-                raise InputError(f"{k} = {_num(vals[k])} {PARAM_UNITS[k]}; {label} must be > 0",
+                raise InputError(f"{k} = {_num(vals[k])} {units[k]}; {label} must be > 0",
                                  f"params.{k}")
         for k in ("a", "b") + (("b_w",) if self.slip else ()):
             if np.any(vals[k] < 0):
-                raise InputError(f"{k} = {_num(vals[k])} {PARAM_UNITS[k]}; expected ≥ 0",
+                raise InputError(f"{k} = {_num(vals[k])} {units[k]}; expected ≥ 0",
                                  f"params.{k}")
         if np.any(vals["a"] + vals["b"] <= 0):
             raise InputError("a = b = 0; the axles must be apart (a + b > 0)", "params.a")

@@ -24,6 +24,7 @@ from typing import ClassVar
 
 import equinox as eqx
 import numpy as np
+from jax.typing import ArrayLike
 
 from ..errors import InputError
 from ..kinematics.robot import Robot
@@ -56,11 +57,11 @@ def _solve3(M, v):
 class WheeledParams(eqx.Module):
     """Wheel table columns, each (n_wheels,): ``alpha, beta, l, r, gamma`` (rad, rad, m, m, rad)."""
 
-    alpha: object
-    beta: object
-    l: object
-    r: object
-    gamma: object
+    alpha: ArrayLike
+    beta: ArrayLike
+    l: ArrayLike
+    r: ArrayLike
+    gamma: ArrayLike
 
 
 @dataclass(frozen=True, eq=False)

@@ -4,7 +4,8 @@
   :class:`~.load.Scenario`
 * :mod:`.readers` — a model's ``[params]``/``[options]`` → the model and its parameters
 * :mod:`.run` — :func:`~.run.run_scenario`: simulate and write ``<out>/<name>/``
-* :mod:`.sweep` — ``[sweep]`` tables: many robots, statistics, figures
+* :mod:`.sweep` — ``[sweep]`` tables: distributions and per-robot draws
+* :mod:`.sweep_run` — running a sweep: chunks, statistics, figures, files
 
 The submodules are imported on first use (``wmrsim.scenario.readers`` is imported by
 :mod:`wmrsim.registry`, which the loader imports in turn).
@@ -20,7 +21,7 @@ _LAZY = {
     "run_scenario": ("run", "run_scenario"),
     "RunResult": ("run", "RunResult"),
     "load_sweep": ("sweep", "load_sweep"),
-    "run_sweep": ("sweep", "run_sweep"),
+    "run_sweep": ("sweep_run", "run_sweep"),
 }
 
 __all__ = list(_LAZY)

@@ -32,7 +32,7 @@ def read_toml(path: str | Path) -> dict:
 
 def is_sweep_file(path) -> bool:
     """True when the TOML file at ``path`` has a top-level ``[sweep]`` table (run it with
-    :func:`wmrsim.scenario.sweep.run_sweep`). Unreadable files are False: the loader reports
+    :func:`wmrsim.scenario.sweep_run.run_sweep`). Unreadable files are False: the loader reports
     them."""
     try:
         return "sweep" in tomllib.loads(Path(path).read_text(encoding="utf-8"))

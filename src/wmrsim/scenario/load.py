@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     from ..inputs.paths import PosePath
     from ..inputs.signals import Signal
     from ..inputs.wheel_speeds import WheelSpeeds
+    from ..models.base import Model
 
 __all__ = ["Scenario", "load_scenario", "scenario_from_dict"]
 
@@ -52,8 +53,8 @@ class Scenario:
 
     name: str
     source: str
-    model: object
-    params: object
+    model: Model
+    params: object  # the model's parameter pytree
     x0: dict[str, float]
     inputs: dict[str, Signal]
     t_span: tuple[float, float]

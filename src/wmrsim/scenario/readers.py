@@ -30,7 +30,7 @@ from ..kinematics.constraints import check_layout
 from ..kinematics.robot import Robot
 from ..models.base import Model
 from ..models.bicycle import Bicycle, BicycleParams
-from ..models.skid_steer import PARAM_UNITS, AbstractSkidSteer
+from ..models.skid_steer import AbstractSkidSteer
 from ..models.trailers import GUIDE_L, GUIDE_LH, TrailerParams, Trailers
 from ..models.wheeled import STEERING_MODES, WheeledRobot
 from ..viz.trailers import TRACTOR_SIZE, TRAILER_SIZE, TrailerSizes
@@ -293,7 +293,8 @@ def read_skid_steer(cls: type[AbstractSkidSteer], robot, params, options, robot_
         if k in ("friction", "lateral"):
             continue
         if isinstance(v, Mapping):
-            raise InputError(f"expected a number [{PARAM_UNITS[k]}]", f"params.{k}")
+            raise InputError(f"expected a number [{cls.params_class.units[k]}]",
+                             f"params.{k}")
         vals[k] = _num(v, f"params.{k}")
     if "a" in vals and "b" not in vals:
         vals["b"] = vals["a"]

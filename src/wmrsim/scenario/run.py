@@ -23,6 +23,7 @@ from .._files import write_json
 from ..errors import InputError
 from ..registry import get_model_entry
 from ..sim.trajectory import Trajectory
+from ..viz.plots import render_generic
 from .load import Scenario
 
 __all__ = ["RunResult", "run_scenario", "check_animation", "drawing"]
@@ -250,32 +251,8 @@ def _write_plots(scn: Scenario, traj: Trajectory | None, folder: Path, files: li
                    None if scn.wheel_speeds is None else
                    (*scn.wheel_speeds.table(), list(scn.wheel_speeds.names)))
             if executor is None:
-                _plot_job(*job)
+                render_generic(*job)
             else:
-                futures.append(executor.submit(_plot_job, *job))
+                futures.append(executor.submit(render_generic, *job))
         files.append(f)
     return futures
-
-
-def _plot_job(kind, f, traj, drawing, steer_columns, pose, speeds) -> None:
-    """Render one generic plot to ``f`` (module-level: runs in a plot worker process too)."""
-    from ..viz import plots as P
-
-    if kind == "path":
-        fig = P.plot_path(traj, drawing=drawing, steer_columns=steer_columns)
-        if pose is not None:
-            ax = fig.axes[0]
-            ax.plot(pose[:, 0], pose[:, 1], "k.", ms=4, label="requested poses")
-            ax.legend(loc="upper right", fontsize="small")
-    elif kind in ("states", "inputs", "derived"):
-        names = {"states": traj.state_names, "inputs": traj.input_names,
-                 "derived": traj.derived_names}[kind]
-        fig = P.plot_columns(traj, list(names))
-    elif kind == "poses":
-        fig = P.plot_poses(pose[:, 0], pose[:, 1], pose[:, 2])
-    elif kind == "wheel_speeds":
-        t_rows, values, names = speeds
-        fig = P.plot_wheel_speeds(t_rows, values, names)
-    else:
-        raise InputError(f"unknown plot {kind!r}", "output.plots")
-    P.save_figure(fig, f)

@@ -5,20 +5,44 @@
 * :mod:`.trajectory` — :class:`Trajectory`, one robot's labelled result
 * :mod:`.outcome` — result codes, the status rules and their messages
 * :mod:`.solvers` — integrators by name (diffrax)
-* :mod:`.stiffness` — ``solver = "auto"`` and per-robot difficulty
+* :mod:`.stiffness` — ``solver = "auto"`` and the spectral radius of a robot
 * :mod:`.stacked` — a block of robots as one system
 * :mod:`.cache` — the opt-in on-disk caches (:func:`enable_cache`)
 
 The engine's private machinery (``_dopri5``, ``_rk4``, ``_blockdiag``, ``_lowering``,
 ``_sincos``) lives here too and is nobody else's business: models are plain ``jax.numpy``.
+
+The names below are imported on first use: a warm ``wmrsim run``, which calls a saved program,
+never imports diffrax.
 """
 
-from .batch import BatchTrajectory, simulate_batch, stack_params
-from .cache import enable_cache
-from .integrate import prepare, simulate, solve
-from .solvers import SOLVERS, get_solver
-from .stiffness import choose_solver
-from .trajectory import Trajectory
+from __future__ import annotations
 
-__all__ = ["simulate", "solve", "prepare", "simulate_batch", "stack_params", "Trajectory",
-           "BatchTrajectory", "choose_solver", "enable_cache", "SOLVERS", "get_solver"]
+_LAZY = {
+    "simulate": ("integrate", "simulate"),
+    "solve": ("integrate", "solve"),
+    "prepare": ("integrate", "prepare"),
+    "simulate_batch": ("batch", "simulate_batch"),
+    "stack_params": ("batch", "stack_params"),
+    "BatchTrajectory": ("batch", "BatchTrajectory"),
+    "Trajectory": ("trajectory", "Trajectory"),
+    "choose_solver": ("stiffness", "choose_solver"),
+    "enable_cache": ("cache", "enable_cache"),
+    "SOLVERS": ("solvers", "SOLVERS"),
+    "get_solver": ("solvers", "get_solver"),
+}
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        mod, attr = _LAZY[name]
+        return getattr(importlib.import_module(f"{__name__}.{mod}"), attr)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(__all__)

@@ -77,6 +77,15 @@ def _evaluate(jaxpr, consts, args) -> list:
     def read(v):
         return v.val if isinstance(v, jcore.Literal) else env[v]
 
+    pairs: dict = {}               # operand variable → (sin, cos): one polynomial for both
+
+    def sin_cos(var, x):
+        if isinstance(var, jcore.Literal):
+            return sincos(x)
+        if var not in pairs:
+            pairs[var] = sincos(x)
+        return pairs[var]
+
     for v, c in zip(jaxpr.constvars, consts):
         env[v] = c
     for v, a in zip(jaxpr.invars, args):
@@ -86,9 +95,9 @@ def _evaluate(jaxpr, consts, args) -> list:
         prim = eqn.primitive
         plain = eqn.params.get("accuracy") is None
         if prim is lax.sin_p and plain:
-            outs = [sincos(ins[0])[0]]
+            outs = [sin_cos(eqn.invars[0], ins[0])[0]]
         elif prim is lax.cos_p and plain:
-            outs = [sincos(ins[0])[1]]
+            outs = [sin_cos(eqn.invars[0], ins[0])[1]]
         elif prim.name in _CALLS and isinstance(eqn.params.get("jaxpr"), jcore.ClosedJaxpr):
             sub = eqn.params["jaxpr"]
             outs = _evaluate(sub.jaxpr, sub.consts, ins)

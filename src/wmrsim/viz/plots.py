@@ -39,7 +39,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 __all__ = ["new_figure", "plot_path", "plot_poses", "plot_columns", "plot_wheel_speeds",
-           "save_figure"]
+           "save_figure", "render_generic"]
 
 
 def new_figure(figsize=(6.4, 4.8), dpi: float = 100, nrows: int = 1, sharex: bool = True):
@@ -268,3 +268,35 @@ def save_figure(fig: Figure, path: str | Path, dpi: float = 150, *,
     fig.savefig(buf, format=fmt, dpi=dpi)
     atomic_write_bytes(p, buf.getvalue())
     return p
+
+
+def render_generic(kind: str, path, traj: Trajectory, drawing=None, steer_columns=None,
+                   pose=None, speeds=None) -> None:
+    """Draw the generic plot ``kind`` (``path``, ``states``, ``inputs``, ``derived``,
+    ``poses``, ``wheel_speeds``) of a run and save it to ``path`` (a PNG, atomically).
+
+    ``drawing``/``steer_columns``: the robot in the path plot; ``pose`` (n, 3): the requested
+    poses of a path scenario; ``speeds``: ``(t_rows, values, names)`` of its wheel-speed
+    table. Plain data only, so the command line's plot workers — forked before JAX is
+    imported — render these while the run goes on (this module imports neither JAX nor the
+    models).
+    """
+    if kind == "path":
+        fig = plot_path(traj, drawing=drawing, steer_columns=steer_columns)
+        if pose is not None:
+            ax = fig.axes[0]
+            ax.plot(pose[:, 0], pose[:, 1], "k.", ms=4, label="requested poses")
+            ax.legend(loc="upper right", fontsize="small")
+    elif kind in ("states", "inputs", "derived"):
+        names = {"states": traj.state_names, "inputs": traj.input_names,
+                 "derived": traj.derived_names}[kind]
+        fig = plot_columns(traj, list(names))
+    elif kind == "poses":
+        fig = plot_poses(pose[:, 0], pose[:, 1], pose[:, 2])
+    elif kind == "wheel_speeds":
+        t_rows, values, names = speeds
+        fig = plot_wheel_speeds(t_rows, values, names)
+    else:
+        raise InputError(f"unknown plot {kind!r}; expected one of path, states, inputs, "
+                         "derived, poses, wheel_speeds", "output.plots")
+    save_figure(fig, path)

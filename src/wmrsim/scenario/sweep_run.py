@@ -1,0 +1,251 @@
+"""Running a sweep: chunks of robots through the batch engine, streaming statistics, the
+figures and files of ``<out>/<name>_sweep/`` (the ``[sweep]`` table itself:
+:mod:`wmrsim.scenario.sweep`).
+
+Chunks are whole groups of ``block × sort_blocks`` robots; each is simulated with
+:func:`wmrsim.simulate_batch` and reduced at once to what the summary needs (:func:`run_chunk`:
+finals, statuses, per-block sums of the pose over time, the kept trajectories), so memory is
+bounded by the chunk. With a Dask scheduler (``cluster``) the chunks run there and come back in
+order: the same numbers, bit for bit.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .sweep import SweepSpec, sample_batch
+
+__all__ = ["run_chunk", "run_sweep", "SweepResult"]
+
+
+def run_chunk(scn, spec: SweepSpec, lo: int, hi: int, solver: str) -> dict:
+    """Simulate robots lo…hi−1 with ``solver`` and reduce them to what the summary needs:
+    plain numpy (copies, never views of the chunk's trajectories), which is also what a Dask
+    worker sends back."""
+    from ..sim.batch import simulate_batch
+
+    x0, inputs, p = sample_batch(scn, spec, lo, hi)
+    b = simulate_batch(scn.model, x0, inputs, scn.t_span, p, solver=solver,
+                       rtol=scn.rtol, atol=scn.atol, dt=scn.dt, dt_out=scn.dt_out,
+                       max_steps=scn.max_steps, block=spec.block,
+                       sort_blocks=spec.sort_blocks, method=spec.method, validate=True)
+    pose = tuple(scn.model.pose_names) if all(
+        n in b.names for n in scn.model.pose_names) else tuple(scn.model.state_names[:2])
+    cols = tuple(dict.fromkeys(pose + spec.quantities))
+    finals = np.stack([b.final(c) for c in cols], axis=1)
+    ok = b.ok
+    # per-block sums of the pose over time (robots that did not fail, samples they reached)
+    valid = b.valid & ok[:, None]
+    xy = np.stack([np.where(valid, b[c], 0.0) for c in pose[:2]], axis=2)   # (k, n_t, 2)
+    sums, sqs, cnt = [], [], []
+    for s in range(0, hi - lo, spec.block):
+        sl = slice(s, s + spec.block)
+        sums.append(xy[sl].sum(axis=0))
+        sqs.append((xy[sl] ** 2).sum(axis=0))
+        cnt.append(valid[sl].sum(axis=0))
+    keep = max(0, min(hi, spec.keep) - lo)
+    dec = slice(None, None, spec.decimate)
+    return {"lo": lo, "hi": hi, "cols": cols, "finals": finals, "status": b.status,
+            "event": b.event, "t_end": b.t_end, "sums": sums, "sqs": sqs, "cnt": cnt,
+            # copies: a slice is a view that would keep the chunk's whole arrays alive (a
+            # 1,000,000-robot sweep grew by ~4 kB per robot before this)
+            "t": b.t.copy(), "keep_x": b.x[:keep, dec].copy(), "keep_u": b.u[:keep, dec].copy(),
+            "keep_d": b.derived[:keep, dec].copy(), "keep_status": b.status[:keep].copy(),
+            "names": (b.state_names, b.input_names, b.derived_names),
+            "units": (b.state_units, b.input_units, b.derived_units), "pose": pose,
+            "mean_steps": b.stats["mean_steps"], "method": b.stats["method"]}
+
+
+@dataclass
+class SweepResult:
+    """What :func:`run_sweep` produced: ``summary`` (the JSON), ``finals`` (n, k) final values
+    of ``columns``, ``status`` (n,), and the files written."""
+
+    summary: dict
+    columns: tuple[str, ...]
+    finals: np.ndarray
+    status: np.ndarray
+    files: list[Path] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not bool(np.any(self.status == "failed"))
+
+
+def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
+              samples: int | None = None, seed: int | None = None, chunk: int | None = None,
+              cluster: str | None = None, progress: bool = False,
+              plots: bool = True) -> SweepResult:
+    """Run a sweep in chunks and write ``<out>/<name>_sweep/`` (``out=None``: write nothing).
+
+    Files: ``summary.json`` (counts of statuses and events, mean/std/percentiles of the final
+    pose and the ``quantities``, covariance of the final position), ``fan.png``,
+    ``final_poses.png``, ``histograms.png``, ``trajectories.npz`` (decimated trajectories of
+    the first ``keep`` robots). Memory: the chunk's batch arrays plus, for all N robots, the
+    final values (8 B × (3 + n_quantities) per robot) and statuses.
+
+    ``cluster``: a Dask scheduler address (``tcp://HOST:PORT``) or a ``distributed.Client``
+    (the ``wmrsim sweep`` command reads ``$WMRSIM_CLUSTER`` when ``--cluster`` is not given)
+    — chunks are submitted there and gathered in order; results are the same bit for bit.
+    """
+    import dataclasses
+
+    changes = {k: v for k, v in (("samples", samples), ("seed", seed), ("chunk", chunk))
+               if v is not None}
+    for k, v in changes.items():
+        if isinstance(v, bool) or not isinstance(v, int) or v < (0 if k == "seed" else 1):
+            raise InputError(f"{v!r}; expected a {'non-negative' if k == 'seed' else 'positive'}"
+                             " integer", f"--{k}")
+    spec = dataclasses.replace(spec, **changes)
+    block = min(spec.block, spec.samples)
+    group = block * max(spec.sort_blocks, 1)          # robots sorted together (batch.py)
+    ch = max(group, (spec.chunk // group) * group)     # a whole number of groups
+    spec = dataclasses.replace(spec, block=block, chunk=ch)
+    n = spec.samples
+    bounds = [(lo, min(lo + ch, n)) for lo in range(0, n, ch)]
+    tic = time.perf_counter()
+    solver, choice = _resolve_solver(scn)
+    from tqdm import tqdm
+
+    bar = tqdm(total=n, desc=f"{scn.name}: sweep", unit="robot", disable=not progress,
+               leave=False)
+    results = []
+    if cluster:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise InputError("a cluster needs Dask: pip install 'wmrsim[cluster]'",
+                             "--cluster") from None
+        try:
+            client = Client(cluster, timeout=10) if isinstance(cluster, str) else cluster
+        except OSError as e:
+            raise InputError(f"cannot reach the Dask scheduler: {e}", "--cluster") from None
+        futs = [client.submit(run_chunk, scn, spec, lo, hi, solver, pure=False)
+                for lo, hi in bounds]
+        for f in futs:               # in chunk order: statistics are accumulated in order
+            r = f.result()
+            results.append(r)
+            bar.update(r["hi"] - r["lo"])
+        if isinstance(cluster, str):
+            client.close()
+    else:
+        for lo, hi in bounds:
+            results.append(run_chunk(scn, spec, lo, hi, solver))
+            bar.update(hi - lo)
+    bar.close()
+    wall = time.perf_counter() - tic
+    return _summarise(scn, spec, results, out, wall, plots, solver, choice)
+
+
+def _resolve_solver(scn) -> tuple[str, dict | None]:
+    """The sweep's solver: the scenario's, or for ``"auto"`` the choice made once on the
+    scenario's own robot (every robot of a sweep integrates with the same solver)."""
+    if scn.solver != "auto":
+        return scn.solver, None
+    from ..sim import choose_solver, prepare
+
+    x, u, p = prepare(scn.model, scn.x0, scn.inputs, scn.params)
+    return choose_solver(scn.model, x, u, scn.t_span, p)
+
+
+def _stats(v: np.ndarray, pcs) -> dict:
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return {"n": 0}
+    d = {"n": int(v.size), "mean": float(np.mean(v)), "std": float(np.std(v, ddof=1))
+         if v.size > 1 else 0.0, "min": float(v.min()), "max": float(v.max())}
+    for q, val in zip(pcs, np.percentile(v, pcs)):
+        d[f"p{q:g}"] = float(val)
+    return d
+
+
+def _summarise(scn, spec, results, out, wall, plots, solver, choice) -> SweepResult:
+    r0 = results[0]
+    cols, pose = r0["cols"], r0["pose"]
+    finals = np.concatenate([r["finals"] for r in results])
+    status = np.concatenate([r["status"] for r in results])
+    event = np.concatenate([r["event"] for r in results])
+    ok = status != "failed"
+    s = sum((x for r in results for x in r["sums"]), start=np.zeros_like(r0["sums"][0]))
+    sq = sum((x for r in results for x in r["sqs"]), start=np.zeros_like(r0["sqs"][0]))
+    c = sum((x for r in results for x in r["cnt"]), start=np.zeros_like(r0["cnt"][0]))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_xy = s / c[:, None]
+        std_xy = np.sqrt(np.maximum(sq / c[:, None] - mean_xy**2, 0.0) * c[:, None]
+                         / np.maximum(c[:, None] - 1, 1))
+    fin_ok = finals[ok]
+    xy = fin_ok[:, :2]
+    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    cov = np.cov(xy.T).tolist() if xy.shape[0] > 1 else None
+    names, units = r0["names"], r0["units"]
+    unit = dict(zip(names[0] + names[1] + names[2], units[0] + units[1] + units[2]))
+    summary = {
+        "scenario": scn.name, "source": scn.source, "model": scn.model.name,
+        "samples": spec.samples, "seed": spec.seed, "chunk": spec.chunk, "block": spec.block,
+        "sort_blocks": spec.sort_blocks,
+        "counts": {k: int(np.sum(status == k)) for k in ("success", "event", "failed")},
+        "events": {str(e): int(np.sum(event == e)) for e in np.unique(event) if e},
+        "final": {col: {"unit": unit.get(col, ""), **_stats(finals[ok, j], spec.percentiles)}
+                  for j, col in enumerate(cols)},
+        "final_position_covariance": cov, "position_columns": list(pose[:2]),
+        "solver": solver, **({"solver_choice": choice} if choice is not None else {}),
+        "method": r0["method"], "mean_steps": float(np.mean([r["mean_steps"]
+                                                             for r in results])),
+        "wall_s": wall, "robots_per_s": spec.samples / wall if wall > 0 else None,
+        "sweep": {"params": {".".join(p): vars(d) for p, d in spec.params},
+                  "initial": {k: vars(d) for k, d in spec.initial},
+                  "inputs": {k: {"dist": vars(d) if d else None,
+                                 "noise": vars(nz) if nz else None}
+                             for k, d, nz in spec.inputs}},
+    }
+    res = SweepResult(summary, cols, finals, status)
+    if out is None:
+        return res
+    from .._files import atomic_write_bytes, write_json
+
+    folder = Path(out) / f"{scn.name}_sweep"
+    folder.mkdir(parents=True, exist_ok=True)
+    t = r0["t"]
+    keep_x = np.concatenate([r["keep_x"] for r in results])
+    import io
+
+    buf = io.BytesIO()
+    np.savez_compressed(
+        buf, t=t[::spec.decimate], x=keep_x, u=np.concatenate([r["keep_u"] for r in results]),
+        derived=np.concatenate([r["keep_d"] for r in results]),
+        status=np.concatenate([r["keep_status"] for r in results]),
+        state_names=np.array(names[0]), input_names=np.array(names[1]),
+        derived_names=np.array(names[2]), final_columns=np.array(cols), finals=finals,
+        final_status=status, t_full=t, mean_xy=mean_xy, std_xy=std_xy)
+    atomic_write_bytes(folder / "trajectories.npz", buf.getvalue())
+    res.files.append(folder / "trajectories.npz")
+    if plots:
+        from ..viz import batch as vb
+
+        kx = [names[0].index(p_) for p_ in pose[:2]] if all(
+            p_ in names[0] for p_ in pose[:2]) else [0, 1]
+        ok_keep = np.concatenate([r["keep_status"] for r in results]) != "failed"
+        figs = {
+            "fan.png": vb.plot_fan(t[::spec.decimate], keep_x[ok_keep][:, :, kx], pose[:2],
+                                   mean=mean_xy[::spec.decimate]),
+            "final_poses.png": vb.plot_final_poses(xy, pose[:2]),
+            "histograms.png": vb.plot_histograms(fin_ok, cols,
+                                                 [unit.get(c_, "") for c_ in cols]),
+        }
+        for fname, fig in figs.items():
+            b2 = io.BytesIO()
+            fig.savefig(b2, format="png", dpi=100)
+            atomic_write_bytes(folder / fname, b2.getvalue())
+            res.files.append(folder / fname)
+            import matplotlib.pyplot as plt
+
+            plt.close(fig)
+    summary["files"] = [f.name for f in res.files] + ["summary.json"]
+    write_json(folder / "summary.json", summary)
+    res.files.append(folder / "summary.json")
+    return res
