@@ -69,6 +69,39 @@ def test_lowered_functions_equal_explicit_sincos_bit_for_bit():
     np.testing.assert_allclose(np.asarray(ga), np.asarray(gb), rtol=1e-14, atol=1e-14)
 
 
+def test_min_size_keeps_xla_sin_for_small_operands_only():
+    """With ``min_size`` only sin/cos of operands of at least that many elements are
+    replaced; a lowered function called again with other values (also inside an enclosing
+    trace, whose values its cached jaxpr must not keep) computes with those values."""
+    import jax
+    import jax.numpy as jnp
+
+    from wmrsim.sim._lowering import SCALAR_MIN_SIZE, lowered
+
+    def f(a, th):
+        return jnp.sin(a) * 2.0, jnp.cos(th)
+
+    g = lowered(f, SCALAR_MIN_SIZE)
+    th = jnp.linspace(-3.0, 3.0, SCALAR_MIN_SIZE)
+    text = str(jax.make_jaxpr(g)(jnp.asarray(0.4), th))
+    assert text.count(" sin ") == 1 and " cos " not in text
+    for a in (0.4, -1.3):
+        s, c = jax.jit(g)(jnp.asarray(a), th + a)
+        assert float(s) == 2.0 * float(jnp.sin(a))
+        np.testing.assert_array_equal(np.asarray(c), np.asarray(jax.jit(sincos)(th + a)[1]))
+
+    cell = {}
+    h = lowered(lambda x: jnp.sin(x * cell["k"]), 1)
+
+    def outer(k):        # h then reads a tracer of the enclosing jit: one per trace
+        cell["k"] = k
+        return h(jnp.asarray(0.5))
+
+    for k in (1.0, jnp.asarray(3.0), jnp.asarray([2.0])):      # three traces of outer
+        y = np.ravel(jax.jit(outer)(k))
+        np.testing.assert_allclose(y, np.sin(0.5 * np.ravel(k)), rtol=1e-15)
+
+
 def test_every_registered_model_is_lowered_without_changing_its_values(tricycle):
     """Each model's rhs and derived, lowered, agree with the plain functions to rounding."""
     import jax.numpy as jnp

@@ -2,7 +2,8 @@
 
 Models are written in plain ``jax.numpy``. Before the engine calls a model function
 (``rhs``, ``batch_rhs``, ``derived``, ``events``) inside a compiled solve, :func:`lowered`
-traces it to a jaxpr and evaluates that jaxpr again with every ``sin`` and ``cos`` replaced by
+traces it to a jaxpr and evaluates that jaxpr again with its ``sin`` and ``cos`` (in a batch
+every one; in a single robot's solve those of arrays, :data:`SCALAR_MIN_SIZE`) replaced by
 :func:`~wmrsim.sim._sincos.sincos` — plain multiply-adds that XLA fuses and vectorises —
 and every other primitive bound unchanged (the calls of nested ``jit`` functions, e.g.
 ``jnp.where``, are entered so that their ``sin``/``cos`` are replaced too; the bodies of
@@ -20,6 +21,7 @@ interface, the functions run as written (a one-time warning says so).
 from __future__ import annotations
 
 import functools
+import math
 import warnings
 
 import jax
@@ -28,27 +30,46 @@ from jax.extend import core as jcore
 
 from ._sincos import sincos
 
-__all__ = ["lowered"]
+__all__ = ["lowered", "SCALAR_MIN_SIZE"]
+
+#: In a single robot's solve only ``sin``/``cos`` of arrays of at least this many elements are
+#: lowered (e.g. the joint angles of a chain of trailers). A scalar's polynomial has ≈ 40
+#: operations where XLA's ``sin`` has one: it adds to the tracing and compile time of every
+#: program (1.4 s more to compile a 5-wheel robot's solve, whose rows take 22 scalar
+#: ``sin``/``cos``) and gains nothing measurable at run time. Batches (stacked blocks and
+#: vmapped solves) lower everything: there every ``sin`` runs over thousands of robots.
+SCALAR_MIN_SIZE = 8
 
 _CALLS = ("jit", "pjit", "closed_call", "core_call")
 
 
-def lowered(fn):
+def lowered(fn, min_size: int = 1):
     """``fn`` (a function of arrays and pytrees of arrays, returning the same) with its
-    ``sin``/``cos`` evaluated by :func:`~wmrsim.sim._sincos.sincos` (module docstring).
+    ``sin``/``cos`` of operands of at least ``min_size`` elements evaluated by
+    :func:`~wmrsim.sim._sincos.sincos` (module docstring; :data:`SCALAR_MIN_SIZE`).
     Same values up to the last bit of each ``sin``/``cos``; works under ``jit``, ``vmap`` and
-    automatic differentiation like ``fn`` itself."""
+    automatic differentiation like ``fn`` itself. ``fn`` is traced once per argument
+    structure and abstract values (diffrax calls a right-hand side several times while it
+    traces a solve); every call then evaluates that jaxpr on its own arguments."""
+
+    traced: dict = {}       # (argument structure, avals) → (closed jaxpr, output structure)
 
     @functools.wraps(fn)
     def wrapper(*args):
         leaves, tree = jax.tree_util.tree_flatten(args)
+        key = (tree, tuple(jax.typeof(x) for x in leaves))
+        hit = traced.get(key)
+        if hit is None:
+            def flat(*lv):
+                return fn(*jax.tree_util.tree_unflatten(tree, lv))
 
-        def flat(*lv):
-            return fn(*jax.tree_util.tree_unflatten(tree, lv))
-
-        closed, shape = jax.make_jaxpr(flat, return_shape=True)(*leaves)
+            hit = jax.make_jaxpr(flat, return_shape=True)(*leaves)
+            # a jaxpr that captured a value of an enclosing trace must not outlive the call
+            if not any(isinstance(c, jax.core.Tracer) for c in hit[0].consts):
+                traced[key] = hit
+        closed, shape = hit
         try:
-            out = _evaluate(closed.jaxpr, closed.consts, leaves)
+            out = _evaluate(closed.jaxpr, closed.consts, leaves, min_size)
         except (AttributeError, TypeError, ValueError, NotImplementedError) as e:
             # jax.extend carries no compatibility promise: should a future JAX change the
             # jaxpr interface, evaluate the function as written (same values, XLA's sin/cos;
@@ -71,7 +92,7 @@ def _warn_once(error: Exception) -> None:
                       RuntimeWarning, stacklevel=3)
 
 
-def _evaluate(jaxpr, consts, args) -> list:
+def _evaluate(jaxpr, consts, args, min_size: int = 1) -> list:
     env: dict = {}
 
     def read(v):
@@ -93,14 +114,15 @@ def _evaluate(jaxpr, consts, args) -> list:
     for eqn in jaxpr.eqns:
         ins = [read(v) for v in eqn.invars]
         prim = eqn.primitive
-        plain = eqn.params.get("accuracy") is None
+        plain = eqn.params.get("accuracy") is None and \
+            math.prod(getattr(eqn.invars[0].aval, "shape", ())) >= min_size
         if prim is lax.sin_p and plain:
             outs = [sin_cos(eqn.invars[0], ins[0])[0]]
         elif prim is lax.cos_p and plain:
             outs = [sin_cos(eqn.invars[0], ins[0])[1]]
         elif prim.name in _CALLS and isinstance(eqn.params.get("jaxpr"), jcore.ClosedJaxpr):
             sub = eqn.params["jaxpr"]
-            outs = _evaluate(sub.jaxpr, sub.consts, ins)
+            outs = _evaluate(sub.jaxpr, sub.consts, ins, min_size)
         else:
             # as jax's own ``eval_jaxpr`` binds an equation (older jax versions return
             # ``(subfuns, params)`` from ``get_bind_params``, newer ones the params only)

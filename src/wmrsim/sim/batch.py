@@ -15,10 +15,12 @@ Two ways of integrating a batch (``method``):
     robot.
 ``"vmap"``
     ``jax.vmap`` of the per-robot :func:`wmrsim.sim.solve`: each robot has its own steps,
-    its own event location, its own result (bit for bit with explicit solvers; with
-    ``kvaerno5`` to the rounding of the Newton solves, which use the vectorised elimination
-    here and LAPACK in ``simulate``) — but a vmapped while loop runs until the slowest robot of
-    the block is done. Used for n = 1 and to re-run the robots the stacked pass marked.
+    its own event location, its own result (with explicit solvers to the last bits of the
+    scalar ``sin``/``cos``, which a batch evaluates by polynomial and ``simulate`` by XLA,
+    :mod:`wmrsim.sim._lowering`; with ``kvaerno5`` also to the rounding of the Newton
+    solves, which use the vectorised elimination here and LAPACK in ``simulate``) — but a
+    vmapped while loop runs until the slowest robot of the block is done. Used for n = 1
+    and to re-run the robots the stacked pass marked.
 
 Per-robot failure in the stacked system: a robot whose state leaves the finite range
 (non-finite, or ``|x| ≥ 1e12`` as in :func:`~wmrsim.sim.simulate`) is **frozen**: its column

@@ -32,7 +32,7 @@ from ..errors import InputError, suggest
 from ..inputs.signals import evaluate, jump_times, kink_times, parse_signal
 from ..models.base import Model
 from . import cache as _cache
-from ._lowering import lowered
+from ._lowering import SCALAR_MIN_SIZE, lowered
 from .outcome import BLOW_UP, EVENT, classify, result_code, solver_message
 from .solvers import SolverInfo, get_solver, make_solver
 from .trajectory import Trajectory
@@ -175,7 +175,9 @@ def solve(model: Model, x0, inputs, t_span, params, *, ts, solver="dopri5", dt=N
 
     info = get_solver(solver)
     t0, t1 = t_span
-    rhs, derived, events = lowered(model.rhs), lowered(model.derived), lowered(model.events)
+    # every sin/cos lowered in a batch, only those of arrays for a single robot (_lowering)
+    size = 1 if batched else SCALAR_MIN_SIZE
+    rhs, derived, events = (lowered(f, size) for f in (model.rhs, model.derived, model.events))
 
     def f(t, y, args):
         u, p = args

@@ -44,7 +44,7 @@ import numpy as np
 
 from .._float64 import with_float64
 from ..inputs.signals import evaluate
-from ._lowering import lowered
+from ._lowering import SCALAR_MIN_SIZE, lowered
 
 __all__ = ["choose_solver", "spectral_radius", "power_iteration", "DOPRI5_STABILITY",
            "MAX_EXPLICIT_STEPS"]
@@ -57,7 +57,7 @@ _POWER_ITERATIONS = 12
 
 
 def _jacobian_of(model, t, x, u, params):
-    return jax.jacfwd(lambda y: lowered(model.rhs)(t, y, u, params))(x)
+    return jax.jacfwd(lambda y: lowered(model.rhs, SCALAR_MIN_SIZE)(t, y, u, params))(x)
 
 
 #: ``∂f/∂x`` at one point, compiled once per model structure (JAX's ``jit`` cache).
