@@ -6,7 +6,7 @@ drift ±20 % on a shared machine; ratios measured in one run are the reliable fi
 * ``omni_warm_run``: ``wmrsim run scenarios/guide1/p2_omni5_line.toml --no-animation``, the
   second of two runs (warm compilation cache), wall-clock, with the split into import,
   simulate, plots (from ``meta.json``) and the rest. Target ≤ 2.5 s.
-* ``skid_steer``: seed problem 4, one side driven, 20 s — wmrsim per trajectory vs scipy
+* ``skid_steer``: Guide 1 problem 4, one side driven, 20 s — wmrsim per trajectory vs scipy
   ``solve_ivp`` RK45 (numpy rhs) vs GNU Octave ``ode45`` (installed with apt-get if missing,
   skipped if that fails); target ≥ 50× faster than scipy (bench/skid_steer.py).
 * ``omni_gif_100``: a 100-frame 640×480 GIF of the omni robot, in-process after one warm-up.

@@ -1,7 +1,7 @@
-"""Benchmark: the seed's problem 4, one side driven (0 / 10 N m), 20 s, side by side.
+"""Benchmark: Guide 1's problem 4, one side driven (0 / 10 N m), 20 s, side by side.
 
 Three integrations of the same equations (physics.md §3–4: skid-steer dynamics, x_ICR = 0,
-LuGre in force units with the seed's Table IV/V, 9 states), all Dormand–Prince 5(4) with
+LuGre in force units with Guide 1's Table IV/V, 9 states), all Dormand–Prince 5(4) with
 rtol 1e-6, atol 1e-8:
 
 * wmrsim — ``simulate`` on ``scenarios/guide1/p4_one_wheel_20s.toml``'s model, in-process,
@@ -12,7 +12,7 @@ rtol 1e-6, atol 1e-8:
   of the compiled solve: parameter sweeps and Monte-Carlo runs cost this much each);
 * ``scipy.integrate.solve_ivp`` (RK45) with a numpy right-hand side (vectorised over the
   four wheels), dense output off, evaluated at the same 501 times;
-* GNU Octave's ``ode45`` (the seed's tool) on the same equations written as an .m function,
+* GNU Octave's ``ode45`` (Guide 1's tool) on the same equations written as an .m function,
   timed inside Octave with tic/toc after a warm-up run. If ``octave`` is missing it is
   installed from Debian's packages (``apt-get update && apt-get install -y octave``, as root);
   if that fails the Octave column is skipped with a message.

@@ -6,7 +6,7 @@ Run alone: ``.venv/bin/python bench/trailers.py`` (prints JSON), or through ``ma
 cache (the library's default), so compile times are real compiles and the parent's jax
 set-up does not interfere.
 
-Problem: the chain L_i = 0.66 m, Lh_i = 0.2 m (the seed's Table III, repeated N times), starting
+Problem: the chain L_i = 0.66 m, Lh_i = 0.2 m (Guide 1's Table III, repeated N times), starting
 straight, driven at v0 = 0.5 m/s on a circle of R_0 = 25 m (feasible for N ≤ 1000: the smallest
 feasible radius is sqrt(N · 0.3956) m, 19.9 m for N = 1000) for 25 s; dopri5 vs RK45 at
 rtol = 1e-6, atol = 1e-9 (RMS error norms both), jackknife event on, 201 output samples.

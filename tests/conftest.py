@@ -40,7 +40,7 @@ def wmrsim_cache_dir(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def omni5():
-    """The seed's 5-wheel omni robot: Swedish wheels (γ = 0) at R = 0.2 m, r = 0.04 m."""
+    """Guide 1's 5-wheel omni robot: Swedish wheels (γ = 0) at R = 0.2 m, r = 0.04 m."""
     from wmrsim.kinematics.robot import load_robot
 
     return load_robot(ROBOTS / "omni5.toml")
@@ -55,11 +55,11 @@ def tricycle():
 
 
 @pytest.fixture(scope="session")
-def tricycle_seed():
-    """The seed's Table I as written: degenerate (only rotation about the front contact)."""
+def tricycle_guide1():
+    """Guide 1's Table I as written: degenerate (only rotation about the front contact)."""
     from wmrsim.kinematics.robot import load_robot
 
-    return load_robot(ROBOTS / "tricycle_seed_table1.toml")
+    return load_robot(ROBOTS / "tricycle_guide1_table1.toml")
 
 
 @pytest.fixture(scope="session")

@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 GUIDE = ROOT / "scenarios" / "guide1"
 ROBOTS = ROOT / "scenarios" / "robots"
 OMNI5, TRICYCLE, TABLE1 = (ROBOTS / f"{n}.toml" for n in
-                           ("omni5", "tricycle", "tricycle_seed_table1"))
+                           ("omni5", "tricycle", "tricycle_guide1_table1"))
 P1_BETA = 'beta_s = { table = [[0, 0], [2, 0], [3, 0.4], [6, 0.4], [7, -0.35], [10, -0.35], ' \
           '[11, 0], [16, 0]], interp = "linear" }'
 DIVERGING_BETA = 'beta_s = { table = [[0, 0], [2, 0], [3, "pi/2"], [6, "pi/2"], [7, "pi/2"], ' \
@@ -214,7 +214,7 @@ def test_derive_json_jacobian_is_the_closed_form(derived):
     assert rep["jacobian_exact"][2] == ["-r/(5*R)"] * 5
 
 
-def test_derive_seed_table1_is_diagnosed_not_rejected(derived):
+def test_derive_guide1_table1_is_diagnosed_not_rejected(derived):
     rep = json.loads(derived["table1 json"])
     assert rep["diagnosis"] and "Steering has no effect" in rep["diagnosis"]
     assert rep["mobility"]["name"] == "degenerate" and rep["mobility"]["class"] == [1, 0]
@@ -273,7 +273,7 @@ def test_validate_bad_file_names_the_key(tmp_path, capsys):
     assert f"{bad}: path" in err and "'metod'" in err
 
 
-def test_validate_seed_table1_exits_2_with_the_diagnosis(capsys):
+def test_validate_guide1_table1_exits_2_with_the_diagnosis(capsys):
     code, out, err = run(capsys, "validate", TABLE1)
     assert code == 2 and out == ""
     assert f"{TABLE1}: Steering has no effect" in err and "class (1, 0)" in err
@@ -330,7 +330,7 @@ def test_console_script_and_no_jax_import(tmp_path):
         assert cli.main(["derive", "scenarios/robots/omni5.toml"]) == 0
         assert cli.main(["validate", "scenarios/robots/omni5.toml",
                          "scenarios/robots/tricycle.toml"]) == 0
-        assert cli.main(["validate", "scenarios/robots/tricycle_seed_table1.toml"]) == 2
+        assert cli.main(["validate", "scenarios/robots/tricycle_guide1_table1.toml"]) == 2
         heavy = sorted(m for m in ("jax", "jaxlib", "diffrax", "equinox", "matplotlib")
                        if m in sys.modules)
         assert not heavy, heavy

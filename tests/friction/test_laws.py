@@ -80,7 +80,7 @@ def test_contract_shapes_jit_and_float_leaves(law):
 
 
 def test_friction_opposes_the_contact_velocity_at_steady_state(law):
-    """F_ss(v) v > 0 for v ≠ 0 and F_ss odd: a resistive force, never a push (the seed's
+    """F_ss(v) v > 0 for v ≠ 0 and F_ss odd: a resistive force, never a push (Guide 1's
     MATLAB code had the opposite sign)."""
     p = law.default_params()
     v = jnp.concatenate([-jnp.logspace(-5, 2, 60), jnp.logspace(-5, 2, 60)])
@@ -122,7 +122,7 @@ def test_lugre_steady_state_map_is_g_sgn_plus_viscous():
     g = p.Fc + (p.Fs - p.Fc) * np.exp(-np.abs(v / p.vs) ** 2)
     np.testing.assert_allclose(LuGre().steady_force(jnp.asarray(v), p),
                                g * np.sign(v) + p.sigma2 * v, rtol=1e-14, atol=1e-14)
-    # seed numbers: 2 F_ss(v) = τ/r = 100 N at v ≈ 2.48 m/s (σ2 dominates, g ≈ Fs)
+    # Guide 1's numbers: 2 F_ss(v) = τ/r = 100 N at v ≈ 2.48 m/s (σ2 dominates, g ≈ Fs)
     assert 2 * float(LuGre().steady_force(jnp.array([2.4831160792]), p)[0]) == pytest.approx(
         100.0, abs=1e-7)
 

@@ -28,7 +28,7 @@ ALPHAS = 2 * np.pi * np.arange(N_WHEELS) / N_WHEELS
 
 @pytest.fixture(scope="module")
 def omni():
-    """The seed's 5-wheel omni robot: Swedish wheels γ = 0, α_i = 2π(i−1)/5, l = R = 0.2 m."""
+    """Guide 1's 5-wheel omni robot: Swedish wheels γ = 0, α_i = 2π(i−1)/5, l = R = 0.2 m."""
     return robot_from_dict({"name": "omni5", "parameters": {"R": R_BODY, "r": R_WHEEL},
                             "wheels": [{"name": str(i + 1), "type": "swedish",
                                         "alpha": f"2*pi*{i}/5", "beta": 0, "l": "R", "r": "r",
@@ -44,8 +44,8 @@ def diff():
         {"name": "c", "type": "castor", "alpha": "pi", "l": 0.3, "r": 0.05, "d": 0.05}]})
 
 
-def seed_path() -> PosePath:
-    """Seed problem 2: line (0,0) → (2,0) in 20 points, θ: 0 → 2π, t_s = 0.5 s."""
+def guide1_path() -> PosePath:
+    """Guide 1 problem 2: line (0,0) → (2,0) in 20 points, θ: 0 → 2π, t_s = 0.5 s."""
     return line((0, 0), (2, 0), n=20, ts=0.5, heading={"spin": [0, "2*pi"]})
 
 
@@ -61,8 +61,8 @@ def R_T(theta: float) -> np.ndarray:
 
 
 # -- generators ------------------------------------------------------------------------------
-def test_seed_line_endpoints_counts_and_spin():
-    p = seed_path()
+def test_guide1_line_endpoints_counts_and_spin():
+    p = guide1_path()
     assert p.n == 20 and p.pose.shape == (20, 3)
     np.testing.assert_allclose(p.t, 0.5 * np.arange(20), rtol=0, atol=0)
     np.testing.assert_allclose(p.pose[0], [0, 0, 0], atol=0)
@@ -161,7 +161,7 @@ def test_heading_specs():
 def test_path_from_dict():
     p = path_from_dict({"type": "line", "start": [0, 0], "end": [2, 0], "n": 20, "ts": 0.5,
                         "heading": {"spin": [0, "2*pi"]}})
-    np.testing.assert_array_equal(p.pose, seed_path().pose)
+    np.testing.assert_array_equal(p.pose, guide1_path().pose)
     c = path_from_dict({"type": "circle", "center": [0, 0], "radius": 1, "n": 9, "ts": 1,
                         "sweep": "pi"})
     np.testing.assert_allclose(c.pose[-1, :2], [-1, 0], atol=1e-15)

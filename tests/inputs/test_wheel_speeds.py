@@ -28,7 +28,7 @@ ALPHAS = 2 * np.pi * np.arange(N_WHEELS) / N_WHEELS
 
 @pytest.fixture(scope="module")
 def omni():
-    """The seed's 5-wheel omni robot: Swedish wheels γ = 0, α_i = 2π(i−1)/5, l = R = 0.2 m."""
+    """Guide 1's 5-wheel omni robot: Swedish wheels γ = 0, α_i = 2π(i−1)/5, l = R = 0.2 m."""
     return robot_from_dict({"name": "omni5", "parameters": {"R": R_BODY, "r": R_WHEEL},
                             "wheels": [{"name": str(i + 1), "type": "swedish",
                                         "alpha": f"2*pi*{i}/5", "beta": 0, "l": "R", "r": "r",
@@ -44,8 +44,8 @@ def diff():
         {"name": "c", "type": "castor", "alpha": "pi", "l": 0.3, "r": 0.05, "d": 0.05}]})
 
 
-def seed_path() -> PosePath:
-    """Seed problem 2: line (0,0) → (2,0) in 20 points, θ: 0 → 2π, t_s = 0.5 s."""
+def guide1_path() -> PosePath:
+    """Guide 1 problem 2: line (0,0) → (2,0) in 20 points, θ: 0 → 2π, t_s = 0.5 s."""
     return line((0, 0), (2, 0), n=20, ts=0.5, heading={"spin": [0, "2*pi"]})
 
 
@@ -85,9 +85,9 @@ def test_pure_translation_equals_inverse_kinematics(omni, method):
     np.testing.assert_allclose(ws.residual, 0, atol=1e-14)
 
 
-def test_difference_is_exactly_seed_eq13(omni):
+def test_difference_is_exactly_guide1_eq13(omni):
     """φ̇_k = J_I(θ_k)# (P_{k+1} − P_k)/t_s with J_I = R(θ)ᵀ J, computed independently."""
-    p = seed_path()
+    p = guide1_path()
     J = closed_form_J()
     expect = np.array([np.linalg.pinv(R_T(p.theta[k]) @ J) @ (p.pose[k + 1] - p.pose[k]) / 0.5
                        for k in range(p.n - 1)])
@@ -130,10 +130,10 @@ def test_difference_reconstruction_of_translation_is_exact(omni):
     assert e["max_position"] < 1e-12 and e["max_heading"] < 1e-12
 
 
-def test_seed_path_reconstruction_errors(omni):
-    """The finding: eq. 13 (θ_k) drifts on the seed's path; the midpoint heading nearly fixes
+def test_guide1_path_reconstruction_errors(omni):
+    """The finding: eq. 13 (θ_k) drifts on Guide 1's path; the midpoint heading nearly fixes
     it; the arc form hits every point. Numbers are those reported in the docs."""
-    p = seed_path()
+    p = guide1_path()
     err = {}
     for m in ("difference", "difference-mid", "difference-arc"):
         ws = wheel_speeds(omni, p, m)
@@ -208,7 +208,7 @@ def test_spline_derivative_converges_on_circle(omni):
 
 
 def test_wheel_speed_errors(omni):
-    p = seed_path()
+    p = guide1_path()
     with pytest.raises(InputError, match=r"^method: .*'spline'"):
         wheel_speeds(omni, p, "splin")
     with pytest.raises(InputError, match=r"^refine: "):
@@ -219,7 +219,7 @@ def test_wheel_speed_errors(omni):
 
 # -- tables and files ------------------------------------------------------------------------
 def test_wheel_speed_table_and_csv(omni, tmp_path):
-    p = seed_path()
+    p = guide1_path()
     ws = wheel_speeds(omni, p)
     t, v = wheel_speed_table(ws)
     assert t.shape == (20,) and v.shape == (20, 5)
@@ -306,7 +306,7 @@ def test_arc_formula_small_rotation_limit(omni):
 
 
 def test_reconstruct_and_error_inputs(omni):
-    p = seed_path()
+    p = guide1_path()
     ws = wheel_speeds(omni, p)
     with pytest.raises(InputError, match=r"^speeds: .*\(19, 5\) or \(20, 5\)"):
         reconstruct(omni, ws.t, ws.phi_dot[:, :4], p.pose[0])

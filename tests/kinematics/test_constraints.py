@@ -48,8 +48,8 @@ def differential(l=0.25, r=0.1):
 B, D, RW = 0.2, 0.5, 0.1  # tricycle half-track b, wheelbase d, wheel radius r [m]
 
 
-def tricycle_seed():
-    """The seed's Table I: every contact on the body x axis (degenerate, physics.md §1.4)."""
+def tricycle_guide1():
+    """Guide 1's Table I: every contact on the body x axis (degenerate, physics.md §1.4)."""
     return robot_from_dict({"parameters": {"b": B, "d": D, "r": RW}, "wheels": [
         {"name": "L", "type": "fixed", "alpha": "pi", "beta": 0, "l": "b", "r": "r"},
         {"name": "R", "type": "fixed", "alpha": "pi", "beta": 0, "l": "-b", "r": "r"},
@@ -168,23 +168,23 @@ def test_omni_closed_form_exact(n, offset):
         assert all(J[2, i] == -r / (5 * R) for i in range(5))
 
 
-def test_seed_eq8_is_the_closed_form_rounded():
+def test_guide1_eq8_is_the_closed_form_rounded():
     r, R = 1.0, 0.2
-    seed = r * np.array([[0, .38, .24, -.24, -.38], [-.4, -.12, .32, .32, -.12], [-.2 / R] * 5])
+    printed = r * np.array([[0, .38, .24, -.24, -.38], [-.4, -.12, .32, .32, -.12], [-.2 / R] * 5])
     J = K.forward_jacobian(omni(5, params={"R": R, "r": r}))
-    dev = np.abs(seed - J)
+    dev = np.abs(printed - J)
     assert dev.max() <= 0.005 * r
     assert dev.max() > 0.0048 * r  # the 0.24 entries: 2 sin(4π/5)/5 = 0.23511
     assert np.isclose(dev[0, 2], 0.24 - 0.4 * math.sin(4 * math.pi / 5))
     # ... and it is not exact, also in exact arithmetic:
     rs, Rs = sp.symbols("r R", positive=True)
-    seed_exact = rs * sp.Matrix([[0, sp.Rational(38, 100), sp.Rational(24, 100),
+    guide1_exact = rs * sp.Matrix([[0, sp.Rational(38, 100), sp.Rational(24, 100),
                                   -sp.Rational(24, 100), -sp.Rational(38, 100)],
                                  [-sp.Rational(4, 10), -sp.Rational(12, 100),
                                   sp.Rational(32, 100), sp.Rational(32, 100),
                                   -sp.Rational(12, 100)],
                                  [-sp.Rational(2, 10) / Rs] * 5])
-    diff = sp.simplify(S.jacobian(omni(5, params={})) - seed_exact)
+    diff = sp.simplify(S.jacobian(omni(5, params={})) - guide1_exact)
     assert diff[2, :] == sp.zeros(1, 5)  # the third row, −r/(5R), is exact
     assert all(diff[i, j] != 0 for i in range(2) for j in range(1, 5))
 
@@ -216,8 +216,8 @@ def test_differential_numeric():
 
 # -- tricycle, both tables (physics.md §1.4) ---------------------------------------------------
 @pytest.mark.parametrize("steer", [0.3, -0.7, 1.2])
-def test_seed_tricycle_table_is_degenerate(steer):
-    rb = tricycle_seed()
+def test_guide1_tricycle_table_is_degenerate(steer):
+    rb = tricycle_guide1()
     assert all(abs(y) < 1e-15 for _, y in rb.positions())  # every contact on the x axis
     m = K.mobility(rb, [steer])
     assert m.delta_m == 1
@@ -228,9 +228,9 @@ def test_seed_tricycle_table_is_degenerate(steer):
     assert "contact point of wheel 'F'" in m.motions[0]
 
 
-def test_seed_tricycle_null_space_exact_and_diagnosis():
+def test_guide1_tricycle_null_space_exact_and_diagnosis():
     d = sp.Symbol("d", positive=True)
-    rb = tricycle_seed()
+    rb = tricycle_guide1()
     (v,) = S.constraints(rb).C1.nullspace()
     assert sp.simplify(v / v[2] - sp.Matrix([0, -d, 1])) == sp.zeros(3, 1)
     text = " ".join(K.diagnose(rb))

@@ -38,7 +38,7 @@ def _zero(m) -> bool:
     return sp.simplify(m) == sp.zeros(*m.shape)
 
 
-# -- world Jacobian (seed eqs. 10-12) ------------------------------------------------------
+# -- world Jacobian (Guide 1 eqs. 10-12) ------------------------------------------------------
 @pytest.mark.parametrize("n", [3, 5])
 def test_world_jacobian_is_rotated_jacobian(n):
     rb = omni(n)
@@ -140,7 +140,7 @@ def test_display_form_omni5():
     assert {f.args[0] for f in D.atoms(sp.sin, sp.cos)} <= table_angles
     assert _zero(D.doit() - J)
     assert D[2, 0] == -r / (5 * R)
-    # the seed's eq. 8 rows, exactly: (2/5) r sin α_i and −(2/5) r cos α_i
+    # Guide 1's eq. 8 rows, exactly: (2/5) r sin α_i and −(2/5) r cos α_i
     for i in range(1, 5):
         a = 2 * sp.pi * i / 5
         assert sp.simplify(D[0, i].doit() - sp.Rational(2, 5) * r * sp.sin(a)) == 0

@@ -236,10 +236,10 @@ def test_bicycle_from_robot_reads_the_consistent_tricycle(tricycle):
     assert (float(p.d), float(p.b), float(p.r)) == pytest.approx((0.5, 0.2, 0.1), abs=1e-12)
 
 
-def test_bicycle_from_robot_rejects_other_layouts(tricycle_seed, omni5, diff_drive):
+def test_bicycle_from_robot_rejects_other_layouts(tricycle_guide1, omni5, diff_drive):
     with pytest.raises(LayoutError) as e:
-        Bicycle.from_robot(tricycle_seed)
-    assert "tricycle_seed_table1" in str(e.value)
+        Bicycle.from_robot(tricycle_guide1)
+    assert "tricycle_guide1_table1" in str(e.value)
     for robot in (omni5, diff_drive):
         with pytest.raises(LayoutError, match="car-like"):
             Bicycle.from_robot(robot)

@@ -1,6 +1,6 @@
 """Skid-steer dynamics (wmrsim.models.skid_steer; physics.md §3–4): exact results, the energy
-balance, agreement with scipy on an independent numpy right-hand side, the seed's four runs
-(friction opposes motion — a regression test for the seed's sign error — and speeds stay
+balance, agreement with scipy on an independent numpy right-hand side, Guide 1's four runs
+(friction opposes motion — a regression test for Guide 1's sign error — and speeds stay
 bounded), the stiff LuGre set with the implicit solver and ``solver = "auto"``, the bundled
 scenarios and bad input.
 
@@ -36,7 +36,7 @@ from wmrsim.sim import choose_solver, prepare
 ROOT = Path(__file__).resolve().parents[2]
 GUIDE = ROOT / "scenarios" / "guide1"
 N_OUT = 501
-SEED_RUNS = {"forward": (10.0, 10.0), "backward": (-10.0, -10.0), "one_wheel": (0.0, 10.0),
+GUIDE1_RUNS = {"forward": (10.0, 10.0), "backward": (-10.0, -10.0), "one_wheel": (0.0, 10.0),
              "opposed": (-10.0, 10.0)}
 C = 0.215
 Y = np.array([C, C, -C, -C])
@@ -67,11 +67,11 @@ def random_torques(seed: int, t1: float, scale: float = 12.0):
 
 
 @pytest.fixture(scope="module")
-def seed_runs():
-    """The seed's four torque pairs over 5 s with Table IV/V (one compiled program)."""
+def guide1_runs():
+    """Guide 1's four torque pairs over 5 s with Table IV/V (one compiled program)."""
     m = SkidSteer()
     return {k: simulate(m, {}, {"tau_left": tl, "tau_right": tr}, (0.0, 5.0), ts=grid(5.0),
-                        rtol=1e-8, atol=1e-10) for k, (tl, tr) in SEED_RUNS.items()}
+                        rtol=1e-8, atol=1e-10) for k, (tl, tr) in GUIDE1_RUNS.items()}
 
 
 # -- an independent numpy right-hand side (LuGre longitudinal, Coulomb lateral) -------------
@@ -130,12 +130,12 @@ def test_viscous_closed_form():
     assert steady_side_speeds(model, p, tau, tau) == pytest.approx((vinf, vinf), rel=1e-12)
 
 
-def test_seed_runs_reach_the_steady_state_two_F_ss_equals_tau_over_r(seed_runs):
+def test_guide1_runs_reach_the_steady_state_two_F_ss_equals_tau_over_r(guide1_runs):
     """x_ICR = 0: the sides decouple at steady state, 2 F_ss(v_side) = τ_side / r. The
     prediction solves that equation; the runs end on it (slowest mode e^{−1.08 t} at 5 s)."""
     model, p = SkidSteer(), SkidSteerParams()
-    for name, (tl, tr_) in SEED_RUNS.items():
-        run = seed_runs[name]
+    for name, (tl, tr_) in GUIDE1_RUNS.items():
+        run = guide1_runs[name]
         vl, vr = steady_side_speeds(model, p, tl, tr_)
         for v, tau in ((vl, tl), (vr, tr_)):
             F = float(LuGre().steady_force(jnp.array([v]), p.friction)[0])
@@ -144,7 +144,7 @@ def test_seed_runs_reach_the_steady_state_two_F_ss_equals_tau_over_r(seed_runs):
         assert run["v_R"][-1] == pytest.approx(vr, abs=3e-3)
         rep = model.report(run, p)["steady_state"]
         assert rep["reached"] and rep["relative_deviation"] < 1e-3
-    # the seed's numbers: 2.48 m/s at 10 N m (σ2 = 20 dominates; Stribeck term ≈ Fs)
+    # Guide 1's numbers: 2.48 m/s at 10 N m (σ2 = 20 dominates; Stribeck term ≈ Fs)
     assert steady_side_speeds(model, p, 10, 10)[0] == pytest.approx(2.4831, abs=1e-4)
 
 
@@ -159,8 +159,8 @@ def test_steady_state_over_20_s_to_tolerance():
     assert tr["vx"][-1] / tr["omega"][-1] == pytest.approx(C, rel=1e-6)
 
 
-def test_opposite_torques_spin_in_place(seed_runs):
-    run = seed_runs["opposed"]
+def test_opposite_torques_spin_in_place(guide1_runs):
+    run = guide1_runs["opposed"]
     np.testing.assert_allclose(run["vx"], 0.0, atol=1e-12)
     np.testing.assert_allclose(run["x"], 0.0, atol=1e-12)
     np.testing.assert_allclose(run["y"], 0.0, atol=1e-12)
@@ -168,21 +168,21 @@ def test_opposite_torques_spin_in_place(seed_runs):
     assert run["omega"][-1] > 11.5
 
 
-def test_forward_and_backward_are_mirror_images(seed_runs):
-    f, b = seed_runs["forward"], seed_runs["backward"]
+def test_forward_and_backward_are_mirror_images(guide1_runs):
+    f, b = guide1_runs["forward"], guide1_runs["backward"]
     np.testing.assert_allclose(b.x, -f.x, atol=1e-12)
     np.testing.assert_allclose(f["omega"], 0.0, atol=1e-14)
 
 
-# -- friction opposes motion: the regression test for the seed's sign error ----------------
-def test_friction_opposes_the_contact_velocity_and_speeds_stay_bounded(seed_runs):
-    """The seed fed LuGre the negated wheel velocity: friction pushed and v_x grew like
+# -- friction opposes motion: the regression test for Guide 1's sign error ----------------
+def test_friction_opposes_the_contact_velocity_and_speeds_stay_bounded(guide1_runs):
+    """Guide 1 fed LuGre the negated wheel velocity: friction pushed and v_x grew like
     e^{4σ2 t/m} (×3000 in 5 s). Here F_x_i · v_ix ≤ 0 (force on the robot against the contact
     velocity) at every sample of the monotone runs; in the one-wheel run the held side's
     presliding reversal returns a little bristle energy (≤ 1e-5 of the friction power, and
     the dissipated power stays ≥ 0); no speed exceeds its steady value."""
     vmax = steady_side_speeds(SkidSteer(), SkidSteerParams(), 10.0, 10.0)[0]
-    for name, run in seed_runs.items():
+    for name, run in guide1_runs.items():
         vix = run["vx"][:, None] - Y[None, :] * run["omega"][:, None]
         F = np.column_stack([run[f"F_x_{i}"] for i in range(1, 5)])
         prod = F * vix
@@ -198,9 +198,9 @@ def test_friction_opposes_the_contact_velocity_and_speeds_stay_bounded(seed_runs
         assert np.abs(run["vx"]).max() < 2.5
 
 
-def test_friction_makes_the_linearisation_stable_and_the_seed_sign_does_not():
+def test_friction_makes_the_linearisation_stable_and_guide1s_sign_does_not():
     """At rest with the robot coasting, the Jacobian of (v_x, ω, z) has eigenvalues with
-    negative real parts; feeding LuGre −v (the seed's code) gives +4σ2/m-like growth."""
+    negative real parts; feeding LuGre −v (Guide 1's code) gives +4σ2/m-like growth."""
     model, p = SkidSteer(), SkidSteerParams()
     x = jnp.asarray(settled_state(model, p, 1.0, 1.0))
     J = np.asarray(jax.jit(jax.jacfwd(lambda y: model.rhs(0.0, y, jnp.zeros(2), p)))(x))
@@ -209,7 +209,7 @@ def test_friction_makes_the_linearisation_stable_and_the_seed_sign_does_not():
     # ∂v̇x/∂vx = −4 dF_ss/dv / m to leading order (σ2 + σ1-coupling through ż)
     assert J[3, 3] < -4 * p.friction.sigma2 / p.m * 0.99
 
-    class SeedSign(LuGre):  # the seed's error: the law sees the negated velocity
+    class SeedSign(LuGre):  # Guide 1's error: the law sees the negated velocity
         def force(self, v, z, pl):
             return lugre_force(-v, z[..., 0], pl)
 
@@ -369,7 +369,7 @@ def test_bundled_p4_scenarios_load():
             assert (f.sigma0, f.sigma1, f.sigma2, f.Fc, f.Fs, f.vs) == (20, 5, 20, 0.28, 0.34,
                                                                         12.5)
             u = {k: float(v.values[0]) for k, v in scn.inputs.items()}
-            assert (u["tau_left"], u["tau_right"]) == SEED_RUNS[name[3:]]
+            assert (u["tau_left"], u["tau_right"]) == GUIDE1_RUNS[name[3:]]
 
 
 def test_stiff_auto_scenario_runs_and_reports(tmp_path):
@@ -413,7 +413,7 @@ def test_structure_is_the_laws_and_flags_not_the_numbers():
     assert m.state_names[5:] == ("z_1", "z_2", "z_3", "z_4", "z_lat_1", "z_lat_2", "z_lat_3",
                                  "z_lat_4", "work")
     assert SkidSteer().state_names == ("x", "y", "theta", "vx", "omega", "z_1", "z_2", "z_3",
-                                       "z_4")                                  # seed eq. 15
+                                       "z_4")                                  # Guide 1 eq. 15
     assert SkidSteerSlip().state_names[5:9] == tuple(f"phi_dot_{i}" for i in range(1, 5))
 
 

@@ -1,6 +1,6 @@
 """The tractor with N trailers (wmrsim.models.trailers): physics.md §2 checked exactly.
 
-* the right-hand side is the seed's eq. 14 (S(q) built from G, J_2, J_1 as the seed writes it);
+* the right-hand side is Guide 1's eq. 14 (S(q) built from G, J_2, J_1 as Guide 1 writes it);
 * hitch velocities agree from both sides and every axle moves along its heading (autodiff of
   the chain formula against the right-hand side), and the chain formula holds along
   simulated trajectories (an augmented model integrates every P_i independently);
@@ -92,13 +92,13 @@ def n_(a):
 
 
 def J(beta, L, Lh):
-    """The seed's J_i(β_i)."""
+    """Guide 1's J_i(β_i)."""
     return np.array([[-Lh / L * np.cos(beta), np.sin(beta) / L],
                      [Lh * np.sin(beta), np.cos(beta)]])
 
 
-def seed_S(q, L, Lh):
-    """The seed's S(q) of eq. 14 for N = 2, written as the seed writes it."""
+def guide1_S(q, L, Lh):
+    """Guide 1's S(q) of eq. 14 for N = 2, written as Guide 1 writes it."""
     x2, y2, th2, th1, th0 = q
     b1, b2 = th0 - th1, th1 - th2
     G = np.array([[0.0, np.cos(th2)], [0.0, np.sin(th2)], [1.0, 0.0]])
@@ -125,7 +125,7 @@ def random_state(rng, n):
 
 # -- structure and names --------------------------------------------------------------------
 
-def test_state_input_and_column_names_follow_the_seed():
+def test_state_input_and_column_names_follow_guide1():
     m = Trailers(2)
     assert m.state_names == ("x_2", "y_2", "theta_2", "theta_1", "theta_0")
     assert m.input_names == ("omega_0", "v_0")
@@ -167,7 +167,7 @@ def test_rhs_is_the_seeds_eq14(chain):
     for _ in range(20):
         q, u = random_state(rng, 2), rng.normal(size=2)
         np.testing.assert_allclose(fns(2)[0](jnp.asarray(q), jnp.asarray(u), p),
-                                   seed_S(q, L, Lh) @ u, rtol=1e-13, atol=1e-14)
+                                   guide1_S(q, L, Lh) @ u, rtol=1e-13, atol=1e-14)
 
 
 @pytest.mark.parametrize("chain", ["mixed3", "one", "long12"])
@@ -516,7 +516,7 @@ def test_chain_formula_holds_along_trajectories():
     assert np.ptp(tr["x_0"]) > 3  # it really went somewhere
 
 
-# -- explicit Euler vs the seed's loop ------------------------------------------------------
+# -- explicit Euler vs Guide 1's loop ------------------------------------------------------
 
 def test_euler_reproduces_a_hand_written_loop_of_eq14():
     """solver = "euler", dt = 0.01: q_{k+1} = q_k + dt S(q_k) u0(t_k), step for step."""
@@ -533,7 +533,7 @@ def test_euler_reproduces_a_hand_written_loop_of_eq14():
     r = np.asarray(wt)
     for k in range(500):
         u0 = np.array([np.interp(k * dt, r[:, 0], r[:, 1]), 0.5])
-        q = q + dt * seed_S(q, L, Lh) @ u0
+        q = q + dt * guide1_S(q, L, Lh) @ u0
         ref.append(q.copy())
     np.testing.assert_allclose(tr.t, dt * np.arange(501), atol=1e-12)
     np.testing.assert_allclose(tr.x, np.array(ref), rtol=0, atol=1e-12)
@@ -591,8 +591,8 @@ def test_validate_params_names_the_key():
 
 # -- the bundled scenarios ------------------------------------------------------------------
 
-def test_p3_circle_reproduces_the_seed_and_reports_feasibility(tmp_path):
-    """The seed's circle (Table III, R = 2 m): every file; the report's steady radii 2,
+def test_p3_circle_reproduces_guide1_and_reports_feasibility(tmp_path):
+    """Guide 1's circle (Table III, R = 2 m): every file; the report's steady radii 2,
     1.8985, 1.7913 m and joint angles beside the ones measured at the end (settled); the
     off-tracking of each trailer tends to R_0 − R_i."""
     from PIL import Image

@@ -78,15 +78,15 @@ BAD = {
     "missing robot file": (GOOD.replace('model = "bicycle"',
                                         'model = "bicycle"\nrobot = "no_such_robot.toml"'),
                            r"robot = 'no_such_robot\.toml': .*no_such_robot\.toml: file not found"),
-    "degenerate layout (seed Table I)": (
+    "degenerate layout (Guide 1 Table I)": (
         'model = "wheeled"\n'
-        f'robot = {json.dumps(str(ROBOTS / "tricycle_seed_table1.toml"))}\n'
+        f'robot = {json.dumps(str(ROBOTS / "tricycle_guide1_table1.toml"))}\n'
         "[inputs]\nphi_dot_L = 1\nphi_dot_R = 1\nbeta_F = 0\n[simulation]\nt_end = 1\n",
-        r"robot = '.*tricycle_seed_table1\.toml': Steering has no effect.*class \(1, 0\)"),
+        r"robot = '.*tricycle_guide1_table1\.toml': Steering has no effect.*class \(1, 0\)"),
     "degenerate layout for the bicycle": (
         GOOD.replace('model = "bicycle"', 'model = "bicycle"\nrobot = '
-                     + json.dumps(str(ROBOTS / "tricycle_seed_table1.toml"))),
-        r"robot = '.*tricycle_seed_table1\.toml': Steering has no effect"),
+                     + json.dumps(str(ROBOTS / "tricycle_guide1_table1.toml"))),
+        r"robot = '.*tricycle_guide1_table1\.toml': Steering has no effect"),
     "expression is never evaluated": (GOOD.replace("beta_s = 0.1", "beta_s = \"__import__('os')\""),
                                       r"inputs\.beta_s: .*__import__.*is not allowed"),
     "name with ..": ('name = "../evil"\n' + GOOD,

@@ -258,7 +258,7 @@ def test_p1_tricycle_obeys_the_bicycle_model(bundled):
 
 def test_p2_omni5_line_wheel_speeds_are_the_seeds_eq13(bundled):
     """φ̇_k = pinv(R(θ_k)ᵀ J) (P_{k+1} − P_k)/t_s, J = r(2/5)[sin α; −cos α; −1/(2R)],
-    computed here from the seed's numbers only: 20 poses on the line (0,0)→(2,0), θ: 0→2π,
+    computed here from Guide 1's numbers only: 20 poses on the line (0,0)→(2,0), θ: 0→2π,
     t_s = 0.5 s, r = 0.04 m, R = 0.2 m, α_i = 2π(i−1)/5. The last row holds the last value."""
     res = bundled["p2_omni5_line"]
     header, data = read_csv(res.folder / "wheel_speeds.csv")

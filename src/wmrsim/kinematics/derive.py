@@ -163,8 +163,8 @@ def format_text(rep: dict, latex: bool = False) -> str:
     for g in rep["steering"]:
         out.append(f"steering group {g['name']} ({g['type']}): {', '.join(g['wheels'])}; "
                    f"angle {g['symbol']}")
-    seed = " — Guide 1's A ξ̇_R = B φ̇ (eq. 6): A = J1, B = J2" if not rep["C1"] else ""
-    out.append(f"rolling constraints J1 (rows: wheels; J1 · ξ̇_R = J2 φ̇){seed}:")
+    guide = " — Guide 1's A ξ̇_R = B φ̇ (eq. 6): A = J1, B = J2" if not rep["C1"] else ""
+    out.append(f"rolling constraints J1 (rows: wheels; J1 · ξ̇_R = J2 φ̇){guide}:")
     out.append(_fmt_matrix(rep["J1"]))
     out.append("J2 = diag(" + ", ".join(rep["J2"]) + ")")
     out.append("sliding constraints C1 (C1 · ξ̇_R = 0):")
