@@ -236,14 +236,16 @@ def evaluate(inputs: tuple[Signal, ...], t):
     return jnp.stack([s(t) for s in inputs])
 
 
+# The methods are called through the class: an equinox module builds a bound-method module on
+# every attribute access of a method (≈ 35 µs against 2 µs here, paid on every simulate call).
 def jump_times(inputs: tuple[Signal, ...], t0: float, t1: float) -> np.ndarray | None:
     """Sorted times strictly inside (t0, t1) at which some input jumps, or None."""
-    return _inside((s.jump_times() for s in inputs), t0, t1)
+    return _inside((type(s).jump_times(s) for s in inputs), t0, t1)
 
 
 def kink_times(inputs: tuple[Signal, ...], t0: float, t1: float) -> np.ndarray | None:
     """Sorted times strictly inside (t0, t1) at which some input's slope jumps, or None."""
-    return _inside((s.kink_times() for s in inputs), t0, t1)
+    return _inside((type(s).kink_times(s) for s in inputs), t0, t1)
 
 
 def _inside(groups, t0: float, t1: float) -> np.ndarray | None:

@@ -66,12 +66,14 @@ def classify(code, event_mask, finite):
     fired = mask[..., 1:]
     any_fired = fired.any(axis=-1) if fired.shape[-1] else np.zeros(code.shape, bool)
     first = np.where(any_fired, np.argmax(fired, axis=-1) if fired.shape[-1] else 0, -1)
-    reason = np.where(any_fired & clean, "event",
-                      np.where(mask[..., 0] | (clean & ~finite), "blow_up",
-                               np.where(~clean, "solver", "success")))
-    status = np.where(reason == "event", "event",
-                      np.where(reason == "success", "success", "failed"))
-    return status, reason, first
+    # rule by rule, as an index into _REASONS (integer arithmetic: cheap for one robot too)
+    rule = np.where(any_fired & clean, 0,
+                    np.where(mask[..., 0] | (clean & ~finite), 1, np.where(~clean, 2, 3)))
+    return _STATUS_OF[rule], _REASONS[rule], first
+
+
+_REASONS = np.array(["event", "blow_up", "solver", "success"])
+_STATUS_OF = np.array(["event", "failed", "failed", "success"])
 
 
 def solver_message(code: int, max_steps: int | None = None) -> str:
