@@ -20,6 +20,7 @@ blocks.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -237,11 +238,15 @@ def run_blocks(kind, model, solver, max_steps, x0, inputs, input_axes, params, p
     """Integrate ``n`` robots (``x0`` (n, n_x)) in blocks of ``block`` robots fixed by index;
     returns the keys of :func:`solve_stacked` as numpy arrays with a leading axis n.
 
-    Blocks are dispatched ahead (JAX runs them asynchronously, each device its own queue in
-    order) and fetched in order, at most 4 per device in flight: a device does not wait for a
-    slower block on another one, and memory stays bounded by the window, not by n. The last
-    block is padded with copies of the last robot, which changes nothing (a duplicate robot
-    has the same error, so the max norm is unchanged).
+    Blocks go round-robin to the devices, each device's blocks in order from its own
+    dispatching thread, and are fetched in order, at most 4 per device in flight: a device
+    does not wait for a slower block on another one, and memory stays bounded by the window,
+    not by n. (One thread per device because a program with a host callback — equinox's
+    runtime checks of the output times, unless the process sets ``EQX_ON_ERROR`` to ``nan``
+    or ``off`` as the ``wmrsim`` command does — runs to completion when it is dispatched:
+    from a single thread the devices would take turns.) The last block is padded with copies
+    of the last robot, which changes nothing (a duplicate robot has the same error, so the
+    max norm is unchanged).
     """
     n = x0.shape[0]
     endpoints = bool(grid.size == 2 and grid[0] == t0 and grid[-1] == t1)
@@ -251,27 +256,36 @@ def run_blocks(kind, model, solver, max_steps, x0, inputs, input_axes, params, p
     window = 4 * len(devices)
     pending: dict = {}
     acc: dict = {}
+    # float64 is a thread-local JAX setting: each dispatching thread enters it itself
+    call = with_float64(fn)
+    threads = [ThreadPoolExecutor(1, thread_name_prefix=f"wmrsim-device{i}")
+               for i in range(len(devices))]
 
     def dispatch(b):
         idx = np.minimum(np.arange(b * block, (b + 1) * block), n - 1)  # pad: repeat the last
         args = (x0[idx], index_tree(inputs, input_axes, idx), index_tree(params, param_axes, idx),
                 t0, t1, grid, float(dt) if dt is not None else 0.0, float(rtol), float(atol),
                 jumps, kinks)
-        pending[b] = fn(*jax.device_put(args, devices[b % len(devices)]))
+        d = b % len(devices)
+        pending[b] = threads[d].submit(call, *jax.device_put(args, devices[d]))
 
-    for b in range(min(window, n_blocks)):
-        dispatch(b)
-    for b in range(n_blocks):
-        res = {k: np.asarray(v) for k, v in jax.device_get(pending.pop(b)).items()}
-        if b + window < n_blocks:
-            dispatch(b + window)
-        if b == 0:
-            acc = {k: np.empty((n,) + v.shape[1:], v.dtype) for k, v in res.items()}
-        lo, hi = b * block, min((b + 1) * block, n)
-        for k, v in res.items():
-            acc[k][lo:hi] = v[: hi - lo]
-        if progress is not None:
-            progress(hi, n)
+    try:
+        for b in range(min(window, n_blocks)):
+            dispatch(b)
+        for b in range(n_blocks):
+            res = {k: np.asarray(v) for k, v in jax.device_get(pending.pop(b).result()).items()}
+            if b + window < n_blocks:
+                dispatch(b + window)
+            if b == 0:
+                acc = {k: np.empty((n,) + v.shape[1:], v.dtype) for k, v in res.items()}
+            lo, hi = b * block, min((b + 1) * block, n)
+            for k, v in res.items():
+                acc[k][lo:hi] = v[: hi - lo]
+            if progress is not None:
+                progress(hi, n)
+    finally:                # an interrupted batch leaves no block queued behind it
+        for t in threads:
+            t.shutdown(wait=True, cancel_futures=True)
     return acc
 
 
