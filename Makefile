@@ -23,12 +23,15 @@ pyc: $(STAMP)
 demo: $(STAMP) pyc
 	$(VENV)/bin/wmrsim run scenarios --out out
 
+# Tests run in parallel processes (pytest-xdist), one per core up to 4: most of the suite's
+# time is single-threaded JAX compilation. `PYTEST_WORKERS=0 make test` runs in one process.
+PYTEST_WORKERS ?= auto
 test: $(STAMP) pyc
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --maxprocesses=4
 
 # Everything but the tests marked slow (subprocesses, bundled scenarios, sweeps).
 test-quick: $(STAMP) pyc
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --maxprocesses=4 -m "not slow"
 
 bench: $(STAMP) pyc
 	$(PY) bench/run.py --out bench/results.json
