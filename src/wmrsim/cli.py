@@ -264,7 +264,7 @@ def cmd_derive(args) -> int:
     from .kinematics.derive import derive_report, format_text
 
     robot = _load_robot_or_scenario_robot(Path(args.file))
-    rep = derive_report(robot, latex=args.latex)
+    rep = derive_report(robot, latex=args.latex, numeric=args.numeric)
     if args.json:
         print(json.dumps(rep, indent=2))
     else:
@@ -319,6 +319,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("file", metavar="FILE", help="a robot file (or a scenario with a robot)")
     d.add_argument("--latex", action="store_true", help="also print LaTeX")
     d.add_argument("--json", action="store_true", help="machine-readable output")
+    d.add_argument("--numeric", action="store_true",
+                   help="numbers only (numpy, at zero steering): no SymPy")
     d.set_defaults(fn=cmd_derive)
 
     v = sub.add_parser("validate", help="check scenario and robot files without running")

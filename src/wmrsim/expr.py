@@ -1,8 +1,9 @@
 """Safe arithmetic expressions of numbers and ``pi`` for angles and lengths in files.
 
 Robot and scenario files may write ``alpha = "2*pi/5"``. Such a string is parsed with
-:mod:`ast` and only numbers, ``pi``, ``+ - * / **``, unary signs and parentheses are accepted;
-nothing is evaluated with ``eval``. The value is available as a float (computed with exact
+:mod:`ast` and only numbers, ``pi``, ``+ - * / **`` (``^`` is read as ``**``), unary signs,
+parentheses and the functions ``sin cos tan asin acos atan atan2 sqrt hypot deg`` are
+accepted; nothing is evaluated with ``eval``. The value is available as a float (computed with exact
 rational arithmetic where no ``pi`` or irrational power is involved, so ``"0.1 + 0.2"`` is
 0.3) and, for the symbolic model, exactly as a SymPy expression (``2*pi/5``, not 1.2566),
 built on first use so that commands which never need it do not import SymPy.
@@ -37,9 +38,13 @@ _BINOPS = {
 }
 _UNARY = {ast.UAdd: operator.pos, ast.USub: operator.neg}
 _MAX_LEN = 200
+#: Functions of the expression language: name → number of arguments.
+_FUNC_NAMES = {"sin": 1, "cos": 1, "tan": 1, "asin": 1, "acos": 1, "atan": 1, "atan2": 2,
+               "sqrt": 1, "hypot": 2, "deg": 1}
 #: Largest |value| (and smallest non-zero |value|) of any intermediate result, as log10.
 _MAX_LOG10 = 300
-_EXPECTED = "a number or an arithmetic expression of numbers and pi, e.g. \"2*pi/5\""
+_EXPECTED = ("a number or an arithmetic expression of numbers, pi and the functions "
+             + ", ".join(sorted(_FUNC_NAMES)) + ", e.g. \"2*pi/5\"")
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,6 +66,8 @@ class Quantity:
     _node: object = field(repr=False, default=None)  # ast node, or an int/float literal
     _env: tuple = field(repr=False, default=())      # ((name, float), ...) bound by subs
     names: frozenset = field(default=frozenset())
+    #: Where the text came from (file and key), named by errors found after substitution.
+    where: str = field(default="", repr=False)
 
     def __eq__(self, other):
         return isinstance(other, Quantity) and (self.text, self._env) == (other.text, other._env)
@@ -78,9 +85,27 @@ class Quantity:
         """The float value; raises :class:`InputError` if the quantity has free symbols."""
         if not self.is_numeric:
             raise InputError(f"{self.text!r} depends on {', '.join(sorted(self.names))}, which "
-                             "has no numeric value")
-        v = _evaluate(self._node, dict(self._env))
-        return float(v)
+                             "has no numeric value", self.where or None)
+        cached = self.__dict__.get("_value")
+        if cached is not None:
+            return cached
+        env = dict(self._env)
+        with_vals = (" with " + ", ".join(f"{k} = {v:g}" for k, v in self._env)) if env else ""
+        try:
+            v = _evaluate(self._node, env)
+        except (ZeroDivisionError, OverflowError):
+            raise InputError(f"{self.text!r}{with_vals} has no finite value (division by zero)",
+                             self.where or None) from None
+        except _Reject as e:
+            raise InputError(f"{self.text!r}{with_vals}: {e}", self.where or None) from None
+        except _NotReal as e:
+            raise InputError(f"{self.text!r}{with_vals} {e}", self.where or None) from None
+        if isinstance(v, complex):
+            raise InputError(f"{self.text!r}{with_vals} is not a real number",
+                             self.where or None)
+        out = float(v)
+        object.__setattr__(self, "_value", out)
+        return out
 
     @property
     def exact(self):
@@ -109,7 +134,8 @@ class Quantity:
         if not bind:
             return self
         env = tuple(sorted(dict(self._env, **bind).items()))
-        return Quantity(self.text, self._node, env, frozenset(self.names - set(bind)))
+        return Quantity(self.text, self._node, env, frozenset(self.names - set(bind)),
+                        self.where)
 
 
 def _to_exact(x):
@@ -121,6 +147,8 @@ def _to_exact(x):
         return x
     if isinstance(x, int):
         return sp.Integer(x)
+    if isinstance(x, Fraction):
+        return sp.Rational(x.numerator, x.denominator)
     if not math.isfinite(x):
         raise InputError(f"got {x!r}; expected a finite number")
     # Floats written in a file are decimals: keep them as the decimal the user wrote.
@@ -157,27 +185,36 @@ def parse_quantity(
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         raise InputError(f"got {value!r} ({type(value).__name__}); expected {_EXPECTED}", where)
     if isinstance(value, (int, float)):
-        if not math.isfinite(value):
+        if isinstance(value, int):
+            # a Python int may exceed float range (math.isfinite would raise OverflowError)
+            if value != 0 and abs(_log10_abs(Fraction(value))) > _MAX_LOG10:
+                raise InputError(f"got an integer of {len(str(abs(value)))} digits; expected a "
+                                 f"magnitude within 1e±{_MAX_LOG10}", where)
+        elif not math.isfinite(value):
             raise InputError(f"got {value!r}; expected a finite number", where)
-        q = Quantity(repr(value), value)
+        q = Quantity(repr(value), value, where=where)
     else:
         text = value.strip()
         if not text or len(text) > _MAX_LEN:
             raise InputError(f"got {value!r}; expected {_EXPECTED}", where)
         try:
-            tree = ast.parse(text, mode="eval")
+            tree = ast.parse(text.replace("^", "**"), mode="eval")
         except SyntaxError:
             raise InputError(f"cannot parse {value!r}; expected {_EXPECTED}", where) from None
         names: set[str] = set()
         try:
+            if "^" in text:
+                _check_caret(tree.body)
             _check(tree.body, symbols, names)
+        except _Domain as e:
+            raise InputError(f"{value!r}: {e}", where) from None
         except _Reject as e:
             raise InputError(f"{value!r}: {e}; expected {_EXPECTED}", where) from None
         except (ZeroDivisionError, OverflowError):
             raise InputError(f"{value!r} has no finite value", where) from None
         except _NotReal as e:
             raise InputError(f"{value!r} {e}", where) from None
-        q = Quantity(text, tree.body, (), frozenset(names))
+        q = Quantity(text, tree.body, (), frozenset(names), where)
     if positive and q.is_numeric and not q.value > 0:
         raise InputError(f"got {q.text} = {q.value:g}; expected a value > 0", where)
     return q
@@ -189,6 +226,21 @@ class _Reject(Exception):
 
 class _NotReal(Exception):
     pass
+
+
+class _Domain(_Reject):
+    """A function argument outside its domain (sqrt(-1), asin(2), atan2(0, 0))."""
+
+
+def _check_caret(node: ast.AST) -> None:
+    """``^`` is read as ``**`` (right-associative, binds tighter than unary minus on its left:
+    ``-a^2`` = ``-(a**2)``). A chain ``a^b^c`` is rejected: MATLAB reads it as ``(a^b)^c``,
+    Python's ``**`` as ``a^(b^c)``."""
+    for n in ast.walk(node):
+        if isinstance(n, ast.BinOp) and isinstance(n.op, ast.Pow) and isinstance(
+                n.right, ast.BinOp) and isinstance(n.right.op, ast.Pow):
+            raise _Reject("a chain of powers a^b^c is ambiguous (MATLAB reads (a^b)^c, "
+                          "Python a^(b^c)); add parentheses")
 
 
 _SYMBOLIC = object()  # the value of a sub-expression that depends on a free symbol
@@ -225,6 +277,8 @@ def _num(node: ast.AST, env: dict, symbols: bool, names: set[str]):
     if isinstance(node, ast.Name):
         if node.id == "pi":
             return math.pi
+        if node.id in _FUNC_NAMES:
+            raise _Reject(f"{node.id!r} is a function; call it as {node.id}(...)")
         if symbols and node.id.isidentifier() and not node.id.startswith("_"):
             if node.id in env:
                 return _fraction(env[node.id])
@@ -262,7 +316,65 @@ def _num(node: ast.AST, env: dict, symbols: bool, names: set[str]):
     if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
         v = _num(node.operand, env, symbols, names)
         return v if v is _SYMBOLIC else _UNARY[type(node.op)](v)
+    if isinstance(node, ast.Call):
+        fname = _call_name(node)
+        args = [_num(a, env, symbols, names) for a in node.args]
+        if any(a is _SYMBOLIC for a in args):
+            return _SYMBOLIC
+        if any(isinstance(a, complex) for a in args):
+            raise _NotReal(f"is not a real number (complex argument of {fname})")
+        return _bounded(_call_value(fname, args))
     raise _Reject(f"{type(node).__name__} is not allowed")
+
+
+def _call_name(node: ast.Call) -> str:
+    """The function name of an allowed call, after checking the argument count."""
+    if not isinstance(node.func, ast.Name):
+        raise _Reject("only plain function names may be called")
+    fname = node.func.id
+    if fname not in _FUNC_NAMES:
+        raise _Reject(f"unknown function {fname!r}")
+    if node.keywords:
+        raise _Reject(f"{fname}() takes no keyword arguments")
+    n = _FUNC_NAMES[fname]
+    if len(node.args) != n or any(isinstance(a, ast.Starred) for a in node.args):
+        raise _Reject(f"{fname}() takes {n} argument{'s' if n > 1 else ''}, got "
+                      f"{len(node.args)}")
+    return fname
+
+
+def _call_value(fname: str, args: list):
+    """Value of ``fname(*args)`` (args: Fraction or float). ``sqrt`` of a square rational stays
+    a Fraction, ``deg`` of a rational is a float; domain errors raise :class:`_Domain`."""
+    x = args[0]
+    if fname == "sqrt":
+        if x < 0:
+            raise _Domain(f"sqrt({_fmt(x)}): square root of a negative number")
+        if isinstance(x, Fraction):
+            n, d = math.isqrt(x.numerator), math.isqrt(x.denominator)
+            if n * n == x.numerator and d * d == x.denominator:
+                return Fraction(n, d)
+        return math.sqrt(x)
+    if fname in ("asin", "acos"):
+        if abs(x) > 1:
+            raise _Domain(f"{fname}({_fmt(x)}): the argument must be in [-1, 1]")
+        return getattr(math, fname)(float(x))
+    if fname == "atan2":
+        y, x = args
+        if y == 0 and x == 0:
+            raise _Domain("atan2(0, 0) is undefined")
+        return math.atan2(float(y), float(x))
+    if fname == "hypot":
+        return math.hypot(float(args[0]), float(args[1]))
+    if fname == "deg":
+        return float(x) * math.pi / 180.0
+    if fname == "tan" and abs(math.cos(float(x))) < 1e-12:
+        raise _Domain(f"tan({_fmt(x)}): tan is undefined at odd multiples of pi/2")
+    return getattr(math, fname)(float(x))
+
+
+def _fmt(x) -> str:
+    return f"{float(x):g}"
 
 
 def _log10_abs(x) -> float:
@@ -293,4 +405,24 @@ def _to_sympy(node):
         return sp.pi if node.id == "pi" else sp.Symbol(node.id, positive=True)
     if isinstance(node, ast.BinOp):
         return _BINOPS[type(node.op)](_to_sympy(node.left), _to_sympy(node.right))
+    if isinstance(node, ast.Call):
+        args = [_to_sympy(a) for a in node.args]
+        return _SYMPY_FUNCS[node.func.id](*args)
     return _UNARY[type(node.op)](_to_sympy(node.operand))
+
+
+def _sympy_funcs() -> dict:
+    import sympy as sp
+
+    return {"sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "asin": sp.asin, "acos": sp.acos,
+            "atan": sp.atan, "atan2": sp.atan2, "sqrt": sp.sqrt,
+            "hypot": lambda a, b: sp.sqrt(a**2 + b**2), "deg": lambda a: a * sp.pi / 180}
+
+
+class _LazyFuncs(dict):
+    def __missing__(self, key):
+        self.update(_sympy_funcs())
+        return dict.__getitem__(self, key)
+
+
+_SYMPY_FUNCS = _LazyFuncs()

@@ -6,6 +6,13 @@ at zero steering for the numbers), the world-frame Jacobian ``R(θ)ᵀ J``, the 
 for a layout with steering, the kinematic model read off the null space of ``C1`` (for a
 tricycle: ``θ̇ = v tan β_s / d``, the unicycle form of Guide 1's eq. 4 with that ω).
 A degenerate layout is reported, with the diagnosis, not rejected.
+
+Arithmetic (docs/kinematics.md, "Exact and floating-point arithmetic"): ``exact`` when every
+angle of the rows has algebraic sine and cosine (:func:`symbolic.inexact_entry` is None);
+``float`` otherwise (decimal angles such as ``0.3`` rad: the symbols are kept, the numbers are
+15-digit floats, and the Jacobian is an LU solve instead of an exact inverse); ``numeric``
+with ``numeric=True`` (numpy only, at zero steering). An exact derivation that runs past
+:data:`EXACT_BUDGET_S` falls back to ``float`` and says so.
 """
 
 from __future__ import annotations
@@ -15,21 +22,64 @@ import sympy as sp
 
 from . import constraints as kinematics
 from . import symbolic
+from ..errors import InputError
 from .robot import Robot
 
-__all__ = ["derive_report", "format_text"]
+__all__ = ["derive_report", "format_text", "EXACT_BUDGET_S"]
+
+#: CPU seconds the exact derivation may take before ``derive`` falls back to floating point
+#: (enforced with ``SIGPROF`` when called from the main thread, e.g. by the CLI). CPU time, not
+#: wall-clock, so that the choice does not depend on how loaded the machine is.
+EXACT_BUDGET_S = 2.0
 
 
-def _show(e, robot):
+class _OverBudget(Exception):
+    pass
+
+
+def _within_budget(fn, seconds: float):
+    """``fn()``, or :class:`_OverBudget` once the process has used ``seconds`` of CPU time
+    (main thread only; SymPy is pure Python, so the signal interrupts it between bytecodes)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread() or not hasattr(
+            signal, "setitimer"):
+        return fn()
+
+    def on_alarm(signum, frame):
+        raise _OverBudget
+
+    old = signal.signal(signal.SIGPROF, on_alarm)
+    signal.setitimer(signal.ITIMER_PROF, seconds)
+    try:
+        return fn()
+    finally:
+        signal.setitimer(signal.ITIMER_PROF, 0)
+        signal.signal(signal.SIGPROF, old)
+
+
+def _show(e, robot, arithmetic="exact"):
+    if arithmetic == "float":
+        return _short_floats(e)
     return symbolic.display_form(e, robot)
 
 
+def _short_floats(e, digits: int = 6):
+    """Floats printed with ``digits`` significant digits (display only)."""
+    if isinstance(e, sp.MatrixBase):
+        return e.applyfunc(lambda x: _short_floats(x, digits))
+    e = sp.sympify(e)
+    return e.xreplace({f: sp.Float(f, digits) for f in e.atoms(sp.Float)})
+
+
 def _world(J: sp.Matrix) -> sp.Matrix:
-    """``R(θ)ᵀ J`` from an exact J already computed: :func:`symbolic.world_jacobian` would
-    derive J a second time (tens of seconds for a robot with steering)."""
+    """``R(θ)ᵀ J`` from a J already computed (and already in display form), multiplied out
+    without simplification: :func:`symbolic.world_jacobian` would derive J a second time, and
+    ``simplify`` of the products costs seconds."""
     th = symbolic.theta
     c, s = sp.cos(th), sp.sin(th)
-    return (sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]]) * J).applyfunc(sp.simplify)
+    return sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]]) * J
 
 
 def _rolling_direction(robot: Robot, i: int) -> dict:
@@ -82,55 +132,151 @@ def _kinematic_model(robot: Robot, C1: sp.Matrix, steer_syms) -> dict | None:
     return {"basis": basis, "text": lines}
 
 
-def derive_report(robot: Robot, latex: bool = False) -> dict:
-    """The full derivation for a robot (see module docstring); shapes: ``jacobian`` (3, n_d)."""
+def _wheel_rows(robot: Robot) -> list[dict]:
+    return [{"name": w.name, "type": w.kind, "driven": w.driven, "alpha": w.alpha.text,
+             "beta": w.beta.text, "l": w.l.text, "r": w.r.text,
+             **({"gamma": w.gamma.text} if w.kind == "swedish" else {}),
+             **_rolling_direction(robot, i)}
+            for i, w in enumerate(robot.wheels)]
+
+
+def _num_str(m: np.ndarray) -> list[list[str]]:
+    m = np.where(np.abs(m) < 1e-12, 0.0, m)
+    return [[f"{v:.6g}" for v in row] for row in m]
+
+
+def _numeric_model(robot: Robot) -> dict | None:
+    """Admissible twists at zero steering from the SVD null space of C1 (numbers)."""
+    c = kinematics.constraint_matrices(robot)
+    if c.C1.shape[0] == 0:
+        return None
+    ns = kinematics._null_space(np.asarray(c.C1, dtype=float))
+    if ns.shape[1] == 0:
+        return {"basis": [], "text": ["no admissible motion"]}
+    basis = []
+    for k in range(ns.shape[1]):
+        v = ns[:, k]
+        j = int(np.argmax(np.abs(v) > 1e-9))
+        v = v / v[j]
+        basis.append([f"{x:.6g}" for x in np.where(np.abs(v) < 1e-12, 0.0, v)])
+    at = " at zero steering" if robot.groups else ""
+    return {"basis": basis, "text": [f"admissible twists (robot frame){at}, numerically, span: "
+                                     + "; ".join("(" + ", ".join(b) + ")" for b in basis)]}
+
+
+def _numeric_report(robot: Robot, rep: dict) -> dict:
+    """``--numeric``: every matrix as numbers (numpy), at zero steering."""
+    if not robot.is_numeric:
+        missing = sorted({n for w in robot.wheels for q in (w.alpha, w.beta, w.l, w.r, w.gamma_q)
+                          for n in q.subs(robot.parameters).names})
+        raise InputError(f"--numeric needs a number for every symbol; give {', '.join(missing)} "
+                         "under [parameters]", f"robot {robot.name!r}")
+    c = kinematics.constraint_matrices(robot)
+    rep["J1"] = _num_str(np.asarray(c.J1, dtype=float))
+    rep["J2"] = [f"{v:.6g}" for v in np.asarray(c.J2, dtype=float)]
+    rep["C1"] = _num_str(np.asarray(c.C1, dtype=float)) if c.C1.shape[0] else []
+    rep["constraints_at"] = "zero steering" if robot.groups else "any configuration"
+    if any(robot.driven):
+        J = np.asarray(kinematics.forward_jacobian(robot), dtype=float)
+        rep["jacobian_at"] = "zero steering" if robot.groups else "any configuration"
+        rep["jacobian"] = np.where(np.abs(J) < 1e-15, 0.0, J).tolist()
+        rep["jacobian_columns"] = [f"phi_dot_{n}" for n in robot.driven_names]
+    km = _numeric_model(robot)
+    if km is not None:
+        rep["model"] = km
+    return rep
+
+
+def _symbolic_part(robot: Robot, rep: dict, arithmetic: str, latex: bool) -> None:
+    """Constraint matrices, Jacobians and model in SymPy, exact or with float numbers."""
     steer_syms = symbolic.steering_symbols(robot)
-    c = symbolic.constraints(robot)
+    if arithmetic == "exact":
+        c = symbolic.constraints(robot)
+    else:
+        c = kinematics.constraint_matrices(robot, steer_syms, xp=symbolic.SYMPY,
+                                           table=symbolic.float_table(robot))
+        c = kinematics.Constraints(symbolic.chop(c.J1), [symbolic.chop(x) for x in c.J2],
+                                   symbolic.chop(c.C1), c.C1f, c.C1s, c.driven)
+    J1s, C1s = _show(c.J1, robot, arithmetic), _show(c.C1, robot, arithmetic)
+    rep["J1"] = _mat_str(J1s)
+    rep["J2"] = [str(_show(x, robot, arithmetic)) for x in c.J2]
+    rep["C1"] = _mat_str(C1s) if c.C1.rows else []
+    if any(robot.driven):
+        # With steering, the least-squares Jacobian as a function of the steering angles is a
+        # large rational function of sin/cos that takes SymPy tens of seconds and says little;
+        # it is given at zero steering, and the steering dependence is carried by the
+        # kinematic model (null space of C1) below, which is exact in the angles.
+        zero = [sp.Integer(0)] * len(robot.groups)
+        if arithmetic == "exact":
+            Jx = symbolic.jacobian(robot, steer=zero)
+        else:
+            Jx = symbolic.float_jacobian(robot, steer=zero)
+        rep["jacobian_at"] = "zero steering" if robot.groups else "any configuration"
+        Js = _show(Jx, robot, arithmetic)
+        key = "jacobian_exact" if arithmetic == "exact" else "jacobian_float"
+        rep[key] = _mat_str(Js)
+        Jw = _world(Js)
+        rep["world_" + key] = _mat_str(Jw)
+        rep["jacobian_columns"] = [f"phi_dot_{n}" for n in robot.driven_names]
+        if latex:
+            rep["latex"] = {"J1": symbolic.latex(J1s),
+                            "C1": symbolic.latex(C1s) if c.C1.rows else "",
+                            "jacobian": symbolic.latex(Js), "world_jacobian": symbolic.latex(Jw)}
+    if arithmetic == "exact":
+        km = _kinematic_model(robot, c.C1, steer_syms)
+    else:
+        km = _numeric_model(robot) if robot.is_numeric else None
+    if km is not None:
+        rep["model"] = km
+        if latex and "latex" in km:
+            rep.setdefault("latex", {})["omega"] = km["latex"]["omega"]
+
+
+def derive_report(robot: Robot, latex: bool = False, numeric: bool = False,
+                  budget_s: float | None = EXACT_BUDGET_S) -> dict:
+    """The full derivation for a robot (see module docstring); shapes: ``jacobian`` (3, n_d).
+
+    ``rep["arithmetic"]`` says which arithmetic was used (``exact``, ``float``, ``numeric``)
+    and ``rep["arithmetic_reason"]`` why, when not exact. ``budget_s``: seconds allowed for
+    the exact derivation before falling back to floats (None: no limit).
+    """
     mob = kinematics.mobility(robot)
     problems = kinematics.diagnose(robot)
     rep: dict = {
         "robot": robot.name,
         "description": robot.description,
         "parameters": robot.parameters,
-        "wheels": [{"name": w.name, "type": w.kind, "driven": w.driven, "alpha": w.alpha.text,
-                    "beta": w.beta.text, "l": w.l.text, "r": w.r.text,
-                    **({"gamma": w.gamma.text} if w.kind == "swedish" else {}),
-                    **_rolling_direction(robot, i)}
-                   for i, w in enumerate(robot.wheels)],
+        "wheels": _wheel_rows(robot),
         "steering": [{"name": g.name, "type": g.kind, "wheels": list(g.wheels),
-                      "symbol": str(s)} for g, s in zip(robot.groups, steer_syms)],
+                      "symbol": f"beta_{g.name}"} for g in robot.groups],
         "mobility": mob.as_dict(),
         "diagnosis": " ".join(problems) if problems else None,
-        "J1": _mat_str(_show(c.J1, robot)),
-        "J2": [str(x) for x in c.J2],
-        "C1": _mat_str(_show(c.C1, robot)) if c.C1.rows else [],
     }
-    numeric_ok = robot.is_numeric
-    if any(robot.driven):
-        # With steering, the least-squares Jacobian as a function of the steering angles is a
-        # large rational function of sin/cos that takes SymPy tens of seconds and says little;
-        # it is given exactly at zero steering, and the steering dependence is carried by the
-        # kinematic model (null space of C1) below, which is exact in the angles.
-        zero = [sp.Integer(0)] * len(robot.groups) if robot.groups else None
-        Jx = symbolic.jacobian(robot, steer=zero)
-        rep["jacobian_at"] = "zero steering" if robot.groups else "any configuration"
-        rep["jacobian_exact"] = _mat_str(_show(Jx, robot))
-        Jw = _world(Jx)
-        rep["world_jacobian_exact"] = _mat_str(_show(Jw, robot))
-        rep["jacobian_columns"] = [f"phi_dot_{n}" for n in robot.driven_names]
-        if numeric_ok:
-            J = np.asarray(kinematics.forward_jacobian(robot), dtype=float)
-            rep["jacobian"] = np.where(np.abs(J) < 1e-15, 0.0, J).tolist()
-        if latex:
-            rep["latex"] = {"J1": symbolic.latex(_show(c.J1, robot)),
-                            "C1": symbolic.latex(_show(c.C1, robot)) if c.C1.rows else "",
-                            "jacobian": symbolic.latex(_show(Jx, robot)),
-                            "world_jacobian": symbolic.latex(_show(Jw, robot))}
-    km = _kinematic_model(robot, c.C1, steer_syms)
-    if km is not None:
-        rep["model"] = km
-        if latex and "latex" in km:
-            rep.setdefault("latex", {})["omega"] = km["latex"]["omega"]
+    if numeric:
+        rep["arithmetic"] = "numeric"
+        rep["arithmetic_reason"] = "--numeric"
+        return _numeric_report(robot, rep)
+    if robot.is_numeric and any(robot.driven):
+        J = np.asarray(kinematics.forward_jacobian(robot), dtype=float)
+        rep["jacobian"] = np.where(np.abs(J) < 1e-15, 0.0, J).tolist()
+    reason = symbolic.inexact_entry(robot)
+    if reason is None:
+        part: dict = {}
+        try:
+            if budget_s is None:
+                _symbolic_part(robot, part, "exact", latex)
+            else:
+                _within_budget(lambda: _symbolic_part(robot, part, "exact", latex), budget_s)
+            rep["arithmetic"] = "exact"
+            rep["arithmetic_reason"] = None
+            rep.update(part)
+            return rep
+        except _OverBudget:
+            reason = (f"the exact derivation took longer than {budget_s:g} s of CPU time; the "
+                      "numbers were switched to floating point")
+    rep["arithmetic"] = "float"
+    rep["arithmetic_reason"] = reason
+    _symbolic_part(robot, rep, "float", latex)
     return rep
 
 
@@ -163,11 +309,15 @@ def format_text(rep: dict, latex: bool = False) -> str:
     for g in rep["steering"]:
         out.append(f"steering group {g['name']} ({g['type']}): {', '.join(g['wheels'])}; "
                    f"angle {g['symbol']}")
+    ar = rep.get("arithmetic", "exact")
+    if ar != "exact":
+        out.append(f"arithmetic: {ar} ({rep['arithmetic_reason']})")
+    at = " at zero steering" if rep.get("constraints_at") == "zero steering" else ""
     guide = " — Guide 1's A ξ̇_R = B φ̇ (eq. 6): A = J1, B = J2" if not rep["C1"] else ""
-    out.append(f"rolling constraints J1 (rows: wheels; J1 · ξ̇_R = J2 φ̇){guide}:")
+    out.append(f"rolling constraints J1{at} (rows: wheels; J1 · ξ̇_R = J2 φ̇){guide}:")
     out.append(_fmt_matrix(rep["J1"]))
     out.append("J2 = diag(" + ", ".join(rep["J2"]) + ")")
-    out.append("sliding constraints C1 (C1 · ξ̇_R = 0):")
+    out.append(f"sliding constraints C1{at} (C1 · ξ̇_R = 0):")
     out.append(_fmt_matrix(rep["C1"]))
     m = rep["mobility"]
     out.append(f"mobility: δm = {m['delta_m']}, δs = {m['delta_s']}, δM = {m['delta_M']} → "
@@ -176,16 +326,22 @@ def format_text(rep: dict, latex: bool = False) -> str:
         out.append(f"  admissible: {mo}")
     if rep["diagnosis"]:
         out.append(f"DIAGNOSIS: {rep['diagnosis']}")
-    if "jacobian_exact" in rep:
-        at = " at zero steering" if rep.get("jacobian_at") == "zero steering" else ""
-        out.append(f"forward Jacobian J{at} (ξ̇_R = J φ̇; columns " +
+    key = next((k for k in ("jacobian_exact", "jacobian_float") if k in rep), None)
+    zs = " at zero steering" if rep.get("jacobian_at") == "zero steering" else ""
+    if key is not None:
+        kind = "" if key == "jacobian_exact" else " (floating point)"
+        out.append(f"forward Jacobian J{zs}{kind} (ξ̇_R = J φ̇; columns " +
                    ", ".join(rep["jacobian_columns"]) + "):")
-        out.append(_fmt_matrix(rep["jacobian_exact"]))
-        if "jacobian" in rep:
+        out.append(_fmt_matrix(rep[key]))
+        if "jacobian" in rep and key == "jacobian_exact":
             out.append("  numerically (zero steering):")
             out.append(_fmt_matrix([[f"{v:.6g}" for v in r] for r in rep["jacobian"]]))
         out.append("world-frame Jacobian R(θ)ᵀ J (ξ̇_I = R(θ)ᵀ J φ̇):")
-        out.append(_fmt_matrix(rep["world_jacobian_exact"]))
+        out.append(_fmt_matrix(rep["world_" + key]))
+    elif "jacobian" in rep:
+        out.append(f"forward Jacobian J{zs} (ξ̇_R = J φ̇; columns " +
+                   ", ".join(rep["jacobian_columns"]) + "):")
+        out.append(_fmt_matrix([[f"{v:.6g}" for v in r] for r in rep["jacobian"]]))
     if "model" in rep:
         out.append("kinematic model:")
         out.extend("  " + t for t in rep["model"]["text"])

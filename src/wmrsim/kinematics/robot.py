@@ -156,7 +156,10 @@ class Robot:
 
 
 # -- loading ---------------------------------------------------------------------------------
-_WHEEL_KEYS = {"name", "type", "alpha", "beta", "l", "r", "driven", "gamma", "d"}
+_WHEEL_KEYS = {"name", "type", "alpha", "beta", "l", "r", "driven", "gamma", "d", "x", "y",
+               "heading"}
+_POLAR = ("alpha", "beta", "l")
+_CARTESIAN = ("x", "y", "heading")
 _ROBOT_KEYS = {"name", "description", "parameters", "wheels", "steering"}
 _GROUP_KEYS = {"name", "type", "wheels", "wheelbase"}
 
@@ -204,6 +207,8 @@ def robot_from_dict(data: dict, where: str = "robot") -> Robot:
             )
         cls = WHEEL_TYPES[kind]
         kw: dict = {"name": str(wd.get("name", i + 1))}
+        if any(k in wd for k in _CARTESIAN):
+            wd = _polar_from_cartesian(wd, kind, ww)
         for k in ("alpha", "beta", "l", "r"):
             if k not in wd:
                 if k == "beta" and kind in ("castor", "spherical", "swedish"):
@@ -230,9 +235,7 @@ def robot_from_dict(data: dict, where: str = "robot") -> Robot:
             key = ".gamma" if e.detail.startswith("gamma") else (
                 ".r" if e.detail.startswith("radius") else "")
             raise InputError(e.detail, ww + key) from None
-        if kw["r"].subs(pvals).is_numeric and not kw["r"].subs(pvals).value > 0:
-            raise InputError(f"r = {kw['r'].text} = {kw['r'].subs(pvals).value:g}; a wheel "
-                             "radius must be > 0", f"{ww}.r")
+        _check_after_substitution(w, pvals, ww, "d" in wd)
         g = w.gamma_q.subs(pvals)
         if w.driven and g.is_numeric and abs(math.cos(g.value)) < 1e-9:
             # Same check as SwedishWheel's, for a roller angle given by a parameter.
@@ -258,6 +261,7 @@ def robot_from_dict(data: dict, where: str = "robot") -> Robot:
             if "wheelbase" not in gd:
                 raise InputError("an ackermann group needs wheelbase (m)", gw)
             wb = parse_quantity(gd["wheelbase"], f"{gw}.wheelbase", symbols=True, positive=True)
+            _check_positive(wb, pvals, f"{gw}.wheelbase", "an Ackermann wheelbase")
         groups.append(SteeringGroup(str(gd.get("name", f"steer{i + 1}")), kind,
                                     tuple(str(m) for m in members), wb))
     try:
@@ -265,6 +269,71 @@ def robot_from_dict(data: dict, where: str = "robot") -> Robot:
                      str(data.get("description", "")))
     except InputError as e:
         raise e.within(where) from None
+
+
+def _polar_from_cartesian(wd: dict, kind: str, ww: str) -> dict:
+    """Wheel keys ``x, y, heading`` → ``alpha, l, beta`` (docs/kinematics.md, "Cartesian wheel
+    positions"): ``alpha = atan2(y, x)``, ``l = hypot(x, y)``,
+    ``beta = heading + pi/2 − atan2(y, x)``; a wheel at ``x = y = 0`` gets ``alpha = 0``,
+    ``l = 0``, ``beta = heading + pi/2``. ``heading`` is the angle from the body x axis to the
+    direction in which the wheel rolls for φ̇ > 0 (0: forward), at zero steering."""
+    both = [k for k in _POLAR if k in wd]
+    if both:
+        raise InputError(f"give the wheel either polar alpha, l, beta or Cartesian x, y, heading, "
+                         f"not both (found {', '.join(both)} with "
+                         f"{', '.join(k for k in _CARTESIAN if k in wd)})", ww)
+    need = ("x", "y") if kind == "spherical" else _CARTESIAN
+    missing = [k for k in need if k not in wd]
+    if missing:
+        raise InputError(f"missing key {missing[0]!r}: the Cartesian form needs x, y"
+                         + ("" if kind == "spherical" else " and heading"), ww)
+    q = {k: parse_quantity(wd.get(k, 0), f"{ww}.{k}", symbols=True) for k in _CARTESIAN}
+    x, y, h = (f"({q[k].text})" for k in _CARTESIAN)
+    out = {k: v for k, v in wd.items() if k not in _CARTESIAN}
+    if q["x"].is_numeric and q["y"].is_numeric and q["x"].value == 0 and q["y"].value == 0:
+        out.update(alpha=0, l=0, beta=f"{h} + pi/2")
+    else:
+        out.update(alpha=f"atan2({y}, {x})", l=f"hypot({x}, {y})",
+                   beta=f"{h} + pi/2 - atan2({y}, {x})")
+    for k in _POLAR:
+        if len(out[k] if isinstance(out[k], str) else "") > 200:
+            raise InputError(f"the expressions of x, y, heading are too long to combine into "
+                             f"{k} (200 characters at most); use [parameters]", ww)
+    return out
+
+
+def _check_positive(q: Quantity, pvals: dict, where: str, what: str) -> None:
+    """InputError unless ``q`` (after substituting ``pvals``) is > 0; a quantity still symbolic
+    is rejected only when SymPy proves it ≤ 0 (``"-r"`` with r assumed positive)."""
+    q2 = q.subs(pvals)
+    if q2.is_numeric:
+        v = q2.value
+        if not v > 0:
+            vals = ", ".join(f"{k} = {pvals[k]:g}" for k in sorted(q.names) if k in pvals)
+            raise InputError(f"{q.text}{' with ' + vals if vals else ''} = {v:g}; {what} must "
+                             "be > 0", where)
+    elif q.exact.is_nonpositive:
+        raise InputError(f"{q.text} is ≤ 0 for every positive value of its symbols; {what} must "
+                         "be > 0", where)
+
+
+def _check_after_substitution(w: Wheel, pvals: dict, ww: str, has_d: bool) -> None:
+    """Evaluate every entry of wheel ``w`` with the parameter values (raising InputError
+    naming the key for 1/(R-0.2) at R = 0.2, underflow, sqrt(-R), ...) and check its geometry:
+    radius and castor offset > 0."""
+    for k in ("alpha", "beta", "l", "r", "gamma", "d"):
+        q = getattr(w, k, None)
+        if not isinstance(q, Quantity):
+            continue
+        q2 = q.subs(pvals)
+        if q2.is_numeric:
+            try:
+                q2.value
+            except InputError as e:
+                raise InputError(e.detail, f"{ww}.{k}") from None
+    _check_positive(w.r, pvals, f"{ww}.r", "a wheel radius")
+    if has_d:
+        _check_positive(w.d, pvals, f"{ww}.d", "a castor offset d")
 
 
 def load_robot(path: str | Path) -> Robot:

@@ -20,8 +20,9 @@ import sympy as sp
 from . import constraints as _constraints
 from .robot import Robot
 
-__all__ = ["SYMPY", "exact_table", "steering_symbols", "constraints", "jacobian",
-           "world_jacobian", "exact_pinv", "display_form", "latex", "theta"]
+__all__ = ["SYMPY", "exact_table", "float_table", "inexact_entry", "steering_symbols",
+           "constraints", "jacobian", "float_jacobian", "world_jacobian", "exact_pinv",
+           "display_form", "latex", "theta"]
 
 theta = sp.Symbol("theta", real=True)
 
@@ -61,6 +62,86 @@ def exact_table(robot: Robot) -> dict:
     cols["wheelbases"] = {g.name: g.wheelbase.exact for g in robot.groups
                           if g.wheelbase is not None}
     return cols
+
+
+def _trig_args(robot: Robot, tab: dict) -> list[tuple[str, str, sp.Expr]]:
+    """(wheel, what, angle) for every angle whose sine/cosine enters the constraint rows."""
+    out = []
+    for w, al, be, ga in zip(robot.wheels, tab["alpha"], tab["beta"], tab["gamma"]):
+        out += [(w.name, "alpha", al), (w.name, "beta", be), (w.name, "gamma", ga),
+                (w.name, "alpha + beta + gamma", al + be + ga), (w.name, "beta + gamma", be + ga),
+                (w.name, "alpha + beta", al + be)]
+    return out
+
+
+def _algebraic_trig(a: sp.Expr) -> bool:
+    """True when sin and cos of the angle ``a`` are algebraic over the symbols: every numeric
+    trigonometric argument left after ``expand_trig`` is a rational multiple of π
+    (``2*pi/5``, ``atan(4/5) + pi/4`` are; the decimal ``0.6747409422235527`` is not)."""
+    for f in (sp.sin(a), sp.cos(a)):
+        e = sp.expand_trig(f)
+        for t in e.atoms(sp.sin, sp.cos, sp.tan):
+            arg = t.args[0]
+            num = arg.as_independent(*arg.free_symbols, as_Add=True)[0] if arg.free_symbols \
+                else arg
+            if num != 0 and not (num / sp.pi).is_Rational:
+                return False
+    return True
+
+
+def inexact_entry(robot: Robot) -> str | None:
+    """``None`` when exact algebra is cheap for the table — every angle of the rows has
+    algebraic sine and cosine (rational multiples of π, ``atan2`` of rationals or symbols, ...)
+    — else a phrase naming the first angle that does not (a decimal like ``0.3`` rad, whose
+    sine is transcendental: the exact pseudo-inverse then grows without bound)."""
+    tab = exact_table(robot)
+    for name, what, a in _trig_args(robot, tab):
+        if not _algebraic_trig(a):
+            w = next(w for w in robot.wheels if w.name == name)
+            shown = getattr(w, "gamma_q" if what == "gamma" else what).text if what in (
+                "alpha", "beta", "gamma") else (f"{float(a):.6g}" if a.is_number else str(a))
+            return (f"wheel {name!r}: {what} = {shown} is not a "
+                    "rational multiple of pi (nor an inverse trigonometric function of exact "
+                    "numbers)")
+    return None
+
+
+def float_table(robot: Robot) -> dict:
+    """:func:`exact_table` with every number as a 15-digit ``sympy.Float`` (``sin(0.3)`` →
+    ``0.295520206661340``); symbols are kept."""
+    tab = exact_table(robot)
+    out = {k: [sp.sympify(e).evalf(15) for e in v] for k, v in tab.items() if k != "wheelbases"}
+    out["wheelbases"] = {k: sp.sympify(v).evalf(15) for k, v in tab["wheelbases"].items()}
+    return out
+
+
+def chop(e, tol: float = 1e-12):
+    """``e`` (expression or matrix) with every ``Float`` of magnitude < ``tol`` set to 0 — the
+    round-off left by floating-point cancellation (``cos(pi/2)`` in floats is 6e-17)."""
+    if isinstance(e, sp.MatrixBase):
+        return e.applyfunc(lambda x: chop(x, tol))
+    e = sp.sympify(e)
+    small = {f: sp.Integer(0) for f in e.atoms(sp.Float) if abs(f) < tol}
+    return e.xreplace(small) if small else e
+
+
+def float_jacobian(robot: Robot, steer=None) -> sp.Matrix:
+    """Forward Jacobian J (3 × n_driven) in floating point with the symbols kept:
+    ``J = (AᵀA)⁻¹ Aᵀ B``, ``A = [J1_d; C1]``, ``B = [diag(r_d); 0]`` from
+    :func:`float_table` (LU solve, no simplification), round-off below 1e-12 chopped. For a
+    table without free symbols it equals :func:`wmrsim.kinematics.forward_jacobian` to
+    round-off. Raises :class:`ValueError` if ``A`` is rank deficient."""
+    s = list(steer) if steer is not None else steering_symbols(robot)
+    c = _constraints.constraint_matrices(robot, s, xp=SYMPY, table=float_table(robot))
+    idx = [i for i, d in enumerate(c.driven) if d]
+    A = sp.Matrix.vstack(*[c.J1[i, :] for i in idx], *( [c.C1] if c.C1.rows else []))
+    B = sp.diag(*[c.J2[i] for i in idx])
+    if c.C1.rows:
+        B = sp.Matrix.vstack(B, sp.zeros(c.C1.rows, len(idx)))
+    A, B = chop(A), chop(B)
+    AtA = chop((A.T * A).applyfunc(sp.expand))
+    J = AtA.LUsolve(A.T * B)
+    return J.applyfunc(lambda e: chop(sp.expand(sp.cancel(e)) if e.free_symbols else e))
 
 
 def steering_symbols(robot: Robot) -> list[sp.Symbol]:
