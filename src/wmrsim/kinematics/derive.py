@@ -20,9 +20,9 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
+from ..errors import InputError
 from . import constraints as kinematics
 from . import symbolic
-from ..errors import InputError
 from .robot import Robot
 
 __all__ = ["derive_report", "format_text", "EXACT_BUDGET_S"]

@@ -328,7 +328,7 @@ def _check_after_substitution(w: Wheel, pvals: dict, ww: str, has_d: bool) -> No
         q2 = q.subs(pvals)
         if q2.is_numeric:
             try:
-                q2.value
+                _ = q2.value
             except InputError as e:
                 raise InputError(e.detail, f"{ww}.{k}") from None
     _check_positive(w.r, pvals, f"{ww}.r", "a wheel radius")
