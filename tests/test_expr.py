@@ -84,8 +84,23 @@ def test_positive():
         ("nan", "unknown name 'nan'"),
         ("inf", "unknown name 'inf'"),
         ("__import__", "unknown name"),
-        ("sin(1)", "Call is not allowed"),
-        ("abs(-1)", "Call is not allowed"),
+        ("abs(-1)", "unknown function 'abs'"),
+        ("math.sin(1)", "only plain function names"),
+        ("sin", "'sin' is a function"),
+        ("sin(1, 2)", "sin() takes 1 argument, got 2"),
+        ("atan2(1)", "atan2() takes 2 arguments, got 1"),
+        ("hypot()", "hypot() takes 2 arguments, got 0"),
+        ("sqrt(x=4)", "no keyword arguments"),
+        ("sqrt(*[4])", "takes 1 argument"),
+        ("sqrt(-1)", "square root of a negative number"),
+        ("sqrt(1 - 2)", "square root of a negative number"),
+        ("asin(2)", "must be in [-1, 1]"),
+        ("acos(-1.5)", "must be in [-1, 1]"),
+        ("atan2(0, 0)", "atan2(0, 0) is undefined"),
+        ("tan(pi/2)", "tan is undefined"),
+        ("sin(1e999)", "not a finite number"),
+        ("2^3^2", "chain of powers"),
+        ("1 ^", "cannot parse"),
         ("pi.real", "Attribute is not allowed"),
         ("[1]", "List is not allowed"),
         ("1 if 1 else 2", "IfExp is not allowed"),
@@ -139,3 +154,69 @@ def test_largest_accepted_magnitudes():
     assert parse_quantity("10**64*10**64").value == 1e128
     assert parse_quantity("9**64").value == pytest.approx(9.0**64, rel=1e-15)
     assert math.isfinite(parse_quantity("2**-64").value)
+
+
+# -- functions and ^ ---------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("text", "exact", "value"),
+    [
+        ("sqrt(2)", sp.sqrt(2), math.sqrt(2)),
+        ("sqrt(0.25)", sp.Rational(1, 2), 0.5),
+        ("hypot(3, 4)", sp.Integer(5), 5.0),
+        ("hypot(0.25, 0.2)", sp.sqrt(sp.Rational(41, 400)), math.hypot(0.25, 0.2)),
+        ("atan2(1, 1)", sp.pi / 4, math.pi / 4),
+        ("atan2(0.2, -0.25)", sp.pi - sp.atan(sp.Rational(4, 5)), math.atan2(0.2, -0.25)),
+        ("asin(1/2)", sp.pi / 6, math.pi / 6),
+        ("acos(-1)", sp.pi, math.pi),
+        ("atan(1)", sp.pi / 4, math.pi / 4),
+        ("deg(45)", sp.pi / 4, math.pi / 4),
+        ("deg(-90) + pi", sp.pi / 2, math.pi / 2),
+        ("sin(pi/6)", sp.Rational(1, 2), 0.5),
+        ("cos(0.3)", sp.cos(sp.Rational(3, 10)), math.cos(0.3)),
+        ("tan(pi/4)", sp.Integer(1), 1.0),
+        ("2^3", sp.Integer(8), 8.0),
+        ("-2^2", sp.Integer(-4), -4.0),
+        ("(2^3)^2", sp.Integer(64), 64.0),
+        ("sqrt(3^2 + 4^2)", sp.Integer(5), 5.0),
+    ],
+)
+def test_functions_are_exact_and_float(text, exact, value):
+    q = parse_quantity(text, "k")
+    assert sp.simplify(q.exact - exact) == 0
+    assert q.value == pytest.approx(value, rel=1e-15, abs=1e-15)
+
+
+def test_functions_of_symbols_stay_symbolic():
+    q = parse_quantity("sqrt(a^2 + b^2)", "l", symbols=True)
+    a, b = sp.symbols("a b", positive=True)
+    assert q.exact == sp.sqrt(a**2 + b**2)
+    assert q.subs({"a": 0.3, "b": 0.4}).value == pytest.approx(0.5, rel=1e-15)
+    t = parse_quantity("atan2(b, a)", "alpha", symbols=True)
+    assert sp.simplify(sp.sin(t.exact) - b / sp.sqrt(a**2 + b**2)) == 0
+    assert t.subs({"a": 0.15, "b": 0.125}).value == pytest.approx(math.atan2(0.125, 0.15))
+
+
+# -- errors after substitution -----------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("text", "why"),
+    [
+        ("1/(R-0.2)", "with R = 0.2 has no finite value"),
+        ("R*1e-300", "magnitude out of range"),
+        ("(-R)**0.5", "is not a real number"),
+        ("sqrt(-R)", "square root of a negative number"),
+        ("asin(6*R)", "must be in [-1, 1]"),
+        ("atan2(R - 0.2, 0)", "atan2(0, 0) is undefined"),
+    ],
+)
+def test_errors_after_substitution_name_the_key(text, why):
+    q = parse_quantity(text, "robot.toml: wheels[0].l", symbols=True).subs({"R": 0.2})
+    with pytest.raises(InputError) as e:
+        _ = q.value
+    assert e.value.where == "robot.toml: wheels[0].l"
+    assert why in str(e.value) and text in str(e.value)
+
+
+def test_huge_integers_are_input_errors():
+    with pytest.raises(InputError, match=r"k: got an integer of 401 digits"):
+        parse_quantity(10**400, "k")
+    assert parse_quantity(10**300, "k").value == 1e300

@@ -121,3 +121,39 @@ def test_bad_tables_raise_input_error(data, match):
     with pytest.raises(InputError, match=match):
         robot = robot_from_dict(data)
         K.constraint_matrices(robot)  # symbols without values fail here, naming the key
+
+
+# -- checks after parameter substitution -------------------------------------------------------
+@pytest.mark.parametrize(("wheel", "match"), [
+    ({"l": "1/(R-0.2)"}, r"robot\.toml: wheels\[0\]\.l: '1/\(R-0\.2\)' with R = 0\.2 has no "
+                         "finite value"),
+    ({"l": "R*1e-300"}, r"robot\.toml: wheels\[0\]\.l: .*magnitude out of range"),
+    ({"alpha": "(-R)**0.5"}, r"robot\.toml: wheels\[0\]\.alpha: .*not a real number"),
+    ({"r": "R - 0.2"}, r"robot\.toml: wheels\[0\]\.r: R - 0\.2 with R = 0\.2 = 0; a wheel radius "
+                       "must be > 0"),
+    ({"r": "-r"}, r"wheels\[0\]\.r: -r with r = 0\.05 = -0\.05; a wheel radius must be > 0"),
+])
+def test_values_are_checked_after_substitution(tmp_path, wheel, match):
+    f = tmp_path / "robot.toml"
+    w = {"name": "a", "type": "swedish", "alpha": 0, "l": 0.2, "r": 0.05, **wheel}
+    f.write_text("[parameters]\nR = 0.2\nr = 0.05\n[[wheels]]\n" + "\n".join(
+        f"{k} = {v!r}" if not isinstance(v, str) else f'{k} = "{v}"' for k, v in w.items()))
+    with pytest.raises(InputError, match=match):
+        load_robot(f)
+
+
+def test_castor_offset_and_wheelbase_written_as_expressions_are_checked():
+    base = [_w("RL", "fixed", "pi/2", 0, 0.3), _w("RR", "fixed", "-pi/2", 0, 0.3)]
+    with pytest.raises(InputError, match=r"wheels\[2\]\.d: -r with r = 0\.05 = -0\.05; a castor "
+                                         "offset d must be > 0"):
+        robot_from_dict({"parameters": {"r": 0.05}, "wheels": base + [
+            _w("c", "castor", "pi", 0, 0.3, d="-r")]})
+    # a symbol without a value: rejected when it is ≤ 0 for every positive value
+    with pytest.raises(InputError, match=r"wheels\[2\]\.d: -r is ≤ 0 .*castor offset"):
+        robot_from_dict({"wheels": base + [_w("c", "castor", "pi", 0, 0.3, d="-r")]})
+    with pytest.raises(InputError, match=r"steering\[0\]\.wheelbase: L - 1 with L = 1 = 0; an "
+                                         "Ackermann wheelbase must be > 0"):
+        robot_from_dict({"parameters": {"L": 1}, "wheels": base + [
+            _w("FL", "steered", 0.4, 1.1, 0.5), _w("FR", "steered", -0.4, 1.1, 0.5)],
+            "steering": [{"type": "ackermann", "wheels": ["FL", "FR"],
+                          "wheelbase": "L - 1"}]})
