@@ -9,6 +9,8 @@ drift ±20 % on a shared machine; ratios measured in one run are the reliable fi
 * ``skid_steer``: Guide 1 problem 4, one side driven, 20 s — wmrsim per trajectory vs scipy
   ``solve_ivp`` RK45 (numpy rhs) vs GNU Octave ``ode45`` (installed with apt-get if missing,
   skipped if that fails); target ≥ 50× faster than scipy (bench/skid_steer.py).
+* ``derive``: ``wmrsim derive`` of decimal Mecanum, decimal 4-omni, a random decimal 8-wheel
+  mixed layout and the bundled exact omni5 robot; target < 3 s each (bench/derive.py).
 * ``omni_gif_100``: a 100-frame 640×480 GIF of the omni robot, in-process after one warm-up.
   Target ≤ 2 s.
 """
@@ -113,8 +115,18 @@ def bench_batch() -> dict:
     return json.loads(r.stdout)
 
 
+def bench_derive() -> dict:
+    """``wmrsim derive`` of decimal and exact wheel tables, in-process and as a fresh process
+    (bench/derive.py)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from derive import run
+
+    return run()
+
+
 BENCHES = {"omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
-           "trailers": bench_trailers, "skid_steer": bench_skid_steer, "batch": bench_batch}
+           "trailers": bench_trailers, "skid_steer": bench_skid_steer, "batch": bench_batch,
+           "derive": bench_derive}
 
 
 def main(argv=None) -> int:
