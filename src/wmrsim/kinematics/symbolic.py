@@ -174,14 +174,43 @@ def _param_subs(robot: Robot) -> dict:
 def exact_pinv(A: sp.Matrix) -> sp.Matrix:
     """Moore–Penrose pseudo-inverse, exact: ``(AᵀA)⁻¹Aᵀ`` at full column rank, else SymPy's.
 
-    Numeric coefficients of ``AᵀA`` that are rational numbers in disguise (e.g.
-    ``sin(pi/7)**2 + sin(4*pi/21)**2 + sin(10*pi/21)**2 = 3/2``, which ``simplify`` does not
-    see) are replaced by that rational after an exact check, so that the inverse stays small.
+    Trigonometric functions of symbolic angles in ``A`` are expanded
+    (``cos(atan(b/a) + pi/4)`` becomes
+    ``(a − b)/(√2 √(a²+b²))``) and numeric coefficients of ``AᵀA`` that are rational numbers in
+    disguise (e.g. ``sin(pi/7)**2 + sin(4*pi/21)**2 + sin(10*pi/21)**2 = 3/2``, which
+    ``simplify`` does not see) are replaced by that rational after an exact check; the
+    inverse is the adjugate over the determinant, normalised with ``cancel`` (rational-function
+    arithmetic, no general ``simplify``: a tenth of the time for the same result).
     """
-    AtA = sp.simplify((A.T * A).applyfunc(_rational_coefficients))
-    if AtA.rank(simplify=True) == A.cols:
-        return sp.simplify(AtA.inv() * A.T)
+    A = A.applyfunc(_expand_symbolic_trig)
+    AtA = (A.T * A).applyfunc(_rational_coefficients).applyfunc(sp.cancel)
+    if AtA.shape[0] == A.cols and _nonzero(sp.cancel(AtA.det(method="berkowitz"))):
+        return (AtA.inv(method="ADJ").applyfunc(sp.cancel) * A.T).applyfunc(sp.cancel)
     return sp.simplify(A.pinv())
+
+
+def _expand_symbolic_trig(e: sp.Expr) -> sp.Expr:
+    """``expand_trig`` of the sines and cosines whose argument has free symbols (numeric ones,
+    ``sin(3/5)``, are left as they are)."""
+    return sp.sympify(e).replace(
+        lambda t: isinstance(t, (sp.sin, sp.cos, sp.tan)) and bool(t.args[0].free_symbols),
+        sp.expand_trig)
+
+
+def _nonzero(d: sp.Expr) -> bool:
+    """True when the expression ``d`` is not identically zero: a clear non-zero value at
+    generic positive values of its symbols settles it; otherwise ``simplify`` decides."""
+    if d == 0:
+        return False
+    syms = sorted(d.free_symbols, key=str)
+    vals = {x: sp.Rational(37 + 11 * k, 53 + 7 * k) for k, x in enumerate(syms)}
+    try:
+        v = complex(sp.N(d.subs(vals), 30))
+    except (TypeError, ValueError):
+        v = 0
+    if abs(v) > 1e-12:
+        return True
+    return sp.simplify(d) != 0
 
 
 def _rational_coefficients(e: sp.Expr) -> sp.Expr:
@@ -222,7 +251,15 @@ def jacobian(robot: Robot, steer=None, numeric: bool = False) -> sp.Matrix:
     # rational=True: only Floats become Rationals. A plain nsimplify guesses a closed form for
     # numeric entries from 15 digits (cos(3/10) -> 2**(20/137)*3**(555/959)*...), i.e. a
     # different number.
-    return J.applyfunc(lambda e: sp.factor(sp.nsimplify(sp.simplify(e), rational=True)))
+    return J.applyfunc(lambda e: sp.factor(sp.nsimplify(
+        sp.simplify(e) if _transcendental_trig(e) else sp.cancel(e), rational=True)))
+
+
+def _transcendental_trig(e: sp.Expr) -> bool:
+    """True when ``e`` has a sine/cosine of a number that is not a rational multiple of π
+    (``sin(3/10)``): only ``simplify`` combines those (``2 sin(x) cos(x)`` → ``sin(2x)``)."""
+    return any(not t.args[0].free_symbols and not (t.args[0] / sp.pi).is_Rational
+               for t in sp.sympify(e).atoms(sp.sin, sp.cos, sp.tan))
 
 
 def world_jacobian(robot: Robot, steer=None, numeric: bool = False) -> sp.Matrix:
