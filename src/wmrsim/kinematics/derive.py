@@ -30,7 +30,10 @@ __all__ = ["derive_report", "format_text", "EXACT_BUDGET_S"]
 #: CPU seconds the exact derivation may take before ``derive`` falls back to floating point
 #: (enforced with ``SIGPROF`` when called from the main thread, e.g. by the CLI). CPU time, not
 #: wall-clock, so that the choice does not depend on how loaded the machine is.
-EXACT_BUDGET_S = 2.0
+EXACT_BUDGET_S = 1.2
+#: CPU seconds for the floating-point Jacobian with the symbols kept; past it the Jacobian is
+#: given as numbers (parameter values substituted).
+FLOAT_BUDGET_S = 0.4
 
 
 class _OverBudget(Exception):
@@ -210,7 +213,25 @@ def _symbolic_part(robot: Robot, rep: dict, arithmetic: str, latex: bool) -> Non
         if arithmetic == "exact":
             Jx = symbolic.jacobian(robot, steer=zero)
         else:
-            Jx = symbolic.float_jacobian(robot, steer=zero)
+            try:
+                Jx = _within_budget(lambda: symbolic.float_jacobian(robot, steer=zero),
+                                    FLOAT_BUDGET_S)
+            except _OverBudget:
+                if not robot.is_numeric:
+                    rep["jacobian_note"] = (
+                        f"the floating-point Jacobian with symbols took longer than "
+                        f"{FLOAT_BUDGET_S:g} s of CPU time; give every symbol a value under "
+                        "[parameters] to get it as numbers")
+                    Jx = None
+                else:
+                    rep["jacobian_note"] = (
+                        f"the floating-point Jacobian with symbols took longer than "
+                        f"{FLOAT_BUDGET_S:g} s of CPU time; given with the parameter values")
+                    J = np.asarray(kinematics.forward_jacobian(robot), dtype=float)
+                    Jx = sp.Matrix(np.where(np.abs(J) < 1e-12, 0.0, J))
+        if Jx is None:
+            _model_part(robot, rep, arithmetic, c, steer_syms, latex)
+            return
         rep["jacobian_at"] = "zero steering" if robot.groups else "any configuration"
         Js = _show(Jx, robot, arithmetic)
         key = "jacobian_exact" if arithmetic == "exact" else "jacobian_float"
@@ -222,6 +243,10 @@ def _symbolic_part(robot: Robot, rep: dict, arithmetic: str, latex: bool) -> Non
             rep["latex"] = {"J1": symbolic.latex(J1s),
                             "C1": symbolic.latex(C1s) if c.C1.rows else "",
                             "jacobian": symbolic.latex(Js), "world_jacobian": symbolic.latex(Jw)}
+    _model_part(robot, rep, arithmetic, c, steer_syms, latex)
+
+
+def _model_part(robot: Robot, rep: dict, arithmetic: str, c, steer_syms, latex: bool) -> None:
     if arithmetic == "exact":
         km = _kinematic_model(robot, c.C1, steer_syms)
     else:
@@ -342,6 +367,8 @@ def format_text(rep: dict, latex: bool = False) -> str:
         out.append(f"forward Jacobian J{zs} (ξ̇_R = J φ̇; columns " +
                    ", ".join(rep["jacobian_columns"]) + "):")
         out.append(_fmt_matrix([[f"{v:.6g}" for v in r] for r in rep["jacobian"]]))
+    if "jacobian_note" in rep:
+        out.append(f"  note: {rep['jacobian_note']}")
     if "model" in rep:
         out.append("kinematic model:")
         out.extend("  " + t for t in rep["model"]["text"])
