@@ -243,3 +243,24 @@ def test_cli_numeric_needs_every_value(tmp_path, capsys):
     assert cli.main(["derive", "--numeric", str(f)]) == 2
     err = capsys.readouterr().err
     assert "R" in err and "under [parameters]" in err and "Traceback" not in err
+
+
+def test_an_exact_table_past_the_budget_falls_back_to_floats():
+    # roller angles pi/7, pi/9, ...: exact but slow (non-radical algebraic numbers)
+    wheels = [{"name": "F", "type": "steered", "x": 0.3, "y": 0, "heading": 0, "r": 0.05}]
+    wheels += [{"name": f"s{i}", "type": "swedish", "x": f"{'-' if i % 2 else ''}0.3/{i + 1}",
+                "y": f"{'-' if i % 3 else ''}0.25", "heading": f"pi*{i}/6", "r": 0.05,
+                "gamma": f"pi/{i + 3}"} for i in range(7)]
+    robot = robot_from_dict({"wheels": wheels})
+    rep, cpu = _cpu(lambda: derive_report(robot, budget_s=0.2))
+    assert rep["arithmetic"] == "float" and "longer than 0.2 s" in rep["arithmetic_reason"]
+    assert cpu < 3.0
+    layout = [{"type": w["type"], "x": float(robot.positions()[i][0]),
+               "y": float(robot.positions()[i][1]),
+               "heading": robot.value(robot.wheels[i].alpha) + robot.value(robot.wheels[i].beta)
+               - math.pi / 2, "r": 0.05, "gamma": robot.value(robot.wheels[i].gamma_q)}
+              for i, w in enumerate(wheels)]
+    A, reff, C = oracle_rows(layout)
+    J = np.linalg.pinv(np.vstack([A, C])) @ np.vstack([np.diag(reff), np.zeros((1, 8))])
+    np.testing.assert_allclose(np.array(rep["jacobian"]), J, atol=1e-12)
+    np.testing.assert_allclose(_float_matrix(rep["jacobian_float"]), J, atol=1e-5)
