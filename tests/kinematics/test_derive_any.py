@@ -264,3 +264,13 @@ def test_an_exact_table_past_the_budget_falls_back_to_floats():
     J = np.linalg.pinv(np.vstack([A, C])) @ np.vstack([np.diag(reff), np.zeros((1, 8))])
     np.testing.assert_allclose(np.array(rep["jacobian"]), J, atol=1e-12)
     np.testing.assert_allclose(_float_matrix(rep["jacobian_float"]), J, atol=1e-5)
+
+
+def test_mecanum_with_the_rollers_flipped_has_lx_minus_ly():
+    d = decimal_mecanum()
+    for w in d["wheels"]:
+        w["gamma"] = -w["gamma"]
+    rep = derive_report(robot_from_dict(d))
+    L = LX - LY
+    closed = RW / 4 * np.array([[1, 1, 1, 1], [1, -1, -1, 1], [1 / L, -1 / L, 1 / L, -1 / L]])
+    np.testing.assert_allclose(np.array(rep["jacobian"]), closed, rtol=1e-12, atol=1e-14)

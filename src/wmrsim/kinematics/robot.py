@@ -16,6 +16,9 @@ Robot files (TOML) look like::
     r = "r"
     gamma = 0
 
+A wheel may give its position as ``x``, ``y`` (m) and ``heading`` (rad, the rolling direction
+from the body x axis) instead of ``alpha``, ``l``, ``beta``; see docs/kinematics.md.
+
 Steered wheels are steered by a steering group. By default each steered wheel is its own
 group (named after the wheel). Mechanically coupled wheels are declared together::
 
