@@ -330,10 +330,10 @@ def _num(node: ast.AST, env: dict, symbols: bool, names: set[str]):
 def _call_name(node: ast.Call) -> str:
     """The function name of an allowed call, after checking the argument count."""
     if not isinstance(node.func, ast.Name):
-        raise _Reject("only plain function names may be called")
+        raise _Reject("calling anything but a plain function name is not allowed")
     fname = node.func.id
     if fname not in _FUNC_NAMES:
-        raise _Reject(f"unknown function {fname!r}")
+        raise _Reject(f"function {fname!r} is not allowed (unknown)")
     if node.keywords:
         raise _Reject(f"{fname}() takes no keyword arguments")
     n = _FUNC_NAMES[fname]
