@@ -274,3 +274,15 @@ def test_mecanum_with_the_rollers_flipped_has_lx_minus_ly():
     L = LX - LY
     closed = RW / 4 * np.array([[1, 1, 1, 1], [1, -1, -1, 1], [1 / L, -1 / L, 1 / L, -1 / L]])
     np.testing.assert_allclose(np.array(rep["jacobian"]), closed, rtol=1e-12, atol=1e-14)
+
+
+def test_display_of_an_exact_mecanum_has_no_inverse_trig_left():
+    rep = derive_report(robot_from_dict(mecanum_xy_symbolic()), budget_s=None)
+    lx, ly = sp.symbols("lx ly", positive=True)
+    J1 = [[sp.sympify(e, locals={"lx": lx, "ly": ly}) for e in row] for row in rep["J1"]]
+    # FL: (cos γ, sin γ, x sin γ − y cos γ) with γ = −π/4: √2/2 · (1, −1, −(lx + ly))
+    h = sp.sqrt(2) / 2
+    assert sp.simplify(sp.Matrix(J1[0]) - h * sp.Matrix([1, -1, -(lx + ly)])) == sp.zeros(3, 1)
+    text = " ".join(" ".join(r) for r in rep["J1"])
+    assert "atan" not in text and "sin(" not in text and "lx + ly" in text
+    assert rep["J2"] == ["sqrt(2)*r/2"] * 4

@@ -290,7 +290,10 @@ def display_form(expr, robot: Robot, max_multiple: int = 4):
     ``β_i + γ_i``, ``β_i``, ``γ_i`` of each wheel (table order, numeric entries only), then their
     multiples ``k·a`` for ``k = 2..max_multiple`` (reduced to [0, 2π) when a rational multiple
     of π). A table angle is preferred to a multiple, then a positive ``q``, then table order.
-    Coefficients without such a form (and rational multiples of π) are left as they are.
+    Coefficients without such a form, rational multiples of π and of √2 (``-sqrt(2)/2`` reads
+    better than ``sin(-pi/4)``) are left as they are. Sines and cosines of angles made of
+    inverse trigonometric functions of symbols (``alpha = "atan2(b, a)"``) are first expanded
+    to algebraic form and factored.
 
     Parameters
     ----------
@@ -314,8 +317,28 @@ def display_form(expr, robot: Robot, max_multiple: int = 4):
     angles = _display_angles(robot, max_multiple)
     cache: dict = {}
     if isinstance(expr, sp.MatrixBase):
-        return expr.applyfunc(lambda e: _display(sp.sympify(e), angles, cache))
-    return _display(sp.sympify(expr), angles, cache)
+        return expr.applyfunc(lambda e: _display(_resolve_inverse_trig(e), angles, cache))
+    return _display(_resolve_inverse_trig(expr), angles, cache)
+
+
+def _resolve_inverse_trig(e) -> sp.Expr:
+    """Sines and cosines of angles built from inverse trigonometric functions of the table's
+    symbols (``cos(atan(b/a) + pi/4)``, from ``alpha = "atan2(b, a)"``) expanded into algebraic
+    form and factored (``-sqrt(a**2 + b**2)*cos(atan(b/a) + pi/4)`` → ``sqrt(2)*(b - a)/2``);
+    steering angles (``beta_*``) are left alone. Value unchanged."""
+    e = sp.sympify(e)
+
+    def target(t):
+        if not isinstance(t, (sp.sin, sp.cos)):
+            return False
+        arg = t.args[0]
+        return (arg.has(sp.atan, sp.asin, sp.acos, sp.atan2)
+                and not any(str(x).startswith("beta_") for x in arg.free_symbols))
+
+    if not e.has(sp.atan, sp.asin, sp.acos, sp.atan2):
+        return e
+    out = e.replace(target, sp.expand_trig)
+    return sp.factor(sp.cancel(out)) if out != e else e
 
 
 def _display_angles(robot: Robot, max_multiple: int) -> list[tuple[int, sp.Expr]]:
@@ -372,7 +395,7 @@ def _display(e: sp.Expr, angles, cache) -> sp.Expr:
 def _as_trig(c: sp.Expr, angles, cache) -> sp.Expr:
     """``q·f(a)`` (f unevaluated) equal to the number ``c``, or ``c`` itself."""
     if (c.is_Rational or c == 0 or c.is_extended_real is not True
-            or (c / sp.pi).is_Rational or not c.is_number):
+            or (c / sp.pi).is_Rational or not c.is_number or (c / sp.sqrt(2)).is_Rational):
         return c
     if c in cache:
         return cache[c]
