@@ -69,11 +69,13 @@ def _show(e, robot, arithmetic="exact"):
 
 
 def _short_floats(e, digits: int = 6):
-    """Floats printed with ``digits`` significant digits (display only)."""
+    """Floats printed with ``digits`` significant digits, whole numbers as integers (``1.0*r``
+    → ``r``); display only."""
     if isinstance(e, sp.MatrixBase):
         return e.applyfunc(lambda x: _short_floats(x, digits))
     e = sp.sympify(e)
-    return e.xreplace({f: sp.Float(f, digits) for f in e.atoms(sp.Float)})
+    return e.xreplace({f: (sp.Integer(round(f)) if abs(f - round(f)) < 1e-12 * max(1, abs(f))
+                           else sp.Float(f, digits)) for f in e.atoms(sp.Float)})
 
 
 def _world(J: sp.Matrix) -> sp.Matrix:
