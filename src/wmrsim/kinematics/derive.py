@@ -36,8 +36,9 @@ EXACT_BUDGET_S = 1.2
 FLOAT_BUDGET_S = 0.4
 
 
-class _OverBudget(Exception):
-    pass
+class _OverBudget(BaseException):
+    """The budget ran out (a BaseException: SymPy code that catches Exception must not
+    swallow it)."""
 
 
 def _within_budget(fn, seconds: float):
