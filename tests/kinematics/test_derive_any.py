@@ -65,13 +65,18 @@ def oracle_rows(layout):
 
 
 def random_layout(rng, n):
-    """n ≥ 4 wheels at decimal positions: at most one fixed and one steered, the rest Swedish
-    with roller angles 0, ±π/4 or a decimal."""
+    """n ≥ 4 wheels at decimal positions: at most one fixed and one steered, maybe a passive
+    castor and a passive spherical wheel, the rest Swedish with roller angles 0, ±π/4 or a
+    decimal."""
     kinds = ["swedish"] * n
     if rng.random() < 0.7:
         kinds[0] = "fixed"
     if rng.random() < 0.5:
         kinds[1] = "steered"
+    if rng.random() < 0.5:
+        kinds[2] = "castor"
+    if rng.random() < 0.5:
+        kinds[3] = "spherical"
     layout = []
     for i, k in enumerate(kinds):
         ang = 2 * math.pi * i / n + rng.uniform(-0.3, 0.3)
@@ -82,6 +87,10 @@ def random_layout(rng, n):
         if k == "swedish":
             w["gamma"] = float(rng.choice([0.0, math.pi / 4, -math.pi / 4,
                                            round(rng.uniform(-1.2, 1.2), 3)]))
+        if k in ("castor", "spherical"):
+            w["driven"] = False
+        if k == "castor":
+            w["d"] = round(rng.uniform(0.02, 0.06), 3)
         layout.append(w)
     return layout
 
@@ -91,8 +100,9 @@ def polar_dict(layout):
     for w in layout:
         a, l, b = _polar(w["x"], w["y"], w["heading"])
         d = {"name": w["name"], "type": w["type"], "alpha": a, "beta": b, "l": l, "r": w["r"]}
-        if "gamma" in w:
-            d["gamma"] = w["gamma"]
+        for k in ("gamma", "d", "driven"):
+            if k in w:
+                d[k] = w[k]
         out.append(d)
     return {"name": "random", "wheels": out}
 
@@ -101,7 +111,7 @@ def _float_matrix(rows, subs=None):
     return np.array([[float(sp.sympify(e).subs(subs or {})) for e in r] for r in rows])
 
 
-@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("seed", range(12))
 def test_random_decimal_layout_matches_numpy_and_is_fast(seed):
     rng = np.random.default_rng(1000 + seed)
     layout = random_layout(rng, int(rng.integers(4, 9)))
