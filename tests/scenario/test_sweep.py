@@ -216,3 +216,57 @@ def test_a_chunk_keeps_only_its_summaries_alive(tmp_path):
     n_t = len(r["t"])
     # finals, status, event, t_end per robot; the trajectories would be n_t × 5 × 8 B each
     assert per_robot < n_t * 5 * 8 / 4, per_robot
+
+
+@pytest.mark.slow
+def test_every_summary_field_is_the_same_whatever_the_chunking(tmp_path):
+    """A bundled sweep on 33 robots in blocks of 8: one chunk, chunks of 32 + 1 and of
+    8 + 8 + 8 + 8 + 1 write the same summary.json — means over robots, not over chunks — but
+    for the chunk setting itself and the timings, and the same trajectories.npz."""
+    import dataclasses
+    from pathlib import Path
+
+    bundled = Path(__file__).parents[2] / "scenarios" / "sweeps" / "unicycle_motion_model.toml"
+    scn, spec = load_sweep(bundled)
+    spec = dataclasses.replace(spec, samples=33, block=8, sort_blocks=1, keep=12)
+    summaries, npz = [], []
+    for chunk in (64, 32, 8):
+        res = run_sweep(scn, spec, tmp_path / str(chunk), chunk=chunk)
+        folder = tmp_path / str(chunk) / "unicycle_motion_model_sweep"
+        s = json.loads((folder / "summary.json").read_text())
+        assert s["chunk"] == min(chunk, 64) and s == res.summary
+        summaries.append(s)
+        with np.load(folder / "trajectories.npz") as z:
+            npz.append({k: z[k] for k in z.files})
+    timings = {"wall_s", "robots_per_s"}
+    ref = summaries[0]
+    assert ref["counts"]["success"] + ref["counts"]["event"] == 33 and ref["method"] == "stacked"
+    assert ref["mean_steps"] > 0
+    for s in summaries[1:]:
+        assert set(s) == set(ref)
+        for k in sorted(set(ref) - timings - {"chunk"}):
+            assert s[k] == ref[k], k
+    for z in npz[1:]:
+        assert set(z) == set(npz[0])
+        for k in z:
+            np.testing.assert_array_equal(z[k], npz[0][k], err_msg=k)
+
+
+def test_a_sweep_rerun_replaces_its_folder_whole(tmp_path):
+    """A sweep's folder is swapped in whole: the previous run's files go (a name it listed but
+    this run does not write), files it did not write stay, no hidden folder is left."""
+    p = _write(tmp_path, "samples = 16\nblock = 16\n[sweep.inputs]\n"
+                         "v = { noise = { std = 0.1, per = \"robot\" } }\n")
+    scn, spec = load_sweep(p)
+    folder = tmp_path / "o" / "uni_sweep"
+    folder.mkdir(parents=True)
+    (folder / "fan.png").write_bytes(b"previous")
+    (folder / "notes.txt").write_text("mine")
+    (folder / "summary.json").write_text('{"files": ["fan.png", "summary.json"]}')
+    res = run_sweep(scn, spec, tmp_path / "o", plots=False)
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["uni_sweep"]
+    assert sorted(p.name for p in folder.iterdir()) == ["notes.txt", "summary.json",
+                                                         "trajectories.npz"]
+    assert (folder / "notes.txt").read_text() == "mine"
+    assert [f.parent for f in res.files] == [folder, folder]
+    assert json.loads((folder / "summary.json").read_text())["samples"] == 16

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ._outdir import OutputFolder
 from .sweep import SweepSpec, sample_batch
 
 __all__ = ["run_chunk", "run_sweep", "SweepResult"]
@@ -58,7 +59,10 @@ def run_chunk(scn, spec: SweepSpec, lo: int, hi: int, solver: str) -> dict:
             "keep_d": b.derived[:keep, dec].copy(), "keep_status": b.status[:keep].copy(),
             "names": (b.state_names, b.input_names, b.derived_names),
             "units": (b.state_units, b.input_units, b.derived_units), "pose": pose,
-            "mean_steps": b.stats["mean_steps"], "method": b.stats["method"]}
+            # the steps summed (integers: exact), so that the mean over robots is the same
+            # whatever the chunking
+            "steps": int(np.sum(np.asarray(b.num_steps, dtype=np.int64))),
+            "method": b.stats["method"]}
 
 
 @dataclass
@@ -86,8 +90,11 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
     Files: ``summary.json`` (counts of statuses and events, mean/std/percentiles of the final
     pose and the ``quantities``, covariance of the final position), ``fan.png``,
     ``final_poses.png``, ``histograms.png``, ``trajectories.npz`` (decimated trajectories of
-    the first ``keep`` robots). Memory: the chunk's batch arrays plus, for all N robots, the
-    final values (8 B × (3 + n_quantities) per robot) and statuses.
+    the first ``keep`` robots), built in a hidden staging folder that replaces the previous
+    folder only once complete (:mod:`wmrsim.scenario._outdir`). Every field of the summary but
+    ``chunk`` itself and the timings is the same whatever the chunking. Memory: the chunk's
+    batch arrays plus, for all N robots, the final values (8 B × (3 + n_quantities) per
+    robot) and statuses.
 
     ``cluster``: a Dask scheduler address (``tcp://HOST:PORT``) or a ``distributed.Client``
     (the ``wmrsim sweep`` command reads ``$WMRSIM_CLUSTER`` when ``--cluster`` is not given)
@@ -105,9 +112,14 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
     block = min(spec.block, spec.samples)
     group = block * max(spec.sort_blocks, 1)          # robots sorted together (batch.py)
     ch = max(group, (spec.chunk // group) * group)     # a whole number of groups
-    spec = dataclasses.replace(spec, block=block, chunk=ch)
     n = spec.samples
+    # "auto" resolved once for the whole sweep: a last chunk of one robot would otherwise be
+    # integrated another way than the same robot in a bigger chunk
+    method = spec.method if spec.method != "auto" else ("vmap" if n == 1 else "stacked")
+    spec = dataclasses.replace(spec, block=block, chunk=ch, method=method)
     bounds = [(lo, min(lo + ch, n)) for lo in range(0, n, ch)]
+    # checked before any robot runs (e.g. --out names a file)
+    out_folder = None if out is None else OutputFolder(out, f"{scn.name}_sweep", "summary.json")
     tic = time.perf_counter()
     solver, choice = _resolve_solver(scn)
     from tqdm import tqdm
@@ -139,7 +151,7 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
             bar.update(hi - lo)
     bar.close()
     wall = time.perf_counter() - tic
-    return _summarise(scn, spec, results, out, wall, plots, solver, choice)
+    return _summarise(scn, spec, results, out_folder, wall, plots, solver, choice)
 
 
 def _resolve_solver(scn) -> tuple[str, dict | None]:
@@ -164,7 +176,7 @@ def _stats(v: np.ndarray, pcs) -> dict:
     return d
 
 
-def _summarise(scn, spec, results, out, wall, plots, solver, choice) -> SweepResult:
+def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice) -> SweepResult:
     r0 = results[0]
     cols, pose = r0["cols"], r0["pose"]
     finals = np.concatenate([r["finals"] for r in results])
@@ -194,8 +206,8 @@ def _summarise(scn, spec, results, out, wall, plots, solver, choice) -> SweepRes
                   for j, col in enumerate(cols)},
         "final_position_covariance": cov, "position_columns": list(pose[:2]),
         "solver": solver, **({"solver_choice": choice} if choice is not None else {}),
-        "method": r0["method"], "mean_steps": float(np.mean([r["mean_steps"]
-                                                             for r in results])),
+        "method": r0["method"],
+        "mean_steps": sum(r["steps"] for r in results) / spec.samples,  # over all robots
         "wall_s": wall, "robots_per_s": spec.samples / wall if wall > 0 else None,
         "sweep": {"params": {".".join(p): vars(d) for p, d in spec.params},
                   "initial": {k: vars(d) for k, d in spec.initial},
@@ -204,12 +216,22 @@ def _summarise(scn, spec, results, out, wall, plots, solver, choice) -> SweepRes
                              for k, d, nz in spec.inputs}},
     }
     res = SweepResult(summary, cols, finals, status)
-    if out is None:
+    if out_folder is None:
         return res
+    with out_folder as staging:
+        _write_sweep(staging, scn, spec, results, res, summary, mean_xy, std_xy, xy, fin_ok,
+                     cols, pose, names, unit, plots)
+    res.files = [out_folder.target / f.name for f in res.files]
+    return res
+
+
+def _write_sweep(folder: Path, scn, spec, results, res: SweepResult, summary: dict, mean_xy,
+                 std_xy, xy, fin_ok, cols, pose, names, unit, plots: bool) -> None:
+    """The files of a sweep, written into ``folder`` (the staging folder)."""
     from .._files import atomic_write_bytes, write_json
 
-    folder = Path(out) / f"{scn.name}_sweep"
-    folder.mkdir(parents=True, exist_ok=True)
+    r0 = results[0]
+    finals, status = res.finals, res.status
     t = r0["t"]
     keep_x = np.concatenate([r["keep_x"] for r in results])
     import io
@@ -248,4 +270,3 @@ def _summarise(scn, spec, results, out, wall, plots, solver, choice) -> SweepRes
     summary["files"] = [f.name for f in res.files] + ["summary.json"]
     write_json(folder / "summary.json", summary)
     res.files.append(folder / "summary.json")
-    return res

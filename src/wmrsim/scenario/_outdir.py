@@ -1,0 +1,189 @@
+"""Output folders replaced whole: a run builds its results next to the previous ones and swaps
+them in only when complete.
+
+``<out>/<name>/`` is never written in place. A run writes into a hidden staging folder
+``<out>/.<name>.partial-<pid>-<random>/``; when every file is there the previous folder is
+renamed to ``.<name>.old-<pid>-<random>``, the staging folder to ``<name>``, and the old one is
+removed (files in it that the previous run did not list in its manifest — ``meta.json`` or
+``summary.json`` → ``files`` — are kept: they are moved into the new folder). A run that is
+killed or raises leaves the previous results as they were; what it leaves behind is hidden
+(``.``-prefixed), never taken for a result, and cleaned up by the next run into the same folder
+once the process that made it is gone (an ``old`` folder whose swap was cut short is put back,
+or merged, first).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import tempfile
+import uuid
+from pathlib import Path
+
+from ..errors import InputError
+
+__all__ = ["OutputFolder"]
+
+_STAGING = re.compile(r"^\.(?P<name>.+)\.(?P<kind>partial|old)-(?P<pid>\d+)-[0-9a-z_]+$")
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:   # someone else's process
+        return True
+    except OSError:           # no such call here (or pid out of range): assume alive
+        return True
+    return True
+
+
+def _rmtree(p: Path) -> None:
+    shutil.rmtree(p, ignore_errors=True)
+
+
+def _listed(folder: Path, manifest: str) -> set[str] | None:
+    """The file names ``folder``'s manifest says a run wrote; None without a readable one."""
+    try:
+        names = json.loads((folder / manifest).read_text(encoding="utf-8")).get("files")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return {n for n in names if isinstance(n, str)} if isinstance(names, list) else None
+
+
+def _carry_foreign(old: Path, new: Path, manifest: str) -> None:
+    """Move what a previous run did not write (not in its manifest; no temporary files of an
+    interrupted write) from ``old`` into ``new`` where ``new`` has no entry of that name."""
+    listed = _listed(old, manifest) or set()
+    try:
+        entries = list(old.iterdir())
+    except OSError:
+        return
+    for e in entries:
+        if e.name in listed or e.name == manifest or (e.name.startswith(".")
+                                                      and e.name.endswith(".tmp")):
+            continue
+        if not os.path.lexists(new / e.name):
+            try:
+                os.rename(e, new / e.name)
+            except OSError:
+                pass
+
+
+class OutputFolder:
+    """``<out_root>/<name>/`` rebuilt whole: a context manager that yields the staging folder
+    to write into and, on a normal exit, swaps it in for the previous results.
+
+    On an exception (an error, ``KeyboardInterrupt``, the SIGTERM the command line turns into
+    one) the staging folder is removed and the previous results stay as they were. ``manifest``
+    is the file (``meta.json``, ``summary.json``) whose ``files`` list names what a run wrote.
+    Raises :class:`InputError` — when made, so before any work where possible, and again on
+    entering — when the folder cannot be made (``out_root`` is a file, no permission) or
+    ``<name>`` is something other than a folder.
+    """
+
+    def __init__(self, out_root: str | Path, name: str, manifest: str):
+        if _STAGING.match(name):
+            raise InputError(f"name = {name!r} looks like the hidden staging folder of another "
+                             "run; choose another name", "name")
+        self.target = Path(out_root) / name
+        if self.target.is_symlink():  # keep the link: rebuild where it points
+            self.target = self.target.resolve()
+        self.parent, self.name, self.manifest = self.target.parent, self.target.name, manifest
+        self.staging: Path | None = None
+        self._check()
+
+    def _check(self) -> None:
+        if os.path.lexists(self.target) and not self.target.is_dir():
+            raise InputError("exists and is not a folder; remove it or choose another --out",
+                             str(self.target))
+        for p in (self.parent, *self.parent.parents):
+            if os.path.lexists(p):
+                if not p.is_dir():
+                    raise InputError("cannot create the output folder: a file is in the way",
+                                     str(p))
+                break
+
+    def __enter__(self) -> Path:
+        self._check()
+        try:
+            self.parent.mkdir(parents=True, exist_ok=True)
+        except (FileExistsError, NotADirectoryError):
+            raise InputError("cannot create the output folder: a file is in the way",
+                             str(self.parent)) from None
+        except OSError as e:
+            raise InputError(f"cannot create the output folder: {e.strerror or e}",
+                             str(self.parent)) from None
+        self.recover()
+        try:
+            self.staging = Path(tempfile.mkdtemp(prefix=f".{self.name}.partial-{os.getpid()}-",
+                                                 dir=self.parent))
+        except OSError as e:
+            raise InputError(f"cannot write into the output folder: {e.strerror or e}",
+                             str(self.parent)) from None
+        os.chmod(self.staging, 0o777 & ~_umask())   # mkdtemp makes it 0700
+        return self.staging
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        staging, self.staging = self.staging, None
+        if staging is None:
+            return False
+        if exc_type is not None:
+            _rmtree(staging)
+            return False
+        try:
+            self._swap(staging)
+        except BaseException:
+            _rmtree(staging)
+            raise
+        return False
+
+    def _swap(self, staging: Path) -> None:
+        old = None
+        if os.path.lexists(self.target):
+            old = self.parent / f".{self.name}.old-{os.getpid()}-{uuid.uuid4().hex[:12]}"
+            os.rename(self.target, old)
+        try:
+            os.rename(staging, self.target)
+        except BaseException:
+            if old is not None:
+                os.rename(old, self.target)
+            raise
+        if old is not None:
+            _carry_foreign(old, self.target, self.manifest)
+            _rmtree(old)
+
+    def recover(self) -> None:
+        """Clean up after earlier runs into this folder that were killed: staging folders of
+        processes that are gone are removed; an ``old`` folder whose swap was cut short is put
+        back when ``<name>`` is missing (it holds the last complete results), else merged and
+        removed. Folders of runs still going are left alone."""
+        try:
+            entries = sorted(self.parent.iterdir())
+        except OSError:
+            return
+        for e in entries:
+            m = _STAGING.match(e.name)
+            if not m or m["name"] != self.name or _alive(int(m["pid"])) or not e.is_dir():
+                continue
+            if m["kind"] == "partial":
+                _rmtree(e)
+            elif not os.path.lexists(self.target):
+                try:
+                    os.rename(e, self.target)
+                except OSError:
+                    pass
+            else:
+                _carry_foreign(e, self.target, self.manifest)
+                _rmtree(e)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
