@@ -47,6 +47,12 @@ def column(header: list[str], data: np.ndarray, name: str) -> np.ndarray:
     return data[:, header.index(name)]
 
 
+def snapshot(folder: Path) -> dict[str, bytes]:
+    """Every file below ``folder`` (hidden ones too): relative path → bytes."""
+    return {str(p.relative_to(folder)): p.read_bytes()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
 def leftovers(folder: Path) -> list[str]:
     """Temporary files of interrupted atomic writes (``.<name>.<random>.tmp``)."""
     return sorted(p.name for p in folder.glob(".*.tmp"))
@@ -317,6 +323,7 @@ def test_png_writer_failing_midway_leaves_no_partial_file(bundled, tmp_path, mon
         run_scenario(scn, tmp_path / "out")
     assert (folder / "path.png").read_bytes() == b"old"
     assert leftovers(folder) == []
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["p1_png"]
 
 
 def test_gif_writer_failing_midway_leaves_no_partial_file(bundled, tmp_path, monkeypatch):
@@ -328,13 +335,16 @@ def test_gif_writer_failing_midway_leaves_no_partial_file(bundled, tmp_path, mon
         fp.write(b"GIF89a partial")
         raise OSError("encoder crashed midway")
 
+    folder = tmp_path / "out" / "p1_gif"
+    folder.mkdir(parents=True)
+    (folder / "trajectory.csv").write_bytes(b"previous")  # a previous run's results
+    (folder / "meta.json").write_text('{"files": ["trajectory.csv", "meta.json"]}')
+    before = snapshot(tmp_path / "out")
     monkeypatch.setattr(Image.Image, "save", broken_save)
     with pytest.raises(OSError, match="midway"):
         run_scenario(scn, tmp_path / "out")
-    folder = tmp_path / "out" / "p1_gif"
-    assert not (folder / "animation.gif").exists()
-    assert (folder / "trajectory.csv").exists()
-    assert leftovers(folder) == []
+    # the run did not complete: the previous results stay whole, nothing of this run is left
+    assert snapshot(tmp_path / "out") == before
 
 
 def test_disk_full_while_writing_leaves_no_partial_file(bundled, tmp_path, monkeypatch):
@@ -365,8 +375,96 @@ def test_disk_full_while_writing_leaves_no_partial_file(bundled, tmp_path, monke
     with pytest.raises(OSError, match="No space left"):
         run_scenario(scn, tmp_path / "out")
     monkeypatch.setattr(os, "fdopen", real_fdopen)
-    folder = tmp_path / "out" / "p1_full"
-    assert sorted(p.name for p in folder.iterdir()) == []
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == []
+
+
+# -- reruns: the folder is replaced whole ----------------------------------------------------
+def dead_pid() -> int:
+    """The pid of a process that has ended (and been reaped)."""
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def test_rerun_replaces_the_previous_results_and_cleans_up_killed_runs(bundled, tmp_path):
+    """A complete rerun swaps its folder in for the previous one: the files the previous run
+    listed go (also one this run does not write), a file it did not write stays; what runs
+    killed earlier left behind is cleaned up (a staging folder removed, an ``old`` folder whose
+    swap was cut short merged), a live run's staging folder is left alone."""
+    import os
+
+    scn = load_scenario(p1_variant(tmp_path, "p1_re", output="plots = []\nanimation = false"))
+    out = tmp_path / "out"
+    folder = out / "p1_re"
+    folder.mkdir(parents=True)
+    (folder / "trajectory.csv").write_text("previous")
+    (folder / "animation.gif").write_bytes(b"GIF89a previous")
+    (folder / "notes.txt").write_text("mine")
+    (folder / "meta.json").write_text(json.dumps(
+        {"files": ["trajectory.csv", "animation.gif", "meta.json"]}))
+    dead = dead_pid()
+    killed_partial = out / f".p1_re.partial-{dead}-abc123"
+    killed_partial.mkdir()
+    (killed_partial / "trajectory.csv").write_text("half")
+    killed_old = out / f".p1_re.old-{dead}-0f0f"
+    killed_old.mkdir()
+    (killed_old / "meta.json").write_text(json.dumps({"files": ["meta.json"]}))
+    (killed_old / "older_notes.txt").write_text("mine too")
+    live = out / f".p1_re.partial-{os.getppid()}-live"   # a run still going
+    live.mkdir()
+    other = out / f".p1_other.partial-{dead}-abc"          # another scenario's business
+    other.mkdir()
+
+    res = run_scenario(scn, out)
+    assert res.ok and res.folder == folder
+    assert sorted(p.name for p in out.iterdir()) == sorted([live.name, other.name, "p1_re"])
+    assert sorted(json.loads((folder / "meta.json").read_text())["files"]) == [
+        "meta.json", "trajectory.csv"]
+    assert sorted(p.name for p in folder.iterdir()) == ["meta.json", "notes.txt",
+                                                        "older_notes.txt", "trajectory.csv"]
+    assert (folder / "notes.txt").read_text() == "mine"
+    assert (folder / "trajectory.csv").read_text() != "previous"
+    assert all(f.parent == folder and f.exists() for f in res.files)
+
+
+def test_a_killed_swap_is_put_back_before_the_next_run(bundled, tmp_path):
+    """Killed between the two renames of a swap: ``<name>/`` is missing and the previous
+    results are in the ``old`` folder. The next run puts them back first, so a file they hold
+    that no run wrote survives the new run."""
+    scn = load_scenario(p1_variant(tmp_path, "p1_swap", output="plots = []\nanimation = false"))
+    out = tmp_path / "out"
+    old = out / f".p1_swap.old-{dead_pid()}-1a2b"
+    old.mkdir(parents=True)
+    (old / "trajectory.csv").write_text("previous")
+    (old / "notes.txt").write_text("mine")
+    (old / "meta.json").write_text(json.dumps({"files": ["trajectory.csv", "meta.json"]}))
+    run_scenario(scn, out)
+    assert sorted(p.name for p in out.iterdir()) == ["p1_swap"]
+    assert sorted(p.name for p in (out / "p1_swap").iterdir()) == ["meta.json", "notes.txt",
+                                                                  "trajectory.csv"]
+
+
+@pytest.mark.parametrize("case", ["staging name", "out is a file", "name is a file"])
+def test_output_folder_that_cannot_be_written_is_bad_input_before_running(tmp_path, case):
+    from wmrsim.errors import InputError
+
+    name = ".p1.partial-12-abc" if case == "staging name" else "p1_bad"
+    scn = load_scenario(p1_variant(tmp_path, name, output="plots = []\nanimation = false"))
+    out = tmp_path / "out"
+    if case == "out is a file":
+        out.write_text("a file")
+    elif case == "name is a file":
+        out.mkdir()
+        (out / name).write_text("a file")
+    with pytest.raises(InputError, match="staging|not a folder|a file is in the way"):
+        run_scenario(scn, out)
+    if case == "staging name":
+        assert not out.exists()
+    elif case == "name is a file":
+        assert sorted(p.name for p in out.iterdir()) == [name]
 
 
 # -- a failing simulation --------------------------------------------------------------------

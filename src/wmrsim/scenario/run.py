@@ -2,10 +2,12 @@
 
 :func:`run_scenario` writes ``<out>/<name>/``: ``trajectory.csv``, ``meta.json``, PNG plots,
 ``animation.gif`` (or ``.mp4``), and for path scenarios ``wheel_speeds.csv``. Every file is
-written whole or not at all. A failed simulation still writes what it computed, with
-``status = "failed"`` in ``meta.json``. The figures are the model's entry in
-:mod:`wmrsim.registry` plus the generic ones of :mod:`wmrsim.viz`; the model's ``report``
-and, for a robot table, its mobility and the path-following checks go into ``meta.json``.
+written whole or not at all, and so is the folder: a run builds it beside the previous one and
+swaps it in when complete (:mod:`wmrsim.scenario._outdir`). A failed simulation still writes
+what it computed, with ``status = "failed"`` in ``meta.json``. The figures are the model's
+entry in :mod:`wmrsim.registry` plus the generic ones of :mod:`wmrsim.viz`; the model's
+``report`` and, for a robot table, its mobility and the path-following checks go into
+``meta.json``.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from ..errors import InputError
 from ..registry import get_model_entry
 from ..sim.trajectory import Trajectory
 from ..viz.plots import render_generic
+from ._outdir import OutputFolder
 from .load import Scenario
 
 __all__ = ["RunResult", "run_scenario", "check_animation", "drawing"]
@@ -93,6 +96,10 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
                  executor=None) -> RunResult:
     """Simulate a scenario and write its output folder ``out_root/<name>/``.
 
+    The files are written into a hidden staging folder beside it, which replaces the previous
+    ``<name>/`` only once complete (:mod:`wmrsim.scenario._outdir`): a run that raises, or is
+    interrupted, leaves the previous results as they were.
+
     ``executor`` (optional, a ``concurrent.futures`` executor of worker processes, e.g. the
     command line's plot pool) renders the generic plots in parallel; the run waits for them
     before writing ``meta.json``.
@@ -101,17 +108,37 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
     files then hold what was computed, and ``meta.json`` says why). An animation that cannot
     be written (MP4 without ``ffmpeg``) is an :class:`InputError` raised before simulating.
     """
+    anim_fmt = check_animation(scn, animation, fmt)
+    out = OutputFolder(out_root, scn.name, "meta.json")
+    pending: list = []  # plot jobs in the worker processes, writing into the staging folder
+    with out as staging:
+        try:
+            res = _run_into(scn, staging, anim_fmt, progress, executor, pending)
+        except BaseException:
+            # before the staging folder goes: no worker may still write into it (a cancelled
+            # job never starts; a running one is waited for)
+            for fu in pending:
+                fu.cancel()
+            if pending:
+                from concurrent.futures import wait
+
+                wait(pending)
+            raise
+    final = out.target
+    res.folder, res.files = final, [final / f.name for f in res.files]
+    return res
+
+
+def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
+              pending: list) -> RunResult:
+    """The run proper, every file written into ``folder`` (the staging folder)."""
     from ..sim.integrate import simulate
 
-    anim_fmt = check_animation(scn, animation, fmt)
-    folder = Path(out_root) / scn.name
-    folder.mkdir(parents=True, exist_ok=True)
-    _remove_previous_outputs(folder)
     timings: dict[str, float] = {}
     tic = time.perf_counter()
-    early: list = []
     if executor is not None:  # plots of the requested path need no simulation: start them now
-        early = _write_plots(scn, None, folder, [], None, executor, only=_PATH_PLOTS)
+        _write_plots(scn, None, folder, [], None, executor, only=_PATH_PLOTS, futures=pending)
+    early = list(pending)
     traj = simulate(scn.model, scn.x0, scn.inputs, scn.t_span, scn.params, solver=scn.solver,
                     rtol=scn.rtol, atol=scn.atol, dt=scn.dt, dt_out=scn.dt_out,
                     max_steps=scn.max_steps)
@@ -148,8 +175,8 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
 
     tic = time.perf_counter()
     robot_drawing = drawing(scn) if ("path" in scn.plots or anim_fmt is not None) else None
-    futures = early + _write_plots(scn, traj, folder, files, robot_drawing, executor,
-                                   skip=_PATH_PLOTS if early else ())
+    _write_plots(scn, traj, folder, files, robot_drawing, executor,
+                 skip=_PATH_PLOTS if early else (), futures=pending)
     timings["plots_s"] = time.perf_counter() - tic
     if anim_fmt is not None and traj.t.size >= 2:
         from ..viz import animate
@@ -166,9 +193,9 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
                     progress=progress, title=scn.name)
         files.append(f)
         timings["animation_s"] = time.perf_counter() - tic
-    if futures:
+    if pending:
         tic = time.perf_counter()
-        for fu in futures:
+        for fu in pending:
             fu.result()  # re-raises a plotting error here
         timings["plots_wait_s"] = time.perf_counter() - tic
     meta["timings"] = timings
@@ -177,24 +204,6 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
     write_json(folder / "meta.json", meta)
     files.append(folder / "meta.json")
     return RunResult(scn, traj, folder, files, meta)
-
-
-def _remove_previous_outputs(folder: Path) -> None:
-    """Delete the files a previous run listed in its ``meta.json`` (and nothing else), so a
-    rerun with fewer outputs (e.g. ``--no-animation``) leaves no stale files behind."""
-    import json
-
-    meta = folder / "meta.json"
-    try:
-        names = json.loads(meta.read_text(encoding="utf-8")).get("files", [])
-    except (OSError, ValueError, AttributeError):
-        return
-    for n in names:
-        if isinstance(n, str) and n == Path(n).name and not n.startswith("."):
-            try:
-                (folder / n).unlink()
-            except (FileNotFoundError, IsADirectoryError, PermissionError):
-                pass
 
 
 def _path_report(scn: Scenario, traj: Trajectory, folder: Path, files: list[Path]) -> dict:
@@ -223,8 +232,9 @@ _PATH_PLOTS = ("poses", "wheel_speeds")
 
 
 def _write_plots(scn: Scenario, traj: Trajectory | None, folder: Path, files: list[Path],
-                 robot_drawing, executor=None, only=None, skip=()) -> list:
-    """Write the scenario's plots; returns futures when ``executor`` renders the generic ones.
+                 robot_drawing, executor=None, only=None, skip=(), futures=None) -> list:
+    """Write the scenario's plots; returns futures when ``executor`` renders the generic ones
+    (appended to ``futures`` when given, as each is submitted).
 
     Generic plots need only plain data (the trajectory, the drawing, the path), so with an
     ``executor`` (worker processes) they are rendered in parallel with the rest of the run;
@@ -234,7 +244,7 @@ def _write_plots(scn: Scenario, traj: Trajectory | None, folder: Path, files: li
         return []
     model = scn.model
     own = get_model_entry(model.name).plots
-    futures = []
+    futures = [] if futures is None else futures
     for kind in scn.plots:
         f = folder / f"{kind}.png"
         if (only is not None and kind not in only) or kind in skip:
