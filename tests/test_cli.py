@@ -338,3 +338,89 @@ def test_console_script_and_no_jax_import(tmp_path):
     p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True,
                        text=True, timeout=120)
     assert p.returncode == 0, p.stderr
+
+
+# -- killed runs: no process left, the previous results whole --------------------------------
+P2_LINE = GUIDE / "p2_omni5_line.toml"   # plots (two before simulating) and an animation
+
+
+def group_members(pgid: int) -> list[str]:
+    """The live (not zombie) processes of process group ``pgid``, read from /proc."""
+    found = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        state, _ppid, pgrp = stat[stat.rindex(")") + 2:].split()[:3]
+        if int(pgrp) == pgid and state != "Z":
+            found.append(stat[: stat.rindex(")") + 1])
+    return found
+
+
+def tree(folder: Path) -> dict[str, bytes]:
+    """Every file below ``folder``: relative path → bytes."""
+    return {str(p.relative_to(folder)): p.read_bytes()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def p2_result(tmp_path_factory):
+    """A complete ``wmrsim run`` of p2_omni5_line (plots, animation): its out folder."""
+    out = tmp_path_factory.mktemp("p2-previous") / "out"
+    p = subprocess.run([sys.executable, "-m", "wmrsim.cli", "run", str(P2_LINE), "--out",
+                        str(out), "-q"], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc (Linux)")
+@pytest.mark.parametrize("sig", ["SIGKILL", "SIGTERM"])
+def test_a_killed_rerun_leaves_no_process_and_the_previous_results_whole(p2_result, tmp_path,
+                                                                          sig):
+    """``wmrsim run`` killed while its plot workers render into a folder that holds a complete
+    previous result: within 2 s no process of its group is left (SIGKILL gives the main
+    process no chance to stop its workers), and the previous results are all there, byte for
+    byte. SIGTERM is a clean exit (143) that also leaves no unfinished folder behind."""
+    import signal
+    import time
+
+    out = tmp_path / "out"
+    shutil.copytree(p2_result, out)
+    name = P2_LINE.stem
+    before = tree(out / name)
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*.png")}
+    assert {"path.png", "poses.png", "animation.gif", "meta.json"} <= set(before)
+    proc = subprocess.Popen([sys.executable, "-m", "wmrsim.cli", "run", str(P2_LINE), "--out",
+                             str(out), "-q"], start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 300
+        while True:  # until this run has written a plot (wherever it writes them)
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "no plot written in 300 s"
+            if any(stamps.get(p) != p.stat().st_mtime_ns for p in out.rglob("*.png")):
+                break
+            time.sleep(0.02)
+        assert len(group_members(proc.pid)) >= 2   # the plot workers are running
+        os.kill(proc.pid, getattr(signal, sig))
+        code = proc.wait(timeout=60)
+        t_end = time.monotonic() + 2.0
+        while group_members(proc.pid) and time.monotonic() < t_end:
+            time.sleep(0.05)
+        assert group_members(proc.pid) == []
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for line in group_members(proc.pid):   # never leave a process behind, even failing
+            os.kill(int(line.split()[0]), signal.SIGKILL)
+        proc.stderr.close()
+    assert tree(out / name) == before
+    visible = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+    assert visible == [name]
+    if sig == "SIGTERM":
+        assert code == 143
+        assert sorted(p.name for p in out.iterdir()) == [name]   # no staging folder left

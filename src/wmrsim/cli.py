@@ -14,7 +14,9 @@ made here, before anything imports JAX:
 * for sweeps, one JAX device per host core (``XLA_FLAGS``), so a batch's blocks run on all
   of them;
 * a pool of two worker processes, forked before JAX is imported, that renders plots while
-  this process simulates.
+  this process simulates, and that ends with this process however it ends (a kill -9 too);
+* SIGTERM unwinds ``run`` and ``sweep`` as Ctrl-C does (exit status 143 and 130): no worker
+  left behind, the unfinished output folder removed, the previous results kept.
 """
 
 from __future__ import annotations
@@ -42,24 +44,112 @@ def _warm_plot_worker() -> None:
     P.new_figure()
 
 
+#: Seconds between two looks of a plot worker at its parent (:func:`_die_with_parent`).
+PARENT_POLL_S = 0.5
+
+
+def _die_with_parent(parent: int) -> None:
+    """End this forked worker as soon as ``parent`` (the process that forked it) ends, also
+    when that one is killed with SIGKILL and can clean nothing up.
+
+    Two mechanisms. On Linux the kernel itself kills the worker when its parent dies
+    (``prctl(PR_SET_PDEATHSIG, SIGKILL)``): immediate and free. Since a parent that died
+    before the call took effect would never trigger it, the parent pid is checked once it is
+    set. Everywhere, and as the backstop of the first (the death signal follows the forking
+    *thread*; a libc without ``prctl``), a daemon thread looks at ``os.getppid()`` every
+    :data:`PARENT_POLL_S` seconds and exits once the worker has been handed to another parent.
+    Polling rather than waiting for EOF on a pipe: every forked worker inherits the write ends
+    of the pool's (and any such) pipes, so an EOF would need every copy accounted for, while
+    the parent pid needs nothing shared and costs one system call per look.
+    """
+    import os
+    import threading
+
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)  # 1: SET
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL_S)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="wmrsim-parent-watch", daemon=True).start()
+
+
+def _plot_worker_init(parent: int) -> None:
+    """Initializer of a plot worker: dies with ``parent``, leaves Ctrl-C to it, warms up."""
+    import signal
+
+    # Ctrl-C reaches the whole process group: the parent cancels the jobs and shuts the pool
+    # down; a worker interrupted on its own would only print a traceback. (SIGTERM keeps its
+    # default: the pool itself terminates workers with it when one has died.)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent(parent)
+    _warm_plot_worker()
+
+
 def plot_pool():
     """A two-process pool that renders plots in parallel with simulation and animation.
 
     Made with ``fork`` *before* JAX is imported in this process (forking after would be
     unsafe), and warmed up at once (matplotlib imported in the worker while the main process
-    imports JAX). Returns None where ``fork`` is unavailable or JAX is already imported;
-    the runs then plot in-process.
+    imports JAX). The workers end with this process, however it ends (:func:`_die_with_parent`;
+    a kill -9 included), and ignore Ctrl-C. Returns None where ``fork`` is unavailable or JAX
+    is already imported; the runs then plot in-process.
     """
     import multiprocessing as mp
+    import os
     from concurrent.futures import ProcessPoolExecutor
 
     if "jax" in sys.modules or "fork" not in mp.get_all_start_methods():
         return None
     ex = ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("fork"),
-                             initializer=_warm_plot_worker)
+                             initializer=_plot_worker_init, initargs=(os.getpid(),))
     ex.submit(int)  # start the workers now (they import matplotlib while JAX loads here)
     ex.submit(int)
     return ex
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that a run unwinds as on Ctrl-C: plot jobs
+    cancelled, workers shut down, the unfinished output folder removed (the previous results
+    stay), exit status 143."""
+
+
+def _sigterm_unwinds(fn):
+    """``fn(args)`` with SIGTERM turned into :class:`_Terminated` (exit status 128 + 15)."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapped(args) -> int:
+        import signal
+        import threading
+
+        if threading.current_thread() is not threading.main_thread():
+            return fn(args)
+
+        def on_sigterm(signum, frame):
+            raise _Terminated()
+
+        previous = signal.signal(signal.SIGTERM, on_sigterm)
+        try:
+            return fn(args)
+        except _Terminated:
+            _err("terminated")
+            return 128 + int(signal.SIGTERM)
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+
+    return wrapped
 
 
 def _enable_cache() -> None:
@@ -78,6 +168,7 @@ def _enable_cache() -> None:
         print(f"wmrsim: warning: {e}; running without the cache", file=sys.stderr)
 
 
+@_sigterm_unwinds
 def cmd_run(args) -> int:
     t_start = time.perf_counter()
     from .scenario.files import find_scenarios, is_sweep_file
@@ -233,6 +324,7 @@ def cmd_validate(args) -> int:
     return EXIT_BAD_INPUT if bad else EXIT_OK
 
 
+@_sigterm_unwinds
 def cmd_sweep(args) -> int:
     """``wmrsim sweep SCENARIO``: a thin shell over :func:`wmrsim.scenario.sweep_run.run_sweep`."""
     _use_every_core()
