@@ -162,7 +162,13 @@ def write_gif(p: Path, renderer, fps: float, optimize: bool, progress, *,
 
 
 def write_mp4(p: Path, renderer, fps: float, progress, ffmpeg: str) -> None:
-    """Pipe raw RGBA frames to ffmpeg (H.264, yuv420p) writing a temporary file, then rename."""
+    """Pipe raw RGBA frames to ffmpeg (H.264, yuv420p) writing a temporary file, then rename.
+
+    Interrupted (an error, Ctrl-C, the command line's SIGTERM), ffmpeg is killed and the
+    temporary file removed. If this process is killed outright, ffmpeg sees EOF on its input
+    and ends by itself, leaving its hidden temporary file beside the target (a scenario run
+    writes into a staging folder that the next run removes).
+    """
     w, h = renderer.size
     n = renderer.n
     p.parent.mkdir(parents=True, exist_ok=True)
