@@ -38,7 +38,7 @@ def _alive(pid: int) -> bool:
         return False
     except PermissionError:   # someone else's process
         return True
-    except OSError:           # no such call here (or pid out of range): assume alive
+    except (OSError, OverflowError):   # no such call here, or no such pid: assume alive
         return True
     return True
 
@@ -138,6 +138,10 @@ class OutputFolder:
             return False
         try:
             self._swap(staging)
+        except OSError as e:
+            _rmtree(staging)
+            raise InputError(f"cannot replace the previous results: {e.strerror or e}",
+                             str(self.target)) from None
         except BaseException:
             _rmtree(staging)
             raise
