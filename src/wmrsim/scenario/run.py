@@ -10,6 +10,7 @@ and, for a robot table, its mobility and the path-following checks go into ``met
 
 from __future__ import annotations
 
+import dataclasses
 import platform
 import shutil
 import time
@@ -143,6 +144,14 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
     report = scn.model.report(traj, scn.params)
     if report:
         meta["report"] = report
+    violation = (report or {}).get("violation")
+    if violation:  # e.g. wheels slipping: in the summary line; a failure under strict
+        from ..sim.outcome import with_violation
+
+        status, message = with_violation(traj.status, traj.message, violation["message"],
+                                         violation["strict"])
+        traj = dataclasses.replace(traj, status=status, message=message)
+        meta.update(status=status, message=message)
     if traj.events:
         meta["events"] = list(traj.events)
 

@@ -16,6 +16,10 @@ The rules (:func:`classify`), in this order:
 
 Rule 2 comes before 3 only for a solver that stopped cleanly: after a solver failure the
 samples it never reached are ``inf`` too, which must not be reported as a blow-up.
+
+After the run, a model's check of its results may find a violation (the ``wheeled`` model's
+wheels slipping: ``report()["violation"]``). :func:`with_violation` adds it to the message,
+and with ``strict`` makes the status ``"failed"`` (the samples are kept).
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["RESULTS", "SUCCESS", "EVENT", "BLOW_UP", "STATUSES", "result_code", "classify",
-           "solver_message"]
+           "solver_message", "with_violation"]
 
 #: wmrsim's result codes: index → diffrax's ``RESULTS`` member of that name.
 RESULTS = ("successful", "event_occurred", "max_steps_reached", "dt_min_reached", "singular",
@@ -87,3 +91,15 @@ def solver_message(code: int, max_steps: int | None = None) -> str:
                              "be stiff — try solver = \"kvaerno5\"",
         "dt_min_reached": "step size underflow",
     }.get(name, name.replace("_", " "))
+
+
+def with_violation(status: str, message: str, violation: str, strict: bool) -> tuple[str, str]:
+    """Status and message of a run whose results violate a model's check (module docstring).
+
+    ``violation``: words for what was violated (where, when, how much). Not ``strict``: the
+    status stays and the message gains the words; ``strict``: the status becomes ``"failed"``
+    (a run that already failed keeps its own message first).
+    """
+    if strict and status != "failed":
+        return "failed", f"{violation}; strict = true makes this a failure ({message})"
+    return status, f"{message}; {violation}"
