@@ -32,7 +32,7 @@ from ..models.base import Model
 from ..models.bicycle import Bicycle, BicycleParams
 from ..models.skid_steer import AbstractSkidSteer
 from ..models.trailers import GUIDE_L, GUIDE_LH, TrailerParams, Trailers
-from ..models.wheeled import STEERING_MODES, WheeledRobot
+from ..models.wheeled import DRIVE_MODES, STEERING_MODES, WheeledRobot
 from ..viz.trailers import TRACTOR_SIZE, TRAILER_SIZE, TrailerSizes
 
 __all__ = ["ModelSetup", "Reader", "read_generic", "read_bicycle", "read_wheeled",
@@ -157,20 +157,34 @@ def read_bicycle(cls: type[Bicycle], robot, params, options, robot_where="robot"
 
 def read_wheeled(cls: type[WheeledRobot], robot, params, options, robot_where="robot"):
     """``robot`` (required; its layout is checked); ``[options]``: ``steering`` =
-    ``"angle"`` | ``"rate"``. The numbers come from the robot table, so no ``[params]``."""
+    ``"angle"`` | ``"rate"``, ``drive`` = ``"wheels"`` (spin rates of the driven wheels) |
+    ``"body"`` (``v`` and ``beta_s``, car-like tables), ``strict`` (bool, default false: a run
+    whose wheels slip beyond the solver tolerance fails). The numbers come from the robot
+    table, so no ``[params]``."""
     for k in params:
         raise InputError("the wheeled model takes its numbers from the robot table; set "
                          "them under the robot's [parameters]", f"params.{k}")
+    allowed = ("steering", "drive", "strict")
     for k in options:
-        if k != "steering":
-            raise InputError(f"unknown option {k!r}; the wheeled model's options: steering",
-                             f"options.{k}")
+        if k not in allowed:
+            raise InputError(f"unknown option {k!r}{suggest(k, allowed)}; the wheeled model's "
+                             f"options: {', '.join(allowed)}", f"options.{k}")
     check_layout(robot, robot_where)
     steering = options.get("steering", "angle")
     if steering not in STEERING_MODES:
         raise InputError(f"steering = {steering!r}; expected one of "
                          f"{', '.join(STEERING_MODES)}", "options.steering")
-    model = cls(robot, steering=steering)
+    drive = options.get("drive", "wheels")
+    if drive not in DRIVE_MODES:
+        raise InputError(f"drive = {drive!r}; expected one of {', '.join(DRIVE_MODES)}",
+                         "options.drive")
+    strict = options.get("strict", False)
+    if not isinstance(strict, bool):
+        raise InputError(f"strict = {strict!r}; expected true or false", "options.strict")
+    try:
+        model = cls(robot, steering=steering, drive=drive, strict=strict)
+    except InputError as e:  # e.g. body inputs on a layout that is not car-like
+        raise InputError(e.detail, f"options.{e.where}") from None
     return ModelSetup(model, model.default_params())
 
 
