@@ -36,25 +36,41 @@ def flat(value: float) -> Table:
 # -- the contract ---------------------------------------------------------------------------
 
 ROBOT_FIXTURES = ("tricycle", "omni5", "diff_drive")
+#: Wheel-table cases beyond one per robot with angle steering: (robot, steering, drive).
+TABLE_CASES = ([(r, "angle", "wheels") for r in ROBOT_FIXTURES]
+               + [("tricycle", "rate", "wheels"), ("tricycle", "angle", "body"),
+                  ("ackermann", "rate", "body")])
 CONTRACT_CASES = [
-    pytest.param((name, robot, steering), id=f"{name}-{robot}-{steering}" if robot else name)
+    pytest.param((name, robot, steering, drive),
+                 id=(f"{name}-{robot}-{steering}" + ("" if drive == "wheels" else f"-{drive}"))
+                 if robot else name)
     for name, entry in MODELS.items()
-    for robot, steering in ([(r, "angle") for r in ROBOT_FIXTURES] + [("tricycle", "rate")]
-                            if entry.needs_robot else [(None, None)])
+    for robot, steering, drive in (TABLE_CASES if entry.needs_robot else [(None, None, None)])
 ]
 
 
-def build(name, robot, steering):
+@pytest.fixture(scope="module")
+def ackermann():
+    """The bundled Ackermann car (two fixed rear wheels, an Ackermann front group)."""
+    from pathlib import Path
+
+    from wmrsim.kinematics.robot import load_robot
+
+    return load_robot(Path(__file__).resolve().parents[2] / "scenarios/robots/ackermann_car.toml")
+
+
+def build(name, robot, steering, drive=None):
     cls = MODELS[name].model
     if robot is None:
         return cls()
-    return cls(robot, steering) if steering != "angle" else cls(robot)
+    kw = {} if drive in (None, "wheels") else {"drive": drive}
+    return cls(robot, steering, **kw) if steering != "angle" else cls(robot, **kw)
 
 
 @pytest.fixture(params=CONTRACT_CASES)
 def model(request):
-    name, robot, steering = request.param
-    return build(name, request.getfixturevalue(robot) if robot else None, steering)
+    name, robot, steering, drive = request.param
+    return build(name, request.getfixturevalue(robot) if robot else None, steering, drive)
 
 
 def sample_point(model: Model):
@@ -97,15 +113,17 @@ def test_rhs_and_derived_shapes_and_jit(model):
 
 
 def test_models_are_frozen_hashable_and_equal_by_structure(model, request):
-    name, robot, steering = request.node.callspec.params["model"]
-    again = build(name, request.getfixturevalue(robot) if robot else None, steering)
+    name, robot, steering, drive = request.node.callspec.params["model"]
+    again = build(name, request.getfixturevalue(robot) if robot else None, steering, drive)
     assert again == model and hash(again) == hash(model)
     with pytest.raises(dataclasses.FrozenInstanceError):
         model.steering = "other"  # any attribute: frozen dataclass
     r = request.getfixturevalue(robot) if robot is not None else None
     if r is not None and r.parameters:  # other numbers, same structure: same compilation
-        other = build(name, r.with_parameters(**{k: 1.5 * v for k, v in r.parameters.items()}),
-                      steering)
+        # (except an Ackermann wheelbase, which is structure: other numbers there compile anew)
+        keep = {g.wheelbase.text for g in r.groups if g.wheelbase is not None}
+        other = build(name, r.with_parameters(**{k: 1.5 * v for k, v in r.parameters.items()
+                                                 if k not in keep}), steering, drive)
         assert other == model and hash(other) == hash(model)
         assert not np.allclose(other.default_params().l, model.default_params().l)
 
@@ -113,6 +131,8 @@ def test_models_are_frozen_hashable_and_equal_by_structure(model, request):
 def test_structure_differences_are_unequal(tricycle, omni5):
     assert WheeledRobot(tricycle) != WheeledRobot(tricycle, "rate")
     assert WheeledRobot(tricycle) != WheeledRobot(omni5)
+    assert WheeledRobot(tricycle) != WheeledRobot(tricycle, drive="body")
+    assert WheeledRobot(tricycle, strict=True) == WheeledRobot(tricycle)  # not structure
     assert Unicycle() != Bicycle()
     assert Bicycle() == Bicycle(BicycleParams(d=2.0))  # parameters are not structure
     with pytest.raises(InputError, match="steering"):
