@@ -135,8 +135,9 @@ def read_generic(cls: type[Model], robot: Robot | None, params: Mapping, options
 
 
 def read_bicycle(cls: type[Bicycle], robot, params, options, robot_where="robot"):
-    """``robot`` (optional): a tricycle table read by :meth:`Bicycle.from_robot`;
-    ``[params]``: ``d``, ``b``, ``r`` [m] override it. No options."""
+    """``robot`` (optional): a car-like table — a tricycle, or a car with an Ackermann front
+    group — read by :meth:`Bicycle.from_robot` (which says what it assumes); ``[params]``:
+    ``d``, ``b``, ``r`` [m] override it. No options."""
     for k in options:
         raise InputError("the bicycle model takes no options", f"options.{k}")
     try:
