@@ -12,6 +12,7 @@ entry in :mod:`wmrsim.registry` plus the generic ones of :mod:`wmrsim.viz`; the 
 
 from __future__ import annotations
 
+import dataclasses
 import platform
 import shutil
 import time
@@ -170,6 +171,14 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
     report = scn.model.report(traj, scn.params)
     if report:
         meta["report"] = report
+    violation = (report or {}).get("violation")
+    if violation:  # e.g. wheels slipping: in the summary line; a failure under strict
+        from ..sim.outcome import with_violation
+
+        status, message = with_violation(traj.status, traj.message, violation["message"],
+                                         violation["strict"])
+        traj = dataclasses.replace(traj, status=status, message=message)
+        meta.update(status=status, message=message)
     if traj.events:
         meta["events"] = list(traj.events)
 
