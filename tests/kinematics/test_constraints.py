@@ -681,3 +681,76 @@ def test_jax_rotation_and_gradient():
     # C1[2, 0] = cos(α_F + β_F): derivative −sin(α_F + β_F) on α_F only
     aF, bF = float(tab["alpha"][2]), float(tab["beta"][2]) + 0.3
     np.testing.assert_allclose(np.asarray(g), [0, 0, -math.sin(aF + bF)], atol=1e-15)
+
+
+# -- edge cases: Ackermann reference point, driven passive wheels, singular rows -------------
+@pytest.mark.parametrize("x_rear", [-0.25, -0.5, 0.1])
+@pytest.mark.parametrize("delta", [0.3, -0.45])
+def test_ackermann_with_reference_point_off_the_rear_axle(x_rear, delta):
+    """A car referenced anywhere on its centre line (rear axle at x = x_rear, front at
+    x_rear + L): every axle meets the others at the ICR (x_rear, L / tan δ)."""
+    L, t = 0.5, 0.25
+    rb = robot_from_dict({"wheels": [
+        _along_x("RL", "fixed", x_rear, t), _along_x("RR", "fixed", x_rear, -t),
+        _along_x("FL", "steered", x_rear + L, t), _along_x("FR", "steered", x_rear + L, -t)],
+        "steering": [{"name": "front", "type": "ackermann", "wheels": ["FL", "FR"],
+                      "wheelbase": L}]})
+    assert K.diagnose(rb) == []
+    assert (K.mobility(rb).class_, K.mobility(rb).name) == ((1, 1), "car-like")
+    icr = (x_rear, L / math.tan(delta))
+    assert _span_contains(K.mobility(rb, [delta]).null_space, [icr[1], -icr[0], 1])
+    # each wheel plane is perpendicular to the line from the wheel to the ICR (independent)
+    tab, betas = rb.table(), K.wheel_betas(rb, [delta])
+    for a, b, li in zip(tab["alpha"], betas, tab["l"]):
+        u = np.array([math.sin(a + b), -math.cos(a + b)])
+        to_icr = np.array(icr) - li * np.array([math.cos(a), math.sin(a)])
+        assert abs(u @ to_icr) < 1e-12 * np.linalg.norm(to_icr)
+
+
+def test_ackermann_with_split_rear_axles_says_why():
+    L, t = 0.5, 0.25
+    rb = robot_from_dict({"wheels": [
+        _along_x("RL", "fixed", -0.25, t), _along_x("RR", "fixed", -0.1, -t),
+        _along_x("FL", "steered", 0.25, t), _along_x("FR", "steered", 0.25, -t)],
+        "steering": [{"name": "front", "type": "ackermann", "wheels": ["FL", "FR"],
+                      "wheelbase": L}]})
+    text = " ".join(K.diagnose(rb))
+    assert "cannot move" in text and "'RR' are not on that line" in text
+    assert "declare them as one [[steering]] group" not in text
+
+
+@pytest.mark.parametrize("kind, extra, words", [
+    ("castor", {"d": 0.05}, "swivel angle"),
+    ("spherical", {}, "no spin axis"),
+])
+def test_driven_castor_or_spherical_wheel_is_refused(kind, extra, words):
+    rb = robot_from_dict({"wheels": [
+        _w("R", "fixed", "-pi/2", "pi", 0.25, 0.1), _w("L", "fixed", "pi/2", 0, 0.25, 0.1),
+        _w("c", kind, "pi", 0, 0.3, 0.05, driven=True, **extra)]})
+    problems = K.diagnose(rb)
+    assert any("wheel 'c' is declared driven" in p and words in p for p in problems)
+    with pytest.raises(LayoutError, match="driven = false"):
+        K.check_layout(rb)
+    # the same wheel passive is fine
+    ok = robot_from_dict({"wheels": [
+        _w("R", "fixed", "-pi/2", "pi", 0.25, 0.1), _w("L", "fixed", "pi/2", 0, 0.25, 0.1),
+        _w("c", kind, "pi", 0, 0.3, 0.05, **extra)]})
+    assert K.diagnose(ok) == []
+
+
+def test_inverse_kinematics_of_a_wheel_at_gamma_pi_half_is_an_error():
+    rb = robot_from_dict({"wheels": [
+        *(_w(str(i), "swedish", f"2*pi*{i}/3", 0, 0.2, 0.04) for i in range(3)),
+        _w("s", "swedish", "pi/4", 0, 0.1, 0.04, gamma="pi/2", driven=False)]})
+    xi = np.array([0.1, 0.2, 0.3])
+    with pytest.raises(LayoutError, match=r"wheel\(s\) 's' \(swedish, gamma = 1.5708"):
+        K.inverse_kinematics(rb, xi)
+    with pytest.raises(LayoutError, match="'s'"):
+        K.inverse_kinematics(rb, xi, wheels=["1", "s"])
+    # the determined wheels are still available, by their own rolling rows
+    phi = K.inverse_kinematics(rb, xi, wheels="driven")
+    c = K.constraint_matrices(rb)
+    np.testing.assert_allclose(phi * c.J2[:3], c.J1[:3] @ xi, atol=TIGHT)
+    np.testing.assert_array_equal(K.inverse_kinematics(rb, xi, wheels=["2", "0"]), phi[[2, 0]])
+    with pytest.raises(InputError, match="no wheel named 'x'"):
+        K.inverse_kinematics(rb, xi, wheels=["x"])

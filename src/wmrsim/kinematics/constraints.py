@@ -40,11 +40,13 @@ __all__ = [
     "Mobility",
     "rotation",
     "wheel_betas",
+    "rear_axle",
     "constraint_matrices",
     "forward_jacobian",
     "world_jacobian",
     "forward_kinematics",
     "inverse_kinematics",
+    "singular_wheels",
     "mobility",
     "diagnose",
     "check_layout",
@@ -103,9 +105,13 @@ def wheel_betas(robot: Robot, steer=None, xp=np, table=None) -> list:
 
     Fixed, castor, Swedish and spherical wheels keep their table β (castor and spherical β are
     free; the table value is their current orientation). A steered wheel in group g gets
-    ``β0 + δ_g`` (``single``/``linked``) or ``β0 + atan(x tan δ_g / (L − y tan δ_g))``
-    (``ackermann``, wheel at ``(x, y)``, wheelbase L: ``table["wheelbases"][group]`` if the
-    table has them, else the robot's number).
+    ``β0 + δ_g`` (``single``/``linked``) or ``β0 + atan(x' tan δ_g / (L − y' tan δ_g))``
+    (``ackermann``, wheelbase L: ``table["wheelbases"][group]`` if the table has them, else the
+    robot's number). ``(x', y')`` are the wheel's coordinates in the rear-axle frame of
+    :func:`rear_axle`: x' its distance ahead of the rear-axle line, y' its distance to the left
+    of P along that line. Every axle then passes through the ICR on the rear-axle line,
+    ``L / tan δ_g`` to the left of the foot of P; with P on the rear axle (x' = x, y' = y) this
+    is ``(0, L / tan δ_g)``.
     """
     sin, cos, atan, tan = xp.sin, xp.cos, xp.arctan, xp.tan
     tab = table if table is not None else robot.table()
@@ -117,19 +123,60 @@ def wheel_betas(robot: Robot, steer=None, xp=np, table=None) -> list:
                          f"{len(steer)}", "steer")
     index = {w.name: i for i, w in enumerate(robot.wheels)}
     betas = list(tab["beta"])
+    axle = None
     for g, delta in zip(robot.groups, steer):
         for wn in g.wheels:
             i = index[wn]
             if g.kind == "ackermann":
+                if axle is None:
+                    axle = rear_axle(robot, xp, tab)
+                (px, py), (nx, ny) = axle
                 L = (tab["wheelbases"][g.name] if "wheelbases" in tab
                      else robot.value(g.wheelbase))
                 x = tab["l"][i] * cos(tab["alpha"][i])
                 y = tab["l"][i] * sin(tab["alpha"][i])
+                xa = (x - px) * nx + (y - py) * ny      # ahead of the rear-axle line
+                ya = -x * ny + y * nx                   # left of P's foot, along the line
                 td = tan(delta)
-                betas[i] = tab["beta"][i] + atan(x * td / (L - y * td))
+                betas[i] = tab["beta"][i] + atan(xa * td / (L - ya * td))
             else:
                 betas[i] = tab["beta"][i] + delta
     return betas
+
+
+def _fixed_axle_sign(robot: Robot, i: int) -> int:
+    """+1 or −1: the sign that turns wheel i's rolling direction into the forward normal of its
+    axle (the one with a positive body-x component; +y if the axle is along x)."""
+    w = robot.wheels[i]
+    try:
+        a = robot.value(w.alpha) + robot.value(w.beta)
+    except InputError:  # symbolic angle without a value: the table's own orientation
+        return 1
+    ux, uy = math.sin(a), -math.cos(a)
+    if abs(ux) > 1e-12:
+        return 1 if ux > 0 else -1
+    return 1 if uy > 0 else -1
+
+
+def rear_axle(robot: Robot, xp=np, table=None):
+    """The rear-axle line of an Ackermann group: ``((p_x, p_y), (n_x, n_y))`` [m, −].
+
+    ``p``: the centre of the robot's first ``fixed`` wheel (a point of the line); ``n``: the
+    unit forward normal of the line, ``±(sin(α+β), −cos(α+β))`` of that wheel, with the sign
+    that gives it a positive body-x component. A robot without fixed wheels has its rear axle
+    on the y axis of P: ``((0, 0), (1, 0))``. Coordinates of a point ``(x, y)`` in this frame:
+    ``x' = (x − p_x) n_x + (y − p_y) n_y`` (ahead of the line), ``y' = −x n_y + y n_x`` (left
+    of the foot of P on the line). ``xp``/``table`` as for :func:`constraint_matrices`.
+    """
+    tab = table if table is not None else robot.table()
+    fixed = [i for i, w in enumerate(robot.wheels) if w.kind == "fixed"]
+    if not fixed:
+        return (0, 0), (1, 0)
+    i = fixed[0]
+    sgn = _fixed_axle_sign(robot, i)
+    a, b, li = tab["alpha"][i], tab["beta"][i], tab["l"][i]
+    return ((li * xp.cos(a), li * xp.sin(a)),
+            (sgn * xp.sin(a + b), -sgn * xp.cos(a + b)))
 
 
 @dataclass(frozen=True)
@@ -253,20 +300,73 @@ def forward_kinematics(robot: Robot, phi_dot, steer=None, theta: float | None = 
     return ForwardResult(twist, res, bool(np.linalg.norm(res) <= 1e-9 * scale))
 
 
-def inverse_kinematics(robot: Robot, twist, steer=None, theta: float | None = None,
-                       check: bool = True) -> np.ndarray:
-    """Spin rates of all wheels (n,) [rad/s] for a twist ``(ẋ, ẏ, θ̇)``.
+#: |r_eff| / r below which a wheel's rolling row does not determine its spin (cos γ ≈ 0).
+SINGULAR_RADIUS = 1e-9
 
+
+def _wheel_selection(robot: Robot, wheels) -> np.ndarray:
+    """Indices of the wheels named by ``wheels``: None (all), ``"driven"``, or names."""
+    if wheels is None:
+        return np.arange(len(robot.wheels))
+    if isinstance(wheels, str) and wheels == "driven":
+        return np.array([i for i, w in enumerate(robot.wheels) if w.driven], dtype=int)
+    names = [w.name for w in robot.wheels]
+    if isinstance(wheels, str):
+        wheels = [wheels]
+    out = []
+    for n in wheels:
+        if n not in names:
+            raise InputError(f"no wheel named {n!r}; wheels: {names}", "wheels")
+        out.append(names.index(n))
+    return np.array(out, dtype=int)
+
+
+def singular_wheels(robot: Robot, c: Constraints | None = None, idx=None) -> list[str]:
+    """Wheels (of ``idx``, default all) whose rolling row cannot determine their spin rate.
+
+    The rolling row reads ``row_i · ξ̇_R = r_i cos γ_i φ̇_i``; where the effective radius
+    ``|r_i cos γ_i| ≤ 1e-9 r_i`` (a Swedish wheel at γ = ±π/2) φ̇_i drops out and no twist
+    fixes it. Returns one description per such wheel (name, γ, r_eff in m).
+    """
+    if c is None:
+        c = constraint_matrices(robot)
+    tab = robot.table()
+    idx = range(len(robot.wheels)) if idx is None else idx
+    out = []
+    for i in idx:
+        if abs(float(c.J2[i])) <= SINGULAR_RADIUS * abs(tab["r"][i]):
+            w = robot.wheels[i]
+            out.append(f"{w.name!r} ({w.kind}, gamma = {tab['gamma'][i]:.6g} rad, r cos gamma = "
+                       f"{float(c.J2[i]):.3g} m)")
+    return out
+
+
+def inverse_kinematics(robot: Robot, twist, steer=None, theta: float | None = None,
+                       check: bool = True, wheels=None) -> np.ndarray:
+    """Spin rates (n_sel,) [rad/s] of the selected wheels for a twist ``(ẋ, ẏ, θ̇)``.
+
+    ``φ̇_i = row_i(β_s) · ξ̇_R / (r_i cos γ_i)`` — each wheel's own rolling constraint,
     ``φ̇ = J2⁻¹ J1(β_s) ξ̇_R``; with ``theta`` the twist is in the world frame and is first
-    rotated, ``ξ̇_R = R(θ) ξ̇_I``. With ``check`` an :class:`InputError` is raised when the twist
-    violates the sliding constraints (``C1 ξ̇_R ≠ 0``) — it says which wheels would slip.
+    rotated, ``ξ̇_R = R(θ) ξ̇_I``. ``wheels``: None (every wheel, table order), ``"driven"``, or
+    a list of wheel names (in that order). With ``check`` an :class:`InputError` is raised when
+    the twist violates the sliding constraints (``C1 ξ̇_R ≠ 0``) — it says which wheels would
+    slip. A selected wheel whose rolling row does not contain its spin (``r cos γ ≈ 0``, a
+    Swedish wheel at γ = ±π/2) raises :class:`LayoutError` naming it: its spin is undetermined.
     """
     xi = np.asarray(twist, dtype=float)
     if xi.shape != (3,):
         raise InputError(f"expected a twist of shape (3,), got {xi.shape}", "twist")
     if theta is not None:
         xi = rotation(theta) @ xi
+    sel = _wheel_selection(robot, wheels)
     c = constraint_matrices(robot, steer)
+    bad = singular_wheels(robot, c, sel)
+    if bad:
+        raise LayoutError(f"the spin rate of wheel(s) {', '.join(bad)} is undetermined: at "
+                          "r cos gamma = 0 the rolling row does not contain the spin, so no "
+                          "twist fixes it (it only constrains the chassis); leave the wheel out "
+                          "(wheels = 'driven' or a list of names) or use another gamma",
+                          f"robot {robot.name!r}")
     if check and c.C1.shape[0]:
         slip = c.C1 @ xi
         tol = 1e-9 * max(1.0, float(np.abs(xi).max()))
@@ -275,7 +375,7 @@ def inverse_kinematics(robot: Robot, twist, steer=None, theta: float | None = No
             bad = [f"{n} ({s:+.3g} m/s)" for n, s in zip(sliders, slip) if abs(s) > tol]
             raise InputError(f"twist {xi.tolist()} is not admissible: wheels {', '.join(bad)} "
                              "would slide sideways", "twist")
-    return (c.J1 @ xi) / c.J2
+    return (c.J1[sel] @ xi) / c.J2[sel]
 
 
 def describe_motion(v: np.ndarray, tol: float = 1e-9) -> str:
@@ -416,10 +516,11 @@ def _at_wheel(robot: Robot, v: np.ndarray, tol: float = 1e-9) -> str:
 def diagnose(robot: Robot) -> list[str]:
     """Every reason the layout cannot be simulated, in words (empty list: fine).
 
-    Checks coincident wheels, absence of driven wheels able to produce the admissible motions,
-    and the mobility class (:func:`mobility`).
+    Checks driven castor and spherical wheels (their spin cannot be an input), coincident
+    wheels, absence of driven wheels able to produce the admissible motions, and the mobility
+    class (:func:`mobility`).
     """
-    out = []
+    out = _driven_passive(robot)
     pos = robot.positions()
     scale = max([math.hypot(x, y) for x, y in pos] + [1e-3])
     for i in range(len(pos)):
@@ -429,6 +530,8 @@ def diagnose(robot: Robot) -> list[str]:
                            f"at the same point ({pos[i][0]:.4g}, {pos[i][1]:.4g}) m.")
     m = mobility(robot)
     out.extend(m.diagnosis)
+    if m.delta_m == 0:
+        out.extend(_ackermann_hint(robot))
     if m.delta_m > 0 and not m.diagnosis:
         c = constraint_matrices(robot, _generic(robot))
         d = np.array(c.driven)
@@ -438,6 +541,51 @@ def diagnose(robot: Robot) -> list[str]:
             out.append(f"The driven wheels ({', '.join(robot.driven_names)}) cannot produce all "
                        f"{m.delta_m} admissible motions; drive more wheels.")
     return out
+
+
+def _driven_passive(robot: Robot) -> list[str]:
+    """Reasons against driven castor and spherical wheels (physics in docs/kinematics.md)."""
+    out = []
+    for w in robot.wheels:
+        if not w.driven:
+            continue
+        if w.kind == "castor":
+            out.append(
+                f"Castor wheel {w.name!r} is declared driven, but its rolling row "
+                "[sin(α+β), −cos(α+β), −l cos β]·ξ̇_R = r φ̇ depends on its swivel angle β, "
+                "which is not an input: it follows the motion (d β̇ = −[cos(α+β), sin(α+β), "
+                "d + l sin β]·ξ̇_R), and wmrsim keeps β at its table value. Declare it "
+                "driven = false, or make it a steered wheel if its angle is actuated.")
+        elif w.kind == "spherical":
+            out.append(
+                f"Spherical wheel {w.name!r} is declared driven, but a ball turns freely about "
+                "every axis: it has no spin axis whose rate could be an input. Declare it "
+                "driven = false; a wheel driven about one axis and free across it is a "
+                "swedish wheel with gamma = 0.")
+    return out
+
+
+def _ackermann_hint(robot: Robot) -> list[str]:
+    """Why an Ackermann group does not help: the fixed wheels' axles are not one line."""
+    if not any(g.kind == "ackermann" for g in robot.groups):
+        return []
+    fixed = [i for i, w in enumerate(robot.wheels) if w.kind == "fixed"]
+    if len(fixed) < 2:
+        return []
+    (px, py), (nx, ny) = rear_axle(robot)
+    tab = robot.table()
+    off = []
+    for i in fixed[1:]:
+        a, b, li = tab["alpha"][i], tab["beta"][i], tab["l"][i]
+        x, y = li * math.cos(a), li * math.sin(a)
+        par = abs(math.sin(a + b) * ny + math.cos(a + b) * nx)  # |u_i × n|: 0 when parallel
+        if par > 1e-9 or abs((x - px) * nx + (y - py) * ny) > 1e-9 * max(1.0, li):
+            off.append(robot.wheels[i].name)
+    if not off:
+        return []
+    return [f"An ackermann group puts the ICR on the rear-axle line, the axle of fixed wheel "
+            f"{robot.wheels[fixed[0]].name!r}; the axle(s) of fixed wheel(s) "
+            f"{', '.join(map(repr, off))} are not on that line."]
 
 
 def check_layout(robot: Robot, where: str | None = None) -> Mobility:
