@@ -32,6 +32,16 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 CLUSTER_ENV = "WMRSIM_CLUSTER"
 
 
+def _notes(meta: dict) -> list[str]:
+    """Warnings a run's ``meta.json`` carries (``path.note``, ``report.note``), for the summary."""
+    out = []
+    for part in ("path", "report"):
+        sec = meta.get(part)
+        if isinstance(sec, dict) and isinstance(sec.get("note"), str):
+            out.append(sec["note"])
+    return out
+
+
 def _err(msg: str) -> None:
     print(f"wmrsim: error: {msg}", file=sys.stderr)
 
@@ -138,6 +148,8 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
         if not args.quiet:
             tqdm.write(f"{scn.name}: {status} — {tr.message} → {res.folder}/ "
                        f"({len(res.files)} files)")
+            for note in _notes(res.meta):
+                tqdm.write(f"{scn.name}: NOTE — {note}")
         if not res.ok:
             failed += 1
             _err(f"{scn.source}: simulation failed: {tr.message}")

@@ -91,8 +91,8 @@ def test_difference_is_exactly_guide1_eq13(omni):
     J = closed_form_J()
     expect = np.array([np.linalg.pinv(R_T(p.theta[k]) @ J) @ (p.pose[k + 1] - p.pose[k]) / 0.5
                        for k in range(p.n - 1)])
-    ws = wheel_speeds(omni, p)  # default method
-    assert ws.method == "difference" and ws.hold == "previous"
+    ws = wheel_speeds(omni, p, ik="pinv")  # default method, Guide 1's pseudoinverse
+    assert ws.method == "difference" and ws.hold == "previous" and ws.ik == "pinv"
     np.testing.assert_array_equal(ws.t, p.t)
     assert ws.phi_dot.shape == (19, 5)
     np.testing.assert_allclose(ws.phi_dot, expect, rtol=0, atol=1e-12)
@@ -102,7 +102,8 @@ def test_difference_is_exactly_guide1_eq13(omni):
     q = PosePath(t, np.column_stack([rng.normal(size=(15, 2)), rng.uniform(-1, 1, 15)]))
     d = np.diff(q.pose, axis=0) / np.diff(t)[:, None]
     expect = np.array([np.linalg.pinv(R_T(q.theta[k]) @ J) @ d[k] for k in range(14)])
-    np.testing.assert_allclose(wheel_speeds(omni, q).phi_dot, expect, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(wheel_speeds(omni, q, ik="pinv").phi_dot, expect, rtol=0,
+                               atol=1e-12)
 
 
 def test_heading_difference_is_wrapped(omni):
@@ -328,3 +329,114 @@ def test_reconstruct_and_error_inputs(omni):
     assert path_error(p, fine)["max_position"] < 1e-14
     with pytest.raises(InputError, match=r"^reconstructed: .*outside"):
         path_error(p, PosePath([0.0, 20.0], np.zeros((2, 3))))
+
+
+# -- inverse kinematics: each wheel's rolling row vs Guide 1's pseudoinverse ----------------
+RADII = (0.04, 0.04, 0.05, 0.04, 0.06)
+
+
+def omni_radii(radii, gammas=(0.0,) * 5):
+    return robot_from_dict({"wheels": [
+        {"name": str(i + 1), "type": "swedish", "alpha": f"2*pi*{i}/5", "beta": 0,
+         "l": R_BODY, "r": r, "gamma": g} for i, (r, g) in enumerate(zip(radii, gammas))]})
+
+
+def _robot_frame_twists(p: PosePath) -> np.ndarray:
+    """ξ̇_R,k = R(θ_k) (P_{k+1} − P_k)/h_k, heading difference wrapped (eq. 13's twist)."""
+    d = np.diff(p.pose, axis=0)
+    d[:, 2] = wrap_angle(d[:, 2])
+    xi = d / np.diff(p.t)[:, None]
+    return np.array([R_T(th).T @ x for th, x in zip(p.theta[:-1], xi)])
+
+
+@pytest.mark.parametrize("gammas", [(0.0,) * 5, (0.3, -0.2, 0.0, 0.5, -0.4)])
+def test_rolling_ik_satisfies_every_rolling_constraint_with_unequal_radii(gammas):
+    """Rows of Guide 1's robot (β = 0, l = R): [sin(α+γ), −cos(α+γ), −R cos γ]·ξ̇_R =
+    r cos γ φ̇ — written out here, not taken from the library."""
+    rb = omni_radii(RADII, gammas)
+    p = guide1_path()
+    xr = _robot_frame_twists(p)
+    a, g, r = ALPHAS, np.array(gammas), np.array(RADII)
+    rows = np.column_stack([np.sin(a + g), -np.cos(a + g), -R_BODY * np.cos(g)])
+    ws = wheel_speeds(rb, p)  # default ik: rolling
+    assert ws.ik == "rolling"
+    rim = xr @ rows.T
+    np.testing.assert_allclose(ws.phi_dot * r * np.cos(g), rim, rtol=0, atol=1e-15)
+    assert ws.max_rolling_violation < 1e-15 and ws.ik_note() is None
+    # Guide 1's eq. 13 (pseudoinverse of R(θ)ᵀ J, J = pinv(rows) diag(r cos γ)) breaks them
+    J = np.linalg.pinv(rows) @ np.diag(r * np.cos(g))
+    eq13 = np.array([np.linalg.pinv(R_T(th) @ J) @ (R_T(th) @ x)
+                     for th, x in zip(p.theta[:-1], xr)])
+    ws13 = wheel_speeds(rb, p, ik="pinv")
+    np.testing.assert_allclose(ws13.phi_dot, eq13, rtol=0, atol=1e-12)
+    slip = np.abs(rim - eq13 * r * np.cos(g)).max()
+    assert slip > 0.05  # 0.098 m/s for γ = 0
+    assert ws13.max_rolling_violation == pytest.approx(slip, rel=1e-9)
+    assert ws13.ik_difference == pytest.approx(np.abs(eq13 - ws.phi_dot).max(), rel=1e-9)
+    assert ws.ik_difference == ws13.ik_difference
+    note = ws13.ik_note()
+    assert note is not None and f"{slip:.3g} m/s" in note and "ik = 'pinv'" in note
+    # both move the body along the same twist (J is onto): the paths agree
+    for w in (ws, ws13):
+        np.testing.assert_allclose(np.abs(w.residual).max(), 0.0, atol=1e-14)
+
+
+def test_guide1_unequal_radii_slip_figure():
+    ws = wheel_speeds(omni_radii(RADII), guide1_path(), ik="pinv")
+    assert ws.max_rolling_violation == pytest.approx(0.0975, abs=5e-4)
+
+
+@pytest.mark.parametrize("method", ["difference", "difference-arc", "spline"])
+def test_equal_radii_both_inverse_kinematics_agree(omni, method):
+    p = guide1_path()
+    a, b = wheel_speeds(omni, p, method), wheel_speeds(omni, p, method, ik="pinv")
+    np.testing.assert_allclose(a.phi_dot, b.phi_dot, rtol=0, atol=1e-12)
+    assert a.ik_difference < 1e-12 and b.max_rolling_violation < 1e-14
+    assert a.ik_note() is None and b.ik_note() is None
+
+
+def test_ik_option_is_checked_and_singular_driven_wheel_is_refused(omni):
+    with pytest.raises(InputError, match=r"ik = 'pnv'.*did you mean 'pinv'"):
+        wheel_speeds(omni, guide1_path(), ik="pnv")
+    # a parameter-given γ = π/2 passes the table check; the IK names the wheel
+    from wmrsim.errors import LayoutError
+    from wmrsim.kinematics.robot import Robot
+
+    rb = omni_radii(RADII)
+    w0 = rb.wheels[0]
+    bad = Robot("bad", (type(w0)(w0.alpha, w0.beta, w0.l, w0.r, "1", True, "g"),
+                        *rb.wheels[1:]), parameters={"g": math.pi / 2})
+    with pytest.raises(LayoutError, match=r"driven wheel\(s\) '1' \(swedish"):
+        wheel_speeds(bad, guide1_path())
+
+
+def _scenario_toml(tmp_path, ik_line: str) -> str:
+    wheels = "".join(
+        f'[[robot.wheels]]\nname = "{i + 1}"\ntype = "swedish"\nalpha = "2*pi*{i}/5"\n'
+        f"l = 0.2\nr = {r}\n" for i, r in enumerate(RADII))
+    f = tmp_path / "s.toml"
+    f.write_text(f'name = "uneq"\nmodel = "wheeled"\n[path]\ntype = "line"\nstart = [0, 0]\n'
+                 f'end = [2, 0]\nn = 20\nts = 0.5\nheading = {{ spin = [0, "2*pi"] }}\n'
+                 f'{ik_line}\n[output]\nplots = []\n[robot]\nname = "uneq"\n{wheels}',
+                 encoding="utf-8")
+    return str(f)
+
+
+@pytest.mark.slow
+def test_scenario_ik_option_and_its_report(tmp_path):
+    import json
+
+    from wmrsim.cli import _notes
+    from wmrsim.scenario.load import load_scenario
+    from wmrsim.scenario.run import run_scenario
+
+    assert load_scenario(_scenario_toml(tmp_path, "")).wheel_speeds.ik == "rolling"
+    with pytest.raises(InputError, match=r"path\.ik: ik = 'eq13'.*expected one of rolling, pinv"):
+        load_scenario(_scenario_toml(tmp_path, 'ik = "eq13"'))
+    scn = load_scenario(_scenario_toml(tmp_path, 'ik = "pinv"'))
+    res = run_scenario(scn, tmp_path / "out", animation=False)
+    rep = json.loads((res.folder / "meta.json").read_text(encoding="utf-8"))["path"]
+    assert rep["ik"] == "pinv"
+    assert rep["max_rolling_violation"] == pytest.approx(0.0975, abs=5e-4)
+    assert rep["ik_difference"] == pytest.approx(scn.wheel_speeds.ik_difference)
+    assert _notes({"path": rep}) == [rep["note"]] and "0.0975 m/s" in rep["note"]

@@ -1,15 +1,28 @@
 """Wheel speeds that follow a pose path, and an exact reconstruction check.
 
-Wheel speeds (physics.md §1.3; Guide 1's eq. 13)::
+Each method first gives a world twist ξ̇_I per interval (or per point) at a heading θ, then the
+wheel speeds by an inverse kinematics ``IK(θ, ξ̇_I)`` (physics.md §1.3; Guide 1's eq. 13)::
 
-    difference:       φ̇_k = J_I(θ_k)# (P_{k+1} − P_k) / h_k,     h_k = t_{k+1} − t_k
-    difference-mid:   same with J_I(θ_k + Δθ_k/2)
-    difference-arc:   φ̇_k = J_I(θ_k + Δθ_k/2)# [Δx_k/S_k, Δy_k/S_k, Δθ_k] / h_k,
+    difference:       IK(θ_k, (P_{k+1} − P_k) / h_k),     h_k = t_{k+1} − t_k
+    difference-mid:   same at the midpoint heading θ_k + Δθ_k/2
+    difference-arc:   IK(θ_k + Δθ_k/2, [Δx_k/S_k, Δy_k/S_k, Δθ_k] / h_k),
                       S_k = sin(Δθ_k/2)/(Δθ_k/2)
-    spline:           φ̇(t) = J_I(θ(t))# ξ̇_I(t),  ξ̇_I from a C2 cubic spline of the unwrapped pose
+    spline:           IK(θ(t), ξ̇_I(t)),  ξ̇_I from a C2 cubic spline of the unwrapped pose
 
-with ``J_I(θ) = R(θ)ᵀ J`` (:func:`wmrsim.kinematics.world_jacobian`), ``#`` the pseudoinverse and
-``Δθ_k`` wrapped to (−π, π]. ``difference`` is Guide 1's eq. 13 exactly (default).
+with ``Δθ_k`` wrapped to (−π, π]. Two inverse kinematics (``ik``):
+
+    rolling (default): φ̇_i = row_i · R(θ) ξ̇_I / (r_i cos γ_i)   for each driven wheel i
+    pinv (Guide 1):    φ̇ = J_I(θ)# ξ̇_I,   J_I(θ) = R(θ)ᵀ J
+
+``row_i`` is wheel i's rolling row (:func:`wmrsim.kinematics.constraint_matrices`), ``J`` the
+forward Jacobian, ``#`` the pseudoinverse. ``method="difference", ik="pinv"`` is Guide 1's
+eq. 13 exactly. ``rolling`` satisfies every driven wheel's rolling constraint by construction;
+the pseudoinverse does not when the driven wheels have different effective radii ``r cos γ``
+(it minimises ‖φ̇‖, not the slip at the rims): Guide 1's 5-wheel robot with radii
+0.04/0.04/0.05/0.04/0.06 m on Guide 1's path violates rolling by up to 0.098 m/s with eq. 13.
+Both are computed; :attr:`WheelSpeeds.rolling_violation` and :attr:`WheelSpeeds.ik_difference`
+report the slip of the speeds used and the difference between the two. They agree to round-off
+for an omnidirectional robot whose driven wheels share one effective radius (Guide 1's).
 
 Why three difference rules: with piecewise-constant wheel speeds the robot-frame twist is
 constant over an interval, so the robot moves on a circular arc and turns while it translates.
@@ -65,15 +78,18 @@ import numpy as np
 from .._files import write_csv
 from .._float64 import with_float64
 from ..angles import wrap_angle
-from ..errors import InputError, suggest
-from ..kinematics.constraints import forward_jacobian
+from ..errors import InputError, LayoutError, suggest
+from ..kinematics.constraints import constraint_matrices, forward_jacobian, singular_wheels
 from .paths import PosePath
 
 __all__ = ["WheelSpeeds", "wheel_speeds", "wheel_speed_table", "write_wheel_speeds_csv",
-           "reconstruct", "path_error", "METHODS", "HOLDS"]
+           "reconstruct", "path_error", "METHODS", "IKS", "HOLDS"]
 
 #: Wheel-speed methods of :func:`wheel_speeds`.
 METHODS = ("difference", "difference-mid", "difference-arc", "spline")
+#: Inverse kinematics of :func:`wheel_speeds`: each wheel's rolling row, or Guide 1's
+#: pseudoinverse of the world Jacobian (eq. 13).
+IKS = ("rolling", "pinv")
 #: Interpolation rules of wheel-speed tables (as in :mod:`wmrsim.inputs.signals`).
 HOLDS = ("previous", "linear")
 
@@ -101,6 +117,10 @@ class WheelSpeeds:
         [m/s, m/s, rad/s]: zero for omnidirectional robots, non-zero where a differential
         robot would have to slide sideways.
     steer: the steering values passed through (one per group, rad) or None.
+    ik: the inverse kinematics used, ``"rolling"`` or ``"pinv"`` (Guide 1's eq. 13).
+    rolling_violation: (rows, n_driven) slip at each driven wheel's rim, ``row_i · R(θ) ξ̇_I −
+        r_i cos γ_i φ̇_i`` [m/s]: zero (round-off) for ``ik="rolling"``; or None.
+    ik_difference: max |φ̇_rolling − φ̇_pinv| over rows and wheels [rad/s] (0 when they agree).
     """
 
     t: np.ndarray
@@ -110,6 +130,28 @@ class WheelSpeeds:
     hold: str
     residual: np.ndarray
     steer: tuple[float, ...] | None = None
+    ik: str = "rolling"
+    rolling_violation: np.ndarray | None = None
+    ik_difference: float = 0.0
+
+    @property
+    def max_rolling_violation(self) -> float:
+        """max |:attr:`rolling_violation`| [m/s] (0.0 when not computed)."""
+        v = self.rolling_violation
+        return float(np.abs(v).max()) if v is not None and v.size else 0.0
+
+    def ik_note(self) -> str | None:
+        """A sentence when the speeds break a rolling constraint, or were computed by
+        ``ik="pinv"`` and differ from ``"rolling"`` (beyond 1e-9 of the largest speed, rad/s;
+        1e-9 m/s for the slip), else None — for summary lines and ``meta.json``."""
+        scale = max(1.0, float(np.abs(self.phi_dot).max(initial=0.0)))
+        slip = self.max_rolling_violation > 1e-9
+        if not slip and (self.ik != "pinv" or self.ik_difference <= 1e-9 * scale):
+            return None
+        return (f"wheel speeds by ik = {self.ik!r} differ from ik = "
+                f"{'rolling' if self.ik == 'pinv' else 'pinv'} by up to "
+                f"{self.ik_difference:.3g} rad/s and violate the driven wheels' rolling "
+                f"constraints by up to {self.max_rolling_violation:.3g} m/s")
 
     @property
     def units(self) -> tuple[str, ...]:
@@ -133,6 +175,35 @@ def _jacobians(robot, steer):
     return J
 
 
+def _rolling_rows(robot, steer):
+    """Rolling rows (n_driven, 3) and effective radii (n_driven,) [m] of the driven wheels."""
+    c = constraint_matrices(robot, steer)
+    d = np.flatnonzero(np.array(c.driven, dtype=bool))
+    bad = singular_wheels(robot, c, d)
+    if bad:
+        raise LayoutError(f"driven wheel(s) {', '.join(bad)}: r cos gamma = 0, the rolling row "
+                          "does not contain the spin, so no wheel speed follows from the path",
+                          f"robot {robot.name!r}")
+    return np.asarray(c.J1, dtype=float)[d], np.asarray(c.J2, dtype=float)[d]
+
+
+def _inverse(robot, steer, J, theta, xi, ik):
+    """Wheel speeds (m, n_driven) for world twists ``xi`` (m, 3) at headings ``theta`` (m,):
+    returns ``(φ̇, residual (m, 3), rolling violation (m, n_driven), max |φ̇_rolling − φ̇_pinv|)``.
+    """
+    A, reff = _rolling_rows(robot, steer)
+    JI = _world_jac(J, theta)
+    c, s = np.cos(theta), np.sin(theta)
+    xr = np.column_stack([c * xi[:, 0] + s * xi[:, 1], -s * xi[:, 0] + c * xi[:, 1], xi[:, 2]])
+    phi_roll = (xr @ A.T) / reff
+    phi_pinv = np.einsum("kij,kj->ki", np.linalg.pinv(JI), xi)
+    phi = phi_roll if ik == "rolling" else phi_pinv
+    res = xi - np.einsum("kij,kj->ki", JI, phi)
+    viol = xr @ A.T - reff * phi
+    diff = float(np.abs(phi_roll - phi_pinv).max(initial=0.0))
+    return phi, res, viol, diff
+
+
 def _world_jac(J: np.ndarray, theta: np.ndarray) -> np.ndarray:
     """Stacked ``J_I(θ) = R(θ)ᵀ J`` (m, 3, n_driven) — :func:`kinematics.world_jacobian`."""
     c, s = np.cos(theta), np.sin(theta)
@@ -142,13 +213,17 @@ def _world_jac(J: np.ndarray, theta: np.ndarray) -> np.ndarray:
 
 
 def wheel_speeds(robot, path: PosePath, method: str = "difference", steer=None,
-                 refine: int = 1) -> WheelSpeeds:
+                 refine: int = 1, ik: str = "rolling") -> WheelSpeeds:
     """Driven-wheel spin rates [rad/s] that make ``robot`` follow ``path``.
+
+    Inverse kinematics ``IK(θ, ξ̇_I)`` (``ik``): ``"rolling"`` (default) ``φ̇_i = row_i · R(θ)
+    ξ̇_I / (r_i cos γ_i)`` for each driven wheel i — every rolling constraint holds; ``"pinv"``
+    (Guide 1's eq. 13) ``φ̇ = J_I(θ)# ξ̇_I``. Below, ``J_I(θ)#`` stands for the chosen IK.
 
     Methods (``J_I(θ) = R(θ)ᵀ J`` is the world Jacobian, ``#`` the pseudoinverse, ``h_k =
     t_{k+1} − t_k``, ``Δθ_k`` wrapped to (−π, π]):
 
-    * ``"difference"`` (default, Guide 1's eq. 13 exactly):
+    * ``"difference"`` (default; with ``ik="pinv"`` Guide 1's eq. 13 exactly):
       ``φ̇_k = J_I(θ_k)# (P_{k+1} − P_k)/h_k``, k = 0..n−2, applied on ``[t_k, t_{k+1})``;
     * ``"difference-mid"``: same with the midpoint heading ``θ_k + Δθ_k/2``;
     * ``"difference-arc"``: midpoint heading and chord/arc factor, ``φ̇_k = J_I(θ_k +
@@ -163,8 +238,11 @@ def wheel_speeds(robot, path: PosePath, method: str = "difference", steer=None,
     robot: :class:`wmrsim.robot.Robot`. ``path``: :class:`PosePath` (n samples).
     steer: steering values, one per steering group [rad], constant (see module doc).
     refine: spline only: evaluation points per interval (grid of ``(n−1)·refine + 1`` times).
+    ik: ``"rolling"`` or ``"pinv"`` (above). A driven wheel with ``r cos γ = 0`` is a
+    :class:`~wmrsim.errors.LayoutError`.
 
-    Returns a :class:`WheelSpeeds` (``t`` (m,), ``phi_dot`` (m−1 or m, n_driven)).
+    Returns a :class:`WheelSpeeds` (``t`` (m,), ``phi_dot`` (m−1 or m, n_driven)), with the
+    rolling violation of the speeds and their difference to the other IK.
 
     >>> from wmrsim.kinematics import robot_from_dict
     >>> omni = robot_from_dict({"parameters": {"R": 0.2, "r": 0.04}, "wheels": [
@@ -184,15 +262,16 @@ def wheel_speeds(robot, path: PosePath, method: str = "difference", steer=None,
         raise InputError(f"got {refine!r}; expected an integer ≥ 1", "refine")
     if refine != 1 and method != "spline":
         raise InputError("refine applies to method 'spline' only", "refine")
+    if ik not in IKS:
+        raise InputError(f"ik = {ik!r}{suggest(str(ik), IKS)}; expected one of "
+                         f"{', '.join(IKS)}", "ik")
     J = _jacobians(robot, steer)
     names = tuple(f"phi_dot_{n}" for n in robot.driven_names)
     steer_t = None if steer is None else tuple(float(s) for s in steer)
     if method == "spline":
         t, theta, xi = _spline_rates(path, int(refine))
-        JI = _world_jac(J, theta)
-        phi = np.einsum("kij,kj->ki", np.linalg.pinv(JI), xi)
-        res = xi - np.einsum("kij,kj->ki", JI, phi)
-        return WheelSpeeds(t, phi, names, method, "linear", res, steer_t)
+        phi, res, viol, diff = _inverse(robot, steer, J, theta, xi, ik)
+        return WheelSpeeds(t, phi, names, method, "linear", res, steer_t, ik, viol, diff)
     P = path.pose
     h = np.diff(path.t)
     d = np.diff(P, axis=0)
@@ -201,10 +280,9 @@ def wheel_speeds(robot, path: PosePath, method: str = "difference", steer=None,
     if method == "difference-arc":
         d[:, :2] /= _sinc(d[:, 2] / 2)[:, None]
     xi = d / h[:, None]
-    JI = _world_jac(J, theta)
-    phi = np.einsum("kij,kj->ki", np.linalg.pinv(JI), xi)
-    res = xi - np.einsum("kij,kj->ki", JI, phi)
-    return WheelSpeeds(path.t.copy(), phi, names, method, "previous", res, steer_t)
+    phi, res, viol, diff = _inverse(robot, steer, J, theta, xi, ik)
+    return WheelSpeeds(path.t.copy(), phi, names, method, "previous", res, steer_t, ik, viol,
+                       diff)
 
 
 @with_float64

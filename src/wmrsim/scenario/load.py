@@ -39,7 +39,7 @@ _TOP = {"name", "description", "model", "robot", "options", "params", "initial",
 _SIM = {"t_end", "t_span", "solver", "rtol", "atol", "dt", "dt_out", "max_steps"}
 _OUT = {"plots", "animation", "fps", "max_frames", "format"}
 
-_PATH_EXTRA = {"method", "file", "ts", "t0"}
+_PATH_EXTRA = {"method", "ik", "file", "ts", "t0"}
 
 
 @dataclass(frozen=True)
@@ -266,7 +266,7 @@ def _read_model(entry, robot: Robot | None, data: Mapping, robot_where: str = "r
 
 def _path_inputs(pd, robot: Robot, base: Path):
     from ..inputs import paths
-    from ..inputs.wheel_speeds import METHODS, wheel_speeds
+    from ..inputs.wheel_speeds import IKS, METHODS, wheel_speeds
 
     if not isinstance(pd, Mapping):
         raise InputError("expected a table", "path")
@@ -274,11 +274,15 @@ def _path_inputs(pd, robot: Robot, base: Path):
     if method not in METHODS:
         raise InputError(f"method = {method!r}{suggest(str(method), METHODS)}; expected "
                          f"one of {', '.join(METHODS)}", "path.method")
+    ik = pd.get("ik", "rolling")
+    if ik not in IKS:
+        raise InputError(f"ik = {ik!r}{suggest(str(ik), IKS)}; expected one of "
+                         f"{', '.join(IKS)}", "path.ik")
     if "file" in pd:
         extra = set(pd) - _PATH_EXTRA
         if extra:
             raise InputError(f"unknown key {sorted(extra)[0]!r} (a path from a file takes "
-                             "file, ts, t0, method)", "path")
+                             "file, ts, t0, method, ik)", "path")
         ts = _num(pd["ts"], "path.ts", True) if "ts" in pd else None
         t0 = _num(pd.get("t0", 0), "path.t0")
         if not isinstance(pd["file"], str):
@@ -288,6 +292,7 @@ def _path_inputs(pd, robot: Robot, base: Path):
         except InputError as e:  # name the key that pointed at the file
             raise e.within(f"path.file = {pd['file']!r}") from None
     else:
-        pp = paths.path_from_dict({k: v for k, v in pd.items() if k != "method"}, "path")
+        pp = paths.path_from_dict({k: v for k, v in pd.items() if k not in ("method", "ik")},
+                                  "path")
     steer = [0.0] * len(robot.groups) if robot.groups else None
-    return pp, wheel_speeds(robot, pp, method, steer=steer)
+    return pp, wheel_speeds(robot, pp, method, steer=steer, ik=ik)

@@ -207,7 +207,12 @@ def _path_report(scn: Scenario, traj: Trajectory, folder: Path, files: list[Path
     pp = scn.path
     rep: dict = {"samples": int(pp.t.size), "method": ws.method, "hold": ws.hold,
                  "max_unrealisable_twist": float(np.abs(ws.residual).max())
-                 if ws.residual.size else 0.0}
+                 if ws.residual.size else 0.0,
+                 "ik": ws.ik, "max_rolling_violation": ws.max_rolling_violation,
+                 "ik_difference": ws.ik_difference}
+    note = ws.ik_note()
+    if note:
+        rep["note"] = note
     # Reconstruction 1: the compiled ODE simulation, sampled at the path's times.
     if traj.ok:
         pose = np.column_stack([np.interp(pp.t, traj.t, traj[n]) for n in ("x", "y", "theta")])
