@@ -636,3 +636,60 @@ def test_every_bundled_p3_scenario_loads_and_says_what_it_shows():
     rt = load_scenario(GUIDE / "p3_road_train.toml")
     assert rt.model.n == 10
     assert min_turn_radius(rt.params.L, rt.params.Lh) == pytest.approx(math.sqrt(10 * 0.91))
+
+
+# -- the steady turn against the jackknife limit ----------------------------------------------
+
+def _limit_radius_closed_form(L, Lh):
+    """Two equal trailers: cos β_2 = 0 ⇔ R_1 R_2 = Lh L with R_1² = R_0² + a, R_2² = R_1² + a,
+    a = Lh² − L² (physics.md §2.2) ⇒ R_1² = (−a + sqrt(a² + 4 (Lh L)²)) / 2, R_0² = R_1² − a."""
+    a = Lh**2 - L**2
+    r1sq = (-a + math.sqrt(a * a + 4 * (Lh * L) ** 2)) / 2
+    return math.sqrt(r1sq - a)
+
+
+def test_steady_turn_beyond_the_jackknife_limit_is_not_reachable():
+    L, Lh = [0.66, 0.66], [0.2, 0.2]
+    r_lim = _limit_radius_closed_form(0.66, 0.2)
+    assert min_turn_radius(L, Lh) < 0.90 < r_lim == pytest.approx(0.9117, abs=1e-4)
+    st = steady_turn(L, Lh, 0.5 / 0.90, 0.5, limit=math.pi / 2)
+    assert st.exists and st.beta[1] == pytest.approx(1.6672, abs=1e-4)
+    assert st.beyond_limit == (2,) and st.reachable is False and st.limit == math.pi / 2
+    assert "not reachable" in st.message and "stable" not in st.message.split(";")[0]
+    assert st.R0_limit == pytest.approx(r_lim, rel=1e-12)
+    # just outside the limit radius the steady state is admissible, just inside it is not
+    ok = steady_turn(L, Lh, 0.5 / (r_lim * 1.0001), 0.5, limit=math.pi / 2)
+    assert ok.reachable is True and ok.beyond_limit == ()
+    assert steady_turn(L, Lh, 0.5 / (r_lim * 0.9999), 0.5, limit=math.pi / 2).beyond_limit
+    # a mirrored (right) turn mirrors the angles: same verdict and limit radius
+    right = steady_turn(L, Lh, -0.5 / 0.90, 0.5, limit=math.pi / 2)
+    assert right.beyond_limit == (2,) and right.R0_limit == pytest.approx(r_lim, rel=1e-12)
+    # without a limit nothing changes; a bad limit is refused
+    assert steady_turn(L, Lh, 0.5 / 0.90, 0.5).beyond_limit == ()
+    with pytest.raises(InputError, match="limit"):
+        steady_turn(L, Lh, 0.5, 0.5, limit=4.0)
+
+
+def test_run_at_r0_090_jackknifes_and_the_report_agrees():
+    """Guide 1's chain on R_0 = 0.90 m from straight: the run stops with a jackknife at joint
+    2, and the report's steady turn says the steady state is not reachable (it said "stable")."""
+    L, Lh = [0.66, 0.66], [0.2, 0.2]
+    m, p = Trailers(2), params(L, Lh)
+    u = {"omega_0": 0.5 / 0.90, "v_0": 0.5}
+    x0 = {"x_2": -2 * (0.2 + 0.66)}
+    tr = simulate(m, x0, u, (0.0, 30.0), p, ts=grid(30.0), **TOL)
+    assert tr.status == "event" and tr.events[0]["name"] == "jackknife"
+    rep = m.report(tr, p)
+    assert rep["jackknife"]["joint"] == 2
+    st = rep["steady_turn"]
+    assert st["reachable"] is False and st["beyond_limit"] == [2]
+    assert "not reachable" in st["message"] and "note" not in rep
+    # a run too short to reach the limit says so in a note (shown on the summary line)
+    short = simulate(m, x0, u, (0.0, 5.0), p, ts=grid(5.0), **TOL)
+    assert short.status == "success"
+    rs = m.report(short, p)
+    assert "not reachable" in rs["note"] and "before reaching the limit" in rs["note"]
+    # on Guide 1's circle (R = 2 m) the steady turn is reachable and no note is written
+    good = m.report(simulate(m, x0, {"omega_0": 0.25, "v_0": 0.5}, (0.0, 5.0), p,
+                             ts=grid(5.0), **TOL), p)
+    assert good["steady_turn"]["reachable"] is True and "note" not in good

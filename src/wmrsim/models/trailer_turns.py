@@ -48,7 +48,16 @@ class SteadyTurn:
     exists: whether every trailer has an equilibrium, i.e. R_{i−1}² + Lh_i² > L_i² for all i.
     first_infeasible: the first trailer (1…N) without one, or None.
     stable: every λ_i < 0 (forward motion); reversing gives λ_i > 0: jackknife. None where
-        no equilibrium exists or at rest.
+        no equilibrium exists or at rest. This is the linear stability of the equilibrium
+        only; whether the chain can get there is :attr:`reachable`.
+    limit: the jackknife limit on |β_i| [rad] the steady state was checked against, or None.
+    beyond_limit: joints (1…N) whose steady |β_i| ≥ ``limit``: the chain reaches the limit on
+        its way there (|β_i| approaches the steady value monotonically from a straight start),
+        so a run with the jackknife event stops — the steady state is not admissible.
+    reachable: the chain settles into the steady state: it exists, is stable and within the
+        limit (None at rest).
+    R0_limit: for a turn with ``limit``: the smallest tractor radius |R_0| [m] whose steady
+        joint angles are all within the limit (≥ ``R0_min``); None otherwise.
     message: the outcome in words.
     """
 
@@ -64,6 +73,10 @@ class SteadyTurn:
     stable: bool | None
     R0_min: float
     message: str
+    limit: float | None = None
+    beyond_limit: tuple[int, ...] = ()
+    reachable: bool | None = None
+    R0_limit: float | None = None
 
     def as_dict(self) -> dict:
         """JSON-ready (``inf``/``nan`` written as None)."""
@@ -77,7 +90,8 @@ class SteadyTurn:
 
         return {k: clean(getattr(self, k)) for k in (
             "kind", "omega0", "v0", "R", "beta", "v", "eigenvalues", "exists",
-            "first_infeasible", "stable", "R0_min", "message")}
+            "first_infeasible", "stable", "reachable", "limit", "beyond_limit", "R0_limit",
+            "R0_min", "message")}
 
 
 def min_turn_radius(L, Lh, x_icr: float = 0.0) -> float:
@@ -114,11 +128,15 @@ def _chain_arrays(L, Lh, x_icr):
     return L, lh
 
 
-def steady_turn(L, Lh, omega0: float, v0: float, x_icr: float = 0.0) -> SteadyTurn:
+def steady_turn(L, Lh, omega0: float, v0: float, x_icr: float = 0.0,
+                limit: float | None = None) -> SteadyTurn:
     """Analytic steady state of a chain under constant inputs (physics.md §2.2).
 
     ``L``, ``Lh``: (N,) [m]; ``omega0`` [rad/s], ``v0`` [m/s]; ``x_icr`` [m] (skid-steer: the
-    first hitch is then ``Lh_1 + x_icr`` behind the tractor's unicycle point Q).
+    first hitch is then ``Lh_1 + x_icr`` behind the tractor's unicycle point Q). ``limit``
+    [rad]: the jackknife limit on |β_i| (the model's ``jackknife_limit``); a steady state with
+    some |β_i| ≥ limit is reported as not reachable (``beyond_limit``, ``reachable``), with
+    the radius ``R0_limit`` the tractor must exceed.
 
     With ``R_0 = v0/ω0`` every axle midpoint circles the common ICR with ω_i = ω0 and::
 
@@ -136,12 +154,78 @@ def steady_turn(L, Lh, omega0: float, v0: float, x_icr: float = 0.0) -> SteadyTu
     >>> st = steady_turn([0.66], [0.2], omega0=-0.25, v0=-0.5)   # reversing on R = 2 m
     >>> round(st.R[1], 4), st.stable
     (1.8985, False)
+    >>> st = steady_turn([0.66, 0.66], [0.2, 0.2], 0.5 / 0.9, 0.5, limit=math.pi / 2)
+    >>> st.stable, st.reachable, st.beyond_limit, round(st.beta[1], 3), round(st.R0_limit, 4)
+    (True, False, (2,), 1.667, 0.9117)
     """
     L, lh = _chain_arrays(L, Lh, x_icr)
     w0, v0 = float(omega0), float(v0)
     if not (math.isfinite(w0) and math.isfinite(v0)):
         raise InputError(f"(omega0, v0) = ({w0}, {v0}); expected finite inputs",
                          "argument omega0, v0")
+    if limit is not None:
+        limit = float(limit)
+        if not 0 < limit < math.pi:
+            raise InputError(f"limit = {limit!r}; expected an angle in (0, π) rad",
+                             "argument limit")
+    st = _steady_turn(L, lh, w0, v0)
+    reachable = None if st.kind == "rest" else bool(st.exists and st.stable is not False)
+    if limit is None or not st.exists or st.kind == "rest":
+        return _replace(st, limit=limit, reachable=reachable)
+    beyond = tuple(i + 1 for i, b in enumerate(st.beta) if abs(b) >= limit)
+    r_lim = _limit_radius(L, lh, limit, st.R0_min) if st.kind == "turn" else None
+    msg = st.message
+    if beyond:
+        worst = max(beyond, key=lambda i: abs(st.beta[i - 1]))
+        msg = (f"steady {st.kind}: radii " + ", ".join(f"{r:.4g}" for r in st.R) + " m; not "
+               f"reachable: the steady joint angle |beta_{worst}| = {abs(st.beta[worst - 1]):.4g}"
+               f" rad is beyond the jackknife limit {limit:.4g} rad (joint(s) "
+               f"{list(beyond)}), so the chain reaches the limit on its way there and the run "
+               "stops with a jackknife"
+               + (f"; the tractor's turn radius |R_0| must exceed {r_lim:.4g} m"
+                  if r_lim is not None else "")
+               + (" (the equilibrium itself is linearly stable)" if st.stable else ""))
+        reachable = False
+    return _replace(st, limit=limit, beyond_limit=beyond, reachable=reachable, R0_limit=r_lim,
+                    message=msg)
+
+
+def _replace(st: SteadyTurn, **kw) -> SteadyTurn:
+    from dataclasses import replace
+
+    return replace(st, **kw)
+
+
+def _limit_radius(L, lh, limit: float, r0min: float) -> float:
+    """Smallest |R_0| [m] above which every steady |β_i| < ``limit`` (``lh`` with x_icr).
+
+    The steady angles depend on |R_0| only (a mirrored turn mirrors them) and fall to 0 as
+    |R_0| → ∞; the last crossing is bracketed on a geometric grid from R0_min to 10⁴ times the
+    chain length and refined by bisection to round-off.
+    """
+    def beyond(r0):
+        st = _steady_turn(L, lh, 1.0, r0)
+        return not st.exists or any(abs(b) >= limit for b in st.beta)
+
+    lo = r0min * (1 + 1e-12) if r0min > 0 else 1e-9 * float(np.sum(L))
+    grid = np.geomspace(lo, max(lo, 1e4 * float(np.sum(L + np.abs(lh)))), 400)
+    bad = [beyond(r) for r in grid]
+    if not any(bad):
+        return float(r0min)
+    k = max(i for i, b in enumerate(bad) if b)
+    if k == len(grid) - 1:
+        return math.inf
+    a, b = float(grid[k]), float(grid[k + 1])
+    for _ in range(200):
+        m = 0.5 * (a + b)
+        if m in (a, b):
+            break
+        a, b = (m, b) if beyond(m) else (a, m)
+    return b
+
+
+def _steady_turn(L, lh, w0: float, v0: float) -> SteadyTurn:
+    """:func:`steady_turn` without the jackknife limit (``lh`` already includes x_icr)."""
     n = L.size
     r0min = min_turn_radius(L, lh, 0.0)
     if w0 == 0 and v0 == 0:

@@ -38,7 +38,8 @@ name the joint (the one with the largest |β_i| at the event), the time and ever
 pose. One event for all joints keeps compile time independent of N (one event function per
 joint would trace the event N times).
 
-Feasibility of a constant turn: :func:`steady_turn`; :func:`min_turn_radius`.
+Feasibility of a constant turn: :func:`steady_turn` (in the report checked against the jackknife
+limit: a steady state beyond it is not reachable); :func:`min_turn_radius`.
 
 Example (Guide 1's Table III on Guide 1's circle, R = 2 m)::
 
@@ -315,9 +316,18 @@ class Trailers(Model):
         w = np.asarray(traj["omega_0"], dtype=float)
         v = np.asarray(traj["v_0"], dtype=float)
         constant = bool(np.ptp(w) == 0 and np.ptp(v) == 0)
-        st = steady_turn(L, Lh, float(w[-1]), float(v[-1]), xi)
+        lim = self.jackknife_limit if self.event_names else None
+        st = steady_turn(L, Lh, float(w[-1]), float(v[-1]), xi, limit=lim)
         rep["steady_turn"] = {"inputs": "constant" if constant else "final values",
                               **st.as_dict()}
+        jack = any(e.get("name") == "jackknife" for e in traj.events)
+        if constant and st.beyond_limit and not jack:
+            rep["note"] = (f"{st.message}; this run ended at t = {float(traj.t[-1]):.4g} s "
+                           "before reaching the limit")
+        elif constant and jack and st.reachable:
+            rep["steady_turn"]["message"] = st.message + (
+                "; but this run's transient reached the jackknife limit before settling")
+            rep["note"] = rep["steady_turn"]["message"]
         if constant and traj.status != "failed" and self.n > 0:
             rep["measured_at_end"] = _measured(traj, st, self.n)
         if traj.events:
