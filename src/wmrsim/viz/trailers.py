@@ -284,8 +284,10 @@ def plot_joint_angles(traj: Trajectory, ax=None, *, limit: float | None = None, 
             ax.axhline(sgn * limit, color="#d62728", lw=1.0, ls="--",
                        label="jackknife limit" if sgn == 1 else None)
     if steady is not None and n:
+        beyond = limit is not None and any(abs(b) >= limit for b in steady.beta)
         ax.plot([], [], color="#555555", ls=":", lw=0.9,
-                label="steady state" + ("" if steady.stable else " (unstable)"))
+                label="steady state" + (" (not reachable: beyond the jackknife limit)" if beyond
+                                        else "" if steady.stable else " (unstable)"))
     if traj.status == "event" and n:
         k = int(np.argmax(np.abs(ca.BETA[-1])))
         ax.plot(ca.t[-1], ca.BETA[-1, k], "x", color="#d62728", ms=9, mew=2,
