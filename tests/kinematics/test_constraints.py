@@ -754,3 +754,9 @@ def test_inverse_kinematics_of_a_wheel_at_gamma_pi_half_is_an_error():
     np.testing.assert_array_equal(K.inverse_kinematics(rb, xi, wheels=["2", "0"]), phi[[2, 0]])
     with pytest.raises(InputError, match="no wheel named 'x'"):
         K.inverse_kinematics(rb, xi, wheels=["x"])
+    # its row [cos(α+β), sin(α+β), l sin β] is a sliding constraint (a fixed wheel's), which
+    # the Swedish-wheel model does not impose: the layout is refused, not silently omni
+    a = math.pi / 4  # wheel at l = 0.1 m, β = 0: l sin β = 0
+    np.testing.assert_allclose(c.J1[3], [math.cos(a), math.sin(a), 0.0], atol=1e-15)
+    with pytest.raises(LayoutError, match="'s'.*sliding constraint like a fixed wheel's"):
+        K.check_layout(rb)

@@ -544,7 +544,8 @@ def diagnose(robot: Robot) -> list[str]:
 
 
 def _driven_passive(robot: Robot) -> list[str]:
-    """Reasons against driven castor and spherical wheels (physics in docs/kinematics.md)."""
+    """Reasons against driven castor and spherical wheels and Swedish wheels at γ = ±π/2
+    (physics in docs/kinematics.md)."""
     out = []
     for w in robot.wheels:
         if not w.driven:
@@ -562,6 +563,17 @@ def _driven_passive(robot: Robot) -> list[str]:
                 "every axis: it has no spin axis whose rate could be an input. Declare it "
                 "driven = false; a wheel driven about one axis and free across it is a "
                 "swedish wheel with gamma = 0.")
+    try:
+        c = constraint_matrices(robot)
+    except InputError:  # symbolic table without parameter values
+        return out
+    for name in singular_wheels(robot, c):
+        out.append(
+            f"Swedish wheel {name} has its rollers across its plane: its rolling row "
+            "[cos(α+β), sin(α+β), l sin β]·ξ̇_R = 0 no longer contains φ̇ — it is a sliding "
+            "constraint like a fixed wheel's (no motion along its axle), which the mobility "
+            "analysis and the models do not include for Swedish wheels. Use a fixed wheel "
+            "(driven = false) at its place, or another gamma.")
     return out
 
 
