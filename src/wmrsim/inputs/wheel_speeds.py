@@ -142,10 +142,10 @@ class WheelSpeeds:
 
     def ik_note(self) -> str | None:
         """A sentence when the speeds break a rolling constraint, or were computed by
-        ``ik="pinv"`` and differ from ``"rolling"`` (beyond 1e-9 of the largest speed, rad/s;
-        1e-9 m/s for the slip), else None — for summary lines and ``meta.json``."""
+        ``ik="pinv"`` and differ from ``"rolling"`` (beyond 1e-9 · max(1, max |φ̇|), in rad/s
+        and m/s), else None — for summary lines and ``meta.json``."""
         scale = max(1.0, float(np.abs(self.phi_dot).max(initial=0.0)))
-        slip = self.max_rolling_violation > 1e-9
+        slip = self.max_rolling_violation > 1e-9 * scale
         if not slip and (self.ik != "pinv" or self.ik_difference <= 1e-9 * scale):
             return None
         return (f"wheel speeds by ik = {self.ik!r} differ from ik = "
