@@ -84,7 +84,7 @@ def _wmrsim() -> list[str]:
 
 
 def run() -> dict:
-    from wmrsim.kinematics.derive import derive_report
+    from wmrsim.kinematics.derive import EXACT_BUDGET_S, derive_report
     from wmrsim.kinematics.robot import load_robot
 
     tmp = Path(tempfile.mkdtemp(prefix="wmrsim-bench-derive-"))
@@ -97,11 +97,11 @@ def run() -> dict:
     out: dict = {"target_s": TARGET_S, "cases": {}}
     for name, f in files.items():
         robot = load_robot(f)
-        rep = derive_report(robot)  # warm-up
+        rep = derive_report(robot, budget_s=EXACT_BUDGET_S)  # warm-up, as the CLI
         walls, cpus = [], []
         for _ in range(3):
             t, c = time.perf_counter(), time.process_time()
-            rep = derive_report(robot)
+            rep = derive_report(robot, budget_s=EXACT_BUDGET_S)
             walls.append(time.perf_counter() - t)
             cpus.append(time.process_time() - c)
         before = resource.getrusage(resource.RUSAGE_CHILDREN)

@@ -365,10 +365,10 @@ def cmd_list(args) -> int:
 
 
 def cmd_derive(args) -> int:
-    from .kinematics.derive import derive_report, format_text
+    from .kinematics.derive import EXACT_BUDGET_S, derive_report, format_text
 
     robot = _load_robot_or_scenario_robot(Path(args.file))
-    rep = derive_report(robot, latex=args.latex, numeric=args.numeric)
+    rep = derive_report(robot, latex=args.latex, numeric=args.numeric, budget_s=EXACT_BUDGET_S)
     if args.json:
         print(json.dumps(rep, indent=2))
     else:

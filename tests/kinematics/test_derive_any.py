@@ -296,3 +296,38 @@ def test_display_of_an_exact_mecanum_has_no_inverse_trig_left():
     text = " ".join(" ".join(r) for r in rep["J1"])
     assert "atan" not in text and "sin(" not in text and "lx + ly" in text
     assert rep["J2"] == ["sqrt(2)*r/2"] * 4
+
+
+def _car(x_rear: float, decimal: bool) -> dict:
+    """An Ackermann car, wheelbase 0.9 m, half track 0.3 m, fixed rear axle at x = x_rear."""
+    def wheel(name, x, y, kind):
+        return {"name": name, "type": kind, "x": x, "y": y, "heading": 0, "r": 0.12,
+                **({"driven": False} if name != "RL" else {})}
+    xf = x_rear + 0.9
+    wheels = [wheel("RL", x_rear, 0.3, "fixed"), wheel("RR", x_rear, -0.3, "fixed"),
+              wheel("FL", xf, 0.3, "steered"), wheel("FR", xf, -0.3, "steered")]
+    if not decimal:
+        for w in wheels:
+            w["x"], w["y"] = str(w["x"]), str(w["y"])
+    return {"name": "car", "wheels": wheels,
+            "steering": [{"name": "front", "type": "ackermann", "wheels": ["FL", "FR"],
+                          "wheelbase": 0.9}]}
+
+
+@pytest.mark.parametrize("x_rear", [0.0, -0.45, -0.2])
+def test_ackermann_model_is_the_null_space_of_the_sliding_constraints(x_rear):
+    """The car's kinematic model, for any reference point, against an SVD null space of C1
+    at several steering angles; closed form v·(1, −x_rear tan δ / L, tan δ / L)."""
+    rep = derive_report(robot_from_dict(_car(x_rear, decimal=True)))
+    basis = rep["model"]["basis"][0]
+    d = sp.Symbol("beta_front", real=True)
+    robot = robot_from_dict(_car(x_rear, decimal=True))
+    for delta in (-0.5, 0.2, 0.7):
+        vec = np.array([float(sp.sympify(b, locals={"beta_front": d}).subs(d, delta))
+                        for b in basis])
+        C1 = np.asarray(K.constraint_matrices(robot, steer=[delta]).C1, float)
+        _, sv, vt = np.linalg.svd(C1)
+        null = vt[-1] / vt[-1][0]
+        np.testing.assert_allclose(vec, null, atol=1e-12)
+        np.testing.assert_allclose(vec, [1, -x_rear * math.tan(delta) / 0.9,
+                                         math.tan(delta) / 0.9], atol=1e-12)

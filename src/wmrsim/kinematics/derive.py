@@ -193,7 +193,8 @@ def _numeric_report(robot: Robot, rep: dict) -> dict:
     return rep
 
 
-def _symbolic_part(robot: Robot, rep: dict, arithmetic: str, latex: bool) -> None:
+def _symbolic_part(robot: Robot, rep: dict, arithmetic: str, latex: bool,
+                   float_budget_s: float | None = None) -> None:
     """Constraint matrices, Jacobians and model in SymPy, exact or with float numbers."""
     steer_syms = symbolic.steering_symbols(robot)
     if arithmetic == "exact":
@@ -217,8 +218,11 @@ def _symbolic_part(robot: Robot, rep: dict, arithmetic: str, latex: bool) -> Non
             Jx = symbolic.jacobian(robot, steer=zero)
         else:
             try:
-                Jx = _within_budget(lambda: symbolic.float_jacobian(robot, steer=zero),
-                                    FLOAT_BUDGET_S)
+                if float_budget_s is None:
+                    Jx = symbolic.float_jacobian(robot, steer=zero)
+                else:
+                    Jx = _within_budget(lambda: symbolic.float_jacobian(robot, steer=zero),
+                                        float_budget_s)
             except _OverBudget:
                 if not robot.is_numeric:
                     rep["jacobian_note"] = (
@@ -249,10 +253,58 @@ def _symbolic_part(robot: Robot, rep: dict, arithmetic: str, latex: bool) -> Non
     _model_part(robot, rep, arithmetic, c, steer_syms, latex)
 
 
+def _ackermann_model(robot: Robot, arithmetic: str) -> dict | None:
+    """Kinematic model of a car-like table with one Ackermann group, from its ICR.
+
+    The ICR lies on the rear-axle line (:func:`~wmrsim.kinematics.constraints.rear_axle`:
+    a point ``p``, forward normal ``n``, left tangent ``t = (−n_y, n_x)``) at ``ρ = L / tan δ``
+    left of the foot of P, so with ``v`` the speed of P along ``n`` and ``ω = v tan δ / L``,
+    P at ``x'_P = −p·n`` ahead of the line moves with ``v n + ω x'_P t``:
+    ``ξ̇_R = v · (n_x + x'_P t_x tan δ / L, n_y + x'_P t_y tan δ / L, tan δ / L)``.
+    Returned in :func:`_kinematic_model`'s form; None unless the table is of that kind and the
+    twist is admissible (checked against the numeric null space of C1 at a generic steering,
+    when the table has numbers).
+    """
+    if len(robot.groups) != 1 or robot.groups[0].kind != "ackermann":
+        return None
+    tab = symbolic.exact_table(robot)
+    (px, py), (nx, ny) = kinematics.rear_axle(robot, xp=symbolic.SYMPY, table=tab)
+    L = tab["wheelbases"][robot.groups[0].name]
+    d = symbolic.steering_symbols(robot)[0]
+    xp_ = -(px * nx + py * ny)
+    k = sp.tan(d) / L
+    n = [sp.simplify(e) for e in (nx - xp_ * ny * k, ny + xp_ * nx * k, k)]
+    if arithmetic != "exact":
+        n = [_short_floats(sp.nsimplify(e) if e.is_number else e.evalf(15)) for e in n]
+    if robot.is_numeric:  # the twist must satisfy every sliding constraint
+        subs = {**symbolic._param_subs(robot), d: 0.3}
+        vec = np.array([complex(sp.N(e.subs(subs))).real for e in n])
+        C1 = kinematics.constraint_matrices(robot, steer=[0.3]).C1
+        if not np.allclose(np.asarray(C1, float) @ vec, 0.0, atol=1e-9 * max(1.0, abs(vec).max())):
+            return None
+    th = symbolic.theta
+    c, s = sp.cos(th), sp.sin(th)
+    v = sp.Symbol("v", real=True)
+    xi = [sp.simplify(e) for e in (v * (c * n[0] - s * n[1]), v * (s * n[0] + c * n[1]),
+                                    v * n[2])]
+    lines = [f"robot frame: (ẋ_R, ẏ_R, θ̇) = v · ({', '.join(str(x) for x in n)})",
+             f"world frame: ẋ = {xi[0]},  ẏ = {xi[1]},  θ̇ = {xi[2]}",
+             "(v: speed of P along the wheel planes of the fixed axle; the ICR on the "
+             f"rear-axle line at L/tan({d}) from P's foot)"]
+    out = {"basis": [[str(x) for x in n]], "text": lines}
+    if sp.simplify(n[1]) == 0 and sp.simplify(n[0] - 1) == 0:
+        w = sp.simplify(n[2] * v)
+        lines.append(f"with ω = {w}: the unicycle form [ẋ; ẏ; θ̇] = "
+                     "[[cos θ, 0], [sin θ, 0], [0, 1]] [v; ω]")
+        out.update(omega=str(w), latex={"omega": sp.latex(w)})
+    return out
+
+
 def _model_part(robot: Robot, rep: dict, arithmetic: str, c, steer_syms, latex: bool) -> None:
-    if arithmetic == "exact":
+    km = _ackermann_model(robot, arithmetic)
+    if km is None and arithmetic == "exact":
         km = _kinematic_model(robot, c.C1, steer_syms)
-    else:
+    elif km is None:
         km = _numeric_model(robot) if robot.is_numeric else None
     if km is not None:
         rep["model"] = km
@@ -261,12 +313,16 @@ def _model_part(robot: Robot, rep: dict, arithmetic: str, c, steer_syms, latex: 
 
 
 def derive_report(robot: Robot, latex: bool = False, numeric: bool = False,
-                  budget_s: float | None = EXACT_BUDGET_S) -> dict:
+                  budget_s: float | None = None) -> dict:
     """The full derivation for a robot (see module docstring); shapes: ``jacobian`` (3, n_d).
 
     ``rep["arithmetic"]`` says which arithmetic was used (``exact``, ``float``, ``numeric``)
     and ``rep["arithmetic_reason"]`` why, when not exact. ``budget_s``: seconds allowed for
-    the exact derivation before falling back to floats (None: no limit).
+    the exact derivation before falling back to floats, and :data:`FLOAT_BUDGET_S` then for
+    the floating-point Jacobian with symbols (None, the default: no limit, so the result does
+    not depend on the machine's speed). A budget is enforced with a ``SIGPROF`` timer for the
+    duration of the call, from the main thread only; the command line passes
+    :data:`EXACT_BUDGET_S`.
     """
     mob = kinematics.mobility(robot)
     problems = kinematics.diagnose(robot)
@@ -304,7 +360,8 @@ def derive_report(robot: Robot, latex: bool = False, numeric: bool = False,
                       "numbers were switched to floating point")
     rep["arithmetic"] = "float"
     rep["arithmetic_reason"] = reason
-    _symbolic_part(robot, rep, "float", latex)
+    _symbolic_part(robot, rep, "float", latex,
+                   float_budget_s=None if budget_s is None else FLOAT_BUDGET_S)
     return rep
 
 
