@@ -199,10 +199,37 @@ class _FrameBar:
             self.bar.close()
 
 
+def validate_file(f: Path) -> str:
+    """Validate one robot, sweep or scenario file as ``wmrsim validate`` does; returns its
+    line. Raises :class:`InputError` whose message starts with the file's name."""
+    from .scenario.files import is_robot_file, is_sweep_file
+
+    try:
+        if is_robot_file(f):
+            from .kinematics.constraints import check_layout
+            from .kinematics.robot import load_robot
+
+            m = check_layout(load_robot(f), str(f))
+            return f"{f}: robot ok — class ({m.delta_m}, {m.delta_s}) {m.name}"
+        if is_sweep_file(f):
+            from .scenario.sweep import load_sweep
+
+            s, spec = load_sweep(f)
+            return (f"{f}: sweep ok — model {s.model.name}, {spec.samples} robots, "
+                    f"t = {s.t_span[0]:g}…{s.t_span[1]:g} s")
+        from .scenario.load import load_scenario
+
+        s = load_scenario(f)
+        return (f"{f}: scenario ok — model {s.model.name}, {len(s.inputs)} inputs, "
+                f"t = {s.t_span[0]:g}…{s.t_span[1]:g} s")
+    except InputError as e:
+        if str(e).startswith(str(f)):
+            raise
+        raise e.within(str(f)) from None
+
+
 def cmd_validate(args) -> int:
-    from .kinematics.constraints import check_layout
-    from .kinematics.robot import load_robot
-    from .scenario.files import find_scenarios, is_robot_file, is_sweep_file
+    from .scenario.files import find_scenarios
 
     bad = 0
     files = find_scenarios(args.paths)
@@ -211,22 +238,7 @@ def cmd_validate(args) -> int:
                          "explicitly)", " ".join(args.paths))
     for f in files:
         try:
-            if is_robot_file(f):
-                robot = load_robot(f)
-                m = check_layout(robot, str(f))
-                print(f"{f}: robot ok — class ({m.delta_m}, {m.delta_s}) {m.name}")
-            elif is_sweep_file(f):
-                from .scenario.sweep import load_sweep
-
-                s, spec = load_sweep(f)
-                print(f"{f}: sweep ok — model {s.model.name}, {spec.samples} robots, "
-                      f"t = {s.t_span[0]:g}…{s.t_span[1]:g} s")
-            else:
-                from .scenario.load import load_scenario
-
-                s = load_scenario(f)
-                print(f"{f}: scenario ok — model {s.model.name}, {len(s.inputs)} inputs, "
-                      f"t = {s.t_span[0]:g}…{s.t_span[1]:g} s")
+            print(validate_file(f))
         except InputError as e:
             bad += 1
             _err(str(e))
@@ -240,6 +252,9 @@ def cmd_sweep(args) -> int:
 
     _enable_cache()
     scn, spec = load_sweep(args.scenario)
+    from .scenario.sweep import with_overrides
+
+    spec = with_overrides(scn, spec, args.samples, args.seed, args.chunk)
     ok = _sweep(scn, spec, args.out, quiet=args.quiet, samples=args.samples, seed=args.seed,
                 chunk=args.chunk, cluster=args.cluster)
     return EXIT_OK if ok else EXIT_FAILED

@@ -11,7 +11,8 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable
 
-__all__ = ["WmrsimError", "InputError", "LayoutError", "DeprecatedKeyWarning", "suggest"]
+__all__ = ["WmrsimError", "InputError", "LayoutError", "DeprecatedKeyWarning", "suggest",
+           "shown"]
 
 
 class WmrsimError(Exception):
@@ -31,14 +32,25 @@ class InputError(WmrsimError, ValueError):
     """
 
     def __init__(self, message: str, where: str | None = None):
-        self.where = where
-        self.detail = message
-        super().__init__(f"{where}: {message}" if where else message)
+        self.where = _cut(where, 400) if where else where
+        self.detail = _cut(message, 1500)
+        super().__init__(f"{self.where}: {self.detail}" if where else self.detail)
 
     def within(self, prefix: str) -> InputError:
         """Return the same error with ``prefix`` (e.g. a file name) put in front of ``where``."""
         where = f"{prefix}: {self.where}" if self.where else prefix
         return type(self)(self.detail, where)
+
+
+def _cut(text: str, limit: int) -> str:
+    """``text``, or its start and end with the middle left out when longer than ``limit``
+    (a message stays readable whatever value it quotes)."""
+    text = str(text)
+    if len(text) <= limit:
+        return text
+    left = f" … ({len(text) - limit} characters left out) … "
+    keep = limit - len(left)
+    return text[:keep - keep // 4] + left + text[len(text) - keep // 4:]
 
 
 class LayoutError(InputError):
@@ -52,5 +64,24 @@ class DeprecatedKeyWarning(FutureWarning):
 
 def suggest(name: str, choices: Iterable[str]) -> str:
     """Return ``" (did you mean 'x'?)"`` for the closest of ``choices``, or ``""``."""
-    close = difflib.get_close_matches(str(name), list(choices), n=1, cutoff=0.6)
+    name = str(name)
+    if len(name) > 100:  # nothing registered is that long (and difflib is quadratic)
+        return ""
+    close = difflib.get_close_matches(name, list(choices), n=1, cutoff=0.6)
     return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def shown(value: object, limit: int = 60) -> str:
+    """A short ``repr`` of a value for an error message: strings, lists and tables cut to a
+    few elements and ``limit`` characters, nesting to three levels (a file's values can be
+    huge or deeply nested; the message stays a line)."""
+    import reprlib
+
+    r = reprlib.Repr()
+    r.maxlevel, r.maxstring, r.maxother, r.maxlong = 3, limit, limit, limit
+    r.maxlist = r.maxtuple = r.maxdict = r.maxset = 6
+    try:
+        text = r.repr(value)
+    except (RecursionError, ValueError):  # a pathological object
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= 4 * limit else text[:4 * limit] + "…"

@@ -67,7 +67,8 @@ BAD = {
                          r"simulation\.dt: solver 'euler' has a fixed step: give dt"),
     "non-increasing table times": (
         GOOD.replace("v = 1", "v = { table = [[0, 1], [2, 1], [1, 0]] }"),
-        r"inputs\.v\.table: times \[0\.0, 2\.0, 1\.0\] must be strictly increasing"),
+        r"inputs\.v\.table: row 2: t = 1 is not after t = 2 \(row 1\); times must be strictly "
+        r"increasing"),
     "table row not a pair": (GOOD.replace("v = 1", "v = { table = [[0, 1, 2]] }"),
                              r"inputs\.v\.table: row 0 is \[0, 1, 2\]; expected \[t, value\]"),
     "unknown simulation key": (GOOD.replace("t_end = 2", "t_end = 2\nrtoll = 1e-6"),

@@ -25,13 +25,18 @@ from pathlib import Path
 import numpy as np
 
 from .._files import write_csv
-from ..errors import InputError, suggest
+from ..errors import InputError, shown, suggest
 from ..expr import parse_quantity
 
 __all__ = ["PosePath", "Heading", "line", "circle", "polyline", "path_from_dict",
-           "load_path_csv", "HEADING_KINDS"]
+           "load_path_csv", "HEADING_KINDS", "MAX_PATH_POINTS", "MIN_TS"]
 
 HEADING_KINDS = ("fixed", "tangent", "spin")
+#: Most samples of a path (generated, listed or read from a file): a path of 10⁵ poses takes
+#: about half a second to turn into wheel speeds.
+MAX_PATH_POINTS = 100_000
+#: Shortest sample interval ``ts`` of a path [s] (1 µs).
+MIN_TS = 1e-6
 
 
 # -- small helpers ---------------------------------------------------------------------------
@@ -40,10 +45,13 @@ def _num(value, where: str) -> float:
     if isinstance(value, str):
         return parse_quantity(value, where).value
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InputError(f"got {value!r} ({type(value).__name__}); expected a number", where)
-    v = float(value)
+        raise InputError(f"got {shown(value)} ({type(value).__name__}); expected a number", where)
+    try:
+        v = float(value)
+    except OverflowError:
+        v = math.inf
     if not math.isfinite(v):
-        raise InputError(f"got {value!r}; expected a finite number", where)
+        raise InputError(f"got {shown(value)}; expected a finite number", where)
     return v
 
 
@@ -56,15 +64,17 @@ def _positive(value, where: str) -> float:
 
 def _count(n, where: str) -> int:
     if isinstance(n, bool) or not isinstance(n, numbers.Integral):
-        raise InputError(f"got {n!r}; expected an integer number of points ≥ 2", where)
+        raise InputError(f"got {shown(n)}; expected an integer number of points ≥ 2", where)
     if n < 2:
         raise InputError(f"got {n}; a path needs at least 2 points", where)
+    if n > MAX_PATH_POINTS:
+        raise InputError(f"got {shown(n)}; a path has at most {MAX_PATH_POINTS} points", where)
     return int(n)
 
 
 def _point(p, where: str) -> np.ndarray:
     if isinstance(p, str) or not isinstance(p, (Sequence, np.ndarray)) or len(p) != 2:
-        raise InputError(f"got {p!r}; expected a point [x, y] in m", where)
+        raise InputError(f"got {shown(p)}; expected a point [x, y] in m", where)
     return np.array([_num(v, f"{where}[{i}]") for i, v in enumerate(p)])
 
 
@@ -94,7 +104,7 @@ class PosePath:
         try:
             t = np.array(self.t, dtype=float)
         except (TypeError, ValueError):
-            raise InputError(f"expected an array of times, got {self.t!r}", "t") from None
+            raise InputError(f"expected an array of times, got {shown(self.t)}", "t") from None
         try:
             pose = np.array(self.pose, dtype=float)
         except (TypeError, ValueError):
@@ -205,7 +215,7 @@ class Heading:
             try:
                 return cls("fixed", parse_quantity(spec, where).value)
             except InputError:
-                raise InputError(f"unknown heading {spec!r}{suggest(spec, HEADING_KINDS)}; "
+                raise InputError(f"unknown heading {shown(spec)}{suggest(spec, HEADING_KINDS)}; "
                                  f"expected {expected}", where) from None
         if isinstance(spec, numbers.Real) and not isinstance(spec, bool):
             return cls("fixed", _num(spec, where))
@@ -219,18 +229,18 @@ class Heading:
         elif isinstance(spec, (tuple, list)) and spec and isinstance(spec[0], str):
             key, args, kw = spec[0], list(spec[1:]), where
         else:
-            raise InputError(f"got {spec!r}; expected {expected}", where)
+            raise InputError(f"got {shown(spec)}; expected {expected}", where)
         if key not in HEADING_KINDS:
             raise InputError(f"unknown heading {key!r}{suggest(str(key), HEADING_KINDS)}; "
                              f"expected {expected}", where)
         if key == "spin":
             if isinstance(args, str) or not isinstance(args, Sequence) or len(args) != 2:
-                raise InputError(f"got {args!r}; expected [theta0, theta1] in rad", kw)
+                raise InputError(f"got {shown(args)}; expected [theta0, theta1] in rad", kw)
             return cls("spin", _num(args[0], f"{kw}[0]"), _num(args[1], f"{kw}[1]"))
         if key == "tangent" and len(args) == 0:
             return cls("tangent")
         if len(args) != 1:
-            raise InputError(f"got {args!r}; expected one angle in rad", kw)
+            raise InputError(f"got {shown(args)}; expected one angle in rad", kw)
         return cls(key, _num(args[0], kw))
 
     def values(self, s: np.ndarray, tangent: np.ndarray | None = None) -> np.ndarray:
@@ -247,6 +257,9 @@ class Heading:
 
 def _times(n: int, ts, t0) -> np.ndarray:
     h = _positive(ts, "ts")
+    if h < MIN_TS:
+        raise InputError(f"got {h:g}; expected a sample interval of at least {MIN_TS:g} s",
+                         "ts")
     return _num(t0, "t0") + h * np.arange(n)
 
 
@@ -256,7 +269,11 @@ def _resolve_n(length: float, n, spacing, where: str) -> int:
     if n is not None:
         return _count(n, "n")
     sp = _positive(spacing, "spacing")
-    return max(2, int(math.ceil(length / sp - 1e-9)) + 1)
+    n = length / sp
+    if not n < MAX_PATH_POINTS:
+        raise InputError(f"got {sp:g} m for a length of {length:g} m: {n:.4g} points; a path "
+                         f"has at most {MAX_PATH_POINTS} points", "spacing")
+    return max(2, int(math.ceil(n - 1e-9)) + 1)
 
 
 # -- generators ------------------------------------------------------------------------------
@@ -332,7 +349,10 @@ def polyline(points, n: int | None = None, ts: float = 1.0, heading="tangent", *
     ([1.0, 0.0, 1.570796], [1.0, 0.5, 1.570796])
     """
     if isinstance(points, str) or not isinstance(points, (Sequence, np.ndarray)):
-        raise InputError(f"got {points!r}; expected a list of points [[x, y], ...]", "points")
+        raise InputError(f"got {shown(points)}; expected a list of points [[x, y], ...]",
+                         "points")
+    if len(points) > MAX_PATH_POINTS:
+        raise InputError(f"got {len(points)} points; at most {MAX_PATH_POINTS}", "points")
     pts = np.array([_point(p, f"points[{i}]") for i, p in enumerate(points)]).reshape(-1, 2)
     if pts.shape[0] < 2:
         raise InputError(f"got {pts.shape[0]} point(s); a polyline needs at least 2", "points")
@@ -379,18 +399,19 @@ def path_from_dict(data: Mapping, where: str = "path") -> PosePath:
     if not isinstance(data, Mapping):
         raise InputError(f"expected a table, got {type(data).__name__}", where)
     kind = data.get("type")
-    if kind not in _PATH_KEYS:
-        raise InputError(f"type = {kind!r}{suggest(str(kind), _PATH_KEYS)}; expected one of "
+    if not isinstance(kind, str) or kind not in _PATH_KEYS:
+        raise InputError(f"type = {shown(kind)}{suggest(str(kind), _PATH_KEYS)}; expected one of "
                          f"{', '.join(_PATH_KEYS)}", f"{where}.type")
     allowed = _PATH_KEYS[kind]
     for k in data:
         if k not in allowed:
-            raise InputError(f"unknown key {k!r}{suggest(k, allowed)}; allowed for a {kind}: "
+            raise InputError(f"unknown key {shown(k)}{suggest(k, allowed)}; allowed for a {kind}: "
                              f"{', '.join(sorted(allowed))}", where)
     if "ts" not in data:
         raise InputError("missing key 'ts' (sample interval, s)", where)
     kw = {k: v for k, v in data.items() if k != "type"}
-    if isinstance(kw.get("n"), float) and float(kw["n"]).is_integer():
+    if isinstance(kw.get("n"), float) and float(kw["n"]).is_integer() \
+            and abs(kw["n"]) <= 2 * MAX_PATH_POINTS:
         kw["n"] = int(kw["n"])
     fn = {"line": line, "circle": circle, "polyline": polyline}[kind]
     need = {"line": ("start", "end"), "circle": ("center", "radius"), "polyline": ("points",)}
@@ -404,6 +425,36 @@ def path_from_dict(data: Mapping, where: str = "path") -> PosePath:
 
 
 # -- CSV -------------------------------------------------------------------------------------
+#: Largest path file read [bytes] (16 MiB).
+MAX_CSV_BYTES = 16 * 2**20
+
+
+def _read_csv_text(p: Path) -> str:
+    """The text of a regular file of at most :data:`MAX_CSV_BYTES` (not a device or FIFO,
+    which could block or never end); :class:`InputError` naming the file otherwise."""
+    import os
+    import stat
+
+    try:
+        st = p.stat()
+        if not stat.S_ISREG(st.st_mode):
+            what = "is a folder" if stat.S_ISDIR(st.st_mode) else \
+                "is not a regular file (a device, FIFO or socket)"
+            raise InputError(f"{what}; expected a path .csv file", str(p))
+        if st.st_size > MAX_CSV_BYTES:
+            raise InputError(f"is {st.st_size} bytes; path files over {MAX_CSV_BYTES} bytes "
+                             "(16 MiB) are not read", str(p))
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with os.fdopen(fd, "rb") as fh:
+            return fh.read(MAX_CSV_BYTES + 1).decode("utf-8")
+    except FileNotFoundError:
+        raise InputError("file not found", str(p)) from None
+    except UnicodeDecodeError:
+        raise InputError("not a UTF-8 text file", str(p)) from None
+    except OSError as e:
+        raise InputError(f"cannot read: {e.strerror or e}", str(p)) from None
+
+
 def load_path_csv(file: str | Path, ts: float | None = None, t0: float = 0.0) -> PosePath:
     """Read a path from CSV with header ``t,x,y,theta`` or ``x,y,theta`` [s, m, m, rad].
 
@@ -418,14 +469,22 @@ def load_path_csv(file: str | Path, ts: float | None = None, t0: float = 0.0) ->
     [0.0, 0.5]
     """
     p = Path(file)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("file not found", str(p)) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(f"cannot read: {e}", str(p)) from None
-    rows = [(i + 1, r) for i, r in enumerate(csv.reader(text.splitlines()))
-            if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")]
+    text = _read_csv_text(p)
+    lines = text.splitlines()
+    if len(lines) > MAX_PATH_POINTS + 1000:
+        raise InputError(f"{len(lines)} lines; a path has at most {MAX_PATH_POINTS} points",
+                         str(p))
+    rows = []
+    reader = csv.reader(lines)
+    while True:
+        try:
+            r = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as e:
+            raise InputError(f"not a CSV row: {e}", f"{p}: line {reader.line_num}") from None
+        if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#"):
+            rows.append((reader.line_num, r))
     if not rows:
         raise InputError("empty file; expected a header t,x,y,theta or x,y,theta", str(p))
     hline, header = rows[0]
@@ -434,7 +493,7 @@ def load_path_csv(file: str | Path, ts: float | None = None, t0: float = 0.0) ->
     for j, nm in enumerate(names):
         if nm not in allowed or names.index(nm) != j:
             what = "repeated column" if nm in allowed else f"unknown column{suggest(nm, allowed)}"
-            raise InputError(f"{what} {header[j].strip()!r}; expected a header t,x,y,theta or "
+            raise InputError(f"{what} {shown(header[j].strip())}; expected a header t,x,y,theta or "
                              "x,y,theta", f"{p}: line {hline}, column {j + 1}")
     missing = [c for c in ("x", "y", "theta") if c not in names]
     if missing:
@@ -461,7 +520,7 @@ def load_path_csv(file: str | Path, ts: float | None = None, t0: float = 0.0) ->
             except ValueError:
                 v = math.nan
             if not math.isfinite(v):
-                raise InputError(f"{cell!r} is not a finite number",
+                raise InputError(f"{shown(cell)} is not a finite number",
                                  f"{p}: line {ln}, column {j + 1} ({nm})")
             data[r, k] = v
     if data.shape[0] < 2:

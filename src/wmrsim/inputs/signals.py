@@ -41,17 +41,19 @@ import equinox as eqx
 import numpy as np
 from jax.typing import ArrayLike
 
-from ..errors import InputError, suggest
+from ..errors import InputError, shown, suggest
 from ..expr import parse_quantity
 
 __all__ = ["Signal", "Table", "Sine", "constant", "table", "ramp", "parse_signal", "evaluate",
-           "jump_times", "kink_times", "INTERPS", "KINDS"]
+           "jump_times", "kink_times", "INTERPS", "KINDS", "MAX_TABLE_ROWS"]
 
 INTERPS = ("previous", "linear")
 #: Signal kinds written as one-key tables in files, with their keys.
 KINDS = {"ramp": ("t0", "t1", "from", "to"),
          "sine": ("amplitude", "frequency", "phase", "offset")}
 _NONE = np.zeros(0)
+#: Most rows of an input table (each row is a break point the solver steps onto).
+MAX_TABLE_ROWS = 100_000
 
 
 class Signal(eqx.Module):
@@ -133,18 +135,22 @@ def table(rows, interp: str = "previous", where: str = "table") -> Table:
     Raises :class:`InputError` naming ``where`` when rows are not pairs of finite numbers with
     strictly increasing times.
     """
-    if interp not in INTERPS:
-        raise InputError(f"interp = {interp!r}; expected one of {', '.join(INTERPS)}", where)
+    if not isinstance(interp, str) or interp not in INTERPS:
+        raise InputError(f"interp = {shown(interp)}; expected one of {', '.join(INTERPS)}", where)
     if not isinstance(rows, Sequence) or isinstance(rows, str) or len(rows) == 0:
         raise InputError("expected a non-empty list of [t, value] rows", where)
+    if len(rows) > MAX_TABLE_ROWS:
+        raise InputError(f"{len(rows)} rows; a table has at most {MAX_TABLE_ROWS}", where)
     ts, vs = [], []
     for i, row in enumerate(rows):
         if not isinstance(row, Sequence) or isinstance(row, str) or len(row) != 2:
-            raise InputError(f"row {i} is {row!r}; expected [t, value]", where)
+            raise InputError(f"row {i} is {shown(row)}; expected [t, value]", where)
         ts.append(parse_quantity(row[0], f"{where}[{i}][0]").value)
         vs.append(parse_quantity(row[1], f"{where}[{i}][1]").value)
-    if any(b <= a for a, b in zip(ts, ts[1:])):
-        raise InputError(f"times {ts} must be strictly increasing", where)
+    bad = next((i for i, (a, b) in enumerate(zip(ts, ts[1:])) if b <= a), None)
+    if bad is not None:
+        raise InputError(f"row {bad + 1}: t = {ts[bad + 1]:g} is not after t = {ts[bad]:g} "
+                         f"(row {bad}); times must be strictly increasing", where)
     return Table(np.array(ts), np.array(vs), interp)
 
 
@@ -171,7 +177,8 @@ def parse_signal(spec, where: str) -> Signal:
         extra = set(spec) - {"table", "interp"}
         if extra:
             bad = sorted(extra)[0]
-            raise InputError(f"unknown key {bad!r}{suggest(bad, ('table', 'interp', *KINDS))}; "
+            hint = suggest(bad, ('table', 'interp', *KINDS))
+            raise InputError(f"unknown key {shown(bad)}{hint}; "
                              "an input is a number, { table = [[t, value], ...], interp = "
                              "\"previous\" | \"linear\" }, { ramp = {...} } or { sine = {...} }",
                              where)
@@ -189,7 +196,7 @@ def _parse_kind(spec: Mapping, where: str) -> Signal:
     kinds = [k for k in KINDS if k in spec]
     if len(kinds) != 1 or len(spec) != 1:
         extra = sorted(set(spec) - set(KINDS))
-        raise InputError(f"unknown key {extra[0]!r}{suggest(extra[0], KINDS)}" if extra else
+        raise InputError(f"unknown key {shown(extra[0])}{suggest(extra[0], KINDS)}" if extra else
                          "give exactly one signal kind", where)
     kind = kinds[0]
     body = spec[kind]
@@ -198,7 +205,7 @@ def _parse_kind(spec: Mapping, where: str) -> Signal:
         raise InputError(f"expected a table with keys {', '.join(KINDS[kind])}", w)
     for k in body:
         if k not in KINDS[kind]:
-            raise InputError(f"unknown key {k!r}{suggest(k, KINDS[kind])}; a {kind} has "
+            raise InputError(f"unknown key {shown(k)}{suggest(k, KINDS[kind])}; a {kind} has "
                              f"{', '.join(KINDS[kind])}", w)
     vals = {}
     for k in KINDS[kind]:

@@ -19,11 +19,18 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import InputError, suggest
+from ..errors import InputError, shown, suggest
 from ..expr import parse_quantity
 from ..kinematics.robot import Robot, load_robot, robot_from_dict
 from ..registry import GENERIC_PLOTS, get_model_entry
-from ..sim.solvers import get_solver
+from ..sim.solvers import (
+    MAX_OUTPUT_VALUES,
+    MAX_STEPS,
+    MAX_TIME,
+    check_tolerance,
+    fixed_steps,
+    get_solver,
+)
 from .files import read_toml
 
 if TYPE_CHECKING:
@@ -32,7 +39,16 @@ if TYPE_CHECKING:
     from ..inputs.wheel_speeds import WheelSpeeds
     from ..models.base import Model
 
-__all__ = ["Scenario", "load_scenario", "scenario_from_dict"]
+__all__ = ["Scenario", "load_scenario", "scenario_from_dict", "MAX_NAME_BYTES", "FPS_RANGE",
+           "MAX_FRAMES"]
+
+#: Longest scenario ``name`` [bytes of UTF-8]: the output folder's name (a file system allows
+#: 255, and sweeps append ``_sweep``).
+MAX_NAME_BYTES = 200
+#: Allowed ``output.fps`` [frames per second].
+FPS_RANGE = (0.1, 100.0)
+#: Largest ``output.max_frames`` (a GIF's frames are kept in memory until it is written).
+MAX_FRAMES = 2000
 
 _TOP = {"name", "description", "model", "robot", "options", "params", "initial", "inputs",
         "path", "simulation", "output"}
@@ -79,10 +95,10 @@ class Scenario:
 
 def _keys(d: Mapping, allowed: set[str], where: str) -> None:
     if not isinstance(d, Mapping):
-        raise InputError(f"expected a table, got {type(d).__name__}", where)
+        raise InputError(f"expected a table, got {type(d).__name__} {shown(d)}", where)
     for k in d:
         if k not in allowed:
-            raise InputError(f"unknown key {k!r}{suggest(k, allowed)}; allowed: "
+            raise InputError(f"unknown key {shown(k)}{suggest(k, allowed)}; allowed: "
                              f"{', '.join(sorted(allowed))}", where)
 
 
@@ -112,11 +128,15 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
     name = data.get("name", default_name)
     if (not isinstance(name, str) or not name or name in (".", "..")
             or any(c in name for c in "/\\") or not name.isprintable()):
-        raise InputError(f"name = {name!r}; expected a plain folder name (a string without "
+        raise InputError(f"name = {shown(name)}; expected a plain folder name (a string without "
                          "/, \\ or control characters)", "name")
+    if len(name.encode("utf-8", "replace")) > MAX_NAME_BYTES:
+        raise InputError(f"name = {shown(name)} is {len(name.encode('utf-8', 'replace'))} bytes "
+                         f"long; a folder name of at most {MAX_NAME_BYTES} bytes is expected",
+                         "name")
     desc = data.get("description", "")
     if not isinstance(desc, str):
-        raise InputError(f"description = {desc!r}; expected a string", "description")
+        raise InputError(f"description = {shown(desc)}; expected a string", "description")
     if "model" not in data:
         raise InputError("missing key 'model'", "model")
     entry = get_model_entry(data["model"], "model")
@@ -126,8 +146,9 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
         rd = data["robot"]
         if isinstance(rd, str):
             rp = base / rd
-            robot_where = f"robot = {rd!r}"
+            robot_where = f"robot = {shown(rd)}"
             try:
+                read_toml(rp)  # a regular, readable, bounded file before the robot reader
                 robot = load_robot(rp)
             except InputError as e:  # name the key that pointed at the robot file
                 raise e.within(robot_where) from None
@@ -144,19 +165,25 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
 
     sim = data.get("simulation", {})
     _keys(sim, _SIM, "simulation")
-    solver = str(sim.get("solver", "dopri5"))
+    solver = sim.get("solver", "dopri5")
+    if not isinstance(solver, str):
+        raise InputError(f"solver = {shown(solver)}; expected a solver name (a string)",
+                         "simulation.solver")
     # "auto": explicit or implicit from a stiffness estimate (wmrsim.sim.stiffness)
     info = get_solver("dopri5" if solver == "auto" else solver, "simulation.solver")
-    rtol = _num(sim.get("rtol", 1e-6), "simulation.rtol", True)
-    atol = _num(sim.get("atol", 1e-9), "simulation.atol", True)
+    rtol = check_tolerance(_num(sim.get("rtol", 1e-6), "simulation.rtol", True),
+                           "simulation.rtol")
+    atol = check_tolerance(_num(sim.get("atol", 1e-9), "simulation.atol", True),
+                           "simulation.atol")
     dt = _num(sim["dt"], "simulation.dt", True) if "dt" in sim else None
     if not info.adaptive and dt is None:
         raise InputError(f"solver {solver!r} has a fixed step: give dt [s]", "simulation.dt")
     dt_out = _num(sim["dt_out"], "simulation.dt_out", True) if "dt_out" in sim else None
     max_steps = sim.get("max_steps", 100_000)
-    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
-        raise InputError(f"max_steps = {max_steps!r}; expected a positive integer",
-                         "simulation.max_steps")
+    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or not (
+            1 <= max_steps <= MAX_STEPS):
+        raise InputError(f"max_steps = {shown(max_steps)}; expected an integer from 1 to "
+                         f"{MAX_STEPS}", "simulation.max_steps")
 
     path_obj = speeds = None
     inputs_data = data.get("inputs", {})
@@ -174,7 +201,7 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
                               "previous" if speeds.hold == "previous" else "linear")
     for k, v in inputs_data.items():
         if k not in model.input_names:
-            raise InputError(f"unknown input {k!r}{suggest(k, model.input_names)}; the "
+            raise InputError(f"unknown input {shown(k)}{suggest(k, model.input_names)}; the "
                              f"{entry.name} model's inputs are: {', '.join(model.input_names)}",
                              f"inputs.{k}")
         if k in inputs:
@@ -192,7 +219,7 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
     x0 = {}
     for k, v in init.items():
         if k not in model.state_names:
-            raise InputError(f"unknown state {k!r}{suggest(k, model.state_names)}; states: "
+            raise InputError(f"unknown state {shown(k)}{suggest(k, model.state_names)}; states: "
                              f"{', '.join(model.state_names)}", f"initial.{k}")
         x0[k] = _num(v, f"initial.{k}")
     if path_obj is not None:
@@ -204,7 +231,7 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
     if "t_span" in sim:
         ts_ = sim["t_span"]
         if not isinstance(ts_, list) or len(ts_) != 2:
-            raise InputError(f"t_span = {ts_!r}; expected [t0, t1]", "simulation.t_span")
+            raise InputError(f"t_span = {shown(ts_)}; expected [t0, t1]", "simulation.t_span")
         t_span = (_num(ts_[0], "simulation.t_span[0]"), _num(ts_[1], "simulation.t_span[1]"))
     elif "t_end" in sim:
         t_span = (0.0, _num(sim["t_end"], "simulation.t_end", True))
@@ -214,6 +241,22 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
         raise InputError("missing t_end (s) or t_span", "simulation")
     if not t_span[1] > t_span[0]:
         raise InputError(f"t_span = {list(t_span)}; expected t0 < t1", "simulation.t_span")
+    t_key = "simulation.t_end" if "t_end" in sim else "simulation.t_span" if "t_span" in sim \
+        else "path"
+    if max(abs(t_span[0]), abs(t_span[1])) > MAX_TIME:
+        raise InputError(f"t = {t_span[0]:g}…{t_span[1]:g} s; expected times within "
+                         f"±{MAX_TIME:g} s", t_key)
+    if not info.adaptive:
+        fixed_steps(*t_span, dt, max_steps, "simulation.dt")
+    n_out = (t_span[1] - t_span[0]) / (dt_out or (dt if dt is not None
+                                                  else (t_span[1] - t_span[0]) / 200)) + 2
+    cols = len(model.state_names) + len(model.input_names) + len(model.derived_names)
+    if n_out * max(cols, 1) > MAX_OUTPUT_VALUES:
+        raise InputError(f"{n_out:.4g} output samples × {cols} columns exceed "
+                         f"{MAX_OUTPUT_VALUES} numbers ({MAX_OUTPUT_VALUES * 8 // 10**6} MB "
+                         "per array); give a larger dt_out",
+                         "simulation.dt_out" if dt_out else "simulation.dt")
+    _check_limits(model, params, x0, inputs, t_span[0])
 
     out = data.get("output", {})
     _keys(out, _OUT, "output")
@@ -224,26 +267,34 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
         default_plots += ["poses", "wheel_speeds"]
     plots = out.get("plots", default_plots)
     if not isinstance(plots, list):
-        raise InputError(f"plots = {plots!r}; expected a list of {', '.join(GENERIC_PLOTS)}",
-                         "output.plots")
+        raise InputError(f"plots = {shown(plots)}; expected a list of "
+                         f"{', '.join(GENERIC_PLOTS)}", "output.plots")
     for pl in plots:
+        if not isinstance(pl, str):
+            raise InputError(f"plot {shown(pl)}; expected plot names (strings), some of "
+                             f"{', '.join(GENERIC_PLOTS + tuple(extra))}", "output.plots")
         if pl not in GENERIC_PLOTS and pl not in extra:
             known = GENERIC_PLOTS + tuple(extra)
-            raise InputError(f"unknown plot {pl!r}{suggest(str(pl), known)}; expected some of "
+            raise InputError(f"unknown plot {shown(pl)}{suggest(str(pl), known)}; expected some of "
                              f"{', '.join(known)}", "output.plots")
         if pl in ("poses", "wheel_speeds") and path_obj is None:
             raise InputError(f"plot {pl!r} needs a [path]", "output.plots")
     anim = out.get("animation", True)
     if not isinstance(anim, bool):
-        raise InputError(f"animation = {anim!r}; expected true or false", "output.animation")
+        raise InputError(f"animation = {shown(anim)}; expected true or false",
+                         "output.animation")
     fps = _num(out.get("fps", 20), "output.fps", True)
+    if not FPS_RANGE[0] <= fps <= FPS_RANGE[1]:
+        raise InputError(f"fps = {fps:g}; expected {FPS_RANGE[0]:g} to {FPS_RANGE[1]:g} frames "
+                         "per second", "output.fps")
     max_frames = out.get("max_frames", 200)
-    if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 2:
-        raise InputError(f"max_frames = {max_frames!r}; expected an integer ≥ 2",
-                         "output.max_frames")
+    if isinstance(max_frames, bool) or not isinstance(max_frames, int) or not (
+            2 <= max_frames <= MAX_FRAMES):
+        raise InputError(f"max_frames = {shown(max_frames)}; expected an integer from 2 to "
+                         f"{MAX_FRAMES}", "output.max_frames")
     fmt = out.get("format", "gif")
-    if fmt not in ("gif", "mp4"):
-        raise InputError(f"format = {fmt!r}; expected 'gif' or 'mp4'", "output.format")
+    if not isinstance(fmt, str) or fmt not in ("gif", "mp4"):
+        raise InputError(f"format = {shown(fmt)}; expected 'gif' or 'mp4'", "output.format")
 
     return Scenario(
         name=name, source=source, model=model, params=params, x0=x0, inputs=inputs,
@@ -252,6 +303,30 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
         plots=tuple(plots), animation=anim, fps=fps, max_frames=max_frames, fmt=fmt,
         path=path_obj, wheel_speeds=speeds, raw=dict(data), look=setup.look,
     )
+
+
+def _check_limits(model, params, x0: dict, inputs: dict, t0: float) -> None:
+    """:class:`InputError` naming ``initial`` when the initial state is already outside the
+    model's limits (an event function ≤ 0 at ``t0``: the event fires only on a crossing, so
+    such a run would never stop at it — e.g. a trailer chain past its jackknife limit)."""
+    if not model.event_names:
+        return
+    import jax.numpy as jnp
+
+    from .._float64 import with_float64
+    from ..inputs.signals import evaluate
+
+    @with_float64
+    def values():
+        x = jnp.asarray([float(x0.get(n, 0.0)) for n in model.state_names])
+        u = evaluate(tuple(inputs[n] for n in model.input_names), jnp.asarray(t0))
+        return np.asarray(model.events(jnp.asarray(t0), x, u, params), dtype=float), x
+
+    vals, x = values()
+    for name, v in zip(model.event_names, np.atleast_1d(vals)):
+        if not v > 0:
+            raise InputError(f"the initial state is outside the model's limits ({name}): "
+                             f"{model.event_message(name, t0, np.asarray(x))}", "initial")
 
 
 def _read_model(entry, robot: Robot | None, data: Mapping, robot_where: str = "robot"):
@@ -271,22 +346,23 @@ def _path_inputs(pd, robot: Robot, base: Path):
     if not isinstance(pd, Mapping):
         raise InputError("expected a table", "path")
     method = pd.get("method", "difference")
-    if method not in METHODS:
-        raise InputError(f"method = {method!r}{suggest(str(method), METHODS)}; expected "
+    if not isinstance(method, str) or method not in METHODS:
+        raise InputError(f"method = {shown(method)}{suggest(str(method), METHODS)}; expected "
                          f"one of {', '.join(METHODS)}", "path.method")
     if "file" in pd:
         extra = set(pd) - _PATH_EXTRA
         if extra:
-            raise InputError(f"unknown key {sorted(extra)[0]!r} (a path from a file takes "
+            raise InputError(f"unknown key {shown(sorted(extra)[0])} (a path from a file takes "
                              "file, ts, t0, method)", "path")
         ts = _num(pd["ts"], "path.ts", True) if "ts" in pd else None
         t0 = _num(pd.get("t0", 0), "path.t0")
         if not isinstance(pd["file"], str):
-            raise InputError(f"file = {pd['file']!r}; expected a CSV file name", "path.file")
+            raise InputError(f"file = {shown(pd['file'])}; expected a CSV file name",
+                             "path.file")
         try:
             pp = paths.load_path_csv(base / pd["file"], ts=ts, t0=t0)
         except InputError as e:  # name the key that pointed at the file
-            raise e.within(f"path.file = {pd['file']!r}") from None
+            raise e.within(f"path.file = {shown(pd['file'])}") from None
     else:
         pp = paths.path_from_dict({k: v for k, v in pd.items() if k != "method"}, "path")
     steer = [0.0] * len(robot.groups) if robot.groups else None

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DeprecatedKeyWarning, InputError, suggest
+from ..errors import DeprecatedKeyWarning, InputError, shown, suggest
 from ..expr import parse_quantity
 from ..friction import get_friction_law
 from ..kinematics.constraints import check_layout
@@ -36,7 +36,10 @@ from ..models.wheeled import STEERING_MODES, WheeledRobot
 from ..viz.trailers import TRACTOR_SIZE, TRAILER_SIZE, TrailerSizes
 
 __all__ = ["ModelSetup", "Reader", "read_generic", "read_bicycle", "read_wheeled",
-           "read_trailers", "read_skid_steer", "RENAMED_PARAMS", "renamed"]
+           "read_trailers", "read_skid_steer", "RENAMED_PARAMS", "renamed", "MAX_TRAILERS"]
+
+#: Most trailers of a chain (``options.N``, or the length of ``L``/``Lh``).
+MAX_TRAILERS = 1000
 
 #: Parameter keys renamed for one name per concept: old key → new key, per model name.
 RENAMED_PARAMS: dict[str, dict[str, str]] = {"trailers": {"x_ICR": "x_icr"}}
@@ -82,19 +85,19 @@ def _no_robot(cls, robot, robot_where: str, hint: str = "") -> None:
 def _option_value(f: dataclasses.Field, hint, v, where: str):
     if hint is bool:
         if not isinstance(v, bool):
-            raise InputError(f"{f.name} = {v!r}; expected true or false", where)
+            raise InputError(f"{f.name} = {shown(v)}; expected true or false", where)
         return v
     if hint is int:
         if isinstance(v, bool) or not isinstance(v, int):
-            raise InputError(f"{f.name} = {v!r}; expected a whole number", where)
+            raise InputError(f"{f.name} = {shown(v)}; expected a whole number", where)
         return v
     if hint is float:
         return _num(v, where)
     if hint is str:
         if not isinstance(v, str):
-            raise InputError(f"{f.name} = {v!r}; expected a string", where)
+            raise InputError(f"{f.name} = {shown(v)}; expected a string", where)
         return v
-    raise InputError(f"option {f.name!r} cannot be set from a file", where)
+    raise InputError(f"option {shown(f.name)} cannot be set from a file", where)
 
 
 def read_generic(cls: type[Model], robot: Robot | None, params: Mapping, options: Mapping,
@@ -111,8 +114,8 @@ def read_generic(cls: type[Model], robot: Robot | None, params: Mapping, options
         if not fields:
             raise InputError(f"the {cls.name} model takes no options", f"options.{k}")
         if k not in fields:
-            raise InputError(f"unknown option {k!r}{suggest(k, fields)}; the {cls.name} model's "
-                             f"options: {', '.join(fields)}", f"options.{k}")
+            raise InputError(f"unknown option {shown(k)}{suggest(k, fields)}; the {cls.name} "
+                             f"model's options: {', '.join(fields)}", f"options.{k}")
         kw[k] = _option_value(fields[k], hints.get(k), v, f"options.{k}")
     model = cls(**kw)
     p = model.default_params()
@@ -122,7 +125,7 @@ def read_generic(cls: type[Model], robot: Robot | None, params: Mapping, options
         if not names:
             raise InputError(f"the {cls.name} model takes no params", f"params.{k}")
         if k not in names:
-            raise InputError(f"unknown key {k!r}{suggest(k, names)}; the {cls.name} model's "
+            raise InputError(f"unknown key {shown(k)}{suggest(k, names)}; the {cls.name} model's "
                              f"parameters are {', '.join(names)}", f"params.{k}")
         if isinstance(v, list):
             vals[k] = np.array([_num(e, f"params.{k}[{i}]") for i, e in enumerate(v)])
@@ -190,25 +193,30 @@ def read_trailers(cls: type[Trailers], robot, params, options, robot_where="robo
                                       "trailer_size")
     for k in params:
         if k not in pk:
-            raise InputError(f"unknown key {k!r}{suggest(k, pk)}; the trailers model's "
+            raise InputError(f"unknown key {shown(k)}{suggest(k, pk)}; the trailers model's "
                              "parameters are L, Lh (m, one per trailer), x_icr (m)", "params")
     for k in options:
         if k not in ok:
-            raise InputError(f"unknown key {k!r}{suggest(k, ok)}; the trailers model's "
+            raise InputError(f"unknown key {shown(k)}{suggest(k, ok)}; the trailers model's "
                              f"options are {', '.join(ok)}", "options")
 
     def vec(k):
         if k not in params:
             return None
         v = params[k]
+        if isinstance(v, list) and len(v) > MAX_TRAILERS:
+            raise InputError(f"{len(v)} values; at most {MAX_TRAILERS} trailers",
+                             f"params.{k}")
         if isinstance(v, list):
             return [_num(e, f"params.{k}[{i}]") for i, e in enumerate(v)]
         return _num(v, f"params.{k}")
 
     L, Lh = vec("L"), vec("Lh")
     n = options.get("N")
-    if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 0):
-        raise InputError(f"N = {n!r}; expected a whole number of trailers ≥ 0", "options.N")
+    if n is not None and (isinstance(n, bool) or not isinstance(n, int)
+                          or not 0 <= n <= MAX_TRAILERS):
+        raise InputError(f"N = {shown(n)}; expected a whole number of trailers from 0 to "
+                         f"{MAX_TRAILERS}", "options.N")
     for k, v in (("L", L), ("Lh", Lh)):
         if isinstance(v, list):
             if n is not None and len(v) != n:
@@ -228,7 +236,7 @@ def read_trailers(cls: type[Trailers], robot, params, options, robot_where="robo
 
     jk = options.get("jackknife", True)
     if not isinstance(jk, bool):
-        raise InputError(f"jackknife = {jk!r}; expected true or false", "options.jackknife")
+        raise InputError(f"jackknife = {shown(jk)}; expected true or false", "options.jackknife")
     lim = _num(options.get("jackknife_limit", "pi/2"), "options.jackknife_limit")
     if not (0 < lim < math.pi):
         raise InputError(f"jackknife_limit = {lim:g} rad; expected an angle in (0, π) "
@@ -236,7 +244,7 @@ def read_trailers(cls: type[Trailers], robot, params, options, robot_where="robo
 
     def size(v, where):
         if not isinstance(v, list) or len(v) != 2:
-            raise InputError(f"got {v!r}; expected [length, width] in m", where)
+            raise InputError(f"got {shown(v)}; expected [length, width] in m", where)
         return tuple(_num(e, f"{where}[{j}]", positive=True) for j, e in enumerate(v))
 
     tractor = size(options["tractor_size"], "options.tractor_size") \
@@ -265,7 +273,7 @@ def read_skid_steer(cls: type[AbstractSkidSteer], robot, params, options, robot_
     allowed_opts = ("friction", "lateral", "work")
     for k in options:
         if k not in allowed_opts:
-            raise InputError(f"unknown option {k!r}{suggest(k, allowed_opts)}; the "
+            raise InputError(f"unknown option {shown(k)}{suggest(k, allowed_opts)}; the "
                              f"{cls.name} model's options: {', '.join(allowed_opts)}",
                              f"options.{k}")
     fname = options.get("friction", cls.default_friction)
@@ -274,7 +282,7 @@ def read_skid_steer(cls: type[AbstractSkidSteer], robot, params, options, robot_
     lat_cls = None if lname == "none" else get_friction_law(lname, "options.lateral")
     work = options.get("work", False)
     if not isinstance(work, bool):
-        raise InputError(f"work = {work!r}; expected true or false", "options.work")
+        raise InputError(f"work = {shown(work)}; expected true or false", "options.work")
     if law_cls.needs_wheel_spin and not cls.slip:
         raise InputError(f"the {fname} law works on wheel slip and needs wheel-spin "
                          "states: use model = \"skid_steer_slip\"", "options.friction")
@@ -287,7 +295,7 @@ def read_skid_steer(cls: type[AbstractSkidSteer], robot, params, options, robot_
     vals: dict[str, float] = {}
     for k, v in params.items():
         if k not in keys:
-            raise InputError(f"unknown key {k!r}{suggest(k, keys)}; the {cls.name} "
+            raise InputError(f"unknown key {shown(k)}{suggest(k, keys)}; the {cls.name} "
                              f"model's parameters are {', '.join(scalars)} and the tables "
                              "friction, lateral", f"params.{k}")
         if k in ("friction", "lateral"):

@@ -48,9 +48,11 @@ from pathlib import Path
 import numpy as np
 
 from .._float64 import with_float64
-from ..errors import InputError, suggest
+from ..errors import InputError, shown, suggest
 
 __all__ = ["Dist", "Noise", "SweepSpec", "load_sweep", "parse_sweep", "sample_batch", "DISTS",
+           "check_limits", "with_overrides", "MAX_SAMPLES", "MAX_SEED", "MAX_CHUNK_VALUES",
+           "MAX_NOISE_SAMPLES",
            "PERCENTILES"]
 
 DISTS = ("normal", "uniform", "truncnormal", "choice", "grid")
@@ -99,31 +101,93 @@ class SweepSpec:
     percentiles: tuple[float, ...] = PERCENTILES
 
 
+#: Most robots of a sweep (``samples``, or ``--samples``).
+MAX_SAMPLES = 1_000_000
+#: Largest ``seed`` (seeds are 32-bit: 0 … 2³² − 1).
+MAX_SEED = 2**32 - 1
+#: Most numbers held at once for one chunk (chunk robots × output samples × columns), and for
+#: the kept trajectories (keep × samples / decimate × columns): 10⁸ float64, 800 MB.
+MAX_CHUNK_VALUES = 100_000_000
+#: Most draws of a ``per = "sample"`` noise per robot (span / dt).
+MAX_NOISE_SAMPLES = 10_000
+
+
+def check_limits(scn, spec: SweepSpec, where: str = "sweep") -> None:
+    """:class:`InputError` when a sweep would need more than the limits above (before any
+    robot is drawn): the number of robots, the seed, the numbers of a chunk or of the kept
+    trajectories. ``where``: ``"sweep"`` (the file's keys are named) or a command-line
+    option."""
+    def key(k):
+        return f"{where}.{k}" if where == "sweep" else where
+
+    if not 1 <= spec.samples <= MAX_SAMPLES:
+        raise InputError(f"samples = {spec.samples}; expected 1 to {MAX_SAMPLES} robots",
+                         key("samples"))
+    if not 0 <= spec.seed <= MAX_SEED:
+        raise InputError(f"seed = {spec.seed}; expected an integer from 0 to {MAX_SEED}",
+                         key("seed"))
+    t0, t1 = scn.t_span
+    step = scn.dt_out or scn.dt or (t1 - t0) / 200
+    n_out = (t1 - t0) / step + 2
+    m = scn.model
+    cols = len(m.state_names) + len(m.input_names) + len(m.derived_names)
+    group = min(spec.block, spec.samples) * max(spec.sort_blocks, 1)
+    chunk = min(spec.samples, max(group, spec.chunk))
+    if chunk * n_out * cols > MAX_CHUNK_VALUES:
+        raise InputError(f"a chunk of {chunk} robots × {n_out:.0f} samples × {cols} columns "
+                         f"exceeds {MAX_CHUNK_VALUES} numbers ({MAX_CHUNK_VALUES * 8 // 10**6}"
+                         " MB); give a smaller chunk and block, or a larger dt_out",
+                         key("chunk"))
+    keep = min(spec.keep, spec.samples)
+    if keep * (n_out / spec.decimate + 1) * cols > MAX_CHUNK_VALUES:
+        raise InputError(f"keeping {keep} trajectories of {n_out / spec.decimate:.0f} samples "
+                         f"× {cols} columns exceeds {MAX_CHUNK_VALUES} numbers; keep fewer or "
+                         "decimate more", key("keep"))
+
+
+def with_overrides(scn, spec: SweepSpec, samples=None, seed=None, chunk=None) -> SweepSpec:
+    """``spec`` with the command line's ``--samples``, ``--seed``, ``--chunk`` (None: the
+    file's), checked against the limits (:func:`check_limits`; errors name the option)."""
+    import dataclasses
+
+    changes = {}
+    for k, v in (("samples", samples), ("seed", seed), ("chunk", chunk)):
+        if v is None:
+            continue
+        _int(v, f"--{k}", 0 if k == "seed" else 1)
+        changes[k] = v
+    out = dataclasses.replace(spec, **changes)
+    for k in changes:
+        check_limits(scn, out, f"--{k}")
+    return out
+
+
 def _num(v, where):
     from ..expr import parse_quantity
 
     return parse_quantity(v, where).value
 
 
-def _int(v, where, lo=1):
-    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise InputError(f"{v!r}; expected an integer ≥ {lo}", where)
+def _int(v, where, lo=1, hi=None):
+    if isinstance(v, bool) or not isinstance(v, int) or v < lo or (hi is not None and v > hi):
+        raise InputError(f"{shown(v)}; expected an integer ≥ {lo}"
+                         + (f" and ≤ {hi}" if hi is not None else ""), where)
     return v
 
 
 def _dist(d, where, base: float | None) -> Dist:
     if not isinstance(d, Mapping):
-        raise InputError(f"expected a table {{ dist = ... }}, got {d!r}", where)
+        raise InputError(f"expected a table {{ dist = ... }}, got {shown(d)}", where)
     kind = d.get("dist")
-    if kind not in DISTS:
-        raise InputError(f"dist = {kind!r}{suggest(str(kind), DISTS)}; expected one of "
+    if not isinstance(kind, str) or kind not in DISTS:
+        raise InputError(f"dist = {shown(kind)}{suggest(str(kind), DISTS)}; expected one of "
                          f"{', '.join(DISTS)}", f"{where}.dist")
     allowed = {"normal": {"mean", "std"}, "uniform": {"low", "high"},
                "truncnormal": {"mean", "std", "low", "high"}, "choice": {"values"},
                "grid": {"values"}}[kind] | {"dist"}
     for k in d:
         if k not in allowed:
-            raise InputError(f"unknown key {k!r} for dist = {kind!r}; allowed: "
+            raise InputError(f"unknown key {shown(k)} for dist = {shown(kind)}; allowed: "
                              f"{', '.join(sorted(allowed))}", f"{where}.{k}")
     if kind in ("choice", "grid"):
         vals = d.get("values")
@@ -141,9 +205,9 @@ def _dist(d, where, base: float | None) -> Dist:
                                  f"{where}.mean")
             out[k] = float(base)
         else:
-            raise InputError(f"missing key {k!r}", f"{where}.{k}")
+            raise InputError(f"missing key {shown(k)}", f"{where}.{k}")
     if "std" in out and not (out["std"] >= 0 and math.isfinite(out["std"])):
-        raise InputError(f"std = {out['std']!r}; expected a finite number ≥ 0", f"{where}.std")
+        raise InputError(f"std = {shown(out['std'])}; expected a finite number ≥ 0", f"{where}.std")
     if "low" in out and not out["low"] < out["high"]:
         raise InputError(f"low = {out['low']:g} ≥ high = {out['high']:g}; expected low < high",
                          f"{where}.low")
@@ -174,7 +238,7 @@ def _param_leaves(params) -> dict[tuple, float]:
 def _walk(d, prefix, where):
     """Yield (path, spec mapping) for the distribution tables of a nested [sweep.params]."""
     if not isinstance(d, Mapping):
-        raise InputError(f"expected a table, got {d!r}", where)
+        raise InputError(f"expected a table, got {shown(d)}", where)
     for k, v in d.items():
         w = f"{where}.{k}"
         if isinstance(v, Mapping) and "dist" not in v and "noise" not in v:
@@ -193,36 +257,37 @@ def parse_sweep(data, scn, where: str = "sweep") -> SweepSpec:
         raise InputError("expected a table", where)
     for k in data:
         if k not in _SWEEP_KEYS:
-            raise InputError(f"unknown key {k!r}{suggest(k, _SWEEP_KEYS)}; allowed: "
+            raise InputError(f"unknown key {shown(k)}{suggest(k, _SWEEP_KEYS)}; allowed: "
                              f"{', '.join(sorted(_SWEEP_KEYS))}", f"{where}.{k}")
     model = scn.model
     kw: dict = {}
     for k in ("samples", "chunk", "block", "sort_blocks", "keep", "decimate"):
         if k in data:
-            kw[k] = _int(data[k], f"{where}.{k}", 0 if k in ("keep", "sort_blocks") else 1)
+            kw[k] = _int(data[k], f"{where}.{k}", 0 if k in ("keep", "sort_blocks") else 1,
+                         MAX_SAMPLES)
     if "seed" in data:
-        kw["seed"] = _int(data["seed"], f"{where}.seed", 0)
+        kw["seed"] = _int(data["seed"], f"{where}.seed", 0, MAX_SEED)
     if "method" in data:
         from ..sim.batch import METHODS
 
-        if data["method"] not in METHODS:
-            raise InputError(f"method = {data['method']!r}; expected one of "
+        if not isinstance(data["method"], str) or data["method"] not in METHODS:
+            raise InputError(f"method = {shown(data['method'])}; expected one of "
                              f"{', '.join(METHODS)}", f"{where}.method")
         kw["method"] = data["method"]
     cols = tuple(model.state_names) + tuple(model.input_names) + tuple(model.derived_names)
     q = data.get("quantities", [])
     if not isinstance(q, list):
-        raise InputError(f"{q!r}; expected a list of column names", f"{where}.quantities")
+        raise InputError(f"{shown(q)}; expected a list of column names", f"{where}.quantities")
     for c in q:
-        if c not in cols:
-            raise InputError(f"unknown column {c!r}{suggest(str(c), cols)}; columns: "
+        if not isinstance(c, str) or c not in cols:
+            raise InputError(f"unknown column {shown(c)}{suggest(str(c), cols)}; columns: "
                              f"{', '.join(cols)}", f"{where}.quantities")
     kw["quantities"] = tuple(q)
     if "percentiles" in data:
         pc = data["percentiles"]
         if not isinstance(pc, list) or not all(isinstance(v, (int, float)) and 0 <= v <= 100
                                                for v in pc):
-            raise InputError(f"{pc!r}; expected a list of numbers in [0, 100]",
+            raise InputError(f"{shown(pc)}; expected a list of numbers in [0, 100]",
                              f"{where}.percentiles")
         kw["percentiles"] = tuple(float(v) for v in pc)
     leaves = _param_leaves(scn.params)
@@ -235,7 +300,7 @@ def parse_sweep(data, scn, where: str = "sweep") -> SweepSpec:
     for path, spec, w in _walk(ptable, (), f"{where}.params"):
         if path not in leaves:
             known = [".".join(p) for p in leaves]
-            raise InputError(f"unknown parameter {'.'.join(path)!r}"
+            raise InputError(f"unknown parameter {shown('.'.join(path))}"
                              f"{suggest('.'.join(path), known)}; the {model.name} model's "
                              f"parameters: {', '.join(known)}", w)
         if np.ndim(leaves[path]) != 0:
@@ -246,17 +311,18 @@ def parse_sweep(data, scn, where: str = "sweep") -> SweepSpec:
     for k, spec, w in _walk(idata, (), f"{where}.initial"):
         k = k[0] if len(k) == 1 else ".".join(k)
         if k not in model.state_names:
-            raise InputError(f"unknown state {k!r}{suggest(k, model.state_names)}; states: "
+            raise InputError(f"unknown state {shown(k)}{suggest(k, model.state_names)}; states: "
                              f"{', '.join(model.state_names)}", w)
         init.append((k, _dist(spec, w, float(scn.x0.get(k, 0.0)))))
     inputs = []
     for k, spec, w in _walk(data.get("inputs", {}), (), f"{where}.inputs"):
         k = ".".join(k)
         if k not in model.input_names:
-            raise InputError(f"unknown input {k!r}{suggest(k, model.input_names)}; inputs: "
+            raise InputError(f"unknown input {shown(k)}{suggest(k, model.input_names)}; inputs: "
                              f"{', '.join(model.input_names)}", w)
         if not isinstance(spec, Mapping):
-            raise InputError(f"expected {{ dist = ... }} or {{ noise = ... }}, got {spec!r}", w)
+            raise InputError(f"expected {{ dist = ... }} or {{ noise = ... }}, got "
+                             f"{shown(spec)}", w)
         base = scn.inputs[k]
         if not hasattr(base, "ts"):
             raise InputError("only constant or table inputs can be swept", w)
@@ -268,26 +334,28 @@ def parse_sweep(data, scn, where: str = "sweep") -> SweepSpec:
                 raise InputError("a distribution needs a constant input in the scenario", w)
             dist = _dist(rest, w, float(np.asarray(base.values).reshape(-1)[0]))
         if "noise" in spec:
-            noise = _noise(spec["noise"], f"{w}.noise", base)
+            noise = _noise(spec["noise"], f"{w}.noise", base, scn.t_span)
         inputs.append((k, dist, noise))
-    return SweepSpec(params=tuple(params), initial=tuple(init), inputs=tuple(inputs), **kw)
+    spec = SweepSpec(params=tuple(params), initial=tuple(init), inputs=tuple(inputs), **kw)
+    check_limits(scn, spec, where)
+    return spec
 
 
-def _noise(d, where, base) -> Noise:
+def _noise(d, where, base, span=(0.0, 1.0)) -> Noise:
     if not isinstance(d, Mapping):
-        raise InputError(f"expected {{ std = ..., per = \"robot\" | \"sample\" }}, got {d!r}",
+        raise InputError(f"expected {{ std = ..., per = \"robot\" | \"sample\" }}, got {shown(d)}",
                          where)
     for k in d:
         if k not in ("std", "per", "dt"):
-            raise InputError(f"unknown key {k!r}; allowed: dt, per, std", f"{where}.{k}")
+            raise InputError(f"unknown key {shown(k)}; allowed: dt, per, std", f"{where}.{k}")
     if "std" not in d:
         raise InputError("missing key 'std'", f"{where}.std")
     std = _num(d["std"], f"{where}.std")
     if not (std >= 0 and math.isfinite(std)):
-        raise InputError(f"std = {std!r}; expected a finite number ≥ 0", f"{where}.std")
+        raise InputError(f"std = {shown(std)}; expected a finite number ≥ 0", f"{where}.std")
     per = d.get("per", "robot")
     if per not in ("robot", "sample"):
-        raise InputError(f"per = {per!r}; expected 'robot' or 'sample'", f"{where}.per")
+        raise InputError(f"per = {shown(per)}; expected 'robot' or 'sample'", f"{where}.per")
     dt = 0.0
     if per == "sample":
         if "dt" not in d:
@@ -295,7 +363,11 @@ def _noise(d, where, base) -> Noise:
                              f"{where}.dt")
         dt = _num(d["dt"], f"{where}.dt")
         if not dt > 0:
-            raise InputError(f"dt = {dt!r}; expected > 0 s", f"{where}.dt")
+            raise InputError(f"dt = {shown(dt)}; expected > 0 s", f"{where}.dt")
+        t0, t1 = span
+        if (t1 - t0) / dt > MAX_NOISE_SAMPLES:
+            raise InputError(f"dt = {dt:g} s over t = {t0:g}…{t1:g} s is {(t1 - t0) / dt:.4g} "
+                             f"draws per robot; at most {MAX_NOISE_SAMPLES}", f"{where}.dt")
         if getattr(base, "interp", None) != "previous":
             raise InputError("sample noise needs a constant or a \"previous\" table input",
                              where)

@@ -28,13 +28,22 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._float64 import with_float64
-from ..errors import InputError, suggest
+from ..errors import InputError, shown, suggest
 from ..inputs.signals import evaluate, jump_times, kink_times, parse_signal
 from ..models.base import Model
 from . import cache as _cache
 from ._lowering import SCALAR_MIN_SIZE, lowered
 from .outcome import BLOW_UP, EVENT, classify, result_code, solver_message
-from .solvers import SolverInfo, get_solver, make_solver
+from .solvers import (
+    MAX_OUTPUT_VALUES,
+    MAX_STEPS,
+    MAX_TIME,
+    SolverInfo,
+    check_tolerance,
+    fixed_steps,
+    get_solver,
+    make_solver,
+)
 from .trajectory import Trajectory
 
 __all__ = ["simulate", "solve", "prepare", "check_input_names", "Settings", "check_settings"]
@@ -112,23 +121,36 @@ def check_settings(solver, t_span, rtol, atol, dt, dt_out, max_steps) -> Setting
         get_solver(solver)
     try:
         t0, t1 = (float(t_span[0]), float(t_span[1]))
-    except (TypeError, ValueError, IndexError):
-        raise InputError(f"expected (t0, t1), got {t_span!r}", "t_span") from None
+    except (TypeError, ValueError, IndexError, OverflowError):
+        raise InputError(f"expected (t0, t1), got {shown(t_span)}", "t_span") from None
     if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
         raise InputError(f"expected finite t0 < t1, got ({t0}, {t1})", "t_span")
+    if max(abs(t0), abs(t1)) > MAX_TIME:
+        raise InputError(f"t_span = ({t0:g}, {t1:g}) s; expected times within ±{MAX_TIME:g} s",
+                         "t_span")
+    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or not (
+            1 <= max_steps <= MAX_STEPS):
+        raise InputError(f"max_steps = {shown(max_steps)}; expected an integer from 1 to "
+                         f"{MAX_STEPS}", "max_steps")
     if solver != "auto" and not get_solver(solver).adaptive:
-        if dt is None or not (float(dt) > 0) or not math.isfinite(float(dt)):
-            raise InputError(f"solver {solver!r} has a fixed step: give dt > 0 (got {dt!r})",
-                             "dt")
-    for nm, v in (("rtol", rtol), ("atol", atol)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise InputError(f"{nm} = {v!r}; expected a number > 0", nm)
+        try:
+            ok = dt is not None and math.isfinite(float(dt)) and float(dt) > 0
+        except (TypeError, ValueError, OverflowError):
+            ok = False
+        if not ok:
+            raise InputError(f"solver {solver!r} has a fixed step: give dt > 0 (got "
+                             f"{shown(dt)})", "dt")
+        fixed_steps(t0, t1, float(dt), max_steps, "dt")
+    rtol, atol = check_tolerance(rtol, "rtol"), check_tolerance(atol, "atol")
     if dt_out is None:
         dt_out = (t1 - t0) / 200 if dt is None else float(dt)
-    elif not (float(dt_out) > 0):
-        raise InputError(f"dt_out = {dt_out!r}; expected > 0", "dt_out")
-    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
-        raise InputError(f"max_steps = {max_steps!r}; expected a positive integer", "max_steps")
+    else:
+        try:
+            ok = math.isfinite(float(dt_out)) and float(dt_out) > 0
+        except (TypeError, ValueError, OverflowError):
+            ok = False
+        if not ok:
+            raise InputError(f"dt_out = {shown(dt_out)}; expected a finite number > 0", "dt_out")
     return Settings(solver, t0, t1, rtol, atol, None if dt is None else float(dt),
                     float(dt_out), max_steps)
 
@@ -274,14 +296,31 @@ def output_grid(t0: float, t1: float, dt_out: float, ts=None) -> np.ndarray:
     """The output sample times: ``ts`` checked, or ``t0, t0 + dt_out, …`` plus ``t1``."""
     if ts is not None:
         g = np.asarray(ts, dtype=float)
+        if g.size > MAX_OUTPUT_VALUES:
+            raise InputError(f"{g.size} sample times; at most {MAX_OUTPUT_VALUES}", "ts")
         if g.ndim != 1 or g.size < 1 or np.any(np.diff(g) <= 0) or g[0] < t0 or g[-1] > t1:
             raise InputError("expected strictly increasing sample times within t_span", "ts")
         return g
-    n = int(math.floor((t1 - t0) / dt_out + 1e-9)) + 1
+    ratio = (t1 - t0) / dt_out
+    if not ratio < MAX_OUTPUT_VALUES:
+        raise InputError(f"dt_out = {dt_out:g} s over t = {t0:g}…{t1:g} s gives {ratio:.4g} "
+                         f"samples; at most {MAX_OUTPUT_VALUES} (samples × columns)", "dt_out")
+    n = int(math.floor(ratio + 1e-9)) + 1
     g = t0 + dt_out * np.arange(n)
     if t1 - g[-1] > 1e-9 * max(1.0, abs(t1)):
         g = np.append(g, t1)
     return g
+
+
+def check_output_size(n_samples: int, model: Model, where: str = "dt_out") -> None:
+    """:class:`InputError` naming ``where`` when ``n_samples`` rows of the model's columns
+    (states, inputs, derived) exceed :data:`~wmrsim.sim.solvers.MAX_OUTPUT_VALUES`."""
+    cols = len(model.state_names) + len(model.input_names) + len(model.derived_names)
+    if n_samples * max(cols, 1) > MAX_OUTPUT_VALUES:
+        raise InputError(f"{n_samples} output samples × {cols} columns = "
+                         f"{n_samples * cols:.4g} numbers; at most {MAX_OUTPUT_VALUES} "
+                         f"({MAX_OUTPUT_VALUES * 8 // 10**6} MB per array): sample less often",
+                         where)
 
 
 def break_times(inputs, t0: float, t1: float, info: SolverInfo):
@@ -336,9 +375,10 @@ def simulate(model: Model, x0, inputs, t_span, params=None, *, solver: str = "do
         solver, choice = choose_solver(model, x, u, (s.t0, s.t1), p)
     info = get_solver(solver)
     grid = output_grid(s.t0, s.t1, s.dt_out, ts)
+    check_output_size(grid.size, model, "ts" if ts is not None else "dt_out")
     steps = s.max_steps
-    if not info.adaptive:
-        steps = max(steps, int(math.ceil((s.t1 - s.t0) / s.dt)) + 2)
+    if not info.adaptive:  # check_settings refused more steps than max_steps; +2: round-off
+        steps = max(steps, fixed_steps(s.t0, s.t1, s.dt, s.max_steps) + 2)
     jumps, kinks = break_times(u, s.t0, s.t1, info)
 
     tic = time.perf_counter()
@@ -424,4 +464,4 @@ def trajectory_from_output(model: Model, params, grid, out, info: SolverInfo, rt
 
 
 __all__ += ["trajectory_from_output", "output_grid", "pad_times", "break_times", "OUT_KEYS",
-            "EVENT"]
+            "EVENT", "check_output_size"]

@@ -13,11 +13,21 @@ rk4        classic 4-stage Runge–Kutta (diffrax Butcher tableau)       fixed `
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
-from ..errors import InputError, suggest
+from ..errors import InputError, shown, suggest
 
-__all__ = ["SolverInfo", "SOLVERS", "get_solver", "make_solver"]
+__all__ = ["SolverInfo", "SOLVERS", "get_solver", "make_solver", "check_tolerance",
+           "fixed_steps", "MAX_STEPS", "MAX_TIME", "MAX_OUTPUT_VALUES"]
+
+#: Largest step budget ``max_steps`` (a run that needs more is refused before it starts).
+MAX_STEPS = 10_000_000
+#: Largest |time| [s] of a time span (about 32 years).
+MAX_TIME = 1e9
+#: Largest output: samples × columns (states, inputs, derived quantities) of one robot —
+#: 2·10⁷ float64 numbers, 160 MB per output array.
+MAX_OUTPUT_VALUES = 20_000_000
 
 
 @dataclass(frozen=True)
@@ -47,10 +57,33 @@ SOLVERS: dict[str, SolverInfo] = {
 
 def get_solver(name: str, where: str = "solver") -> SolverInfo:
     """Registry lookup; :class:`InputError` with a suggestion for unknown names."""
-    if name not in SOLVERS:
-        raise InputError(f"unknown solver {name!r}{suggest(name, SOLVERS)}; expected one of "
-                         f"{', '.join(SOLVERS)}", where)
+    if not isinstance(name, str) or name not in SOLVERS:
+        raise InputError(f"unknown solver {shown(name)}{suggest(str(name), SOLVERS)}; "
+                         f"expected one of {', '.join(SOLVERS)}", where)
     return SOLVERS[name]
+
+
+def check_tolerance(v, where: str) -> float:
+    """``rtol``/``atol`` as a float in (0, 1); :class:`InputError` naming ``where`` otherwise
+    (a tolerance of 1 or more turns the error control off)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v < 1):
+        raise InputError(f"{where.rsplit('.', 1)[-1]} = {v!r}; expected a number in (0, 1) "
+                         "(e.g. 1e-6; 1 or more turns the error control off)", where)
+    return float(v)
+
+
+def fixed_steps(t0: float, t1: float, dt: float, max_steps: int, where: str = "dt") -> int:
+    """The number of steps of a fixed-step solver over ``[t0, t1]`` with step ``dt``;
+    :class:`InputError` naming ``where`` when it exceeds ``max_steps`` (nothing is raised
+    silently: give a larger ``max_steps``, up to :data:`MAX_STEPS`, or a larger ``dt``)."""
+    ratio = (t1 - t0) / dt
+    need = math.ceil(ratio) if ratio < 1e18 else None
+    if need is None or need > max_steps:
+        count = f"{ratio:.4g}" if need is None else f"{need}"
+        raise InputError(f"dt = {dt:g} s over t = {t0:g}…{t1:g} s needs {count} steps, more "
+                         f"than max_steps = {max_steps}; raise max_steps (at most {MAX_STEPS}) "
+                         "or the step dt", where)
+    return need
 
 
 def make_solver(name: str, *, batched: bool = False):
