@@ -62,16 +62,50 @@ def read_text(path: str | Path, what: str = "a scenario .toml file") -> str:
 
 def _too_deep(data) -> str | None:
     """The key path of the first value nested deeper than :data:`MAX_DEPTH`, or None."""
-    stack = [(data, "", 0)]
+    stack = [(data, None, 0)]  # (container, linked key path (parent, key), depth)
     while stack:
-        v, key, depth = stack.pop()
+        v, link, depth = stack.pop()
         if depth > MAX_DEPTH:
-            return key or "(top level)"
-        if isinstance(v, Mapping):
-            stack.extend((w, f"{key}.{k}" if key else str(k), depth + 1) for k, w in v.items())
-        elif isinstance(v, list):
-            stack.extend((w, f"{key}[{i}]", depth + 1) for i, w in enumerate(v))
+            keys = []
+            while link is not None:
+                link, k = link
+                keys.append(f"[{k}]" if isinstance(k, int) else f".{k}")
+            return "".join(reversed(keys)).lstrip(".") or "(top level)"
+        items = v.items() if isinstance(v, Mapping) else enumerate(v)
+        stack.extend((w, (link, k), depth + 1) for k, w in items
+                     if isinstance(w, (Mapping, list)))
     return None
+
+
+def _deep_line(text: str) -> str:
+    """``line N (key)`` where brackets first nest deeper than :data:`MAX_DEPTH` (strings and
+    comments skipped; for a message only)."""
+    depth, quote, line, start = 0, "", 1, 0
+    i = 0
+    while i < len(text):
+        c = text[i]
+        if c == "\n":
+            line, start = line + 1, i + 1
+        elif quote:
+            if c == "\\" and quote == '"':
+                i += 1
+            elif c == quote:
+                quote = ""
+        elif c in "\"'":
+            quote = c
+        elif c == "#":
+            j = text.find("\n", i)
+            i = len(text) if j < 0 else j
+            continue
+        elif c in "[{":
+            depth += 1
+            if depth > MAX_DEPTH:
+                key = text[start:i].split("=")[0].strip(" [{\"'")
+                return f"line {line}" + (f" ({key})" if key else "")
+        elif c in "]}":
+            depth = max(depth - 1, 0)
+        i += 1
+    return "(somewhere)"
 
 
 def read_toml(path: str | Path) -> dict:
@@ -86,7 +120,7 @@ def read_toml(path: str | Path) -> dict:
         raise InputError(f"not valid TOML: {e}", str(p)) from None
     except RecursionError:
         raise InputError(f"not read: tables or lists nested more than {MAX_DEPTH} deep",
-                         str(p)) from None
+                         f"{p}: {_deep_line(text)}") from None
     except ValueError as e:  # e.g. an integer of more than 4300 digits
         raise InputError(f"not read: {str(e)[:120]}", str(p)) from None
     deep = _too_deep(data)
