@@ -109,8 +109,10 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
     names = [s.name for s in scenarios] + [s.name + "_sweep" for s, _ in sweeps]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
+        srcs = [s.source for s in scenarios] + [s.source for s, _ in sweeps]
+        both = [f for f, n in zip(srcs, names) if n in dup]
         raise InputError(f"several scenarios share the name(s) {dup}; their outputs would "
-                         "overwrite each other", "name")
+                         "overwrite each other", f"{', '.join(both[:4])}: name")
     anim = False if args.no_animation else None
     for scn in scenarios:  # e.g. MP4 without ffmpeg: refuse before the first run
         try:
@@ -130,6 +132,8 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
         try:
             res = run_scenario(scn, args.out, animation=anim, fmt=args.format,
                                progress=frames, executor=pool)
+        except InputError as e:  # found only when running: still name the file
+            raise e if str(e).startswith(scn.source) else e.within(scn.source) from None
         finally:
             if frames is not None:
                 frames.close()
@@ -143,7 +147,11 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
             _err(f"{scn.source}: simulation failed: {tr.message}")
     bar.close()
     for scn, spec in sweeps:
-        if not _sweep(scn, spec, args.out, quiet=args.quiet):
+        try:
+            ok = _sweep(scn, spec, args.out, quiet=args.quiet)
+        except InputError as e:
+            raise e if str(e).startswith(scn.source) else e.within(scn.source) from None
+        if not ok:
             failed += 1
             _err(f"{scn.source}: some robots of the sweep failed (see its summary.json)")
     total = len(scenarios) + len(sweeps)

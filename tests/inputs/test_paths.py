@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
 
@@ -248,3 +249,38 @@ def test_import_is_light():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.split()
     assert out == ["False", "False"]
+
+
+# -- limits (docs/scenarios.md, "Limits"): checked before anything is allocated ---------------
+@pytest.mark.parametrize(("data", "where", "fragment"), [
+    ({"n": 9223372036854775808}, "path.n", "at most 100000 points"),
+    ({"n": 100_001}, "path.n", "at most 100000 points"),
+    ({"n": 3e6}, "path.n", "integer number of points"),
+    ({"spacing": 1e-9}, "path.spacing", "2e+09 points"),
+    ({"spacing": 1e-300}, "path.spacing", "at most 100000 points"),
+    ({"n": 20, "ts": 1e-300}, "path.ts", "at least 1e-06 s"),
+    ({"n": 20, "type": {"a": 1}}, "path.type", "expected one of line, circle, polyline"),
+    ({"n": 20, "type": [1]}, "path.type", "expected one of"),
+])
+def test_path_sizes_are_bounded(data, where, fragment):
+    d = {"type": "line", "start": [0, 0], "end": [2, 0], "ts": 0.5, **data}
+    with pytest.raises(InputError) as e:
+        path_from_dict(d)
+    assert e.value.where == where and fragment in str(e.value)
+
+
+def test_a_polyline_of_too_many_points_is_refused_before_reading_them():
+    with pytest.raises(InputError, match=r"^points: got 100001 points; at most 100000"):
+        polyline([[0, 0]] * 100_001, n=2)
+
+
+def test_csv_cell_over_the_csv_field_limit_and_special_files(tmp_path):
+    f = tmp_path / "big.csv"
+    f.write_text("x,y,theta\n" + "1" * 200_000 + ",0,0\n1,0,0\n")
+    with pytest.raises(InputError, match=r"big\.csv: line 2: not a CSV row"):
+        load_path_csv(f, ts=1.0)
+    fifo = tmp_path / "fifo.csv"
+    os.mkfifo(fifo)
+    for p in (fifo, "/dev/zero", tmp_path):
+        with pytest.raises(InputError, match=r"is (not a regular file|a folder)"):
+            load_path_csv(p, ts=1.0)

@@ -142,3 +142,15 @@ def test_every_signal_kind_follows_the_contract():
         assert s.jump_times().tolist() == jumps and s.kink_times().tolist() == kinks
     with pytest.raises(TypeError):
         Signal()            # abstract
+
+
+def test_tables_are_bounded_and_their_messages_short():
+    with pytest.raises(InputError, match=r"^inputs\.v\.table: 100001 rows; a table has at most "):
+        parse_signal({"table": [[i, 0.0] for i in range(100_001)]}, "inputs.v")
+    rows = [[i, 0.0] for i in range(50_000)] + [[0, 1.0]]
+    with pytest.raises(InputError, match=r"row 50000: t = 0 is not after t = 49999 \(row 49999\)"
+                       ) as e:
+        parse_signal({"table": rows}, "inputs.v")
+    assert len(str(e.value)) < 200
+    with pytest.raises(InputError, match=r"interp = \{'a': 1\}; expected one of previous"):
+        parse_signal({"table": [[0, 1]], "interp": {"a": 1}}, "inputs.v")
