@@ -9,8 +9,8 @@ folder, a broken CSV); a key deleted; an unknown key added; a number scaled — 
 its original (so relative robot paths still work) and validated in this process as
 ``wmrsim validate`` does, with a time limit per file. A bounded sample of the accepted ones is
 then run with ``wmrsim run`` (``--no-animation`` unless the change is in ``[output]``;
-``wmrsim sweep --samples 64`` for sweeps) in a subprocess with a timeout and an address-space
-limit (``resource.setrlimit``).
+``wmrsim sweep --samples 64`` for sweeps, ``wmrsim derive`` for robot files) in a subprocess
+with a timeout and an address-space limit (``resource.setrlimit``).
 
 The rules checked: a rejected file is an ``InputError`` whose message starts with the file's
 name and is at most a couple of thousand characters; validating never takes longer than the
@@ -269,12 +269,16 @@ def run_one(f: Path, out: Path, timeout: float, mem: int, animation: bool = True
             ) -> tuple[str, str]:
     """Run an accepted file in a subprocess (``animation=False``: ``--no-animation``):
     ``("ok" | "failed" | "exit_N" | "traceback" | "hang", detail)``."""
-    from wmrsim.scenario.files import is_sweep_file
+    from wmrsim.scenario.files import is_robot_file, is_sweep_file
 
     exe = [sys.executable, "-c", _CHILD, str(mem)]
-    cmd = exe + (["sweep", str(f), "--samples", "64", "--out", str(out), "-q"]
-                 if is_sweep_file(f) else ["run", str(f), "--out", str(out), "-q"]
-                 + ([] if animation else ["--no-animation"]))
+    if is_robot_file(f):  # a robot file is not run: its model is derived
+        cmd = exe + ["derive", str(f)]
+    elif is_sweep_file(f):
+        cmd = exe + ["sweep", str(f), "--samples", "64", "--out", str(out), "-q"]
+    else:
+        cmd = exe + ["run", str(f), "--out", str(out), "-q"] + (
+            [] if animation else ["--no-animation"])
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), WMRSIM_CACHE_DIR="off",
                XLA_FLAGS="--xla_force_host_platform_device_count=1")
     try:
