@@ -87,6 +87,9 @@ CASES = {
                                          "outside the model's limits (jackknife)"),
     "a chain at the jackknife limit": (JACK, "theta_0 = 0.02", 'theta_0 = "-pi/2"', "initial",
                                        "outside the model's limits"),
+    "an initial position past the blow-up bound": (
+        JACK, "theta_0 = 0.02", "theta_0 = 0.02\nx_2 = -9223372036854775808", "initial.x_2",
+        "expected |x_2| < 1e+12"),
     "N of 10**6 trailers": (JACK, 'jackknife_limit = "pi/2"',
                             'jackknife_limit = "pi/2"\nN = 1000000', "options.N",
                             "from 0 to 1000"),

@@ -23,6 +23,7 @@ from ..errors import InputError, shown, suggest
 from ..expr import parse_quantity
 from ..kinematics.robot import Robot, load_robot, robot_from_dict
 from ..registry import GENERIC_PLOTS, get_model_entry
+from ..sim.outcome import BLOW_UP
 from ..sim.solvers import (
     MAX_OUTPUT_VALUES,
     MAX_STEPS,
@@ -222,6 +223,9 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
             raise InputError(f"unknown state {shown(k)}{suggest(k, model.state_names)}; states: "
                              f"{', '.join(model.state_names)}", f"initial.{k}")
         x0[k] = _num(v, f"initial.{k}")
+        if not abs(x0[k]) < BLOW_UP:
+            raise InputError(f"{k} = {x0[k]:g}; expected |{k}| < {BLOW_UP:g} (the engine stops "
+                             "a run whose state grows past that)", f"initial.{k}")
     if path_obj is not None:
         for k, v in zip(("x", "y", "theta"), path_obj.pose[0]):
             x0.setdefault(k, float(v))
