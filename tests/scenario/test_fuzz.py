@@ -85,7 +85,7 @@ def _names_the_key(e: InputError, f: Path, path: tuple, kind: str, src: Path) ->
     return any(str(k) in msg for k in path if not isinstance(k, int))
 
 
-@settings(max_examples=250, derandomize=True, deadline=None, database=None,
+@settings(max_examples=1000, derandomize=True, deadline=None, database=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(m=mutants())
 def test_a_mutant_is_refused_naming_file_and_key_or_accepted(work, m):

@@ -246,3 +246,15 @@ def test_validate_names_the_robot_file_in_every_message(tmp_path, capsys):
     assert str(e.value).startswith(f"{robot}: ")
     assert main(["validate", str(robot)]) == 2
     assert f"wmrsim: error: {robot}: " in capsys.readouterr().err
+
+
+def test_an_unreadable_file_is_an_input_error(tmp_path, monkeypatch):
+    f = tmp_path / "s.toml"
+    f.write_text('model = "unicycle"\n')
+
+    def denied(*a, **k):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(os, "open", denied)
+    with pytest.raises(InputError, match=r"s\.toml: cannot read: Permission denied"):
+        read_toml(f)
