@@ -210,8 +210,10 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
     names = [s.name for s in scenarios] + [s.name + "_sweep" for s, _ in sweeps]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
+        srcs = [s.source for s in scenarios] + [s.source for s, _ in sweeps]
+        both = [f for f, n in zip(srcs, names) if n in dup]
         raise InputError(f"several scenarios share the name(s) {dup}; their outputs would "
-                         "overwrite each other", "name")
+                         "overwrite each other", f"{', '.join(both[:4])}: name")
     anim = False if args.no_animation else None
     for scn in scenarios:  # e.g. MP4 without ffmpeg: refuse before the first run
         try:
@@ -231,6 +233,8 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
         try:
             res = run_scenario(scn, args.out, animation=anim, fmt=args.format,
                                progress=frames, executor=pool)
+        except InputError as e:  # found only when running: still name the file
+            raise e if str(e).startswith(scn.source) else e.within(scn.source) from None
         finally:
             if frames is not None:
                 frames.close()
@@ -246,7 +250,11 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
             _err(f"{scn.source}: simulation failed: {tr.message}")
     bar.close()
     for scn, spec in sweeps:
-        if not _sweep(scn, spec, args.out, quiet=args.quiet):
+        try:
+            ok = _sweep(scn, spec, args.out, quiet=args.quiet)
+        except InputError as e:
+            raise e if str(e).startswith(scn.source) else e.within(scn.source) from None
+        if not ok:
             failed += 1
             _err(f"{scn.source}: some robots of the sweep failed (see its summary.json)")
     total = len(scenarios) + len(sweeps)
@@ -302,10 +310,37 @@ class _FrameBar:
             self.bar.close()
 
 
+def validate_file(f: Path) -> str:
+    """Validate one robot, sweep or scenario file as ``wmrsim validate`` does; returns its
+    line. Raises :class:`InputError` whose message starts with the file's name."""
+    from .scenario.files import is_robot_file, is_sweep_file
+
+    try:
+        if is_robot_file(f):
+            from .kinematics.constraints import check_layout
+            from .kinematics.robot import load_robot
+
+            m = check_layout(load_robot(f), str(f))
+            return f"{f}: robot ok — class ({m.delta_m}, {m.delta_s}) {m.name}"
+        if is_sweep_file(f):
+            from .scenario.sweep import load_sweep
+
+            s, spec = load_sweep(f)
+            return (f"{f}: sweep ok — model {s.model.name}, {spec.samples} robots, "
+                    f"t = {s.t_span[0]:g}…{s.t_span[1]:g} s")
+        from .scenario.load import load_scenario
+
+        s = load_scenario(f)
+        return (f"{f}: scenario ok — model {s.model.name}, {len(s.inputs)} inputs, "
+                f"t = {s.t_span[0]:g}…{s.t_span[1]:g} s")
+    except InputError as e:
+        if str(e).startswith(str(f)):
+            raise
+        raise e.within(str(f)) from None
+
+
 def cmd_validate(args) -> int:
-    from .kinematics.constraints import check_layout
-    from .kinematics.robot import load_robot
-    from .scenario.files import find_scenarios, is_robot_file, is_sweep_file
+    from .scenario.files import find_scenarios
 
     bad = 0
     files = find_scenarios(args.paths)
@@ -314,22 +349,7 @@ def cmd_validate(args) -> int:
                          "explicitly)", " ".join(args.paths))
     for f in files:
         try:
-            if is_robot_file(f):
-                robot = load_robot(f)
-                m = check_layout(robot, str(f))
-                print(f"{f}: robot ok — class ({m.delta_m}, {m.delta_s}) {m.name}")
-            elif is_sweep_file(f):
-                from .scenario.sweep import load_sweep
-
-                s, spec = load_sweep(f)
-                print(f"{f}: sweep ok — model {s.model.name}, {spec.samples} robots, "
-                      f"t = {s.t_span[0]:g}…{s.t_span[1]:g} s")
-            else:
-                from .scenario.load import load_scenario
-
-                s = load_scenario(f)
-                print(f"{f}: scenario ok — model {s.model.name}, {len(s.inputs)} inputs, "
-                      f"t = {s.t_span[0]:g}…{s.t_span[1]:g} s")
+            print(validate_file(f))
         except InputError as e:
             bad += 1
             _err(str(e))
@@ -344,6 +364,9 @@ def cmd_sweep(args) -> int:
 
     _enable_cache()
     scn, spec = load_sweep(args.scenario)
+    from .scenario.sweep import with_overrides
+
+    spec = with_overrides(scn, spec, args.samples, args.seed, args.chunk)
     ok = _sweep(scn, spec, args.out, quiet=args.quiet, samples=args.samples, seed=args.seed,
                 chunk=args.chunk, cluster=args.cluster)
     return EXIT_OK if ok else EXIT_FAILED
