@@ -157,3 +157,22 @@ def test_castor_offset_and_wheelbase_written_as_expressions_are_checked():
             _w("FL", "steered", 0.4, 1.1, 0.5), _w("FR", "steered", -0.4, 1.1, 0.5)],
             "steering": [{"type": "ackermann", "wheels": ["FL", "FR"],
                           "wheelbase": "L - 1"}]})
+
+
+@pytest.mark.parametrize("change, key", [
+    ({"type": {}}, "wheels[0].type"),
+    ({"type": [1]}, "wheels[0].type"),
+    ({"steering": 1}, "steering"),
+    ({"steering": [{"name": "g", "wheels": [{"a": 1}]}]}, "steering[0].wheels"),
+    ({"steering": [{"name": "g", "type": {}, "wheels": ["a"]}]}, "steering[0].type"),
+])
+def test_a_table_or_number_where_a_name_is_expected_is_an_input_error(change, key):
+    wheel = {"name": "a", "type": "fixed", "alpha": 0, "beta": 0, "l": 1, "r": 1}
+    data = {"name": "x", "wheels": [wheel]}
+    if "type" in change:
+        data["wheels"] = [{**wheel, **change}]
+    else:
+        data.update(change)
+    with pytest.raises(InputError) as e:
+        robot_from_dict(data, "mine.toml")
+    assert str(e.value).startswith(f"mine.toml: {key}")

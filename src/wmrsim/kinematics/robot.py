@@ -24,13 +24,16 @@ group (named after the wheel). Mechanically coupled wheels are declared together
 
     [[steering]]
     name = "front"
-    type = "ackermann"    # linked: same angle for all; ackermann: axles meet on the y axis of P
+    type = "ackermann"    # linked: same angle for all; ackermann: axles meet on the rear axle
     wheels = ["FL", "FR"]
-    wheelbase = 0.5       # ackermann: x of the virtual centre wheel steered by the group angle
+    wheelbase = 0.5       # ackermann: distance of the virtual centre wheel ahead of the rear axle
 
-With ``ackermann`` the group coordinate δ is the steering angle of a virtual wheel at
-``(wheelbase, 0)``; wheel i at ``(x_i, y_i)`` turns by ``atan(x_i tan δ / (wheelbase − y_i tan δ))``
-so that every axle passes through the ICR ``(0, wheelbase / tan δ)``.
+With ``ackermann`` the group coordinate δ is the steering angle of a virtual wheel a
+``wheelbase`` ahead of the rear axle (the axle line of the fixed wheels); wheel i at
+``(x'_i, y'_i)`` in the rear-axle frame turns by ``atan(x'_i tan δ / (wheelbase − y'_i tan δ))``
+so that every axle passes through the ICR on the rear-axle line, ``wheelbase / tan δ`` to the
+left of P's foot — ``(0, wheelbase / tan δ)`` when P is on the rear axle
+(:func:`wmrsim.kinematics.constraints.wheel_betas`).
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from ..errors import InputError, suggest
+from ..errors import InputError, shown, suggest
 from ..expr import Quantity, parse_quantity
 from .wheels import WHEEL_TYPES, Wheel
 
@@ -203,9 +206,9 @@ def robot_from_dict(data: dict, where: str = "robot") -> Robot:
             raise InputError("expected a table", ww)
         _check_keys(wd, _WHEEL_KEYS, ww)
         kind = wd.get("type")
-        if kind not in WHEEL_TYPES:
+        if not isinstance(kind, str) or kind not in WHEEL_TYPES:
             raise InputError(
-                f"type = {kind!r}{suggest(str(kind), WHEEL_TYPES)}; expected one of "
+                f"type = {shown(kind)}{suggest(str(kind), WHEEL_TYPES)}; expected one of "
                 f"{', '.join(WHEEL_TYPES)}", f"{ww}.type"
             )
         cls = WHEEL_TYPES[kind]
@@ -247,18 +250,24 @@ def robot_from_dict(data: dict, where: str = "robot") -> Robot:
                              "it driven = false or use another γ", f"{ww}.gamma")
         wheels.append(w)
     groups = []
-    for i, gd in enumerate(data.get("steering", [])):
+    steering = data.get("steering", [])
+    if not isinstance(steering, list):
+        raise InputError(f"steering = {shown(steering)}; expected [[steering]] tables",
+                         f"{where}: steering")
+    for i, gd in enumerate(steering):
         gw = f"{where}: steering[{i}]"
         if not isinstance(gd, dict):
             raise InputError("expected a table", gw)
         _check_keys(gd, _GROUP_KEYS, gw)
         kind = gd.get("type", "linked")
-        if kind not in STEERING_KINDS:
-            raise InputError(f"type = {kind!r}{suggest(str(kind), STEERING_KINDS)}; expected one"
+        if not isinstance(kind, str) or kind not in STEERING_KINDS:
+            raise InputError(f"type = {shown(kind)}{suggest(str(kind), STEERING_KINDS)}; expected one"
                              f" of {', '.join(STEERING_KINDS)}", f"{gw}.type")
         members = gd.get("wheels")
-        if not isinstance(members, list) or not members:
-            raise InputError("expected a list of wheel names", f"{gw}.wheels")
+        if not isinstance(members, list) or not members or not all(
+                isinstance(m, str) for m in members):
+            raise InputError(f"wheels = {shown(members)}; expected a list of wheel names",
+                             f"{gw}.wheels")
         wb = None
         if kind == "ackermann":
             if "wheelbase" not in gd:
