@@ -261,8 +261,8 @@ def robot_from_dict(data: dict, where: str = "robot") -> Robot:
         _check_keys(gd, _GROUP_KEYS, gw)
         kind = gd.get("type", "linked")
         if not isinstance(kind, str) or kind not in STEERING_KINDS:
-            raise InputError(f"type = {shown(kind)}{suggest(str(kind), STEERING_KINDS)}; expected one"
-                             f" of {', '.join(STEERING_KINDS)}", f"{gw}.type")
+            raise InputError(f"type = {shown(kind)}{suggest(str(kind), STEERING_KINDS)}; "
+                             f"expected one of {', '.join(STEERING_KINDS)}", f"{gw}.type")
         members = gd.get("wheels")
         if not isinstance(members, list) or not members or not all(
                 isinstance(m, str) for m in members):
