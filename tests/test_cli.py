@@ -392,19 +392,22 @@ def test_a_killed_rerun_leaves_no_process_and_the_previous_results_whole(p2_resu
     shutil.copytree(p2_result, out)
     name = P2_LINE.stem
     before = tree(out / name)
-    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*.png")}
     assert {"path.png", "poses.png", "animation.gif", "meta.json"} <= set(before)
     proc = subprocess.Popen([sys.executable, "-m", "wmrsim.cli", "run", str(P2_LINE), "--out",
                              str(out), "-q"], start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 300
-        while True:  # until this run has written a plot (wherever it writes them)
+        while True:  # until this run has written a plot, and before it has finished
             assert proc.poll() is None, proc.stderr.read().decode()
             assert time.monotonic() < deadline, "no plot written in 300 s"
-            if any(stamps.get(p) != p.stat().st_mtime_ns for p in out.rglob("*.png")):
+            # the staging folder holds a new plot but not yet the GIF (written last, in about
+            # 0.3 s, and whole: the swap cannot have happened), so the kill lands mid-run
+            staging = [d for d in out.iterdir() if d.name.startswith(f".{name}.partial-")]
+            if any(any(d.glob("*.png")) and not (d / "animation.gif").exists()
+                   and not (d / "meta.json").exists() for d in staging):
                 break
-            time.sleep(0.02)
+            time.sleep(0.005)
         assert len(group_members(proc.pid)) >= 2   # the plot workers are running
         os.kill(proc.pid, getattr(signal, sig))
         code = proc.wait(timeout=60)
