@@ -1,6 +1,6 @@
 """Benchmark: Guide 1's problem 4, one side driven (0 / 10 N m), 20 s, side by side.
 
-Three integrations of the same equations (physics.md §3–4: skid-steer dynamics, x_ICR = 0,
+Three integrations of the same equations (docs/physics.md §3–4: skid-steer dynamics, x_ICR = 0,
 LuGre in force units with Guide 1's Table IV/V, 9 states), all Dormand–Prince 5(4) with
 rtol 1e-6, atol 1e-8:
 

@@ -64,7 +64,7 @@ def tricycle_guide1():
 
 @pytest.fixture(scope="session")
 def diff_drive():
-    """Differential drive (physics.md §1.4): half axle l = 0.25 m, r = 0.1 m, plus a castor."""
+    """Differential drive (docs/physics.md §1.4): half axle l = 0.25 m, r = 0.1 m, plus a castor."""
     from wmrsim.kinematics.robot import robot_from_dict
 
     return robot_from_dict({"name": "diffdrive", "wheels": [

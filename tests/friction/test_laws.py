@@ -1,5 +1,5 @@
 """Friction laws (wmrsim.friction): the plug-in contract over every registered law, the exact
-results of physics.md §4 (LuGre steady-state map and relaxation rate, the invariant set
+results of docs/physics.md §4 (LuGre steady-state map and relaxation rate, the invariant set
 |z| ≤ Fs/σ0, the passivity condition), the regularisation bound of the Coulomb law, parameter
 checks that name the key.
 
@@ -115,7 +115,7 @@ def test_viscous_and_coulomb_formulas():
     assert float(slope) == pytest.approx(300.0, rel=1e-12)
 
 
-# -- LuGre: exact results of physics.md §4 --------------------------------------------------
+# -- LuGre: exact results of docs/physics.md §4 --------------------------------------------------
 def test_lugre_steady_state_map_is_g_sgn_plus_viscous():
     p = LuGreParams()
     v = np.linspace(-20, 20, 81)

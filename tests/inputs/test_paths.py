@@ -38,7 +38,7 @@ def omni():
 
 @pytest.fixture(scope="module")
 def diff():
-    """Differential drive (physics.md §1.4), half axle 0.25 m, r = 0.1 m, plus a castor."""
+    """Differential drive (docs/physics.md §1.4), half axle 0.25 m, r = 0.1 m, plus a castor."""
     return robot_from_dict({"wheels": [
         {"name": "R", "type": "fixed", "alpha": "-pi/2", "beta": "pi", "l": 0.25, "r": 0.1},
         {"name": "L", "type": "fixed", "alpha": "pi/2", "beta": 0, "l": 0.25, "r": 0.1},
@@ -51,7 +51,7 @@ def guide1_path() -> PosePath:
 
 
 def closed_form_J() -> np.ndarray:
-    """physics.md §1.4: J = r (2/N) [sin α_i; −cos α_i; −1/(2R)] (3 × 5)."""
+    """docs/physics.md §1.4: J = r (2/N) [sin α_i; −cos α_i; −1/(2R)] (3 × 5)."""
     return R_WHEEL * (2 / N_WHEELS) * np.vstack(
         [np.sin(ALPHAS), -np.cos(ALPHAS), -np.ones(N_WHEELS) / (2 * R_BODY)])
 

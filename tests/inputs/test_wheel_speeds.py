@@ -37,7 +37,7 @@ def omni():
 
 @pytest.fixture(scope="module")
 def diff():
-    """Differential drive (physics.md §1.4), half axle 0.25 m, r = 0.1 m, plus a castor."""
+    """Differential drive (docs/physics.md §1.4), half axle 0.25 m, r = 0.1 m, plus a castor."""
     return robot_from_dict({"wheels": [
         {"name": "R", "type": "fixed", "alpha": "-pi/2", "beta": "pi", "l": 0.25, "r": 0.1},
         {"name": "L", "type": "fixed", "alpha": "pi/2", "beta": 0, "l": 0.25, "r": 0.1},
@@ -50,7 +50,7 @@ def guide1_path() -> PosePath:
 
 
 def closed_form_J() -> np.ndarray:
-    """physics.md §1.4: J = r (2/N) [sin α_i; −cos α_i; −1/(2R)] (3 × 5)."""
+    """docs/physics.md §1.4: J = r (2/N) [sin α_i; −cos α_i; −1/(2R)] (3 × 5)."""
     return R_WHEEL * (2 / N_WHEELS) * np.vstack(
         [np.sin(ALPHAS), -np.cos(ALPHAS), -np.ones(N_WHEELS) / (2 * R_BODY)])
 
@@ -167,7 +167,7 @@ def test_difference_arc_follows_circle_with_differential_drive(diff):
 
 
 def test_steer_is_passed_through_for_car_like_robot():
-    """Tricycle (physics.md §1.4, consistent table), rear wheels driven, front steered at β_s:
+    """Tricycle (docs/physics.md §1.4, consistent table), rear wheels driven, front steered at β_s:
     on the circle of radius d / tan β_s the arc form is exact and r φ̇_L,R = v ∓ b ω."""
     b, d, r, bs = 0.3, 0.5, 0.1, 0.3
     car = robot_from_dict({"wheels": [

@@ -1,6 +1,6 @@
-"""Wheel-constraint kinematics against the exact results of physics.md §1.4 and Campion's classes.
+"""Wheel-constraint kinematics against docs/physics.md §1.4 and Campion's classes.
 
-Conventions (physics.md §1.1): body x forward, y to the left, angles counter-clockwise; a wheel
+Conventions (docs/physics.md §1.1): body x forward, y to the left, angles counter-clockwise; a wheel
 at polar (l, α) about P, wheel-plane angle β; rolling row
 ``[sin(α+β), −cos(α+β), −l cos β]·ξ̇_R = r φ̇``, sliding row ``[cos(α+β), sin(α+β), l sin β]``.
 """
@@ -49,7 +49,7 @@ B, D, RW = 0.2, 0.5, 0.1  # tricycle half-track b, wheelbase d, wheel radius r [
 
 
 def tricycle_guide1():
-    """Guide 1's Table I: every contact on the body x axis (degenerate, physics.md §1.4)."""
+    """Guide 1's Table I: every contact on the body x axis (degenerate, docs/physics.md §1.4)."""
     return robot_from_dict({"parameters": {"b": B, "d": D, "r": RW}, "wheels": [
         {"name": "L", "type": "fixed", "alpha": "pi", "beta": 0, "l": "b", "r": "r"},
         {"name": "R", "type": "fixed", "alpha": "pi", "beta": 0, "l": "-b", "r": "r"},
@@ -131,7 +131,7 @@ def _null(a: np.ndarray) -> np.ndarray:
     return vt[int(np.sum(s > 1e-9 * max(1.0, s[0]))):].T
 
 
-# -- N equally spaced omni wheels (physics.md §1.4) -------------------------------------------
+# -- N equally spaced omni wheels (docs/physics.md §1.4) -------------------------------------
 @pytest.mark.parametrize("n", [3, 4, 5, 6, 8])
 @pytest.mark.parametrize("offset", ["0", "pi/7", "-pi/4", "0.3", "2.5"])
 def test_omni_closed_form_numeric(n, offset):
@@ -214,7 +214,7 @@ def test_differential_numeric():
     assert fk.consistent
 
 
-# -- tricycle, both tables (physics.md §1.4) ---------------------------------------------------
+# -- tricycle, both tables (docs/physics.md §1.4) ---------------------------------------------
 @pytest.mark.parametrize("steer", [0.3, -0.7, 1.2])
 def test_guide1_tricycle_table_is_degenerate(steer):
     rb = tricycle_guide1()

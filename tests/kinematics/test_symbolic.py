@@ -24,7 +24,7 @@ def omni(n: int, offset: str = "0", params: dict | None = None, **wheel):
 
 
 def tricycle(front_driven: bool = True, rear_driven: bool = True):
-    """Consistent tricycle table (physics.md §1.4), symbols b, d, r."""
+    """Consistent tricycle table (docs/physics.md §1.4), symbols b, d, r."""
     return robot_from_dict({"wheels": [
         {"name": "L", "type": "fixed", "alpha": "pi/2", "beta": 0, "l": "b", "r": "r",
          "driven": rear_driven},
@@ -67,7 +67,7 @@ def test_latex_of_world_jacobian():
     assert r"\sqrt" not in shown
 
 
-# -- tricycle / bicycle model (physics.md §1.4) ---------------------------------------------
+# -- tricycle / bicycle model (docs/physics.md §1.4) ---------------------------------------------
 def test_tricycle_bicycle_model_from_null_space():
     rb = tricycle()
     (bs,) = S.steering_symbols(rb)

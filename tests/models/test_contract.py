@@ -3,7 +3,7 @@
 The contract test runs over every entry of ``wmrsim.registry.MODELS`` (models that need a wheel
 table are built on each bundled robot), so a newly registered model is checked without writing
 anything here. The physics tests compare the generic wheel-table model with the bicycle model
-and with closed-form motions (physics.md §1.3–1.4).
+and with closed-form motions (docs/physics.md §1.3–1.4).
 """
 
 from __future__ import annotations
@@ -237,7 +237,7 @@ def test_omni5_constant_body_twist_is_a_circle(omni5):
 # -- differential drive ---------------------------------------------------------------------
 
 def test_differential_drive_rhs_is_the_unicycle(diff_drive):
-    """physics.md §1.4: v = r(φ̇_R + φ̇_L)/2, ω = r(φ̇_R − φ̇_L)/(2l)."""
+    """docs/physics.md §1.4: v = r(φ̇_R + φ̇_L)/2, ω = r(φ̇_R − φ̇_L)/(2l)."""
     model = WheeledRobot(diff_drive)
     assert model.input_names == ("phi_dot_R", "phi_dot_L")
     r, l = 0.1, 0.25
@@ -275,7 +275,7 @@ def test_bicycle_wheel_speeds_are_the_tricycle_inverse_kinematics(tricycle, v, b
     assert w == pytest.approx(v * math.tan(beta) / d, abs=1e-14)
     ik = kinematics.inverse_kinematics(tricycle, (v, 0.0, w), steer=[beta])  # L, R, F
     np.testing.assert_allclose([phi_L, phi_R, phi_F], ik, rtol=1e-12, atol=1e-12)
-    # physics.md §1.4 in closed form
+    # docs/physics.md §1.4 in closed form
     np.testing.assert_allclose([r * phi_L, r * phi_R, r * phi_F],
                                [v - b * w, v + b * w, v / math.cos(beta)], rtol=1e-12,
                                atol=1e-13)

@@ -1,4 +1,4 @@
-"""Skid-steer dynamics (wmrsim.models.skid_steer; physics.md §3–4): exact results, the energy
+"""Skid-steer dynamics (wmrsim.models.skid_steer; docs/physics.md §3–4): exact results, the energy
 balance, agreement with scipy on an independent numpy right-hand side, Guide 1's four runs
 (friction opposes motion — a regression test for Guide 1's sign error — and speeds stay
 bounded), the stiff LuGre set with the implicit solver and ``solver = "auto"``, the bundled
@@ -112,7 +112,7 @@ def numpy_rhs(params: SkidSteerParams, lateral: bool, tau):
 # -- exact results --------------------------------------------------------------------------
 def test_viscous_closed_form():
     """Equal torques τ, F = μ v on four wheels: v_x(t) = τ/(2μr)(1 − e^{−4μt/m}), ω ≡ 0,
-    x(t) its integral (physics.md §3)."""
+    x(t) its integral (docs/physics.md §3)."""
     mu, tau, m, r = 12.0, 7.0, 50.0, 0.1
     model = SkidSteer(friction=Viscous())
     p = SkidSteerParams(friction=Viscous.params_class(mu=mu))

@@ -1,4 +1,4 @@
-"""The tractor with N trailers (wmrsim.models.trailers): physics.md §2 checked exactly.
+"""The tractor with N trailers (wmrsim.models.trailers): docs/physics.md §2 checked exactly.
 
 * the right-hand side is Guide 1's eq. 14 (S(q) built from G, J_2, J_1 as Guide 1 writes it);
 * hitch velocities agree from both sides and every axle moves along its heading (autodiff of
@@ -193,7 +193,7 @@ def test_rhs_is_the_product_of_joint_jacobians(chain):
                                               ("long12", -0.08), ("none", 0.1)])
 def test_hitch_velocity_is_continuous_and_axles_do_not_slip(chain, x_icr):
     """d/dt of the chain formula (autodiff, along ẋ = rhs) gives, for every hitch H_i, the
-    same velocity computed from segment i−1 and from segment i (physics.md §2.2); every axle
+    same velocity computed from segment i−1 and from segment i (docs/physics.md §2.2); every axle
     midpoint moves along its heading at v_i; the skid-steer tractor's also sideways at
     −x_icr ω0."""
     L, Lh = CHAINS[chain]
@@ -642,7 +642,8 @@ def test_every_bundled_p3_scenario_loads_and_says_what_it_shows():
 
 def _limit_radius_closed_form(L, Lh):
     """Two equal trailers: cos β_2 = 0 ⇔ R_1 R_2 = Lh L with R_1² = R_0² + a, R_2² = R_1² + a,
-    a = Lh² − L² (physics.md §2.2) ⇒ R_1² = (−a + sqrt(a² + 4 (Lh L)²)) / 2, R_0² = R_1² − a."""
+    a = Lh² − L² (docs/physics.md §2.2)
+    ⇒ R_1² = (−a + sqrt(a² + 4 (Lh L)²)) / 2, R_0² = R_1² − a."""
     a = Lh**2 - L**2
     r1sq = (-a + math.sqrt(a * a + 4 * (Lh * L) ** 2)) / 2
     return math.sqrt(r1sq - a)

@@ -68,7 +68,7 @@ def omni3():
 
 @pytest.fixture(scope="module")
 def tricycle():
-    # physics.md §1.4 consistent table: rear axle at P, front steered wheel at d = 0.5
+    # docs/physics.md §1.4 consistent table: rear axle at P, front steered wheel at d = 0.5
     return robot_from_dict({"name": "tricycle", "wheels": [
         {"name": "L", "type": "fixed", "alpha": "pi/2", "beta": 0, "l": 0.2, "r": 0.08},
         {"name": "R", "type": "fixed", "alpha": "pi/2", "beta": 0, "l": -0.2, "r": 0.08},

@@ -8,7 +8,7 @@ direction: longitudinal or lateral) and the law's own internal states ``z`` to t
     ż = law.state_rate(v, z, p)       → (k, n_z)              (static laws: n_z = 0)
 
 "Resistive" fixes the sign for every law: at constant ``v`` the force has the sign of ``v``
-(``F_ss(v) v ≥ 0``), so friction opposes the contact velocity (physics.md §3). ``k`` is the
+(``F_ss(v) v ≥ 0``), so friction opposes the contact velocity (docs/physics.md §3). ``k`` is the
 number of contacts (4 for a skid-steer robot); the functions are pure ``jax.numpy`` and are
 vectorised over contacts, so they are traced into the model's compiled right-hand side.
 

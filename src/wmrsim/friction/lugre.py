@@ -1,6 +1,6 @@
 """LuGre dynamic friction in force units (Canudas de Wit, Olsson, Åström & Lischinsky 1995).
 
-One bristle deflection ``z`` [m] per contact (physics.md §4)::
+One bristle deflection ``z`` [m] per contact (docs/physics.md §4)::
 
     ż = v − σ0 |v| z / g(v)
     F = σ0 z + σ1(v) ż + σ2 v

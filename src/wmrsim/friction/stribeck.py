@@ -1,8 +1,8 @@
 """Static Stribeck curve: ``F = g(v) tanh(v / v_eps) + σ2 v`` (no internal state).
 
-``g(v) = Fc + (Fs − Fc) exp(−|v/vs|^δ)`` is the Stribeck curve of physics.md §4: the steady-state
-map of LuGre (``F_ss(v) = g(v) sgn(v) + σ2 v``) without the bristle dynamics, with ``sgn``
-regularised by ``tanh(v / v_eps)`` as in :mod:`~wmrsim.friction.coulomb`.
+``g(v) = Fc + (Fs − Fc) exp(−|v/vs|^δ)`` is the Stribeck curve of docs/physics.md §4: the
+steady-state map of LuGre (``F_ss(v) = g(v) sgn(v) + σ2 v``) without the bristle dynamics, with
+``sgn`` regularised by ``tanh(v / v_eps)`` as in :mod:`~wmrsim.friction.coulomb`.
 
 ``Fc`` [N] ≥ 0, ``Fs`` [N] ≥ ``Fc``, ``vs`` [m/s] > 0, ``sigma2`` [N s/m] ≥ 0, ``v_eps``
 [m/s] > 0. Defaults: Guide 1's Table V (Fc 0.28, Fs 0.34, vs 12.5, σ2 20) and v_eps 1e-3.

@@ -18,7 +18,7 @@ Units: ``sigma0`` [1/m] > 0, ``sigma1``, ``sigma2`` [s/m] ≥ 0, ``mu_c`` [–] 
 ``vs`` [m/s] > 0, ``vd`` [m/s] (only with velocity damping); δ = 1/2 is the law's
 ``delta`` field (structure, as for :class:`~wmrsim.friction.lugre.LuGre`). Defaults: the
 published dry-asphalt set σ0 = 40, σ1 = 4.9487, σ2 = 0.0018, μc = 0.5, μs = 0.9, vs = 12.5
-(physics.md §4). Note that set does not satisfy the passivity condition
+(docs/physics.md §4). Note that set does not satisfy the passivity condition
 ``σ1 < σ2 μc/(μs − μc)`` (4.95 vs 0.00225), and wmrsim says so with a warning.
 """
 

@@ -2,7 +2,7 @@
 
 ``μ`` [N s/m] ≥ 0. Steady state = the law itself. With equal torques τ per side on four
 wheels of a skid-steer robot it gives the closed form
-``v_x(t) = τ/(2 μ r) (1 − e^{−4 μ t / m})`` (physics.md §3), which the tests check.
+``v_x(t) = τ/(2 μ r) (1 − e^{−4 μ t / m})`` (docs/physics.md §3), which the tests check.
 
 >>> import jax.numpy as jnp
 >>> float(Viscous().force(jnp.array([2.0]), None, ViscousParams(mu=3.0))[0])

@@ -1,7 +1,7 @@
 """Wheel speeds that follow a pose path, and an exact reconstruction check.
 
 Each method first gives a world twist ξ̇_I per interval (or per point) at a heading θ, then the
-wheel speeds by an inverse kinematics ``IK(θ, ξ̇_I)`` (physics.md §1.3; Guide 1's eq. 13)::
+wheel speeds by an inverse kinematics ``IK(θ, ξ̇_I)`` (docs/physics.md §1.3; Guide 1's eq. 13)::
 
     difference:       IK(θ_k, (P_{k+1} − P_k) / h_k),     h_k = t_{k+1} − t_k
     difference-mid:   same at the midpoint heading θ_k + Δθ_k/2

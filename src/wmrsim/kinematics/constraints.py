@@ -1,6 +1,6 @@
 """Stacked wheel constraints, Jacobians, forward/inverse kinematics and mobility class.
 
-Physics (physics.md §1.2–1.3; Siegwart & Nourbakhsh §3.2–3.3; Campion et al. 1996)::
+Physics (docs/physics.md §1.2–1.3; Siegwart & Nourbakhsh §3.2–3.3; Campion et al. 1996)::
 
     [J1(β_s); C1(β_s)] R(θ) ξ̇_I = [J2 φ̇; 0],   J2 = diag(r_i)  (Swedish: r_i cos γ_i)
     forward:  ξ̇_R = pinv([J1_d; C1]) [J2_d φ̇_d; 0]      (d: driven wheels; least squares)
@@ -201,7 +201,7 @@ class Constraints:
 
 
 def constraint_matrices(robot: Robot, steer=None, xp=np, table=None) -> Constraints:
-    """Rolling and sliding constraint matrices ``J1(β_s), J2, C1(β_s)`` (physics.md §1.1).
+    """Rolling and sliding constraint matrices ``J1(β_s), J2, C1(β_s)`` (docs/physics.md §1.1).
 
     ``steer``: one steering angle per group (rad), default 0. ``xp``: array namespace
     (``numpy``, ``jax.numpy``, or :data:`wmrsim.kinematics.symbolic.SYMPY` with the exact
@@ -396,7 +396,7 @@ def describe_motion(v: np.ndarray, tol: float = 1e-9) -> str:
 
 @dataclass(frozen=True)
 class Mobility:
-    """Mobility of a wheel layout (Campion et al. 1996; physics.md §1.2).
+    """Mobility of a wheel layout (Campion et al. 1996; docs/physics.md §1.2).
 
     delta_m, delta_s, delta_M: degrees of mobility, steerability, maneuverability at a generic
     steering configuration (δs: rank of C1s, counted over independent steering groups).

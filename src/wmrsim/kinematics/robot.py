@@ -64,7 +64,7 @@ class SteeringGroup:
 
 @dataclass(frozen=True)
 class Robot:
-    """Reference point P plus a wheel table (physics.md §1).
+    """Reference point P plus a wheel table (docs/physics.md §1).
 
     Attributes
     ----------

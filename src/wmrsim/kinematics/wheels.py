@@ -1,4 +1,4 @@
-"""Wheel types and their constraint rows (Siegwart & Nourbakhsh §3.2; physics.md §1.1).
+"""Wheel types and their constraint rows (Siegwart & Nourbakhsh §3.2; docs/physics.md §1.1).
 
 A wheel centre sits at polar coordinates ``(l, alpha)`` about the robot reference point P;
 ``beta`` is the angle of the wheel plane relative to the line from P to the wheel, ``r`` its

@@ -1,4 +1,4 @@
-"""Bicycle / rear-drive tricycle reduced to the bicycle model (physics.md §1.4; Guide 1's
+"""Bicycle / rear-drive tricycle reduced to the bicycle model (docs/physics.md §1.4; Guide 1's
 problem 1).
 
 Reference point P at the rear-axle midpoint, front (steered) wheel at distance ``d`` ahead::

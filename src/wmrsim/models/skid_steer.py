@@ -1,4 +1,4 @@
-"""Skid-steer dynamics with wheel–ground friction (Kozłowski & Pazderski 2004; physics.md §3).
+"""Skid-steer dynamics with wheel–ground friction (Kozłowski & Pazderski 2004; docs/physics.md §3).
 
 Four wheels at body positions ``(x_i, y_i)``, numbered counter-clockwise from the front left:
 1 = front left ``(a, c)``, 2 = rear left ``(−b, c)``, 3 = rear right ``(−b, −c)``,
@@ -18,7 +18,7 @@ lateral ``v_iy = v_y + x_i ω``.
 ``F_si`` is the longitudinal law (``options.friction``), ``F_li`` the optional lateral one
 (``options.lateral``); both are *resistive* (they have the sign of the contact velocity at
 steady state), so friction opposes motion — Guide 1's MATLAB code fed LuGre the negated
-velocity and its robot was pushed by friction (physics.md §3; a test guards against it).
+velocity and its robot was pushed by friction (docs/physics.md §3; a test guards against it).
 
 **skid_steer_slip** (wheel-slip variant, for the normalised tire LuGre law): four wheel-spin
 states ``φ̇_i`` [rad/s] with inertia ``J_w`` and bearing/rolling damping ``b_w``; each side's

@@ -1,5 +1,5 @@
 """Skid-steer analysis on the host: steady states, the energy balance, the ``meta.json``
-reports (:mod:`wmrsim.models.skid_steer`; physics.md §3 in the project docs).
+reports (:mod:`wmrsim.models.skid_steer`; docs/physics.md §3).
 
 * :func:`steady_side_speeds` — the side speeds under constant torques, in closed form;
 * :func:`settled_state` — a state at given side speeds with the friction states settled
@@ -54,7 +54,7 @@ def steady_side_speeds(model, params, tau_left: float, tau_right: float, *,
     """Steady side speeds ``(v_L, v_R)`` [m/s] under constant torques [N m].
 
     Without slip and with ``x_ICR = 0`` and no lateral law the two sides decouple at steady
-    state (physics.md §3): ``2 F_ss(v_side) = τ_side / r``, solved by bisection on the law's
+    state (docs/physics.md §3): ``2 F_ss(v_side) = τ_side / r``, solved by bisection on the law's
     steady-state map ``F_ss`` (× the normal load for a normalised law, per wheel). With slip
     the traction vanishes at steady state and ``b_w φ̇ = τ_side / 2``, ``v_side = r φ̇``.
     Other cases raise :class:`InputError` unless ``any_geometry`` (then the decoupled formula

@@ -1,8 +1,8 @@
 """The tractor–trailer chain in closed form: steady turns, turn radii, chain geometry.
 
 Everything here is numpy, for a chain of ``N`` trailers with lengths ``L`` (N,) [m] and hitch
-offsets ``Lh`` (N,) [m] (conventions of :mod:`wmrsim.models.trailers`; physics.md §2.2 in the
-project docs): :func:`steady_turn` (the analytic steady state under constant inputs, its
+offsets ``Lh`` (N,) [m] (conventions of :mod:`wmrsim.models.trailers`; docs/physics.md §2.2):
+:func:`steady_turn` (the analytic steady state under constant inputs, its
 feasibility and stability), :func:`min_turn_radius`, :func:`chain_positions` and
 :func:`chain_speeds` (from a state), :func:`state_from_tractor` (an initial state from the
 tractor pose and the joint angles), and :func:`offtracking` (distance of a trailer from the
@@ -31,7 +31,7 @@ __all__ = ["SteadyTurn", "steady_turn", "min_turn_radius", "chain_positions", "c
 
 @dataclass(frozen=True)
 class SteadyTurn:
-    """The steady state of a chain under constant ``(ω0, v0)`` (physics.md §2.2).
+    """The steady state of a chain under constant ``(ω0, v0)`` (docs/physics.md §2.2).
 
     Attributes
     ----------
@@ -130,7 +130,7 @@ def _chain_arrays(L, Lh, x_icr):
 
 def steady_turn(L, Lh, omega0: float, v0: float, x_icr: float = 0.0,
                 limit: float | None = None) -> SteadyTurn:
-    """Analytic steady state of a chain under constant inputs (physics.md §2.2).
+    """Analytic steady state of a chain under constant inputs (docs/physics.md §2.2).
 
     ``L``, ``Lh``: (N,) [m]; ``omega0`` [rad/s], ``v0`` [m/s]; ``x_icr`` [m] (skid-steer: the
     first hitch is then ``Lh_1 + x_icr`` behind the tractor's unicycle point Q). ``limit``

@@ -1,4 +1,4 @@
-"""Tractor with N trailers: the generalized N-trailer kinematics (physics.md §2; Guide 1's
+"""Tractor with N trailers: the generalized N-trailer kinematics (docs/physics.md §2; Guide 1's
 problem 3).
 
 Segment 0 is the tractor, a unicycle at its axle midpoint P_0 driven by ``u0 = (ω0, v0)``
@@ -19,7 +19,7 @@ inputs ``(omega_0, v_0)`` in that order. Derived columns: the other axle midpoin
 (i < N), joint angles ``beta_i`` (wrapped to (−π, π]), segment speeds ``v_i``, ``omega_i`` and
 hitch points ``xh_i, yh_i`` (i ≥ 1), so every ``x_i, y_i, theta_i`` is a trajectory column.
 
-Skid-steer tractor (physics.md §3): with ICR offset ``x_icr`` its axle midpoint has the lateral
+Skid-steer tractor (docs/physics.md §3): with ICR offset ``x_icr`` its axle midpoint has the lateral
 velocity ``v_y = −x_icr ω0``, so ``Ṗ_0 = v0 t(θ0) − x_icr ω0 n(θ0)`` and the first hitch moves
 with ``Ḣ_1 = Ṗ_0 − Lh_1 ω0 n(θ0) = v0 t(θ0) − (Lh_1 + x_icr) ω0 n(θ0)``. Projecting on the
 trailer's axes (``t(θ_{0})·n(θ_1) = sin β_1``, ``n(θ_0)·n(θ_1) = cos β_1``) gives J_1 with

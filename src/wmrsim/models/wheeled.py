@@ -2,7 +2,7 @@
 
 Two ways to drive a table (``drive``):
 
-``drive = "wheels"`` (default) — the forward kinematics (physics.md §1.3), evaluated from the
+``drive = "wheels"`` (default) — the forward kinematics (docs/physics.md §1.3), evaluated from the
 same constraint rows as :mod:`wmrsim.kinematics` (with ``jax.numpy``)::
 
     ξ̇_R = pinv([J1_d(β_s); C1(β_s)]) [J2_d φ̇_d; 0],      ξ̇_I = R(θ)ᵀ ξ̇_R

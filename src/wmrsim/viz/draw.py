@@ -1,7 +1,7 @@
 """How to draw a robot: body outline, wheels and heading arrow in the robot frame.
 
 A :class:`RobotDrawing` is pure geometry in the robot frame (x forward, y left, metres,
-radians; physics.md §1.1). It knows nothing of matplotlib: :func:`frame_polygons` turns a
+radians; docs/physics.md §1.1). It knows nothing of matplotlib: :func:`frame_polygons` turns a
 drawing plus poses ``(x, y, θ)`` and steering values into world-frame polygons, which
 :mod:`wmrsim.viz.plots` and :mod:`wmrsim.viz.animate` hand to matplotlib.
 
