@@ -45,12 +45,15 @@ from ..errors import InputError, shown, suggest
 from ..expr import parse_quantity
 
 __all__ = ["Signal", "Table", "Sine", "constant", "table", "ramp", "parse_signal", "evaluate",
-           "jump_times", "kink_times", "INTERPS", "KINDS", "MAX_TABLE_ROWS"]
+           "jump_times", "kink_times", "INTERPS", "KINDS", "TABLE_KEYS",
+           "MAX_TABLE_ROWS"]
 
 INTERPS = ("previous", "linear")
 #: Signal kinds written as one-key tables in files, with their keys.
 KINDS = {"ramp": ("t0", "t1", "from", "to"),
          "sine": ("amplitude", "frequency", "phase", "offset")}
+#: The keys of a table input ``{ table = [[t, value], ...], interp = ... }``.
+TABLE_KEYS = ("table", "interp")
 _NONE = np.zeros(0)
 #: Most rows of an input table (each row is a break point the solver steps onto).
 MAX_TABLE_ROWS = 100_000
@@ -174,10 +177,10 @@ def parse_signal(spec, where: str) -> Signal:
     if isinstance(spec, Mapping) and any(k in spec for k in KINDS):
         return _parse_kind(spec, where)
     if isinstance(spec, Mapping):
-        extra = set(spec) - {"table", "interp"}
+        extra = set(spec) - set(TABLE_KEYS)
         if extra:
             bad = sorted(extra)[0]
-            hint = suggest(bad, ('table', 'interp', *KINDS))
+            hint = suggest(bad, (*TABLE_KEYS, *KINDS))
             raise InputError(f"unknown key {shown(bad)}{hint}; "
                              "an input is a number, { table = [[t, value], ...], interp = "
                              "\"previous\" | \"linear\" }, { ramp = {...} } or { sine = {...} }",

@@ -36,13 +36,27 @@ from ..models.wheeled import DRIVE_MODES, STEERING_MODES, WheeledRobot
 from ..viz.trailers import TRACTOR_SIZE, TRAILER_SIZE, TrailerSizes
 
 __all__ = ["ModelSetup", "Reader", "read_generic", "read_bicycle", "read_wheeled",
-           "read_trailers", "read_skid_steer", "RENAMED_PARAMS", "renamed", "MAX_TRAILERS"]
+           "read_trailers", "read_skid_steer", "RENAMED_PARAMS", "renamed", "MAX_TRAILERS",
+           "BICYCLE_PARAMS", "WHEELED_OPTIONS", "TRAILER_PARAMS", "TRAILER_OPTIONS",
+           "SKID_STEER_OPTIONS", "SKID_STEER_PARAMS", "SLIP_PARAMS", "FRICTION_TABLES"]
 
 #: Most trailers of a chain (``options.N``, or the length of ``L``/``Lh``).
 MAX_TRAILERS = 1000
 
 #: Parameter keys renamed for one name per concept: old key → new key, per model name.
 RENAMED_PARAMS: dict[str, dict[str, str]] = {"trailers": {"x_ICR": "x_icr"}}
+
+#: The keys each reader accepts (docs/scenarios.md documents every one; a test checks).
+BICYCLE_PARAMS = ("d", "b", "r")
+WHEELED_OPTIONS = ("steering", "drive", "strict")
+TRAILER_PARAMS = ("L", "Lh", "x_icr")
+TRAILER_OPTIONS = ("N", "jackknife", "jackknife_limit", "tractor_size", "trailer_size")
+SKID_STEER_OPTIONS = ("friction", "lateral", "work")
+SKID_STEER_PARAMS = ("m", "I", "r", "c", "a", "b", "x_icr", "g")
+#: Added for the wheel-slip model (``skid_steer_slip``).
+SLIP_PARAMS = ("J_w", "b_w")
+#: Tables of friction-law parameters under ``[params]`` of the skid-steer models.
+FRICTION_TABLES = ("friction", "lateral")
 
 
 @dataclass(frozen=True)
@@ -148,7 +162,7 @@ def read_bicycle(cls: type[Bicycle], robot, params, options, robot_where="robot"
     except InputError as e:  # a layout the bicycle model cannot use: name the robot key
         raise type(e)(e.detail, robot_where) from None
     p = model.default_params()
-    vals = {k: float(getattr(p, k)) for k in ("d", "b", "r")}
+    vals = {k: float(getattr(p, k)) for k in BICYCLE_PARAMS}
     for k, v in params.items():
         if k not in vals:
             raise InputError(f"unknown key {k!r}{suggest(k, vals)}; the bicycle model's "
@@ -168,7 +182,7 @@ def read_wheeled(cls: type[WheeledRobot], robot, params, options, robot_where="r
     for k in params:
         raise InputError("the wheeled model takes its numbers from the robot table; set "
                          "them under the robot's [parameters]", f"params.{k}")
-    allowed = ("steering", "drive", "strict")
+    allowed = WHEELED_OPTIONS
     for k in options:
         if k not in allowed:
             raise InputError(f"unknown option {k!r}{suggest(k, allowed)}; the wheeled model's "
@@ -204,8 +218,7 @@ def read_trailers(cls: type[Trailers], robot, params, options, robot_where="robo
     """
     _no_robot(cls, robot, robot_where, "; give the chain under [params] (L, Lh, x_icr)")
     params = renamed(cls.name, params)
-    pk, ok = ("L", "Lh", "x_icr"), ("N", "jackknife", "jackknife_limit", "tractor_size",
-                                      "trailer_size")
+    pk, ok = TRAILER_PARAMS, TRAILER_OPTIONS
     for k in params:
         if k not in pk:
             raise InputError(f"unknown key {shown(k)}{suggest(k, pk)}; the trailers model's "
@@ -285,7 +298,7 @@ def read_skid_steer(cls: type[AbstractSkidSteer], robot, params, options, robot_
     model); ``b`` defaults to ``a`` when only ``a`` is given; ``[params.friction]`` and
     ``[params.lateral]``: the laws' parameters (defaults: each law's). No robot table."""
     _no_robot(cls, robot, robot_where, " (its geometry comes from [params]: m, I, r, c, a, b)")
-    allowed_opts = ("friction", "lateral", "work")
+    allowed_opts = SKID_STEER_OPTIONS
     for k in options:
         if k not in allowed_opts:
             raise InputError(f"unknown option {shown(k)}{suggest(k, allowed_opts)}; the "
@@ -304,9 +317,8 @@ def read_skid_steer(cls: type[AbstractSkidSteer], robot, params, options, robot_
     if lat_cls is not None and lat_cls.needs_wheel_spin:
         raise InputError(f"the {lname} law needs wheel spin; it cannot be the lateral law",
                          "options.lateral")
-    scalars = ("m", "I", "r", "c", "a", "b", "x_icr", "g") + (("J_w", "b_w") if cls.slip
-                                                             else ())
-    keys = scalars + ("friction", "lateral")
+    scalars = SKID_STEER_PARAMS + (SLIP_PARAMS if cls.slip else ())
+    keys = scalars + FRICTION_TABLES
     vals: dict[str, float] = {}
     for k, v in params.items():
         if k not in keys:

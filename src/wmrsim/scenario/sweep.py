@@ -53,12 +53,18 @@ from ..errors import InputError, shown, suggest
 __all__ = ["Dist", "Noise", "SweepSpec", "load_sweep", "parse_sweep", "sample_batch", "DISTS",
            "check_limits", "with_overrides", "MAX_SAMPLES", "MAX_SEED", "MAX_CHUNK_VALUES",
            "MAX_NOISE_SAMPLES",
-           "PERCENTILES"]
+           "PERCENTILES", "DIST_KEYS", "NOISE_KEYS"]
 
 DISTS = ("normal", "uniform", "truncnormal", "choice", "grid")
 _SWEEP_KEYS = {"samples", "seed", "chunk", "block", "sort_blocks", "method", "quantities", "keep",
                "decimate", "params", "initial", "inputs", "percentiles"}
 PERCENTILES = (5.0, 25.0, 50.0, 75.0, 95.0)
+#: The keys of each distribution's table (besides ``dist``).
+DIST_KEYS = {"normal": {"mean", "std"}, "uniform": {"low", "high"},
+             "truncnormal": {"mean", "std", "low", "high"}, "choice": {"values"},
+             "grid": {"values"}}
+#: The keys of an input's ``noise`` table.
+NOISE_KEYS = ("std", "per", "dt")
 
 
 @dataclass(frozen=True)
@@ -182,9 +188,7 @@ def _dist(d, where, base: float | None) -> Dist:
     if not isinstance(kind, str) or kind not in DISTS:
         raise InputError(f"dist = {shown(kind)}{suggest(str(kind), DISTS)}; expected one of "
                          f"{', '.join(DISTS)}", f"{where}.dist")
-    allowed = {"normal": {"mean", "std"}, "uniform": {"low", "high"},
-               "truncnormal": {"mean", "std", "low", "high"}, "choice": {"values"},
-               "grid": {"values"}}[kind] | {"dist"}
+    allowed = DIST_KEYS[kind] | {"dist"}
     for k in d:
         if k not in allowed:
             raise InputError(f"unknown key {shown(k)} for dist = {shown(kind)}; allowed: "
@@ -346,7 +350,7 @@ def _noise(d, where, base, span=(0.0, 1.0)) -> Noise:
         raise InputError(f"expected {{ std = ..., per = \"robot\" | \"sample\" }}, got {shown(d)}",
                          where)
     for k in d:
-        if k not in ("std", "per", "dt"):
+        if k not in NOISE_KEYS:
             raise InputError(f"unknown key {shown(k)}; allowed: dt, per, std", f"{where}.{k}")
     if "std" not in d:
         raise InputError("missing key 'std'", f"{where}.std")
