@@ -160,7 +160,7 @@ def test_trace_size_does_not_grow_with_n():
 # -- the right-hand side --------------------------------------------------------------------
 
 @pytest.mark.parametrize("chain", ["seed", "on_axle", "front"])
-def test_rhs_is_the_seeds_eq14(chain):
+def test_rhs_is_guide1_eq14(chain):
     L, Lh = CHAINS[chain]
     p = params(L, Lh)
     rng = np.random.default_rng(3)
