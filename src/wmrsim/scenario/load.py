@@ -39,6 +39,7 @@ if TYPE_CHECKING:
     from ..inputs.signals import Signal
     from ..inputs.wheel_speeds import WheelSpeeds
     from ..models.base import Model
+    from ..sim.trajectory import Trajectory
 
 __all__ = ["Scenario", "load_scenario", "scenario_from_dict", "MAX_NAME_BYTES", "FPS_RANGE",
            "MAX_FRAMES"]
@@ -92,6 +93,56 @@ class Scenario:
     wheel_speeds: WheelSpeeds | None = None
     raw: dict = field(default_factory=dict)
     look: object = None  # drawing options of the model (e.g. trailer sizes), for viz
+
+    def simulate(self, **overrides) -> Trajectory:
+        """Simulate this scenario and return its :class:`~wmrsim.sim.trajectory.Trajectory`.
+
+        The same computation as ``wmrsim run`` (:func:`~wmrsim.scenario.run.run_scenario`
+        calls this method), without writing any file. Keyword overrides replace the file's
+        values for this call only:
+
+        ``t_span`` (t0, t1) [s] or ``t_end`` [s] (t0 kept); ``solver``, ``rtol``, ``atol``,
+        ``dt`` [s], ``dt_out`` [s], ``max_steps`` (as ``[simulation]``); ``x0``: mapping
+        state name → value, merged over the file's initial state; ``inputs``: mapping input
+        name → number | :class:`~wmrsim.inputs.signals.Signal` | plain data, merged over the
+        file's inputs; ``params``: the model's whole parameter pytree.
+
+        Returns a Trajectory with ``t`` (n,), ``x`` (n, n_x), ``u`` (n, n_u), ``derived``
+        (n, n_d). A failed run is not an exception (``status == "failed"``); an unknown
+        override, or a bad value, is an :class:`~wmrsim.errors.InputError`.
+        """
+        from ..sim.integrate import simulate
+
+        allowed = ("t_span", "t_end", "solver", "rtol", "atol", "dt", "dt_out", "max_steps",
+                   "x0", "inputs", "params")
+        for k in overrides:
+            if k not in allowed:
+                raise InputError(f"unknown override {k!r}{suggest(k, allowed)}; expected one "
+                                 f"of {', '.join(allowed)}", "Scenario.simulate")
+        o = dict(overrides)
+        if "t_span" in o and "t_end" in o:
+            raise InputError("give t_span or t_end, not both", "Scenario.simulate")
+        t_span = o.pop("t_span", self.t_span)
+        if "t_end" in o:
+            t_span = (self.t_span[0], o.pop("t_end"))
+        x0, inputs = dict(self.x0), dict(self.inputs)
+        for key, base, names in (("x0", x0, self.model.state_names),
+                                 ("inputs", inputs, self.model.input_names)):
+            extra = o.pop(key, None)
+            if extra is None:
+                continue
+            if not isinstance(extra, Mapping):
+                raise InputError(f"{key} = {shown(extra)}; expected a mapping of names "
+                                 "to values", f"Scenario.simulate({key}=...)")
+            for n in extra:
+                if n not in names:
+                    raise InputError(f"unknown name {n!r}{suggest(str(n), names)}; expected "
+                                     f"one of {', '.join(names)}", f"Scenario.simulate({key}=...)")
+            base.update(extra)
+        params = o.pop("params", self.params)
+        s = {k: o.get(k, getattr(self, k)) for k in ("solver", "rtol", "atol", "dt", "dt_out",
+                                                      "max_steps")}
+        return simulate(self.model, x0, inputs, t_span, params, **s)
 
 
 def _keys(d: Mapping, allowed: set[str], where: str) -> None:

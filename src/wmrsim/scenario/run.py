@@ -133,16 +133,12 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
 def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
               pending: list) -> RunResult:
     """The run proper, every file written into ``folder`` (the staging folder)."""
-    from ..sim.integrate import simulate
-
     timings: dict[str, float] = {}
     tic = time.perf_counter()
     if executor is not None:  # plots of the requested path need no simulation: start them now
         _write_plots(scn, None, folder, [], None, executor, only=_PATH_PLOTS, futures=pending)
     early = list(pending)
-    traj = simulate(scn.model, scn.x0, scn.inputs, scn.t_span, scn.params, solver=scn.solver,
-                    rtol=scn.rtol, atol=scn.atol, dt=scn.dt, dt_out=scn.dt_out,
-                    max_steps=scn.max_steps)
+    traj = scn.simulate()
     timings["simulate_s"] = time.perf_counter() - tic
     files: list[Path] = []
     traj.to_csv(folder / "trajectory.csv")
