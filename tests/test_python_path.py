@@ -45,3 +45,84 @@ def test_simulate_overrides(scn, traj):
 def test_simulate_bad_overrides(scn, kw, word):
     with pytest.raises(InputError, match=word):
         scn.simulate(**kw)
+
+
+def test_repr_is_short_and_shows_no_arrays(traj):
+    r = repr(traj)
+    assert len(r) < 500 and "array" not in r and "\n" in r
+    assert traj.model in r and traj.status in r and str(traj.t.size) in r
+    assert all(n in r for n in traj.state_names + traj.input_names)
+    assert str(traj.stats["num_steps"]) in r
+    html = traj._repr_html_()
+    assert html.startswith("<") and "<table>" in html and traj.model in html
+    assert "data:image/png;base64," in html  # the unicycle's state has x and y: a path
+
+
+def test_repr_says_why_a_run_failed(scn):
+    bad = scn.simulate(max_steps=3)
+    assert bad.status == "failed" and "message:" in repr(bad) and len(repr(bad)) < 500
+
+
+@pytest.fixture(scope="module")
+def batch():
+    import dataclasses
+
+    from wmrsim.models import Bicycle
+
+    model = Bicycle()
+    p = model.default_params()
+    params = [dataclasses.replace(p, d=float(p.d) * k) for k in (1.0, 1.1, 1.2)]
+    return wmrsim.simulate_batch(model, {"theta": np.array([0.0, 0.1, 0.2])},
+                                 {"v": 1.0, "beta_s": 0.2}, (0.0, 1.0), params, dt_out=0.1)
+
+
+def test_batch_repr(batch):
+    r = repr(batch)
+    assert len(r) < 500 and "array" not in r
+    assert "3 robots" in r and "3 success" in r and batch.model in r
+    assert "<table>" in batch._repr_html_()
+
+
+def test_to_pandas_equals_the_arrays(traj):
+    df = traj.to_pandas()
+    assert list(df.columns) == list(traj.names)
+    assert df.index.name == "t"
+    np.testing.assert_array_equal(df.index.to_numpy(), traj.t)
+    for n in traj.names:
+        np.testing.assert_array_equal(df[n].to_numpy(), traj[n])
+    assert df.attrs["units"]["t"] == "s"
+    assert df.attrs["units"] == {"t": "s"} | {n: traj.unit(n) for n in traj.names}
+
+
+def test_to_xarray_dims_and_coordinates(batch):
+    ds = batch.to_xarray()
+    assert dict(ds.sizes) == {"robot": 3, "time": batch.t.size}
+    assert set(batch.names) <= set(ds.data_vars)
+    for n in batch.names:
+        assert ds[n].dims == ("robot", "time")
+        np.testing.assert_array_equal(ds[n].to_numpy(), batch[n])
+    np.testing.assert_array_equal(ds["time"].to_numpy(), batch.t)
+    assert list(ds["status"].to_numpy()) == list(batch.status)
+    np.testing.assert_allclose(ds["param.d"].to_numpy(), batch.params.d)
+    assert ds["param.d"].dims == ("robot",)
+    assert "param.b" not in ds.coords  # the same for every robot: not a coordinate
+    assert ds["x"].attrs["units"] == batch.state_units[batch.state_names.index("x")]
+
+
+def test_missing_table_library_names_the_extra(traj, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "pandas", None)
+    with pytest.raises(ImportError, match=r"wmrsim\[tables\]"):
+        traj.to_pandas()
+
+
+def test_import_wmrsim_loads_no_table_library():
+    import subprocess
+    import sys
+
+    code = ("import sys, wmrsim; wmrsim.Trajectory; "
+            "print(any(m in sys.modules for m in ('pandas', 'xarray')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={"PYTHONPATH": str(ROOT / "src")}, check=True).stdout
+    assert out.strip() == "False"

@@ -63,7 +63,7 @@ from .outcome import BLOW_UP, SUCCESS, classify
 from .solvers import get_solver
 from .stacked import DEFAULT_BLOCK, VMAP_BLOCK, difficulty, group_order, index_tree, run_blocks
 from .stiffness import choose_solver
-from .trajectory import Trajectory
+from .trajectory import Trajectory, _html_table, _need
 
 __all__ = ["BatchTrajectory", "simulate_batch", "stack_params", "METHODS",
            "DEFAULT_SORT_BLOCKS"]
@@ -121,6 +121,71 @@ class BatchTrajectory:
     param_axes: object = None
     _solver_out: dict = field(default_factory=dict, repr=False)  # per-robot codes and counts
     _model: Model | None = field(default=None, repr=False)
+
+    def _lines(self) -> list[tuple[str, str]]:
+        c = self.counts()
+        nt = int(self.t.shape[0])
+        rng = f"[{self.t[0]:.6g}, {self.t[-1]:.6g}] s" if nt else "(no samples)"
+        ev = ", ".join(f"{k}: {v}" for k, v in c["events"].items())
+        return [("model", self.model or "?"), ("robots", str(len(self))),
+                ("status", f"{c['success']} success, {c['event']} event"
+                 + (f" ({ev})" if ev else "") + f", {c['failed']} failed"),
+                ("samples", f"{nt} samples, t in {rng}"),
+                ("states", ", ".join(self.state_names)),
+                ("inputs", ", ".join(self.input_names) or "(none)"),
+                ("derived", f"{len(self.derived_names)} columns"),
+                ("method", f"{self.stats.get('method', '?')} ({self.stats.get('solver', '?')})"),
+                ("steps", f"at most {int(np.max(self.num_steps))} steps a robot"
+                 if self.num_steps.size else "? steps")]
+
+    def __repr__(self) -> str:
+        """A few lines: model, robots, status counts, samples and time range, names, method
+        (never the arrays)."""
+        d = dict(self._lines())
+        return (f"<BatchTrajectory {d['model']}: {d['robots']} robots ({d['status']}), "
+                f"{d['samples']}, {d['method']}, {d['steps']}>\n"
+                f"  states: {d['states']}\n  inputs: {d['inputs']}")
+
+    def _repr_html_(self) -> str:
+        """Jupyter's view: a small summary table."""
+        return _html_table("BatchTrajectory", self._lines())
+
+    def to_xarray(self):
+        """The batch as an :class:`xarray.Dataset` with dims ``robot`` (n) × ``time`` (n_t)
+        and one data variable per state, input and derived quantity (:attr:`names`), each
+        (n, n_t) with its unit in ``.attrs["units"]``. Samples a robot never reached are
+        NaN or inf as in :attr:`x`; see the ``valid`` (robot, time) variable.
+
+        Coordinates: ``time`` [s], ``robot`` (0 … n-1); along ``robot``: ``status``,
+        ``event``, ``t_end`` [s] and every scalar model parameter whose value differs
+        between robots, named ``param.<name>`` (e.g. ``param.d``). Needs xarray
+        (``pip install wmrsim[tables]``); raises ImportError naming that extra when missing.
+        """
+        xr = _need("xarray")
+        dims = ("robot", "time")
+        data = {}
+        for names, units, arr in ((self.state_names, self.state_units, self.x),
+                                  (self.input_names, self.input_units, self.u),
+                                  (self.derived_names, self.derived_units, self.derived)):
+            for k, (nm, un) in enumerate(zip(names, units)):
+                data[nm] = xr.Variable(dims, np.asarray(arr[..., k]), attrs={"units": un})
+        data["valid"] = xr.Variable(dims, self.valid)
+        coords = {"time": xr.Variable("time", np.asarray(self.t, float), attrs={"units": "s"}),
+                  "robot": np.arange(len(self)),
+                  "status": ("robot", np.asarray(self.status, str)),
+                  "event": ("robot", np.asarray(self.event, str)),
+                  "t_end": xr.Variable("robot", np.asarray(self.t_end, float),
+                                       attrs={"units": "s"})}
+        if self.params is not None and self.param_axes is not None:
+            names, leaves, _ = _leaf_paths(self.params)
+            _, axes, _ = _leaf_paths(self.param_axes)
+            for nm, a, ax in zip(names, leaves, axes):
+                a = np.asarray(a)
+                if ax == 0 and a.ndim == 1 and a.shape[0] == len(self) and np.any(a != a[0]):
+                    coords[f"param.{nm}"] = ("robot", a)
+        return xr.Dataset(data, coords=coords, attrs={"model": self.model,
+                                                      "method": str(self.stats.get("method")),
+                                                      "solver": str(self.stats.get("solver"))})
 
     def __len__(self) -> int:
         return int(self.x.shape[0])

@@ -54,6 +54,37 @@ class Trajectory:
     message: str = ""
     events: tuple = ()
 
+    def _lines(self) -> list[tuple[str, str]]:
+        n = int(self.t.shape[0])
+        rng = f"[{self.t[0]:.6g}, {self.t[-1]:.6g}] s" if n else "(no samples)"
+        steps = self.stats.get("num_steps")
+        return [("model", self.model or "?"), ("status", self.status),
+                ("samples", f"{n} samples, t in {rng}"),
+                ("states", ", ".join(self.state_names)),
+                ("inputs", ", ".join(self.input_names) or "(none)"),
+                ("derived", f"{len(self.derived_names)} columns"),
+                ("steps", f"{steps} steps ({self.stats.get('solver', '?')})"
+                 if steps is not None else "? steps")]
+
+    def __repr__(self) -> str:
+        """A few lines: model, status, samples and time range, names, solver steps (never
+        the arrays; they are :attr:`t`, :attr:`x`, :attr:`u`, :attr:`derived`)."""
+        d = dict(self._lines())
+        head = f"<Trajectory {d['model']}: {d['status']}, {d['samples']}, {d['steps']}>"
+        return (f"{head}\n  states: {d['states']}\n  inputs: {d['inputs']}"
+                + (f"\n  message: {_cut(self.message)}" if self.status != "success" else ""))
+
+    def _repr_html_(self) -> str:
+        """Jupyter's view: a small summary table and, when the state has ``x`` and ``y``
+        and matplotlib is installed, a PNG of the path."""
+        rows = self._lines()
+        if self.status != "success":
+            rows.append(("message", _cut(self.message, 200)))
+        img = ""
+        if "x" in self.state_names and "y" in self.state_names:
+            img = _path_png(self["x"], self["y"])
+        return _html_table("Trajectory", rows, img)
+
     @property
     def ok(self) -> bool:
         """True unless the simulation failed."""
@@ -92,6 +123,23 @@ class Trajectory:
         """Write ``trajectory.csv`` atomically: header ``t,<names>``, one row per sample."""
         write_csv(path, ("t",) + self.names, self.table())
 
+    def to_pandas(self):
+        """The samples as a :class:`pandas.DataFrame` indexed by ``t`` [s] (n rows), one
+        column per state, input and derived quantity (:attr:`names`, in that order); the unit
+        of every column (and of ``t``) is in ``df.attrs["units"]``, and model and status in
+        ``df.attrs``. The values are copies of :attr:`x`, :attr:`u`, :attr:`derived`.
+
+        Needs pandas (``pip install wmrsim[tables]``); raises ImportError naming that extra
+        when it is missing.
+        """
+        pd = _need("pandas")
+        df = pd.DataFrame(np.column_stack([self.x, self.u, self.derived]),
+                          index=pd.Index(np.asarray(self.t, float), name="t"),
+                          columns=list(self.names))
+        df.attrs["units"] = {"t": "s"} | dict(zip(self.names, self.units))
+        df.attrs.update(model=self.model, status=self.status)
+        return df
+
     def summary(self) -> dict:
         """JSON-ready description: model, status, message, stats, columns and units."""
         return {
@@ -105,3 +153,59 @@ class Trajectory:
             "columns": {n: u for n, u in zip(("t",) + self.names, ("s",) + self.units)},
             "params": self.params,
         }
+
+
+def _cut(s: str, limit: int = 120) -> str:
+    s = " ".join(str(s).split())
+    return s if len(s) <= limit else s[:limit - 1] + "…"
+
+
+def _html_table(title: str, rows, img: str = "") -> str:
+    """An HTML summary table (``rows``: (label, text) pairs), with an optional ``<img>``."""
+    from html import escape
+
+    body = "".join(f"<tr><th style='text-align:left'>{escape(k)}</th>"
+                   f"<td style='text-align:left'>{escape(str(v))}</td></tr>" for k, v in rows)
+    table = f"<table><caption>{escape(title)}</caption>{body}</table>"
+    if not img:
+        return table
+    return f"<div style='display:flex;gap:1em;align-items:flex-start'>{table}{img}</div>"
+
+
+def _path_png(x: np.ndarray, y: np.ndarray) -> str:
+    """An ``<img>`` of the path y(x) as an inline base64 PNG (``""`` without matplotlib).
+
+    Uses a bare :class:`matplotlib.figure.Figure` with the Agg canvas: no pyplot, no change
+    to the process's matplotlib state."""
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError:
+        return ""
+    import base64
+    import io
+
+    fig = Figure(figsize=(2.6, 2.6), dpi=72)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    ok = np.isfinite(x) & np.isfinite(y)
+    ax.plot(x[ok], y[ok], lw=1.2)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    data = base64.b64encode(buf.getvalue()).decode("ascii")
+    return f"<img alt='path' src='data:image/png;base64,{data}'/>"
+
+
+def _need(module: str):
+    """Import an optional table library (pandas, xarray) or say which extra installs it."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as e:
+        raise ImportError(f"this needs {module}, which is not installed; install wmrsim's "
+                          f"'tables' extra: pip install 'wmrsim[tables]'") from e
