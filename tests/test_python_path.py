@@ -126,3 +126,35 @@ def test_import_wmrsim_loads_no_table_library():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env={"PYTHONPATH": str(ROOT / "src")}, check=True).stdout
     assert out.strip() == "False"
+
+
+@pytest.fixture(scope="module")
+def tricycle():
+    return wmrsim.load_robot(ROOT / "scenarios" / "robots" / "tricycle.toml")
+
+
+def test_kinematics_take_names(tricycle):
+    from wmrsim.kinematics.constraints import forward_kinematics, inverse_kinematics
+
+    (g,), (a, b) = tricycle.steering_names, tricycle.driven_names
+    pos = forward_kinematics(tricycle, [2.0, 3.0], [0.3])
+    named = forward_kinematics(tricycle, {b: 3.0, a: 2.0}, {g: 0.3})
+    np.testing.assert_array_equal(named.twist, pos.twist)
+    assert not np.allclose(pos.twist, forward_kinematics(tricycle, [2.0, 3.0]).twist)
+    twist = [0.5, 0.0, 0.5 * np.tan(0.3) / 0.5]
+    np.testing.assert_array_equal(inverse_kinematics(tricycle, twist, {g: 0.3}),
+                                  inverse_kinematics(tricycle, twist, [0.3]))
+
+
+@pytest.mark.parametrize("phi, steer, words", [
+    ([1.0, 1.0], {"front": 0.3}, ["'front'", "steering group", "F"]),
+    ([1.0, 1.0], {}, ["missing", "'F'"]),
+    ({"L": 1.0, "X": 1.0}, None, ["'X'", "driven wheel", "L, R"]),
+    ({"L": 1.0}, None, ["missing", "'R'"]),
+])
+def test_kinematics_bad_names(tricycle, phi, steer, words):
+    from wmrsim.kinematics.constraints import forward_kinematics
+
+    with pytest.raises(InputError) as e:
+        forward_kinematics(tricycle, phi, steer)
+    assert all(w in str(e.value) for w in words), str(e.value)

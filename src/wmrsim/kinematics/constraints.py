@@ -27,11 +27,12 @@ Example (differential drive, half axle 0.25 m, r = 0.1 m)::
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError, LayoutError
+from ..errors import InputError, LayoutError, suggest
 from .robot import Robot
 from .wheels import rolling_row, sliding_row
 
@@ -40,6 +41,7 @@ __all__ = [
     "Mobility",
     "rotation",
     "wheel_betas",
+    "by_name",
     "rear_axle",
     "constraint_matrices",
     "forward_jacobian",
@@ -100,8 +102,28 @@ def rotation(theta, xp=np):
     return _stack(xp, [[c, s, z], [-s, c, z], [z, z, o]])
 
 
+def by_name(values, names, what: str, where: str):
+    """``values`` in the order of ``names``: a mapping name → value is put in that order
+    (every name given exactly once; an unknown or missing name is an :class:`InputError`
+    naming it and the names expected); anything else is returned as it is (positional)."""
+    if not isinstance(values, Mapping):
+        return values
+    names = list(names)
+    unknown = [k for k in values if k not in names]
+    if unknown:
+        k = str(unknown[0])
+        raise InputError(f"no {what} named {k!r}{suggest(k, names)}; {what}s: "
+                         f"{', '.join(names) or '(none)'}", where)
+    missing = [n for n in names if n not in values]
+    if missing:
+        raise InputError(f"missing {what}(s) {', '.join(map(repr, missing))}: a mapping must "
+                         f"give every one of {', '.join(names)}", where)
+    return [values[n] for n in names]
+
+
 def wheel_betas(robot: Robot, steer=None, xp=np, table=None) -> list:
-    """β of every wheel for steering coordinates ``steer`` (one per group, rad).
+    """β of every wheel for steering coordinates ``steer`` (one per group, rad): a sequence
+    in the order of ``robot.steering_names`` or a mapping group name → angle.
 
     Fixed, castor, Swedish and spherical wheels keep their table β (castor and spherical β are
     free; the table value is their current orientation). A steered wheel in group g gets
@@ -118,6 +140,7 @@ def wheel_betas(robot: Robot, steer=None, xp=np, table=None) -> list:
     ng = len(robot.groups)
     if steer is None:
         steer = [0.0] * ng
+    steer = by_name(steer, robot.steering_names, "steering group", "steer")
     if len(steer) != ng:
         raise InputError(f"expected {ng} steering values {list(robot.steering_names)}, got "
                          f"{len(steer)}", "steer")
@@ -282,9 +305,14 @@ class ForwardResult:
 def forward_kinematics(robot: Robot, phi_dot, steer=None, theta: float | None = None):
     """Twist from driven-wheel spin rates ``phi_dot`` (n_driven,) [rad/s], least squares.
 
+    ``phi_dot``: a sequence in the order of ``robot.driven_names`` or a mapping driven-wheel
+    name → spin rate; ``steer``: None (all 0), a sequence in the order of
+    ``robot.steering_names`` or a mapping steering-group name → angle [rad]. A mapping must
+    name every wheel (group) once; an unknown or missing name is an :class:`InputError`.
     Returns a :class:`ForwardResult`; with ``theta`` the twist is in the world frame.
     """
-    phi = np.asarray(phi_dot, dtype=float)
+    phi = np.asarray(by_name(phi_dot, robot.driven_names, "driven wheel", "phi_dot"),
+                     dtype=float)
     c = constraint_matrices(robot, steer)
     d = np.array(c.driven)
     if phi.shape != (int(d.sum()),):
@@ -348,10 +376,12 @@ def inverse_kinematics(robot: Robot, twist, steer=None, theta: float | None = No
     ``φ̇_i = row_i(β_s) · ξ̇_R / (r_i cos γ_i)`` — each wheel's own rolling constraint,
     ``φ̇ = J2⁻¹ J1(β_s) ξ̇_R``; with ``theta`` the twist is in the world frame and is first
     rotated, ``ξ̇_R = R(θ) ξ̇_I``. ``wheels``: None (every wheel, table order), ``"driven"``, or
-    a list of wheel names (in that order). With ``check`` an :class:`InputError` is raised when
-    the twist violates the sliding constraints (``C1 ξ̇_R ≠ 0``) — it says which wheels would
-    slip. A selected wheel whose rolling row does not contain its spin (``r cos γ ≈ 0``, a
-    Swedish wheel at γ = ±π/2) raises :class:`LayoutError` naming it: its spin is undetermined.
+    a list of wheel names (in that order). ``steer``: None (all 0), a sequence in the order of
+    ``robot.steering_names`` or a mapping steering-group name → angle [rad]. With
+    ``check`` an :class:`InputError` is raised when the twist violates the sliding
+    constraints (``C1 ξ̇_R ≠ 0``) — it says which wheels would slip. A selected wheel whose
+    rolling row does not contain its spin (``r cos γ ≈ 0``, a Swedish wheel at γ = ±π/2)
+    raises :class:`LayoutError` naming it: its spin is undetermined.
     """
     xi = np.asarray(twist, dtype=float)
     if xi.shape != (3,):
