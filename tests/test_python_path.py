@@ -158,3 +158,18 @@ def test_kinematics_bad_names(tricycle, phi, steer, words):
     with pytest.raises(InputError) as e:
         forward_kinematics(tricycle, phi, steer)
     assert all(w in str(e.value) for w in words), str(e.value)
+
+
+def test_readme_python_path_runs(monkeypatch, capsys):
+    """The README's load_scenario → simulate → to_pandas example runs and prints what it
+    says."""
+    import re
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    blocks = [b for b in re.findall(r"```python\n(.*?)```", text, re.S) if "load_scenario" in b]
+    assert len(blocks) == 1
+    monkeypatch.chdir(ROOT)
+    exec(compile(blocks[0], "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert out.startswith("<Trajectory unicycle: success, 121 samples, t in [0, 6] s")
+    assert out.rstrip().endswith(" m")
