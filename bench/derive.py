@@ -59,23 +59,28 @@ def _omni4() -> str:
                                    for i, a in enumerate((0.3, 1.87, 3.44, 5.01))])
 
 
+def decimal_wheel(rng, i: int, n: int, kind: str) -> dict:
+    """Wheel ``i`` of ``n`` at a decimal position near the circle's ``i``-th point (radius
+    0.15–0.6 m), random heading and radius, Swedish roller angle 0, ±π/4 or a decimal; the
+    keys of a robot file's ``[[wheels]]`` table. Also used by
+    ``tests/kinematics/test_derive_any.py``."""
+    ang = 2 * math.pi * i / n + rng.uniform(-0.3, 0.3)
+    rad = rng.uniform(0.15, 0.6)
+    w = {"name": f"w{i}", "type": kind, "x": round(rad * math.cos(ang), 4),
+         "y": round(rad * math.sin(ang), 4), "heading": round(rng.uniform(-3, 3), 4),
+         "r": round(rng.uniform(0.03, 0.1), 3)}
+    if kind == "swedish":
+        w["gamma"] = float(rng.choice([0.0, math.pi / 4, -math.pi / 4,
+                                       round(rng.uniform(-1.2, 1.2), 3)]))
+    return w
+
+
 def _mixed8() -> str:
     import numpy as np
 
     rng = np.random.default_rng(11)
-    wheels = []
-    for i in range(8):
-        kind = "fixed" if i == 0 else "steered" if i == 1 else "swedish"
-        ang = 2 * math.pi * i / 8 + rng.uniform(-0.3, 0.3)
-        rad = rng.uniform(0.15, 0.6)
-        w = {"name": f"w{i}", "type": kind, "x": round(rad * math.cos(ang), 4),
-             "y": round(rad * math.sin(ang), 4), "heading": round(rng.uniform(-3, 3), 4),
-             "r": round(rng.uniform(0.03, 0.1), 3)}
-        if kind == "swedish":
-            w["gamma"] = float(rng.choice([0.0, math.pi / 4, -math.pi / 4,
-                                           round(rng.uniform(-1.2, 1.2), 3)]))
-        wheels.append(w)
-    return _toml("mixed8_decimal", wheels)
+    kinds = ["fixed", "steered"] + ["swedish"] * 6
+    return _toml("mixed8_decimal", [decimal_wheel(rng, i, 8, k) for i, k in enumerate(kinds)])
 
 
 def _wmrsim() -> list[str]:

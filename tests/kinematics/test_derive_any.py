@@ -3,9 +3,11 @@ independent numpy computation, the Mecanum closed form, Cartesian wheel position
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +18,11 @@ from wmrsim.errors import InputError
 from wmrsim.kinematics import constraints as K
 from wmrsim.kinematics.derive import derive_report
 from wmrsim.kinematics.robot import robot_from_dict
+
+_spec = importlib.util.spec_from_file_location(
+    "wmrsim_bench_derive", Path(__file__).resolve().parents[2] / "bench" / "derive.py")
+_bench_derive = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_bench_derive)
 
 LX, LY, RW = 0.25, 0.2, 0.05
 #: (name, x, y, gamma) of the Mecanum wheels; heading 0 (all roll forward for φ̇ > 0).
@@ -79,14 +86,7 @@ def random_layout(rng, n):
         kinds[3] = "spherical"
     layout = []
     for i, k in enumerate(kinds):
-        ang = 2 * math.pi * i / n + rng.uniform(-0.3, 0.3)
-        rad = rng.uniform(0.15, 0.6)
-        w = {"name": f"w{i}", "type": k, "x": round(rad * math.cos(ang), 4),
-             "y": round(rad * math.sin(ang), 4), "heading": round(rng.uniform(-3, 3), 4),
-             "r": round(rng.uniform(0.03, 0.1), 3)}
-        if k == "swedish":
-            w["gamma"] = float(rng.choice([0.0, math.pi / 4, -math.pi / 4,
-                                           round(rng.uniform(-1.2, 1.2), 3)]))
+        w = _bench_derive.decimal_wheel(rng, i, n, k)
         if k in ("castor", "spherical"):
             w["driven"] = False
         if k == "castor":
