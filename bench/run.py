@@ -11,6 +11,10 @@ drift ±20 % on a shared machine; ratios measured in one run are the reliable fi
   skipped if that fails); target ≥ 50× faster than scipy (bench/skid_steer.py).
 * ``derive``: ``wmrsim derive`` of decimal Mecanum, decimal 4-omni, a random decimal 8-wheel
   mixed layout and the bundled exact omni5 robot; target < 3 s each (bench/derive.py).
+* ``cold``: time to the first result for model structures never compiled — cold vs warm
+  ``wmrsim run`` (target cold/warm ≤ 1.5, cold ≤ 3 s), the trace/compile split of the
+  single-robot program against diffrax's loop, and the compile time of ``jax.grad`` /
+  ``jax.jacfwd`` through a skid-steer simulation (target ≤ 5 s) (bench/cold.py).
 * ``omni_gif_100``: a 100-frame 640×480 GIF of the omni robot, in-process after one warm-up.
   Target ≤ 2 s.
 """
@@ -124,7 +128,17 @@ def bench_derive() -> dict:
     return run()
 
 
-BENCHES = {"omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
+def bench_cold() -> dict:
+    """Time to the first result: cold vs warm ``wmrsim run`` of model structures never
+    compiled, trace/compile split, derivative compile times (bench/cold.py; a subprocess, so
+    that the in-process figures start from nothing compiled)."""
+    r = subprocess.run([sys.executable, str(Path(__file__).resolve().parent / "cold.py"),
+                        "--json"], capture_output=True, text=True, check=True)
+    sys.stderr.write(r.stderr)
+    return json.loads(r.stdout)
+
+
+BENCHES = {"cold": bench_cold, "omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
            "trailers": bench_trailers, "skid_steer": bench_skid_steer, "batch": bench_batch,
            "derive": bench_derive}
 

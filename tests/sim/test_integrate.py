@@ -207,10 +207,23 @@ def test_vmap_over_states_and_params_equals_individual_runs(batched_bicycle):
     ds = np.array([0.5, 0.7, 1.3])
     (_, xs), _ = batched_bicycle(ds, x0s, sig, kink_times(sig, 0.0, T))
     assert xs.shape == (3, TS.size, 3)
+    import jax
+    import jax.numpy as jnp
+
+    # the same solve (diffrax's loop) robot by robot: simulate() runs wmrsim's own
+    # Dormand–Prince loop, which agrees to the tolerance, not to rounding (test_explicit.py)
+    @jax.jit
+    def one(d, x0):
+        return sim.solve(Bicycle(), x0, sig, (0.0, T), BicycleParams(d=d, b=0.2, r=0.1),
+                         ts=jnp.asarray(TS), rtol=1e-10, atol=1e-10,
+                         step_ts=kink_times(sig, 0.0, T))["x"]
+
     for i in range(3):
+        alone = np.asarray(one(ds[i], jnp.asarray(x0s[i])))
+        assert tol_units(np.asarray(xs[i]), alone, 1e-10, 1e-10).max() < 10
         tr = simulate(Bicycle(), x0s[i], {"v": sig[0], "beta_s": sig[1]}, (0.0, T),
                       BicycleParams(d=ds[i], b=0.2, r=0.1), ts=TS, rtol=1e-10, atol=1e-10)
-        assert tol_units(np.asarray(xs[i]), tr.x, 1e-10, 1e-10).max() < 10
+        assert tol_units(np.asarray(xs[i]), tr.x, 1e-10, 1e-10).max() < 100
 
 
 def test_grad_of_final_x_matches_finite_difference_and_closed_form(batched_bicycle):

@@ -83,14 +83,17 @@ def cache_folder() -> Path | None:
 
 
 def run_saved(fn, name: str, key_parts: tuple, args: tuple, out_keys: tuple[str, ...],
-              model_class: type) -> dict:
+              model_class: type, traced=None) -> dict:
     """``fn(*args)`` (a jitted function returning a dict), through a saved traced program.
 
     With the caches off, or when ``model_class``'s source cannot be read (a model defined in
     an interactive session), this is ``fn(*args)``. Otherwise the program traced for these
     argument shapes is loaded from ``<folder>/exported/<name>-<key>.bin`` — or traced, saved
     and then used — and called with the flattened ``args``. ``key_parts``: what besides the
-    argument shapes decides the program (model structure, solver, step budget).
+    argument shapes decides the program (model structure, solver, step budget). ``traced``:
+    the same function to trace into the saved program (default ``fn``) — a ``jit`` without
+    ``compiler_options``, which JAX allows only on the outermost ``jit``; the saved program
+    is compiled with :data:`~wmrsim.sim.solvers.COMPILER_OPTIONS`.
     """
     import jax
 
@@ -107,8 +110,8 @@ def run_saved(fn, name: str, key_parts: tuple, args: tuple, out_keys: tuple[str,
     if key in _LOADED:
         _LOADED.move_to_end(key)
     else:
-        _LOADED[key] = _load_or_export(fn, folder / "exported" / f"{name}-{key}.bin", tdef,
-                                       leaves, out_keys)
+        _LOADED[key] = _load_or_export(traced or fn, folder / "exported" / f"{name}-{key}.bin",
+                                       tdef, leaves, out_keys)
         while len(_LOADED) > _MAX_LOADED:
             _LOADED.popitem(last=False)
     call = _LOADED[key]
@@ -144,7 +147,9 @@ def _load_or_export(fn, path: Path, tdef, leaves, out_keys):
             pass                  # an unwritable folder only costs the tracing next time
     # jit once around the imported program: calling ``exp.call`` directly re-dispatches
     # (milliseconds) on every call.
-    return jax.jit(exp.call)
+    from .solvers import COMPILER_OPTIONS
+
+    return jax.jit(exp.call, compiler_options=COMPILER_OPTIONS)
 
 
 _ROOT = Path(__file__).resolve().parents[1]

@@ -35,6 +35,7 @@ from . import cache as _cache
 from ._lowering import SCALAR_MIN_SIZE, lowered
 from .outcome import BLOW_UP, EVENT, classify, result_code, solver_message
 from .solvers import (
+    COMPILER_OPTIONS,
     MAX_OUTPUT_VALUES,
     MAX_STEPS,
     MAX_TIME,
@@ -248,28 +249,71 @@ def solve(model: Model, x0, inputs, t_span, params, *, ts, solver="dopri5", dt=N
     xs = jnp.where(on_grid[:, None], sol.ys[:n_out], jnp.inf)
     i_end = jnp.argmax(jnp.where(jnp.isfinite(sol.ts), sol.ts, -jnp.inf))
     t_end, x_end = sol.ts[i_end], sol.ys[i_end]
-    us = jax.vmap(lambda t: evaluate(inputs, t))(ts)
-    ds = jax.vmap(lambda t, x, u: derived(t, x, u, params))(ts, xs, us)
-    t_at = jnp.where(jnp.isfinite(t_end), t_end, t0)
-    u_end = evaluate(inputs, t_at)
     if sol.event_mask is None:
         mask = jnp.zeros(len(conds), dtype=bool)
     elif len(conds) > 1:
         mask = jnp.stack([jnp.asarray(m) for m in sol.event_mask])
     else:
         mask = jnp.asarray(sol.event_mask)[None]
-    return {
-        "x": xs, "u": us, "derived": ds, "result": result_code(sol.result), "event": mask,
-        "t_end": t_end, "x_end": x_end, "u_end": u_end,
-        "d_end": derived(t_at, x_end, u_end, params),
+    return _outputs(derived, inputs, params, t0, ts, xs, t_end, x_end, {
+        "result": result_code(sol.result), "event": mask,
         "num_steps": sol.stats["num_steps"],
         "num_accepted_steps": sol.stats["num_accepted_steps"],
-        "num_rejected_steps": sol.stats["num_rejected_steps"],
-    }
+        "num_rejected_steps": sol.stats["num_rejected_steps"]})
+
+
+def _outputs(derived, inputs, params, t0, ts, xs, t_end, x_end, rest: dict) -> dict:
+    """A solve's dict (:func:`solve`) from its samples ``xs`` and end point: the inputs and
+    derived quantities at the samples and at the end, with ``rest`` (result, event mask and
+    step counts)."""
+    # one vmapped evaluation over the samples and the end point (one copy of each function
+    # in the program: the derived quantities are often the largest part of a model)
+    t_at = jnp.where(jnp.isfinite(t_end), t_end, t0)
+    t_all = jnp.concatenate([ts, t_at[None]])
+    x_all = jnp.concatenate([xs, x_end[None]])
+    us = jax.vmap(lambda t: evaluate(inputs, t))(t_all)
+    ds = jax.vmap(lambda t, x, u: derived(t, x, u, params))(t_all, x_all, us)
+    return {"x": xs, "u": us[:-1], "derived": ds[:-1], "t_end": t_end, "x_end": x_end,
+            "u_end": us[-1], "d_end": ds[-1], **rest}
+
+
+def solve_dopri5(model: Model, x0, inputs, t_span, params, *, ts, rtol=1e-6, atol=1e-9,
+                 jump_ts=None, step_ts=None, max_steps=100_000, batched=False):
+    """:func:`solve` with ``solver="dopri5"`` on wmrsim's compact Dormand–Prince loop
+    (:mod:`wmrsim.sim._explicit`) instead of diffrax's: the same dict, the same method and
+    step-size rules, a program several times smaller (compiled in a fraction of the time,
+    ≈ 1 µs of overhead per step). Traceable and vmappable; forward-mode differentiable
+    (``jax.jvp``/``jax.jacfwd``), not reverse-mode — use :func:`solve` for ``jax.grad``.
+    ``batched`` (static): the call is under ``jax.vmap`` (every ``sin``/``cos`` lowered, as in
+    :func:`solve`)."""
+    from ._explicit import dopri5_solve
+
+    t0, t1 = t_span
+    size = 1 if batched else SCALAR_MIN_SIZE
+    rhs, derived, events = (lowered(fn, size) for fn in (model.rhs, model.derived,
+                                                          model.events))
+    n_ev = len(model.event_names)
+    x0 = jnp.asarray(x0)
+    dtype = x0.dtype
+    far = jnp.full((1,), jnp.inf, dtype)
+    jumps = far if jump_ts is None else jnp.concatenate([jnp.asarray(jump_ts, dtype), far])
+    kinks = far if step_ts is None else jnp.concatenate([jnp.asarray(step_ts, dtype), far])
+    xs, t_end, x_end, code, fired, steps, acc, rej = dopri5_solve(
+        lambda t, y: rhs(t, y, evaluate(inputs, t), params),
+        lambda t, y: events(t, y, evaluate(inputs, t), params), x0, jnp.asarray(t0, dtype),
+        jnp.asarray(t1, dtype), jnp.asarray(ts, dtype), rtol, atol, jumps, kinks, max_steps,
+        n_ev)
+    return _outputs(derived, inputs, params, t0, ts, xs, t_end, x_end, {
+        "result": code, "event": fired, "num_steps": steps, "num_accepted_steps": acc,
+        "num_rejected_steps": rej})
 
 
 def _run(x0, inputs, params, t0, t1, ts, dt, rtol, atol, jumps, kinks, *, model, solver,
          max_steps, has_jumps, has_kinks):
+    if solver == "dopri5":
+        return solve_dopri5(model, x0, inputs, (t0, t1), params, ts=ts, rtol=rtol, atol=atol,
+                            jump_ts=jumps if has_jumps else None,
+                            step_ts=kinks if has_kinks else None, max_steps=max_steps)
     return solve(model, x0, inputs, (t0, t1), params, ts=ts, solver=solver, dt=dt, rtol=rtol,
                  atol=atol, jump_ts=jumps if has_jumps else None,
                  step_ts=kinks if has_kinks else None, max_steps=max_steps)
@@ -277,7 +321,11 @@ def _run(x0, inputs, params, t0, t1, ts, dt, rtol, atol, jumps, kinks, *, model,
 
 #: The compiled single-robot solve: one executable per (model structure, solver, step budget,
 #: jump/kink arrays present, argument shapes) in JAX's own ``jit`` cache.
-_RUN = jax.jit(_run, static_argnames=("model", "solver", "max_steps", "has_jumps", "has_kinks"))
+_STATIC = ("model", "solver", "max_steps", "has_jumps", "has_kinks")
+_RUN = jax.jit(_run, static_argnames=_STATIC, compiler_options=COMPILER_OPTIONS)
+#: The same, to be traced inside another program (the saved programs of
+#: :func:`wmrsim.sim.cache.run_saved`, which compile with the same options).
+_RUN_NESTED = jax.jit(_run, static_argnames=_STATIC)
 
 
 def pad_times(times, t1: float) -> np.ndarray:
@@ -386,11 +434,12 @@ def simulate(model: Model, x0, inputs, t_span, params=None, *, solver: str = "do
             s.dt if s.dt is not None else 0.0, float(s.rtol), float(s.atol),
             jnp.asarray(jumps) if jumps is not None else None,
             jnp.asarray(kinks) if kinks is not None else None)
-    fn = partial(_RUN, model=model, solver=solver, max_steps=steps,
-                 has_jumps=jumps is not None, has_kinks=kinks is not None)
-    out = jax.device_get(_cache.run_saved(fn, f"{model.name}-{solver}",
+    static = dict(model=model, solver=solver, max_steps=steps, has_jumps=jumps is not None,
+                  has_kinks=kinks is not None)
+    out = jax.device_get(_cache.run_saved(partial(_RUN, **static), f"{model.name}-{solver}",
                                           (model.structure_key(), solver, steps), args,
-                                          OUT_KEYS, type(model)))
+                                          OUT_KEYS, type(model),
+                                          traced=partial(_RUN_NESTED, **static)))
     wall = time.perf_counter() - tic
     return trajectory_from_output(model, p, grid, out, info, s.rtol, s.atol, s.dt, wall, steps,
                                   solver_choice=choice)

@@ -19,7 +19,16 @@ from dataclasses import dataclass
 from ..errors import InputError, shown, suggest
 
 __all__ = ["SolverInfo", "SOLVERS", "get_solver", "make_solver", "check_tolerance",
-           "fixed_steps", "MAX_STEPS", "MAX_TIME", "MAX_OUTPUT_VALUES"]
+           "fixed_steps", "MAX_STEPS", "MAX_TIME", "MAX_OUTPUT_VALUES", "COMPILER_OPTIONS"]
+
+#: XLA options of wmrsim's single-robot programs (given to ``jax.jit(compiler_options=...)``
+#: of those programs only, never process-wide). ``xla_cpu_use_fusion_emitters = False``: XLA's
+#: CPU backend then emits its fused kernels through its older LLVM path, which compiles a
+#: solve in about half the time (1.75 → 0.91 s for the skid-steer robot's program, 2.68 →
+#: 1.34 s on diffrax's loop) at the same run time; a small program's run is dominated by
+#: per-step bookkeeping, not by the code quality of its kernels (docs/performance.md). The
+#: option is ignored by other backends.
+COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 #: Largest step budget ``max_steps`` (a run that needs more is refused before it starts).
 MAX_STEPS = 10_000_000

@@ -32,7 +32,7 @@ import numpy as np
 from .._float64 import with_float64
 from ..inputs.signals import evaluate
 from ._lowering import lowered
-from .integrate import solve
+from .integrate import solve, solve_dopri5
 from .outcome import BLOW_UP, SUCCESS, result_code
 from .solvers import get_solver, make_solver
 from .stiffness import power_iteration
@@ -179,12 +179,21 @@ def solve_vmapped(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
                   solver="dopri5", dt=None, rtol=1e-6, atol=1e-9, jump_ts=None, step_ts=None,
                   max_steps=100_000):
     """``jax.vmap`` of :func:`wmrsim.sim.solve` over ``B`` robots, ``x0`` (B, n_x): each robot
-    its own steps, event location and result (the keys of :func:`solve_stacked`)."""
-    return jax.vmap(
-        lambda a, u, q: solve(model, a, u, t_span, q, ts=ts, solver=solver, dt=dt, rtol=rtol,
-                              atol=atol, jump_ts=jump_ts, step_ts=step_ts,
-                              max_steps=max_steps, batched=True),
-        in_axes=(0, input_axes, param_axes))(x0, inputs, params)
+    its own steps, event location and result (the keys of :func:`solve_stacked`). ``dopri5``
+    runs on :func:`wmrsim.sim.integrate.solve_dopri5`, the loop :func:`~wmrsim.sim.simulate`
+    runs (a batch of one robot is that robot's ``simulate``); the other solvers on
+    :func:`~wmrsim.sim.solve`."""
+    if solver == "dopri5":
+        def one(a, u, q):
+            return solve_dopri5(model, a, u, t_span, q, ts=ts, rtol=rtol, atol=atol,
+                                jump_ts=jump_ts, step_ts=step_ts, max_steps=max_steps,
+                                batched=True)
+    else:
+        def one(a, u, q):
+            return solve(model, a, u, t_span, q, ts=ts, solver=solver, dt=dt, rtol=rtol,
+                         atol=atol, jump_ts=jump_ts, step_ts=step_ts, max_steps=max_steps,
+                         batched=True)
+    return jax.vmap(one, in_axes=(0, input_axes, param_axes))(x0, inputs, params)
 
 
 @dataclass(frozen=True)

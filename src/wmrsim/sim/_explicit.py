@@ -1,0 +1,251 @@
+"""A compact Dormand–Prince 5(4) loop for one robot: the compiled core of :func:`simulate`.
+
+Why it exists: a single robot's solve is small (a few states, a few hundred steps), so what
+a user waits for is the machinery around the arithmetic — tracing and compiling diffrax's
+general solve loop (its step-size controller with jump clipping, saving, the event root
+finder, equinox's checks) took 2.5–4 s of CPU per model structure; this loop traces in about
+a third of the time and compiles in about half (figures in docs/performance.md, measured by
+``bench/cold.py``). It does what :func:`~wmrsim.sim.solve` asks of diffrax, for ``dopri5``
+only, in one ``lax.while_loop`` with no ``cond`` in its body (so ``jax.vmap`` of it costs one
+step per robot and iteration):
+
+* **Method**: diffrax's Dormand–Prince tableau and its dense output coefficients (the public
+  class attributes ``diffrax.Dopri5.tableau`` and ``diffrax.Dopri5.interpolation_cls.c_mid``),
+  the stages in a rolled ``fori_loop`` (the right-hand side is traced and compiled once).
+* **Step size**: diffrax's ``PIDController`` defaults as an I controller — error ``e`` the RMS
+  over states of ``err / (atol + rtol · max(|y0|, |y1|))``; accept when ``e < 1``; the next step
+  ``h · clip(0.9 e^(−1/5), 1, 10)`` after an accepted step and ``h · clip(0.9 e^(−1/5), 0.2,
+  0.9)`` after a rejected one; the first step by Hairer's rule (Hairer, Nørsett & Wanner,
+  *Solving ODEs I*, §II.4), as diffrax selects it.
+* **Break points**: steps end exactly on the kinks of the inputs (first same as last stays
+  valid) and one rounding unit before each jump; the step after a jump starts on it with the
+  derivative evaluated again (the new input).
+* **Output**: every sample time inside an accepted step is interpolated with the method's
+  4th-order dense output (as diffrax's ``SaveAt(ts=...)``).
+* **Events** (real-valued ``model.events``, firing when a value crosses from > 0 to ≤ 0): checked
+  at the end of each accepted step, which then ends the loop; the crossing time is found once,
+  after the loop, on that step's dense output by the Illinois variant of regula falsi
+  (:data:`_ROOT_ITERS` iterations, to rounding in practice), and the run stops there.
+* **Blow-up**: a step whose state is not finite or reaches :data:`~wmrsim.sim.outcome.BLOW_UP`
+  stops the run (the guard's event).
+
+The results agree with diffrax's solve to the integration tolerance (same method, same
+controller; ``tests/sim/test_explicit.py`` compares step counts, samples and event times), but
+not to the last bit: diffrax's loop differs in details of rounding. Not reverse-mode
+differentiable (a ``while_loop``); :func:`~wmrsim.sim.solve` stays on diffrax for that.
+"""
+
+from __future__ import annotations
+
+import diffrax as dfx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .outcome import BLOW_UP, EVENT, RESULTS, SUCCESS
+
+__all__ = ["dopri5_solve"]
+
+_TAB = dfx.Dopri5.tableau
+#: (7, 7) stage coefficients: row i gives stage i's increment from stages 0 … i−1
+_A = np.zeros((7, 7))
+for _i, _row in enumerate(_TAB.a_lower):
+    _A[_i + 1, : _i + 1] = np.asarray(_row, float)
+_C = np.concatenate([[0.0], np.asarray(_TAB.c, float)])
+_E = np.asarray(_TAB.b_error, float)
+_CMID = np.asarray(dfx.Dopri5.interpolation_cls.c_mid, float)
+_MAX_STEPS = RESULTS.index("max_steps_reached")
+_DT_MIN = RESULTS.index("dt_min_reached")
+#: Illinois iterations of an event's root search (each halves the bracket or better)
+_ROOT_ITERS = 60
+
+
+def _rms(v):
+    return jnp.sqrt(jnp.mean(v * v))
+
+
+def _dense(y0, y1, k):
+    """Coefficients (5, n) of y(θ) = (((a θ + b) θ + c) θ + k₀) θ + y0, θ ∈ [0, 1]; ``k`` the
+    stage increments h·f (7, n)."""
+    ymid = y0 + jnp.tensordot(jnp.asarray(_CMID), k, axes=1)
+    f0, f1 = k[0], k[-1]
+    a = 2 * (f1 - f0) - 8 * (y1 + y0) + 16 * ymid
+    b = 5 * f0 - 3 * f1 + 18 * y0 + 14 * y1 - 32 * ymid
+    c = f1 - 4 * f0 - 11 * y0 - 5 * y1 + 16 * ymid
+    return jnp.stack([a, b, c, f0, y0])
+
+
+def _at(coef, th):
+    a, b, c, d, e = coef
+    return (((a * th + b) * th + c) * th + d) * th + e
+
+
+def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
+                 n_events: int):
+    """Integrate ``ẋ = f(t, x)`` from ``(t0, x0)`` to ``t1`` (module docstring).
+
+    ``f(t, x) -> (n,)``; ``g(t, x) -> (n_events,)`` the event values (``n_events`` static, 0:
+    none); ``ts`` (m,) sample times in ``[t0, t1]``, increasing; ``jumps``/``kinks`` sorted
+    break times padded beyond ``t1`` (at least one entry each). Returns ``(xs (m, n), t_end,
+    x_end, code, fired (1 + n_events,), steps, accepted, rejected)``: samples not reached are
+    ``inf``; ``code`` a :data:`~wmrsim.sim.outcome.RESULTS` index; ``fired[0]`` the blow-up
+    guard. The loop body has no ``cond``: under ``jax.vmap`` every robot does the work of one
+    step per iteration, nothing more (an event's root is searched once, after the loop).
+    """
+    dtype = x0.dtype
+    A, C, E = (jnp.asarray(v, dtype) for v in (_A, _C, _E))
+    n = x0.shape[0]
+    m = ts.shape[0]
+    none = jnp.zeros((0,), dtype)
+
+    # Hairer's initial step (as diffrax: error order 5)
+    f0 = f(t0, x0)
+    scale = atol + jnp.abs(x0) * rtol
+    d0, d1 = _rms(x0 / scale), _rms(f0 / scale)
+    small = (d0 < 1e-5) | (d1 < 1e-5)
+    h0 = jnp.where(small, 1e-6, 0.01 * d0 / jnp.where(small, 1.0, d1))
+    f1 = f(t0 + h0, x0 + h0 * f0)
+    d2 = _rms((f1 - f0) / scale) / h0
+    dmax = jnp.maximum(d1, d2)
+    h1 = jnp.where(dmax <= 1e-15, jnp.maximum(1e-6, h0 * 1e-3), (0.01 / dmax) ** 0.2)
+    h_init = jnp.minimum(100 * h0, h1)
+
+    coef0 = jnp.zeros((5, n), dtype).at[4].set(x0)
+    xs0, i0 = _fill(jnp.full((m, n), jnp.inf, dtype), jnp.int32(0), ts, t0, t0, coef0,
+                    jnp.asarray(1.0, dtype))
+
+    def body(s):
+        t, y, h = s["t"], s["y"], s["h"]
+        h = jnp.minimum(h, t1 - t)
+        # the next break points after t: step onto a kink, to just before a jump
+        jn = jnp.min(jnp.where(jumps > t, jumps, jnp.inf))
+        kn = jnp.min(jnp.where(kinks > t, kinks, jnp.inf))
+        to_jump = t + h >= jn
+        h = jnp.where(to_jump, jnp.nextafter(jn, -jnp.inf) - t, h)
+        to_kink = ~to_jump & (t + h >= kn)
+        h = jnp.where(to_kink, kn - t, h)
+        end = jnp.where(h >= t1 - t, t1, t + h)
+
+        def stage(i, k):
+            ti = jnp.where(i == 0, t, jnp.where(i == 6, end, t + C[i] * h))
+            return k.at[i].set(f(ti, y + h * (A[i] @ k)))
+
+        # stage 0 is the last stage of the previous step (first same as last), except at the
+        # start of a step after a jump (the input changed)
+        k0 = jnp.zeros((7, n), dtype).at[0].set(s["f"])
+        k = jax.lax.fori_loop(jnp.where(s["stale"], 0, 1), 7, stage, k0)
+        y1 = y + h * (A[6] @ k)
+        err = h * (E @ k)
+        ok1 = jnp.all(jnp.isfinite(y1)) & jnp.all(jnp.abs(y1) < BLOW_UP)
+        e = _rms(err / (atol + rtol * jnp.maximum(jnp.abs(y), jnp.abs(jnp.where(ok1, y1, y)))))
+        accept = (e < 1) | ~ok1
+        fac = 0.9 * jnp.where(e > 0, e, 1e-300) ** -0.2
+        fac = jnp.where(accept, jnp.clip(fac, 1.0, 10.0), jnp.clip(fac, 0.2, 0.9))
+        h_next = (h * jnp.where(jnp.isfinite(fac), fac, 0.2)).astype(dtype)
+        keep = accept & ok1
+        blow = accept & ~ok1
+        coef = _dense(y, y1, h * k)
+        # events: a value > 0 at the start of the step and ≤ 0 at its end
+        g1 = g(end, y1) if n_events else none
+        cross = keep & (s["g"] > 0) & (g1 <= 0)
+        any_ev = jnp.any(cross)
+        xs, i_out = _fill(s["xs"], s["i"], ts, t, jnp.where(keep & ~any_ev, end, -jnp.inf),
+                          coef, h)
+        steps = s["steps"] + 1
+        done_t = keep & ~any_ev & (end >= t1)
+        tiny = ~accept & (h_next <= 1e-14 * jnp.maximum(jnp.abs(t), 1.0))
+        out_of_steps = (steps >= max_steps) & ~done_t & ~any_ev & ~blow
+        stop = done_t | any_ev | blow | tiny | out_of_steps
+        code = jnp.where(any_ev | blow, EVENT, jnp.where(
+            tiny, _DT_MIN, jnp.where(out_of_steps, _MAX_STEPS, SUCCESS))).astype(jnp.int32)
+        adv = keep & ~any_ev
+        return {"t": jnp.where(adv, jnp.where(to_jump, jn, end), t).astype(dtype),
+                "y": jnp.where(adv, y1, y), "f": jnp.where(adv, k[6], s["f"]),
+                "stale": jnp.where(adv, to_jump, s["stale"]),
+                "h": jnp.where(adv & (to_jump | to_kink), jnp.maximum(h_next, s["h"]), h_next),
+                "g": jnp.where(adv, g1, s["g"]), "xs": xs, "i": i_out,
+                "steps": steps, "acc": s["acc"] + accept.astype(jnp.int32), "go": ~stop,
+                "code": code, "blow": blow,
+                # the step of an event, for the root search after the loop
+                "coef": coef, "h_ev": h, "g1": g1, "cross": cross}
+
+    s0 = {"t": jnp.asarray(t0, dtype), "y": x0, "f": f0, "stale": jnp.asarray(False),
+          "h": jnp.asarray(h_init, dtype), "g": g(t0, x0) if n_events else none, "xs": xs0, "i": i0,
+          "steps": jnp.int32(0), "acc": jnp.int32(0), "go": jnp.asarray(True),
+          "code": jnp.int32(SUCCESS), "blow": jnp.asarray(False), "coef": coef0,
+          "h_ev": jnp.asarray(1.0, dtype), "g1": none, "cross": jnp.zeros((n_events,), bool)}
+    s0["g1"] = s0["g"]
+    s = jax.lax.while_loop(lambda s: s["go"], body, s0)
+    t_end, x_end, xs = s["t"], s["y"], s["xs"]
+    fired = s["blow"][None]
+    if n_events:
+        # the earliest crossing in the event's step, on its dense output; samples up to it
+        cross = s["cross"]
+        roots = _crossings(g, s["coef"], s["t"], s["h_ev"], cross, s["g"], s["g1"])
+        th = jnp.min(roots)
+        any_ev = jnp.any(cross)
+        t_ev = s["t"] + th * s["h_ev"]
+        xs_ev, _ = _fill(xs, s["i"], ts, s["t"], t_ev, s["coef"], s["h_ev"])
+        xs = jnp.where(any_ev, xs_ev, xs)
+        t_end = jnp.where(any_ev, t_ev, t_end)
+        x_end = jnp.where(any_ev, _at(s["coef"], th), x_end)
+        fired = jnp.concatenate([fired, cross & (jnp.arange(n_events) == jnp.argmin(roots))])
+    return xs, t_end, x_end, s["code"], fired, s["steps"], s["acc"], s["steps"] - s["acc"]
+
+
+#: Samples written per pass of :func:`_fill`'s loop (most steps hold 0, 1 or 2 samples).
+_WINDOW = 8
+
+
+def _fill(xs, i, ts, ta, tb, coef, h):
+    """``(xs, i)`` with the samples ``ts[i:]`` up to ``tb`` written from the dense output
+    ``coef`` of the step that starts at ``ta`` with length ``h``; ``i``: the first sample not
+    yet written. Windows of :data:`_WINDOW` samples, so a step costs O(window), not O(m)."""
+    m, n = xs.shape
+    w = min(_WINDOW, m)
+    idx = jnp.arange(w)
+
+    def more(st):
+        j, _ = st
+        return (j < m) & (ts[jnp.minimum(j, m - 1)] <= tb)
+
+    def write(st):
+        j, x = st
+        j0 = jnp.minimum(j, jnp.int32(m - w))            # the window [j0, j0 + w)
+        tw = jax.lax.dynamic_slice(ts, (j0,), (w,))
+        new = (j0 + idx >= j) & (tw <= tb)
+        th = jnp.clip((tw - ta) / h, 0.0, 1.0)
+        vals = _at(coef[:, None, :], th[:, None])
+        old = jax.lax.dynamic_slice(x, (j0, jnp.int32(0)), (w, n))
+        x = jax.lax.dynamic_update_slice(x, jnp.where(new[:, None], vals, old),
+                                         (j0, jnp.int32(0)))
+        return j + jnp.sum(new, dtype=jnp.int32), x
+
+    j, xs = jax.lax.while_loop(more, write, (jnp.asarray(i, jnp.int32), xs))
+    return xs, j
+
+
+def _crossings(g, coef, t, h, cross, g0, g1):
+    """(n_events,) θ ∈ [0, 1] of each crossing event's root in the step ``[t, t + h]`` on its
+    dense output ``coef`` (Illinois regula falsi, :data:`_ROOT_ITERS` iterations); 1 for the
+    events that did not cross (never below a crossing's θ)."""
+    def root(i):
+        def it(_, st):
+            a, fa, b, fb, side = st
+            c = (a * fb - b * fa) / (fb - fa)
+            c = jnp.where(jnp.isfinite(c) & (c > a) & (c < b), c, 0.5 * (a + b))
+            fc = g(t + c * h, _at(coef, c))[i]
+            left = fc <= 0        # the crossing is in [a, c]
+            na, nfa = jnp.where(left, a, c), jnp.where(left, fa, fc)
+            nb, nfb = jnp.where(left, c, b), jnp.where(left, fc, fb)
+            # Illinois: halve the value kept twice on the same side
+            nfa = jnp.where(left & (side == 1), 0.5 * nfa, nfa)
+            nfb = jnp.where(~left & (side == -1), 0.5 * nfb, nfb)
+            return na, nfa, nb, nfb, jnp.where(left, jnp.int32(1), jnp.int32(-1))
+
+        zero, one = jnp.zeros((), coef.dtype), jnp.ones((), coef.dtype)
+        *_, b, _fb, _side = jax.lax.fori_loop(0, _ROOT_ITERS, it,
+                                              (zero, g0[i], one, g1[i], jnp.int32(0)))
+        return b
+
+    return jnp.stack([jnp.where(cross[i], root(i), 1.0) for i in range(cross.shape[0])])

@@ -1,0 +1,111 @@
+"""wmrsim's compact Dormand–Prince loop (wmrsim.sim._explicit, what ``simulate`` runs for
+``dopri5``) against diffrax's solve of the same method and against exact solutions.
+
+The two loops use the same tableau, dense output, step-size rules and break-point handling,
+so they take the same number of steps to within a few and agree to the integration tolerance
+(not to rounding: the loops round differently). Accuracy is measured in units of the tolerance
+against closed forms or a solve at rtol = atol = 1e-13.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import wmrsim
+from wmrsim import simulate
+from wmrsim.models import Unicycle
+from wmrsim.sim import integrate as sim
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def diffrax_run(scn, rtol, atol, ts=None):
+    """The scenario solved by diffrax's loop (``sim.solve``), as numpy arrays."""
+    with jax.enable_x64(True):
+        x, u, p = sim.prepare(scn.model, scn.x0, scn.inputs, scn.params)
+        t0, t1 = scn.t_span
+        grid = sim.output_grid(t0, t1, scn.dt_out or (t1 - t0) / 200, ts)
+        jumps, kinks = sim.break_times(u, t0, t1, sim.get_solver("dopri5"))
+        out = jax.jit(lambda x: sim.solve(scn.model, x, u, (t0, t1), p, ts=jnp.asarray(grid),
+                                          rtol=rtol, atol=atol, jump_ts=jnp.asarray(jumps),
+                                          step_ts=jnp.asarray(kinks),
+                                          max_steps=scn.max_steps))(jnp.asarray(x))
+        return grid, jax.device_get(out)
+
+
+def units(x, ref, rtol, atol):
+    return np.abs(x - ref) / (atol + rtol * np.abs(ref))
+
+
+def test_circle_matches_the_closed_form_and_diffrax_steps():
+    v, w = 1.3, 0.7
+    ts = np.linspace(0.0, 6.0, 61)
+    tr = simulate(Unicycle(), {}, {"v": v, "omega": w}, (0.0, 6.0), ts=ts, rtol=1e-8,
+                  atol=1e-10)
+    exact = np.column_stack([v / w * np.sin(w * ts), v / w * (1 - np.cos(w * ts)), w * ts])
+    assert tr.status == "success"
+    with jax.enable_x64(True):
+        u = tuple(sim.parse_signal(c, "u") for c in (v, w))
+        out = jax.jit(lambda: sim.solve(Unicycle(), jnp.zeros(3), u, (0.0, 6.0),
+                                        Unicycle().default_params(), ts=jnp.asarray(ts),
+                                        rtol=1e-8, atol=1e-10))()
+    n_dfx = int(out["num_steps"])
+    assert abs(tr.stats["num_steps"] - n_dfx) <= max(2, 0.05 * n_dfx), (tr.stats, n_dfx)
+    # the global error of both is the same size (a few hundred local tolerances at t = 6 s)
+    err_lean = units(tr.x, exact, 1e-8, 1e-10).max()
+    err_dfx = units(np.asarray(out["x"]), exact, 1e-8, 1e-10).max()
+    assert err_lean <= 1.5 * err_dfx + 10, (err_lean, err_dfx)
+
+
+@pytest.mark.parametrize("name", ["p4_forward", "p3_reverse_jackknife"])
+def test_agrees_with_diffrax_on_guide_scenarios(name):
+    """Skid-steer with LuGre friction (a stiff-ish, nonlinear robot) and the reversing
+    two-trailer chain that ends on its jackknife event."""
+    scn = wmrsim.load_scenario(ROOT / "scenarios" / "guide1" / f"{name}.toml")
+    rtol, atol = 1e-8, 1e-10
+    tr = scn.simulate(rtol=rtol, atol=atol, solver="dopri5")
+    grid, ref = diffrax_run(scn, rtol, atol)
+    # the same steps, to within a few percent
+    n = int(ref["num_steps"])
+    assert abs(tr.stats["num_steps"] - n) <= max(3, 0.05 * n), (tr.stats["num_steps"], n)
+    code = int(ref["result"])
+    if code == 1:                      # an event: same event, same time
+        assert tr.status == "event"
+        assert tr.events[0]["t"] == pytest.approx(float(ref["t_end"]), rel=1e-7, abs=1e-9)
+        k = tr.t.size - 1              # the last sample is the event's
+    else:
+        assert tr.status == "success"
+        k = tr.t.size
+    np.testing.assert_array_equal(tr.t[:k], grid[:k])
+    # both solves are within the tolerance of the truth: a tight solve
+    _, tight = diffrax_run(scn, 1e-13, 1e-13)
+    ok = np.all(np.isfinite(tight["x"][:k]), axis=1)
+    err_lean = units(tr.x[:k][ok], tight["x"][:k][ok], rtol, atol).max()
+    err_dfx = units(ref["x"][:k][ok], tight["x"][:k][ok], rtol, atol).max()
+    assert err_lean <= 2 * err_dfx + 10, (err_lean, err_dfx)
+
+
+def test_kinks_and_jumps_are_stepped_onto():
+    """A ramp then a step in v: θ is exact where ω is constant, x follows the piecewise
+    closed form; the break points are steps' ends (the step count stays small)."""
+    ts = np.linspace(0.0, 3.0, 31)
+    v = {"table": [[0.0, 0.0], [1.0, 1.0], [2.0, 1.0]], "interp": "linear"}
+    tr = simulate(Unicycle(), {}, {"v": v, "omega": {"table": [[0.0, 0.0], [1.5, 0.0]]}},
+                  (0.0, 3.0), ts=ts, rtol=1e-9, atol=1e-12)
+    # v(t) = t on [0, 1], 1 afterwards (linear tables hold their end values): x = t²/2, then
+    x = np.where(ts <= 1.0, ts**2 / 2, 0.5 + (ts - 1.0))
+    np.testing.assert_allclose(tr["x"], x, rtol=0, atol=1e-11)
+    assert tr.stats["num_steps"] < 20
+
+
+def test_max_steps_and_event_flags_come_back():
+    tr = simulate(Unicycle(), {}, {"v": 1.0, "omega": {"sine": {"amplitude": 1.0,
+                                                                "frequency": 5.0}}},
+                  (0.0, 10.0), max_steps=4)
+    assert tr.status == "failed" and "max_steps = 4" in tr.message
+    assert tr.stats["num_steps"] == 4 and tr.t.size > 0
