@@ -209,8 +209,10 @@ def test_plots_write_png_of_expected_size(tmp_path, circle, omni3):
     }
     for name, fig in figs.items():
         out = save_figure(fig, tmp_path / f"{name}.png", dpi=50)
-        with Image.open(out) as im:
-            assert im.format == "PNG" and im.size == (320, 240), name
+        w, h = fig.get_size_inches()
+        with Image.open(out) as im:   # figsize × dpi; widened beyond 6.4 in for labels/legend
+            assert im.format == "PNG" and im.size == (round(50 * w), round(50 * h)), name
+            assert im.size[1] == 240 and im.size[0] >= 320, name
     ax = figs["path"].axes[0]
     assert ax.get_xlabel() == "x [m]" and ax.get_ylabel() == "y [m]"
     assert len(figs["path_every"].axes[0].collections[0].get_paths()) == 5 * (1 + 1 + 3)
@@ -221,7 +223,7 @@ def test_plot_columns_one_axes_per_unit(tmp_path, circle):
     fig = plot_columns(circle, ["x", "y", "theta"])
     axes = fig.axes
     assert len(axes) == 2
-    assert axes[0].get_ylabel() == "[m]" and axes[1].get_ylabel() == "[rad]"
+    assert axes[0].get_ylabel() == "x, y [m]" and axes[1].get_ylabel() == "theta [rad]"
     assert [t.get_text() for t in axes[0].get_legend().get_texts()] == ["x", "y"]
     assert axes[-1].get_xlabel() == "t [s]"
     fig2, ax = new_figure()

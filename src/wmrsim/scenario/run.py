@@ -7,7 +7,8 @@ swaps it in when complete (:mod:`wmrsim.scenario._outdir`). A failed simulation 
 what it computed, with ``status = "failed"`` in ``meta.json``. The figures are the model's
 entry in :mod:`wmrsim.registry` plus the generic ones of :mod:`wmrsim.viz`; the model's
 ``report`` and, for a robot table, its mobility and the path-following checks go into
-``meta.json``.
+``meta.json``. Every figure is titled ``"<scenario> — <quantity>"``; one that would be empty
+or undefined is not written, and ``meta.json`` says why (``plots_skipped``: plot → reason).
 """
 
 from __future__ import annotations
@@ -26,11 +27,11 @@ from .._files import write_json
 from ..errors import InputError
 from ..registry import get_model_entry
 from ..sim.trajectory import Trajectory
-from ..viz.plots import render_generic
+from ..viz.plots import Skipped, generic_figure, generic_skip_reason, render_generic
 from ._outdir import OutputFolder
 from .load import Scenario
 
-__all__ = ["RunResult", "run_scenario", "check_animation", "drawing"]
+__all__ = ["RunResult", "run_scenario", "check_animation", "drawing", "figures"]
 
 
 @dataclass
@@ -134,9 +135,11 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
               pending: list) -> RunResult:
     """The run proper, every file written into ``folder`` (the staging folder)."""
     timings: dict[str, float] = {}
+    skipped: dict[str, str] = {}
     tic = time.perf_counter()
     if executor is not None:  # plots of the requested path need no simulation: start them now
-        _write_plots(scn, None, folder, [], None, executor, only=_PATH_PLOTS, futures=pending)
+        _write_plots(scn, None, folder, [], None, executor, only=_PATH_PLOTS, futures=pending,
+                     skipped=skipped)
     early = list(pending)
     traj = scn.simulate()
     timings["simulate_s"] = time.perf_counter() - tic
@@ -181,7 +184,9 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
     tic = time.perf_counter()
     robot_drawing = drawing(scn) if ("path" in scn.plots or anim_fmt is not None) else None
     _write_plots(scn, traj, folder, files, robot_drawing, executor,
-                 skip=_PATH_PLOTS if early else (), futures=pending)
+                 skip=_PATH_PLOTS if early else (), futures=pending, skipped=skipped)
+    if skipped:
+        meta["plots_skipped"] = dict(sorted(skipped.items()))
     timings["plots_s"] = time.perf_counter() - tic
     if anim_fmt is not None and traj.t.size >= 2:
         from ..viz import animate
@@ -241,38 +246,95 @@ def _path_report(scn: Scenario, traj: Trajectory, folder: Path, files: list[Path
 _PATH_PLOTS = ("poses", "wheel_speeds")
 
 
-def _write_plots(scn: Scenario, traj: Trajectory | None, folder: Path, files: list[Path],
-                 robot_drawing, executor=None, only=None, skip=(), futures=None) -> list:
-    """Write the scenario's plots; returns futures when ``executor`` renders the generic ones
-    (appended to ``futures`` when given, as each is submitted).
+def _step_inputs(scn: Scenario) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The scenario's zero-order-hold inputs (tables with ``interp = "previous"``, the
+    wheel-speed tables of a path scenario held so, constants): name → ``(ts, values)`` as
+    plain arrays, for the inputs plot to draw as steps on those breakpoints."""
+    out = {}
+    for name, sig in scn.inputs.items():
+        if getattr(sig, "interp", None) != "previous":
+            continue
+        ts = np.atleast_1d(np.asarray(sig.ts, dtype=float))
+        vs = np.atleast_1d(np.asarray(sig.values, dtype=float))
+        if ts.ndim == 1 and vs.shape == ts.shape:  # not a batch of robots
+            out[name] = (ts, vs)
+    return out
 
-    Generic plots need only plain data (the trajectory, the drawing, the path), so with an
-    ``executor`` (worker processes) they are rendered in parallel with the rest of the run;
-    the model's own figures (:mod:`wmrsim.registry`) take the model and are drawn here.
+
+def _generic_job(scn: Scenario, traj: Trajectory | None, kind: str, robot_drawing):
+    """The plain-data arguments of :func:`~wmrsim.viz.plots.render_generic` (after the path)
+    and its keywords, for the generic plot ``kind``."""
+    args = (traj, robot_drawing, _steer_columns(scn) or None,
+            None if scn.path is None else scn.path.pose,
+            None if scn.wheel_speeds is None else
+            (*scn.wheel_speeds.table(), list(scn.wheel_speeds.names)))
+    return args, {"title": scn.name, "steps": _step_inputs(scn) if kind == "inputs" else None}
+
+
+def _own_figure(scn: Scenario, traj: Trajectory, kind: str):
+    return get_model_entry(scn.model.name).plots[kind](traj, scn.model, scn.params,
+                                                       title=scn.name, look=scn.look)
+
+
+def figures(scn: Scenario, traj: Trajectory, robot_drawing=None) -> dict:
+    """Every figure a run of ``scn`` writes, drawn from ``traj`` but not saved: plot name →
+    matplotlib ``Figure``, or :class:`~wmrsim.viz.plots.Skipped` (with its reason) for one
+    that the run leaves out. ``robot_drawing``: the robot in the ``path`` plot (default:
+    :func:`drawing`)."""
+    own = get_model_entry(scn.model.name).plots
+    if robot_drawing is None and "path" in scn.plots:
+        robot_drawing = drawing(scn)
+    out: dict = {}
+    for kind in scn.plots:
+        if kind in own:
+            out[kind] = _own_figure(scn, traj, kind)
+            continue
+        args, kw = _generic_job(scn, traj, kind, robot_drawing)
+        why = generic_skip_reason(kind, traj, args[3], args[4])
+        out[kind] = Skipped(why) if why else generic_figure(kind, *args, **kw)
+    return out
+
+
+def _write_plots(scn: Scenario, traj: Trajectory | None, folder: Path, files: list[Path],
+                 robot_drawing, executor=None, only=None, skip=(), futures=None,
+                 skipped=None) -> list:
+    """Write the scenario's plots; returns futures when ``executor`` renders the generic ones
+    (appended to ``futures`` when given, as each is submitted). A plot that would be empty
+    or undefined is not written; its reason goes into ``skipped`` (plot → reason).
+
+    Generic plots need only plain data (the trajectory, the drawing, the path, the step
+    inputs), so with an ``executor`` (worker processes) they are rendered in parallel with
+    the rest of the run; the model's own figures (:mod:`wmrsim.registry`) take the model and
+    are drawn here.
     """
     if not scn.plots:
         return []
-    model = scn.model
-    own = get_model_entry(model.name).plots
+    own = get_model_entry(scn.model.name).plots
     futures = [] if futures is None else futures
+    skipped = {} if skipped is None else skipped
     for kind in scn.plots:
         f = folder / f"{kind}.png"
         if (only is not None and kind not in only) or kind in skip:
-            if kind in skip:
+            if kind in skip and kind not in skipped:
                 files.append(f)
             continue
         if kind in own:
             from ..viz import plots as P
 
-            P.save_figure(own[kind](traj, model, scn.params, title=scn.name, look=scn.look), f)
+            fig = _own_figure(scn, traj, kind)
+            if isinstance(fig, Skipped):
+                skipped[kind] = fig.reason
+                continue
+            P.save_figure(fig, f)
         else:
-            job = (kind, f, traj, robot_drawing, _steer_columns(scn) or None,
-                   None if scn.path is None else scn.path.pose,
-                   None if scn.wheel_speeds is None else
-                   (*scn.wheel_speeds.table(), list(scn.wheel_speeds.names)))
+            args, kw = _generic_job(scn, traj, kind, robot_drawing)
+            why = generic_skip_reason(kind, traj, args[3], args[4])
+            if why is not None:
+                skipped[kind] = why
+                continue
             if executor is None:
-                render_generic(*job)
+                render_generic(kind, f, *args, **kw)
             else:
-                futures.append(executor.submit(render_generic, *job))
+                futures.append(executor.submit(render_generic, kind, f, *args, **kw))
         files.append(f)
     return futures

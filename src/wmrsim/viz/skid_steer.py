@@ -43,7 +43,7 @@ from .animate import (
     _static_background,
 )
 from .draw import COLORS, FramePolygons, RobotDrawing, WheelDrawing, frame_polygons, sample_poses
-from .plots import new_figure, plot_path
+from .plots import finish_figure, legend_outside, new_figure, plot_lines, plot_path
 
 if TYPE_CHECKING:
     from ..sim.trajectory import Trajectory
@@ -91,47 +91,47 @@ def _cols(traj: Trajectory, names) -> list[str]:
 
 
 def plot_speeds(traj: Trajectory):
-    """``v_x``, ``v_L``, ``v_R`` [m/s] and ``ω`` [rad/s] against time; returns the figure."""
+    """``v_x``, ``v_L``, ``v_R`` [m/s] and ``ω`` [rad/s] against time (speeds that coincide
+    drawn in distinct line styles, :func:`~wmrsim.viz.plots.plot_lines`; legends right of the
+    axes); returns the figure."""
     fig, (a1, a2) = new_figure(figsize=(6.4, 5.0), nrows=2)
     t = traj.t
-    a1.plot(t, traj["vx"], lw=1.6, label="v_x")
-    for n, ls in (("v_L", "--"), ("v_R", ":")):
-        a1.plot(t, traj[n], ls=ls, lw=1.2, label=n)
-    a1.set_ylabel("speed [m/s]")
-    a2.plot(t, traj["omega"], lw=1.6, color="C3", label="ω")
-    a2.set_ylabel("ω [rad/s]")
+    plot_lines(a1, t, [("v_x", traj["vx"]), ("v_L", traj["v_L"]), ("v_R", traj["v_R"])])
+    a1.set_ylabel("v_x, v_L, v_R [m/s]")
+    plot_lines(a2, t, [("ω", traj["omega"])], colors=["C3"])
+    a2.set_ylabel("yaw rate ω [rad/s]")
     a2.set_xlabel("t [s]")
     for a in (a1, a2):
         a.grid(True, alpha=0.4)
-        a.legend(loc="best", fontsize="small")
-    return fig
+        legend_outside(a)
+    return finish_figure(fig)
 
 
 def plot_friction_forces(traj: Trajectory):
     """Friction forces on the robot per wheel [N] (longitudinal, lateral), the friction
-    states (e.g. bristle deflections z [m]) and wheel slip [m/s]; returns the figure."""
-    groups = [("longitudinal force on robot [N]", _cols(traj, [f"F_x_{i}" for i in
-                                                              range(1, 5)])),
-              ("lateral force on robot [N]", _cols(traj, [f"F_y_{i}" for i in range(1, 5)]))]
+    states (e.g. bristle deflections z [m]) and wheel slip [m/s]. Wheels with identical
+    values (a straight run: left pair = right pair) are drawn in distinct line styles and
+    say so in the legend (:func:`~wmrsim.viz.plots.plot_lines`); legends right of the axes.
+    Returns the figure."""
+    groups = [("longitudinal F_x [N]", _cols(traj, [f"F_x_{i}" for i in range(1, 5)])),
+              ("lateral F_y [N]", _cols(traj, [f"F_y_{i}" for i in range(1, 5)]))]
     base = set(("x", "y", "theta", "vx", "omega", "work")) | {f"phi_dot_{i}"
                                                                  for i in range(1, 5)}
     states = [n for n in traj.state_names if n not in base]
     for unit in dict.fromkeys(traj.unit(n) for n in states):
-        groups.append((f"friction states [{unit}]", [n for n in states
-                                                     if traj.unit(n) == unit]))
-    groups.append(("slip s_i = v_ix − r φ̇_i [m/s]", _cols(traj, [f"slip_{i}" for i in
-                                                                   range(1, 5)])))
+        groups.append((f"friction state [{unit}]", [n for n in states
+                                                    if traj.unit(n) == unit]))
+    groups.append(("slip v_ix − r φ̇_i [m/s]", _cols(traj, [f"slip_{i}" for i in range(1, 5)])))
     groups = [(label, cols) for label, cols in groups if cols]
     fig, axes = new_figure(figsize=(6.4, 1.3 + 1.9 * len(groups)), nrows=len(groups))
     axes = axes if isinstance(axes, list) else [axes]
     for ax, (label, cols) in zip(axes, groups):
-        for n in cols:
-            ax.plot(traj.t, traj[n], lw=1.2, label=n)
+        plot_lines(ax, traj.t, [(n, traj[n]) for n in cols], lw=1.2)
         ax.set_ylabel(label, fontsize="small")
         ax.grid(True, alpha=0.4)
-        ax.legend(loc="best", fontsize="x-small", ncol=4)
+        legend_outside(ax, fontsize="x-small")
     axes[-1].set_xlabel("t [s]")
-    return fig
+    return finish_figure(fig)
 
 
 def plot_power_energy(traj: Trajectory):
@@ -140,12 +140,12 @@ def plot_power_energy(traj: Trajectory):
     model has it, else the trapezoidal rule on the samples); returns the figure."""
     fig, (a1, a2, a3) = new_figure(figsize=(6.4, 6.4), nrows=3)
     t = traj.t
-    a1.plot(t, traj["power_in"], lw=1.4, label="power_in")
-    a1.plot(t, traj["power_dissipated"], lw=1.4, label="power_dissipated")
-    a1.set_ylabel("[W]")
-    a2.plot(t, traj["kinetic_energy"], lw=1.4, label="kinetic_energy")
-    a2.plot(t, traj["friction_energy"], lw=1.4, label="friction_energy")
-    a2.set_ylabel("[J]")
+    plot_lines(a1, t, [("power_in", traj["power_in"]),
+                       ("power_dissipated", traj["power_dissipated"])], lw=1.4)
+    a1.set_ylabel("power [W]")
+    plot_lines(a2, t, [("kinetic_energy", traj["kinetic_energy"]),
+                       ("friction_energy", traj["friction_energy"])], lw=1.4)
+    a2.set_ylabel("energy [J]")
     e = traj["kinetic_energy"] + traj["friction_energy"]
     if "work" in traj.state_names:
         w, how = traj["work"], "work state"
@@ -153,44 +153,35 @@ def plot_power_energy(traj: Trajectory):
         net = traj["power_in"] - traj["power_dissipated"]
         w = np.concatenate([[0.0], np.cumsum(np.diff(t) * (net[1:] + net[:-1]) / 2)])
         how = "trapezoid on samples"
-    a3.plot(t, (e - w) - (e[0] - w[0]), lw=1.2, color="C3", label=f"energy drift ({how})")
-    a3.set_ylabel("[J]")
+    a3.plot(t, (e - w) - (e[0] - w[0]), lw=1.2, color="C3", label=f"energy drift\n({how})")
+    a3.set_ylabel("energy drift [J]")
     a3.set_xlabel("t [s]")
     for a in (a1, a2, a3):
         a.grid(True, alpha=0.4)
-        a.legend(loc="best", fontsize="small")
-    return fig
+        legend_outside(a)
+    return finish_figure(fig)
 
 
 # -- the registry's figures of the skid-steer models (wmrsim.registry) --------------------------
 def figure_trajectory(traj: Trajectory, model, params, *, title: str, look=None):
     """``trajectory``: :func:`plot_path_with_chassis`."""
-    fig = plot_path_with_chassis(traj, params)
-    fig.axes[0].set_title(title, fontsize=10, loc="left")
-    return fig
+    return finish_figure(plot_path_with_chassis(traj, params), f"{title} — trajectory")
 
 
 def figure_velocities(traj: Trajectory, model, params, *, title: str, look=None):
     """``velocities``: :func:`plot_speeds`."""
-    fig = plot_speeds(traj)
-    fig.axes[0].set_title(title, fontsize=10, loc="left")
-    return fig
+    return finish_figure(plot_speeds(traj), f"{title} — velocities")
 
 
 def figure_friction(traj: Trajectory, model, params, *, title: str, look=None):
     """``friction``: :func:`plot_friction_forces`, titled with the model's laws."""
-    fig = plot_friction_forces(traj)
-    fig.axes[0].set_title(f"{title}: friction ({model.friction.name}"
-                          + (f", lateral {model.lateral.name}" if model.lateral else "")
-                          + ")", fontsize=10, loc="left")
-    return fig
+    laws = model.friction.name + (f", lateral {model.lateral.name}" if model.lateral else "")
+    return finish_figure(plot_friction_forces(traj), f"{title} — friction forces ({laws})")
 
 
 def figure_energy(traj: Trajectory, model, params, *, title: str, look=None):
     """``energy``: :func:`plot_power_energy`."""
-    fig = plot_power_energy(traj)
-    fig.axes[0].set_title(title, fontsize=10, loc="left")
-    return fig
+    return finish_figure(plot_power_energy(traj), f"{title} — power and energy")
 
 
 def animation(traj: Trajectory, model, params, path, *, title: str, look=None, fps: float = 20,

@@ -39,7 +39,7 @@ from .animate import (
     _resolve_fmt,
     _static_background,
 )
-from .plots import _axes
+from .plots import Skipped, _axes, finish_figure, legend_outside, plot_lines
 
 if TYPE_CHECKING:
     from ..sim.trajectory import Trajectory
@@ -47,6 +47,7 @@ if TYPE_CHECKING:
 __all__ = ["ChainArrays", "chain_arrays", "chain_polygons", "segment_color",
            "plot_segment_paths", "plot_joint_angles", "plot_offtracking", "animate_chain",
            "figure_segment_paths", "figure_joint_angles", "figure_offtracking", "animation",
+           "offtracking_arrays", "offtracking_undefined",
            "TrailerSizes", "TRACTOR_SIZE", "TRAILER_SIZE"]
 
 #: Drawn sizes (length, width) [m], as in Guide 1's code: a Clearpath Jackal tractor, half a
@@ -227,11 +228,14 @@ def plot_segment_paths(traj: Trajectory, ax=None, *, sizes=None, outlines: int =
                        title: str | None = None):
     """Paths of every axle midpoint (tractor and trailers) in the plane, equal scale (Guide 1's
     figs. 6 and 7). ``outlines``: the chain is drawn at this many evenly spaced times from the
-    start (≥ 2: start and end). ``sizes``: :class:`TrailerSizes`. Returns the figure."""
+    start (≥ 2: start and end). ``sizes``: :class:`TrailerSizes`. ``title``: the axes title
+    (``None``: says how many trailers; ``""``: none). The legend sits right of the axes.
+    Returns the figure."""
     from matplotlib.collections import LineCollection, PolyCollection
 
     ca = chain_arrays(traj)
     n = ca.n_trailers
+    own = ax is None
     fig, ax = _axes(ax, figsize=(6.4, 5.2))
     for i in range(n + 1):
         lbl = ("tractor (0)" if i == 0 else f"trailer {i}") if n <= 10 else None
@@ -261,22 +265,30 @@ def plot_segment_paths(traj: Trajectory, ax=None, *, sizes=None, outlines: int =
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(True, alpha=0.4)
-    ax.legend(loc="best", fontsize="small", ncol=2 if n > 3 else 1)
-    ax.set_title(title or f"tractor + {n} trailer{'s' if n != 1 else ''}: axle-midpoint paths",
-                 fontsize=10)
-    return fig
+    legend_outside(ax)
+    head = (f"tractor + {n} trailer{'s' if n != 1 else ''}: axle-midpoint paths"
+            if title is None else title)
+    if head:
+        ax.set_title(head, fontsize=10)
+    return finish_figure(fig) if own else fig
 
 
 def plot_joint_angles(traj: Trajectory, ax=None, *, limit: float | None = None, steady=None):
     """Joint angles β_i(t) [rad], the jackknife limit ±``limit`` (dashed), the steady
     angles of ``steady`` (a :class:`SteadyTurn`, dotted) and, when the run ended in a
-    jackknife, a cross on the joint that reached the limit. Returns the figure."""
+    jackknife, a cross on the joint that reached the limit. Joints with identical angles are
+    drawn in distinct line styles (:func:`~wmrsim.viz.plots.plot_lines`); the legend sits
+    right of the axes. Returns the figure."""
     ca = chain_arrays(traj)
     n = ca.n_trailers
+    own = ax is None
     fig, ax = _axes(ax, figsize=(6.4, 3.6))
+    if n <= 10:
+        plot_lines(ax, ca.t, [(f"beta_{i + 1}", ca.BETA[:, i]) for i in range(n)],
+                   colors=[segment_color(i + 1) for i in range(n)])
     for i in range(n):
-        ax.plot(ca.t, ca.BETA[:, i], color=segment_color(i + 1), lw=1.3,
-                label=f"beta_{i + 1}" if n <= 10 else None)
+        if n > 10:
+            ax.plot(ca.t, ca.BETA[:, i], color=segment_color(i + 1), lw=1.3)
         if steady is not None and i < len(steady.beta) and math.isfinite(steady.beta[i]):
             ax.axhline(steady.beta[i], color=segment_color(i + 1), lw=0.9, ls=":")
     if limit is not None:
@@ -296,8 +308,8 @@ def plot_joint_angles(traj: Trajectory, ax=None, *, limit: float | None = None, 
     ax.set_ylabel("joint angle β [rad]")
     ax.grid(True, alpha=0.4)
     if n:
-        ax.legend(loc="best", fontsize="small", ncol=min(4, n + 1))
-    return fig
+        legend_outside(ax, ncol=1)
+    return finish_figure(fig) if own else fig
 
 
 def plot_offtracking(traj: Trajectory, ax=None, *, steady=None, x_icr: float = 0.0):
@@ -305,16 +317,20 @@ def plot_offtracking(traj: Trajectory, ax=None, *, steady=None, x_icr: float = 0
     tractor has driven so far (positive: to the left of it), against time; with ``steady`` the
     steady values
     ``sgn(R_0)·sqrt(R_0² + x_icr²) − R_i`` dotted. Undefined (not drawn) while a trailer has
-    not reached the tractor's path. Returns the figure."""
-    from ..models.trailer_turns import offtracking
+    not reached the tractor's path; the axes title then says so
+    (:func:`offtracking_undefined`). Returns the figure."""
 
     ca = chain_arrays(traj)
     n = ca.n_trailers
+    own = ax is None
     fig, ax = _axes(ax, figsize=(6.4, 3.6))
+    D = offtracking_arrays(ca)
+    if n <= 10:
+        plot_lines(ax, ca.t, [(f"trailer {i}", D[:, i - 1]) for i in range(1, n + 1)],
+                   colors=[segment_color(i) for i in range(1, n + 1)])
     for i in range(1, n + 1):
-        d = offtracking(ca.X[:, 0], ca.Y[:, 0], ca.X[:, i], ca.Y[:, i],
-                        upto=np.arange(1, ca.t.size + 1))
-        ax.plot(ca.t, d, color=segment_color(i), lw=1.3, label=f"trailer {i}" if n <= 10 else None)
+        if n > 10:
+            ax.plot(ca.t, D[:, i - 1], color=segment_color(i), lw=1.3)
         if steady is not None and steady.kind == "turn":
             r0 = math.copysign(math.hypot(steady.R[0], x_icr), steady.R[0])
             ax.axhline(r0 - steady.R[i], color=segment_color(i), lw=0.9, ls=":")
@@ -325,9 +341,49 @@ def plot_offtracking(traj: Trajectory, ax=None, *, steady=None, x_icr: float = 0
     ax.set_xlabel("t [s]")
     ax.set_ylabel("off-tracking [m]")
     ax.grid(True, alpha=0.4)
+    why = offtracking_undefined(traj, D)
+    if why:
+        ax.set_title(why, fontsize="small", loc="left", color="#555555")
     if n:
-        ax.legend(loc="best", fontsize="small", ncol=min(4, n + 1))
-    return fig
+        legend_outside(ax, ncol=1)
+    return finish_figure(fig) if own else fig
+
+
+def offtracking_arrays(ca: ChainArrays) -> np.ndarray:
+    """Off-tracking (n, N) [m] of every trailer at every sample of ``ca``
+    (:func:`~wmrsim.models.trailer_turns.offtracking` against the path the tractor has driven
+    so far; ``nan`` where undefined)."""
+    from ..models.trailer_turns import offtracking
+
+    if ca.n_trailers == 0:
+        return np.zeros((ca.t.size, 0))
+    return np.column_stack([offtracking(ca.X[:, 0], ca.Y[:, 0], ca.X[:, i], ca.Y[:, i],
+                                        upto=np.arange(1, ca.t.size + 1))
+                            for i in range(1, ca.n_trailers + 1)])
+
+
+def offtracking_undefined(traj: Trajectory, D: np.ndarray) -> str | None:
+    """Where the off-tracking ``D`` (n, N) [m] is undefined, in words; None when defined
+    everywhere. Undefined samples are those of a trailer that has not reached the path the
+    tractor drove yet — throughout when the chain reverses (``v_0 < 0``: the trailers lead)."""
+    if D.size == 0:
+        return "undefined: no trailers"
+    bad = ~np.isfinite(D)
+    if not bad.any():
+        return None
+    try:
+        v = np.asarray(traj["v_0"], dtype=float)
+    except KeyError:
+        v = np.zeros(0)
+    v = v[np.isfinite(v)]
+    rev = v.size and bool(np.all(v <= 0)) and bool(np.any(v < 0))
+    if bad.all():
+        return ("undefined while reversing (v_0 < 0): the trailers lead and never reach the "
+                "path the tractor drove" if rev else
+                "undefined: no trailer reached the path the tractor drove")
+    share = 100.0 * bad.mean()
+    return (f"not drawn where undefined ({share:.0f} % of samples): a trailer that has not "
+            "reached the tractor's path yet" + (" (reversing)" if rev else ""))
 
 
 # -- animation ------------------------------------------------------------------------------
@@ -482,19 +538,27 @@ def animate_chain(traj: Trajectory, path, *, sizes=None, fps: float = 20,
 def figure_segment_paths(traj: Trajectory, model, params, *, title: str, look=None):
     """``segment_paths``: :func:`plot_segment_paths` with the drawn sizes ``look``
     (:class:`TrailerSizes`)."""
-    return plot_segment_paths(traj, sizes=look, title=f"{title}: axle-midpoint paths")
+    fig = plot_segment_paths(traj, sizes=look, title="")
+    return finish_figure(fig, f"{title} — axle-midpoint paths")
 
 
 def figure_joint_angles(traj: Trajectory, model, params, *, title: str, look=None):
     """``joint_angles``: :func:`plot_joint_angles` with the model's jackknife limit and the
     steady angles for constant inputs."""
     lim = model.jackknife_limit if model.event_names else None
-    return plot_joint_angles(traj, limit=lim, steady=_steady(traj, params))
+    fig = plot_joint_angles(traj, limit=lim, steady=_steady(traj, params))
+    return finish_figure(fig, f"{title} — joint angles")
 
 
 def figure_offtracking(traj: Trajectory, model, params, *, title: str, look=None):
-    """``offtracking``: :func:`plot_offtracking` (steady values for constant inputs)."""
-    return plot_offtracking(traj, steady=_steady(traj, params), x_icr=float(params.x_icr))
+    """``offtracking``: :func:`plot_offtracking` (steady values for constant inputs); a
+    :class:`~wmrsim.viz.plots.Skipped` with the reason when it is undefined throughout (e.g.
+    the chain reverses), instead of an empty figure."""
+    D = offtracking_arrays(chain_arrays(traj))
+    if D.size == 0 or not np.isfinite(D).any():
+        return Skipped(offtracking_undefined(traj, D))
+    fig = plot_offtracking(traj, steady=_steady(traj, params), x_icr=float(params.x_icr))
+    return finish_figure(fig, f"{title} — off-tracking")
 
 
 def animation(traj: Trajectory, model, params, path, *, title: str, look=None, fps: float = 20,
