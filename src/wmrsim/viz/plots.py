@@ -47,7 +47,7 @@ __all__ = ["new_figure", "plot_path", "plot_poses", "plot_columns", "plot_wheel_
 
 #: Line styles given in turn to series that lie on top of an earlier one (the first series
 #: of a group is solid), so that identical curves stay visible.
-LINESTYLES = ((0, (5, 3)), (0, (1, 2)), (0, (6, 2, 1, 2)), (0, (2, 4)))
+LINESTYLES = ("--", ":", "-.", (0, (3, 1, 1, 1, 1, 1)))
 
 #: Generic names of the quantities of a unit, for axes with more than three columns.
 UNIT_QUANTITIES = {"m": "position", "rad": "angle", "m/s": "speed", "rad/s": "angular rate",
