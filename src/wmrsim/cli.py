@@ -35,12 +35,15 @@ CLUSTER_ENV = "WMRSIM_CLUSTER"
 
 
 def _notes(meta: dict) -> list[str]:
-    """Warnings a run's ``meta.json`` carries (``path.note``, ``report.note``), for the summary."""
+    """Warnings a run's ``meta.json`` carries (``path.note``, ``report.note``, the figures left
+    out, ``plots_skipped``), for the summary."""
     out = []
     for part in ("path", "report"):
         sec = meta.get(part)
         if isinstance(sec, dict) and isinstance(sec.get("note"), str):
             out.append(sec["note"])
+    for kind, why in (meta.get("plots_skipped") or {}).items():
+        out.append(f"{kind}.png not written: {why}")
     return out
 
 
