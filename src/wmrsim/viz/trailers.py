@@ -378,9 +378,13 @@ def offtracking_undefined(traj: Trajectory, D: np.ndarray) -> str | None:
     v = v[np.isfinite(v)]
     rev = v.size and bool(np.all(v <= 0)) and bool(np.any(v < 0))
     if bad.all():
-        return ("undefined while reversing (v_0 < 0): the trailers lead and never reach the "
-                "path the tractor drove" if rev else
-                "undefined: no trailer reached the path the tractor drove")
+        if rev:
+            return ("undefined while reversing (v_0 < 0): the trailers lead and never reach "
+                    "the path the tractor drove")
+        if v.size and not v.any():
+            return ("undefined: the tractor turns on the spot (v_0 = 0) and drives no path "
+                    "for the trailers to follow")
+        return "undefined: no trailer reached the path the tractor drove"
     share = 100.0 * bad.mean()
     return (f"not drawn where undefined ({share:.0f} % of samples): a trailer that has not "
             "reached the tractor's path yet" + (" (reversing)" if rev else ""))
