@@ -40,6 +40,7 @@ same seed gives the same numbers, bit for bit, for any chunk size: chunks are wh
 from __future__ import annotations
 
 import math
+import re
 import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -51,6 +52,7 @@ from .._float64 import with_float64
 from ..errors import InputError, shown, suggest
 
 __all__ = ["Dist", "Noise", "SweepSpec", "load_sweep", "parse_sweep", "sample_batch", "DISTS",
+           "sample_names", "sample_values",
            "check_limits", "with_overrides", "MAX_SAMPLES", "MAX_SEED", "MAX_CHUNK_VALUES",
            "MAX_NOISE_SAMPLES",
            "PERCENTILES", "DIST_KEYS", "NOISE_KEYS"]
@@ -251,6 +253,69 @@ def _walk(d, prefix, where):
             yield prefix + (k,), v, w
 
 
+_ELEMENT = re.compile(r"^(.+)\[(\d+)\]$")
+
+
+def _split_index(path: tuple) -> tuple[tuple, int | None]:
+    """``("L[1]",)`` → ``(("L",), 1)``; a path without an index → ``(path, None)``."""
+    m = _ELEMENT.match(str(path[-1]))
+    if m is None:
+        return path, None
+    return path[:-1] + (m.group(1),), int(m.group(2))
+
+
+def _param_entries(path: tuple, spec, where: str, value) -> list[tuple[tuple, Dist]]:
+    """The ``(path, Dist)`` entries of one ``[sweep.params]`` key. A scalar parameter takes one
+    distribution table; a 1-D array parameter of length n takes one of
+
+    * ``L = { dist = ... }`` — every element drawn independently from it (``mean`` defaults
+      to each element's own value);
+    * ``L = [{ dist = ... }, {}, ...]`` — a table per element, n of them; ``{}`` keeps that
+      element at the scenario's value;
+    * ``"L[1]" = { dist = ... }`` — one element (0-based index < n).
+
+    Element entries have the path ``(..., "L[i]")``: their samples are named ``params.L[i]``
+    and their random numbers keyed by that name."""
+    name = ".".join(path)
+    arr = np.asarray(value, dtype=float)
+    index = None
+    if isinstance(spec, tuple):                 # from a quoted "L[i]" key
+        index, spec = spec
+    if arr.ndim == 0:
+        if index is not None:
+            raise InputError(f"{name} is a scalar parameter; it has no elements to index",
+                             where)
+        if isinstance(spec, list):
+            raise InputError(f"{name} is a scalar parameter: expected one {{ dist = ... }} "
+                             f"table, got a list of {len(spec)}", where)
+        return [(path, _dist(spec, where, float(arr)))]
+    if arr.ndim > 1:
+        raise InputError(f"{name} has shape {arr.shape}; only scalar and 1-D array "
+                         "parameters can be swept", where)
+    n = arr.size
+
+    def elem(i):
+        return path[:-1] + (f"{path[-1]}[{i}]",)
+
+    if index is not None:
+        if index >= n:
+            raise InputError(f"index {index} is out of range: {name} has {n} element"
+                             f"{'s' if n != 1 else ''} (indices 0 … {n - 1})", where)
+        return [(elem(index), _dist(spec, where, float(arr[index])))]
+    if isinstance(spec, list):
+        if len(spec) != n:
+            at = f"{where}[{n}]" if len(spec) > n else where
+            raise InputError(f"{len(spec)} tables for {name}, which has {n} elements; give "
+                             f"one per element ({{}} keeps an element fixed)", at)
+        out = []
+        for i, d in enumerate(spec):
+            if isinstance(d, Mapping) and not d:
+                continue
+            out.append((elem(i), _dist(d, f"{where}[{i}]", float(arr[i]))))
+        return out
+    return [(elem(i), _dist(spec, where, float(arr[i]))) for i in range(n)]
+
+
 def parse_sweep(data, scn, where: str = "sweep") -> SweepSpec:
     """Validate a ``[sweep]`` table against a loaded :class:`~wmrsim.scenario.Scenario`.
 
@@ -301,15 +366,24 @@ def parse_sweep(data, scn, where: str = "sweep") -> SweepSpec:
     ptable = data.get("params", {})
     if isinstance(ptable, Mapping):
         ptable = renamed(model.name, ptable, f"{where}.params")
+    seen: set[str] = set()
     for path, spec, w in _walk(ptable, (), f"{where}.params"):
+        base_path, index = _split_index(path)
+        if base_path in leaves and index is not None:
+            spec = (index, spec)
+            path = base_path
         if path not in leaves:
             known = [".".join(p) for p in leaves]
             raise InputError(f"unknown parameter {shown('.'.join(path))}"
                              f"{suggest('.'.join(path), known)}; the {model.name} model's "
                              f"parameters: {', '.join(known)}", w)
-        if np.ndim(leaves[path]) != 0:
-            raise InputError("only scalar parameters can be swept", w)
-        params.append((path, _dist(spec, w, float(leaves[path]))))
+        for entry in _param_entries(path, spec, w, leaves[path]):
+            name = ".".join(entry[0])
+            if name in seen:
+                raise InputError(f"params.{name} is swept twice (as an element and as the whole "
+                                 "array?); give each element once", w)
+            seen.add(name)
+            params.append(entry)
     init = []
     idata = data.get("initial", {})
     for k, spec, w in _walk(idata, (), f"{where}.initial"):
@@ -429,10 +503,41 @@ def _draw(dist: Dist, keys, idx):
     return np.clip(np.asarray(dist.mean + dist.std * z), dist.low, dist.high)
 
 
+def sample_names(spec: SweepSpec) -> tuple[str, ...]:
+    """The names of the per-robot values a sweep draws, in the column order of
+    :func:`sample_values`: ``params.<path>`` (``params.L[1]`` for an array element),
+    ``initial.<state>``, ``inputs.<input>`` (a distribution), ``inputs.<input>.noise`` (a
+    ``per = "robot"`` offset) and ``inputs.<input>.noise_mean`` (the mean of a robot's
+    ``per = "sample"`` draws; the draws themselves are not saved — :func:`sample_batch`
+    regenerates them from the seed and the robot's index)."""
+    out = [f"params.{'.'.join(p)}" for p, _ in spec.params]
+    out += [f"initial.{k}" for k, _ in spec.initial]
+    for k, d, noise in spec.inputs:
+        if d is not None:
+            out.append(f"inputs.{k}")
+        if noise is not None and noise.std > 0:
+            out.append(f"inputs.{k}.noise" if noise.per == "robot" else f"inputs.{k}.noise_mean")
+    return tuple(out)
+
+
 @with_float64
 def sample_batch(scn, spec: SweepSpec, lo: int, hi: int):
     """Robots ``lo … hi−1`` of a sweep: ``(x0 (k, n_x), inputs mapping, params pytree)``
     ready for :func:`~wmrsim.batch.simulate_batch`; deterministic per robot index."""
+    return _sample(scn, spec, lo, hi)[:3]
+
+
+@with_float64
+def sample_values(scn, spec: SweepSpec, lo: int, hi: int) -> np.ndarray:
+    """The drawn values of robots ``lo … hi−1``: (k, len(sample_names(spec))) in the
+    variables' units (the same numbers :func:`sample_batch` puts into the robots)."""
+    return _sample(scn, spec, lo, hi)[3]
+
+
+@with_float64
+def _sample(scn, spec: SweepSpec, lo: int, hi: int):
+    """``(x0, inputs, params, samples (k, m))`` for robots lo … hi−1 (see
+    :func:`sample_batch`, :func:`sample_names`)."""
     import equinox as eqx
     import jax
 
@@ -446,20 +551,33 @@ def sample_batch(scn, spec: SweepSpec, lo: int, hi: int):
         return jax.vmap(lambda k: jax.random.fold_in(k, _var_id(name)))(base)
 
     k = hi - lo
+    cols: list[np.ndarray] = []
     model = scn.model
     x0 = np.tile(np.array([float(scn.x0.get(s, 0.0)) for s in model.state_names]), (k, 1))
+    p = scn.params
+
+    def get(q, path):
+        for nm in path:
+            q = getattr(q, nm)
+        return q
+
+    leaves: dict[tuple, np.ndarray] = {}      # parameter path → per-robot values (k, ...)
+    for path, d in spec.params:
+        vals = np.asarray(_draw(d, keys("params." + ".".join(path)), idx), float)
+        cols.append(vals)
+        leaf, index = _split_index(path)
+        if index is None:
+            leaves[leaf] = vals
+            continue
+        if leaf not in leaves:
+            v0 = np.asarray(get(scn.params, leaf), float)
+            leaves[leaf] = np.broadcast_to(v0, (k,) + v0.shape).copy()
+        leaves[leaf][:, index] = vals
+    for leaf, vals in leaves.items():
+        p = eqx.tree_at(lambda q, leaf=leaf: get(q, leaf), p, vals)
     for name, d in spec.initial:
         x0[:, model.state_names.index(name)] = _draw(d, keys(f"initial.{name}"), idx)
-    p = scn.params
-    for path, d in spec.params:
-        vals = _draw(d, keys("params." + ".".join(path)), idx)
-
-        def get(q, path=path):
-            for nm in path:
-                q = getattr(q, nm)
-            return q
-
-        p = eqx.tree_at(get, p, vals)
+        cols.append(np.asarray(x0[:, model.state_names.index(name)], float))
     inputs: dict = dict(scn.inputs)
     t0, t1 = scn.t_span
     for name, d, noise in spec.inputs:
@@ -467,12 +585,14 @@ def sample_batch(scn, spec: SweepSpec, lo: int, hi: int):
         ts = np.atleast_1d(np.asarray(sig.ts, float))
         vals = np.broadcast_to(np.asarray(sig.values, float).reshape(1, -1), (k, ts.size))
         if d is not None:
-            vals = np.broadcast_to(_draw(d, keys(f"inputs.{name}"), idx)[:, None],
-                                   (k, ts.size))
+            drawn = np.asarray(_draw(d, keys(f"inputs.{name}"), idx), float)
+            cols.append(drawn)
+            vals = np.broadcast_to(drawn[:, None], (k, ts.size))
         if noise is not None and noise.std > 0:
             kk = keys(f"inputs.{name}.noise")
             if noise.per == "robot":
                 z = np.asarray(jax.vmap(lambda q: jax.random.normal(q, ()))(kk))
+                cols.append(noise.std * z)
                 vals = vals + noise.std * z[:, None]
             else:
                 m = int(math.ceil((t1 - t0) / noise.dt - 1e-9))
@@ -482,9 +602,11 @@ def sample_batch(scn, spec: SweepSpec, lo: int, hi: int):
                 j = np.clip(np.searchsorted(ts, allt, side="right") - 1, 0, ts.size - 1)
                 base_v = np.asarray(vals)[:, j]
                 z = np.asarray(jax.vmap(lambda q, m=m: jax.random.normal(q, (m,)))(kk))
+                cols.append(noise.std * z.mean(axis=1))
                 kz = np.clip(np.searchsorted(grid, allt, side="right") - 1, 0, m - 1)
                 vals = base_v + noise.std * z[:, kz]
                 ts = allt
         inputs[name] = Table(ts, np.ascontiguousarray(vals, float), sig.interp) \
             if ts.size > 1 else np.ascontiguousarray(np.asarray(vals)[:, 0])
-    return x0, inputs, p
+    samples = np.stack(cols, axis=1) if cols else np.zeros((k, 0))
+    return x0, inputs, p, samples
