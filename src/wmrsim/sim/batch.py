@@ -41,7 +41,9 @@ sweeps) both cores of a 2-core host work; on a GPU the same code runs unchanged.
 
 from __future__ import annotations
 
+import re
 import time
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -89,7 +91,9 @@ class BatchTrajectory:
     num_steps: (n,) solver steps taken for that robot (its block's steps for ``"stacked"``).
     stats: batch statistics (``method``, ``solver``, ``rtol``, ``atol``, ``block``,
         ``wall_s``, ``n_rerun``: robots re-run alone after the stacked pass, ``sort_blocks``,
-        ``pilot_s``; ``solver_choice`` for ``solver="auto"``).
+        ``pilot_s``; ``solver_choice`` for ``solver="auto"``; ``warnings``: the parameter
+        warnings of the robots, one record ``{kind, message, robots, first_robots}`` per
+        kind, see :func:`warning_kind`).
     params: the parameter pytree (numpy leaves; leaves with a robot axis where
         ``param_axes`` says 0).
 
@@ -157,8 +161,9 @@ class BatchTrajectory:
         NaN or inf as in :attr:`x`; see the ``valid`` (robot, time) variable.
 
         Coordinates: ``time`` [s], ``robot`` (0 … n-1); along ``robot``: ``status``,
-        ``event``, ``t_end`` [s] and every scalar model parameter whose value differs
-        between robots, named ``param.<name>`` (e.g. ``param.d``). Needs xarray
+        ``event``, ``t_end`` [s] and every model parameter whose value differs between
+        robots: a scalar as ``param.<name>`` (e.g. ``param.d``), each differing element j of a
+        1-D array parameter as ``param.<name>[j]`` (e.g. ``param.L[1]``, trailers). Needs xarray
         (``pip install wmrsim[tables]``); raises ImportError naming that extra when missing.
         """
         xr = _need("xarray")
@@ -181,8 +186,15 @@ class BatchTrajectory:
             _, axes, _ = _leaf_paths(self.param_axes)
             for nm, a, ax in zip(names, leaves, axes):
                 a = np.asarray(a)
-                if ax == 0 and a.ndim == 1 and a.shape[0] == len(self) and np.any(a != a[0]):
-                    coords[f"param.{nm}"] = ("robot", a)
+                if ax != 0 or a.ndim not in (1, 2) or a.shape[0] != len(self):
+                    continue
+                if a.ndim == 1:
+                    if np.any(a != a[0]):
+                        coords[f"param.{nm}"] = ("robot", a)
+                    continue
+                for j in range(a.shape[1]):      # an array parameter: one coord per element
+                    if np.any(a[:, j] != a[0, j]):
+                        coords[f"param.{nm}[{j}]"] = ("robot", a[:, j])
         return xr.Dataset(data, coords=coords, attrs={"model": self.model,
                                                       "method": str(self.stats.get("method")),
                                                       "solver": str(self.stats.get("solver"))})
@@ -271,6 +283,68 @@ def _leaf_paths(tree):
     names = [".".join(str(getattr(k, "name", getattr(k, "key", getattr(k, "idx", k))))
                       for k in path) for path, _ in flat]
     return names, [v for _, v in flat], tdef
+
+
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+#: Robot indices listed per warning kind (``first_robots``).
+MAX_LISTED_ROBOTS = 10
+
+
+def warning_kind(category: str, message: str) -> tuple[str, str]:
+    """The key warnings are counted under: the category's name and the message with its
+    numbers replaced by ``#`` (robots whose parameters break the same condition by different
+    amounts are one kind)."""
+    return category, _NUMBER.sub("#", message)
+
+
+def merge_warnings(groups: Sequence[dict]) -> list[dict]:
+    """Merge warning records ``{kind, message, robots, first_robots}`` of the same
+    :func:`warning_kind` (e.g. from the chunks of a sweep, in robot order): counts added,
+    the first message and the first :data:`MAX_LISTED_ROBOTS` robot indices kept."""
+    out: dict[tuple[str, str], dict] = {}
+    for g in groups:
+        key = warning_kind(g["kind"], g["message"])
+        if key not in out:
+            out[key] = {"kind": g["kind"], "message": g["message"], "robots": 0,
+                        "first_robots": []}
+        o = out[key]
+        o["robots"] += int(g["robots"])
+        o["first_robots"] = (o["first_robots"] + list(g["first_robots"]))[:MAX_LISTED_ROBOTS]
+    return list(out.values())
+
+
+def _validate_robots(model: Model, p, p_axes, n: int) -> list[dict]:
+    """``model.validate_params`` for every robot (once when no parameter is per robot).
+    Warnings raised there are collected and re-issued once per :func:`warning_kind`, as
+    ``"<count> of <n> robots (first: robot <i>): <first robot's message>"``; returned as
+    records ``{kind, message, robots, first_robots}``. An :class:`InputError` names the
+    robot."""
+    batched = _has_batch(p_axes)
+    records: list[dict] = []
+    cats: dict[str, type] = {}
+    for i in range(n) if batched else range(1):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                model.validate_params(index_tree(p, p_axes, i))
+            except InputError as e:
+                raise InputError(f"robot {i}: {e.detail}", e.where) from None
+        seen = set()
+        for w in caught:
+            msg = str(w.message)
+            if msg in seen:
+                continue
+            seen.add(msg)
+            cats[w.category.__name__] = w.category
+            first = [i] if batched else list(range(min(n, MAX_LISTED_ROBOTS)))
+            records.append({"kind": w.category.__name__, "message": msg,
+                            "robots": 1 if batched else n, "first_robots": first})
+    merged = merge_warnings(records)
+    for g in merged:
+        first = g["first_robots"][0]
+        warnings.warn(f"{g['robots']} of {n} robots (first: robot {first}): {g['message']}",
+                      cats[g["kind"]], stacklevel=3)
+    return merged
 
 
 def _batch_params(model: Model, params, n: int | None):
@@ -417,6 +491,9 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
         group, fixed by index.
     devices: jax devices to spread blocks over (default ``jax.devices()``).
     validate: run ``model.validate_params`` for every robot (host side; ≈ µs per robot).
+        Its warnings (e.g. a LuGre passivity :class:`~wmrsim.friction.FrictionWarning`) are
+        issued once per kind for the whole call, with the number of robots, and recorded in
+        ``stats["warnings"]``.
     progress: optional callable ``progress(done_robots, n)`` after each block.
 
     Runs in float64 whatever the process's JAX setting. Bad arguments raise
@@ -458,12 +535,9 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
     # every batched piece must agree on n (x0 fixed it last)
     _batch_inputs(model, inputs, n)
     _batch_params(model, params, n)
+    warned: list[dict] = []
     if validate:
-        for i in range(n) if _has_batch(p_axes) else range(1):
-            try:
-                model.validate_params(index_tree(p, p_axes, i))
-            except InputError as e:
-                raise InputError(f"robot {i}: {e.detail}", e.where) from None
+        warned = _validate_robots(model, p, p_axes, n)
 
     choice = None
     if s.solver == "auto":
@@ -520,6 +594,7 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
              "sort_blocks": sort_blocks if order is not None else 1, "pilot_s": t_pilot}
     if choice is not None:
         stats["solver_choice"] = choice
+    stats["warnings"] = warned
     return _assemble(model, grid, out, p, p_axes, stats)
 
 
