@@ -282,9 +282,14 @@ def _sweep(scn, spec, out, *, quiet: bool, samples=None, seed=None, chunk=None,
     from .scenario.sweep_run import run_sweep
 
     cluster = cluster or os.environ.get(CLUSTER_ENV) or None
+    from .scenario.sweep_run import warning_line
+
     res = run_sweep(scn, spec, out, samples=samples, seed=seed, chunk=chunk, cluster=cluster,
-                    progress=not quiet and sys.stderr.isatty())
+                    progress=not quiet and sys.stderr.isatty(), warn=False)
     c = res.summary["counts"]
+    for w in res.summary["warnings"]:       # one line per kind, with its count of robots
+        print(f"{scn.name}: warning: {warning_line(w, res.summary['samples'])}",
+              file=sys.stderr)
     if not quiet:
         print(f"{scn.name}: {res.summary['samples']} robots — {c['success']} ok, {c['event']} "
               f"stopped by an event, {c['failed']} failed in {res.summary['wall_s']:.2f} s → "

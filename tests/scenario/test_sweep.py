@@ -197,9 +197,10 @@ def test_a_chunk_keeps_only_its_summaries_alive(tmp_path):
     trajectories (a view of an (n, n_t, n_x) array keeps all of it alive)."""
     from wmrsim.scenario.sweep_run import run_chunk
 
-    scn, spec = load_sweep(_write(tmp_path, "samples = 64\nblock = 16\nkeep = 0\n"
-                                             "[sweep.inputs]\nv = { noise = { std = 0.1, "
-                                             "per = \"robot\" } }\n"))
+    p = _write(tmp_path, "samples = 64\nblock = 16\nkeep = 0\n[sweep.inputs]\n"
+                         "v = { noise = { std = 0.1, per = \"robot\" } }\n")
+    p.write_text(p.read_text().replace("dt_out = 0.5", "dt_out = 0.25"))
+    scn, spec = load_sweep(p)
     r = run_chunk(scn, spec, 0, 64, "dopri5")
 
     def retained(v):
@@ -212,9 +213,19 @@ def test_a_chunk_keeps_only_its_summaries_alive(tmp_path):
             return sum(retained(e) for e in v)
         return 0
 
+    def arrays(v):
+        if isinstance(v, np.ndarray):
+            yield v
+        elif isinstance(v, (list, tuple)):
+            for e in v:
+                yield from arrays(e)
+
+    for k, v in r.items():
+        for a in arrays(v):
+            assert retained(a) == a.nbytes, k      # owns its memory: no view of a bigger array
     per_robot = sum(retained(v) for v in r.values()) / 64
     n_t = len(r["t"])
-    # finals, status, event, t_end per robot; the trajectories would be n_t × 5 × 8 B each
+    # finals, samples, status, event, t_end per robot; the trajectories: n_t × 5 × 8 B each
     assert per_robot < n_t * 5 * 8 / 4, per_robot
 
 

@@ -19,22 +19,30 @@ import numpy as np
 
 from ..errors import InputError
 from ._outdir import OutputFolder
-from .sweep import SweepSpec, sample_batch
+from .sweep import SweepSpec, _sample, sample_names
 
-__all__ = ["run_chunk", "run_sweep", "SweepResult"]
+__all__ = ["run_chunk", "run_sweep", "SweepResult", "sweep_figures", "warning_line"]
 
 
 def run_chunk(scn, spec: SweepSpec, lo: int, hi: int, solver: str) -> dict:
     """Simulate robots lo…hi−1 with ``solver`` and reduce them to what the summary needs:
     plain numpy (copies, never views of the chunk's trajectories), which is also what a Dask
     worker sends back."""
+    import warnings
+
     from ..sim.batch import simulate_batch
 
-    x0, inputs, p = sample_batch(scn, spec, lo, hi)
-    b = simulate_batch(scn.model, x0, inputs, scn.t_span, p, solver=solver,
-                       rtol=scn.rtol, atol=scn.atol, dt=scn.dt, dt_out=scn.dt_out,
-                       max_steps=scn.max_steps, block=spec.block,
-                       sort_blocks=spec.sort_blocks, method=spec.method, validate=True)
+    x0, inputs, p, samples = _sample(scn, spec, lo, hi)
+    with warnings.catch_warnings():
+        # the batch's parameter warnings come back as records (stats["warnings"]) and are
+        # reported once per kind for the whole sweep (run_sweep), not once per chunk
+        warnings.simplefilter("ignore")
+        b = simulate_batch(scn.model, x0, inputs, scn.t_span, p, solver=solver,
+                           rtol=scn.rtol, atol=scn.atol, dt=scn.dt, dt_out=scn.dt_out,
+                           max_steps=scn.max_steps, block=spec.block,
+                           sort_blocks=spec.sort_blocks, method=spec.method, validate=True)
+    warned = [{**w, "first_robots": [lo + i for i in w["first_robots"]]}
+              for w in b.stats.get("warnings", [])]
     pose = tuple(scn.model.pose_names) if all(
         n in b.names for n in scn.model.pose_names) else tuple(scn.model.state_names[:2])
     cols = tuple(dict.fromkeys(pose + spec.quantities))
@@ -53,6 +61,7 @@ def run_chunk(scn, spec: SweepSpec, lo: int, hi: int, solver: str) -> dict:
     dec = slice(None, None, spec.decimate)
     return {"lo": lo, "hi": hi, "cols": cols, "finals": finals, "status": b.status,
             "event": b.event, "t_end": b.t_end, "sums": sums, "sqs": sqs, "cnt": cnt,
+            "samples": np.ascontiguousarray(samples, float), "warnings": warned,
             # copies: a slice is a view that would keep the chunk's whole arrays alive (a
             # 1,000,000-robot sweep grew by ~4 kB per robot before this)
             "t": b.t.copy(), "keep_x": b.x[:keep, dec].copy(), "keep_u": b.u[:keep, dec].copy(),
@@ -68,13 +77,16 @@ def run_chunk(scn, spec: SweepSpec, lo: int, hi: int, solver: str) -> dict:
 @dataclass
 class SweepResult:
     """What :func:`run_sweep` produced: ``summary`` (the JSON), ``finals`` (n, k) final values
-    of ``columns``, ``status`` (n,), and the files written."""
+    of ``columns``, ``status`` (n,), the files written, and ``samples`` (n, m): every robot's
+    drawn value of each of ``sample_names`` (:func:`~wmrsim.scenario.sweep.sample_names`)."""
 
     summary: dict
     columns: tuple[str, ...]
     finals: np.ndarray
     status: np.ndarray
     files: list[Path] = field(default_factory=list)
+    sample_names: tuple[str, ...] = ()
+    samples: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     @property
     def ok(self) -> bool:
@@ -84,17 +96,25 @@ class SweepResult:
 def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
               samples: int | None = None, seed: int | None = None, chunk: int | None = None,
               cluster: str | None = None, progress: bool = False,
-              plots: bool = True) -> SweepResult:
+              plots: bool = True, warn: bool = True) -> SweepResult:
     """Run a sweep in chunks and write ``<out>/<name>_sweep/`` (``out=None``: write nothing).
 
-    Files: ``summary.json`` (counts of statuses and events, mean/std/percentiles of the final
-    pose and the ``quantities``, covariance of the final position), ``fan.png``,
-    ``final_poses.png``, ``histograms.png``, ``trajectories.npz`` (decimated trajectories of
-    the first ``keep`` robots), built in a hidden staging folder that replaces the previous
-    folder only once complete (:mod:`wmrsim.scenario._outdir`). Every field of the summary but
-    ``chunk`` itself and the timings is the same whatever the chunking. Memory: the chunk's
-    batch arrays plus, for all N robots, the final values (8 B × (3 + n_quantities) per
-    robot) and statuses.
+    Files: ``summary.json`` (counts of statuses and events, the event times per event,
+    mean/std/percentiles of the final pose and the ``quantities``, covariance of the final
+    position, mean/std/min/max of every sampled variable, the parameter warnings),
+    ``fan.png``, ``final_poses.png``, ``histograms.png``, ``samples.png``, ``events.png``
+    (when an event fired), ``trajectories.npz`` (decimated trajectories of the first ``keep``
+    robots; finals, statuses, event names, end times and sampled values of all N), built in a
+    hidden staging folder that replaces the previous folder only once complete
+    (:mod:`wmrsim.scenario._outdir`). Every field of the summary but ``chunk`` itself and the
+    timings is the same whatever the chunking. Memory: the chunk's batch arrays plus, for all
+    N robots, the final values (8 B × (3 + n_quantities)), the sampled values (8 B × m), the
+    end time, status and event name.
+
+    ``warn``: issue each kind of parameter warning of the robots (e.g. a LuGre
+    :class:`~wmrsim.friction.FrictionWarning`) once, as ``"<kind> ×<count> of <N> robots
+    (first: robot i): <message>"``; they are in ``summary["warnings"]`` either way (the
+    ``wmrsim`` command prints them itself).
 
     ``cluster``: a Dask scheduler address (``tcp://HOST:PORT``) or a ``distributed.Client``
     (the ``wmrsim sweep`` command reads ``$WMRSIM_CLUSTER`` when ``--cluster`` is not given)
@@ -151,7 +171,27 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
             bar.update(hi - lo)
     bar.close()
     wall = time.perf_counter() - tic
-    return _summarise(scn, spec, results, out_folder, wall, plots, solver, choice)
+    res = _summarise(scn, spec, results, out_folder, wall, plots, solver, choice)
+    if warn:
+        import warnings
+
+        for w in res.summary["warnings"]:
+            warnings.warn(warning_line(w, spec.samples), _category(w["kind"]), stacklevel=2)
+    return res
+
+
+def warning_line(w: dict, n: int) -> str:
+    """One line for a warning record of a sweep: ``"FrictionWarning ×48 of 100 robots
+    (first: robot 3): params.friction: ..."``."""
+    first = w["first_robots"][0] if w["first_robots"] else None
+    at = f" (first: robot {first})" if first is not None else ""
+    return f"{w['kind']} ×{w['robots']} of {n} robots{at}: {w['message']}"
+
+
+def _category(kind: str) -> type:
+    from ..friction import FrictionWarning
+
+    return {"FrictionWarning": FrictionWarning}.get(kind, UserWarning)
 
 
 def _resolve_solver(scn) -> tuple[str, dict | None]:
@@ -176,12 +216,45 @@ def _stats(v: np.ndarray, pcs) -> dict:
     return d
 
 
+def _sample_units(scn, names) -> list[str]:
+    """The unit of each sampled variable (``params.m`` → ``kg``; "" where unknown)."""
+    from .sweep import _split_index
+
+    m = scn.model
+    su = dict(zip(m.state_names, m.state_units))
+    iu = dict(zip(m.input_names, m.input_units))
+    out = []
+    for nm in names:
+        kind, _, rest = nm.partition(".")
+        if kind == "initial":
+            out.append(su.get(rest, ""))
+        elif kind == "inputs":
+            out.append(iu.get(rest.split(".")[0], ""))
+        else:
+            path, _ = _split_index(tuple(rest.split(".")))
+            obj = scn.params
+            try:
+                for k in path[:-1]:
+                    obj = getattr(obj, k)
+                units = getattr(obj, "units", None) or {}
+                out.append(str(units.get(path[-1], "")) if isinstance(units, dict) else "")
+            except AttributeError:
+                out.append("")
+    return out
+
+
 def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice) -> SweepResult:
+    from ..sim.batch import merge_warnings
+
     r0 = results[0]
     cols, pose = r0["cols"], r0["pose"]
     finals = np.concatenate([r["finals"] for r in results])
     status = np.concatenate([r["status"] for r in results])
     event = np.concatenate([r["event"] for r in results])
+    t_end = np.concatenate([r["t_end"] for r in results])
+    samples = np.concatenate([r["samples"] for r in results])
+    snames = sample_names(spec)
+    sunits = _sample_units(scn, snames)
     ok = status != "failed"
     s = sum((x for r in results for x in r["sums"]), start=np.zeros_like(r0["sums"][0]))
     sq = sum((x for r in results for x in r["sqs"]), start=np.zeros_like(r0["sqs"][0]))
@@ -190,21 +263,39 @@ def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice) -> S
         mean_xy = s / c[:, None]
         std_xy = np.sqrt(np.maximum(sq / c[:, None] - mean_xy**2, 0.0) * c[:, None]
                          / np.maximum(c[:, None] - 1, 1))
+    # robots running at each output sample: all but those stopped (event, failure) before it
+    t = r0["t"]
+    stopped = np.sort(t_end[status != "success"])
+    running = spec.samples - np.searchsorted(stopped, t, side="left")
+    first_stop = float(stopped[0]) if stopped.size else None
     fin_ok = finals[ok]
     xy = fin_ok[:, :2]
     xy = xy[np.all(np.isfinite(xy), axis=1)]
     cov = np.cov(xy.T).tolist() if xy.shape[0] > 1 else None
     names, units = r0["names"], r0["units"]
     unit = dict(zip(names[0] + names[1] + names[2], units[0] + units[1] + units[2]))
+    kinds = [str(e) for e in np.unique(event) if e]
+    n_event = int(np.sum(event != ""))
+    warned = merge_warnings([w for r in results for w in r["warnings"]])
     summary = {
         "scenario": scn.name, "source": scn.source, "model": scn.model.name,
         "samples": spec.samples, "seed": spec.seed, "chunk": spec.chunk, "block": spec.block,
         "sort_blocks": spec.sort_blocks,
         "counts": {k: int(np.sum(status == k)) for k in ("success", "event", "failed")},
-        "events": {str(e): int(np.sum(event == e)) for e in np.unique(event) if e},
+        "events": {e: int(np.sum(event == e)) for e in kinds},
+        "event_times": {
+            "unit": "s", "robots_with_event": n_event,
+            "robots_without_event": int(spec.samples - n_event),
+            "note": "times of the robots an event stopped; robots without an event are not "
+                    "in these statistics",
+            "kinds": {e: _stats(t_end[event == e], spec.percentiles) for e in kinds}},
+        "first_stop_t": first_stop,
         "final": {col: {"unit": unit.get(col, ""), **_stats(finals[ok, j], spec.percentiles)}
                   for j, col in enumerate(cols)},
         "final_position_covariance": cov, "position_columns": list(pose[:2]),
+        "sampled": {nm: {"unit": u, **_stats(samples[:, j], ())}
+                    for j, (nm, u) in enumerate(zip(snames, sunits))},
+        "warnings": warned,
         "solver": solver, **({"solver_choice": choice} if choice is not None else {}),
         "method": r0["method"],
         "mean_steps": sum(r["steps"] for r in results) / spec.samples,  # over all robots
@@ -215,18 +306,20 @@ def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice) -> S
                                  "noise": vars(nz) if nz else None}
                              for k, d, nz in spec.inputs}},
     }
-    res = SweepResult(summary, cols, finals, status)
+    res = SweepResult(summary, cols, finals, status, sample_names=snames, samples=samples)
     if out_folder is None:
         return res
+    fan = {"running": running, "count": c, "n_ok": int(np.sum(ok)), "first_stop": first_stop,
+           "event": event, "t_end": t_end, "sample_units": sunits}
     with out_folder as staging:
         _write_sweep(staging, scn, spec, results, res, summary, mean_xy, std_xy, xy, fin_ok,
-                     cols, pose, names, unit, plots)
+                     cols, pose, names, unit, plots, fan)
     res.files = [out_folder.target / f.name for f in res.files]
     return res
 
 
 def _write_sweep(folder: Path, scn, spec, results, res: SweepResult, summary: dict, mean_xy,
-                 std_xy, xy, fin_ok, cols, pose, names, unit, plots: bool) -> None:
+                 std_xy, xy, fin_ok, cols, pose, names, unit, plots: bool, fan: dict) -> None:
     """The files of a sweep, written into ``folder`` (the staging folder)."""
     from .._files import atomic_write_bytes, write_json
 
@@ -243,30 +336,63 @@ def _write_sweep(folder: Path, scn, spec, results, res: SweepResult, summary: di
         status=np.concatenate([r["keep_status"] for r in results]),
         state_names=np.array(names[0]), input_names=np.array(names[1]),
         derived_names=np.array(names[2]), final_columns=np.array(cols), finals=finals,
-        final_status=status, t_full=t, mean_xy=mean_xy, std_xy=std_xy)
+        final_status=status, final_event=fan["event"], t_end=fan["t_end"],
+        sample_names=np.array(res.sample_names, dtype=str), samples=res.samples,
+        t_full=t, mean_xy=mean_xy, std_xy=std_xy, mean_count=fan["count"],
+        running=fan["running"])
     atomic_write_bytes(folder / "trajectories.npz", buf.getvalue())
     res.files.append(folder / "trajectories.npz")
     if plots:
-        from ..viz import batch as vb
+        import matplotlib.pyplot as plt
 
-        kx = [names[0].index(p_) for p_ in pose[:2]] if all(
-            p_ in names[0] for p_ in pose[:2]) else [0, 1]
-        ok_keep = np.concatenate([r["keep_status"] for r in results]) != "failed"
-        figs = {
-            "fan.png": vb.plot_fan(t[::spec.decimate], keep_x[ok_keep][:, :, kx], pose[:2],
-                                   mean=mean_xy[::spec.decimate]),
-            "final_poses.png": vb.plot_final_poses(xy, pose[:2]),
-            "histograms.png": vb.plot_histograms(fin_ok, cols,
-                                                 [unit.get(c_, "") for c_ in cols]),
-        }
-        for fname, fig in figs.items():
+        for fname, fig in sweep_figures(scn, spec, t, results, res, summary, mean_xy, xy,
+                                        fin_ok, cols, pose, names, unit, fan).items():
             b2 = io.BytesIO()
             fig.savefig(b2, format="png", dpi=100)
             atomic_write_bytes(folder / fname, b2.getvalue())
             res.files.append(folder / fname)
-            import matplotlib.pyplot as plt
-
             plt.close(fig)
     summary["files"] = [f.name for f in res.files] + ["summary.json"]
     write_json(folder / "summary.json", summary)
     res.files.append(folder / "summary.json")
+
+
+def sweep_figures(scn, spec, t, results, res: SweepResult, summary: dict, mean_xy, xy, fin_ok,
+                  cols, pose, names, unit, fan: dict) -> dict:
+    """The sweep's figures by file name: ``fan.png``, ``final_poses.png``,
+    ``histograms.png``, ``samples.png`` (when anything is sampled) and ``events.png`` (when
+    any robot fired an event). Each titled "<scenario> sweep: <quantity>"."""
+    from ..viz import batch as vb
+
+    n = spec.samples
+    dec = slice(None, None, spec.decimate)
+    kx = [names[0].index(p_) for p_ in pose[:2]] if all(
+        p_ in names[0] for p_ in pose[:2]) else [0, 1]
+    keep_x = np.concatenate([r["keep_x"] for r in results])
+    ok_keep = np.concatenate([r["keep_status"] for r in results]) != "failed"
+    kept = int(np.sum(ok_keep))
+    name = scn.name
+    figs = {
+        "fan.png": vb.plot_fan(
+            t[dec], keep_x[ok_keep][:, :, kx], pose[:2], mean=mean_xy[dec],
+            mean_count=fan["count"][dec], n_mean=fan["n_ok"], running=fan["running"][dec],
+            n_robots=n, t_first_stop=fan["first_stop"],
+            title=f"{name} sweep: paths of {kept} kept robots of {n} (bands of the kept, "
+                  "mean of all)"),
+        "final_poses.png": vb.plot_final_poses(
+            xy, pose[:2], title=f"{name} sweep: final positions of {xy.shape[0]} robots"),
+        "histograms.png": vb.plot_histograms(
+            fin_ok, cols, [unit.get(c_, "") for c_ in cols],
+            title=f"{name} sweep: final values of {fin_ok.shape[0]} robots"),
+    }
+    if res.sample_names:
+        figs["samples.png"] = vb.plot_histograms(
+            res.samples, res.sample_names, fan["sample_units"], what="sampled",
+            title=f"{name} sweep: sampled values of {n} robots")
+    ev = summary["event_times"]
+    if ev["robots_with_event"]:
+        figs["events.png"] = vb.plot_event_times(
+            {e: fan["t_end"][fan["event"] == e] for e in ev["kinds"]}, n,
+            title=f"{name} sweep: event times\n{ev['robots_with_event']} of {n} robots "
+                  f"stopped by an event ({ev['robots_without_event']} without one: not shown)")
+    return figs
