@@ -310,7 +310,7 @@ def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice) -> S
     if out_folder is None:
         return res
     fan = {"running": running, "count": c, "n_ok": int(np.sum(ok)), "first_stop": first_stop,
-           "event": event, "t_end": t_end, "sample_units": sunits}
+           "event": event, "t_end": t_end}
     with out_folder as staging:
         _write_sweep(staging, scn, spec, results, res, summary, mean_xy, std_xy, xy, fin_ok,
                      cols, pose, names, unit, plots, fan)
@@ -326,12 +326,11 @@ def _write_sweep(folder: Path, scn, spec, results, res: SweepResult, summary: di
     r0 = results[0]
     finals, status = res.finals, res.status
     t = r0["t"]
-    keep_x = np.concatenate([r["keep_x"] for r in results])
     import io
 
-    buf = io.BytesIO()
-    np.savez_compressed(
-        buf, t=t[::spec.decimate], x=keep_x, u=np.concatenate([r["keep_u"] for r in results]),
+    data = dict(
+        t=t[::spec.decimate], x=np.concatenate([r["keep_x"] for r in results]),
+        u=np.concatenate([r["keep_u"] for r in results]),
         derived=np.concatenate([r["keep_d"] for r in results]),
         status=np.concatenate([r["keep_status"] for r in results]),
         state_names=np.array(names[0]), input_names=np.array(names[1]),
@@ -340,13 +339,14 @@ def _write_sweep(folder: Path, scn, spec, results, res: SweepResult, summary: di
         sample_names=np.array(res.sample_names, dtype=str), samples=res.samples,
         t_full=t, mean_xy=mean_xy, std_xy=std_xy, mean_count=fan["count"],
         running=fan["running"])
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **data)
     atomic_write_bytes(folder / "trajectories.npz", buf.getvalue())
     res.files.append(folder / "trajectories.npz")
     if plots:
         import matplotlib.pyplot as plt
 
-        for fname, fig in sweep_figures(scn, spec, t, results, res, summary, mean_xy, xy,
-                                        fin_ok, cols, pose, names, unit, fan).items():
+        for fname, fig in sweep_figures(summary, data).items():
             b2 = io.BytesIO()
             fig.savefig(b2, format="png", dpi=100)
             atomic_write_bytes(folder / fname, b2.getvalue())
@@ -357,42 +357,55 @@ def _write_sweep(folder: Path, scn, spec, results, res: SweepResult, summary: di
     res.files.append(folder / "summary.json")
 
 
-def sweep_figures(scn, spec, t, results, res: SweepResult, summary: dict, mean_xy, xy, fin_ok,
-                  cols, pose, names, unit, fan: dict) -> dict:
-    """The sweep's figures by file name: ``fan.png``, ``final_poses.png``,
-    ``histograms.png``, ``samples.png`` (when anything is sampled) and ``events.png`` (when
-    any robot fired an event). Each titled "<scenario> sweep: <quantity>"."""
+def sweep_figures(summary: dict, data) -> dict:
+    """The figures of a sweep by file name, from its ``summary.json`` (dict) and the arrays of
+    its ``trajectories.npz`` (a mapping, e.g. ``np.load(...)``): ``fan.png``,
+    ``final_poses.png``, ``histograms.png``, ``samples.png`` (when anything is sampled) and
+    ``events.png`` (when any robot fired an event), each titled "<scenario> sweep:
+    <quantity>" (:mod:`wmrsim.viz.batch`). What ``wmrsim sweep`` draws; also redraws a saved
+    sweep."""
     from ..viz import batch as vb
 
-    n = spec.samples
-    dec = slice(None, None, spec.decimate)
-    kx = [names[0].index(p_) for p_ in pose[:2]] if all(
-        p_ in names[0] for p_ in pose[:2]) else [0, 1]
-    keep_x = np.concatenate([r["keep_x"] for r in results])
-    ok_keep = np.concatenate([r["keep_status"] for r in results]) != "failed"
+    name, n = summary["scenario"], int(summary["samples"])
+    t, t_full = np.asarray(data["t"]), np.asarray(data["t_full"])
+    at = np.searchsorted(t_full, t)                       # the kept (decimated) samples
+    state_names = [str(v) for v in data["state_names"]]
+    pose = summary["position_columns"]
+    kx = [state_names.index(p_) for p_ in pose] if all(
+        p_ in state_names for p_ in pose) else [0, 1]
+    ok_keep = np.asarray(data["status"]) != "failed"
     kept = int(np.sum(ok_keep))
-    name = scn.name
+    cols = [str(c) for c in data["final_columns"]]
+    status = np.asarray(data["final_status"])
+    fin_ok = np.asarray(data["finals"])[status != "failed"]
+    xy = fin_ok[:, :2]
+    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    first = summary.get("first_stop_t")
     figs = {
         "fan.png": vb.plot_fan(
-            t[dec], keep_x[ok_keep][:, :, kx], pose[:2], mean=mean_xy[dec],
-            mean_count=fan["count"][dec], n_mean=fan["n_ok"], running=fan["running"][dec],
-            n_robots=n, t_first_stop=fan["first_stop"],
+            t, np.asarray(data["x"])[ok_keep][:, :, kx], pose,
+            mean=np.asarray(data["mean_xy"])[at], mean_count=np.asarray(data["mean_count"])[at],
+            n_mean=int(np.sum(status != "failed")), running=np.asarray(data["running"])[at],
+            n_robots=n, t_first_stop=first,
             title=f"{name} sweep: paths of {kept} kept robots of {n} (bands of the kept, "
                   "mean of all)"),
         "final_poses.png": vb.plot_final_poses(
-            xy, pose[:2], title=f"{name} sweep: final positions of {xy.shape[0]} robots"),
+            xy, pose, title=f"{name} sweep: final positions of {xy.shape[0]} robots"),
         "histograms.png": vb.plot_histograms(
-            fin_ok, cols, [unit.get(c_, "") for c_ in cols],
+            fin_ok, cols, [summary["final"][c_]["unit"] for c_ in cols],
             title=f"{name} sweep: final values of {fin_ok.shape[0]} robots"),
     }
-    if res.sample_names:
+    snames = [str(v) for v in data["sample_names"]]
+    if snames:
         figs["samples.png"] = vb.plot_histograms(
-            res.samples, res.sample_names, fan["sample_units"], what="sampled",
+            np.asarray(data["samples"]), snames,
+            [summary["sampled"][s_]["unit"] for s_ in snames], what="sampled",
             title=f"{name} sweep: sampled values of {n} robots")
     ev = summary["event_times"]
     if ev["robots_with_event"]:
+        event, t_end = np.asarray(data["final_event"]), np.asarray(data["t_end"])
         figs["events.png"] = vb.plot_event_times(
-            {e: fan["t_end"][fan["event"] == e] for e in ev["kinds"]}, n,
+            {e: t_end[event == e] for e in ev["kinds"]}, n,
             title=f"{name} sweep: event times\n{ev['robots_with_event']} of {n} robots "
                   f"stopped by an event ({ev['robots_without_event']} without one: not shown)")
     return figs

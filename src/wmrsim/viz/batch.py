@@ -19,6 +19,8 @@ Conventions (docs/batch.md, "Figures"):
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 __all__ = ["plot_fan", "plot_final_poses", "plot_histograms", "plot_event_times",
@@ -113,7 +115,9 @@ def plot_fan(t, paths, names=("x", "y"), mean=None, ax=None, n_lines: int = 20, 
     if running is None:
         running, n_robots = alive, kept
     n_robots = int(n_robots if n_robots is not None else kept)
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        # samples where no kept robot runs any more: NaN on purpose, not a warning
+        warnings.filterwarnings("ignore", "All-NaN", RuntimeWarning)
         for j in range(2):
             a = axs[0, j]
             if kept:
