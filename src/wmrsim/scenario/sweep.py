@@ -16,6 +16,8 @@ and inputs, and adds input noise::
     [sweep.params]
     m = { dist = "normal", std = 5 }                # mean: the scenario's value
     friction = { Fc = { dist = "uniform", low = 0.2, high = 0.3 } }
+    L = { dist = "uniform", low = 0.5, high = 0.8 }  # an array: every element, independently
+    "Lh[1]" = { dist = "normal", std = 0.02 }        # one element (or Lh = [{}, {...}])
     [sweep.initial]
     theta = { dist = "truncnormal", mean = 0, std = 0.1, low = -0.2, high = 0.2 }
     [sweep.inputs]
@@ -29,9 +31,15 @@ noise is additive Gaussian, ``per = "robot"`` (one offset per robot) or ``per = 
 new draw every ``dt`` seconds, held: a sampled motion model; the base input must be a constant
 or a ``"previous"`` table).
 
+Array parameters (1-D, e.g. the trailers' ``L``): one table for every element (each drawn
+independently), a list of one table per element (``{}`` keeps one fixed), or a quoted
+``"L[i]"`` key; each element is its own variable ``L[i]`` (:func:`_param_entries`). The drawn
+values of every robot: :func:`sample_names`, :func:`sample_values`.
+
 Reproducibility: robot i's numbers come from ``fold_in(fold_in(PRNGKey(seed), i), id)`` with
-``id`` a stable hash of the variable's key, so they do not depend on the chunking, the number
-of robots or the other variables. Statistics are accumulated per block in robot order, so the
+``id`` a stable hash (CRC-32) of the variable's key (``params.m``, ``params.L[1]``,
+``initial.theta``, ``inputs.v``, ``inputs.v.noise``), so they do not depend on the chunking,
+the number of robots, the other variables or how an array element was given. Statistics are accumulated per block in robot order, so the
 same seed gives the same numbers, bit for bit, for any chunk size: chunks are whole groups of
 ``block × sort_blocks`` robots (rounded so), and a robot's result depends only on its group
 (see :func:`wmrsim.simulate_batch`). Running a sweep: :mod:`wmrsim.scenario.sweep_run`.
