@@ -39,10 +39,11 @@ values of every robot: :func:`sample_names`, :func:`sample_values`.
 Reproducibility: robot i's numbers come from ``fold_in(fold_in(PRNGKey(seed), i), id)`` with
 ``id`` a stable hash (CRC-32) of the variable's key (``params.m``, ``params.L[1]``,
 ``initial.theta``, ``inputs.v``, ``inputs.v.noise``), so they do not depend on the chunking,
-the number of robots, the other variables or how an array element was given. Statistics are accumulated per block in robot order, so the
-same seed gives the same numbers, bit for bit, for any chunk size: chunks are whole groups of
-``block × sort_blocks`` robots (rounded so), and a robot's result depends only on its group
-(see :func:`wmrsim.simulate_batch`). Running a sweep: :mod:`wmrsim.scenario.sweep_run`.
+the number of robots, the other variables or how an array element was given. Statistics
+are accumulated per block in robot order, so the same seed gives the same numbers, bit for
+bit, for any chunk size: chunks are whole groups of ``block × sort_blocks`` robots (rounded
+so), and a robot's result depends only on its group (see :func:`wmrsim.simulate_batch`).
+Running a sweep: :mod:`wmrsim.scenario.sweep_run`.
 """
 
 from __future__ import annotations

@@ -379,7 +379,8 @@ def sweep_figures(summary: dict, data) -> dict:
     status = np.asarray(data["final_status"])
     fin_ok = np.asarray(data["finals"])[status != "failed"]
     xy = fin_ok[:, :2]
-    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    fine = np.all(np.isfinite(xy), axis=1)
+    xy, stopped = xy[fine], (status[status != "failed"] == "event")[fine]
     first = summary.get("first_stop_t")
     figs = {
         "fan.png": vb.plot_fan(
@@ -390,10 +391,13 @@ def sweep_figures(summary: dict, data) -> dict:
             title=f"{name} sweep: paths of {kept} kept robots of {n} (bands of the kept, "
                   "mean of all)"),
         "final_poses.png": vb.plot_final_poses(
-            xy, pose, title=f"{name} sweep: final positions of {xy.shape[0]} robots"),
+            xy, pose, title=f"{name} sweep: final positions of {xy.shape[0]} robots",
+            stopped=stopped),
         "histograms.png": vb.plot_histograms(
             fin_ok, cols, [summary["final"][c_]["unit"] for c_ in cols],
-            title=f"{name} sweep: final values of {fin_ok.shape[0]} robots"),
+            title=f"{name} sweep: final values of {fin_ok.shape[0]} robots" + (
+                f" ({int(np.sum(status == 'event'))} of them at the event that stopped them)"
+                if np.any(status == "event") else "")),
     }
     snames = [str(v) for v in data["sample_names"]]
     if snames:

@@ -179,13 +179,22 @@ def covariance_ellipse(mean, cov, k: float = 2.0, n: int = 100) -> np.ndarray:
 
 
 def plot_final_poses(xy, names=("x", "y"), ax=None, max_points: int = 20000,
-                     title: str | None = None):
+                     title: str | None = None, stopped=None):
     """Final positions ``xy`` (n, 2) [m] with the mean and the 1σ, 2σ, 3σ covariance
-    ellipses; scaled by :func:`plane_limits` (the note, if any, goes in the title)."""
+    ellipses (of all n); scaled by :func:`plane_limits` (the note, if any, goes in the title).
+    ``stopped`` optional (n,) bool: robots an event stopped, whose position is where they
+    stopped — drawn in another colour."""
     fig, ax, own = _fig(ax, (7.5, 5.2))
     xy = np.asarray(xy, float).reshape(-1, 2)
-    ax.scatter(xy[:max_points, 0], xy[:max_points, 1], s=3, alpha=0.3, color="C0",
-               label=f"final positions (n = {xy.shape[0]})")
+    ev = np.zeros(xy.shape[0], bool) if stopped is None else np.asarray(stopped, bool)
+    shown = np.arange(xy.shape[0]) < max_points
+    for mask, color, what in ((~ev, "C0", "final positions"),
+                              (ev, "C3", "where an event stopped them")):
+        if mask.any() or what == "final positions":
+            if ev.any() and what == "final positions":
+                what = "ran to the end"
+            ax.scatter(xy[mask & shown, 0], xy[mask & shown, 1], s=3, alpha=0.3, color=color,
+                       label=f"{what} (n = {int(mask.sum())})")
     if xy.shape[0] > 2:
         m, c = xy.mean(axis=0), np.cov(xy.T)
         for k, ls in ((1, "-"), (2, "--"), (3, ":")):
