@@ -4,6 +4,7 @@ charts, readable x–y panels, titled and labelled figures."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import warnings
 
@@ -13,7 +14,7 @@ import pytest
 
 from wmrsim.errors import InputError
 from wmrsim.scenario.sweep import load_sweep, sample_batch, sample_names
-from wmrsim.scenario.sweep_run import run_sweep, sweep_figures
+from wmrsim.scenario.sweep_run import kept_dataset, run_sweep, sweep_figures
 
 TRAILERS = """
 name = "chain"
@@ -79,6 +80,12 @@ omega_0 = {{ dist = "uniform", low = -0.3, high = 0.3, noise = {{ std = 0.05 }} 
         names = [str(v) for v in z["sample_names"]]
         samples, finals, cols = z["samples"], z["finals"], [str(c) for c in z["final_columns"]]
         assert z["x"].shape[0] == 2
+        if importlib.util.find_spec("xarray") is not None:
+            ds = kept_dataset(z)                  # the kept robots, samples as coordinates
+            assert ds["x_2"].shape == (2, z["t"].size)
+            np.testing.assert_array_equal(ds["params.L[1]"].values, z["samples"][:2, 1])
+            np.testing.assert_array_equal(ds["x_2"].values, z["x"][:, :, list(
+                z["state_names"]).index("x_2")])
     assert names == ["params.L[0]", "params.L[1]", "params.Lh[1]", "initial.theta_0",
                      "inputs.omega_0", "inputs.omega_0.noise"]
     assert samples.shape == (n, 6) and finals.shape[0] == n

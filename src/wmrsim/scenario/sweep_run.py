@@ -21,7 +21,8 @@ from ..errors import InputError
 from ._outdir import OutputFolder
 from .sweep import SweepSpec, _sample, sample_names
 
-__all__ = ["run_chunk", "run_sweep", "SweepResult", "sweep_figures", "warning_line"]
+__all__ = ["run_chunk", "run_sweep", "SweepResult", "sweep_figures", "warning_line",
+           "kept_dataset"]
 
 
 def run_chunk(scn, spec: SweepSpec, lo: int, hi: int, solver: str) -> dict:
@@ -413,3 +414,34 @@ def sweep_figures(summary: dict, data) -> dict:
             title=f"{name} sweep: event times\n{ev['robots_with_event']} of {n} robots "
                   f"stopped by an event ({ev['robots_without_event']} without one: not shown)")
     return figs
+
+
+def kept_dataset(data):
+    """The kept robots of a saved sweep as an :class:`xarray.Dataset`, from the arrays of its
+    ``trajectories.npz`` (a mapping, e.g. ``np.load(...)``).
+
+    Dims ``robot`` (the first ``keep`` robots, by index) × ``time`` (the decimated ``t``
+    [s]); one (robot, time) variable per state, input and derived column; coordinates along
+    ``robot``: ``status``, ``event``, ``t_end`` [s] and every sampled variable under its
+    sample name (``params.m``, ``params.L[1]``, ``initial.theta``, ...), the values the robot
+    was simulated with. Needs xarray (``pip install wmrsim[tables]``).
+    """
+    from ..sim.trajectory import _need
+
+    xr = _need("xarray")
+    k = int(np.asarray(data["x"]).shape[0])
+    dims = ("robot", "time")
+    out = {}
+    for key, names in (("x", "state_names"), ("u", "input_names"), ("derived", "derived_names")):
+        arr = np.asarray(data[key])
+        for j, nm in enumerate(np.asarray(data[names]).tolist()):
+            out[str(nm)] = xr.Variable(dims, arr[..., j])
+    coords = {"time": xr.Variable("time", np.asarray(data["t"], float), attrs={"units": "s"}),
+              "robot": np.arange(k), "status": ("robot", np.asarray(data["status"], str)),
+              "event": ("robot", np.asarray(data["final_event"], str)[:k]),
+              "t_end": xr.Variable("robot", np.asarray(data["t_end"], float)[:k],
+                                   attrs={"units": "s"})}
+    samples = np.asarray(data["samples"])
+    for j, nm in enumerate(np.asarray(data["sample_names"]).tolist()):
+        coords[str(nm)] = ("robot", samples[:k, j])
+    return xr.Dataset(out, coords=coords)
