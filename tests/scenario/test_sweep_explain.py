@@ -106,9 +106,10 @@ omega_0 = {{ dist = "uniform", low = -0.3, high = 0.3, noise = {{ std = 0.05 }} 
         assert tr.status == "success"
         return np.array([tr[c][-1] for c in cols])
 
-    # the stacked engine holds each robot to rtol/atol in its own norm; over 3 s of this
-    # smooth motion the two solves agree to well under 1e-6 m (1000 × rtol × |x| ~ 1 m)
-    tol = 1e3 * scn.rtol * (1 + np.max(np.abs(finals)))
+    # the stacked engine holds each robot to rtol/atol in its own norm, as a lone solve is: the
+    # two global errors are each a small multiple of rtol |x| (measured: 7e-11 m, rtol 1e-9,
+    # |x| ≤ 1.2 m), far below 100 rtol (1 + |x|); another robot's values move it by ≥ 4 cm
+    tol = 100 * scn.rtol * (1 + np.max(np.abs(finals)))
     rows = [dict(zip(names, samples[i])) for i in range(n)]
     for i in (0, 5, 11):
         np.testing.assert_allclose(alone(rows[i]), finals[i], rtol=0, atol=tol)
