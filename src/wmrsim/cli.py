@@ -35,12 +35,15 @@ CLUSTER_ENV = "WMRSIM_CLUSTER"
 
 
 def _notes(meta: dict) -> list[str]:
-    """Warnings a run's ``meta.json`` carries (``path.note``, ``report.note``), for the summary."""
+    """Warnings a run's ``meta.json`` carries (``path.note``, ``report.note``, the figures left
+    out, ``plots_skipped``), for the summary."""
     out = []
     for part in ("path", "report"):
         sec = meta.get(part)
         if isinstance(sec, dict) and isinstance(sec.get("note"), str):
             out.append(sec["note"])
+    for kind, why in (meta.get("plots_skipped") or {}).items():
+        out.append(f"{kind}.png not written: {why}")
     return out
 
 
@@ -282,9 +285,14 @@ def _sweep(scn, spec, out, *, quiet: bool, samples=None, seed=None, chunk=None,
     from .scenario.sweep_run import run_sweep
 
     cluster = cluster or os.environ.get(CLUSTER_ENV) or None
+    from .scenario.sweep_run import warning_line
+
     res = run_sweep(scn, spec, out, samples=samples, seed=seed, chunk=chunk, cluster=cluster,
-                    progress=not quiet and sys.stderr.isatty())
+                    progress=not quiet and sys.stderr.isatty(), warn=False)
     c = res.summary["counts"]
+    for w in res.summary["warnings"]:       # one line per kind, with its count of robots
+        print(f"{scn.name}: warning: {warning_line(w, res.summary['samples'])}",
+              file=sys.stderr)
     if not quiet:
         print(f"{scn.name}: {res.summary['samples']} robots — {c['success']} ok, {c['event']} "
               f"stopped by an event, {c['failed']} failed in {res.summary['wall_s']:.2f} s → "
