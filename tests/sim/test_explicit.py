@@ -38,6 +38,20 @@ def diffrax_run(scn, rtol, atol, ts=None):
         return grid, jax.device_get(out)
 
 
+def test_tableau_is_diffrax_dopri5_bit_for_bit():
+    import diffrax as dfx
+
+    from wmrsim.sim import _explicit as ex
+
+    tab = dfx.Dopri5.tableau
+    assert [tuple(map(float, r)) for r in tab.a_lower] == list(ex.A_LOWER)
+    assert tuple(map(float, tab.c)) == ex.C
+    assert tuple(map(float, tab.b_error)) == ex.B_ERROR
+    assert tuple(map(float, dfx.Dopri5.interpolation_cls.c_mid)) == ex.C_MID
+    # first same as last: the last stage is the solution's weights
+    assert tuple(map(float, tab.b_sol[:6])) == ex.A_LOWER[-1]
+
+
 def units(x, ref, rtol, atol):
     return np.abs(x - ref) / (atol + rtol * np.abs(ref))
 

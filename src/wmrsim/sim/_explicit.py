@@ -10,8 +10,9 @@ only, in one ``lax.while_loop`` with no ``cond`` in its body (so ``jax.vmap`` of
 step per robot and iteration):
 
 * **Method**: diffrax's Dormand–Prince tableau and its dense output coefficients (the public
-  class attributes ``diffrax.Dopri5.tableau`` and ``diffrax.Dopri5.interpolation_cls.c_mid``),
-  the stages in a rolled ``fori_loop`` (the right-hand side is traced and compiled once).
+  class attributes ``diffrax.Dopri5.tableau`` and ``diffrax.Dopri5.interpolation_cls.c_mid``,
+  written out below), the stages in a rolled ``fori_loop`` (the right-hand side is traced and
+  compiled once).
 * **Step size**: diffrax's ``PIDController`` defaults as an I controller — error ``e`` the RMS
   over states of ``err / (atol + rtol · max(|y0|, |y1|))``; accept when ``e < 1``; the next step
   ``h · clip(0.9 e^(−1/5), 1, 10)`` after an accepted step and ``h · clip(0.9 e^(−1/5), 0.2,
@@ -37,23 +38,41 @@ differentiable (a ``while_loop``); :func:`~wmrsim.sim.solve` stays on diffrax fo
 
 from __future__ import annotations
 
-import diffrax as dfx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .outcome import BLOW_UP, EVENT, RESULTS, SUCCESS
 
-__all__ = ["dopri5_solve"]
+__all__ = ["dopri5_solve", "A_LOWER", "C", "B_ERROR", "C_MID"]
 
-_TAB = dfx.Dopri5.tableau
+#: Dormand–Prince 5(4) as diffrax writes it (``diffrax.Dopri5.tableau``, Shampine's variant,
+#: and its dense output ``Dopri5.interpolation_cls.c_mid``), as float64 literals so that a run
+#: need not import diffrax (≈ 0.5 s); ``tests/sim/test_explicit.py`` checks them against
+#: diffrax's, bit for bit.
+A_LOWER = (
+    (0.2,),
+    (0.075, 0.225),
+    (0.9777777777777777, -3.7333333333333334, 3.5555555555555554),
+    (2.9525986892242035, -11.595793324188385, 9.822892851699436, -0.2908093278463649),
+    (2.8462752525252526, -10.757575757575758, 8.906422717743473, 0.2784090909090909,
+     -0.2735313036020583),
+    (0.09114583333333333, 0.0, 0.44923629829290207, 0.6510416666666666, -0.322376179245283,
+     0.13095238095238096),
+)
+C = (0.2, 0.3, 0.8, 0.8888888888888888, 1.0, 1.0)
+B_ERROR = (0.0008217592592592582, 0.0, -0.002835180193670739, 0.024652777777777746,
+           -0.03390919811320753, 0.02793650793650794, -0.016666666666666666)
+C_MID = (0.10013431883002395, 0.0, 0.3918321794184259, -0.02982460176594817,
+         0.05893268337240795, -0.04497888809104361, 0.023904308236133973)
+
 #: (7, 7) stage coefficients: row i gives stage i's increment from stages 0 … i−1
 _A = np.zeros((7, 7))
-for _i, _row in enumerate(_TAB.a_lower):
-    _A[_i + 1, : _i + 1] = np.asarray(_row, float)
-_C = np.concatenate([[0.0], np.asarray(_TAB.c, float)])
-_E = np.asarray(_TAB.b_error, float)
-_CMID = np.asarray(dfx.Dopri5.interpolation_cls.c_mid, float)
+for _i, _row in enumerate(A_LOWER):
+    _A[_i + 1, : _i + 1] = _row
+_C = np.concatenate([[0.0], C])
+_E = np.asarray(B_ERROR)
+_CMID = np.asarray(C_MID)
 _MAX_STEPS = RESULTS.index("max_steps_reached")
 _DT_MIN = RESULTS.index("dt_min_reached")
 #: Illinois iterations of an event's root search (each halves the bracket or better)
