@@ -33,7 +33,9 @@ test: $(STAMP) pyc
 test-quick: $(STAMP) pyc
 	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --maxprocesses=4 -m "not slow"
 
+# The benchmarks' peers (numba, scipy) are a benchmark-only extra.
 bench: $(STAMP) pyc
+	$(PY) -m pip install --quiet -e ".[dev,bench]"
 	$(PY) bench/run.py --out bench/results.json
 
 lint: $(STAMP)

@@ -15,6 +15,9 @@ drift ±20 % on a shared machine; ratios measured in one run are the reliable fi
   ``wmrsim run`` (target cold/warm ≤ 1.5, cold ≤ 3 s), the trace/compile split of the
   single-robot program against diffrax's loop, and the compile time of ``jax.grad`` /
   ``jax.jacfwd`` through a skid-steer simulation (target ≤ 5 s) (bench/cold.py).
+* ``numba_peer``: the 10,000-robot one-wheel batch and one trajectory against a hand-written
+  numba Dormand–Prince (benchmark-only extra ``bench``) and scipy RK45; targets: batch ≥ 1.5×
+  the peer, one trajectory ≥ 100× scipy and ≤ 1 ms (bench/numba_peer.py).
 * ``omni_gif_100``: a 100-frame 640×480 GIF of the omni robot, in-process after one warm-up.
   Target ≤ 2 s.
 """
@@ -138,7 +141,16 @@ def bench_cold() -> dict:
     return json.loads(r.stdout)
 
 
-BENCHES = {"cold": bench_cold, "omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
+def bench_numba_peer() -> dict:
+    """The 10,000-robot one-wheel batch and one trajectory against a hand-written numba
+    Dormand–Prince and scipy RK45, with errors against a tight reference (bench/numba_peer.py;
+    a subprocess: it uses every host core as a jax device)."""
+    r = subprocess.run([sys.executable, str(Path(__file__).resolve().parent / "numba_peer.py"),
+                        "--json"], capture_output=True, text=True, check=True)
+    return json.loads(r.stdout)
+
+
+BENCHES = {"cold": bench_cold, "numba_peer": bench_numba_peer, "omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
            "trailers": bench_trailers, "skid_steer": bench_skid_steer, "batch": bench_batch,
            "derive": bench_derive}
 

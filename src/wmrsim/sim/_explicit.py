@@ -27,8 +27,9 @@ step per robot and iteration):
   at the end of each accepted step, which then ends the loop; the crossing time is found once,
   after the loop, on that step's dense output by the Illinois variant of regula falsi
   (:data:`_ROOT_ITERS` iterations, to rounding in practice), and the run stops there.
-* **Blow-up**: a step whose state is not finite or reaches :data:`~wmrsim.sim.outcome.BLOW_UP`
-  stops the run (the guard's event).
+* **Blow-up**: a step whose candidate state is not finite is rejected and retried shorter (a
+  run whose step shrinks to rounding fails with "step size underflow"); an accepted state at
+  or beyond :data:`~wmrsim.sim.outcome.BLOW_UP` stops the run (the guard's event).
 
 The results agree with diffrax's solve to the integration tolerance (same method, same
 controller; ``tests/sim/test_explicit.py`` compares step counts, samples and event times), but
@@ -155,14 +156,17 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
         k = jax.lax.fori_loop(jnp.where(s["stale"], 0, 1), 7, stage, k0)
         y1 = y + h * (A[6] @ k)
         err = h * (E @ k)
-        ok1 = jnp.all(jnp.isfinite(y1)) & jnp.all(jnp.abs(y1) < BLOW_UP)
-        e = _rms(err / (atol + rtol * jnp.maximum(jnp.abs(y), jnp.abs(jnp.where(ok1, y1, y)))))
-        accept = (e < 1) | ~ok1
+        # a non-finite candidate is a rejected step (as in diffrax: its error is infinite),
+        # so the step shrinks; an accepted state at or beyond BLOW_UP ends the run
+        finite = jnp.all(jnp.isfinite(y1)) & jnp.all(jnp.isfinite(err))
+        e = _rms(err / (atol + rtol * jnp.maximum(jnp.abs(y), jnp.abs(y1))))
+        e = jnp.where(finite, e, jnp.inf)
+        accept = e < 1
         fac = 0.9 * jnp.where(e > 0, e, 1e-300) ** -0.2
         fac = jnp.where(accept, jnp.clip(fac, 1.0, 10.0), jnp.clip(fac, 0.2, 0.9))
-        h_next = (h * jnp.where(jnp.isfinite(fac), fac, 0.2)).astype(dtype)
-        keep = accept & ok1
-        blow = accept & ~ok1
+        h_next = (h * fac).astype(dtype)
+        blow = accept & ~jnp.all(jnp.abs(y1) < BLOW_UP)
+        keep = accept & ~blow
         coef = _dense(y, y1, h * k)
         # events: a value > 0 at the start of the step and ≤ 0 at its end
         g1 = g(end, y1) if n_events else none
