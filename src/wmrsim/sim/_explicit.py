@@ -11,7 +11,8 @@ step per robot and iteration):
 
 * **Method**: diffrax's Dormand–Prince tableau and its dense output coefficients (the public
   class attributes ``diffrax.Dopri5.tableau`` and ``diffrax.Dopri5.interpolation_cls.c_mid``,
-  written out below), the stages unrolled with their nonzero coefficients.
+  written out below), the stages in a rolled ``fori_loop`` (the right-hand side is traced and
+  compiled once).
 * **Step size**: diffrax's ``PIDController`` defaults as an I controller — error ``e`` the RMS
   over states of ``err / (atol + rtol · max(|y0|, |y1|))``; accept when ``e < 1``; the next step
   ``h · clip(0.9 e^(−1/5), 1, 10)`` after an accepted step and ``h · clip(0.9 e^(−1/5), 0.2,
@@ -112,6 +113,7 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
     step per iteration, nothing more (an event's root is searched once, after the loop).
     """
     dtype = x0.dtype
+    A, C, E = (jnp.asarray(v, dtype) for v in (_A, _C, _E))
     n = x0.shape[0]
     m = ts.shape[0]
     none = jnp.zeros((0,), dtype)
@@ -144,17 +146,16 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
         h = jnp.where(to_kink, kn - t, h)
         end = jnp.where(h >= t1 - t, t1, t + h)
 
-        # the stages written out with their nonzero coefficients (≈ 1.6× faster per step than
-        # a rolled loop over a stage buffer, at the same compile time); stage 0 is the last
-        # stage of the previous step (first same as last), except after a jump (the input
-        # changed: evaluated again)
-        ks = [jnp.where(s["stale"], f(t, y), s["f"])]
-        for i in range(1, 7):
-            y1 = y + h * sum(_A[i, j] * ks[j] for j in range(i) if _A[i, j] != 0.0)
-            ks.append(f(end if i == 6 else t + _C[i] * h, y1))
-        k = jnp.stack(ks)
-        # y1: the argument of the last stage (its weights are the solution's)
-        err = h * sum(_E[j] * ks[j] for j in range(7) if _E[j] != 0.0)
+        def stage(i, k):
+            ti = jnp.where(i == 0, t, jnp.where(i == 6, end, t + C[i] * h))
+            return k.at[i].set(f(ti, y + h * (A[i] @ k)))
+
+        # stage 0 is the last stage of the previous step (first same as last), except at the
+        # start of a step after a jump (the input changed)
+        k0 = jnp.zeros((7, n), dtype).at[0].set(s["f"])
+        k = jax.lax.fori_loop(jnp.where(s["stale"], 0, 1), 7, stage, k0)
+        y1 = y + h * (A[6] @ k)
+        err = h * (E @ k)
         # a non-finite candidate is a rejected step (as in diffrax: its error is infinite),
         # so the step shrinks; an accepted state at or beyond BLOW_UP ends the run
         finite = jnp.all(jnp.isfinite(y1)) & jnp.all(jnp.isfinite(err))
