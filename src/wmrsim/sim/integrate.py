@@ -1,4 +1,8 @@
-"""One robot: :func:`simulate` on diffrax, and :func:`solve`, its pure JAX core.
+"""One robot: :func:`simulate`, and :func:`solve` / :func:`solve_dopri5`, its pure JAX cores.
+
+:func:`solve` runs diffrax (every solver; differentiable in reverse mode); :func:`solve_dopri5`
+runs ``dopri5`` on wmrsim's compact loop (:mod:`wmrsim.sim._explicit`: same method, about half
+the compile time; forward mode only). :func:`simulate` uses the latter for ``dopri5``.
 
 ``simulate(model, x0, inputs, t_span, params)`` integrates ``ẋ = model.rhs(t, x, u(t), params)``
 and returns a :class:`~wmrsim.sim.trajectory.Trajectory`. The work is done by :func:`solve`, a
@@ -47,7 +51,7 @@ from .solvers import (
 )
 from .trajectory import Trajectory
 
-__all__ = ["simulate", "solve", "prepare", "check_input_names", "Settings", "check_settings"]
+__all__ = ["simulate", "solve", "solve_dopri5", "prepare", "check_input_names", "Settings", "check_settings"]
 
 #: What a compiled solve returns (the saved programs' outputs, in this order).
 OUT_KEYS = ("d_end", "derived", "event", "num_accepted_steps", "num_rejected_steps",
