@@ -150,7 +150,8 @@ def bench_numba_peer() -> dict:
     return json.loads(r.stdout)
 
 
-BENCHES = {"cold": bench_cold, "numba_peer": bench_numba_peer, "omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
+BENCHES = {"cold": bench_cold, "numba_peer": bench_numba_peer,
+           "omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
            "trailers": bench_trailers, "skid_steer": bench_skid_steer, "batch": bench_batch,
            "derive": bench_derive}
 

@@ -51,7 +51,8 @@ from .solvers import (
 )
 from .trajectory import Trajectory
 
-__all__ = ["simulate", "solve", "solve_dopri5", "prepare", "check_input_names", "Settings", "check_settings"]
+__all__ = ["simulate", "solve", "solve_dopri5", "prepare", "check_input_names", "Settings",
+           "check_settings"]
 
 #: What a compiled solve returns (the saved programs' outputs, in this order).
 OUT_KEYS = ("d_end", "derived", "event", "num_accepted_steps", "num_rejected_steps",
