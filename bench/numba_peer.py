@@ -134,18 +134,11 @@ def dp5_batch(Q0, t1, rtol, atol, tl, tr, mm):
 
 
 def np_rhs(tl, tr, mm):
-    y = np.array([C, C, -C, -C])
+    """The same equations in numpy, for scipy (bench/batch.py's, shared)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from batch import _skid_numpy
 
-    def f(t, q):
-        th, vx, w, z = q[2], q[3], q[4], q[5:9]
-        v = vx - y * w
-        g = FC + (FS - FC) * np.exp(-((v / VS) ** 2))
-        zd = v - S0 * np.abs(v) * z / g
-        F = S0 * z + S1 * zd + S2 * v
-        return np.concatenate(([np.cos(th) * vx, np.sin(th) * vx, w,
-                                ((tl + tr) / R - F.sum()) / mm,
-                                (C * (tr - tl) / R + (y * F).sum()) / I], zd))
-    return f
+    return _skid_numpy(mm, tl, tr)
 
 
 def best(fn, k):
