@@ -80,6 +80,15 @@ _DT_MIN = RESULTS.index("dt_min_reached")
 _ROOT_ITERS = 60
 
 
+def _comb(w, k):
+    """``Σ_j w_j k_j`` over the rows of ``k`` (7, n): a multiply-add XLA fuses (a ``dot`` of a
+    (7,) by a (7, n) array is a separate library call on the CPU). ``w`` numpy (its zero
+    entries skipped) or a traced (7,) row."""
+    if isinstance(w, np.ndarray):
+        return sum(float(w[j]) * k[j] for j in range(w.shape[0]) if w[j] != 0.0)
+    return jnp.sum(w[:, None] * k, axis=0)
+
+
 def _rms(v):
     return jnp.sqrt(jnp.mean(v * v))
 
@@ -87,7 +96,7 @@ def _rms(v):
 def _dense(y0, y1, k):
     """Coefficients (5, n) of y(θ) = (((a θ + b) θ + c) θ + k₀) θ + y0, θ ∈ [0, 1]; ``k`` the
     stage increments h·f (7, n)."""
-    ymid = y0 + jnp.tensordot(jnp.asarray(_CMID), k, axes=1)
+    ymid = y0 + _comb(_CMID, k)
     f0, f1 = k[0], k[-1]
     a = 2 * (f1 - f0) - 8 * (y1 + y0) + 16 * ymid
     b = 5 * f0 - 3 * f1 + 18 * y0 + 14 * y1 - 32 * ymid
@@ -113,7 +122,7 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
     step per iteration, nothing more (an event's root is searched once, after the loop).
     """
     dtype = x0.dtype
-    A, C, E = (jnp.asarray(v, dtype) for v in (_A, _C, _E))
+    A, C = (jnp.asarray(v, dtype) for v in (_A, _C))
     n = x0.shape[0]
     m = ts.shape[0]
     none = jnp.zeros((0,), dtype)
@@ -148,14 +157,14 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
 
         def stage(i, k):
             ti = jnp.where(i == 0, t, jnp.where(i == 6, end, t + C[i] * h))
-            return k.at[i].set(f(ti, y + h * (A[i] @ k)))
+            return k.at[i].set(f(ti, y + h * _comb(A[i], k)))
 
         # stage 0 is the last stage of the previous step (first same as last), except at the
         # start of a step after a jump (the input changed)
         k0 = jnp.zeros((7, n), dtype).at[0].set(s["f"])
         k = jax.lax.fori_loop(jnp.where(s["stale"], 0, 1), 7, stage, k0)
-        y1 = y + h * (A[6] @ k)
-        err = h * (E @ k)
+        y1 = y + h * _comb(_A[6], k)
+        err = h * _comb(_E, k)
         # a non-finite candidate is a rejected step (as in diffrax: its error is infinite),
         # so the step shrinks; an accepted state at or beyond BLOW_UP ends the run
         finite = jnp.all(jnp.isfinite(y1)) & jnp.all(jnp.isfinite(err))
