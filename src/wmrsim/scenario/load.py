@@ -366,16 +366,22 @@ def _check_limits(model, params, x0: dict, inputs: dict, t0: float) -> None:
     such a run would never stop at it — e.g. a trailer chain past its jackknife limit)."""
     if not model.event_names:
         return
+    import jax
     import jax.numpy as jnp
 
     from .._float64 import with_float64
     from ..inputs.signals import evaluate
 
+    def events(x, sig, p):
+        return model.events(jnp.asarray(t0), x, evaluate(sig, jnp.asarray(t0)), p)
+
     @with_float64
     def values():
-        x = jnp.asarray([float(x0.get(n, 0.0)) for n in model.state_names])
-        u = evaluate(tuple(inputs[n] for n in model.input_names), jnp.asarray(t0))
-        return np.asarray(model.events(jnp.asarray(t0), x, u, params), dtype=float), x
+        # one compiled call: evaluated op by op, each jax operation would be compiled on its
+        # own (≈ 20 ms each, a dozen for a trailer chain's jackknife test)
+        x = np.array([float(x0.get(n, 0.0)) for n in model.state_names])
+        sig = tuple(inputs[n] for n in model.input_names)
+        return np.asarray(jax.jit(events)(x, sig, params), dtype=float), x
 
     vals, x = values()
     for name, v in zip(model.event_names, np.atleast_1d(vals)):
