@@ -126,7 +126,9 @@ def test_viscous_closed_form():
     np.testing.assert_allclose(tr["x"], vinf * (t - (1 - np.exp(-k * t)) / k), rtol=0,
                                atol=1e-9)
     np.testing.assert_allclose(tr["omega"], 0.0, atol=1e-15)
-    np.testing.assert_allclose(tr["y"], 0.0, atol=1e-15)
+    # y ≡ 0 to rounding: θ is the integral of ω's round-off (≈ 1e-17 rad/s), so y stays within a
+    # few units of rounding of the distance driven (|y| reached 2.9 ε·max|x| = 1.3e-15 m)
+    np.testing.assert_allclose(tr["y"], 0.0, atol=8 * np.finfo(float).eps * np.abs(tr["x"]).max())
     assert steady_side_speeds(model, p, tau, tau) == pytest.approx((vinf, vinf), rel=1e-12)
 
 
