@@ -23,6 +23,8 @@ import warnings
 
 import numpy as np
 
+from .plots import legend_outside
+
 __all__ = ["plot_fan", "plot_final_poses", "plot_histograms", "plot_event_times",
            "covariance_ellipse", "plane_limits", "BANDS", "MIN_BAND_ROBOTS",
            "MIN_ASPECT_RATIO"]
@@ -46,12 +48,6 @@ def _fig(ax, size=(6.4, 4.8)):
 def _bins(n: int, most: int) -> int:
     """Histogram bins for n values: 2√n, at least 5, at most ``most``."""
     return int(min(most, max(5, round(2 * np.sqrt(n)))))
-
-
-def _legend(ax) -> None:
-    """A legend right of the axes (never over the data), if anything is labelled."""
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0, fontsize=8)
 
 
 def plane_limits(ax, xs, ys, names=("x", "y"), unit: str = "m",
@@ -153,7 +149,7 @@ def plot_fan(t, paths, names=("x", "y"), mean=None, ax=None, n_lines: int = 20, 
                 a.axvline(t_first_stop, color="0.4", ls=":", lw=1,
                           label=f"first robot stopped (t = {t_first_stop:.3g} s)")
         for a in (axs[0, 0], axs[0, 1], axs[1, 0]):
-            _legend(a)
+            legend_outside(a, fontsize=8)
         a = axs[1, 1]
         for i, p in enumerate(paths[:n_lines]):
             a.plot(p[:, 0], p[:, 1], lw=0.5, alpha=0.5, color="C1",
@@ -165,7 +161,7 @@ def plot_fan(t, paths, names=("x", "y"), mean=None, ax=None, n_lines: int = 20, 
     a.set_ylabel(f"{names[1]} [m]")
     note = plane_limits(a, paths[:, :, 0], paths[:, :, 1], names)
     a.set_title("paths in the plane" + (f"\n({note})" if note else ""), fontsize=10)
-    _legend(a)
+    legend_outside(a, fontsize=8)
     fig.suptitle(title or f"paths of {kept} robots (percentile bands)")
     return fig
 
@@ -211,7 +207,7 @@ def plot_final_poses(xy, names=("x", "y"), ax=None, max_points: int = 20000,
             ax.set_title(note, fontsize=9)
     else:
         ax.set_title(head + (f"\n({note})" if note else ""), fontsize=10)
-    _legend(ax)
+    legend_outside(ax, fontsize=8)
     return fig
 
 
