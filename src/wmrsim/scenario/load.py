@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -360,28 +361,38 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
     )
 
 
+@lru_cache(maxsize=1)
+def _events_program():
+    import jax
+
+    from ..inputs.signals import evaluate
+
+    def events(model, t0, x, sig, p):
+        return model.events(t0, x, evaluate(sig, t0), p)
+
+    return jax.jit(events, static_argnums=0)
+
+
+def _events_at(model, t0: float, x, sig, params):
+    """``model.events`` at ``(t0, x, u(t0))`` as one compiled call (one program per model
+    structure; evaluated op by op, each jax operation would be compiled on its own, ≈ 20 ms
+    each, a dozen for a trailer chain's jackknife test)."""
+    return _events_program()(model, t0, x, sig, params)
+
+
 def _check_limits(model, params, x0: dict, inputs: dict, t0: float) -> None:
     """:class:`InputError` naming ``initial`` when the initial state is already outside the
     model's limits (an event function ≤ 0 at ``t0``: the event fires only on a crossing, so
     such a run would never stop at it — e.g. a trailer chain past its jackknife limit)."""
     if not model.event_names:
         return
-    import jax
-    import jax.numpy as jnp
-
     from .._float64 import with_float64
-    from ..inputs.signals import evaluate
-
-    def events(x, sig, p):
-        return model.events(jnp.asarray(t0), x, evaluate(sig, jnp.asarray(t0)), p)
 
     @with_float64
     def values():
-        # one compiled call: evaluated op by op, each jax operation would be compiled on its
-        # own (≈ 20 ms each, a dozen for a trailer chain's jackknife test)
         x = np.array([float(x0.get(n, 0.0)) for n in model.state_names])
         sig = tuple(inputs[n] for n in model.input_names)
-        return np.asarray(jax.jit(events)(x, sig, params), dtype=float), x
+        return np.asarray(_events_at(model, float(t0), x, sig, params), dtype=float), x
 
     vals, x = values()
     for name, v in zip(model.event_names, np.atleast_1d(vals)):
