@@ -117,7 +117,7 @@ def test_kinks_and_jumps_are_stepped_onto():
     assert tr.stats["num_steps"] < 20
 
 
-def test_max_steps_and_event_flags_come_back():
+def test_max_steps_stops_the_run_and_names_the_limit():
     tr = simulate(Unicycle(), {}, {"v": 1.0, "omega": {"sine": {"amplitude": 1.0,
                                                                 "frequency": 5.0}}},
                   (0.0, 10.0), max_steps=4)

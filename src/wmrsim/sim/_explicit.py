@@ -205,8 +205,8 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
           "h": jnp.asarray(h_init, dtype), "g": g(t0, x0) if n_events else none, "xs": xs0, "i": i0,
           "steps": jnp.int32(0), "acc": jnp.int32(0), "go": jnp.asarray(True),
           "code": jnp.int32(SUCCESS), "blow": jnp.asarray(False), "coef": coef0,
-          "h_ev": jnp.asarray(1.0, dtype), "g1": none, "cross": jnp.zeros((n_events,), bool)}
-    s0["g1"] = s0["g"]
+          "h_ev": jnp.asarray(1.0, dtype), "cross": jnp.zeros((n_events,), bool)}
+    s0["g1"] = s0["g"]                 # the event values at the end of the event's step
     s = jax.lax.while_loop(lambda s: s["go"], body, s0)
     t_end, x_end, xs = s["t"], s["y"], s["xs"]
     fired = s["blow"][None]
