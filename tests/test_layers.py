@@ -19,7 +19,7 @@ LAYERS = (
     ("wmrsim.friction", "wmrsim.models"),
     ("wmrsim.inputs",),
     ("wmrsim.sim",),
-    ("wmrsim.viz",),
+    ("wmrsim.viz", "wmrsim.export"),
     ("wmrsim.scenario", "wmrsim.registry"),
     ("wmrsim.cli",),
 )

@@ -158,6 +158,7 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
         "message": traj.message,
         "t_span": list(scn.t_span),
         "columns": traj.summary()["columns"],
+        "column_groups": traj.summary()["column_groups"],
     }
     if "solver_choice" in traj.stats:
         meta["solver_choice"] = traj.stats["solver_choice"]

@@ -141,7 +141,8 @@ class Trajectory:
         return df
 
     def summary(self) -> dict:
-        """JSON-ready description: model, status, message, stats, columns and units."""
+        """JSON-ready description: model, status, message, stats, columns and units, and which
+        columns are states, inputs and derived (``column_groups``)."""
         return {
             "model": self.model,
             "status": self.status,
@@ -151,6 +152,8 @@ class Trajectory:
             "stats": self.stats,
             "events": list(self.events),
             "columns": {n: u for n, u in zip(("t",) + self.names, ("s",) + self.units)},
+            "column_groups": {"states": list(self.state_names), "inputs": list(self.input_names),
+                              "derived": list(self.derived_names)},
             "params": self.params,
         }
 

@@ -1,0 +1,92 @@
+"""Export files and folders written whole or not at all.
+
+An exporter writes into a hidden temporary path beside the target (``.<name>.<random>.tmp``)
+and renames it over the target when complete; on an error or an interrupt the temporary path
+is removed and a previous file of that name stays as it was. A folder target (a rosbag2 bag)
+that exists is renamed aside first and removed after the swap.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+import uuid
+from pathlib import Path
+
+from ..errors import InputError
+
+__all__ = ["atomic_path"]
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _check_target(p: Path, folder: bool) -> None:
+    if p.exists() and folder != p.is_dir():
+        what = "a folder" if p.is_dir() else "a file"
+        raise InputError(f"{what} is in the way; remove it or choose another output path",
+                         str(p))
+    for q in p.parents:
+        if q.exists():
+            if not q.is_dir():
+                raise InputError("cannot create the output file: a file is in the way", str(q))
+            break
+
+
+@contextlib.contextmanager
+def atomic_path(path, *, folder: bool = False):
+    """Yield a temporary path beside ``path`` to write into (``folder=True``: a path of the same
+    name, not existing yet, inside a hidden folder beside ``path``, for writers that create
+    their own folder); on a normal exit it replaces
+    ``path``, on an exception it is removed. Raises :class:`InputError` when the parent folder
+    cannot be made or something of the other kind (file/folder) is in the way."""
+    p = Path(path)
+    _check_target(p, folder)
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"cannot create the output folder: {e.strerror or e}",
+                         str(p.parent)) from None
+    box = None      # folder targets: built as <hidden box>/<name>, so that writers that
+    try:            # name their files after the folder (rosbag2) name them as the target
+        if folder:
+            box = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent))
+            tmp = box / p.name
+        else:
+            fd, name = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+            os.close(fd)
+            os.chmod(name, 0o666 & ~_umask())
+            tmp = Path(name)
+    except OSError as e:
+        raise InputError(f"cannot write into the output folder: {e.strerror or e}",
+                         str(p.parent)) from None
+    try:
+        yield tmp
+        if folder:
+            old = None
+            if p.exists():
+                old = p.parent / f".{p.name}.old-{uuid.uuid4().hex[:12]}.tmp"
+                os.rename(p, old)
+            try:
+                os.rename(tmp, p)
+            except BaseException:
+                if old is not None:
+                    os.rename(old, p)
+                raise
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+            shutil.rmtree(box, ignore_errors=True)
+        else:
+            os.replace(tmp, p)
+    except BaseException:
+        if box is not None:
+            shutil.rmtree(box, ignore_errors=True)
+        else:
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
+        raise

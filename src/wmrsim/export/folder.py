@@ -1,0 +1,237 @@
+"""Reading what ``wmrsim run`` and ``wmrsim sweep`` wrote, and exporting it.
+
+A run folder holds ``trajectory.csv`` (header ``t,<columns>``) and ``meta.json`` (model,
+params, status, message, stats, ``columns``: name → unit, and ``column_groups``: which
+columns are states, inputs and derived); :func:`read_run` rebuilds the
+:class:`~wmrsim.sim.Trajectory`. A sweep folder holds ``summary.json`` and
+``trajectories.npz``; :func:`read_sweep` gives its kept robots as an :class:`xarray.Dataset`
+(:func:`wmrsim.scenario.sweep_run.kept_dataset`'s layout) plus the final values and sampled
+values of every robot along ``all_robots``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..sim.trajectory import Trajectory
+
+__all__ = ["read_run", "read_sweep", "folder_kind", "export_folder", "FORMATS"]
+
+#: ``--to`` formats: name → (what it is, default file name in the folder).
+FORMATS = {"mcap": ("MCAP for Foxglove", "trajectory.mcap"),
+           "rosbag2": ("rosbag2 bag (a folder)", "rosbag2"),
+           "netcdf": ("NetCDF-4", "trajectory.nc"),
+           "zarr": ("Zarr store (a folder)", "trajectory.zarr")}
+
+
+def _json(p: Path) -> dict:
+    try:
+        d = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError("not found", str(p)) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"cannot read: {getattr(e, 'strerror', None) or e}", str(p)) from None
+    except ValueError as e:
+        raise InputError(f"not valid JSON: {e}", str(p)) from None
+    if not isinstance(d, dict):
+        raise InputError(f"a JSON {type(d).__name__}; expected an object", str(p))
+    return d
+
+
+def folder_kind(folder) -> str:
+    """``"run"`` (``meta.json`` + ``trajectory.csv``) or ``"sweep"`` (``summary.json`` +
+    ``trajectories.npz``); :class:`InputError` naming what is missing otherwise."""
+    f = Path(folder)
+    if not f.is_dir():
+        raise InputError("not found or not a folder; expected an output folder of "
+                         "`wmrsim run` or `wmrsim sweep`", str(f))
+    if (f / "meta.json").is_file() and (f / "trajectory.csv").is_file():
+        return "run"
+    if (f / "summary.json").is_file() and (f / "trajectories.npz").is_file():
+        return "sweep"
+    raise InputError("holds neither meta.json + trajectory.csv (a run) nor summary.json + "
+                     "trajectories.npz (a sweep)", str(f))
+
+
+def read_run(folder) -> tuple[Trajectory, list[str]]:
+    """The :class:`~wmrsim.sim.Trajectory` of a run folder, and notes on what could not be
+    restored. The values are the CSV's (``repr`` of each float: exact). Without
+    ``column_groups`` in ``meta.json`` (folders of an earlier wmrsim) every column is taken as
+    a state, and a note says so. Raises :class:`InputError` naming the file and what is wrong
+    (a column of ``meta.json`` missing from the CSV, a row of the wrong length, a value that
+    is not a number)."""
+    f = Path(folder)
+    folder_kind(f)
+    meta = _json(f / "meta.json")
+    cols = meta.get("columns")
+    if not isinstance(cols, dict) or not cols:
+        raise InputError(f"columns = {cols!r}; expected an object column → unit",
+                         f"{f / 'meta.json'}: columns")
+    csv_path = f / "trajectory.csv"
+    try:
+        with open(csv_path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"cannot read: {getattr(e, 'strerror', None) or e}",
+                         str(csv_path)) from None
+    if not rows:
+        raise InputError("empty; expected a header line t,<columns>", str(csv_path))
+    header = rows[0]
+    if header[:1] != ["t"]:
+        raise InputError(f"header starts with {header[:1]}; expected 't'", str(csv_path))
+    missing = [c for c in cols if c not in header]
+    if missing:
+        raise InputError(f"columns {missing} of meta.json are not in the header", str(csv_path))
+    try:
+        table = np.array([[float(v) for v in r] for r in rows[1:]], dtype=float)
+    except ValueError as e:
+        raise InputError(f"a value is not a number: {e}", str(csv_path)) from None
+    if table.size and table.shape[1] != len(header):
+        raise InputError(f"rows of {table.shape[1]} values for {len(header)} columns",
+                         str(csv_path))
+    table = table.reshape(-1, len(header))
+    at = {c: i for i, c in enumerate(header)}
+    notes = []
+    groups = meta.get("column_groups")
+    if isinstance(groups, dict) and all(isinstance(groups.get(k), list)
+                                        for k in ("states", "inputs", "derived")):
+        g = {k: [str(c) for c in groups[k]] for k in ("states", "inputs", "derived")}
+    else:
+        g = {"states": [c for c in header[1:]], "inputs": [], "derived": []}
+        notes.append("meta.json has no column_groups (an earlier wmrsim wrote it): every "
+                     "column is exported as a state")
+    for k, names in g.items():
+        bad = [c for c in names if c not in at]
+        if bad:
+            raise InputError(f"columns {bad} are not in {csv_path.name}",
+                             f"{f / 'meta.json'}: column_groups.{k}")
+
+    def block(names):
+        return table[:, [at[c] for c in names]] if names else np.zeros((table.shape[0], 0))
+
+    def units(names):
+        return tuple(str(cols.get(c, "")) for c in names)
+
+    params = meta.get("params") if isinstance(meta.get("params"), dict) else {}
+    stats = meta.get("stats") if isinstance(meta.get("stats"), dict) else {}
+    traj = Trajectory(
+        t=table[:, 0].copy(), x=block(g["states"]), u=block(g["inputs"]),
+        derived=block(g["derived"]), state_names=tuple(g["states"]),
+        state_units=units(g["states"]), input_names=tuple(g["inputs"]),
+        input_units=units(g["inputs"]), derived_names=tuple(g["derived"]),
+        derived_units=units(g["derived"]), model=str(meta.get("model", "")), params=params,
+        stats=stats, status=str(meta.get("status", "success")),
+        message=str(meta.get("message", "")), events=tuple(meta.get("events") or ()))
+    return traj, notes
+
+
+def read_sweep(folder):
+    """A sweep folder as an :class:`xarray.Dataset`: the kept robots (dims ``robot`` ×
+    ``time``, the decimated samples; every sampled variable as a coordinate along ``robot``),
+    with the units of every column where the sweep recorded them, plus along ``all_robots``
+    (every robot of the sweep) ``final.<column>``, ``final_status``, ``final_event``,
+    ``t_end`` [s] and ``sampled.<name>``; global attributes from ``summary.json`` (scenario,
+    model, samples, seed, solver, counts as JSON text). Needs xarray."""
+    from .mcap_file import need
+
+    xr = need("xarray", "tables")
+    f = Path(folder)
+    if folder_kind(f) != "sweep":
+        raise InputError("is a run folder, not a sweep; expected summary.json + "
+                         "trajectories.npz", str(f))
+    summary = _json(f / "summary.json")
+    data = _npz(f / "trajectories.npz")
+    try:
+        x, u, d = (np.asarray(data[k], dtype=float) for k in ("x", "u", "derived"))
+        t = np.asarray(data["t"], dtype=float)
+        names = [[str(v) for v in np.asarray(data[k]).tolist()]
+                 for k in ("state_names", "input_names", "derived_names")]
+        snames = [str(v) for v in np.asarray(data["sample_names"]).tolist()]
+        samples = np.asarray(data["samples"], dtype=float).reshape(-1, len(snames))
+        status = np.asarray(data["status"]).astype(str)
+        f_status = np.asarray(data["final_status"]).astype(str)
+        f_event = np.asarray(data["final_event"]).astype(str)
+        t_end = np.asarray(data["t_end"], dtype=float)
+        fcols = [str(v) for v in np.asarray(data["final_columns"]).tolist()]
+        finals = np.asarray(data["finals"], dtype=float)
+    except KeyError as e:
+        raise InputError(f"no array {e}; expected a trajectories.npz written by `wmrsim "
+                         "sweep`", str(f / "trajectories.npz")) from None
+    unit = {c: str(v.get("unit", "")) for c, v in (summary.get("final") or {}).items()
+            if isinstance(v, dict)}
+    for key, nm in (("state_units", names[0]), ("input_units", names[1]),
+                    ("derived_units", names[2])):
+        if key in data:
+            unit.update(zip(nm, (str(v) for v in np.asarray(data[key]).tolist())))
+    sunit = {s: str(v.get("unit", "")) for s, v in (summary.get("sampled") or {}).items()
+             if isinstance(v, dict)}
+    k = x.shape[0]
+    dims = ("robot", "time")
+    out = {}
+    for arr, nm in ((x, names[0]), (u, names[1]), (d, names[2])):
+        for j, c in enumerate(nm):
+            out[c] = xr.Variable(dims, arr[..., j], attrs={"units": unit.get(c, "")})
+    for j, c in enumerate(fcols):
+        out[f"final.{c}"] = xr.Variable("all_robots", finals[:, j],
+                                        attrs={"units": unit.get(c, "")})
+    out["final_status"] = xr.Variable("all_robots", f_status)
+    out["final_event"] = xr.Variable("all_robots", f_event)
+    out["t_end"] = xr.Variable("all_robots", t_end, attrs={"units": "s"})
+    for j, s in enumerate(snames):
+        out[f"sampled.{s}"] = xr.Variable("all_robots", samples[:, j],
+                                          attrs={"units": sunit.get(s, "")})
+    coords = {"time": xr.Variable("time", t, attrs={"units": "s"}), "robot": np.arange(k),
+              "all_robots": np.arange(f_status.shape[0]),
+              "status": ("robot", status), "event": ("robot", f_event[:k])}
+    for j, s in enumerate(snames):
+        coords[s] = xr.Variable("robot", samples[:k, j], attrs={"units": sunit.get(s, "")})
+    attrs = {key: summary[key] for key in ("scenario", "model", "samples", "seed", "solver",
+                                           "method") if key in summary}
+    attrs["counts"] = json.dumps(summary.get("counts", {}))
+    return xr.Dataset(out, coords=coords, attrs=attrs)
+
+
+def _npz(p: Path):
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, ValueError) as e:
+        raise InputError(f"cannot read: {e}", str(p)) from None
+
+
+def export_folder(folder, to: str, out=None, **options) -> dict:
+    """Export a run or sweep folder (:func:`folder_kind`) to ``to`` (a key of
+    :data:`FORMATS`), into ``out`` (default: the format's file name inside ``folder``).
+    Sweeps export to ``netcdf`` and ``zarr`` only. ``options`` go to the writer
+    (:func:`~wmrsim.export.to_mcap` etc.). Returns the writer's report with ``notes``
+    extended by what :func:`read_run` could not restore."""
+    from . import to_mcap, to_netcdf, to_rosbag2, to_zarr
+
+    if to not in FORMATS:
+        from ..errors import suggest
+
+        raise InputError(f"{to!r}{suggest(str(to), FORMATS)}; expected one of "
+                         f"{', '.join(FORMATS)}", "--to")
+    f = Path(folder)
+    kind = folder_kind(f)
+    target = Path(out) if out is not None else f / FORMATS[to][1]
+    if kind == "sweep":
+        if to not in ("netcdf", "zarr"):
+            raise InputError(f"a sweep exports to netcdf or zarr, not {to} (a bag or an MCAP "
+                             "file holds one robot: export a run of it)", "--to")
+        ds = read_sweep(f)
+        return (to_netcdf if to == "netcdf" else to_zarr)(ds, target)
+    traj, notes = read_run(f)
+    if to == "mcap":
+        rep = to_mcap(traj, target, **options)
+    elif to == "rosbag2":
+        rep = to_rosbag2(traj, target, **options)
+    else:
+        rep = (to_netcdf if to == "netcdf" else to_zarr)(traj, target)
+    rep["notes"] = list(rep.get("notes", [])) + notes
+    return rep

@@ -1,0 +1,179 @@
+"""A trajectory as an MCAP file for Foxglove: frame transforms, the driven path and every column
+on JSON channels (JSON-schema encoding; the schemas are the files in ``export/schemas/``).
+
+Channels (``topic_prefix`` in front of each topic):
+
+========== ========================= ===========================================================
+topic      schema                    messages
+========== ========================= ===========================================================
+``/tf``    ``foxglove.FrameTransform`` per sample: ``world → base_link``, ``world → trailer_<i>``,
+                                     ``base_link → wheel_<w>`` (see :mod:`wmrsim.export.frames`)
+``/path``  ``foxglove.PosesInFrame``   one message at the first stamp: the whole driven path of
+                                     ``base_link`` in ``world`` (so that it shows from the start)
+``/states`` ``wmrsim.Scalars``       per sample: ``timestamp``, ``t`` [s] and one number per
+``/inputs``                          state / input / derived column (``null`` where not finite);
+``/derived``                         the units are the schema's property descriptions
+========== ========================= ===========================================================
+
+A metadata record ``wmrsim`` holds the model, status, message, twist source and the units.
+"""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+
+import numpy as np
+
+from ._atomic import atomic_path
+from .frames import Layout, layout_for, split_ns, stamps_ns, wheel_quaternion, yaw_quaternion
+
+__all__ = ["to_mcap", "schema"]
+
+
+def schema(name: str) -> dict:
+    """The JSON schema ``export/schemas/<name>.json`` (e.g. ``"FrameTransform"``) as a dict."""
+    return json.loads(resources.files(__package__).joinpath("schemas", f"{name}.json")
+                      .read_text(encoding="utf-8"))
+
+
+def need(module: str, extra: str):
+    """Import an optional package of an export, or raise ImportError with the pip command."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as e:
+        raise ImportError(f"this export needs {module.split('.')[0]}, which is not installed; "
+                          f"install wmrsim's '{extra}' extra: pip install 'wmrsim[{extra}]'") \
+            from e
+
+
+def _num(v: float):
+    return float(v) if np.isfinite(v) else None
+
+
+def _scalars_schema(names, units) -> dict:
+    s = schema("Scalars")
+    for n, u in zip(names, units):
+        s["properties"][n] = {"type": ["number", "null"], "description": u}
+    return s
+
+
+def _time(ns: int) -> dict:
+    sec, nsec = split_ns(ns)
+    return {"sec": sec, "nsec": nsec}
+
+
+def _tf(ns: int, parent: str, child: str, x: float, y: float, q) -> dict:
+    return {"timestamp": _time(ns), "parent_frame_id": parent, "child_frame_id": child,
+            "translation": {"x": float(x), "y": float(y), "z": 0.0},
+            "rotation": {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]),
+                         "w": float(q[3])}}
+
+
+def frame_transforms(traj, layout: Layout, stamps: list[int], *, world_frame: str = "world",
+                     base_frame: str = "base_link", frame_prefix: str = "") -> list[list[dict]]:
+    """The ``foxglove.FrameTransform`` messages (dicts) of each sample: a list per sample of
+    ``world → base_link``, ``world → trailer_<i>``, ``base_link → wheel_<w>``; a frame whose
+    pose is not finite at a sample is left out of that sample."""
+    from .frames import joint_values
+
+    base = frame_prefix + base_frame
+    frames = [(world_frame, base, layout.pose)] + [
+        (world_frame, frame_prefix + f, cols) for f, cols in layout.links]
+    per = [[] for _ in stamps]
+    for parent, child, cols in frames:
+        x, y, th = (np.asarray(traj[c], dtype=float) for c in cols)
+        q = yaw_quaternion(th)
+        for k, ns in enumerate(stamps):
+            if np.isfinite(x[k]) and np.isfinite(y[k]) and np.isfinite(th[k]):
+                per[k].append(_tf(ns, parent, child, x[k], y[k], q[k]))
+    joints = {j.name: j for j in layout.joints}
+    n = len(stamps)
+    for w in layout.wheels:
+        spin = joint_values(traj, joints[w.spin])[0] if w.spin in joints else np.zeros(n)
+        steer = np.asarray(traj[w.steer], dtype=float) if w.steer else np.zeros(n)
+        q = wheel_quaternion(steer, spin)
+        for k, ns in enumerate(stamps):
+            if np.all(np.isfinite(q[k])):
+                per[k].append(_tf(ns, base, f"{frame_prefix}wheel_{w.name}", w.x, w.y, q[k]))
+    return per
+
+
+def to_mcap(traj, path, *, start=0, world_frame: str = "world", base_frame: str = "base_link",
+            frame_prefix: str = "", topic_prefix: str = "", layout: Layout | None = None) -> dict:
+    """Write ``traj`` (a :class:`~wmrsim.sim.Trajectory`) as an MCAP file for Foxglove at
+    ``path``, atomically (a temporary file beside it, renamed when complete).
+
+    ``start``: ROS time of ``t = 0`` (int nanoseconds, or seconds as a float/str; default 0);
+    every message's log and publish time is its sample's stamp
+    (:func:`~wmrsim.export.frames.stamps_ns`). ``world_frame``/``base_frame``: the frame ids;
+    ``frame_prefix`` goes in front of every robot frame (``base_link``, trailers, wheels) and
+    ``topic_prefix`` in front of every topic (several robots in one scene). ``layout``: the
+    frames and joints (default :func:`~wmrsim.export.frames.layout_for`).
+
+    Returns a report: ``{"file", "format", "messages": {topic: count}, "frames", "twist",
+    "notes", "skipped": {topic: samples left out as not finite}}``. Needs the ``mcap`` package
+    (``pip install 'wmrsim[ros]'``; ImportError naming it otherwise); :class:`InputError` for a
+    negative start or a trajectory without a planar pose.
+    """
+    from .frames import parse_start
+
+    mw = need("mcap.writer", "ros")
+    start_ns = parse_start(start)
+    layout = layout or layout_for(traj)
+    stamps = stamps_ns(traj.t, start_ns)
+    tfs = frame_transforms(traj, layout, stamps, world_frame=world_frame,
+                           base_frame=base_frame, frame_prefix=frame_prefix)
+    groups = [(g, names, units, arr) for g, names, units, arr in (
+        ("states", traj.state_names, traj.state_units, traj.x),
+        ("inputs", traj.input_names, traj.input_units, traj.u),
+        ("derived", traj.derived_names, traj.derived_units, traj.derived)) if names]
+    x, y, th = (np.asarray(traj[c], dtype=float) for c in layout.pose)
+    fine = np.isfinite(x) & np.isfinite(y) & np.isfinite(th)
+    counts: dict[str, int] = {}
+    frames_seen: list[str] = []
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        w = mw.Writer(f)
+        w.start(profile="", library="wmrsim")
+
+        def channel(topic, sname, sdict):
+            sid = w.register_schema(sname, "jsonschema", json.dumps(sdict).encode())
+            counts[topic_prefix + topic] = 0
+            return w.register_channel(topic_prefix + topic, "json", sid)
+
+        def emit(cid, topic, ns, msg):
+            w.add_message(cid, log_time=ns, publish_time=ns, sequence=counts[topic],
+                          data=json.dumps(msg, allow_nan=False, separators=(",", ":")).encode())
+            counts[topic] += 1
+
+        tf_id = channel("/tf", "foxglove.FrameTransform", schema("FrameTransform"))
+        path_id = channel("/path", "foxglove.PosesInFrame", schema("PosesInFrame"))
+        gid = {g: channel(f"/{g}", "wmrsim.Scalars", _scalars_schema(names, units))
+               for g, names, units, _ in groups}
+        t = np.asarray(traj.t, dtype=float)
+        if stamps:
+            q = yaw_quaternion(th)
+            poses = [{"position": {"x": float(x[k]), "y": float(y[k]), "z": 0.0},
+                      "orientation": dict(zip("xyzw", map(float, q[k])))}
+                     for k in range(len(stamps)) if fine[k]]
+            emit(path_id, topic_prefix + "/path", stamps[0],
+                 {"timestamp": _time(stamps[0]), "frame_id": world_frame, "poses": poses})
+        for k, ns in enumerate(stamps):
+            for m in tfs[k]:
+                if m["child_frame_id"] not in frames_seen:
+                    frames_seen.append(m["child_frame_id"])
+                emit(tf_id, topic_prefix + "/tf", ns, m)
+            for g, names, _, arr in groups:
+                msg = {"timestamp": _time(ns), "t": float(t[k])}
+                msg.update({nm: _num(arr[k, j]) for j, nm in enumerate(names)})
+                emit(gid[g], topic_prefix + f"/{g}", ns, msg)
+        w.add_metadata("wmrsim", {
+            "model": str(traj.model), "status": str(traj.status), "message": str(traj.message),
+            "twist": layout.twist_source, "start_ns": str(start_ns),
+            "units": json.dumps(dict(zip(("t",) + traj.names, ("s",) + traj.units)))})
+        w.finish()
+    return {"file": str(path), "format": "mcap", "messages": counts, "frames": frames_seen,
+            "twist": layout.twist_source, "notes": list(layout.notes),
+            "skipped": {topic_prefix + "/tf": int(np.sum(~fine))} if not fine.all() else {}}
