@@ -432,6 +432,44 @@ def _load_robot_or_scenario_robot(p: Path):
     return load_robot(p)
 
 
+def cmd_export(args) -> int:
+    """``wmrsim export OUT_DIR --to FORMAT``: a run or sweep folder to MCAP, rosbag2, NetCDF
+    or Zarr (:func:`wmrsim.export.export_folder`); a missing extra is bad input (exit 2)."""
+    from .export import export_folder
+
+    robot_opts = {"start": args.start_time, "world_frame": args.world_frame,
+                  "base_frame": args.base_frame, "frame_prefix": args.frame_prefix,
+                  "topic_prefix": args.topic_prefix}
+    given = {k: v for k, v in robot_opts.items() if v is not None}
+    if args.storage is not None:
+        if args.to != "rosbag2":
+            raise InputError("only for --to rosbag2", f"--storage {args.storage}")
+        given["storage"] = args.storage
+    if given and args.to not in ("mcap", "rosbag2"):
+        flag = "--" + next(iter(given)).replace("_", "-").replace("start", "start-time")
+        raise InputError(f"only for --to mcap or rosbag2, not {args.to}", flag)
+    try:
+        rep = export_folder(args.folder, args.to, args.out, **given)
+    except ImportError as e:
+        raise InputError(str(e), f"--to {args.to}") from None
+    if args.json:
+        print(json.dumps(rep, indent=2))
+        return EXIT_OK
+    msgs = rep.get("messages")
+    what = (f"{sum(msgs.values())} messages on {len(msgs)} topics, twist from "
+            f"{rep['twist']}" if msgs is not None else
+            f"{rep['variables']} variables, dims {rep['dims']}")
+    skipped = rep.get("skipped") or {}
+    if skipped:
+        what += "; " + ", ".join(f"{n} samples left out of {t} (pose not finite)"
+                                 for t, n in skipped.items())
+    if not args.quiet:
+        print(f"{args.folder} → {rep['file']}: {rep['format']}, {what}")
+        for note in rep.get("notes", []):
+            print(f"  note: {note}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -478,6 +516,24 @@ def build_parser() -> argparse.ArgumentParser:
                     "none: in-process)")
     sw.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     sw.set_defaults(fn=cmd_sweep)
+
+    ex = sub.add_parser("export", help="a run or sweep folder to MCAP (Foxglove), rosbag2, "
+                        "NetCDF-4 or Zarr")
+    ex.add_argument("folder", metavar="OUT_DIR", help="a folder `wmrsim run` or `sweep` wrote")
+    ex.add_argument("--to", required=True, choices=("mcap", "rosbag2", "netcdf", "zarr"))
+    ex.add_argument("--out", default=None, metavar="FILE",
+                    help="output file (a folder for rosbag2 and zarr); default: inside OUT_DIR")
+    ex.add_argument("--storage", choices=("sqlite3", "mcap"), default=None,
+                    help="rosbag2 storage (default sqlite3)")
+    ex.add_argument("--start-time", default=None, metavar="SECONDS",
+                    help="ROS time of t = 0 [s] (default 0)")
+    ex.add_argument("--world-frame", default=None, help="fixed frame id (default world)")
+    ex.add_argument("--base-frame", default=None, help="robot frame id (default base_link)")
+    ex.add_argument("--frame-prefix", default=None, help="put before every robot frame id")
+    ex.add_argument("--topic-prefix", default=None, help="put before every topic")
+    ex.add_argument("--json", action="store_true", help="print the report as JSON")
+    ex.add_argument("-q", "--quiet", action="store_true", help="print errors only")
+    ex.set_defaults(fn=cmd_export)
     return ap
 
 

@@ -110,7 +110,7 @@ def layout_for(traj) -> Layout:
     * Joints: each ``phi_dot_<w>`` column is the spin rate of wheel ``<w>`` (its angle
       integrated); the skid-steer without slip spins at ``v_L/r`` (wheels 1, 2) and ``v_R/r``
       (3, 4); steering angles are the model's steering columns (``beta_s``, ``beta_<g>``,
-      ``steer_<w>``).
+      ``steer_<w>``), as joints ``steer_<name>`` (the bicycle's ``beta_s``: ``steer_F``).
     * Wheel frames: bicycle (``L``, ``R`` at ``(0, ±b)``, ``F`` at ``(d, 0)`` steered by
       ``beta_s``), skid-steer (1 ``(a, c)``, 2 ``(−b, c)``, 3 ``(−b, −c)``, 4 ``(a, −c)``).
 
@@ -155,8 +155,9 @@ def layout_for(traj) -> Layout:
                  or (model == "wheeled" and c.startswith("beta_") and not
                      c.startswith("beta_dot_"))]
         for c in steer:
-            joints.append(Joint(f"steer_{c.removeprefix('steer_').removeprefix('beta_')}",
-                                position=c))
+            nm = "F" if (model == "bicycle" and c == "beta_s") else \
+                c.removeprefix("steer_").removeprefix("beta_")
+            joints.append(Joint(f"steer_{nm}", position=c))
     jn = {j.name for j in joints}
     if model == "bicycle":
         d, b = _float(params, "d"), _float(params, "b")
@@ -200,16 +201,22 @@ def parse_start(value, where: str = "argument start") -> int:
     return ns
 
 
-def stamps_ns(t, start_ns: int = 0) -> list[int]:
+def stamps_ns(t, start_ns: int = 0, max_sec: int = 2**31 - 1) -> list[int]:
     """ROS time stamps [ns] of the sample times ``t`` (n,) [s]: ``start_ns + round(t_k · 10⁹)``
     with the product taken exactly on the float's decimal value (``Decimal(float)``, no
     rounding before the final one to the nearest integer, ties to even). Python ints: exact
-    past 2⁵³ ns (104 days). Raises :class:`InputError` for a non-finite or negative time."""
+    past 2⁵³ ns (104 days). Raises :class:`InputError` for a non-finite or negative time, or
+    a stamp whose seconds pass ``max_sec`` (ROS 2's ``builtin_interfaces/Time.sec`` is an
+    int32: 2038-01-19; Foxglove's is a uint32)."""
     out = []
     for tk in np.asarray(t, dtype=float).tolist():
         if not math.isfinite(tk) or tk < 0:
             raise InputError(f"sample time {tk!r}; expected finite times ≥ 0 s", "column t")
         out.append(start_ns + int((Decimal(tk) * _NS).to_integral_value(ROUND_HALF_EVEN)))
+    if out and out[-1] // 1_000_000_000 > max_sec:
+        raise InputError(f"the last sample would be stamped {out[-1] // 1_000_000_000} s, past "
+                         f"the largest time the format holds ({max_sec} s); choose an earlier "
+                         "start", "argument start")
     return out
 
 

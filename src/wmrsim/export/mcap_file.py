@@ -123,7 +123,7 @@ def to_mcap(traj, path, *, start=0, world_frame: str = "world", base_frame: str 
     mw = need("mcap.writer", "ros")
     start_ns = parse_start(start)
     layout = layout or layout_for(traj)
-    stamps = stamps_ns(traj.t, start_ns)
+    stamps = stamps_ns(traj.t, start_ns, max_sec=2**32 - 1)
     tfs = frame_transforms(traj, layout, stamps, world_frame=world_frame,
                            base_frame=base_frame, frame_prefix=frame_prefix)
     groups = [(g, names, units, arr) for g, names, units, arr in (

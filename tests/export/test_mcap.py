@@ -1,0 +1,134 @@
+"""MCAP files read back with mcap's own reader: every message, poses and stamps exact."""
+
+from __future__ import annotations
+
+import json
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+from wmrsim.export import to_mcap
+
+reader = pytest.importorskip("mcap.reader")
+writer = pytest.importorskip("mcap.writer")
+
+START = 1_700_000_000_250_000_000
+
+
+def read(path):
+    with open(path, "rb") as f:
+        r = reader.make_reader(f)
+        msgs = [(s, c, m) for s, c, m in r.iter_messages(log_time_order=False)]
+        meta = {m.name: m.metadata for m in r.iter_metadata()}
+        summary = r.get_summary()
+    return msgs, meta, summary
+
+
+def by_topic(msgs):
+    out = {}
+    for s, c, m in msgs:
+        out.setdefault(c.topic, []).append((s, c, m, json.loads(m.data)))
+    return out
+
+
+def ns(t):
+    return [START + round(Fraction(v) * 10**9) for v in np.asarray(t).tolist()]
+
+
+def yaw(q):
+    return 2 * np.arctan2(q["z"], q["w"])
+
+
+def test_bicycle_every_message_with_exact_poses_and_stamps(tmp_path, bicycle):
+    p = tmp_path / "b.mcap"
+    rep = to_mcap(bicycle, p, start=START)
+    msgs, meta, summary = read(p)
+    topics = by_topic(msgs)
+    n = bicycle.t.size
+    assert set(topics) == {"/tf", "/path", "/states", "/inputs", "/derived"}
+    frames = ["base_link", "wheel_L", "wheel_R", "wheel_F"]
+    assert rep["frames"] == frames
+    assert len(topics["/tf"]) == 4 * n and len(topics["/states"]) == n
+    assert {c.message_encoding for _, c, _ in msgs} == {"json"}
+    assert {s.encoding for s, _, _ in msgs} == {"jsonschema"}
+    assert {s.name for s, c, _ in msgs if c.topic == "/tf"} == {"foxglove.FrameTransform"}
+    assert rep["messages"] == {k: len(v) for k, v in topics.items()}
+    assert summary.statistics.message_count == sum(rep["messages"].values())
+    stamps = ns(bicycle.t)
+    base = [d for *_, d in topics["/tf"] if d["child_frame_id"] == "base_link"]
+    logt = [m.log_time for _, _, m, d in topics["/tf"] if d["child_frame_id"] == "base_link"]
+    assert logt == stamps
+    assert [d["timestamp"]["sec"] * 10**9 + d["timestamp"]["nsec"] for d in base] == stamps
+    assert all(0 <= d["timestamp"]["nsec"] < 10**9 for d in base)
+    x = np.array([d["translation"]["x"] for d in base])
+    y = np.array([d["translation"]["y"] for d in base])
+    th = np.array([yaw(d["rotation"]) for d in base])
+    assert np.array_equal(x, bicycle["x"]) and np.array_equal(y, bicycle["y"])  # JSON: repr
+    assert np.allclose(np.angle(np.exp(1j * (th - bicycle["theta"]))), 0, atol=1e-15)
+    assert all(d["parent_frame_id"] == "world" for d in base)
+    # the front wheel: at (d, 0) in base_link, steered by beta_s
+    front = [d for *_, d in topics["/tf"] if d["child_frame_id"] == "wheel_F"]
+    assert all(d["parent_frame_id"] == "base_link" for d in front)
+    assert front[5]["translation"] == {"x": 1.2, "y": 0.0, "z": 0.0}
+    # the scalar channels: exact copies of the columns, units in the schema
+    st = [d for *_, d in topics["/derived"]]
+    assert np.array_equal([d["phi_dot_L"] for d in st], bicycle["phi_dot_L"])
+    sch = json.loads(topics["/derived"][0][0].data)
+    assert sch["properties"]["omega"]["description"] == "rad/s"
+    # the path: one message at the first stamp with every pose
+    ((_, _, pm, path),) = topics["/path"]
+    assert pm.log_time == stamps[0] and path["frame_id"] == "world"
+    assert np.array_equal([q["position"]["x"] for q in path["poses"]], bicycle["x"])
+    assert meta["wmrsim"]["model"] == "bicycle" and meta["wmrsim"]["twist"] == "model"
+    assert json.loads(meta["wmrsim"]["units"])["beta_s"] == "rad"
+
+
+def test_trailers_have_a_frame_each_and_options_rename_frames_and_topics(tmp_path, trailers):
+    p = tmp_path / "t.mcap"
+    rep = to_mcap(trailers, p, world_frame="map", base_frame="tractor", frame_prefix="r1/",
+                  topic_prefix="/robot1")
+    topics = by_topic(read(p)[0])
+    assert rep["frames"] == ["r1/tractor", "r1/trailer_1", "r1/trailer_2"]
+    assert set(topics) == {"/robot1/tf", "/robot1/path", "/robot1/states", "/robot1/inputs",
+                           "/robot1/derived"}
+    tf = [d for *_, d in topics["/robot1/tf"]]
+    assert len(tf) == 3 * trailers.t.size and {d["parent_frame_id"] for d in tf} == {"map"}
+    t2 = [d for d in tf if d["child_frame_id"] == "r1/trailer_2"]
+    assert np.array_equal([d["translation"]["x"] for d in t2], trailers["x_2"])
+    tractor = [d for d in tf if d["child_frame_id"] == "r1/tractor"]
+    assert np.array_equal([d["translation"]["y"] for d in tractor], trailers["y_0"])
+
+
+def test_non_finite_samples_are_left_out_and_counted(tmp_path, bicycle):
+    import dataclasses
+
+    x = bicycle.x.copy()
+    x[-3:, 0] = np.nan
+    bad = dataclasses.replace(bicycle, x=x)
+    rep = to_mcap(bad, tmp_path / "n.mcap")
+    topics = by_topic(read(tmp_path / "n.mcap")[0])
+    base = [d for *_, d in topics["/tf"] if d["child_frame_id"] == "base_link"]
+    assert len(base) == bad.t.size - 3 and rep["skipped"] == {"/tf": 3}
+    assert [d["x"] for *_, d in topics["/states"]][-1] is None     # JSON null, never NaN
+
+
+def test_a_failed_write_leaves_the_previous_file_and_no_temporary(tmp_path, bicycle,
+                                                                    monkeypatch):
+    p = tmp_path / "b.mcap"
+    to_mcap(bicycle, p)
+    before = p.read_bytes()
+    calls = {"n": 0}
+    real = writer.Writer.add_message
+
+    def flaky(self, *a, **k):
+        calls["n"] += 1
+        if calls["n"] > 50:
+            raise KeyboardInterrupt
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(writer.Writer, "add_message", flaky)
+    with pytest.raises(KeyboardInterrupt):
+        to_mcap(bicycle, p, start=5)
+    assert p.read_bytes() == before
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["b.mcap"]
