@@ -1,0 +1,183 @@
+"""``wmrsim export``: run and sweep folders read back and exported; bad input is exit 2."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wmrsim._files import write_json
+from wmrsim.cli import main
+from wmrsim.errors import InputError
+from wmrsim.export import read_run, read_sweep
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run_folder(tmp_path: Path, traj, *, groups: bool = True) -> Path:
+    """A run folder as ``wmrsim run`` writes it: trajectory.csv and the meta.json keys that
+    come from the trajectory (scenario/run.py)."""
+    f = tmp_path / "run"
+    f.mkdir()
+    traj.to_csv(f / "trajectory.csv")
+    s = traj.summary()
+    meta = {"model": traj.model, "params": traj.params, "stats": traj.stats,
+            "status": traj.status, "message": traj.message, "columns": s["columns"]}
+    if groups:
+        meta["column_groups"] = s["column_groups"]
+    write_json(f / "meta.json", meta)
+    return f
+
+
+def cli(capsys, *argv):
+    rc = main(list(map(str, argv)))
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def test_read_run_gives_the_trajectory_back_exactly(tmp_path, bicycle):
+    back, notes = read_run(run_folder(tmp_path, bicycle))
+    assert notes == []
+    for k in ("t", "x", "u", "derived"):
+        assert np.array_equal(getattr(back, k), getattr(bicycle, k))
+    assert back.names == bicycle.names and back.units == bicycle.units
+    assert (back.model, back.params, back.status) == ("bicycle", bicycle.params, "success")
+    (tmp_path / "o").mkdir()
+    old, notes = read_run(run_folder(tmp_path / "o", bicycle, groups=False))
+    assert old.state_names == bicycle.names and "column_groups" in notes[0]
+
+
+def test_cli_exports_a_run_to_mcap_and_rosbag2(tmp_path, capsys, bicycle):
+    pytest.importorskip("mcap")
+    pytest.importorskip("rosbags")
+    f = run_folder(tmp_path, bicycle)
+    rc, out, err = cli(capsys, "export", f, "--to", "mcap", "--start-time", "12.5")
+    assert rc == 0 and err == ""
+    assert f"{f / 'trajectory.mcap'}: mcap, {4 * 121 + 1 + 3 * 121} messages" in out
+    rc, out, _ = cli(capsys, "export", f, "--to", "rosbag2", "--storage", "mcap", "--out",
+                     tmp_path / "bag", "--json")
+    rep = json.loads(out)
+    assert rc == 0 and rep["storage"] == "mcap" and rep["messages"]["/odom"] == 121
+    assert (tmp_path / "bag" / "metadata.yaml").is_file()
+
+
+@pytest.mark.parametrize("argv, where", [
+    (["--to", "netcdf", "--storage", "mcap"], "--storage"),
+    (["--to", "netcdf", "--start-time", "1"], "--start-time"),
+    (["--to", "mcap", "--start-time", "-3"], "start"),
+    (["--to", "mcap", "--start-time", "noon"], "start"),
+])
+def test_cli_bad_options_are_exit_2(tmp_path, capsys, bicycle, argv, where):
+    f = run_folder(tmp_path, bicycle)
+    rc, out, err = cli(capsys, "export", f, *argv)
+    assert rc == 2 and where in err and "Traceback" not in err
+    assert sorted(p.name for p in f.iterdir()) == ["meta.json", "trajectory.csv"]
+
+
+def test_cli_bad_folders_are_exit_2(tmp_path, capsys):
+    rc, _, err = cli(capsys, "export", tmp_path / "nothing", "--to", "mcap")
+    assert rc == 2 and "not found" in err
+    (tmp_path / "empty").mkdir()
+    rc, _, err = cli(capsys, "export", tmp_path / "empty", "--to", "mcap")
+    assert rc == 2 and "neither meta.json" in err
+    f = tmp_path / "broken"
+    f.mkdir()
+    (f / "meta.json").write_text('{"columns": {"t": "s", "x": "m"}}')
+    (f / "trajectory.csv").write_text("t,x\n0.0,1.0\n0.1,oops\n")
+    rc, _, err = cli(capsys, "export", f, "--to", "mcap")
+    assert rc == 2 and "trajectory.csv" in err and "not a number" in err
+
+
+def test_cli_missing_extra_is_exit_2_with_the_pip_command(tmp_path, capsys, bicycle,
+                                                          monkeypatch):
+    import importlib
+
+    real = importlib.import_module
+
+    def no_mcap(name, *a, **k):
+        if name.startswith("mcap"):
+            raise ImportError(f"No module named {name!r}")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(importlib, "import_module", no_mcap)
+    rc, _, err = cli(capsys, "export", run_folder(tmp_path, bicycle), "--to", "mcap")
+    assert rc == 2 and "pip install 'wmrsim[ros]'" in err
+
+
+def sweep_folder(tmp_path: Path, k=3, n=5, n_t=11) -> Path:
+    """A sweep folder with the arrays and summary keys scenario/sweep_run.py writes."""
+    f = tmp_path / "s_sweep"
+    f.mkdir()
+    rng = np.random.default_rng(4)
+    t = np.linspace(0, 1, n_t)
+    data = dict(t=t, x=rng.normal(size=(k, n_t, 3)), u=rng.normal(size=(k, n_t, 2)),
+                derived=np.zeros((k, n_t, 0)), status=np.array(["success"] * k),
+                state_names=np.array(["x", "y", "theta"]), input_names=np.array(["v", "omega"]),
+                derived_names=np.array([], dtype=str), state_units=np.array(["m", "m", "rad"]),
+                input_units=np.array(["m/s", "rad/s"]), derived_units=np.array([], dtype=str),
+                final_columns=np.array(["x", "y", "theta"]), finals=rng.normal(size=(n, 3)),
+                final_status=np.array(["success"] * (n - 1) + ["event"]),
+                final_event=np.array([""] * (n - 1) + ["jackknife"]), t_end=np.ones(n),
+                sample_names=np.array(["params.d", "initial.theta"]),
+                samples=rng.normal(size=(n, 2)))
+    np.savez_compressed(f / "trajectories.npz", **data)
+    write_json(f / "summary.json", {
+        "scenario": "s", "model": "unicycle", "samples": n, "seed": 0, "solver": "dopri5",
+        "counts": {"success": n - 1, "event": 1, "failed": 0},
+        "final": {"x": {"unit": "m"}}, "sampled": {"params.d": {"unit": "m"},
+                                                   "initial.theta": {"unit": "rad"}}})
+    return f, data
+
+
+def test_a_sweep_folder_to_netcdf_keeps_units_and_sampled_values(tmp_path, capsys, bicycle):
+    f, data = sweep_folder(tmp_path)
+    ds = read_sweep(f)
+    assert ds["x"].dims == ("robot", "time") and ds["x"].attrs["units"] == "m"
+    assert ds["omega"].attrs["units"] == "rad/s"
+    assert np.array_equal(ds["params.d"].values, data["samples"][:3, 0])
+    assert ds["params.d"].attrs["units"] == "m"
+    assert np.array_equal(ds["sampled.initial.theta"].values, data["samples"][:, 1])
+    assert list(ds["final_event"].values)[-1] == "jackknife"
+    assert ds.attrs["model"] == "unicycle"
+    rc, out, err = cli(capsys, "export", f, "--to", "mcap")
+    assert rc == 2 and "a sweep exports to netcdf or zarr" in err
+    import wmrsim.export.netcdf as N
+
+    xr = pytest.importorskip("xarray")
+    N.to_netcdf(ds, tmp_path / "s.nc", format="NETCDF3_64BIT")
+    with xr.open_dataset(tmp_path / "s.nc", engine="scipy") as back:
+        xr.testing.assert_identical(back.load(), ds)
+    with pytest.raises(InputError, match="not a sweep"):
+        read_sweep(run_folder(tmp_path, bicycle))
+
+
+@pytest.mark.slow
+def test_wmrsim_run_then_export_every_format(tmp_path):
+    """The real commands in subprocesses: a bundled scenario run, then exported; the files
+    read back hold every sample."""
+    pytest.importorskip("mcap")
+    pytest.importorskip("rosbags")
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    exe = [sys.executable, "-m", "wmrsim.cli"]
+    p = subprocess.run(exe + ["run", "scenarios/examples/unicycle_slalom.toml", "--out",
+                              str(tmp_path), "--no-animation", "-q"], cwd=ROOT, env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    f = tmp_path / "unicycle_slalom"
+    traj, notes = read_run(f)
+    assert notes == [] and traj.input_names == ("v", "omega")
+    for to in ("mcap", "rosbag2"):
+        p = subprocess.run(exe + ["export", str(f), "--to", to, "--json"], cwd=ROOT, env=env,
+                           capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+        rep = json.loads(p.stdout)
+        assert rep["messages"]["/tf"] == traj.t.size
+    from rosbags.rosbag2 import Reader
+
+    with Reader(f / "rosbag2") as r:
+        assert r.message_count == 3 * traj.t.size
