@@ -448,10 +448,18 @@ def cmd_export(args) -> int:
     if given and args.to not in ("mcap", "rosbag2"):
         flag = "--" + next(iter(given)).replace("_", "-").replace("start", "start-time")
         raise InputError(f"only for --to mcap or rosbag2, not {args.to}", flag)
+    notes = []
+    if args.to in ("mcap", "rosbag2"):
+        drawing, why = _run_drawing(Path(args.folder))
+        if drawing is not None:
+            given["drawing"], given["steer_columns"] = drawing
+        elif why:
+            notes.append(why)
     try:
         rep = export_folder(args.folder, args.to, args.out, **given)
     except ImportError as e:
         raise InputError(str(e), f"--to {args.to}") from None
+    rep["notes"] = list(rep.get("notes", [])) + notes
     if args.json:
         print(json.dumps(rep, indent=2))
         return EXIT_OK
@@ -468,6 +476,34 @@ def cmd_export(args) -> int:
         for note in rep.get("notes", []):
             print(f"  note: {note}")
     return EXIT_OK
+
+
+def _run_drawing(folder: Path):
+    """The robot drawing of a run folder's scenario and the model's steering columns, for the
+    wheel frames of an export of a wheel-table model: ``((drawing, steer_columns), None)``,
+    or ``(None, why)`` when the scenario file is gone, no longer reads, or changed since the
+    run (its table differs from ``meta.json`` → ``scenario.file``); ``(None, None)`` for
+    other models (the bicycle's and skid-steer's wheels come from their parameters)."""
+    try:
+        meta = json.loads((folder / "meta.json").read_text(encoding="utf-8"))
+        src, raw = meta["scenario"]["source"], meta["scenario"]["file"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None, None
+    if meta.get("model") not in ("wheeled",):
+        return None, None
+    no = "no wheel frames: "
+    if not isinstance(src, str) or not Path(src).is_file():
+        return None, f"{no}the scenario file {src} is not there to read the wheels from"
+    from .scenario.load import load_scenario
+    from .scenario.run import drawing
+
+    try:
+        scn = load_scenario(src)
+    except InputError as e:
+        return None, f"{no}the scenario no longer reads ({e})"
+    if json.loads(json.dumps(scn.raw, default=str)) != raw:
+        return None, f"{no}{src} changed since the run"
+    return (drawing(scn), tuple(scn.model.steer_columns) or None), None
 
 
 def build_parser() -> argparse.ArgumentParser:

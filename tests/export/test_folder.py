@@ -181,3 +181,36 @@ def test_wmrsim_run_then_export_every_format(tmp_path):
 
     with Reader(f / "rosbag2") as r:
         assert r.message_count == 3 * traj.t.size
+
+
+@pytest.mark.slow
+def test_wheel_frames_of_a_wheel_table_robot_turn_with_its_steering(tmp_path, capsys):
+    """Ackermann car driven by body inputs: the front-left wheel frame's heading changes by
+    exactly the model's own steer_FL column (mod π: the spin about the axle flips the
+    projected x axis), and a scenario edited after the run gives no wheel frames, with a
+    note."""
+    mcap_reader = pytest.importorskip("mcap.reader")
+    src = tmp_path / "car.toml"
+    text = (ROOT / "scenarios/examples/ackermann_body_inputs.toml").read_text()
+    src.write_text(text.replace('"../robots/', f'"{ROOT / "scenarios/robots"}/'))
+    assert main(["run", str(src), "--out", str(tmp_path / "out"), "--no-animation", "-q"]) == 0
+    f = next((tmp_path / "out").iterdir())
+    rc, out, err = cli(capsys, "export", f, "--to", "mcap", "--json")
+    rep = json.loads(out)
+    assert rc == 0 and {"wheel_FL", "wheel_FR", "wheel_RL", "wheel_RR"} <= set(rep["frames"])
+    traj, _ = read_run(f)
+    with open(f / "trajectory.mcap", "rb") as fh:
+        fl = [json.loads(m.data) for _, c, m in mcap_reader.make_reader(fh).iter_messages()
+              if c.topic == "/tf" and json.loads(m.data)["child_frame_id"] == "wheel_FL"]
+    assert len(fl) == traj.t.size
+    x, y, z, w = np.array([[d["rotation"][k] for k in "xyzw"] for d in fl]).T
+    psi = np.arctan2(2 * (x * y + z * w), 1 - 2 * (y * y + z * z))
+    st = traj["steer_FL"]
+    d = (psi - psi[0]) - (st - st[0])
+    assert np.max(np.abs((d + np.pi / 2) % np.pi - np.pi / 2)) < 1e-12
+    assert np.ptp(st) > 0.3                        # it does steer
+    src.write_text(src.read_text().replace('description = "', 'description = "edited: '))
+    rc, out, _ = cli(capsys, "export", f, "--to", "mcap", "--json")
+    rep = json.loads(out)
+    assert rc == 0 and "wheel_FL" not in rep["frames"]
+    assert any("changed since the run" in n for n in rep["notes"])

@@ -28,7 +28,8 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["Layout", "Joint", "Wheel", "TWISTS", "layout_for", "stamps_ns", "parse_start",
+__all__ = ["Layout", "Joint", "Wheel", "TWISTS", "layout_for", "with_drawing", "stamps_ns",
+           "parse_start",
            "yaw_quaternion", "body_twist", "joint_values", "split_ns"]
 
 #: The body twist ``(v_x, v_y, ω)`` of each model, by column name (``None``: zero by the
@@ -56,16 +57,30 @@ class Joint:
     scale: float = 1.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Wheel:
-    """A wheel frame ``base_link → wheel_<name>``: centre ``(x, y)`` [m] in the body frame,
-    the joint of its spin and, if steered, the column of its steering angle [rad]."""
+    """A wheel frame ``base_link → wheel_<name>``: pivot ``(x, y)`` [m] in the body frame, the
+    joint of its spin and its plane heading ψ [rad] (the wheel frame's x axis, its rolling
+    direction): ``psi0`` plus, if steered, the column ``steer`` — or, where given,
+    ``headings`` (n,) per sample (from a :class:`~wmrsim.viz.draw.RobotDrawing`, which knows
+    Ackermann couplings). A castor's centre sits ``offset`` [m] from the pivot along ψ."""
 
     name: str
     x: float
     y: float
     spin: str | None = None
     steer: str | None = None
+    psi0: float = 0.0
+    headings: np.ndarray | None = None
+    offset: float = 0.0
+
+    def heading(self, traj) -> np.ndarray:
+        """ψ at every sample, (n,) [rad]."""
+        if self.headings is not None:
+            return np.asarray(self.headings, dtype=float)
+        n = int(np.asarray(traj.t).shape[0])
+        st = np.asarray(traj[self.steer], dtype=float) if self.steer else np.zeros(n)
+        return self.psi0 + st
 
 
 @dataclass(frozen=True)
@@ -172,6 +187,28 @@ def layout_for(traj) -> Layout:
             for i, (x, y) in enumerate(((a, c), (-b, c), (-b, -c), (a, -c)), start=1):
                 wheels.append(Wheel(str(i), x, y, f"wheel_{i}" if f"wheel_{i}" in jn else None))
     return Layout(pose, tw, tuple(links), tuple(joints), tuple(wheels), tuple(notes))
+
+
+def with_drawing(layout: Layout, traj, drawing, steer_columns=None) -> Layout:
+    """``layout`` with its wheel frames taken from ``drawing`` (a
+    :class:`~wmrsim.viz.draw.RobotDrawing`, e.g. ``wmrsim.scenario.run.drawing(scenario)``):
+    one frame per wheel of the drawing, at its pivot, heading ψ per sample from the
+    trajectory's steering columns (``steer_columns``, one per steering group, as the model's
+    ``steer_columns``; default: the drawing's steering names;
+    :func:`~wmrsim.viz.draw.wheel_steering_from_trajectory`), spinning by the joint
+    ``wheel_<name>`` where the trajectory has that wheel's rate."""
+    import dataclasses
+
+    from ..viz.draw import wheel_steering_from_trajectory
+
+    steer = wheel_steering_from_trajectory(drawing, traj, steer_columns)
+    psi = drawing.wheel_headings(steer) if drawing.wheels else np.zeros((len(traj.t), 0))
+    jn = {j.name for j in layout.joints}
+    wheels = tuple(Wheel(w.name or str(i + 1), w.x, w.y,
+                         f"wheel_{w.name}" if f"wheel_{w.name}" in jn else None,
+                         headings=psi[:, i], offset=w.offset)
+                   for i, w in enumerate(drawing.wheels))
+    return dataclasses.replace(layout, wheels=wheels)
 
 
 # -- time -----------------------------------------------------------------------------------

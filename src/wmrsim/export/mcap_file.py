@@ -26,7 +26,15 @@ from importlib import resources
 import numpy as np
 
 from ._atomic import atomic_path
-from .frames import Layout, layout_for, split_ns, stamps_ns, wheel_quaternion, yaw_quaternion
+from .frames import (
+    Layout,
+    layout_for,
+    split_ns,
+    stamps_ns,
+    wheel_quaternion,
+    with_drawing,
+    yaw_quaternion,
+)
 
 __all__ = ["to_mcap", "schema"]
 
@@ -75,8 +83,9 @@ def _tf(ns: int, parent: str, child: str, x: float, y: float, q) -> dict:
 def frame_transforms(traj, layout: Layout, stamps: list[int], *, world_frame: str = "world",
                      base_frame: str = "base_link", frame_prefix: str = "") -> list[list[dict]]:
     """The ``foxglove.FrameTransform`` messages (dicts) of each sample: a list per sample of
-    ``world → base_link``, ``world → trailer_<i>``, ``base_link → wheel_<w>``; a frame whose
-    pose is not finite at a sample is left out of that sample."""
+    ``world → base_link``, ``world → trailer_<i>``, ``base_link → wheel_<w>`` (wheel centre,
+    rotation ``q_z(ψ) ⊗ q_y(spin angle)``); a frame whose pose is not finite at a sample is
+    left out of that sample."""
     from .frames import joint_values
 
     base = frame_prefix + base_frame
@@ -93,16 +102,19 @@ def frame_transforms(traj, layout: Layout, stamps: list[int], *, world_frame: st
     n = len(stamps)
     for w in layout.wheels:
         spin = joint_values(traj, joints[w.spin])[0] if w.spin in joints else np.zeros(n)
-        steer = np.asarray(traj[w.steer], dtype=float) if w.steer else np.zeros(n)
-        q = wheel_quaternion(steer, spin)
+        psi = w.heading(traj)
+        q = wheel_quaternion(psi, spin)
+        cx, cy = w.x + w.offset * np.cos(psi), w.y + w.offset * np.sin(psi)
         for k, ns in enumerate(stamps):
             if np.all(np.isfinite(q[k])):
-                per[k].append(_tf(ns, base, f"{frame_prefix}wheel_{w.name}", w.x, w.y, q[k]))
+                per[k].append(_tf(ns, base, f"{frame_prefix}wheel_{w.name}", cx[k], cy[k],
+                                  q[k]))
     return per
 
 
 def to_mcap(traj, path, *, start=0, world_frame: str = "world", base_frame: str = "base_link",
-            frame_prefix: str = "", topic_prefix: str = "", layout: Layout | None = None) -> dict:
+            frame_prefix: str = "", topic_prefix: str = "", layout: Layout | None = None,
+            drawing=None, steer_columns=None) -> dict:
     """Write ``traj`` (a :class:`~wmrsim.sim.Trajectory`) as an MCAP file for Foxglove at
     ``path``, atomically (a temporary file beside it, renamed when complete).
 
@@ -111,7 +123,10 @@ def to_mcap(traj, path, *, start=0, world_frame: str = "world", base_frame: str 
     (:func:`~wmrsim.export.frames.stamps_ns`). ``world_frame``/``base_frame``: the frame ids;
     ``frame_prefix`` goes in front of every robot frame (``base_link``, trailers, wheels) and
     ``topic_prefix`` in front of every topic (several robots in one scene). ``layout``: the
-    frames and joints (default :func:`~wmrsim.export.frames.layout_for`).
+    frames and joints (default :func:`~wmrsim.export.frames.layout_for`); ``drawing``: a
+    :class:`~wmrsim.viz.draw.RobotDrawing` whose wheels become the wheel frames
+    (:func:`~wmrsim.export.frames.with_drawing`; the wheel-table models need it for theirs),
+    steered by the trajectory's ``steer_columns`` (one per steering group).
 
     Returns a report: ``{"file", "format", "messages": {topic: count}, "frames", "twist",
     "notes", "skipped": {topic: samples left out as not finite}}``. Needs the ``mcap`` package
@@ -123,6 +138,8 @@ def to_mcap(traj, path, *, start=0, world_frame: str = "world", base_frame: str 
     mw = need("mcap.writer", "ros")
     start_ns = parse_start(start)
     layout = layout or layout_for(traj)
+    if drawing is not None:
+        layout = with_drawing(layout, traj, drawing, steer_columns)
     stamps = stamps_ns(traj.t, start_ns, max_sec=2**32 - 1)
     tfs = frame_transforms(traj, layout, stamps, world_frame=world_frame,
                            base_frame=base_frame, frame_prefix=frame_prefix)

@@ -30,7 +30,15 @@ from __future__ import annotations
 import numpy as np
 
 from ._atomic import atomic_path
-from .frames import Layout, body_twist, joint_values, layout_for, split_ns, stamps_ns
+from .frames import (
+    Layout,
+    body_twist,
+    joint_values,
+    layout_for,
+    split_ns,
+    stamps_ns,
+    with_drawing,
+)
 from .frames import yaw_quaternion as _yaw
 from .mcap_file import frame_transforms, need
 
@@ -44,16 +52,18 @@ DISTROS = ("humble", "jazzy", "kilted")
 
 def to_rosbag2(traj, path, *, storage: str = "sqlite3", start=0, world_frame: str = "world",
                base_frame: str = "base_link", frame_prefix: str = "", topic_prefix: str = "",
-               distro: str = "jazzy", layout: Layout | None = None) -> dict:
+               distro: str = "jazzy", layout: Layout | None = None, drawing=None,
+               steer_columns=None) -> dict:
     """Write ``traj`` as a rosbag2 bag, the folder ``path`` (``metadata.yaml`` and one
     ``.db3`` or ``.mcap`` file), atomically: built in a hidden folder beside ``path`` and
     renamed over it (a previous bag there is replaced) when complete.
 
     ``storage``: ``"sqlite3"`` or ``"mcap"``; ``start``: ROS time of ``t = 0`` (int ns, or
     seconds as float/str; default 0); ``world_frame``, ``base_frame``, ``frame_prefix``,
-    ``topic_prefix``: as in :func:`~wmrsim.export.to_mcap`; ``distro``: the message
-    definitions (and their type hashes) written into the bag, from ``rosbags``' type store
-    for that ROS 2 distribution. Bag format version 8.
+    ``topic_prefix``, ``layout``, ``drawing``, ``steer_columns``: as in
+    :func:`~wmrsim.export.to_mcap`; ``distro``: the message definitions (and their type
+    hashes) written into the bag, from ``rosbags``' type store for that ROS 2 distribution.
+    Bag format version 8.
 
     Returns a report ``{"file", "format", "storage", "messages": {topic: count}, "joints",
     "frames", "twist", "notes", "skipped"}``. Needs ``rosbags`` (``pip install
@@ -73,6 +83,8 @@ def to_rosbag2(traj, path, *, storage: str = "sqlite3", start=0, world_frame: st
     ts_mod = need("rosbags.typesys", "ros")
     start_ns = parse_start(start)
     layout = layout or layout_for(traj)
+    if drawing is not None:
+        layout = with_drawing(layout, traj, drawing, steer_columns)
     ts = ts_mod.get_typestore(getattr(ts_mod.Stores, f"ROS2_{distro.upper()}"))
     T = ts.types
     stamps = stamps_ns(traj.t, start_ns)
