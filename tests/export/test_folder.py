@@ -144,6 +144,11 @@ def test_a_sweep_folder_to_netcdf_keeps_units_and_sampled_values(tmp_path, capsy
     assert np.array_equal(ds["sampled.initial.theta"].values, data["samples"][:, 1])
     assert list(ds["final_event"].values)[-1] == "jackknife"
     assert ds.attrs["model"] == "unicycle"
+    from wmrsim.scenario.sweep_run import kept_dataset
+
+    with np.load(f / "trajectories.npz") as z:
+        kept = kept_dataset(z)
+    assert kept["theta"].attrs["units"] == "rad" and kept["v"].attrs["units"] == "m/s"
     rc, out, err = cli(capsys, "export", f, "--to", "mcap")
     assert rc == 2 and "a sweep exports to netcdf or zarr" in err
     import wmrsim.export.netcdf as N
@@ -214,3 +219,32 @@ def test_wheel_frames_of_a_wheel_table_robot_turn_with_its_steering(tmp_path, ca
     rep = json.loads(out)
     assert rc == 0 and "wheel_FL" not in rep["frames"]
     assert any("changed since the run" in n for n in rep["notes"])
+
+
+@pytest.mark.slow
+def test_a_real_sweep_exports_to_netcdf(tmp_path, capsys):
+    """`wmrsim sweep` of 6 robots, then `wmrsim export --to netcdf`: the kept robots, the
+    finals and the sampled noise come back from the file with the sweep's units."""
+    xr = pytest.importorskip("xarray")
+    assert main(["sweep", str(ROOT / "scenarios/sweeps/unicycle_motion_model.toml"),
+                 "--samples", "6", "--out", str(tmp_path), "-q"]) == 0
+    f = tmp_path / "unicycle_motion_model_sweep"
+    capsys.readouterr()
+    ds = read_sweep(f)
+    assert ds.sizes["all_robots"] == 6 and ds["x"].attrs["units"] == "m"
+    assert ds["omega"].attrs["units"] == "rad/s"
+    try:
+        import h5py  # noqa: F401
+    except ImportError:       # NetCDF-4 needs h5py: the classic format through scipy instead
+        import wmrsim.export.netcdf as N
+
+        N.to_netcdf(ds, tmp_path / "s.nc", format="NETCDF3_64BIT")
+        engine = "scipy"
+    else:
+        rc, out, err = cli(capsys, "export", f, "--to", "netcdf", "--out", tmp_path / "s.nc")
+        assert rc == 0, err
+        engine = "h5netcdf"
+    with xr.open_dataset(tmp_path / "s.nc", engine=engine) as back:
+        xr.testing.assert_identical(back.load(), ds)
+    with np.load(f / "trajectories.npz") as z:
+        assert np.array_equal(ds["final.x"].values, z["finals"][:, 0])

@@ -424,7 +424,8 @@ def kept_dataset(data):
     ``trajectories.npz`` (a mapping, e.g. ``np.load(...)``).
 
     Dims ``robot`` (the first ``keep`` robots, by index) × ``time`` (the decimated ``t``
-    [s]); one (robot, time) variable per state, input and derived column; coordinates along
+    [s]); one (robot, time) variable per state, input and derived column (with its ``units``
+    attribute where the file has them); coordinates along
     ``robot``: ``status``, ``event``, ``t_end`` [s] and every sampled variable under its
     sample name (``params.m``, ``params.L[1]``, ``initial.theta``, ...), the values the robot
     was simulated with. Needs xarray (``pip install wmrsim[tables]``).
@@ -437,8 +438,11 @@ def kept_dataset(data):
     out = {}
     for key, names in (("x", "state_names"), ("u", "input_names"), ("derived", "derived_names")):
         arr = np.asarray(data[key])
+        ukey = names.replace("_names", "_units")     # written since the units were kept
+        units = np.asarray(data[ukey]).tolist() if ukey in data else None
         for j, nm in enumerate(np.asarray(data[names]).tolist()):
-            out[str(nm)] = xr.Variable(dims, arr[..., j])
+            out[str(nm)] = xr.Variable(dims, arr[..., j],
+                                       attrs={"units": str(units[j])} if units else None)
     coords = {"time": xr.Variable("time", np.asarray(data["t"], float), attrs={"units": "s"}),
               "robot": np.arange(k), "status": ("robot", np.asarray(data["status"], str)),
               "event": ("robot", np.asarray(data["final_event"], str)[:k]),
