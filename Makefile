@@ -22,6 +22,8 @@ pyc: $(STAMP)
 
 demo: $(STAMP) pyc
 	$(VENV)/bin/wmrsim run scenarios --out out
+	$(VENV)/bin/wmrsim export out/unicycle_slalom --to mcap -q
+	$(VENV)/bin/wmrsim export out/unicycle_slalom --to rosbag2 -q
 
 # Tests run in parallel processes (pytest-xdist), one per core up to 4: most of the suite's
 # time is single-threaded JAX compilation. `PYTEST_WORKERS=0 make test` runs in one process.
