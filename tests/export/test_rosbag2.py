@@ -127,4 +127,10 @@ def test_bad_arguments_name_themselves(tmp_path, bicycle):
     (tmp_path / "f").write_text("x")
     with pytest.raises(InputError, match="in the way"):
         to_rosbag2(bicycle, tmp_path / "f")
+    run = tmp_path / "run"                  # a folder that is not a bag is never replaced
+    run.mkdir()
+    (run / "meta.json").write_text("{}")
+    with pytest.raises(InputError, match="not an earlier export"):
+        to_rosbag2(bicycle, run)
+    assert (run / "meta.json").read_text() == "{}"
     assert not (tmp_path / "b").exists()

@@ -26,11 +26,15 @@ def _umask() -> int:
     return mask
 
 
-def _check_target(p: Path, folder: bool) -> None:
+def _check_target(p: Path, folder: bool, marker: tuple[str, ...]) -> None:
     if p.exists() and folder != p.is_dir():
         what = "a folder" if p.is_dir() else "a file"
         raise InputError(f"{what} is in the way; remove it or choose another output path",
                          str(p))
+    if folder and p.is_dir() and marker and not any((p / m).exists() for m in marker):
+        raise InputError(f"a folder that is not an earlier export (it has no "
+                         f"{' or '.join(marker)}) is in the way; remove it or choose another "
+                         "output path", str(p))
     for q in p.parents:
         if q.exists():
             if not q.is_dir():
@@ -39,14 +43,17 @@ def _check_target(p: Path, folder: bool) -> None:
 
 
 @contextlib.contextmanager
-def atomic_path(path, *, folder: bool = False):
+def atomic_path(path, *, folder: bool = False, marker: tuple[str, ...] = ()):
     """Yield a temporary path beside ``path`` to write into (``folder=True``: a path of the same
     name, not existing yet, inside a hidden folder beside ``path``, for writers that create
     their own folder); on a normal exit it replaces
-    ``path``, on an exception it is removed. Raises :class:`InputError` when the parent folder
-    cannot be made or something of the other kind (file/folder) is in the way."""
+    ``path``, on an exception it is removed. A folder is only ever replaced by a folder that
+    holds one of ``marker`` (e.g. ``metadata.yaml``: a bag replaces a bag, never a run's
+    folder).
+    Raises :class:`InputError` when the parent folder cannot be made or something else is in
+    the way."""
     p = Path(path)
-    _check_target(p, folder)
+    _check_target(p, folder, marker)
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:

@@ -138,7 +138,7 @@ def to_zarr(obj, path) -> dict:
     except ImportError as e:
         raise ImportError("Zarr output needs the zarr package, which is not installed: "
                           "pip install zarr (or write NetCDF-4: --to netcdf)") from e
-    with atomic_path(path, folder=True) as tmp:
+    with atomic_path(path, folder=True, marker=(".zattrs", ".zgroup", "zarr.json")) as tmp:
         ds.to_zarr(tmp, mode="w-")
     return {"file": str(path), "format": "zarr",
             "dims": {str(k): int(v) for k, v in ds.sizes.items()},

@@ -121,7 +121,7 @@ def to_rosbag2(traj, path, *, storage: str = "sqlite3", start=0, world_frame: st
 
     plugin = r2.StoragePlugin.MCAP if storage == "mcap" else r2.StoragePlugin.SQLITE3
     counts: dict[str, int] = {}
-    with atomic_path(path, folder=True) as tmp:
+    with atomic_path(path, folder=True, marker=("metadata.yaml",)) as tmp:
         with r2.Writer(tmp, version=8, storage_plugin=plugin) as bag:
             def conn(topic, typ):
                 counts[topic_prefix + topic] = 0
