@@ -432,9 +432,11 @@ def _load_robot_or_scenario_robot(p: Path):
     return load_robot(p)
 
 
+@_sigterm_unwinds
 def cmd_export(args) -> int:
     """``wmrsim export OUT_DIR --to FORMAT``: a run or sweep folder to MCAP, rosbag2, NetCDF
-    or Zarr (:func:`wmrsim.export.export_folder`); a missing extra is bad input (exit 2)."""
+    or Zarr (:func:`wmrsim.export.export_folder`); a missing extra is bad input (exit 2).
+    SIGTERM unwinds as Ctrl-C does: the temporary file goes, a previous export stays."""
     from .export import export_folder
 
     robot_opts = {"start": args.start_time, "world_frame": args.world_frame,

@@ -51,3 +51,9 @@ def bicycle() -> Trajectory:
 @pytest.fixture
 def trailers() -> Trajectory:
     return two_trailers()
+
+
+@pytest.fixture
+def make_bicycle():
+    """:func:`bicycle_on_circle` itself, for tests that need another length."""
+    return bicycle_on_circle

@@ -248,3 +248,28 @@ def test_a_real_sweep_exports_to_netcdf(tmp_path, capsys):
         xr.testing.assert_identical(back.load(), ds)
     with np.load(f / "trajectories.npz") as z:
         assert np.array_equal(ds["final.x"].values, z["finals"][:, 0])
+
+
+@pytest.mark.slow
+def test_sigterm_during_an_export_leaves_the_previous_file_and_no_temporary(tmp_path,
+                                                                          make_bicycle):
+    """SIGTERM once the temporary file exists: exit 143, the previous export unchanged, no
+    temporary file left."""
+    import signal
+    import time
+
+    pytest.importorskip("mcap")
+    f = run_folder(tmp_path, make_bicycle(n=30_000, t1=300.0))
+    (f / "trajectory.mcap").write_bytes(b"previous")
+    p = subprocess.Popen([sys.executable, "-m", "wmrsim.cli", "export", str(f), "--to", "mcap"],
+                         cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT / "src")},
+                         stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not any(x.name.endswith(".tmp") for x in f.iterdir()):
+        assert p.poll() is None and time.monotonic() < deadline, "no temporary file seen"
+        time.sleep(0.005)
+    p.send_signal(signal.SIGTERM)
+    assert p.wait(60) == 143 and "terminated" in p.stderr.read()
+    assert sorted(x.name for x in f.iterdir()) == ["meta.json", "trajectory.csv",
+                                                    "trajectory.mcap"]
+    assert (f / "trajectory.mcap").read_bytes() == b"previous"
