@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+from typing import ClassVar
 
+import equinox as eqx
 import numpy as np
 import pytest
 
@@ -27,13 +29,22 @@ def batch(n=4, n_t=30):
     x[-1, t > 1.0] = np.inf
     status = np.array(["success"] * (n - 1) + ["event"])
     event = np.array([""] * (n - 1) + ["wall"])
-    params = {"d": np.linspace(1.0, 1.3, n), "r": np.full(n, 0.1)}
     return BatchTrajectory(t, x, u, np.zeros((n, n_t, 0)), x[:, -1], u[:, -1],
                            np.zeros((n, 0)), t_end, status, event, np.full(n, 7),
                            ("x", "y", "theta"), ("m", "m", "rad"), ("v", "omega"),
                            ("m/s", "rad/s"), model="unicycle",
-                           stats={"method": "vmap", "solver": "dopri5"}, params=params,
-                           param_axes={"d": 0, "r": 0})
+                           stats={"method": "vmap", "solver": "dopri5", "rtol": 1e-8,
+                                  "atol": 1e-10},
+                           params=Params(np.linspace(1.0, 1.3, n), np.full(n, 0.1)),
+                           param_axes=Params(0, 0))
+
+
+class Params(eqx.Module):
+    """A parameter pytree that declares its units, as the models' do."""
+
+    d: object
+    r: object
+    units: ClassVar[dict[str, str]] = {"d": "m", "r": "m"}
 
 
 def check_run(back, traj):
@@ -76,6 +87,8 @@ def test_to_xarray_of_a_batch_round_trips(tmp_path, fmt):
         back = back.load()
     xr.testing.assert_identical(back, ds)          # values (inf included), coords, attrs
     assert back["x"].attrs["units"] == "m" and back["t_end"].attrs["units"] == "s"
+    assert back["param.d"].attrs["units"] == "m" and back.attrs["rtol"] == 1e-8
+    assert np.array_equal(back["param.d"].values, np.linspace(1.0, 1.3, 4))
     assert list(back["event"].values) == ["", "", "", "wall"]
 
 

@@ -163,7 +163,10 @@ class BatchTrajectory:
         Coordinates: ``time`` [s], ``robot`` (0 … n-1); along ``robot``: ``status``,
         ``event``, ``t_end`` [s] and every model parameter whose value differs between
         robots: a scalar as ``param.<name>`` (e.g. ``param.d``), each differing element j of a
-        1-D array parameter as ``param.<name>[j]`` (e.g. ``param.L[1]``, trailers). Needs xarray
+        1-D array parameter as ``param.<name>[j]`` (e.g. ``param.L[1]``, trailers), with its
+        ``units`` attribute where the parameter class declares one (``units`` class
+        attribute, e.g. the skid-steer's and the friction laws'); attributes ``model``,
+        ``method``, ``solver``, ``rtol``, ``atol``. Needs xarray
         (``pip install wmrsim[tables]``); raises ImportError naming that extra when missing.
         """
         xr = _need("xarray")
@@ -188,16 +191,20 @@ class BatchTrajectory:
                 a = np.asarray(a)
                 if ax != 0 or a.ndim not in (1, 2) or a.shape[0] != len(self):
                     continue
+                un = _param_unit(self.params, nm)
+                at = {"units": un} if un else None
                 if a.ndim == 1:
                     if np.any(a != a[0]):
-                        coords[f"param.{nm}"] = ("robot", a)
+                        coords[f"param.{nm}"] = xr.Variable("robot", a, attrs=at)
                     continue
                 for j in range(a.shape[1]):      # an array parameter: one coord per element
                     if np.any(a[:, j] != a[0, j]):
-                        coords[f"param.{nm}[{j}]"] = ("robot", a[:, j])
-        return xr.Dataset(data, coords=coords, attrs={"model": self.model,
-                                                      "method": str(self.stats.get("method")),
-                                                      "solver": str(self.stats.get("solver"))})
+                        coords[f"param.{nm}[{j}]"] = xr.Variable("robot", a[:, j], attrs=at)
+        attrs = {"model": self.model, "method": str(self.stats.get("method")),
+                 "solver": str(self.stats.get("solver"))}
+        attrs.update({k: float(self.stats[k]) for k in ("rtol", "atol")
+                      if isinstance(self.stats.get(k), (int, float))})
+        return xr.Dataset(data, coords=coords, attrs=attrs)
 
     def __len__(self) -> int:
         return int(self.x.shape[0])
@@ -276,6 +283,20 @@ def stack_params(params_list: Sequence):
         raise InputError("expected at least one parameter set", "params")
     return jax.tree_util.tree_map(lambda *a: np.stack([np.asarray(v, float) for v in a]),
                                   *params_list)
+
+
+def _param_unit(params, name: str) -> str:
+    """The unit of parameter ``name`` (a dotted path such as ``friction.sigma0``) from the
+    ``units`` class attribute of the object holding it; ``""`` where none is declared."""
+    obj = params
+    parts = name.split(".")
+    try:
+        for k in parts[:-1]:
+            obj = obj[k] if isinstance(obj, dict) else getattr(obj, k)
+    except (AttributeError, KeyError, TypeError):
+        return ""
+    units = getattr(obj, "units", None)
+    return str(units.get(parts[-1], "")) if isinstance(units, dict) else ""
 
 
 def _leaf_paths(tree):
