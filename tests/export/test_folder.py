@@ -273,3 +273,12 @@ def test_sigterm_during_an_export_leaves_the_previous_file_and_no_temporary(tmp_
     assert sorted(x.name for x in f.iterdir()) == ["meta.json", "trajectory.csv",
                                                     "trajectory.mcap"]
     assert (f / "trajectory.mcap").read_bytes() == b"previous"
+
+
+def test_a_failed_run_exports_what_it_computed_and_says_so(tmp_path, capsys, bicycle):
+    import dataclasses
+
+    pytest.importorskip("mcap")
+    failed = dataclasses.replace(bicycle, status="failed", message="step size too small")
+    rc, out, _ = cli(capsys, "export", run_folder(tmp_path, failed), "--to", "mcap")
+    assert rc == 0 and "note: the run failed (step size too small)" in out

@@ -227,6 +227,8 @@ def export_folder(folder, to: str, out=None, **options) -> dict:
         ds = read_sweep(f)
         return (to_netcdf if to == "netcdf" else to_zarr)(ds, target)
     traj, notes = read_run(f)
+    if traj.status == "failed":
+        notes.append(f"the run failed ({traj.message}); the file holds the samples it computed")
     if to == "mcap":
         rep = to_mcap(traj, target, **options)
     elif to == "rosbag2":
