@@ -244,7 +244,11 @@ def stamps_ns(t, start_ns: int = 0, max_sec: int = 2**31 - 1) -> list[int]:
     rounding before the final one to the nearest integer, ties to even). Python ints: exact
     past 2⁵³ ns (104 days). Raises :class:`InputError` for a non-finite or negative time, or
     a stamp whose seconds pass ``max_sec`` (ROS 2's ``builtin_interfaces/Time.sec`` is an
-    int32: 2038-01-19; Foxglove's is a uint32)."""
+    int32: 2038-01-19; Foxglove's is a uint32).
+
+    >>> stamps_ns([0.0, 0.05, 1.1], start_ns=parse_start("1700000000.000000001"))
+    [1700000000000000001, 1700000000050000001, 1700000001100000001]
+    """
     out = []
     for tk in np.asarray(t, dtype=float).tolist():
         if not math.isfinite(tk) or tk < 0:
@@ -266,7 +270,11 @@ def split_ns(ns: int) -> tuple[int, int]:
 
 def yaw_quaternion(theta) -> np.ndarray:
     """Unit quaternions ``(x, y, z, w) = (0, 0, sin θ/2, cos θ/2)`` of rotations by ``θ`` [rad]
-    about ``z``: (n,) → (n, 4)."""
+    about ``z``: (n,) → (n, 4).
+
+    >>> yaw_quaternion([0.0, 3.141592653589793]).round(12).tolist()
+    [[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 1.0, 0.0]]
+    """
     h = 0.5 * np.asarray(theta, dtype=float)
     z = np.zeros_like(h)
     return np.stack([z, z, np.sin(h), np.cos(h)], axis=-1)
