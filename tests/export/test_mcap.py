@@ -132,3 +132,58 @@ def test_a_failed_write_leaves_the_previous_file_and_no_temporary(tmp_path, bicy
         to_mcap(bicycle, p, start=5)
     assert p.read_bytes() == before
     assert sorted(f.name for f in tmp_path.iterdir()) == ["b.mcap"]
+
+
+def conforms(value, schema, where="$"):
+    """The subset of JSON Schema the package's schemas use: type (one or a list), properties,
+    required, items, minimum, maximum. Returns the first violation, or None."""
+    types = schema.get("type")
+    if types is not None:
+        ok = {"object": dict, "array": list, "string": str, "null": type(None),
+              "integer": int, "number": (int, float)}
+        names = types if isinstance(types, list) else [types]
+        if isinstance(value, bool) or not any(isinstance(value, ok[t]) for t in names):
+            return f"{where}: {value!r} is not {types}"
+    if "minimum" in schema and value < schema["minimum"]:
+        return f"{where}: {value} < {schema['minimum']}"
+    if "maximum" in schema and value > schema["maximum"]:
+        return f"{where}: {value} > {schema['maximum']}"
+    if isinstance(value, dict):
+        for k in schema.get("required", ()):
+            if k not in value:
+                return f"{where}: no {k!r}"
+        for k, sub in schema.get("properties", {}).items():
+            if k in value and (bad := conforms(value[k], sub, f"{where}.{k}")):
+                return bad
+    if isinstance(value, list) and "items" in schema:
+        for i, v in enumerate(value):
+            if bad := conforms(v, schema["items"], f"{where}[{i}]"):
+                return bad
+    return None
+
+
+def test_every_message_conforms_to_its_channels_schema(tmp_path, bicycle, trailers):
+    """Each message against the JSON schema written in its channel's schema record; every
+    column of the trajectory is a property of its channel's schema."""
+    for traj in (bicycle, trailers):
+        p = tmp_path / f"{traj.model}.mcap"
+        to_mcap(traj, p, start=START)
+        msgs, _, _ = read(p)
+        schemas = {}
+        for s, _, m in msgs:
+            sch = schemas.setdefault(s.id, json.loads(s.data))
+            assert sch["title"] == s.name
+            assert conforms(json.loads(m.data), sch) is None
+        props = set()
+        for s, _, _ in msgs:
+            if s.name == "wmrsim.Scalars":
+                props |= set(json.loads(s.data)["properties"])
+        assert set(traj.names) | {"t", "timestamp"} == props
+    # the checker would catch a bad message
+    bad = {"timestamp": {"sec": 1, "nsec": 10**9}, "parent_frame_id": "w", "child_frame_id": "b",
+           "translation": {"x": 0, "y": 0, "z": 0}, "rotation": {"x": 0, "y": 0, "z": 0}}
+    from wmrsim.export.mcap_file import schema
+
+    assert "nsec" in conforms(bad, schema("FrameTransform"))
+    bad["timestamp"]["nsec"] = 0
+    assert "'w'" in conforms(bad, schema("FrameTransform"))
