@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -149,8 +150,10 @@ def test_a_sweep_folder_to_netcdf_keeps_units_and_sampled_values(tmp_path, capsy
     with np.load(f / "trajectories.npz") as z:
         kept = kept_dataset(z)
     assert kept["theta"].attrs["units"] == "rad" and kept["v"].attrs["units"] == "m/s"
-    rc, out, err = cli(capsys, "export", f, "--to", "mcap")
-    assert rc == 2 and "a sweep exports to netcdf or zarr" in err
+    rc, out, err = cli(capsys, "export", f, "--to", "rosbag2")
+    assert rc == 2 and "a sweep exports to mcap, netcdf or zarr" in err
+    rc, out, err = cli(capsys, "export", f, "--to", "mcap", "--frame-prefix", "a/")
+    assert rc == 2 and "--frame-prefix" in err
     import wmrsim.export.netcdf as N
 
     xr = pytest.importorskip("xarray")
@@ -248,6 +251,10 @@ def test_a_real_sweep_exports_to_netcdf(tmp_path, capsys):
         xr.testing.assert_identical(back.load(), ds)
     with np.load(f / "trajectories.npz") as z:
         assert np.array_equal(ds["final.x"].values, z["finals"][:, 0])
+    if importlib.util.find_spec("mcap") is not None:
+        rc, out, err = cli(capsys, "export", f, "--to", "mcap", "--json")
+        assert rc == 0, err
+        assert len(json.loads(out)["frames"]) == 6      # keep = 300 > 6 robots: all kept
 
 
 @pytest.mark.slow
@@ -282,3 +289,30 @@ def test_a_failed_run_exports_what_it_computed_and_says_so(tmp_path, capsys, bic
     failed = dataclasses.replace(bicycle, status="failed", message="step size too small")
     rc, out, _ = cli(capsys, "export", run_folder(tmp_path, failed), "--to", "mcap")
     assert rc == 0 and "note: the run failed (step size too small)" in out
+
+
+def test_a_sweeps_kept_robots_go_into_one_mcap_file(tmp_path, capsys):
+    """Every kept robot on its own frames and topics; poses exact; a robot's samples after it
+    stopped (inf) are left out of its frames and counted."""
+    reader = pytest.importorskip("mcap.reader")
+    f, data = sweep_folder(tmp_path)
+    data["x"][2, 7:] = np.inf                     # robot 2 stopped after 7 samples
+    np.savez_compressed(f / "trajectories.npz", **data)
+    rc, out, err = cli(capsys, "export", f, "--to", "mcap", "--json")
+    assert rc == 0, err
+    rep = json.loads(out)
+    assert rep["file"] == str(f / "robots.mcap")
+    assert rep["frames"] == ["robot_0/base_link", "robot_1/base_link", "robot_2/base_link"]
+    assert rep["skipped"] == {"/robot_2/tf": 4}
+    with open(f / "robots.mcap", "rb") as fh:
+        msgs = [(c.topic, json.loads(m.data), m.log_time)
+                for _, c, m in reader.make_reader(fh).iter_messages()]
+    for i in range(3):
+        tf = [d for topic, d, _ in msgs if topic == f"/robot_{i}/tf"]
+        n = 7 if i == 2 else 11
+        assert [d["child_frame_id"] for d in tf] == [f"robot_{i}/base_link"] * n
+        assert np.array_equal([d["translation"]["x"] for d in tf], data["x"][i, :n, 0])
+        states = [d for topic, d, _ in msgs if topic == f"/robot_{i}/states"]
+        assert len(states) == 11
+    assert [lt for topic, _, lt in msgs if topic == "/robot_0/tf"] == [
+        round(v * 10**9) for v in data["t"].tolist()]

@@ -20,10 +20,11 @@ import numpy as np
 from ..errors import InputError
 from ..sim.trajectory import Trajectory
 
-__all__ = ["read_run", "read_sweep", "folder_kind", "export_folder", "FORMATS"]
+__all__ = ["read_run", "read_sweep", "sweep_robots", "folder_kind", "export_folder",
+           "FORMATS"]
 
 #: ``--to`` formats: name → (what it is, default file name in the folder).
-FORMATS = {"mcap": ("MCAP for Foxglove", "trajectory.mcap"),
+FORMATS = {"mcap": ("MCAP for Foxglove", "trajectory.mcap"),  # sweeps: robots.mcap
            "rosbag2": ("rosbag2 bag (a folder)", "rosbag2"),
            "netcdf": ("NetCDF-4", "trajectory.nc"),
            "zarr": ("Zarr store (a folder)", "trajectory.zarr")}
@@ -196,6 +197,29 @@ def read_sweep(folder):
     return xr.Dataset(out, coords=coords, attrs=attrs)
 
 
+def sweep_robots(folder) -> list[Trajectory]:
+    """The kept robots of a sweep folder as one :class:`~wmrsim.sim.Trajectory` each, at the
+    saved (decimated) samples; samples after a robot stopped are ``inf``/NaN as saved (the
+    exporters leave them out of the frames). Units from the sweep where it recorded them."""
+    ds = read_sweep(folder)
+    summary = _json(Path(folder) / "summary.json")
+    data = _npz(Path(folder) / "trajectories.npz")
+    names = [[str(v) for v in np.asarray(data[k]).tolist()]
+             for k in ("state_names", "input_names", "derived_names")]
+    t = np.asarray(ds["time"].values, dtype=float)
+    out = []
+    for i in range(ds.sizes["robot"]):
+        blocks = [np.column_stack([ds[c].values[i] for c in nm]) if nm
+                  else np.zeros((t.size, 0)) for nm in names]
+        units = [tuple(str(ds[c].attrs.get("units", "")) for c in nm) for nm in names]
+        out.append(Trajectory(t, blocks[0], blocks[1], blocks[2], tuple(names[0]), units[0],
+                              tuple(names[1]), units[1], tuple(names[2]), units[2],
+                              model=str(summary.get("model", "")),
+                              status=str(ds["status"].values[i]),
+                              message=f"robot {i} of sweep {summary.get('scenario', '?')}"))
+    return out
+
+
 def _npz(p: Path):
     try:
         with np.load(p, allow_pickle=False) as z:
@@ -207,7 +231,8 @@ def _npz(p: Path):
 def export_folder(folder, to: str, out=None, **options) -> dict:
     """Export a run or sweep folder (:func:`folder_kind`) to ``to`` (a key of
     :data:`FORMATS`), into ``out`` (default: the format's file name inside ``folder``).
-    Sweeps export to ``netcdf`` and ``zarr`` only. ``options`` go to the writer
+    Sweeps export to ``netcdf``, ``zarr`` and ``mcap`` (the kept robots,
+    :func:`~wmrsim.export.mcap_file.to_mcap_robots`). ``options`` go to the writer
     (:func:`~wmrsim.export.to_mcap` etc.). Returns the writer's report with ``notes``
     extended by what :func:`read_run` could not restore."""
     from . import to_mcap, to_netcdf, to_rosbag2, to_zarr
@@ -219,11 +244,29 @@ def export_folder(folder, to: str, out=None, **options) -> dict:
                          f"{', '.join(FORMATS)}", "--to")
     f = Path(folder)
     kind = folder_kind(f)
-    target = Path(out) if out is not None else f / FORMATS[to][1]
+    target = Path(out) if out is not None else f / (
+        "robots.mcap" if (kind == "sweep" and to == "mcap") else FORMATS[to][1])
     if kind == "sweep":
+        if to == "mcap":
+            from .mcap_file import to_mcap_robots
+
+            bad = sorted(set(options) - {"start", "world_frame", "base_frame"})
+            if bad:
+                raise InputError("a sweep's robots are named robot_<i> in the file; frame "
+                                 "and topic prefixes apply to runs only",
+                                 "--" + bad[0].replace("_", "-"))
+            robots = sweep_robots(f)
+            if not robots:
+                raise InputError("the sweep kept no trajectories (keep = 0): nothing to put "
+                                 "in an MCAP file; export it to netcdf", str(f))
+            rep = to_mcap_robots(robots, target, **options)
+            rep["notes"] = list(rep["notes"]) + [
+                f"the {len(robots)} kept robots at the saved samples, as robot_<i>/ frames "
+                "and /robot_<i> topics"]
+            return rep
         if to not in ("netcdf", "zarr"):
-            raise InputError(f"a sweep exports to netcdf or zarr, not {to} (a bag or an MCAP "
-                             "file holds one robot: export a run of it)", "--to")
+            raise InputError(f"a sweep exports to mcap, netcdf or zarr, not {to} (a bag holds "
+                             "one robot: export a run of it)", "--to")
         ds = read_sweep(f)
         return (to_netcdf if to == "netcdf" else to_zarr)(ds, target)
     traj, notes = read_run(f)

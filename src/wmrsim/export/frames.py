@@ -277,7 +277,8 @@ def yaw_quaternion(theta) -> np.ndarray:
     """
     h = 0.5 * np.asarray(theta, dtype=float)
     z = np.zeros_like(h)
-    return np.stack([z, z, np.sin(h), np.cos(h)], axis=-1)
+    with np.errstate(invalid="ignore"):          # a stopped robot's inf: NaN, left out later
+        return np.stack([z, z, np.sin(h), np.cos(h)], axis=-1)
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -296,7 +297,8 @@ def wheel_quaternion(steer, spin) -> np.ndarray:
     (n,) each → (n, 4)."""
     s = 0.5 * np.asarray(spin, dtype=float)
     z = np.zeros_like(s)
-    qy = np.stack([z, np.sin(s), z, np.cos(s)], axis=-1)
+    with np.errstate(invalid="ignore"):
+        qy = np.stack([z, np.sin(s), z, np.cos(s)], axis=-1)
     return quat_mul(yaw_quaternion(steer), qy)
 
 
@@ -320,9 +322,10 @@ def body_twist(traj, layout: Layout) -> np.ndarray:
     if n < 2:
         return np.zeros((n, 3))
     t = np.asarray(traj.t, dtype=float)
-    dx, dy, dth = (np.gradient(v, t) for v in (x, y, np.unwrap(th)))
-    c, s = np.cos(th), np.sin(th)
-    return np.column_stack([c * dx + s * dy, -s * dx + c * dy, dth])
+    with np.errstate(invalid="ignore"):          # non-finite poses give NaN, left out later
+        dx, dy, dth = (np.gradient(v, t) for v in (x, y, np.unwrap(th)))
+        c, s = np.cos(th), np.sin(th)
+        return np.column_stack([c * dx + s * dy, -s * dx + c * dy, dth])
 
 
 def joint_values(traj, joint: Joint) -> tuple[np.ndarray, np.ndarray]:

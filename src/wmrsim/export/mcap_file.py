@@ -36,7 +36,7 @@ from .frames import (
     yaw_quaternion,
 )
 
-__all__ = ["to_mcap", "schema"]
+__all__ = ["to_mcap", "to_mcap_robots", "schema"]
 
 
 def schema(name: str) -> dict:
@@ -135,11 +135,77 @@ def to_mcap(traj, path, *, start=0, world_frame: str = "world", base_frame: str 
     """
     from .frames import parse_start
 
-    mw = need("mcap.writer", "ros")
     start_ns = parse_start(start)
     layout = layout or layout_for(traj)
     if drawing is not None:
         layout = with_drawing(layout, traj, drawing, steer_columns)
+    return _write(path, [(traj, layout, frame_prefix, topic_prefix)], start_ns, world_frame,
+                  base_frame)
+
+
+def to_mcap_robots(trajs, path, *, start=0, world_frame: str = "world",
+                   base_frame: str = "base_link", prefix: str = "robot_{i}") -> dict:
+    """Several robots in one MCAP file (e.g. the kept robots of a sweep): robot ``i``'s
+    frames are prefixed ``robot_<i>/`` (``robot_3/base_link``) and its topics
+    ``/robot_<i>`` (``/robot_3/tf``), ``prefix`` being the format of that name; everything else
+    as :func:`to_mcap`, all robots on the same clock. Returns the report of :func:`to_mcap`
+    over all robots."""
+    from .frames import parse_start
+
+    start_ns = parse_start(start)
+    items = []
+    for i, tr in enumerate(trajs):
+        name = prefix.format(i=i)
+        items.append((tr, layout_for(tr), f"{name}/", f"/{name}"))
+    return _write(path, items, start_ns, world_frame, base_frame)
+
+
+def _write(path, items, start_ns: int, world_frame: str, base_frame: str) -> dict:
+    """Write the robots ``items`` — ``(traj, layout, frame_prefix, topic_prefix)`` each — into
+    one MCAP file at ``path``, atomically; the report of :func:`to_mcap`."""
+    mw = need("mcap.writer", "ros")
+    counts: dict[str, int] = {}
+    frames_seen: list[str] = []
+    skipped: dict[str, int] = {}
+    notes: list[str] = []
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        w = mw.Writer(f)
+        w.start(profile="", library="wmrsim")
+        sids: dict[str, int] = {}
+
+        def channel(topic, sname, sdict):
+            data = json.dumps(sdict).encode()
+            key = sname + "\0" + data.decode()
+            if key not in sids:
+                sids[key] = w.register_schema(sname, "jsonschema", data)
+            counts[topic] = 0
+            return w.register_channel(topic, "json", sids[key])
+
+        def emit(cid, topic, ns, msg):
+            w.add_message(cid, log_time=ns, publish_time=ns, sequence=counts[topic],
+                          data=json.dumps(msg, allow_nan=False, separators=(",", ":")).encode())
+            counts[topic] += 1
+
+        for traj, layout, frame_prefix, topic_prefix in items:
+            n_bad = _write_robot(channel, emit, frames_seen, traj, layout, start_ns,
+                                 world_frame, base_frame, frame_prefix, topic_prefix)
+            if n_bad:
+                skipped[topic_prefix + "/tf"] = n_bad
+            notes += [nt for nt in layout.notes if nt not in notes]
+        traj, layout = items[0][0], items[0][1]
+        w.add_metadata("wmrsim", {
+            "model": str(traj.model), "status": str(traj.status), "message": str(traj.message),
+            "twist": layout.twist_source, "start_ns": str(start_ns),
+            "robots": str(len(items)),
+            "units": json.dumps(dict(zip(("t",) + traj.names, ("s",) + traj.units)))})
+        w.finish()
+    return {"file": str(path), "format": "mcap", "messages": counts, "frames": frames_seen,
+            "twist": items[0][1].twist_source, "notes": notes, "skipped": skipped}
+
+
+def _write_robot(channel, emit, frames_seen, traj, layout, start_ns, world_frame, base_frame,
+                 frame_prefix, topic_prefix) -> int:
+    """One robot's channels and messages; returns how many samples had no finite pose."""
     stamps = stamps_ns(traj.t, start_ns, max_sec=2**32 - 1)
     tfs = frame_transforms(traj, layout, stamps, world_frame=world_frame,
                            base_frame=base_frame, frame_prefix=frame_prefix)
@@ -149,48 +215,26 @@ def to_mcap(traj, path, *, start=0, world_frame: str = "world", base_frame: str 
         ("derived", traj.derived_names, traj.derived_units, traj.derived)) if names]
     x, y, th = (np.asarray(traj[c], dtype=float) for c in layout.pose)
     fine = np.isfinite(x) & np.isfinite(y) & np.isfinite(th)
-    counts: dict[str, int] = {}
-    frames_seen: list[str] = []
-    with atomic_path(path) as tmp, open(tmp, "wb") as f:
-        w = mw.Writer(f)
-        w.start(profile="", library="wmrsim")
-
-        def channel(topic, sname, sdict):
-            sid = w.register_schema(sname, "jsonschema", json.dumps(sdict).encode())
-            counts[topic_prefix + topic] = 0
-            return w.register_channel(topic_prefix + topic, "json", sid)
-
-        def emit(cid, topic, ns, msg):
-            w.add_message(cid, log_time=ns, publish_time=ns, sequence=counts[topic],
-                          data=json.dumps(msg, allow_nan=False, separators=(",", ":")).encode())
-            counts[topic] += 1
-
-        tf_id = channel("/tf", "foxglove.FrameTransform", schema("FrameTransform"))
-        path_id = channel("/path", "foxglove.PosesInFrame", schema("PosesInFrame"))
-        gid = {g: channel(f"/{g}", "wmrsim.Scalars", _scalars_schema(names, units))
-               for g, names, units, _ in groups}
-        t = np.asarray(traj.t, dtype=float)
-        if stamps:
-            q = yaw_quaternion(th)
-            poses = [{"position": {"x": float(x[k]), "y": float(y[k]), "z": 0.0},
-                      "orientation": dict(zip("xyzw", map(float, q[k])))}
-                     for k in range(len(stamps)) if fine[k]]
-            emit(path_id, topic_prefix + "/path", stamps[0],
-                 {"timestamp": _time(stamps[0]), "frame_id": world_frame, "poses": poses})
-        for k, ns in enumerate(stamps):
-            for m in tfs[k]:
-                if m["child_frame_id"] not in frames_seen:
-                    frames_seen.append(m["child_frame_id"])
-                emit(tf_id, topic_prefix + "/tf", ns, m)
-            for g, names, _, arr in groups:
-                msg = {"timestamp": _time(ns), "t": float(t[k])}
-                msg.update({nm: _num(arr[k, j]) for j, nm in enumerate(names)})
-                emit(gid[g], topic_prefix + f"/{g}", ns, msg)
-        w.add_metadata("wmrsim", {
-            "model": str(traj.model), "status": str(traj.status), "message": str(traj.message),
-            "twist": layout.twist_source, "start_ns": str(start_ns),
-            "units": json.dumps(dict(zip(("t",) + traj.names, ("s",) + traj.units)))})
-        w.finish()
-    return {"file": str(path), "format": "mcap", "messages": counts, "frames": frames_seen,
-            "twist": layout.twist_source, "notes": list(layout.notes),
-            "skipped": {topic_prefix + "/tf": int(np.sum(~fine))} if not fine.all() else {}}
+    tf_topic, path_topic = topic_prefix + "/tf", topic_prefix + "/path"
+    tf_id = channel(tf_topic, "foxglove.FrameTransform", schema("FrameTransform"))
+    path_id = channel(path_topic, "foxglove.PosesInFrame", schema("PosesInFrame"))
+    gid = {g: channel(f"{topic_prefix}/{g}", "wmrsim.Scalars", _scalars_schema(names, units))
+           for g, names, units, _ in groups}
+    t = np.asarray(traj.t, dtype=float)
+    if stamps:
+        q = yaw_quaternion(th)
+        poses = [{"position": {"x": float(x[k]), "y": float(y[k]), "z": 0.0},
+                  "orientation": dict(zip("xyzw", map(float, q[k])))}
+                 for k in range(len(stamps)) if fine[k]]
+        emit(path_id, path_topic, stamps[0],
+             {"timestamp": _time(stamps[0]), "frame_id": world_frame, "poses": poses})
+    for k, ns in enumerate(stamps):
+        for m in tfs[k]:
+            if m["child_frame_id"] not in frames_seen:
+                frames_seen.append(m["child_frame_id"])
+            emit(tf_id, tf_topic, ns, m)
+        for g, names, _, arr in groups:
+            msg = {"timestamp": _time(ns), "t": float(t[k])}
+            msg.update({nm: _num(arr[k, j]) for j, nm in enumerate(names)})
+            emit(gid[g], f"{topic_prefix}/{g}", ns, msg)
+    return int(np.sum(~fine))
