@@ -24,10 +24,12 @@ __all__ = ["read_run", "read_sweep", "sweep_robots", "folder_kind", "export_fold
            "FORMATS"]
 
 #: ``--to`` formats: name → (what it is, default file name in the folder).
-FORMATS = {"mcap": ("MCAP for Foxglove", "trajectory.mcap"),  # sweeps: robots.mcap
+FORMATS = {"mcap": ("MCAP for Foxglove", "trajectory.mcap"),
            "rosbag2": ("rosbag2 bag (a folder)", "rosbag2"),
            "netcdf": ("NetCDF-4", "trajectory.nc"),
            "zarr": ("Zarr store (a folder)", "trajectory.zarr")}
+#: Default file names in a sweep folder.
+SWEEP_FILES = {"mcap": "robots.mcap", "netcdf": "sweep.nc", "zarr": "sweep.zarr"}
 
 
 def _json(p: Path) -> dict:
@@ -245,7 +247,7 @@ def export_folder(folder, to: str, out=None, **options) -> dict:
     f = Path(folder)
     kind = folder_kind(f)
     target = Path(out) if out is not None else f / (
-        "robots.mcap" if (kind == "sweep" and to == "mcap") else FORMATS[to][1])
+        SWEEP_FILES.get(to, FORMATS[to][1]) if kind == "sweep" else FORMATS[to][1])
     if kind == "sweep":
         if to == "mcap":
             from .mcap_file import to_mcap_robots
