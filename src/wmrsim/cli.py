@@ -452,9 +452,9 @@ def cmd_export(args) -> int:
         raise InputError(f"only for --to mcap or rosbag2, not {args.to}", flag)
     notes = []
     if args.to in ("mcap", "rosbag2"):
-        drawing, why = _run_drawing(Path(args.folder))
-        if drawing is not None:
-            given["drawing"], given["steer_columns"] = drawing
+        extras, why = _run_drawing(Path(args.folder))
+        if extras is not None:
+            given.update(extras)
         elif why:
             notes.append(why)
     try:
@@ -481,11 +481,12 @@ def cmd_export(args) -> int:
 
 
 def _run_drawing(folder: Path):
-    """The robot drawing of a run folder's scenario and the model's steering columns, for the
-    wheel frames of an export of a wheel-table model: ``((drawing, steer_columns), None)``,
-    or ``(None, why)`` when the scenario file is gone, no longer reads, or changed since the
-    run (its table differs from ``meta.json`` → ``scenario.file``); ``(None, None)`` for
-    other models (the bicycle's and skid-steer's wheels come from their parameters)."""
+    """What an export of a wheel-table model's run takes from its scenario: the robot drawing
+    and the model's steering columns (the wheel frames) and, for a path scenario, the
+    requested path — ``({"drawing", "steer_columns"[, "reference"]}, None)``, or ``(None,
+    why)`` when the scenario file is gone, no longer reads, or changed since the run (its
+    table differs from ``meta.json`` → ``scenario.file``); ``(None, None)`` for other models
+    (the bicycle's and skid-steer's wheels come from their parameters)."""
     try:
         meta = json.loads((folder / "meta.json").read_text(encoding="utf-8"))
         src, raw = meta["scenario"]["source"], meta["scenario"]["file"]
@@ -493,7 +494,7 @@ def _run_drawing(folder: Path):
         return None, None
     if meta.get("model") not in ("wheeled",):
         return None, None
-    no = "no wheel frames: "
+    no = "no wheel frames or reference path: "
     if not isinstance(src, str) or not Path(src).is_file():
         return None, f"{no}the scenario file {src} is not there to read the wheels from"
     from .scenario.load import load_scenario
@@ -505,7 +506,10 @@ def _run_drawing(folder: Path):
         return None, f"{no}the scenario no longer reads ({e})"
     if json.loads(json.dumps(scn.raw, default=str)) != raw:
         return None, f"{no}{src} changed since the run"
-    return (drawing(scn), tuple(scn.model.steer_columns) or None), None
+    out = {"drawing": drawing(scn), "steer_columns": tuple(scn.model.steer_columns) or None}
+    if scn.path is not None:
+        out["reference"] = (scn.path.t, scn.path.pose)
+    return out, None
 
 
 def build_parser() -> argparse.ArgumentParser:

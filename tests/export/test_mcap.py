@@ -187,3 +187,19 @@ def test_every_message_conforms_to_its_channels_schema(tmp_path, bicycle, traile
     assert "nsec" in conforms(bad, schema("FrameTransform"))
     bad["timestamp"]["nsec"] = 0
     assert "'w'" in conforms(bad, schema("FrameTransform"))
+
+
+def test_a_reference_path_is_one_message_with_every_pose(tmp_path, bicycle):
+    from wmrsim.errors import InputError
+
+    t = np.linspace(0.0, 3.0, 7)
+    pose = np.column_stack([t, 0.5 * t, 0.1 * t])
+    rep = to_mcap(bicycle, tmp_path / "r.mcap", reference=(t, pose))
+    assert rep["messages"]["/reference"] == 1
+    ((s, _, m, d),) = by_topic(read(tmp_path / "r.mcap")[0])["/reference"]
+    assert s.name == "foxglove.PosesInFrame" and m.log_time == 0
+    assert np.array_equal([q["position"]["y"] for q in d["poses"]], pose[:, 1])
+    assert np.allclose([yaw(q["orientation"]) for q in d["poses"]], pose[:, 2], atol=1e-15)
+    with pytest.raises(InputError, match="reference"):
+        to_mcap(bicycle, tmp_path / "bad.mcap", reference=(t, pose[:, :2]))
+    assert not (tmp_path / "bad.mcap").exists()

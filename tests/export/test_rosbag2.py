@@ -134,3 +134,16 @@ def test_bad_arguments_name_themselves(tmp_path, bicycle):
         to_rosbag2(bicycle, run)
     assert (run / "meta.json").read_text() == "{}"
     assert not (tmp_path / "b").exists()
+
+
+def test_a_reference_path_is_a_nav_msgs_path_stamped_per_pose(tmp_path, bicycle):
+    t = np.array([0.0, 0.5, 1.25])
+    pose = np.array([[0.0, 0.0, 0.0], [1.0, 0.5, 0.3], [2.0, 0.0, -0.2]])
+    rep = to_rosbag2(bicycle, tmp_path / "bag", start=START, reference=(t, pose))
+    msgs, types = read(tmp_path / "bag")
+    assert types["/reference"] == "nav_msgs/msg/Path" and rep["messages"]["/reference"] == 1
+    ((ts, path),) = msgs["/reference"]
+    assert ts == START and path.header.frame_id == "world"
+    assert [stamp(p.header) for p in path.poses] == [START, START + 500_000_000,
+                                                     START + 1_250_000_000]
+    assert np.array_equal([p.pose.position.x for p in path.poses], pose[:, 0])

@@ -10,6 +10,8 @@ topic      schema                    messages
                                      ``base_link → wheel_<w>`` (see :mod:`wmrsim.export.frames`)
 ``/path``  ``foxglove.PosesInFrame``   one message at the first stamp: the whole driven path of
                                      ``base_link`` in ``world`` (so that it shows from the start)
+``/reference`` ``foxglove.PosesInFrame`` the requested path of a path scenario, likewise (only
+                                     when given)
 ``/states`` ``wmrsim.Scalars``       per sample: ``timestamp``, ``t`` [s] and one number per
 ``/inputs``                          state / input / derived column (``null`` where not finite);
 ``/derived``                         the units are the schema's property descriptions
@@ -114,7 +116,7 @@ def frame_transforms(traj, layout: Layout, stamps: list[int], *, world_frame: st
 
 def to_mcap(traj, path, *, start=0, world_frame: str = "world", base_frame: str = "base_link",
             frame_prefix: str = "", topic_prefix: str = "", layout: Layout | None = None,
-            drawing=None, steer_columns=None) -> dict:
+            drawing=None, steer_columns=None, reference=None) -> dict:
     """Write ``traj`` (a :class:`~wmrsim.sim.Trajectory`) as an MCAP file for Foxglove at
     ``path``, atomically (a temporary file beside it, renamed when complete).
 
@@ -126,7 +128,10 @@ def to_mcap(traj, path, *, start=0, world_frame: str = "world", base_frame: str 
     frames and joints (default :func:`~wmrsim.export.frames.layout_for`); ``drawing``: a
     :class:`~wmrsim.viz.draw.RobotDrawing` whose wheels become the wheel frames
     (:func:`~wmrsim.export.frames.with_drawing`; the wheel-table models need it for theirs),
-    steered by the trajectory's ``steer_columns`` (one per steering group).
+    steered by the trajectory's ``steer_columns`` (one per steering group). ``reference``:
+    ``(t, pose)`` — (m,) [s] and (m, 3) ``[X, Y, θ]`` — a requested path (a path scenario's
+    ``scn.path.t, scn.path.pose``), written as one ``foxglove.PosesInFrame`` on
+    ``/reference`` at the first stamp.
 
     Returns a report: ``{"file", "format", "messages": {topic: count}, "frames", "twist",
     "notes", "skipped": {topic: samples left out as not finite}}``. Needs the ``mcap`` package
@@ -139,8 +144,27 @@ def to_mcap(traj, path, *, start=0, world_frame: str = "world", base_frame: str 
     layout = layout or layout_for(traj)
     if drawing is not None:
         layout = with_drawing(layout, traj, drawing, steer_columns)
-    return _write(path, [(traj, layout, frame_prefix, topic_prefix)], start_ns, world_frame,
-                  base_frame)
+    ref = _reference(reference)
+    return _write(path, [(traj, layout, frame_prefix, topic_prefix, ref)], start_ns,
+                  world_frame, base_frame)
+
+
+def _reference(reference):
+    """``(t, pose)`` checked: (m,) and (m, 3) finite floats; None passes through."""
+    if reference is None:
+        return None
+    from ..errors import InputError
+
+    try:
+        t, pose = (np.asarray(a, dtype=float) for a in reference)
+    except (TypeError, ValueError):
+        raise InputError("expected (t, pose): (m,) times [s] and (m, 3) poses",
+                         "argument reference") from None
+    if t.ndim != 1 or pose.shape != (t.size, 3) or not (np.all(np.isfinite(t))
+                                                       and np.all(np.isfinite(pose))):
+        raise InputError(f"t {t.shape}, pose {pose.shape}; expected finite (m,) and (m, 3)",
+                         "argument reference")
+    return t, pose
 
 
 def to_mcap_robots(trajs, path, *, start=0, world_frame: str = "world",
@@ -156,13 +180,13 @@ def to_mcap_robots(trajs, path, *, start=0, world_frame: str = "world",
     items = []
     for i, tr in enumerate(trajs):
         name = prefix.format(i=i)
-        items.append((tr, layout_for(tr), f"{name}/", f"/{name}"))
+        items.append((tr, layout_for(tr), f"{name}/", f"/{name}", None))
     return _write(path, items, start_ns, world_frame, base_frame)
 
 
 def _write(path, items, start_ns: int, world_frame: str, base_frame: str) -> dict:
-    """Write the robots ``items`` — ``(traj, layout, frame_prefix, topic_prefix)`` each — into
-    one MCAP file at ``path``, atomically; the report of :func:`to_mcap`."""
+    """Write the robots ``items`` — ``(traj, layout, frame_prefix, topic_prefix, reference)``
+    each — into one MCAP file at ``path``, atomically; the report of :func:`to_mcap`."""
     mw = need("mcap.writer", "ros")
     counts: dict[str, int] = {}
     frames_seen: list[str] = []
@@ -186,9 +210,9 @@ def _write(path, items, start_ns: int, world_frame: str, base_frame: str) -> dic
                           data=json.dumps(msg, allow_nan=False, separators=(",", ":")).encode())
             counts[topic] += 1
 
-        for traj, layout, frame_prefix, topic_prefix in items:
+        for traj, layout, frame_prefix, topic_prefix, ref in items:
             n_bad = _write_robot(channel, emit, frames_seen, traj, layout, start_ns,
-                                 world_frame, base_frame, frame_prefix, topic_prefix)
+                                 world_frame, base_frame, frame_prefix, topic_prefix, ref)
             if n_bad:
                 skipped[topic_prefix + "/tf"] = n_bad
             notes += [nt for nt in layout.notes if nt not in notes]
@@ -204,7 +228,7 @@ def _write(path, items, start_ns: int, world_frame: str, base_frame: str) -> dic
 
 
 def _write_robot(channel, emit, frames_seen, traj, layout, start_ns, world_frame, base_frame,
-                 frame_prefix, topic_prefix) -> int:
+                 frame_prefix, topic_prefix, reference=None) -> int:
     """One robot's channels and messages; returns how many samples had no finite pose."""
     stamps = stamps_ns(traj.t, start_ns, max_sec=2**32 - 1)
     tfs = frame_transforms(traj, layout, stamps, world_frame=world_frame,
@@ -228,6 +252,16 @@ def _write_robot(channel, emit, frames_seen, traj, layout, start_ns, world_frame
                  for k in range(len(stamps)) if fine[k]]
         emit(path_id, path_topic, stamps[0],
              {"timestamp": _time(stamps[0]), "frame_id": world_frame, "poses": poses})
+        if reference is not None:
+            rt = topic_prefix + "/reference"
+            rid = channel(rt, "foxglove.PosesInFrame", schema("PosesInFrame"))
+            rp = reference[1]
+            rq = yaw_quaternion(rp[:, 2])
+            emit(rid, rt, stamps[0], {
+                "timestamp": _time(stamps[0]), "frame_id": world_frame,
+                "poses": [{"position": {"x": float(a[0]), "y": float(a[1]), "z": 0.0},
+                           "orientation": dict(zip("xyzw", map(float, b)))}
+                          for a, b in zip(rp, rq)]})
     for k, ns in enumerate(stamps):
         for m in tfs[k]:
             if m["child_frame_id"] not in frames_seen:

@@ -18,6 +18,8 @@ topic            type                         content
                                               unknown); only when the model has joints
 ``/tf``          ``tf2_msgs/msg/TFMessage``   ``world → base_link``, ``world → trailer_<i>``,
                                               ``base_link → wheel_<w>``
+``/reference``   ``nav_msgs/msg/Path``        a path scenario's requested path, one message
+                                              (only when given)
 ================ ============================ =================================================
 
 One message per sample on each topic, stamped (header and bag time) at
@@ -53,7 +55,7 @@ DISTROS = ("humble", "jazzy", "kilted")
 def to_rosbag2(traj, path, *, storage: str = "sqlite3", start=0, world_frame: str = "world",
                base_frame: str = "base_link", frame_prefix: str = "", topic_prefix: str = "",
                distro: str = "jazzy", layout: Layout | None = None, drawing=None,
-               steer_columns=None) -> dict:
+               steer_columns=None, reference=None) -> dict:
     """Write ``traj`` as a rosbag2 bag, the folder ``path`` (``metadata.yaml`` and one
     ``.db3`` or ``.mcap`` file), atomically: built in a hidden folder beside ``path`` and
     renamed over it (a previous bag there is replaced) when complete.
@@ -61,7 +63,9 @@ def to_rosbag2(traj, path, *, storage: str = "sqlite3", start=0, world_frame: st
     ``storage``: ``"sqlite3"`` or ``"mcap"``; ``start``: ROS time of ``t = 0`` (int ns, or
     seconds as float/str; default 0); ``world_frame``, ``base_frame``, ``frame_prefix``,
     ``topic_prefix``, ``layout``, ``drawing``, ``steer_columns``: as in
-    :func:`~wmrsim.export.to_mcap`; ``distro``: the message definitions (and their type
+    :func:`~wmrsim.export.to_mcap`; ``reference``: ``(t, pose)``, a requested path, written
+    as one ``nav_msgs/msg/Path`` on ``/reference`` at the first stamp, each pose stamped at
+    its own time; ``distro``: the message definitions (and their type
     hashes) written into the bag, from ``rosbags``' type store for that ROS 2 distribution.
     Bag format version 8.
 
@@ -85,6 +89,9 @@ def to_rosbag2(traj, path, *, storage: str = "sqlite3", start=0, world_frame: st
     layout = layout or layout_for(traj)
     if drawing is not None:
         layout = with_drawing(layout, traj, drawing, steer_columns)
+    from .mcap_file import _reference
+
+    ref = _reference(reference)
     ts = ts_mod.get_typestore(getattr(ts_mod.Stores, f"ROS2_{distro.upper()}"))
     T = ts.types
     stamps = stamps_ns(traj.t, start_ns)
@@ -131,12 +138,25 @@ def to_rosbag2(traj, path, *, storage: str = "sqlite3", start=0, world_frame: st
             c_pose = conn("/pose", "geometry_msgs/msg/PoseStamped")
             c_js = conn("/joint_states", "sensor_msgs/msg/JointState") if joints else None
             c_tf = conn("/tf", "tf2_msgs/msg/TFMessage")
+            c_ref = conn("/reference", "nav_msgs/msg/Path") if ref is not None else None
 
             def write(c, ns, msg):
                 bag.write(c, ns, ts.serialize_cdr(msg, msg.__msgtype__))
                 counts[c.topic] += 1
 
             names = [j[0] for j in joints]
+            if c_ref is not None and stamps:
+                rt = stamps_ns(ref[0], start_ns)
+                rq = _yaw(ref[1][:, 2])
+                write(c_ref, stamps[0], T["nav_msgs/msg/Path"](
+                    header=header(stamps[0], world_frame),
+                    poses=[T["geometry_msgs/msg/PoseStamped"](
+                        header=header(rt[i], world_frame),
+                        pose=T["geometry_msgs/msg/Pose"](
+                            position=T["geometry_msgs/msg/Point"](float(p_[0]), float(p_[1]),
+                                                                  0.0),
+                            orientation=T["geometry_msgs/msg/Quaternion"](*map(float, rq[i]))))
+                        for i, p_ in enumerate(ref[1])]))
             for k, ns in enumerate(stamps):
                 if fine[k]:
                     write(c_odom, ns, T["nav_msgs/msg/Odometry"](
