@@ -452,7 +452,9 @@ def cmd_export(args) -> int:
         raise InputError(f"only for --to mcap or rosbag2, not {args.to}", flag)
     notes = []
     if args.to in ("mcap", "rosbag2"):
-        extras, why = _run_drawing(Path(args.folder))
+        from .scenario.exporting import scenario_extras
+
+        extras, why = scenario_extras(Path(args.folder))
         if extras is not None:
             given.update(extras)
         elif why:
@@ -478,38 +480,6 @@ def cmd_export(args) -> int:
         for note in rep.get("notes", []):
             print(f"  note: {note}")
     return EXIT_OK
-
-
-def _run_drawing(folder: Path):
-    """What an export of a wheel-table model's run takes from its scenario: the robot drawing
-    and the model's steering columns (the wheel frames) and, for a path scenario, the
-    requested path — ``({"drawing", "steer_columns"[, "reference"]}, None)``, or ``(None,
-    why)`` when the scenario file is gone, no longer reads, or changed since the run (its
-    table differs from ``meta.json`` → ``scenario.file``); ``(None, None)`` for other models
-    (the bicycle's and skid-steer's wheels come from their parameters)."""
-    try:
-        meta = json.loads((folder / "meta.json").read_text(encoding="utf-8"))
-        src, raw = meta["scenario"]["source"], meta["scenario"]["file"]
-    except (OSError, ValueError, KeyError, TypeError):
-        return None, None
-    if meta.get("model") not in ("wheeled",):
-        return None, None
-    no = "no wheel frames or reference path: "
-    if not isinstance(src, str) or not Path(src).is_file():
-        return None, f"{no}the scenario file {src} is not there to read the wheels from"
-    from .scenario.load import load_scenario
-    from .scenario.run import drawing
-
-    try:
-        scn = load_scenario(src)
-    except InputError as e:
-        return None, f"{no}the scenario no longer reads ({e})"
-    if json.loads(json.dumps(scn.raw, default=str)) != raw:
-        return None, f"{no}{src} changed since the run"
-    out = {"drawing": drawing(scn), "steer_columns": tuple(scn.model.steer_columns) or None}
-    if scn.path is not None:
-        out["reference"] = (scn.path.t, scn.path.pose)
-    return out, None
 
 
 def build_parser() -> argparse.ArgumentParser:

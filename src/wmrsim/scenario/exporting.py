@@ -1,0 +1,52 @@
+"""What an export of a run takes from the run's scenario file: the robot drawing and steering
+columns of a wheel-table robot (its wheel frames) and a path scenario's requested path.
+
+The exporters (:mod:`wmrsim.export`) read results only; the wheel layout of a ``wheeled`` robot
+and its requested path are in the scenario, not in ``trajectory.csv``. They are taken from
+the scenario file only while it still describes the run: its table read now must equal the
+one the run recorded (``meta.json`` → ``scenario.file``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..errors import InputError
+
+__all__ = ["scenario_extras"]
+
+
+def scenario_extras(folder) -> tuple[dict | None, str | None]:
+    """The keywords an export of the run in ``folder`` takes from its scenario:
+    ``({"drawing", "steer_columns"[, "reference"]}, None)`` for a ``wheeled`` model —
+    ``drawing`` the :class:`~wmrsim.viz.draw.RobotDrawing` of :func:`wmrsim.scenario.run.drawing`,
+    ``steer_columns`` the model's, ``reference`` ``(t, pose)`` of a path scenario; ``(None,
+    why)`` when the scenario file is gone, no longer reads, or changed since the run;
+    ``(None, None)`` for other models (the bicycle's and skid-steer's wheels come from their
+    parameters) and for folders without a readable ``meta.json``. The file is found at the
+    ``scenario.source`` the run recorded (relative to the current folder when relative)."""
+    folder = Path(folder)
+    try:
+        meta = json.loads((folder / "meta.json").read_text(encoding="utf-8"))
+        src, raw = meta["scenario"]["source"], meta["scenario"]["file"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None, None
+    if meta.get("model") != "wheeled":
+        return None, None
+    no = "no wheel frames or reference path: "
+    if not isinstance(src, str) or not Path(src).is_file():
+        return None, f"{no}the scenario file {src} is not there to read the wheels from"
+    from .load import load_scenario
+    from .run import drawing
+
+    try:
+        scn = load_scenario(src)
+    except InputError as e:
+        return None, f"{no}the scenario no longer reads ({e})"
+    if json.loads(json.dumps(scn.raw, default=str)) != raw:
+        return None, f"{no}{src} changed since the run"
+    out = {"drawing": drawing(scn), "steer_columns": tuple(scn.model.steer_columns) or None}
+    if scn.path is not None:
+        out["reference"] = (scn.path.t, scn.path.pose)
+    return out, None
