@@ -269,6 +269,9 @@ def export_folder(folder, to: str, out=None, **options) -> dict:
         if to not in ("netcdf", "zarr"):
             raise InputError(f"a sweep exports to mcap, netcdf or zarr, not {to} (a bag holds "
                              "one robot: export a run of it)", "--to")
+        if options:
+            raise InputError(f"{', '.join(sorted(options))}: options of mcap and rosbag2, not "
+                             f"of {to}", "argument options")
         ds = read_sweep(f)
         return (to_netcdf if to == "netcdf" else to_zarr)(ds, target)
     traj, notes = read_run(f)
@@ -279,6 +282,9 @@ def export_folder(folder, to: str, out=None, **options) -> dict:
     elif to == "rosbag2":
         rep = to_rosbag2(traj, target, **options)
     else:
+        if options:
+            raise InputError(f"{', '.join(sorted(options))}: options of mcap and rosbag2, not "
+                             f"of {to}", "argument options")
         rep = (to_netcdf if to == "netcdf" else to_zarr)(traj, target)
     rep["notes"] = list(rep.get("notes", [])) + notes
     return rep
