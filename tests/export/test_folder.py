@@ -150,8 +150,6 @@ def test_a_sweep_folder_to_netcdf_keeps_units_and_sampled_values(tmp_path, capsy
     with np.load(f / "trajectories.npz") as z:
         kept = kept_dataset(z)
     assert kept["theta"].attrs["units"] == "rad" and kept["v"].attrs["units"] == "m/s"
-    rc, out, err = cli(capsys, "export", f, "--to", "rosbag2")
-    assert rc == 2 and "a sweep exports to mcap, netcdf or zarr" in err
     rc, out, err = cli(capsys, "export", f, "--to", "mcap", "--frame-prefix", "a/")
     assert rc == 2 and "--frame-prefix" in err
     import wmrsim.export.netcdf as N
@@ -316,3 +314,19 @@ def test_a_sweeps_kept_robots_go_into_one_mcap_file(tmp_path, capsys):
         assert len(states) == 11
     assert [lt for topic, _, lt in msgs if topic == "/robot_0/tf"] == [
         round(v * 10**9) for v in data["t"].tolist()]
+
+
+def test_a_sweeps_kept_robots_go_into_one_bag(tmp_path, capsys):
+    r2 = pytest.importorskip("rosbags.rosbag2")
+    typesys = pytest.importorskip("rosbags.typesys")
+    ts = typesys.get_typestore(typesys.Stores.ROS2_JAZZY)
+    f, data = sweep_folder(tmp_path)
+    rc, out, err = cli(capsys, "export", f, "--to", "rosbag2", "--storage", "mcap", "--json")
+    assert rc == 0, err
+    assert json.loads(out)["messages"]["/robot_1/odom"] == 11
+    with r2.Reader(f / "rosbag2") as r:
+        odom = [ts.deserialize_cdr(raw, c.msgtype) for c, _, raw in r.messages(r.connections)
+                if c.topic == "/robot_1/odom"]
+    assert {m.child_frame_id for m in odom} == {"robot_1/base_link"}
+    assert np.array_equal([m.pose.pose.position.y for m in odom], data["x"][1, :, 1])
+    assert np.array_equal([m.twist.twist.linear.x for m in odom], data["u"][1, :, 0])

@@ -5,7 +5,7 @@
   robots (a sweep's kept ones) in one file;
 * :func:`to_rosbag2` — ``nav_msgs/Odometry``, ``geometry_msgs/PoseStamped``,
   ``sensor_msgs/JointState``, ``tf2_msgs/TFMessage`` in sqlite3 or MCAP storage
-  (:mod:`.rosbag`; ``[ros]``);
+  (:mod:`.rosbag`; ``[ros]``); :func:`to_rosbag2_robots` — several robots in one bag;
 * :func:`to_netcdf`, :func:`to_zarr` — runs and sweeps through xarray (:mod:`.netcdf`;
   ``[netcdf]``; Zarr needs ``zarr``);
 * :func:`read_run`, :func:`read_sweep`, :func:`export_folder` — what ``wmrsim run`` /
@@ -22,8 +22,8 @@ from .folder import FORMATS, export_folder, read_run, read_sweep, sweep_robots
 from .frames import Layout, layout_for, stamps_ns
 from .mcap_file import to_mcap, to_mcap_robots
 from .netcdf import dataset, to_netcdf, to_zarr
-from .rosbag import to_rosbag2
+from .rosbag import to_rosbag2, to_rosbag2_robots
 
-__all__ = ["to_mcap", "to_mcap_robots", "to_rosbag2", "to_netcdf", "to_zarr", "dataset",
-           "read_run", "read_sweep", "sweep_robots", "export_folder", "FORMATS", "Layout",
-           "layout_for", "stamps_ns"]
+__all__ = ["to_mcap", "to_mcap_robots", "to_rosbag2", "to_rosbag2_robots", "to_netcdf",
+           "to_zarr", "dataset", "read_run", "read_sweep", "sweep_robots", "export_folder",
+           "FORMATS", "Layout", "layout_for", "stamps_ns"]

@@ -29,7 +29,8 @@ FORMATS = {"mcap": ("MCAP for Foxglove", "trajectory.mcap"),
            "netcdf": ("NetCDF-4", "trajectory.nc"),
            "zarr": ("Zarr store (a folder)", "trajectory.zarr")}
 #: Default file names in a sweep folder.
-SWEEP_FILES = {"mcap": "robots.mcap", "netcdf": "sweep.nc", "zarr": "sweep.zarr"}
+SWEEP_FILES = {"mcap": "robots.mcap", "rosbag2": "rosbag2", "netcdf": "sweep.nc",
+               "zarr": "sweep.zarr"}
 
 
 def _json(p: Path) -> dict:
@@ -233,8 +234,9 @@ def _npz(p: Path):
 def export_folder(folder, to: str, out=None, **options) -> dict:
     """Export a run or sweep folder (:func:`folder_kind`) to ``to`` (a key of
     :data:`FORMATS`), into ``out`` (default: the format's file name inside ``folder``).
-    Sweeps export to ``netcdf``, ``zarr`` and ``mcap`` (the kept robots,
-    :func:`~wmrsim.export.mcap_file.to_mcap_robots`). ``options`` go to the writer
+    A sweep's kept robots go into one MCAP file or bag
+    (:func:`~wmrsim.export.mcap_file.to_mcap_robots`,
+    :func:`~wmrsim.export.rosbag.to_rosbag2_robots`). ``options`` go to the writer
     (:func:`~wmrsim.export.to_mcap` etc.). Returns the writer's report with ``notes``
     extended by what :func:`read_run` could not restore."""
     from . import to_mcap, to_netcdf, to_rosbag2, to_zarr
@@ -249,10 +251,11 @@ def export_folder(folder, to: str, out=None, **options) -> dict:
     target = Path(out) if out is not None else f / (
         SWEEP_FILES.get(to, FORMATS[to][1]) if kind == "sweep" else FORMATS[to][1])
     if kind == "sweep":
-        if to == "mcap":
+        if to in ("mcap", "rosbag2"):
             from .mcap_file import to_mcap_robots
+            from .rosbag import to_rosbag2_robots
 
-            bad = sorted(set(options) - {"start", "world_frame", "base_frame"})
+            bad = sorted(set(options) - {"start", "world_frame", "base_frame", "storage"})
             if bad:
                 raise InputError("a sweep's robots are named robot_<i> in the file; frame "
                                  "and topic prefixes apply to runs only",
@@ -260,15 +263,14 @@ def export_folder(folder, to: str, out=None, **options) -> dict:
             robots = sweep_robots(f)
             if not robots:
                 raise InputError("the sweep kept no trajectories (keep = 0): nothing to put "
-                                 "in an MCAP file; export it to netcdf", str(f))
-            rep = to_mcap_robots(robots, target, **options)
+                                 f"in {'an MCAP file' if to == 'mcap' else 'a bag'}; export "
+                                 "it to netcdf", str(f))
+            rep = (to_mcap_robots if to == "mcap" else to_rosbag2_robots)(robots, target,
+                                                                           **options)
             rep["notes"] = list(rep["notes"]) + [
                 f"the {len(robots)} kept robots at the saved samples, as robot_<i>/ frames "
                 "and /robot_<i> topics"]
             return rep
-        if to not in ("netcdf", "zarr"):
-            raise InputError(f"a sweep exports to mcap, netcdf or zarr, not {to} (a bag holds "
-                             "one robot: export a run of it)", "--to")
         if options:
             raise InputError(f"{', '.join(sorted(options))}: options of mcap and rosbag2, not "
                              f"of {to}", "argument options")

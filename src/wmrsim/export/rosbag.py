@@ -44,7 +44,7 @@ from .frames import (
 from .frames import yaw_quaternion as _yaw
 from .mcap_file import frame_transforms, need
 
-__all__ = ["to_rosbag2", "STORAGES", "DISTROS"]
+__all__ = ["to_rosbag2", "to_rosbag2_robots", "STORAGES", "DISTROS"]
 
 #: Storage plugins by name.
 STORAGES = ("sqlite3", "mcap")
@@ -74,8 +74,37 @@ def to_rosbag2(traj, path, *, storage: str = "sqlite3", start=0, world_frame: st
     'wmrsim[ros]'``); :class:`InputError` for an unknown storage or distro, a negative start,
     or a trajectory without a planar pose.
     """
-    from ..errors import InputError, suggest
     from .frames import parse_start
+
+    _check(storage, distro)
+    start_ns = parse_start(start)
+    layout = layout or layout_for(traj)
+    if drawing is not None:
+        layout = with_drawing(layout, traj, drawing, steer_columns)
+    from .mcap_file import _reference
+
+    return _write(path, [(traj, layout, frame_prefix, topic_prefix, _reference(reference))],
+                  storage, start_ns, world_frame, base_frame, distro)
+
+
+def to_rosbag2_robots(trajs, path, *, storage: str = "sqlite3", start=0,
+                      world_frame: str = "world", base_frame: str = "base_link",
+                      prefix: str = "robot_{i}", distro: str = "jazzy") -> dict:
+    """Several robots in one bag (e.g. the kept robots of a sweep): robot ``i``'s frames are
+    prefixed ``robot_<i>/`` and its topics ``/robot_<i>`` (``/robot_3/odom``), ``prefix``
+    being the format of that name; everything else as :func:`to_rosbag2`, all robots on the
+    same clock. Returns the report of :func:`to_rosbag2` over all robots."""
+    from .frames import parse_start
+
+    _check(storage, distro)
+    start_ns = parse_start(start)
+    items = [(tr, layout_for(tr), f"{prefix.format(i=i)}/", f"/{prefix.format(i=i)}", None)
+             for i, tr in enumerate(trajs)]
+    return _write(path, items, storage, start_ns, world_frame, base_frame, distro)
+
+
+def _check(storage: str, distro: str) -> None:
+    from ..errors import InputError, suggest
 
     if storage not in STORAGES:
         raise InputError(f"storage = {storage!r}{suggest(str(storage), STORAGES)}; expected "
@@ -83,17 +112,38 @@ def to_rosbag2(traj, path, *, storage: str = "sqlite3", start=0, world_frame: st
     if distro not in DISTROS:
         raise InputError(f"distro = {distro!r}{suggest(str(distro), DISTROS)}; expected one "
                          f"of {', '.join(DISTROS)}", "argument distro")
+
+
+def _write(path, items, storage, start_ns, world_frame, base_frame, distro) -> dict:
+    """Write the robots ``items`` — ``(traj, layout, frame_prefix, topic_prefix, reference)``
+    each — into one bag at ``path``, atomically; the report of :func:`to_rosbag2`."""
     r2 = need("rosbags.rosbag2", "ros")
     ts_mod = need("rosbags.typesys", "ros")
-    start_ns = parse_start(start)
-    layout = layout or layout_for(traj)
-    if drawing is not None:
-        layout = with_drawing(layout, traj, drawing, steer_columns)
-    from .mcap_file import _reference
-
-    ref = _reference(reference)
     ts = ts_mod.get_typestore(getattr(ts_mod.Stores, f"ROS2_{distro.upper()}"))
-    T = ts.types
+    plugin = r2.StoragePlugin.MCAP if storage == "mcap" else r2.StoragePlugin.SQLITE3
+    counts: dict[str, int] = {}
+    rep = {"joints": [], "frames": [], "notes": [], "skipped": {}}
+    with atomic_path(path, folder=True, marker=("metadata.yaml",)) as tmp:
+        with r2.Writer(tmp, version=8, storage_plugin=plugin) as bag:
+            def conn(topic, typ):
+                counts[topic] = 0
+                return bag.add_connection(topic, typ, typestore=ts)
+
+            def write(c, ns, msg):
+                bag.write(c, ns, ts.serialize_cdr(msg, msg.__msgtype__))
+                counts[c.topic] += 1
+
+            for traj, layout, frame_prefix, topic_prefix, ref in items:
+                _write_robot(conn, write, ts.types, rep, traj, layout, start_ns, world_frame,
+                             base_frame, frame_prefix, topic_prefix, ref)
+    return {"file": str(path), "format": "rosbag2", "storage": storage, "messages": counts,
+            "joints": rep["joints"], "frames": rep["frames"],
+            "twist": items[0][1].twist_source, "notes": rep["notes"], "skipped": rep["skipped"]}
+
+
+def _write_robot(conn, write, T, rep, traj, layout, start_ns, world_frame, base_frame,
+                 frame_prefix, topic_prefix, ref) -> None:
+    """One robot's connections and messages; what it wrote is added to ``rep``."""
     stamps = stamps_ns(traj.t, start_ns)
     x, y, th = (np.asarray(traj[c], dtype=float) for c in layout.pose)
     fine = np.isfinite(x) & np.isfinite(y) & np.isfinite(th)
@@ -126,60 +176,47 @@ def to_rosbag2(traj, path, *, storage: str = "sqlite3", start=0, world_frame: st
                 translation=vec(tr["x"], tr["y"], tr["z"]),
                 rotation=T["geometry_msgs/msg/Quaternion"](ro["x"], ro["y"], ro["z"], ro["w"])))
 
-    plugin = r2.StoragePlugin.MCAP if storage == "mcap" else r2.StoragePlugin.SQLITE3
-    counts: dict[str, int] = {}
-    with atomic_path(path, folder=True, marker=("metadata.yaml",)) as tmp:
-        with r2.Writer(tmp, version=8, storage_plugin=plugin) as bag:
-            def conn(topic, typ):
-                counts[topic_prefix + topic] = 0
-                return bag.add_connection(topic_prefix + topic, typ, typestore=ts)
-
-            c_odom = conn("/odom", "nav_msgs/msg/Odometry")
-            c_pose = conn("/pose", "geometry_msgs/msg/PoseStamped")
-            c_js = conn("/joint_states", "sensor_msgs/msg/JointState") if joints else None
-            c_tf = conn("/tf", "tf2_msgs/msg/TFMessage")
-            c_ref = conn("/reference", "nav_msgs/msg/Path") if ref is not None else None
-
-            def write(c, ns, msg):
-                bag.write(c, ns, ts.serialize_cdr(msg, msg.__msgtype__))
-                counts[c.topic] += 1
-
-            names = [j[0] for j in joints]
-            if c_ref is not None and stamps:
-                rt = stamps_ns(ref[0], start_ns)
-                rq = _yaw(ref[1][:, 2])
-                write(c_ref, stamps[0], T["nav_msgs/msg/Path"](
-                    header=header(stamps[0], world_frame),
-                    poses=[T["geometry_msgs/msg/PoseStamped"](
-                        header=header(rt[i], world_frame),
-                        pose=T["geometry_msgs/msg/Pose"](
-                            position=T["geometry_msgs/msg/Point"](float(p_[0]), float(p_[1]),
-                                                                  0.0),
-                            orientation=T["geometry_msgs/msg/Quaternion"](*map(float, rq[i]))))
-                        for i, p_ in enumerate(ref[1])]))
-            for k, ns in enumerate(stamps):
-                if fine[k]:
-                    write(c_odom, ns, T["nav_msgs/msg/Odometry"](
-                        header=header(ns, world_frame), child_frame_id=base,
-                        pose=T["geometry_msgs/msg/PoseWithCovariance"](pose(k), zeros36),
-                        twist=T["geometry_msgs/msg/TwistWithCovariance"](
-                            T["geometry_msgs/msg/Twist"](vec(tw[k, 0], tw[k, 1], 0.0),
-                                                         vec(0.0, 0.0, tw[k, 2])), zeros36)))
-                    write(c_pose, ns, T["geometry_msgs/msg/PoseStamped"](
-                        header=header(ns, world_frame), pose=pose(k)))
-                if c_js is not None:
-                    write(c_js, ns, T["sensor_msgs/msg/JointState"](
-                        header=header(ns, base), name=names,
-                        position=np.array([j[1][k] for j in joints], dtype=np.float64),
-                        velocity=np.array([j[2][k] for j in joints], dtype=np.float64),
-                        effort=np.zeros(0, dtype=np.float64)))
-                if tfs[k]:
-                    write(c_tf, ns, T["tf2_msgs/msg/TFMessage"](
-                        transforms=[tf_msg(ns, m) for m in tfs[k]]))
-    frames = list(dict.fromkeys(m["child_frame_id"] for per in tfs for m in per))
-    skipped = int(np.sum(~fine))
-    return {"file": str(path), "format": "rosbag2", "storage": storage, "messages": counts,
-            "joints": [j[0] for j in joints], "frames": frames, "twist": layout.twist_source,
-            "notes": list(layout.notes),
-            "skipped": {t: skipped for t in (topic_prefix + "/odom", topic_prefix + "/pose")}
-            if skipped else {}}
+    c_odom = conn(topic_prefix + "/odom", "nav_msgs/msg/Odometry")
+    c_pose = conn(topic_prefix + "/pose", "geometry_msgs/msg/PoseStamped")
+    c_js = conn(topic_prefix + "/joint_states", "sensor_msgs/msg/JointState") if joints \
+        else None
+    c_tf = conn(topic_prefix + "/tf", "tf2_msgs/msg/TFMessage")
+    if ref is not None and stamps:
+        rt = stamps_ns(ref[0], start_ns)
+        rq = _yaw(ref[1][:, 2])
+        write(conn(topic_prefix + "/reference", "nav_msgs/msg/Path"), stamps[0],
+              T["nav_msgs/msg/Path"](
+                  header=header(stamps[0], world_frame),
+                  poses=[T["geometry_msgs/msg/PoseStamped"](
+                      header=header(rt[i], world_frame),
+                      pose=T["geometry_msgs/msg/Pose"](
+                          position=T["geometry_msgs/msg/Point"](float(p_[0]), float(p_[1]), 0.0),
+                          orientation=T["geometry_msgs/msg/Quaternion"](*map(float, rq[i]))))
+                      for i, p_ in enumerate(ref[1])]))
+    names = [j[0] for j in joints]
+    for k, ns in enumerate(stamps):
+        if fine[k]:
+            write(c_odom, ns, T["nav_msgs/msg/Odometry"](
+                header=header(ns, world_frame), child_frame_id=base,
+                pose=T["geometry_msgs/msg/PoseWithCovariance"](pose(k), zeros36),
+                twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                    T["geometry_msgs/msg/Twist"](vec(tw[k, 0], tw[k, 1], 0.0),
+                                                 vec(0.0, 0.0, tw[k, 2])), zeros36)))
+            write(c_pose, ns, T["geometry_msgs/msg/PoseStamped"](
+                header=header(ns, world_frame), pose=pose(k)))
+        if c_js is not None:
+            write(c_js, ns, T["sensor_msgs/msg/JointState"](
+                header=header(ns, base), name=names,
+                position=np.array([j[1][k] for j in joints], dtype=np.float64),
+                velocity=np.array([j[2][k] for j in joints], dtype=np.float64),
+                effort=np.zeros(0, dtype=np.float64)))
+        if tfs[k]:
+            write(c_tf, ns, T["tf2_msgs/msg/TFMessage"](
+                transforms=[tf_msg(ns, m) for m in tfs[k]]))
+    rep["frames"] += [f for f in dict.fromkeys(m["child_frame_id"] for per in tfs for m in per)
+                      if f not in rep["frames"]]
+    rep["joints"] += [n for n in names if n not in rep["joints"]]
+    rep["notes"] += [n for n in layout.notes if n not in rep["notes"]]
+    bad = int(np.sum(~fine))
+    if bad:
+        rep["skipped"].update({topic_prefix + "/odom": bad, topic_prefix + "/pose": bad})
