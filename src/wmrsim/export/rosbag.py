@@ -119,7 +119,14 @@ def _write(path, items, storage, start_ns, world_frame, base_frame, distro) -> d
     each — into one bag at ``path``, atomically; the report of :func:`to_rosbag2`."""
     r2 = need("rosbags.rosbag2", "ros")
     ts_mod = need("rosbags.typesys", "ros")
-    ts = ts_mod.get_typestore(getattr(ts_mod.Stores, f"ROS2_{distro.upper()}"))
+    store = getattr(ts_mod.Stores, f"ROS2_{distro.upper()}", None)
+    if store is None:
+        from ..errors import InputError
+
+        raise InputError(f"distro = {distro!r}: the installed rosbags has no type store for it; "
+                         "upgrade rosbags (pip install -U rosbags) or choose another distro",
+                         "argument distro")
+    ts = ts_mod.get_typestore(store)
     plugin = r2.StoragePlugin.MCAP if storage == "mcap" else r2.StoragePlugin.SQLITE3
     counts: dict[str, int] = {}
     rep = {"joints": [], "frames": [], "notes": [], "skipped": {}}
