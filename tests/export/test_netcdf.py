@@ -121,3 +121,13 @@ def test_dataset_is_labelled(bicycle):
     ds = dataset(bicycle)
     assert list(ds.data_vars) == list(bicycle.names)
     assert ds["x"].dims == ("time",)
+
+
+def test_to_pandas_carries_units_and_metadata(bicycle):
+    pytest.importorskip("pandas")
+    df = bicycle.to_pandas()
+    assert df.attrs["units"]["phi_dot_F"] == "rad/s" and df.attrs["units"]["t"] == "s"
+    assert (df.attrs["model"], df.attrs["status"], df.attrs["message"]) == (
+        "bicycle", "success", "closed form")
+    assert df.attrs["params"] == bicycle.params
+    assert np.array_equal(df["x"].to_numpy(), bicycle["x"])

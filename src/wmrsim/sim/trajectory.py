@@ -126,8 +126,9 @@ class Trajectory:
     def to_pandas(self):
         """The samples as a :class:`pandas.DataFrame` indexed by ``t`` [s] (n rows), one
         column per state, input and derived quantity (:attr:`names`, in that order); the unit
-        of every column (and of ``t``) is in ``df.attrs["units"]``, and model and status in
-        ``df.attrs``. The values are copies of :attr:`x`, :attr:`u`, :attr:`derived`.
+        of every column (and of ``t``) is in ``df.attrs["units"]``, and model, status,
+        message and params in ``df.attrs``. The values are copies of :attr:`x`, :attr:`u`,
+        :attr:`derived`.
 
         Needs pandas (``pip install wmrsim[tables]``); raises ImportError naming that extra
         when it is missing.
@@ -137,7 +138,8 @@ class Trajectory:
                           index=pd.Index(np.asarray(self.t, float), name="t"),
                           columns=list(self.names))
         df.attrs["units"] = {"t": "s"} | dict(zip(self.names, self.units))
-        df.attrs.update(model=self.model, status=self.status)
+        df.attrs.update(model=self.model, status=self.status, message=self.message,
+                        params=dict(self.params))
         return df
 
     def summary(self) -> dict:
