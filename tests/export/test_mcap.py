@@ -7,6 +7,8 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from wmrsim.export import to_mcap
 
@@ -203,3 +205,44 @@ def test_a_reference_path_is_one_message_with_every_pose(tmp_path, bicycle):
     with pytest.raises(InputError, match="reference"):
         to_mcap(bicycle, tmp_path / "bad.mcap", reference=(t, pose[:, :2]))
     assert not (tmp_path / "bad.mcap").exists()
+
+
+finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_infinity=False)
+
+
+@given(st.lists(st.tuples(finite, finite, finite), min_size=1, max_size=12),
+       st.integers(min_value=0, max_value=2**32 * 10**9 - 10**11))
+@settings(max_examples=10, deadline=None)
+def test_any_poses_and_start_come_back_exactly(poses, start):
+    """Random poses (any heading, far from the origin) and starts: MCAP and rosbag2 give the
+    positions back bit for bit, the heading to round-off, the stamps exactly."""
+    import tempfile
+
+    from wmrsim.export import to_rosbag2
+    from wmrsim.sim.trajectory import Trajectory
+
+    p = np.array(poses, dtype=float)
+    n = p.shape[0]
+    t = np.cumsum(np.full(n, 0.37)) - 0.37
+    tr = Trajectory(t, p, np.zeros((n, 0)), np.zeros((n, 0)), ("x", "y", "theta"),
+                    ("m", "m", "rad"), (), (), model="unicycle_like")
+    with tempfile.TemporaryDirectory() as d:
+        to_mcap(tr, f"{d}/a.mcap", start=start)
+        tf = [d_ for *_, d_ in by_topic(read(f"{d}/a.mcap")[0])["/tf"]]
+        assert np.array_equal([m["translation"]["x"] for m in tf], p[:, 0])
+        assert np.array_equal([m["translation"]["y"] for m in tf], p[:, 1])
+        th = np.array([yaw(m["rotation"]) for m in tf])
+        err = np.angle(np.exp(1j * (th - p[:, 2])))
+        assert np.all(np.abs(err) <= 4e-16 * np.maximum(1.0, np.abs(p[:, 2])) + 1e-15)
+        want = [start + round(Fraction(v) * 10**9) for v in t.tolist()]
+        assert [m["timestamp"]["sec"] * 10**9 + m["timestamp"]["nsec"] for m in tf] == want
+        if start // 10**9 + 5 < 2**31:
+            rb = pytest.importorskip("rosbags.rosbag2")
+            typesys = pytest.importorskip("rosbags.typesys")
+            ts = typesys.get_typestore(typesys.Stores.ROS2_JAZZY)
+            to_rosbag2(tr, f"{d}/bag", start=start)
+            with rb.Reader(f"{d}/bag") as r:
+                odom = [(tt, ts.deserialize_cdr(raw, c.msgtype))
+                        for c, tt, raw in r.messages(r.connections) if c.topic == "/odom"]
+            assert [tt for tt, _ in odom] == want
+            assert np.array_equal([m.pose.pose.position.x for _, m in odom], p[:, 0])
