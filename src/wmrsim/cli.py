@@ -1,4 +1,5 @@
-"""Command line: ``wmrsim run | derive | validate | list | sweep``. A thin shell over the library.
+"""Command line: ``wmrsim run | derive | validate | list | sweep | view``. A thin shell over
+the library.
 
 Exit codes: 0 success, 1 a simulation failed, 2 bad input (the message names the file and key).
 ``derive`` and ``validate`` of robot files never import jax; ``list`` and validating a
@@ -181,9 +182,21 @@ def _enable_cache() -> None:
         print(f"wmrsim: warning: {e}; running without the cache", file=sys.stderr)
 
 
+def _check_viewer(where: str) -> None:
+    """The viewer needs plotly: bad input (exit 2) naming the extra, before any work."""
+    try:
+        from .viz.html import _need_plotly
+
+        _need_plotly()
+    except ImportError as e:
+        raise InputError(str(e), where) from None
+
+
 @_sigterm_unwinds
 def cmd_run(args) -> int:
     t_start = time.perf_counter()
+    if args.html:
+        _check_viewer("--html")
     from .scenario.files import find_scenarios, is_sweep_file
 
     files = find_scenarios(args.paths)
@@ -235,7 +248,7 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
         frames = _FrameBar(scn.name) if show else None
         try:
             res = run_scenario(scn, args.out, animation=anim, fmt=args.format,
-                               progress=frames, executor=pool)
+                               progress=frames, executor=pool, html=args.html)
         except InputError as e:  # found only when running: still name the file
             raise e if str(e).startswith(scn.source) else e.within(scn.source) from None
         finally:
@@ -254,7 +267,7 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
     bar.close()
     for scn, spec in sweeps:
         try:
-            ok = _sweep(scn, spec, args.out, quiet=args.quiet)
+            ok = _sweep(scn, spec, args.out, quiet=args.quiet, html=args.html)
         except InputError as e:
             raise e if str(e).startswith(scn.source) else e.within(scn.source) from None
         if not ok:
@@ -278,7 +291,7 @@ def _use_every_core() -> None:
 
 
 def _sweep(scn, spec, out, *, quiet: bool, samples=None, seed=None, chunk=None,
-           cluster=None) -> bool:
+           cluster=None, html: bool = False) -> bool:
     """Run one sweep, print its line; True when no robot failed."""
     import os
 
@@ -288,7 +301,7 @@ def _sweep(scn, spec, out, *, quiet: bool, samples=None, seed=None, chunk=None,
     from .scenario.sweep_run import warning_line
 
     res = run_sweep(scn, spec, out, samples=samples, seed=seed, chunk=chunk, cluster=cluster,
-                    progress=not quiet and sys.stderr.isatty(), warn=False)
+                    progress=not quiet and sys.stderr.isatty(), warn=False, html=html)
     c = res.summary["counts"]
     for w in res.summary["warnings"]:       # one line per kind, with its count of robots
         print(f"{scn.name}: warning: {warning_line(w, res.summary['samples'])}",
@@ -368,6 +381,8 @@ def cmd_validate(args) -> int:
 def cmd_sweep(args) -> int:
     """``wmrsim sweep SCENARIO``: a thin shell over :func:`wmrsim.scenario.sweep_run.run_sweep`."""
     _use_every_core()
+    if args.html:
+        _check_viewer("--html")
     from .scenario.sweep import load_sweep
 
     _enable_cache()
@@ -376,8 +391,19 @@ def cmd_sweep(args) -> int:
 
     spec = with_overrides(scn, spec, args.samples, args.seed, args.chunk)
     ok = _sweep(scn, spec, args.out, quiet=args.quiet, samples=args.samples, seed=args.seed,
-                chunk=args.chunk, cluster=args.cluster)
+                chunk=args.chunk, cluster=args.cluster, html=args.html)
     return EXIT_OK if ok else EXIT_FAILED
+
+
+def cmd_view(args) -> int:
+    """``wmrsim view OUT_DIR``: write the interactive viewer of a run or sweep folder."""
+    _check_viewer("wmrsim view")
+    from .scenario.viewer import view_folder
+
+    p = view_folder(args.folder, args.output)
+    if not args.quiet:
+        print(f"{p} ({p.stat().st_size / 1e6:.1f} MB)")
+    return EXIT_OK
 
 
 def cmd_list(args) -> int:
@@ -447,6 +473,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-animation", action="store_true", help="skip the animation")
     r.add_argument("--format", choices=("gif", "mp4"), default=None,
                    help="animation format (mp4 needs ffmpeg); default: the scenario's, gif")
+    r.add_argument("--html", action="store_true",
+                   help="also write viewer.html, the interactive viewer (needs plotly)")
     r.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     r.set_defaults(fn=cmd_run)
 
@@ -476,8 +504,18 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--cluster", default=None, metavar="ADDR",
                     help="Dask scheduler tcp://HOST:PORT (default: $WMRSIM_CLUSTER; "
                     "none: in-process)")
+    sw.add_argument("--html", action="store_true",
+                    help="also write viewer.html, the interactive viewer (needs plotly)")
     sw.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     sw.set_defaults(fn=cmd_sweep)
+
+    vw = sub.add_parser("view", help="write OUT_DIR/viewer.html: the interactive viewer of a "
+                        "run or sweep folder (one self-contained file)")
+    vw.add_argument("folder", metavar="OUT_DIR", help="a folder written by wmrsim run or sweep")
+    vw.add_argument("-o", "--output", default=None, metavar="FILE",
+                    help="where to write the page (default: OUT_DIR/viewer.html)")
+    vw.add_argument("-q", "--quiet", action="store_true", help="print errors only")
+    vw.set_defaults(fn=cmd_view)
     return ap
 
 

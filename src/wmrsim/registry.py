@@ -39,6 +39,7 @@ from .models.wheeled import WheeledRobot
 from .scenario import readers
 from .sim.solvers import SOLVERS, get_solver
 from .viz import draw
+from .viz import html as viz_html
 from .viz import skid_steer as viz_skid_steer
 from .viz import trailers as viz_trailers
 
@@ -71,6 +72,8 @@ class ModelEntry:
     drawn in the generic ``path`` plot and animation, ``fn(model, params, robot) ->
     RobotDrawing``. ``animation``: the model's own animation, ``fn(traj, model, params, path,
     *, title, look, fps, max_frames, fmt, progress)``, or None for the generic one.
+    ``viewer``: the robot in the HTML viewer, ``fn(traj, model, params, look, idx) -> (layers,
+    trails, pose)`` (:mod:`wmrsim.viz.html`), or None for ``drawing`` at ``x, y, theta``.
     """
 
     model: type[Model]
@@ -80,6 +83,7 @@ class ModelEntry:
     generic_plots: Callable[[Model], tuple[str, ...]] = _all_generic
     drawing: Callable = _default_drawing
     animation: Callable | None = None
+    viewer: Callable | None = None
 
     @property
     def name(self) -> str:
@@ -98,6 +102,8 @@ _SKID_STEER = dict(
            "energy": viz_skid_steer.figure_energy},
     generic_plots=lambda model: ("inputs",),
     animation=viz_skid_steer.animation,
+    drawing=lambda model, params, robot: viz_skid_steer.skid_steer_drawing(params),
+    viewer=viz_html.skid_steer_view,
 )
 
 #: Models by name.
@@ -115,7 +121,7 @@ MODELS: Mapping[str, ModelEntry] = MappingProxyType({e.name: e for e in (
                       "offtracking": viz_trailers.figure_offtracking},
                generic_plots=lambda model: (("states", "inputs") if model.n <= 3
                                             else ("inputs",)),
-               animation=viz_trailers.animation),
+               animation=viz_trailers.animation, viewer=viz_html.trailers_view),
     ModelEntry(SkidSteer, **_SKID_STEER),
     ModelEntry(SkidSteerSlip, **_SKID_STEER),
 )})

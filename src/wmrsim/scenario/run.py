@@ -95,7 +95,7 @@ def check_animation(scn: Scenario, animation: bool | None = None,
 def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool | None = None,
                  fmt: str | None = None,
                  progress: Callable[[int, int], object] | None = None,
-                 executor=None) -> RunResult:
+                 executor=None, html: bool = False) -> RunResult:
     """Simulate a scenario and write its output folder ``out_root/<name>/``.
 
     The files are written into a hidden staging folder beside it, which replaces the previous
@@ -106,16 +106,23 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
     command line's plot pool) renders the generic plots in parallel; the run waits for them
     before writing ``meta.json``.
 
+    ``html``: also write ``viewer.html``, the interactive viewer (:mod:`.viewer`; needs
+    plotly, ``pip install 'wmrsim[viewer]'``, checked before simulating).
+
     Returns a :class:`RunResult`; ``result.ok`` is False when the simulation failed (the
     files then hold what was computed, and ``meta.json`` says why). An animation that cannot
     be written (MP4 without ``ffmpeg``) is an :class:`InputError` raised before simulating.
     """
     anim_fmt = check_animation(scn, animation, fmt)
+    if html:
+        from ..viz.html import _need_plotly
+
+        _need_plotly()
     out = OutputFolder(out_root, scn.name, "meta.json")
     pending: list = []  # plot jobs in the worker processes, writing into the staging folder
     with out as staging:
         try:
-            res = _run_into(scn, staging, anim_fmt, progress, executor, pending)
+            res = _run_into(scn, staging, anim_fmt, progress, executor, pending, html)
         except BaseException:
             # before the staging folder goes: no worker may still write into it (a cancelled
             # job never starts; a running one is waited for)
@@ -132,7 +139,7 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
 
 
 def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
-              pending: list) -> RunResult:
+              pending: list, html: bool = False) -> RunResult:
     """The run proper, every file written into ``folder`` (the staging folder)."""
     timings: dict[str, float] = {}
     skipped: dict[str, str] = {}
@@ -203,6 +210,12 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
                     progress=progress, title=scn.name)
         files.append(f)
         timings["animation_s"] = time.perf_counter() - tic
+    if html:
+        from .viewer import write_run_viewer
+
+        tic = time.perf_counter()
+        files.append(write_run_viewer(scn, traj, folder))
+        timings["viewer_s"] = time.perf_counter() - tic
     if pending:
         tic = time.perf_counter()
         for fu in pending:

@@ -97,7 +97,7 @@ class SweepResult:
 def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
               samples: int | None = None, seed: int | None = None, chunk: int | None = None,
               cluster: str | None = None, progress: bool = False,
-              plots: bool = True, warn: bool = True) -> SweepResult:
+              plots: bool = True, warn: bool = True, html: bool = False) -> SweepResult:
     """Run a sweep in chunks and write ``<out>/<name>_sweep/`` (``out=None``: write nothing).
 
     Files: ``summary.json`` (counts of statuses and events, the event times per event,
@@ -111,6 +111,9 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
     timings is the same whatever the chunking. Memory: the chunk's batch arrays plus, for all
     N robots, the final values (8 B × (3 + n_quantities)), the sampled values (8 B × m), the
     end time, status and event name.
+
+    ``html``: also write ``viewer.html``, the interactive viewer (:mod:`.viewer`; needs
+    plotly, ``pip install 'wmrsim[viewer]'``, checked before any robot runs).
 
     ``warn``: issue each kind of parameter warning of the robots (e.g. a LuGre
     :class:`~wmrsim.friction.FrictionWarning`) once, as ``"<kind> ×<count> of <N> robots
@@ -141,6 +144,10 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
     bounds = [(lo, min(lo + ch, n)) for lo in range(0, n, ch)]
     # checked before any robot runs (e.g. --out names a file)
     out_folder = None if out is None else OutputFolder(out, f"{scn.name}_sweep", "summary.json")
+    if html and out is not None:
+        from ..viz.html import _need_plotly
+
+        _need_plotly()
     tic = time.perf_counter()
     solver, choice = _resolve_solver(scn)
     from tqdm import tqdm
@@ -172,7 +179,7 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
             bar.update(hi - lo)
     bar.close()
     wall = time.perf_counter() - tic
-    res = _summarise(scn, spec, results, out_folder, wall, plots, solver, choice)
+    res = _summarise(scn, spec, results, out_folder, wall, plots, solver, choice, html)
     if warn:
         import warnings
 
@@ -244,7 +251,8 @@ def _sample_units(scn, names) -> list[str]:
     return out
 
 
-def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice) -> SweepResult:
+def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice,
+               html: bool = False) -> SweepResult:
     from ..sim.batch import merge_warnings
 
     r0 = results[0]
@@ -314,13 +322,14 @@ def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice) -> S
            "event": event, "t_end": t_end}
     with out_folder as staging:
         _write_sweep(staging, scn, spec, results, res, summary, mean_xy, std_xy, xy, fin_ok,
-                     cols, pose, names, unit, plots, fan)
+                     cols, pose, names, unit, plots, fan, html)
     res.files = [out_folder.target / f.name for f in res.files]
     return res
 
 
 def _write_sweep(folder: Path, scn, spec, results, res: SweepResult, summary: dict, mean_xy,
-                 std_xy, xy, fin_ok, cols, pose, names, unit, plots: bool, fan: dict) -> None:
+                 std_xy, xy, fin_ok, cols, pose, names, unit, plots: bool, fan: dict,
+                 html: bool = False) -> None:
     """The files of a sweep, written into ``folder`` (the staging folder)."""
     from .._files import atomic_write_bytes, write_json
 
@@ -353,6 +362,10 @@ def _write_sweep(folder: Path, scn, spec, results, res: SweepResult, summary: di
             atomic_write_bytes(folder / fname, b2.getvalue())
             res.files.append(folder / fname)
             plt.close(fig)
+    if html:
+        from .viewer import write_sweep_viewer
+
+        res.files.append(write_sweep_viewer(summary, data, folder, scn))
     summary["files"] = [f.name for f in res.files] + ["summary.json"]
     write_json(folder / "summary.json", summary)
     res.files.append(folder / "summary.json")

@@ -50,7 +50,8 @@ if TYPE_CHECKING:
     from ..sim.trajectory import Trajectory
 
 __all__ = ["Layer", "Viewer", "frame_indices", "drawing_layers", "chain_layers",
-           "force_layers", "run_page_data", "sweep_page_data", "batch_sweep_data",
+           "force_layers", "trailers_view", "skid_steer_view", "run_page_data",
+           "sweep_page_data", "batch_sweep_data",
            "page_html", "write_page", "view", "MAX_FRAMES", "MAX_POINTS", "MAX_VALUES",
            "SWEEP_PATH_POINTS", "SWEEP_SERIES_VALUES", "REF_COLUMNS"]
 
@@ -205,10 +206,13 @@ def chain_layers(traj: Trajectory, idx, sizes=None) -> list[Layer]:
     groups: dict[tuple[str, str], list[int]] = {}
     for q, (f, e) in enumerate(zip(faces, edges)):
         groups.setdefault((f, e), []).append(q)
-    out = []
-    for k, ((f, e), qs) in enumerate(groups.items()):
-        name = ("wheels" if f == "#404040" else "hitches" if f == "#222222"
-                else "heading" if f == "#d35400" else f"segment {k}")
+    out, seg = [], 0
+    for (f, e), qs in groups.items():
+        if f in ("#404040", "#222222", "#d35400"):
+            name = {"#404040": "wheels", "#222222": "hitches", "#d35400": "heading"}[f]
+        else:
+            name = "tractor body" if seg == 0 else f"trailer {seg} body"
+            seg += 1
         out.append(Layer(name, *_join([verts[:, q] for q in qs]), f, e))
     if bars.shape[1]:
         out.append(Layer("drawbars", *_join([bars[:, b] for b in range(bars.shape[1])],
@@ -232,6 +236,28 @@ def force_layers(traj: Trajectory, params, idx, length: float | None = None) -> 
     arrows = [verts[:, 7 * i:7 * i + 7] for i in range(4)]
     return [Layer(f"friction force (longest = {fmax:.3g} N)", *_join(arrows), FORCE_COLOR,
                   FORCE_COLOR)]
+
+
+def trailers_view(traj: Trajectory, model, params, look, idx):
+    """The trailers model in the viewer (its :mod:`wmrsim.registry` entry): the chain from
+    its columns (:func:`chain_layers`, sizes from the scenario's look), one trail per
+    segment, the tractor's pose read out. Returns ``(layers, trails, pose)``."""
+    n = 0
+    while f"x_{n + 1}" in traj.names:
+        n += 1
+    trails = [(f"x_{i}", f"y_{i}", "tractor" if i == 0 else f"trailer {i}")
+              for i in range(n + 1)]
+    return chain_layers(traj, idx, look), trails, ("x_0", "y_0", "theta_0")
+
+
+def skid_steer_view(traj: Trajectory, model, params, look, idx):
+    """The skid-steer models in the viewer: chassis and wheels
+    (:func:`wmrsim.viz.skid_steer.skid_steer_drawing`) and the friction force at each
+    contact (:func:`force_layers`). Returns ``(layers, None, None)``."""
+    from .skid_steer import skid_steer_drawing
+
+    layers = drawing_layers(skid_steer_drawing(params), traj, idx)
+    return layers + force_layers(traj, params, idx), None, None
 
 
 # -- run page --------------------------------------------------------------------------------
