@@ -27,8 +27,11 @@ table.info td,table.info th{border-bottom:1px solid #ddd;padding:2px 8px;text-al
 SCRIPT = r"""
 "use strict";
 (function () {
+  const T0 = performance.now();
   const D = JSON.parse(document.getElementById("wmrsim-data").textContent);
-  const W = window.wmrsim = {data: D, ready: false, frame: 0};
+  const W = window.wmrsim = {data: D, ready: false, frame: 0,
+                             timing: {script_start_ms: T0, parsed_ms: performance.now()}};
+  function done() { W.timing.ready_ms = performance.now(); W.ready = true; }
   const PALETTE = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
                    "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"];
   const CONFIG = {responsive: true, displaylogo: false};
@@ -259,7 +262,7 @@ SCRIPT = r"""
           ctl.stop(); setFrame(nearest(i => t[frames[i]], nf, ev.points[0].x));
         }
       });
-      W.ready = true;
+      done();
     });
   }
 
@@ -505,17 +508,21 @@ SCRIPT = r"""
     ctl = player(controls, () => rframes.length, j => ts[rframes[j]], j => setFrame(j),
                  () => W.frame);
     W.select = select; W.setFrame = setFrame;
-    Promise.all([Plotly.newPlot(paths, pathTraces, lp, CONFIG),
-                 Plotly.newPlot(fin, finTraces, lf, CONFIG),
-                 Plotly.newPlot(fan, fanTr, lfan, CONFIG),
-                 Plotly.newPlot(hist, htr, lh, CONFIG)]).then(() => {
+    const mark = k => { W.timing[k] = performance.now(); };
+    mark("built_ms");
+    const p1 = Plotly.newPlot(paths, pathTraces, lp, CONFIG); mark("paths_ms");
+    const p2 = Plotly.newPlot(fin, finTraces, lf, CONFIG); mark("finals_ms");
+    const p3 = Plotly.newPlot(fan, fanTr, lfan, CONFIG); mark("fan_ms");
+    const p4 = Plotly.newPlot(hist, htr, lh, CONFIG); mark("hist_ms");
+    Promise.all([p1, p2, p3, p4]).then(() => {
+      mark("plotted_ms");
       const pick = ev => {
         const p = ev.points && ev.points[0];
         if (p && p.customdata !== undefined && p.customdata !== null) select(p.customdata);
       };
       paths.on("plotly_click", pick); fin.on("plotly_click", pick);
       return select(0);
-    }).then(() => { W.ready = true; });
+    }).then(done);
   }
 
   try {

@@ -62,7 +62,7 @@ MAX_POINTS = 2000
 #: Numbers of a run's columns embedded in full at most (beyond: decimated + trajectory.csv).
 MAX_VALUES = 1_500_000
 #: Points of the kept robots' paths in a sweep page at most (decimated in time to fit).
-SWEEP_PATH_POINTS = 250_000
+SWEEP_PATH_POINTS = 100_000
 #: Numbers of the kept robots' time series in a sweep page at most (decimated to fit).
 SWEEP_SERIES_VALUES = 600_000
 #: The reference columns of closed-loop runs, drawn when present.
@@ -223,10 +223,11 @@ def chain_layers(traj: Trajectory, idx, sizes=None) -> list[Layer]:
 def force_layers(traj: Trajectory, params, idx, length: float | None = None) -> list[Layer]:
     """The skid-steer's friction force on the robot at each wheel contact, as arrows
     (:func:`wmrsim.viz.skid_steer.force_arrows`, ``length`` [m] for the largest force of the
-    run, default the wheelbase ``a + b``); empty without the columns ``F_x_i``, ``F_y_i``."""
+    run, default the wheelbase ``a + b``); empty without the columns ``F_x_1..4`` (a missing
+    ``F_y_i`` counts as zero, as in the animation)."""
     from .skid_steer import FORCE_COLOR, force_arrows
 
-    if not all(f"F_{c}_{i}" in traj.names for c in "xy" for i in range(1, 5)):
+    if not all(f"F_x_{i}" in traj.names for i in range(1, 5)):
         return []
     idx = np.asarray(idx, int)
     poses = _poses_at(traj, idx)
