@@ -3,7 +3,7 @@
 The script reads the page's JSON block (``#wmrsim-data``), draws with plotly and moves the
 robot with ``Plotly.restyle`` (one call per displayed frame) and the time cursors with
 ``Plotly.relayout``. It exposes ``window.wmrsim`` (``data``, ``frame``, ``setFrame(i)``,
-``select(i)``, ``ready``) for scripting and for the browser tests.
+``select(i)``, ``time()``, ``ready``, ``timing``) for scripting and for the browser tests.
 """
 
 CSS = """
@@ -254,6 +254,8 @@ SCRIPT = r"""
       if (D.csv) controls.appendChild(el("a", {href: D.csv, id: "full"}, D.csv));
     }
     W.setFrame = setFrame;
+    W.time = () => t[frames[W.frame]];
+    W.frames = nf;
     Promise.all([Plotly.newPlot(plane, tr, planeLayout, CONFIG),
                  Plotly.newPlot(plots, ttr, tlay, CONFIG)]).then(() => {
       setFrame(0);
