@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test test-quick bench lint clean pyc
+.PHONY: install demo test test-quick bench lint clean pyc browser
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -21,13 +21,24 @@ pyc: $(STAMP)
 	$(PY) -m compileall -q src
 
 demo: $(STAMP) pyc
-	$(VENV)/bin/wmrsim run scenarios --out out
+	$(VENV)/bin/wmrsim run scenarios --out out --html
 
 # Tests run in parallel processes (pytest-xdist), one per core up to 4: most of the suite's
 # time is single-threaded JAX compilation. `PYTEST_WORKERS=0 make test` runs in one process.
 PYTEST_WORKERS ?= auto
-test: $(STAMP) pyc
+test: $(STAMP) pyc browser
 	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --maxprocesses=4
+
+# Debian's chromium + chromedriver for the viewer's browser tests, installed only when missing
+# and apt-get is usable (root); never fails the build (the browser tests then skip, saying why).
+browser:
+	@if [ -x /usr/bin/chromium ] && [ -x /usr/bin/chromedriver ]; then :; \
+	elif command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
+	  (DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium chromium-driver \
+	   >/dev/null 2>&1 || (apt-get update -q >/dev/null 2>&1 && \
+	   DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium chromium-driver \
+	   >/dev/null 2>&1)) || echo "make browser: could not install chromium; the browser tests will skip"; \
+	else echo "make browser: no chromium and no root apt-get; the browser tests will skip"; fi
 
 # Everything but the tests marked slow (subprocesses, bundled scenarios, sweeps).
 test-quick: $(STAMP) pyc

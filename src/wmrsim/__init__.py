@@ -28,6 +28,7 @@ _LAZY = {
     "Scenario": ("wmrsim.scenario.load", "Scenario"),
     "load_scenario": ("wmrsim.scenario.load", "load_scenario"),
     "run_scenario": ("wmrsim.scenario.run", "run_scenario"),
+    "view": ("wmrsim.viz.html", "view"),
     "WmrsimError": ("wmrsim.errors", "WmrsimError"),
     "InputError": ("wmrsim.errors", "InputError"),
     "LayoutError": ("wmrsim.errors", "LayoutError"),

@@ -10,6 +10,8 @@ an Agg canvas — no pyplot, no display, no ``plt.show()``.
 * :mod:`.plots` — :func:`plot_path`, :func:`plot_poses`, :func:`plot_columns`,
   :func:`plot_wheel_speeds`, :func:`save_figure`
 * :mod:`.animate` — :func:`animate` (GIF / MP4) returning an :class:`Animation`
+* :mod:`.html` — :func:`view`: the interactive viewer page (plotly, imported when a page is
+  built) as a :class:`Viewer` shown inline in Jupyter or saved
 
 The submodules import only numpy at load time; matplotlib and Pillow are imported inside the
 functions that use them, so ``import wmrsim.viz`` stays cheap. (The submodules are imported
@@ -31,6 +33,7 @@ from .draw import (
     unicycle_drawing,
     wheel_steering_from_trajectory,
 )
+from .html import Viewer, view
 from .plots import (
     new_figure,
     plot_columns,
@@ -58,5 +61,7 @@ __all__ = [
     "sample_poses",
     "save_figure",
     "unicycle_drawing",
+    "view",
+    "Viewer",
     "wheel_steering_from_trajectory",
 ]

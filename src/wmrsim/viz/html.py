@@ -27,6 +27,12 @@ its time plots and its drawing (rigid, at zero steering) moving with the slider.
 
 Nothing here runs physics; plotly is imported only when a page is written
 (``pip install 'wmrsim[viewer]'``).
+
+Example (display frames are stored samples, evenly spread in time)::
+
+    >>> import numpy as np
+    >>> frame_indices(np.linspace(0.0, 1.0, 11), max_frames=3).tolist()
+    [0, 5, 10]
 """
 
 from __future__ import annotations
