@@ -288,3 +288,25 @@ def test_view_of_a_run_whose_scenario_is_gone_draws_a_generic_robot_and_says_so(
     d = page_json((tmp_path / "viewer.html").read_text())
     assert "was not found" in d["notes"][0] and d["layers"][0]["name"] == "body"
     np.testing.assert_array_equal(decode(d["cols"]["x"]), tr["x"])
+
+
+@pytest.mark.slow
+def test_a_batch_views_as_a_sweep_with_its_differing_initial_states():
+    import wmrsim
+    from wmrsim.models import Unicycle
+
+    th0 = np.linspace(-0.3, 0.3, 12)
+    b = wmrsim.simulate_batch(Unicycle(), {"theta": th0}, {"v": 0.5, "omega": 0.2}, (0.0, 2.0))
+    v = wmrsim.view(b, drawing=unicycle_drawing())
+    d = v.data
+    assert d["kind"] == "sweep" and d["n_robots"] == 12 and d["sample_names"] == [
+        "initial.theta"]
+    np.testing.assert_allclose(decode(d["samples"])[:, 0], th0, rtol=1e-6)
+    np.testing.assert_allclose(decode(d["finals"]), np.column_stack([b.final("x"),
+                                                                     b.final("y")]),
+                               rtol=1e-6, atol=1e-6)
+    series = decode(d["series"])                       # (robot, time, column)
+    np.testing.assert_allclose(series[:, :, d["names"].index("theta")], b["theta"], rtol=1e-6,
+                               atol=1e-6)
+    assert "initial.theta = " in d["labels"][3]
+    assert page_json(v.html)["n_robots"] == 12

@@ -460,7 +460,8 @@ def batch_sweep_data(batch: BatchTrajectory, *, title: str = "", keep: int = 500
                      body: RobotDrawing | None = None) -> dict:
     """:func:`sweep_page_data` of an in-memory :class:`~wmrsim.sim.batch.BatchTrajectory`:
     the first ``keep`` robots' columns, the final pose of all, and as "sampled" values the
-    parameters that differ between robots (as in ``to_xarray``: ``param.<name>``)."""
+    parameters that differ between robots (as in ``to_xarray``: ``param.<name>``) and the
+    initial states that do (``initial.<name>``)."""
     from ..sim.batch import _leaf_paths
 
     names = list(batch.names)
@@ -485,6 +486,13 @@ def batch_sweep_data(batch: BatchTrajectory, *, title: str = "", keep: int = 500
                 if np.any(v != v[0]):
                     snames.append(cn)
                     svals.append(np.asarray(v, float))
+    sunits = [""] * len(snames)
+    for j, (nm, un) in enumerate(zip(batch.state_names, batch.state_units)):
+        v = np.asarray(batch.x[:, 0, j], float)
+        if v.size and np.any(v != v[0]):
+            snames.append(f"initial.{nm}")
+            svals.append(v)
+            sunits.append(un)
     samples = np.column_stack(svals) if svals else np.zeros((len(batch), 0))
     unit = dict(zip(names, units))
     return sweep_page_data(
@@ -492,7 +500,7 @@ def batch_sweep_data(batch: BatchTrajectory, *, title: str = "", keep: int = 500
         units=units, kept=kept, kept_status=batch.status[:keep], pose=pose,
         final_columns=pose, final_units=[unit[p] for p in pose], finals=finals,
         status=batch.status, event=batch.event, t_end=batch.t_end, sample_names=snames,
-        sample_units=[""] * len(snames), samples=samples, body=body,
+        sample_units=sunits, samples=samples, body=body,
         notes=[f"the first {min(keep, len(batch))} of {len(batch)} robots are kept for the "
                "paths and time plots"] if len(batch) > keep else [])
 
