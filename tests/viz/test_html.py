@@ -302,8 +302,8 @@ def test_a_batch_views_as_a_sweep_with_its_differing_initial_states():
     assert d["kind"] == "sweep" and d["n_robots"] == 12 and d["sample_names"] == [
         "initial.theta"]
     np.testing.assert_allclose(decode(d["samples"])[:, 0], th0, rtol=1e-6)
-    np.testing.assert_allclose(decode(d["finals"]), np.column_stack([b.final("x"),
-                                                                     b.final("y")]),
+    np.testing.assert_allclose(decode(d["finals"]), np.column_stack(
+                                   [b.final("x"), b.final("y"), b.final("theta")]),
                                rtol=1e-6, atol=1e-6)
     series = decode(d["series"])                       # (robot, time, column)
     np.testing.assert_allclose(series[:, :, d["names"].index("theta")], b["theta"], rtol=1e-6,
