@@ -259,6 +259,7 @@ SCRIPT = r"""
     Promise.all([Plotly.newPlot(plane, tr, planeLayout, CONFIG),
                  Plotly.newPlot(plots, ttr, tlay, CONFIG)]).then(() => {
       setFrame(0);
+      W.timing.shown_ms = performance.now();
       plots.on("plotly_click", ev => {
         if (ev.points && ev.points.length) {
           ctl.stop(); setFrame(nearest(i => t[frames[i]], nf, ev.points[0].x));
@@ -517,7 +518,7 @@ SCRIPT = r"""
     const p3 = Plotly.newPlot(fan, fanTr, lfan, CONFIG); mark("fan_ms");
     const p4 = Plotly.newPlot(hist, htr, lh, CONFIG); mark("hist_ms");
     Promise.all([p1, p2, p3, p4]).then(() => {
-      mark("plotted_ms");
+      mark("shown_ms");
       const pick = ev => {
         const p = ev.points && ev.points[0];
         if (p && p.customdata !== undefined && p.customdata !== null) select(p.customdata);

@@ -1,0 +1,101 @@
+"""Size and open time of viewer pages in headless chromium (docs/viewer.md, "Sizes").
+
+    python bench/viewer_open.py out/p1_tricycle/viewer.html \
+        out/p3_reverse_noisy_steering_sweep/viewer.html [--repeat 5] [--json FILE]
+
+For each page: its size, and the time from navigation start to the page's ``wmrsim.ready``
+(every plot drawn, the robot at frame 0, a sweep's first robot selected; ``performance.now()``
+in the page, so the browser's own start-up is not counted) — the first load in a fresh
+browser ("cold") and the median and best of ``--repeat`` further loads ("warm") — and, for
+the warm loads, the median time to ``timing.shown_ms`` (a sweep's four main figures drawn,
+before the selected robot's panel is filled in). Also the same for a page holding only plotly's
+JavaScript, the floor every page pays. Needs selenium, /usr/bin/chromium and
+/usr/bin/chromedriver (``make browser``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+FLAGS = ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--window-size=1400,1000")
+
+
+def _driver(profile: str):
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    o = webdriver.ChromeOptions()
+    o.binary_location = "/usr/bin/chromium"
+    for f in FLAGS:
+        o.add_argument(f)
+    o.add_argument(f"--user-data-dir={profile}")
+    o.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    return webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=o)
+
+
+def _load(d, path: Path) -> float:
+    d.get(path.resolve().as_uri())
+    t0 = time.monotonic()
+    while not d.execute_script("return !!(window.wmrsim && window.wmrsim.ready)"):
+        if time.monotonic() - t0 > 60:
+            raise RuntimeError(f"{path}: not ready after 60 s")
+        time.sleep(0.01)
+    errs = [e for e in d.get_log("browser") if e.get("level") == "SEVERE"]
+    if errs:
+        raise RuntimeError(f"{path}: console errors {errs}")
+    tm = d.execute_script("return wmrsim.timing")
+    return tm["ready_ms"] / 1e3, tm.get("shown_ms", tm["ready_ms"]) / 1e3
+
+
+def measure(pages, repeat: int = 5) -> dict:
+    """``{page: {"bytes", "cold_s", "warm_median_s", "warm_best_s"}}`` (module docstring)."""
+    import plotly.offline as po
+
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        floor = Path(tmp) / "plotly_only.html"
+        floor.write_text("<!DOCTYPE html><html><head><script>" + po.get_plotlyjs()
+                         + "</script></head><body><script>window.wmrsim = {ready: true, "
+                         "timing: {ready_ms: performance.now()}};</script></body></html>")
+        for p in [floor, *map(Path, pages)]:
+            d = _driver(tempfile.mkdtemp(dir=tmp))
+            try:
+                cold = _load(d, p)[0]
+                both = [_load(d, p) for _ in range(repeat)]
+                warm, shown = [b[0] for b in both], [b[1] for b in both]
+            finally:
+                d.quit()
+            key = "plotly.js only" if p == floor else str(p)
+            out[key] = {"bytes": p.stat().st_size, "cold_s": round(cold, 3),
+                        "warm_median_s": round(statistics.median(warm), 3),
+                        "warm_best_s": round(min(warm), 3),
+                        "warm_shown_median_s": round(statistics.median(shown), 3)}
+            print(f"{key}: {p.stat().st_size / 1e6:.2f} MB, cold {cold:.2f} s, warm median "
+                  f"{statistics.median(warm):.2f} s (best {min(warm):.2f} s; main figures "
+                  f"shown {statistics.median(shown):.2f} s)", file=sys.stderr)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("pages", nargs="+")
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--json", default=None, help="also write the results here")
+    a = ap.parse_args(argv)
+    res = measure(a.pages, a.repeat)
+    if a.json:
+        Path(a.json).write_text(json.dumps(res, indent=2) + "\n")
+    print(json.dumps(res, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
