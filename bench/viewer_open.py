@@ -11,6 +11,9 @@ the warm loads, the median time to ``timing.shown_ms`` (a sweep's four main figu
 before the selected robot's panel is filled in). Also the same for a page holding only plotly's
 JavaScript, the floor every page pays. Needs selenium, /usr/bin/chromium and
 /usr/bin/chromedriver (``make browser``).
+
+``--screenshot PNG [--at 0.6] [--size 1280x820]`` instead saves a screenshot of the first
+page with the robot at that fraction of the run (how docs/img/viewer.png was taken).
 """
 
 from __future__ import annotations
@@ -84,12 +87,42 @@ def measure(pages, repeat: int = 5) -> dict:
     return out
 
 
+def screenshot(page: str, png: str, at: float = 0.6, size: str = "1280x820") -> None:
+    """Save a PNG of ``page`` with the robot at fraction ``at`` of its frames (PNG-optimised
+    with Pillow, palette of 256 colours)."""
+    import io
+
+    from PIL import Image
+
+    w, h = (int(v) for v in size.split("x"))
+    with tempfile.TemporaryDirectory() as tmp:
+        d = _driver(tmp)
+        try:
+            d.set_window_size(w, h + 140)
+            _load(d, Path(page))
+            d.execute_script("wmrsim.setFrame(Math.round(arguments[0] * (wmrsim.frames - 1)))",
+                             at)
+            time.sleep(0.3)
+            img = Image.open(io.BytesIO(d.get_screenshot_as_png())).convert("RGB")
+        finally:
+            d.quit()
+    img.crop((0, 0, min(w, img.width), min(h, img.height))).quantize(256).save(png,
+                                                                           optimize=True)
+    print(f"{png}: {Path(png).stat().st_size / 1e3:.0f} kB", file=sys.stderr)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("pages", nargs="+")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--json", default=None, help="also write the results here")
+    ap.add_argument("--screenshot", default=None, metavar="PNG")
+    ap.add_argument("--at", type=float, default=0.6)
+    ap.add_argument("--size", default="1280x820")
     a = ap.parse_args(argv)
+    if a.screenshot:
+        screenshot(a.pages[0], a.screenshot, a.at, a.size)
+        return 0
     res = measure(a.pages, a.repeat)
     if a.json:
         Path(a.json).write_text(json.dumps(res, indent=2) + "\n")

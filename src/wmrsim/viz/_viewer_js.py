@@ -81,7 +81,7 @@ SCRIPT = r"""
   function timeFigure(groups, seriesOf, height) {
     const n = groups.length, gap = 0.04, h = (1 - gap * (n - 1)) / Math.max(n, 1);
     const traces = [], layout = {
-      margin: {l: 60, r: 170, t: 10, b: 40}, height: height || Math.max(260, 170 * n + 60),
+      margin: {l: 60, r: 170, t: 30, b: 40}, height: height || Math.max(280, 170 * n + 80),
       xaxis: {title: {text: "t [s]"}, anchor: "y" + (n > 1 ? n : "")},
       shapes: [{type: "line", xref: "x", yref: "paper", x0: 0, x1: 0, y0: 0, y1: 1,
                 line: {color: "#d62728", width: 1.5}}],
@@ -191,7 +191,7 @@ SCRIPT = r"""
       xaxis: {range: [e[0], e[1]], title: {text: "x [m]"}, zeroline: false},
       yaxis: {range: [e[2], e[3]], title: {text: "y [m]"}, scaleanchor: "x", scaleratio: 1,
               zeroline: false},
-      margin: {l: 55, r: 10, t: 10, b: 40}, legend: {orientation: "h", y: -0.12},
+      margin: {l: 55, r: 10, t: 30, b: 40}, legend: {orientation: "h", y: -0.12},
       uirevision: "keep", hovermode: "closest"};
     let stride = D.stride;
     const groups = D.groups.filter(g => g.names.length);
