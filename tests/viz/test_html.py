@@ -310,3 +310,21 @@ def test_a_batch_views_as_a_sweep_with_its_differing_initial_states():
                                atol=1e-6)
     assert "initial.theta = " in d["labels"][3]
     assert page_json(v.html)["n_robots"] == 12
+
+
+def test_a_1000_robot_sweep_page_with_every_robot_kept_stays_under_10_mb():
+    rng = np.random.default_rng(1)
+    n, nt, nc = 1000, 201, 21
+    t = np.linspace(0, 10, nt)
+    kept = np.cumsum(rng.normal(size=(n, nt, nc)), axis=1)
+    names = ["x", "y", "theta"] + [f"c{j}" for j in range(nc - 3)]
+    d = H.sweep_page_data(title="big", t=t, names=names, units=["m"] * nc, kept=kept,
+                          kept_status=["success"] * n, pose=["x", "y", "theta"],
+                          final_columns=["x", "y", "theta", "c0", "c1"],
+                          final_units=["m"] * 5, finals=kept[:, -1, :5],
+                          status=["success"] * n, event=[""] * n, t_end=np.full(n, 10.0),
+                          sample_names=["params.a", "params.b", "initial.theta"],
+                          sample_units=["m", "kg", "rad"], samples=rng.normal(size=(n, 3)),
+                          body=unicycle_drawing())
+    size = len(H.page_html(d).encode("utf-8"))
+    assert size < 10e6, f"{size / 1e6:.2f} MB"
