@@ -328,3 +328,49 @@ def test_a_1000_robot_sweep_page_with_every_robot_kept_stays_under_10_mb():
                           body=unicycle_drawing())
     size = len(H.page_html(d).encode("utf-8"))
     assert size < 10e6, f"{size / 1e6:.2f} MB"
+
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.slow
+def test_run_html_and_view_of_the_folder_write_the_same_page(tmp_path, capsys):
+    """``wmrsim run --html`` (from the trajectory in memory) and ``wmrsim view`` (from
+    trajectory.csv and meta.json read back) give the same page data, bit for bit."""
+    scn = ROOT / "scenarios" / "guide1" / "p2_omni5_line.toml"      # has a planned [path]
+    assert cli.main(["run", str(scn), "--out", str(tmp_path), "--no-animation", "--html",
+                     "-q"]) == 0
+    folder = tmp_path / "p2_omni5_line"
+    meta = json.loads((folder / "meta.json").read_text())
+    assert "viewer.html" in meta["files"] and "viewer_s" in meta["timings"]
+    first = page_json((folder / "viewer.html").read_text())
+    assert first["planned"] is not None and len(first["planned"]["x"]) == 20
+    assert {"body", "swedish wheels", "heading"} <= {ly["name"] for ly in first["layers"]}
+    assert cli.main(["view", str(folder), "-o", str(tmp_path / "again.html"), "-q"]) == 0
+    assert page_json((tmp_path / "again.html").read_text()) == first
+
+
+@pytest.mark.slow
+def test_sweep_html_and_view_of_the_folder_write_the_same_page(tmp_path):
+    scn = ROOT / "scenarios" / "sweeps" / "p3_reverse_noisy_steering.toml"
+    assert cli.main(["sweep", str(scn), "--samples", "40", "--out", str(tmp_path), "--html",
+                     "-q"]) == 0
+    folder = tmp_path / "p3_reverse_noisy_steering_sweep"
+    summary = json.loads((folder / "summary.json").read_text())
+    assert "viewer.html" in summary["files"]
+    first = page_json((folder / "viewer.html").read_text())
+    assert first["n_robots"] == 40 and "initial.theta_0" in first["sample_names"]
+    assert cli.main(["view", str(folder), "-o", str(tmp_path / "again.html"), "-q"]) == 0
+    assert page_json((tmp_path / "again.html").read_text()) == first
+
+
+def test_html_without_plotly_is_bad_input_before_any_work(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "plotly", None)
+    monkeypatch.setitem(sys.modules, "plotly.offline", None)
+    scn = ROOT / "scenarios" / "examples" / "unicycle_slalom.toml"
+    assert cli.main(["run", str(scn), "--out", str(tmp_path), "--html"]) == 2
+    err = capsys.readouterr().err
+    assert "--html" in err and "pip install 'wmrsim[viewer]'" in err
+    assert not any(tmp_path.iterdir())
+    assert cli.main(["view", str(tmp_path)]) == 2
+    assert "wmrsim[viewer]" in capsys.readouterr().err
