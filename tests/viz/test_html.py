@@ -374,3 +374,19 @@ def test_html_without_plotly_is_bad_input_before_any_work(tmp_path, capsys, monk
     assert not any(tmp_path.iterdir())
     assert cli.main(["view", str(tmp_path)]) == 2
     assert "wmrsim[viewer]" in capsys.readouterr().err
+
+
+def test_a_failed_runs_frames_are_its_samples_with_a_finite_pose():
+    tr = circle_traj(n=101)
+    x = tr.x.copy()
+    x[80:] = np.nan                                    # where the solver gave up
+    bad = Trajectory(t=tr.t, x=x, u=tr.u, derived=tr.derived, state_names=tr.state_names,
+                     state_units=tr.state_units, input_names=tr.input_names,
+                     input_units=tr.input_units, derived_names=tr.derived_names,
+                     derived_units=tr.derived_units, status="failed", message="gave up")
+    d = H.view(bad).data
+    frames = decode(d["frames"])
+    assert frames.max() == 79 and np.isfinite(decode(d["cols"]["x"])[frames]).all()
+    assert np.isnan(decode(d["cols"]["x"])[80:]).all()         # kept as they are, not hidden
+    assert d["status"] == "failed" and d["message"] == "gave up"
+    json.dumps(d, allow_nan=False)

@@ -270,3 +270,25 @@ def test_sweep_page_click_shows_that_robots_run(browser, small_sweep):
     assert not errors(browser.get_log("browser"))
     img = screenshot(browser, "finals")
     assert img.std() > 10
+
+
+def test_a_failed_run_with_nan_samples_opens_and_stops_at_its_last_finite_pose(browser,
+                                                                             tmp_path):
+    from wmrsim.sim.trajectory import Trajectory
+    from wmrsim.viz.html import view
+
+    t = np.linspace(0, 4, 81)
+    x = np.column_stack([t, np.sin(t), np.cos(t)])
+    x[60:] = np.nan
+    tr = Trajectory(t=t, x=x, u=np.ones((81, 1)), derived=np.zeros((81, 0)),
+                    state_names=("x", "y", "theta"), state_units=("m", "m", "rad"),
+                    input_names=("v",), input_units=("m/s",), model="unicycle",
+                    status="failed", message="step size too small at t = 3")
+    page = view(tr).save(tmp_path / "failed.html")
+    log = open_page(browser, page)
+    assert not errors(log), errors(log)
+    assert "failed" in browser.find_element("css selector", ".status").text
+    browser.execute_script("wmrsim.setFrame(wmrsim.frames - 1)")
+    assert browser.execute_script("return wmrsim.time()") == t[59]
+    p = trace(browser, "plane", "pose")
+    assert (p["x"][0], p["y"][0]) == (x[59, 0], x[59, 1])

@@ -33,7 +33,9 @@ def run_page(scn, traj: Trajectory, *, csv_name: str | None = "trajectory.csv",
     from ..viz import html as H
 
     entry = get_model_entry(scn.model.name)
-    idx = H.frame_indices(traj.t, max_frames or H.MAX_FRAMES)
+    pose_cols = ("x_0", "y_0", "theta_0") if entry.viewer is not None and \
+        "theta_0" in traj.names else tuple(scn.model.pose_names)
+    idx = H.frame_indices(traj.t, max_frames or H.MAX_FRAMES, H.finite_rows(traj, pose_cols))
     trails, pose = None, None
     if entry.viewer is not None:
         layers, trails, pose = entry.viewer(traj, scn.model, scn.params, scn.look, idx)

@@ -205,6 +205,7 @@ SCRIPT = r"""
       return out;
     }
     function setFrame(i) {
+      if (!nf) return;                       // no sample with a finite pose: nothing to move
       i = Math.max(0, Math.min(nf - 1, i | 0));
       W.frame = i;
       const r = frames[i], tt = t[r], xs = [], ys = [], ids = [];
@@ -254,7 +255,7 @@ SCRIPT = r"""
       if (D.csv) controls.appendChild(el("a", {href: D.csv, id: "full"}, D.csv));
     }
     W.setFrame = setFrame;
-    W.time = () => t[frames[W.frame]];
+    W.time = () => (nf ? t[frames[W.frame]] : null);
     W.frames = nf;
     Promise.all([Plotly.newPlot(plane, tr, planeLayout, CONFIG),
                  Plotly.newPlot(plots, ttr, tlay, CONFIG)]).then(() => {

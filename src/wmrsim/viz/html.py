@@ -55,7 +55,7 @@ if TYPE_CHECKING:
     from ..sim.batch import BatchTrajectory
     from ..sim.trajectory import Trajectory
 
-__all__ = ["Layer", "Viewer", "frame_indices", "drawing_layers", "chain_layers",
+__all__ = ["Layer", "Viewer", "frame_indices", "finite_rows", "drawing_layers", "chain_layers",
            "force_layers", "trailers_view", "skid_steer_view", "run_page_data",
            "sweep_page_data", "batch_sweep_data",
            "page_html", "write_page", "view", "MAX_FRAMES", "MAX_POINTS", "MAX_VALUES",
@@ -151,6 +151,16 @@ def _join(polys: Sequence[np.ndarray], close: bool = True) -> tuple[np.ndarray, 
         xs += [p[..., 0], np.full((n, 1), np.nan)]
         ys += [p[..., 1], np.full((n, 1), np.nan)]
     return np.concatenate(xs, axis=1), np.concatenate(ys, axis=1)
+
+
+def finite_rows(traj: Trajectory, names: Sequence[str]) -> np.ndarray:
+    """(n,) bool: samples where ``t`` and every column of ``names`` present are finite (a
+    failed run's last samples may not be)."""
+    ok = np.isfinite(np.asarray(traj.t, float))
+    for nm in names:
+        if nm in traj.names:
+            ok &= np.isfinite(np.asarray(traj[nm], float))
+    return ok
 
 
 def frame_indices(t, max_frames: int = MAX_FRAMES, valid=None) -> np.ndarray:
@@ -581,8 +591,10 @@ def view(result, drawing: RobotDrawing | None = None, *, title: str = "",
     if not isinstance(result, Trajectory):
         raise InputError(f"got {type(result).__name__}; expected a Trajectory or a "
                          "BatchTrajectory", "argument result")
-    idx = frame_indices(result.t, max_frames)
-    if drawing is None and "theta_0" in result.names:
+    chain = drawing is None and "theta_0" in result.names
+    pose = ("x_0", "y_0", "theta_0") if chain else ("x", "y", "theta")
+    idx = frame_indices(result.t, max_frames, finite_rows(result, pose))
+    if chain:
         layers = chain_layers(result, idx)
         trails = [(f"x_{i}", f"y_{i}", f"segment {i}") for i in range(10)
                   if f"x_{i}" in result.names]
@@ -591,5 +603,4 @@ def view(result, drawing: RobotDrawing | None = None, *, title: str = "",
         layers = drawing_layers(d, result, idx, steer_columns)
         trails = None
     return Viewer(run_page_data(result, layers, idx, title=title, trails=trails,
-                                planned=planned, pose=("x_0", "y_0", "theta_0")
-                                if drawing is None and "theta_0" in result.names else None))
+                                planned=planned, pose=pose if chain else None))
