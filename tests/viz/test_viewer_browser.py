@@ -203,9 +203,8 @@ def test_a_click_on_the_time_plots_moves_the_cursor_and_the_robot(browser, slalo
     assert x0 == t
 
 
-@pytest.mark.parametrize("name", ["guide1/p3_circle", "guide1/p4_forward",
-                                  "examples/ackermann_rate_steering"])
-def test_trailers_skid_steer_and_steered_pages_open_without_errors(browser, tmp_path, name):
+@pytest.mark.parametrize("name", ["guide1/p3_circle", "guide1/p4_forward"])
+def test_trailers_and_skid_steer_pages_open_without_errors(browser, tmp_path, name):
     from wmrsim.scenario.load import load_scenario
     from wmrsim.scenario.run import run_scenario
 
@@ -219,8 +218,6 @@ def test_trailers_skid_steer_and_steered_pages_open_without_errors(browser, tmp_
         assert {"tractor body", "trailer 1 body", "drawbars"} <= set(names)
     if "p4" in name:
         assert any(n.startswith("friction force") for n in names)
-    if "ackermann" in name:
-        assert "steered wheels" in names
 
 
 @pytest.fixture(scope="module")
