@@ -289,3 +289,30 @@ def test_a_failed_run_with_nan_samples_opens_and_stops_at_its_last_finite_pose(b
     assert browser.execute_script("return wmrsim.time()") == t[59]
     p = trace(browser, "plane", "pose")
     assert (p["x"][0], p["y"][0]) == (x[59, 0], x[59, 1])
+
+
+def test_the_jupyter_view_runs_inside_its_sandboxed_iframe(browser, tmp_path):
+    """What a notebook shows: the ``_repr_html_`` of ``wmrsim.view(traj)`` inside another
+    page — the viewer runs in its iframe, with no error."""
+    from wmrsim.sim.trajectory import Trajectory
+    from wmrsim.viz.html import view
+
+    t = np.linspace(0, 2, 41)
+    tr = Trajectory(t=t, x=np.column_stack([t, 0 * t, 0 * t]), u=np.ones((41, 1)),
+                    derived=np.zeros((41, 0)), state_names=("x", "y", "theta"),
+                    state_units=("m", "m", "rad"), input_names=("v",), input_units=("m/s",))
+    nb = tmp_path / "notebook.html"
+    nb.write_text("<!DOCTYPE html><html><body><h1>a notebook</h1>"
+                  f"{view(tr)._repr_html_()}</body></html>")
+    browser.get(nb.resolve().as_uri())
+    browser.switch_to.frame(browser.find_element("tag name", "iframe"))
+    try:
+        t0 = time.monotonic()
+        while not browser.execute_script("return !!(window.wmrsim && window.wmrsim.ready)"):
+            assert time.monotonic() - t0 < 30, "the viewer in the iframe never became ready"
+            time.sleep(0.05)
+        browser.execute_script("wmrsim.setFrame(wmrsim.frames - 1)")
+        assert browser.execute_script("return wmrsim.time()") == 2.0
+    finally:
+        browser.switch_to.default_content()
+    assert not errors(browser.get_log("browser"))
