@@ -390,3 +390,18 @@ def test_a_failed_runs_frames_are_its_samples_with_a_finite_pose():
     assert np.isnan(decode(d["cols"]["x"])[80:]).all()         # kept as they are, not hidden
     assert d["status"] == "failed" and d["message"] == "gave up"
     json.dumps(d, allow_nan=False)
+
+
+def test_a_sweep_page_holds_per_robot_values_of_at_most_max_robots_and_says_so():
+    n = 500
+    rng = np.random.default_rng(2)
+    finals = rng.normal(size=(n, 2))
+    d = H.sweep_page_data(title="s", t=np.arange(3.0), names=["x", "y"], units=["m", "m"],
+                          kept=np.zeros((4, 3, 2)), kept_status=["success"] * 4,
+                          pose=["x", "y"], final_columns=["x", "y"], final_units=["m", "m"],
+                          finals=finals, status=["success"] * n, event=[""] * n,
+                          t_end=np.ones(n), sample_names=["params.a"], sample_units=[""],
+                          samples=rng.normal(size=(n, 1)), max_robots=100)
+    assert d["n_robots"] == 100 and d["n_all"] == n and len(d["labels"]) == 100
+    assert decode(d["finals"]).shape == (100, 2) and "first 100 of 500" in d["notes"][-1]
+    np.testing.assert_allclose(np.array(d["cov"]), np.cov(finals.T), rtol=1e-12)   # all N

@@ -287,7 +287,9 @@ SCRIPT = r"""
     const tEnd = dec(D.t_end);
     const counts = {};
     D.status.forEach(s => { counts[s] = (counts[s] || 0) + 1; });
-    app.appendChild(el("div", {class: "status"}, N + " robots: " +
+    const NA = D.n_all || N;
+    app.appendChild(el("div", {class: "status"}, NA + " robots" +
+      (NA > N ? " (the first " + N + " shown)" : "") + ": " +
       Object.keys(counts).map(k => counts[k] + " " + k).join(", ") + "; " + K +
       " kept (paths and time plots). Click a path or a final position to see that robot's run."));
     const r1 = el("div", {class: "row"}), r2 = el("div", {class: "row"}),

@@ -59,7 +59,7 @@ __all__ = ["Layer", "Viewer", "frame_indices", "finite_rows", "drawing_layers", 
            "force_layers", "trailers_view", "skid_steer_view", "run_page_data",
            "sweep_page_data", "batch_sweep_data",
            "page_html", "write_page", "view", "MAX_FRAMES", "MAX_POINTS", "MAX_VALUES",
-           "SWEEP_PATH_POINTS", "SWEEP_SERIES_VALUES", "REF_COLUMNS"]
+           "SWEEP_PATH_POINTS", "SWEEP_SERIES_VALUES", "SWEEP_MAX_ROBOTS", "REF_COLUMNS"]
 
 #: Display frames of the robot at most (chosen among the stored samples).
 MAX_FRAMES = 600
@@ -71,6 +71,8 @@ MAX_VALUES = 1_500_000
 SWEEP_PATH_POINTS = 100_000
 #: Numbers of the kept robots' time series in a sweep page at most (decimated to fit).
 SWEEP_SERIES_VALUES = 600_000
+#: Robots whose final position, hover label and values a sweep page holds at most.
+SWEEP_MAX_ROBOTS = 20_000
 #: The reference columns of closed-loop runs, drawn when present.
 REF_COLUMNS = ("ref_x", "ref_y", "ref_theta")
 
@@ -385,7 +387,8 @@ def sweep_page_data(*, title: str, t, names: Sequence[str], units: Sequence[str]
                     sample_names: Sequence[str], sample_units: Sequence[str], samples,
                     body: RobotDrawing | None = None, notes: Sequence[str] = (),
                     path_points: int = SWEEP_PATH_POINTS,
-                    series_values: int = SWEEP_SERIES_VALUES) -> dict:
+                    series_values: int = SWEEP_SERIES_VALUES,
+                    max_robots: int = SWEEP_MAX_ROBOTS) -> dict:
     """The JSON block of a sweep page.
 
     ``t`` (n_t,) [s]; ``kept`` (k, n_t, c): the kept robots' columns ``names`` (units
@@ -394,7 +397,9 @@ def sweep_page_data(*, title: str, t, names: Sequence[str], units: Sequence[str]
     N robots, ``status``/``event``/``t_end`` (N,); ``samples`` (N, m) each robot's sampled
     values of ``sample_names``; ``body``: the nominal drawing, drawn rigidly (zero steering)
     at the selected robot's pose. The paths are decimated in time to at most ``path_points``
-    points in all, the time series to ``series_values`` numbers (both float32).
+    points in all, the time series to ``series_values`` numbers (both float32); the final
+    positions, hover labels and histograms hold the first ``max_robots`` robots (the
+    covariance ellipses are of all N).
     """
     from .batch import covariance_ellipse
 
@@ -429,11 +434,20 @@ def sweep_page_data(*, title: str, t, names: Sequence[str], units: Sequence[str]
     qs = (5, 25, 50, 75, 95)
     bands = {p: _percentiles(kept[:, tp, j], qs) for p, j in zip(pose[:2], pi)}
     samples = np.asarray(samples, float).reshape(len(status), -1)
+    n_all = len(status)
+    notes = list(notes)
+    if n_all > max_robots:      # per-robot points, hovers and histograms: the first ones
+        notes.append(f"final positions, hovers and histograms: the first {max_robots} of "
+                     f"{n_all} robots (the ellipses and summary.json: all of them)")
+        status, finals, samples = status[:max_robots], finals[:max_robots], \
+            samples[:max_robots]
+        event, t_end = list(event)[:max_robots], np.asarray(t_end, float)[:max_robots]
     labels = [f"robot {i} ({status[i]}{', ' + str(event[i]) if event[i] else ''})"
               + ("<br>" + _label(sample_names, sample_units, samples[i]) if samples.shape[1]
                  else "") for i in range(len(status))]
     out = {
-        "kind": "sweep", "title": title, "notes": list(notes), "n_robots": int(len(status)),
+        "kind": "sweep", "title": title, "notes": notes, "n_robots": int(len(status)),
+        "n_all": int(n_all),
         "kept": int(k), "pose": list(pose),
         "tp": _b64(t[tp], "f4"), "px": _b64(kept[:, tp, pi[0]], "f4"),
         "py": _b64(kept[:, tp, pi[1]], "f4"),
