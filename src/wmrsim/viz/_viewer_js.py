@@ -305,7 +305,8 @@ SCRIPT = r"""
     const selHead = el("h1", {id: "selected"}, "");
     const controls = el("div", {class: "controls"});
     const info = el("div", {id: "robot-info"});
-    sel.append(selHead, controls, info);
+    const rplane = el("div", {id: "robot-plane", style: "height:420px"});
+    sel.append(selHead, controls, info, rplane);
     app.appendChild(r3);
 
     // paths of the kept robots: one trace, robots separated by gaps; hover = its parameters
@@ -329,10 +330,11 @@ SCRIPT = r"""
        line: {color: "#000", width: 1.5}, hoverinfo: "skip"},
       {x: [], y: [], mode: "lines", name: "selected robot", line: {color: "#d62728", width: 2.5},
        hoverinfo: "skip"}];
-    const bodyStart = pathTraces.length;
-    for (const b of (D.body || [])) pathTraces.push({x: [], y: [], mode: "lines", fill: "toself",
-      fillcolor: b.fill, line: {color: b.line, width: 1}, name: b.name, showlegend: false,
-      hoverinfo: "skip"});
+    // the selected robot moves in a plane of its own (a restyle of the big paths plot
+    // would redraw every kept path at each frame)
+    const bodyTraces = () => (D.body || []).map(b => ({x: [], y: [], mode: "lines",
+      fill: "toself", fillcolor: b.fill, line: {color: b.line, width: 1}, name: b.name,
+      showlegend: false, hoverinfo: "skip"}));
     const planeLay = (xt, yt) => ({
       xaxis: {title: {text: xt}, zeroline: false},
       yaxis: {title: {text: yt}, scaleanchor: "x", scaleratio: 1, zeroline: false},
@@ -454,9 +456,10 @@ SCRIPT = r"""
       (D.body || []).forEach((b, k) => {
         xs.push(b.x.map((u, q) => x + c * u - sn * b.y[q]));
         ys.push(b.x.map((u, q) => y + sn * u + c * b.y[q]));
-        ids.push(bodyStart + k);
+        ids.push(k + 1);
       });
-      if (ids.length) Plotly.restyle(paths, {x: xs, y: ys}, ids);
+      xs.push([x]); ys.push([y]); ids.push(ids.length + 1);
+      Plotly.restyle(rplane, {x: xs, y: ys}, ids);
       cursorAt(rplots, ts[s]); cursorAt(fan, ts[s]);
       ctl.slider.value = String(j);
       ctl.label.textContent = "t = " + ts[s].toFixed(3) + " s   " + D.pose[0] + " = " +
@@ -491,7 +494,7 @@ SCRIPT = r"""
           "sweep keeps the first " + K + "; raise sweep.keep to see more)."));
         Plotly.restyle(paths, {x: [[]], y: [[]]}, [2]);
         Plotly.restyle(fan, {x: [[], []], y: [[], []]}, [fanSel, fanSel + 1]);
-        Plotly.purge(rplots); controls.style.visibility = "hidden";
+        Plotly.purge(rplots); Plotly.purge(rplane); controls.style.visibility = "hidden";
         return;
       }
       controls.style.visibility = "visible";
@@ -512,7 +515,16 @@ SCRIPT = r"""
       const [rt, rl] = timeFigure(groups, nm => [plain(ts), col(D.names.indexOf(nm))]);
       ctl.slider.max = String(Math.max(rframes.length - 1, 0));
       ctl.stop();
-      return Plotly.react(rplots, rt, rl, CONFIG).then(() => setFrame(0));
+      const rp = [{x: col(D.pidx[0]), y: col(D.pidx[1]), mode: "lines", name: "robot " + i,
+                   line: {color: "#d62728", width: 1.5}, hoverinfo: "skip"}]
+        .concat(bodyTraces(),
+                [{x: [], y: [], mode: "markers", name: "P", marker: {color: "#000", size: 6}}]);
+      const rpl = planeLay(D.pose[0] + " [" + u0 + "]", D.pose[1] + " [" + u0 + "]");
+      rpl.showlegend = false;
+      rpl.title = {text: "robot " + i + (D.body ? " (drawn at zero steering)" : ""),
+                   font: {size: 13}};
+      return Promise.all([Plotly.react(rplots, rt, rl, CONFIG),
+                          Plotly.react(rplane, rp, rpl, CONFIG)]).then(() => setFrame(0));
     }
     ctl = player(controls, () => rframes.length, j => ts[rframes[j]], j => setFrame(j),
                  () => W.frame);
@@ -523,18 +535,19 @@ SCRIPT = r"""
     const yieldToBrowser = () => new Promise(r => setTimeout(r, 0));
     mark("built_ms");
     Plotly.newPlot(paths, pathTraces, lp, CONFIG)
-      .then(() => Plotly.newPlot(fin, finTraces, lf, CONFIG))
+      .then(() => { mark("paths_ms"); return Plotly.newPlot(fin, finTraces, lf, CONFIG); })
       .then(() => { mark("shown_ms"); return yieldToBrowser(); })
       .then(() => Plotly.newPlot(fan, fanTr, lfan, CONFIG))
-      .then(yieldToBrowser)
+      .then(() => { mark("fan_ms"); return yieldToBrowser(); })
       .then(() => Plotly.newPlot(hist, htr, lh, CONFIG))
-      .then(yieldToBrowser)
+      .then(() => { mark("hist_ms"); return yieldToBrowser(); })
       .then(() => {
         const pick = ev => {
           const p = ev.points && ev.points[0];
           if (p && p.customdata !== undefined && p.customdata !== null) select(p.customdata);
         };
         paths.on("plotly_click", pick); fin.on("plotly_click", pick);
+        mark("select_start_ms");
         return select(0);
       }).then(done);
   }

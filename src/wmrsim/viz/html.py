@@ -68,7 +68,7 @@ MAX_POINTS = 2000
 #: Numbers of a run's columns embedded in full at most (beyond: decimated + trajectory.csv).
 MAX_VALUES = 1_500_000
 #: Points of the kept robots' paths in a sweep page at most (decimated in time to fit).
-SWEEP_PATH_POINTS = 100_000
+SWEEP_PATH_POINTS = 50_000
 #: Numbers of the kept robots' time series in a sweep page at most (decimated to fit).
 SWEEP_SERIES_VALUES = 600_000
 #: Robots whose final position, hover label and values a sweep page holds at most.
