@@ -243,7 +243,7 @@ def test_sweep_page_click_shows_that_robots_run(browser, small_sweep):
     with np.load(small_sweep / "trajectories.npz") as d:
         samples, names = d["samples"], [str(s) for s in d["sample_names"]]
         finals = d["finals"]
-        px = d["x"][:, :, 0]
+        px, py = d["x"][:, :, 0], d["x"][:, :, 1]
     for div in ("finals", "paths"):
         browser.execute_script(f"document.getElementById('{div}').emit('plotly_click', "
                                "{points: [{customdata: 7}]})")
@@ -263,6 +263,13 @@ def test_sweep_page_click_shows_that_robots_run(browser, small_sweep):
         path = trace(browser, "paths", "selected robot")
         xs = np.array([v for v in path["x"] if v is not None])
         np.testing.assert_allclose(xs, px[7][np.isfinite(px[7])], rtol=1e-6, atol=1e-6)
+        # its drawing moves along its own path with the slider: at the last frame, at its
+        # last kept position
+        browser.execute_script("wmrsim.setFrame(1e9)")
+        last = np.flatnonzero(np.isfinite(px[7]))[-1]
+        p = trace(browser, "robot-plane", "P")
+        np.testing.assert_allclose([p["x"][0], p["y"][0]], [px[7, last], py[7, last]],
+                                   rtol=1e-6, atol=1e-6)
         browser.execute_script("wmrsim.select(0)")
     assert not errors(browser.get_log("browser"))
     img = screenshot(browser, "finals")
