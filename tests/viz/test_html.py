@@ -405,3 +405,16 @@ def test_a_sweep_page_holds_per_robot_values_of_at_most_max_robots_and_says_so()
     assert d["n_robots"] == 100 and d["n_all"] == n and len(d["labels"]) == 100
     assert decode(d["finals"]).shape == (100, 2) and "first 100 of 500" in d["notes"][-1]
     np.testing.assert_allclose(np.array(d["cov"]), np.cov(finals.T), rtol=1e-12)   # all N
+
+
+def test_view_of_a_run_whose_scenario_no_longer_loads_still_shows_the_data(tmp_path):
+    tr = circle_traj(n=30)
+    tr.to_csv(tmp_path / "trajectory.csv")
+    bad = tmp_path / "s.toml"
+    bad.write_text('model = "unicycle"\nnot_a_key = 1\n')
+    meta = {"model": "unicycle", "scenario": {"name": "s", "source": str(bad)},
+            "columns": {"t": "s", **dict(zip(tr.names, tr.units))}, "status": "success"}
+    (tmp_path / "meta.json").write_text(json.dumps(meta))
+    assert cli.main(["view", str(tmp_path), "-q"]) == 0
+    d = page_json((tmp_path / "viewer.html").read_text())
+    assert "no longer loads" in d["notes"][0] and "not_a_key" in d["notes"][0]

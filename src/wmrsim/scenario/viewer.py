@@ -164,13 +164,17 @@ def _scenario_of(source: str | None, sweep: bool):
     if not source or not Path(source).is_file():
         return None, (f"the scenario file {source!r} was not found: the robot is drawn as a "
                       "generic disc and no planned path is shown")
-    if sweep:
-        from .sweep import load_sweep
+    try:
+        if sweep:
+            from .sweep import load_sweep
 
-        return load_sweep(source)[0], None
-    from .load import load_scenario
+            return load_sweep(source)[0], None
+        from .load import load_scenario
 
-    return load_scenario(source), None
+        return load_scenario(source), None
+    except InputError as e:      # changed since the run: show the data all the same
+        return None, (f"the scenario file no longer loads ({e}): the robot is drawn as a "
+                      "generic disc and no planned path is shown")
 
 
 def view_folder(folder: str | Path, out: str | Path | None = None) -> Path:
@@ -190,9 +194,12 @@ def view_folder(folder: str | Path, out: str | Path | None = None) -> Path:
         if not npz.is_file():
             raise InputError("missing trajectories.npz (a sweep folder holds summary.json "
                              "and trajectories.npz)", str(f))
-        scn, _ = _scenario_of(summary.get("source"), sweep=True)
+        scn, note = _scenario_of(summary.get("source"), sweep=True)
         with np.load(npz, allow_pickle=False) as data:
             page = sweep_page(summary, {k: data[k] for k in data.files}, scn)
+        if note:
+            page["notes"].append(note.replace("drawn as a generic disc and no planned path "
+                                              "is shown", "not drawn"))
     elif (f / "meta.json").is_file():
         meta = _read_json(f / "meta.json")
         csv_path = f / "trajectory.csv"
