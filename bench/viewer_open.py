@@ -4,13 +4,13 @@
         out/p3_reverse_noisy_steering_sweep/viewer.html [--repeat 5] [--json FILE]
 
 For each page: its size, and the time from navigation start to the page's ``wmrsim.ready``
-(every plot drawn, the robot at frame 0, a sweep's first robot selected; ``performance.now()``
-in the page, so the browser's own start-up is not counted) — the first load in a fresh
-browser ("cold") and the median and best of ``--repeat`` further loads ("warm") — and, for
-the warm loads, the median time to ``timing.shown_ms`` (a sweep's four main figures drawn,
-before the selected robot's panel is filled in). Also the same for a page holding only plotly's
-JavaScript, the floor every page pays. Needs selenium, /usr/bin/chromium and
-/usr/bin/chromedriver (``make browser``).
+(every plot drawn, a run's robot at frame 0; ``performance.now()`` in the page, so the
+browser's own start-up is not counted): "cold", the first load in a fresh browser and
+profile (median and best of ``--repeat`` fresh browsers), and "warm", further loads in one
+of them (median and best of ``--repeat``), with the warm median time to
+``timing.shown_ms`` (a sweep's paths and final positions drawn, the top of the page). Also
+the same for a page holding only plotly's JavaScript, the floor every page pays. Needs
+selenium, /usr/bin/chromium and /usr/bin/chromedriver (``make browser``).
 
 ``--screenshot PNG [--at 0.6] [--size 1280x820]`` instead saves a screenshot of the first
 page with the robot at that fraction of the run (how docs/img/viewer.png was taken).
@@ -69,19 +69,25 @@ def measure(pages, repeat: int = 5) -> dict:
                          + "</script></head><body><script>window.wmrsim = {ready: true, "
                          "timing: {ready_ms: performance.now()}};</script></body></html>")
         for p in [floor, *map(Path, pages)]:
-            d = _driver(tempfile.mkdtemp(dir=tmp))
-            try:
-                cold = _load(d, p)[0]
-                both = [_load(d, p) for _ in range(repeat)]
-                warm, shown = [b[0] for b in both], [b[1] for b in both]
-            finally:
-                d.quit()
+            colds, both = [], []
+            for k in range(repeat):          # a fresh browser (and profile) for each cold load
+                d = _driver(tempfile.mkdtemp(dir=tmp))
+                try:
+                    colds.append(_load(d, p)[0])
+                    if k == 0:
+                        both = [_load(d, p) for _ in range(repeat)]
+                finally:
+                    d.quit()
+            cold = statistics.median(colds)
+            warm, shown = [b[0] for b in both], [b[1] for b in both]
             key = "plotly.js only" if p == floor else str(p)
-            out[key] = {"bytes": p.stat().st_size, "cold_s": round(cold, 3),
+            out[key] = {"bytes": p.stat().st_size, "cold_median_s": round(cold, 3),
+                        "cold_best_s": round(min(colds), 3),
                         "warm_median_s": round(statistics.median(warm), 3),
                         "warm_best_s": round(min(warm), 3),
                         "warm_shown_median_s": round(statistics.median(shown), 3)}
-            print(f"{key}: {p.stat().st_size / 1e6:.2f} MB, cold {cold:.2f} s, warm median "
+            print(f"{key}: {p.stat().st_size / 1e6:.2f} MB, cold median {cold:.2f} s (best "
+                  f"{min(colds):.2f} s), warm median "
                   f"{statistics.median(warm):.2f} s (best {min(warm):.2f} s; main figures "
                   f"shown {statistics.median(shown):.2f} s)", file=sys.stderr)
     return out

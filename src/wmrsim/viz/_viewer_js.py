@@ -547,8 +547,9 @@ SCRIPT = r"""
           if (p && p.customdata !== undefined && p.customdata !== null) select(p.customdata);
         };
         paths.on("plotly_click", pick); fin.on("plotly_click", pick);
-        mark("select_start_ms");
-        return select(0);
+        // no robot selected until a click: its panel is built on demand
+        selHead.textContent = "click a path or a final position to see that robot's run";
+        controls.style.visibility = "hidden";
       }).then(done);
   }
 
