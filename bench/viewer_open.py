@@ -7,7 +7,7 @@ For each page: its size, and the time from navigation start to the page's ``wmrs
 (every plot drawn, a run's robot at frame 0; ``performance.now()`` in the page, so the
 browser's own start-up is not counted): "cold", the first load in a fresh browser and
 profile (median and best of ``--repeat`` fresh browsers), and "warm", further loads in one
-of them (median and best of ``--repeat``), with the warm median time to
+of them (median and best of ``--repeat``); with each, the median time to
 ``timing.shown_ms`` (a sweep's paths and final positions drawn, the top of the page). Also
 the same for a page holding only plotly's JavaScript, the floor every page pays. Needs
 selenium, /usr/bin/chromium and /usr/bin/chromedriver (``make browser``).
@@ -73,23 +73,26 @@ def measure(pages, repeat: int = 5) -> dict:
             for k in range(repeat):          # a fresh browser (and profile) for each cold load
                 d = _driver(tempfile.mkdtemp(dir=tmp))
                 try:
-                    colds.append(_load(d, p)[0])
+                    colds.append(_load(d, p))
                     if k == 0:
                         both = [_load(d, p) for _ in range(repeat)]
                 finally:
                     d.quit()
+            cold_shown = statistics.median(c[1] for c in colds)
+            colds = [c[0] for c in colds]
             cold = statistics.median(colds)
             warm, shown = [b[0] for b in both], [b[1] for b in both]
             key = "plotly.js only" if p == floor else str(p)
             out[key] = {"bytes": p.stat().st_size, "cold_median_s": round(cold, 3),
                         "cold_best_s": round(min(colds), 3),
+                        "cold_shown_median_s": round(cold_shown, 3),
                         "warm_median_s": round(statistics.median(warm), 3),
                         "warm_best_s": round(min(warm), 3),
                         "warm_shown_median_s": round(statistics.median(shown), 3)}
             print(f"{key}: {p.stat().st_size / 1e6:.2f} MB, cold median {cold:.2f} s (best "
-                  f"{min(colds):.2f} s), warm median "
-                  f"{statistics.median(warm):.2f} s (best {min(warm):.2f} s; main figures "
-                  f"shown {statistics.median(shown):.2f} s)", file=sys.stderr)
+                  f"{min(colds):.2f} s; top shown {cold_shown:.2f} s), warm median "
+                  f"{statistics.median(warm):.2f} s (best {min(warm):.2f} s; top shown "
+                  f"{statistics.median(shown):.2f} s)", file=sys.stderr)
     return out
 
 
