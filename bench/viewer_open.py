@@ -8,7 +8,9 @@ For each page: its size, and the time from navigation start to the page's ``wmrs
 browser's own start-up is not counted): "cold", the first load in a fresh browser and
 profile (median and best of ``--repeat`` fresh browsers), and "warm", further loads in one
 of them (median and best of ``--repeat``); with each, the median time to
-``timing.shown_ms`` (a sweep's paths and final positions drawn, the top of the page). Also
+``timing.shown_ms`` (a sweep's paths and final positions drawn, the top of the page). For
+cold loads also the CPU seconds the browser's processes spent on the load (all threads; less
+sensitive than wall time to other work on the machine, read from /proc: Linux only). Also
 the same for a page holding only plotly's JavaScript, the floor every page pays. Needs
 selenium, /usr/bin/chromium and /usr/bin/chromedriver (``make browser``).
 
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import tempfile
@@ -42,6 +45,39 @@ def _driver(profile: str):
     o.add_argument(f"--user-data-dir={profile}")
     o.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     return webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=o)
+
+
+def _proc_table() -> dict:
+    """pid → (ppid, CPU seconds user + system) of every process, from /proc (Linux)."""
+    tck = os.sysconf("SC_CLK_TCK")
+    out = {}
+    for e in os.listdir("/proc"):
+        if not e.isdigit():
+            continue
+        try:
+            with open(f"/proc/{e}/stat") as f:
+                st = f.read()
+        except OSError:
+            continue
+        rest = st[st.rindex(")") + 2:].split()
+        out[int(e)] = (int(rest[1]), (int(rest[11]) + int(rest[12])) / tck)
+    return out
+
+
+def browser_cpu(d) -> float:
+    """CPU seconds used so far by the browser's processes (every descendant of the driver's
+    chromedriver), ended processes not counted."""
+    tab = _proc_table()
+    kids: dict[int, list[int]] = {}
+    for pid, (ppid, _) in tab.items():
+        kids.setdefault(ppid, []).append(pid)
+    todo, total = [d.service.process.pid], 0.0
+    while todo:
+        pid = todo.pop()
+        for k in kids.get(pid, ()):
+            total += tab[k][1]
+            todo.append(k)
+    return total
 
 
 def _load(d, path: Path) -> float:
@@ -73,12 +109,15 @@ def measure(pages, repeat: int = 5) -> dict:
             for k in range(repeat):          # a fresh browser (and profile) for each cold load
                 d = _driver(tempfile.mkdtemp(dir=tmp))
                 try:
-                    colds.append(_load(d, p))
+                    d.get("about:blank")
+                    c0 = browser_cpu(d)
+                    colds.append(_load(d, p) + (browser_cpu(d) - c0,))
                     if k == 0:
                         both = [_load(d, p) for _ in range(repeat)]
                 finally:
                     d.quit()
             cold_shown = statistics.median(c[1] for c in colds)
+            cold_cpu = statistics.median(c[2] for c in colds)
             colds = [c[0] for c in colds]
             cold = statistics.median(colds)
             warm, shown = [b[0] for b in both], [b[1] for b in both]
@@ -86,11 +125,13 @@ def measure(pages, repeat: int = 5) -> dict:
             out[key] = {"bytes": p.stat().st_size, "cold_median_s": round(cold, 3),
                         "cold_best_s": round(min(colds), 3),
                         "cold_shown_median_s": round(cold_shown, 3),
+                        "cold_cpu_median_s": round(cold_cpu, 3),
                         "warm_median_s": round(statistics.median(warm), 3),
                         "warm_best_s": round(min(warm), 3),
                         "warm_shown_median_s": round(statistics.median(shown), 3)}
             print(f"{key}: {p.stat().st_size / 1e6:.2f} MB, cold median {cold:.2f} s (best "
-                  f"{min(colds):.2f} s; top shown {cold_shown:.2f} s), warm median "
+                  f"{min(colds):.2f} s; top shown {cold_shown:.2f} s; browser CPU "
+                  f"{cold_cpu:.2f} s), warm median "
                   f"{statistics.median(warm):.2f} s (best {min(warm):.2f} s; top shown "
                   f"{statistics.median(shown):.2f} s)", file=sys.stderr)
     return out

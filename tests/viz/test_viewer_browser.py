@@ -272,6 +272,17 @@ def test_sweep_page_click_shows_that_robots_run(browser, small_sweep):
                                    rtol=1e-6, atol=1e-6)
         browser.execute_script("wmrsim.select(0)")
     assert not errors(browser.get_log("browser"))
+    # the histogram menu offers every final and sampled quantity; choosing one redraws it
+    opts = browser.execute_script("return Array.from(document.querySelectorAll("
+                                  "'#hist-choice option')).map(o => o.textContent)")
+    assert len(opts) == finals.shape[1] + len(names)
+    assert opts[-1].startswith(f"sampled {names[-1]}")
+    browser.execute_script("const s = document.getElementById('hist-choice');"
+                           "s.value = String(s.options.length - 1);"
+                           "s.dispatchEvent(new Event('change'))")
+    time.sleep(0.3)
+    xs = browser.execute_script("return document.getElementById('hist-plot').data[0].x")
+    np.testing.assert_allclose(sorted(xs), np.sort(samples[:, -1]), rtol=1e-6)
     img = screenshot(browser, "finals")
     assert img.std() > 10
 

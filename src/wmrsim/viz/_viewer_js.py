@@ -419,17 +419,28 @@ SCRIPT = r"""
       }
       hcols.push(["sampled " + D.sample_names[j] + br(D.sample_units[j]), v]);
     }
-    const hc = Math.min(3, hcols.length || 1), hr = Math.max(1, Math.ceil(hcols.length / hc));
-    const htr = [], lh = {grid: {rows: hr, columns: hc, pattern: "independent"},
-      height: 230 * hr + 60, margin: {l: 50, r: 10, t: 30, b: 40}, showlegend: false,
-      title: {text: "histograms", font: {size: 13}}};
-    hcols.forEach(([nm, v], k) => {
-      const sfx = k ? String(k + 1) : "";
-      htr.push({type: "histogram", x: v, xaxis: "x" + sfx, yaxis: "y" + sfx, name: nm,
-                marker: {color: k < nfc ? "#1f77b4" : "#ff7f0e"}});
-      lh["xaxis" + sfx] = {title: {text: nm, font: {size: 11}}};
-      lh["yaxis" + sfx] = {title: {text: "robots", font: {size: 11}}};
-    });
+    // one histogram at a time, chosen in a menu (one pair of axes: light, however many
+    // quantities a sweep has); the selected robot's value is marked
+    const hsel = el("select", {id: "hist-choice", title: "the quantity to histogram"});
+    hcols.forEach(([nm], k) => hsel.appendChild(el("option", {value: String(k)}, nm)));
+    const hplot = el("div", {id: "hist-plot"});
+    hist.append(el("span", {class: "notes"}, "histogram of "), hsel, hplot);
+    function histFigure(k) {
+      const [nm, v] = hcols[k] || ["(nothing sampled)", []];
+      const shapes = [];
+      if (cur >= 0 && k < nfc + ns) {
+        const x = k < nfc ? finals[cur * nfc + k] : samples[cur * ns + (k - nfc)];
+        if (Number.isFinite(x)) shapes.push({type: "line", xref: "x", yref: "paper", x0: x,
+          x1: x, y0: 0, y1: 1, line: {color: "#d62728", width: 2}});
+      }
+      return [[{type: "histogram", x: v, name: nm, hovertemplate: "%{y} robots<extra></extra>",
+                marker: {color: k < nfc ? "#1f77b4" : "#ff7f0e"}}],
+              {height: 420, margin: {l: 55, r: 10, t: 10, b: 45}, showlegend: false,
+               xaxis: {title: {text: nm}}, yaxis: {title: {text: "robots"}}, shapes: shapes}];
+    }
+    const drawHist = () => Plotly.react(hplot, ...histFigure(parseInt(hsel.value || "0", 10)),
+                                        CONFIG);
+    hsel.addEventListener("change", drawHist);
 
     // the selected robot
     const groups = [];
@@ -489,6 +500,7 @@ SCRIPT = r"""
       info.replaceChildren(tab);
       const fx = finals[i * nfc], fy = finals[i * nfc + 1];
       Plotly.restyle(fin, {x: [[fx]], y: [[fy]]}, [finSelIdx]);
+      drawHist();
       if (i >= K) {
         info.appendChild(el("p", {class: "notes"}, "This robot's trajectory was not kept (the " +
           "sweep keeps the first " + K + "; raise sweep.keep to see more)."));
@@ -539,7 +551,7 @@ SCRIPT = r"""
       .then(() => { mark("shown_ms"); return yieldToBrowser(); })
       .then(() => Plotly.newPlot(fan, fanTr, lfan, CONFIG))
       .then(() => { mark("fan_ms"); return yieldToBrowser(); })
-      .then(() => Plotly.newPlot(hist, htr, lh, CONFIG))
+      .then(drawHist)
       .then(() => { mark("hist_ms"); return yieldToBrowser(); })
       .then(() => {
         const pick = ev => {
