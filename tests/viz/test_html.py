@@ -163,6 +163,28 @@ def test_reference_columns_and_planned_path_are_drawn_when_present():
     assert data["planned"] == {"x": [0.0, 1.0], "y": [0.0, 1.0]}
 
 
+def test_the_reference_pose_is_the_body_outline_at_ref_x_ref_y_ref_theta():
+    tr = circle_traj()
+    lag = np.column_stack([tr["x"] - 0.1, tr["y"] + 0.2, tr["theta"] + 0.3])
+    ref = Trajectory(t=tr.t, x=tr.x, u=tr.u, derived=lag, state_names=tr.state_names,
+                     state_units=tr.state_units, input_names=tr.input_names,
+                     input_units=tr.input_units, derived_names=H.REF_COLUMNS,
+                     derived_units=("m", "m", "rad"))
+    d = unicycle_drawing()
+    idx = H.frame_indices(ref.t, 20)
+    (ly,) = H.reference_layers(d, ref, idx)
+    assert ly.fill is None and ly.name == "reference pose"
+    for f, i in enumerate(idx):
+        (poly,) = _polygons(ly.x[f], ly.y[f])
+        c, s = np.cos(lag[i, 2]), np.sin(lag[i, 2])
+        dx, dy = poly[:-1, 0] - lag[i, 0], poly[:-1, 1] - lag[i, 1]
+        np.testing.assert_allclose(np.column_stack([c * dx + s * dy, -s * dx + c * dy]),
+                                   d.body, atol=1e-12)
+    assert H.reference_layers(d, tr, idx) == []
+    names = [x["name"] for x in H.view(ref, drawing=d).data["layers"]]
+    assert names[0] == "reference pose" and "body" in names
+
+
 def test_the_page_is_self_contained_and_the_data_cannot_close_its_script():
     tr = circle_traj(n=50)
     v = H.view(tr, title="</script><script>alert(1)</script>")

@@ -41,7 +41,8 @@ def run_page(scn, traj: Trajectory, *, csv_name: str | None = "trajectory.csv",
         layers, trails, pose = entry.viewer(traj, scn.model, scn.params, scn.look, idx)
     else:
         d = entry.drawing(scn.model, scn.params, scn.robot)
-        layers = H.drawing_layers(d, traj, idx, tuple(scn.model.steer_columns) or None)
+        layers = H.reference_layers(d, traj, idx) + H.drawing_layers(
+            d, traj, idx, tuple(scn.model.steer_columns) or None)
     planned = None if scn.path is None else scn.path.pose
     return H.run_page_data(traj, layers, idx, title=scn.name, trails=trails, planned=planned,
                            csv_name=csv_name, notes=notes, pose=pose)

@@ -56,7 +56,7 @@ if TYPE_CHECKING:
     from ..sim.trajectory import Trajectory
 
 __all__ = ["Layer", "Viewer", "frame_indices", "finite_rows", "drawing_layers", "chain_layers",
-           "force_layers", "trailers_view", "skid_steer_view", "run_page_data",
+           "force_layers", "reference_layers", "trailers_view", "skid_steer_view", "run_page_data",
            "sweep_page_data", "batch_sweep_data",
            "page_html", "write_page", "view", "MAX_FRAMES", "MAX_POINTS", "MAX_VALUES",
            "SWEEP_PATH_POINTS", "SWEEP_SERIES_VALUES", "SWEEP_MAX_ROBOTS", "REF_COLUMNS"]
@@ -212,6 +212,16 @@ def drawing_layers(drawing: RobotDrawing, traj: Trajectory, idx,
     return out
 
 
+def reference_layers(drawing: RobotDrawing, traj: Trajectory, idx) -> list[Layer]:
+    """The body outline of ``drawing`` at the reference pose ``(ref_x, ref_y, ref_theta)`` of
+    the samples ``idx`` (closed-loop runs), unfilled; empty without those columns."""
+    if not all(c in traj.names for c in REF_COLUMNS):
+        return []
+    poses = _poses_at(traj, np.asarray(idx, int), REF_COLUMNS)
+    fp = frame_polygons(drawing, poses)
+    return [Layer("reference pose", *_join([fp.verts[:, fp.body]]), None, "#2ca02c", 1.5)]
+
+
 def chain_layers(traj: Trajectory, idx, sizes=None) -> list[Layer]:
     """A tractor with N trailers at the samples ``idx`` (:func:`wmrsim.viz.trailers.
     chain_polygons`): one layer per segment body, the wheels, the heading mark, the hitches
@@ -272,10 +282,12 @@ def trailers_view(traj: Trajectory, model, params, look, idx):
 def skid_steer_view(traj: Trajectory, model, params, look, idx):
     """The skid-steer models in the viewer: chassis and wheels
     (:func:`wmrsim.viz.skid_steer.skid_steer_drawing`) and the friction force at each
-    contact (:func:`force_layers`). Returns ``(layers, None, None)``."""
+    contact (:func:`force_layers`), the reference pose when the run has one. Returns
+    ``(layers, None, None)``."""
     from .skid_steer import skid_steer_drawing
 
-    layers = drawing_layers(skid_steer_drawing(params), traj, idx)
+    d = skid_steer_drawing(params)
+    layers = reference_layers(d, traj, idx) + drawing_layers(d, traj, idx)
     return layers + force_layers(traj, params, idx), None, None
 
 
@@ -614,7 +626,8 @@ def view(result, drawing: RobotDrawing | None = None, *, title: str = "",
                   if f"x_{i}" in result.names]
     else:
         d = drawing or unicycle_drawing()
-        layers = drawing_layers(d, result, idx, steer_columns)
+        layers = reference_layers(d, result, idx) + drawing_layers(d, result, idx,
+                                                                    steer_columns)
         trails = None
     return Viewer(run_page_data(result, layers, idx, title=title, trails=trails,
                                 planned=planned, pose=pose if chain else None))
