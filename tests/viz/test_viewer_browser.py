@@ -334,3 +334,25 @@ def test_the_jupyter_view_runs_inside_its_sandboxed_iframe(browser, tmp_path):
     finally:
         browser.switch_to.default_content()
     assert not errors(browser.get_log("browser"))
+
+
+def test_a_closed_loop_page_shows_the_reference_where_the_data_says(browser, tmp_path):
+    from wmrsim.sim.trajectory import Trajectory
+    from wmrsim.viz.html import view
+
+    t = np.linspace(0, 4, 81)
+    x = np.column_stack([t, 0.2 * np.sin(t), 0.2 * np.cos(t)])
+    ref = np.column_stack([t + 0.1, 0 * t, 0 * t])
+    tr = Trajectory(t=t, x=x, u=np.ones((81, 1)), derived=ref,
+                    state_names=("x", "y", "theta"), state_units=("m", "m", "rad"),
+                    input_names=("v",), input_units=("m/s",),
+                    derived_names=("ref_x", "ref_y", "ref_theta"),
+                    derived_units=("m", "m", "rad"))
+    log = open_page(browser, view(tr).save(tmp_path / "ref.html"))
+    assert not errors(log), errors(log)
+    browser.execute_script("wmrsim.setFrame(40)")
+    r = trace(browser, "plane", "reference now")
+    assert (r["x"][0], r["y"][0]) == (ref[40, 0], ref[40, 1])
+    outline = trace(browser, "plane", "reference pose")
+    assert len([v for v in outline["x"] if v is not None]) > 10
+    assert "ref_theta" in browser.find_element("id", "readout").text
