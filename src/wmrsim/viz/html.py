@@ -20,10 +20,13 @@ What a **run** page holds (:func:`run_page_data`):
   the planned ``[path]`` poses when the scenario has one.
 
 A **sweep** page (:func:`sweep_page_data`) holds the kept robots' decimated paths (float32),
-percentile bands over the kept robots, all N final positions with the covariance ellipses,
-histograms of the final values and the sampled values, and per robot its sampled parameters
-(shown on hover); a click on a path or a final position shows that robot's run: its path,
-its time plots and its drawing (rigid, at zero steering) moving with the slider.
+percentile bands over the kept robots, the N final positions with the covariance ellipses,
+a histogram of any final or sampled value, and per robot its sampled parameters (shown on
+hover); a click on a path or a final position shows that robot's run: its path, its time
+plots and its drawing (rigid, at zero steering) moving with the slider.
+
+The robot's polygons are float32 in the page: about 1e-7 of the largest coordinate (0.1 mm
+at 1 km from the origin).
 
 Nothing here runs physics; plotly is imported only when a page is written
 (``pip install 'wmrsim[viewer]'``).
@@ -56,10 +59,10 @@ if TYPE_CHECKING:
     from ..sim.trajectory import Trajectory
 
 __all__ = ["Layer", "Viewer", "frame_indices", "finite_rows", "drawing_layers", "chain_layers",
-           "force_layers", "reference_layers", "trailers_view", "skid_steer_view", "run_page_data",
-           "sweep_page_data", "batch_sweep_data",
-           "page_html", "write_page", "view", "MAX_FRAMES", "MAX_POINTS", "MAX_VALUES",
-           "SWEEP_PATH_POINTS", "SWEEP_SERIES_VALUES", "SWEEP_MAX_ROBOTS", "REF_COLUMNS"]
+           "force_layers", "reference_layers", "trailers_view", "skid_steer_view",
+           "run_page_data", "sweep_page_data", "batch_sweep_data", "page_html", "write_page",
+           "view", "MAX_FRAMES", "MAX_POINTS", "MAX_VALUES", "SWEEP_PATH_POINTS",
+           "SWEEP_SERIES_VALUES", "SWEEP_MAX_ROBOTS", "REF_COLUMNS"]
 
 #: Display frames of the robot at most (chosen among the stored samples).
 MAX_FRAMES = 600
