@@ -440,3 +440,13 @@ def test_view_of_a_run_whose_scenario_no_longer_loads_still_shows_the_data(tmp_p
     assert cli.main(["view", str(tmp_path), "-q"]) == 0
     d = page_json((tmp_path / "viewer.html").read_text())
     assert "no longer loads" in d["notes"][0] and "not_a_key" in d["notes"][0]
+
+
+def test_a_trajectory_without_a_pose_views_as_time_plots_only():
+    t = np.linspace(0, 1, 11)
+    tr = Trajectory(t=t, x=np.column_stack([t, t ** 2]), u=np.zeros((11, 0)),
+                    derived=np.zeros((11, 0)), state_names=("q", "p"), state_units=("m", "N"),
+                    input_names=(), input_units=())
+    d = H.view(tr).data
+    assert d["layers"] == [] and d["pose"] is None and d["trails"] == []
+    assert [g["title"] for g in d["groups"]] == ["states [m]", "states [N]"]

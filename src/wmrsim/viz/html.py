@@ -303,6 +303,8 @@ def _groups(names: Sequence[str], units: Sequence[str], kind: str) -> list[dict]
 
 
 def _extent(arrays) -> list[float]:
+    if not arrays:
+        return [-1.0, 1.0, -1.0, 1.0]
     xs = np.concatenate([np.asarray(a[0], float).ravel() for a in arrays])
     ys = np.concatenate([np.asarray(a[1], float).ravel() for a in arrays])
     ok = np.isfinite(xs) & np.isfinite(ys)
@@ -627,10 +629,12 @@ def view(result, drawing: RobotDrawing | None = None, *, title: str = "",
         layers = chain_layers(result, idx)
         trails = [(f"x_{i}", f"y_{i}", f"segment {i}") for i in range(10)
                   if f"x_{i}" in result.names]
-    else:
+    elif set(pose) <= set(result.names):
         d = drawing or unicycle_drawing()
         layers = reference_layers(d, result, idx) + drawing_layers(d, result, idx,
                                                                     steer_columns)
         trails = None
+    else:                                   # no pose to draw: the time plots only
+        layers, trails = [], None
     return Viewer(run_page_data(result, layers, idx, title=title, trails=trails,
                                 planned=planned, pose=pose if chain else None))
