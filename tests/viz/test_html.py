@@ -450,3 +450,45 @@ def test_a_trajectory_without_a_pose_views_as_time_plots_only():
     d = H.view(tr).data
     assert d["layers"] == [] and d["pose"] is None and d["trails"] == []
     assert [g["title"] for g in d["groups"]] == ["states [m]", "states [N]"]
+
+
+@pytest.mark.parametrize("name", ["unicycle", "bicycle", "wheeled", "trailers", "skid_steer",
+                                  "skid_steer_slip"])
+def test_every_registered_model_draws_in_the_viewer(name, tricycle):
+    """The registry's drawing or viewer of each model, on a trajectory with its columns (a
+    straight drive along x, every other column zero), gives a robot moving with the pose."""
+    from types import SimpleNamespace
+
+    from wmrsim.registry import MODELS
+    from wmrsim.scenario.viewer import run_page
+
+    entry = MODELS[name]
+    robot = tricycle if entry.needs_robot else None
+    setup = entry.read(entry.model, robot, {}, {}, "robot")
+    m = setup.model
+    n = 21
+    t = np.linspace(0.0, 2.0, n)
+
+    def block(names):
+        a = np.zeros((n, len(names)))
+        for j, nm in enumerate(names):
+            if nm == "x":
+                a[:, j] = t
+            elif nm.startswith("x_") and nm[2:].isdigit():   # segment i, 0.5 m behind
+                a[:, j] = t - 0.5 * int(nm[2:])
+        return a
+
+    tr = Trajectory(t=t, x=block(m.state_names), u=block(m.input_names),
+                    derived=block(m.derived_names), state_names=tuple(m.state_names),
+                    state_units=tuple(m.state_units), input_names=tuple(m.input_names),
+                    input_units=tuple(m.input_units), derived_names=tuple(m.derived_names),
+                    derived_units=tuple(m.derived_units), model=name)
+    scn = SimpleNamespace(name=name, model=m, params=setup.params, look=setup.look,
+                          robot=robot, path=None)
+    d = run_page(scn, tr)
+    assert d["layers"] and d["pose"]
+    body = next(ly for ly in d["layers"] if "body" in ly["name"])
+    xs = decode(body["x"]).reshape(len(decode(d["frames"])), -1)
+    moved = np.nanmean(xs[-1]) - np.nanmean(xs[0])
+    assert moved == pytest.approx(2.0, abs=1e-5)          # the body moves with x: 2 m
+    json.dumps(d, allow_nan=False)
