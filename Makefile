@@ -34,10 +34,11 @@ test: $(STAMP) pyc browser
 browser:
 	@if [ -x /usr/bin/chromium ] && [ -x /usr/bin/chromedriver ]; then :; \
 	elif command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
-	  (DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium chromium-driver \
-	   >/dev/null 2>&1 || (apt-get update -q >/dev/null 2>&1 && \
-	   DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium chromium-driver \
-	   >/dev/null 2>&1)) || echo "make browser: could not install chromium; the browser tests will skip"; \
+	  (DEBIAN_FRONTEND=noninteractive timeout 900 apt-get install -y -q chromium \
+	   chromium-driver >/dev/null 2>&1 || (timeout 300 apt-get update -q >/dev/null 2>&1 && \
+	   DEBIAN_FRONTEND=noninteractive timeout 900 apt-get install -y -q chromium \
+	   chromium-driver >/dev/null 2>&1)) || \
+	  echo "make browser: could not install chromium; the browser tests will skip"; \
 	else echo "make browser: no chromium and no root apt-get; the browser tests will skip"; fi
 
 # Everything but the tests marked slow (subprocesses, bundled scenarios, sweeps).
