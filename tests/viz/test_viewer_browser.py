@@ -356,3 +356,19 @@ def test_a_closed_loop_page_shows_the_reference_where_the_data_says(browser, tmp
     outline = trace(browser, "plane", "reference pose")
     assert len([v for v in outline["x"] if v is not None]) > 10
     assert "ref_theta" in browser.find_element("id", "readout").text
+
+
+def test_a_page_without_a_pose_shows_its_time_plots_without_errors(browser, tmp_path):
+    from wmrsim.sim.trajectory import Trajectory
+    from wmrsim.viz.html import view
+
+    t = np.linspace(0, 1, 11)
+    tr = Trajectory(t=t, x=np.column_stack([t, t ** 2]), u=np.zeros((11, 0)),
+                    derived=np.zeros((11, 0)), state_names=("q", "p"), state_units=("m", "N"),
+                    input_names=(), input_units=())
+    log = open_page(browser, view(tr).save(tmp_path / "nopose.html"))
+    assert not errors(log), errors(log)
+    browser.execute_script("wmrsim.setFrame(5)")
+    assert browser.execute_script("return wmrsim.time()") == t[5]
+    ys = browser.execute_script("return document.getElementById('plots').data[1].y")
+    np.testing.assert_array_equal(ys, t ** 2)
