@@ -372,3 +372,21 @@ def test_a_page_without_a_pose_shows_its_time_plots_without_errors(browser, tmp_
     assert browser.execute_script("return wmrsim.time()") == t[5]
     ys = browser.execute_script("return document.getElementById('plots').data[1].y")
     np.testing.assert_array_equal(ys, t ** 2)
+
+
+def test_full_resolution_draws_every_sample(browser, tmp_path):
+    from wmrsim.sim.trajectory import Trajectory
+    from wmrsim.viz.html import MAX_POINTS, view
+
+    n = 3 * MAX_POINTS + 1
+    t = np.linspace(0, 10, n)
+    x = np.column_stack([t, np.sin(t), 0 * t])
+    tr = Trajectory(t=t, x=x, u=np.zeros((n, 0)), derived=np.zeros((n, 0)),
+                    state_names=("x", "y", "theta"), state_units=("m", "m", "rad"),
+                    input_names=(), input_units=())
+    open_page(browser, view(tr).save(tmp_path / "long.html"))
+    count = "return document.getElementById('plots').data[0].x.length"
+    assert browser.execute_script(count) <= MAX_POINTS
+    browser.find_element("id", "full").click()
+    assert browser.execute_script(count) == n
+    assert not errors(browser.get_log("browser"))
