@@ -200,6 +200,7 @@ def test_viewer_repr_is_an_isolated_iframe():
     r = v._repr_html_()
     assert r.startswith("<iframe srcdoc=\"") and "sandbox='allow-scripts" in r
     assert "<script" not in r                          # escaped inside srcdoc
+    assert repr(v) == "<Viewer run 'unicycle'>"
 
 
 def test_without_plotly_the_error_names_the_extra_and_the_repr_still_works(monkeypatch):

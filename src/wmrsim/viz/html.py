@@ -595,7 +595,12 @@ class Viewer:
         atomic_write_text(p, self.html)
         return p
 
+    def __repr__(self) -> str:
+        """``<Viewer run 'title'>`` (the page is built on first use of :attr:`html`)."""
+        return f"<Viewer {self.data.get('kind', '?')} {self.data.get('title', '')!r}>"
+
     def _repr_html_(self) -> str:
+        """The page in a sandboxed ``<iframe srcdoc>`` (scripts allowed, nothing else)."""
         doc = _html.escape(self.html, quote=True)
         return (f"<iframe srcdoc=\"{doc}\" style='width:100%;height:{self.height}px;"
                 "border:0' sandbox='allow-scripts allow-downloads'></iframe>")
