@@ -18,6 +18,7 @@ LAYERS = (
     ("wmrsim.kinematics",),
     ("wmrsim.friction", "wmrsim.models"),
     ("wmrsim.inputs",),
+    ("wmrsim.control",),
     ("wmrsim.sim",),
     ("wmrsim.viz",),
     ("wmrsim.scenario", "wmrsim.registry"),

@@ -1,0 +1,367 @@
+"""A plant model, a controller and a reference composed into one model: the closed loop.
+
+:class:`ClosedLoop` is a :class:`~wmrsim.models.base.Model` like any other — ``simulate``,
+``simulate_batch``, sweeps and ``jax.grad`` run it with no special path. Its parameter pytree
+(:class:`ClosedLoopParams`) holds the plant's, the controller's and the reference's numbers
+and the input limits, so a sweep over gains or a gradient with respect to them needs nothing
+new. With ``x`` the plant state, ``z`` the controller's states and ``r(t)`` the reference::
+
+    continuous:  c(t) = controller(t, x(t) + n(t), z, r(t)) + u_ext(t)
+                 u(t) = clip(c(t), u_min, u_max)
+    sampled:     at t_k = t0 + k T:  c_k = controller(t_k, x(t_k) + n(t_k), z, r(t_k)) + u_ext(t_k)
+                                     u_k = u_{k-1} + clip(clip(c_k, u_min, u_max) − u_{k-1},
+                                                          −ρ T, ρ T)
+                 u(t) = u_k for t_k ≤ t < t_{k+1}           (zero-order hold)
+    ẋ = plant.rhs(t, x, u, p_plant),   ż = controller.state_rate(t, x + n, z, r(t))
+
+``u_ext`` are the closed loop's inputs, named like the plant's (feedforward or disturbance
+added to the command before the limits; 0 when not given in a scenario), ``n`` optional
+measurement noise: one more input ``noise_<state>`` per noisy state (a held table of seeded
+draws in scenario files). ``ρ`` the rate limits [unit/s] (sampled loops only).
+
+Sampled loops hold ``u_k`` in states ``held_<input>``, the raw command in ``cmd_<input>``, and
+count samples in ``samples``; the engine steps onto every sample instant (they are jump times,
+:meth:`ClosedLoop.jump_times`) and applies :meth:`ClosedLoop.reset` there, so no sample is
+skipped. The compact ``dopri5`` loop and the batch engine support resets; the diffrax path
+refuses a sampled loop (so ``jax.grad`` needs a continuous controller).
+
+Derived columns: the plant's, then ``ref_x``, ``ref_y``, ``ref_theta``, ``ref_v`` (the
+reference pose and speed), ``e_along``, ``e_cross``, ``e_heading`` (the tracked pose's errors
+in the reference frame, :func:`~wmrsim.control.reference.track_errors`), ``<input>_cmd`` (the
+command before limits) and ``<input>_applied`` (what the plant gets).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import equinox as eqx
+import numpy as np
+from jax.typing import ArrayLike
+
+from ..errors import InputError
+from ..models.base import Model
+from .base import Controller, plant_pose
+from .reference import Reference, track_errors
+
+__all__ = ["ClosedLoop", "ClosedLoopParams", "control_metrics"]
+
+#: The reference and error columns every closed loop adds to the plant's derived columns.
+REF_COLUMNS = ("ref_x", "ref_y", "ref_theta", "ref_v", "e_along", "e_cross", "e_heading")
+REF_UNITS = ("m", "m", "rad", "m/s", "m", "m", "rad")
+
+
+class ClosedLoopParams(eqx.Module):
+    """Numbers of a closed loop: ``plant`` (the plant's pytree), ``controller`` (gains),
+    ``reference`` (:class:`~wmrsim.control.reference.Reference`), ``u_min``/``u_max`` (n_u,)
+    input limits (±inf: none), ``rate_max`` (n_u,) rate limits [unit/s] (inf: none)."""
+
+    plant: object
+    controller: object
+    reference: Reference
+    u_min: ArrayLike
+    u_max: ArrayLike
+    rate_max: ArrayLike
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoop(Model):
+    """``plant`` driven by ``controller`` (module docstring). ``period``: sample period T [s]
+    (None: continuous); ``noise_states``: plant states with a measurement-noise input."""
+
+    plant: Model
+    controller: Controller
+    period: float | None = None
+    noise_states: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        if self.period is not None:
+            T = float(self.period)
+            if not (math.isfinite(T) and T > 0):
+                raise InputError(f"period = {self.period!r}; expected T > 0 s", "rate")
+            object.__setattr__(self, "period", T)
+            if self.controller.state_names(self.plant):
+                raise InputError(f"the {self.controller.name!r} controller has states of its "
+                                 "own (an integrator); it runs in continuous time only: drop "
+                                 "rate", "controller.rate")
+        for s in self.noise_states:
+            if s not in self.plant.state_names:
+                raise InputError(f"unknown state {s!r}; the {self.plant.name} model's states: "
+                                 f"{', '.join(self.plant.state_names)}", "controller.noise")
+        object.__setattr__(self, "noise_states", tuple(self.noise_states))
+
+    # -- names ----------------------------------------------------------------------------
+    @property
+    def name(self):  # the plant's name: the registry entry (figures, reader) is the plant's
+        return self.plant.name
+
+    @property
+    def description(self):
+        return f"{self.plant.name} under {self.controller.name} control"
+
+    @property
+    def pose_names(self):
+        return self.plant.pose_names
+
+    @property
+    def steer_columns(self):
+        return self.plant.steer_columns
+
+    @property
+    def event_names(self):
+        return self.plant.event_names
+
+    def event_message(self, name, t, x):
+        return self.plant.event_message(name, t, np.asarray(x)[: self._n])
+
+    @property
+    def sampled(self) -> bool:
+        return self.period is not None
+
+    @property
+    def has_reset(self) -> bool:
+        return self.sampled
+
+    @property
+    def _n(self) -> int:
+        return len(self.plant.state_names)
+
+    @property
+    def _nz(self) -> int:
+        return len(self.controller.state_names(self.plant))
+
+    @property
+    def _nu(self) -> int:
+        return len(self.plant.input_names)
+
+    @property
+    def state_names(self):
+        held = ()
+        if self.sampled:
+            held = (tuple(f"held_{n}" for n in self.plant.input_names)
+                    + tuple(f"cmd_{n}" for n in self.plant.input_names) + ("samples",))
+        return tuple(self.plant.state_names) + tuple(self.controller.state_names(self.plant)) \
+            + held
+
+    @property
+    def state_units(self):
+        held = ()
+        if self.sampled:
+            held = tuple(self.plant.input_units) * 2 + ("1",)
+        return tuple(self.plant.state_units) + tuple(self.controller.state_units(self.plant)) \
+            + held
+
+    @property
+    def input_names(self):
+        return tuple(self.plant.input_names) + tuple(f"noise_{s}" for s in self.noise_states)
+
+    @property
+    def input_units(self):
+        u = dict(zip(self.plant.state_names, self.plant.state_units))
+        return tuple(self.plant.input_units) + tuple(u[s] for s in self.noise_states)
+
+    @property
+    def derived_names(self):
+        ins = self.plant.input_names
+        return (tuple(self.plant.derived_names) + REF_COLUMNS + tuple(f"{n}_cmd" for n in ins)
+                + tuple(f"{n}_applied" for n in ins))
+
+    @property
+    def derived_units(self):
+        return (tuple(self.plant.derived_units) + REF_UNITS + tuple(self.plant.input_units) * 2)
+
+    def structure_key(self):
+        return ("closed_loop", self.plant.structure_key(), type(self.controller).__name__,
+                self.controller.structure_key(), self.period, self.noise_states)
+
+    def __hash__(self):
+        return hash(self.structure_key())
+
+    def __eq__(self, other):
+        return isinstance(other, ClosedLoop) and self.structure_key() == other.structure_key()
+
+    # -- parameters -----------------------------------------------------------------------
+    def default_params(self):
+        """Plant and controller defaults, a line ``y = 0`` at 0.5 m/s, no limits."""
+        from .reference import ConstantSpeed, Line
+
+        nu = self._nu
+        return ClosedLoopParams(self.plant.default_params(),
+                                self.controller.default_params(self.plant),
+                                Reference(Line(), ConstantSpeed()), np.full(nu, -np.inf),
+                                np.full(nu, np.inf), np.full(nu, np.inf))
+
+    def validate_params(self, params) -> None:
+        self.plant.validate_params(params.plant)
+        lo, hi = np.asarray(params.u_min, float), np.asarray(params.u_max, float)
+        if lo.shape[-1:] == (self._nu,) and np.any(lo > hi):
+            i = int(np.flatnonzero(np.atleast_2d(lo > hi).any(axis=0))[0])
+            raise InputError(f"limit of {self.plant.input_names[i]}: min {lo.flat[i]:g} > max "
+                             f"{hi.flat[i]:g}", "controller.limits")
+
+    def params_dict(self, params) -> dict:
+        def flat(m):
+            out = {}
+            for k, v in vars(m).items():
+                if isinstance(v, eqx.Module):
+                    out[k] = flat(v)
+                else:
+                    a = np.asarray(v)
+                    out[k] = a.item() if a.ndim == 0 else a.tolist()
+            return out
+
+        return {"plant": self.plant.params_dict(params.plant),
+                "controller": flat(params.controller), "reference": flat(params.reference),
+                "u_min": np.asarray(params.u_min).tolist(),
+                "u_max": np.asarray(params.u_max).tolist(),
+                "rate_max": np.asarray(params.rate_max).tolist(),
+                "controller_type": self.controller.name,
+                "rate_hz": None if self.period is None else 1.0 / self.period}
+
+    # -- the loop -------------------------------------------------------------------------
+    def _split(self, xa, u):
+        import jax.numpy as jnp
+
+        n, nz, nu = self._n, self._nz, self._nu
+        x, z = xa[:n], xa[n:n + nz]
+        x_meas = x
+        if self.noise_states:
+            idx = jnp.asarray([self.plant.state_names.index(s) for s in self.noise_states])
+            x_meas = x.at[idx].add(u[nu:])
+        return x, z, x_meas, u[:nu]
+
+    def _command(self, t, x_meas, z, u_ext, p, ref):
+        return self.controller.command(self.plant, t, x_meas, z, ref, p.controller, p.plant) + u_ext
+
+    def _applied(self, t, xa, u, p):
+        import jax.numpy as jnp
+
+        x, z, x_meas, u_ext = self._split(xa, u)
+        ref = p.reference(t)
+        if self.sampled:
+            off = self._n + self._nz
+            held, cmd = xa[off:off + self._nu], xa[off + self._nu:off + 2 * self._nu]
+            return x, z, x_meas, ref, cmd, held
+        cmd = self._command(t, x_meas, z, u_ext, p, ref)
+        return x, z, x_meas, ref, cmd, jnp.clip(cmd, p.u_min, p.u_max)
+
+    def rhs(self, t, xa, u, p):
+        import jax.numpy as jnp
+
+        x, z, x_meas, ref, _cmd, ua = self._applied(t, xa, u, p)
+        parts = [self.plant.rhs(t, x, ua, p.plant)]
+        if self._nz:
+            parts.append(self.controller.state_rate(self.plant, t, x_meas, z, ref,
+                                                    p.controller, p.plant))
+        if self.sampled:
+            parts.append(jnp.zeros((2 * self._nu + 1,), xa.dtype))
+        return jnp.concatenate(parts)
+
+    def batch_rhs(self, t, xa, u, p):
+        import jax.numpy as jnp
+
+        x, z, x_meas, ref, _cmd, ua = self._applied(t, xa, u, p)
+        parts = [self.plant.batch_rhs(t, x, ua, p.plant)]
+        if self._nz:
+            parts.append(self.controller.state_rate(self.plant, t, x_meas, z, ref,
+                                                    p.controller, p.plant))
+        if self.sampled:
+            parts.append(jnp.zeros((2 * self._nu + 1,), xa.dtype))
+        return jnp.concatenate(parts)
+
+    def derived(self, t, xa, u, p):
+        import jax.numpy as jnp
+
+        x, _z, _xm, ref, cmd, ua = self._applied(t, xa, u, p)
+        px, py, pth = plant_pose(self.plant, x)
+        ea, ec, eh = track_errors(px, py, pth, ref)
+        row = jnp.stack([ref.x, ref.y, ref.theta, ref.v, ea, ec, eh]).astype(xa.dtype)
+        return jnp.concatenate([self.plant.derived(t, x, ua, p.plant), row, cmd, ua])
+
+    def events(self, t, xa, u, p):
+        x, _z, _xm, _ref, _cmd, ua = self._applied(t, xa, u, p)
+        return self.plant.events(t, x, ua, p.plant)
+
+    # -- sampling -------------------------------------------------------------------------
+    def jump_times(self, t0: float, t1: float, params) -> np.ndarray | None:
+        """The sample instants ``t0 + k T`` in ``(t0, t1)`` (the engine steps onto them and
+        applies :meth:`reset`; the one at ``t0`` is applied to the initial state)."""
+        if not self.sampled:
+            return None
+        k = int(math.floor((t1 - t0) / self.period - 1e-9))
+        return t0 + self.period * np.arange(1, k + 1, dtype=float)
+
+    def reset(self, t, xa, u, p):
+        """The state after a sample at ``t``: held input ← limited command (module
+        docstring), ``samples`` + 1; unchanged at a time that is not a sample instant (a
+        jump of an input)."""
+        import jax.numpy as jnp
+
+        if not self.sampled:
+            return xa
+        x, z, x_meas, u_ext = self._split(xa, u)
+        off = self._n + self._nz
+        held = xa[off:off + self._nu]
+        cmd = self._command(t, x_meas, z, u_ext, p, p.reference(t))
+        sat = jnp.clip(cmd, p.u_min, p.u_max)
+        step = p.rate_max * self.period
+        new = held + jnp.clip(sat - held, -step, step)
+        new = jnp.where(jnp.isfinite(step), new, sat)
+        return jnp.concatenate([xa[:off], new, cmd, xa[-1:] + 1.0])
+
+    def reset_mask(self, t, t0):
+        """True where ``t`` is a sample instant (``t0 + kT`` to rounding)."""
+        import jax.numpy as jnp
+
+        k = jnp.round((t - t0) / self.period)
+        return jnp.abs(t - (t0 + k * self.period)) <= 1e-9 * jnp.maximum(1.0, jnp.abs(t))
+
+    # -- results --------------------------------------------------------------------------
+    def report(self, traj, params) -> dict:
+        """``{"control": control_metrics(...)}`` plus the plant's own report; an input held
+        at a limit is reported in the summary line."""
+        out = {}
+        plant_traj = traj
+        rep = self.plant.report(plant_traj, params.plant) if _plant_can_report(
+            self.plant) else {}
+        out.update(rep or {})
+        m = control_metrics(traj, self, params)
+        out["control"] = m
+        return out
+
+
+def _plant_can_report(plant) -> bool:
+    return type(plant).report is not Model.report
+
+
+def control_metrics(traj, loop: ClosedLoop, params) -> dict:
+    """Tracking metrics of a closed-loop trajectory (host side, from its samples): RMS and
+    max |cross-track| [m] and |heading| error [rad], final errors, control effort
+    ``∫ |u|² dt`` per input (trapezoid on the samples), and per input the share of samples
+    where the limits bind (|command − applied| > 1e-12 (1 + |command|))."""
+    t = np.asarray(traj.t, float)
+    if t.size == 0:
+        return {}
+    ec, eh = np.asarray(traj["e_cross"]), np.asarray(traj["e_heading"])
+
+    def rms(a):
+        return float(np.sqrt(np.mean(a * a)))
+
+    out = {"controller": loop.controller.name,
+           "rate_hz": None if loop.period is None else 1.0 / loop.period,
+           "rms_cross_track": rms(ec), "max_cross_track": float(np.abs(ec).max()),
+           "final_cross_track": float(ec[-1]),
+           "rms_heading": rms(eh), "max_heading": float(np.abs(eh).max()),
+           "final_heading": float(eh[-1]),
+           "final_along_track": float(np.asarray(traj["e_along"])[-1]),
+           "effort": {}, "saturated_share": {}}
+    for n in loop.plant.input_names:
+        a, c = np.asarray(traj[f"{n}_applied"]), np.asarray(traj[f"{n}_cmd"])
+        out["effort"][n] = float(np.trapezoid(a * a, t)) if t.size > 1 else 0.0
+        sat = np.abs(c - a) > 1e-12 * (1.0 + np.abs(c))
+        out["saturated_share"][n] = float(np.mean(sat))
+    worst = max(out["saturated_share"].items(), key=lambda kv: kv[1])
+    if worst[1] > 0:
+        out["note"] = (f"{worst[0]} at its limit in {100 * worst[1]:.0f} % of the samples")
+    return out

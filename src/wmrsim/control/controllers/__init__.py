@@ -1,0 +1,1 @@
+"""One file per controller (the table of names is :data:`wmrsim.control.CONTROLLERS`)."""

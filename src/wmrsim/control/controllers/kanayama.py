@@ -1,0 +1,73 @@
+"""Kanayama's trajectory tracker for the unicycle / differential drive.
+
+Y. Kanayama, Y. Kimura, F. Miyazaki, T. Noguchi, "A stable tracking control method for an
+autonomous mobile robot", *Proc. IEEE ICRA* 1990, pp. 384–389. With the error of the reference
+pose in the robot frame::
+
+    e_x =  cos θ (x_r − x) + sin θ (y_r − y)
+    e_y = −sin θ (x_r − x) + cos θ (y_r − y)
+    e_θ = wrap(θ_r − θ)
+
+the command is ``v = v_r cos e_θ + k_x e_x``, ``ω = ω_r + v_r (k_y e_y + k_θ sin e_θ)``. For
+``v_r > 0`` and constant ``v_r``, ``ω_r``, the Lyapunov function
+``V = (e_x² + e_y²)/2 + (1 − cos e_θ)/k_y`` has ``V̇ = −k_x e_x² − v_r k_θ sin² e_θ / k_y ≤ 0``
+(tested along simulated closed loops). Gains ``kx`` [1/s], ``ky`` [1/m²], ``ktheta`` [1/m].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import equinox as eqx
+
+from ..base import Controller
+
+__all__ = ["Kanayama", "KanayamaGains", "lyapunov"]
+
+
+class KanayamaGains(eqx.Module):
+    """``kx`` [1/s], ``ky`` [1/m²], ``ktheta`` [1/m], all > 0."""
+
+    kx: float = 1.0
+    ky: float = 4.0
+    ktheta: float = 3.0
+
+
+def robot_errors(x, ref):
+    """``(e_x, e_y, e_θ)`` of the reference in the robot frame (module docstring)."""
+    import jax.numpy as jnp
+
+    th = x[2]
+    dx, dy = ref.x - x[0], ref.y - x[1]
+    c, s = jnp.cos(th), jnp.sin(th)
+    eth = jnp.pi - jnp.mod(jnp.pi - (ref.theta - th), 2 * jnp.pi)
+    return c * dx + s * dy, -s * dx + c * dy, eth
+
+
+def lyapunov(x, ref, gains):
+    """Kanayama's ``V = (e_x² + e_y²)/2 + (1 − cos e_θ)/k_y`` (module docstring)."""
+    import jax.numpy as jnp
+
+    ex, ey, eth = robot_errors(x, ref)
+    return 0.5 * (ex**2 + ey**2) + (1 - jnp.cos(eth)) / gains.ky
+
+
+@dataclass(frozen=True)
+class Kanayama(Controller):
+    """Kanayama et al. (1990) tracking (module docstring)."""
+
+    name: ClassVar[str] = "kanayama"
+    description: ClassVar[str] = "Kanayama et al. (1990) trajectory tracking (unicycle)"
+    models: ClassVar[tuple[str, ...]] = ("unicycle",)
+
+    def default_params(self, plant):
+        return KanayamaGains()
+
+    def command(self, plant, t, x, z, ref, p, pp):
+        import jax.numpy as jnp
+
+        ex, ey, eth = robot_errors(x, ref)
+        v = ref.v * jnp.cos(eth) + p.kx * ex
+        w = ref.omega + ref.v * (p.ky * ey + p.ktheta * jnp.sin(eth))
+        return jnp.stack([v, w])

@@ -1,0 +1,65 @@
+"""Pure pursuit path following for the unicycle and the bicycle (car-like) model.
+
+R. C. Coulter, "Implementation of the pure pursuit path tracking algorithm", CMU-RI-TR-92-01,
+1992. The goal point G lies on the reference path a look-ahead distance ``L_d`` [m] beyond the
+point nearest to the robot (arc length ``s* + L_d``). With G in the robot frame
+``(g_x, g_y)`` and ``α = atan2(g_y, g_x)`` the arc through G tangent to the heading has
+curvature ``κ = 2 sin α / |G|``; the speed is the reference's ``v_r(t)``:
+
+* unicycle: ``v = v_r``, ``ω = v_r κ``;
+* bicycle (rear-axle reference point, wheelbase d): ``v = v_r``, ``β_s = atan(d κ)``.
+
+Path following, not tracking: the timing along the path is not corrected. Gain ``lookahead``
+[m] (> 0). Forward driving (``v_r > 0``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import equinox as eqx
+
+from ..base import Controller
+
+__all__ = ["PurePursuit", "PurePursuitGains", "goal_curvature"]
+
+
+class PurePursuitGains(eqx.Module):
+    """``lookahead`` L_d [m] (> 0)."""
+
+    lookahead: float = 0.5
+
+
+def goal_curvature(x, y, theta, gx, gy):
+    """Curvature [1/m] of the arc from pose ``(x, y, θ)`` through the goal ``(g_x, g_y)``:
+    ``2 g_y^R / |G|²`` with G in the robot frame (equals ``2 sin α / |G|``)."""
+    import jax.numpy as jnp
+
+    dx, dy = gx - x, gy - y
+    c, s = jnp.cos(theta), jnp.sin(theta)
+    ly = -s * dx + c * dy
+    return 2.0 * ly / jnp.maximum(dx * dx + dy * dy, 1e-12)
+
+
+@dataclass(frozen=True)
+class PurePursuit(Controller):
+    """Pure pursuit (module docstring)."""
+
+    name: ClassVar[str] = "pure_pursuit"
+    description: ClassVar[str] = "pure pursuit path following (Coulter 1992; unicycle, bicycle)"
+    models: ClassVar[tuple[str, ...]] = ("unicycle", "bicycle")
+
+    def default_params(self, plant):
+        return PurePursuitGains()
+
+    def command(self, plant, t, x, z, ref, p, pp):
+        import jax.numpy as jnp
+
+        curve = ref.path.curve
+        s_near = curve.project(x[0], x[1])
+        gx, gy, _th, _k = curve.at(s_near + p.lookahead)
+        kappa = goal_curvature(x[0], x[1], x[2], gx, gy)
+        if plant.name == "bicycle":
+            return jnp.stack([ref.v, jnp.arctan(pp.d * kappa)])
+        return jnp.stack([ref.v, ref.v * kappa])

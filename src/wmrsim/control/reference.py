@@ -1,0 +1,265 @@
+"""References for closed-loop control: a curve in the plane and a time law along it.
+
+A reference is a geometric curve parametrised by arc length ``s`` [m] — its pose
+``(x_r(s), y_r(s), θ_r(s))`` and curvature ``κ(s)`` [1/m] — and a time law ``s(t)`` with speed
+``ṡ(t)`` [m/s] and acceleration ``s̈(t)``. At time ``t`` the controller sees a
+:class:`RefSample`::
+
+    x_r, y_r, θ_r = curve(s(t)),   v_r = ṡ(t),   ω_r = v_r κ(s(t)),   a_r = s̈(t)
+
+A negative speed runs the curve backwards with the heading still the curve's tangent: a
+vehicle reversing along it (the trailer chain's case). Curves:
+
+* :class:`Line` from ``start`` with heading ``heading``: ``(x0 + s cos φ, y0 + s sin φ, φ)``,
+  ``κ = 0`` (defined for every ``s``);
+* :class:`Circle` of centre ``c``, radius ``R``, start angle ``α0`` and direction ``d = ±1``
+  (counter-clockwise ``+1``): ``α = α0 + d s / R``, ``(c + R (cos α, sin α), α + d π/2)``,
+  ``κ = d / R`` (every ``s``);
+* :class:`SampledCurve`: any pose path (:mod:`wmrsim.inputs.paths`) resampled by arc length,
+  interpolated linearly between samples, its heading the tangent and its curvature the
+  central difference of the heading; ``s`` is clamped to the path's length.
+
+Time laws: :class:`ConstantSpeed` ``s = s0 + v t`` and :class:`Trapezoid` (accelerate at ``a``
+to ``v``, cruise, decelerate to stop at ``length``). Every class is a frozen equinox module
+(a pytree): reference numbers are parameters (a sweep or ``jax.grad`` can vary them) and the
+closed loop compiles once per curve kind.
+
+Closest-point projection (:meth:`Curve.project`), used by path-following controllers (pure
+pursuit, Stanley): closed form for lines and circles, nearest sample plus the foot on its
+segment for sampled curves.
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+from typing import NamedTuple
+
+import equinox as eqx
+import numpy as np
+from jax.typing import ArrayLike
+
+from ..errors import InputError
+
+__all__ = ["RefSample", "Curve", "Line", "Circle", "SampledCurve", "TimeLaw", "ConstantSpeed",
+           "Trapezoid", "Reference", "track_errors"]
+
+
+class RefSample(NamedTuple):
+    """The reference at one time: pose ``x``, ``y`` [m], ``theta`` [rad], speed ``v`` [m/s],
+    turn rate ``omega`` [rad/s], curvature ``kappa`` [1/m], acceleration ``a`` [m/s²], arc
+    length ``s`` [m] (jax scalars), and ``path``: the :class:`Reference` itself (its curve,
+    for path followers' nearest-point projections)."""
+
+    x: ArrayLike
+    y: ArrayLike
+    theta: ArrayLike
+    v: ArrayLike
+    omega: ArrayLike
+    kappa: ArrayLike
+    a: ArrayLike
+    s: ArrayLike
+    path: object = None
+
+
+class Curve(eqx.Module):
+    """A plane curve by arc length (module docstring)."""
+
+    @abc.abstractmethod
+    def at(self, s):
+        """``(x, y, theta, kappa)`` at arc length ``s`` [m] (jax scalars)."""
+
+    @abc.abstractmethod
+    def project(self, x, y):
+        """Arc length of the point of the curve nearest to ``(x, y)`` [m]."""
+
+    def length(self) -> float:
+        """Arc length of the curve [m] (``inf`` for unbounded curves)."""
+        return math.inf
+
+
+class Line(Curve):
+    """A straight line: ``(x0 + s cos φ, y0 + s sin φ, φ)``, ``κ = 0``."""
+
+    x0: ArrayLike = 0.0
+    y0: ArrayLike = 0.0
+    heading: ArrayLike = 0.0
+
+    def at(self, s):
+        import jax.numpy as jnp
+
+        c, sn = jnp.cos(self.heading), jnp.sin(self.heading)
+        return (self.x0 + s * c, self.y0 + s * sn, self.heading + 0.0 * s, 0.0 * s)
+
+    def project(self, x, y):
+        import jax.numpy as jnp
+
+        return (x - self.x0) * jnp.cos(self.heading) + (y - self.y0) * jnp.sin(self.heading)
+
+
+class Circle(Curve):
+    """A circle: ``α = α0 + d s / R``, pose ``(cx + R cos α, cy + R sin α, α + d π/2)``,
+    ``κ = d / R``; ``direction`` d = +1 counter-clockwise, −1 clockwise."""
+
+    cx: ArrayLike = 0.0
+    cy: ArrayLike = 0.0
+    radius: ArrayLike = 1.0
+    start_angle: ArrayLike = -math.pi / 2
+    direction: ArrayLike = 1.0
+
+    def at(self, s):
+        import jax.numpy as jnp
+
+        a = self.start_angle + self.direction * s / self.radius
+        return (self.cx + self.radius * jnp.cos(a), self.cy + self.radius * jnp.sin(a),
+                a + self.direction * jnp.pi / 2, self.direction / self.radius + 0.0 * s)
+
+    def project(self, x, y):
+        import jax.numpy as jnp
+
+        a = jnp.arctan2(y - self.cy, x - self.cx)
+        da = jnp.pi - jnp.mod(jnp.pi - self.direction * (a - self.start_angle), 2 * jnp.pi)
+        return da * self.radius
+
+
+class SampledCurve(Curve):
+    """A sampled curve: ``s`` (n,) arc lengths from 0, ``xy`` (n, 2) points [m], ``theta`` (n,)
+    unwrapped tangent headings [rad], ``kappa`` (n,) curvatures [1/m]; linear interpolation,
+    ``s`` clamped to ``[0, s[-1]]``."""
+
+    s: ArrayLike
+    xy: ArrayLike
+    theta: ArrayLike
+    kappa: ArrayLike
+
+    @classmethod
+    def from_points(cls, xy, where: str = "reference") -> SampledCurve:
+        """From (n, 2) points [m] (n ≥ 3, consecutive points distinct): arc length by chords,
+        heading the central-difference tangent, curvature ``dθ/ds``."""
+        p = np.asarray(xy, float)
+        if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 3 or not np.isfinite(p).all():
+            raise InputError(f"expected at least 3 finite (x, y) points, got shape {p.shape}",
+                             where)
+        d = np.hypot(*np.diff(p, axis=0).T)
+        if np.any(d <= 0):
+            i = int(np.flatnonzero(d <= 0)[0])
+            raise InputError(f"points {i} and {i + 1} coincide; a reference needs distinct "
+                             "consecutive points", where)
+        s = np.concatenate([[0.0], np.cumsum(d)])
+        g = np.gradient(p, s, axis=0)
+        th = np.unwrap(np.arctan2(g[:, 1], g[:, 0]))
+        k = np.gradient(th, s)
+        return cls(s, p, th, k)
+
+    def length(self) -> float:
+        return float(np.asarray(self.s)[-1])
+
+    def at(self, s):
+        import jax.numpy as jnp
+
+        sc = jnp.clip(s, self.s[0], self.s[-1])
+        x = jnp.interp(sc, self.s, self.xy[:, 0])
+        y = jnp.interp(sc, self.s, self.xy[:, 1])
+        return x, y, jnp.interp(sc, self.s, self.theta), jnp.interp(sc, self.s, self.kappa)
+
+    def project(self, x, y):
+        import jax.numpy as jnp
+
+        d2 = (self.xy[:, 0] - x) ** 2 + (self.xy[:, 1] - y) ** 2
+        i = jnp.clip(jnp.argmin(d2), 0, self.s.shape[0] - 2)
+        p0, p1 = self.xy[i], self.xy[i + 1]
+        seg = p1 - p0
+        lam = jnp.clip(((x - p0[0]) * seg[0] + (y - p0[1]) * seg[1]) / jnp.sum(seg * seg),
+                       -1.0, 1.0)
+        j = jnp.maximum(i - 1, 0)  # the foot may lie on the segment before
+        q0 = self.xy[j]
+        seg0 = p0 - q0
+        lam0 = jnp.clip(((x - q0[0]) * seg0[0] + (y - q0[1]) * seg0[1])
+                        / jnp.maximum(jnp.sum(seg0 * seg0), 1e-300), 0.0, 1.0)
+        s_a = self.s[i] + jnp.clip(lam, 0.0, 1.0) * (self.s[i + 1] - self.s[i])
+        s_b = self.s[j] + lam0 * (self.s[i] - self.s[j])
+        fa = jnp.hypot(p0[0] + jnp.clip(lam, 0, 1) * seg[0] - x,
+                       p0[1] + jnp.clip(lam, 0, 1) * seg[1] - y)
+        fb = jnp.hypot(q0[0] + lam0 * seg0[0] - x, q0[1] + lam0 * seg0[1] - y)
+        return jnp.where(fa <= fb, s_a, s_b)
+
+
+class TimeLaw(eqx.Module):
+    """A time law ``s(t)`` (module docstring)."""
+
+    @abc.abstractmethod
+    def __call__(self, t):
+        """``(s, v, a)`` at time ``t`` [s]: arc length [m], speed [m/s], acceleration."""
+
+
+class ConstantSpeed(TimeLaw):
+    """``s = s0 + v (t − t0)``, ``ṡ = v``, ``s̈ = 0``."""
+
+    v: ArrayLike = 0.5
+    s0: ArrayLike = 0.0
+    t0: ArrayLike = 0.0
+
+    def __call__(self, t):
+        return self.s0 + self.v * (t - self.t0), self.v + 0.0 * t, 0.0 * t
+
+
+class Trapezoid(TimeLaw):
+    """Trapezoidal speed profile over ``length`` [m]: from rest at ``t0`` accelerate at ``a``
+    to ``v`` (> 0), cruise, decelerate at ``a`` to rest at ``s = length`` (a triangle when
+    ``length < v²/a``); ``s = length`` afterwards. ``sign`` −1 runs it backwards."""
+
+    v: ArrayLike = 0.5
+    a: ArrayLike = 0.5
+    length: ArrayLike = 1.0
+    t0: ArrayLike = 0.0
+    sign: ArrayLike = 1.0
+
+    def __call__(self, t):
+        import jax.numpy as jnp
+
+        vp = jnp.minimum(self.v, jnp.sqrt(self.a * self.length))  # peak speed
+        ta = vp / self.a
+        tc = (self.length - vp * ta) / vp  # cruise time
+        tau = jnp.clip(t - self.t0, 0.0, 2 * ta + tc)
+        t3 = jnp.maximum(tau - ta - tc, 0.0)
+        acc = tau <= ta
+        dec = tau >= ta + tc
+        s = jnp.where(acc, 0.5 * self.a * tau**2,
+                      jnp.where(dec, 0.5 * self.a * ta**2 + vp * tc + vp * t3
+                                - 0.5 * self.a * t3**2,
+                                0.5 * self.a * ta**2 + vp * (tau - ta)))
+        v = jnp.where(acc, self.a * tau, jnp.where(dec, vp - self.a * t3, vp))
+        done = (t - self.t0) >= 2 * ta + tc
+        a = jnp.where(acc, self.a, jnp.where(dec, -self.a, 0.0))
+        a = jnp.where(done | (t < self.t0), 0.0, a)
+        return self.sign * s, self.sign * v, self.sign * a
+
+
+class Reference(eqx.Module):
+    """A curve and a time law: :meth:`__call__` gives the :class:`RefSample` at ``t``."""
+
+    curve: Curve
+    law: TimeLaw
+
+    def __call__(self, t) -> RefSample:
+        s, v, a = self.law(t)
+        x, y, th, k = self.curve.at(s)
+        return RefSample(x, y, th, v, v * k, k, a, s, self)
+
+    def at_s(self, s, v=0.0) -> RefSample:
+        """The reference pose at arc length ``s`` (speed ``v``), for path following."""
+        x, y, th, k = self.curve.at(s)
+        return RefSample(x, y, th, v + 0.0 * s, v * k, k, 0.0 * s, s, self)
+
+
+def track_errors(x, y, theta, ref: RefSample):
+    """Tracking errors of a pose in the reference's frame: along-track ``e_along = cos θ_r
+    (x − x_r) + sin θ_r (y − y_r)``, cross-track ``e_cross = −sin θ_r (x − x_r) + cos θ_r
+    (y − y_r)`` (positive: left of the reference) [m], heading ``e_heading = wrap(θ − θ_r)``
+    [rad] in (−π, π]."""
+    import jax.numpy as jnp
+
+    dx, dy = x - ref.x, y - ref.y
+    c, s = jnp.cos(ref.theta), jnp.sin(ref.theta)
+    eh = jnp.pi - jnp.mod(jnp.pi - (theta - ref.theta), 2 * jnp.pi)
+    return c * dx + s * dy, -s * dx + c * dy, eh

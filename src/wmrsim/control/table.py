@@ -1,0 +1,190 @@
+"""The ``[controller]`` table of a scenario file → a :class:`~wmrsim.control.ClosedLoop`.
+
+Read by :mod:`wmrsim.scenario.load` when a scenario has a ``[controller]`` table (the format is
+in docs/control.md). Strict like every reader: unknown keys are errors with a suggestion,
+every error names the key.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from ..errors import InputError, shown, suggest
+from ..expr import parse_quantity
+
+__all__ = ["closed_loop_from_table", "reference_from_table", "CONTROLLER_KEYS",
+           "REFERENCE_KEYS", "MAX_RATE_HZ"]
+
+CONTROLLER_KEYS = ("type", "gains", "options", "rate", "limits", "rate_limits", "noise",
+                   "noise_dt", "seed", "reference")
+REFERENCE_KEYS = {"line": ("type", "start", "heading", "speed", "profile", "s0", "t0"),
+                  "circle": ("type", "center", "radius", "start_angle", "direction", "speed",
+                             "profile", "s0", "t0"),
+                  "polyline": ("type", "points", "speed", "profile", "s0", "t0")}
+PROFILE_KEYS = ("v", "a", "length")
+#: Highest sample rate [Hz] (every sample is a step of the solver).
+MAX_RATE_HZ = 1e6
+#: Most noise draws per state (span / interval).
+MAX_NOISE_DRAWS = 100_000
+
+
+def _keys(d, allowed, where):
+    if not isinstance(d, Mapping):
+        raise InputError(f"expected a table, got {type(d).__name__} {shown(d)}", where)
+    for k in d:
+        if k not in allowed:
+            raise InputError(f"unknown key {shown(k)}{suggest(str(k), allowed)}; allowed: "
+                             f"{', '.join(sorted(allowed))}", where)
+
+
+def _num(v, where, positive=False):
+    return parse_quantity(v, where, positive=positive).value
+
+
+def _pair(v, where):
+    if not isinstance(v, list | tuple) or len(v) != 2:
+        raise InputError(f"{shown(v)}; expected [x, y] in m", where)
+    return _num(v[0], f"{where}[0]"), _num(v[1], f"{where}[1]")
+
+
+def reference_from_table(d: Mapping, where: str = "controller.reference"):
+    """A :class:`~wmrsim.control.reference.Reference` from its table (docs/control.md)."""
+    from .reference import Circle, ConstantSpeed, Line, Reference, SampledCurve, Trapezoid
+
+    if not isinstance(d, Mapping):
+        raise InputError(f"expected a table, got {shown(d)}", where)
+    kind = d.get("type")
+    if not isinstance(kind, str) or kind not in REFERENCE_KEYS:
+        raise InputError(f"type = {shown(kind)}{suggest(str(kind), REFERENCE_KEYS)}; expected "
+                         f"one of {', '.join(REFERENCE_KEYS)}", f"{where}.type")
+    _keys(d, REFERENCE_KEYS[kind], where)
+    if kind == "line":
+        x0, y0 = _pair(d.get("start", [0, 0]), f"{where}.start")
+        curve = Line(x0, y0, _num(d.get("heading", 0), f"{where}.heading"))
+    elif kind == "circle":
+        if "radius" not in d:
+            raise InputError("missing key 'radius' (m)", where)
+        cx, cy = _pair(d.get("center", [0, 0]), f"{where}.center")
+        direction = d.get("direction", 1)
+        if direction not in (1, -1):
+            raise InputError(f"direction = {shown(direction)}; expected 1 (counter-clockwise) "
+                             "or -1 (clockwise)", f"{where}.direction")
+        curve = Circle(cx, cy, _num(d["radius"], f"{where}.radius", True),
+                       _num(d.get("start_angle", "-pi/2"), f"{where}.start_angle"),
+                       float(direction))
+    else:
+        pts = d.get("points")
+        if not isinstance(pts, list):
+            raise InputError(f"points = {shown(pts)}; expected a list of [x, y]",
+                             f"{where}.points")
+        if len(pts) > 100_000:
+            raise InputError(f"{len(pts)} points; at most 100000", f"{where}.points")
+        xy = np.array([_pair(p, f"{where}.points[{i}]") for i, p in enumerate(pts)])
+        curve = SampledCurve.from_points(xy, f"{where}.points")
+    if "speed" in d and "profile" in d:
+        raise InputError("give speed (constant) or profile (trapezoid), not both", where)
+    t0 = _num(d.get("t0", 0), f"{where}.t0")
+    if "profile" in d:
+        pr = d["profile"]
+        _keys(pr, PROFILE_KEYS, f"{where}.profile")
+        for k in PROFILE_KEYS:
+            if k not in pr:
+                raise InputError(f"missing key {k!r}", f"{where}.profile")
+        v = _num(pr["v"], f"{where}.profile.v")
+        if v == 0:
+            raise InputError("v = 0; expected a non-zero cruise speed (m/s; negative: "
+                             "backwards)", f"{where}.profile.v")
+        law = Trapezoid(abs(v), _num(pr["a"], f"{where}.profile.a", True),
+                        _num(pr["length"], f"{where}.profile.length", True), t0,
+                        math.copysign(1.0, v))
+    else:
+        law = ConstantSpeed(_num(d.get("speed", 0.5), f"{where}.speed"),
+                            _num(d.get("s0", 0), f"{where}.s0"), t0)
+    return Reference(curve, law)
+
+
+def _limits(d, names, where, rate=False):
+    lo, hi = np.full(len(names), -np.inf), np.full(len(names), np.inf)
+    _keys(d, names, where)
+    for k, v in d.items():
+        i = names.index(k)
+        if rate:
+            lo[i], hi[i] = -np.inf, _num(v, f"{where}.{k}", True)
+            continue
+        if isinstance(v, list | tuple):
+            if len(v) != 2:
+                raise InputError(f"{shown(v)}; expected [min, max] or a bound b (for ±b)",
+                                 f"{where}.{k}")
+            lo[i], hi[i] = _num(v[0], f"{where}.{k}[0]"), _num(v[1], f"{where}.{k}[1]")
+            if not lo[i] < hi[i]:
+                raise InputError(f"{shown(v)}; expected min < max", f"{where}.{k}")
+        else:
+            b = _num(v, f"{where}.{k}", True)
+            lo[i], hi[i] = -b, b
+    return lo, hi
+
+
+def closed_loop_from_table(plant, plant_params, d: Mapping, t_span, where="controller"):
+    """``(ClosedLoop, ClosedLoopParams, noise inputs)`` from a ``[controller]`` table:
+    ``noise inputs`` maps ``noise_<state>`` to a held :class:`~wmrsim.inputs.signals.Table`
+    of seeded Gaussian draws (one per sample, or per ``noise_dt`` for a continuous loop)."""
+    from ..inputs.signals import Table
+    from . import get_controller
+    from .closed_loop import ClosedLoop, ClosedLoopParams
+    from .reference import ConstantSpeed, Line, Reference
+
+    _keys(d, CONTROLLER_KEYS, where)
+    if "type" not in d:
+        raise InputError("missing key 'type' (a controller name)", where)
+    cls = get_controller(d["type"], f"{where}.type")
+    gains, options = d.get("gains", {}), d.get("options", {})
+    _keys(gains, set(gains) if isinstance(gains, Mapping) else (), f"{where}.gains")
+    _keys(options, set(options) if isinstance(options, Mapping) else (), f"{where}.options")
+    ctrl, cparams = cls.build(plant, plant_params, options, gains, f"{where}.options"
+                              if options else where)
+    period = None
+    if "rate" in d:
+        hz = _num(d["rate"], f"{where}.rate", True)
+        if hz > MAX_RATE_HZ:
+            raise InputError(f"rate = {hz:g} Hz; at most {MAX_RATE_HZ:g}", f"{where}.rate")
+        n = (t_span[1] - t_span[0]) * hz
+        if n > 1_000_000:
+            raise InputError(f"rate = {hz:g} Hz over {t_span[1] - t_span[0]:g} s is {n:.3g} "
+                             "samples; at most 10⁶ (each is a solver step)", f"{where}.rate")
+        period = 1.0 / hz
+    ins = tuple(plant.input_names)
+    lo, hi = _limits(d.get("limits", {}), ins, f"{where}.limits")
+    if "rate_limits" in d and period is None:
+        raise InputError("rate limits act between samples: give rate (Hz) too",
+                         f"{where}.rate_limits")
+    _, rmax = _limits(d.get("rate_limits", {}), ins, f"{where}.rate_limits", rate=True)
+    noise = d.get("noise", {})
+    _keys(noise, tuple(plant.state_names), f"{where}.noise")
+    stds = {k: _num(v, f"{where}.noise.{k}", True) for k, v in noise.items()}
+    if "noise_dt" in d and not noise:
+        raise InputError("noise_dt without noise", f"{where}.noise_dt")
+    seed = d.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
+        raise InputError(f"seed = {shown(seed)}; expected an integer 0 … 2³² − 1",
+                         f"{where}.seed")
+    signals = {}
+    if stds:
+        if period is None and "noise_dt" not in d:
+            raise InputError("measurement noise is drawn once per sample: give rate (Hz), or "
+                             "noise_dt (s) for a continuous controller", f"{where}.noise")
+        ndt = period if "noise_dt" not in d else _num(d["noise_dt"], f"{where}.noise_dt", True)
+        k = int(math.floor((t_span[1] - t_span[0]) / ndt + 1e-9)) + 1
+        if k > MAX_NOISE_DRAWS:
+            raise InputError(f"{k} noise draws per state; at most {MAX_NOISE_DRAWS}",
+                             f"{where}.noise_dt")
+        rng = np.random.default_rng(seed)
+        ts = t_span[0] + ndt * np.arange(k)
+        for s, sd in stds.items():
+            signals[f"noise_{s}"] = Table(ts, sd * rng.standard_normal(k), "previous")
+    loop = ClosedLoop(plant, ctrl, period, tuple(stds))
+    ref = (reference_from_table(d["reference"], f"{where}.reference") if "reference" in d
+           else Reference(Line(), ConstantSpeed(0.0)))
+    return loop, ClosedLoopParams(plant_params, cparams, ref, lo, hi, rmax), signals
