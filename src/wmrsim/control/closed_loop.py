@@ -45,7 +45,7 @@ from ..models.base import Model
 from .base import Controller, plant_pose
 from .reference import Reference, track_errors
 
-__all__ = ["ClosedLoop", "ClosedLoopParams", "control_metrics"]
+__all__ = ["ClosedLoop", "ClosedLoopParams", "control_metrics", "summary_words"]
 
 #: The reference and error columns every closed loop adds to the plant's derived columns.
 REF_COLUMNS = ("ref_x", "ref_y", "ref_theta", "ref_v", "e_along", "e_cross", "e_heading")
@@ -365,3 +365,13 @@ def control_metrics(traj, loop: ClosedLoop, params) -> dict:
     if worst[1] > 0:
         out["note"] = (f"{worst[0]} at its limit in {100 * worst[1]:.0f} % of the samples")
     return out
+
+
+def summary_words(m: dict) -> str:
+    """The summary line's words for :func:`control_metrics` ``m``."""
+    words = (f"{m['controller']}: cross-track RMS {m['rms_cross_track']:.3g} m, max "
+             f"{m['max_cross_track']:.3g} m, final {abs(m['final_cross_track']):.3g} m; heading "
+             f"RMS {m['rms_heading']:.3g} rad")
+    if m.get("note"):
+        words += f"; {m['note']}"
+    return words

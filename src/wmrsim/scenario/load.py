@@ -54,7 +54,7 @@ FPS_RANGE = (0.1, 100.0)
 MAX_FRAMES = 2000
 
 _TOP = {"name", "description", "model", "robot", "options", "params", "initial", "inputs",
-        "path", "simulation", "output"}
+        "path", "simulation", "output", "controller"}
 _SIM = {"t_end", "t_span", "solver", "rtol", "atol", "dt", "dt_out", "max_steps"}
 _OUT = {"plots", "animation", "fps", "max_frames", "format"}
 
@@ -243,6 +243,10 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
     if not isinstance(inputs_data, Mapping):
         raise InputError("expected a table of input name = signal", "inputs")
     inputs: dict[str, Signal] = {}
+    if "controller" in data:  # the closed loop (docs/control.md); its own inputs default to 0
+        model, params, inputs = _closed_loop(model, params, data, sim)
+        inputs.update({n: Table(np.zeros(1), np.zeros(1), "previous")
+                       for n in model.input_names if n not in inputs_data and n not in inputs})
     if "path" in data:
         if entry.name != "wheeled":
             raise InputError("path following needs the 'wheeled' model (wheel speeds from the "
@@ -399,6 +403,24 @@ def _check_limits(model, params, x0: dict, inputs: dict, t0: float) -> None:
         if not v > 0:
             raise InputError(f"the initial state is outside the model's limits ({name}): "
                              f"{model.event_message(name, t0, np.asarray(x))}", "initial")
+
+
+def _closed_loop(plant, plant_params, data: Mapping, sim: Mapping):
+    """The plant under the ``[controller]`` table (:mod:`wmrsim.control.table`): the closed
+    loop, its parameters and its measurement-noise inputs."""
+    from ..control.table import closed_loop_from_table
+
+    if "path" in data:
+        raise InputError("a closed loop tracks [controller.reference], not a [path]",
+                         "controller")
+    if "t_span" in sim and isinstance(sim["t_span"], list) and len(sim["t_span"]) == 2:
+        span = (_num(sim["t_span"][0], "simulation.t_span[0]"),
+                _num(sim["t_span"][1], "simulation.t_span[1]"))
+    elif "t_end" in sim:
+        span = (0.0, _num(sim["t_end"], "simulation.t_end", True))
+    else:
+        raise InputError("missing t_end (s) or t_span", "simulation")
+    return closed_loop_from_table(plant, plant_params, data["controller"], span)
 
 
 def _read_model(entry, robot: Robot | None, data: Mapping, robot_where: str = "robot"):

@@ -65,10 +65,17 @@ def _steer_columns(scn: Scenario) -> tuple[str, ...]:
     return tuple(scn.model.steer_columns)
 
 
+def _plant(scn: Scenario):
+    """``(model, params)`` of the robot itself: the plant of a closed loop, else the model."""
+    if hasattr(scn.model, "controller"):
+        return scn.model.plant, scn.params.plant
+    return scn.model, scn.params
+
+
 def drawing(scn: Scenario):
     """The robot drawn in the scenario's generic ``path`` plot and animation (the model's
     entry in :mod:`wmrsim.registry`)."""
-    return get_model_entry(scn.model.name).drawing(scn.model, scn.params, scn.robot)
+    return get_model_entry(scn.model.name).drawing(*_plant(scn), scn.robot)
 
 
 def check_animation(scn: Scenario, animation: bool | None = None,
@@ -180,6 +187,12 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
         meta.update(status=status, message=message)
     if traj.events:
         meta["events"] = list(traj.events)
+    if (report or {}).get("control"):  # closed loop: its tracking figures in the summary line
+        from ..control.closed_loop import summary_words
+
+        traj = dataclasses.replace(traj, message=f"{traj.message}; "
+                                   f"{summary_words(report['control'])}")
+        meta["message"] = traj.message
 
     tic = time.perf_counter()
     robot_drawing = drawing(scn) if ("path" in scn.plots or anim_fmt is not None) else None
@@ -195,7 +208,7 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
         f = folder / f"animation.{anim_fmt}"
         own = get_model_entry(scn.model.name).animation
         if own is not None:
-            own(traj, scn.model, scn.params, f, title=scn.name, look=scn.look, fps=scn.fps,
+            own(traj, *_plant(scn), f, title=scn.name, look=scn.look, fps=scn.fps,
                 max_frames=scn.max_frames, fmt=anim_fmt, progress=progress)
         else:
             animate(traj, robot_drawing, f, fps=scn.fps, max_frames=scn.max_frames,
@@ -272,7 +285,7 @@ def _generic_job(scn: Scenario, traj: Trajectory | None, kind: str, robot_drawin
 
 
 def _own_figure(scn: Scenario, traj: Trajectory, kind: str):
-    return get_model_entry(scn.model.name).plots[kind](traj, scn.model, scn.params,
+    return get_model_entry(scn.model.name).plots[kind](traj, *_plant(scn),
                                                        title=scn.name, look=scn.look)
 
 
