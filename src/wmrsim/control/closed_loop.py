@@ -91,6 +91,13 @@ class ClosedLoop(Model):
                                  f"{', '.join(self.plant.state_names)}", "controller.noise")
         object.__setattr__(self, "noise_states", tuple(self.noise_states))
 
+    def __getattr__(self, attr):
+        """Structure of the plant (a trailer chain's ``n``, a skid-steer's ``friction``) read
+        through the loop, for the plant's own figures and readers."""
+        if attr.startswith("_") or attr in ("plant", "controller", "period", "noise_states"):
+            raise AttributeError(attr)
+        return getattr(self.plant, attr)
+
     # -- names ----------------------------------------------------------------------------
     @property
     def name(self):  # the plant's name: the registry entry (figures, reader) is the plant's
