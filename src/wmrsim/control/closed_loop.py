@@ -20,8 +20,8 @@ measurement noise: one more input ``noise_<state>`` per noisy state (a held tabl
 draws in scenario files). ``ρ`` the rate limits [unit/s] (sampled loops only).
 
 Sampled loops hold ``u_k`` in states ``held_<input>``, the raw command in ``cmd_<input>``, and
-count samples in ``samples``; the engine steps onto every sample instant (they are jump times,
-:meth:`ClosedLoop.jump_times`) and applies :meth:`ClosedLoop.reset` there, so no sample is
+count samples in ``samples``; the engine steps onto every sample instant
+(:meth:`ClosedLoop.next_reset`) and applies :meth:`ClosedLoop.reset` there, so no sample is
 skipped. The compact ``dopri5`` loop and the batch engine support resets; the diffrax path
 refuses a sampled loop (so ``jax.grad`` needs a continuous controller).
 
@@ -291,18 +291,17 @@ class ClosedLoop(Model):
         return self.plant.events(t, x, ua, p.plant)
 
     # -- sampling -------------------------------------------------------------------------
-    def jump_times(self, t0: float, t1: float, params) -> np.ndarray | None:
-        """The sample instants ``t0 + k T`` in ``(t0, t1)`` (the engine steps onto them and
-        applies :meth:`reset`; the one at ``t0`` is applied to the initial state)."""
-        if not self.sampled:
-            return None
-        k = int(math.floor((t1 - t0) / self.period - 1e-9))
-        return t0 + self.period * np.arange(1, k + 1, dtype=float)
+    def next_reset(self, t, t0):
+        """The next sample instant ``t0 + k T`` after ``t`` (the engine steps onto it and
+        applies :meth:`reset`; it applies it to the initial state at ``t0`` too)."""
+        import jax.numpy as jnp
+
+        k = jnp.floor((t - t0) / self.period + 1e-7)
+        return t0 + (k + 1) * self.period
 
     def reset(self, t, xa, u, p):
         """The state after a sample at ``t``: held input ← limited command (module
-        docstring), ``samples`` + 1; unchanged at a time that is not a sample instant (a
-        jump of an input)."""
+        docstring), ``samples`` + 1."""
         import jax.numpy as jnp
 
         if not self.sampled:
@@ -316,13 +315,6 @@ class ClosedLoop(Model):
         new = held + jnp.clip(sat - held, -step, step)
         new = jnp.where(jnp.isfinite(step), new, sat)
         return jnp.concatenate([xa[:off], new, cmd, xa[-1:] + 1.0])
-
-    def reset_mask(self, t, t0):
-        """True where ``t`` is a sample instant (``t0 + kT`` to rounding)."""
-        import jax.numpy as jnp
-
-        k = jnp.round((t - t0) / self.period)
-        return jnp.abs(t - (t0 + k * self.period)) <= 1e-9 * jnp.maximum(1.0, jnp.abs(t))
 
     # -- results --------------------------------------------------------------------------
     def report(self, traj, params) -> dict:

@@ -134,5 +134,20 @@ class Model(abc.ABC):
             out[k] = a.item() if a.ndim == 0 else a.tolist()
         return out
 
+    #: Whether the model has state resets at its jump times (:meth:`reset`; a sampled
+    #: controller's zero-order hold). False: the engine's programs are unchanged.
+    has_reset: ClassVar[bool] = False
+
+    def next_reset(self, t, t0):
+        """The first reset time after ``t`` (traceable; ``t0`` the start of the run) [s]:
+        the engine steps onto it and applies :meth:`reset` there. Used only when
+        :attr:`has_reset`."""
+        raise NotImplementedError
+
+    def reset(self, t, x, u, params):
+        """The state after a reset at time ``t`` (each :meth:`next_reset`, and the start
+        ``t0``): (n_x,). Called only when :attr:`has_reset`; default: ``x``."""
+        return x
+
     def validate_params(self, params) -> None:  # noqa: B027 - optional hook, default: no checks
         """Host-side checks of parameter values; raise InputError naming the parameter."""

@@ -136,7 +136,8 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
     n = spec.samples
     # "auto" resolved once for the whole sweep: a last chunk of one robot would otherwise be
     # integrated another way than the same robot in a bigger chunk
-    method = spec.method if spec.method != "auto" else ("vmap" if n == 1 else "stacked")
+    method = spec.method if spec.method != "auto" else (
+        "vmap" if n == 1 or scn.model.has_reset else "stacked")
     spec = dataclasses.replace(spec, block=block, chunk=ch, method=method)
     bounds = [(lo, min(lo + ch, n)) for lo in range(0, n, ch)]
     # checked before any robot runs (e.g. --out names a file)

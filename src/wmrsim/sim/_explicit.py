@@ -110,12 +110,15 @@ def _at(coef, th):
 
 
 def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
-                 n_events: int):
+                 n_events: int, reset=None, next_reset=None):
     """Integrate ``ẋ = f(t, x)`` from ``(t0, x0)`` to ``t1`` (module docstring).
 
     ``f(t, x) -> (n,)``; ``g(t, x) -> (n_events,)`` the event values (``n_events`` static, 0:
     none); ``ts`` (m,) sample times in ``[t0, t1]``, increasing; ``jumps``/``kinks`` sorted
-    break times padded beyond ``t1`` (at least one entry each). Returns ``(xs (m, n), t_end,
+    break times padded beyond ``t1`` (at least one entry each). ``reset(t, x) -> x`` and
+    ``next_reset(t) -> t_k`` (optional, together): the state is replaced by ``reset(t0, x0)``
+    at the start and by ``reset(t_k, x(t_k))`` at each reset time ``t_k < t1``, which is a
+    jump (a sampled controller's hold; the step after it re-evaluates the derivative). Returns ``(xs (m, n), t_end,
     x_end, code, fired (1 + n_events,), steps, accepted, rejected)``: samples not reached are
     ``inf``; ``code`` a :data:`~wmrsim.sim.outcome.RESULTS` index; ``fired[0]`` the blow-up
     guard. The loop body has no ``cond``: under ``jax.vmap`` every robot does the work of one
@@ -127,6 +130,8 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
     m = ts.shape[0]
     none = jnp.zeros((0,), dtype)
 
+    if reset is not None:
+        x0 = reset(t0, x0)
     # Hairer's initial step (as diffrax: error order 5)
     f0 = f(t0, x0)
     scale = atol + jnp.abs(x0) * rtol
@@ -148,6 +153,10 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
         h = jnp.minimum(h, t1 - t)
         # the next break points after t: step onto a kink, to just before a jump
         jn = jnp.min(jnp.where(jumps > t, jumps, jnp.inf))
+        if reset is not None:
+            rn = next_reset(t)
+            rn = jnp.where(rn < t1, rn, jnp.inf)
+            jn = jnp.minimum(jn, rn)
         kn = jnp.min(jnp.where(kinks > t, kinks, jnp.inf))
         to_jump = t + h >= jn
         h = jnp.where(to_jump, jnp.nextafter(jn, -jnp.inf) - t, h)
@@ -191,8 +200,11 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
         code = jnp.where(any_ev | blow, EVENT, jnp.where(
             tiny, _DT_MIN, jnp.where(out_of_steps, _MAX_STEPS, SUCCESS))).astype(jnp.int32)
         adv = keep & ~any_ev
+        y_next = jnp.where(adv, y1, y)
+        if reset is not None:  # a sample instant: the state after the hold's update
+            y_next = jnp.where(adv & to_jump & (jn == rn), reset(jn, y1), y_next)
         return {"t": jnp.where(adv, jnp.where(to_jump, jn, end), t).astype(dtype),
-                "y": jnp.where(adv, y1, y), "f": jnp.where(adv, k[6], s["f"]),
+                "y": y_next, "f": jnp.where(adv, k[6], s["f"]),
                 "stale": jnp.where(adv, to_jump, s["stale"]),
                 "h": jnp.where(adv & (to_jump | to_kink), jnp.maximum(h_next, s["h"]), h_next),
                 "g": jnp.where(adv, g1, s["g"]), "xs": xs, "i": i_out,

@@ -544,8 +544,12 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
         solver, choice = choose_solver(model, x0[0], index_tree(u, u_axes, 0), (t0, t1),
                                        index_tree(p, p_axes, 0))
     info = get_solver(solver)
-    if method == "auto":
-        method = "vmap" if n == 1 else "stacked"
+    if method == "auto":  # a sampled controller's resets run on the vmapped dopri5 loop
+        method = "vmap" if n == 1 or model.has_reset else "stacked"
+    if model.has_reset and (method == "stacked" or solver != "dopri5"):
+        from .integrate import refuse_reset
+
+        refuse_reset(model, f"{solver}, method {method}", "method")
     grid = output_grid(t0, t1, s.dt_out, ts)
     steps = s.max_steps
     if not info.adaptive:

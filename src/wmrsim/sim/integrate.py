@@ -52,7 +52,7 @@ from .solvers import (
 from .trajectory import Trajectory
 
 __all__ = ["simulate", "solve", "solve_dopri5", "prepare", "check_input_names", "Settings",
-           "check_settings"]
+           "check_settings", "refuse_reset"]
 
 #: What a compiled solve returns (the saved programs' outputs, in this order).
 OUT_KEYS = ("d_end", "derived", "event", "num_accepted_steps", "num_rejected_steps",
@@ -161,6 +161,16 @@ def check_settings(solver, t_span, rtol, atol, dt, dt_out, max_steps) -> Setting
                     float(dt_out), max_steps)
 
 
+def refuse_reset(model: Model, solver: str, where: str = "solver") -> None:
+    """:class:`InputError` for a model with resets (a sampled controller) on a path that does
+    not apply them: only ``dopri5``'s compact loop does (:func:`solve_dopri5`)."""
+    if model.has_reset:
+        raise InputError(f"solver {solver!r}: a sampled controller (resets at its sample "
+                         "instants) runs on solver 'dopri5' only (the compact loop applies "
+                         "the resets; diffrax's solve and the stacked batch do not); use "
+                         "dopri5, or a continuous controller (no rate) for jax.grad", where)
+
+
 def _rms_norm(y):
     return jnp.sqrt(jnp.mean(y**2))
 
@@ -201,6 +211,7 @@ def solve(model: Model, x0, inputs, t_span, params, *, ts, solver="dopri5", dt=N
     """
     import diffrax as dfx
 
+    refuse_reset(model, solver)
     info = get_solver(solver)
     t0, t1 = t_span
     # every sin/cos lowered in a batch, only those of arrays for a single robot (_lowering)
@@ -303,11 +314,21 @@ def solve_dopri5(model: Model, x0, inputs, t_span, params, *, ts, rtol=1e-6, ato
     far = jnp.full((1,), jnp.inf, dtype)
     jumps = far if jump_ts is None else jnp.concatenate([jnp.asarray(jump_ts, dtype), far])
     kinks = far if step_ts is None else jnp.concatenate([jnp.asarray(step_ts, dtype), far])
+    reset = next_reset = None
+    if model.has_reset:  # a sampled controller's hold (wmrsim.control): resets at samples
+        rst = lowered(model.reset, size)
+
+        def reset(t, y):
+            return rst(t, y, evaluate(inputs, t), params)
+
+        def next_reset(t):
+            return model.next_reset(t, jnp.asarray(t0, dtype))
+
     xs, t_end, x_end, code, fired, steps, acc, rej = dopri5_solve(
         lambda t, y: rhs(t, y, evaluate(inputs, t), params),
         lambda t, y: events(t, y, evaluate(inputs, t), params), x0, jnp.asarray(t0, dtype),
         jnp.asarray(t1, dtype), jnp.asarray(ts, dtype), rtol, atol, jumps, kinks, max_steps,
-        n_ev)
+        n_ev, reset, next_reset)
     return _outputs(derived, inputs, params, t0, ts, xs, t_end, x_end, {
         "result": code, "event": fired, "num_steps": steps, "num_accepted_steps": acc,
         "num_rejected_steps": rej})
@@ -421,6 +442,8 @@ def simulate(model: Model, x0, inputs, t_span, params=None, *, solver: str = "do
     """
     s = check_settings(solver, t_span, rtol, atol, dt, dt_out, max_steps)
     x, u, p = prepare(model, x0, inputs, params)
+    if model.has_reset and s.solver != "dopri5":
+        refuse_reset(model, s.solver)
     choice = None
     if s.solver == "auto":  # explicit unless a stiffness estimate says it would crawl
         from .stiffness import choose_solver

@@ -88,6 +88,9 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
     ``endpoints=True`` (static) declares ``ts == [t0, t1]``: the ends are saved directly, with
     no dense output computed at every step.
     """
+    from .integrate import refuse_reset
+
+    refuse_reset(model, solver, "method")
     info = get_solver(solver)
     t0, t1 = t_span
     shared_u = not _has_batch(input_axes)
