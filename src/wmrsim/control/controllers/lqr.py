@@ -60,8 +60,16 @@ def care(A, B, Q, R):
         raise InputError(f"the linearisation is not stabilisable: the Hamiltonian has "
                          f"{int(st.sum())} stable eigenvalues, {n} needed", "controller.states")
     U = V[:, st]
-    P = np.real(U[n:] @ np.linalg.inv(U[:n]))
-    return 0.5 * (P + P.T)
+    P = np.real(U[n:] @ np.linalg.solve(U[:n].T, np.eye(n)).T) if np.linalg.cond(U[:n]) < 1e12 \
+        else np.full((n, n), np.nan)
+    P = 0.5 * (P + P.T)
+    K = Ri @ B.T @ P
+    scale = max(1.0, float(np.abs(H).max()))
+    if not np.isfinite(P).all() or np.linalg.eigvals(A - B @ K).real.max() > -1e-8 * scale:
+        raise InputError("the linearisation is not stabilisable (a mode that the inputs "
+                         "cannot move is not stable): regulate other states, or choose "
+                         "another operating point", "controller.states")
+    return P
 
 
 @with_float64
