@@ -17,6 +17,7 @@ from .closed_loop import ClosedLoop, ClosedLoopParams, control_metrics
 from .controllers.kanayama import Kanayama
 from .controllers.lqr import LQR
 from .controllers.pure_pursuit import PurePursuit
+from .controllers.skid_steer_pi import SkidSteerPI
 from .reference import Circle, ConstantSpeed, Line, Reference, RefSample, SampledCurve, Trapezoid
 
 __all__ = ["CONTROLLERS", "get_controller", "Controller", "ClosedLoop", "ClosedLoopParams",
@@ -25,7 +26,7 @@ __all__ = ["CONTROLLERS", "get_controller", "Controller", "ClosedLoop", "ClosedL
 
 #: Controllers by name (``[controller] type = "..."``).
 CONTROLLERS: Mapping[str, type[Controller]] = MappingProxyType({c.name: c for c in (
-    Kanayama, PurePursuit, LQR,
+    Kanayama, PurePursuit, LQR, SkidSteerPI,
 )})
 
 

@@ -1,0 +1,83 @@
+"""Skid-steer cascade: a kinematic tracker outside, PI loops on the side speeds inside.
+
+Outer loop: Kanayama et al. (1990) on the robot's pose (:mod:`.kanayama`; exact for
+``x_ICR = 0``) gives the body speeds ``(v_d, ω_d)``. Inner loop, per side s ∈ {L, R}, on the
+side speeds of the skid-steer model (Kozłowski & Pazderski 2004, ``v_L = v_x − c ω``,
+``v_R = v_x + c ω``)::
+
+    v_Ld = v_d − c ω_d,   v_Rd = v_d + c ω_d,   e_s = v_sd − v_s
+    τ_s* = k_p e_s + k_i ζ_s,     τ_s = clip(τ_s*, −τ_max, τ_max)
+    ζ̇_s = e_s + (τ_s − τ_s*) / k_p                            (back-calculation anti-windup)
+
+(K. J. Åström, T. Hägglund, *Advanced PID Control*, ISA 2006, §3.5, tracking time constant
+``T_t = k_p / k_i``). The integrators ``int_L``, ``int_R`` [m] are the controller's states.
+Gains: ``kx``, ``ky``, ``ktheta`` (outer), ``kp`` [N m s/m], ``ki`` [N m/m], ``tau_max``
+[N m] (the loop's own limit, used by the anti-windup; a ``[controller] limits`` table clips
+again after it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import equinox as eqx
+
+from ..base import Controller
+from .kanayama import robot_errors
+
+__all__ = ["SkidSteerPI", "SkidSteerPIGains"]
+
+
+class SkidSteerPIGains(eqx.Module):
+    """Outer ``kx`` [1/s], ``ky`` [1/m²], ``ktheta`` [1/m]; inner ``kp`` [N m s/m], ``ki``
+    [N m/m]; ``tau_max`` [N m]."""
+
+    kx: float = 1.0
+    ky: float = 4.0
+    ktheta: float = 3.0
+    kp: float = 20.0
+    ki: float = 40.0
+    tau_max: float = 20.0
+
+
+@dataclass(frozen=True)
+class SkidSteerPI(Controller):
+    """Skid-steer cascade (module docstring)."""
+
+    name: ClassVar[str] = "skid_steer_pi"
+    description: ClassVar[str] = ("skid-steer cascade: Kanayama outside, side-speed PI with "
+                                  "anti-windup inside (torques)")
+    models: ClassVar[tuple[str, ...]] = ("skid_steer", "skid_steer_slip")
+
+    def state_names(self, plant):
+        return ("int_L", "int_R")
+
+    def state_units(self, plant):
+        return ("m", "m")
+
+    def default_params(self, plant):
+        return SkidSteerPIGains()
+
+    def _parts(self, x, ref, p, pp):
+        import jax.numpy as jnp
+
+        ex, ey, eth = robot_errors(x, ref)
+        vd = ref.v * jnp.cos(eth) + p.kx * ex
+        wd = ref.omega + ref.v * (p.ky * ey + p.ktheta * jnp.sin(eth))
+        vx, w = x[3], x[4]
+        e = jnp.stack([(vd - pp.c * wd) - (vx - pp.c * w), (vd + pp.c * wd) - (vx + pp.c * w)])
+        return e
+
+    def command(self, plant, t, x, z, ref, p, pp):
+        import jax.numpy as jnp
+
+        e = self._parts(x, ref, p, pp)
+        return jnp.clip(p.kp * e + p.ki * z, -p.tau_max, p.tau_max)
+
+    def state_rate(self, plant, t, x, z, ref, p, pp):
+        import jax.numpy as jnp
+
+        e = self._parts(x, ref, p, pp)
+        raw = p.kp * e + p.ki * z
+        return e + (jnp.clip(raw, -p.tau_max, p.tau_max) - raw) / p.kp
