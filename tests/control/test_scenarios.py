@@ -1,0 +1,84 @@
+"""The [controller] table: strict reading, and the bundled closed-loop scenarios' figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wmrsim.errors import InputError
+from wmrsim.scenario.load import load_scenario, scenario_from_dict
+
+ROOT = Path(__file__).resolve().parents[2]
+CONTROL = ROOT / "scenarios" / "control"
+
+
+def base(**controller):
+    return {"model": "unicycle", "simulation": {"t_end": 2},
+            "controller": {"type": "kanayama", **controller}}
+
+
+@pytest.mark.parametrize("ctl, match", [
+    ({"type": "kanayma"}, "did you mean 'kanayama'"),
+    ({"gains": {"kk": 1}}, r"controller\.gains\.kk.*unknown gain"),
+    ({"rate_limits": {"omega": 1}}, "give rate"),
+    ({"limits": {"omgea": 1}}, "did you mean 'omega'"),
+    ({"noise": {"theta": 0.01}}, "noise_dt"),
+    ({"reference": {"type": "circle"}}, "radius"),
+    ({"reference": {"type": "line", "speed": 1, "profile": {"v": 1, "a": 1, "length": 1}}},
+     "not both"),
+    ({"rate": 10, "refrence": {}}, "did you mean 'reference'"),
+])
+def test_controller_table_errors_name_the_key(ctl, match):
+    d = base()
+    d["controller"].update(ctl)
+    with pytest.raises(InputError, match=match):
+        scenario_from_dict(d)
+
+
+def test_controller_on_the_wrong_model_is_refused():
+    d = base()
+    d["model"] = "bicycle"
+    with pytest.raises(InputError, match="drives the unicycle"):
+        scenario_from_dict(d)
+
+
+def test_noise_inputs_are_seeded_draws_held_per_sample():
+    d = base(rate=10, noise={"theta": 0.1}, seed=5)
+    a, b = scenario_from_dict(d), scenario_from_dict(d)
+    sa = a.inputs["noise_theta"]
+    assert sa.ts.shape == (21,) and np.array_equal(sa.values, b.inputs["noise_theta"].values)
+    assert 0.03 < np.std(np.asarray(sa.values)) < 0.3
+    d["controller"]["seed"] = 6
+    assert not np.array_equal(scenario_from_dict(d).inputs["noise_theta"].values, sa.values)
+
+
+@pytest.mark.slow
+def test_skid_steer_circle_final_cross_track_below_a_centimetre():
+    scn = load_scenario(CONTROL / "skid_steer_circle_lugre.toml")
+    tr = scn.simulate()
+    assert tr.ok
+    assert abs(tr["e_cross"][-1]) < 0.01
+    for side in ("tau_left", "tau_right"):
+        assert np.abs(tr[f"{side}_applied"]).max() <= 20.0 + 1e-12
+    # the plant's radius: the robot is on the circle R = 2 m at the end
+    assert abs(np.hypot(tr["x"][-1], tr["y"][-1]) - 2.0) < 0.01
+
+
+@pytest.mark.slow
+def test_reversing_chain_jackknifes_open_loop_not_stabilised():
+    """The noisy-steering sweep (σ = 0.05 rad/s per 0.5 s, 1000 robots): open loop a large
+    share jackknifes (398), under the LQR stabiliser none."""
+    from wmrsim.scenario.sweep import load_sweep
+    from wmrsim.scenario.sweep_run import run_sweep
+
+    counts = {}
+    for f in (ROOT / "scenarios" / "sweeps" / "p3_reverse_noisy_steering.toml",
+              CONTROL / "p3_reverse_stabilised.toml"):
+        scn, spec = load_sweep(f)
+        res = run_sweep(scn, spec, out=None)
+        counts[f.stem] = res.summary["counts"]
+    assert counts["p3_reverse_noisy_steering"]["event"] == 398
+    assert counts["p3_reverse_stabilised"]["event"] == 0
+    assert counts["p3_reverse_stabilised"]["success"] == 1000
