@@ -7,6 +7,7 @@ models          :data:`MODELS` (here: class, reader, figures)    :func:`get_mode
 friction laws   :data:`wmrsim.friction.FRICTION_LAWS`            :func:`get_friction_law`
 solvers         :data:`wmrsim.sim.solvers.SOLVERS`               :func:`get_solver`
 wheel types     :data:`wmrsim.kinematics.wheels.WHEEL_TYPES`     (robot files)
+controllers     :data:`wmrsim.control.CONTROLLERS`               :func:`get_controller`
 =============== ================================================ ===========================
 
 Each entry holds real references — classes and functions, not strings — so a reader or a
@@ -27,6 +28,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
+from .control import CONTROLLERS, get_controller
 from .errors import InputError, suggest
 from .friction import FRICTION_LAWS, get_friction_law
 from .kinematics.wheels import WHEEL_TYPES
@@ -43,7 +45,8 @@ from .viz import skid_steer as viz_skid_steer
 from .viz import trailers as viz_trailers
 
 __all__ = ["ModelEntry", "MODELS", "FRICTION_LAWS", "SOLVERS", "WHEEL_TYPES", "GENERIC_PLOTS",
-           "get_model_entry", "get_friction_law", "get_solver", "listing"]
+           "get_model_entry", "get_friction_law", "get_solver", "listing", "CONTROLLERS",
+           "get_controller"]
 
 #: The plots every model can draw from its trajectory (``output.plots``); ``poses`` and
 #: ``wheel_speeds`` need a ``[path]``.
@@ -139,4 +142,5 @@ def listing() -> dict[str, dict[str, str]]:
         "wheel types": {k: v.description for k, v in WHEEL_TYPES.items()},
         "friction laws": {k: v.description for k, v in FRICTION_LAWS.items()},
         "solvers": {k: v.description for k, v in SOLVERS.items()},
+        "controllers": {k: v.description for k, v in CONTROLLERS.items()},
     }
