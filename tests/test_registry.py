@@ -49,7 +49,7 @@ def test_lookups_suggest_near_misses():
 
 def test_listing_describes_every_name():
     data = listing()
-    assert list(data) == ["models", "wheel types", "friction laws", "solvers"]
+    assert list(data) == ["models", "wheel types", "friction laws", "solvers", "controllers"]
     assert set(data["models"]) == EXPECTED_MODELS
     assert data["friction laws"]["lugre"] == FRICTION_LAWS["lugre"].description
     assert all(isinstance(v, str) and v for cat in data.values() for v in cat.values())

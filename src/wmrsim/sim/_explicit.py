@@ -118,11 +118,12 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
     break times padded beyond ``t1`` (at least one entry each). ``reset(t, x) -> x`` and
     ``next_reset(t) -> t_k`` (optional, together): the state is replaced by ``reset(t0, x0)``
     at the start and by ``reset(t_k, x(t_k))`` at each reset time ``t_k < t1``, which is a
-    jump (a sampled controller's hold; the step after it re-evaluates the derivative). Returns ``(xs (m, n), t_end,
-    x_end, code, fired (1 + n_events,), steps, accepted, rejected)``: samples not reached are
-    ``inf``; ``code`` a :data:`~wmrsim.sim.outcome.RESULTS` index; ``fired[0]`` the blow-up
-    guard. The loop body has no ``cond``: under ``jax.vmap`` every robot does the work of one
-    step per iteration, nothing more (an event's root is searched once, after the loop).
+    jump (a sampled controller's hold; the step after it re-evaluates the derivative).
+    Returns ``(xs (m, n), t_end, x_end, code, fired (1 + n_events,), steps, accepted,
+    rejected)``: samples not reached are ``inf``; ``code`` a
+    :data:`~wmrsim.sim.outcome.RESULTS` index; ``fired[0]`` the blow-up guard. The loop body
+    has no ``cond``: under ``jax.vmap`` every robot does the work of one step per iteration,
+    nothing more (an event's root is searched once, after the loop).
     """
     dtype = x0.dtype
     A, C = (jnp.asarray(v, dtype) for v in (_A, _C))
