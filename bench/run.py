@@ -150,10 +150,19 @@ def bench_numba_peer() -> dict:
     return json.loads(r.stdout)
 
 
+def bench_closed_loop() -> dict:
+    """Closed vs open loop on the reversing two-trailer chain: 10,000-robot batch throughput
+    and compile time (bench/closed_loop.py)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from closed_loop import run
+
+    return run()
+
+
 BENCHES = {"cold": bench_cold, "numba_peer": bench_numba_peer,
            "omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
            "trailers": bench_trailers, "skid_steer": bench_skid_steer, "batch": bench_batch,
-           "derive": bench_derive}
+           "derive": bench_derive, "closed_loop": bench_closed_loop}
 
 
 def main(argv=None) -> int:
