@@ -16,8 +16,12 @@ from .base import Controller
 from .closed_loop import ClosedLoop, ClosedLoopParams, control_metrics
 from .controllers.kanayama import Kanayama
 from .controllers.lqr import LQR
+from .controllers.off_axle import OffAxle
+from .controllers.omni_pose import OmniPose
 from .controllers.pure_pursuit import PurePursuit
+from .controllers.rear_wheel import RearWheel
 from .controllers.skid_steer_pi import SkidSteerPI
+from .controllers.stanley import Stanley
 from .reference import Circle, ConstantSpeed, Line, Reference, RefSample, SampledCurve, Trapezoid
 
 __all__ = ["CONTROLLERS", "get_controller", "Controller", "ClosedLoop", "ClosedLoopParams",
@@ -26,7 +30,7 @@ __all__ = ["CONTROLLERS", "get_controller", "Controller", "ClosedLoop", "ClosedL
 
 #: Controllers by name (``[controller] type = "..."``).
 CONTROLLERS: Mapping[str, type[Controller]] = MappingProxyType({c.name: c for c in (
-    Kanayama, PurePursuit, LQR, SkidSteerPI,
+    Kanayama, OffAxle, PurePursuit, Stanley, RearWheel, OmniPose, SkidSteerPI, LQR,
 )})
 
 

@@ -317,17 +317,40 @@ class ClosedLoop(Model):
         return jnp.concatenate([xa[:off], new, cmd, xa[-1:] + 1.0])
 
     # -- results --------------------------------------------------------------------------
+    def plant_trajectory(self, traj):
+        """The plant's view of a closed-loop :class:`~wmrsim.sim.trajectory.Trajectory`: its
+        own states and derived columns, and as inputs the applied ones (``<input>_applied``),
+        for the plant's report and figures."""
+        return _plant_trajectory(self, traj)
+
     def report(self, traj, params) -> dict:
         """``{"control": control_metrics(...)}`` plus the plant's own report; an input held
         at a limit is reported in the summary line."""
         out = {}
-        plant_traj = traj
-        rep = self.plant.report(plant_traj, params.plant) if _plant_can_report(
-            self.plant) else {}
+        rep = self.plant.report(self.plant_trajectory(traj), params.plant) \
+            if _plant_can_report(self.plant) else {}
         out.update(rep or {})
         m = control_metrics(traj, self, params)
         out["control"] = m
         return out
+
+
+def _plant_trajectory(loop: ClosedLoop, traj):
+    import dataclasses
+
+    n, nu = loop._n, loop._nu
+    nd = len(loop.plant.derived_names)
+    applied = np.column_stack([traj[f"{k}_applied"] for k in loop.plant.input_names]) \
+        if traj.t.size else np.zeros((0, nu))
+    events = tuple({**e, "state": {k: v for k, v in e["state"].items()
+                                   if k in loop.plant.state_names}} for e in traj.events)
+    return dataclasses.replace(
+        traj, x=np.asarray(traj.x)[:, :n], u=applied.reshape(-1, nu),
+        derived=np.asarray(traj.derived)[:, :nd],
+        state_names=tuple(loop.plant.state_names), state_units=tuple(loop.plant.state_units),
+        input_names=tuple(loop.plant.input_names), input_units=tuple(loop.plant.input_units),
+        derived_names=tuple(loop.plant.derived_names),
+        derived_units=tuple(loop.plant.derived_units), events=events)
 
 
 def _plant_can_report(plant) -> bool:

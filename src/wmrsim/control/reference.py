@@ -48,8 +48,10 @@ __all__ = ["RefSample", "Curve", "Line", "Circle", "SampledCurve", "TimeLaw", "C
 class RefSample(NamedTuple):
     """The reference at one time: pose ``x``, ``y`` [m], ``theta`` [rad], speed ``v`` [m/s],
     turn rate ``omega`` [rad/s], curvature ``kappa`` [1/m], acceleration ``a`` [m/s²], arc
-    length ``s`` [m] (jax scalars), and ``path``: the :class:`Reference` itself (its curve,
-    for path followers' nearest-point projections)."""
+    length ``s`` [m] (jax scalars), ``path``: the :class:`Reference` itself (its curve,
+    for path followers' nearest-point projections), and ``tangent``: the direction of travel
+    along the curve [rad] (equal to ``theta`` unless the reference spins, as an
+    omnidirectional robot may)."""
 
     x: ArrayLike
     y: ArrayLike
@@ -60,6 +62,7 @@ class RefSample(NamedTuple):
     a: ArrayLike
     s: ArrayLike
     path: object = None
+    tangent: ArrayLike = None
 
 
 class Curve(eqx.Module):
@@ -236,20 +239,39 @@ class Trapezoid(TimeLaw):
 
 
 class Reference(eqx.Module):
-    """A curve and a time law: :meth:`__call__` gives the :class:`RefSample` at ``t``."""
+    """A curve and a time law: :meth:`__call__` gives the :class:`RefSample` at ``t``.
+
+    ``spin``: optional ``(θ_a, θ_b, length)`` — the reference heading is then
+    ``θ_a + (θ_b − θ_a) clip(s / length, 0, 1)`` instead of the tangent (an omnidirectional
+    robot turning while it moves along a line), with ``ω_r = ṡ (θ_b − θ_a) / length`` while
+    ``0 < s < length``."""
 
     curve: Curve
     law: TimeLaw
+    spin: tuple | None = None
+
+    def _heading(self, s, v, th, k):
+        import jax.numpy as jnp
+
+        if self.spin is None:
+            return th, v * k
+        a, b, length = self.spin
+        inside = (s > 0) & (s < length)
+        return (a + (b - a) * jnp.clip(s / length, 0.0, 1.0),
+                jnp.where(inside, v * (b - a) / length, 0.0 * v))
 
     def __call__(self, t) -> RefSample:
         s, v, a = self.law(t)
         x, y, th, k = self.curve.at(s)
-        return RefSample(x, y, th, v, v * k, k, a, s, self)
+        head, w = self._heading(s, v, th, k)
+        return RefSample(x, y, head, v, w, k, a, s, self, th)
 
     def at_s(self, s, v=0.0) -> RefSample:
         """The reference pose at arc length ``s`` (speed ``v``), for path following."""
         x, y, th, k = self.curve.at(s)
-        return RefSample(x, y, th, v + 0.0 * s, v * k, k, 0.0 * s, s, self)
+        v = v + 0.0 * s
+        head, w = self._heading(s, v, th, k)
+        return RefSample(x, y, head, v, w, k, 0.0 * s, s, self, th)
 
 
 def track_errors(x, y, theta, ref: RefSample):

@@ -20,10 +20,10 @@ __all__ = ["closed_loop_from_table", "reference_from_table", "CONTROLLER_KEYS",
 
 CONTROLLER_KEYS = ("type", "gains", "options", "rate", "limits", "rate_limits", "noise",
                    "noise_dt", "seed", "reference")
-REFERENCE_KEYS = {"line": ("type", "start", "heading", "speed", "profile", "s0", "t0"),
-                  "circle": ("type", "center", "radius", "start_angle", "direction", "speed",
-                             "profile", "s0", "t0"),
-                  "polyline": ("type", "points", "speed", "profile", "s0", "t0")}
+_COMMON = ("type", "speed", "profile", "s0", "t0", "spin", "spin_length")
+REFERENCE_KEYS = {"line": _COMMON + ("start", "heading"),
+                  "circle": _COMMON + ("center", "radius", "start_angle", "direction"),
+                  "polyline": _COMMON + ("points",)}
 PROFILE_KEYS = ("v", "a", "length")
 #: Highest sample rate [Hz] (every sample is a step of the solver).
 MAX_RATE_HZ = 1e6
@@ -103,7 +103,25 @@ def reference_from_table(d: Mapping, where: str = "controller.reference"):
     else:
         law = ConstantSpeed(_num(d.get("speed", 0.5), f"{where}.speed"),
                             _num(d.get("s0", 0), f"{where}.s0"), t0)
-    return Reference(curve, law)
+    spin = None
+    if "spin" in d:
+        sp = d["spin"]
+        if not isinstance(sp, list | tuple) or len(sp) != 2:
+            raise InputError(f"spin = {shown(sp)}; expected [from, to] headings in rad",
+                             f"{where}.spin")
+        if "spin_length" in d:
+            length = _num(d["spin_length"], f"{where}.spin_length", True)
+        elif "profile" in d:
+            length = _num(d["profile"]["length"], f"{where}.profile.length", True)
+        elif math.isfinite(curve.length()):
+            length = curve.length()
+        else:
+            raise InputError("a spinning reference on an unbounded curve needs spin_length "
+                             "(m of arc over which the heading turns)", f"{where}.spin")
+        spin = (_num(sp[0], f"{where}.spin[0]"), _num(sp[1], f"{where}.spin[1]"), length)
+    elif "spin_length" in d:
+        raise InputError("spin_length without spin", f"{where}.spin_length")
+    return Reference(curve, law, spin)
 
 
 def _limits(d, names, where, rate=False):

@@ -208,7 +208,8 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
         f = folder / f"animation.{anim_fmt}"
         own = get_model_entry(scn.model.name).animation
         if own is not None:
-            own(traj, *_plant(scn), f, title=scn.name, look=scn.look, fps=scn.fps,
+            own(scn.model.plant_trajectory(traj) if hasattr(scn.model, "controller")
+                else traj, *_plant(scn), f, title=scn.name, look=scn.look, fps=scn.fps,
                 max_frames=scn.max_frames, fmt=anim_fmt, progress=progress)
         else:
             animate(traj, robot_drawing, f, fps=scn.fps, max_frames=scn.max_frames,
@@ -285,6 +286,8 @@ def _generic_job(scn: Scenario, traj: Trajectory | None, kind: str, robot_drawin
 
 
 def _own_figure(scn: Scenario, traj: Trajectory, kind: str):
+    if hasattr(scn.model, "controller"):  # the plant's figures of the plant's columns
+        traj = scn.model.plant_trajectory(traj)
     return get_model_entry(scn.model.name).plots[kind](traj, *_plant(scn),
                                                        title=scn.name, look=scn.look)
 

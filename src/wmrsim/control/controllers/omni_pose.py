@@ -1,0 +1,81 @@
+"""World-frame pose feedback with inverse kinematics to wheel speeds, for omnidirectional
+wheel tables.
+
+For a robot of class (3, 0) (every twist admissible: Swedish or castor wheels, no steering
+groups), Campion, Bastin & d'Andréa-Novel, "Structural properties and classification of
+kinematic and dynamic models of wheeled mobile robots", *IEEE Trans. Robotics and
+Automation* 12(1), 1996: the world-frame pose ``ξ = (x, y, θ)`` is fully actuated, so a
+proportional law with the reference's velocity as feedforward makes each error decay as
+``e^{−k t}``::
+
+    ξ̇_d = ξ̇_r + K (ξ_r − ξ)     (K = diag(k_xy, k_xy, k_θ), heading error wrapped)
+    ξ̇_R = R(θ)ᵀ ξ̇_d              (the robot-frame twist)
+    φ̇_i = J1_i ξ̇_R / J2_i        (each driven wheel's rolling row: J1 φ̇-independent part,
+                                  J2 = r_i; docs/physics.md §1.1)
+
+with ``ξ̇_r = (v_r cos τ_r, v_r sin τ_r, ω_r)``, ``τ_r`` the path tangent and ``ω_r`` the
+reference heading's rate (a spinning reference, :class:`~wmrsim.control.Reference`). Gains
+``k_xy`` [1/s], ``k_theta`` [1/s]. Plant: the ``wheeled`` model driven by wheel speeds, with
+no steering groups.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import equinox as eqx
+import numpy as np
+
+from ...errors import InputError
+from ..base import Controller
+
+__all__ = ["OmniPose", "OmniPoseGains"]
+
+
+class OmniPoseGains(eqx.Module):
+    """``k_xy`` [1/s], ``k_theta`` [1/s] (> 0)."""
+
+    k_xy: float = 2.0
+    k_theta: float = 2.0
+
+
+@dataclass(frozen=True)
+class OmniPose(Controller):
+    """Omnidirectional pose feedback + inverse kinematics (module docstring)."""
+
+    name: ClassVar[str] = "omni_pose"
+    description: ClassVar[str] = ("world-frame pose feedback + inverse kinematics to wheel "
+                                  "speeds (omnidirectional wheel tables)")
+    models: ClassVar[tuple[str, ...]] = ("wheeled",)
+
+    def check(self, plant, where: str = "controller") -> None:
+        super().check(plant, where)
+        if plant.body or plant.robot.groups:
+            raise InputError("the 'omni_pose' controller drives wheel speeds of a robot "
+                             "without steering groups (an omnidirectional table)",
+                             f"{where}.type")
+        from ...kinematics.constraints import mobility
+
+        if mobility(plant.robot).delta_m != 3:
+            raise InputError(f"the robot {plant.robot.name!r} is not omnidirectional "
+                             "(degree of mobility < 3): use a controller for its class",
+                             f"{where}.type")
+
+    def default_params(self, plant):
+        return OmniPoseGains()
+
+    def command(self, plant, t, x, z, ref, p, pp):
+        import jax.numpy as jnp
+
+        from ...kinematics.constraints import constraint_matrices
+
+        eth = jnp.pi - jnp.mod(jnp.pi - (ref.theta - x[2]), 2 * jnp.pi)
+        xd = ref.v * jnp.cos(ref.tangent) + p.k_xy * (ref.x - x[0])
+        yd = ref.v * jnp.sin(ref.tangent) + p.k_xy * (ref.y - x[1])
+        wd = ref.omega + p.k_theta * eth
+        c, s = jnp.cos(x[2]), jnp.sin(x[2])
+        xi = jnp.stack([c * xd + s * yd, -s * xd + c * yd, wd])
+        m = constraint_matrices(plant.robot, [], xp=jnp, table=plant._table(pp))
+        idx = np.array([i for i, d in enumerate(m.driven) if d], dtype=int)
+        return (m.J1[idx] @ xi) / m.J2[idx]
