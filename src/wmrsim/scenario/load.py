@@ -320,7 +320,9 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
 
     out = data.get("output", {})
     _keys(out, _OUT, "output")
-    extra = entry.plots
+    extra = dict(entry.plots)
+    if "controller" in data:  # the closed loop's errors and inputs (viz.control)
+        extra["control"] = None
     default_plots = [k for k in entry.generic_plots(model)
                      if k != "derived" or model.derived_names] + list(extra)
     if path_obj is not None:

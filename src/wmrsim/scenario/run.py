@@ -285,7 +285,19 @@ def _generic_job(scn: Scenario, traj: Trajectory | None, kind: str, robot_drawin
     return args, {"title": scn.name, "steps": _step_inputs(scn) if kind == "inputs" else None}
 
 
+def _own_plots(scn: Scenario) -> dict:
+    """The model's own figures by name (a closed loop adds ``control``)."""
+    own = dict(get_model_entry(scn.model.name).plots)
+    if hasattr(scn.model, "controller"):
+        from ..viz.control import figure_control
+
+        own["control"] = figure_control
+    return own
+
+
 def _own_figure(scn: Scenario, traj: Trajectory, kind: str):
+    if kind == "control":
+        return _own_plots(scn)[kind](traj, scn.model, scn.params, title=scn.name)
     if hasattr(scn.model, "controller"):  # the plant's figures of the plant's columns
         traj = scn.model.plant_trajectory(traj)
     return get_model_entry(scn.model.name).plots[kind](traj, *_plant(scn),
@@ -297,7 +309,7 @@ def figures(scn: Scenario, traj: Trajectory, robot_drawing=None) -> dict:
     matplotlib ``Figure``, or :class:`~wmrsim.viz.plots.Skipped` (with its reason) for one
     that the run leaves out. ``robot_drawing``: the robot in the ``path`` plot (default:
     :func:`drawing`)."""
-    own = get_model_entry(scn.model.name).plots
+    own = _own_plots(scn)
     if robot_drawing is None and "path" in scn.plots:
         robot_drawing = drawing(scn)
     out: dict = {}
@@ -325,7 +337,7 @@ def _write_plots(scn: Scenario, traj: Trajectory | None, folder: Path, files: li
     """
     if not scn.plots:
         return []
-    own = get_model_entry(scn.model.name).plots
+    own = _own_plots(scn)
     futures = [] if futures is None else futures
     skipped = {} if skipped is None else skipped
     for kind in scn.plots:

@@ -514,6 +514,10 @@ def generic_figure(kind: str, traj: Trajectory, drawing=None, steer_columns=None
     if kind == "path":
         fig = plot_path(traj, drawing=drawing, steer_columns=steer_columns)
         ax = fig.axes[0]
+        if "ref_x" in traj.derived_names:  # a closed loop's reference
+            ax.plot(traj["ref_x"], traj["ref_y"], "--", color="0.35", lw=1, label="reference",
+                    zorder=1)
+            legend_outside(ax)
         if pose is not None:
             ax.plot(pose[:, 0], pose[:, 1], "k.", ms=4, label="requested poses")
             legend_outside(ax)
