@@ -82,3 +82,22 @@ def test_reversing_chain_jackknifes_open_loop_not_stabilised():
     assert counts["p3_reverse_noisy_steering"]["event"] == 398
     assert counts["p3_reverse_stabilised"]["event"] == 0
     assert counts["p3_reverse_stabilised"]["success"] == 1000
+
+
+def test_csv_reference_passes_through_the_logged_points(tmp_path):
+    import jax
+
+    t = np.arange(0.0, 4.01, 0.25)
+    x, y = 0.5 * t, 0.3 * np.sin(t)
+    f = tmp_path / "log.csv"
+    f.write_text("t [s],x [cm],y [m]\n" + "".join(
+        f"{a},{100 * b},{c}\n" for a, b, c in zip(t, x, y)))
+    d = base(reference={"type": "csv", "file": str(f)})
+    scn = scenario_from_dict(d)
+    ref = scn.params.reference
+    with jax.enable_x64(True):
+        got = np.array([[float(v) for v in ref(tk)[:2]] for tk in t])
+    np.testing.assert_allclose(got, np.column_stack([x, y]), atol=1e-12)
+    d["controller"]["reference"]["x"] = "X"
+    with pytest.raises(InputError, match="X"):
+        scenario_from_dict(d)

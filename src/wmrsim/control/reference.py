@@ -19,8 +19,9 @@ vehicle reversing along it (the trailer chain's case). Curves:
   interpolated linearly between samples, its heading the tangent and its curvature the
   central difference of the heading; ``s`` is clamped to the path's length.
 
-Time laws: :class:`ConstantSpeed` ``s = s0 + v t`` and :class:`Trapezoid` (accelerate at ``a``
-to ``v``, cruise, decelerate to stop at ``length``). Every class is a frozen equinox module
+Time laws: :class:`ConstantSpeed` ``s = s0 + v t``, :class:`Trapezoid` (accelerate at ``a``
+to ``v``, cruise, decelerate to stop at ``length``) and :class:`TableLaw` (a logged
+trajectory, :func:`reference_from_log`). Every class is a frozen equinox module
 (a pytree): reference numbers are parameters (a sweep or ``jax.grad`` can vary them) and the
 closed loop compiles once per curve kind.
 
@@ -42,7 +43,7 @@ from jax.typing import ArrayLike
 from ..errors import InputError
 
 __all__ = ["RefSample", "Curve", "Line", "Circle", "SampledCurve", "TimeLaw", "ConstantSpeed",
-           "Trapezoid", "Reference", "track_errors"]
+           "Trapezoid", "TableLaw", "Reference", "track_errors", "reference_from_log"]
 
 
 class RefSample(NamedTuple):
@@ -238,6 +239,21 @@ class Trapezoid(TimeLaw):
         return self.sign * s, self.sign * v, self.sign * a
 
 
+class TableLaw(TimeLaw):
+    """A time law from samples: ``s = interp(t; ts, s_k)``, ``ṡ = interp(t; ts, v_k)`` with
+    ``v_k`` the central differences of ``s_k`` (a logged trajectory), ``s̈ = 0``; the first
+    and last values hold outside ``ts``."""
+
+    ts: ArrayLike
+    s: ArrayLike
+    v: ArrayLike
+
+    def __call__(self, t):
+        import jax.numpy as jnp
+
+        return jnp.interp(t, self.ts, self.s), jnp.interp(t, self.ts, self.v), 0.0 * t
+
+
 class Reference(eqx.Module):
     """A curve and a time law: :meth:`__call__` gives the :class:`RefSample` at ``t``.
 
@@ -285,3 +301,17 @@ def track_errors(x, y, theta, ref: RefSample):
     c, s = jnp.cos(ref.theta), jnp.sin(ref.theta)
     eh = jnp.pi - jnp.mod(jnp.pi - (theta - ref.theta), 2 * jnp.pi)
     return c * dx + s * dy, -s * dx + c * dy, eh
+
+
+def reference_from_log(t, x, y, where: str = "reference") -> Reference:
+    """A reference trajectory from timed positions (a CSV log, :mod:`wmrsim.inputs.logs`):
+    ``t`` (n,) [s] strictly increasing, ``x``, ``y`` (n,) [m]. The curve is the polyline of
+    the distinct consecutive points (:class:`SampledCurve`, heading its tangent), the time law
+    the arc length at each time (:class:`TableLaw`); a robot standing still holds ``s``."""
+    t, x, y = (np.asarray(a, float) for a in (t, x, y))
+    d = np.hypot(np.diff(x), np.diff(y))
+    s = np.concatenate([[0.0], np.cumsum(d)])
+    keep = np.concatenate([[True], d > 1e-12])
+    curve = SampledCurve.from_points(np.column_stack([x[keep], y[keep]]), where)
+    v = np.gradient(s, t) if t.size > 1 else np.zeros_like(s)
+    return Reference(curve, TableLaw(t, s, v))

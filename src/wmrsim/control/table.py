@@ -23,7 +23,8 @@ CONTROLLER_KEYS = ("type", "gains", "options", "rate", "limits", "rate_limits", 
 _COMMON = ("type", "speed", "profile", "s0", "t0", "spin", "spin_length")
 REFERENCE_KEYS = {"line": _COMMON + ("start", "heading"),
                   "circle": _COMMON + ("center", "radius", "start_angle", "direction"),
-                  "polyline": _COMMON + ("points",)}
+                  "polyline": _COMMON + ("points",),
+                  "csv": ("type", "file", "time", "x", "y", "spin", "spin_length")}
 PROFILE_KEYS = ("v", "a", "length")
 #: Highest sample rate [Hz] (every sample is a step of the solver).
 MAX_RATE_HZ = 1e6
@@ -50,8 +51,34 @@ def _pair(v, where):
     return _num(v[0], f"{where}[0]"), _num(v[1], f"{where}[1]")
 
 
-def reference_from_table(d: Mapping, where: str = "controller.reference"):
-    """A :class:`~wmrsim.control.reference.Reference` from its table (docs/control.md)."""
+def _from_csv(d: Mapping, where: str, base):
+    from pathlib import Path
+
+    from ..inputs.logs import read_log
+    from .reference import reference_from_log
+
+    f = d.get("file")
+    if not isinstance(f, str):
+        raise InputError(f"file = {shown(f)}; expected a CSV file name", f"{where}.file")
+    names = {}
+    for k in ("time", "x", "y"):
+        v = d.get(k, "t" if k == "time" else k)
+        if not isinstance(v, str):
+            raise InputError(f"{k} = {shown(v)}; expected a column name", f"{where}.{k}")
+        names[k] = v
+    try:
+        log = read_log(Path(base or ".") / f, [names["x"], names["y"]], time=names["time"],
+                       expect={names["x"]: "m", names["y"]: "m"})
+    except InputError as e:
+        raise e.within(f"{where}.file = {shown(f)}") from None
+    if log.n < 3:
+        raise InputError(f"{log.n} rows; a reference needs at least 3", f"{where}.file")
+    return reference_from_log(log.t, log[names["x"]], log[names["y"]], f"{where}.file")
+
+
+def reference_from_table(d: Mapping, where: str = "controller.reference", base=None):
+    """A :class:`~wmrsim.control.reference.Reference` from its table (docs/control.md);
+    ``base``: the folder a ``csv`` reference's file is relative to."""
     from .reference import Circle, ConstantSpeed, Line, Reference, SampledCurve, Trapezoid
 
     if not isinstance(d, Mapping):
@@ -61,6 +88,12 @@ def reference_from_table(d: Mapping, where: str = "controller.reference"):
         raise InputError(f"type = {shown(kind)}{suggest(str(kind), REFERENCE_KEYS)}; expected "
                          f"one of {', '.join(REFERENCE_KEYS)}", f"{where}.type")
     _keys(d, REFERENCE_KEYS[kind], where)
+    if kind == "csv":
+        ref = _from_csv(d, where, base)
+        if "spin" in d:
+            raise InputError("a CSV trajectory's heading is its tangent; spin is not "
+                             "supported for it", f"{where}.spin")
+        return ref
     if kind == "line":
         x0, y0 = _pair(d.get("start", [0, 0]), f"{where}.start")
         curve = Line(x0, y0, _num(d.get("heading", 0), f"{where}.heading"))
@@ -145,10 +178,12 @@ def _limits(d, names, where, rate=False):
     return lo, hi
 
 
-def closed_loop_from_table(plant, plant_params, d: Mapping, t_span, where="controller"):
+def closed_loop_from_table(plant, plant_params, d: Mapping, t_span, where="controller",
+                           base=None):
     """``(ClosedLoop, ClosedLoopParams, noise inputs)`` from a ``[controller]`` table:
     ``noise inputs`` maps ``noise_<state>`` to a held :class:`~wmrsim.inputs.signals.Table`
-    of seeded Gaussian draws (one per sample, or per ``noise_dt`` for a continuous loop)."""
+    of seeded Gaussian draws (one per sample, or per ``noise_dt`` for a continuous loop).
+    ``base``: the scenario's folder (for a CSV reference)."""
     from ..inputs.signals import Table
     from . import get_controller
     from .closed_loop import ClosedLoop, ClosedLoopParams
@@ -203,6 +238,6 @@ def closed_loop_from_table(plant, plant_params, d: Mapping, t_span, where="contr
         for s, sd in stds.items():
             signals[f"noise_{s}"] = Table(ts, sd * rng.standard_normal(k), "previous")
     loop = ClosedLoop(plant, ctrl, period, tuple(stds))
-    ref = (reference_from_table(d["reference"], f"{where}.reference") if "reference" in d
+    ref = (reference_from_table(d["reference"], f"{where}.reference", base) if "reference" in d
            else Reference(Line(), ConstantSpeed(0.0)))
     return loop, ClosedLoopParams(plant_params, cparams, ref, lo, hi, rmax), signals

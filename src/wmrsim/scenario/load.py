@@ -244,7 +244,7 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
         raise InputError("expected a table of input name = signal", "inputs")
     inputs: dict[str, Signal] = {}
     if "controller" in data:  # the closed loop (docs/control.md); its own inputs default to 0
-        model, params, inputs = _closed_loop(model, params, data, sim)
+        model, params, inputs = _closed_loop(model, params, data, sim, base)
         inputs.update({n: Table(np.zeros(1), np.zeros(1), "previous")
                        for n in model.input_names if n not in inputs_data and n not in inputs})
     if "path" in data:
@@ -407,7 +407,7 @@ def _check_limits(model, params, x0: dict, inputs: dict, t0: float) -> None:
                              f"{model.event_message(name, t0, np.asarray(x))}", "initial")
 
 
-def _closed_loop(plant, plant_params, data: Mapping, sim: Mapping):
+def _closed_loop(plant, plant_params, data: Mapping, sim: Mapping, base: Path):
     """The plant under the ``[controller]`` table (:mod:`wmrsim.control.table`): the closed
     loop, its parameters and its measurement-noise inputs."""
     from ..control.table import closed_loop_from_table
@@ -422,7 +422,7 @@ def _closed_loop(plant, plant_params, data: Mapping, sim: Mapping):
         span = (0.0, _num(sim["t_end"], "simulation.t_end", True))
     else:
         raise InputError("missing t_end (s) or t_span", "simulation")
-    return closed_loop_from_table(plant, plant_params, data["controller"], span)
+    return closed_loop_from_table(plant, plant_params, data["controller"], span, base=base)
 
 
 def _read_model(entry, robot: Robot | None, data: Mapping, robot_where: str = "robot"):
