@@ -101,3 +101,14 @@ def test_csv_reference_passes_through_the_logged_points(tmp_path):
     d["controller"]["reference"]["x"] = "X"
     with pytest.raises(InputError, match="X"):
         scenario_from_dict(d)
+
+
+@pytest.mark.slow
+def test_trailers_follow_a_tracked_tractor_onto_their_steady_turn_radii():
+    from wmrsim.models.trailer_turns import steady_turn
+
+    tr = load_scenario(CONTROL / "p3_circle_closed_loop.toml").simulate()
+    assert tr.ok and abs(tr["e_cross"][-1]) < 1e-5
+    st = steady_turn([0.66, 0.66], [0.2, 0.2], omega0=0.25, v0=0.5)
+    got = [np.hypot(tr[f"x_{i}"][-1], tr[f"y_{i}"][-1]) for i in (0, 1, 2)]
+    np.testing.assert_allclose(got, st.R, atol=1e-4)

@@ -117,6 +117,12 @@ class Controller(abc.ABC):
 
         return jnp.zeros((0,), dtype=x.dtype)
 
+    def tracked_pose(self, plant, x, pp):
+        """The pose ``(x, y, θ)`` the controller steers onto the reference, whose errors the
+        closed loop reports (default: the plant's ``pose_names`` states, :func:`plant_pose`;
+        a controller of a trailer chain's tractor returns the tractor's)."""
+        return plant_pose(plant, x)
+
     def structure_key(self):
         """What decides the compiled program (hashable); default ``repr(self)``."""
         return repr(self)

@@ -22,12 +22,14 @@ draws in scenario files). ``ρ`` the rate limits [unit/s] (sampled loops only).
 Sampled loops hold ``u_k`` in states ``held_<input>``, the raw command in ``cmd_<input>``, and
 count samples in ``samples``; the engine steps onto every sample instant
 (:meth:`ClosedLoop.next_reset`) and applies :meth:`ClosedLoop.reset` there, so no sample is
-skipped. The compact ``dopri5`` loop and the batch engine support resets; the diffrax path
-refuses a sampled loop (so ``jax.grad`` needs a continuous controller).
+skipped. The compact ``dopri5`` loop (``simulate``, and batches on the vmapped method, chosen
+automatically) applies the resets; diffrax's solve and the stacked batch refuse a sampled loop
+(so ``jax.grad`` needs a continuous controller).
 
 Derived columns: the plant's, then ``ref_x``, ``ref_y``, ``ref_theta``, ``ref_v`` (the
-reference pose and speed), ``e_along``, ``e_cross``, ``e_heading`` (the tracked pose's errors
-in the reference frame, :func:`~wmrsim.control.reference.track_errors`), ``<input>_cmd`` (the
+reference pose and speed), ``e_along``, ``e_cross``, ``e_heading`` (the errors of the
+controller's tracked pose, :meth:`~wmrsim.control.base.Controller.tracked_pose`, in the
+reference frame, :func:`~wmrsim.control.reference.track_errors`), ``<input>_cmd`` (the
 command before limits) and ``<input>_applied`` (what the plant gets).
 """
 
@@ -42,7 +44,7 @@ from jax.typing import ArrayLike
 
 from ..errors import InputError
 from ..models.base import Model
-from .base import Controller, plant_pose
+from .base import Controller
 from .reference import Reference, track_errors
 
 __all__ = ["ClosedLoop", "ClosedLoopParams", "control_metrics", "summary_words"]
@@ -281,7 +283,7 @@ class ClosedLoop(Model):
         import jax.numpy as jnp
 
         x, _z, _xm, ref, cmd, ua = self._applied(t, xa, u, p)
-        px, py, pth = plant_pose(self.plant, x)
+        px, py, pth = self.controller.tracked_pose(self.plant, x, p.plant)
         ea, ec, eh = track_errors(px, py, pth, ref)
         row = jnp.stack([ref.x, ref.y, ref.theta, ref.v, ea, ec, eh]).astype(xa.dtype)
         return jnp.concatenate([self.plant.derived(t, x, ua, p.plant), row, cmd, ua])
