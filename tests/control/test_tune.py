@@ -1,0 +1,48 @@
+"""Gain tuning by gradient: the tracking cost falls over a batch of noisy robots."""
+
+from __future__ import annotations
+
+import equinox as eqx
+import numpy as np
+import pytest
+
+from wmrsim.control import Circle, ClosedLoop, ConstantSpeed, Reference
+from wmrsim.control.controllers.kanayama import Kanayama, KanayamaGains
+from wmrsim.errors import InputError
+from wmrsim.models import Unicycle
+
+
+def setup():
+    loop = ClosedLoop(Unicycle(), Kanayama())
+    p = eqx.tree_at(lambda q: q.reference, loop.default_params(),
+                    Reference(Circle(0.0, 0.0, 2.0), ConstantSpeed(0.5)))
+    p = eqx.tree_at(lambda q: q.controller, p, KanayamaGains(0.3, 1.0, 0.5))
+    rng = np.random.default_rng(0)
+    x0s = np.column_stack([rng.normal(0, 0.2, 4), -2 + rng.normal(0, 0.2, 4),
+                           rng.normal(0, 0.3, 4)])
+    return loop, p, x0s
+
+
+@pytest.mark.slow
+def test_tuning_lowers_the_tracking_cost():
+    pytest.importorskip("optax")
+    from wmrsim.control.tune import tune_gains
+
+    loop, p, x0s = setup()
+    tuned, hist = tune_gains(loop, p, x0s, (0.0, 6.0), gains=("kx", "ky", "ktheta"), steps=4,
+                             learning_rate=0.2, n_out=21)
+    assert all(b < a for a, b in zip(hist, hist[1:]))
+    assert hist[-1] < 0.9 * hist[0]
+    assert float(tuned.controller.ky) > 1.0
+
+
+def test_tuning_refuses_unknown_gains_and_sampled_loops():
+    pytest.importorskip("optax")
+    from wmrsim.control.tune import tune_gains
+
+    loop, p, x0s = setup()
+    with pytest.raises(InputError, match="unknown gain"):
+        tune_gains(loop, p, x0s, (0.0, 1.0), gains=("kz",), steps=1)
+    sampled = ClosedLoop(Unicycle(), Kanayama(), 0.1)
+    with pytest.raises(InputError, match="sampled"):
+        tune_gains(sampled, p, x0s, (0.0, 1.0), gains=("kx",), steps=1)
