@@ -33,7 +33,15 @@ def test_tuning_lowers_the_tracking_cost():
                              learning_rate=0.2, n_out=21)
     assert all(b < a for a, b in zip(hist, hist[1:]))
     assert hist[-1] < 0.9 * hist[0]
-    assert float(tuned.controller.ky) > 1.0
+    # the reported cost is that of the tuned gains, recomputed from ordinary simulations
+    from wmrsim import simulate
+
+    costs = []
+    for x0 in x0s:
+        tr = simulate(loop, x0, {"v": 0.0, "omega": 0.0}, (0.0, 6.0), tuned,
+                      ts=np.linspace(0.0, 6.0, 21), rtol=1e-7, atol=1e-9)
+        costs.append(np.mean(tr["e_cross"] ** 2 + tr["e_heading"] ** 2))
+    assert np.mean(costs) == pytest.approx(hist[-1], rel=1e-4)
 
 
 def test_tuning_refuses_unknown_gains_and_sampled_loops():
