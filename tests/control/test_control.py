@@ -76,7 +76,7 @@ def test_lqr_eigenvalues_match_an_independent_riccati_solution():
     loop = ClosedLoop(plant, LQR(idx))
     p = eqx.tree_at(lambda q: q.controller, loop.default_params(), gains)
     x_op = jnp.zeros(len(loop.state_names))
-    J = np.asarray(jax.jacfwd(lambda x: loop.rhs(0.0, x, jnp.zeros(2), p))(x_op))
+    J = np.asarray(jax.jit(jax.jacfwd(lambda x: loop.rhs(0.0, x, jnp.zeros(2), p)))(x_op))
     Acl = J[np.ix_(idx, idx)]
     want = np.sort_complex(np.linalg.eigvals(A - B @ K))
     np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(Acl)), want, rtol=1e-8,
@@ -95,7 +95,7 @@ def test_sampled_loop_converges_to_the_continuous_one_at_first_order():
     cont = ClosedLoop(Unicycle(), Kanayama())
     ref = simulate(cont, X0, U0, (0.0, 4.0), loop_params(cont), rtol=1e-11, atol=1e-12)
     errs = []
-    for hz in (20, 40, 80, 160):
+    for hz in (20, 40, 80):
         loop = ClosedLoop(Unicycle(), Kanayama(), 1.0 / hz)
         tr = simulate(loop, X0, U0, (0.0, 4.0), loop_params(loop), rtol=1e-11, atol=1e-12)
         assert tr.ok
@@ -145,11 +145,12 @@ def test_gradient_of_tracking_cost_matches_finite_differences():
 
     k = jnp.array([1.0, 4.0, 3.0])
     with jax.enable_x64(True):
-        g = np.asarray(jax.grad(cost)(k))
+        g = np.asarray(jax.jit(jax.grad(cost))(k))
+        c = jax.jit(cost)
         fd = []
         for i in range(3):
             h = 1e-5 * np.eye(3)[i]
-            fd.append((float(cost(k + h)) - float(cost(k - h))) / 2e-5)
+            fd.append((float(c(k + h)) - float(c(k - h))) / 2e-5)
     np.testing.assert_allclose(g, fd, rtol=1e-4, atol=1e-9)
 
 

@@ -81,8 +81,11 @@ def linearise(plant, pp, x_op, u_op, idx):
 
     x = jnp.asarray(x_op, float)
     u = jnp.asarray(u_op, float)
-    fx = np.asarray(jax.jacfwd(lambda xx: plant.rhs(0.0, xx, u, pp))(x))
-    fu = np.asarray(jax.jacfwd(lambda uu: plant.rhs(0.0, x, uu, pp))(u))
+    # one compiled program (op-by-op evaluation would compile every jax operation on its own)
+    fx, fu = jax.jit(lambda xx, uu, q: (jax.jacfwd(lambda a: plant.rhs(0.0, a, uu, q))(xx),
+                                        jax.jacfwd(lambda b: plant.rhs(0.0, xx, b, q))(uu)))(
+        x, u, pp)
+    fx, fu = np.asarray(fx), np.asarray(fu)
     idx = np.asarray(idx)
     return fx[np.ix_(idx, idx)], fu[idx], fx
 

@@ -1,0 +1,94 @@
+"""Closed-form oracles of the controllers: exponential error decay where the law linearises
+exactly, geometric steady states, Lyapunov functions."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import equinox as eqx
+import numpy as np
+import pytest
+
+from wmrsim import simulate
+from wmrsim.control import Circle, ClosedLoop, ConstantSpeed, Line, Reference, Trapezoid
+from wmrsim.control.controllers.off_axle import OffAxle, OffAxleGains
+from wmrsim.control.controllers.omni_pose import OmniPose, OmniPoseGains
+from wmrsim.control.controllers.rear_wheel import RearWheel, RearWheelGains
+from wmrsim.control.controllers.stanley import Stanley
+from wmrsim.errors import InputError
+from wmrsim.kinematics.robot import load_robot
+from wmrsim.models import Bicycle, Unicycle
+from wmrsim.models.wheeled import WheeledRobot
+
+ROBOTS = Path(__file__).resolve().parents[2] / "scenarios" / "robots"
+
+
+def params(loop, ref, gains=None):
+    p = eqx.tree_at(lambda q: q.reference, loop.default_params(), ref)
+    return p if gains is None else eqx.tree_at(lambda q: q.controller, p, gains)
+
+
+def test_off_axle_point_error_decays_exponentially():
+    g = OffAxleGains(0.3, 0.8)
+    loop = ClosedLoop(Unicycle(), OffAxle())
+    ref = Reference(Circle(0.0, 0.0, 2.0), ConstantSpeed(0.5))
+    tr = simulate(loop, {"x": 0.4, "y": -2.5, "theta": 0.6}, {"v": 0.0, "omega": 0.0},
+                  (0.0, 6.0), params(loop, ref, g), rtol=1e-10, atol=1e-12)
+    assert tr.ok
+
+    def point(x, y, th):
+        return np.column_stack([x + 0.3 * np.cos(th), y + 0.3 * np.sin(th)])
+
+    e = point(tr["ref_x"], tr["ref_y"], tr["ref_theta"]) - point(tr["x"], tr["y"], tr["theta"])
+    np.testing.assert_allclose(e, e[0] * np.exp(-0.8 * tr.t)[:, None], atol=1e-7)
+
+
+def test_omni_pose_errors_decay_exponentially_through_the_wheel_speeds():
+    robot = load_robot(ROBOTS / "omni5.toml")
+    loop = ClosedLoop(WheeledRobot(robot), OmniPose())
+    ref = Reference(Line(0.0, 0.0, 0.0), Trapezoid(0.3, 0.3, 2.0), spin=(0.0, 2 * np.pi, 2.0))
+    g = OmniPoseGains(1.5, 0.7)
+    x0 = {"x": -0.1, "y": 0.2, "theta": 0.3}
+    tr = simulate(loop, x0, dict.fromkeys(loop.input_names, 0.0), (0.0, 9.0),
+                  params(loop, ref, g), rtol=1e-10, atol=1e-12)
+    assert tr.ok
+    ex, ey = tr["ref_x"] - tr["x"], tr["ref_y"] - tr["y"]
+    eth = np.angle(np.exp(1j * (tr["ref_theta"] - tr["theta"])))
+    np.testing.assert_allclose(ex, 0.1 * np.exp(-1.5 * tr.t), atol=1e-7)
+    np.testing.assert_allclose(ey, -0.2 * np.exp(-1.5 * tr.t), atol=1e-7)
+    np.testing.assert_allclose(eth, -0.3 * np.exp(-0.7 * tr.t), atol=1e-7)
+    assert np.abs(tr["residual"]).max() < 1e-9         # the IK speeds roll without slipping
+
+
+def test_omni_pose_refuses_a_robot_that_is_not_omnidirectional():
+    from wmrsim.scenario.load import scenario_from_dict
+
+    d = {"model": "wheeled", "robot": str(ROBOTS / "diffdrive.toml"),
+         "simulation": {"t_end": 1}, "controller": {"type": "omni_pose"}}
+    with pytest.raises(InputError, match="not omnidirectional"):
+        scenario_from_dict(d)
+
+
+def test_stanley_puts_the_front_axle_on_the_circle():
+    """At steady state the front axle runs on the path: the rear axle on √(R² − d²)."""
+    loop = ClosedLoop(Bicycle(), Stanley())
+    ref = Reference(Circle(0.0, 3.0, 3.0), ConstantSpeed(1.0))
+    tr = simulate(loop, {"y": 0.5, "theta": 0.3}, {"v": 0.0, "beta_s": 0.0}, (0.0, 30.0),
+                  params(loop, ref), rtol=1e-10, atol=1e-12)
+    r = np.hypot(tr["x"][-20:], tr["y"][-20:] - 3.0)
+    np.testing.assert_allclose(r, np.sqrt(9.0 - 1.0), atol=1e-6)
+
+
+def test_rear_wheel_feedback_lyapunov_on_a_line():
+    """On a straight path V = e² + θ_e²/k_e is non-increasing (Paden et al. 2016)."""
+    g = RearWheelGains(1.5, 2.0)
+    loop = ClosedLoop(Bicycle(), RearWheel())
+    ref = Reference(Line(0.0, 0.0, 0.2), ConstantSpeed(1.0))
+    tr = simulate(loop, {"y": 0.8, "theta": -0.5}, {"v": 0.0, "beta_s": 0.0}, (0.0, 12.0),
+                  params(loop, ref, g), rtol=1e-10, atol=1e-12, dt_out=0.01)
+    assert tr.ok
+    e = -np.sin(0.2) * tr["x"] + np.cos(0.2) * tr["y"]
+    te = tr["theta"] - 0.2
+    V = e**2 + te**2 / 1.5
+    assert np.diff(V).max() <= 1e-9 * V[0]
+    assert V[-1] < 1e-4 * V[0]
