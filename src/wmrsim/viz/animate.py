@@ -30,6 +30,7 @@ differs from 1 by more than 2 %). GIF frame delays are whole centiseconds, so pr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import shutil
 from collections.abc import Callable, Sequence
@@ -302,6 +303,11 @@ def animate(traj: Trajectory, drawing: RobotDrawing, path: str | Path, *, fps: f
     poses = sample_poses(traj, times)
     steer = wheel_steering_from_trajectory(drawing, traj, steer_columns, times)
     polys = frame_polygons(drawing, poses, steer)
+    ghost = _reference_ghost(traj, drawing, times)  # a closed loop's reference, outlined
+    if ghost is not None:
+        k = polys.verts.shape[1]
+        polys = dataclasses.replace(polys, verts=np.concatenate([polys.verts, ghost], axis=1),
+                                    wheels=polys.wheels + (slice(k, k + ghost.shape[1]),))
     step = max(1, math.ceil(len(t_fin) / _TRAIL_MAX))
     tr_t, tr_x, tr_y = t_fin[::step], full[::step, 0], full[::step, 1]
     cut = np.searchsorted(tr_t, times, side="right")
@@ -326,6 +332,10 @@ def animate(traj: Trajectory, drawing: RobotDrawing, path: str | Path, *, fps: f
     faces = [COLORS["body_face"] if k == "body" else COLORS[k] for k in kinds]
     edges = [COLORS["body_edge"] if k == "body" else COLORS["arrow"] if k == "arrow"
              else COLORS["wheel_edge"] for k in kinds]
+    if ghost is not None:
+        faces.append((0.0, 0.0, 0.0, 0.0))
+        edges.append((0.35, 0.35, 0.35, 0.9))
+        ax.plot(traj["ref_x"], traj["ref_y"], "--", color="0.55", lw=0.9, zorder=1)
     robot_art = PolyCollection(polys.polygons(0), facecolors=faces, edgecolors=edges,
                                linewidths=0.8, animated=True, zorder=3)
     ax.add_collection(robot_art, autolim=False)
@@ -344,6 +354,22 @@ def animate(traj: Trajectory, drawing: RobotDrawing, path: str | Path, *, fps: f
     return _encode(p, fmt, renderer, n, times, fps, time_scale, (width, height),
                    (xmin, xmax, ymin, ymax), axes_box, optimize, progress, ffmpeg)
 
+
+
+def _reference_ghost(traj: Trajectory, drawing: RobotDrawing, times):
+    """(n_frames, V, 2) outline of the robot's body at a closed loop's reference pose
+    (columns ``ref_x``, ``ref_y``, ``ref_theta``) at each frame time, or None."""
+    if not all(c in traj.derived_names for c in ("ref_x", "ref_y", "ref_theta")):
+        return None
+    t = np.asarray(traj.t, float)
+    cols = [np.asarray(traj[c], float) for c in ("ref_x", "ref_y", "ref_theta")]
+    ok = np.isfinite(t) & np.all([np.isfinite(c) for c in cols], axis=0)
+    if ok.sum() < 1:
+        return None
+    x, y = (np.interp(times, t[ok], c[ok]) for c in cols[:2])
+    th = np.interp(times, t[ok], np.unwrap(cols[2][ok]))
+    g = frame_polygons(drawing, np.column_stack([x, y, th]))
+    return g.verts[:, g.body]
 
 
 def _static_background(fig, canvas, ax, times, sc):
