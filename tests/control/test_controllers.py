@@ -92,3 +92,31 @@ def test_rear_wheel_feedback_lyapunov_on_a_line():
     V = e**2 + te**2 / 1.5
     assert np.diff(V).max() <= 1e-9 * V[0]
     assert V[-1] < 1e-4 * V[0]
+
+
+@pytest.mark.parametrize("v, radius", [(0.5, 2.0), (-0.3, 3.0)])
+def test_last_trailer_follows_a_circle_on_the_models_own_steady_turn(v, radius):
+    """Forward and reversing: the last trailer ends on the circle, and the joint angles are
+    the steady turn that wmrsim.models.trailer_turns.steady_turn computes for the tractor's
+    feedforward inputs (an independent implementation of the chain geometry)."""
+    from wmrsim.control.controllers.trailer_path import steady_chain
+    from wmrsim.models.trailer_turns import steady_turn
+    from wmrsim.scenario.load import scenario_from_dict
+
+    d = {"model": "trailers", "params": {"L": [0.66, 0.66], "Lh": [0.2, 0.2]},
+         "initial": {"x_2": 0.1, "y_2": -radius - 0.2},
+         "simulation": {"t_end": 40 if v > 0 else 80, "rtol": 1e-9, "atol": 1e-11},
+         "controller": {"type": "trailer_path", "options": {"v": v}, "limits": {"omega_0": 1.5},
+                        "reference": {"type": "circle", "radius": radius, "speed": v}}}
+    tr = scenario_from_dict(d).simulate()
+    assert tr.ok
+    assert abs(np.hypot(tr["x_2"][-1], tr["y_2"][-1]) - radius) < 1e-5
+    import jax.numpy as jnp
+
+    beta, ratio = steady_chain(jnp.asarray(1 / radius), jnp.array([0.66, 0.66]),
+                               jnp.array([0.2, 0.2]))
+    st = steady_turn([0.66, 0.66], [0.2, 0.2], omega0=v / radius, v0=v * float(ratio))
+    np.testing.assert_allclose(st.R[-1], radius, rtol=1e-9)
+    np.testing.assert_allclose([tr["beta_1"][-1], tr["beta_2"][-1]], np.asarray(beta),
+                               atol=1e-5)
+    np.testing.assert_allclose(np.hypot(tr["x_0"][-1], tr["y_0"][-1]), st.R[0], atol=1e-5)

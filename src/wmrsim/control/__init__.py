@@ -22,6 +22,7 @@ from .controllers.pure_pursuit import PurePursuit
 from .controllers.rear_wheel import RearWheel
 from .controllers.skid_steer_pi import SkidSteerPI
 from .controllers.stanley import Stanley
+from .controllers.trailer_path import TrailerPath
 from .controllers.trailer_tractor import TrailerTractor
 from .reference import Circle, ConstantSpeed, Line, Reference, RefSample, SampledCurve, Trapezoid
 
@@ -32,7 +33,7 @@ __all__ = ["CONTROLLERS", "get_controller", "Controller", "ClosedLoop", "ClosedL
 #: Controllers by name (``[controller] type = "..."``).
 CONTROLLERS: Mapping[str, type[Controller]] = MappingProxyType({c.name: c for c in (
     Kanayama, OffAxle, PurePursuit, Stanley, RearWheel, OmniPose, SkidSteerPI,
-    TrailerTractor, LQR,
+    TrailerTractor, TrailerPath, LQR,
 )})
 
 
