@@ -120,3 +120,22 @@ def test_last_trailer_follows_a_circle_on_the_models_own_steady_turn(v, radius):
     np.testing.assert_allclose([tr["beta_1"][-1], tr["beta_2"][-1]], np.asarray(beta),
                                atol=1e-5)
     np.testing.assert_allclose(np.hypot(tr["x_0"][-1], tr["y_0"][-1]), st.R[0], atol=1e-5)
+
+
+def test_stanley_drives_an_ackermann_wheel_table_by_body_inputs():
+    """The same geometry on Guide 1's Ackermann table (wheelbase 0.9 m read from the table),
+    with every wheel rolling without slipping."""
+    from wmrsim.scenario.load import scenario_from_dict
+
+    d = {"model": "wheeled", "robot": str(ROBOTS / "ackermann_car.toml"),
+         "options": {"drive": "body"}, "initial": {"y": -0.5},
+         "simulation": {"t_end": 30, "rtol": 1e-10, "atol": 1e-12},
+         "controller": {"type": "stanley", "reference": {"type": "circle", "center": [0, 4],
+                                                          "radius": 4, "speed": 1.0}}}
+    tr = scenario_from_dict(d).simulate()
+    r = np.hypot(tr["x"][-10:], tr["y"][-10:] - 4.0)
+    np.testing.assert_allclose(r, np.sqrt(16.0 - 0.81), atol=1e-6)
+    assert np.abs(tr["residual"]).max() < 1e-9
+    d["options"] = {}
+    with pytest.raises(InputError, match="drive"):
+        scenario_from_dict(d)

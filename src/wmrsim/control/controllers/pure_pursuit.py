@@ -7,7 +7,8 @@ point nearest to the robot (arc length ``s* + L_d``). With G in the robot frame
 curvature ``κ = 2 sin α / |G|``; the speed is the reference's ``v_r(t)``:
 
 * unicycle: ``v = v_r``, ``ω = v_r κ``;
-* bicycle (rear-axle reference point, wheelbase d): ``v = v_r``, ``β_s = atan(d κ)``.
+* bicycle (rear-axle reference point, wheelbase d), or a car-like wheel table driven by body
+  inputs (``wheeled``, ``drive = "body"``): ``v = v_r``, ``β_s = atan(d κ)``.
 
 Path following, not tracking: the timing along the path is not corrected. Gain ``lookahead``
 [m] (> 0). Forward driving (``v_r > 0``).
@@ -21,14 +22,17 @@ from typing import ClassVar
 import equinox as eqx
 
 from ..base import Controller
+from ._car import CAR_MODELS, check_car, table_wheelbase, wheelbase
 
 __all__ = ["PurePursuit", "PurePursuitGains", "goal_curvature"]
 
 
 class PurePursuitGains(eqx.Module):
-    """``lookahead`` L_d [m] (> 0)."""
+    """``lookahead`` L_d [m] (> 0); ``wheelbase`` [m] of a wheel-table plant (read from its
+    table; the bicycle uses its parameter ``d``)."""
 
     lookahead: float = 0.5
+    wheelbase: float = 0.0
 
 
 def goal_curvature(x, y, theta, gx, gy):
@@ -48,10 +52,14 @@ class PurePursuit(Controller):
 
     name: ClassVar[str] = "pure_pursuit"
     description: ClassVar[str] = "pure pursuit path following (Coulter 1992; unicycle, bicycle)"
-    models: ClassVar[tuple[str, ...]] = ("unicycle", "bicycle")
+    models: ClassVar[tuple[str, ...]] = ("unicycle",) + CAR_MODELS
+
+    def check(self, plant, where: str = "controller") -> None:
+        super().check(plant, where)
+        check_car(plant, self.name, where)
 
     def default_params(self, plant):
-        return PurePursuitGains()
+        return PurePursuitGains(wheelbase=table_wheelbase(plant))
 
     def command(self, plant, t, x, z, ref, p, pp):
         import jax.numpy as jnp
@@ -60,6 +68,6 @@ class PurePursuit(Controller):
         s_near = curve.project(x[0], x[1])
         gx, gy, _th, _k = curve.at(s_near + p.lookahead)
         kappa = goal_curvature(x[0], x[1], x[2], gx, gy)
-        if plant.name == "bicycle":
-            return jnp.stack([ref.v, jnp.arctan(pp.d * kappa)])
+        if plant.name != "unicycle":
+            return jnp.stack([ref.v, jnp.arctan(wheelbase(plant, p, pp) * kappa)])
         return jnp.stack([ref.v, ref.v * kappa])

@@ -1,4 +1,5 @@
-"""Rear-wheel position feedback for the bicycle (car-like) model.
+"""Rear-wheel position feedback for car-like robots (the bicycle model, or a car-like wheel table
+driven by body inputs).
 
 B. Paden, M. Čáp, S. Z. Yong, D. Yershov, E. Frazzoli, "A survey of motion planning and
 control techniques for self-driving urban vehicles", *IEEE Trans. Intelligent Vehicles*
@@ -21,15 +22,18 @@ from typing import ClassVar
 import equinox as eqx
 
 from ..base import Controller
+from ._car import CAR_MODELS, check_car, table_wheelbase, wheelbase
 
 __all__ = ["RearWheel", "RearWheelGains"]
 
 
 class RearWheelGains(eqx.Module):
-    """``k_e`` [1/m²], ``k_theta`` [1/m] (> 0)."""
+    """``k_e`` [1/m²], ``k_theta`` [1/m] (> 0); ``wheelbase`` [m] of a wheel-table plant (read
+    from its table; the bicycle uses its parameter ``d``)."""
 
     k_e: float = 2.0
     k_theta: float = 2.0
+    wheelbase: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -38,10 +42,14 @@ class RearWheel(Controller):
 
     name: ClassVar[str] = "rear_wheel"
     description: ClassVar[str] = "rear-wheel position feedback (Paden et al. 2016; bicycle)"
-    models: ClassVar[tuple[str, ...]] = ("bicycle",)
+    models: ClassVar[tuple[str, ...]] = CAR_MODELS
+
+    def check(self, plant, where: str = "controller") -> None:
+        super().check(plant, where)
+        check_car(plant, self.name, where)
 
     def default_params(self, plant):
-        return RearWheelGains()
+        return RearWheelGains(wheelbase=table_wheelbase(plant))
 
     def command(self, plant, t, x, z, ref, p, pp):
         import jax.numpy as jnp
@@ -55,4 +63,4 @@ class RearWheel(Controller):
         w = (v * k * jnp.cos(te) / (1 - k * e) - p.k_theta * jnp.abs(v) * te
              - p.k_e * v * sinc * e)
         vs = jnp.where(jnp.abs(v) > 1e-9, v, 1e-9)
-        return jnp.stack([v, jnp.arctan(pp.d * w / vs)])
+        return jnp.stack([v, jnp.arctan(wheelbase(plant, p, pp) * w / vs)])

@@ -1,4 +1,5 @@
-"""Stanley's front-axle path follower for the bicycle (car-like) model.
+"""Stanley's front-axle path follower for car-like robots (the bicycle model, or a car-like wheel
+table driven by body inputs).
 
 G. M. Hoffmann, C. J. Tomlin, M. Montemerlo, S. Thrun, "Autonomous automobile trajectory
 tracking for off-road driving: controller design, experimental validation and racing",
@@ -20,15 +21,18 @@ from typing import ClassVar
 import equinox as eqx
 
 from ..base import Controller
+from ._car import CAR_MODELS, check_car, table_wheelbase, wheelbase
 
 __all__ = ["Stanley", "StanleyGains"]
 
 
 class StanleyGains(eqx.Module):
-    """``k`` [1/s] (> 0), ``k_soft`` [m/s] (≥ 0)."""
+    """``k`` [1/s] (> 0), ``k_soft`` [m/s] (≥ 0); ``wheelbase`` [m] of a wheel-table plant
+    (read from its table; the bicycle uses its parameter ``d``)."""
 
     k: float = 2.0
     k_soft: float = 0.1
+    wheelbase: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -37,16 +41,21 @@ class Stanley(Controller):
 
     name: ClassVar[str] = "stanley"
     description: ClassVar[str] = "Stanley front-axle path following (Hoffmann et al. 2007)"
-    models: ClassVar[tuple[str, ...]] = ("bicycle",)
+    models: ClassVar[tuple[str, ...]] = CAR_MODELS
+
+    def check(self, plant, where: str = "controller") -> None:
+        super().check(plant, where)
+        check_car(plant, self.name, where)
 
     def default_params(self, plant):
-        return StanleyGains()
+        return StanleyGains(wheelbase=table_wheelbase(plant))
 
     def command(self, plant, t, x, z, ref, p, pp):
         import jax.numpy as jnp
 
         th = x[2]
-        fx, fy = x[0] + pp.d * jnp.cos(th), x[1] + pp.d * jnp.sin(th)
+        d = wheelbase(plant, p, pp)
+        fx, fy = x[0] + d * jnp.cos(th), x[1] + d * jnp.sin(th)
         curve = ref.path.curve
         rx, ry, rth, _k = curve.at(curve.project(fx, fy))
         e = -jnp.sin(rth) * (fx - rx) + jnp.cos(rth) * (fy - ry)

@@ -1,0 +1,39 @@
+"""What the car-like controllers share: the plants they drive and their wheelbase.
+
+A car-like plant is the ``bicycle`` model (wheelbase ``params.d``) or the ``wheeled`` model of
+a car-like table driven by body inputs (``drive = "body"``, ``steering = "angle"``: inputs
+``v``, ``beta_s``), whose wheelbase :meth:`wmrsim.models.Bicycle.from_robot` reads from the
+table (checking that the table behaves as the bicycle).
+"""
+
+from __future__ import annotations
+
+from ...errors import InputError
+
+CAR_MODELS = ("bicycle", "wheeled")
+
+
+def check_car(plant, name: str, where: str) -> None:
+    """:class:`InputError` unless ``plant`` is car-like (module docstring)."""
+    if plant.name == "wheeled" and not (plant.body and plant.steering == "angle"):
+        raise InputError(f"the {name!r} controller drives a wheel table by body inputs v, "
+                         "beta_s: set options drive = \"body\" (steering = \"angle\")",
+                         f"{where}.type")
+
+
+def table_wheelbase(plant) -> float:
+    """The wheelbase [m] of a ``wheeled`` car-like plant (0 for the bicycle: its ``d`` is a
+    parameter)."""
+    if plant.name != "wheeled":
+        return 0.0
+    from ...models.bicycle import Bicycle
+
+    try:
+        return float(Bicycle.from_robot(plant.robot).default.d)
+    except InputError as e:
+        raise InputError(f"the wheel table is not a bicycle: {e}", "controller.type") from None
+
+
+def wheelbase(plant, p, pp):
+    """``d`` [m]: the bicycle's parameter, or the table's (stored in the gains)."""
+    return pp.d if plant.name == "bicycle" else p.wheelbase
