@@ -21,7 +21,7 @@ LAYERS = (
     ("wmrsim.control",),
     ("wmrsim.sim",),
     ("wmrsim.viz",),
-    ("wmrsim.scenario", "wmrsim.registry"),
+    ("wmrsim.scenario", "wmrsim.registry", "wmrsim.tune"),
     ("wmrsim.cli",),
 )
 

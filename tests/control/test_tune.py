@@ -26,7 +26,7 @@ def setup():
 @pytest.mark.slow
 def test_tuning_lowers_the_tracking_cost():
     pytest.importorskip("optax")
-    from wmrsim.control.tune import tune_gains
+    from wmrsim.tune import tune_gains
 
     loop, p, x0s = setup()
     tuned, hist = tune_gains(loop, p, x0s, (0.0, 6.0), gains=("kx", "ky", "ktheta"), steps=4,
@@ -46,7 +46,7 @@ def test_tuning_lowers_the_tracking_cost():
 
 def test_tuning_refuses_unknown_gains_and_sampled_loops():
     pytest.importorskip("optax")
-    from wmrsim.control.tune import tune_gains
+    from wmrsim.tune import tune_gains
 
     loop, p, x0s = setup()
     with pytest.raises(InputError, match="unknown gain"):

@@ -1,4 +1,5 @@
-"""Gain tuning by gradient descent on a tracking cost over a batch of robots (optax).
+"""Gain tuning of closed loops (:mod:`wmrsim.control`) by gradient descent on a tracking cost
+over a batch of robots (optax). It runs the engine, so it sits beside the scenario layer.
 
 The cost of gains ``k`` over robots ``j = 1…n`` with initial states ``x0_j`` (e.g. noisy),
 on the output grid ``t_1…t_m``::
@@ -13,7 +14,7 @@ differentiable).
 
 Example (docs/control.md)::
 
-    from wmrsim.control.tune import tune_gains
+    from wmrsim.tune import tune_gains
     params, history = tune_gains(loop, params, x0s, t_span=(0.0, 8.0), gains=("kx", "ky"),
                                  steps=30, learning_rate=0.1)
 """
@@ -24,8 +25,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .._float64 import with_float64
-from ..errors import InputError
+from ._float64 import with_float64
+from .errors import InputError
 
 __all__ = ["tracking_cost", "tune_gains"]
 
@@ -37,8 +38,8 @@ def tracking_cost(loop, params, x0s, t_span, *, n_out: int = 41, w_heading: floa
     import jax
     import jax.numpy as jnp
 
-    from ..inputs.signals import Table
-    from ..sim.integrate import solve
+    from .inputs.signals import Table
+    from .sim.integrate import solve
 
     ts = jnp.linspace(t_span[0], t_span[1], n_out)
     zero = tuple(Table(jnp.zeros(1), jnp.zeros(1)) for _ in loop.input_names)
