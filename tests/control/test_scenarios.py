@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import equinox as eqx
 import numpy as np
 import pytest
 
@@ -112,3 +113,48 @@ def test_trailers_follow_a_tracked_tractor_onto_their_steady_turn_radii():
     st = steady_turn([0.66, 0.66], [0.2, 0.2], omega0=0.25, v0=0.5)
     got = [np.hypot(tr[f"x_{i}"][-1], tr[f"y_{i}"][-1]) for i in (0, 1, 2)]
     np.testing.assert_allclose(got, st.R, atol=1e-4)
+
+
+@pytest.mark.slow
+def test_a_sweep_over_a_gain_runs_as_any_parameter_sweep(tmp_path):
+    from wmrsim.scenario.sweep import load_sweep
+    from wmrsim.scenario.sweep_run import run_sweep
+
+    f = tmp_path / "gains.toml"
+    f.write_text('''
+model = "unicycle"
+[initial]
+x = 0.3
+y = -2.3
+[controller]
+type = "kanayama"
+[controller.reference]
+type = "circle"
+radius = 2
+speed = 0.5
+[simulation]
+t_end = 10
+rtol = 1e-10
+atol = 1e-12
+[sweep]
+samples = 8
+seed = 1
+quantities = ["e_cross"]
+[sweep.params]
+controller.kx = { dist = "uniform", low = 0.5, high = 2.0 }
+''')
+    scn, spec = load_sweep(f)
+    res = run_sweep(scn, spec, out=None)
+    assert res.summary["counts"]["success"] == 8
+    i = res.sample_names.index("params.controller.kx")
+    kx = res.samples[:, i]
+    assert 0.5 <= kx.min() < kx.max() <= 2.0
+    # each robot's final error is that of a single simulation with its own gain
+    from wmrsim.control.controllers.kanayama import KanayamaGains
+
+    j = res.columns.index("e_cross")
+    for r in (0, 5):
+        p = eqx.tree_at(lambda q: q.controller, scn.params,
+                        KanayamaGains(float(kx[r]), 4.0, 3.0))
+        tr = scn.simulate(params=p)
+        assert tr["e_cross"][-1] == pytest.approx(res.finals[r, j], abs=1e-7)

@@ -70,12 +70,17 @@ class ClosedLoopParams(eqx.Module):
 @dataclass(frozen=True, eq=False)
 class ClosedLoop(Model):
     """``plant`` driven by ``controller`` (module docstring). ``period``: sample period T [s]
-    (None: continuous); ``noise_states``: plant states with a measurement-noise input."""
+    (None: continuous); ``noise_states``: plant states with a measurement-noise input;
+    ``defaults``: the parameters :meth:`default_params` returns (a scenario's: its reference,
+    gains and limits; default: a line at 0.5 m/s, the controller's default gains, no limits).
+    The kind of reference (curve, time law, sample count) is structure: it is in
+    :meth:`structure_key`, its numbers are not."""
 
     plant: Model
     controller: Controller
     period: float | None = None
     noise_states: tuple[str, ...] = ()
+    defaults: ClosedLoopParams | None = None
 
     def __post_init__(self):
         if self.period is not None:
@@ -96,7 +101,8 @@ class ClosedLoop(Model):
     def __getattr__(self, attr):
         """Structure of the plant (a trailer chain's ``n``, a skid-steer's ``friction``) read
         through the loop, for the plant's own figures and readers."""
-        if attr.startswith("_") or attr in ("plant", "controller", "period", "noise_states"):
+        if attr.startswith("_") or attr in ("plant", "controller", "period", "noise_states",
+                                             "defaults"):
             raise AttributeError(attr)
         return getattr(self.plant, attr)
 
@@ -181,8 +187,13 @@ class ClosedLoop(Model):
         return (tuple(self.plant.derived_units) + REF_UNITS + tuple(self.plant.input_units) * 2)
 
     def structure_key(self):
+        import jax
+
+        p = self.default_params()
+        shapes = tuple(np.shape(v) for v in jax.tree_util.tree_leaves(p))
         return ("closed_loop", self.plant.structure_key(), type(self.controller).__name__,
-                self.controller.structure_key(), self.period, self.noise_states)
+                self.controller.structure_key(), self.period, self.noise_states,
+                str(jax.tree_util.tree_structure(p)), shapes)
 
     def __hash__(self):
         return hash(self.structure_key())
@@ -192,7 +203,10 @@ class ClosedLoop(Model):
 
     # -- parameters -----------------------------------------------------------------------
     def default_params(self):
-        """Plant and controller defaults, a line ``y = 0`` at 0.5 m/s, no limits."""
+        """:attr:`defaults`, or: plant and controller defaults, a line ``y = 0`` at 0.5 m/s,
+        no limits."""
+        if self.defaults is not None:
+            return self.defaults
         from .reference import ConstantSpeed, Line
 
         nu = self._nu

@@ -237,7 +237,7 @@ def closed_loop_from_table(plant, plant_params, d: Mapping, t_span, where="contr
         ts = t_span[0] + ndt * np.arange(k)
         for s, sd in stds.items():
             signals[f"noise_{s}"] = Table(ts, sd * rng.standard_normal(k), "previous")
-    loop = ClosedLoop(plant, ctrl, period, tuple(stds))
     ref = (reference_from_table(d["reference"], f"{where}.reference", base) if "reference" in d
            else Reference(Line(), ConstantSpeed(0.0)))
-    return loop, ClosedLoopParams(plant_params, cparams, ref, lo, hi, rmax), signals
+    params = ClosedLoopParams(plant_params, cparams, ref, lo, hi, rmax)
+    return ClosedLoop(plant, ctrl, period, tuple(stds), params), params, signals
