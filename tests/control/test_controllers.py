@@ -139,3 +139,20 @@ def test_stanley_drives_an_ackermann_wheel_table_by_body_inputs():
     d["options"] = {}
     with pytest.raises(InputError, match="drive"):
         scenario_from_dict(d)
+
+
+def test_circle_projection_is_the_nearest_point_and_follows_the_turns():
+    import jax
+
+    c = Circle(1.0, -2.0, 2.0, 0.3, -1.0)
+    rng = np.random.default_rng(4)
+    with jax.enable_x64(True):
+        pts = zip(rng.normal(1, 3, 20), rng.normal(-2, 3, 20), rng.uniform(-30, 30, 20))
+        for x, y, near in pts:
+            s = float(c.project(x, y, near))
+            assert abs(s - near) <= np.pi * 2.0 + 1e-9
+            grid = near + np.linspace(-np.pi * 2, np.pi * 2, 4001)
+            px, py, _, _ = (np.asarray(v) for v in c.at(grid))
+            d = np.hypot(px - x, py - y)
+            pxs, pys, _, _ = (float(v) for v in c.at(s))
+            assert np.hypot(pxs - x, pys - y) <= d.min() + 1e-9

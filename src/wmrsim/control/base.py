@@ -87,6 +87,10 @@ class Controller(abc.ABC):
     name: ClassVar[str] = ""
     description: ClassVar[str] = ""
     models: ClassVar[tuple[str, ...]] = ()
+    #: A path follower (pure pursuit, Stanley, …) does not correct the timing along the path:
+    #: its errors are reported at the path's point nearest to the tracked pose (``e_along``:
+    #: that point's arc length minus the time law's), not at the time law's point.
+    path_following: ClassVar[bool] = False
 
     def check(self, plant, where: str = "controller") -> None:
         """:class:`InputError` when the controller cannot drive ``plant`` (default: the

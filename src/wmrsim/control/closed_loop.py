@@ -29,8 +29,9 @@ automatically) applies the resets; diffrax's solve and the stacked batch refuse 
 Derived columns: the plant's, then ``ref_x``, ``ref_y``, ``ref_theta``, ``ref_v`` (the
 reference pose and speed), ``e_along``, ``e_cross``, ``e_heading`` (the errors of the
 controller's tracked pose, :meth:`~wmrsim.control.base.Controller.tracked_pose`, in the
-reference frame, :func:`~wmrsim.control.reference.track_errors`), ``<input>_cmd`` (the
-command before limits) and ``<input>_applied`` (what the plant gets).
+reference frame, :func:`~wmrsim.control.reference.track_errors`; for a path follower at the
+path's nearest point, ``e_along`` then the arc-length lag behind the time law),
+``<input>_cmd`` (the command before limits) and ``<input>_applied`` (what the plant gets).
 """
 
 from __future__ import annotations
@@ -298,7 +299,12 @@ class ClosedLoop(Model):
 
         x, _z, _xm, ref, cmd, ua = self._applied(t, xa, u, p)
         px, py, pth = self.controller.tracked_pose(self.plant, x, p.plant)
-        ea, ec, eh = track_errors(px, py, pth, ref)
+        if self.controller.path_following:   # errors at the nearest point, e_along the lag
+            s_near = p.reference.curve.project(px, py, ref.s)
+            _ea, ec, eh = track_errors(px, py, pth, p.reference.at_s(s_near, ref.v))
+            ea = s_near - ref.s
+        else:
+            ea, ec, eh = track_errors(px, py, pth, ref)
         row = jnp.stack([ref.x, ref.y, ref.theta, ref.v, ea, ec, eh]).astype(xa.dtype)
         return jnp.concatenate([self.plant.derived(t, x, ua, p.plant), row, cmd, ua])
 

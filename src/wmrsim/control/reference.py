@@ -74,8 +74,10 @@ class Curve(eqx.Module):
         """``(x, y, theta, kappa)`` at arc length ``s`` [m] (jax scalars)."""
 
     @abc.abstractmethod
-    def project(self, x, y):
-        """Arc length of the point of the curve nearest to ``(x, y)`` [m]."""
+    def project(self, x, y, near=None):
+        """Arc length of the point of the curve nearest to ``(x, y)`` [m]; ``near``: an arc
+        length to resolve periodic curves by (a circle's answer is the one within half a
+        turn of it; default: within half a turn of the start)."""
 
     def length(self) -> float:
         """Arc length of the curve [m] (``inf`` for unbounded curves)."""
@@ -95,7 +97,7 @@ class Line(Curve):
         c, sn = jnp.cos(self.heading), jnp.sin(self.heading)
         return (self.x0 + s * c, self.y0 + s * sn, self.heading + 0.0 * s, 0.0 * s)
 
-    def project(self, x, y):
+    def project(self, x, y, near=None):
         import jax.numpy as jnp
 
         return (x - self.x0) * jnp.cos(self.heading) + (y - self.y0) * jnp.sin(self.heading)
@@ -118,12 +120,14 @@ class Circle(Curve):
         return (self.cx + self.radius * jnp.cos(a), self.cy + self.radius * jnp.sin(a),
                 a + self.direction * jnp.pi / 2, self.direction / self.radius + 0.0 * s)
 
-    def project(self, x, y):
+    def project(self, x, y, near=None):
         import jax.numpy as jnp
 
+        s0 = 0.0 if near is None else near
+        a0 = self.start_angle + self.direction * s0 / self.radius
         a = jnp.arctan2(y - self.cy, x - self.cx)
-        da = jnp.pi - jnp.mod(jnp.pi - self.direction * (a - self.start_angle), 2 * jnp.pi)
-        return da * self.radius
+        da = jnp.pi - jnp.mod(jnp.pi - self.direction * (a - a0), 2 * jnp.pi)
+        return s0 + da * self.radius
 
 
 class SampledCurve(Curve):
@@ -166,7 +170,7 @@ class SampledCurve(Curve):
         y = jnp.interp(sc, self.s, self.xy[:, 1])
         return x, y, jnp.interp(sc, self.s, self.theta), jnp.interp(sc, self.s, self.kappa)
 
-    def project(self, x, y):
+    def project(self, x, y, near=None):
         import jax.numpy as jnp
 
         d2 = (self.xy[:, 0] - x) ** 2 + (self.xy[:, 1] - y) ** 2

@@ -53,6 +53,7 @@ class PurePursuit(Controller):
     name: ClassVar[str] = "pure_pursuit"
     description: ClassVar[str] = "pure pursuit path following (Coulter 1992; unicycle, bicycle)"
     models: ClassVar[tuple[str, ...]] = ("unicycle",) + CAR_MODELS
+    path_following: ClassVar[bool] = True
 
     def check(self, plant, where: str = "controller") -> None:
         super().check(plant, where)

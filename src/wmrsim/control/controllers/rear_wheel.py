@@ -43,6 +43,7 @@ class RearWheel(Controller):
     name: ClassVar[str] = "rear_wheel"
     description: ClassVar[str] = "rear-wheel position feedback (Paden et al. 2016; bicycle)"
     models: ClassVar[tuple[str, ...]] = CAR_MODELS
+    path_following: ClassVar[bool] = True
 
     def check(self, plant, where: str = "controller") -> None:
         super().check(plant, where)

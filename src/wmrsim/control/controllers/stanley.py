@@ -42,6 +42,7 @@ class Stanley(Controller):
     name: ClassVar[str] = "stanley"
     description: ClassVar[str] = "Stanley front-axle path following (Hoffmann et al. 2007)"
     models: ClassVar[tuple[str, ...]] = CAR_MODELS
+    path_following: ClassVar[bool] = True
 
     def check(self, plant, where: str = "controller") -> None:
         super().check(plant, where)

@@ -71,6 +71,7 @@ class TrailerPath(Controller):
     description: ClassVar[str] = ("last-trailer path following, forward or reversing: LQR on "
                                   "path-frame errors + steady-turn feedforward (trailers)")
     models: ClassVar[tuple[str, ...]] = ("trailers",)
+    path_following: ClassVar[bool] = True
 
     def default_params(self, plant):
         return TrailerPathGains(np.zeros((1, plant.n + 2)))
