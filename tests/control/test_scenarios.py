@@ -158,3 +158,22 @@ controller.kx = { dist = "uniform", low = 0.5, high = 2.0 }
                         KanayamaGains(float(kx[r]), 4.0, 3.0))
         tr = scn.simulate(params=p)
         assert tr["e_cross"][-1] == pytest.approx(res.finals[r, j], abs=1e-7)
+
+
+@pytest.mark.parametrize("ctl, match", [
+    ({"type": "off_axle", "gains": {"b": 0}}, r"controller\.gains\.b"),
+    ({"type": "kanayama", "gains": {"ky": -1}}, r"controller\.gains\.ky"),
+])
+def test_gains_that_would_divide_by_zero_are_refused_before_running(ctl, match):
+    from wmrsim import simulate
+
+    d = base()
+    d["controller"] = ctl
+    with pytest.raises(InputError, match=match):
+        scenario_from_dict(d)
+    d["controller"] = {"type": ctl["type"]}
+    scn = scenario_from_dict(d)                    # and from Python, by simulate
+    bad = eqx.tree_at(lambda q: getattr(q.controller, next(iter(ctl["gains"]))), scn.params,
+                      float(next(iter(ctl["gains"].values()))))
+    with pytest.raises(InputError, match=match):
+        simulate(scn.model, scn.x0, scn.inputs, scn.t_span, bad)

@@ -121,6 +121,10 @@ class Controller(abc.ABC):
 
         return jnp.zeros((0,), dtype=x.dtype)
 
+    def validate_params(self, p) -> None:  # noqa: B027 - optional hook, default: no checks
+        """Host-side checks of the gains ``p``; raise :class:`InputError` naming
+        ``controller.gains.<name>`` (a gain that would divide by zero, say)."""
+
     def tracked_pose(self, plant, x, pp):
         """The pose ``(x, y, θ)`` the controller steers onto the reference, whose errors the
         closed loop reports (default: the plant's ``pose_names`` states, :func:`plant_pose`;

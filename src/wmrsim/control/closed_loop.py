@@ -218,6 +218,7 @@ class ClosedLoop(Model):
 
     def validate_params(self, params) -> None:
         self.plant.validate_params(params.plant)
+        self.controller.validate_params(params.controller)
         lo, hi = np.asarray(params.u_min, float), np.asarray(params.u_max, float)
         if lo.shape[-1:] == (self._nu,) and np.any(lo > hi):
             i = int(np.flatnonzero(np.atleast_2d(lo > hi).any(axis=0))[0])

@@ -240,4 +240,5 @@ def closed_loop_from_table(plant, plant_params, d: Mapping, t_span, where="contr
     ref = (reference_from_table(d["reference"], f"{where}.reference", base) if "reference" in d
            else Reference(Line(), ConstantSpeed(0.0)))
     params = ClosedLoopParams(plant_params, cparams, ref, lo, hi, rmax)
+    ctrl.validate_params(cparams)          # before anything runs (wmrsim validate too)
     return ClosedLoop(plant, ctrl, period, tuple(stds), params), params, signals

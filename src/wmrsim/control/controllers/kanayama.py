@@ -21,6 +21,7 @@ from typing import ClassVar
 
 import equinox as eqx
 
+from ...errors import InputError
 from ..base import Controller
 
 __all__ = ["Kanayama", "KanayamaGains", "lyapunov"]
@@ -60,6 +61,16 @@ class Kanayama(Controller):
     name: ClassVar[str] = "kanayama"
     description: ClassVar[str] = "Kanayama et al. (1990) trajectory tracking (unicycle)"
     models: ClassVar[tuple[str, ...]] = ("unicycle",)
+
+    def validate_params(self, p) -> None:
+        import numpy as np
+
+        for k, ok, want in (("ky", lambda v: v > 0,
+                             "ky > 0 (the Lyapunov function divides by it)"),):
+            v = np.asarray(getattr(p, k), float)
+            if not np.all(ok(v)):
+                raise InputError(f"{k} = {v.tolist()}; expected {want}",
+                                 f"controller.gains.{k}")
 
     def default_params(self, plant):
         return KanayamaGains()

@@ -21,6 +21,7 @@ from typing import ClassVar
 
 import equinox as eqx
 
+from ...errors import InputError
 from ..base import Controller
 from ._car import CAR_MODELS, check_car, table_wheelbase, wheelbase
 
@@ -51,13 +52,22 @@ class PurePursuit(Controller):
     """Pure pursuit (module docstring)."""
 
     name: ClassVar[str] = "pure_pursuit"
-    description: ClassVar[str] = "pure pursuit path following (Coulter 1992; unicycle, bicycle)"
+    description: ClassVar[str] = "pure pursuit path following (Coulter 1992; unicycle, car-like)"
     models: ClassVar[tuple[str, ...]] = ("unicycle",) + CAR_MODELS
     path_following: ClassVar[bool] = True
 
     def check(self, plant, where: str = "controller") -> None:
         super().check(plant, where)
         check_car(plant, self.name, where)
+
+    def validate_params(self, p) -> None:
+        import numpy as np
+
+        for k, ok, want in (("lookahead", lambda v: v > 0, "a look-ahead > 0 m"),):
+            v = np.asarray(getattr(p, k), float)
+            if not np.all(ok(v)):
+                raise InputError(f"{k} = {v.tolist()}; expected {want}",
+                                 f"controller.gains.{k}")
 
     def default_params(self, plant):
         return PurePursuitGains(wheelbase=table_wheelbase(plant))

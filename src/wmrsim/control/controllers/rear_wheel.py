@@ -41,7 +41,7 @@ class RearWheel(Controller):
     """Rear-wheel position feedback (module docstring)."""
 
     name: ClassVar[str] = "rear_wheel"
-    description: ClassVar[str] = "rear-wheel position feedback (Paden et al. 2016; bicycle)"
+    description: ClassVar[str] = "rear-wheel position feedback (Paden et al. 2016; car-like)"
     models: ClassVar[tuple[str, ...]] = CAR_MODELS
     path_following: ClassVar[bool] = True
 
