@@ -158,3 +158,19 @@ def test_registry_and_bad_names():
     assert {"kanayama", "pure_pursuit", "lqr"} <= set(CONTROLLERS)
     with pytest.raises(InputError, match="did you mean 'kanayama'"):
         get_controller("kanayma")
+
+
+def test_a_batch_of_sampled_loops_holds_like_single_runs():
+    from wmrsim import simulate_batch
+
+    p = loop_params(ClosedLoop(Unicycle(), Kanayama(), 0.05))
+    loop = ClosedLoop(Unicycle(), Kanayama(), 0.05, defaults=p)   # the batch's structure
+    x0s = np.array([[0.3, -2.3, 0.2, 0, 0, 0, 0, 0], [-0.2, -1.8, -0.4, 0, 0, 0, 0, 0]])
+    b = simulate_batch(loop, x0s, U0, (0.0, 3.0), p, dt_out=0.1)
+    assert b.stats["method"] == "vmap"
+    for i in range(2):
+        tr = simulate(loop, x0s[i], U0, (0.0, 3.0), p, dt_out=0.1)
+        np.testing.assert_allclose(b.robot(i).x, tr.x, rtol=1e-12, atol=1e-12)
+    assert np.all(b.final("samples") == 60)
+    with pytest.raises(InputError, match="dopri5"):
+        simulate_batch(loop, x0s, U0, (0.0, 3.0), p, method="stacked")

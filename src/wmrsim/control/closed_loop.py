@@ -55,6 +55,13 @@ REF_COLUMNS = ("ref_x", "ref_y", "ref_theta", "ref_v", "e_along", "e_cross", "e_
 REF_UNITS = ("m", "m", "rad", "m/s", "m", "m", "rad")
 
 
+def _floats(a):
+    """Plain numbers and lists as float64 numpy arrays; JAX arrays (traced ones) as they are."""
+    import jax
+
+    return a if isinstance(a, jax.Array) else np.asarray(a, dtype=float)
+
+
 class ClosedLoopParams(eqx.Module):
     """Numbers of a closed loop: ``plant`` (the plant's pytree), ``controller`` (gains),
     ``reference`` (:class:`~wmrsim.control.reference.Reference`), ``u_min``/``u_max`` (n_u,)
@@ -63,9 +70,9 @@ class ClosedLoopParams(eqx.Module):
     plant: object
     controller: object
     reference: Reference
-    u_min: ArrayLike
-    u_max: ArrayLike
-    rate_max: ArrayLike
+    u_min: ArrayLike = eqx.field(converter=_floats)
+    u_max: ArrayLike = eqx.field(converter=_floats)
+    rate_max: ArrayLike = eqx.field(converter=_floats)
 
 
 @dataclass(frozen=True, eq=False)
