@@ -160,6 +160,7 @@ def test_registry_and_bad_names():
         get_controller("kanayma")
 
 
+@pytest.mark.slow
 def test_a_batch_of_sampled_loops_holds_like_single_runs():
     from wmrsim import simulate_batch
 
