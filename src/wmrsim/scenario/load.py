@@ -422,6 +422,8 @@ def _closed_loop(plant, plant_params, data: Mapping, sim: Mapping, base: Path):
         span = (0.0, _num(sim["t_end"], "simulation.t_end", True))
     else:
         raise InputError("missing t_end (s) or t_span", "simulation")
+    if not span[1] > span[0]:
+        raise InputError(f"t_span = {list(span)}; expected t0 < t1", "simulation.t_span")
     return closed_loop_from_table(plant, plant_params, data["controller"], span, base=base)
 
 

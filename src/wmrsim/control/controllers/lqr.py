@@ -34,7 +34,7 @@ from ..._float64 import with_float64
 from ...errors import InputError, shown, suggest
 from ..base import Controller
 
-__all__ = ["LQR", "LQRGains", "care", "linearise", "design"]
+__all__ = ["LQR", "LQRGains", "care", "care_for", "linearise", "design"]
 
 
 class LQRGains(eqx.Module):
@@ -70,6 +70,19 @@ def care(A, B, Q, R):
                          "cannot move is not stable): regulate other states, or choose "
                          "another operating point", "controller.states")
     return P
+
+
+def care_for(plant, A, B, Q, R, where: str):
+    """:func:`care` for ``plant``'s linearisation; its refusal names the model's parameters
+    (``params``), the operating point and the weights, all of which decide it."""
+    if not (np.isfinite(A).all() and np.isfinite(B).all()):
+        raise InputError(f"the {plant.name} model's linearisation at the operating point is "
+                         "not finite: check its params and the operating point", where)
+    try:
+        return care(A, B, Q, R)
+    except InputError as e:
+        raise InputError(f"{e.detail}; with the {plant.name} model's params at this "
+                         "operating point (x_op, u_op) and these weights (Q, R)", where) from None
 
 
 @with_float64
@@ -140,7 +153,7 @@ def design(plant, pp, states, x_op: Mapping, u_op: Mapping, Q, R, where="control
     Rm = _matrix(R if R is not None else 1.0, len(ins), f"{where}.R")
     if np.any(np.linalg.eigvalsh(0.5 * (Rm + Rm.T)) <= 0):
         raise InputError("R must be positive definite", f"{where}.R")
-    P = care(A, B, Qm, Rm)
+    P = care_for(plant, A, B, Qm, Rm, f"{where}.states")
     K = np.linalg.solve(Rm, B.T @ P)
     eig = np.linalg.eigvals(A - B @ K)
     gains = LQRGains(K, x[list(idx)], u)

@@ -121,8 +121,8 @@ class TrailerPath(Controller):
             raise InputError("v = 0: the chain cannot be steered standing still", f"{where}.v")
         L, Lh = np.asarray(plant_params.L, float), np.asarray(plant_params.Lh, float)
         if np.any(L <= np.abs(Lh)):
-            raise InputError("needs L_i > |Lh_i| for every trailer", f"{where}.type")
-        from .lqr import _matrix, care, linearise
+            raise InputError("needs params L_i > |Lh_i| for every trailer", f"{where}.type")
+        from .lqr import _matrix, care_for, linearise
 
         k = plant.n + 2                                  # y_N, θ_N, …, θ_0
         idx = tuple(range(1, k + 1))
@@ -133,5 +133,5 @@ class TrailerPath(Controller):
         Rm = _matrix(options.get("R", 1.0), 1, f"{where}.R")
         if not Rm[0, 0] > 0:
             raise InputError("R must be > 0", f"{where}.R")
-        K = np.linalg.solve(Rm, B.T @ care(A, B, Qm, Rm))
+        K = np.linalg.solve(Rm, B.T @ care_for(plant, A, B, Qm, Rm, f"{where}.Q"))
         return cls(), TrailerPathGains(K)
