@@ -279,6 +279,8 @@ class ClosedLoop(Model):
         return x, z, x_meas, ref, cmd, jnp.clip(cmd, p.u_min, p.u_max)
 
     def rhs(self, t, xa, u, p):
+        """``(ẋ, ż, 0…)`` (n_x,): the plant at the applied inputs, the controller's states,
+        and zero for a sampled loop's held states (module docstring)."""
         import jax.numpy as jnp
 
         x, z, x_meas, ref, _cmd, ua = self._applied(t, xa, u, p)
@@ -291,6 +293,7 @@ class ClosedLoop(Model):
         return jnp.concatenate(parts)
 
     def batch_rhs(self, t, xa, u, p):
+        """:meth:`rhs` with the plant's :meth:`~wmrsim.models.base.Model.batch_rhs`."""
         import jax.numpy as jnp
 
         x, z, x_meas, ref, _cmd, ua = self._applied(t, xa, u, p)
@@ -303,6 +306,7 @@ class ClosedLoop(Model):
         return jnp.concatenate(parts)
 
     def derived(self, t, xa, u, p):
+        """The derived columns (:attr:`derived_names`, module docstring), (n_d,)."""
         import jax.numpy as jnp
 
         x, _z, _xm, ref, cmd, ua = self._applied(t, xa, u, p)
@@ -317,6 +321,7 @@ class ClosedLoop(Model):
         return jnp.concatenate([self.plant.derived(t, x, ua, p.plant), row, cmd, ua])
 
     def events(self, t, xa, u, p):
+        """The plant's events at the applied inputs."""
         x, _z, _xm, _ref, _cmd, ua = self._applied(t, xa, u, p)
         return self.plant.events(t, x, ua, p.plant)
 
