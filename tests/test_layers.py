@@ -18,9 +18,10 @@ LAYERS = (
     ("wmrsim.kinematics",),
     ("wmrsim.friction", "wmrsim.models"),
     ("wmrsim.inputs",),
+    ("wmrsim.control",),
     ("wmrsim.sim",),
     ("wmrsim.viz", "wmrsim.export"),
-    ("wmrsim.scenario", "wmrsim.registry"),
+    ("wmrsim.scenario", "wmrsim.registry", "wmrsim.tune"),
     ("wmrsim.cli",),
 )
 

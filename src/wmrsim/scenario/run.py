@@ -65,10 +65,17 @@ def _steer_columns(scn: Scenario) -> tuple[str, ...]:
     return tuple(scn.model.steer_columns)
 
 
+def _plant(scn: Scenario):
+    """``(model, params)`` of the robot itself: the plant of a closed loop, else the model."""
+    if hasattr(scn.model, "controller"):
+        return scn.model.plant, scn.params.plant
+    return scn.model, scn.params
+
+
 def drawing(scn: Scenario):
     """The robot drawn in the scenario's generic ``path`` plot and animation (the model's
     entry in :mod:`wmrsim.registry`)."""
-    return get_model_entry(scn.model.name).drawing(scn.model, scn.params, scn.robot)
+    return get_model_entry(scn.model.name).drawing(*_plant(scn), scn.robot)
 
 
 def check_animation(scn: Scenario, animation: bool | None = None,
@@ -188,6 +195,12 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
         meta.update(status=status, message=message)
     if traj.events:
         meta["events"] = list(traj.events)
+    if (report or {}).get("control"):  # closed loop: its tracking figures in the summary line
+        from ..control.closed_loop import summary_words
+
+        traj = dataclasses.replace(traj, message=f"{traj.message}; "
+                                   f"{summary_words(report['control'])}")
+        meta["message"] = traj.message
 
     tic = time.perf_counter()
     robot_drawing = drawing(scn) if ("path" in scn.plots or anim_fmt is not None) else None
@@ -203,7 +216,8 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
         f = folder / f"animation.{anim_fmt}"
         own = get_model_entry(scn.model.name).animation
         if own is not None:
-            own(traj, scn.model, scn.params, f, title=scn.name, look=scn.look, fps=scn.fps,
+            own(scn.model.plant_trajectory(traj) if hasattr(scn.model, "controller")
+                else traj, *_plant(scn), f, title=scn.name, look=scn.look, fps=scn.fps,
                 max_frames=scn.max_frames, fmt=anim_fmt, progress=progress)
         else:
             animate(traj, robot_drawing, f, fps=scn.fps, max_frames=scn.max_frames,
@@ -285,8 +299,22 @@ def _generic_job(scn: Scenario, traj: Trajectory | None, kind: str, robot_drawin
     return args, {"title": scn.name, "steps": _step_inputs(scn) if kind == "inputs" else None}
 
 
+def _own_plots(scn: Scenario) -> dict:
+    """The model's own figures by name (a closed loop adds ``control``)."""
+    own = dict(get_model_entry(scn.model.name).plots)
+    if hasattr(scn.model, "controller"):
+        from ..viz.control import figure_control
+
+        own["control"] = figure_control
+    return own
+
+
 def _own_figure(scn: Scenario, traj: Trajectory, kind: str):
-    return get_model_entry(scn.model.name).plots[kind](traj, scn.model, scn.params,
+    if kind == "control":
+        return _own_plots(scn)[kind](traj, scn.model, scn.params, title=scn.name)
+    if hasattr(scn.model, "controller"):  # the plant's figures of the plant's columns
+        traj = scn.model.plant_trajectory(traj)
+    return get_model_entry(scn.model.name).plots[kind](traj, *_plant(scn),
                                                        title=scn.name, look=scn.look)
 
 
@@ -295,7 +323,7 @@ def figures(scn: Scenario, traj: Trajectory, robot_drawing=None) -> dict:
     matplotlib ``Figure``, or :class:`~wmrsim.viz.plots.Skipped` (with its reason) for one
     that the run leaves out. ``robot_drawing``: the robot in the ``path`` plot (default:
     :func:`drawing`)."""
-    own = get_model_entry(scn.model.name).plots
+    own = _own_plots(scn)
     if robot_drawing is None and "path" in scn.plots:
         robot_drawing = drawing(scn)
     out: dict = {}
@@ -323,7 +351,7 @@ def _write_plots(scn: Scenario, traj: Trajectory | None, folder: Path, files: li
     """
     if not scn.plots:
         return []
-    own = get_model_entry(scn.model.name).plots
+    own = _own_plots(scn)
     futures = [] if futures is None else futures
     skipped = {} if skipped is None else skipped
     for kind in scn.plots:

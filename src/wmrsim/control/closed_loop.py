@@ -1,0 +1,434 @@
+"""A plant model, a controller and a reference composed into one model: the closed loop.
+
+:class:`ClosedLoop` is a :class:`~wmrsim.models.base.Model` like any other — ``simulate``,
+``simulate_batch``, sweeps and ``jax.grad`` run it with no special path. Its parameter pytree
+(:class:`ClosedLoopParams`) holds the plant's, the controller's and the reference's numbers
+and the input limits, so a sweep over gains or a gradient with respect to them needs nothing
+new. With ``x`` the plant state, ``z`` the controller's states and ``r(t)`` the reference::
+
+    continuous:  c(t) = controller(t, x(t) + n(t), z, r(t)) + u_ext(t)
+                 u(t) = clip(c(t), u_min, u_max)
+    sampled:     at t_k = t0 + k T:  c_k = controller(t_k, x(t_k) + n(t_k), z, r(t_k)) + u_ext(t_k)
+                                     u_k = u_{k-1} + clip(clip(c_k, u_min, u_max) − u_{k-1},
+                                                          −ρ T, ρ T)
+                 u(t) = u_k for t_k ≤ t < t_{k+1}           (zero-order hold)
+    ẋ = plant.rhs(t, x, u, p_plant),   ż = controller.state_rate(t, x + n, z, r(t))
+
+``u_ext`` are the closed loop's inputs, named like the plant's (feedforward or disturbance
+added to the command before the limits; 0 when not given in a scenario), ``n`` optional
+measurement noise: one more input ``noise_<state>`` per noisy state (a held table of seeded
+draws in scenario files). ``ρ`` the rate limits [unit/s] (sampled loops only).
+
+Sampled loops hold ``u_k`` in states ``held_<input>``, the raw command in ``cmd_<input>``, and
+count samples in ``samples``; the engine steps onto every sample instant
+(:meth:`ClosedLoop.next_reset`) and applies :meth:`ClosedLoop.reset` there, so no sample is
+skipped. The compact ``dopri5`` loop (``simulate``, and batches on the vmapped method, chosen
+automatically) applies the resets; diffrax's solve and the stacked batch refuse a sampled loop
+(so ``jax.grad`` needs a continuous controller).
+
+Derived columns: the plant's, then ``ref_x``, ``ref_y``, ``ref_theta``, ``ref_v`` (the
+reference pose and speed), ``e_along``, ``e_cross``, ``e_heading`` (the errors of the
+controller's tracked pose, :meth:`~wmrsim.control.base.Controller.tracked_pose`, in the
+reference frame, :func:`~wmrsim.control.reference.track_errors`; for a path follower at the
+path's nearest point, ``e_along`` then the arc-length lag behind the time law),
+``<input>_cmd`` (the command before limits) and ``<input>_applied`` (what the plant gets).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import equinox as eqx
+import numpy as np
+from jax.typing import ArrayLike
+
+from ..errors import InputError
+from ..models.base import Model
+from .base import Controller
+from .reference import Reference, track_errors
+
+__all__ = ["ClosedLoop", "ClosedLoopParams", "control_metrics", "summary_words"]
+
+#: The reference and error columns every closed loop adds to the plant's derived columns.
+REF_COLUMNS = ("ref_x", "ref_y", "ref_theta", "ref_v", "e_along", "e_cross", "e_heading")
+REF_UNITS = ("m", "m", "rad", "m/s", "m", "m", "rad")
+
+
+def _floats(a):
+    """Plain numbers and lists as float64 numpy arrays; JAX arrays (traced ones) as they are."""
+    import jax
+
+    return a if isinstance(a, jax.Array) else np.asarray(a, dtype=float)
+
+
+class ClosedLoopParams(eqx.Module):
+    """Numbers of a closed loop: ``plant`` (the plant's pytree), ``controller`` (gains),
+    ``reference`` (:class:`~wmrsim.control.reference.Reference`), ``u_min``/``u_max`` (n_u,)
+    input limits (±inf: none), ``rate_max`` (n_u,) rate limits [unit/s] (inf: none)."""
+
+    plant: object
+    controller: object
+    reference: Reference
+    u_min: ArrayLike = eqx.field(converter=_floats)
+    u_max: ArrayLike = eqx.field(converter=_floats)
+    rate_max: ArrayLike = eqx.field(converter=_floats)
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoop(Model):
+    """``plant`` driven by ``controller`` (module docstring). ``period``: sample period T [s]
+    (None: continuous); ``noise_states``: plant states with a measurement-noise input;
+    ``defaults``: the parameters :meth:`default_params` returns (a scenario's: its reference,
+    gains and limits; default: a line at 0.5 m/s, the controller's default gains, no limits).
+    The kind of reference (curve, time law, sample count) is structure: it is in
+    :meth:`structure_key`, its numbers are not."""
+
+    plant: Model
+    controller: Controller
+    period: float | None = None
+    noise_states: tuple[str, ...] = ()
+    defaults: ClosedLoopParams | None = None
+
+    def __post_init__(self):
+        if self.period is not None:
+            T = float(self.period)
+            if not (math.isfinite(T) and T > 0):
+                raise InputError(f"period = {self.period!r}; expected T > 0 s", "rate")
+            object.__setattr__(self, "period", T)
+            if self.controller.state_names(self.plant):
+                raise InputError(f"the {self.controller.name!r} controller has states of its "
+                                 "own (an integrator); it runs in continuous time only: drop "
+                                 "rate", "controller.rate")
+        for s in self.noise_states:
+            if s not in self.plant.state_names:
+                raise InputError(f"unknown state {s!r}; the {self.plant.name} model's states: "
+                                 f"{', '.join(self.plant.state_names)}", "controller.noise")
+        object.__setattr__(self, "noise_states", tuple(self.noise_states))
+
+    def __getattr__(self, attr):
+        """Structure of the plant (a trailer chain's ``n``, a skid-steer's ``friction``) read
+        through the loop, for the plant's own figures and readers."""
+        if attr.startswith("_") or attr in ("plant", "controller", "period", "noise_states",
+                                             "defaults"):
+            raise AttributeError(attr)
+        return getattr(self.plant, attr)
+
+    # -- names ----------------------------------------------------------------------------
+    @property
+    def name(self):  # the plant's name: the registry entry (figures, reader) is the plant's
+        return self.plant.name
+
+    @property
+    def description(self):
+        return f"{self.plant.name} under {self.controller.name} control"
+
+    @property
+    def pose_names(self):
+        return self.plant.pose_names
+
+    @property
+    def steer_columns(self):
+        return self.plant.steer_columns
+
+    @property
+    def event_names(self):
+        return self.plant.event_names
+
+    def event_message(self, name, t, x):
+        return self.plant.event_message(name, t, np.asarray(x)[: self._n])
+
+    @property
+    def sampled(self) -> bool:
+        return self.period is not None
+
+    @property
+    def has_reset(self) -> bool:
+        return self.sampled
+
+    @property
+    def _n(self) -> int:
+        return len(self.plant.state_names)
+
+    @property
+    def _nz(self) -> int:
+        return len(self.controller.state_names(self.plant))
+
+    @property
+    def _nu(self) -> int:
+        return len(self.plant.input_names)
+
+    @property
+    def state_names(self):
+        held = ()
+        if self.sampled:
+            held = (tuple(f"held_{n}" for n in self.plant.input_names)
+                    + tuple(f"cmd_{n}" for n in self.plant.input_names) + ("samples",))
+        return tuple(self.plant.state_names) + tuple(self.controller.state_names(self.plant)) \
+            + held
+
+    @property
+    def state_units(self):
+        held = ()
+        if self.sampled:
+            held = tuple(self.plant.input_units) * 2 + ("1",)
+        return tuple(self.plant.state_units) + tuple(self.controller.state_units(self.plant)) \
+            + held
+
+    @property
+    def input_names(self):
+        return tuple(self.plant.input_names) + tuple(f"noise_{s}" for s in self.noise_states)
+
+    @property
+    def input_units(self):
+        u = dict(zip(self.plant.state_names, self.plant.state_units))
+        return tuple(self.plant.input_units) + tuple(u[s] for s in self.noise_states)
+
+    @property
+    def derived_names(self):
+        ins = self.plant.input_names
+        return (tuple(self.plant.derived_names) + REF_COLUMNS + tuple(f"{n}_cmd" for n in ins)
+                + tuple(f"{n}_applied" for n in ins))
+
+    @property
+    def derived_units(self):
+        return (tuple(self.plant.derived_units) + REF_UNITS + tuple(self.plant.input_units) * 2)
+
+    def structure_key(self):
+        import jax
+
+        p = self.default_params()
+        shapes = tuple(np.shape(v) for v in jax.tree_util.tree_leaves(p))
+        return ("closed_loop", self.plant.structure_key(), type(self.controller).__name__,
+                self.controller.structure_key(), self.period, self.noise_states,
+                str(jax.tree_util.tree_structure(p)), shapes)
+
+    def __hash__(self):
+        return hash(self.structure_key())
+
+    def __eq__(self, other):
+        return isinstance(other, ClosedLoop) and self.structure_key() == other.structure_key()
+
+    # -- parameters -----------------------------------------------------------------------
+    def default_params(self):
+        """:attr:`defaults`, or: plant and controller defaults, a line ``y = 0`` at 0.5 m/s,
+        no limits."""
+        if self.defaults is not None:
+            return self.defaults
+        from .reference import ConstantSpeed, Line
+
+        nu = self._nu
+        return ClosedLoopParams(self.plant.default_params(),
+                                self.controller.default_params(self.plant),
+                                Reference(Line(), ConstantSpeed()), np.full(nu, -np.inf),
+                                np.full(nu, np.inf), np.full(nu, np.inf))
+
+    def validate_params(self, params) -> None:
+        self.plant.validate_params(params.plant)
+        self.controller.validate_params(params.controller)
+        lo, hi = np.asarray(params.u_min, float), np.asarray(params.u_max, float)
+        if lo.shape[-1:] == (self._nu,) and np.any(lo > hi):
+            i = int(np.flatnonzero(np.atleast_2d(lo > hi).any(axis=0))[0])
+            raise InputError(f"limit of {self.plant.input_names[i]}: min {lo.flat[i]:g} > max "
+                             f"{hi.flat[i]:g}", "controller.limits")
+
+    def params_dict(self, params) -> dict:
+        def flat(m):
+            out = {}
+            for k, v in vars(m).items():
+                if isinstance(v, eqx.Module):
+                    out[k] = flat(v)
+                else:
+                    a = np.asarray(v)
+                    out[k] = a.item() if a.ndim == 0 else a.tolist()
+            return out
+
+        return {"plant": self.plant.params_dict(params.plant),
+                "controller": flat(params.controller), "reference": flat(params.reference),
+                "u_min": np.asarray(params.u_min).tolist(),
+                "u_max": np.asarray(params.u_max).tolist(),
+                "rate_max": np.asarray(params.rate_max).tolist(),
+                "controller_type": self.controller.name,
+                "rate_hz": None if self.period is None else 1.0 / self.period}
+
+    # -- the loop -------------------------------------------------------------------------
+    def _split(self, xa, u):
+        import jax.numpy as jnp
+
+        n, nz, nu = self._n, self._nz, self._nu
+        x, z = xa[:n], xa[n:n + nz]
+        x_meas = x
+        if self.noise_states:
+            idx = jnp.asarray([self.plant.state_names.index(s) for s in self.noise_states])
+            x_meas = x.at[idx].add(u[nu:])
+        return x, z, x_meas, u[:nu]
+
+    def _command(self, t, x_meas, z, u_ext, p, ref):
+        return self.controller.command(self.plant, t, x_meas, z, ref, p.controller, p.plant) + u_ext
+
+    def _applied(self, t, xa, u, p):
+        import jax.numpy as jnp
+
+        x, z, x_meas, u_ext = self._split(xa, u)
+        ref = p.reference(t)
+        if self.sampled:
+            off = self._n + self._nz
+            held, cmd = xa[off:off + self._nu], xa[off + self._nu:off + 2 * self._nu]
+            return x, z, x_meas, ref, cmd, held
+        cmd = self._command(t, x_meas, z, u_ext, p, ref)
+        return x, z, x_meas, ref, cmd, jnp.clip(cmd, p.u_min, p.u_max)
+
+    def rhs(self, t, xa, u, p):
+        """``(ẋ, ż, 0…)`` (n_x,): the plant at the applied inputs, the controller's states,
+        and zero for a sampled loop's held states (module docstring)."""
+        import jax.numpy as jnp
+
+        x, z, x_meas, ref, _cmd, ua = self._applied(t, xa, u, p)
+        parts = [self.plant.rhs(t, x, ua, p.plant)]
+        if self._nz:
+            parts.append(self.controller.state_rate(self.plant, t, x_meas, z, ref,
+                                                    p.controller, p.plant))
+        if self.sampled:
+            parts.append(jnp.zeros((2 * self._nu + 1,), xa.dtype))
+        return jnp.concatenate(parts)
+
+    def batch_rhs(self, t, xa, u, p):
+        """:meth:`rhs` with the plant's :meth:`~wmrsim.models.base.Model.batch_rhs`."""
+        import jax.numpy as jnp
+
+        x, z, x_meas, ref, _cmd, ua = self._applied(t, xa, u, p)
+        parts = [self.plant.batch_rhs(t, x, ua, p.plant)]
+        if self._nz:
+            parts.append(self.controller.state_rate(self.plant, t, x_meas, z, ref,
+                                                    p.controller, p.plant))
+        if self.sampled:
+            parts.append(jnp.zeros((2 * self._nu + 1,), xa.dtype))
+        return jnp.concatenate(parts)
+
+    def derived(self, t, xa, u, p):
+        """The derived columns (:attr:`derived_names`, module docstring), (n_d,)."""
+        import jax.numpy as jnp
+
+        x, _z, _xm, ref, cmd, ua = self._applied(t, xa, u, p)
+        px, py, pth = self.controller.tracked_pose(self.plant, x, p.plant)
+        if self.controller.path_following:   # errors at the nearest point, e_along the lag
+            s_near = p.reference.curve.project(px, py, ref.s)
+            _ea, ec, eh = track_errors(px, py, pth, p.reference.at_s(s_near, ref.v))
+            ea = s_near - ref.s
+        else:
+            ea, ec, eh = track_errors(px, py, pth, ref)
+        row = jnp.stack([ref.x, ref.y, ref.theta, ref.v, ea, ec, eh]).astype(xa.dtype)
+        return jnp.concatenate([self.plant.derived(t, x, ua, p.plant), row, cmd, ua])
+
+    def events(self, t, xa, u, p):
+        """The plant's events at the applied inputs."""
+        x, _z, _xm, _ref, _cmd, ua = self._applied(t, xa, u, p)
+        return self.plant.events(t, x, ua, p.plant)
+
+    # -- sampling -------------------------------------------------------------------------
+    def next_reset(self, t, t0):
+        """The next sample instant ``t0 + k T`` after ``t`` (the engine steps onto it and
+        applies :meth:`reset`; it applies it to the initial state at ``t0`` too)."""
+        import jax.numpy as jnp
+
+        k = jnp.floor((t - t0) / self.period + 1e-7)
+        return t0 + (k + 1) * self.period
+
+    def reset(self, t, xa, u, p):
+        """The state after a sample at ``t``: held input ← limited command (module
+        docstring), ``samples`` + 1."""
+        import jax.numpy as jnp
+
+        if not self.sampled:
+            return xa
+        x, z, x_meas, u_ext = self._split(xa, u)
+        off = self._n + self._nz
+        held = xa[off:off + self._nu]
+        cmd = self._command(t, x_meas, z, u_ext, p, p.reference(t))
+        sat = jnp.clip(cmd, p.u_min, p.u_max)
+        step = p.rate_max * self.period
+        new = held + jnp.clip(sat - held, -step, step)
+        new = jnp.where(jnp.isfinite(step), new, sat)
+        return jnp.concatenate([xa[:off], new, cmd, xa[-1:] + 1.0])
+
+    # -- results --------------------------------------------------------------------------
+    def plant_trajectory(self, traj):
+        """The plant's view of a closed-loop :class:`~wmrsim.sim.trajectory.Trajectory`: its
+        own states and derived columns, and as inputs the applied ones (``<input>_applied``),
+        for the plant's report and figures."""
+        return _plant_trajectory(self, traj)
+
+    def report(self, traj, params) -> dict:
+        """``{"control": control_metrics(...)}`` plus the plant's own report; an input held
+        at a limit is reported in the summary line."""
+        out = {}
+        rep = self.plant.report(self.plant_trajectory(traj), params.plant) \
+            if _plant_can_report(self.plant) else {}
+        out.update(rep or {})
+        m = control_metrics(traj, self, params)
+        out["control"] = m
+        return out
+
+
+def _plant_trajectory(loop: ClosedLoop, traj):
+    import dataclasses
+
+    n, nu = loop._n, loop._nu
+    nd = len(loop.plant.derived_names)
+    applied = np.column_stack([traj[f"{k}_applied"] for k in loop.plant.input_names]) \
+        if traj.t.size else np.zeros((0, nu))
+    events = tuple({**e, "state": {k: v for k, v in e["state"].items()
+                                   if k in loop.plant.state_names}} for e in traj.events)
+    return dataclasses.replace(
+        traj, x=np.asarray(traj.x)[:, :n], u=applied.reshape(-1, nu),
+        derived=np.asarray(traj.derived)[:, :nd],
+        state_names=tuple(loop.plant.state_names), state_units=tuple(loop.plant.state_units),
+        input_names=tuple(loop.plant.input_names), input_units=tuple(loop.plant.input_units),
+        derived_names=tuple(loop.plant.derived_names),
+        derived_units=tuple(loop.plant.derived_units), events=events)
+
+
+def _plant_can_report(plant) -> bool:
+    return type(plant).report is not Model.report
+
+
+def control_metrics(traj, loop: ClosedLoop, params) -> dict:
+    """Tracking metrics of a closed-loop trajectory (host side, from its samples): RMS and
+    max |cross-track| [m] and |heading| error [rad], final errors, control effort
+    ``∫ |u|² dt`` per input (trapezoid on the samples), and per input the share of samples
+    where the limits bind (|command − applied| > 1e-12 (1 + |command|))."""
+    t = np.asarray(traj.t, float)
+    if t.size == 0:
+        return {}
+    ec, eh = np.asarray(traj["e_cross"]), np.asarray(traj["e_heading"])
+
+    def rms(a):
+        return float(np.sqrt(np.mean(a * a)))
+
+    out = {"controller": loop.controller.name,
+           "rate_hz": None if loop.period is None else 1.0 / loop.period,
+           "rms_cross_track": rms(ec), "max_cross_track": float(np.abs(ec).max()),
+           "final_cross_track": float(ec[-1]),
+           "rms_heading": rms(eh), "max_heading": float(np.abs(eh).max()),
+           "final_heading": float(eh[-1]),
+           "final_along_track": float(np.asarray(traj["e_along"])[-1]),
+           "effort": {}, "saturated_share": {}}
+    for n in loop.plant.input_names:
+        a, c = np.asarray(traj[f"{n}_applied"]), np.asarray(traj[f"{n}_cmd"])
+        out["effort"][n] = float(np.trapezoid(a * a, t)) if t.size > 1 else 0.0
+        sat = np.abs(c - a) > 1e-12 * (1.0 + np.abs(c))
+        out["saturated_share"][n] = float(np.mean(sat))
+    worst = max(out["saturated_share"].items(), key=lambda kv: kv[1])
+    if worst[1] > 0:
+        out["note"] = (f"{worst[0]} at its limit in {100 * worst[1]:.0f} % of the samples")
+    return out
+
+
+def summary_words(m: dict) -> str:
+    """The summary line's words for :func:`control_metrics` ``m``."""
+    words = (f"{m['controller']}: cross-track RMS {m['rms_cross_track']:.3g} m, max "
+             f"{m['max_cross_track']:.3g} m, final {abs(m['final_cross_track']):.3g} m; heading "
+             f"RMS {m['rms_heading']:.3g} rad")
+    if m.get("note"):
+        words += f"; {m['note']}"
+    return words
