@@ -1,0 +1,294 @@
+"""Robot logs from CSV files: a time column and named, unit-carrying columns.
+
+A log file is plain CSV with one header line; lines starting with ``#`` (before or after the
+header) are comments and are kept (:attr:`Log.comments`), blank lines are skipped::
+
+    # skid-steer, 100 Hz, noise sigma 0.01 m
+    t [s], x [m], y [m], theta [rad], tau_left [N m]
+    0.00, 0.0, 0.0, 0.0, 1.5
+    0.01, 0.0001, 0.0, 0.0, 1.5
+
+A column's unit is written in square brackets after its name (``x [m]``) or given separately
+(``units={"x": "m"}``) for headers without them; when both are present they must agree. A
+caller that needs a column in a given unit says so (``expect={"theta": "rad"}``): a column in a
+unit of the same dimension is converted (``deg`` → ``rad``, ``mm`` → ``m``, ``km/h`` → ``m/s``,
+``ms`` → ``s``, … see :data:`UNIT_SCALES`); any other unit, or a column with no unit at all, is a
+unit mismatch. Units are compared after removing spaces and ``*`` (``N m`` = ``N*m`` = ``Nm``).
+
+The checks are strict and every error is an :class:`~wmrsim.errors.InputError` naming the file,
+the line, the column and the value: a missing or repeated column, a row of the wrong length, a
+cell that is not a finite number (``nan``, ``inf``, empty, text), time that does not strictly
+increase (a repeated time or a step back), a unit mismatch.
+
+>>> import os, tempfile
+>>> f = os.path.join(tempfile.mkdtemp(), "log.csv")
+>>> _ = open(f, "w").write("t [s],x [mm],theta [deg]\\n0,0,0\\n0.5,250,90\\n")
+>>> log = read_log(f, expect={"x": "m", "theta": "rad"})
+>>> log.names, log.units
+(('x', 'theta'), ('m', 'rad'))
+>>> log.t.tolist(), log["x"].tolist(), round(float(log["theta"][1]), 6)
+([0.0, 0.5], [0.0, 0.25], 1.570796)
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import re
+import stat
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, shown, suggest
+
+__all__ = ["Log", "read_log", "convert", "UNIT_SCALES", "MAX_LOG_BYTES"]
+
+#: Largest log file read [bytes] (64 MiB).
+MAX_LOG_BYTES = 64 * 2**20
+
+#: Units that convert into one another: unit → (SI unit, factor), value_SI = factor · value.
+UNIT_SCALES: dict[str, tuple[str, float]] = {
+    "s": ("s", 1.0), "ms": ("s", 1e-3), "us": ("s", 1e-6), "ns": ("s", 1e-9),
+    "min": ("s", 60.0),
+    "m": ("m", 1.0), "mm": ("m", 1e-3), "cm": ("m", 1e-2), "km": ("m", 1e3),
+    "rad": ("rad", 1.0), "deg": ("rad", math.pi / 180), "mrad": ("rad", 1e-3),
+    "m/s": ("m/s", 1.0), "mm/s": ("m/s", 1e-3), "cm/s": ("m/s", 1e-2),
+    "km/h": ("m/s", 1 / 3.6),
+    "rad/s": ("rad/s", 1.0), "deg/s": ("rad/s", math.pi / 180), "rpm": ("rad/s", math.pi / 30),
+    "m/s^2": ("m/s^2", 1.0), "rad/s^2": ("rad/s^2", 1.0), "deg/s^2": ("rad/s^2", math.pi / 180),
+    "N": ("N", 1.0), "kN": ("N", 1e3),
+    "Nm": ("Nm", 1.0), "mNm": ("Nm", 1e-3),
+    "kg": ("kg", 1.0), "g": ("kg", 1e-3),
+    "W": ("W", 1.0), "J": ("J", 1.0), "V": ("V", 1.0), "A": ("A", 1.0),
+    "1": ("1", 1.0),
+}
+
+_HEADER = re.compile(r"^\s*([^\[\]]*?)\s*(?:\[\s*([^\[\]]*?)\s*\])?\s*$")
+
+
+def _norm(unit: str) -> str:
+    """A unit with spaces and ``*`` removed (``"N m"`` → ``"Nm"``)."""
+    return re.sub(r"[\s*·]", "", str(unit))
+
+
+def convert(values: np.ndarray, unit: str, to: str, where: str) -> np.ndarray:
+    """``values`` in ``unit`` expressed in ``to`` (same unit: unchanged; units of one dimension
+    in :data:`UNIT_SCALES`: scaled). :class:`InputError` naming ``where`` otherwise."""
+    a, b = _norm(unit), _norm(to)
+    if a == b:
+        return values
+    sa, sb = UNIT_SCALES.get(a), UNIT_SCALES.get(b)
+    if sa is None or sb is None or sa[0] != sb[0]:
+        why = "" if sa is None or sb is None else f" (a unit of {sa[0]}, not of {sb[0]})"
+        raise InputError(f"unit mismatch: the column is in {unit!r}{why}; expected {to!r}",
+                         where)
+    return values * (sa[1] / sb[1])
+
+
+@dataclass(frozen=True)
+class Log:
+    """A log read from a file: times, named columns with units, and the file's comments.
+
+    Attributes
+    ----------
+    file: the file it was read from (for messages).
+    t: (n,) times [s], strictly increasing.
+    names: the m data column names (the time column excluded), in file order.
+    units: the m units (``None`` where neither the header nor the caller gave one).
+    data: (n, m) values, in ``units``.
+    lines: (n,) the 1-based line of each row in the file (for messages).
+    comments: the ``#`` comment lines, without the ``#``.
+    time: the name of the time column in the file.
+    """
+
+    file: str
+    t: np.ndarray
+    names: tuple[str, ...]
+    units: tuple[str | None, ...]
+    data: np.ndarray
+    lines: np.ndarray = field(repr=False)
+    comments: tuple[str, ...] = ()
+    time: str = "t"
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """Column ``name``: (n,) values in :meth:`unit`."""
+        return self.data[:, self.index(name)]
+
+    def index(self, name: str) -> int:
+        """Position of column ``name`` in :attr:`names` (:class:`InputError` if absent)."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise InputError(f"no column {name!r}{suggest(name, self.names)}; the log has "
+                             f"{', '.join(self.names) or 'no data columns'}",
+                             self.file) from None
+
+    def unit(self, name: str) -> str | None:
+        """Unit of column ``name``."""
+        return self.units[self.index(name)]
+
+    @property
+    def n(self) -> int:
+        """Number of rows."""
+        return int(self.t.shape[0])
+
+    def where(self, name: str, row: int | None = None) -> str:
+        """``"file: line L (row r), column 'name'"`` for messages (``row`` 0-based)."""
+        if row is None:
+            return f"{self.file}: column {name!r}"
+        return f"{self.file}: line {int(self.lines[row])} (row {row + 1}), column {name!r}"
+
+
+def _read_text(p: Path) -> str:
+    """The text of a regular file of at most :data:`MAX_LOG_BYTES` (not a device or FIFO,
+    which could block or never end)."""
+    try:
+        st = p.stat()
+        if not stat.S_ISREG(st.st_mode):
+            what = "is a folder" if stat.S_ISDIR(st.st_mode) else \
+                "is not a regular file (a device, FIFO or socket)"
+            raise InputError(f"{what}; expected a log .csv file", str(p))
+        if st.st_size > MAX_LOG_BYTES:
+            raise InputError(f"is {st.st_size} bytes; log files over {MAX_LOG_BYTES} bytes "
+                             "(64 MiB) are not read", str(p))
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with os.fdopen(fd, "rb") as fh:
+            return fh.read(MAX_LOG_BYTES + 1).decode("utf-8-sig")
+    except FileNotFoundError:
+        raise InputError("file not found", str(p)) from None
+    except UnicodeDecodeError:
+        raise InputError("not a UTF-8 text file", str(p)) from None
+    except OSError as e:
+        raise InputError(f"cannot read: {e.strerror or e}", str(p)) from None
+
+
+def read_log(file: str | Path, columns: Sequence[str] | None = None, *,
+             units: Mapping[str, str] | None = None, expect: Mapping[str, str] | None = None,
+             time: str = "t") -> Log:
+    """Read a CSV log (module docstring): the time column ``time`` [s] and data columns.
+
+    Parameters
+    ----------
+    file: the CSV file.
+    columns: the data columns to keep, in this order; each must be in the file (missing →
+        :class:`InputError` naming it). ``None``: every column but the time column.
+    units: the file's units for columns whose header has none (``{"x": "m"}``); a header unit
+        that differs is an error. The time column's unit, if given, must convert to ``s``.
+    expect: the units the caller needs (``{"theta": "rad"}``); columns are converted to them
+        (:func:`convert`), a column without any unit is an error.
+    time: the name of the time column.
+
+    Returns
+    -------
+    :class:`Log` with ``t`` (n,) [s] and ``data`` (n, m).
+    """
+    p = Path(file)
+    f = str(p)
+    text = _read_text(p)
+    comments, rows = [], []
+    reader = csv.reader(text.splitlines())
+    while True:
+        try:
+            r = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as e:
+            raise InputError(f"not a CSV row: {e}", f"{f}: line {reader.line_num}") from None
+        if not r or not any(c.strip() for c in r):
+            continue
+        if r[0].lstrip().startswith("#"):
+            comments.append(",".join(r).lstrip()[1:].strip())
+            continue
+        rows.append((reader.line_num, r))
+    if not rows:
+        raise InputError(f"empty file; expected a header line with a time column {time!r} "
+                         "and named columns", f)
+    hline, header = rows[0]
+    names, hunits = [], []
+    for j, cell in enumerate(header):
+        m = _HEADER.match(cell)
+        if m is None or not m.group(1):
+            raise InputError(f"header cell {shown(cell.strip())} is not 'name' or "
+                             "'name [unit]'", f"{f}: line {hline}, column {j + 1}")
+        nm = m.group(1)
+        if nm in names:
+            raise InputError(f"repeated column {nm!r}", f"{f}: line {hline}, column {j + 1}")
+        names.append(nm)
+        hunits.append(m.group(2) or None)
+    if time not in names:
+        raise InputError(f"missing time column {time!r}{suggest(time, names)}; the header has "
+                         f"{', '.join(names)}", f"{f}: line {hline}")
+    given = dict(units or {})
+    for k in list(given) + list(expect or {}):
+        if k not in names:
+            raise InputError(f"missing column {k!r}{suggest(k, names)}; the header has "
+                             f"{', '.join(names)}", f"{f}: line {hline}")
+    fu = []
+    for nm, hu in zip(names, hunits):
+        gu = given.get(nm)
+        if hu is not None and gu is not None and _norm(hu) != _norm(gu):
+            raise InputError(f"unit mismatch: the header says {hu!r}, the units given say "
+                             f"{gu!r}", f"{f}: line {hline}, column {nm!r}")
+        fu.append(hu if hu is not None else gu)
+    keep = [nm for nm in names if nm != time] if columns is None else list(columns)
+    for nm in keep:
+        if nm == time:
+            raise InputError(f"{time!r} is the time column; list only data columns", f)
+        if nm not in names:
+            raise InputError(f"missing column {nm!r}{suggest(nm, names)}; the header has "
+                             f"{', '.join(names)}", f"{f}: line {hline}")
+    if len(set(keep)) != len(keep):
+        dup = next(nm for nm in keep if keep.count(nm) > 1)
+        raise InputError(f"column {dup!r} asked for twice", f)
+    want = [time, *keep]
+    col = [names.index(nm) for nm in want]
+    body = rows[1:]
+    if len(body) < 1:
+        raise InputError("no data rows after the header", f)
+    data = np.empty((len(body), len(want)))
+    lines = np.empty(len(body), dtype=np.int64)
+    for r, (ln, row) in enumerate(body):
+        if len(row) != len(names):
+            raise InputError(f"{len(row)} values; the header has {len(names)} columns",
+                             f"{f}: line {ln} (row {r + 1})")
+        lines[r] = ln
+        for k, j in enumerate(col):
+            cell = row[j].strip()
+            try:
+                v = float(cell)
+            except ValueError:
+                v = math.nan
+            if not math.isfinite(v):
+                raise InputError(f"{shown(cell) if cell else 'an empty cell'} is not a finite "
+                                 "number", f"{f}: line {ln} (row {r + 1}), column {want[k]!r}")
+            data[r, k] = v
+    out_units = [fu[j] for j in col]
+    tu = out_units[0]
+    if tu is not None:
+        data[:, 0] = convert(data[:, 0], tu, "s", f"{f}: column {time!r}")
+    t = data[:, 0].copy()
+    dt = np.diff(t)
+    bad = np.flatnonzero(dt <= 0)
+    if bad.size:
+        r = int(bad[0]) + 1
+        what = "repeats the previous time" if dt[r - 1] == 0 else \
+            f"is before the previous time {t[r - 1]!r} (time goes back)"
+        raise InputError(f"{time} = {t[r]!r} {what}; times must be strictly increasing",
+                         f"{f}: line {lines[r]} (row {r + 1}), column {time!r}")
+    vals = data[:, 1:]
+    units_out = list(out_units[1:])
+    for k, nm in enumerate(keep):
+        if expect and nm in expect:
+            u = units_out[k]
+            if u is None:
+                raise InputError(f"unit mismatch: the column has no unit (neither 'name [unit]' "
+                                 f"in the header nor given); expected {expect[nm]!r}",
+                                 f"{f}: column {nm!r}")
+            vals[:, k] = convert(vals[:, k], u, expect[nm], f"{f}: column {nm!r}")
+            units_out[k] = expect[nm]
+    return Log(file=f, t=t, names=tuple(keep), units=tuple(units_out), data=vals, lines=lines,
+               comments=tuple(comments), time=time)
