@@ -57,7 +57,7 @@ def _accepted_keys() -> dict[str, set[str]]:
     """The keys the loaders accept, from the loaders' own key sets, by docs section."""
     import dataclasses
 
-    from wmrsim.inputs import paths, signals
+    from wmrsim.inputs import logs, paths, signals
     from wmrsim.kinematics import robot
     from wmrsim.registry import MODELS
     from wmrsim.scenario import load, readers, sweep
@@ -74,7 +74,7 @@ def _accepted_keys() -> dict[str, set[str]]:
         "Top-level keys": set(load._TOP),
         "Simulation": set(load._SIM),
         "Output": set(load._OUT),
-        "Inputs": set(signals.TABLE_KEYS) | set(signals.KINDS)
+        "Inputs": set(signals.TABLE_KEYS) | set(signals.KINDS) | set(logs.LOG_KEYS)
         | {k for ks in signals.KINDS.values() for k in ks},
         "Robot file keys": set(robot._ROBOT_KEYS),
         "Wheel keys": set(robot._WHEEL_KEYS),

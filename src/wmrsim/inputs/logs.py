@@ -45,7 +45,7 @@ import numpy as np
 
 from ..errors import InputError, shown, suggest
 
-__all__ = ["Log", "read_log", "convert", "UNIT_SCALES", "MAX_LOG_BYTES"]
+__all__ = ["Log", "read_log", "convert", "log_signal", "UNIT_SCALES", "LOG_KEYS", "MAX_LOG_BYTES"]
 
 #: Largest log file read [bytes] (64 MiB).
 MAX_LOG_BYTES = 64 * 2**20
@@ -292,3 +292,53 @@ def read_log(file: str | Path, columns: Sequence[str] | None = None, *,
             units_out[k] = expect[nm]
     return Log(file=f, t=t, names=tuple(keep), units=tuple(units_out), data=vals, lines=lines,
                comments=tuple(comments), time=time)
+
+
+# -- input signals from a log -------------------------------------------------------------------
+#: The keys of an input read from a log: ``{ log = "run.csv", column = "tau_left", ... }``.
+LOG_KEYS = ("log", "column", "time", "interp", "unit")
+
+
+def log_signal(spec: Mapping, base: Path, unit: str | None, name: str, where: str):
+    """An input signal (a :class:`~wmrsim.inputs.signals.Table`) from a column of a CSV log.
+
+    ``spec`` is ``{ log = FILE, column = NAME, time = "t", interp = "previous" | "linear",
+    unit = UNIT }``: ``FILE`` relative to ``base``; ``column`` defaults to the input's ``name``;
+    ``interp`` ``"previous"`` (zero-order hold, the default: a logged command holds until the
+    next sample) or ``"linear"``; ``unit`` is the column's unit when its header has none. The
+    values are converted to the model's input unit ``unit`` (a mismatch is an error); a column
+    without any unit is taken to be in the model's unit. Errors name ``where`` and the file.
+    """
+    from .signals import INTERPS, MAX_TABLE_ROWS, Table
+
+    for k in spec:
+        if k not in LOG_KEYS:
+            raise InputError(f"unknown key {shown(k)}{suggest(str(k), LOG_KEYS)}; an input "
+                             f"from a log has {', '.join(LOG_KEYS)}", where)
+    file = spec["log"]
+    if not isinstance(file, str) or not file:
+        raise InputError(f"log = {shown(file)}; expected a CSV file name", f"{where}.log")
+    col = spec.get("column", name)
+    tcol = spec.get("time", "t")
+    for k, v in (("column", col), ("time", tcol)):
+        if not isinstance(v, str) or not v:
+            raise InputError(f"{k} = {shown(v)}; expected a column name", f"{where}.{k}")
+    interp = spec.get("interp", "previous")
+    if not isinstance(interp, str) or interp not in INTERPS:
+        raise InputError(f"interp = {shown(interp)}; expected one of {', '.join(INTERPS)}",
+                         f"{where}.interp")
+    fu = spec.get("unit")
+    if fu is not None and (not isinstance(fu, str) or not fu):
+        raise InputError(f"unit = {shown(fu)}; expected a unit such as 'N m'", f"{where}.unit")
+    try:
+        log = read_log(Path(base) / file, [col], units={col: fu} if fu else None, time=tcol)
+        values = log[col]
+        u = log.unit(col)
+        if u is not None and unit is not None:
+            values = convert(values, u, unit, log.where(col))
+    except InputError as e:
+        raise e.within(f"{where}.log = {shown(file)}") from None
+    if log.n > MAX_TABLE_ROWS:
+        raise InputError(f"{log.n} rows; an input has at most {MAX_TABLE_ROWS}",
+                         f"{where}.log = {shown(file)}")
+    return Table(np.asarray(log.t, float), np.asarray(values, float), interp)

@@ -260,6 +260,12 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
         if k in inputs:
             raise InputError("this input is computed from [path]; do not also give it",
                              f"inputs.{k}")
+        if isinstance(v, Mapping) and "log" in v:  # a column of a CSV log (inputs/logs.py)
+            from ..inputs.logs import log_signal
+
+            unit = model.input_units[model.input_names.index(k)]
+            inputs[k] = log_signal(v, base, unit, k, f"inputs.{k}")
+            continue
         inputs[k] = parse_signal(v, f"inputs.{k}")
     missing = [n for n in model.input_names if n not in inputs]
     if missing:
