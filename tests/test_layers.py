@@ -20,7 +20,7 @@ LAYERS = (
     ("wmrsim.inputs",),
     ("wmrsim.sim",),
     ("wmrsim.viz",),
-    ("wmrsim.scenario", "wmrsim.registry"),
+    ("wmrsim.scenario", "wmrsim.registry", "wmrsim.fit"),
     ("wmrsim.cli",),
 )
 

@@ -4,7 +4,7 @@ The package reads in the order the data flows: :mod:`wmrsim.kinematics` (wheel t
 constraints, exact forms) → :mod:`wmrsim.models` and :mod:`wmrsim.friction` (pure JAX
 physics) → :mod:`wmrsim.inputs` (signals, paths) → :mod:`wmrsim.sim` (the compiled engine) →
 :mod:`wmrsim.viz` (figures from results) → :mod:`wmrsim.scenario` (TOML files, runs, sweeps)
-→ :mod:`wmrsim.cli`; :mod:`wmrsim.registry` names everything a file or the command line can
+and :mod:`wmrsim.fit` (parameters fitted to logs) → :mod:`wmrsim.cli`; :mod:`wmrsim.registry` names everything a file or the command line can
 choose.
 
 The names below are the curated API, imported on first use: ``import wmrsim`` loads no
@@ -28,6 +28,7 @@ _LAZY = {
     "Scenario": ("wmrsim.scenario.load", "Scenario"),
     "load_scenario": ("wmrsim.scenario.load", "load_scenario"),
     "run_scenario": ("wmrsim.scenario.run", "run_scenario"),
+    "fit": ("wmrsim.fit", None),  # the package, callable as wmrsim.fit.run.fit
     "WmrsimError": ("wmrsim.errors", "WmrsimError"),
     "InputError": ("wmrsim.errors", "InputError"),
     "LayoutError": ("wmrsim.errors", "LayoutError"),
@@ -41,7 +42,8 @@ def __getattr__(name: str):
         import importlib
 
         mod, attr = _LAZY[name]
-        return getattr(importlib.import_module(mod), attr)
+        m = importlib.import_module(mod)
+        return m if attr is None else getattr(m, attr)
     raise AttributeError(f"module 'wmrsim' has no attribute {name!r}")
 
 

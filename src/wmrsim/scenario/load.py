@@ -54,7 +54,8 @@ FPS_RANGE = (0.1, 100.0)
 MAX_FRAMES = 2000
 
 _TOP = {"name", "description", "model", "robot", "options", "params", "initial", "inputs",
-        "path", "simulation", "output"}
+        "path", "simulation", "output",
+        "fit"}  # read by wmrsim fit (wmrsim/fit/spec.py); a run ignores it
 _SIM = {"t_end", "t_span", "solver", "rtol", "atol", "dt", "dt_out", "max_steps"}
 _OUT = {"plots", "animation", "fps", "max_frames", "format"}
 

@@ -35,6 +35,8 @@ The results agree with diffrax's solve to the integration tolerance (same method
 controller; ``tests/sim/test_explicit.py`` compares step counts, samples and event times), but
 not to the last bit: diffrax's loop differs in details of rounding. Not reverse-mode
 differentiable (a ``while_loop``); :func:`~wmrsim.sim.solve` stays on diffrax for that.
+Forward mode (``jax.jvp``, ``jax.jacfwd``) differentiates the method along the steps it took:
+the step-size control carries no derivative.
 """
 
 from __future__ import annotations
@@ -137,7 +139,9 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
     d2 = _rms((f1 - f0) / scale) / h0
     dmax = jnp.maximum(d1, d2)
     h1 = jnp.where(dmax <= 1e-15, jnp.maximum(1e-6, h0 * 1e-3), (0.01 / dmax) ** 0.2)
-    h_init = jnp.minimum(100 * h0, h1)
+    # the step sizes carry no derivative (forward mode differentiates the method at the steps
+    # it took; the error norm's √ at a zero error would give 0/0 tangents)
+    h_init = jax.lax.stop_gradient(jnp.minimum(100 * h0, h1))
 
     coef0 = jnp.zeros((5, n), dtype).at[4].set(x0)
     xs0, i0 = _fill(jnp.full((m, n), jnp.inf, dtype), jnp.int32(0), ts, t0, t0, coef0,
@@ -169,7 +173,7 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
         # so the step shrinks; an accepted state at or beyond BLOW_UP ends the run
         finite = jnp.all(jnp.isfinite(y1)) & jnp.all(jnp.isfinite(err))
         e = _rms(err / (atol + rtol * jnp.maximum(jnp.abs(y), jnp.abs(y1))))
-        e = jnp.where(finite, e, jnp.inf)
+        e = jax.lax.stop_gradient(jnp.where(finite, e, jnp.inf))
         accept = e < 1
         fac = 0.9 * jnp.where(e > 0, e, 1e-300) ** -0.2
         fac = jnp.where(accept, jnp.clip(fac, 1.0, 10.0), jnp.clip(fac, 0.2, 0.9))

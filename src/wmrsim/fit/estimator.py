@@ -1,0 +1,568 @@
+"""The estimator: weighted nonlinear least squares over one or several logs.
+
+For experiments ``e`` (logs) with sample times ``t_ei``, measured channels ``y_eic`` (states
+or derived quantities of the model) and noise levels ``σ_ec``, the free parameters ``θ``
+(shared by every experiment) minimise::
+
+    S(θ) = ½ Σ_e Σ_i Σ_c ((ŷ_c(t_ei; θ, s) − y_eic) / σ_ec)²
+
+where ``ŷ`` comes from the compiled simulation (:func:`wmrsim.sim.integrate.solve_dopri5`,
+``dopri5`` with tight tolerances) driven by the log's inputs. Angle channels (unit ``rad``)
+use the wrapped difference ``atan2(sin Δ, cos Δ)``.
+
+**Multiple shooting** (Bock 1981): an experiment's time span is cut into ``S`` segments at
+sample times ``τ_1 < … < τ_{S−1}``; segment ``k`` starts from its own state ``s_k`` (``s_0 =
+x0``, the others are nuisance parameters, fitted with ``θ``) and the continuity conditions
+``x(τ_{k+1}; θ, s_k) = s_{k+1}`` enter as residuals weighted ``1/σ_cont`` with ``σ_cont`` a
+thousandth of the smallest noise level (a penalty that makes them hold to well below the noise
+at the optimum). An unstable model (a reversing trailer chain) then never integrates far from
+the data, where single shooting (``S = 1``) runs away from it. The segment states start from
+the measured channels at ``τ_k`` and, for states the log does not measure, from a simulation
+with the start values run segment by segment from those measured states.
+
+**Solver**: ``optimistix.LevenbergMarquardt`` on ``z = (φ, s_1, …)`` with ``θ = θ(φ)`` the
+bound transformations of :mod:`.params`. The Jacobian is computed in forward mode,
+``jax.jacfwd`` of each segment's samples with respect to ``(θ, s_k)`` (few parameters, many
+samples), vmapped over the segments, and handed to the solver through a ``custom_jvp`` so each
+iteration costs one forward-mode solve per segment. Everything runs inside one compiled
+program per (model structure, free parameters, array shapes): new data reuse it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .._float64 import with_float64
+from ..errors import InputError
+from .params import FreeParam, dtheta_dphi, from_phi, set_values, to_phi
+
+__all__ = ["Experiment", "Settings", "Estimate", "estimate", "BIG_RESIDUAL"]
+
+#: The residual of a sample the simulation did not reach (it stopped: event, blow-up); its
+#: derivative is 0. A fit that ends with such samples has status "failed".
+BIG_RESIDUAL = 1e4
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One log, ready for the estimator.
+
+    ``x0`` (n_x,) initial state at ``t[0]``; ``inputs`` the model's input signals in its input
+    order; ``t`` (n,) sample times [s], strictly increasing; ``channels`` the k measured names
+    (states or derived quantities); ``y`` (n, k) measured values in the model's units;
+    ``sigma`` (k,) noise levels (standard deviations) in the same units; ``segments`` the
+    number of shooting segments S ≥ 1; ``name`` for reports; ``x0_free`` the indices of the
+    initial states fitted too (nuisance parameters starting at ``x0``; e.g. the measured
+    ones, whose first sample is as noisy as the others).
+    """
+
+    x0: np.ndarray
+    inputs: tuple
+    t: np.ndarray
+    channels: tuple[str, ...]
+    y: np.ndarray
+    sigma: np.ndarray
+    segments: int = 1
+    name: str = "log"
+    x0_free: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Integration tolerances (``rtol``, ``atol``, RMS norm), the step budget per segment
+    ``max_steps``, the Levenberg–Marquardt stopping tolerances on the step (``lm_rtol``,
+    ``lm_atol``: ``|Δz| ≤ atol + rtol |z|``, max norm) and its iteration budget ``max_iter``."""
+
+    rtol: float = 1e-10
+    atol: float = 1e-12
+    max_steps: int = 100_000
+    lm_rtol: float = 1e-9
+    lm_atol: float = 1e-12
+    max_iter: int = 200
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What :func:`estimate` found (host numpy arrays).
+
+    ``theta`` (p,) the estimates; ``nuisance`` (q,) the segment states ``s_1…`` of every
+    experiment, concatenated; ``residuals`` (R,) weighted residuals at the optimum (measurement
+    rows first per experiment, then continuity rows); ``meas`` (R,) bool, which rows are
+    measurements; ``jac`` (R, p + q) ``∂r/∂(θ, s)`` at the optimum; ``cost`` ``½ Σ r²`` over
+    the measurement rows; ``iterations``; ``status`` ``"converged"`` | ``"failed"``;
+    ``message``; ``predictions`` one (n, k) array per experiment (the model's channels at the
+    samples); ``reached`` whether every sample was simulated; ``wall_s``, ``compile_s``.
+    """
+
+    theta: np.ndarray
+    nuisance: np.ndarray
+    residuals: np.ndarray
+    meas: np.ndarray
+    jac: np.ndarray
+    cost: float
+    iterations: int
+    status: str
+    message: str
+    predictions: list
+    reached: bool
+    wall_s: float = 0.0
+    compile_s: float = 0.0
+    n_params: int = 0
+    at_bound: tuple[bool, ...] = ()
+
+
+# -- static description of the problem's layout ---------------------------------------------------
+@dataclass(frozen=True)
+class _Layout:
+    """Static facts (hashable): the segments of every log as one flat batch of ``B``
+    segments of ``m`` samples, the measured channels (state or derived indices), which are
+    angles, the nuisance layout, the rows of the continuity conditions."""
+
+    B: int
+    m: int
+    kinds: tuple[tuple[str, int], ...]
+    angle: tuple[bool, ...]
+    n_x: int
+    #: nuisance entries: (segment, state) of each nuisance parameter, in order
+    nuis: tuple[tuple[int, int], ...]
+    #: segments b whose end must meet the start of segment b + 1 (same log)
+    joins: tuple[int, ...]
+
+
+def _channels(model, names: Sequence[str], where: str):
+    kinds, angle = [], []
+    sn, dn = list(model.state_names), list(model.derived_names)
+    su, du = list(model.state_units), list(model.derived_units)
+    for c in names:
+        if c in sn:
+            kinds.append(("x", sn.index(c)))
+            angle.append(su[sn.index(c)] == "rad")
+        elif c in dn:
+            kinds.append(("d", dn.index(c)))
+            angle.append(du[dn.index(c)] == "rad")
+        else:
+            from ..errors import suggest
+
+            raise InputError(f"{c!r} is neither a state nor a derived quantity of the "
+                             f"{model.name} model{suggest(c, sn + dn)}; states: "
+                             f"{', '.join(sn)}", where)
+    return tuple(kinds), tuple(angle)
+
+
+def _segments(n: int, S: int, where: str):
+    """Sample indices where the segments start, ``(S + 1,)`` with the last = n − 1."""
+    if isinstance(S, bool) or not isinstance(S, int) or S < 1:
+        raise InputError(f"segments = {S!r}; expected an integer ≥ 1", where)
+    if (n - 1) < 2 * S:
+        raise InputError(f"{S} segments over {n} samples; each segment needs at least 2 "
+                         "samples", where)
+    return np.round(np.linspace(0, n - 1, S + 1)).astype(int)
+
+
+def _pad_table(sig, n: int, t_after: float):
+    """A :class:`~wmrsim.inputs.signals.Table` padded to ``n`` rows with times after the log
+    (never reached), so that the tables of several logs stack into one batch."""
+    from ..inputs.signals import Table
+
+    ts = np.atleast_1d(np.asarray(sig.ts, float))
+    vs = np.atleast_1d(np.asarray(sig.values, float))
+    k = n - ts.size
+    if k:
+        ts = np.concatenate([ts, t_after + 1.0 + np.arange(k)])
+        vs = np.concatenate([vs, np.full(k, vs[-1])])
+    return Table(ts, vs, sig.interp)
+
+
+def _stack_breaks(groups, t_last: float) -> np.ndarray:
+    """Break times of each segment, (B, n), padded beyond every log (never reached)."""
+    from ..sim.integrate import pad_times
+
+    padded = [pad_times(g, t_last) for g in groups]
+    n = max(x.size for x in padded)
+    return np.stack([np.concatenate([x, t_last + 100.0 + np.arange(n - x.size)])
+                     for x in padded])
+
+
+def _pack(model, experiments: Sequence[Experiment], where: str):
+    """Every log's segments as one batch: ``(layout, arrays, cuts)``; ``cuts[e]`` the sample
+    indices where log e's segments start."""
+    from ..inputs.signals import Signal, Table
+    chans = experiments[0].channels
+    for e in experiments:
+        if e.channels != chans:
+            raise InputError(f"log {e.name!r} measures {', '.join(e.channels)}, the first "
+                             f"{', '.join(chans)}; every log must measure the same channels",
+                             where)
+        for sig in e.inputs:
+            if not isinstance(sig, Table) and isinstance(sig, Signal):
+                raise InputError("an input that is not a table (a sine?) cannot be batched "
+                                 "over several logs; give it as a log column or a table",
+                                 where)
+    kinds, angle = _channels(model, chans, f"{where}: channels")
+    n_x = len(model.state_names)
+    k = len(chans)
+    cuts = [_segments(e.t.size, e.segments, f"{where}: {e.name}: segments") for e in
+            experiments]
+    counts = []
+    for idx in cuts:
+        c = np.diff(idx)
+        c[-1] += 1                            # the last segment includes its end sample
+        counts.append(c)
+    m = int(max(c.max() for c in counts))
+    B = sum(e.segments for e in experiments)
+    ts, y = np.empty((B, m)), np.zeros((B, m, k))
+    mask, w = np.zeros((B, m)), np.empty((B, k))
+    t0, t1, x0 = np.empty(B), np.empty(B), np.empty((B, n_x))
+    rows = max(max(np.atleast_1d(np.asarray(s.ts)).size for s in e.inputs) if e.inputs else 1
+               for e in experiments)
+    t_last = max(float(e.t[-1]) for e in experiments)
+    jumps, kinks, tables = [], [], []
+    nuis, joins = [], []
+    b = 0
+    from ..inputs.signals import jump_times, kink_times
+
+    for e, idx, cnt in zip(experiments, cuts, counts):
+        tabs = tuple(_pad_table(s, rows, t_last) for s in e.inputs)
+        jt = jump_times(e.inputs, float(e.t[0]), float(e.t[-1]))
+        kt = kink_times(e.inputs, float(e.t[0]), float(e.t[-1]))
+        free0 = tuple(getattr(e, "x0_free", ()))
+        for s in range(e.segments):
+            a, c = idx[s], cnt[s]
+            ts[b, :c] = e.t[a:a + c]
+            ts[b, c:] = e.t[a + c - 1]        # padding: repeats of the last time, weight 0
+            y[b, :c] = e.y[a:a + c]
+            mask[b, :c] = 1.0
+            w[b] = 1.0 / np.asarray(e.sigma, float)
+            t0[b], t1[b] = e.t[idx[s]], e.t[idx[s + 1]]
+            x0[b] = e.x0
+            tables.append(tabs)
+            jumps.append(jt), kinks.append(kt)
+            if s == 0:
+                nuis += [(b, i) for i in free0]
+            else:
+                nuis += [(b, i) for i in range(n_x)]
+            if s < e.segments - 1:
+                joins.append(b)
+            b += 1
+    J, K = _stack_breaks(jumps, t_last), _stack_breaks(kinks, t_last)
+    import jax
+
+    inputs = jax.tree_util.tree_map(lambda *xs: np.stack(xs), *tables)
+    lay = _Layout(B, m, kinds, angle, n_x, tuple(nuis), tuple(joins))
+    arrays = dict(ts=ts, y=y, mask=mask, t0=t0, t1=t1, jumps=J, kinks=K, w=w, x0=x0,
+                  inputs=inputs)
+    return lay, arrays, cuts, counts
+
+
+# -- the compiled residuals and Jacobian -----------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class _Observed:
+    """The model as the estimator simulates it: the same right-hand side and events, and as
+    derived quantities only the measured ones (a model's derived columns — energies, forces
+    — would otherwise be evaluated, and differentiated, at every sample)."""
+
+    inner: object
+    derived_idx: tuple[int, ...]
+
+    @property
+    def state_names(self):
+        return self.inner.state_names
+
+    @property
+    def event_names(self):
+        return self.inner.event_names
+
+    def structure_key(self):
+        return ("observed", self.inner.structure_key(), self.derived_idx)
+
+    def __hash__(self):
+        return hash(self.structure_key())
+
+    def __eq__(self, other):
+        return isinstance(other, _Observed) and self.structure_key() == other.structure_key()
+
+    def rhs(self, t, x, u, p):
+        return self.inner.rhs(t, x, u, p)
+
+    def events(self, t, x, u, p):
+        return self.inner.events(t, x, u, p)
+
+    def derived(self, t, x, u, p):
+        import jax.numpy as jnp
+
+        if not self.derived_idx:
+            return jnp.zeros((0,), dtype=x.dtype)
+        return self.inner.derived(t, x, u, p)[jnp.array(self.derived_idx)]
+
+
+def _observed(model, lay: _Layout) -> _Observed:
+    return _Observed(model, tuple(sorted({i for kind, i in lay.kinds if kind == "d"})))
+
+
+def _select(lay: _Layout, out):
+    import jax.numpy as jnp
+
+    didx = sorted({i for kind, i in lay.kinds if kind == "d"})
+    cols = [out["x"][:, i] if kind == "x" else out["derived"][:, didx.index(i)]
+            for kind, i in lay.kinds]
+    return jnp.stack(cols, axis=-1)
+
+
+def _all_rj(model, free, settings, lay: _Layout, base, theta, nuis, a, sigma_c):
+    """Residuals (R,) and Jacobian ``∂r/∂(θ, nuisance)`` (R, p + q) of every log: the
+    measurement rows of all segments, then the continuity rows; and the predictions
+    (B, m, k) and whether every sample was reached."""
+    import jax
+    import jax.numpy as jnp
+
+    from ..sim.integrate import solve_dopri5
+
+    B, m, n_x = lay.B, lay.m, lay.n_x
+    k = len(lay.kinds)
+    p = len(free)
+    q = len(lay.nuis)
+    obs = _observed(model, lay)
+    seg_of = np.array([b for b, _ in lay.nuis], dtype=int)
+    st_of = np.array([i for _, i in lay.nuis], dtype=int)
+    M = np.zeros((B, n_x, q))                  # M[b, i, c] = 1: state i of segment b is c
+    if q:
+        M[seg_of, st_of, np.arange(q)] = 1.0
+    starts = a["x0"]
+    if q:
+        starts = starts.at[seg_of, st_of].set(nuis)
+
+    def seg(th, s, t0, t1, ts, inputs, jumps, kinks):
+        params = set_values(base, free, th)
+        out = solve_dopri5(obs, s, inputs, (t0, t1), params, ts=ts, rtol=settings.rtol,
+                           atol=settings.atol, jump_ts=jumps, step_ts=kinks,
+                           max_steps=settings.max_steps, batched=B > 1)
+        pred = _select(lay, out)
+        vec = jnp.concatenate([pred.reshape(-1), out["x_end"]])
+        return vec, (pred, out["x_end"])
+
+    jac = jax.jacfwd(seg, argnums=(0, 1), has_aux=True)
+    args = (starts, a["t0"], a["t1"], a["ts"], a["inputs"], a["jumps"], a["kinks"])
+    if B > 1:
+        (j_th, j_s), (pred, x_end) = jax.vmap(jac, in_axes=(None, 0, 0, 0, 0, 0, 0, 0))(
+            theta, *args)
+    else:
+        one = jax.tree_util.tree_map(lambda v: v[0], args)
+        (j_th, j_s), (pred, x_end) = jac(theta, *one)
+        j_th, j_s, pred, x_end = j_th[None], j_s[None], pred[None], x_end[None]
+    diff = pred - a["y"]                                   # (B, m, k)
+    ang = jnp.asarray(lay.angle)
+    diff = jnp.where(ang, jnp.arctan2(jnp.sin(diff), jnp.cos(diff)), diff)
+    w = a["mask"][..., None] * a["w"][:, None, :]          # (B, m, k)
+    ok = jnp.isfinite(pred)
+    r_meas = jnp.where(ok, diff * w, BIG_RESIDUAL * a["mask"][..., None])
+    wj = jnp.where(ok, w, 0.0)[..., None]
+    jm_th = j_th[:, :m * k].reshape(B, m, k, p) * wj
+    jm_th = jnp.where(jnp.isfinite(jm_th), jm_th, 0.0).reshape(B * m * k, p)
+    r, J_th, J_nu = [r_meas.reshape(-1)], [jm_th], []
+    if q:
+        jm_s = j_s[:, :m * k].reshape(B, m * k, n_x)
+        jm_nu = jnp.einsum("bln,bnc->blc", jm_s, M).reshape(B, m, k, q) * wj
+        J_nu.append(jnp.where(jnp.isfinite(jm_nu), jm_nu, 0.0).reshape(B * m * k, q))
+    else:
+        J_nu.append(jnp.zeros((B * m * k, 0)))
+    if lay.joins:
+        jb = np.array(lay.joins)
+        nxt = starts[jb + 1]
+        cont = (x_end[jb] - nxt) / sigma_c                 # (nj, n_x)
+        okc = jnp.isfinite(cont)
+        cont = jnp.where(okc, cont, BIG_RESIDUAL)
+        ce_th = j_th[jb, m * k:] / sigma_c                 # (nj, n_x, p)
+        ce_s = j_s[jb, m * k:] / sigma_c                   # (nj, n_x, n_x)
+        ce_nu = jnp.einsum("jab,jbc->jac", ce_s, M[jb]) - M[jb + 1] / sigma_c
+        ce_th = jnp.where(okc[..., None] & jnp.isfinite(ce_th), ce_th, 0.0)
+        ce_nu = jnp.where(okc[..., None] & jnp.isfinite(ce_nu), ce_nu, 0.0)
+        r.append(cont.reshape(-1))
+        J_th.append(ce_th.reshape(-1, p))
+        J_nu.append(ce_nu.reshape(-1, q))
+    J = jnp.concatenate([jnp.concatenate(J_th), jnp.concatenate(J_nu)], axis=1)
+    reached = jnp.all(ok | (a["mask"][..., None] == 0)) & jnp.all(jnp.isfinite(x_end))
+    return jnp.concatenate(r), J, pred, reached
+
+
+@lru_cache(maxsize=16)
+def _programs(model, free: tuple, settings: Settings, lay: _Layout):
+    """The compiled fit for one static set-up (a jitted function)."""
+    import jax
+    import jax.numpy as jnp
+    import optimistix as optx
+
+    p = len(free)
+
+    def rj_z(z, data):
+        base, arrays, sigma_c = data
+        phi, nuis = z[:p], z[p:]
+        theta = from_phi(free, phi)
+        dth = jax.jacfwd(lambda f: from_phi(free, f))(phi) if p else jnp.zeros((0, 0))
+        r, J, _, _ = _all_rj(model, free, settings, lay, base, theta, nuis, arrays, sigma_c)
+        Jz = jnp.concatenate([J[:, :p] @ dth, J[:, p:]], axis=1)
+        return r, Jz
+
+    @jax.custom_jvp
+    def resid(z, data):
+        return rj_z(z, data)[0]
+
+    @resid.defjvp
+    def _resid_jvp(primals, tangents):
+        z, data = primals
+        dz = tangents[0]
+        r, Jz = rj_z(z, data)
+        return r, Jz @ dz
+
+    def run(z0, data):
+        solver = optx.LevenbergMarquardt(rtol=settings.lm_rtol, atol=settings.lm_atol)
+        sol = optx.least_squares(lambda z, d: resid(z, d), solver, z0, args=data,
+                                 max_steps=settings.max_iter, throw=False)
+        # the residuals and Jacobian at the solution, as the solver last evaluated them (no
+        # second copy of the forward-mode solve in the program)
+        info = sol.state.f_info
+        return (sol.value, sol.result == optx.RESULTS.successful, sol.stats["num_steps"],
+                info.residual, info.jac.as_matrix())
+
+    return jax.jit(run)
+
+
+#: Compiled fits by (static set-up, argument shapes): new data of the same shapes reuse them.
+_EXECUTABLES: dict = {}
+
+
+def _compiled(run, key, z0, data):
+    """``(executable, compile seconds)``: 0 s when this set-up and these shapes were compiled
+    before in this process."""
+    import jax
+
+    leaves, tree = jax.tree_util.tree_flatten((z0, data))
+    k = (key, tree, tuple((getattr(x, "shape", ()), str(getattr(x, "dtype", type(x))))
+                          for x in leaves))
+    if k in _EXECUTABLES:
+        return _EXECUTABLES[k], 0.0
+    tic = time.perf_counter()
+    exe = run.lower(z0, data).compile()
+    if len(_EXECUTABLES) > 32:
+        _EXECUTABLES.clear()
+    _EXECUTABLES[k] = exe
+    return exe, time.perf_counter() - tic
+
+
+@lru_cache(maxsize=16)
+def _segment_program(model, settings: Settings, lay: _Layout):
+    import jax
+
+    from ..sim.integrate import solve_dopri5
+
+    def one(params, s, t0, t1, ts, inputs, jumps, kinks):
+        out = solve_dopri5(_Observed(model, ()), s, inputs, (t0, t1), params, ts=ts,
+                           rtol=settings.rtol, atol=settings.atol, jump_ts=jumps,
+                           step_ts=kinks, max_steps=settings.max_steps)
+        return out["x_end"]
+
+    return jax.jit(one)
+
+
+def _initial_nuisance(model, settings, lay: _Layout, a, params, experiments, cuts):
+    """Start values of the nuisance parameters: the free initial states from the log's first
+    row (they start there), the segment states from the measured channels at the segment
+    starts and, for states the log does not measure, from a start-value simulation run
+    segment by segment from those measured states (module docstring)."""
+    import jax
+
+    meas = {i: c for c, (kind, i) in enumerate(lay.kinds) if kind == "x"}
+    run = _segment_program(model, settings, lay)
+    start = {}
+    b = 0
+    for e, idx in zip(experiments, cuts):
+        s = np.asarray(e.x0, float).copy()
+        start[b] = s.copy()
+        for k in range(e.segments - 1):
+            one = jax.tree_util.tree_map(lambda v, _b=b: v[_b], (
+                a["t0"], a["t1"], a["ts"], a["inputs"], a["jumps"], a["kinks"]))
+            end = np.asarray(run(params, s, *one))
+            nxt = np.where(np.isfinite(end), end, s)
+            for i, c in meas.items():
+                nxt[i] = e.y[idx[k + 1], c]
+            b += 1
+            start[b] = nxt.copy()
+            s = nxt
+        b += 1
+    return np.array([start[bb][i] for bb, i in lay.nuis])
+
+
+@with_float64
+def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Experiment],
+             settings: Settings = Settings(), where: str = "fit") -> Estimate:
+    """Fit the free parameters to the experiments (module docstring).
+
+    ``model`` and ``params`` (its parameter pytree, holding the start values and every fixed
+    value); ``free`` the free parameters (:class:`~.params.FreeParam`, starts inside their
+    bounds); ``experiments`` one or more :class:`Experiment`. Returns an :class:`Estimate`
+    (failures are a status, not an exception; bad set-ups raise
+    :class:`~wmrsim.errors.InputError`).
+    """
+    import jax
+    import jax.numpy as jnp
+
+    free = tuple(free)
+    if not experiments:
+        raise InputError("no log to fit", where)
+    for fp in free:
+        if not (fp.lower < fp.start < fp.upper):
+            raise InputError(f"the start value {fp.start:g} of {fp.name!r} is not strictly "
+                             f"inside its bounds [{fp.lower:g}, {fp.upper:g}]", where)
+    lay, arrays, cuts, counts = _pack(model, experiments, where)
+    sigma_c = 1e-3 * float(min(np.min(e.sigma) for e in experiments))
+    model.validate_params(params)
+    key = (model, free, settings, lay)
+    run = _programs(*key)
+    jarrays = jax.tree_util.tree_map(jnp.asarray, arrays)
+    nuis0 = _initial_nuisance(model, settings, lay, jarrays, params, experiments, cuts)
+    theta0 = np.array([fp.start for fp in free])
+    z0 = jnp.asarray(np.concatenate([to_phi(free, theta0), nuis0]))
+    data = (params, jarrays, sigma_c)
+    tic = time.perf_counter()
+    exe, compile_s = _compiled(run, key, z0, data)
+    z, ok, steps, r, Jz = exe(z0, data)
+    p = len(free)
+    z, r, Jz = np.asarray(z), np.asarray(r), np.asarray(Jz)
+    theta = np.asarray(from_phi(free, jnp.asarray(z[:p])))
+    nuis = z[p:]
+    dth = dtheta_dphi(free, theta)
+    at_bound = np.array([bool(d <= 1e-9 * max(abs(t), 1.0)) for d, t in zip(dth, theta)],
+                        bool)
+    J = Jz.copy()
+    J[:, :p] = Jz[:, :p] / np.where(at_bound, 1.0, dth)
+    J[:, np.flatnonzero(at_bound)] = 0.0
+    wall = time.perf_counter() - tic
+    k = len(lay.kinds)
+    n_meas_rows = lay.B * lay.m * k
+    meas = np.zeros(r.size, bool)
+    meas[:n_meas_rows] = np.repeat(arrays["mask"].reshape(-1), k) > 0
+    reached = bool(np.all(np.isfinite(r)) and not np.any(np.abs(r) >= BIG_RESIDUAL))
+    status = "converged" if bool(ok) and reached else "failed"
+    if not reached:
+        msg = ("the simulation did not reach every sample at the final values (it stopped: "
+               "an event or a blow-up); the fit is not valid")
+    elif not bool(ok):
+        msg = f"Levenberg–Marquardt did not converge in {int(steps)} iterations"
+    else:
+        msg = f"converged in {int(steps)} iterations"
+    rm = r[:n_meas_rows].reshape(lay.B, lay.m, k)
+    pr = np.where(np.abs(rm) >= BIG_RESIDUAL, np.nan, arrays["y"] + rm / arrays["w"][:, None])
+    predictions, b = [], 0
+    for e, cnt in zip(experiments, counts):
+        predictions.append(np.concatenate([pr[b + s, :cnt[s]] for s in range(e.segments)]))
+        b += e.segments
+    cost = 0.5 * float(np.sum(r[meas] ** 2))
+    return Estimate(theta=theta, nuisance=nuis, residuals=r, meas=meas, jac=J, cost=cost,
+                    iterations=int(steps), status=status, message=msg,
+                    predictions=predictions, reached=reached, wall_s=wall,
+                    compile_s=compile_s, n_params=p,
+                    at_bound=tuple(bool(x) for x in at_bound))

@@ -1,0 +1,82 @@
+"""Figures of a fit: measured against fitted, residuals, residual autocorrelation.
+
+For each log ``e`` (files named ``<log>_...png``):
+
+* ``<log>_fit.png`` — every measured channel against time, the measurement as dots and the
+  fitted model as a line;
+* ``<log>_residuals.png`` — the normalised residuals ``(ŷ − y)/σ`` per channel against time
+  (white noise of unit variance when the model and σ are right);
+* ``<log>_residual_acf.png`` — their sample autocorrelation ``ρ(k) = Σ_i r_i r_{i+k} /
+  Σ_i r_i²`` for lags up to 50 samples, with the ``±1.96/√n`` band of white noise: bars far
+  outside it mean structure the model does not explain (or correlated noise, which makes the
+  intervals too narrow).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["write_plots", "autocorrelation"]
+
+
+def autocorrelation(r: np.ndarray, max_lag: int) -> np.ndarray:
+    """Sample autocorrelation ``ρ(0…max_lag)`` of a (n,) series (mean removed); ρ(0) = 1."""
+    r = np.asarray(r, float)
+    r = r[np.isfinite(r)]
+    r = r - r.mean() if r.size else r
+    den = float(np.sum(r * r))
+    lags = min(max_lag, max(r.size - 1, 0))
+    if den == 0:
+        return np.zeros(lags + 1)
+    return np.array([float(np.sum(r[: r.size - k] * r[k:])) / den for k in range(lags + 1)])
+
+
+def write_plots(res, folder: Path) -> list[str]:
+    """Write the figures of a :class:`~.run.FitResult` into ``folder``; returns the names."""
+    from ..viz.plots import finish_figure, new_figure, save_figure
+
+    model = res.scenario.model
+    units = dict(zip(model.state_names, model.state_units))
+    units.update(zip(model.derived_names, model.derived_units))
+    files = []
+    for e, pred in zip(res.experiments, res.estimate.predictions):
+        k = len(e.channels)
+        fig, axes = new_figure(figsize=(7.0, 1.6 * k + 1.0), nrows=k)
+        axes = axes if isinstance(axes, list) else [axes]
+        for j, (ax, ch) in enumerate(zip(axes, e.channels)):
+            ax.plot(e.t, e.y[:, j], ".", ms=2, color="0.5", label="measured")
+            ax.plot(e.t, pred[:, j], "-", lw=1.2, color="C0", label="fitted")
+            ax.set_ylabel(f"{ch} [{units.get(ch, '')}]")
+        axes[0].legend(loc="best", fontsize="small")
+        axes[-1].set_xlabel("t [s]")
+        finish_figure(fig, f"{e.name} — measured and fitted")
+        save_figure(fig, folder / f"{e.name}_fit.png")
+        files.append(f"{e.name}_fit.png")
+
+        res_n = (pred - e.y) / e.sigma
+        fig, axes = new_figure(figsize=(7.0, 1.4 * k + 1.0), nrows=k)
+        axes = axes if isinstance(axes, list) else [axes]
+        for j, (ax, ch) in enumerate(zip(axes, e.channels)):
+            ax.plot(e.t, res_n[:, j], ".", ms=2, color="C3")
+            ax.axhline(0, color="0.3", lw=0.8)
+            ax.set_ylabel(f"{ch} / σ")
+        axes[-1].set_xlabel("t [s]")
+        finish_figure(fig, f"{e.name} — normalised residuals (ŷ − y)/σ")
+        save_figure(fig, folder / f"{e.name}_residuals.png")
+        files.append(f"{e.name}_residuals.png")
+
+        fig, axes = new_figure(figsize=(7.0, 1.4 * k + 1.0), nrows=k)
+        axes = axes if isinstance(axes, list) else [axes]
+        for j, (ax, ch) in enumerate(zip(axes, e.channels)):
+            rho = autocorrelation(res_n[:, j], 50)
+            band = 1.96 / np.sqrt(max(np.isfinite(res_n[:, j]).sum(), 1))
+            ax.bar(np.arange(rho.size), rho, width=0.6, color="C2")
+            ax.axhspan(-band, band, color="0.85", zorder=0)
+            ax.set_ylabel(f"ρ({ch})")
+        axes[-1].set_xlabel("lag [samples]")
+        finish_figure(fig, f"{e.name} — residual autocorrelation (band: white noise, 95 %)")
+        save_figure(fig, folder / f"{e.name}_residual_acf.png")
+        files.append(f"{e.name}_residual_acf.png")
+    return files

@@ -1,0 +1,397 @@
+"""``wmrsim.fit(scenario, data)``: a scenario's parameters fitted to robot logs, with outputs.
+
+The scenario gives the model, the start values (``[params]``), the initial state and the inputs
+the logs do not hold; its ``[fit]`` table (:mod:`.spec`) says what the logs measure, how well,
+and which parameters are free. Each log (CSV, :mod:`wmrsim.inputs.logs`) gives
+
+* the **inputs**: every model input whose column is in the log (``[fit.columns]`` maps names)
+  is read from it (zero-order hold by default, ``[fit] interp``), the others come from the
+  scenario's ``[inputs]``;
+* the **measurements**: the channels named in ``[fit.sigma]`` (or ``[fit.weights]``), states
+  or derived quantities of the model, converted to the model's units;
+* the **initial state**: the scenario's ``[initial]``, with the measured states taken from the
+  log's first row; the simulation starts at the log's first time.
+
+Then :func:`~.estimator.estimate` fits, :func:`~.uncertainty.summarise` reports, and
+parameters the data do not determine (a direction of the scaled Jacobian with a singular value
+below 10⁻⁸ of the largest) are held at their start values and the others fitted again: they
+are reported as undetermined, with no estimate. With ``out``, the folder ``<out>/<name>_fit/``
+gets ``fit.json``, ``fitted.toml`` (the scenario with the fitted values, ready for ``wmrsim
+run``) and the figures (:mod:`.plots`).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, shown
+from .estimator import Estimate, Experiment, Settings, estimate
+from .params import FreeParam, get_value, parse_name, set_values
+from .spec import FitSpec, read_fit_table
+
+__all__ = ["fit", "FitResult", "prepare_fit"]
+
+
+@dataclass
+class FitResult:
+    """What :func:`fit` found.
+
+    ``names`` the free parameters; ``values`` name → fitted value (the start value for an
+    undetermined one); ``report`` the content of ``fit.json``; ``estimate`` the estimator's
+    :class:`~.estimator.Estimate` (of the final fit); ``params`` the model's parameter pytree
+    with the fitted values; ``status`` ``"converged"`` | ``"failed"``; ``folder`` and
+    ``files`` what was written (with ``out``).
+    """
+
+    names: tuple[str, ...]
+    values: dict
+    report: dict
+    estimate: Estimate
+    params: object
+    status: str
+    scenario: object = None
+    experiments: list = field(default_factory=list)
+    folder: Path | None = None
+    files: list = field(default_factory=list)
+
+    @property
+    def undetermined(self) -> list[str]:
+        """Parameters the data do not determine (held at their start values)."""
+        return list(self.report["identifiability"]["undetermined"])
+
+
+def _unit_of(params, path) -> str:
+    obj = params
+    for k in path[:-1]:
+        obj = getattr(obj, k)
+    return getattr(type(obj), "units", {}).get(path[-1], "") if hasattr(type(obj), "units") \
+        else ""
+
+
+def _free_params(scn, names: Sequence[str], spec: FitSpec, where: str) -> list[FreeParam]:
+    out = []
+    for n in names:
+        path, idx = parse_name(n, f"{where}.params")
+        start = get_value(scn.params, path, idx, n, f"{where}.params")
+        lo, hi = spec.bounds.get(n, (0.0, math.inf) if start > 0 else (-math.inf, math.inf))
+        if not lo < start < hi:
+            raise InputError(f"the start value {n} = {start:g} (from [params]) is not strictly "
+                             f"inside its bounds [{lo:g}, {hi:g}]", f"{where}.bounds.{n}")
+        out.append(FreeParam(n, path, idx, float(start), lo, hi, _unit_of(scn.params, path)))
+    for n in spec.bounds:
+        if n not in names:
+            raise InputError(f"bounds for {n!r}, which is not a free parameter (free: "
+                             f"{', '.join(names)})", f"{where}.bounds.{n}")
+    return out
+
+
+def _experiment(scn, spec: FitSpec, file: Path, name: str, assumed: list) -> Experiment:
+    from ..inputs.logs import convert, read_log
+    from ..inputs.signals import Table
+
+    model = scn.model
+    log = read_log(file, time=spec.time)
+    f = str(file)
+
+    def column(mname: str, munit: str, why: str):
+        col, unit = spec.columns.get(mname, (mname, None))
+        if col not in log.names:
+            return None, col
+        hu = log.unit(col)
+        if hu is not None and unit is not None and hu.replace(" ", "") != unit.replace(" ", ""):
+            raise InputError(f"unit mismatch: the header says {hu!r}, [fit.columns] says "
+                             f"{unit!r}", f"{f}: column {col!r}")
+        u = hu or unit
+        if u is None:
+            assumed.append(f"{f}: column {col!r} has no unit; taken as {munit!r} ({why})")
+            return log[col], col
+        return convert(log[col], u, munit, f"{f}: column {col!r} ({why})"), col
+
+    inputs = []
+    for n, u in zip(model.input_names, model.input_units):
+        vals, col = column(n, u, f"input {n}")
+        if vals is None:
+            if n not in scn.inputs:
+                raise InputError(f"missing column {col!r}: the input {n} is neither in the log "
+                                 "nor in the scenario's [inputs]", f)
+            inputs.append(scn.inputs[n])
+        else:
+            inputs.append(Table(np.asarray(log.t), np.asarray(vals), spec.interp))
+    names_all = list(model.state_names) + list(model.derived_names)
+    units_all = list(model.state_units) + list(model.derived_units)
+    channels, ys = [], []
+    for ch in spec.sigma:
+        if ch not in names_all:
+            from ..errors import suggest
+
+            raise InputError(f"{ch!r} is neither a state nor a derived quantity of the "
+                             f"{model.name} model{suggest(ch, names_all)}",
+                             f"{scn.source}: fit.sigma.{ch}")
+        vals, col = column(ch, units_all[names_all.index(ch)], f"measured {ch}")
+        if vals is None:
+            raise InputError(f"missing column {col!r} (the measured channel {ch}, "
+                             f"[fit.sigma]); the log has {', '.join(log.names)}", f)
+        channels.append(ch)
+        ys.append(vals)
+    if not channels:
+        raise InputError("no measured channel: name them with their noise levels in "
+                         "[fit.sigma] (e.g. x = 0.01)", f"{scn.source}: fit.sigma")
+    x0 = np.array([float(scn.x0.get(n, 0.0)) for n in model.state_names])
+    free0 = []
+    for ch, y in zip(channels, ys):
+        if ch in model.state_names:
+            x0[model.state_names.index(ch)] = y[0]
+            free0.append(model.state_names.index(ch))
+    sigma = np.array([spec.sigma[c] for c in channels])
+    return Experiment(x0=x0, inputs=tuple(inputs), t=np.asarray(log.t), channels=tuple(channels),
+                      y=np.column_stack(ys), sigma=sigma, segments=spec.segments, name=name,
+                      x0_free=tuple(sorted(free0)))
+
+
+def prepare_fit(scenario, data=None, params=None, segments: int | None = None):
+    """The scenario, its :class:`~.spec.FitSpec`, the free parameters and the experiments
+    (what :func:`fit` fits), with everything checked: ``(scn, spec, free, experiments,
+    assumed_units)``."""
+    from ..scenario.load import Scenario, load_scenario
+
+    scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    base = Path(scn.source).parent if scn.source != "<dict>" else Path.cwd()
+    where = f"{scn.source}: fit"
+    spec = read_fit_table(scn.raw.get("fit"), base, where)
+    if segments is not None:
+        if isinstance(segments, bool) or not isinstance(segments, int) or segments < 1:
+            raise InputError(f"segments = {shown(segments)}; expected an integer ≥ 1",
+                             "segments")
+        spec = FitSpec(**{**spec.__dict__, "segments": segments})
+    if params is not None:
+        names = tuple(s.strip() for s in params.split(",") if s.strip()) \
+            if isinstance(params, str) else tuple(params)
+        if not names:
+            raise InputError("no parameter named", "--params")
+    else:
+        names = spec.params
+    if not names:
+        raise InputError("no free parameter: list them in [fit] params = [...] or --params",
+                         where)
+    if len(set(names)) != len(names):
+        raise InputError(f"{list(names)} names a parameter twice", "--params")
+    free = _free_params(scn, names, spec, where)
+    files = [Path(data)] if isinstance(data, (str, os.PathLike)) else \
+        [Path(d) for d in data] if data is not None else list(spec.data)
+    if not files:
+        raise InputError("no log: give --data LOG or [fit] data = [\"log.csv\"]", where)
+    assumed: list[str] = []
+    exps = [_experiment(scn, spec, f, f.stem, assumed) for f in files]
+    return scn, spec, free, exps, assumed
+
+
+def fit(scenario, data=None, params=None, out=None, *, segments: int | None = None,
+        plots: bool = True) -> FitResult:
+    """Fit a scenario's free parameters to logs (module docstring).
+
+    ``scenario`` a scenario file (or a loaded :class:`~wmrsim.scenario.load.Scenario`) with a
+    ``[fit]`` table; ``data`` a log file or a list of them (default: ``[fit] data``);
+    ``params`` the free parameters, a list or ``"m,I,friction.sigma2"`` (default: ``[fit]
+    params``); ``out`` an output root (``<out>/<name>_fit/`` is written), or ``None``;
+    ``segments`` overrides ``[fit] segments``. Returns a :class:`FitResult`; bad input raises
+    :class:`~wmrsim.errors.InputError` naming the file, the key or the column.
+
+    >>> # doctest: +SKIP
+    >>> res = fit("scenarios/fit/skid_steer.toml", out="out")
+    >>> res.values["m"], res.report["parameters"]["m"]["ci95"]
+    """
+    scn, spec, free, exps, assumed = prepare_fit(scenario, data, params, segments)
+    settings = Settings(rtol=spec.rtol, atol=spec.atol, max_steps=spec.max_steps,
+                        max_iter=spec.max_iter)
+    from .uncertainty import summarise
+
+    est = estimate(scn.model, scn.params, free, exps, settings, f"{scn.source}: fit")
+    summ = summarise([fp.name for fp in free], est.theta, est.jac, est.residuals, est.meas,
+                     [fp.scale for fp in free], est.at_bound, spec.level)
+    first = {"iterations": est.iterations, "cost": est.cost, "status": est.status,
+             "wall_s": est.wall_s, "compile_s": est.compile_s}
+    held = list(summ["undetermined"])
+    final_free, est_final, summ_final = free, est, summ
+    if held and len(held) < len(free) and est.reached:
+        # hold the undetermined at their start values and fit the others again from here
+        keep = [fp for fp in free if fp.name not in held]
+        th = {fp.name: t for fp, t in zip(free, est.theta)}
+        keep = [FreeParam(fp.name, fp.path, fp.index, float(np.clip(
+            th[fp.name], *_inside(fp))), fp.lower, fp.upper, fp.unit) for fp in keep]
+        est_final = estimate(scn.model, scn.params, keep, exps, settings, f"{scn.source}: fit")
+        summ_final = summarise([fp.name for fp in keep], est_final.theta, est_final.jac,
+                               est_final.residuals, est_final.meas, [fp.scale for fp in keep],
+                               est_final.at_bound, spec.level)
+        final_free = keep
+    from .._float64 import float64
+
+    with float64():
+        fitted = set_values(scn.params, final_free, np.asarray(est_final.theta, float))
+    values = {fp.name: fp.start for fp in free}
+    values.update({fp.name: float(t) for fp, t in zip(final_free, est_final.theta)})
+    report = _report(scn, spec, free, final_free, est, est_final, summ, summ_final, held,
+                     values, exps, assumed, first)
+    res = FitResult(names=tuple(fp.name for fp in free), values=values, report=report,
+                    estimate=est_final, params=fitted, status=est_final.status, scenario=scn,
+                    experiments=exps)
+    if out is not None:
+        _write(res, Path(out), spec, final_free, plots)
+    return res
+
+
+def _inside(fp: FreeParam):
+    """Bounds just inside ``fp``'s (a refit must start strictly inside)."""
+    lo = fp.lower + 1e-9 * max(abs(fp.lower), 1.0) if math.isfinite(fp.lower) else -math.inf
+    hi = fp.upper - 1e-9 * max(abs(fp.upper), 1.0) if math.isfinite(fp.upper) else math.inf
+    return lo, hi
+
+
+def _f(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _report(scn, spec, free, final_free, est, est_final, summ, summ_final, held, values, exps,
+            assumed, first) -> dict:
+    names_final = [fp.name for fp in final_free]
+    pars = {}
+    for fp in free:
+        entry = {"start": fp.start, "unit": fp.unit, "bounds": [_f(fp.lower), _f(fp.upper)]}
+        if fp.name in held:
+            entry.update(estimate=None, determined=False, held_at=fp.start,
+                         note="the data do not determine it (identifiability): held at its "
+                              "start value, no estimate")
+        else:
+            j = names_final.index(fp.name)
+            se = summ_final["se"][j]
+            entry.update(estimate=float(est_final.theta[j]), se=_f(se),
+                         ci95=[_f(summ_final["ci"][j, 0]), _f(summ_final["ci"][j, 1])],
+                         relative_se=_f(se / abs(est_final.theta[j]))
+                         if est_final.theta[j] != 0 else None,
+                         determined=fp.name not in summ_final["poorly_determined"],
+                         at_bound=bool(est_final.at_bound[j]))
+            if fp.name in summ_final["poorly_determined"]:
+                entry["note"] = ("poorly determined: its standard error is more than half "
+                                 "its value; the interval, not the value, is the result")
+        pars[fp.name] = entry
+    corr = {a: {b: _f(summ_final["corr"][i, j]) for j, b in enumerate(names_final)}
+            for i, a in enumerate(names_final)}
+    logs = []
+    off = 0
+    for e, pred in zip(exps, est_final.predictions):
+        res = (pred - e.y) / e.sigma
+        logs.append({"name": e.name, "samples": int(e.t.size), "channels": list(e.channels),
+                     "sigma": e.sigma.tolist(), "segments": e.segments,
+                     "rms_residual": {c: _f(np.sqrt(np.nanmean((pred[:, k] - e.y[:, k]) ** 2)))
+                                      for k, c in enumerate(e.channels)},
+                     "rms_normalised_residual": _f(np.sqrt(np.nanmean(res ** 2)))})
+        off += 1
+    msg = est_final.message
+    if est_final.status == "converged" and held:
+        msg += f"; held at their start values (not determined by the data): {', '.join(held)}"
+    return {
+        "scenario": scn.source, "model": scn.model.name, "status": est_final.status,
+        "message": msg, "parameters": pars,
+        "correlation": corr,
+        "cost": est_final.cost, "iterations": est_final.iterations,
+        "residual_variance": _f(summ_final["residual_variance"]), "dof": summ_final["dof"],
+        "confidence_level": spec.level, "t_quantile": summ_final["t_quantile"],
+        "identifiability": {
+            "undetermined": held,
+            "poorly_determined": list(summ_final["poorly_determined"]),
+            "relative_singular_values": summ["singular_values"],
+            "directions": summ["directions"],
+            "criterion": "a direction of the scaled Jacobian J·diag(|θ|) with singular value "
+                         "< 1e-8 of the largest is not determined; a relative standard error "
+                         "> 0.5 is poorly determined"},
+        "first_fit": first if held else None,
+        "logs": logs, "assumed_units": assumed,
+        "timing": {"wall_s": est.wall_s + (est_final.wall_s if est_final is not est else 0),
+                   "compile_s": est.compile_s + (est_final.compile_s if est_final is not est
+                                                 else 0)},
+        "settings": {"rtol": spec.rtol, "atol": spec.atol, "max_iter": spec.max_iter,
+                     "segments": spec.segments, "interp": spec.interp},
+        "values": values,
+    }
+
+
+# -- outputs ---------------------------------------------------------------------------------
+def _fitted_scenario(res: FitResult, final_free, folder: Path) -> dict:
+    """The scenario's table with the fitted values written in and its file names made
+    relative to ``folder`` (where ``fitted.toml`` goes)."""
+    scn = res.scenario
+    raw = copy.deepcopy(scn.raw)
+    base = Path(scn.source).parent
+
+    def rel(p: str) -> str:
+        return os.path.relpath((base / p).resolve(), folder.resolve())
+
+    raw["name"] = f"{scn.name}_fitted"
+    if isinstance(raw.get("robot"), str):
+        raw["robot"] = rel(raw["robot"])
+    for v in (raw.get("inputs") or {}).values():
+        if isinstance(v, dict) and isinstance(v.get("log"), str):
+            v["log"] = rel(v["log"])
+    if isinstance(raw.get("path"), dict) and isinstance(raw["path"].get("file"), str):
+        raw["path"]["file"] = rel(raw["path"]["file"])
+    fitraw = raw.get("fit")
+    if isinstance(fitraw, dict) and "data" in fitraw:
+        d = fitraw["data"]
+        fitraw["data"] = rel(d) if isinstance(d, str) else [rel(x) for x in d]
+    if scn.model.name == "wheeled":
+        _wheeled_into_robot(raw, res, final_free, base)
+        return raw
+    params = raw.setdefault("params", {})
+    for fp in final_free:
+        tab = params
+        for k in fp.path[:-1]:
+            tab = tab.setdefault(k, {})
+        leaf = res.params
+        for k in fp.path:
+            leaf = getattr(leaf, k)
+        a = np.asarray(leaf, float)
+        tab[fp.path[-1]] = a.item() if a.ndim == 0 else a.tolist()
+    return raw
+
+
+def _wheeled_into_robot(raw, res, final_free, base: Path) -> None:
+    """The wheeled model's numbers live in the robot table: inline it with the fitted wheel
+    columns (``r``, ``l``, ``alpha``, ``beta``, ``gamma``) written per wheel."""
+    from ..scenario.files import read_toml
+
+    scn = res.scenario
+    rob = scn.raw["robot"]
+    rob = copy.deepcopy(read_toml(base / rob) if isinstance(rob, str) else rob)
+    for fp in final_free:
+        vals = np.asarray(getattr(res.params, fp.path[0]), float)
+        for i in (fp.index or ()):
+            rob["wheels"][i][fp.path[0]] = float(vals[i])
+    raw["robot"] = rob
+
+
+def _write(res: FitResult, out: Path, spec: FitSpec, final_free, plots: bool) -> None:
+    from .._files import atomic_write_text, write_json
+    from ..scenario._outdir import OutputFolder
+    from .toml_out import dumps
+
+    name = f"{res.scenario.name}_fit"
+    folder = out / name
+    files = ["fit.json", "fitted.toml"]
+    with OutputFolder(out, name, "fit.json") as staging:
+        atomic_write_text(staging / "fitted.toml",
+                          "# written by wmrsim fit: the scenario with the fitted values\n"
+                          + dumps(_fitted_scenario(res, final_free, folder)))
+        if plots:
+            from .plots import write_plots
+
+            files += write_plots(res, staging)
+        res.report["files"] = files
+        write_json(staging / "fit.json", res.report)
+    res.folder, res.files = folder, files
