@@ -4,7 +4,8 @@ The package reads in the order the data flows: :mod:`wmrsim.kinematics` (wheel t
 constraints, exact forms) → :mod:`wmrsim.models` and :mod:`wmrsim.friction` (pure JAX
 physics) → :mod:`wmrsim.inputs` (signals, paths) → :mod:`wmrsim.sim` (the compiled engine) →
 :mod:`wmrsim.viz` (figures from results) → :mod:`wmrsim.scenario` (TOML files, runs, sweeps)
-and :mod:`wmrsim.fit` (parameters fitted to logs) → :mod:`wmrsim.cli`; :mod:`wmrsim.registry` names everything a file or the command line can
+and :mod:`wmrsim.fit` (parameters fitted to logs) → :mod:`wmrsim.cli`; :mod:`wmrsim.registry`
+names everything a file or the command line can
 choose.
 
 The names below are the curated API, imported on first use: ``import wmrsim`` loads no

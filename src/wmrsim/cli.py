@@ -1,4 +1,5 @@
-"""Command line: ``wmrsim run | derive | validate | list | sweep``. A thin shell over the library.
+"""Command line: ``wmrsim run | derive | validate | list | sweep | fit``. A thin shell over the
+library.
 
 Exit codes: 0 success, 1 a simulation failed, 2 bad input (the message names the file and key).
 ``derive`` and ``validate`` of robot files never import jax; ``list`` and validating a
@@ -380,6 +381,35 @@ def cmd_sweep(args) -> int:
     return EXIT_OK if ok else EXIT_FAILED
 
 
+def cmd_fit(args) -> int:
+    """``wmrsim fit SCENARIO --data LOG``: a thin shell over :func:`wmrsim.fit.run.fit`; one
+    summary line per parameter. Exit 0 converged, 1 the fit failed, 2 bad input."""
+    from .fit.run import fit
+
+    _enable_cache()
+    data = [d for group in (args.data or []) for d in group.split(",") if d] or None
+    res = fit(args.scenario, data, args.params, args.out, segments=args.segments)
+    rep = res.report
+    if not args.quiet:
+        for name, p in rep["parameters"].items():
+            unit = f" {p['unit']}" if p.get("unit") else ""
+            if p.get("estimate") is None:
+                print(f"  {name}: not determined by the data (held at {p['held_at']:.6g}{unit})")
+            else:
+                lo, hi = (f"{v:.6g}" if v is not None else "?" for v in p["ci95"])
+                flag = "  (at its bound)" if p.get("at_bound") else "" if p["determined"] \
+                    else "  (poorly determined)"
+                print(f"  {name} = {p['estimate']:.6g}{unit}, 95 % CI [{lo}, {hi}]{flag}")
+        t = rep["timing"]
+        print(f"{rep['scenario']}: fit {rep['status']}: {rep['message']}; cost {rep['cost']:.6g}"
+              f", {t['wall_s']:.2f} s (compile {t['compile_s']:.2f} s)"
+              + (f" -> {res.folder}/" if res.folder else ""))
+    if rep["status"] != "converged":
+        _err(f"{rep['scenario']}: {rep['message']}")
+        return EXIT_FAILED
+    return EXIT_OK
+
+
 def cmd_list(args) -> int:
     from .registry import listing
 
@@ -478,6 +508,19 @@ def build_parser() -> argparse.ArgumentParser:
                     "none: in-process)")
     sw.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     sw.set_defaults(fn=cmd_sweep)
+
+    ft = sub.add_parser("fit", help="fit a scenario's parameters to robot logs (its [fit] "
+                        "table): estimates, intervals, identifiability, fitted scenario")
+    ft.add_argument("scenario", metavar="SCENARIO", help="a scenario file with a [fit] table")
+    ft.add_argument("--data", action="append", metavar="LOG",
+                    help="CSV log(s), repeated or comma-separated (default: [fit] data)")
+    ft.add_argument("--params", default=None, metavar="A,B.C",
+                    help="free parameters, e.g. m,I,friction.sigma2 (default: [fit] params)")
+    ft.add_argument("--segments", type=int, default=None,
+                    help="multiple-shooting segments per log (default: [fit] segments, 1)")
+    ft.add_argument("--out", default="out", help="output folder (default: out)")
+    ft.add_argument("-q", "--quiet", action="store_true", help="print errors only")
+    ft.set_defaults(fn=cmd_fit)
     return ap
 
 

@@ -81,7 +81,7 @@ class Settings:
     rtol: float = 1e-10
     atol: float = 1e-12
     max_steps: int = 100_000
-    lm_rtol: float = 1e-9
+    lm_rtol: float = 1e-8
     lm_atol: float = 1e-12
     max_iter: int = 200
 
@@ -394,7 +394,6 @@ def _programs(model, free: tuple, settings: Settings, lay: _Layout):
     """The compiled fit for one static set-up (a jitted function)."""
     import jax
     import jax.numpy as jnp
-    import optimistix as optx
 
     p = len(free)
 
@@ -407,28 +406,78 @@ def _programs(model, free: tuple, settings: Settings, lay: _Layout):
         Jz = jnp.concatenate([J[:, :p] @ dth, J[:, p:]], axis=1)
         return r, Jz
 
-    @jax.custom_jvp
-    def resid(z, data):
-        return rj_z(z, data)[0]
-
-    @resid.defjvp
-    def _resid_jvp(primals, tangents):
-        z, data = primals
-        dz = tangents[0]
-        r, Jz = rj_z(z, data)
-        return r, Jz @ dz
-
     def run(z0, data):
-        solver = optx.LevenbergMarquardt(rtol=settings.lm_rtol, atol=settings.lm_atol)
-        sol = optx.least_squares(lambda z, d: resid(z, d), solver, z0, args=data,
-                                 max_steps=settings.max_iter, throw=False)
-        # the residuals and Jacobian at the solution, as the solver last evaluated them (no
-        # second copy of the forward-mode solve in the program)
-        info = sol.state.f_info
-        return (sol.value, sol.result == optx.RESULTS.successful, sol.stats["num_steps"],
-                info.residual, info.jac.as_matrix())
+        return _marquardt(lambda z: rj_z(z, data), z0, settings)
 
     return jax.jit(run)
+
+
+#: Relative cost decrease of an accepted step below which the fit has converged: with noisy
+#: data the cost is about N/2 and a decrease of 10⁻⁶ of it moves the parameters by far less
+#: than their standard errors (a decrease of ½ is one standard error); without noise the cost
+#: falls by orders of magnitude per step until rounding stops it.
+FTOL = 1e-6
+
+
+def _marquardt(rj, z0, settings: Settings):
+    """Levenberg–Marquardt with Marquardt's scaling, one residual-and-Jacobian evaluation per
+    iteration (``rj(z) -> (r, J)``), in one ``lax.while_loop``.
+
+    At the current point (r, J) the step solves ``min |J δ + r|² + λ |D δ|²`` with ``D =
+    diag(‖J_:j‖)`` (scale-free in each variable), as the least-squares problem ``[J; √λ D] δ =
+    [−r; 0]`` (no normal equations: the continuity rows make J badly conditioned). The trial
+    point is evaluated in the next iteration: a lower cost is accepted and λ divided by 3,
+    else λ is multiplied by 4 (rejected). It stops when an accepted step is small,
+    ``max_j |D_j δ_j| ≤ rtol (max_j |D_j z_j| + rtol)`` (MINPACK's ``xtol``) or the relative
+    cost decrease of an accepted step is below :data:`FTOL`, or when λ exceeds 10¹⁶ (no
+    decrease in any direction: a minimum to rounding), or after ``max_iter`` evaluations.
+    Returns ``(z, converged, evaluations, r, J)`` at the best point.
+
+    optimistix's ``LevenbergMarquardt`` was tried first: its damping ``λ I`` is not
+    scale-free, and on multiple-shooting problems (continuity rows weighted 1000 times the
+    measurements) it needed 200 iterations or more where this one needs tens.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    rtol = settings.lm_rtol
+    n = z0.shape[0]
+
+    def step(z, r, J, lam):
+        d = jnp.sqrt(jnp.sum(J ** 2, axis=0))
+        d = jnp.where(d > 0, d, 1.0)
+        A = jnp.concatenate([J, jnp.sqrt(lam) * jnp.diag(d)])
+        b = jnp.concatenate([-r, jnp.zeros(n)])
+        Q, R = jnp.linalg.qr(A)
+        delta = jax.scipy.linalg.solve_triangular(R, Q.T @ b)
+        small = jnp.max(jnp.abs(d * delta)) <= rtol * (jnp.max(jnp.abs(d * z)) + rtol)
+        return z + delta, small
+
+    def body(s):
+        r_t, J_t = rj(s["z_t"])
+        ok = jnp.all(jnp.isfinite(r_t)) & jnp.all(jnp.isfinite(J_t))
+        c_t = jnp.where(ok, 0.5 * jnp.sum(r_t ** 2), jnp.inf)
+        acc = c_t < s["cost"]
+        first = ~jnp.isfinite(s["cost"])
+        gain = jnp.where(first, 1.0, (s["cost"] - c_t) / jnp.maximum(s["cost"], 1e-300))
+        z = jnp.where(acc, s["z_t"], s["z"])
+        r = jnp.where(acc, r_t, s["r"])
+        J = jnp.where(acc, J_t, s["J"])
+        cost = jnp.where(acc, c_t, s["cost"])
+        lam = jnp.where(acc, jnp.maximum(s["lam"] / 3.0, 1e-12), s["lam"] * 4.0)
+        z_t, small = step(z, r, J, lam)
+        conv = acc & ~first & (small | (gain < FTOL))
+        stuck = lam > 1e16           # no decrease in any direction: a minimum, to rounding
+        return {"z": z, "r": r, "J": J, "cost": cost, "lam": lam, "z_t": z_t,
+                "it": s["it"] + 1, "done": conv | stuck,
+                "conv": conv | (stuck & jnp.isfinite(cost))}
+
+    r_shape = jax.eval_shape(rj, z0)
+    s0 = {"z": z0, "r": jnp.zeros(r_shape[0].shape), "J": jnp.zeros(r_shape[1].shape),
+          "cost": jnp.asarray(jnp.inf), "lam": jnp.asarray(1e-3), "z_t": z0,
+          "it": jnp.int32(0), "done": jnp.asarray(False), "conv": jnp.asarray(False)}
+    s = jax.lax.while_loop(lambda s: ~s["done"] & (s["it"] < settings.max_iter), body, s0)
+    return s["z"], s["conv"], s["it"], s["r"], s["J"]
 
 
 #: Compiled fits by (static set-up, argument shapes): new data of the same shapes reuse them.
@@ -531,7 +580,7 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
     exe, compile_s = _compiled(run, key, z0, data)
     z, ok, steps, r, Jz = exe(z0, data)
     p = len(free)
-    z, r, Jz = np.asarray(z), np.asarray(r), np.asarray(Jz)
+    z, r, Jz = np.asarray(z), np.asarray(r), np.array(Jz)
     theta = np.asarray(from_phi(free, jnp.asarray(z[:p])))
     nuis = z[p:]
     dth = dtheta_dphi(free, theta)

@@ -80,7 +80,7 @@ def _free_params(scn, names: Sequence[str], spec: FitSpec, where: str) -> list[F
     for n in names:
         path, idx = parse_name(n, f"{where}.params")
         start = get_value(scn.params, path, idx, n, f"{where}.params")
-        lo, hi = spec.bounds.get(n, (0.0, math.inf) if start > 0 else (-math.inf, math.inf))
+        lo, hi = spec.bounds.get(n, (-math.inf, math.inf))
         if not lo < start < hi:
             raise InputError(f"the start value {n} = {start:g} (from [params]) is not strictly "
                              f"inside its bounds [{lo:g}, {hi:g}]", f"{where}.bounds.{n}")
