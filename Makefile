@@ -22,6 +22,7 @@ pyc: $(STAMP)
 
 demo: $(STAMP) pyc
 	$(VENV)/bin/wmrsim run scenarios --out out
+	for f in scenarios/fit/*.toml; do $(VENV)/bin/wmrsim fit "$$f" --out out || exit $$?; done
 
 # Tests run in parallel processes (pytest-xdist), one per core up to 4: most of the suite's
 # time is single-threaded JAX compilation. `PYTEST_WORKERS=0 make test` runs in one process.
