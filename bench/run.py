@@ -18,6 +18,9 @@ drift ±20 % on a shared machine; ratios measured in one run are the reliable fi
 * ``numba_peer``: the 10,000-robot one-wheel batch and one trajectory against a hand-written
   numba Dormand–Prince (benchmark-only extra ``bench``) and scipy RK45; targets: batch ≥ 1.5×
   the peer, one trajectory ≥ 100× scipy and ≤ 1 ms (bench/numba_peer.py).
+* ``fit``: a fit against ``scipy.optimize.least_squares`` (finite differences over
+  ``solve_ivp``) on the same log, target ≥ 20× faster, compile time apart; a 60 s, 100 Hz,
+  5-parameter skid-steer fit, target ≤ 5 s compile included (bench/fit.py).
 * ``omni_gif_100``: a 100-frame 640×480 GIF of the omni robot, in-process after one warm-up.
   Target ≤ 2 s.
 """
@@ -150,10 +153,19 @@ def bench_numba_peer() -> dict:
     return json.loads(r.stdout)
 
 
+def bench_fit() -> dict:
+    """Parameter fitting: wmrsim against scipy least_squares over solve_ivp on one log, and
+    a 60 s / 100 Hz / 5-parameter skid-steer fit (bench/fit.py)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from fit import run
+
+    return run()
+
+
 BENCHES = {"cold": bench_cold, "numba_peer": bench_numba_peer,
            "omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
            "trailers": bench_trailers, "skid_steer": bench_skid_steer, "batch": bench_batch,
-           "derive": bench_derive}
+           "derive": bench_derive, "fit": bench_fit}
 
 
 def main(argv=None) -> int:

@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 import pytest
-
 from _bicycle import CHANNELS, SIGMA, TRUE, clean_log, free
+
 from wmrsim.fit.estimator import Experiment, estimate
 from wmrsim.fit.uncertainty import summarise
 from wmrsim.models.bicycle import Bicycle, BicycleParams
