@@ -62,7 +62,7 @@ def test_collinear_columns_are_named_undetermined():
 def test_t_quantile_against_scipy(q, dof):
     from scipy import stats
 
-    tol = 2e-2 if dof < 5 else 1e-4
+    tol = 1e-9 if dof < 10**7 else 1e-6          # beyond 10⁷: the normal quantile
     assert t_quantile(q, dof) == pytest.approx(stats.t.ppf(q, dof), rel=tol)
 
 

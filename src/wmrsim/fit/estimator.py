@@ -584,7 +584,7 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
     theta = np.asarray(from_phi(free, jnp.asarray(z[:p])))
     nuis = z[p:]
     dth = dtheta_dphi(free, theta)
-    at_bound = np.array([bool(d <= 1e-9 * max(abs(t), 1.0)) for d, t in zip(dth, theta)],
+    at_bound = np.array([bool(abs(d) <= 1e-9 * max(abs(t), 1.0)) for d, t in zip(dth, theta)],
                         bool)
     J = Jz.copy()
     J[:, :p] = Jz[:, :p] / np.where(at_bound, 1.0, dth)

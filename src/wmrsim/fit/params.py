@@ -183,11 +183,12 @@ def from_phi(free: Sequence[FreeParam], phi):
 
 
 def dtheta_dphi(free: Sequence[FreeParam], theta) -> np.ndarray:
-    """``dθ/dφ`` (p,) at the values ``theta`` (numpy): 0 at a bound."""
+    """``dθ/dφ`` (p,) at the values ``theta`` (numpy): 0 at a bound (negative for an upper
+    bound alone: θ = upper − exp(φ))."""
     out = np.empty(len(free))
     for j, fp in enumerate(free):
         th, k = float(theta[j]), _kind(fp)
         out[j] = (fp.scale if k == "none" else th - fp.lower if k == "lower" else
-                  fp.upper - th if k == "upper" else
+                  th - fp.upper if k == "upper" else
                   (th - fp.lower) * (fp.upper - th) / (fp.upper - fp.lower))
     return out

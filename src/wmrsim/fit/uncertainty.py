@@ -42,20 +42,61 @@ COMBINATION_WEIGHT = 0.3
 
 
 def t_quantile(q: float, dof: int) -> float:
-    """Quantile of Student's t distribution with ``dof`` degrees of freedom (a normal
-    quantile corrected by the Cornish–Fisher expansion; exact to 1e-4 for dof ≥ 5, and
-    the normal's for dof ≥ 10⁶)."""
-    z = _norm_ppf(q)
+    """Quantile of Student's t distribution with ``dof`` degrees of freedom: the root of
+    ``F(t) = q`` by bisection on the exact distribution function ``F(t) = 1 − ½ I_x(ν/2, ½)``,
+    ``x = ν/(ν + t²)`` (regularised incomplete beta by its continued fraction; to 1e-12), the
+    normal quantile for ν ≥ 10⁷. ``q`` in (0.5, 1)."""
     if dof <= 0:
         return math.inf
-    if dof >= 10**6:
-        return z
-    g1 = (z**3 + z) / 4
-    g2 = (5 * z**5 + 16 * z**3 + 3 * z) / 96
-    g3 = (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / 384
-    g4 = (79 * z**9 + 776 * z**7 + 1482 * z**5 - 1920 * z**3 - 945 * z) / 92160
-    n = float(dof)
-    return z + g1 / n + g2 / n**2 + g3 / n**3 + g4 / n**4
+    if dof >= 10**7:
+        return _norm_ppf(q)
+    nu = float(dof)
+
+    def cdf(t):
+        return 1.0 - 0.5 * _betainc(nu / 2, 0.5, nu / (nu + t * t))
+
+    lo, hi = 0.0, 1.0
+    while cdf(hi) < q:
+        hi *= 2.0
+        if hi > 1e12:
+            return math.inf
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if cdf(mid) < q:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-13 * hi:
+            break
+    return 0.5 * (lo + hi)
+
+
+def _betainc(a: float, b: float, x: float) -> float:
+    """Regularised incomplete beta ``I_x(a, b)`` (Lentz's continued fraction, Numerical
+    Recipes §6.4)."""
+    if x <= 0:
+        return 0.0
+    if x >= 1:
+        return 1.0
+    lbeta = math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b)
+    front = math.exp(lbeta + a * math.log(x) + b * math.log1p(-x))
+    if x > (a + 1) / (a + b + 2):
+        return 1.0 - _betainc(b, a, 1.0 - x)
+    tiny = 1e-300
+    c, d = 1.0, 1.0 - (a + b) * x / (a + 1)
+    d = 1.0 / (d if abs(d) > tiny else tiny)
+    f = d
+    for m in range(1, 500):
+        for num in (m * (b - m) * x / ((a + 2 * m - 1) * (a + 2 * m)),
+                    -(a + m) * (a + b + m) * x / ((a + 2 * m) * (a + 2 * m + 1))):
+            d = 1.0 + num * d
+            d = 1.0 / (d if abs(d) > tiny else tiny)
+            c = 1.0 + num / c
+            c = c if abs(c) > tiny else tiny
+            f *= c * d
+        if abs(c * d - 1.0) < 1e-15:
+            break
+    return front * f / a
 
 
 def _norm_ppf(q: float) -> float:
