@@ -398,10 +398,11 @@ def _programs(model, free: tuple, settings: Settings, lay: _Layout):
     p = len(free)
 
     def rj_z(z, data):
-        base, arrays, sigma_c = data
+        base, arrays, sigma_c, starts = data
         phi, nuis = z[:p], z[p:]
-        theta = from_phi(free, phi)
-        dth = jax.jacfwd(lambda f: from_phi(free, f))(phi) if p else jnp.zeros((0, 0))
+        theta = from_phi(free, phi, starts)
+        dth = jax.jacfwd(lambda f: from_phi(free, f, starts))(phi) if p else \
+            jnp.zeros((0, 0))
         r, J, _, _ = _all_rj(model, free, settings, lay, base, theta, nuis, arrays, sigma_c)
         Jz = jnp.concatenate([J[:, :p] @ dth, J[:, p:]], axis=1)
         return r, Jz
@@ -575,7 +576,7 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
     nuis0 = _initial_nuisance(model, settings, lay, jarrays, params, experiments, cuts)
     theta0 = np.array([fp.start for fp in free])
     z0 = jnp.asarray(np.concatenate([to_phi(free, theta0), nuis0]))
-    data = (params, jarrays, sigma_c)
+    data = (params, jarrays, sigma_c, jnp.asarray(theta0))
     tic = time.perf_counter()
     exe, compile_s = _compiled(run, key, z0, data)
     z, ok, steps, r, Jz = exe(z0, data)

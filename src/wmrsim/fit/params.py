@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -47,7 +47,8 @@ class FreeParam:
     name: str
     path: tuple[str, ...]
     index: tuple[int, ...] | None
-    start: float
+    #: not part of equality or the hash: new start values reuse a compiled fit
+    start: float = field(compare=False)
     lower: float = -math.inf
     upper: float = math.inf
     unit: str = ""
@@ -163,8 +164,10 @@ def to_phi(free: Sequence[FreeParam], theta) -> np.ndarray:
     return out
 
 
-def from_phi(free: Sequence[FreeParam], phi):
-    """Values ``θ`` (p,) of ``φ`` (module docstring); traceable (jax in, jax out)."""
+def from_phi(free: Sequence[FreeParam], phi, starts=None):
+    """Values ``θ`` (p,) of ``φ`` (module docstring); traceable (jax in, jax out).
+    ``starts`` (p,) the start values as an array (inside a compiled fit, where they are data;
+    default: the parameters' own)."""
     import jax
     import jax.numpy as jnp
 
@@ -172,7 +175,11 @@ def from_phi(free: Sequence[FreeParam], phi):
     for j, fp in enumerate(free):
         f, k = phi[j], _kind(fp)
         if k == "none":
-            vals.append(fp.start + fp.scale * f)
+            if starts is None:
+                vals.append(fp.start + fp.scale * f)
+            else:
+                s0 = starts[j]
+                vals.append(s0 + jnp.where(s0 != 0, jnp.abs(s0), 1.0) * f)
         elif k == "lower":
             vals.append(fp.lower + jnp.exp(f))
         elif k == "upper":
