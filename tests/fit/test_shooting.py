@@ -87,3 +87,53 @@ def test_wmrsim_fit_writes_estimates_intervals_and_a_runnable_scenario(tmp_path,
     np.testing.assert_allclose(np.asarray(scn.params.r), [rep["values"]["r[0]"],
                                                           rep["values"]["r[1]"]], rtol=1e-12)
     assert scn.simulate().status == "success"
+
+
+@pytest.mark.slow
+def test_undetermined_parameters_are_held_and_reported_without_an_estimate(tmp_path):
+    """Bicycle, pose-only log: b and r enter only the wheel speeds. ``fit`` names them, gives
+    them no estimate, holds them at their start values in fitted.toml, and fits d alone."""
+    from _bicycle import clean_log
+
+    import wmrsim
+
+    t, sig, y = clean_log()
+    v, beta = np.asarray(sig[0].values), np.asarray(sig[1].values)
+    rows = "\n".join(", ".join(repr(float(x)) for x in row)
+                     for row in zip(t, v, beta, y[:, 0], y[:, 1], y[:, 2]))
+    (tmp_path / "bike.csv").write_text("t [s], v [m/s], beta_s [rad], x [m], y [m], "
+                                       f"theta [rad]\n{rows}\n")
+    (tmp_path / "bike.toml").write_text('''
+name = "bike"
+model = "bicycle"
+[params]
+d = 1.5
+b = 0.4
+r = 0.2
+[inputs]
+v = { log = "bike.csv" }
+beta_s = { log = "bike.csv" }
+[simulation]
+t_end = 12
+[fit]
+data = ["bike.csv"]
+params = ["d", "b", "r"]
+[fit.sigma]
+x = 0.01
+y = 0.01
+theta = 0.005
+''')
+    res = wmrsim.fit(tmp_path / "bike.toml", out=tmp_path / "out")
+    rep = res.report
+    assert res.status == "converged", rep["message"]
+    assert sorted(rep["identifiability"]["undetermined"]) == ["b", "r"]
+    for k in ("b", "r"):
+        assert rep["parameters"][k]["estimate"] is None
+        assert rep["parameters"][k]["determined"] is False
+    assert rep["parameters"]["d"]["estimate"] == pytest.approx(1.2, rel=1e-6)
+    assert "held at their start values" in rep["message"]
+    from wmrsim.scenario.load import load_scenario
+
+    scn = load_scenario(tmp_path / "out" / "bike_fit" / "fitted.toml")
+    assert (scn.params.b, scn.params.r) == (0.4, 0.2)
+    assert scn.params.d == pytest.approx(1.2, rel=1e-6)

@@ -97,7 +97,15 @@ def _experiment(scn, spec: FitSpec, file: Path, name: str, assumed: list) -> Exp
     from ..inputs.signals import Table
 
     model = scn.model
-    log = read_log(file, time=spec.time)
+    from ..inputs.bags import is_bag, read_bag
+
+    if is_bag(file):
+        if not spec.topics:
+            raise InputError("a rosbag2/MCAP log: name the topics to read in [fit] topics = "
+                             "[\"/odom\", ...]", f"{scn.source}: fit.topics")
+        log = read_bag(file, spec.topics)
+    else:
+        log = read_log(file, time=spec.time)
     f = str(file)
 
     def column(mname: str, munit: str, why: str):

@@ -17,6 +17,9 @@ theta = { column = "yaw", unit = "deg" }     #   (a unit for a header without on
 x_icr = [-0.5, 0.5]                          # numbers, or "-inf" / "inf"
 ```
 
+For rosbag2 / MCAP logs, ``topics = ["/odom", "/cmd_vel"]`` (or a table topic = column
+prefix) says which topics to read (:mod:`wmrsim.inputs.bags`; the first is the clock).
+
 Every key is checked (unknown keys are errors with a suggestion). See docs/calibration.md.
 """
 
@@ -33,7 +36,7 @@ from ..expr import parse_quantity
 __all__ = ["FitSpec", "read_fit_table", "FIT_KEYS"]
 
 FIT_KEYS = ("params", "data", "segments", "time", "interp", "sigma", "weights", "columns",
-            "bounds", "rtol", "atol", "max_iter", "max_steps", "level")
+            "bounds", "rtol", "atol", "max_iter", "max_steps", "level", "topics")
 _COLUMN_KEYS = ("column", "unit")
 
 
@@ -56,6 +59,7 @@ class FitSpec:
     max_iter: int = 200
     max_steps: int = 100_000
     level: float = 0.95
+    topics: dict = field(default_factory=dict)
 
 
 def _keys(d, allowed, where):
@@ -183,4 +187,13 @@ def read_fit_table(data: Mapping | None, base: Path, where: str = "fit") -> FitS
             raise InputError(f"level = {x:g}; expected a confidence level in (0, 1), e.g. "
                              "0.95", f"{where}.level")
         kw["level"] = x
+    if "topics" in data:                      # rosbag2 / MCAP logs: topic → column prefix
+        tp = data["topics"]
+        if isinstance(tp, list) and tp and all(isinstance(x, str) and x for x in tp):
+            kw["topics"] = {x: "" for x in tp}
+        elif isinstance(tp, Mapping) and tp and all(isinstance(v, str) for v in tp.values()):
+            kw["topics"] = dict(tp)
+        else:
+            raise InputError(f"{shown(tp)}: expected a list of topics or a table topic = "
+                             "\"column prefix\"", f"{where}.topics")
     return FitSpec(**kw)
