@@ -86,3 +86,41 @@ def test_bad_topics_name_the_recording_and_the_topic(tmp_path):
         read_bag(bag, ["/odom", "/cmd_vel"])
     with pytest.raises(InputError, match="cannot read the recording"):
         read_bag(tmp_path, ["/odom"])
+
+
+def test_a_recording_feeds_a_fit(tmp_path):
+    """``[fit] topics``: the odometry pose is measured, the commanded speed drives the input;
+    checked up to the prepared experiment (nothing compiled)."""
+    from wmrsim.fit.run import prepare_fit
+
+    write_bag(tmp_path / "run", "mcap")
+    (tmp_path / "s.toml").write_text('''
+model = "bicycle"
+[params]
+d = 1.0
+[inputs]
+v = 1.0
+beta_s = 0.1
+[simulation]
+t_end = 2
+[fit]
+data = ["run"]
+params = ["d"]
+topics = { "/odom" = "", "/cmd_vel" = "cmd_" }
+[fit.columns]
+v = "cmd_v"
+[fit.sigma]
+x = 0.01
+theta = 0.01
+''')
+    scn, spec, free, exps, assumed = prepare_fit(tmp_path / "s.toml")
+    e = exps[0]
+    assert e.channels == ("x", "theta") and assumed == []
+    np.testing.assert_allclose(e.y[:, 0], 0.5 * np.arange(20), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(e.inputs[0].values)[1:],
+                               2.0 * (np.arange(1, 20) - 0.5), rtol=1e-9)
+    assert float(np.asarray(e.inputs[1].values)[0]) == 0.1       # from [inputs]
+    (tmp_path / "s.toml").write_text((tmp_path / "s.toml").read_text().replace(
+        'topics = { "/odom" = "", "/cmd_vel" = "cmd_" }\n', ""))
+    with pytest.raises(InputError, match="name the topics"):
+        prepare_fit(tmp_path / "s.toml")
