@@ -194,6 +194,19 @@ def _pack(model, experiments: Sequence[Experiment], where: str):
     from ..inputs.signals import Signal, Table
     chans = experiments[0].channels
     for e in experiments:
+        t = np.asarray(e.t)
+        if t.ndim != 1 or t.size < 3 or not np.all(np.diff(t) > 0):
+            raise InputError(f"log {e.name!r}: expected at least 3 strictly increasing sample "
+                             "times", where)
+        if np.shape(e.y) != (t.size, len(e.channels)) or np.shape(e.sigma) != (
+                len(e.channels),):
+            raise InputError(f"log {e.name!r}: y is {np.shape(e.y)} and sigma "
+                             f"{np.shape(e.sigma)}; expected ({t.size}, {len(e.channels)}) and "
+                             f"({len(e.channels)},) for {t.size} times and the channels "
+                             f"{', '.join(e.channels)}", where)
+        if not (np.all(np.isfinite(e.y)) and np.all(np.asarray(e.sigma) > 0)):
+            raise InputError(f"log {e.name!r}: measurements must be finite and noise levels "
+                             "> 0", where)
         if e.channels != chans:
             raise InputError(f"log {e.name!r} measures {', '.join(e.channels)}, the first "
                              f"{', '.join(chans)}; every log must measure the same channels",
