@@ -54,7 +54,7 @@ def test_bad_logs_exit_2_naming_the_column(scenario, tmp_path, capsys, text, whe
 def test_bad_fit_tables_exit_2_naming_the_key(scenario, tmp_path, capsys):
     text = scenario.read_text()
     for old, new, what in [
-        ('segments = 1', 'segmnets = 1', "unknown key 'segmnets'"),
+        ('segments = 8', 'segmnets = 8', "unknown key 'segmnets'"),
         ('"L[0]"', '"Q[0]"', "unknown parameter 'Q[0]'"),
         ('"L[0]"', '"L[5]"', "index 5 is out of range"),
         ('x_2 = 0.02', 'x_9 = 0.02', "'x_9' is neither a state"),

@@ -14,8 +14,11 @@ use the wrapped difference ``atan2(sin Δ, cos Δ)``.
 sample times ``τ_1 < … < τ_{S−1}``; segment ``k`` starts from its own state ``s_k`` (``s_0 =
 x0``, the others are nuisance parameters, fitted with ``θ``) and the continuity conditions
 ``x(τ_{k+1}; θ, s_k) = s_{k+1}`` enter as residuals weighted ``1/σ_cont`` with ``σ_cont`` a
-thousandth of the smallest noise level (a penalty that makes them hold to well below the noise
-at the optimum). An unstable model (a reversing trailer chain) then never integrates far from
+tenth of the smallest noise level (:data:`CONTINUITY`): a penalty under which the defects stay
+a fraction of the noise at the optimum (zero for a noise-free log, whose exact solution has no
+defect). Heavier penalties make the valley of the cost narrow and curved: on a noise-free
+reversing-trailer log with 8 segments, σ_cont = σ/10 converged in 11 iterations, σ/100 in
+143 and σ/1000 not in 200. An unstable model (a reversing trailer chain) then never integrates far from
 the data, where single shooting (``S = 1``) runs away from it. The segment states start from
 the measured channels at ``τ_k`` and, for states the log does not measure, from a simulation
 with the start values run segment by segment from those measured states.
@@ -42,6 +45,10 @@ from ..errors import InputError
 from .params import FreeParam, dtheta_dphi, from_phi, set_values, to_phi
 
 __all__ = ["Experiment", "Settings", "Estimate", "estimate", "BIG_RESIDUAL"]
+
+#: The continuity tolerance σ_cont of multiple shooting, as a fraction of the smallest noise
+#: level (module docstring).
+CONTINUITY = 0.1
 
 #: The residual of a sample the simulation did not reach (it stopped: event, blow-up); its
 #: derivative is 0. A fit that ends with such samples has status "failed".
@@ -581,7 +588,7 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
             raise InputError(f"the start value {fp.start:g} of {fp.name!r} is not strictly "
                              f"inside its bounds [{fp.lower:g}, {fp.upper:g}]", where)
     lay, arrays, cuts, counts = _pack(model, experiments, where)
-    sigma_c = 1e-3 * float(min(np.min(e.sigma) for e in experiments))
+    sigma_c = CONTINUITY * float(min(np.min(e.sigma) for e in experiments))
     model.validate_params(params)
     key = (model, free, settings, lay)
     run = _programs(*key)
