@@ -18,8 +18,9 @@ tenth of the smallest noise level (:data:`CONTINUITY`): a penalty under which th
 a fraction of the noise at the optimum (zero for a noise-free log, whose exact solution has no
 defect). Heavier penalties make the valley of the cost narrow and curved: on a noise-free
 reversing-trailer log with 8 segments, σ_cont = σ/10 converged in 11 iterations, σ/100 in
-143 and σ/1000 not in 200. An unstable model (a reversing trailer chain) then never integrates far from
-the data, where single shooting (``S = 1``) runs away from it. The segment states start from
+143 and σ/1000 not in 200. An unstable model (a reversing trailer chain, a long pose log)
+then never integrates far from the data, where single shooting (``S = 1``) can run away from
+it. The segment states start from
 the measured channels at ``τ_k`` and, for states the log does not measure, from a simulation
 with the start values run segment by segment from those measured states.
 
