@@ -211,9 +211,10 @@ def fit(scenario, data=None, params=None, out=None, *, segments: int | None = No
     ``segments`` overrides ``[fit] segments``. Returns a :class:`FitResult`; bad input raises
     :class:`~wmrsim.errors.InputError` naming the file, the key or the column.
 
-    >>> # doctest: +SKIP
-    >>> res = fit("scenarios/fit/skid_steer.toml", out="out")
-    >>> res.values["m"], res.report["parameters"]["m"]["ci95"]
+    Example (from the repository root; compiles a fit, so not run as a doctest)::
+
+        res = fit("scenarios/fit/skid_steer.toml", out="out")
+        res.values["m"], res.report["parameters"]["m"]["ci95"], res.undetermined
     """
     scn, spec, free, exps, assumed = prepare_fit(scenario, data, params, segments)
     settings = Settings(rtol=spec.rtol, atol=spec.atol, max_steps=spec.max_steps,
