@@ -120,6 +120,39 @@ def skid_steer_60s() -> dict:
             "samples": int(t.size), "command": "python bench/fit.py"}
 
 
+def coverage(n: int = 100) -> dict:
+    """The coverage test's figures (tests/fit/test_estimator.py, same seeds): how many of the
+    n 95 % intervals hold the true value, per parameter, and the recovery error of the
+    noise-free fit."""
+    from _bicycle import CHANNELS, SIGMA, TRUE, clean_log, free
+
+    from wmrsim.fit.estimator import Experiment, estimate
+    from wmrsim.fit.uncertainty import summarise
+    from wmrsim.models.bicycle import Bicycle, BicycleParams
+
+    t, sig, y0 = clean_log()
+    names = tuple(TRUE)
+    true = np.array([TRUE[k] for k in names])
+    base = BicycleParams(**{k: v * 1.3 for k, v in TRUE.items()})
+
+    def fit(y):
+        exp = Experiment(np.zeros(3), sig, t, CHANNELS, y, SIGMA, 1, "b")
+        return estimate(Bicycle(), base, free(1.3), [exp])
+
+    clean = fit(y0)
+    rng = np.random.default_rng(20261220)
+    hits = np.zeros(3, int)
+    tic = time.perf_counter()
+    for _ in range(n):
+        est = fit(y0 + rng.normal(size=y0.shape) * SIGMA)
+        s = summarise(names, est.theta, est.jac, est.residuals, est.meas, [1.0] * 3)
+        hits += (s["ci"][:, 0] <= true) & (true <= s["ci"][:, 1])
+    return {"noise_free_max_rel_error": float(np.max(np.abs(clean.theta - true) / true)),
+            f"covered_of_{n}": dict(zip(names, hits.tolist())),
+            f"wall_s_{n}_fits": time.perf_counter() - tic,
+            "command": "python bench/fit.py coverage"}
+
+
 def run() -> dict:
     import jax
 
@@ -128,5 +161,11 @@ def run() -> dict:
 
 
 if __name__ == "__main__":
-    r = run()
+    if sys.argv[1:] == ["coverage"]:
+        import jax
+
+        with jax.enable_x64(True):
+            r = coverage()
+    else:
+        r = run()
     print(json.dumps(r, indent=2))
