@@ -400,6 +400,8 @@ def cmd_fit(args) -> int:
                 flag = "  (at its bound)" if p.get("at_bound") else "" if p["determined"] \
                     else "  (poorly determined)"
                 print(f"  {name} = {p['estimate']:.6g}{unit}, 95 % CI [{lo}, {hi}]{flag}")
+        for note in rep.get("assumed_units") or []:
+            print(f"  note: {note}")
         t = rep["timing"]
         print(f"{rep['scenario']}: fit {rep['status']}: {rep['message']}; cost {rep['cost']:.6g}"
               f", {t['wall_s']:.2f} s (compile {t['compile_s']:.2f} s)"
