@@ -23,6 +23,7 @@ run``) and the figures (:mod:`.plots`).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import os
 from collections.abc import Sequence
@@ -239,6 +240,9 @@ def fit(scenario, data=None, params=None, out=None, *, segments: int | None = No
                                est_final.residuals, est_final.meas, [fp.scale for fp in keep],
                                est_final.at_bound, spec.level)
         final_free = keep
+    elif held:                    # nothing the data determine: every parameter stays at its start
+        final_free = []
+        est_final = dataclasses.replace(est, theta=np.zeros(0))
     from .._float64 import float64
 
     with float64():
