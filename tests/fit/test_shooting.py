@@ -137,3 +137,8 @@ theta = 0.005
     scn = load_scenario(tmp_path / "out" / "bike_fit" / "fitted.toml")
     assert (scn.params.b, scn.params.r) == (0.4, 0.2)
     assert scn.params.d == pytest.approx(1.2, rel=1e-6)
+    # nothing determined at all: every value stays the start value
+    none = wmrsim.fit(tmp_path / "bike.toml", params="b,r")
+    assert sorted(none.undetermined) == ["b", "r"]
+    assert none.values == {"b": 0.4, "r": 0.2}
+    assert all(p["estimate"] is None for p in none.report["parameters"].values())
