@@ -24,12 +24,13 @@ it. The segment states start from
 the measured channels at ``τ_k`` and, for states the log does not measure, from a simulation
 with the start values run segment by segment from those measured states.
 
-**Solver**: ``optimistix.LevenbergMarquardt`` on ``z = (φ, s_1, …)`` with ``θ = θ(φ)`` the
-bound transformations of :mod:`.params`. The Jacobian is computed in forward mode,
-``jax.jacfwd`` of each segment's samples with respect to ``(θ, s_k)`` (few parameters, many
-samples), vmapped over the segments, and handed to the solver through a ``custom_jvp`` so each
-iteration costs one forward-mode solve per segment. Everything runs inside one compiled
-program per (model structure, free parameters, array shapes): new data reuse it.
+**Solver**: Levenberg–Marquardt with Marquardt's scaling (:func:`_marquardt`) on ``z = (φ,
+s_1, …)`` with ``θ = θ(φ)`` the bound transformations of :mod:`.params`. The Jacobian is
+computed in forward mode, ``jax.jacfwd`` of each segment's samples with respect to ``(θ,
+s_k)`` (few parameters, many samples), vmapped over the segments (all logs' segments in one
+batch), so each iteration costs one forward-mode solve per segment. Everything runs inside
+one compiled program per (model structure, free parameters, array shapes); new data and new
+start values reuse it.
 """
 
 from __future__ import annotations
@@ -455,9 +456,11 @@ def _marquardt(rj, z0, settings: Settings):
     decrease in any direction: a minimum to rounding), or after ``max_iter`` evaluations.
     Returns ``(z, converged, evaluations, r, J)`` at the best point.
 
-    optimistix's ``LevenbergMarquardt`` was tried first: its damping ``λ I`` is not
-    scale-free, and on multiple-shooting problems (continuity rows weighted 1000 times the
-    measurements) it needed 200 iterations or more where this one needs tens.
+    optimistix's ``LevenbergMarquardt`` (fed the same Jacobian through a ``custom_jvp``) was
+    used first. Its damping ``λ I`` is not scale-free; on a 20-segment skid-steer pose fit it
+    had not converged after 200 iterations (411 s). This loop replaced it; the crawl turned
+    out to come mostly from a continuity penalty of σ/1000 (:data:`CONTINUITY`), and
+    optimistix was not measured again with σ/10.
     """
     import jax
     import jax.numpy as jnp
