@@ -24,6 +24,7 @@ demo: $(STAMP) pyc
 	$(VENV)/bin/wmrsim run scenarios --out out --html
 	$(VENV)/bin/wmrsim export out/unicycle_slalom --to mcap -q
 	$(VENV)/bin/wmrsim export out/unicycle_slalom --to rosbag2 -q
+	for f in scenarios/fit/*.toml; do $(VENV)/bin/wmrsim fit "$$f" --out out || exit $$?; done
 
 # Tests run in parallel processes (pytest-xdist), one per core up to 4: most of the suite's
 # time is single-threaded JAX compilation. `PYTEST_WORKERS=0 make test` runs in one process.

@@ -21,7 +21,7 @@ LAYERS = (
     ("wmrsim.control",),
     ("wmrsim.sim",),
     ("wmrsim.viz", "wmrsim.export"),
-    ("wmrsim.scenario", "wmrsim.registry", "wmrsim.tune"),
+    ("wmrsim.scenario", "wmrsim.registry", "wmrsim.tune", "wmrsim.fit"),
     ("wmrsim.cli",),
 )
 

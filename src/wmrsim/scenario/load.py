@@ -54,7 +54,8 @@ FPS_RANGE = (0.1, 100.0)
 MAX_FRAMES = 2000
 
 _TOP = {"name", "description", "model", "robot", "options", "params", "initial", "inputs",
-        "path", "simulation", "output", "controller"}
+        "path", "simulation", "output", "controller",
+        "fit"}  # read by wmrsim fit (wmrsim/fit/spec.py); a run ignores it
 _SIM = {"t_end", "t_span", "solver", "rtol", "atol", "dt", "dt_out", "max_steps"}
 _OUT = {"plots", "animation", "fps", "max_frames", "format"}
 
@@ -264,6 +265,12 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
         if k in inputs:
             raise InputError("this input is computed from [path]; do not also give it",
                              f"inputs.{k}")
+        if isinstance(v, Mapping) and "log" in v:  # a column of a CSV log (inputs/logs.py)
+            from ..inputs.logs import log_signal
+
+            unit = model.input_units[model.input_names.index(k)]
+            inputs[k] = log_signal(v, base, unit, k, f"inputs.{k}")
+            continue
         inputs[k] = parse_signal(v, f"inputs.{k}")
     missing = [n for n in model.input_names if n not in inputs]
     if missing:
