@@ -289,15 +289,16 @@ def test_list(capsys):
     code, out, _ = run(capsys, "list")
     out_text = out
     assert code == 0
-    for heading in ("models:", "wheel types:", "friction laws:", "solvers:"):
+    for heading in ("models:", "wheel types:", "friction laws:", "solvers:", "controllers:"):
         assert heading in out.splitlines()
     for name in ("unicycle", "bicycle", "wheeled", "fixed", "steered", "castor", "swedish",
-                 "spherical", "dopri5", "tsit5", "kvaerno5", "euler", "rk4"):
+                 "spherical", "dopri5", "tsit5", "kvaerno5", "euler", "rk4", "kanayama",
+                 "lqr"):
         assert f"  {name} " in out, name
     code, out, _ = run(capsys, "list", "--json")
     assert code == 0
     data = json.loads(out)
-    assert list(data) == ["models", "wheel types", "friction laws", "solvers"]
+    assert list(data) == ["models", "wheel types", "friction laws", "solvers", "controllers"]
     # each description is the named class's own (one source), and the text lists the same
     from wmrsim.friction import FRICTION_LAWS
     from wmrsim.kinematics.wheels import WHEEL_TYPES
