@@ -162,6 +162,9 @@ def test_castor_offset_and_wheelbase_written_as_expressions_are_checked():
 @pytest.mark.parametrize("change, key", [
     ({"type": {}}, "wheels[0].type"),
     ({"type": [1]}, "wheels[0].type"),
+    ({"name": ""}, "wheels[0].name"),
+    ({"name": " "}, "wheels[0].name"),
+    ({"name": {}}, "wheels[0].name"),
     ({"steering": 1}, "steering"),
     ({"steering": [{"name": "g", "wheels": [{"a": 1}]}]}, "steering[0].wheels"),
     ({"steering": [{"name": "g", "type": {}, "wheels": ["a"]}]}, "steering[0].type"),
@@ -169,7 +172,7 @@ def test_castor_offset_and_wheelbase_written_as_expressions_are_checked():
 def test_a_table_or_number_where_a_name_is_expected_is_an_input_error(change, key):
     wheel = {"name": "a", "type": "fixed", "alpha": 0, "beta": 0, "l": 1, "r": 1}
     data = {"name": "x", "wheels": [wheel]}
-    if "type" in change:
+    if set(change) <= set(wheel):
         data["wheels"] = [{**wheel, **change}]
     else:
         data.update(change)

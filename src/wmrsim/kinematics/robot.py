@@ -212,7 +212,11 @@ def robot_from_dict(data: dict, where: str = "robot") -> Robot:
                 f"{', '.join(WHEEL_TYPES)}", f"{ww}.type"
             )
         cls = WHEEL_TYPES[kind]
-        kw: dict = {"name": str(wd.get("name", i + 1))}
+        name = wd.get("name", i + 1)
+        if isinstance(name, bool) or not isinstance(name, (str, int)) or not str(name).strip():
+            raise InputError(f"name = {shown(name)}; expected a non-empty wheel name (it names "
+                             "the wheel's inputs and columns, e.g. phi_dot_<name>)", f"{ww}.name")
+        kw: dict = {"name": str(name)}
         if any(k in wd for k in _CARTESIAN):
             wd = _polar_from_cartesian(wd, kind, ww)
         for k in ("alpha", "beta", "l", "r"):
