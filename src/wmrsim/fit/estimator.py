@@ -284,9 +284,10 @@ def _pack(model, experiments: Sequence[Experiment], where: str):
 # -- the compiled residuals and Jacobian -----------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class _Observed:
-    """The model as the estimator simulates it: the same right-hand side and events, and as
-    derived quantities only the measured ones (a model's derived columns — energies, forces
-    — would otherwise be evaluated, and differentiated, at every sample)."""
+    """The model as the estimator simulates it: the same right-hand side, events and resets (a
+    sampled controller's hold), and as derived quantities only the measured ones (a model's
+    derived columns — energies, forces — would otherwise be evaluated, and differentiated, at
+    every sample)."""
 
     inner: object
     derived_idx: tuple[int, ...]
@@ -307,6 +308,16 @@ class _Observed:
 
     def __eq__(self, other):
         return isinstance(other, _Observed) and self.structure_key() == other.structure_key()
+
+    @property
+    def has_reset(self):
+        return self.inner.has_reset
+
+    def next_reset(self, t, t0):
+        return self.inner.next_reset(t, t0)
+
+    def reset(self, t, x, u, p):
+        return self.inner.reset(t, x, u, p)
 
     def rhs(self, t, x, u, p):
         return self.inner.rhs(t, x, u, p)
