@@ -11,19 +11,30 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
+import signal
 import tempfile
 import uuid
 from pathlib import Path
 
+from .._files import _umask
 from ..errors import InputError
 
 __all__ = ["atomic_path"]
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def _hold_interrupts():
+    """Block SIGINT and SIGTERM in this thread; the previous mask (None where the platform has
+    no ``pthread_sigmask``)."""
+    if not hasattr(signal, "pthread_sigmask"):
+        return None
+    return signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+
+
+def _release_interrupts(held) -> None:
+    """Restore the mask :func:`_hold_interrupts` returned: a signal that came meanwhile is
+    delivered now."""
+    if held is not None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
 
 def _check_target(p: Path, folder: bool, marker: tuple[str, ...]) -> None:
@@ -59,20 +70,25 @@ def atomic_path(path, *, folder: bool = False, marker: tuple[str, ...] = ()):
     except OSError as e:
         raise InputError(f"cannot create the output folder: {e.strerror or e}",
                          str(p.parent)) from None
-    box = None      # folder targets: built as <hidden box>/<name>, so that writers that
-    try:            # name their files after the folder (rosbag2) name them as the target
-        if folder:
-            box = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent))
-            tmp = box / p.name
-        else:
-            fd, name = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-            os.close(fd)
-            os.chmod(name, 0o666 & ~_umask())
-            tmp = Path(name)
-    except OSError as e:
-        raise InputError(f"cannot write into the output folder: {e.strerror or e}",
-                         str(p.parent)) from None
-    try:
+    # SIGINT/SIGTERM are held while the temporary path is created, so that an interrupt can
+    # only arrive once the path is known, and the handler below removes it
+    held = _hold_interrupts()
+    box = tmp = None  # folder targets: built as <hidden box>/<name>, so that writers that
+    try:              # name their files after the folder (rosbag2) name them as the target
+        try:
+            if folder:
+                box = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent))
+                tmp = box / p.name
+            else:
+                fd, name = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+                tmp = Path(name)
+                os.close(fd)
+                os.chmod(name, 0o666 & ~_umask())
+        except OSError as e:
+            raise InputError(f"cannot write into the output folder: {e.strerror or e}",
+                             str(p.parent)) from None
+        finally:
+            _release_interrupts(held)
         yield tmp
         if folder:
             old = None
@@ -93,7 +109,7 @@ def atomic_path(path, *, folder: bool = False, marker: tuple[str, ...] = ()):
     except BaseException:
         if box is not None:
             shutil.rmtree(box, ignore_errors=True)
-        else:
+        elif tmp is not None:
             with contextlib.suppress(FileNotFoundError):
                 tmp.unlink()
         raise
