@@ -467,11 +467,13 @@ def _marquardt(rj, z0, settings: Settings):
     decrease in any direction: a minimum to rounding), or after ``max_iter`` evaluations.
     Returns ``(z, converged, evaluations, r, J)`` at the best point.
 
-    optimistix's ``LevenbergMarquardt`` (fed the same Jacobian through a ``custom_jvp``) was
-    used first. Its damping ``λ I`` is not scale-free; on a 20-segment skid-steer pose fit it
-    had not converged after 200 iterations (411 s). This loop replaced it; the crawl turned
-    out to come mostly from a continuity penalty of σ/1000 (:data:`CONTINUITY`), and
-    optimistix was not measured again with σ/10.
+    optimistix's ``LevenbergMarquardt`` (fed the same Jacobian through a ``custom_jvp``, on
+    the same residuals, continuity σ/10) was measured against it on the bundled fits: the
+    odometry log 7 iterations against 6 (the same cost); the reversing-trailer log 68 against
+    10 (a cost lower by 0.06, well under the ½ of one standard error); the 20-segment
+    skid-steer pose log not converged in 300 s against 15 iterations in 12.5 s. Its damping
+    ``λ I`` is not scale-free: the segment states (metres) and the friction parameters
+    (newtons) differ by orders of magnitude in their Jacobian columns.
     """
     import jax
     import jax.numpy as jnp
