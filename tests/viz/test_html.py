@@ -493,3 +493,22 @@ def test_every_registered_model_draws_in_the_viewer(name, tricycle):
     moved = np.nanmean(xs[-1]) - np.nanmean(xs[0])
     assert moved == pytest.approx(2.0, abs=1e-5)          # the body moves with x: 2 m
     json.dumps(d, allow_nan=False)
+
+
+@pytest.mark.parametrize("name", ["bicycle_pure_pursuit_sampled", "skid_steer_circle_lugre"])
+def test_a_closed_loop_run_draws_its_plant_and_the_reference(name):
+    """A closed loop's page draws the plant as its registry entry does (a bicycle's steered
+    wheel, the skid-steer's own viewer) at the applied inputs, and the reference pose; the
+    closed loop's own columns (errors, commands) are on the page."""
+    from wmrsim.scenario.load import load_scenario
+    from wmrsim.scenario.viewer import run_page
+
+    scn = load_scenario(ROOT / "scenarios" / "control" / f"{name}.toml")
+    traj = scn.simulate(t_end=1.0)
+    d = run_page(scn, traj)
+    layers = [ly["name"] for ly in d["layers"]]
+    assert "e_cross" in d["cols"] and d["ref"] is not None
+    if name.startswith("bicycle"):
+        assert "reference pose" in layers and len(layers) >= 3, layers
+    else:
+        assert layers, layers

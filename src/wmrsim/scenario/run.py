@@ -65,8 +65,9 @@ def _steer_columns(scn: Scenario) -> tuple[str, ...]:
     return tuple(scn.model.steer_columns)
 
 
-def _plant(scn: Scenario):
-    """``(model, params)`` of the robot itself: the plant of a closed loop, else the model."""
+def plant_of(scn: Scenario):
+    """``(model, params)`` of the robot itself: the plant of a closed loop (its figures,
+    drawing and viewer are the plant's), else the scenario's model and parameters."""
     if hasattr(scn.model, "controller"):
         return scn.model.plant, scn.params.plant
     return scn.model, scn.params
@@ -75,7 +76,7 @@ def _plant(scn: Scenario):
 def drawing(scn: Scenario):
     """The robot drawn in the scenario's generic ``path`` plot and animation (the model's
     entry in :mod:`wmrsim.registry`)."""
-    return get_model_entry(scn.model.name).drawing(*_plant(scn), scn.robot)
+    return get_model_entry(scn.model.name).drawing(*plant_of(scn), scn.robot)
 
 
 def check_animation(scn: Scenario, animation: bool | None = None,
@@ -217,7 +218,7 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
         own = get_model_entry(scn.model.name).animation
         if own is not None:
             own(scn.model.plant_trajectory(traj) if hasattr(scn.model, "controller")
-                else traj, *_plant(scn), f, title=scn.name, look=scn.look, fps=scn.fps,
+                else traj, *plant_of(scn), f, title=scn.name, look=scn.look, fps=scn.fps,
                 max_frames=scn.max_frames, fmt=anim_fmt, progress=progress)
         else:
             animate(traj, robot_drawing, f, fps=scn.fps, max_frames=scn.max_frames,
@@ -314,7 +315,7 @@ def _own_figure(scn: Scenario, traj: Trajectory, kind: str):
         return _own_plots(scn)[kind](traj, scn.model, scn.params, title=scn.name)
     if hasattr(scn.model, "controller"):  # the plant's figures of the plant's columns
         traj = scn.model.plant_trajectory(traj)
-    return get_model_entry(scn.model.name).plots[kind](traj, *_plant(scn),
+    return get_model_entry(scn.model.name).plots[kind](traj, *plant_of(scn),
                                                        title=scn.name, look=scn.look)
 
 

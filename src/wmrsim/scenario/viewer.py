@@ -18,6 +18,7 @@ import numpy as np
 from ..errors import InputError
 from ..registry import get_model_entry
 from ..sim.trajectory import Trajectory
+from .run import plant_of
 
 __all__ = ["VIEWER_FILE", "run_page", "write_run_viewer", "sweep_page", "write_sweep_viewer",
            "read_trajectory_csv", "view_folder"]
@@ -33,16 +34,18 @@ def run_page(scn, traj: Trajectory, *, csv_name: str | None = "trajectory.csv",
     from ..viz import html as H
 
     entry = get_model_entry(scn.model.name)
+    model, params = plant_of(scn)       # a closed loop draws its plant, at the applied inputs
+    robot = traj if model is scn.model else scn.model.plant_trajectory(traj)
     pose_cols = ("x_0", "y_0", "theta_0") if entry.viewer is not None and \
-        "theta_0" in traj.names else tuple(scn.model.pose_names)
+        "theta_0" in traj.names else tuple(model.pose_names)
     idx = H.frame_indices(traj.t, max_frames or H.MAX_FRAMES, H.finite_rows(traj, pose_cols))
     trails, pose = None, None
     if entry.viewer is not None:
-        layers, trails, pose = entry.viewer(traj, scn.model, scn.params, scn.look, idx)
+        layers, trails, pose = entry.viewer(robot, model, params, scn.look, idx)
     else:
-        d = entry.drawing(scn.model, scn.params, scn.robot)
+        d = entry.drawing(model, params, scn.robot)
         layers = H.reference_layers(d, traj, idx) + H.drawing_layers(
-            d, traj, idx, tuple(scn.model.steer_columns) or None)
+            d, robot, idx, tuple(model.steer_columns) or None)
     planned = None if scn.path is None else scn.path.pose
     return H.run_page_data(traj, layers, idx, title=scn.name, trails=trails, planned=planned,
                            csv_name=csv_name, notes=notes, pose=pose)
@@ -61,7 +64,7 @@ def _sweep_body(scn):
     if tuple(scn.model.pose_names) != ("x", "y", "theta"):
         return None
     entry = get_model_entry(scn.model.name)
-    return entry.drawing(scn.model, scn.params, scn.robot)
+    return entry.drawing(*plant_of(scn), scn.robot)
 
 
 def sweep_page(summary: dict, data, scn=None) -> dict:
