@@ -276,8 +276,8 @@ def read_log(file: str | Path, columns: Sequence[str] | None = None, *,
     if bad.size:
         r = int(bad[0]) + 1
         what = "repeats the previous time" if dt[r - 1] == 0 else \
-            f"is before the previous time {t[r - 1]!r} (time goes back)"
-        raise InputError(f"{time} = {t[r]!r} {what}; times must be strictly increasing",
+            f"is before the previous time {float(t[r - 1])!r} (time goes back)"
+        raise InputError(f"{time} = {float(t[r])!r} {what}; times must be strictly increasing",
                          f"{f}: line {lines[r]} (row {r + 1}), column {time!r}")
     vals = data[:, 1:]
     units_out = list(out_units[1:])
