@@ -42,8 +42,8 @@ if TYPE_CHECKING:
     from ..models.base import Model
     from ..sim.trajectory import Trajectory
 
-__all__ = ["Scenario", "load_scenario", "scenario_from_dict", "MAX_NAME_BYTES", "FPS_RANGE",
-           "MAX_FRAMES"]
+__all__ = ["Scenario", "load_scenario", "plant_of", "scenario_from_dict", "MAX_NAME_BYTES",
+           "FPS_RANGE", "MAX_FRAMES"]
 
 #: Longest scenario ``name`` [bytes of UTF-8]: the output folder's name (a file system allows
 #: 255, and sweeps append ``_sweep``).
@@ -477,3 +477,11 @@ def _path_inputs(pd, robot: Robot, base: Path):
                                   "path")
     steer = [0.0] * len(robot.groups) if robot.groups else None
     return pp, wheel_speeds(robot, pp, method, steer=steer, ik=ik)
+
+
+def plant_of(scn: Scenario):
+    """``(model, params)`` of the robot itself: the plant of a closed loop (its figures,
+    drawing and viewer are the plant's), else the scenario's model and parameters."""
+    if hasattr(scn.model, "controller"):
+        return scn.model.plant, scn.params.plant
+    return scn.model, scn.params

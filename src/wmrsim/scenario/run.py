@@ -29,7 +29,7 @@ from ..registry import get_model_entry
 from ..sim.trajectory import Trajectory
 from ..viz.plots import Skipped, generic_figure, generic_skip_reason, render_generic
 from ._outdir import OutputFolder
-from .load import Scenario
+from .load import Scenario, plant_of
 
 __all__ = ["RunResult", "run_scenario", "check_animation", "drawing", "figures"]
 
@@ -63,14 +63,6 @@ def _versions() -> dict:
 
 def _steer_columns(scn: Scenario) -> tuple[str, ...]:
     return tuple(scn.model.steer_columns)
-
-
-def plant_of(scn: Scenario):
-    """``(model, params)`` of the robot itself: the plant of a closed loop (its figures,
-    drawing and viewer are the plant's), else the scenario's model and parameters."""
-    if hasattr(scn.model, "controller"):
-        return scn.model.plant, scn.params.plant
-    return scn.model, scn.params
 
 
 def drawing(scn: Scenario):

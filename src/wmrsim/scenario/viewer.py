@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import InputError
 from ..registry import get_model_entry
 from ..sim.trajectory import Trajectory
-from .run import plant_of
+from .load import plant_of
 
 __all__ = ["VIEWER_FILE", "run_page", "write_run_viewer", "sweep_page", "write_sweep_viewer",
            "read_trajectory_csv", "view_folder"]
