@@ -34,9 +34,7 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 import re
-import stat
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, shown, suggest
+from ._text import read_text_file
 
 __all__ = ["Log", "read_log", "convert", "log_signal", "UNIT_SCALES", "LOG_KEYS", "MAX_LOG_BYTES"]
 
@@ -144,26 +143,8 @@ class Log:
 
 
 def _read_text(p: Path) -> str:
-    """The text of a regular file of at most :data:`MAX_LOG_BYTES` (not a device or FIFO,
-    which could block or never end)."""
-    try:
-        st = p.stat()
-        if not stat.S_ISREG(st.st_mode):
-            what = "is a folder" if stat.S_ISDIR(st.st_mode) else \
-                "is not a regular file (a device, FIFO or socket)"
-            raise InputError(f"{what}; expected a log .csv file", str(p))
-        if st.st_size > MAX_LOG_BYTES:
-            raise InputError(f"is {st.st_size} bytes; log files over {MAX_LOG_BYTES} bytes "
-                             "(64 MiB) are not read", str(p))
-        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-        with os.fdopen(fd, "rb") as fh:
-            return fh.read(MAX_LOG_BYTES + 1).decode("utf-8-sig")
-    except FileNotFoundError:
-        raise InputError("file not found", str(p)) from None
-    except UnicodeDecodeError:
-        raise InputError("not a UTF-8 text file", str(p)) from None
-    except OSError as e:
-        raise InputError(f"cannot read: {e.strerror or e}", str(p)) from None
+    """The text of the file ``p`` (:func:`._text.read_text_file`, at most :data:`MAX_LOG_BYTES`)."""
+    return read_text_file(p, MAX_LOG_BYTES, "a log .csv file")
 
 
 def read_log(file: str | Path, columns: Sequence[str] | None = None, *,

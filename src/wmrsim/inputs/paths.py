@@ -27,6 +27,7 @@ import numpy as np
 from .._files import write_csv
 from ..errors import InputError, shown, suggest
 from ..expr import parse_quantity
+from ._text import read_text_file
 
 __all__ = ["PosePath", "Heading", "line", "circle", "polyline", "path_from_dict",
            "load_path_csv", "HEADING_KINDS", "MAX_PATH_POINTS", "MIN_TS"]
@@ -430,29 +431,8 @@ MAX_CSV_BYTES = 16 * 2**20
 
 
 def _read_csv_text(p: Path) -> str:
-    """The text of a regular file of at most :data:`MAX_CSV_BYTES` (not a device or FIFO,
-    which could block or never end); :class:`InputError` naming the file otherwise."""
-    import os
-    import stat
-
-    try:
-        st = p.stat()
-        if not stat.S_ISREG(st.st_mode):
-            what = "is a folder" if stat.S_ISDIR(st.st_mode) else \
-                "is not a regular file (a device, FIFO or socket)"
-            raise InputError(f"{what}; expected a path .csv file", str(p))
-        if st.st_size > MAX_CSV_BYTES:
-            raise InputError(f"is {st.st_size} bytes; path files over {MAX_CSV_BYTES} bytes "
-                             "(16 MiB) are not read", str(p))
-        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-        with os.fdopen(fd, "rb") as fh:
-            return fh.read(MAX_CSV_BYTES + 1).decode("utf-8")
-    except FileNotFoundError:
-        raise InputError("file not found", str(p)) from None
-    except UnicodeDecodeError:
-        raise InputError("not a UTF-8 text file", str(p)) from None
-    except OSError as e:
-        raise InputError(f"cannot read: {e.strerror or e}", str(p)) from None
+    """The text of the file ``p`` (:func:`._text.read_text_file`, at most :data:`MAX_CSV_BYTES`)."""
+    return read_text_file(p, MAX_CSV_BYTES, "a path .csv file")
 
 
 def load_path_csv(file: str | Path, ts: float | None = None, t0: float = 0.0) -> PosePath:
