@@ -281,23 +281,17 @@ class ClosedLoop(Model):
     def rhs(self, t, xa, u, p):
         """``(ẋ, ż, 0…)`` (n_x,): the plant at the applied inputs, the controller's states,
         and zero for a sampled loop's held states (module docstring)."""
-        import jax.numpy as jnp
-
-        x, z, x_meas, ref, _cmd, ua = self._applied(t, xa, u, p)
-        parts = [self.plant.rhs(t, x, ua, p.plant)]
-        if self._nz:
-            parts.append(self.controller.state_rate(self.plant, t, x_meas, z, ref,
-                                                    p.controller, p.plant))
-        if self.sampled:
-            parts.append(jnp.zeros((2 * self._nu + 1,), xa.dtype))
-        return jnp.concatenate(parts)
+        return self._rates(self.plant.rhs, t, xa, u, p)
 
     def batch_rhs(self, t, xa, u, p):
         """:meth:`rhs` with the plant's :meth:`~wmrsim.models.base.Model.batch_rhs`."""
+        return self._rates(self.plant.batch_rhs, t, xa, u, p)
+
+    def _rates(self, plant_rhs, t, xa, u, p):
         import jax.numpy as jnp
 
         x, z, x_meas, ref, _cmd, ua = self._applied(t, xa, u, p)
-        parts = [self.plant.batch_rhs(t, x, ua, p.plant)]
+        parts = [plant_rhs(t, x, ua, p.plant)]
         if self._nz:
             parts.append(self.controller.state_rate(self.plant, t, x_meas, z, ref,
                                                     p.controller, p.plant))
