@@ -26,10 +26,13 @@ and fits the rest (:func:`wmrsim.fit.run.fit`).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
 import numpy as np
+
+from .._float64 import float64
 
 __all__ = ["summarise", "t_quantile", "SV_RATIO", "MAX_REL_SE", "COMBINATION_WEIGHT"]
 
@@ -43,87 +46,45 @@ COMBINATION_WEIGHT = 0.3
 
 def t_quantile(q: float, dof: int) -> float:
     """Quantile of Student's t distribution with ``dof`` degrees of freedom: the root of
-    ``F(t) = q`` by bisection on the exact distribution function ``F(t) = 1 − ½ I_x(ν/2, ½)``,
-    ``x = ν/(ν + t²)`` (regularised incomplete beta by its continued fraction; to 1e-12), the
-    normal quantile for ν ≥ 10⁷. ``q`` in (0.5, 1)."""
+    ``F(t) = q``, ``F(t) = 1 − ½ I_x(ν/2, ½)`` with ``x = ν/(ν + t²)`` (the regularised
+    incomplete beta of ``jax.scipy.special.betainc``), by bisection to rounding in float64;
+    the normal quantile (``jax.scipy.special.ndtri``) for ν ≥ 10⁷. ``q`` in (0.5, 1)."""
     if dof <= 0:
         return math.inf
-    if dof >= 10**7:
-        return _norm_ppf(q)
-    nu = float(dof)
+    with float64():
+        import jax.numpy as jnp
 
-    def cdf(t):
-        return 1.0 - 0.5 * _betainc(nu / 2, 0.5, nu / (nu + t * t))
+        if dof >= 10**7:
+            from jax.scipy.special import ndtri
 
-    lo, hi = 0.0, 1.0
-    while cdf(hi) < q:
-        hi *= 2.0
-        if hi > 1e12:
-            return math.inf
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if cdf(mid) < q:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo <= 1e-13 * hi:
-            break
-    return 0.5 * (lo + hi)
+            return float(ndtri(jnp.float64(q)))
+        return float(_t_ppf()(jnp.float64(q), jnp.float64(dof)))
 
 
-def _betainc(a: float, b: float, x: float) -> float:
-    """Regularised incomplete beta ``I_x(a, b)`` (Lentz's continued fraction, Numerical
-    Recipes §6.4)."""
-    if x <= 0:
-        return 0.0
-    if x >= 1:
-        return 1.0
-    lbeta = math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b)
-    front = math.exp(lbeta + a * math.log(x) + b * math.log1p(-x))
-    if x > (a + 1) / (a + b + 2):
-        return 1.0 - _betainc(b, a, 1.0 - x)
-    tiny = 1e-300
-    c, d = 1.0, 1.0 - (a + b) * x / (a + 1)
-    d = 1.0 / (d if abs(d) > tiny else tiny)
-    f = d
-    for m in range(1, 500):
-        for num in (m * (b - m) * x / ((a + 2 * m - 1) * (a + 2 * m)),
-                    -(a + m) * (a + b + m) * x / ((a + 2 * m) * (a + 2 * m + 1))):
-            d = 1.0 + num * d
-            d = 1.0 / (d if abs(d) > tiny else tiny)
-            c = 1.0 + num / c
-            c = c if abs(c) > tiny else tiny
-            f *= c * d
-        if abs(c * d - 1.0) < 1e-15:
-            break
-    return front * f / a
+@functools.cache
+def _t_ppf():
+    """The compiled bisection of :func:`t_quantile`: ``ppf(q, ν)``."""
+    import jax
+    import jax.numpy as jnp
+    from jax.scipy.special import betainc
 
+    def ppf(q, nu):
+        def below(t):  # F(t) < q
+            return 1.0 - 0.5 * betainc(nu / 2, 0.5, nu / (nu + t * t)) < q
 
-def _norm_ppf(q: float) -> float:
-    """Standard normal quantile (Acklam's rational approximation refined by one Halley step
-    on ``erfc``; |error| < 1e-15)."""
-    a = (-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
-         1.383577518672690e+02, -3.066479806614716e+01, 2.506628277459239e+00)
-    b = (-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
-         6.680131188771972e+01, -1.328068155288572e+01)
-    c = (-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
-         -2.549732539343734e+00, 4.374664141464968e+00, 2.938163982698783e+00)
-    d = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
-         3.754408661907416e+00)
-    if q < 0.02425:
-        s = math.sqrt(-2 * math.log(q))
-        x = (((((c[0] * s + c[1]) * s + c[2]) * s + c[3]) * s + c[4]) * s + c[5]) / \
-            ((((d[0] * s + d[1]) * s + d[2]) * s + d[3]) * s + 1)
-    elif q > 1 - 0.02425:
-        return -_norm_ppf(1 - q)
-    else:
-        s = q - 0.5
-        r = s * s
-        x = (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * s / \
-            (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1)
-    e = 0.5 * math.erfc(-x / math.sqrt(2)) - q
-    u = e * math.sqrt(2 * math.pi) * math.exp(x * x / 2)
-    return x - u / (1 + x * u / 2)
+        hi = jax.lax.while_loop(lambda h: below(h) & (h < 1e12), lambda h: 2.0 * h,
+                                jnp.asarray(1.0, q.dtype))
+
+        def halve(_, lh):
+            lo, hi = lh
+            mid = 0.5 * (lo + hi)
+            b = below(mid)
+            return jnp.where(b, mid, lo), jnp.where(b, hi, mid)
+
+        lo, hi = jax.lax.fori_loop(0, 200, halve, (jnp.zeros_like(hi), hi))
+        return jnp.where(hi >= 1e12, jnp.inf, 0.5 * (lo + hi))
+
+    return jax.jit(ppf)
 
 
 def summarise(names: Sequence[str], theta: np.ndarray, jac: np.ndarray, residuals: np.ndarray,
