@@ -9,10 +9,10 @@ Every error a user can cause is an :class:`InputError`: it names where the bad v
 from __future__ import annotations
 
 import difflib
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 
 __all__ = ["WmrsimError", "InputError", "LayoutError", "DeprecatedKeyWarning", "suggest",
-           "shown"]
+           "check_keys", "shown"]
 
 
 class WmrsimError(Exception):
@@ -85,3 +85,15 @@ def shown(value: object, limit: int = 60) -> str:
     except (RecursionError, ValueError):  # a pathological object
         text = f"<{type(value).__name__}>"
     return text if len(text) <= 4 * limit else text[:4 * limit] + "…"
+
+
+def check_keys(d: object, allowed: Iterable[str], where: str) -> None:
+    """Strict reading of a file's table: :class:`InputError` at ``where`` if ``d`` is not a
+    table (a mapping) or has a key outside ``allowed`` (the message suggests the closest and
+    lists the allowed keys, sorted)."""
+    if not isinstance(d, Mapping):
+        raise InputError(f"expected a table, got {type(d).__name__} {shown(d)}", where)
+    for k in d:
+        if k not in allowed:
+            raise InputError(f"unknown key {shown(k)}{suggest(str(k), allowed)}; allowed: "
+                             f"{', '.join(sorted(allowed))}", where)

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..errors import InputError, shown, suggest
+from ..errors import InputError, check_keys, shown, suggest
 from ..expr import parse_quantity
 
 __all__ = ["closed_loop_from_table", "reference_from_table", "CONTROLLER_KEYS",
@@ -30,15 +30,6 @@ PROFILE_KEYS = ("v", "a", "length")
 MAX_RATE_HZ = 1e6
 #: Most noise draws per state (span / interval).
 MAX_NOISE_DRAWS = 100_000
-
-
-def _keys(d, allowed, where):
-    if not isinstance(d, Mapping):
-        raise InputError(f"expected a table, got {type(d).__name__} {shown(d)}", where)
-    for k in d:
-        if k not in allowed:
-            raise InputError(f"unknown key {shown(k)}{suggest(str(k), allowed)}; allowed: "
-                             f"{', '.join(sorted(allowed))}", where)
 
 
 def _num(v, where, positive=False):
@@ -87,7 +78,7 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
     if not isinstance(kind, str) or kind not in REFERENCE_KEYS:
         raise InputError(f"type = {shown(kind)}{suggest(str(kind), REFERENCE_KEYS)}; expected "
                          f"one of {', '.join(REFERENCE_KEYS)}", f"{where}.type")
-    _keys(d, REFERENCE_KEYS[kind], where)
+    check_keys(d, REFERENCE_KEYS[kind], where)
     if kind == "csv":
         ref = _from_csv(d, where, base)
         if "spin" in d:
@@ -122,7 +113,7 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
     t0 = _num(d.get("t0", 0), f"{where}.t0")
     if "profile" in d:
         pr = d["profile"]
-        _keys(pr, PROFILE_KEYS, f"{where}.profile")
+        check_keys(pr, PROFILE_KEYS, f"{where}.profile")
         for k in PROFILE_KEYS:
             if k not in pr:
                 raise InputError(f"missing key {k!r}", f"{where}.profile")
@@ -159,7 +150,7 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
 
 def _limits(d, names, where, rate=False):
     lo, hi = np.full(len(names), -np.inf), np.full(len(names), np.inf)
-    _keys(d, names, where)
+    check_keys(d, names, where)
     for k, v in d.items():
         i = names.index(k)
         if rate:
@@ -189,13 +180,13 @@ def closed_loop_from_table(plant, plant_params, d: Mapping, t_span, where="contr
     from .closed_loop import ClosedLoop, ClosedLoopParams
     from .reference import ConstantSpeed, Line, Reference
 
-    _keys(d, CONTROLLER_KEYS, where)
+    check_keys(d, CONTROLLER_KEYS, where)
     if "type" not in d:
         raise InputError("missing key 'type' (a controller name)", where)
     cls = get_controller(d["type"], f"{where}.type")
     gains, options = d.get("gains", {}), d.get("options", {})
-    _keys(gains, set(gains) if isinstance(gains, Mapping) else (), f"{where}.gains")
-    _keys(options, set(options) if isinstance(options, Mapping) else (), f"{where}.options")
+    check_keys(gains, set(gains) if isinstance(gains, Mapping) else (), f"{where}.gains")
+    check_keys(options, set(options) if isinstance(options, Mapping) else (), f"{where}.options")
     ctrl, cparams = cls.build(plant, plant_params, options, gains, f"{where}.options"
                               if options else where)
     period = None
@@ -215,7 +206,7 @@ def closed_loop_from_table(plant, plant_params, d: Mapping, t_span, where="contr
                          f"{where}.rate_limits")
     _, rmax = _limits(d.get("rate_limits", {}), ins, f"{where}.rate_limits", rate=True)
     noise = d.get("noise", {})
-    _keys(noise, tuple(plant.state_names), f"{where}.noise")
+    check_keys(noise, tuple(plant.state_names), f"{where}.noise")
     stds = {k: _num(v, f"{where}.noise.{k}", True) for k, v in noise.items()}
     if "noise_dt" in d and not noise:
         raise InputError("noise_dt without noise", f"{where}.noise_dt")

@@ -30,7 +30,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import InputError, shown, suggest
+from ..errors import InputError, check_keys, shown
 from ..expr import parse_quantity
 
 __all__ = ["FitSpec", "read_fit_table", "FIT_KEYS"]
@@ -60,15 +60,6 @@ class FitSpec:
     max_steps: int = 100_000
     level: float = 0.95
     topics: dict = field(default_factory=dict)
-
-
-def _keys(d, allowed, where):
-    if not isinstance(d, Mapping):
-        raise InputError(f"expected a table, got {shown(d)}", where)
-    for k in d:
-        if k not in allowed:
-            raise InputError(f"unknown key {shown(k)}{suggest(str(k), allowed)}; allowed: "
-                             f"{', '.join(allowed)}", where)
 
 
 def _bound(v, where) -> float:
@@ -101,7 +92,7 @@ def read_fit_table(data: Mapping | None, base: Path, where: str = "fit") -> FitS
     :class:`FitSpec`; file names are resolved against ``base``."""
     if data is None:
         return FitSpec()
-    _keys(data, FIT_KEYS, where)
+    check_keys(data, FIT_KEYS, where)
     kw: dict = {}
     if "params" in data:
         kw["params"] = _names(data["params"], f"{where}.params")
@@ -128,7 +119,7 @@ def read_fit_table(data: Mapping | None, base: Path, where: str = "fit") -> FitS
     for key in ("sigma", "weights"):
         if key in data:
             tab = data[key]
-            _keys(tab, tuple(tab) if isinstance(tab, Mapping) else (), f"{where}.{key}")
+            check_keys(tab, tuple(tab) if isinstance(tab, Mapping) else (), f"{where}.{key}")
             if not tab:
                 raise InputError("expected at least one measured channel = value",
                                  f"{where}.{key}")
@@ -142,13 +133,13 @@ def read_fit_table(data: Mapping | None, base: Path, where: str = "fit") -> FitS
     cols = {}
     if "columns" in data:
         tab = data["columns"]
-        _keys(tab, tuple(tab) if isinstance(tab, Mapping) else (), f"{where}.columns")
+        check_keys(tab, tuple(tab) if isinstance(tab, Mapping) else (), f"{where}.columns")
         for name, v in tab.items():
             w = f"{where}.columns.{name}"
             if isinstance(v, str) and v:
                 cols[name] = (v, None)
             elif isinstance(v, Mapping):
-                _keys(v, _COLUMN_KEYS, w)
+                check_keys(v, _COLUMN_KEYS, w)
                 c, u = v.get("column", name), v.get("unit")
                 if not isinstance(c, str) or not c or (u is not None and (
                         not isinstance(u, str) or not u)):
@@ -161,7 +152,7 @@ def read_fit_table(data: Mapping | None, base: Path, where: str = "fit") -> FitS
     bnds = {}
     if "bounds" in data:
         tab = data["bounds"]
-        _keys(tab, tuple(tab) if isinstance(tab, Mapping) else (), f"{where}.bounds")
+        check_keys(tab, tuple(tab) if isinstance(tab, Mapping) else (), f"{where}.bounds")
         for name, v in tab.items():
             w = f"{where}.bounds.{name}"
             if not isinstance(v, list) or len(v) != 2:

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import InputError, shown, suggest
+from ..errors import InputError, check_keys, shown, suggest
 from ..expr import parse_quantity
 from ..kinematics.robot import Robot, load_robot, robot_from_dict
 from ..registry import GENERIC_PLOTS, get_model_entry
@@ -147,15 +147,6 @@ class Scenario:
         return simulate(self.model, x0, inputs, t_span, params, **s)
 
 
-def _keys(d: Mapping, allowed: set[str], where: str) -> None:
-    if not isinstance(d, Mapping):
-        raise InputError(f"expected a table, got {type(d).__name__} {shown(d)}", where)
-    for k in d:
-        if k not in allowed:
-            raise InputError(f"unknown key {shown(k)}{suggest(k, allowed)}; allowed: "
-                             f"{', '.join(sorted(allowed))}", where)
-
-
 def _num(v, where: str, positive: bool = False) -> float:
     return parse_quantity(v, where, positive=positive).value
 
@@ -178,7 +169,7 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
     from ..inputs.signals import Table, parse_signal  # equinox (and so jax) only when building
 
     base = base or Path.cwd()
-    _keys(data, _TOP, "scenario")
+    check_keys(data, _TOP, "scenario")
     name = data.get("name", default_name)
     if (not isinstance(name, str) or not name or name in (".", "..")
             or any(c in name for c in "/\\") or not name.isprintable()):
@@ -218,7 +209,7 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
     model, params = setup.model, setup.params
 
     sim = data.get("simulation", {})
-    _keys(sim, _SIM, "simulation")
+    check_keys(sim, _SIM, "simulation")
     solver = sim.get("solver", "dopri5")
     if not isinstance(solver, str):
         raise InputError(f"solver = {shown(solver)}; expected a solver name (a string)",
@@ -326,7 +317,7 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
     _check_limits(model, params, x0, inputs, t_span[0])
 
     out = data.get("output", {})
-    _keys(out, _OUT, "output")
+    check_keys(out, _OUT, "output")
     extra = dict(entry.plots)
     if "controller" in data:  # the closed loop's errors and inputs (viz.control)
         extra["control"] = None
