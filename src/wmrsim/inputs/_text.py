@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import csv
 import os
 import stat
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from ..errors import InputError
 
-__all__ = ["read_text_file"]
+__all__ = ["read_text_file", "csv_rows"]
 
 
 def read_text_file(p: Path, max_bytes: int, what: str) -> str:
@@ -34,3 +36,19 @@ def read_text_file(p: Path, max_bytes: int, what: str) -> str:
         raise InputError("not a UTF-8 text file", str(p)) from None
     except OSError as e:
         raise InputError(f"cannot read: {e.strerror or e}", str(p)) from None
+
+
+def csv_rows(lines: Iterable[str], where: str) -> Iterator[tuple[int, list[str]]]:
+    """``(line number, cells)`` of each non-blank CSV row of ``lines`` (comment rows, whose
+    first cell starts with ``#``, included: the caller keeps or drops them); a malformed row
+    is an :class:`InputError` at ``where: line N``."""
+    reader = csv.reader(lines)
+    while True:
+        try:
+            r = next(reader)
+        except StopIteration:
+            return
+        except csv.Error as e:
+            raise InputError(f"not a CSV row: {e}", f"{where}: line {reader.line_num}") from None
+        if r and any(c.strip() for c in r):
+            yield reader.line_num, r

@@ -32,7 +32,6 @@ increase (a repeated time or a step back), a unit mismatch.
 
 from __future__ import annotations
 
-import csv
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -42,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, shown, suggest
-from ._text import read_text_file
+from ._text import csv_rows, read_text_file
 
 __all__ = ["Log", "read_log", "convert", "log_signal", "UNIT_SCALES", "LOG_KEYS", "MAX_LOG_BYTES"]
 
@@ -171,20 +170,11 @@ def read_log(file: str | Path, columns: Sequence[str] | None = None, *,
     f = str(p)
     text = _read_text(p)
     comments, rows = [], []
-    reader = csv.reader(text.splitlines())
-    while True:
-        try:
-            r = next(reader)
-        except StopIteration:
-            break
-        except csv.Error as e:
-            raise InputError(f"not a CSV row: {e}", f"{f}: line {reader.line_num}") from None
-        if not r or not any(c.strip() for c in r):
-            continue
+    for line, r in csv_rows(text.splitlines(), f):
         if r[0].lstrip().startswith("#"):
             comments.append(",".join(r).lstrip()[1:].strip())
-            continue
-        rows.append((reader.line_num, r))
+        else:
+            rows.append((line, r))
     if not rows:
         raise InputError(f"empty file; expected a header line with a time column {time!r} "
                          "and named columns", f)

@@ -15,7 +15,6 @@ Example (Guide 1's path: a 2 m line in 20 points while θ goes 0 → 2π, t_s = 
 
 from __future__ import annotations
 
-import csv
 import math
 import numbers
 from collections.abc import Mapping, Sequence
@@ -27,7 +26,7 @@ import numpy as np
 from .._files import write_csv
 from ..errors import InputError, shown, suggest
 from ..expr import parse_quantity
-from ._text import read_text_file
+from ._text import csv_rows, read_text_file
 
 __all__ = ["PosePath", "Heading", "line", "circle", "polyline", "path_from_dict",
            "load_path_csv", "HEADING_KINDS", "MAX_PATH_POINTS", "MIN_TS"]
@@ -454,17 +453,8 @@ def load_path_csv(file: str | Path, ts: float | None = None, t0: float = 0.0) ->
     if len(lines) > MAX_PATH_POINTS + 1000:
         raise InputError(f"{len(lines)} lines; a path has at most {MAX_PATH_POINTS} points",
                          str(p))
-    rows = []
-    reader = csv.reader(lines)
-    while True:
-        try:
-            r = next(reader)
-        except StopIteration:
-            break
-        except csv.Error as e:
-            raise InputError(f"not a CSV row: {e}", f"{p}: line {reader.line_num}") from None
-        if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#"):
-            rows.append((reader.line_num, r))
+    rows = [(line, r) for line, r in csv_rows(lines, str(p))
+            if not r[0].lstrip().startswith("#")]
     if not rows:
         raise InputError("empty file; expected a header t,x,y,theta or x,y,theta", str(p))
     hline, header = rows[0]
