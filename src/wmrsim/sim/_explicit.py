@@ -195,8 +195,7 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
         g1 = g(end, y1) if n_events else none
         cross = keep & (s["g"] > 0) & (g1 <= 0)
         any_ev = jnp.any(cross)
-        xs, i_out = _fill(s["xs"], s["i"], ts, t, jnp.where(keep & ~any_ev, end, -jnp.inf),
-                          coef, h)
+        tb = jnp.where(keep & ~any_ev, end, -jnp.inf)   # samples up to tb are in this step
         steps = s["steps"] + 1
         done_t = keep & ~any_ev & (end >= t1)
         tiny = ~accept & (h_next <= 1e-14 * jnp.maximum(jnp.abs(t), 1.0))
@@ -212,19 +211,34 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
                 "y": y_next, "f": jnp.where(adv, k[6], s["f"]),
                 "stale": jnp.where(adv, to_jump, s["stale"]),
                 "h": jnp.where(adv & (to_jump | to_kink), jnp.maximum(h_next, s["h"]), h_next),
-                "g": jnp.where(adv, g1, s["g"]), "xs": xs, "i": i_out,
+                "g": jnp.where(adv, g1, s["g"]), "ts_next": s["ts_next"], "ta": t, "tb": tb,
+                "covers": tb >= s["ts_next"],
                 "steps": steps, "acc": s["acc"] + accept.astype(jnp.int32), "go": ~stop,
                 "code": code, "blow": blow,
                 # the step of an event, for the root search after the loop
                 "coef": coef, "h_ev": h, "g1": g1, "cross": cross}
 
     s0 = {"t": jnp.asarray(t0, dtype), "y": x0, "f": f0, "stale": jnp.asarray(False),
-          "h": jnp.asarray(h_init, dtype), "g": g(t0, x0) if n_events else none, "xs": xs0, "i": i0,
+          "h": jnp.asarray(h_init, dtype), "g": g(t0, x0) if n_events else none,
+          "ts_next": _next_sample(ts, i0), "ta": jnp.asarray(t0, dtype),
+          "tb": jnp.asarray(-jnp.inf, dtype), "covers": jnp.asarray(False),
           "steps": jnp.int32(0), "acc": jnp.int32(0), "go": jnp.asarray(True),
           "code": jnp.int32(SUCCESS), "blow": jnp.asarray(False), "coef": coef0,
           "h_ev": jnp.asarray(1.0, dtype), "cross": jnp.zeros((n_events,), bool)}
     s0["g1"] = s0["g"]                 # the event values at the end of the event's step
-    s = jax.lax.while_loop(lambda s: s["go"], body, s0)
+    # Two loops: the inner one takes steps until one holds the next sample (or the run
+    # ends); the outer one writes that step's samples. The inner loop, where the time goes,
+    # touches only small arrays (no output buffer): XLA's CPU runtime runs such a loop body
+    # as a plain sequence of kernels, while one that touches a larger buffer (> 512 bytes)
+    # is scheduled as a dependency graph at several times the cost per kernel.
+    def segment(o):
+        s = jax.lax.while_loop(lambda s: s["go"] & ~s["covers"], body,
+                               {**o["s"], "covers": jnp.asarray(False)})
+        xs, i = _fill(o["xs"], o["i"], ts, s["ta"], s["tb"], s["coef"], s["h_ev"])
+        return {"s": {**s, "ts_next": _next_sample(ts, i)}, "xs": xs, "i": i}
+
+    o = jax.lax.while_loop(lambda o: o["s"]["go"], segment, {"s": s0, "xs": xs0, "i": i0})
+    s = {**o["s"], "xs": o["xs"], "i": o["i"]}
     t_end, x_end, xs = s["t"], s["y"], s["xs"]
     fired = s["blow"][None]
     if n_events:
@@ -240,6 +254,12 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
         x_end = jnp.where(any_ev, _at(s["coef"], th), x_end)
         fired = jnp.concatenate([fired, cross & (jnp.arange(n_events) == jnp.argmin(roots))])
     return xs, t_end, x_end, s["code"], fired, s["steps"], s["acc"], s["steps"] - s["acc"]
+
+
+def _next_sample(ts, i):
+    """``ts[i]``, or ``inf`` once every sample is written (``i = len(ts)``)."""
+    m = ts.shape[0]
+    return jnp.where(i < m, ts[jnp.minimum(i, m - 1)], jnp.inf)
 
 
 #: Samples written per pass of :func:`_fill`'s loop (most steps hold 0, 1 or 2 samples).
