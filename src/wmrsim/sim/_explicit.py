@@ -153,16 +153,21 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
     xs0, i0 = _fill(jnp.full((m, n), jnp.inf, dtype), jnp.int32(0), ts, t0, t0, coef0,
                     jnp.asarray(1.0, dtype))
 
+    # the break points, one row of each kind (jumps, kinks), so that the next of each is
+    # found by one reduction
+    size = max(jumps.shape[0], kinks.shape[0])
+    breaks = jnp.stack([jnp.pad(b.astype(dtype), (0, size - b.shape[0]),
+                                constant_values=jnp.inf) for b in (jumps, kinks)])
+
     def body(s):
         t, y, h = s["t"], s["y"], s["h"]
         h = jnp.minimum(h, t1 - t)
         # the next break points after t: step onto a kink, to just before a jump
-        jn = jnp.min(jnp.where(jumps > t, jumps, jnp.inf))
+        jn, kn = jnp.min(jnp.where(breaks > t, breaks, jnp.inf), axis=1)
         if reset is not None:
             rn = next_reset(t)
             rn = jnp.where(rn < t1, rn, jnp.inf)
             jn = jnp.minimum(jn, rn)
-        kn = jnp.min(jnp.where(kinks > t, kinks, jnp.inf))
         to_jump = t + h >= jn
         h = jnp.where(to_jump, jnp.nextafter(jn, -jnp.inf) - t, h)
         to_kink = ~to_jump & (t + h >= kn)
@@ -171,7 +176,9 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
 
         def stage(i, k):
             ti = jnp.where(i == 0, t, jnp.where(i == 6, end, t + C[i] * h))
-            return k.at[i].set(f(ti, y + h * _comb(A[i], k)))
+            # (a dynamic_update_slice, not ``k.at[i].set``: no index check kernels)
+            return jax.lax.dynamic_update_slice(k, f(ti, y + h * _comb(A[i], k))[None, :],
+                                                (i, jnp.zeros((), i.dtype)))
 
         # stage 0 is the last stage of the previous step (first same as last), except at the
         # start of a step after a jump (the input changed)
@@ -181,14 +188,17 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
         err = h * _comb(_E, k)
         # a non-finite candidate is a rejected step (as in diffrax: its error is infinite),
         # so the step shrinks; an accepted state at or beyond BLOW_UP ends the run
-        finite = jnp.all(jnp.isfinite(y1)) & jnp.all(jnp.isfinite(err))
+        # (one reduction for both checks: the max propagates NaN, and a non-finite error
+        # makes its RMS non-finite)
+        big = jnp.max(jnp.abs(y1))
         e = _rms(err / (atol + rtol * jnp.maximum(jnp.abs(y), jnp.abs(y1))))
+        finite = jnp.isfinite(big) & jnp.isfinite(e)
         e = jax.lax.stop_gradient(jnp.where(finite, e, jnp.inf))
         accept = e < 1
         fac = 0.9 * jnp.where(e > 0, e, 1e-300) ** -0.2
         fac = jnp.where(accept, jnp.clip(fac, 1.0, 10.0), jnp.clip(fac, 0.2, 0.9))
         h_next = (h * fac).astype(dtype)
-        blow = accept & ~jnp.all(jnp.abs(y1) < BLOW_UP)
+        blow = accept & (big >= BLOW_UP)
         keep = accept & ~blow
         coef = _dense(y, y1, h * k)
         # events: a value > 0 at the start of the step and ≤ 0 at its end
