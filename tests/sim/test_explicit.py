@@ -123,3 +123,33 @@ def test_max_steps_stops_the_run_and_names_the_limit():
                   (0.0, 10.0), max_steps=4)
     assert tr.status == "failed" and "max_steps = 4" in tr.message
     assert tr.stats["num_steps"] == 4 and tr.t.size > 0
+
+
+@pytest.mark.parametrize("name,n_ts", [("p3_reverse_jackknife", 2001), ("p4_forward", 7),
+                                        ("p2_omni5_line_arc", 401)])
+def test_one_loop_and_two_loops_give_the_same_run(name, n_ts):
+    """The single-robot loop (steps in an inner loop, samples written by an outer one) and
+    the form used under vmap (one loop) are the same method: the same steps, event and
+    result, and samples and end point to rounding (XLA fuses the two programs' arithmetic
+    differently) — with many samples per step, few, and an event."""
+    scn = wmrsim.load_scenario(ROOT / "scenarios" / "guide1" / f"{name}.toml")
+    with jax.enable_x64(True):
+        x, u, p = sim.prepare(scn.model, scn.x0, scn.inputs, scn.params)
+        t0, t1 = scn.t_span
+        grid = jnp.linspace(t0, t1, n_ts)
+        jumps, kinks = sim.break_times(u, t0, t1, sim.get_solver("dopri5"))
+
+        def run(batched):
+            return jax.device_get(jax.jit(lambda x: sim.solve_dopri5(
+                scn.model, x, u, (t0, t1), p, ts=grid, rtol=1e-6, atol=1e-9,
+                jump_ts=jnp.asarray(jumps), step_ts=jnp.asarray(kinks),
+                max_steps=scn.max_steps, batched=batched))(jnp.asarray(x)))
+
+        two, one = run(False), run(True)
+    assert two["num_steps"] >= 10
+    for key in ("event", "result", "num_steps", "num_rejected_steps"):
+        np.testing.assert_array_equal(two[key], one[key], err_msg=key)
+    for key in ("x", "x_end", "t_end"):
+        np.testing.assert_allclose(two[key], one[key], rtol=1e-12, atol=1e-12, err_msg=key)
+    if name == "p3_reverse_jackknife":
+        assert np.any(two["event"]) and np.isinf(two["x"][-1]).all()

@@ -6,7 +6,7 @@ general solve loop (its step-size controller with jump clipping, saving, the eve
 finder, equinox's checks) took 2.5–4 s of CPU per model structure; this loop traces in about
 a third of the time and compiles in about half (figures in docs/performance.md, measured by
 ``bench/cold.py``). It does what :func:`~wmrsim.sim.solve` asks of diffrax, for ``dopri5``
-only, in one ``lax.while_loop`` with no ``cond`` in its body (so ``jax.vmap`` of it costs one
+only, in ``lax.while_loop`` s with no ``cond`` in their bodies (so ``jax.vmap`` of it costs one
 step per robot and iteration):
 
 * **Method**: diffrax's Dormand–Prince tableau and its dense output coefficients (the public
@@ -22,7 +22,14 @@ step per robot and iteration):
   valid) and one rounding unit before each jump; the step after a jump starts on it with the
   derivative evaluated again (the new input).
 * **Output**: every sample time inside an accepted step is interpolated with the method's
-  4th-order dense output (as diffrax's ``SaveAt(ts=...)``).
+  4th-order dense output (as diffrax's ``SaveAt(ts=...)``). For one robot the steps run in
+  an inner loop that ends at each step holding a sample, and an outer loop writes the
+  samples: the inner loop touches no output buffer, which XLA's CPU runtime then executes
+  as a plain sequence of kernels (≈ 30 % less time per step than one loop doing both,
+  docs/performance.md). Under ``jax.vmap`` (``batched``) it is one loop, so that the robots
+  of a batch do not wait for each other at every sample.
+* **Kernels**: a step runs ≈ 60 small XLA kernels (the bookkeeping on scalars, the rolled
+  stage loop); the right-hand side's six evaluations are most of the rest of its time.
 * **Events** (real-valued ``model.events``, firing when a value crosses from > 0 to ≤ 0): checked
   at the end of each accepted step, which then ends the loop; the crossing time is found once,
   after the loop, on that step's dense output by the Illinois variant of regula falsi
@@ -112,7 +119,7 @@ def _at(coef, th):
 
 
 def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
-                 n_events: int, reset=None, next_reset=None):
+                 n_events: int, reset=None, next_reset=None, batched: bool = False):
     """Integrate ``ẋ = f(t, x)`` from ``(t0, x0)`` to ``t1`` (module docstring).
 
     ``f(t, x) -> (n,)``; ``g(t, x) -> (n_events,)`` the event values (``n_events`` static, 0:
@@ -121,6 +128,8 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
     ``next_reset(t) -> t_k`` (optional, together): the state is replaced by ``reset(t0, x0)``
     at the start and by ``reset(t_k, x(t_k))`` at each reset time ``t_k < t1``, which is a
     jump (a sampled controller's hold; the step after it re-evaluates the derivative).
+    ``batched`` (static): the call is under ``jax.vmap`` (one loop instead of two, the same
+    results).
     Returns ``(xs (m, n), t_end, x_end, code, fired (1 + n_events,), steps, accepted,
     rejected)``: samples not reached are ``inf``; ``code`` a
     :data:`~wmrsim.sim.outcome.RESULTS` index; ``fired[0]`` the blow-up guard. The loop body
@@ -236,16 +245,25 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
           "code": jnp.int32(SUCCESS), "blow": jnp.asarray(False), "coef": coef0,
           "h_ev": jnp.asarray(1.0, dtype), "cross": jnp.zeros((n_events,), bool)}
     s0["g1"] = s0["g"]                 # the event values at the end of the event's step
-    # Two loops: the inner one takes steps until one holds the next sample (or the run
-    # ends); the outer one writes that step's samples. The inner loop, where the time goes,
-    # touches only small arrays (no output buffer): XLA's CPU runtime runs such a loop body
-    # as a plain sequence of kernels, while one that touches a larger buffer (> 512 bytes)
-    # is scheduled as a dependency graph at several times the cost per kernel.
-    def segment(o):
-        s = jax.lax.while_loop(lambda s: s["go"] & ~s["covers"], body,
-                               {**o["s"], "covers": jnp.asarray(False)})
-        xs, i = _fill(o["xs"], o["i"], ts, s["ta"], s["tb"], s["coef"], s["h_ev"])
+    def write(s, xs, i):
+        xs, i = _fill(xs, i, ts, s["ta"], s["tb"], s["coef"], s["h_ev"])
         return {"s": {**s, "ts_next": _next_sample(ts, i)}, "xs": xs, "i": i}
+
+    if batched:  # one loop: a step and its samples per iteration
+        def segment(o):
+            return write(body(o["s"]), o["xs"], o["i"])
+    else:
+        # Two loops: the inner one takes steps until one holds the next sample (or the run
+        # ends), the outer one writes that step's samples. The inner loop, where the time
+        # goes, touches only small arrays (no output buffer): XLA's CPU runtime runs such a
+        # loop body as a plain sequence of kernels, where one that touches a larger buffer
+        # (> 512 bytes) is scheduled as a dependency graph, at a higher cost per kernel.
+        # Not under vmap: there the robots of a batch would wait for each other at every
+        # sample.
+        def segment(o):
+            s = jax.lax.while_loop(lambda s: s["go"] & ~s["covers"], body,
+                                   {**o["s"], "covers": jnp.asarray(False)})
+            return write(s, o["xs"], o["i"])
 
     o = jax.lax.while_loop(lambda o: o["s"]["go"], segment, {"s": s0, "xs": xs0, "i": i0})
     s = {**o["s"], "xs": o["xs"], "i": o["i"]}

@@ -301,7 +301,7 @@ def solve_dopri5(model: Model, x0, inputs, t_span, params, *, ts, rtol=1e-6, ato
     ≈ 1 µs of overhead per step). Traceable and vmappable; forward-mode differentiable
     (``jax.jvp``/``jax.jacfwd``), not reverse-mode — use :func:`solve` for ``jax.grad``.
     ``batched`` (static): the call is under ``jax.vmap`` (every ``sin``/``cos`` lowered, as in
-    :func:`solve`)."""
+    :func:`solve`, and the loop written as one loop instead of two: same results)."""
     from ._explicit import dopri5_solve
 
     t0, t1 = t_span
@@ -328,7 +328,7 @@ def solve_dopri5(model: Model, x0, inputs, t_span, params, *, ts, rtol=1e-6, ato
         lambda t, y: rhs(t, y, evaluate(inputs, t), params),
         lambda t, y: events(t, y, evaluate(inputs, t), params), x0, jnp.asarray(t0, dtype),
         jnp.asarray(t1, dtype), jnp.asarray(ts, dtype), rtol, atol, jumps, kinks, max_steps,
-        n_ev, reset, next_reset)
+        n_ev, reset, next_reset, batched)
     return _outputs(derived, inputs, params, t0, ts, xs, t_end, x_end, {
         "result": code, "event": fired, "num_steps": steps, "num_accepted_steps": acc,
         "num_rejected_steps": rej})
