@@ -67,6 +67,8 @@ __all__ = ["Trailers", "TrailerParams", "GUIDE_L", "GUIDE_LH"]
 
 #: Guide 1's Table III (trailers 1 and 2): the default lengths of every trailer [m].
 GUIDE_L, GUIDE_LH = 0.66, 0.2
+#: Chains up to this many trailers have their velocity recursion written out (see _chain).
+_UNROLL_MAX = 16
 
 
 def _wrap(a):
@@ -231,7 +233,11 @@ class Trailers(Model):
             nxt = (ai * w + bi * v, ci * w + di * v)
             return nxt, nxt
 
-        _, (ws, vs) = jax.lax.scan(step, (w0, v0), (a, b, cc, c))
+        # written out for short chains (a loop inside the right-hand side costs each of the
+        # solver's stages a nested loop: ≈ 1.8× the time per step at N = 2), rolled for long
+        # ones (the compile time then does not grow with N)
+        _, (ws, vs) = jax.lax.scan(step, (w0, v0), (a, b, cc, c),
+                                   unroll=self.n if self.n <= _UNROLL_MAX else 1)
         return th, beta, jnp.concatenate([w0[None], ws]), jnp.concatenate([v0[None], vs])
 
     def rhs(self, t, x, u, p):
