@@ -458,10 +458,12 @@ def simulate(model: Model, x0, inputs, t_span, params=None, *, solver: str = "do
     jumps, kinks = break_times(u, s.t0, s.t1, info)
 
     tic = time.perf_counter()
-    args = (jnp.asarray(x), u, p, s.t0, s.t1, jnp.asarray(grid),
+    # numpy arrays go to the compiled call as they are (a jnp.asarray each would be a
+    # separate dispatch, ≈ 30 µs apiece)
+    args = (jnp.asarray(x), u, p, s.t0, s.t1, np.asarray(grid, float),
             s.dt if s.dt is not None else 0.0, float(s.rtol), float(s.atol),
-            jnp.asarray(jumps) if jumps is not None else None,
-            jnp.asarray(kinks) if kinks is not None else None)
+            np.asarray(jumps, float) if jumps is not None else None,
+            np.asarray(kinks, float) if kinks is not None else None)
     static = dict(model=model, solver=solver, max_steps=steps, has_jumps=jumps is not None,
                   has_kinks=kinks is not None)
     out = jax.device_get(_cache.run_saved(partial(_RUN, **static), f"{model.name}-{solver}",
