@@ -18,6 +18,9 @@ drift ±20 % on a shared machine; ratios measured in one run are the reliable fi
 * ``numba_peer``: the 10,000-robot one-wheel batch and one trajectory against a hand-written
   numba Dormand–Prince (benchmark-only extra ``bench``) and scipy RK45; targets: batch ≥ 1.5×
   the peer, one trajectory ≥ 100× scipy and ≤ 1 ms (bench/numba_peer.py).
+* ``numba_trailers``: one trajectory of the 2-trailer circle (Guide 1 problem 3) against a
+  numba Dormand–Prince of the same chain; target ≤ 3× the peer's time per step
+  (bench/numba_trailers.py).
 * ``fit``: a fit against ``scipy.optimize.least_squares`` (finite differences over
   ``solve_ivp``) on the same log, target ≥ 20× faster, compile time apart; a 60 s, 100 Hz,
   5-parameter skid-steer fit, target ≤ 5 s compile included (bench/fit.py).
@@ -153,6 +156,15 @@ def bench_numba_peer() -> dict:
     return json.loads(r.stdout)
 
 
+def bench_numba_trailers() -> dict:
+    """One trajectory of the 2-trailer circle against a numba Dormand–Prince of the same
+    chain, per step (bench/numba_trailers.py)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from numba_trailers import run
+
+    return run()
+
+
 def bench_closed_loop() -> dict:
     """Closed vs open loop on the reversing two-trailer chain: 10,000-robot batch throughput
     and compile time (bench/closed_loop.py)."""
@@ -172,6 +184,7 @@ def bench_fit() -> dict:
 
 
 BENCHES = {"cold": bench_cold, "numba_peer": bench_numba_peer,
+           "numba_trailers": bench_numba_trailers,
            "omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
            "trailers": bench_trailers, "skid_steer": bench_skid_steer, "batch": bench_batch,
            "derive": bench_derive, "closed_loop": bench_closed_loop, "fit": bench_fit}
