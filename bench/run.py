@@ -21,6 +21,9 @@ drift ±20 % on a shared machine; ratios measured in one run are the reliable fi
 * ``numba_trailers``: one trajectory of the 2-trailer circle (Guide 1 problem 3) against a
   numba Dormand–Prince of the same chain; target ≤ 3× the peer's time per step
   (bench/numba_trailers.py).
+* ``step_floor``: the 20 s one-wheel run's cost per step for the whole ``simulate`` call, the
+  compiled solve alone and a loop of the seven stages only — the floor of a JAX
+  Dormand–Prince on XLA's CPU backend for that model (bench/step_floor.py).
 * ``fit``: a fit against ``scipy.optimize.least_squares`` (finite differences over
   ``solve_ivp``) on the same log, target ≥ 20× faster, compile time apart; a 60 s, 100 Hz,
   5-parameter skid-steer fit, target ≤ 5 s compile included (bench/fit.py).
@@ -165,6 +168,15 @@ def bench_numba_trailers() -> dict:
     return run()
 
 
+def bench_step_floor() -> dict:
+    """One trajectory's step three ways: the whole ``simulate`` call, the compiled solve
+    alone, and a loop of the seven stages only (bench/step_floor.py)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from step_floor import run
+
+    return run()
+
+
 def bench_closed_loop() -> dict:
     """Closed vs open loop on the reversing two-trailer chain: 10,000-robot batch throughput
     and compile time (bench/closed_loop.py)."""
@@ -184,7 +196,7 @@ def bench_fit() -> dict:
 
 
 BENCHES = {"cold": bench_cold, "numba_peer": bench_numba_peer,
-           "numba_trailers": bench_numba_trailers,
+           "numba_trailers": bench_numba_trailers, "step_floor": bench_step_floor,
            "omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
            "trailers": bench_trailers, "skid_steer": bench_skid_steer, "batch": bench_batch,
            "derive": bench_derive, "closed_loop": bench_closed_loop, "fit": bench_fit}
