@@ -12,8 +12,10 @@ trace and XLA compile times of the single-robot program that ``simulate`` runs (
 Dormand–Prince loop, :mod:`wmrsim.sim._explicit`) beside diffrax's loop (``wmrsim.sim.solve``,
 the same method) compiled with the same options and with XLA's defaults — the ratio shows what
 the loop and the compiler options each remove. And the compile time of a derivative of a final
-state through the skid-steer simulation: ``jax.grad`` (reverse mode, diffrax's loop) and
-``jax.jacfwd`` (forward mode, wmrsim's loop) with respect to the mass and the inertia.
+state through the skid-steer simulation with respect to the mass and the inertia:
+``jax.grad`` through diffrax's reverse-mode loop, ``jax.jacfwd`` through wmrsim's loop, and
+``jax.grad`` through wmrsim's loop with ``solve_dopri5(grad=True)`` (reverse mode computed
+from forward sensitivities).
 
 Run: ``python bench/cold.py [--json]`` (or ``make bench``). CPU times of tracing and
 compiling are single-threaded and steadier than wall times on a busy machine.
@@ -27,6 +29,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -167,7 +170,10 @@ def _grad_compile() -> dict:
         for name, f in (("grad (reverse, diffrax loop)",
                          jax.grad(lambda mi: final_x(mi, diffrax_dopri5))),
                         ("jacfwd (forward, wmrsim loop)",
-                         jax.jacfwd(lambda mi: final_x(mi, sim.solve_dopri5)))):
+                         jax.jacfwd(lambda mi: final_x(mi, sim.solve_dopri5))),
+                        ("grad (reverse by forward sensitivities, wmrsim loop)",
+                         jax.grad(lambda mi: final_x(mi, partial(sim.solve_dopri5,
+                                                                 grad=True))))):
             a = time.process_time()
             low = jax.jit(f).trace(mi).lower()
             b = time.process_time()

@@ -293,15 +293,39 @@ def _outputs(derived, inputs, params, t0, ts, xs, t_end, x_end, rest: dict) -> d
             "u_end": us[-1], "d_end": ds[-1], **rest}
 
 
+#: The integer and boolean entries of a solve's dict (no derivative).
+_COUNTS = ("result", "event", "num_steps", "num_accepted_steps", "num_rejected_steps")
+
+
 def solve_dopri5(model: Model, x0, inputs, t_span, params, *, ts, rtol=1e-6, atol=1e-9,
-                 jump_ts=None, step_ts=None, max_steps=100_000, batched=False):
+                 jump_ts=None, step_ts=None, max_steps=100_000, batched=False, grad=False):
     """:func:`solve` with ``solver="dopri5"`` on wmrsim's compact Dormand–Prince loop
     (:mod:`wmrsim.sim._explicit`) instead of diffrax's: the same dict, the same method and
     step-size rules, a program several times smaller (compiled in a fraction of the time,
     ≈ 1 µs of overhead per step). Traceable and vmappable; forward-mode differentiable
-    (``jax.jvp``/``jax.jacfwd``), not reverse-mode — use :func:`solve` for ``jax.grad``.
-    ``batched`` (static): the call is under ``jax.vmap`` (every ``sin``/``cos`` lowered, as in
-    :func:`solve`, and the loop written as one loop instead of two: same results)."""
+    (``jax.jvp``/``jax.jacfwd``). ``batched`` (static): the call is under ``jax.vmap``
+    (every ``sin``/``cos`` lowered, as in :func:`solve`, and the loop written as one loop
+    instead of two: same results).
+
+    ``grad=True`` (static): reverse mode instead (``jax.grad``, ``jax.vjp``), computed from
+    forward sensitivities (:func:`wmrsim.sim._sensitivity.forward_vjp`): one tangent per
+    floating scalar of ``x0``, ``inputs`` and ``params``, all in one vectorised pass beside
+    the solve — for a few dozen parameters this compiles in a fraction of the time of
+    diffrax's reverse-mode loop (:func:`solve`, better for many parameters); forward mode is
+    then not available, and ``t_span``/``ts`` are not differentiated (doing so raises).
+    Sampled controllers (``model.has_reset``) are differentiated through their holds."""
+    if grad:
+        from ._sensitivity import forward_vjp
+
+        def core(x, u, p):
+            out = solve_dopri5(model, x, u, t_span, p, ts=ts, rtol=rtol, atol=atol,
+                               jump_ts=jump_ts, step_ts=step_ts, max_steps=max_steps,
+                               batched=batched)
+            return ({k: v for k, v in out.items() if k not in _COUNTS},
+                    {k: out[k] for k in _COUNTS})
+
+        y, counts = forward_vjp(core, (x0, inputs, params))
+        return {**y, **counts}
     from ._explicit import dopri5_solve
 
     t0, t1 = t_span
