@@ -6,11 +6,12 @@ on the output grid ``t_1…t_m``::
 
     J(k) = (1/n) Σ_j (1/m) Σ_i [ e_cross,ij² + w_θ e_heading,ij² + w_u |u_ij|² ]
 
-is differentiated through the closed loop's solve (:func:`wmrsim.sim.solve`, diffrax in
-reverse mode, ``jax.vmap`` over the robots), and the named gains are moved by Adam on their
-logarithms (so they stay positive). Needs the ``tune`` extra (``pip install
-'wmrsim[tune]'``). The controller must be continuous (no ``rate``: sampled loops are not
-differentiable).
+is differentiated through the closed loop's solve on wmrsim's Dormand–Prince loop
+(:func:`wmrsim.sim.integrate.solve_dopri5` with ``grad=True``: reverse mode computed from
+forward sensitivities, one per parameter scalar, ``jax.vmap`` over the robots), and the named
+gains are moved by Adam on their logarithms (so they stay positive). Sampled controllers
+(``rate``) are differentiated through their holds. Needs the ``tune`` extra (``pip install
+'wmrsim[tune]'``).
 
 Example (docs/control.md)::
 
@@ -33,13 +34,15 @@ __all__ = ["tracking_cost", "tune_gains"]
 
 def tracking_cost(loop, params, x0s, t_span, *, n_out: int = 41, w_heading: float = 1.0,
                   w_effort: float = 0.0, rtol: float = 1e-7, atol: float = 1e-9):
-    """``J`` of the module docstring for ``params`` (a pure JAX function: differentiable);
-    ``x0s`` (n, n_x) initial states; the closed loop's own inputs are 0."""
+    """``J`` of the module docstring for ``params`` (a pure JAX function, differentiable in
+    reverse mode: ``jax.grad``); ``x0s`` (n, n_x) initial states of the closed loop, or
+    (n, n_plant) the plant's only (the controller's own states, holds and counters then
+    start at 0); the closed loop's own inputs are 0."""
     import jax
     import jax.numpy as jnp
 
     from .inputs.signals import Table
-    from .sim.integrate import solve
+    from .sim.integrate import solve_dopri5
 
     ts = jnp.linspace(t_span[0], t_span[1], n_out)
     zero = tuple(Table(jnp.zeros(1), jnp.zeros(1)) for _ in loop.input_names)
@@ -48,12 +51,17 @@ def tracking_cost(loop, params, x0s, t_span, *, n_out: int = 41, w_heading: floa
     ia = [names.index(f"{n}_applied") for n in loop.plant.input_names]
 
     def one(x0):
-        d = solve(loop, x0, zero, t_span, params, ts=ts, rtol=rtol, atol=atol)["derived"]
+        d = solve_dopri5(loop, x0, zero, t_span, params, ts=ts, rtol=rtol, atol=atol,
+                         batched=True, grad=True)["derived"]
         u = d[:, jnp.asarray(ia)]
         return jnp.mean(d[:, ic] ** 2 + w_heading * d[:, ih] ** 2
                         + w_effort * jnp.sum(u * u, axis=1))
 
-    return jnp.mean(jax.vmap(one)(jnp.asarray(x0s)))
+    x0s = jnp.asarray(x0s)
+    n_x = len(loop.state_names)
+    if x0s.ndim == 2 and x0s.shape[1] == len(loop.plant.state_names) < n_x:
+        x0s = jnp.pad(x0s, ((0, 0), (0, n_x - x0s.shape[1])))
+    return jnp.mean(jax.vmap(one)(x0s))
 
 
 @with_float64
@@ -71,9 +79,6 @@ def tune_gains(loop, params, x0s, t_span, *, gains: Sequence[str], steps: int = 
     import jax
     import jax.numpy as jnp
 
-    if loop.sampled:
-        raise InputError("a sampled controller is not differentiable; tune a continuous one "
-                         "(no rate)", "tune_gains")
     fields = [f for f in vars(params.controller)]
     for g in gains:
         if g not in fields:

@@ -44,13 +44,36 @@ def test_tuning_lowers_the_tracking_cost():
     assert np.mean(costs) == pytest.approx(hist[-1], rel=1e-4)
 
 
-def test_tuning_refuses_unknown_gains_and_sampled_loops():
+def test_tuning_refuses_unknown_gains():
     pytest.importorskip("optax")
     from wmrsim.tune import tune_gains
 
     loop, p, x0s = setup()
     with pytest.raises(InputError, match="unknown gain"):
         tune_gains(loop, p, x0s, (0.0, 1.0), gains=("kz",), steps=1)
+
+
+def test_the_gradient_of_a_sampled_loop_matches_finite_differences():
+    """A controller sampled at 10 Hz (zero-order hold): the tracking cost's gradient with
+    respect to a gain goes through the holds (forward sensitivities of wmrsim's loop)."""
+    import jax
+    import jax.numpy as jnp
+
+    from wmrsim.tune import tracking_cost
+
+    _, p0, x0s = setup()
     sampled = ClosedLoop(Unicycle(), Kanayama(), 0.1)
-    with pytest.raises(InputError, match="sampled"):
-        tune_gains(sampled, p, x0s, (0.0, 1.0), gains=("kx",), steps=1)
+    p = eqx.tree_at(lambda q: (q.reference, q.controller), sampled.default_params(),
+                    (p0.reference, p0.controller))
+    with jax.enable_x64(True):
+        def cost(kx):
+            q = eqx.tree_at(lambda q: q.controller.kx, p, kx)
+            return tracking_cost(sampled, q, x0s[:2], (0.0, 3.0), n_out=11, rtol=1e-10,
+                                 atol=1e-12)
+
+        g = float(jax.jit(jax.grad(cost))(jnp.asarray(0.3)))
+        f = jax.jit(cost)
+        h = 1e-4
+        fd = (float(f(0.3 + h)) - float(f(0.3 - h))) / (2 * h)
+    assert abs(g) > 1e-5
+    assert g == pytest.approx(fd, rel=1e-4)
