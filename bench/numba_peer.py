@@ -17,13 +17,15 @@ report; absolute times drift on a shared machine.
 import json
 import os
 import sys
-import time
 from pathlib import Path
 
 os.environ.setdefault("XLA_FLAGS", f"--xla_force_host_platform_device_count={os.cpu_count()}")
 os.environ.setdefault("EQX_ON_ERROR", "nan")
 import numpy as np
 from numba import njit, prange, set_num_threads  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _peer import best, make_dp5  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -33,7 +35,8 @@ RTOL, ATOL, T1 = 1e-6, 1e-8, 20.0
 
 
 @njit(inline="always")
-def rhs(q, out, tl, tr, mm):
+def rhs(q, out, prm):
+    tl, tr, mm = prm
     th, vx, w = q[2], q[3], q[4]
     vL = vx - C * w
     vR = vx + C * w
@@ -58,67 +61,8 @@ def rhs(q, out, tl, tr, mm):
     out[8] = dz4
 
 
-A = np.array([[0, 0, 0, 0, 0], [1 / 5, 0, 0, 0, 0], [3 / 40, 9 / 40, 0, 0, 0],
-              [44 / 45, -56 / 15, 32 / 9, 0, 0],
-              [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0],
-              [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656]])
-BW = np.array([35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
-E = np.array([-71 / 57600, 0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40])
-
-
-@njit
-def dp5_one(y0, t1, rtol, atol, tl, tr, mm):
-    """scipy RK45's algorithm (RMS norm, safety 0.9, factors [0.2, 10]) compiled."""
-    n = 9
-    y = y0.copy()
-    K = np.empty((7, n))
-    ynew = np.empty(n)
-    tmp = np.empty(n)
-    t = 0.0
-    rhs(y, K[0], tl, tr, mm)
-    h = 1e-3
-    nacc = 0
-    nrej = 0
-    while t < t1:
-        rejected = False
-        while True:
-            if t + h > t1:
-                h = t1 - t
-            for s in range(1, 6):
-                for j in range(n):
-                    acc = y[j]
-                    for k in range(s):
-                        acc += h * A[s, k] * K[k, j]
-                    tmp[j] = acc
-                rhs(tmp, K[s], tl, tr, mm)
-            for j in range(n):
-                acc = y[j]
-                for k in range(6):
-                    acc += h * BW[k] * K[k, j]
-                ynew[j] = acc
-            rhs(ynew, K[6], tl, tr, mm)
-            en = 0.0
-            for j in range(n):
-                e = 0.0
-                for k in range(7):
-                    e += E[k] * K[k, j]
-                x = h * e / (atol + max(abs(y[j]), abs(ynew[j])) * rtol)
-                en += x * x
-            en = np.sqrt(en / n)
-            if en < 1.0:
-                fac = 10.0 if en == 0.0 else min(10.0, 0.9 * en ** (-0.2))
-                if rejected:
-                    fac = min(1.0, fac)
-                t += h
-                h *= fac
-                y[:] = ynew
-                K[0, :] = K[6, :]
-                nacc += 1
-                break
-            h *= max(0.2, 0.9 * en ** (-0.2))
-            rejected = True
-            nrej += 1
-    return y, nacc, nrej
+#: scipy RK45's algorithm compiled for this right-hand side (bench/_peer.py)
+dp5_one = make_dp5(rhs, 9)
 
 
 @njit(parallel=True)
@@ -127,7 +71,7 @@ def dp5_batch(Q0, t1, rtol, atol, tl, tr, mm):
     Qf = np.empty_like(Q0)
     steps = np.empty(B, dtype=np.int64)
     for b in prange(B):
-        y, na, nr = dp5_one(Q0[b], t1, rtol, atol, tl[b], tr[b], mm[b])
+        y, na, nr = dp5_one(Q0[b], t1, rtol, atol, (tl[b], tr[b], mm[b]))
         Qf[b] = y
         steps[b] = na + nr
     return Qf, steps
@@ -139,16 +83,6 @@ def np_rhs(tl, tr, mm):
     from batch import _skid_numpy
 
     return _skid_numpy(mm, tl, tr)
-
-
-def best(fn, k):
-    fn()
-    b = 1e9
-    for _ in range(k):
-        t = time.perf_counter()
-        r = fn()
-        b = min(b, time.perf_counter() - t)
-    return b, r
 
 
 def run(n: int = 10_000) -> dict:
@@ -199,7 +133,7 @@ def run(n: int = 10_000) -> dict:
     s1 = ATOL + RTOL * np.abs(ref1)
     t_sc, r_sc = best(lambda: solve_ivp(f, (0, T1), np.zeros(9), method="RK45", rtol=RTOL,
                                         atol=ATOL), 3)
-    t_n1, r_n1 = best(lambda: dp5_one(np.zeros(9), T1, RTOL, ATOL, 0.0, 10.0, M0), 20)
+    t_n1, r_n1 = best(lambda: dp5_one(np.zeros(9), T1, RTOL, ATOL, (0.0, 10.0, M0)), 20)
     t_s1, r_s1 = best(lambda: simulate(scn.model, {}, {"tau_left": 0.0, "tau_right": 10.0},
                                        (0.0, T1), scn.params, rtol=RTOL, atol=ATOL,
                                        ts=[0.0, T1]), 10)

@@ -13,86 +13,19 @@ step alone (the slope between one lap and three).
 
 Run: ``python bench/numba_trailers.py [--json]`` (numba and scipy: the ``bench`` extra).
 """
-import json
 import os
 import sys
-import time
 from pathlib import Path
 
 os.environ.setdefault("EQX_ON_ERROR", "nan")
 import numpy as np  # noqa: E402
 from numba import njit  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _peer import best, main, make_dp5  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "guide1" / "p3_circle.toml"
-
-#: Dormand–Prince 5(4) as scipy's RK45 writes it
-A = np.array([[0, 0, 0, 0, 0], [1 / 5, 0, 0, 0, 0], [3 / 40, 9 / 40, 0, 0, 0],
-              [44 / 45, -56 / 15, 32 / 9, 0, 0],
-              [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0],
-              [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656]])
-BW = np.array([35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
-E = np.array([-71 / 57600, 0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40])
-
-
-def make_dp5(rhs, n):
-    """``dp5(y0, t1, rtol, atol, prm) -> (y(t1), accepted, rejected)``: scipy RK45's
-    algorithm (RMS norm, safety 0.9, factors in [0.2, 10]) compiled with numba for the
-    right-hand side ``rhs(q, out, prm)`` of ``n`` states."""
-
-    @njit
-    def dp5(y0, t1, rtol, atol, prm):
-        y = y0.copy()
-        K = np.empty((7, n))
-        ynew = np.empty(n)
-        tmp = np.empty(n)
-        t = 0.0
-        rhs(y, K[0], prm)
-        h = 1e-3
-        nacc = 0
-        nrej = 0
-        while t < t1:
-            rejected = False
-            while True:
-                if t + h > t1:
-                    h = t1 - t
-                for s in range(1, 6):
-                    for j in range(n):
-                        acc = y[j]
-                        for k in range(s):
-                            acc += h * A[s, k] * K[k, j]
-                        tmp[j] = acc
-                    rhs(tmp, K[s], prm)
-                for j in range(n):
-                    acc = y[j]
-                    for k in range(6):
-                        acc += h * BW[k] * K[k, j]
-                    ynew[j] = acc
-                rhs(ynew, K[6], prm)
-                en = 0.0
-                for j in range(n):
-                    e = 0.0
-                    for k in range(7):
-                        e += E[k] * K[k, j]
-                    x = h * e / (atol + max(abs(y[j]), abs(ynew[j])) * rtol)
-                    en += x * x
-                en = np.sqrt(en / n)
-                if en < 1.0:
-                    fac = 10.0 if en == 0.0 else min(10.0, 0.9 * en ** (-0.2))
-                    if rejected:
-                        fac = min(1.0, fac)
-                    t += h
-                    h *= fac
-                    y[:] = ynew
-                    K[0, :] = K[6, :]
-                    nacc += 1
-                    break
-                h *= max(0.2, 0.9 * en ** (-0.2))
-                rejected = True
-                nrej += 1
-        return y, nacc, nrej
-
-    return dp5
 
 
 @njit(inline="always")
@@ -108,16 +41,6 @@ def rhs_trailers(q, out, prm):
         out[2 + N - i] = w
     out[0] = v * np.cos(q[2])
     out[1] = v * np.sin(q[2])
-
-
-def best(fn, k):
-    fn()
-    b = 1e9
-    for _ in range(k):
-        t = time.perf_counter()
-        r = fn()
-        b = min(b, time.perf_counter() - t)
-    return b, r
 
 
 def run() -> dict:
@@ -169,23 +92,17 @@ def run() -> dict:
         "target_wmrsim_over_numba_per_step": 3.0}
 
 
-def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    r = run()
-    if "--json" in argv:
-        print(json.dumps(r))
-        return 0
+def summary(r) -> str:
     s, e = r["us_per_step"], r["max_err_over_tol"]
-    print(f"2-trailer circle, one trajectory: numba {r['numba_ms']:.3f} ms "
-          f"({r['steps']['numba']} steps, {s['numba']:.2f} µs/step, err/tol {e['numba']:.2f}); "
-          f"wmrsim simulate {r['wmrsim_simulate_ms']:.3f} ms ({r['steps']['wmrsim']} steps, "
-          f"{s['wmrsim']:.2f} µs/step, err/tol {e['wmrsim']:.2f}); per step "
-          f"{r['wmrsim_over_numba_per_step']:.1f}× the peer (target ≤ 3×); a step alone "
-          f"(one lap vs three): numba {r['us_per_step_marginal']['numba']:.2f} µs, wmrsim "
-          f"{r['us_per_step_marginal']['wmrsim']:.2f} µs, "
-          f"{r['wmrsim_over_numba_per_step_marginal']:.1f}×")
-    return 0
+    return (f"2-trailer circle, one trajectory: numba {r['numba_ms']:.3f} ms "
+            f"({r['steps']['numba']} steps, {s['numba']:.2f} µs/step, err/tol {e['numba']:.2f}); "
+            f"wmrsim simulate {r['wmrsim_simulate_ms']:.3f} ms ({r['steps']['wmrsim']} steps, "
+            f"{s['wmrsim']:.2f} µs/step, err/tol {e['wmrsim']:.2f}); per step "
+            f"{r['wmrsim_over_numba_per_step']:.1f}× the peer (target ≤ 3×); a step alone "
+            f"(one lap vs three): numba {r['us_per_step_marginal']['numba']:.2f} µs, wmrsim "
+            f"{r['us_per_step_marginal']['wmrsim']:.2f} µs, "
+            f"{r['wmrsim_over_numba_per_step_marginal']:.1f}×")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(run, summary))

@@ -12,28 +12,18 @@
 
 Run: ``python bench/step_floor.py [--json]``. Times are wall-clock, best of 30–50 calls.
 """
-import json
 import os
 import sys
-import time
 from pathlib import Path
 
 os.environ.setdefault("EQX_ON_ERROR", "nan")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _peer import best, main  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "guide1" / "p4_one_wheel_20s.toml"
 INPUTS = {"tau_left": 0.0, "tau_right": 10.0}
 RTOL, ATOL, T1 = 1e-6, 1e-8, 20.0
-
-
-def _best(fn, k):
-    fn()
-    b = float("inf")
-    for _ in range(k):
-        t = time.perf_counter()
-        fn()
-        b = min(b, time.perf_counter() - t)
-    return b
 
 
 def run() -> dict:
@@ -56,7 +46,7 @@ def run() -> dict:
         tr = simulate(model, {}, INPUTS, (0.0, T1), scn.params, rtol=RTOL, atol=ATOL,
                       ts=[0.0, T1])
         steps = int(tr.stats["num_steps"])
-        t_sim = _best(lambda: simulate(model, {}, INPUTS, (0.0, T1), scn.params, rtol=RTOL,
+        t_sim, _ = best(lambda: simulate(model, {}, INPUTS, (0.0, T1), scn.params, rtol=RTOL,
                                        atol=ATOL, ts=[0.0, T1]), 30)
 
         x, u, p = sim.prepare(model, {}, INPUTS, scn.params)
@@ -66,7 +56,7 @@ def run() -> dict:
         static = dict(model=model, solver="dopri5", max_steps=100_000, has_jumps=True,
                       has_kinks=True)
         solve = sim._RUN.lower(*args, **static).compile()
-        t_solve = _best(lambda: jax.block_until_ready(solve(*args)), 50)
+        t_solve, _ = best(lambda: jax.block_until_ready(solve(*args)), 50)
 
         rhs = lowered(model.rhs, sim.SCALAR_MIN_SIZE)
         h = T1 / steps
@@ -85,7 +75,7 @@ def run() -> dict:
 
         floor = jax.jit(stages, compiler_options=sim.COMPILER_OPTIONS).lower(
             jnp.asarray(x)).compile()
-        t_floor = _best(lambda: jax.block_until_ready(floor(jnp.asarray(x))), 50)
+        t_floor, _ = best(lambda: jax.block_until_ready(floor(jnp.asarray(x))), 50)
     us = {k: 1e6 * v / steps for k, v in (("simulate", t_sim), ("compiled_solve", t_solve),
                                           ("stages_only", t_floor))}
     return {"scenario": "p4_one_wheel_20s", "steps": steps, "us_per_step": us,
@@ -93,19 +83,13 @@ def run() -> dict:
                                            ("stages_only", t_floor))}}
 
 
-def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    r = run()
-    if "--json" in argv:
-        print(json.dumps(r))
-        return 0
+def summary(r) -> str:
     us, ms = r["us_per_step"], r["ms"]
-    print(f"{r['scenario']}, {r['steps']} steps: simulate {ms['simulate']:.3f} ms "
-          f"({us['simulate']:.2f} µs/step), compiled solve {ms['compiled_solve']:.3f} ms "
-          f"({us['compiled_solve']:.2f}), stages only {ms['stages_only']:.3f} ms "
-          f"({us['stages_only']:.2f})")
-    return 0
+    return (f"{r['scenario']}, {r['steps']} steps: simulate {ms['simulate']:.3f} ms "
+            f"({us['simulate']:.2f} µs/step), compiled solve {ms['compiled_solve']:.3f} ms "
+            f"({us['compiled_solve']:.2f}), stages only {ms['stages_only']:.3f} ms "
+            f"({us['stages_only']:.2f})")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(run, summary))
