@@ -6,8 +6,8 @@ general solve loop (its step-size controller with jump clipping, saving, the eve
 finder, equinox's checks) took 2.5–4 s of CPU per model structure; this loop traces in about
 a third of the time and compiles in about half (figures in docs/performance.md, measured by
 ``bench/cold.py``). It does what :func:`~wmrsim.sim.solve` asks of diffrax, for ``dopri5``
-only, in ``lax.while_loop`` s with no ``cond`` in their bodies (so ``jax.vmap`` of it costs one
-step per robot and iteration):
+only, in while loops (``lax.while_loop``) with no ``cond`` in their bodies (so ``jax.vmap`` of
+it costs one step per robot and iteration):
 
 * **Method**: diffrax's Dormand–Prince tableau and its dense output coefficients (the public
   class attributes ``diffrax.Dopri5.tableau`` and ``diffrax.Dopri5.interpolation_cls.c_mid``,
@@ -245,6 +245,7 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
           "code": jnp.int32(SUCCESS), "blow": jnp.asarray(False), "coef": coef0,
           "h_ev": jnp.asarray(1.0, dtype), "cross": jnp.zeros((n_events,), bool)}
     s0["g1"] = s0["g"]                 # the event values at the end of the event's step
+
     def write(s, xs, i):
         xs, i = _fill(xs, i, ts, s["ta"], s["tb"], s["coef"], s["h_ev"])
         return {"s": {**s, "ts_next": _next_sample(ts, i)}, "xs": xs, "i": i}
