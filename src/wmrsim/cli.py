@@ -14,8 +14,9 @@ made here, before anything imports JAX:
   ``$XDG_CACHE_HOME/wmrsim/jax``; ``WMRSIM_CACHE_DIR=off`` turns them off;
 * for sweeps, one JAX device per host core (``XLA_FLAGS``), so a batch's blocks run on all
   of them;
-* a pool of two worker processes, forked before JAX is imported, that renders plots while
-  this process simulates, and that ends with this process however it ends (a kill -9 too);
+* a pool of one or two worker processes, forked before JAX is imported, that renders plots
+  while this process simulates, and that ends with this process however it ends (a kill -9
+  too);
 * SIGTERM unwinds ``run`` and ``sweep`` as Ctrl-C does (exit status 143 and 130): no worker
   left behind, the unfinished output folder removed, the previous results kept.
 """
@@ -111,8 +112,9 @@ def _plot_worker_init(parent: int) -> None:
     _warm_plot_worker()
 
 
-def plot_pool():
-    """A two-process pool that renders plots in parallel with simulation and animation.
+def plot_pool(workers: int = 2):
+    """A pool of ``workers`` processes that renders plots in parallel with simulation and
+    animation (:func:`plot_workers`).
 
     Made with ``fork`` *before* JAX is imported in this process (forking after would be
     unsafe), and warmed up at once (matplotlib imported in the worker while the main process
@@ -126,11 +128,25 @@ def plot_pool():
 
     if "jax" in sys.modules or "fork" not in mp.get_all_start_methods():
         return None
-    ex = ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("fork"),
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"),
                              initializer=_plot_worker_init, initargs=(os.getpid(),))
-    ex.submit(int)  # start the workers now (they import matplotlib while JAX loads here)
-    ex.submit(int)
+    for _ in range(workers):
+        ex.submit(int)  # start the workers now (they import matplotlib while JAX loads here)
     return ex
+
+
+def plot_workers(n_scenarios: int) -> int:
+    """How many plot workers :func:`plot_pool` starts for ``n_scenarios`` runs: 2, or 1 for a
+    single scenario on a machine with at most two usable cores. Each worker imports
+    matplotlib (≈ 0.4 s of CPU); with one scenario on two cores a second worker only takes
+    that time from the main process and saves ≈ 0.1 s of drawing (docs/performance.md)."""
+    import os
+
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    return 1 if n_scenarios <= 1 and cores <= 2 else 2
 
 
 class _Terminated(KeyboardInterrupt):
@@ -206,7 +222,7 @@ def cmd_run(args) -> int:
     if sweep_files:
         _use_every_core()
     # Before anything imports JAX: a forked worker renders plots while this process simulates.
-    pool = plot_pool()
+    pool = plot_pool(plot_workers(len(files)))
     try:
         return _run_all(args, t_start, pool, files, sweep_files)
     finally:
@@ -647,6 +663,21 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         _err("interrupted")
         return 130
+    finally:
+        if argv is None:  # the program itself, which ends now: see _exit_quickly
+            _exit_quickly()
+
+
+def _exit_quickly() -> None:
+    """Before the process of the ``wmrsim`` command ends: move every object into the garbage
+    collector's permanent generation (:func:`gc.freeze`), so that the interpreter's final
+    collections do not walk the ≈ million objects JAX and its compiled programs leave (0.2–0.3
+    s of every run here). Everything is written and closed by then; the memory is the
+    operating system's a moment later. Not done when :func:`main` is given ``argv`` (called
+    from Python, by a process that goes on)."""
+    import gc
+
+    gc.freeze()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,4 +1,5 @@
-"""wmrsim.sim.cache: the opt-in on-disk caches (traced programs and JAX's compilation cache)."""
+"""wmrsim.sim.cache: the opt-in on-disk caches (compiled executables, traced programs and JAX's
+compilation cache)."""
 
 from __future__ import annotations
 
@@ -58,13 +59,40 @@ def test_traced_programs_are_reused_across_processes(tmp_path):
     # the first run and the run without a cache are independent: run them side by side
     first, off = _start(str(cache), home), _start("off", home_off)
     r1, r_off = _result(first), _result(off)
-    saved = sorted((cache / "exported").glob("*.bin"))
+    saved = sorted((cache / "executables").glob("*.bin"))
     assert len(saved) == 1 and r1["traces"] > 0 and r1["status"] == "success"
+    assert not (cache / "exported").exists()   # no custom calls: no traced program needed
     mtime = saved[0].stat().st_mtime_ns
     r2 = _result(_start(str(cache), home))
     assert r2["traces"] == 0, "the second process traced again instead of loading the program"
     assert r2["x"] == r1["x"] == r_off["x"]
-    assert sorted((cache / "exported").glob("*.bin")) == saved
+    assert sorted((cache / "executables").glob("*.bin")) == saved
     assert saved[0].stat().st_mtime_ns == mtime
+    # a damaged executable (here: cut short) costs a compile, never a failed run
+    saved[0].write_bytes(saved[0].read_bytes()[:1000])
+    r3 = _result(_start(str(cache), home))
+    assert r3["traces"] > 0 and r3["x"] == r1["x"]
+    assert len(saved[0].read_bytes()) > 1000   # rebuilt whole
     # without enable_cache: nothing written anywhere we can see (home, cache home, cwd)
     assert [p for p in home_off.rglob("*")] == []
+
+
+def test_host_key_is_stable_and_names_the_machine():
+    """The executables' machine key: 16 hex digits, the same on every call in a process."""
+    from wmrsim.sim.cache import host_key
+
+    k = host_key()
+    assert len(k) == 16 and int(k, 16) >= 0
+    host_key.cache_clear()
+    assert host_key() == k
+
+
+def test_an_unreadable_executable_is_no_executable(tmp_path):
+    """A missing, empty or foreign file loads as None (then the program is compiled anew)."""
+    from wmrsim.sim.cache import _load_executable
+
+    assert _load_executable(tmp_path / "missing.bin", 3, 2) is None
+    (tmp_path / "empty.bin").write_bytes(b"")
+    assert _load_executable(tmp_path / "empty.bin", 3, 2) is None
+    (tmp_path / "junk.bin").write_bytes(b"\x80\x04junk" * 100)
+    assert _load_executable(tmp_path / "junk.bin", 3, 2) is None

@@ -1,27 +1,41 @@
-"""The on-disk caches, opt-in: JAX's compilation cache and wmrsim's traced programs.
+"""The on-disk caches, opt-in: compiled single-robot programs, traced programs and JAX's
+compilation cache.
 
-Compiling a simulation costs seconds per process: about 1 s to trace diffrax's solve into a
-program and as much again for XLA to compile it. Both results can be kept on disk and reused
-by the next process with the same model structure:
+Compiling a simulation costs a second or more per process: tracing the solve into a program,
+then XLA's compile. Both results can be kept on disk and reused by the next process with the
+same model structure:
 
-* JAX's **persistent compilation cache** keeps the compiled executables;
-* wmrsim keeps the **traced programs** (StableHLO, through :mod:`jax.export`) of single-robot
-  solves, keyed by the model structure, solver, argument shapes and dtypes, the versions of
-  jax, jaxlib, diffrax, equinox and wmrsim, and a hash of wmrsim's sources and of the model's
-  own source file (an edited checkout or model never reuses a stale program).
+* wmrsim keeps the **compiled executables** of single-robot solves
+  (``<folder>/executables/``, through :mod:`jax.experimental.serialize_executable`): a later
+  process loads one and calls it — no tracing, no lowering, no compile;
+* for programs that cannot be kept so (ones with custom calls, e.g. a LAPACK routine), it
+  keeps the **traced programs** (StableHLO, through :mod:`jax.export`, ``<folder>/exported/``),
+  which a later process lowers and compiles (a hit in JAX's cache);
+* JAX's **persistent compilation cache** keeps the executables of every other program.
 
-Measured here (``wmrsim run scenarios/guide1/p2_omni5_line.toml --no-animation``, second and
-later runs): 1.6 s with both caches, 2.7 s with the compilation cache alone.
+Both of wmrsim's kinds are keyed by the model structure, solver, argument shapes and dtypes,
+the versions of jax, jaxlib, diffrax, equinox and wmrsim, and a hash of wmrsim's sources and of
+the model's own source file (an edited checkout or model never reuses a stale program); an
+executable also by the machine it was compiled for (:func:`host_key`: XLA's platform and
+version, the device kind and count, ``XLA_FLAGS``, the compiler options and the CPU's model
+and instruction-set flags), so that a cache folder shared between machines never runs code
+built for another CPU. A file that cannot be read back (stale, corrupt) is rebuilt. Like
+JAX's own cache, a cache folder is trusted: loading an executable runs code, so it must not be
+writable by anyone else.
 
-Neither is on by default in the library: JAX's cache is a process-wide setting that would also
+Measured here (``wmrsim run scenarios/guide1/p2_omni5_line.toml --no-animation``, a warm run):
+loading the saved executable takes ≈ 0.1 s where lowering the traced program took ≈ 0.3 s
+(docs/performance.md).
+
+None is on by default in the library: JAX's cache is a process-wide setting that would also
 apply to the user's own JAX code, so wmrsim only turns it on when asked —
 :func:`enable_cache` (from Python), or the ``wmrsim`` command (which does it unless
 ``WMRSIM_CACHE_DIR=off``). Without it, :func:`~wmrsim.sim.simulate` compiles once per process
 and model structure and keeps the program in memory (JAX's own ``jit`` cache).
 
-A saved program is only loaded when equinox's runtime checks are off the host
-(``EQX_ON_ERROR=nan``, which the command line sets): a program with host callbacks cannot be
-saved, and then this layer falls back to a plain ``jax.jit`` call.
+A program with host callbacks (equinox's runtime checks unless ``EQX_ON_ERROR=nan``, which
+the command line sets; ``jax.debug.print``) is never saved: it runs compiled in this process
+only.
 """
 
 from __future__ import annotations
@@ -29,6 +43,7 @@ from __future__ import annotations
 import hashlib
 import inspect
 import os
+import pickle
 from collections import OrderedDict
 from functools import lru_cache
 from pathlib import Path
@@ -38,7 +53,7 @@ import numpy as np
 from .._files import atomic_write_bytes
 from ..errors import InputError
 
-__all__ = ["enable_cache", "cache_folder", "default_cache_folder", "run_saved"]
+__all__ = ["enable_cache", "cache_folder", "default_cache_folder", "run_saved", "host_key"]
 
 _FOLDER: Path | None = None
 #: Loaded programs by key (at most this many stay in memory).
@@ -84,16 +99,20 @@ def cache_folder() -> Path | None:
 
 def run_saved(fn, name: str, key_parts: tuple, args: tuple, out_keys: tuple[str, ...],
               model_class: type, traced=None) -> dict:
-    """``fn(*args)`` (a jitted function returning a dict), through a saved traced program.
+    """``fn(*args)`` (a jitted function returning a dict), through a saved program.
 
     With the caches off, or when ``model_class``'s source cannot be read (a model defined in
-    an interactive session), this is ``fn(*args)``. Otherwise the program traced for these
-    argument shapes is loaded from ``<folder>/exported/<name>-<key>.bin`` — or traced, saved
-    and then used — and called with the flattened ``args``. ``key_parts``: what besides the
-    argument shapes decides the program (model structure, solver, step budget). ``traced``:
-    the same function to trace into the saved program (default ``fn``) — a ``jit`` without
-    ``compiler_options``, which JAX allows only on the outermost ``jit``; the saved program
-    is compiled with :data:`~wmrsim.sim.solvers.COMPILER_OPTIONS`.
+    an interactive session), this is ``fn(*args)``. Otherwise the executable compiled for
+    these argument shapes on this machine is loaded from
+    ``<folder>/executables/<name>-<key>-<host>.bin`` and called with the flattened ``args``;
+    when there is none, the program is traced, compiled (with
+    :data:`~wmrsim.sim.solvers.COMPILER_OPTIONS`), saved and called. A program that cannot be
+    saved as an executable (custom calls) goes through its traced program
+    ``<folder>/exported/<name>-<key>.bin`` instead (module docstring). ``key_parts``: what
+    besides the argument shapes decides the program (model structure, solver, step budget).
+    ``traced``: the same function to trace into the saved program (default ``fn``) — a
+    ``jit`` without ``compiler_options``, which JAX allows only on the outermost ``jit``.
+    Returns the dict ``fn`` returns (keys ``out_keys``).
     """
     import jax
 
@@ -102,22 +121,166 @@ def run_saved(fn, name: str, key_parts: tuple, args: tuple, out_keys: tuple[str,
     if code is None:
         return fn(*args)
     leaves, tdef = jax.tree_util.tree_flatten(args)
-    shapes = [(tuple(np.shape(v)), str(getattr(v, "dtype", np.asarray(v).dtype)))
-              for v in leaves]
+    # a Python number is a weakly typed argument, an array of the same dtype is not: the
+    # compiled program is only valid for the kind it was compiled with
+    shapes = [(tuple(np.shape(v)), str(getattr(v, "dtype", np.asarray(v).dtype)),
+               isinstance(v, (bool, int, float, complex))) for v in leaves]
     key_src = repr((model_class.__qualname__, key_parts, str(tdef), shapes, _versions(), code,
                     jax.default_backend(), os.environ.get("EQX_ON_ERROR", "")))
     key = hashlib.sha256(key_src.encode()).hexdigest()[:32]
     if key in _LOADED:
         _LOADED.move_to_end(key)
     else:
-        _LOADED[key] = _load_or_export(traced or fn, folder / "exported" / f"{name}-{key}.bin",
-                                       tdef, leaves, out_keys)
+        _LOADED[key] = _load_or_build(traced or fn, folder, f"{name}-{key}", tdef, leaves,
+                                      out_keys)
         while len(_LOADED) > _MAX_LOADED:
             _LOADED.popitem(last=False)
     call = _LOADED[key]
     if call is None:
         return fn(*args)
-    return dict(zip(out_keys, call(*leaves)))
+    try:
+        out = jax.block_until_ready(call(*leaves))
+    except jax.errors.JaxRuntimeError:
+        # a saved executable this jaxlib cannot run after all: never again, compiled anew
+        _LOADED[key] = None
+        for f in (folder / "executables").glob(f"{name}-{key}-*.bin"):
+            f.unlink(missing_ok=True)
+        return fn(*args)
+    return dict(zip(out_keys, out))
+
+
+def _load_or_build(fn, folder: Path, stem: str, tdef, leaves, out_keys):
+    """The call of this program's saved executable, else of its saved traced program, else
+    of the program compiled now (and saved for the next process); None when it cannot be
+    compiled here as one program (then the caller's plain ``jit`` is used)."""
+    import jax
+
+    from .solvers import COMPILER_OPTIONS
+
+    exe_path = folder / "executables" / f"{stem}-{host_key()}.bin"
+    call = _load_executable(exe_path, len(leaves), len(out_keys))
+    if call is not None:
+        return call
+    exported = folder / "exported" / f"{stem}.bin"
+    if exported.exists():             # a program with custom calls, traced by an earlier run
+        return _load_or_export(fn, exported, tdef, leaves, out_keys)
+
+    def flat(*lv):
+        out = fn(*jax.tree_util.tree_unflatten(tdef, lv))
+        return tuple(out[k] for k in out_keys)
+
+    def compile_as(name: str):
+        flat.__name__ = flat.__qualname__ = name
+        hits = _JaxCacheHits()
+        lowered = jax.jit(flat, compiler_options=COMPILER_OPTIONS).trace(*leaves).lower()
+        with hits:
+            compiled = lowered.compile()
+        return lowered, compiled, hits.count > 0
+
+    # Named after the key: the name is part of JAX's own cache key, so JAX's cache holds this
+    # program under this key only. An executable that JAX loaded from its cache cannot be
+    # serialized again (it lacks its kernels' code: "Function ... not found" when run); that
+    # happens when this executable file is gone but JAX's entry is not — then the program is
+    # compiled once more under a fresh name, to be saved.
+    name = "wmrsim_" + stem.replace("-", "_")
+    try:
+        lowered, compiled, hit = compile_as(name)
+        if "custom_call" in lowered.as_text():
+            # a host callback (never saved) or e.g. LAPACK (whose handlers a fresh process
+            # registers only for an exported program): keep the traced program if possible
+            _load_or_export(fn, exported, tdef, leaves, out_keys)
+            return compiled
+        if hit:
+            import secrets
+
+            lowered, compiled, hit = compile_as(f"{name}_{secrets.token_hex(4)}")
+    except (ValueError, TypeError, NotImplementedError):
+        return None
+    if not hit:
+        _save_executable(compiled, exe_path)
+    return compiled
+
+
+class _JaxCacheHits:
+    """Counts the hits in JAX's persistent compilation cache inside a ``with`` block
+    (:mod:`jax.monitoring`'s ``/jax/compilation_cache/cache_hits`` event)."""
+
+    def __init__(self):
+        self.count = 0
+
+    def _listen(self, event: str, **kwargs) -> None:
+        if event == "/jax/compilation_cache/cache_hits":
+            self.count += 1
+
+    def __enter__(self):
+        import jax.monitoring
+
+        jax.monitoring.register_event_listener(self._listen)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import jax.monitoring
+
+        jax.monitoring.unregister_event_listener(self._listen)
+
+
+def _save_executable(compiled, path: Path) -> bool:
+    """Write ``compiled`` to ``path`` (whole or not at all); False when it cannot be
+    serialized or written (it then only costs the compile next time)."""
+    from jax.experimental import serialize_executable
+
+    try:
+        data, _, _ = serialize_executable.serialize(compiled)
+        atomic_write_bytes(path, data)
+    except (ValueError, TypeError, NotImplementedError, RuntimeError, OSError,
+            pickle.PicklingError):
+        return False
+    return True
+
+
+def _load_executable(path: Path, n_in: int, n_out: int):
+    """The executable saved at ``path`` (a program of ``n_in`` arrays returning ``n_out``),
+    or None when there is none or it cannot be loaded."""
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return None
+    import jax
+    from jax.experimental import serialize_executable
+
+    in_tree = jax.tree_util.tree_structure((tuple(range(n_in)), {}))
+    out_tree = jax.tree_util.tree_structure(tuple(range(n_out)))
+    try:
+        return serialize_executable.deserialize_and_load(data, in_tree, out_tree)
+    except Exception:  # noqa: BLE001 - unpickling a stale or corrupt file raises anything
+        return None
+
+
+@lru_cache(maxsize=1)
+def host_key() -> str:
+    """What decides whether an executable compiled here can run elsewhere, hashed (16 hex
+    digits): XLA's platform and its version, the device kind and count, ``XLA_FLAGS``, the
+    single-robot compiler options and the CPU (``/proc/cpuinfo``'s model name and
+    instruction-set flags, or :func:`platform.processor` where there is none)."""
+    import platform
+
+    import jax
+
+    from .solvers import COMPILER_OPTIONS
+
+    devices = jax.devices()
+    client = devices[0].client
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            lines = [ln for ln in f.read().splitlines()
+                     if ln.split(":")[0].strip() in ("model name", "flags", "Features")]
+        cpu = "\n".join(sorted(set(lines))) or cpu
+    except OSError:
+        pass
+    parts = (client.platform, client.platform_version, devices[0].device_kind, len(devices),
+             os.environ.get("XLA_FLAGS", ""), sorted(COMPILER_OPTIONS.items()), cpu)
+    return hashlib.sha256(repr(parts).encode()).hexdigest()[:16]
 
 
 def _load_or_export(fn, path: Path, tdef, leaves, out_keys):

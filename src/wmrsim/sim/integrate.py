@@ -458,10 +458,12 @@ def simulate(model: Model, x0, inputs, t_span, params=None, *, solver: str = "do
     jumps, kinks = break_times(u, s.t0, s.t1, info)
 
     tic = time.perf_counter()
-    args = (jnp.asarray(x), u, p, s.t0, s.t1, jnp.asarray(grid),
+    # host arrays, handed to the compiled program as they are (``jnp.asarray`` would compile
+    # and run a copy program per shape, ≈ 10 ms each in a fresh process)
+    args = (np.asarray(x, dtype=float), u, p, s.t0, s.t1, np.asarray(grid, dtype=float),
             s.dt if s.dt is not None else 0.0, float(s.rtol), float(s.atol),
-            jnp.asarray(jumps) if jumps is not None else None,
-            jnp.asarray(kinks) if kinks is not None else None)
+            np.asarray(jumps, dtype=float) if jumps is not None else None,
+            np.asarray(kinks, dtype=float) if kinks is not None else None)
     static = dict(model=model, solver=solver, max_steps=steps, has_jumps=jumps is not None,
                   has_kinks=kinks is not None)
     out = jax.device_get(_cache.run_saved(partial(_RUN, **static), f"{model.name}-{solver}",
