@@ -148,7 +148,12 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
         _write_plots(scn, None, folder, [], None, executor, only=_PATH_PLOTS, futures=pending,
                      skipped=skipped)
     early = list(pending)
-    traj = scn.simulate()
+    loader = _preload_drawing(scn, executor, anim_fmt)
+    try:
+        traj = scn.simulate()
+    finally:
+        if loader is not None:
+            loader.join()
     timings["simulate_s"] = time.perf_counter() - tic
     files: list[Path] = []
     traj.to_csv(folder / "trajectory.csv")
@@ -235,6 +240,28 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
     write_json(folder / "meta.json", meta)
     files.append(folder / "meta.json")
     return RunResult(scn, traj, folder, files, meta)
+
+
+def _preload_drawing(scn: Scenario, executor, anim_fmt):
+    """A started thread importing matplotlib (:func:`~wmrsim.viz.plots.preload`) while the
+    scenario simulates, when this process will draw — the model's own figures, the
+    animation, or every plot without an ``executor`` — and matplotlib is not loaded yet;
+    else None. The simulation's XLA compile and the loading of a saved program release the
+    interpreter, so the import runs beside them on another core; the caller joins the thread
+    once the simulation is done."""
+    import sys
+    import threading
+
+    if "matplotlib.figure" in sys.modules:
+        return None
+    own = set(_own_plots(scn)) & set(scn.plots)
+    if not (own or anim_fmt is not None or (executor is None and scn.plots)):
+        return None
+    from ..viz.plots import preload
+
+    t = threading.Thread(target=preload, name="wmrsim-preload-matplotlib")
+    t.start()
+    return t
 
 
 def _path_report(scn: Scenario, traj: Trajectory, folder: Path, files: list[Path]) -> dict:

@@ -40,7 +40,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["new_figure", "plot_path", "plot_poses", "plot_columns", "plot_wheel_speeds",
+__all__ = ["preload", "new_figure", "plot_path", "plot_poses", "plot_columns", "plot_wheel_speeds",
            "save_figure", "render_generic", "generic_figure", "generic_skip_reason",
            "finish_figure", "legend_outside", "plot_lines", "quantity_label", "Skipped",
            "LINESTYLES"]
@@ -62,6 +62,20 @@ class Skipped:
     summary line instead of writing an empty figure."""
 
     reason: str
+
+
+def preload() -> None:
+    """Import what drawing and saving a figure needs (matplotlib's ``Figure``, its Agg canvas
+    and the PNG writer: ≈ 0.4 s of CPU here), so that a later :func:`new_figure` finds it
+    loaded; no figure is made and no setting is changed. Run in a thread it overlaps with
+    work that releases the interpreter, such as XLA compiling a simulation. An import error
+    is left to the first real use to report."""
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: F401
+        from matplotlib.figure import Figure  # noqa: F401
+        from PIL import PngImagePlugin  # noqa: F401
+    except ImportError:
+        pass
 
 
 def new_figure(figsize=(6.4, 4.8), dpi: float = 100, nrows: int = 1, sharex: bool = True):
