@@ -96,3 +96,42 @@ def test_an_unreadable_executable_is_no_executable(tmp_path):
     assert _load_executable(tmp_path / "empty.bin", 3, 2) is None
     (tmp_path / "junk.bin").write_bytes(b"\x80\x04junk" * 100)
     assert _load_executable(tmp_path / "junk.bin", 3, 2) is None
+
+
+class _Plain:
+    """A stand-in model class with a readable source file (this one)."""
+
+
+def test_an_executable_that_fails_to_run_is_removed_and_the_run_recomputed(tmp_path,
+                                                                           monkeypatch):
+    """A saved executable that loads but fails when run (e.g. built by another jaxlib) gives
+    the plain result, is deleted, and is not tried again in this process."""
+    import jax
+    import numpy as np
+
+    from wmrsim.sim import cache
+
+    made = []
+
+    def broken(*a):
+        raise jax.errors.JaxRuntimeError("NOT_FOUND: Function iota.0_kernel not found")
+
+    def fake_build(fn, folder, stem, tdef, leaves, out_keys):
+        f = folder / "executables" / f"{stem}-0123456789abcdef.bin"
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_bytes(b"saved")
+        made.append(f)
+        return broken
+
+    monkeypatch.setattr(cache, "_FOLDER", tmp_path)
+    monkeypatch.setattr(cache, "_load_or_build", fake_build)
+    monkeypatch.setattr(cache, "_LOADED", type(cache._LOADED)())
+
+    def fn(x):
+        return {"y": x + 1.0}
+
+    for _ in range(2):
+        out = cache.run_saved(fn, "plain", ("k",), (np.arange(3.0),), ("y",), _Plain)
+        assert np.array_equal(out["y"], np.arange(3.0) + 1.0)
+    assert len(made) == 1 and not made[0].exists()
+

@@ -1,0 +1,55 @@
+"""Start-up of ``wmrsim run``: the plot workers, the saved executables end to end, the exit."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+P4 = ROOT / "scenarios" / "guide1" / "p4_forward.toml"
+
+
+def test_the_plot_pool_has_one_worker_for_one_scenario_on_two_cores(monkeypatch):
+    """One scenario on a two-core machine: one plot worker (a second one's matplotlib import
+    would only compete with the main process); several scenarios or more cores: two."""
+    import os
+
+    from wmrsim import cli
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    assert cli.plot_workers(1) == 1
+    assert cli.plot_workers(3) == 2
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3}, raising=False)
+    assert cli.plot_workers(1) == 2
+
+
+@pytest.mark.slow
+def test_a_cold_then_a_warm_run_write_every_plot_and_reuse_the_executable(tmp_path):
+    """``wmrsim run`` of the skid-steer scenario (the model's own figures are drawn in the
+    main process, the generic one by a worker) twice in a fresh cache folder: both runs write
+    every figure meta.json lists, as whole PNG files; the first saves the compiled program,
+    the second loads it (the file is not rewritten) and gives the same trajectory."""
+    env = dict(os.environ, WMRSIM_CACHE_DIR=str(tmp_path / "cache"))
+    runs = []
+    for i in range(2):
+        out = tmp_path / f"out{i}"
+        p = subprocess.run([sys.executable, "-m", "wmrsim.cli", "run", str(P4),
+                            "--no-animation", "-q", "--out", str(out)], env=env,
+                           capture_output=True, text=True, timeout=600)
+        assert p.returncode == 0, p.stderr
+        folder = out / P4.stem
+        meta = json.loads((folder / "meta.json").read_text())
+        pngs = [f for f in meta["files"] if f.endswith(".png")]
+        assert {"trajectory.png", "velocities.png", "friction.png", "energy.png",
+                "inputs.png"} <= set(pngs)
+        for f in pngs:
+            assert (folder / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f
+        saved = sorted((tmp_path / "cache" / "executables").glob("*.bin"))
+        assert len(saved) == 1
+        runs.append(((folder / "trajectory.csv").read_text(), saved[0].stat().st_mtime_ns))
+    assert runs[0] == runs[1]
