@@ -2,10 +2,10 @@
 
 Each case is run as a user runs it, ``wmrsim run FILE --no-animation -q``, twice in a fresh
 cache folder (``WMRSIM_CACHE_DIR``): the first run is **cold** (nothing traced or compiled for
-this structure), the second **warm** (the saved traced program and the compiled executable
-are reused). Reported: both wall times and cold/warm. The cases are four bundled Guide 1
-scenarios and two structures no file ships, written here: a tractor with five trailers and a
-three-wheeled omnidirectional robot with its own wheel table.
+this structure), the second **warm** (the saved compiled executable is loaded and called).
+Reported: both wall times, cold/warm, and the CPU seconds of each run's processes. The cases
+are four bundled Guide 1 scenarios and two structures no file ships, written here: a tractor
+with five trailers and a three-wheeled omnidirectional robot with its own wheel table.
 
 In-process, for the skid-steer robot (Guide 1 problem 4) and the five-trailer chain: the
 trace and XLA compile times of the single-robot program that ``simulate`` runs (wmrsim's own
@@ -90,17 +90,25 @@ def _wmrsim() -> list[str]:
 
 
 def cold_warm(path: Path) -> dict:
-    """Cold and warm wall time of ``wmrsim run path`` in a fresh cache folder."""
+    """Cold and warm wall time of ``wmrsim run path`` in a fresh cache folder, and the CPU
+    seconds of each run's processes (the run and its plot workers: steadier than wall times
+    on a busy machine)."""
+    import resource
+
     with tempfile.TemporaryDirectory(prefix="wmrsim-cold-") as tmp:
         env = dict(os.environ, WMRSIM_CACHE_DIR=str(Path(tmp) / "cache"))
         cmd = _wmrsim() + ["run", str(path), "--no-animation", "-q", "--out",
                            str(Path(tmp) / "out")]
-        walls = []
+        walls, cpus = [], []
         for _ in range(2):
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             t = time.perf_counter()
             subprocess.run(cmd, check=True, env=env, capture_output=True)
             walls.append(time.perf_counter() - t)
-    return {"cold_s": walls[0], "warm_s": walls[1], "cold_over_warm": walls[0] / walls[1]}
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpus.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
+    return {"cold_s": walls[0], "warm_s": walls[1], "cold_over_warm": walls[0] / walls[1],
+            "cold_cpu_s": cpus[0], "warm_cpu_s": cpus[1]}
 
 
 def _compile_split(scn, which: str) -> dict:
@@ -192,7 +200,8 @@ def run() -> dict:
         for name, path in files.items():
             res["cases"][name] = r = cold_warm(path)
             print(f"{name:16s} cold {r['cold_s']:.2f} s  warm {r['warm_s']:.2f} s  "
-                  f"cold/warm {r['cold_over_warm']:.2f}", file=sys.stderr)
+                  f"cold/warm {r['cold_over_warm']:.2f}  (CPU {r['cold_cpu_s']:.2f} / "
+                  f"{r['warm_cpu_s']:.2f} s)", file=sys.stderr)
         for name, path in (("p4_forward", GUIDE / "p4_forward.toml"),
                            ("five_trailers", own["five_trailers"])):
             scn = wmrsim.load_scenario(path)

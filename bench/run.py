@@ -4,8 +4,8 @@ Each benchmark prints what it measured and the command that reproduces it. Absol
 drift ±20 % on a shared machine; ratios measured in one run are the reliable figures.
 
 * ``omni_warm_run``: ``wmrsim run scenarios/guide1/p2_omni5_line.toml --no-animation``, the
-  second of two runs (warm compilation cache), wall-clock, with the split into import,
-  simulate, plots (from ``meta.json``) and the rest. Target ≤ 2.5 s.
+  second of two runs (warm caches), wall-clock and the CPU seconds of its processes, with the
+  split into import, simulate, plots (from ``meta.json``) and the rest. Target ≤ 1.5 s.
 * ``skid_steer``: Guide 1 problem 4, one side driven, 20 s — wmrsim per trajectory vs scipy
   ``solve_ivp`` RK45 (numpy rhs) vs GNU Octave ``ode45`` (installed with apt-get if missing,
   skipped if that fails); target ≥ 50× faster than scipy (bench/skid_steer.py).
@@ -50,11 +50,16 @@ def bench_omni_warm_run(repeats: int = 3) -> dict:
     out = Path(tempfile.mkdtemp(prefix="wmrsim-bench-"))
     cmd = _wmrsim() + ["run", str(OMNI), "--no-animation", "-q", "--out", str(out)]
     subprocess.run(cmd, check=True)  # cold (fills the caches)
-    walls = []
+    import resource
+
+    walls, cpus = [], []
     for _ in range(repeats):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t = time.perf_counter()
         subprocess.run(cmd, check=True)
         walls.append(time.perf_counter() - t)
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
     meta = json.loads((out / "p2_omni5_line" / "meta.json").read_text())
     # what the run's own process imports (diffrax is not: the saved program is called)
     imp = subprocess.run([sys.executable, "-c", "import time; t=time.perf_counter(); "
@@ -65,6 +70,7 @@ def bench_omni_warm_run(repeats: int = 3) -> dict:
         "command": " ".join(["wmrsim", "run", str(OMNI.relative_to(ROOT)), "--no-animation"]),
         "wall_s_best": min(walls),
         "wall_s_all": walls,
+        "cpu_s_all": cpus,
         "split": {
             "python_and_imports_s": float(imp.stdout.strip()),
             "simulate_s": meta["timings"]["simulate_s"],
@@ -72,7 +78,7 @@ def bench_omni_warm_run(repeats: int = 3) -> dict:
             "plots_s": meta["timings"]["plots_s"],
             "plots_wait_s": meta["timings"].get("plots_wait_s", 0.0),
         },
-        "target_s": 2.5,
+        "target_s": 1.5,
     }
 
 
