@@ -53,3 +53,17 @@ def test_a_cold_then_a_warm_run_write_every_plot_and_reuse_the_executable(tmp_pa
         assert len(saved) == 1
         runs.append(((folder / "trajectory.csv").read_text(), saved[0].stat().st_mtime_ns))
     assert runs[0] == runs[1]
+
+
+def test_preload_changes_no_setting_and_writes_nothing(tmp_path, monkeypatch):
+    """viz.plots.preload (run in a thread while a scenario simulates, and in each plot worker)
+    leaves matplotlib's settings as they were and writes no file."""
+    import matplotlib
+
+    from wmrsim.viz.plots import preload
+
+    monkeypatch.chdir(tmp_path)
+    before = dict(matplotlib.rcParams)
+    preload()
+    assert dict(matplotlib.rcParams) == before
+    assert list(tmp_path.iterdir()) == []

@@ -56,7 +56,7 @@ def _err(msg: str) -> None:
 def _warm_plot_worker() -> None:
     from .viz import plots as P
 
-    P.new_figure()
+    P.preload()  # matplotlib imported and a first figure drawn while JAX loads in the parent
 
 
 #: Seconds between two looks of a plot worker at its parent (:func:`_die_with_parent`).

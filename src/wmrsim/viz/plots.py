@@ -65,16 +65,22 @@ class Skipped:
 
 
 def preload() -> None:
-    """Import what drawing and saving a figure needs (matplotlib's ``Figure``, its Agg canvas
-    and the PNG writer: ≈ 0.4 s of CPU here), so that a later :func:`new_figure` finds it
-    loaded; no figure is made and no setting is changed. Run in a thread it overlaps with
-    work that releases the interpreter, such as XLA compiling a simulation. An import error
-    is left to the first real use to report."""
+    """Import and warm up what drawing and saving a figure needs, so that the next figures
+    are drawn at their steady cost: matplotlib's ``Figure`` and Agg canvas (≈ 0.4 s of CPU
+    here), then one small throw-away figure with a line, labels, a legend and a title saved
+    as PNG into memory (loads the fonts, the text layout and the PNG writer: the first
+    figures of a run cost ≈ 0.3 s more than the next ones). No file is written and no
+    setting is changed. Run in a thread it overlaps with work that releases the interpreter,
+    such as XLA compiling a simulation. An error is left to the first real use to report."""
     try:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: F401
-        from matplotlib.figure import Figure  # noqa: F401
-        from PIL import PngImagePlugin  # noqa: F401
-    except ImportError:
+        fig, ax = new_figure(figsize=(2.0, 1.5), dpi=50)
+        ax.plot([0.0, 1.0], [0.0, 1.0], label="x")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("x [m]")
+        legend_outside(ax)
+        fig.suptitle("warm-up")
+        fig.savefig(io.BytesIO(), format="png", dpi=50)
+    except Exception:  # noqa: BLE001 - reported where a real figure is drawn
         pass
 
 
