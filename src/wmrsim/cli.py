@@ -138,8 +138,8 @@ def plot_pool(workers: int = 2):
 def plot_workers(n_scenarios: int) -> int:
     """How many plot workers :func:`plot_pool` starts for ``n_scenarios`` runs: 2, or 1 for a
     single scenario on a machine with at most two usable cores. Each worker imports
-    matplotlib (≈ 0.4 s of CPU); with one scenario on two cores a second worker only takes
-    that time from the main process and saves ≈ 0.1 s of drawing (docs/performance.md)."""
+    matplotlib (≈ 0.4 s of CPU); with one scenario on two cores a second worker takes that
+    time from the main process and saves only ≈ 0.15 s of drawing (docs/performance.md)."""
     import os
 
     try:
@@ -671,10 +671,11 @@ def main(argv=None) -> int:
 def _exit_quickly() -> None:
     """Before the process of the ``wmrsim`` command ends: move every object into the garbage
     collector's permanent generation (:func:`gc.freeze`), so that the interpreter's final
-    collections do not walk the ≈ million objects JAX and its compiled programs leave (0.2–0.3
-    s of every run here). Everything is written and closed by then; the memory is the
-    operating system's a moment later. Not done when :func:`main` is given ``argv`` (called
-    from Python, by a process that goes on)."""
+    collections neither walk nor tear down what JAX leaves (≈ 10⁵ objects, reference cycles
+    of traced programs and compiled executables): 0.25–0.34 s between :func:`main` returning
+    and the process ending after a warm run here, 0.03–0.06 s with it. Everything is written
+    and closed by then; the memory is the operating system's a moment later. Not done when
+    :func:`main` is given ``argv`` (called from Python, by a process that goes on)."""
     import gc
 
     gc.freeze()
