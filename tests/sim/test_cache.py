@@ -34,11 +34,12 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
-def _start(cache: str, home: Path) -> subprocess.Popen:
+def _start(cache: str, home: Path, **extra_env: str) -> subprocess.Popen:
     env = {k: v for k, v in os.environ.items()
            if not k.startswith("JAX_COMPILATION_CACHE") and k != "WMRSIM_CACHE_DIR"}
     # the process owner's setting that lets programs be saved (the command line sets it)
-    env.update(EQX_ON_ERROR="nan", HOME=str(home), XDG_CACHE_HOME=str(home / ".cache"))
+    env.update(EQX_ON_ERROR="nan", HOME=str(home), XDG_CACHE_HOME=str(home / ".cache"),
+               **extra_env)
     return subprocess.Popen([sys.executable, "-c", SCRIPT, cache], cwd=home, env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
@@ -75,6 +76,24 @@ def test_traced_programs_are_reused_across_processes(tmp_path):
     assert len(saved[0].read_bytes()) > 1000   # rebuilt whole
     # without enable_cache: nothing written anywhere we can see (home, cache home, cwd)
     assert [p for p in home_off.rglob("*")] == []
+
+
+@pytest.mark.slow
+def test_executables_are_reused_with_several_host_devices(tmp_path):
+    """With several host devices (as ``wmrsim`` sets for a sweep) the saved executable runs
+    on the default device: the second process loads it, and the file is kept, not replaced
+    after a failed run."""
+    cache, home = tmp_path / "cache", tmp_path / "home"
+    home.mkdir()
+    flags = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    r1 = _result(_start(str(cache), home, **flags))
+    saved = sorted((cache / "executables").glob("*.bin"))
+    assert len(saved) == 1 and r1["traces"] > 0
+    mtime = saved[0].stat().st_mtime_ns
+    r2 = _result(_start(str(cache), home, **flags))
+    assert r2["traces"] == 0 and r2["x"] == r1["x"]
+    assert sorted((cache / "executables").glob("*.bin")) == saved
+    assert saved[0].stat().st_mtime_ns == mtime
 
 
 def test_host_key_is_stable_and_names_the_machine():

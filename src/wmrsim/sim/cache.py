@@ -251,17 +251,32 @@ def _load_executable(path: Path, n_in: int, n_out: int):
     in_tree = jax.tree_util.tree_structure((tuple(range(n_in)), {}))
     out_tree = jax.tree_util.tree_structure(tuple(range(n_out)))
     try:
-        return serialize_executable.deserialize_and_load(data, in_tree, out_tree)
+        # on the one device the program was compiled for (by default all of the backend's:
+        # with several host devices, as in a sweep, the program then fails when run)
+        return serialize_executable.deserialize_and_load(
+            data, in_tree, out_tree, execution_devices=[_device()])
     except Exception:  # noqa: BLE001 - unpickling a stale or corrupt file raises anything
         return None
+
+
+def _device():
+    """The device a single-robot program runs on: JAX's default device (``jax_default_device``
+    when set, else the first device of the default backend)."""
+    import jax
+
+    d = jax.config.jax_default_device
+    if d is None:
+        return jax.devices()[0]
+    return jax.devices(d)[0] if isinstance(d, str) else d
 
 
 @lru_cache(maxsize=1)
 def host_key() -> str:
     """What decides whether an executable compiled here can run elsewhere, hashed (16 hex
-    digits): XLA's platform and its version, the device kind and count, ``XLA_FLAGS``, the
-    single-robot compiler options and the CPU (``/proc/cpuinfo``'s model name and
-    instruction-set flags, or :func:`platform.processor` where there is none)."""
+    digits): XLA's platform and its version, the device kind and count, the device the
+    program runs on, ``XLA_FLAGS``, the single-robot compiler options and the CPU
+    (``/proc/cpuinfo``'s model name and instruction-set flags, or
+    :func:`platform.processor` where there is none)."""
     import platform
 
     import jax
@@ -279,7 +294,8 @@ def host_key() -> str:
     except OSError:
         pass
     parts = (client.platform, client.platform_version, devices[0].device_kind, len(devices),
-             os.environ.get("XLA_FLAGS", ""), sorted(COMPILER_OPTIONS.items()), cpu)
+             str(_device()), os.environ.get("XLA_FLAGS", ""), sorted(COMPILER_OPTIONS.items()),
+             cpu)
     return hashlib.sha256(repr(parts).encode()).hexdigest()[:16]
 
 
