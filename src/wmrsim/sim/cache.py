@@ -264,7 +264,7 @@ def _device():
     when set, else the first device of the default backend)."""
     import jax
 
-    d = jax.config.jax_default_device
+    d = getattr(jax.config, "jax_default_device", None)
     if d is None:
         return jax.devices()[0]
     return jax.devices(d)[0] if isinstance(d, str) else d
