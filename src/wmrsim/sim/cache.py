@@ -17,9 +17,10 @@ Both of wmrsim's kinds are keyed by the model structure, solver, argument shapes
 the versions of jax, jaxlib, diffrax, equinox and wmrsim, and a hash of wmrsim's sources and of
 the model's own source file (an edited checkout or model never reuses a stale program); an
 executable also by the machine it was compiled for (:func:`host_key`: XLA's platform and
-version, the device kind and count, ``XLA_FLAGS``, the compiler options and the CPU's model
-and instruction-set flags), so that a cache folder shared between machines never runs code
-built for another CPU. A file that cannot be read back (stale, corrupt) is rebuilt. Like
+version, the device kind and count, the device it runs on, ``XLA_FLAGS``, the compiler
+options and the CPU's model and instruction-set flags), so that a cache folder shared between
+machines never runs code built for another CPU. A file that cannot be loaded, or that loads
+but fails when run, is compiled anew and replaced — never a failed run. Like
 JAX's own cache, a cache folder is trusted: loading an executable runs code, so it must not be
 writable by anyone else.
 
@@ -35,7 +36,7 @@ and model structure and keeps the program in memory (JAX's own ``jit`` cache).
 
 A program with host callbacks (equinox's runtime checks unless ``EQX_ON_ERROR=nan``, which
 the command line sets; ``jax.debug.print``) is never saved: it runs compiled in this process
-only.
+only. Files of older keys are never removed (docs/simulation.md).
 """
 
 from __future__ import annotations
