@@ -154,3 +154,23 @@ def test_an_executable_that_fails_to_run_is_removed_and_the_run_recomputed(tmp_p
         assert np.array_equal(out["y"], np.arange(3.0) + 1.0)
     assert len(made) == 1 and not made[0].exists()
 
+
+
+def test_an_executable_that_cannot_be_serialized_leaves_no_file(tmp_path, monkeypatch):
+    """Saving is all or nothing: a serialization error writes nothing (the next process only
+    compiles again), and a written file is whole (atomic replace)."""
+    from jax.experimental import serialize_executable
+
+    from wmrsim.sim import cache
+
+    def refuse(compiled):
+        raise ValueError("Compilation does not support serialization")
+
+    monkeypatch.setattr(serialize_executable, "serialize", refuse)
+    path = tmp_path / "executables" / "x.bin"
+    assert cache._save_executable(object(), path) is False
+    assert not path.exists()
+    monkeypatch.setattr(serialize_executable, "serialize", lambda c: (b"whole", None, None))
+    assert cache._save_executable(object(), path) is True
+    assert path.read_bytes() == b"whole"
+    assert [p.name for p in path.parent.iterdir()] == ["x.bin"]   # no temporary file left
