@@ -40,7 +40,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["new_figure", "plot_path", "plot_poses", "plot_columns", "plot_wheel_speeds",
+__all__ = ["preload", "new_figure", "plot_path", "plot_poses", "plot_columns", "plot_wheel_speeds",
            "save_figure", "render_generic", "generic_figure", "generic_skip_reason",
            "finish_figure", "legend_outside", "plot_lines", "quantity_label", "Skipped",
            "LINESTYLES"]
@@ -62,6 +62,26 @@ class Skipped:
     summary line instead of writing an empty figure."""
 
     reason: str
+
+
+def preload() -> None:
+    """Import and warm up what drawing and saving a figure needs, so that the next figures
+    are drawn at their steady cost: matplotlib's ``Figure`` and Agg canvas (≈ 0.4 s of CPU
+    here), then one small throw-away figure with a line, labels, a legend and a title saved
+    as PNG into memory (loads the fonts, the text layout and the PNG writer: the first
+    figures of a run cost ≈ 0.3 s more than the next ones). No file is written and no
+    setting is changed. Run in a thread it overlaps with work that releases the interpreter,
+    such as XLA compiling a simulation. An error is left to the first real use to report."""
+    try:
+        fig, ax = new_figure(figsize=(2.0, 1.5), dpi=50)
+        ax.plot([0.0, 1.0], [0.0, 1.0], label="x")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("x [m]")
+        legend_outside(ax)
+        fig.suptitle("warm-up")
+        fig.savefig(io.BytesIO(), format="png", dpi=50)
+    except Exception:  # noqa: BLE001 - reported where a real figure is drawn
+        pass
 
 
 def new_figure(figsize=(6.4, 4.8), dpi: float = 100, nrows: int = 1, sharex: bool = True):
