@@ -20,7 +20,6 @@ blocks.
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -35,11 +34,12 @@ from ._lowering import lowered
 from .integrate import solve, solve_dopri5
 from .outcome import BLOW_UP, SUCCESS, result_code
 from .solvers import get_solver, make_solver
-from .stiffness import power_iteration
+from .stiffness import power_iteration_fn
 
 __all__ = ["solve_stacked", "solve_vmapped", "max_rms_norm", "run_blocks", "group_order",
            "difficulty", "index_tree", "Axes", "DEFAULT_BLOCK", "VMAP_BLOCK", "PI_COEFFS",
-           "PILOT_FRACTION", "PILOT_MAX_STEPS"]
+           "PILOT_FRACTION", "PILOT_MAX_STEPS", "program", "block_solve", "spmd", "run_calls",
+           "robot_specs", "ROBOT_AXIS"]
 
 #: Default robots per stacked block (docs/batch.md).
 DEFAULT_BLOCK = 1024
@@ -219,12 +219,39 @@ class Axes:
                     tuple(jax.tree_util.tree_leaves(tree, is_leaf=is_leaf))))
 
 
-@lru_cache(maxsize=32)
-def program(kind: str, model, solver: str, max_steps: int, axes: Axes, has_jumps: bool,
-            has_kinks: bool, endpoints: bool = False):
-    """The jitted block solve ``(x0 (B, n_x), inputs, params, t0, t1, ts, dt, rtol, atol,
-    jumps, kinks) -> dict`` of ``kind`` ``"stacked"`` | ``"vmap"`` for one structure (the
-    last 32 are kept)."""
+#: The mesh axis along which a call's robots are split over the devices.
+ROBOT_AXIS = "robots"
+
+
+def robot_specs(axes):
+    """``PartitionSpec`` pytree of a batched pytree's leaves: split along :data:`ROBOT_AXIS`
+    where ``axes`` says 0 (a leading robot axis), replicated where it says None."""
+    from jax.sharding import PartitionSpec as P
+
+    return jax.tree_util.tree_map(lambda a: P() if a is None else P(ROBOT_AXIS), axes,
+                                  is_leaf=lambda x: x is None)
+
+
+def spmd(fn, devices: tuple, in_specs):
+    """``jax.jit`` of ``fn`` as ONE program over ``devices``: ``jax.shard_map`` over a 1-D
+    :class:`jax.sharding.Mesh` whose axis :data:`ROBOT_AXIS` splits the leading robot axis of
+    the arguments ``in_specs`` marks (and of every output): with ``D`` devices a call of
+    ``D × B`` robots runs ``fn`` on ``B`` robots on each device, from one compiled executable
+    (a per-device ``jax.jit`` compiles once per device). ``fn`` sees exactly the arrays a call
+    on one block of ``B`` robots sees, so each block's result is the one-device program's."""
+    from jax.sharding import Mesh
+    from jax.sharding import PartitionSpec as P
+
+    mesh = Mesh(np.asarray(devices, dtype=object), (ROBOT_AXIS,))
+    return jax.jit(jax.shard_map(fn, mesh=mesh, in_specs=in_specs, out_specs=P(ROBOT_AXIS),
+                                 check_vma=False))
+
+
+def block_solve(kind: str, model, solver: str, max_steps: int, axes: Axes, has_jumps: bool,
+                has_kinks: bool, endpoints: bool = False):
+    """The block solve ``(x0 (B, n_x), inputs, params, t0, t1, ts, dt, rtol, atol, jumps,
+    kinks) -> dict`` of ``kind`` ``"stacked"`` | ``"vmap"`` for one structure (not jitted:
+    :func:`program` runs it on every device)."""
     def run(x0, u, p, t0, t1, ts, dt, rtol, atol, jumps, kinks):
         kw = dict(ts=ts, solver=solver, dt=dt, rtol=rtol, atol=atol,
                   jump_ts=jumps if has_jumps else None, step_ts=kinks if has_kinks else None,
@@ -234,7 +261,22 @@ def program(kind: str, model, solver: str, max_steps: int, axes: Axes, has_jumps
         return solve_stacked(model, x0.T, u, axes.inputs, (t0, t1), p, axes.params,
                              endpoints=endpoints, **kw)
 
-    return jax.jit(run)
+    return run
+
+
+@lru_cache(maxsize=32)
+def program(kind: str, model, solver: str, max_steps: int, axes: Axes, has_jumps: bool,
+            has_kinks: bool, endpoints: bool = False, devices: tuple = ()):
+    """:func:`block_solve` compiled once as one program over ``devices`` (:func:`spmd`): a
+    call takes ``len(devices)`` blocks of robots side by side along the leading axis of
+    ``x0`` and of the batched leaves of ``inputs``/``params``, one block per device (the
+    last 32 structures are kept)."""
+    from jax.sharding import PartitionSpec as P
+
+    run = block_solve(kind, model, solver, max_steps, axes, has_jumps, has_kinks, endpoints)
+    rep = P()
+    specs = (P(ROBOT_AXIS), robot_specs(axes.inputs), robot_specs(axes.params)) + (rep,) * 8
+    return spmd(run, devices, specs)
 
 
 def index_tree(tree, axes, idx):
@@ -244,61 +286,69 @@ def index_tree(tree, axes, idx):
                                   axes, tree, is_leaf=lambda x: x is None)
 
 
+def run_calls(fn, n: int, block: int, n_dev: int, args_of, progress=None) -> dict:
+    """Run ``fn`` (an :func:`spmd` program) over ``n`` robots, ``n_dev × block`` robots a
+    call (``block`` on each device), and return its outputs (dict of arrays with a leading
+    robot axis) as numpy arrays with a leading axis n. ``args_of(idx)`` builds a call's
+    arguments for the robot indices ``idx`` (``n_dev × block`` of them, the last call padded
+    with copies of the last robot, which changes nothing: a duplicate robot has the same
+    error, so the max norm is unchanged, and a block of copies takes that robot's steps).
+    At most 4 calls are in flight (JAX dispatches asynchronously), fetched in order: memory is
+    bounded by that window, not by n. (A program with a host callback — equinox's runtime
+    checks of the output times, unless the process sets ``EQX_ON_ERROR`` to ``nan`` or
+    ``off`` as the ``wmrsim`` command does — runs to completion when dispatched; its devices
+    still work side by side within the call.)"""
+    size = n_dev * block
+    n_calls = -(-n // size)
+    window = 4
+    pending: dict = {}
+    acc: dict = {}
+
+    def dispatch(c):
+        idx = np.minimum(np.arange(c * size, (c + 1) * size), n - 1)  # pad: repeat the last
+        pending[c] = fn(*args_of(idx))
+
+    for c in range(min(window, n_calls)):
+        dispatch(c)
+    for c in range(n_calls):
+        res = {k: np.asarray(v) for k, v in jax.device_get(pending.pop(c)).items()}
+        if c + window < n_calls:
+            dispatch(c + window)
+        if c == 0:
+            acc = {k: np.empty((n,) + v.shape[1:], v.dtype) for k, v in res.items()}
+        lo, hi = c * size, min((c + 1) * size, n)
+        for k, v in res.items():
+            acc[k][lo:hi] = v[: hi - lo]
+        if progress is not None:
+            progress(hi, n)
+    return acc
+
+
 def run_blocks(kind, model, solver, max_steps, x0, inputs, input_axes, params, param_axes,
                t0, t1, grid, dt, rtol, atol, jumps, kinks, block, devices,
                progress=None) -> dict:
     """Integrate ``n`` robots (``x0`` (n, n_x)) in blocks of ``block`` robots fixed by index;
     returns the keys of :func:`solve_stacked` as numpy arrays with a leading axis n.
 
-    Blocks go round-robin to the devices, each device's blocks in order from its own
-    dispatching thread, and are fetched in order, at most 4 per device in flight: a device
-    does not wait for a slower block on another one, and memory stays bounded by the window,
-    not by n. (One thread per device because a program with a host callback — equinox's
-    runtime checks of the output times, unless the process sets ``EQX_ON_ERROR`` to ``nan``
-    or ``off`` as the ``wmrsim`` command does — runs to completion when it is dispatched:
-    from a single thread the devices would take turns.) The last block is padded with copies
-    of the last robot, which changes nothing (a duplicate robot has the same error, so the
-    max norm is unchanged).
+    Block ``b`` holds robots ``b·block … (b+1)·block − 1`` whatever the devices: one call of
+    the :func:`program` (compiled once for all ``devices``) integrates ``len(devices)``
+    consecutive blocks, one per device (:func:`run_calls`). The last call is padded with
+    copies of the last robot.
     """
     n = x0.shape[0]
     endpoints = bool(grid.size == 2 and grid[0] == t0 and grid[-1] == t1)
-    fn = program(kind, model, solver, max_steps, Axes.of(input_axes, param_axes),
-                 jumps is not None, kinks is not None, endpoints and kind == "stacked")
-    n_blocks = -(-n // block)
-    window = 4 * len(devices)
-    pending: dict = {}
-    acc: dict = {}
-    # float64 is a thread-local JAX setting: each dispatching thread enters it itself
-    call = with_float64(fn)
-    threads = [ThreadPoolExecutor(1, thread_name_prefix=f"wmrsim-device{i}")
-               for i in range(len(devices))]
+    devices = tuple(devices)
+    axes = Axes.of(input_axes, param_axes)
+    fn = with_float64(program(kind, model, solver, max_steps, axes, jumps is not None,
+                              kinks is not None, endpoints and kind == "stacked", devices))
+    shared = (t0, t1, grid, float(dt) if dt is not None else 0.0, float(rtol), float(atol),
+              jumps, kinks)
 
-    def dispatch(b):
-        idx = np.minimum(np.arange(b * block, (b + 1) * block), n - 1)  # pad: repeat the last
-        args = (x0[idx], index_tree(inputs, input_axes, idx), index_tree(params, param_axes, idx),
-                t0, t1, grid, float(dt) if dt is not None else 0.0, float(rtol), float(atol),
-                jumps, kinks)
-        d = b % len(devices)
-        pending[b] = threads[d].submit(call, *jax.device_put(args, devices[d]))
+    def args_of(idx):
+        return (x0[idx], index_tree(inputs, input_axes, idx),
+                index_tree(params, param_axes, idx)) + shared
 
-    try:
-        for b in range(min(window, n_blocks)):
-            dispatch(b)
-        for b in range(n_blocks):
-            res = {k: np.asarray(v) for k, v in jax.device_get(pending.pop(b).result()).items()}
-            if b + window < n_blocks:
-                dispatch(b + window)
-            if b == 0:
-                acc = {k: np.empty((n,) + v.shape[1:], v.dtype) for k, v in res.items()}
-            lo, hi = b * block, min((b + 1) * block, n)
-            for k, v in res.items():
-                acc[k][lo:hi] = v[: hi - lo]
-            if progress is not None:
-                progress(hi, n)
-    finally:                # an interrupted batch leaves no block queued behind it
-        for t in threads:
-            t.shutdown(wait=True, cancel_futures=True)
-    return acc
+    return run_calls(fn, n, block, len(devices), args_of, progress)
 
 
 def group_order(score: np.ndarray, group: int) -> np.ndarray:
@@ -314,6 +364,16 @@ def group_order(score: np.ndarray, group: int) -> np.ndarray:
 #: Fraction of the time span the difficulty pilot integrates, and its step budget.
 PILOT_FRACTION = 0.02
 PILOT_MAX_STEPS = 4096
+
+
+@lru_cache(maxsize=32)
+def _pilot_program(model, axes: Axes, devices: tuple):
+    """:func:`wmrsim.sim.stiffness.power_iteration_fn` compiled once over ``devices``
+    (:func:`spmd`; the robots are the second axis of its states ``(2, B, n_x)``)."""
+    from jax.sharding import PartitionSpec as P
+
+    return spmd(power_iteration_fn(model, axes), devices,
+                (P(None, ROBOT_AXIS), P(), robot_specs(axes.inputs), robot_specs(axes.params)))
 
 
 @with_float64
@@ -347,19 +407,15 @@ def difficulty(model, x0, inputs, input_axes, params, param_axes, t_span, *,
     out = run_blocks("stacked", model, solver, max_steps, x0, inputs, input_axes, params,
                      param_axes, t0, t0 + w, ts, None, rtol, atol, jumps, kinks, B, devs)
     xw = np.where(np.isfinite(out["x_end"]), out["x_end"], x0)
-    rho = power_iteration(model, Axes.of(input_axes, param_axes))
-    score = np.empty(n)
-    pending = []
-    for lo in range(0, n, B):
-        idx = np.minimum(np.arange(lo, lo + B), n - 1)
-        u_b, p_b = index_tree(inputs, input_axes, idx), index_tree(params, param_axes, idx)
-        dev = devs[(lo // B) % len(devs)]
-        args = jax.device_put((np.stack([x0[idx], xw[idx]]), np.array([t0, t0 + w]), u_b,
-                               p_b), dev)
-        pending.append((lo, rho(*args)))
-    for lo, r in pending:
-        hi = min(lo + B, n)
-        score[lo:hi] = np.asarray(r)[: hi - lo]
+    rho = with_float64(_pilot_program(model, Axes.of(input_axes, param_axes), tuple(devs)))
+    xs = np.stack([x0, xw])
+    tw = np.array([t0, t0 + w])
+
+    def args_of(idx):
+        return (xs[:, idx], tw, index_tree(inputs, input_axes, idx),
+                index_tree(params, param_axes, idx))
+
+    score = run_calls(lambda *a: {"rho": rho(*a)}, n, B, len(devs), args_of)["rho"]
     bad = (out["result"] != SUCCESS) | ~np.isfinite(score)
     score[bad] = np.inf
     return score

@@ -46,7 +46,8 @@ from .._float64 import with_float64
 from ..inputs.signals import evaluate
 from ._lowering import SCALAR_MIN_SIZE, lowered
 
-__all__ = ["choose_solver", "spectral_radius", "power_iteration", "DOPRI5_STABILITY",
+__all__ = ["choose_solver", "spectral_radius", "power_iteration", "power_iteration_fn",
+           "DOPRI5_STABILITY",
            "MAX_EXPLICIT_STEPS"]
 
 #: Dormand–Prince 5(4): the stability region reaches ≈ −3.3 on the real axis.
@@ -104,10 +105,16 @@ def choose_solver(model, x0, inputs, t_span, params, *,
 
 @lru_cache(maxsize=32)
 def power_iteration(model, axes):
-    """Jitted ``(xs (2, B, n_x), ts (2,), inputs, params) -> (B,)``: for each robot of a block
+    """Jitted :func:`power_iteration_fn` (one device)."""
+    return jax.jit(power_iteration_fn(model, axes))
+
+
+def power_iteration_fn(model, axes):
+    """``(xs (2, B, n_x), ts (2,), inputs, params) -> (B,)``: for each robot of a block
     the spectral radius [1/s] of ``∂f/∂x`` (of ``model.batch_rhs``) by 12 power iterations with
     Jacobian-vector products, the larger of its two states. ``axes``: the block's
-    :class:`wmrsim.sim.stacked.Axes`."""
+    :class:`wmrsim.sim.stacked.Axes`. Not jitted (:func:`power_iteration` jits it; the
+    stacked batch's pilot compiles it once over all devices)."""
     rhs = lowered(model.batch_rhs)
 
     def one(x, t, u, q):
@@ -128,4 +135,4 @@ def power_iteration(model, axes):
     def run(xs, ts, u, q):
         return jnp.maximum(per_robot(xs[0], ts[0], u, q), per_robot(xs[1], ts[1], u, q))
 
-    return jax.jit(run)
+    return run
