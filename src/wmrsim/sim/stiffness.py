@@ -121,18 +121,21 @@ def power_iteration_fn(model, axes):
         def f(y):
             return rhs(t, y, evaluate(u, t), q)
 
+        def it(_, vl):
+            jv = jax.jvp(f, (x,), (vl[0],))[1]
+            lam = jnp.linalg.norm(jv)
+            return jv / jnp.where(lam > 0, lam, 1.0), lam
+
         v = jnp.linspace(1.0, 2.0, x.shape[0])              # fixed start: deterministic
         v = v / jnp.linalg.norm(v)
-        lam = 0.0
-        for _ in range(_POWER_ITERATIONS):
-            jv = jax.jvp(f, (x,), (v,))[1]
-            lam = jnp.linalg.norm(jv)
-            v = jv / jnp.where(lam > 0, lam, 1.0)
-        return lam
+        # a rolled loop: the Jacobian-vector product is compiled once, not 12 times
+        return jax.lax.fori_loop(0, _POWER_ITERATIONS, it, (v, jnp.zeros((), v.dtype)))[1]
 
     per_robot = jax.vmap(one, in_axes=(0, None, axes.inputs, axes.params))
 
     def run(xs, ts, u, q):
-        return jnp.maximum(per_robot(xs[0], ts[0], u, q), per_robot(xs[1], ts[1], u, q))
+        # both states in one evaluation (one copy of the right-hand side in the program)
+        lam = jax.vmap(lambda x, t: per_robot(x, t, u, q))(xs, ts)
+        return jnp.maximum(lam[0], lam[1])
 
     return run
