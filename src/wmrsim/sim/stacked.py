@@ -155,9 +155,14 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
     t_end = jnp.where(n_ok > 0, ts[i_end], t0)
     x_end = jnp.take_along_axis(xs, i_end[:, None, None], axis=1)[:, 0]
     u_end = jnp.take_along_axis(us, i_end[:, None, None], axis=1)[:, 0]
-    per_robot = jax.vmap(derived, in_axes=(None, 0, 0, param_axes))
-    ds = jax.vmap(per_robot, in_axes=(0, 1, 1, None), out_axes=1)(ts, xs, us, params)
-    d_end = jax.vmap(derived, in_axes=(0, 0, 0, param_axes))(t_end, x_end, u_end, params)
+    # the derived quantities of the samples and of the end point in one evaluation (one copy
+    # of the model's derived functions, often its largest part, in the program)
+    per_robot = jax.vmap(derived, in_axes=(0, 0, 0, None))
+    ds_all = jax.vmap(per_robot, in_axes=(1, 0, 0, param_axes))(
+        jnp.concatenate([jnp.broadcast_to(ts[:, None], (ts.shape[0], B)), t_end[None]]),
+        jnp.concatenate([xs, x_end[:, None]], axis=1),
+        jnp.concatenate([us, u_end[:, None]], axis=1), params)           # (B, n_out + 1, n_d)
+    ds, d_end = ds_all[:, :-1], ds_all[:, -1]
     blew = ~jnp.all(good | ~reached[None, :], axis=1)
     if model.event_names:
         events = lowered(model.events)
