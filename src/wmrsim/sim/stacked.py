@@ -163,7 +163,11 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
         jnp.concatenate([xs, x_end[:, None]], axis=1),
         jnp.concatenate([us, u_end[:, None]], axis=1), params)           # (B, n_out + 1, n_d)
     ds, d_end = ds_all[:, :-1], ds_all[:, -1]
-    blew = ~jnp.all(good | ~reached[None, :], axis=1)
+    # a frozen robot holds NaN from where it left the finite range (samples the solve never
+    # reached hold diffrax's inf): marked even when every robot of its block froze and no
+    # sample after that was reached by any of them
+    blew = (jnp.any(jnp.isnan(xs) | (jnp.isfinite(xs) & (jnp.abs(xs) >= BLOW_UP)), axis=(1, 2))
+            | ~jnp.all(good | ~reached[None, :], axis=1))
     if model.event_names:
         events = lowered(model.events)
         ev = jax.vmap(jax.vmap(events, in_axes=(None, 0, 0, param_axes)),
