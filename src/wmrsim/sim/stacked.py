@@ -73,7 +73,7 @@ def _has_batch(axes) -> bool:
 
 def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, ts,
                   solver="dopri5", dt=None, rtol=1e-6, atol=1e-9, jump_ts=None, step_ts=None,
-                  max_steps=100_000, endpoints=False):
+                  max_steps=100_000, endpoints=False, diffrax_loop=False):
     """Pure JAX solve of a block of robots as ONE system (traceable; module docstring).
 
     ``x0``: (n_x, B) initial states (robots along the last axis); ``inputs``/``params``:
@@ -86,7 +86,9 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
     ``dopri5`` is integrated by :class:`wmrsim.sim._dopri5.StagedDopri5` (diffrax's Dopri5 with
     the stages written out: same steps, less work per step on a large block).
     ``endpoints=True`` (static) declares ``ts == [t0, t1]``: the ends are saved directly, with
-    no dense output computed at every step.
+    no dense output computed at every step. Without break points (``jump_ts`` and ``step_ts``
+    None) ``dopri5`` runs on :func:`wmrsim.sim._stacked_loop.stacked_dopri5` (the same rules in
+    a program half the size) unless ``diffrax_loop`` (static; for comparisons).
     """
     from .integrate import refuse_reset
 
@@ -139,12 +141,24 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
         # the block's systems robot by robot (wmrsim.sim._blockdiag), not one dense (n_x B)²
         # system
         method = make_solver(solver, batched=True)
-    saveat = dfx.SaveAt(t0=True, t1=True) if endpoints else dfx.SaveAt(ts=ts)
-    sol = dfx.diffeqsolve(dfx.ODETerm(f), method, t0, t1, dt0, y0, args=(inputs, params),
-                          saveat=saveat, stepsize_controller=ctrl, max_steps=max_steps,
-                          throw=False)
+    if staged and jump_ts is None and step_ts is None and not diffrax_loop:
+        # no break points: wmrsim's own loop, diffrax's rules, half the program (above)
+        from ._stacked_loop import stacked_dopri5
+
+        ys, code, n_steps, n_acc, n_rej = stacked_dopri5(
+            lambda t, y: f(t, y, (inputs, params)), y0, t0, t1, ts, rtol, atol,
+            norm=max_rms_norm, pcoeff=PI_COEFFS[0], icoeff=PI_COEFFS[1],
+            max_steps=max_steps, endpoints=endpoints)
+    else:
+        saveat = dfx.SaveAt(t0=True, t1=True) if endpoints else dfx.SaveAt(ts=ts)
+        sol = dfx.diffeqsolve(dfx.ODETerm(f), method, t0, t1, dt0, y0, args=(inputs, params),
+                              saveat=saveat, stepsize_controller=ctrl, max_steps=max_steps,
+                              throw=False)
+        ys, code = sol.ys, result_code(sol.result)
+        n_steps, n_acc = sol.stats["num_steps"], sol.stats["num_accepted_steps"]
+        n_rej = sol.stats["num_rejected_steps"]
     B = y0.shape[1]
-    xs = jnp.transpose(sol.ys, (2, 0, 1))                  # (B, n_out, n_x)
+    xs = jnp.transpose(ys, (2, 0, 1))                      # (B, n_out, n_x)
     us = jax.vmap(lambda t: inputs_at(inputs, t))(ts)      # (n_out, n_u[, B])
     us = (jnp.broadcast_to(us[None], (B,) + us.shape) if shared_u
           else jnp.transpose(us, (2, 0, 1)))
@@ -181,10 +195,9 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
         return jnp.broadcast_to(v, (B,))
 
     return {"x": xs, "u": us, "derived": ds, "x_end": x_end, "u_end": u_end, "d_end": d_end,
-            "t_end": t_end, "result": per_block(result_code(sol.result)), "event": event,
-            "num_steps": per_block(sol.stats["num_steps"]),
-            "num_accepted_steps": per_block(sol.stats["num_accepted_steps"]),
-            "num_rejected_steps": per_block(sol.stats["num_rejected_steps"])}
+            "t_end": t_end, "result": per_block(code), "event": event,
+            "num_steps": per_block(n_steps), "num_accepted_steps": per_block(n_acc),
+            "num_rejected_steps": per_block(n_rej)}
 
 
 def solve_vmapped(model, x0, inputs, input_axes, t_span, params, param_axes, *, ts,

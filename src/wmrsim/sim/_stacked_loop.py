@@ -1,0 +1,149 @@
+"""The stacked batch's Dormand–Prince loop: diffrax's rules for a block, in one while loop.
+
+:func:`wmrsim.sim.stacked.solve_stacked` integrates a block of robots, state ``(n_x, B)``, as one
+system. For ``dopri5`` on inputs without break points it runs this loop instead of diffrax's
+general ``diffeqsolve``: the same method and the same step-size rules, so the same steps, but
+a program about half the size (no equinox checks, no event or jump machinery, no
+progress meter), which XLA compiles in about half the time (docs/batch.md). Exactly:
+
+* **Method**: Dormand–Prince 5(4) with diffrax's tableau (``wmrsim.sim._explicit``'s literals,
+  checked against diffrax bit for bit), the stages written out with their nonzero
+  coefficients (as :class:`wmrsim.sim._dopri5.StagedDopri5`), first same as last; a new state
+  component that is not finite or has ``|y| ≥ BLOW_UP`` becomes NaN (the robot is frozen).
+* **First step**: ``0.01`` (in the units of ``t``), as diffrax's loop takes it (its
+  ``PIDController`` applies Hairer's estimate only to a bare ``ODETerm``, and ``diffeqsolve``
+  wraps the term).
+* **Step size**: diffrax's ``PIDController(pcoeff, icoeff)`` — error scaled by
+  ``atol + rtol · max(|y0|, |y1|)`` (``y1`` replaced by ``y0`` everywhere once any component is
+  NaN, as diffrax does), its norm ``norm`` (the stacked :func:`~wmrsim.sim.stacked.max_rms_norm`);
+  a NaN error counts as infinite; accept when the norm is < 1; factor
+  ``0.9 · e^(−(p+i)/5) · e_prev^(p/5)`` clipped to [1, 10] after an accepted step and
+  [0.2, 0.9] after a rejected one; the last step ends on ``t1`` when it reaches within 100
+  ulp of it (diffrax's rule).
+* **Output**: ``ts`` interpolated with diffrax's 4th-order dense output of Dormand–Prince, or
+  with ``endpoints`` only ``y(t0)`` and ``y(t1)``; samples never reached are inf.
+
+The results agree with diffrax's loop on the same block to rounding and take the same steps
+(``tests/sim/test_stacked_loop.py``).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from ._explicit import A_LOWER, B_ERROR, C_MID, C
+from .outcome import BLOW_UP, RESULTS, SUCCESS
+
+__all__ = ["stacked_dopri5"]
+
+_MAX_STEPS = RESULTS.index("max_steps_reached")
+#: the error order of Dormand–Prince 5(4) in diffrax's controller
+_ORDER = 5
+
+
+def _dot(coeffs, fs):
+    """``Σ_j a_j f_j`` over the nonzero ``a_j``."""
+    acc = None
+    for a, f in zip(coeffs, fs):
+        if a != 0.0:
+            acc = a * f if acc is None else acc + a * f
+    return acc
+
+
+def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff: float,
+                   max_steps: int, endpoints: bool):
+    """Integrate ``ẏ = f(t, y)`` for a block ``y0`` (n_x, B) from ``t0`` to ``t1`` (module doc).
+
+    ``f(t, y) -> (n_x, B)``; ``ts`` (m,) increasing output times in ``[t0, t1]`` (ignored when
+    ``endpoints``: then the outputs are ``y(t0), y(t1)``); ``norm((n_x, B)) -> scalar``.
+    Returns ``(ys (m, n_x, B), code, steps, accepted, rejected)``: ``code`` a
+    :data:`~wmrsim.sim.outcome.RESULTS` index (success, or ``max_steps`` steps taken).
+    """
+    dtype = y0.dtype
+    t0 = jnp.asarray(t0, dtype)
+    t1 = jnp.asarray(t1, dtype)
+    rtol = jnp.asarray(rtol, dtype)
+    atol = jnp.asarray(atol, dtype)
+    c1 = (icoeff + pcoeff) / _ORDER
+    c2 = -pcoeff / _ORDER
+
+    # the first step: 0.01 (the time unit's hundredth), which is what diffrax's PIDController
+    # takes inside diffeqsolve (its Hairer estimate applies to a bare ODETerm only, and
+    # diffeqsolve wraps the term)
+    f0 = f(t0, y0)
+    tnext = jnp.minimum(t0 + 0.01, t1)
+
+    # diffrax: a step that reaches within 100 ulp of t1 ends on t1
+    floor = t1
+    for _ in range(100):       # equinox's prevbefore: the number before 0 is -tiny
+        floor = jnp.where(floor == 0, -jnp.finfo(dtype).tiny, jnp.nextafter(floor, -jnp.inf))
+
+    m = ts.shape[0]
+    ys0 = jnp.full((0 if endpoints else m,) + y0.shape, jnp.inf, dtype)
+    one = jnp.ones((), dtype)
+
+    def body(s):
+        tprev, tnext, y = s["tprev"], s["tnext"], s["y"]
+        h = tnext - tprev
+        fs = [s["f"]]
+        for i, row in enumerate(A_LOWER):
+            yi = y + h * _dot(row, fs)
+            fs.append(f(tnext if i == len(A_LOWER) - 1 else tprev + C[i] * h, yi))
+        y1 = jnp.where(jnp.abs(yi) < BLOW_UP, yi, jnp.nan)       # freeze what blew up
+        err = h * _dot(B_ERROR, fs)
+        err = jnp.where(jnp.isnan(err), jnp.inf, err)
+        y1c = jnp.where(jnp.any(jnp.isnan(y1)), y, y1)
+        e = norm(err / (atol + jnp.maximum(jnp.abs(y), jnp.abs(y1c)) * rtol))
+        keep = e < 1
+        inv = jax.lax.stop_gradient(1 / e)
+        factor = jnp.clip(0.9 * inv**c1 * s["inv"] ** c2, jnp.where(keep, 1.0, 0.2),
+                          jnp.where(keep, 10.0, 0.9))
+        dt = h * factor
+        inv = jnp.where((inv == 0) | jnp.isinf(inv), one, inv)
+        nt0 = jnp.where(keep, tnext, tprev)
+        nt1 = nt0 + dt
+        tp = jnp.minimum(nt0, t1)
+        tn = jnp.where(nt1 > floor, jnp.where(keep, t1, tp + 0.5 * (t1 - tp)), nt1)
+        ys, i = s["ys"], s["i"]
+        if not endpoints:
+            ys, i = _save(ys, i, ts, keep, tprev, tnext, y, y1, h, fs)
+        return {"tprev": tp, "tnext": tn, "y": jnp.where(keep, y1, y),
+                "f": jnp.where(keep, fs[-1], s["f"]),
+                "inv": jnp.where(keep, inv, s["inv"]),
+                "steps": s["steps"] + 1, "acc": s["acc"] + keep.astype(jnp.int32),
+                "ys": ys, "i": i}
+
+    s0 = {"tprev": t0, "tnext": tnext, "y": y0, "f": f0, "inv": one,
+          "steps": jnp.int32(0), "acc": jnp.int32(0), "ys": ys0, "i": jnp.int32(0)}
+    s = jax.lax.while_loop(lambda s: (s["tprev"] < t1) & (s["steps"] < max_steps), body, s0)
+    code = jnp.where(s["tprev"] < t1, _MAX_STEPS, SUCCESS).astype(jnp.int32)
+    # endpoints: the start and the state the loop ended with (diffrax's SaveAt(t0, t1))
+    ys = jnp.stack([y0, s["y"]]) if endpoints else s["ys"]
+    return ys, code, s["steps"], s["acc"], s["steps"] - s["acc"]
+
+
+def _save(ys, i, ts, keep, ta, tb, y0, y1, h, fs):
+    """The samples ``ts[i:]`` up to ``tb`` of an accepted step ``[ta, tb]``, from diffrax's
+    dense output of Dormand–Prince (``Dopri5.interpolation_cls``)."""
+    m = ts.shape[0]
+    k = [h * fj for fj in fs]
+    ymid = y0 + _dot(C_MID, k)
+    f0, f1 = k[0], k[-1]
+    a = 2 * (f1 - f0) - 8 * (y1 + y0) + 16 * ymid
+    b = 5 * f0 - 3 * f1 + 18 * y0 + 14 * y1 - 32 * ymid
+    c = f1 - 4 * f0 - 11 * y0 - 5 * y1 + 16 * ymid
+
+    def more(st):
+        j, _ = st
+        return keep & (j < m) & (ts[jnp.minimum(j, m - 1)] <= tb)
+
+    def write(st):
+        j, out = st
+        th = (ts[j] - ta) / jnp.where(tb == ta, 1.0, tb - ta)
+        val = (((a * th + b) * th + c) * th + f0) * th + y0
+        return j + 1, jax.lax.dynamic_update_index_in_dim(out, val, j, 0)
+
+    i, ys = jax.lax.while_loop(more, write, (i, ys))
+    return ys, i
+
