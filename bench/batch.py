@@ -13,6 +13,11 @@ on every host core. Cases:
   implicit block against vmap of per-robot implicit solves.
 * ``throughput``: N = 1, 100, 10,000 for skid-steer and the 2-trailer model, against a scipy
   ``solve_ivp`` RK45 loop (timed on a subset and extrapolated linearly, as said in the output).
+* ``first_call``: in a fresh process (nothing compiled, no compilation cache), the first
+  ``simulate_batch`` call of ``one_wheel_10k`` against the next two, with the CPU seconds of
+  tracing and compiling each program (the stacked block solve, the pilot's power iteration);
+  and the first chunk of the sweep ``scenarios/sweeps/p4_one_wheel_uncertain.toml`` against
+  the next two chunks of the same size (``python bench/batch.py --first-call``).
 No GPU was available when these figures were taken; the code is device-agnostic.
 """
 
@@ -190,8 +195,9 @@ def one_wheel_10k(n: int = 10_000, n_check: int = 200) -> dict:
     ref = _reference_final(scn, x0, inputs, p, idx)
     scale = scn.atol + scn.rtol * np.abs(ref)
     res: dict = {}
-    cases = (("stacked_grouped", dict(method="stacked", block=1024, sort_blocks=8)),
-             ("stacked_by_index", dict(method="stacked", block=1024, sort_blocks=1)),
+    cases = (("stacked_grouped", dict(method="stacked", sort_blocks=8)),      # default block
+             ("stacked_grouped_block1024", dict(method="stacked", block=1024, sort_blocks=8)),
+             ("stacked_by_index", dict(method="stacked", sort_blocks=1)),
              ("vmap", dict(method="vmap", block=5000)),
              ("rk4_dt0.01", dict(method="stacked", block=1024, solver="rk4", dt=0.01)),
              ("stacked_kvaerno5", dict(method="stacked", block=1024, solver="kvaerno5")))
@@ -270,6 +276,95 @@ def stiff_2k(n: int = 2048, n_check: int = 32) -> dict:
     return res
 
 
+SWEEP = ROOT / "scenarios" / "sweeps" / "p4_one_wheel_uncertain.toml"
+
+
+def _first_call_child(chunk: int = 2048) -> dict:
+    """Run in a fresh process: the first call and the steady calls (module docstring)."""
+    import dataclasses
+
+    import jax
+    import numpy as np
+
+    from wmrsim._float64 import with_float64
+    from wmrsim.scenario.sweep import load_sweep
+    from wmrsim.scenario.sweep_run import _resolve_solver, run_chunk
+    from wmrsim.sim import stacked as S
+    from wmrsim.sim.batch import _batch_inputs, _batch_params, simulate_batch
+    from wmrsim.sim.integrate import break_times
+    from wmrsim.sim.solvers import get_solver
+
+    res: dict = {"devices": len(jax.devices())}
+    scn, x0, inputs, p = _one_wheel(10_000)
+
+    def run():
+        return simulate_batch(scn.model, x0, inputs, scn.t_span, p, rtol=scn.rtol,
+                              atol=scn.atol, ts=[0.0, 20.0], validate=False)
+
+    walls = []
+    for _ in range(3):
+        t = time.perf_counter()
+        b = run()
+        walls.append(time.perf_counter() - t)
+    res["batch"] = {"first_s": walls[0], "steady_s": min(walls[1:]),
+                    "first_adds_s": walls[0] - min(walls[1:]), "block": b.stats["block"]}
+    # trace and compile of each program, CPU seconds, on fresh copies (a new jit of the same
+    # functions: nothing reused from the calls above)
+    m = scn.model
+    u, uax, n = _batch_inputs(m, inputs, None)
+    pp, pax, n = _batch_params(m, p, n)
+    axes = S.Axes.of(uax, pax)
+    jumps, kinks = break_times(u, 0.0, 20.0, get_solver("dopri5"))
+    devs = tuple(jax.devices())
+    B = b.stats["block"]
+    idx = np.arange(len(devs) * B)
+    u_b, p_b = S.index_tree(u, uax, idx), S.index_tree(pp, pax, idx)
+    grid = np.array([0.0, 20.0])
+    progs = {
+        "stacked_block": (S.program.__wrapped__("stacked", m, "dopri5", 100_000, axes,
+                                                jumps is not None, kinks is not None, True,
+                                                devs),
+                          (x0[idx], u_b, p_b, 0.0, 20.0, grid, 0.0, scn.rtol, scn.atol, jumps,
+                           kinks)),
+        "pilot_power_iteration": (S._pilot_program.__wrapped__(m, axes, devs),
+                                  (np.stack([x0[idx], x0[idx]]), np.array([0.0, 0.4]), u_b,
+                                   p_b))}
+    for label, (fn, args) in progs.items():
+        c = time.process_time()
+        lo = with_float64(fn.lower)(*args)
+        tr = time.process_time() - c
+        c = time.process_time()
+        exe = with_float64(lo.compile)()
+        res[label] = {"trace_cpu_s": tr, "compile_cpu_s": time.process_time() - c,
+                      "stablehlo_kB": len(lo.as_text()) // 1000,
+                      "fusions": exe.as_text().count("fusion(")}
+    scn_s, spec = load_sweep(SWEEP)
+    spec = dataclasses.replace(spec, samples=3 * chunk, chunk=chunk, method="stacked")
+    solver, _ = _resolve_solver(scn_s)
+    chunks = []
+    for c in range(3):
+        t = time.perf_counter()
+        run_chunk(scn_s, spec, c * chunk, (c + 1) * chunk, solver)
+        chunks.append(time.perf_counter() - t)
+    res["sweep"] = {"file": str(SWEEP.relative_to(ROOT)), "chunk": chunk,
+                    "block": spec.block, "chunks_s": chunks,
+                    "first_adds_s": chunks[0] - min(chunks[1:])}
+    return res
+
+
+def first_call() -> dict:
+    """The first-call figures (module docstring), measured in a fresh process."""
+    import subprocess
+
+    r = subprocess.run([sys.executable, __file__, "--first-call-child"], capture_output=True,
+                       text=True, timeout=1800, env=dict(os.environ))
+    if r.returncode != 0:
+        return {"error": r.stderr[-2000:]}
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    print("first_call", res, file=sys.stderr, flush=True)
+    return res
+
+
 def main(argv=None) -> int:
     import argparse
 
@@ -279,12 +374,21 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print only the JSON on stdout")
     ap.add_argument("--million", action="store_true",
                     help="also N = 1,000,000 (skid-steer ≈ 6–10 min on 2 cores)")
+    ap.add_argument("--first-call", action="store_true",
+                    help="only the first-call figures (a fresh process)")
+    ap.add_argument("--first-call-child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.first_call_child:
+        print(json.dumps(_first_call_child()))
+        return 0
+    if args.first_call:
+        print(json.dumps(first_call(), indent=2))
+        return 0
     ns = (1, 100, 10_000) + ((1_000_000,) if args.million else ())
     out = {"devices": [str(d) for d in jax.devices()], "gpu": any(
         d.platform == "gpu" for d in jax.devices()),
         "one_wheel_10k": one_wheel_10k(), "stiff_2k": stiff_2k(),
-        "throughput": throughput(ns)}
+        "throughput": throughput(ns), "first_call": first_call()}
     if not args.million:
         out["n_1000000"] = "not run (pass --million)"
     print(json.dumps(out, indent=2))

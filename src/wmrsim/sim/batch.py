@@ -503,7 +503,7 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
     solver, rtol, atol, dt, dt_out, ts, max_steps: as :func:`~wmrsim.sim.simulate` (every robot
         is held to rtol/atol in its own RMS norm). ``solver="auto"`` is decided once for the
         batch, on robot 0 (:func:`~wmrsim.sim.stiffness.choose_solver`).
-    block: robots per compiled solve (default 1024 stacked, 4096 vmap).
+    block: robots per compiled solve (default 256 stacked, 4096 vmap).
     sort_blocks: ``"stacked"`` only: robots are regrouped by difficulty within consecutive
         groups of ``sort_blocks × block`` robots (by index): a short per-robot pilot solve
         (:func:`~wmrsim.sim.stacked.difficulty`) estimates each robot's stiffness, and each
@@ -576,6 +576,9 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
     if not info.adaptive:
         steps = max(steps, int(np.ceil((t1 - t0) / s.dt)) + 2)
     jumps, kinks = break_times(u, t0, t1, info)
+    # a stacked block whose inputs have no break point before t1 (only the padding beyond it)
+    # runs without any: the stacked dopri5 then takes wmrsim's own loop (stacked.solve_stacked)
+    s_jumps, s_kinks = (None if b is None or np.all(b > t1) else b for b in (jumps, kinks))
     B = min(n, block or (DEFAULT_BLOCK if method == "stacked" else VMAP_BLOCK))
 
     devs = list(devices) if devices is not None else jax.devices()
@@ -585,12 +588,14 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
             and n > B):
         score = difficulty(model, x0, u, u_axes, p, p_axes, (t0, t1), solver=solver,
                            rtol=s.rtol, atol=s.atol, devices=devs, n_out=grid.size,
-                           max_steps=steps, jumps=jumps, kinks=kinks, block=B)
+                           max_steps=steps, jumps=s_jumps, kinks=s_kinks, block=B)
         order = group_order(score, B * sort_blocks)
         x0, u, p = x0[order], index_tree(u, u_axes, order), index_tree(p, p_axes, order)
     t_pilot = time.perf_counter() - tic
+    stacked = method == "stacked"
     out = run_blocks(method, model, solver, steps, x0, u, u_axes, p, p_axes, t0, t1, grid, s.dt,
-                     s.rtol, s.atol, jumps, kinks, B, devs, progress)
+                     s.rtol, s.atol, s_jumps if stacked else jumps,
+                     s_kinks if stacked else kinks, B, devs, progress)
     n_rerun = 0
     if method == "stacked":
         redo = np.flatnonzero(np.any(out["event"], axis=1) | (out["result"] != SUCCESS))

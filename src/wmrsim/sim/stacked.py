@@ -41,8 +41,10 @@ __all__ = ["solve_stacked", "solve_vmapped", "max_rms_norm", "run_blocks", "grou
            "PILOT_FRACTION", "PILOT_MAX_STEPS", "program", "block_solve", "spmd", "run_calls",
            "robot_specs", "ROBOT_AXIS"]
 
-#: Default robots per stacked block (docs/batch.md).
-DEFAULT_BLOCK = 1024
+#: Default robots per stacked block (docs/batch.md: 256 ran the 10,000-robot one-wheel batch
+#: 15–20 % faster than 1024, its blocks' state and stage values staying in the cores' caches,
+#: and its steps, sorted into smaller blocks, 4 % fewer).
+DEFAULT_BLOCK = 256
 #: Default robots per vmapped block.
 VMAP_BLOCK = 4096
 #: (pcoeff, icoeff) of the stacked solve's step-size controller (see solve_stacked).
@@ -402,7 +404,7 @@ def _pilot_program(model, axes: Axes, devices: tuple):
 def difficulty(model, x0, inputs, input_axes, params, param_axes, t_span, *,
                solver: str = "dopri5", rtol: float = 1e-6, atol: float = 1e-9, devices=None,
                n_out: int = 2, max_steps: int = PILOT_MAX_STEPS, jumps=None, kinks=None,
-               block: int = 1024) -> np.ndarray:
+               block: int = DEFAULT_BLOCK) -> np.ndarray:
     """Per-robot stiffness estimate for grouping a stacked batch: (n,) ``max(ρ(J(x0)),
     ρ(J(x_w)))``, the spectral radius [1/s] of ``J = ∂f/∂x`` at the initial state and at the
     state reached after the first :data:`PILOT_FRACTION` of ``t_span`` (a stacked pilot solve
