@@ -314,7 +314,8 @@ def _first_call_child(chunk: int = 2048) -> dict:
     u, uax, n = _batch_inputs(m, inputs, None)
     pp, pax, n = _batch_params(m, p, n)
     axes = S.Axes.of(uax, pax)
-    jumps, kinks = break_times(u, 0.0, 20.0, get_solver("dopri5"))
+    jumps, kinks = (S.breaks_before(b, 20.0)
+                    for b in break_times(u, 0.0, 20.0, get_solver("dopri5")))
     devs = tuple(jax.devices())
     B = b.stats["block"]
     idx = np.arange(len(devs) * B)

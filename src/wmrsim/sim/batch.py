@@ -63,7 +63,15 @@ from .integrate import (
 )
 from .outcome import BLOW_UP, SUCCESS, classify
 from .solvers import get_solver
-from .stacked import DEFAULT_BLOCK, VMAP_BLOCK, difficulty, group_order, index_tree, run_blocks
+from .stacked import (
+    DEFAULT_BLOCK,
+    VMAP_BLOCK,
+    breaks_before,
+    difficulty,
+    group_order,
+    index_tree,
+    run_blocks,
+)
 from .stiffness import choose_solver
 from .trajectory import Trajectory, _html_table, _need
 
@@ -578,7 +586,7 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
     jumps, kinks = break_times(u, t0, t1, info)
     # a stacked block whose inputs have no break point before t1 (only the padding beyond it)
     # runs without any: the stacked dopri5 then takes wmrsim's own loop (stacked.solve_stacked)
-    s_jumps, s_kinks = (None if b is None or np.all(b > t1) else b for b in (jumps, kinks))
+    s_jumps, s_kinks = breaks_before(jumps, t1), breaks_before(kinks, t1)
     B = min(n, block or (DEFAULT_BLOCK if method == "stacked" else VMAP_BLOCK))
 
     devs = list(devices) if devices is not None else jax.devices()

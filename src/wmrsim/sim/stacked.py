@@ -39,7 +39,7 @@ from .stiffness import power_iteration_fn
 __all__ = ["solve_stacked", "solve_vmapped", "max_rms_norm", "run_blocks", "group_order",
            "difficulty", "index_tree", "Axes", "DEFAULT_BLOCK", "VMAP_BLOCK", "PI_COEFFS",
            "PILOT_FRACTION", "PILOT_MAX_STEPS", "program", "block_solve", "spmd", "run_calls",
-           "robot_specs", "ROBOT_AXIS"]
+           "robot_specs", "ROBOT_AXIS", "breaks_before"]
 
 #: Default robots per stacked block (docs/batch.md: 256 ran the 10,000-robot one-wheel batch
 #: 15–20 % faster than 1024, its blocks' state and stage values staying in the cores' caches,
@@ -373,6 +373,13 @@ def run_blocks(kind, model, solver, max_steps, x0, inputs, input_axes, params, p
                 index_tree(params, param_axes, idx)) + shared
 
     return run_calls(fn, n, block, len(devices), args_of, progress)
+
+
+def breaks_before(times, t1):
+    """``times`` (padded break points of the inputs, :func:`wmrsim.sim.integrate.break_times`),
+    or None when none lies before ``t1`` (only the padding beyond it): a stacked block without
+    break points runs on wmrsim's own loop (:func:`solve_stacked`)."""
+    return None if times is None or np.all(np.asarray(times) > t1) else times
 
 
 def group_order(score: np.ndarray, group: int) -> np.ndarray:
