@@ -68,3 +68,42 @@ def test_own_loop_reports_max_steps():
     np.testing.assert_array_equal(own["result"], ref["result"])
     assert list(own["result"]) == [RESULTS.index("max_steps_reached")] * 2
     np.testing.assert_array_equal(own["num_steps"], [5, 5])
+
+
+@pytest.mark.parametrize("interp", ["previous", "linear"])
+def test_own_loop_steps_onto_break_points_like_diffrax(interp):
+    """Inputs with jumps (a step table) or kinks (a linear one): both loops end steps on the
+    break points; the same accuracy against tight single-robot solves, and no more steps (+5 %)
+    (after a clipped step this loop takes back the step proposed before the clip, as the
+    single-robot loop does; it took fewer steps than diffrax's here)."""
+    from wmrsim import simulate
+    from wmrsim.inputs.signals import Table
+    from wmrsim.sim.integrate import break_times
+    from wmrsim.sim.solvers import get_solver
+
+    m = Unicycle()
+    n, tk = 4, np.array([0.0, 0.7, 1.9, 2.6])
+    w = np.array([[0.5, -0.4, 0.9, 0.0], [0.2, 0.6, -0.3, 0.4], [-0.5, 0.1, 0.3, 0.8],
+                  [0.0, 0.9, -0.9, 0.2]])
+    v = np.array([1.0, 1.5, 0.7, 2.0])
+    inputs = {"v": v, "omega": Table(tk, w, interp)}
+    u, uax, _ = _batch_inputs(m, inputs, n)
+    p, pax, _ = _batch_params(m, None, n)
+    jumps, kinks = break_times(u, 0.0, 3.0, get_solver("dopri5"))
+    ts = jnp.linspace(0.0, 3.0, 7)
+    out = {}
+    for dl in (True, False):
+        def run(x0, u, p, dl=dl):
+            return S.solve_stacked(m, x0.T, u, uax, (0.0, 3.0), p, pax, ts=ts, rtol=1e-8,
+                                   atol=1e-10, jump_ts=jumps, step_ts=kinks, diffrax_loop=dl)
+        out[dl] = {k: np.asarray(v) for k, v in
+                   with_float64(jax.jit(run))(np.zeros((n, 3)), u, p).items()}
+    ref, own = out[True], out[False]
+    assert int(own["num_steps"][0]) <= 1.05 * int(ref["num_steps"][0])
+    for i in range(n):
+        tr = simulate(m, {}, {"v": float(v[i]), "omega": {"table": np.c_[tk, w[i]].tolist(),
+                                                         "interp": interp}},
+                      (0.0, 3.0), ts=np.asarray(ts), rtol=1e-12, atol=1e-14)
+        scale = 1e-10 + 1e-8 * np.abs(tr.x)
+        for o in (own, ref):
+            assert np.max(np.abs(o["x"][i] - tr.x) / scale) < 50, (interp, i)

@@ -1,10 +1,11 @@
 """The stacked batch's Dormand–Prince loop: diffrax's rules for a block, in one while loop.
 
 :func:`wmrsim.sim.stacked.solve_stacked` integrates a block of robots, state ``(n_x, B)``, as one
-system. For ``dopri5`` on inputs without break points it runs this loop instead of diffrax's
-general ``diffeqsolve``: the same method and the same step-size rules, so the same steps, but
-a program about half the size (no equinox checks, no event or jump machinery, no
-progress meter), which XLA compiles in about half the time (docs/batch.md). Exactly:
+system. For ``dopri5`` it runs this loop instead of diffrax's general ``diffeqsolve``: the same
+method and the same step-size rules, so on inputs without break points the same steps and the
+same states, in a program without equinox's checks, the event and jump machinery and the
+progress meter, which traces in a quarter of the time (XLA's compile, spent on the written-out
+stages, is about the same; docs/performance.md). Exactly:
 
 * **Method**: Dormand–Prince 5(4) with diffrax's tableau (``wmrsim.sim._explicit``'s literals,
   checked against diffrax bit for bit), the stages written out with their nonzero
@@ -20,10 +21,15 @@ progress meter), which XLA compiles in about half the time (docs/batch.md). Exac
   ``0.9 · e^(−(p+i)/5) · e_prev^(p/5)`` clipped to [1, 10] after an accepted step and
   [0.2, 0.9] after a rejected one; the last step ends on ``t1`` when it reaches within 100
   ulp of it (diffrax's rule).
+* **Break points** of the inputs (``jumps``, ``kinks``): a step ends exactly on a kink, or one
+  rounding unit before a jump, and the step after a jump starts on it with the derivative
+  evaluated again (the new input) — the single-robot loop's rule (``_explicit.py``), not
+  diffrax's clipping controller: not the same steps as diffrax there, the same accuracy.
 * **Output**: ``ts`` interpolated with diffrax's 4th-order dense output of Dormand–Prince, or
   with ``endpoints`` only ``y(t0)`` and ``y(t1)``; samples never reached are inf.
 
-The results agree with diffrax's loop on the same block to rounding and take the same steps
+Without break points the results are diffrax's loop's on the same block, bit for bit at the
+end points, and the steps the same; with them the same accuracy against tight solves
 (``tests/sim/test_stacked_loop.py``).
 """
 
@@ -52,13 +58,17 @@ def _dot(coeffs, fs):
 
 
 def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff: float,
-                   max_steps: int, endpoints: bool):
+                   max_steps: int, endpoints: bool, jumps=None, kinks=None):
     """Integrate ``ẏ = f(t, y)`` for a block ``y0`` (n_x, B) from ``t0`` to ``t1`` (module doc).
 
     ``f(t, y) -> (n_x, B)``; ``ts`` (m,) increasing output times in ``[t0, t1]`` (ignored when
     ``endpoints``: then the outputs are ``y(t0), y(t1)``); ``norm((n_x, B)) -> scalar``.
     Returns ``(ys (m, n_x, B), code, steps, accepted, rejected)``: ``code`` a
     :data:`~wmrsim.sim.outcome.RESULTS` index (success, or ``max_steps`` steps taken).
+    ``jumps``/``kinks``: sorted break times of the inputs (padded beyond ``t1``) or None: a
+    step ends exactly on the next kink, or one rounding unit before the next jump, after which
+    the next step starts on the jump with the derivative evaluated again (the new input); the
+    step size proposed before the clipping is kept for the step after it.
     """
     dtype = y0.dtype
     t0 = jnp.asarray(t0, dtype)
@@ -83,10 +93,26 @@ def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff
     ys0 = jnp.full((0 if endpoints else m,) + y0.shape, jnp.inf, dtype)
     one = jnp.ones((), dtype)
 
+    breaks = jumps is not None or kinks is not None
+    far = jnp.full((1,), jnp.inf, dtype)
+    jumps = far if jumps is None else jnp.asarray(jumps, dtype)
+    kinks = far if kinks is None else jnp.asarray(kinks, dtype)
+
     def body(s):
         tprev, tnext, y = s["tprev"], s["tnext"], s["y"]
+        f_start = s["f"]
+        if breaks:
+            hp = tnext - tprev                           # the controller's proposal
+            jn = jnp.min(jnp.where(jumps > tprev, jumps, jnp.inf))
+            kn = jnp.min(jnp.where(kinks > tprev, kinks, jnp.inf))
+            to_jump = tnext >= jn
+            tnext = jnp.where(to_jump, jnp.nextafter(jn, -jnp.inf), tnext)
+            to_kink = ~to_jump & (tnext >= kn)
+            tnext = jnp.where(to_kink, kn, tnext)
+            # after a jump the stored derivative belongs to the old input
+            f_start = jax.lax.cond(s["stale"], lambda: f(tprev, y), lambda: s["f"])
         h = tnext - tprev
-        fs = [s["f"]]
+        fs = [f_start]
         for i, row in enumerate(A_LOWER):
             yi = y + h * _dot(row, fs)
             fs.append(f(tnext if i == len(A_LOWER) - 1 else tprev + C[i] * h, yi))
@@ -102,20 +128,28 @@ def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff
         dt = h * factor
         inv = jnp.where((inv == 0) | jnp.isinf(inv), one, inv)
         nt0 = jnp.where(keep, tnext, tprev)
+        if breaks:
+            dt = jnp.where(keep & (to_jump | to_kink), jnp.maximum(dt, hp), dt)
+            nt0 = jnp.where(keep & to_jump, jn, nt0)
         nt1 = nt0 + dt
         tp = jnp.minimum(nt0, t1)
         tn = jnp.where(nt1 > floor, jnp.where(keep, t1, tp + 0.5 * (t1 - tp)), nt1)
         ys, i = s["ys"], s["i"]
         if not endpoints:
             ys, i = _save(ys, i, ts, keep, tprev, tnext, y, y1, h, fs)
-        return {"tprev": tp, "tnext": tn, "y": jnp.where(keep, y1, y),
-                "f": jnp.where(keep, fs[-1], s["f"]),
-                "inv": jnp.where(keep, inv, s["inv"]),
-                "steps": s["steps"] + 1, "acc": s["acc"] + keep.astype(jnp.int32),
-                "ys": ys, "i": i}
+        out = {"tprev": tp, "tnext": tn, "y": jnp.where(keep, y1, y),
+               "f": jnp.where(keep, fs[-1], f_start),
+               "inv": jnp.where(keep, inv, s["inv"]),
+               "steps": s["steps"] + 1, "acc": s["acc"] + keep.astype(jnp.int32),
+               "ys": ys, "i": i}
+        if breaks:
+            out["stale"] = jnp.where(keep, to_jump, False)
+        return out
 
     s0 = {"tprev": t0, "tnext": tnext, "y": y0, "f": f0, "inv": one,
           "steps": jnp.int32(0), "acc": jnp.int32(0), "ys": ys0, "i": jnp.int32(0)}
+    if breaks:
+        s0["stale"] = jnp.asarray(False)
     s = jax.lax.while_loop(lambda s: (s["tprev"] < t1) & (s["steps"] < max_steps), body, s0)
     code = jnp.where(s["tprev"] < t1, _MAX_STEPS, SUCCESS).astype(jnp.int32)
     # endpoints: the start and the state the loop ended with (diffrax's SaveAt(t0, t1))

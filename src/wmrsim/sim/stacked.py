@@ -88,9 +88,10 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
     ``dopri5`` is integrated by :class:`wmrsim.sim._dopri5.StagedDopri5` (diffrax's Dopri5 with
     the stages written out: same steps, less work per step on a large block).
     ``endpoints=True`` (static) declares ``ts == [t0, t1]``: the ends are saved directly, with
-    no dense output computed at every step. Without break points (``jump_ts`` and ``step_ts``
-    None) ``dopri5`` runs on :func:`wmrsim.sim._stacked_loop.stacked_dopri5` (the same rules in
-    a program half the size) unless ``diffrax_loop`` (static; for comparisons).
+    no dense output computed at every step. ``dopri5`` runs on
+    :func:`wmrsim.sim._stacked_loop.stacked_dopri5` (diffrax's rules in a smaller program; with
+    ``jump_ts``/``step_ts`` None, diffrax's steps bit for bit) unless ``diffrax_loop`` (static;
+    for comparisons: diffrax's loop with :class:`~wmrsim.sim._dopri5.StagedDopri5`).
     """
     from .integrate import refuse_reset
 
@@ -143,14 +144,14 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
         # the block's systems robot by robot (wmrsim.sim._blockdiag), not one dense (n_x B)²
         # system
         method = make_solver(solver, batched=True)
-    if staged and jump_ts is None and step_ts is None and not diffrax_loop:
-        # no break points: wmrsim's own loop, diffrax's rules, half the program (above)
+    if staged and not diffrax_loop:
+        # wmrsim's own loop: diffrax's rules, a smaller program (above)
         from ._stacked_loop import stacked_dopri5
 
         ys, code, n_steps, n_acc, n_rej = stacked_dopri5(
             lambda t, y: f(t, y, (inputs, params)), y0, t0, t1, ts, rtol, atol,
             norm=max_rms_norm, pcoeff=PI_COEFFS[0], icoeff=PI_COEFFS[1],
-            max_steps=max_steps, endpoints=endpoints)
+            max_steps=max_steps, endpoints=endpoints, jumps=jump_ts, kinks=step_ts)
     else:
         saveat = dfx.SaveAt(t0=True, t1=True) if endpoints else dfx.SaveAt(ts=ts)
         sol = dfx.diffeqsolve(dfx.ODETerm(f), method, t0, t1, dt0, y0, args=(inputs, params),
