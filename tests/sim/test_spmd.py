@@ -18,7 +18,7 @@ from wmrsim.models.unicycle import Unicycle
 from wmrsim.sim import stacked as S
 from wmrsim.sim.batch import _batch_inputs, _batch_params, simulate_batch
 from wmrsim.sim.integrate import break_times
-from wmrsim.sim.solvers import get_solver
+from wmrsim.sim.solvers import COMPILER_OPTIONS, get_solver
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -44,7 +44,8 @@ def test_each_block_is_the_one_block_program_bit_for_bit(kind):
     # the same block solve, jitted alone on one block (no shard_map)
     axes = S.Axes.of(uax, pax)
     one = with_float64(jax.jit(S.block_solve(kind, m, "dopri5", 10_000, axes, jumps is not None,
-                                             kinks is not None)))
+                                             kinks is not None),
+                               compiler_options=COMPILER_OPTIONS))
     for lo in range(0, x0.shape[0], B):
         idx = np.minimum(np.arange(lo, lo + B), x0.shape[0] - 1)
         ref = one(x0[idx], S.index_tree(u, uax, idx), S.index_tree(p, pax, idx), 0.0, 3.0,

@@ -263,13 +263,18 @@ def spmd(fn, devices: tuple, in_specs):
     the arguments ``in_specs`` marks (and of every output): with ``D`` devices a call of
     ``D × B`` robots runs ``fn`` on ``B`` robots on each device, from one compiled executable
     (a per-device ``jax.jit`` compiles once per device). ``fn`` sees exactly the arrays a call
-    on one block of ``B`` robots sees, so each block's result is the one-device program's."""
+    on one block of ``B`` robots sees, so each block's result is the one-device program's
+    (compiled with the same options, :data:`wmrsim.sim.solvers.COMPILER_OPTIONS`)."""
     from jax.sharding import Mesh
     from jax.sharding import PartitionSpec as P
 
+    from .solvers import COMPILER_OPTIONS
+
     mesh = Mesh(np.asarray(devices, dtype=object), (ROBOT_AXIS,))
+    # XLA's CPU fusion emitters off, as for single-robot programs: the stacked block compiles
+    # in half the time and runs as fast at the default block (docs/performance.md)
     return jax.jit(jax.shard_map(fn, mesh=mesh, in_specs=in_specs, out_specs=P(ROBOT_AXIS),
-                                 check_vma=False))
+                                 check_vma=False), compiler_options=COMPILER_OPTIONS)
 
 
 def block_solve(kind: str, model, solver: str, max_steps: int, axes: Axes, has_jumps: bool,

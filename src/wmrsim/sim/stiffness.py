@@ -105,8 +105,11 @@ def choose_solver(model, x0, inputs, t_span, params, *,
 
 @lru_cache(maxsize=32)
 def power_iteration(model, axes):
-    """Jitted :func:`power_iteration_fn` (one device)."""
-    return jax.jit(power_iteration_fn(model, axes))
+    """Jitted :func:`power_iteration_fn` (one device; the compiler options of the stacked
+    programs, :data:`wmrsim.sim.solvers.COMPILER_OPTIONS`)."""
+    from .solvers import COMPILER_OPTIONS
+
+    return jax.jit(power_iteration_fn(model, axes), compiler_options=COMPILER_OPTIONS)
 
 
 def power_iteration_fn(model, axes):
