@@ -7,7 +7,7 @@ and inputs, and adds input noise::
     samples = 1000          # robots (the command line's --samples overrides)
     seed = 0
     chunk = 4096            # robots per chunk (memory bound), a multiple of block × sort_blocks
-    block = 1024            # robots per stacked solve
+    block = 256             # robots per stacked solve
     sort_blocks = 4         # robots are grouped by difficulty within 4 blocks (1: by index)
     method = "auto"         # "stacked" | "vmap": how blocks are integrated (simulate_batch)
     quantities = ["vx"]     # derived/state columns summarised at the final time
@@ -106,7 +106,7 @@ class SweepSpec:
     samples: int = 100
     seed: int = 0
     chunk: int = 4096
-    block: int = 1024
+    block: int = 256
     sort_blocks: int = 4
     method: str = "auto"
     quantities: tuple[str, ...] = ()
