@@ -136,3 +136,15 @@ def test_a_block_whose_robots_all_froze_re_runs_each_of_them():
                       rtol=1e-8, atol=1e-10)
         assert b.robot(i).message == tr.message
         assert b.t_end[i] == pytest.approx(1 / a[i], rel=1e-3)
+
+
+def test_devices_are_taken_once_and_none_is_an_input_error():
+    from wmrsim.errors import InputError
+
+    m, x0, *_ = _unicycle_blocks(3)
+    d = jax.devices()[0]
+    b = simulate_batch(m, x0, {"v": 1.0, "omega": 0.7}, (0.0, 1.0), devices=[d, d],
+                       method="stacked")
+    assert b.stats["devices"] == 1 and list(b.status) == ["success"] * 3
+    with pytest.raises(InputError, match="devices"):
+        simulate_batch(m, x0, {"v": 1.0, "omega": 0.7}, (0.0, 1.0), devices=[])

@@ -589,7 +589,10 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
     s_jumps, s_kinks = breaks_before(jumps, t1), breaks_before(kinks, t1)
     B = min(n, block or (DEFAULT_BLOCK if method == "stacked" else VMAP_BLOCK))
 
-    devs = list(devices) if devices is not None else jax.devices()
+    # each device once: the blocks are one program over a mesh of distinct devices
+    devs = list(dict.fromkeys(devices)) if devices is not None else jax.devices()
+    if not devs:
+        raise InputError("devices = []; expected at least one jax device", "devices")
     tic = time.perf_counter()
     order = None
     if (method == "stacked" and info.adaptive and not info.implicit and sort_blocks > 1

@@ -436,7 +436,7 @@ def difficulty(model, x0, inputs, input_axes, params, param_axes, t_span, *,
     n = x0.shape[0]
     t0, t1 = float(t_span[0]), float(t_span[1])
     w = (t1 - t0) * PILOT_FRACTION
-    devs = list(devices) if devices is not None else jax.devices()
+    devs = list(dict.fromkeys(devices)) if devices is not None else jax.devices()
     B = min(n, block)
     # The pilot calls the main run's compiled program (same block, output count, step budget,
     # jump/kink arrays: only values differ), so it costs no second compilation.
