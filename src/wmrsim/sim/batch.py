@@ -34,7 +34,8 @@ samples is not seen by the stacked pass; use ``method="vmap"`` when that matters
 
 Blocks and devices: robots are integrated in blocks of ``block`` robots fixed by robot index,
 so a robot's result never depends on how a caller chunks a large batch (a multiple of
-``block``). Blocks are dispatched round-robin to ``jax.devices()`` — with
+``block``). The block solve is one program compiled once for all ``jax.devices()``, each call
+integrating one block per device side by side (:func:`wmrsim.sim.stacked.spmd`) — with
 ``XLA_FLAGS=--xla_force_host_platform_device_count=2`` (which the ``wmrsim`` command sets for
 sweeps) both cores of a 2-core host work; on a GPU the same code runs unchanged.
 """
