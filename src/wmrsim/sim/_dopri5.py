@@ -1,4 +1,8 @@
-"""Dormand–Prince 5(4) with its stages written out, for the stacked batch (``stacked.py``).
+"""Dormand–Prince 5(4) with its stages written out, for diffrax's loop on a stacked block.
+
+The stacked batch runs ``dopri5`` on wmrsim's own loop (:mod:`wmrsim.sim._stacked_loop`, the
+same stages and diffrax's rules); this solver is what :func:`wmrsim.sim.stacked.solve_stacked`
+gives diffrax's loop with ``diffrax_loop=True``, the reference the tests compare that loop with.
 
 Same method as :class:`diffrax.Dopri5` — its Butcher tableau and its dense-output class are
 diffrax's own objects (``Dopri5.tableau``, ``Dopri5.interpolation_cls``) — and the same step
