@@ -34,7 +34,8 @@ samples is not seen by the stacked pass; use ``method="vmap"`` when that matters
 
 Blocks and devices: robots are integrated in blocks of ``block`` robots fixed by robot index,
 so a robot's result never depends on how a caller chunks a large batch (a multiple of
-``block``). Blocks are dispatched round-robin to ``jax.devices()`` — with
+``block``). The block solve is one program compiled once for all ``jax.devices()``, each call
+integrating one block per device side by side (:func:`wmrsim.sim.stacked.spmd`) — with
 ``XLA_FLAGS=--xla_force_host_platform_device_count=2`` (which the ``wmrsim`` command sets for
 sweeps) both cores of a 2-core host work; on a GPU the same code runs unchanged.
 """
@@ -63,7 +64,15 @@ from .integrate import (
 )
 from .outcome import BLOW_UP, SUCCESS, classify
 from .solvers import get_solver
-from .stacked import DEFAULT_BLOCK, VMAP_BLOCK, difficulty, group_order, index_tree, run_blocks
+from .stacked import (
+    DEFAULT_BLOCK,
+    VMAP_BLOCK,
+    breaks_before,
+    difficulty,
+    group_order,
+    index_tree,
+    run_blocks,
+)
 from .stiffness import choose_solver
 from .trajectory import Trajectory, _html_table, _need
 
@@ -503,7 +512,7 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
     solver, rtol, atol, dt, dt_out, ts, max_steps: as :func:`~wmrsim.sim.simulate` (every robot
         is held to rtol/atol in its own RMS norm). ``solver="auto"`` is decided once for the
         batch, on robot 0 (:func:`~wmrsim.sim.stiffness.choose_solver`).
-    block: robots per compiled solve (default 1024 stacked, 4096 vmap).
+    block: robots per compiled solve (default 256 stacked, 4096 vmap).
     sort_blocks: ``"stacked"`` only: robots are regrouped by difficulty within consecutive
         groups of ``sort_blocks × block`` robots (by index): a short per-robot pilot solve
         (:func:`~wmrsim.sim.stacked.difficulty`) estimates each robot's stiffness, and each
@@ -576,21 +585,29 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
     if not info.adaptive:
         steps = max(steps, int(np.ceil((t1 - t0) / s.dt)) + 2)
     jumps, kinks = break_times(u, t0, t1, info)
+    # a stacked block whose inputs have no break point before t1 (only the padding beyond it)
+    # runs without any: the stacked dopri5 then takes wmrsim's own loop (stacked.solve_stacked)
+    s_jumps, s_kinks = breaks_before(jumps, t1), breaks_before(kinks, t1)
     B = min(n, block or (DEFAULT_BLOCK if method == "stacked" else VMAP_BLOCK))
 
-    devs = list(devices) if devices is not None else jax.devices()
+    # each device once: the blocks are one program over a mesh of distinct devices
+    devs = list(dict.fromkeys(devices)) if devices is not None else jax.devices()
+    if not devs:
+        raise InputError("devices = []; expected at least one jax device", "devices")
     tic = time.perf_counter()
     order = None
     if (method == "stacked" and info.adaptive and not info.implicit and sort_blocks > 1
             and n > B):
         score = difficulty(model, x0, u, u_axes, p, p_axes, (t0, t1), solver=solver,
                            rtol=s.rtol, atol=s.atol, devices=devs, n_out=grid.size,
-                           max_steps=steps, jumps=jumps, kinks=kinks, block=B)
+                           max_steps=steps, jumps=s_jumps, kinks=s_kinks, block=B)
         order = group_order(score, B * sort_blocks)
         x0, u, p = x0[order], index_tree(u, u_axes, order), index_tree(p, p_axes, order)
     t_pilot = time.perf_counter() - tic
+    stacked = method == "stacked"
     out = run_blocks(method, model, solver, steps, x0, u, u_axes, p, p_axes, t0, t1, grid, s.dt,
-                     s.rtol, s.atol, jumps, kinks, B, devs, progress)
+                     s.rtol, s.atol, s_jumps if stacked else jumps,
+                     s_kinks if stacked else kinks, B, devs, progress)
     n_rerun = 0
     if method == "stacked":
         redo = np.flatnonzero(np.any(out["event"], axis=1) | (out["result"] != SUCCESS))

@@ -20,7 +20,6 @@ blocks.
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -35,14 +34,17 @@ from ._lowering import lowered
 from .integrate import solve, solve_dopri5
 from .outcome import BLOW_UP, SUCCESS, result_code
 from .solvers import get_solver, make_solver
-from .stiffness import power_iteration
+from .stiffness import power_iteration_fn
 
 __all__ = ["solve_stacked", "solve_vmapped", "max_rms_norm", "run_blocks", "group_order",
            "difficulty", "index_tree", "Axes", "DEFAULT_BLOCK", "VMAP_BLOCK", "PI_COEFFS",
-           "PILOT_FRACTION", "PILOT_MAX_STEPS"]
+           "PILOT_FRACTION", "PILOT_MAX_STEPS", "program", "block_solve", "spmd", "run_calls",
+           "robot_specs", "ROBOT_AXIS", "breaks_before"]
 
-#: Default robots per stacked block (docs/batch.md).
-DEFAULT_BLOCK = 1024
+#: Default robots per stacked block (docs/batch.md: 256 ran the 10,000-robot one-wheel batch
+#: 15–20 % faster than 1024, its blocks' state and stage values staying in the cores' caches,
+#: and its steps, sorted into smaller blocks, 4 % fewer).
+DEFAULT_BLOCK = 256
 #: Default robots per vmapped block.
 VMAP_BLOCK = 4096
 #: (pcoeff, icoeff) of the stacked solve's step-size controller (see solve_stacked).
@@ -73,7 +75,7 @@ def _has_batch(axes) -> bool:
 
 def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, ts,
                   solver="dopri5", dt=None, rtol=1e-6, atol=1e-9, jump_ts=None, step_ts=None,
-                  max_steps=100_000, endpoints=False):
+                  max_steps=100_000, endpoints=False, diffrax_loop=False):
     """Pure JAX solve of a block of robots as ONE system (traceable; module docstring).
 
     ``x0``: (n_x, B) initial states (robots along the last axis); ``inputs``/``params``:
@@ -86,7 +88,10 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
     ``dopri5`` is integrated by :class:`wmrsim.sim._dopri5.StagedDopri5` (diffrax's Dopri5 with
     the stages written out: same steps, less work per step on a large block).
     ``endpoints=True`` (static) declares ``ts == [t0, t1]``: the ends are saved directly, with
-    no dense output computed at every step.
+    no dense output computed at every step. ``dopri5`` runs on
+    :func:`wmrsim.sim._stacked_loop.stacked_dopri5` (diffrax's rules in a smaller program; with
+    ``jump_ts``/``step_ts`` None, diffrax's steps bit for bit) unless ``diffrax_loop`` (static;
+    for comparisons: diffrax's loop with :class:`~wmrsim.sim._dopri5.StagedDopri5`).
     """
     from .integrate import refuse_reset
 
@@ -139,12 +144,24 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
         # the block's systems robot by robot (wmrsim.sim._blockdiag), not one dense (n_x B)²
         # system
         method = make_solver(solver, batched=True)
-    saveat = dfx.SaveAt(t0=True, t1=True) if endpoints else dfx.SaveAt(ts=ts)
-    sol = dfx.diffeqsolve(dfx.ODETerm(f), method, t0, t1, dt0, y0, args=(inputs, params),
-                          saveat=saveat, stepsize_controller=ctrl, max_steps=max_steps,
-                          throw=False)
+    if staged and not diffrax_loop:
+        # wmrsim's own loop: diffrax's rules, a smaller program (above)
+        from ._stacked_loop import stacked_dopri5
+
+        ys, code, n_steps, n_acc, n_rej = stacked_dopri5(
+            lambda t, y: f(t, y, (inputs, params)), y0, t0, t1, ts, rtol, atol,
+            norm=max_rms_norm, pcoeff=PI_COEFFS[0], icoeff=PI_COEFFS[1],
+            max_steps=max_steps, endpoints=endpoints, jumps=jump_ts, kinks=step_ts)
+    else:
+        saveat = dfx.SaveAt(t0=True, t1=True) if endpoints else dfx.SaveAt(ts=ts)
+        sol = dfx.diffeqsolve(dfx.ODETerm(f), method, t0, t1, dt0, y0, args=(inputs, params),
+                              saveat=saveat, stepsize_controller=ctrl, max_steps=max_steps,
+                              throw=False)
+        ys, code = sol.ys, result_code(sol.result)
+        n_steps, n_acc = sol.stats["num_steps"], sol.stats["num_accepted_steps"]
+        n_rej = sol.stats["num_rejected_steps"]
     B = y0.shape[1]
-    xs = jnp.transpose(sol.ys, (2, 0, 1))                  # (B, n_out, n_x)
+    xs = jnp.transpose(ys, (2, 0, 1))                      # (B, n_out, n_x)
     us = jax.vmap(lambda t: inputs_at(inputs, t))(ts)      # (n_out, n_u[, B])
     us = (jnp.broadcast_to(us[None], (B,) + us.shape) if shared_u
           else jnp.transpose(us, (2, 0, 1)))
@@ -155,10 +172,19 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
     t_end = jnp.where(n_ok > 0, ts[i_end], t0)
     x_end = jnp.take_along_axis(xs, i_end[:, None, None], axis=1)[:, 0]
     u_end = jnp.take_along_axis(us, i_end[:, None, None], axis=1)[:, 0]
-    per_robot = jax.vmap(derived, in_axes=(None, 0, 0, param_axes))
-    ds = jax.vmap(per_robot, in_axes=(0, 1, 1, None), out_axes=1)(ts, xs, us, params)
-    d_end = jax.vmap(derived, in_axes=(0, 0, 0, param_axes))(t_end, x_end, u_end, params)
-    blew = ~jnp.all(good | ~reached[None, :], axis=1)
+    # the derived quantities of the samples and of the end point in one evaluation (one copy
+    # of the model's derived functions, often its largest part, in the program)
+    per_robot = jax.vmap(derived, in_axes=(0, 0, 0, None))
+    ds_all = jax.vmap(per_robot, in_axes=(1, 0, 0, param_axes))(
+        jnp.concatenate([jnp.broadcast_to(ts[:, None], (ts.shape[0], B)), t_end[None]]),
+        jnp.concatenate([xs, x_end[:, None]], axis=1),
+        jnp.concatenate([us, u_end[:, None]], axis=1), params)           # (B, n_out + 1, n_d)
+    ds, d_end = ds_all[:, :-1], ds_all[:, -1]
+    # a frozen robot holds NaN from where it left the finite range (samples the solve never
+    # reached hold diffrax's inf): marked even when every robot of its block froze and no
+    # sample after that was reached by any of them
+    blew = (jnp.any(jnp.isnan(xs) | (jnp.isfinite(xs) & (jnp.abs(xs) >= BLOW_UP)), axis=(1, 2))
+            | ~jnp.all(good | ~reached[None, :], axis=1))
     if model.event_names:
         events = lowered(model.events)
         ev = jax.vmap(jax.vmap(events, in_axes=(None, 0, 0, param_axes)),
@@ -172,10 +198,9 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
         return jnp.broadcast_to(v, (B,))
 
     return {"x": xs, "u": us, "derived": ds, "x_end": x_end, "u_end": u_end, "d_end": d_end,
-            "t_end": t_end, "result": per_block(result_code(sol.result)), "event": event,
-            "num_steps": per_block(sol.stats["num_steps"]),
-            "num_accepted_steps": per_block(sol.stats["num_accepted_steps"]),
-            "num_rejected_steps": per_block(sol.stats["num_rejected_steps"])}
+            "t_end": t_end, "result": per_block(code), "event": event,
+            "num_steps": per_block(n_steps), "num_accepted_steps": per_block(n_acc),
+            "num_rejected_steps": per_block(n_rej)}
 
 
 def solve_vmapped(model, x0, inputs, input_axes, t_span, params, param_axes, *, ts,
@@ -219,12 +244,44 @@ class Axes:
                     tuple(jax.tree_util.tree_leaves(tree, is_leaf=is_leaf))))
 
 
-@lru_cache(maxsize=32)
-def program(kind: str, model, solver: str, max_steps: int, axes: Axes, has_jumps: bool,
-            has_kinks: bool, endpoints: bool = False):
-    """The jitted block solve ``(x0 (B, n_x), inputs, params, t0, t1, ts, dt, rtol, atol,
-    jumps, kinks) -> dict`` of ``kind`` ``"stacked"`` | ``"vmap"`` for one structure (the
-    last 32 are kept)."""
+#: The mesh axis along which a call's robots are split over the devices.
+ROBOT_AXIS = "robots"
+
+
+def robot_specs(axes):
+    """``PartitionSpec`` pytree of a batched pytree's leaves: split along :data:`ROBOT_AXIS`
+    where ``axes`` says 0 (a leading robot axis), replicated where it says None."""
+    from jax.sharding import PartitionSpec as P
+
+    return jax.tree_util.tree_map(lambda a: P() if a is None else P(ROBOT_AXIS), axes,
+                                  is_leaf=lambda x: x is None)
+
+
+def spmd(fn, devices: tuple, in_specs):
+    """``jax.jit`` of ``fn`` as ONE program over ``devices``: ``jax.shard_map`` over a 1-D
+    :class:`jax.sharding.Mesh` whose axis :data:`ROBOT_AXIS` splits the leading robot axis of
+    the arguments ``in_specs`` marks (and of every output): with ``D`` devices a call of
+    ``D × B`` robots runs ``fn`` on ``B`` robots on each device, from one compiled executable
+    (a per-device ``jax.jit`` compiles once per device). ``fn`` sees exactly the arrays a call
+    on one block of ``B`` robots sees, so each block's result is the one-device program's
+    (compiled with the same options, :data:`wmrsim.sim.solvers.COMPILER_OPTIONS`)."""
+    from jax.sharding import Mesh
+    from jax.sharding import PartitionSpec as P
+
+    from .solvers import COMPILER_OPTIONS
+
+    mesh = Mesh(np.asarray(devices, dtype=object), (ROBOT_AXIS,))
+    # XLA's CPU fusion emitters off, as for single-robot programs: the stacked block compiles
+    # in half the time and runs as fast at the default block (docs/performance.md)
+    return jax.jit(jax.shard_map(fn, mesh=mesh, in_specs=in_specs, out_specs=P(ROBOT_AXIS),
+                                 check_vma=False), compiler_options=COMPILER_OPTIONS)
+
+
+def block_solve(kind: str, model, solver: str, max_steps: int, axes: Axes, has_jumps: bool,
+                has_kinks: bool, endpoints: bool = False):
+    """The block solve ``(x0 (B, n_x), inputs, params, t0, t1, ts, dt, rtol, atol, jumps,
+    kinks) -> dict`` of ``kind`` ``"stacked"`` | ``"vmap"`` for one structure (not jitted:
+    :func:`program` runs it on every device)."""
     def run(x0, u, p, t0, t1, ts, dt, rtol, atol, jumps, kinks):
         kw = dict(ts=ts, solver=solver, dt=dt, rtol=rtol, atol=atol,
                   jump_ts=jumps if has_jumps else None, step_ts=kinks if has_kinks else None,
@@ -234,7 +291,22 @@ def program(kind: str, model, solver: str, max_steps: int, axes: Axes, has_jumps
         return solve_stacked(model, x0.T, u, axes.inputs, (t0, t1), p, axes.params,
                              endpoints=endpoints, **kw)
 
-    return jax.jit(run)
+    return run
+
+
+@lru_cache(maxsize=32)
+def program(kind: str, model, solver: str, max_steps: int, axes: Axes, has_jumps: bool,
+            has_kinks: bool, endpoints: bool = False, devices: tuple = ()):
+    """:func:`block_solve` compiled once as one program over ``devices`` (:func:`spmd`): a
+    call takes ``len(devices)`` blocks of robots side by side along the leading axis of
+    ``x0`` and of the batched leaves of ``inputs``/``params``, one block per device (the
+    last 32 structures are kept)."""
+    from jax.sharding import PartitionSpec as P
+
+    run = block_solve(kind, model, solver, max_steps, axes, has_jumps, has_kinks, endpoints)
+    rep = P()
+    specs = (P(ROBOT_AXIS), robot_specs(axes.inputs), robot_specs(axes.params)) + (rep,) * 8
+    return spmd(run, devices, specs)
 
 
 def index_tree(tree, axes, idx):
@@ -244,61 +316,76 @@ def index_tree(tree, axes, idx):
                                   axes, tree, is_leaf=lambda x: x is None)
 
 
+def run_calls(fn, n: int, block: int, n_dev: int, args_of, progress=None) -> dict:
+    """Run ``fn`` (an :func:`spmd` program) over ``n`` robots, ``n_dev × block`` robots a
+    call (``block`` on each device), and return its outputs (dict of arrays with a leading
+    robot axis) as numpy arrays with a leading axis n. ``args_of(idx)`` builds a call's
+    arguments for the robot indices ``idx`` (``n_dev × block`` of them, the last call padded
+    with copies of the last robot, which changes nothing: a duplicate robot has the same
+    error, so the max norm is unchanged, and a block of copies takes that robot's steps).
+    At most 4 calls are in flight (JAX dispatches asynchronously), fetched in order: memory is
+    bounded by that window, not by n. (A program with a host callback — equinox's runtime
+    checks of the output times, unless the process sets ``EQX_ON_ERROR`` to ``nan`` or
+    ``off`` as the ``wmrsim`` command does — runs to completion when dispatched; its devices
+    still work side by side within the call.)"""
+    size = n_dev * block
+    n_calls = -(-n // size)
+    window = 4
+    pending: dict = {}
+    acc: dict = {}
+
+    def dispatch(c):
+        idx = np.minimum(np.arange(c * size, (c + 1) * size), n - 1)  # pad: repeat the last
+        pending[c] = fn(*args_of(idx))
+
+    for c in range(min(window, n_calls)):
+        dispatch(c)
+    for c in range(n_calls):
+        res = {k: np.asarray(v) for k, v in jax.device_get(pending.pop(c)).items()}
+        if c + window < n_calls:
+            dispatch(c + window)
+        if c == 0:
+            acc = {k: np.empty((n,) + v.shape[1:], v.dtype) for k, v in res.items()}
+        lo, hi = c * size, min((c + 1) * size, n)
+        for k, v in res.items():
+            acc[k][lo:hi] = v[: hi - lo]
+        if progress is not None:
+            progress(hi, n)
+    return acc
+
+
 def run_blocks(kind, model, solver, max_steps, x0, inputs, input_axes, params, param_axes,
                t0, t1, grid, dt, rtol, atol, jumps, kinks, block, devices,
                progress=None) -> dict:
     """Integrate ``n`` robots (``x0`` (n, n_x)) in blocks of ``block`` robots fixed by index;
     returns the keys of :func:`solve_stacked` as numpy arrays with a leading axis n.
 
-    Blocks go round-robin to the devices, each device's blocks in order from its own
-    dispatching thread, and are fetched in order, at most 4 per device in flight: a device
-    does not wait for a slower block on another one, and memory stays bounded by the window,
-    not by n. (One thread per device because a program with a host callback — equinox's
-    runtime checks of the output times, unless the process sets ``EQX_ON_ERROR`` to ``nan``
-    or ``off`` as the ``wmrsim`` command does — runs to completion when it is dispatched:
-    from a single thread the devices would take turns.) The last block is padded with copies
-    of the last robot, which changes nothing (a duplicate robot has the same error, so the
-    max norm is unchanged).
+    Block ``b`` holds robots ``b·block … (b+1)·block − 1`` whatever the devices: one call of
+    the :func:`program` (compiled once for all ``devices``) integrates ``len(devices)``
+    consecutive blocks, one per device (:func:`run_calls`). The last call is padded with
+    copies of the last robot.
     """
     n = x0.shape[0]
     endpoints = bool(grid.size == 2 and grid[0] == t0 and grid[-1] == t1)
-    fn = program(kind, model, solver, max_steps, Axes.of(input_axes, param_axes),
-                 jumps is not None, kinks is not None, endpoints and kind == "stacked")
-    n_blocks = -(-n // block)
-    window = 4 * len(devices)
-    pending: dict = {}
-    acc: dict = {}
-    # float64 is a thread-local JAX setting: each dispatching thread enters it itself
-    call = with_float64(fn)
-    threads = [ThreadPoolExecutor(1, thread_name_prefix=f"wmrsim-device{i}")
-               for i in range(len(devices))]
+    devices = tuple(devices)
+    axes = Axes.of(input_axes, param_axes)
+    fn = with_float64(program(kind, model, solver, max_steps, axes, jumps is not None,
+                              kinks is not None, endpoints and kind == "stacked", devices))
+    shared = (t0, t1, grid, float(dt) if dt is not None else 0.0, float(rtol), float(atol),
+              jumps, kinks)
 
-    def dispatch(b):
-        idx = np.minimum(np.arange(b * block, (b + 1) * block), n - 1)  # pad: repeat the last
-        args = (x0[idx], index_tree(inputs, input_axes, idx), index_tree(params, param_axes, idx),
-                t0, t1, grid, float(dt) if dt is not None else 0.0, float(rtol), float(atol),
-                jumps, kinks)
-        d = b % len(devices)
-        pending[b] = threads[d].submit(call, *jax.device_put(args, devices[d]))
+    def args_of(idx):
+        return (x0[idx], index_tree(inputs, input_axes, idx),
+                index_tree(params, param_axes, idx)) + shared
 
-    try:
-        for b in range(min(window, n_blocks)):
-            dispatch(b)
-        for b in range(n_blocks):
-            res = {k: np.asarray(v) for k, v in jax.device_get(pending.pop(b).result()).items()}
-            if b + window < n_blocks:
-                dispatch(b + window)
-            if b == 0:
-                acc = {k: np.empty((n,) + v.shape[1:], v.dtype) for k, v in res.items()}
-            lo, hi = b * block, min((b + 1) * block, n)
-            for k, v in res.items():
-                acc[k][lo:hi] = v[: hi - lo]
-            if progress is not None:
-                progress(hi, n)
-    finally:                # an interrupted batch leaves no block queued behind it
-        for t in threads:
-            t.shutdown(wait=True, cancel_futures=True)
-    return acc
+    return run_calls(fn, n, block, len(devices), args_of, progress)
+
+
+def breaks_before(times, t1):
+    """``times`` (padded break points of the inputs, :func:`wmrsim.sim.integrate.break_times`),
+    or None when none lies before ``t1`` (only the padding beyond it): a stacked block without
+    break points runs on wmrsim's own loop (:func:`solve_stacked`)."""
+    return None if times is None or np.all(np.asarray(times) > t1) else times
 
 
 def group_order(score: np.ndarray, group: int) -> np.ndarray:
@@ -316,11 +403,21 @@ PILOT_FRACTION = 0.02
 PILOT_MAX_STEPS = 4096
 
 
+@lru_cache(maxsize=32)
+def _pilot_program(model, axes: Axes, devices: tuple):
+    """:func:`wmrsim.sim.stiffness.power_iteration_fn` compiled once over ``devices``
+    (:func:`spmd`; the robots are the second axis of its states ``(2, B, n_x)``)."""
+    from jax.sharding import PartitionSpec as P
+
+    return spmd(power_iteration_fn(model, axes), devices,
+                (P(None, ROBOT_AXIS), P(), robot_specs(axes.inputs), robot_specs(axes.params)))
+
+
 @with_float64
 def difficulty(model, x0, inputs, input_axes, params, param_axes, t_span, *,
                solver: str = "dopri5", rtol: float = 1e-6, atol: float = 1e-9, devices=None,
                n_out: int = 2, max_steps: int = PILOT_MAX_STEPS, jumps=None, kinks=None,
-               block: int = 1024) -> np.ndarray:
+               block: int = DEFAULT_BLOCK) -> np.ndarray:
     """Per-robot stiffness estimate for grouping a stacked batch: (n,) ``max(ρ(J(x0)),
     ρ(J(x_w)))``, the spectral radius [1/s] of ``J = ∂f/∂x`` at the initial state and at the
     state reached after the first :data:`PILOT_FRACTION` of ``t_span`` (a stacked pilot solve
@@ -339,7 +436,7 @@ def difficulty(model, x0, inputs, input_axes, params, param_axes, t_span, *,
     n = x0.shape[0]
     t0, t1 = float(t_span[0]), float(t_span[1])
     w = (t1 - t0) * PILOT_FRACTION
-    devs = list(devices) if devices is not None else jax.devices()
+    devs = list(dict.fromkeys(devices)) if devices is not None else jax.devices()
     B = min(n, block)
     # The pilot calls the main run's compiled program (same block, output count, step budget,
     # jump/kink arrays: only values differ), so it costs no second compilation.
@@ -347,19 +444,15 @@ def difficulty(model, x0, inputs, input_axes, params, param_axes, t_span, *,
     out = run_blocks("stacked", model, solver, max_steps, x0, inputs, input_axes, params,
                      param_axes, t0, t0 + w, ts, None, rtol, atol, jumps, kinks, B, devs)
     xw = np.where(np.isfinite(out["x_end"]), out["x_end"], x0)
-    rho = power_iteration(model, Axes.of(input_axes, param_axes))
-    score = np.empty(n)
-    pending = []
-    for lo in range(0, n, B):
-        idx = np.minimum(np.arange(lo, lo + B), n - 1)
-        u_b, p_b = index_tree(inputs, input_axes, idx), index_tree(params, param_axes, idx)
-        dev = devs[(lo // B) % len(devs)]
-        args = jax.device_put((np.stack([x0[idx], xw[idx]]), np.array([t0, t0 + w]), u_b,
-                               p_b), dev)
-        pending.append((lo, rho(*args)))
-    for lo, r in pending:
-        hi = min(lo + B, n)
-        score[lo:hi] = np.asarray(r)[: hi - lo]
+    rho = with_float64(_pilot_program(model, Axes.of(input_axes, param_axes), tuple(devs)))
+    xs = np.stack([x0, xw])
+    tw = np.array([t0, t0 + w])
+
+    def args_of(idx):
+        return (xs[:, idx], tw, index_tree(inputs, input_axes, idx),
+                index_tree(params, param_axes, idx))
+
+    score = run_calls(lambda *a: {"rho": rho(*a)}, n, B, len(devs), args_of)["rho"]
     bad = (out["result"] != SUCCESS) | ~np.isfinite(score)
     score[bad] = np.inf
     return score

@@ -46,7 +46,8 @@ from .._float64 import with_float64
 from ..inputs.signals import evaluate
 from ._lowering import SCALAR_MIN_SIZE, lowered
 
-__all__ = ["choose_solver", "spectral_radius", "power_iteration", "DOPRI5_STABILITY",
+__all__ = ["choose_solver", "spectral_radius", "power_iteration", "power_iteration_fn",
+           "DOPRI5_STABILITY",
            "MAX_EXPLICIT_STEPS"]
 
 #: Dormand–Prince 5(4): the stability region reaches ≈ −3.3 on the real axis.
@@ -104,28 +105,40 @@ def choose_solver(model, x0, inputs, t_span, params, *,
 
 @lru_cache(maxsize=32)
 def power_iteration(model, axes):
-    """Jitted ``(xs (2, B, n_x), ts (2,), inputs, params) -> (B,)``: for each robot of a block
+    """Jitted :func:`power_iteration_fn` (one device; the compiler options of the stacked
+    programs, :data:`wmrsim.sim.solvers.COMPILER_OPTIONS`)."""
+    from .solvers import COMPILER_OPTIONS
+
+    return jax.jit(power_iteration_fn(model, axes), compiler_options=COMPILER_OPTIONS)
+
+
+def power_iteration_fn(model, axes):
+    """``(xs (2, B, n_x), ts (2,), inputs, params) -> (B,)``: for each robot of a block
     the spectral radius [1/s] of ``∂f/∂x`` (of ``model.batch_rhs``) by 12 power iterations with
     Jacobian-vector products, the larger of its two states. ``axes``: the block's
-    :class:`wmrsim.sim.stacked.Axes`."""
+    :class:`wmrsim.sim.stacked.Axes`. Not jitted (:func:`power_iteration` jits it; the
+    stacked batch's pilot compiles it once over all devices)."""
     rhs = lowered(model.batch_rhs)
 
     def one(x, t, u, q):
         def f(y):
             return rhs(t, y, evaluate(u, t), q)
 
+        def it(_, vl):
+            jv = jax.jvp(f, (x,), (vl[0],))[1]
+            lam = jnp.linalg.norm(jv)
+            return jv / jnp.where(lam > 0, lam, 1.0), lam
+
         v = jnp.linspace(1.0, 2.0, x.shape[0])              # fixed start: deterministic
         v = v / jnp.linalg.norm(v)
-        lam = 0.0
-        for _ in range(_POWER_ITERATIONS):
-            jv = jax.jvp(f, (x,), (v,))[1]
-            lam = jnp.linalg.norm(jv)
-            v = jv / jnp.where(lam > 0, lam, 1.0)
-        return lam
+        # a rolled loop: the Jacobian-vector product is compiled once, not 12 times
+        return jax.lax.fori_loop(0, _POWER_ITERATIONS, it, (v, jnp.zeros((), v.dtype)))[1]
 
     per_robot = jax.vmap(one, in_axes=(0, None, axes.inputs, axes.params))
 
     def run(xs, ts, u, q):
-        return jnp.maximum(per_robot(xs[0], ts[0], u, q), per_robot(xs[1], ts[1], u, q))
+        # both states in one evaluation (one copy of the right-hand side in the program)
+        lam = jax.vmap(lambda x, t: per_robot(x, t, u, q))(xs, ts)
+        return jnp.maximum(lam[0], lam[1])
 
-    return jax.jit(run)
+    return run
