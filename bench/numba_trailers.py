@@ -9,7 +9,7 @@ v_i = Lh_i sin β_i ω_{i−1} + cos β_i v_{i−1}) with scipy RK45's algorithm
 tolerance against a tight solve (scipy DOP853, rtol 1e-13). Target: wmrsim no slower than the
 peer per step by more than 3×. The per-step figures are given twice: the whole call over its
 steps (what a user's one run costs; for this 77-step run mostly the call's fixed cost), and a
-step alone (the slope between one lap and three).
+step alone (the slope between one lap and ten).
 
 Run: ``python bench/numba_trailers.py [--json]`` (numba and scipy: the ``bench`` extra).
 """
@@ -75,8 +75,8 @@ def run() -> dict:
         return t_nb, y_nb, int(na + nr), t_w, tr, int(tr.stats["num_steps"])
 
     t_nb, y_nb, n_nb, t_w, tr, n_w = both(t1)
-    # the cost of a step alone (no call overhead): the slope between one lap and three
-    t_nb3, _, n_nb3, t_w3, _, n_w3 = both(t0 + 3 * (t1 - t0))
+    # the cost of a step alone (no call overhead): the slope between one lap and ten
+    t_nb3, _, n_nb3, t_w3, _, n_w3 = both(t0 + 10 * (t1 - t0))
     slope_nb = 1e6 * (t_nb3 - t_nb) / (n_nb3 - n_nb)
     slope_w = 1e6 * (t_w3 - t_w) / (n_w3 - n_w)
     return {
@@ -99,7 +99,7 @@ def summary(r) -> str:
             f"wmrsim simulate {r['wmrsim_simulate_ms']:.3f} ms ({r['steps']['wmrsim']} steps, "
             f"{s['wmrsim']:.2f} µs/step, err/tol {e['wmrsim']:.2f}); per step "
             f"{r['wmrsim_over_numba_per_step']:.1f}× the peer (target ≤ 3×); a step alone "
-            f"(one lap vs three): numba {r['us_per_step_marginal']['numba']:.2f} µs, wmrsim "
+            f"(one lap vs ten): numba {r['us_per_step_marginal']['numba']:.2f} µs, wmrsim "
             f"{r['us_per_step_marginal']['wmrsim']:.2f} µs, "
             f"{r['wmrsim_over_numba_per_step_marginal']:.1f}×")
 
