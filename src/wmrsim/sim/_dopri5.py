@@ -27,6 +27,8 @@ import diffrax as dfx
 import jax
 import jax.numpy as jnp
 
+from ._stacked_loop import _dot
+
 __all__ = ["StagedDopri5"]
 
 #: diffrax's own Dormand–Prince tableau and dense output (public class attributes)
@@ -36,15 +38,6 @@ _C = tuple(float(c) for c in _TABLEAU.c)
 _E = tuple(float(e) for e in _TABLEAU.b_error)
 # the last stage is evaluated at the new point: its row is b_sol (first same as last)
 assert _A[-1] == tuple(float(b) for b in _TABLEAU.b_sol[:6]) and _C[-1] == 1.0
-
-
-def _dot(coeffs, fs):
-    """``Σ_j a_j f_j`` over the nonzero ``a_j``."""
-    acc = None
-    for a, f in zip(coeffs, fs):
-        if a != 0.0:
-            acc = a * f if acc is None else acc + a * f
-    return acc
 
 
 class StagedDopri5(dfx.AbstractAdaptiveSolver):
