@@ -175,3 +175,16 @@ def test_a_batch_of_sampled_loops_holds_like_single_runs():
     assert np.all(b.final("samples") == 60)
     with pytest.raises(InputError, match="dopri5"):
         simulate_batch(loop, x0s, U0, (0.0, 3.0), p, method="stacked")
+
+
+@pytest.mark.parametrize("name,plant,gain,bad", [
+    ("kanayama", Unicycle(), "ky", 0.0), ("off_axle", Unicycle(), "b", 0.0),
+    ("off_axle", Unicycle(), "k", -1.0), ("pure_pursuit", Unicycle(), "lookahead", 0.0)])
+def test_gains_that_would_divide_by_zero_are_refused_by_name(name, plant, gain, bad):
+    from wmrsim.control import CONTROLLERS
+
+    ctrl = CONTROLLERS[name]()
+    p = ctrl.default_params(plant)
+    ctrl.validate_params(p)                       # the defaults pass
+    with pytest.raises(InputError, match=f"controller.gains.{gain}"):
+        ctrl.validate_params(eqx.tree_at(lambda q: getattr(q, gain), p, bad))

@@ -121,9 +121,20 @@ class Controller(abc.ABC):
 
         return jnp.zeros((0,), dtype=x.dtype)
 
-    def validate_params(self, p) -> None:  # noqa: B027 - optional hook, default: no checks
-        """Host-side checks of the gains ``p``; raise :class:`InputError` naming
-        ``controller.gains.<name>`` (a gain that would divide by zero, say)."""
+    #: ``(gain, test, what is expected)`` rules checked by :meth:`validate_params`: ``test``
+    #: takes the gain as a float numpy array and returns where it is acceptable.
+    gain_rules: ClassVar[tuple] = ()
+
+    def validate_params(self, p) -> None:
+        """Host-side checks of the gains ``p`` against :attr:`gain_rules`; raise
+        :class:`InputError` naming ``controller.gains.<name>`` (a gain that would divide by
+        zero, say)."""
+        import numpy as np
+
+        for k, ok, want in self.gain_rules:
+            v = np.asarray(getattr(p, k), float)
+            if not np.all(ok(v)):
+                raise InputError(f"{k} = {v.tolist()}; expected {want}", f"controller.gains.{k}")
 
     def tracked_pose(self, plant, x, pp):
         """The pose ``(x, y, θ)`` the controller steers onto the reference, whose errors the

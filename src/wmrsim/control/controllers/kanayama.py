@@ -21,7 +21,6 @@ from typing import ClassVar
 
 import equinox as eqx
 
-from ...errors import InputError
 from ..base import Controller
 
 __all__ = ["Kanayama", "KanayamaGains", "lyapunov"]
@@ -62,15 +61,8 @@ class Kanayama(Controller):
     description: ClassVar[str] = "Kanayama et al. (1990) trajectory tracking (unicycle)"
     models: ClassVar[tuple[str, ...]] = ("unicycle",)
 
-    def validate_params(self, p) -> None:
-        import numpy as np
-
-        for k, ok, want in (("ky", lambda v: v > 0,
-                             "ky > 0 (the Lyapunov function divides by it)"),):
-            v = np.asarray(getattr(p, k), float)
-            if not np.all(ok(v)):
-                raise InputError(f"{k} = {v.tolist()}; expected {want}",
-                                 f"controller.gains.{k}")
+    gain_rules: ClassVar[tuple] = (("ky", lambda v: v > 0,
+                                  "ky > 0 (the Lyapunov function divides by it)"),)
 
     def default_params(self, plant):
         return KanayamaGains()

@@ -21,7 +21,6 @@ from typing import ClassVar
 
 import equinox as eqx
 
-from ...errors import InputError
 from ..base import Controller
 
 __all__ = ["OffAxle", "OffAxleGains"]
@@ -43,15 +42,8 @@ class OffAxle(Controller):
                                   "Oriolo & Samson 1998; unicycle)")
     models: ClassVar[tuple[str, ...]] = ("unicycle",)
 
-    def validate_params(self, p) -> None:
-        import numpy as np
-
-        for k, ok, want in (("b", lambda v: v != 0, "an offset ≠ 0 m"),
-                            ("k", lambda v: v > 0, "k > 0")):
-            v = np.asarray(getattr(p, k), float)
-            if not np.all(ok(v)):
-                raise InputError(f"{k} = {v.tolist()}; expected {want}",
-                                 f"controller.gains.{k}")
+    gain_rules: ClassVar[tuple] = (("b", lambda v: v != 0, "an offset ≠ 0 m"),
+                                  ("k", lambda v: v > 0, "k > 0"))
 
     def default_params(self, plant):
         return OffAxleGains()

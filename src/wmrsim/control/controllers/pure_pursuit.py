@@ -21,7 +21,6 @@ from typing import ClassVar
 
 import equinox as eqx
 
-from ...errors import InputError
 from ..base import Controller
 from ._car import CAR_MODELS, check_car, table_wheelbase, wheelbase
 
@@ -60,14 +59,7 @@ class PurePursuit(Controller):
         super().check(plant, where)
         check_car(plant, self.name, where)
 
-    def validate_params(self, p) -> None:
-        import numpy as np
-
-        for k, ok, want in (("lookahead", lambda v: v > 0, "a look-ahead > 0 m"),):
-            v = np.asarray(getattr(p, k), float)
-            if not np.all(ok(v)):
-                raise InputError(f"{k} = {v.tolist()}; expected {want}",
-                                 f"controller.gains.{k}")
+    gain_rules: ClassVar[tuple] = (("lookahead", lambda v: v > 0, "a look-ahead > 0 m"),)
 
     def default_params(self, plant):
         return PurePursuitGains(wheelbase=table_wheelbase(plant))

@@ -23,7 +23,6 @@ from typing import ClassVar
 
 import equinox as eqx
 
-from ...errors import InputError
 from ..base import Controller
 from .kanayama import robot_errors
 
@@ -57,15 +56,9 @@ class SkidSteerPI(Controller):
     def state_units(self, plant):
         return ("m", "m")
 
-    def validate_params(self, p) -> None:
-        import numpy as np
-
-        for k, ok, want in (("kp", lambda v: v > 0, "kp > 0 (the anti-windup divides by it)"),
-                             ("tau_max", lambda v: v > 0, "a torque limit > 0 N m")):
-            v = np.asarray(getattr(p, k), float)
-            if not np.all(ok(v)):
-                raise InputError(f"{k} = {v.tolist()}; expected {want}",
-                                 f"controller.gains.{k}")
+    gain_rules: ClassVar[tuple] = (
+        ("kp", lambda v: v > 0, "kp > 0 (the anti-windup divides by it)"),
+        ("tau_max", lambda v: v > 0, "a torque limit > 0 N m"))
 
     def default_params(self, plant):
         return SkidSteerPIGains()
