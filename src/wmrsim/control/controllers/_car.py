@@ -8,7 +8,10 @@ table (checking that the table behaves as the bicycle).
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 from ...errors import InputError
+from ..base import Controller
 
 CAR_MODELS = ("bicycle", "wheeled")
 
@@ -37,3 +40,20 @@ def table_wheelbase(plant) -> float:
 def wheelbase(plant, p, pp):
     """``d`` [m]: the bicycle's parameter, or the table's (stored in the gains)."""
     return pp.d if plant.name == "bicycle" else p.wheelbase
+
+
+class CarController(Controller):
+    """Base of the car-like path followers: car-like plants only (:func:`check_car`), gains
+    of class :attr:`gains_class` with the table's ``wheelbase`` filled in."""
+
+    models: ClassVar[tuple[str, ...]] = CAR_MODELS
+    path_following: ClassVar[bool] = True
+    #: the gains' equinox module; it has a ``wheelbase`` field [m]
+    gains_class: ClassVar[type]
+
+    def check(self, plant, where: str = "controller") -> None:
+        super().check(plant, where)
+        check_car(plant, self.name, where)
+
+    def default_params(self, plant):
+        return self.gains_class(wheelbase=table_wheelbase(plant))

@@ -21,8 +21,7 @@ from typing import ClassVar
 
 import equinox as eqx
 
-from ..base import Controller
-from ._car import CAR_MODELS, check_car, table_wheelbase, wheelbase
+from ._car import CAR_MODELS, CarController, wheelbase
 
 __all__ = ["PurePursuit", "PurePursuitGains", "goal_curvature"]
 
@@ -47,22 +46,15 @@ def goal_curvature(x, y, theta, gx, gy):
 
 
 @dataclass(frozen=True)
-class PurePursuit(Controller):
+class PurePursuit(CarController):
     """Pure pursuit (module docstring)."""
 
     name: ClassVar[str] = "pure_pursuit"
     description: ClassVar[str] = "pure pursuit path following (Coulter 1992; unicycle, car-like)"
     models: ClassVar[tuple[str, ...]] = ("unicycle",) + CAR_MODELS
-    path_following: ClassVar[bool] = True
-
-    def check(self, plant, where: str = "controller") -> None:
-        super().check(plant, where)
-        check_car(plant, self.name, where)
+    gains_class: ClassVar[type] = PurePursuitGains
 
     gain_rules: ClassVar[tuple] = (("lookahead", lambda v: v > 0, "a look-ahead > 0 m"),)
-
-    def default_params(self, plant):
-        return PurePursuitGains(wheelbase=table_wheelbase(plant))
 
     def command(self, plant, t, x, z, ref, p, pp):
         import jax.numpy as jnp

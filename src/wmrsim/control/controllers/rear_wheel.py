@@ -21,8 +21,7 @@ from typing import ClassVar
 
 import equinox as eqx
 
-from ..base import Controller
-from ._car import CAR_MODELS, check_car, table_wheelbase, wheelbase
+from ._car import CarController, wheelbase
 
 __all__ = ["RearWheel", "RearWheelGains"]
 
@@ -37,20 +36,12 @@ class RearWheelGains(eqx.Module):
 
 
 @dataclass(frozen=True)
-class RearWheel(Controller):
+class RearWheel(CarController):
     """Rear-wheel position feedback (module docstring)."""
 
     name: ClassVar[str] = "rear_wheel"
     description: ClassVar[str] = "rear-wheel position feedback (Paden et al. 2016; car-like)"
-    models: ClassVar[tuple[str, ...]] = CAR_MODELS
-    path_following: ClassVar[bool] = True
-
-    def check(self, plant, where: str = "controller") -> None:
-        super().check(plant, where)
-        check_car(plant, self.name, where)
-
-    def default_params(self, plant):
-        return RearWheelGains(wheelbase=table_wheelbase(plant))
+    gains_class: ClassVar[type] = RearWheelGains
 
     def command(self, plant, t, x, z, ref, p, pp):
         import jax.numpy as jnp

@@ -20,8 +20,7 @@ from typing import ClassVar
 
 import equinox as eqx
 
-from ..base import Controller
-from ._car import CAR_MODELS, check_car, table_wheelbase, wheelbase
+from ._car import CarController, wheelbase
 
 __all__ = ["Stanley", "StanleyGains"]
 
@@ -36,20 +35,12 @@ class StanleyGains(eqx.Module):
 
 
 @dataclass(frozen=True)
-class Stanley(Controller):
+class Stanley(CarController):
     """Stanley (module docstring)."""
 
     name: ClassVar[str] = "stanley"
     description: ClassVar[str] = "Stanley front-axle path following (Hoffmann et al. 2007)"
-    models: ClassVar[tuple[str, ...]] = CAR_MODELS
-    path_following: ClassVar[bool] = True
-
-    def check(self, plant, where: str = "controller") -> None:
-        super().check(plant, where)
-        check_car(plant, self.name, where)
-
-    def default_params(self, plant):
-        return StanleyGains(wheelbase=table_wheelbase(plant))
+    gains_class: ClassVar[type] = StanleyGains
 
     def command(self, plant, t, x, z, ref, p, pp):
         import jax.numpy as jnp
