@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 import os
 import stat
 from collections.abc import Iterable, Iterator
@@ -10,7 +11,7 @@ from pathlib import Path
 
 from ..errors import InputError
 
-__all__ = ["read_text_file", "csv_rows"]
+__all__ = ["read_text_file", "csv_rows", "finite_number"]
 
 
 def read_text_file(p: Path, max_bytes: int, what: str) -> str:
@@ -52,3 +53,12 @@ def csv_rows(lines: Iterable[str], where: str) -> Iterator[tuple[int, list[str]]
             raise InputError(f"not a CSV row: {e}", f"{where}: line {reader.line_num}") from None
         if r and any(c.strip() for c in r):
             yield reader.line_num, r
+
+
+def finite_number(cell: str) -> float | None:
+    """``float(cell)`` when the (stripped) text is a finite number, else None."""
+    try:
+        v = float(cell)
+    except ValueError:
+        return None
+    return v if math.isfinite(v) else None

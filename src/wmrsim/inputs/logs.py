@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, shown, suggest
-from ._text import csv_rows, read_text_file
+from ._text import csv_rows, finite_number, read_text_file
 
 __all__ = ["Log", "read_log", "convert", "log_signal", "UNIT_SCALES", "LOG_KEYS", "MAX_LOG_BYTES"]
 
@@ -229,11 +229,8 @@ def read_log(file: str | Path, columns: Sequence[str] | None = None, *,
         lines[r] = ln
         for k, j in enumerate(col):
             cell = row[j].strip()
-            try:
-                v = float(cell)
-            except ValueError:
-                v = math.nan
-            if not math.isfinite(v):
+            v = finite_number(cell)
+            if v is None:
                 raise InputError(f"{shown(cell) if cell else 'an empty cell'} is not a finite "
                                  "number", f"{f}: line {ln} (row {r + 1}), column {want[k]!r}")
             data[r, k] = v

@@ -26,7 +26,7 @@ import numpy as np
 from .._files import write_csv
 from ..errors import InputError, shown, suggest
 from ..expr import parse_quantity
-from ._text import csv_rows, read_text_file
+from ._text import csv_rows, finite_number, read_text_file
 
 __all__ = ["PosePath", "Heading", "line", "circle", "polyline", "path_from_dict",
            "load_path_csv", "HEADING_KINDS", "MAX_PATH_POINTS", "MIN_TS"]
@@ -485,11 +485,8 @@ def load_path_csv(file: str | Path, ts: float | None = None, t0: float = 0.0) ->
                 continue
             j = col[nm]
             cell = row[j].strip()
-            try:
-                v = float(cell)
-            except ValueError:
-                v = math.nan
-            if not math.isfinite(v):
+            v = finite_number(cell)
+            if v is None:
                 raise InputError(f"{shown(cell)} is not a finite number",
                                  f"{p}: line {ln}, column {j + 1} ({nm})")
             data[r, k] = v
