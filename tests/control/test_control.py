@@ -21,7 +21,7 @@ from wmrsim.control import (
 from wmrsim.control.controllers.kanayama import Kanayama, KanayamaGains
 from wmrsim.control.controllers.lqr import LQR, care, design
 from wmrsim.errors import InputError
-from wmrsim.models import Unicycle
+from wmrsim.models import Bicycle, Unicycle
 from wmrsim.models.trailers import Trailers
 
 CIRCLE = Reference(Circle(0.0, 0.0, 2.0), ConstantSpeed(0.5))
@@ -179,8 +179,10 @@ def test_a_batch_of_sampled_loops_holds_like_single_runs():
 
 @pytest.mark.parametrize("name,plant,gain,bad", [
     ("kanayama", Unicycle(), "ky", 0.0), ("off_axle", Unicycle(), "b", 0.0),
-    ("off_axle", Unicycle(), "k", -1.0), ("pure_pursuit", Unicycle(), "lookahead", 0.0)])
-def test_gains_that_would_divide_by_zero_are_refused_by_name(name, plant, gain, bad):
+    ("off_axle", Unicycle(), "k", -1.0), ("pure_pursuit", Unicycle(), "lookahead", 0.0),
+    ("stanley", Bicycle(), "k", 0.0), ("stanley", Bicycle(), "k_soft", -0.1),
+    ("rear_wheel", Bicycle(), "k_theta", 0.0)])
+def test_gains_outside_their_range_are_refused_by_name(name, plant, gain, bad):
     from wmrsim.control import CONTROLLERS
 
     ctrl = CONTROLLERS[name]()

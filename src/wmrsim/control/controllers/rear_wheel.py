@@ -42,6 +42,8 @@ class RearWheel(CarController):
     name: ClassVar[str] = "rear_wheel"
     description: ClassVar[str] = "rear-wheel position feedback (Paden et al. 2016; car-like)"
     gains_class: ClassVar[type] = RearWheelGains
+    gain_rules: ClassVar[tuple] = (("k_e", lambda v: v > 0, "k_e > 0 1/m²"),
+                                  ("k_theta", lambda v: v > 0, "k_theta > 0 1/m"))
 
     def command(self, plant, t, x, z, ref, p, pp):
         import jax.numpy as jnp

@@ -41,6 +41,8 @@ class Stanley(CarController):
     name: ClassVar[str] = "stanley"
     description: ClassVar[str] = "Stanley front-axle path following (Hoffmann et al. 2007)"
     gains_class: ClassVar[type] = StanleyGains
+    gain_rules: ClassVar[tuple] = (("k", lambda v: v > 0, "k > 0 1/s"),
+                                  ("k_soft", lambda v: v >= 0, "k_soft ≥ 0 m/s"))
 
     def command(self, plant, t, x, z, ref, p, pp):
         import jax.numpy as jnp
