@@ -8,7 +8,7 @@ on the output grid ``t_1…t_m``::
 
 is differentiated through the closed loop's solve on wmrsim's Dormand–Prince loop
 (:func:`wmrsim.sim.integrate.solve_dopri5` with ``grad=True``: reverse mode computed from
-forward sensitivities, one per parameter scalar, ``jax.vmap`` over the robots), and the named
+forward sensitivities, one per tuned gain, ``jax.vmap`` over the robots), and the named
 gains are moved by Adam on their logarithms (so they stay positive). Sampled controllers
 (``rate``) are differentiated through their holds. Needs the ``tune`` extra (``pip install
 'wmrsim[tune]'``).

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+from jax.custom_derivatives import SymbolicZero
 from jax.flatten_util import ravel_pytree
 
 __all__ = ["forward_vjp"]
@@ -32,9 +33,11 @@ def forward_vjp(core, args):
 
     ``core(*args) -> (y, aux)``: ``y`` a pytree of floating arrays (what is differentiated),
     ``aux`` one of anything else (integer counts, flags: no derivative). The floating leaves
-    of ``args`` (float arrays and Python floats) are differentiated, ``N`` scalars in all;
-    the other leaves pass through unchanged. Returns ``(y, aux)``. Cost of ``jax.grad``: the
-    primal solve plus ``N`` tangents in one vectorised pass; memory ``N × size(y)``.
+    of ``args`` (float arrays and Python floats) can be differentiated; those a derivative
+    is actually taken with respect to (JAX tells the rule: ``symbolic_zeros``) get tangents,
+    ``N`` scalars in all; the other leaves pass through unchanged. Returns ``(y, aux)``. Cost
+    of ``jax.grad``: the primal solve plus ``N`` tangents in one vectorised pass; memory
+    ``N × size(y)``.
     """
     leaves, tdef = jax.tree_util.tree_flatten(args)
     mask = [_is_inexact(v) for v in leaves]
@@ -47,7 +50,6 @@ def forward_vjp(core, args):
 
     if not diff:
         return core(*args)
-    flat0, unravel = ravel_pytree(diff)     # (the layout only: shapes and dtypes)
 
     def run(d):
         return core(*rebuild(d))
@@ -57,19 +59,38 @@ def forward_vjp(core, args):
         return run(d)
 
     def fwd(d):
+        # only the leaves being differentiated get tangents (JAX says which: symbolic_zeros)
+        vals = [x.value for x in d]
+        moving = [i for i, x in enumerate(d) if x.perturbed]
+        flat, unravel = ravel_pytree([vals[i] for i in moving])
+
+        def run_moving(dm):
+            full = list(vals)
+            for i, v in zip(moving, dm):
+                full[i] = v
+            return run(full)
+
         def push(v):
-            y, dy, aux = jax.jvp(run, (d,), (unravel(v),), has_aux=True)
+            y, dy, aux = jax.jvp(run_moving, ([vals[i] for i in moving],), (unravel(v),),
+                                 has_aux=True)
             return (y, aux), dy
 
-        basis = jnp.eye(flat0.size, dtype=flat0.dtype)
-        (y, aux), sens = jax.vmap(push, out_axes=(None, 0))(basis)
-        return (y, aux), sens
+        (y, aux), sens = jax.vmap(push, out_axes=(None, 0))(jnp.eye(flat.size,
+                                                                     dtype=flat.dtype))
+        # the moving leaves' shapes, for the backward pass (tiny arrays; None: not moving)
+        like = [jnp.zeros_like(v) if x.perturbed else None for v, x in zip(vals, d)]
+        return (y, aux), (sens, like)
 
-    def bwd(sens, ct):
+    def bwd(res, ct):
+        sens, like = res
         ct_y, _ = ct
-        g = sum(jnp.tensordot(s, c, axes=c.ndim) for s, c in
-                zip(jax.tree_util.tree_leaves(sens), jax.tree_util.tree_leaves(ct_y)))
-        return (unravel(g),)
+        flat, unravel = ravel_pytree([v for v in like if v is not None])
+        cts = jax.tree_util.tree_leaves(ct_y, is_leaf=lambda c: isinstance(c, SymbolicZero))
+        g = sum((jnp.tensordot(s, c, axes=c.ndim) for s, c in
+                 zip(jax.tree_util.tree_leaves(sens), cts) if not isinstance(c, SymbolicZero)),
+                jnp.zeros_like(flat))
+        parts = iter(unravel(g))
+        return ([None if v is None else next(parts) for v in like],)
 
-    f.defvjp(fwd, bwd)
+    f.defvjp(fwd, bwd, symbolic_zeros=True)
     return f(diff)

@@ -309,10 +309,11 @@ def solve_dopri5(model: Model, x0, inputs, t_span, params, *, ts, rtol=1e-6, ato
 
     ``grad=True`` (static): reverse mode instead (``jax.grad``, ``jax.vjp``), computed from
     forward sensitivities (:func:`wmrsim.sim._sensitivity.forward_vjp`): one tangent per
-    floating scalar of ``x0``, ``inputs`` and ``params``, all in one vectorised pass beside
-    the solve — for a few dozen parameters this compiles in a fraction of the time of
-    diffrax's reverse-mode loop (:func:`solve`, better for many parameters); forward mode is
-    then not available, and ``t_span``/``ts`` are not differentiated (doing so raises).
+    scalar of ``x0``, ``inputs`` and ``params`` that the derivative is taken with respect to,
+    all in one vectorised pass beside the solve — for a few dozen parameters this compiles
+    in a fraction of the time of diffrax's reverse-mode loop (:func:`solve`, better for many
+    parameters); forward mode is then not available, and ``t_span``/``ts`` are not
+    differentiated (doing so raises).
     Sampled controllers (``model.has_reset``) are differentiated through their holds."""
     if grad:
         from ._sensitivity import forward_vjp
