@@ -107,3 +107,23 @@ def test_own_loop_steps_onto_break_points_like_diffrax(interp):
         scale = 1e-10 + 1e-8 * np.abs(tr.x)
         for o in (own, ref):
             assert np.max(np.abs(o["x"][i] - tr.x) / scale) < 50, (interp, i)
+
+
+def test_ulps_below_is_prevbefore_k_times():
+    """The end-of-span floor in a few integer operations against equinox's rule written out
+    (``nextafter`` towards −inf, −tiny after 0), on normal numbers of every scale and sign."""
+    from wmrsim.sim._stacked_loop import ulps_below
+
+    def written_out(t):
+        for _ in range(100):
+            t = jnp.where(t == 0, -jnp.finfo(t.dtype).tiny, jnp.nextafter(t, -jnp.inf))
+        return t
+
+    rng = np.random.default_rng(0)
+    t = rng.standard_normal(5000) * 10.0 ** rng.integers(-300, 300, 5000)
+    t = np.concatenate([t, [0.0, -0.0, 1.0, 20.0, -1.0, 1e308, -1e308, np.inf,
+                            np.finfo(float).tiny * 2**60]])
+    got = with_float64(jax.jit(jax.vmap(lambda v: ulps_below(v, 100))))(t)
+    want = with_float64(jax.jit(jax.vmap(written_out)))(t)
+    np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+    assert np.asarray(got)[-6] == 20.0 - 100 * np.spacing(16.0)       # t = 20

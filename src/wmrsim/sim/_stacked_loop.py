@@ -4,13 +4,18 @@
 system. For ``dopri5`` it runs this loop instead of diffrax's general ``diffeqsolve``: the same
 method and the same step-size rules, so on inputs without break points the same steps and the
 same states, in a program without equinox's checks, the event and jump machinery and the
-progress meter, which traces in a quarter of the time (XLA's compile, spent on the written-out
-stages, is about the same; docs/performance.md). Exactly:
+progress meter, and with the right-hand side in it once: the stages are a rolled loop (below),
+so the program traces in a fifth of the time and XLA compiles it in half (docs/performance.md).
+Exactly:
 
 * **Method**: Dormand–Prince 5(4) with diffrax's tableau (``wmrsim.sim._explicit``'s literals,
-  checked against diffrax bit for bit), the stages written out with their nonzero
-  coefficients (as :class:`wmrsim.sim._dopri5.StagedDopri5`), first same as last; a new state
-  component that is not finite or has ``|y| ≥ BLOW_UP`` becomes NaN (the robot is frozen).
+  checked against diffrax bit for bit), first same as last. The seven stages are one loop
+  over a ``(7, n_x, B)`` buffer of derivatives, each stage's state summed over its row's
+  nonzero coefficients in a branch of its own (the same sums, in the same order, as
+  :class:`wmrsim.sim._dopri5.StagedDopri5` writes out: the same bits); the first stage, the
+  derivative at the start, is evaluated only on the first step and after a jump, otherwise it
+  is the last stage of the step before. A new state component that is not finite or has
+  ``|y| ≥ BLOW_UP`` becomes NaN (the robot is frozen).
 * **First step**: ``0.01`` (in the units of ``t``), as diffrax's loop takes it (its
   ``PIDController`` applies Hairer's estimate only to a bare ``ODETerm``, and ``diffeqsolve``
   wraps the term).
@@ -41,7 +46,7 @@ import jax.numpy as jnp
 from ._explicit import A_LOWER, B_ERROR, C_MID, C
 from .outcome import BLOW_UP, RESULTS, SUCCESS
 
-__all__ = ["stacked_dopri5"]
+__all__ = ["stacked_dopri5", "ulps_below"]
 
 _MAX_STEPS = RESULTS.index("max_steps_reached")
 #: the error order of Dormand–Prince 5(4) in diffrax's controller
@@ -81,13 +86,10 @@ def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff
     # the first step: 0.01 (the time unit's hundredth), which is what diffrax's PIDController
     # takes inside diffeqsolve (its Hairer estimate applies to a bare ODETerm only, and
     # diffeqsolve wraps the term)
-    f0 = f(t0, y0)
     tnext = jnp.minimum(t0 + 0.01, t1)
 
     # diffrax: a step that reaches within 100 ulp of t1 ends on t1
-    floor = t1
-    for _ in range(100):       # equinox's prevbefore: the number before 0 is -tiny
-        floor = jnp.where(floor == 0, -jnp.finfo(dtype).tiny, jnp.nextafter(floor, -jnp.inf))
+    floor = ulps_below(t1, 100)
 
     m = ts.shape[0]
     ys0 = jnp.full((0 if endpoints else m,) + y0.shape, jnp.inf, dtype)
@@ -98,9 +100,30 @@ def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff
     jumps = far if jumps is None else jnp.asarray(jumps, dtype)
     kinks = far if kinks is None else jnp.asarray(kinks, dtype)
 
+    def stages(tprev, tnext, y, f_start, stale):
+        """The seven derivatives of one step, ``(7, n_x, B)``, and the last stage's state
+        (the new state): a loop over the stages, so that the right-hand side is compiled once,
+        each stage's state summed over its row's nonzero coefficients as written out (a
+        branch per stage); the first stage, ``f(tprev, y)``, is evaluated only when
+        ``stale`` (the first step, or after a jump in the inputs), else it is ``f_start``."""
+        h = tnext - tprev
+        k0 = jnp.zeros((len(A_LOWER) + 1,) + y.shape, dtype).at[0].set(f_start)
+        sums = [lambda k: y] + [
+            lambda k, row=row: y + h * _dot(row, [k[j] for j in range(len(row))])
+            for row in A_LOWER]
+        times = jnp.asarray((0.0,) + C[:-1], dtype)
+
+        def stage(i, c):
+            k, _ = c
+            yi = jax.lax.switch(i, sums, k)
+            ti = jnp.where(i == len(A_LOWER), tnext, tprev + times[i] * h)
+            return jax.lax.dynamic_update_index_in_dim(k, f(ti, yi), i, 0), yi
+
+        k, yi = jax.lax.fori_loop(jnp.where(stale, 0, 1), len(A_LOWER) + 1, stage, (k0, y))
+        return [k[j] for j in range(len(A_LOWER) + 1)], yi
+
     def body(s):
         tprev, tnext, y = s["tprev"], s["tnext"], s["y"]
-        f_start = s["f"]
         if breaks:
             hp = tnext - tprev                           # the controller's proposal
             jn = jnp.min(jnp.where(jumps > tprev, jumps, jnp.inf))
@@ -109,13 +132,11 @@ def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff
             tnext = jnp.where(to_jump, jnp.nextafter(jn, -jnp.inf), tnext)
             to_kink = ~to_jump & (tnext >= kn)
             tnext = jnp.where(to_kink, kn, tnext)
-            # after a jump the stored derivative belongs to the old input
-            f_start = jax.lax.cond(s["stale"], lambda: f(tprev, y), lambda: s["f"])
         h = tnext - tprev
-        fs = [f_start]
-        for i, row in enumerate(A_LOWER):
-            yi = y + h * _dot(row, fs)
-            fs.append(f(tnext if i == len(A_LOWER) - 1 else tprev + C[i] * h, yi))
+        # the first step and the step after a jump (the stored derivative belongs to the old
+        # input) evaluate the derivative at their start
+        fs, yi = stages(tprev, tnext, y, s["f"], s["stale"])
+        f_start = fs[0]
         y1 = jnp.where(jnp.abs(yi) < BLOW_UP, yi, jnp.nan)       # freeze what blew up
         err = h * _dot(B_ERROR, fs)
         err = jnp.where(jnp.isnan(err), jnp.inf, err)
@@ -142,19 +163,41 @@ def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff
                "inv": jnp.where(keep, inv, s["inv"]),
                "steps": s["steps"] + 1, "acc": s["acc"] + keep.astype(jnp.int32),
                "ys": ys, "i": i}
-        if breaks:
-            out["stale"] = jnp.where(keep, to_jump, False)
+        out["stale"] = jnp.where(keep, to_jump, False) if breaks else jnp.asarray(False)
         return out
 
-    s0 = {"tprev": t0, "tnext": tnext, "y": y0, "f": f0, "inv": one,
-          "steps": jnp.int32(0), "acc": jnp.int32(0), "ys": ys0, "i": jnp.int32(0)}
-    if breaks:
-        s0["stale"] = jnp.asarray(False)
+    s0 = {"tprev": t0, "tnext": tnext, "y": y0, "f": jnp.zeros_like(y0), "inv": one,
+          "steps": jnp.int32(0), "acc": jnp.int32(0), "ys": ys0, "i": jnp.int32(0),
+          "stale": jnp.asarray(True)}
     s = jax.lax.while_loop(lambda s: (s["tprev"] < t1) & (s["steps"] < max_steps), body, s0)
     code = jnp.where(s["tprev"] < t1, _MAX_STEPS, SUCCESS).astype(jnp.int32)
     # endpoints: the start and the state the loop ended with (diffrax's SaveAt(t0, t1))
     ys = jnp.stack([y0, s["y"]]) if endpoints else s["ys"]
     return ys, code, s["steps"], s["acc"], s["steps"] - s["acc"]
+
+
+def ulps_below(t, k: int):
+    """``k`` applications of equinox's ``prevbefore`` to the scalar ``t`` (``nextafter(t,
+    −inf)``, except that the number before 0 is ``−tiny``, the smallest normal number), in a
+    few integer operations on the bits: a normal ``t > 0`` steps down the positive numbers
+    (``bits(t) − k``; past +0 to ``−tiny`` and beyond), ``±0`` goes to ``−tiny`` and then
+    ``k − 1`` further, a ``t < 0`` goes ``k`` steps towards −inf (``−(bits(|t|) + k)``). The
+    same value as the ``k`` steps written out wherever those steps stay among the normal
+    numbers (``tests/sim/test_stacked_loop.py``; within ``k`` ulps of the subnormals XLA's
+    programs flush subnormals to zero and the two differ by less than ``2 k`` subnormal
+    units). Written out, the 100 steps of the end-of-span rule took a third of a small
+    block program's compile."""
+    dtype = t.dtype
+    itype = jnp.int64 if dtype == jnp.float64 else jnp.int32
+    tiny = jax.lax.bitcast_convert_type(jnp.asarray(jnp.finfo(dtype).tiny, dtype), itype)
+
+    def neg(bits):
+        return -jax.lax.bitcast_convert_type(bits, dtype)
+
+    b = jax.lax.bitcast_convert_type(jnp.abs(t), itype)      # ordered like |t|
+    down = jnp.where(b >= k, jax.lax.bitcast_convert_type(b - k, dtype), neg(tiny + k - 1 - b))
+    other = jnp.where(t == 0, neg(tiny + k - 1), neg(b + k))
+    return jnp.where(t > 0, down, other)
 
 
 def _save(ys, i, ts, keep, ta, tb, y0, y1, h, fs):
