@@ -73,6 +73,24 @@ def _has_batch(axes) -> bool:
     return any(a == 0 for a in jax.tree_util.tree_leaves(axes))
 
 
+def block_rhs(model, input_axes, param_axes):
+    """``(inputs_at, rhs)`` of a block of robots as one system: ``inputs_at(u, t)`` the
+    model's inputs at ``t`` (``(n_u,)`` when no input leaf has a robot axis, else
+    ``(n_u, B)``), ``rhs(t, y, u_t, p) -> (n_x, B)`` the right-hand side of every robot of
+    the state ``y`` ``(n_x, B)`` in one evaluation (``model.batch_rhs`` mapped over the
+    robot axis; ``input_axes``/``param_axes`` as :func:`solve_stacked` takes them)."""
+    shared_u = not _has_batch(input_axes)
+
+    def inputs_at(u, t):
+        if shared_u:
+            return evaluate(u, t)
+        return jax.vmap(lambda s: evaluate(s, t), in_axes=(input_axes,), out_axes=1)(u)
+
+    rhs = jax.vmap(lowered(model.batch_rhs), in_axes=(None, 1, None if shared_u else 1,
+                                                     param_axes), out_axes=1)
+    return inputs_at, rhs
+
+
 def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, ts,
                   solver="dopri5", dt=None, rtol=1e-6, atol=1e-9, jump_ts=None, step_ts=None,
                   max_steps=100_000, endpoints=False, diffrax_loop=False):
@@ -99,15 +117,8 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
     info = get_solver(solver)
     t0, t1 = t_span
     shared_u = not _has_batch(input_axes)
-
-    def inputs_at(u, t):
-        if shared_u:
-            return evaluate(u, t)
-        return jax.vmap(lambda s: evaluate(s, t), in_axes=(input_axes,), out_axes=1)(u)
-
-    u_ax = None if shared_u else 1
+    inputs_at, rhs_b = block_rhs(model, input_axes, param_axes)
     staged = solver == "dopri5"
-    rhs_b = jax.vmap(lowered(model.batch_rhs), in_axes=(None, 1, u_ax, param_axes), out_axes=1)
     derived = lowered(model.derived)
 
     def f(t, y, args):

@@ -117,28 +117,34 @@ def power_iteration_fn(model, axes):
     the spectral radius [1/s] of ``∂f/∂x`` (of ``model.batch_rhs``) by 12 power iterations with
     Jacobian-vector products, the larger of its two states. ``axes``: the block's
     :class:`wmrsim.sim.stacked.Axes`. Not jitted (:func:`power_iteration` jits it; the
-    stacked batch's pilot compiles it once over all devices)."""
-    rhs = lowered(model.batch_rhs)
+    stacked batch's pilot compiles it once over all devices).
 
-    def one(x, t, u, q):
-        def f(y):
-            return rhs(t, y, evaluate(u, t), q)
+    The iterations run on the block as one system, as the stacked solver integrates it: the
+    state ``(n_x, B)``, the right-hand side of all robots in one evaluation. The robots do not
+    interact, so its Jacobian is block-diagonal and one product ``J V`` is every robot's
+    ``J_r v_r`` (column ``r``); each column is normalised by its own norm. Both states run
+    in one rolled loop (``2 × 12`` iterations): one copy of the product in the program."""
+    from .stacked import block_rhs
 
-        def it(_, vl):
-            jv = jax.jvp(f, (x,), (vl[0],))[1]
-            lam = jnp.linalg.norm(jv)
-            return jv / jnp.where(lam > 0, lam, 1.0), lam
-
-        v = jnp.linspace(1.0, 2.0, x.shape[0])              # fixed start: deterministic
-        v = v / jnp.linalg.norm(v)
-        # a rolled loop: the Jacobian-vector product is compiled once, not 12 times
-        return jax.lax.fori_loop(0, _POWER_ITERATIONS, it, (v, jnp.zeros((), v.dtype)))[1]
-
-    per_robot = jax.vmap(one, in_axes=(0, None, axes.inputs, axes.params))
+    inputs_at, rhs_b = block_rhs(model, axes.inputs, axes.params)
 
     def run(xs, ts, u, q):
-        # both states in one evaluation (one copy of the right-hand side in the program)
-        lam = jax.vmap(lambda x, t: per_robot(x, t, u, q))(xs, ts)
+        xs = jnp.swapaxes(xs, 1, 2)                          # (2, n_x, B)
+        n_x = xs.shape[1]
+        v0 = jnp.linspace(1.0, 2.0, n_x, dtype=xs.dtype)     # fixed start: deterministic
+        v0 = jnp.broadcast_to((v0 / jnp.linalg.norm(v0))[:, None], xs.shape[1:])
+
+        def it(i, c):
+            v, lam = c
+            k = i // _POWER_ITERATIONS
+            v = jnp.where(i % _POWER_ITERATIONS == 0, v0, v)    # each state starts afresh
+            x, t = xs[k], ts[k]
+            jv = jax.jvp(lambda y: rhs_b(t, y, inputs_at(u, t), q), (x,), (v,))[1]
+            nrm = jnp.linalg.norm(jv, axis=0)                # (B,)
+            return jv / jnp.where(nrm > 0, nrm, 1.0), lam.at[k].set(nrm)
+
+        lam = jnp.zeros((2, xs.shape[2]), xs.dtype)
+        lam = jax.lax.fori_loop(0, 2 * _POWER_ITERATIONS, it, (v0, lam))[1]
         return jnp.maximum(lam[0], lam[1])
 
     return run
