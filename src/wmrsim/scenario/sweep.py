@@ -53,6 +53,7 @@ import re
 import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -491,25 +492,66 @@ def _var_id(key: str) -> int:
     return zlib.crc32(key.encode()) & 0x7FFFFFFF
 
 
-def _draw(dist: Dist, keys, idx):
-    import jax
-    import jax.numpy as jnp
+def _request(dist: Dist) -> tuple | None:
+    """The standard random numbers a distribution is drawn from (:func:`_standard_draws`),
+    or None for a ``grid`` (no random numbers)."""
+    if dist.kind == "grid":
+        return None
+    if dist.kind == "choice":
+        return ("randint", len(dist.values))
+    if dist.kind in ("normal", "uniform"):
+        return (dist.kind, ())
+    return ("truncated_normal", (dist.low - dist.mean) / dist.std,
+            (dist.high - dist.mean) / dist.std)
 
+
+def _from_standard(dist: Dist, z, idx):
+    """A distribution's values from its standard draws ``z`` (:func:`_request`)."""
     if dist.kind == "grid":
         return np.asarray(dist.values)[np.asarray(idx) % len(dist.values)]
     if dist.kind == "choice":
-        vals = jnp.asarray(dist.values)
-        return np.asarray(vals[jax.vmap(lambda k: jax.random.randint(
-            k, (), 0, len(dist.values)))(keys)])
+        return np.asarray(dist.values)[z]
     if dist.kind == "normal":
-        z = jax.vmap(lambda k: jax.random.normal(k, ()))(keys)
         return np.asarray(dist.mean + dist.std * z)
     if dist.kind == "uniform":
-        z = jax.vmap(lambda k: jax.random.uniform(k, ()))(keys)
         return np.asarray(dist.low + (dist.high - dist.low) * z)
-    a, b = (dist.low - dist.mean) / dist.std, (dist.high - dist.mean) / dist.std
-    z = jax.vmap(lambda k: jax.random.truncated_normal(k, a, b, ()))(keys)
     return np.clip(np.asarray(dist.mean + dist.std * z), dist.low, dist.high)
+
+
+def _standard_draws_fn(seed, idx, requests: tuple):
+    """Every standard random number of a chunk in one program: for each ``(name, kind,
+    *args)`` of ``requests`` the draws of robots ``idx`` (k,) with robot i's key
+    ``fold_in(fold_in(PRNGKey(seed), i), crc32(name))`` — ``normal``/``uniform`` of shape
+    ``args[0]`` per robot, ``randint`` from 0 to ``args[0]``, ``truncated_normal`` between
+    ``args[0]`` and ``args[1]`` standard deviations. Returns a tuple of arrays (k, ...)."""
+    import jax
+
+    root = jax.random.PRNGKey(seed)
+    base = jax.vmap(lambda i: jax.random.fold_in(root, i))(idx)
+    def draw(q, kind, args):
+        if kind == "normal":
+            return jax.random.normal(q, args[0])
+        if kind == "uniform":
+            return jax.random.uniform(q, args[0])
+        if kind == "randint":
+            return jax.random.randint(q, (), 0, args[0])
+        return jax.random.truncated_normal(q, args[0], args[1], ())
+
+    out = []
+    for name, kind, *args in requests:
+        v = _var_id(name)
+        keys = jax.vmap(lambda k, v=v: jax.random.fold_in(k, v))(base)
+        out.append(jax.vmap(lambda q, kind=kind, args=args: draw(q, kind, args))(keys))
+    return tuple(out)
+
+
+@lru_cache(maxsize=1)
+def _standard_draws():
+    """:func:`_standard_draws_fn` jitted (``requests`` static): one compile for a sweep's
+    draws instead of one small program per random operation."""
+    import jax
+
+    return jax.jit(_standard_draws_fn, static_argnums=2)
 
 
 def sample_names(spec: SweepSpec) -> tuple[str, ...]:
@@ -548,16 +590,27 @@ def _sample(scn, spec: SweepSpec, lo: int, hi: int):
     """``(x0, inputs, params, samples (k, m))`` for robots lo … hi−1 (see
     :func:`sample_batch`, :func:`sample_names`)."""
     import equinox as eqx
-    import jax
 
     from ..inputs.signals import Table
 
     idx = np.arange(lo, hi)
-    root = jax.random.PRNGKey(spec.seed)
-    base = jax.vmap(lambda i: jax.random.fold_in(root, i))(jax.numpy.asarray(idx))
-
-    def keys(name):
-        return jax.vmap(lambda k: jax.random.fold_in(k, _var_id(name)))(base)
+    t0, t1 = scn.t_span
+    # every random number of the chunk in one jitted program, keyed by the variable's name
+    requests = []
+    for path, d in spec.params:
+        requests.append(("params." + ".".join(path), _request(d)))
+    for name, d in spec.initial:
+        requests.append((f"initial.{name}", _request(d)))
+    for name, d, noise in spec.inputs:
+        if d is not None:
+            requests.append((f"inputs.{name}", _request(d)))
+        if noise is not None and noise.std > 0:
+            m = () if noise.per == "robot" else (int(math.ceil((t1 - t0) / noise.dt - 1e-9)),)
+            requests.append((f"inputs.{name}.noise", ("normal", m)))
+    todo = tuple((name,) + r for name, r in requests if r is not None)
+    z_of = dict(zip((r[0] for r in todo),
+                    (np.asarray(z) for z in _standard_draws()(spec.seed, idx, todo)))) \
+        if todo else {}
 
     k = hi - lo
     cols: list[np.ndarray] = []
@@ -572,7 +625,8 @@ def _sample(scn, spec: SweepSpec, lo: int, hi: int):
 
     leaves: dict[tuple, np.ndarray] = {}      # parameter path → per-robot values (k, ...)
     for path, d in spec.params:
-        vals = np.asarray(_draw(d, keys("params." + ".".join(path)), idx), float)
+        name = "params." + ".".join(path)
+        vals = np.asarray(_from_standard(d, z_of.get(name), idx), float)
         cols.append(vals)
         leaf, index = _split_index(path)
         if index is None:
@@ -585,22 +639,21 @@ def _sample(scn, spec: SweepSpec, lo: int, hi: int):
     for leaf, vals in leaves.items():
         p = eqx.tree_at(lambda q, leaf=leaf: get(q, leaf), p, vals)
     for name, d in spec.initial:
-        x0[:, model.state_names.index(name)] = _draw(d, keys(f"initial.{name}"), idx)
+        x0[:, model.state_names.index(name)] = _from_standard(d, z_of.get(f"initial.{name}"),
+                                                              idx)
         cols.append(np.asarray(x0[:, model.state_names.index(name)], float))
     inputs: dict = dict(scn.inputs)
-    t0, t1 = scn.t_span
     for name, d, noise in spec.inputs:
         sig = scn.inputs[name]
         ts = np.atleast_1d(np.asarray(sig.ts, float))
         vals = np.broadcast_to(np.asarray(sig.values, float).reshape(1, -1), (k, ts.size))
         if d is not None:
-            drawn = np.asarray(_draw(d, keys(f"inputs.{name}"), idx), float)
+            drawn = np.asarray(_from_standard(d, z_of.get(f"inputs.{name}"), idx), float)
             cols.append(drawn)
             vals = np.broadcast_to(drawn[:, None], (k, ts.size))
         if noise is not None and noise.std > 0:
-            kk = keys(f"inputs.{name}.noise")
+            z = z_of[f"inputs.{name}.noise"]
             if noise.per == "robot":
-                z = np.asarray(jax.vmap(lambda q: jax.random.normal(q, ()))(kk))
                 cols.append(noise.std * z)
                 vals = vals + noise.std * z[:, None]
             else:
@@ -610,7 +663,6 @@ def _sample(scn, spec: SweepSpec, lo: int, hi: int):
                 allt = allt[allt >= min(t0, ts[0])]
                 j = np.clip(np.searchsorted(ts, allt, side="right") - 1, 0, ts.size - 1)
                 base_v = np.asarray(vals)[:, j]
-                z = np.asarray(jax.vmap(lambda q, m=m: jax.random.normal(q, (m,)))(kk))
                 cols.append(noise.std * z.mean(axis=1))
                 kz = np.clip(np.searchsorted(grid, allt, side="right") - 1, 0, m - 1)
                 vals = base_v + noise.std * z[:, kz]
