@@ -596,18 +596,20 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
         raise InputError("devices = []; expected at least one jax device", "devices")
     tic = time.perf_counter()
     order = None
+    xs, us, ps = x0, u, p                   # the robots in the order they are integrated
     if (method == "stacked" and info.adaptive and not info.implicit and sort_blocks > 1
             and n > B):
         score = difficulty(model, x0, u, u_axes, p, p_axes, (t0, t1), solver=solver,
                            rtol=s.rtol, atol=s.atol, devices=devs, n_out=grid.size,
                            max_steps=steps, jumps=s_jumps, kinks=s_kinks, block=B)
         order = group_order(score, B * sort_blocks)
-        x0, u, p = x0[order], index_tree(u, u_axes, order), index_tree(p, p_axes, order)
+        xs, us, ps = x0[order], index_tree(u, u_axes, order), index_tree(p, p_axes, order)
     t_pilot = time.perf_counter() - tic
     stacked = method == "stacked"
-    out = run_blocks(method, model, solver, steps, x0, u, u_axes, p, p_axes, t0, t1, grid, s.dt,
-                     s.rtol, s.atol, s_jumps if stacked else jumps,
-                     s_kinks if stacked else kinks, B, devs, progress)
+    # results land in the caller's robot order (row order[j] for the j-th robot integrated)
+    out = run_blocks(method, model, solver, steps, xs, us, u_axes, ps, p_axes, t0, t1, grid,
+                     s.dt, s.rtol, s.atol, s_jumps if stacked else jumps,
+                     s_kinks if stacked else kinks, B, devs, progress, order)
     n_rerun = 0
     if method == "stacked":
         redo = np.flatnonzero(np.any(out["event"], axis=1) | (out["result"] != SUCCESS))
@@ -622,11 +624,6 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
                 if k == "event" and v.shape[1] != n_ev:
                     v = np.broadcast_to(v, (v.shape[0], n_ev))
                 out[k][redo] = v
-    if order is not None:                       # back to the caller's robot order
-        inv = np.empty_like(order)
-        inv[order] = np.arange(order.size)
-        out = {k: v[inv] for k, v in out.items()}
-        p = index_tree(p, p_axes, inv)
     wall = time.perf_counter() - tic
     stats = {"method": method, "solver": info.name,
              "rtol": s.rtol if info.adaptive else None,

@@ -327,7 +327,8 @@ def index_tree(tree, axes, idx):
                                   axes, tree, is_leaf=lambda x: x is None)
 
 
-def run_calls(fn, n: int, block: int, n_dev: int, args_of, progress=None) -> dict:
+def run_calls(fn, n: int, block: int, n_dev: int, args_of, progress=None,
+              order=None) -> dict:
     """Run ``fn`` (an :func:`spmd` program) over ``n`` robots, ``n_dev × block`` robots a
     call (``block`` on each device), and return its outputs (dict of arrays with a leading
     robot axis) as numpy arrays with a leading axis n. ``args_of(idx)`` builds a call's
@@ -338,7 +339,9 @@ def run_calls(fn, n: int, block: int, n_dev: int, args_of, progress=None) -> dic
     bounded by that window, not by n. (A program with a host callback — equinox's runtime
     checks of the output times, unless the process sets ``EQX_ON_ERROR`` to ``nan`` or
     ``off`` as the ``wmrsim`` command does — runs to completion when dispatched; its devices
-    still work side by side within the call.)"""
+    still work side by side within the call.) ``order`` (n,) a permutation: the robot the
+    calls integrate at position ``j`` is row ``order[j]`` of the outputs (results are written
+    there directly, not gathered back afterwards)."""
     size = n_dev * block
     n_calls = -(-n // size)
     window = 4
@@ -358,8 +361,9 @@ def run_calls(fn, n: int, block: int, n_dev: int, args_of, progress=None) -> dic
         if c == 0:
             acc = {k: np.empty((n,) + v.shape[1:], v.dtype) for k, v in res.items()}
         lo, hi = c * size, min((c + 1) * size, n)
+        rows = slice(lo, hi) if order is None else order[lo:hi]
         for k, v in res.items():
-            acc[k][lo:hi] = v[: hi - lo]
+            acc[k][rows] = v[: hi - lo]
         if progress is not None:
             progress(hi, n)
     return acc
@@ -367,14 +371,14 @@ def run_calls(fn, n: int, block: int, n_dev: int, args_of, progress=None) -> dic
 
 def run_blocks(kind, model, solver, max_steps, x0, inputs, input_axes, params, param_axes,
                t0, t1, grid, dt, rtol, atol, jumps, kinks, block, devices,
-               progress=None) -> dict:
+               progress=None, order=None) -> dict:
     """Integrate ``n`` robots (``x0`` (n, n_x)) in blocks of ``block`` robots fixed by index;
     returns the keys of :func:`solve_stacked` as numpy arrays with a leading axis n.
 
     Block ``b`` holds robots ``b·block … (b+1)·block − 1`` whatever the devices: one call of
     the :func:`program` (compiled once for all ``devices``) integrates ``len(devices)``
     consecutive blocks, one per device (:func:`run_calls`). The last call is padded with
-    copies of the last robot.
+    copies of the last robot. ``order``: as :func:`run_calls` (the outputs' row of each robot).
     """
     n = x0.shape[0]
     endpoints = bool(grid.size == 2 and grid[0] == t0 and grid[-1] == t1)
@@ -389,7 +393,7 @@ def run_blocks(kind, model, solver, max_steps, x0, inputs, input_axes, params, p
         return (x0[idx], index_tree(inputs, input_axes, idx),
                 index_tree(params, param_axes, idx)) + shared
 
-    return run_calls(fn, n, block, len(devices), args_of, progress)
+    return run_calls(fn, n, block, len(devices), args_of, progress, order)
 
 
 def breaks_before(times, t1):
