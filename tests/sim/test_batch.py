@@ -282,3 +282,60 @@ def test_staged_dopri5_takes_diffrax_dopri5_steps():
     ys, n, rej = jax.jit(lambda: run(StagedDopri5()))()
     assert (int(n), int(rej)) == (int(n_ref), int(rej_ref)) and int(n) > 20
     np.testing.assert_allclose(ys, ys_ref, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("law", ["lugre", "stribeck", "coulomb", "viscous"])
+def test_a_batch_checked_in_one_call_fails_exactly_when_a_robot_would(law):
+    """The skid-steer's checks in one call on a batch's parameters (a leading robot axis):
+    they raise or warn exactly when checking robot by robot would, on random batches where
+    a few robots break a rule (a negative mass, a static level below the Coulomb level,
+    LuGre's passivity bound with each robot's own bound)."""
+    import warnings
+
+    from wmrsim.friction import FRICTION_LAWS
+    from wmrsim.models.skid_steer import SkidSteer
+    from wmrsim.sim.stacked import index_tree
+
+    m = SkidSteer(friction=FRICTION_LAWS[law]())
+    assert m.validates_batches
+    base = m.default_params()
+    rng = np.random.default_rng(1)
+
+    def verdict(p):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                m.validate_params(p)
+            except InputError:
+                return "error"
+        return "warning" if caught else "clean"
+
+    seen = set()
+    for trial in range(40):
+        n = 6
+        vals = {"m": rng.uniform(10, 60, n) * np.where(rng.random(n) < 0.05, -1, 1)}
+        fr = {}
+        for k in base.friction.values():
+            v0 = float(getattr(base.friction, k))
+            fr[k] = v0 * rng.uniform(0.2, 2.0, n) if v0 > 0 else np.full(n, v0)
+        p = eqx.tree_at(lambda q: q.m, base, vals["m"])
+        f = eqx.tree_at(lambda q, fr=fr: tuple(getattr(q, k) for k in fr), base.friction,
+                        tuple(fr.values()))
+        p = eqx.tree_at(lambda q: q.friction, p, f)
+        axes = jax_tree_axes(p, per_robot=("m",) + tuple(f"friction.{k}" for k in fr))
+        alone = [verdict(index_tree(p, axes, i)) for i in range(n)]
+        together = verdict(p)
+        assert (together == "clean") == all(a == "clean" for a in alone), (trial, alone)
+        seen.update(alone)
+    assert {"clean", "error"} <= seen
+
+
+def jax_tree_axes(p, per_robot):
+    """The axes pytree of ``p``: 0 for the dotted paths ``per_robot``, None elsewhere."""
+    import jax
+
+    def ax(path, _):
+        name = ".".join(getattr(k, "name", str(k)) for k in path)
+        return 0 if name in per_robot else None
+
+    return jax.tree_util.tree_map_with_path(ax, p)

@@ -164,6 +164,11 @@ class FrictionLaw(abc.ABC):
     normalised: ClassVar[bool] = False
     #: The law is written on the slip velocity of a spinning wheel (needs wheel-spin states).
     needs_wheel_spin: ClassVar[bool] = False
+    #: ``params_class.problems`` and :meth:`caveats`, given parameters whose values carry a
+    #: leading robot axis, report a problem (a caveat) whenever one robot's own values would:
+    #: every check elementwise. A batch of robots is then checked in one call
+    #: (``wmrsim.sim.batch``); default False (robot by robot).
+    checks_batches: ClassVar[bool] = False
 
     @property
     def n_states(self) -> int:

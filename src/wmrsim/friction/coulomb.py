@@ -42,6 +42,7 @@ class Coulomb(FrictionLaw):
     """``F = Fc tanh(v / v_eps)`` (see module docstring)."""
 
     name: ClassVar[str] = "coulomb"
+    checks_batches: ClassVar[bool] = True    # elementwise checks only
     description: ClassVar[str] = ("Coulomb regularised, F = Fc tanh(v / v_eps) [Fc: N, "
                                   "v_eps: m/s]")
     params_class: ClassVar[type] = CoulombParams

@@ -166,13 +166,24 @@ class AbstractLuGre(FrictionLaw):
         """``σ0 z ż`` [W], (k,)."""
         return p.sigma0 * z[..., 0] * lugre_rate(v, z[..., 0], p, self.delta)
 
+    #: problems and the passivity caveat are elementwise (a batch warns when a robot would)
+    checks_batches: ClassVar[bool] = True
+
     def caveats(self, p):
-        """The passivity condition ``σ1 < σ2 Fc/(Fs − Fc)`` (constant σ1 only)."""
+        """The passivity condition ``σ1 < σ2 Fc/(Fs − Fc)`` (constant σ1 only), checked
+        elementwise: for parameters of a batch (a leading robot axis) the message gives the
+        first robot that breaks it."""
         if self.velocity_damping:
             return []
-        bound = passivity_bound(p)
-        s1 = float(np.max(p.sigma1))
-        if s1 >= bound:
+        lo_v, hi_v, s1_v, s2_v = np.broadcast_arrays(*(
+            np.asarray(getattr(p, k), dtype=float) for k in (p.low, p.high, "sigma1",
+                                                             "sigma2")))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound_v = np.where(hi_v > lo_v, s2_v * lo_v / (hi_v - lo_v), np.inf)
+        broken = s1_v >= bound_v
+        if np.any(broken):
+            i = np.unravel_index(np.argmax(broken), broken.shape)
+            s1, bound = float(s1_v[i]), float(bound_v[i])
             lo, hi = p.low, p.high
             return [f"the {self.name} parameters violate the passivity condition sigma1 < "
                     f"sigma2*{lo}/({hi} - {lo}) (Åström & Canudas de Wit 2008, eq. 7): sigma1 = "

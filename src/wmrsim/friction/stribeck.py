@@ -48,6 +48,7 @@ class Stribeck(FrictionLaw):
     """``F = g(v) tanh(v / v_eps) + σ2 v`` (see module docstring)."""
 
     name: ClassVar[str] = "stribeck"
+    checks_batches: ClassVar[bool] = True    # elementwise checks only
     description: ClassVar[str] = "static Stribeck curve F = g(v) tanh(v / v_eps) + sigma2 v"
     params_class: ClassVar[type] = StribeckParams
 

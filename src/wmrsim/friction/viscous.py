@@ -35,6 +35,7 @@ class Viscous(FrictionLaw):
     """``F = μ v`` (see module docstring)."""
 
     name: ClassVar[str] = "viscous"
+    checks_batches: ClassVar[bool] = True    # elementwise checks only
     description: ClassVar[str] = "viscous F = mu v [mu: N s/m]"
     params_class: ClassVar[type] = ViscousParams
 

@@ -149,5 +149,11 @@ class Model(abc.ABC):
         ``t0``): (n_x,). Called only when :attr:`has_reset`; default: ``x``."""
         return x
 
+    #: :meth:`validate_params`, given a parameter pytree whose per-robot leaves carry a leading
+    #: robot axis, raises or warns whenever one robot's own parameters would (every check
+    #: elementwise): a batch is then checked in one call, and robot by robot only when that
+    #: call raises or warns (for the robot's index and message). Default False: robot by robot.
+    validates_batches: ClassVar[bool] = False
+
     def validate_params(self, params) -> None:  # noqa: B027 - optional hook, default: no checks
         """Host-side checks of parameter values; raise InputError naming the parameter."""

@@ -374,6 +374,13 @@ class AbstractSkidSteer(Model):
         return jnp.concatenate(cols)
 
     # -- parameters -------------------------------------------------------------------------
+    @property
+    def validates_batches(self) -> bool:
+        """The checks below are elementwise; so are the friction laws' when they say so
+        (:attr:`~wmrsim.friction.base.FrictionLaw.checks_batches`)."""
+        return all(law.checks_batches for law in (self.friction, self.lateral)
+                   if law is not None)
+
     def validate_params(self, p) -> None:
         """Host-side checks (InputError naming ``params.<key>``) and friction warnings."""
         if not isinstance(p, self.params_class):

@@ -344,12 +344,25 @@ def merge_warnings(groups: Sequence[dict]) -> list[dict]:
 
 
 def _validate_robots(model: Model, p, p_axes, n: int) -> list[dict]:
-    """``model.validate_params`` for every robot (once when no parameter is per robot).
+    """``model.validate_params`` for every robot (once when no parameter is per robot; once
+    on the whole batch when :attr:`~wmrsim.models.base.Model.validates_batches` and that call
+    neither raises nor warns).
     Warnings raised there are collected and re-issued once per :func:`warning_kind`, as
     ``"<count> of <n> robots (first: robot <i>): <first robot's message>"``; returned as
     records ``{kind, message, robots, first_robots}``. An :class:`InputError` names the
     robot."""
     batched = _has_batch(p_axes)
+    if batched and model.validates_batches:
+        # all robots in one call; one by one (below) only to name the robot of a problem
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                model.validate_params(p)
+                clean = not caught
+            except (InputError, TypeError, ValueError):
+                clean = False
+        if clean:
+            return []
     records: list[dict] = []
     cats: dict[str, type] = {}
     for i in range(n) if batched else range(1):
@@ -520,7 +533,11 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
         steps. 1 or 0: blocks by index. A robot's result depends only on the robots of its
         group, fixed by index.
     devices: jax devices to spread blocks over (default ``jax.devices()``).
-    validate: run ``model.validate_params`` for every robot (host side; ≈ µs per robot).
+    validate: run ``model.validate_params`` for every robot (host side): in one call on the
+        batch's parameters when the model's checks are elementwise
+        (:attr:`~wmrsim.models.base.Model.validates_batches`: the skid-steer models with the
+        built-in laws, ≈ 0.2 ms for 2,048 robots), robot by robot otherwise (≈ 0.2 ms per
+        robot) and whenever that call raises or warns, to name the robot.
         Its warnings (e.g. a LuGre passivity :class:`~wmrsim.friction.FrictionWarning`) are
         issued once per kind for the whole call, with the number of robots, and recorded in
         ``stats["warnings"]``.
