@@ -361,8 +361,10 @@ def validate_file(f: Path) -> str:
             return f"{f}: robot ok — class ({m.delta_m}, {m.delta_s}) {m.name}"
         if is_sweep_file(f):
             from .scenario.sweep import load_sweep
+            from .scenario.sweep_run import check_robots
 
             s, spec = load_sweep(f)
+            check_robots(s, spec)          # every drawn robot through the model's checks
             return (f"{f}: sweep ok — model {s.model.name}, {spec.samples} robots, "
                     f"t = {s.t_span[0]:g}…{s.t_span[1]:g} s")
         from .scenario.load import load_scenario

@@ -372,3 +372,29 @@ def test_to_xarray_has_array_parameters_per_element():
     np.testing.assert_array_equal(ds["param.L[0]"].values, [0.5, 0.6, 0.7])
     assert ds["param.L[0]"].dims == ("robot",)
     assert "param.L[1]" not in ds.coords               # the same for every robot
+
+
+def test_a_drawn_robot_the_model_refuses_is_bad_input_before_any_robot_runs(tmp_path, capsys):
+    """Fc drawn above Fs for some robots: ``wmrsim validate`` exits 2 naming the first such
+    robot (counted from the saved draws), and the sweep refuses before anything runs or is
+    written — what validate accepts runs to exit 0 or 1."""
+    from wmrsim.cli import main
+    from wmrsim.scenario.sweep_run import check_robots
+
+    text = LUGRE.replace('sigma1 = { dist = "uniform", low = 1, high = 10 }',
+                         'Fc = { dist = "uniform", low = 0.2, high = 0.4 }')
+    f = _write(tmp_path, text)
+    scn, spec = load_sweep(f)
+    fc = sample_batch(scn, spec, 0, 16)[2].friction.Fc
+    bad = np.flatnonzero(fc > 0.34)
+    assert 0 < bad.size < 16
+    with pytest.raises(InputError, match=f"robot {bad[0]}: Fs = 0.34 < Fc") as e:
+        check_robots(scn, spec)
+    assert e.value.where == "params.friction.Fs"
+    assert main(["validate", str(f)]) == 2
+    assert f"robot {bad[0]}" in capsys.readouterr().err
+    with pytest.raises(InputError, match=f"robot {bad[0]}"):
+        run_sweep(scn, spec, tmp_path / "out")
+    assert not (tmp_path / "out" / "lugre_sweep").exists()
+    ok = _write(tmp_path, text.replace("high = 0.4 }", "high = 0.33 }"), "ok.toml")
+    assert main(["validate", str(ok)]) == 0

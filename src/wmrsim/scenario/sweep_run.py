@@ -75,6 +75,47 @@ def run_chunk(scn, spec: SweepSpec, lo: int, hi: int, solver: str) -> dict:
             "method": b.stats["method"]}
 
 
+def chunked(scn, spec: SweepSpec) -> tuple[SweepSpec, list[tuple[int, int]]]:
+    """The spec as a sweep runs it — ``block`` at most the number of robots, ``chunk`` a
+    whole number of groups of ``block × sort_blocks`` robots, ``method = "auto"`` resolved
+    once for the whole sweep (a last chunk of one robot would otherwise be integrated another
+    way than the same robot in a bigger chunk) — and its chunks' ``(lo, hi)`` robot ranges."""
+    import dataclasses
+
+    block = min(spec.block, spec.samples)
+    group = block * max(spec.sort_blocks, 1)          # robots sorted together (batch.py)
+    ch = max(group, (spec.chunk // group) * group)     # a whole number of groups
+    n = spec.samples
+    method = spec.method if spec.method != "auto" else (
+        "vmap" if n == 1 or scn.model.has_reset else "stacked")
+    spec = dataclasses.replace(spec, block=block, chunk=ch, method=method)
+    return spec, [(lo, min(lo + ch, n)) for lo in range(0, n, ch)]
+
+
+def check_robots(scn, spec: SweepSpec, bounds=None) -> None:
+    """Every robot's drawn parameters through the model's checks before any robot runs
+    (``wmrsim validate`` and :func:`run_sweep`): the robots are drawn chunk by chunk as the
+    sweep draws them (``bounds`` from :func:`chunked`; the same numbers) and checked batch by
+    batch (:func:`wmrsim.sim.batch.simulate_batch`'s ``validate``). Raises the
+    :class:`InputError` of the first robot the model refuses, naming the robot, the key and
+    its value. Parameter warnings are not issued here (the run reports them with their count
+    of robots). Costs the draws (≈ 1 ms per 1,000 robots once compiled) and the checks."""
+    import warnings
+
+    from ..sim.batch import _batch_params, _validate_robots
+
+    if not spec.params:
+        return
+    if bounds is None:
+        spec, bounds = chunked(scn, spec)
+    for lo, hi in bounds:
+        _, _, p, _ = _sample(scn, spec, lo, hi)
+        pp, pax, n = _batch_params(scn.model, p, hi - lo)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _validate_robots(scn.model, pp, pax, n, first=lo)
+
+
 @dataclass
 class SweepResult:
     """What :func:`run_sweep` produced: ``summary`` (the JSON), ``finals`` (n, k) final values
@@ -132,19 +173,11 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
         if isinstance(v, bool) or not isinstance(v, int) or v < (0 if k == "seed" else 1):
             raise InputError(f"{v!r}; expected a {'non-negative' if k == 'seed' else 'positive'}"
                              " integer", f"--{k}")
-    spec = dataclasses.replace(spec, **changes)
-    block = min(spec.block, spec.samples)
-    group = block * max(spec.sort_blocks, 1)          # robots sorted together (batch.py)
-    ch = max(group, (spec.chunk // group) * group)     # a whole number of groups
+    spec, bounds = chunked(scn, dataclasses.replace(spec, **changes))
     n = spec.samples
-    # "auto" resolved once for the whole sweep: a last chunk of one robot would otherwise be
-    # integrated another way than the same robot in a bigger chunk
-    method = spec.method if spec.method != "auto" else (
-        "vmap" if n == 1 or scn.model.has_reset else "stacked")
-    spec = dataclasses.replace(spec, block=block, chunk=ch, method=method)
-    bounds = [(lo, min(lo + ch, n)) for lo in range(0, n, ch)]
-    # checked before any robot runs (e.g. --out names a file)
+    # checked before any robot runs (e.g. --out names a file, a drawn robot the model refuses)
     out_folder = None if out is None else OutputFolder(out, f"{scn.name}_sweep", "summary.json")
+    check_robots(scn, spec, bounds)
     if html and out is not None:
         from ..viz.html import _need_plotly
 

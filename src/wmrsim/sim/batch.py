@@ -343,14 +343,14 @@ def merge_warnings(groups: Sequence[dict]) -> list[dict]:
     return list(out.values())
 
 
-def _validate_robots(model: Model, p, p_axes, n: int) -> list[dict]:
+def _validate_robots(model: Model, p, p_axes, n: int, first: int = 0) -> list[dict]:
     """``model.validate_params`` for every robot (once when no parameter is per robot; once
     on the whole batch when :attr:`~wmrsim.models.base.Model.validates_batches` and that call
     neither raises nor warns).
     Warnings raised there are collected and re-issued once per :func:`warning_kind`, as
     ``"<count> of <n> robots (first: robot <i>): <first robot's message>"``; returned as
     records ``{kind, message, robots, first_robots}``. An :class:`InputError` names the
-    robot."""
+    robot (``first + i`` for the i-th robot of ``p``: its index in a larger run)."""
     batched = _has_batch(p_axes)
     if batched and model.validates_batches:
         # all robots in one call; one by one (below) only to name the robot of a problem
@@ -371,7 +371,7 @@ def _validate_robots(model: Model, p, p_axes, n: int) -> list[dict]:
             try:
                 model.validate_params(index_tree(p, p_axes, i))
             except InputError as e:
-                raise InputError(f"robot {i}: {e.detail}", e.where) from None
+                raise InputError(f"robot {first + i}: {e.detail}", e.where) from None
         seen = set()
         for w in caught:
             msg = str(w.message)
