@@ -428,3 +428,27 @@ def test_a_killed_rerun_leaves_no_process_and_the_previous_results_whole(p2_resu
     if sig == "SIGTERM":
         assert code == 143
         assert sorted(p.name for p in out.iterdir()) == [name]   # no staging folder left
+
+
+def test_the_programs_own_warnings_are_one_line(capsys):
+    """The ``wmrsim`` program prints wmrsim's warnings as ``wmrsim: warning: <message>``
+    (not Python's file:line and source line), other packages' as Python does."""
+    import warnings
+
+    from wmrsim import cli
+    from wmrsim.friction import FrictionWarning
+
+    before, seen = warnings.showwarning, []
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("always")
+            warnings.showwarning = lambda message, category, *a, **k: seen.append(category)
+            cli._plain_warnings()
+            warnings.warn("sigma1 = 200 ≥ 93.33", FrictionWarning, stacklevel=1)
+            warnings.warn("from elsewhere", UserWarning, stacklevel=1)
+    finally:
+        warnings.showwarning = before
+    err = capsys.readouterr().err
+    assert "wmrsim: warning: sigma1 = 200 ≥ 93.33\n" in err
+    assert "FrictionWarning" not in err and "from elsewhere" not in err
+    assert seen == [UserWarning]                    # shown as before

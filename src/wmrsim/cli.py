@@ -654,6 +654,8 @@ def main(argv=None) -> int:
     # Before equinox is imported (module docstring); a user's own setting wins.
     os.environ.setdefault("EQX_ON_ERROR", "nan")
     args = build_parser().parse_args(argv)
+    if argv is None:  # the program itself: its warnings as the rest of its messages
+        _plain_warnings()
     try:
         return args.fn(args)
     except InputError as e:
@@ -668,6 +670,25 @@ def main(argv=None) -> int:
     finally:
         if argv is None:  # the program itself, which ends now: see _exit_quickly
             _exit_quickly()
+
+
+def _plain_warnings() -> None:
+    """wmrsim's own warnings (a LuGre parameter set that is not passive, a deprecated
+    scenario key) printed as one line ``wmrsim: warning: <message>``, as the command's errors
+    are, instead of Python's ``file:line: Category: message`` and the source line that
+    issued it; other packages' warnings as Python shows them. Set by :func:`main` for the
+    ``wmrsim`` program only (not when called with ``argv`` from Python)."""
+    import warnings
+
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if getattr(category, "__module__", "").startswith("wmrsim."):
+            print(f"wmrsim: warning: {message}", file=file or sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
 
 
 def _exit_quickly() -> None:

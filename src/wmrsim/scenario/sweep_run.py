@@ -25,10 +25,12 @@ __all__ = ["run_chunk", "run_sweep", "SweepResult", "sweep_figures", "warning_li
            "kept_dataset"]
 
 
-def run_chunk(scn, spec: SweepSpec, lo: int, hi: int, solver: str) -> dict:
+def run_chunk(scn, spec: SweepSpec, lo: int, hi: int, solver: str,
+              validate: bool = True) -> dict:
     """Simulate robots lo…hi−1 with ``solver`` and reduce them to what the summary needs:
     plain numpy (copies, never views of the chunk's trajectories), which is also what a Dask
-    worker sends back."""
+    worker sends back. ``validate=False``: the robots' parameters were checked before
+    (:func:`check_robots`, which :func:`run_sweep` runs first)."""
     import warnings
 
     from ..sim.batch import simulate_batch
@@ -41,7 +43,8 @@ def run_chunk(scn, spec: SweepSpec, lo: int, hi: int, solver: str) -> dict:
         b = simulate_batch(scn.model, x0, inputs, scn.t_span, p, solver=solver,
                            rtol=scn.rtol, atol=scn.atol, dt=scn.dt, dt_out=scn.dt_out,
                            max_steps=scn.max_steps, block=spec.block,
-                           sort_blocks=spec.sort_blocks, method=spec.method, validate=True)
+                           sort_blocks=spec.sort_blocks, method=spec.method,
+                           validate=validate)
     warned = [{**w, "first_robots": [lo + i for i in w["first_robots"]]}
               for w in b.stats.get("warnings", [])]
     pose = tuple(scn.model.pose_names) if all(
@@ -92,28 +95,34 @@ def chunked(scn, spec: SweepSpec) -> tuple[SweepSpec, list[tuple[int, int]]]:
     return spec, [(lo, min(lo + ch, n)) for lo in range(0, n, ch)]
 
 
-def check_robots(scn, spec: SweepSpec, bounds=None) -> None:
+def check_robots(scn, spec: SweepSpec, bounds=None) -> list[dict]:
     """Every robot's drawn parameters through the model's checks before any robot runs
     (``wmrsim validate`` and :func:`run_sweep`): the robots are drawn chunk by chunk as the
     sweep draws them (``bounds`` from :func:`chunked`; the same numbers) and checked batch by
     batch (:func:`wmrsim.sim.batch.simulate_batch`'s ``validate``). Raises the
     :class:`InputError` of the first robot the model refuses, naming the robot, the key and
-    its value. Parameter warnings are not issued here (the run reports them with their count
-    of robots). Costs the draws (≈ 1 ms per 1,000 robots once compiled) and the checks."""
+    its value. Returns the parameter warnings as records (``{kind, message, robots,
+    first_robots}``, robots counted over the whole sweep), not issued here: the run reports
+    them once per kind with their count of robots. Costs the draws (≈ 1 ms per 1,000 robots
+    once compiled) and the checks (for models without batch checks ≈ 0.2 ms per robot), which
+    the chunks then skip."""
     import warnings
 
     from ..sim.batch import _batch_params, _validate_robots
 
-    if not spec.params:
-        return
     if bounds is None:
         spec, bounds = chunked(scn, spec)
+    if not spec.params:                 # every robot has the scenario's parameters
+        bounds = [(0, spec.samples)]
+    records = []
     for lo, hi in bounds:
-        _, _, p, _ = _sample(scn, spec, lo, hi)
+        p = _sample(scn, spec, lo, hi)[2] if spec.params else scn.params
         pp, pax, n = _batch_params(scn.model, p, hi - lo)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            _validate_robots(scn.model, pp, pax, n, first=lo)
+            got = _validate_robots(scn.model, pp, pax, n, first=lo)
+        records += [{**w, "first_robots": [lo + i for i in w["first_robots"]]} for w in got]
+    return records
 
 
 @dataclass
@@ -177,7 +186,7 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
     n = spec.samples
     # checked before any robot runs (e.g. --out names a file, a drawn robot the model refuses)
     out_folder = None if out is None else OutputFolder(out, f"{scn.name}_sweep", "summary.json")
-    check_robots(scn, spec, bounds)
+    checked = check_robots(scn, spec, bounds)
     if html and out is not None:
         from ..viz.html import _need_plotly
 
@@ -199,7 +208,7 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
             client = Client(cluster, timeout=10) if isinstance(cluster, str) else cluster
         except OSError as e:
             raise InputError(f"cannot reach the Dask scheduler: {e}", "--cluster") from None
-        futs = [client.submit(run_chunk, scn, spec, lo, hi, solver, pure=False)
+        futs = [client.submit(run_chunk, scn, spec, lo, hi, solver, False, pure=False)
                 for lo, hi in bounds]
         for f in futs:               # in chunk order: statistics are accumulated in order
             r = f.result()
@@ -209,11 +218,12 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
             client.close()
     else:
         for lo, hi in bounds:
-            results.append(run_chunk(scn, spec, lo, hi, solver))
+            results.append(run_chunk(scn, spec, lo, hi, solver, validate=False))
             bar.update(hi - lo)
     bar.close()
     wall = time.perf_counter() - tic
-    res = _summarise(scn, spec, results, out_folder, wall, plots, solver, choice, html)
+    res = _summarise(scn, spec, results, out_folder, wall, plots, solver, choice, html,
+                     checked)
     if warn:
         import warnings
 
@@ -286,7 +296,7 @@ def _sample_units(scn, names) -> list[str]:
 
 
 def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice,
-               html: bool = False) -> SweepResult:
+               html: bool = False, checked: list | None = None) -> SweepResult:
     from ..sim.batch import merge_warnings
 
     r0 = results[0]
@@ -319,7 +329,7 @@ def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice,
     unit = dict(zip(names[0] + names[1] + names[2], units[0] + units[1] + units[2]))
     kinds = [str(e) for e in np.unique(event) if e]
     n_event = int(np.sum(event != ""))
-    warned = merge_warnings([w for r in results for w in r["warnings"]])
+    warned = merge_warnings((checked or []) + [w for r in results for w in r["warnings"]])
     summary = {
         "scenario": scn.name, "source": scn.source, "model": scn.model.name,
         "samples": spec.samples, "seed": spec.seed, "chunk": spec.chunk, "block": spec.block,
