@@ -5,7 +5,8 @@ system. For ``dopri5`` it runs this loop instead of diffrax's general ``diffeqso
 method and the same step-size rules, so on inputs without break points the same steps and the
 same states, in a program without equinox's checks, the event and jump machinery and the
 progress meter, and with the right-hand side in it once: the stages are a rolled loop (below),
-so the program traces in a fifth of the time and XLA compiles it in half (docs/performance.md).
+so the program traces in half the time of the stages written out (a sixth of diffrax's loop's)
+and XLA compiles it in half the time (docs/batch.md).
 Exactly:
 
 * **Method**: Dormand–Prince 5(4) with diffrax's tableau (``wmrsim.sim._explicit``'s literals,
@@ -183,9 +184,9 @@ def ulps_below(t, k: int):
     (``bits(t) − k``; past +0 to ``−tiny`` and beyond), ``±0`` goes to ``−tiny`` and then
     ``k − 1`` further, a ``t < 0`` goes ``k`` steps towards −inf (``−(bits(|t|) + k)``). The
     same value as the ``k`` steps written out wherever those steps stay among the normal
-    numbers (``tests/sim/test_stacked_loop.py``; within ``k`` ulps of the subnormals XLA's
-    programs flush subnormals to zero and the two differ by less than ``2 k`` subnormal
-    units). Written out, the 100 steps of the end-of-span rule took a third of a small
+    numbers (``tests/sim/test_stacked_loop.py``; closer to zero, XLA's programs flush
+    subnormals to zero and the two can differ, both within a few ``k`` subnormal units of
+    ``−tiny``). Written out, the 100 steps of the end-of-span rule cost 0.1–0.3 s of a small
     block program's compile."""
     dtype = t.dtype
     itype = jnp.int64 if dtype == jnp.float64 else jnp.int32
