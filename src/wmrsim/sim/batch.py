@@ -55,6 +55,7 @@ from .._float64 import with_float64
 from ..errors import InputError, suggest
 from ..inputs.signals import Table, parse_signal
 from ..models.base import Model
+from ._block import has_batch as _has_batch
 from .integrate import (
     break_times,
     check_input_names,
@@ -486,12 +487,6 @@ def _batch_inputs(model: Model, inputs, n: int | None):
             signals.append(parse_signal(v, where))
             axes.append(None)
     return tuple(signals), tuple(axes), n
-
-
-def _has_batch(axes) -> bool:
-    return any(a == 0 for a in jax.tree_util.tree_leaves(axes))
-
-
 
 
 # ------------------------------------------------------------------------------------------

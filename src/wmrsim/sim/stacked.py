@@ -29,7 +29,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._float64 import with_float64
-from ..inputs.signals import evaluate
+from ._block import block_rhs
+from ._block import has_batch as _has_batch
 from ._lowering import lowered
 from .integrate import solve, solve_dopri5
 from .outcome import BLOW_UP, SUCCESS, result_code
@@ -67,28 +68,6 @@ def max_rms_norm(r):
     worst = jnp.max(jnp.where(finite, rms, 0.0))
     failed = ~jnp.any(finite) & jnp.any(jnp.isinf(rms))
     return jnp.where(failed, jnp.inf, worst)
-
-
-def _has_batch(axes) -> bool:
-    return any(a == 0 for a in jax.tree_util.tree_leaves(axes))
-
-
-def block_rhs(model, input_axes, param_axes):
-    """``(inputs_at, rhs)`` of a block of robots as one system: ``inputs_at(u, t)`` the
-    model's inputs at ``t`` (``(n_u,)`` when no input leaf has a robot axis, else
-    ``(n_u, B)``), ``rhs(t, y, u_t, p) -> (n_x, B)`` the right-hand side of every robot of
-    the state ``y`` ``(n_x, B)`` in one evaluation (``model.batch_rhs`` mapped over the
-    robot axis; ``input_axes``/``param_axes`` as :func:`solve_stacked` takes them)."""
-    shared_u = not _has_batch(input_axes)
-
-    def inputs_at(u, t):
-        if shared_u:
-            return evaluate(u, t)
-        return jax.vmap(lambda s: evaluate(s, t), in_axes=(input_axes,), out_axes=1)(u)
-
-    rhs = jax.vmap(lowered(model.batch_rhs), in_axes=(None, 1, None if shared_u else 1,
-                                                     param_axes), out_axes=1)
-    return inputs_at, rhs
 
 
 def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, ts,

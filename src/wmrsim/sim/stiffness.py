@@ -44,6 +44,7 @@ import numpy as np
 
 from .._float64 import with_float64
 from ..inputs.signals import evaluate
+from ._block import block_rhs
 from ._lowering import SCALAR_MIN_SIZE, lowered
 
 __all__ = ["choose_solver", "spectral_radius", "power_iteration", "power_iteration_fn",
@@ -124,8 +125,6 @@ def power_iteration_fn(model, axes):
     interact, so its Jacobian is block-diagonal and one product ``J V`` is every robot's
     ``J_r v_r`` (column ``r``); each column is normalised by its own norm. Both states run
     in one rolled loop (``2 × 12`` iterations): one copy of the product in the program."""
-    from .stacked import block_rhs
-
     inputs_at, rhs_b = block_rhs(model, axes.inputs, axes.params)
 
     def run(xs, ts, u, q):
