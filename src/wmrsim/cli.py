@@ -110,6 +110,7 @@ def _plot_worker_init(parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent(parent)
     _warm_plot_worker()
+    startup_done()
 
 
 def plot_pool(workers: int = 2):
@@ -239,6 +240,7 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
     # Validate everything first: a typo in the last file should not cost the first runs.
     scenarios = [load_scenario(f) for f in files if f not in sweep_files]
     sweeps = [load_sweep(f) for f in sweep_files]
+    startup_done()  # everything the runs need is imported
     names = [s.name for s in scenarios] + [s.name + "_sweep" for s, _ in sweeps]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -646,39 +648,81 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """Entry point of the ``wmrsim`` console script; returns the exit code."""
+    """Entry point of the ``wmrsim`` console script; returns the exit code.
+
+    Called without ``argv`` it is the program: ``run`` starts with the garbage collector
+    paused (:func:`_startup_without_collections`) and the process ends as soon as the work
+    is done (:func:`_exit_quickly`); given ``argv`` (from Python) it changes neither."""
     import os
 
     # Before equinox is imported (module docstring); a user's own setting wins.
     os.environ.setdefault("EQX_ON_ERROR", "nan")
     args = build_parser().parse_args(argv)
+    program = argv is None
+    if program and args.fn is cmd_run:
+        _startup_without_collections()
     try:
-        return args.fn(args)
+        code = args.fn(args)
     except InputError as e:
         _err(str(e))
-        return EXIT_BAD_INPUT
+        code = EXIT_BAD_INPUT
     except WmrsimError as e:
         _err(str(e))
-        return EXIT_FAILED
+        code = EXIT_FAILED
     except KeyboardInterrupt:
         _err("interrupted")
-        return 130
-    finally:
-        if argv is None:  # the program itself, which ends now: see _exit_quickly
-            _exit_quickly()
+        code = 130
+    except BaseException:
+        if program:  # a bug: its traceback as usual, without the final collections
+            import gc
+
+            gc.freeze()
+        raise
+    if program:
+        _exit_quickly(code)
+    return code
 
 
-def _exit_quickly() -> None:
-    """Before the process of the ``wmrsim`` command ends: move every object into the garbage
-    collector's permanent generation (:func:`gc.freeze`), so that the interpreter's final
-    collections neither walk nor tear down what JAX leaves (≈ 10⁵ objects, reference cycles
-    of traced programs and compiled executables): 0.25–0.34 s between :func:`main` returning
-    and the process ending after a warm run here, 0.03–0.06 s with it. Everything is written
-    and closed by then; the memory is the operating system's a moment later. Not done when
-    :func:`main` is given ``argv`` (called from Python, by a process that goes on)."""
+def _startup_without_collections() -> None:
+    """Pause the garbage collector while ``wmrsim run`` imports JAX, equinox, numpy and
+    wmrsim (and its plot worker matplotlib): imports make ≈ 10⁵ long-lived objects and no
+    garbage, and each full collection on the way walks all of them (≈ 0.05–0.1 s of CPU in
+    all here, docs/performance.md). :func:`startup_done` turns it back on."""
     import gc
 
-    gc.freeze()
+    gc.disable()
+
+
+def startup_done() -> None:
+    """The end of start-up (the scenarios are loaded; in a plot worker, matplotlib is warm):
+    if :func:`_startup_without_collections` paused the garbage collector, move everything
+    made so far into its permanent generation (:func:`gc.freeze`: never walked again) and
+    turn it back on, so that a long run collects its garbage as usual. Else nothing."""
+    import gc
+
+    if not gc.isenabled():
+        gc.freeze()
+        gc.enable()
+
+
+def _exit_quickly(code: int) -> None:
+    """End the process of the ``wmrsim`` command with ``code`` now that its work is done:
+    standard output and error flushed, then :func:`os._exit`. Everything is written and
+    closed by then (every output file whole and renamed into place, the plot workers shut
+    down); what is skipped is the interpreter's tear-down — its last garbage collections
+    over what JAX leaves (≈ 10⁵ objects, reference cycles of traced programs and compiled
+    executables), clearing every module, the XLA client's destructors: 0.25–0.34 s after a
+    warm run with all of it, ≈ 0.08 s with :func:`gc.freeze` alone, ≈ 0.01 s so
+    (docs/performance.md). Not done when :func:`main` is given ``argv`` (called from Python,
+    by a process that goes on), nor when the command raised an unexpected error."""
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (`wmrsim run … | head`), a closed file
+            pass
+    os._exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover
