@@ -14,18 +14,20 @@ ROOT = Path(__file__).resolve().parents[1]
 P4 = ROOT / "scenarios" / "guide1" / "p4_forward.toml"
 
 
-def test_the_plot_pool_has_one_worker_for_one_scenario_on_two_cores(monkeypatch):
-    """One scenario on a two-core machine: one plot worker (a second one's matplotlib import
-    would only compete with the main process); several scenarios or more cores: two."""
+def test_the_plot_pool_has_two_workers_where_two_cores_are_usable(monkeypatch):
+    """Two plot workers from two cores on, for one scenario too (the second is forked from
+    the first once it is warm: no second matplotlib import competes with the main process);
+    one on a single core."""
     import os
 
     from wmrsim import cli
 
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
-    assert cli.plot_workers(1) == 1
-    assert cli.plot_workers(3) == 2
-    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3}, raising=False)
     assert cli.plot_workers(1) == 2
+    assert cli.plot_workers(3) == 2
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0}, raising=False)
+    assert cli.plot_workers(1) == 1
+    assert cli.plot_workers(3) == 1
 
 
 @pytest.mark.slow

@@ -101,12 +101,13 @@ def _die_with_parent(parent: int) -> None:
 
 
 def _plot_worker_init(parent: int) -> None:
-    """Initializer of a plot worker: dies with ``parent``, leaves Ctrl-C to it, warms up."""
+    """Initializer of the first plot worker: dies with ``parent``, leaves Ctrl-C to it, warms
+    up (matplotlib and a first figure), then turns the garbage collector back on."""
     import signal
 
     # Ctrl-C reaches the whole process group: the parent cancels the jobs and shuts the pool
-    # down; a worker interrupted on its own would only print a traceback. (SIGTERM keeps its
-    # default: the pool itself terminates workers with it when one has died.)
+    # down; a worker interrupted on its own would only print a traceback. (SIGTERM ends a
+    # worker: its default.)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent(parent)
     _warm_plot_worker()
@@ -117,37 +118,36 @@ def plot_pool(workers: int = 2):
     """A pool of ``workers`` processes that renders plots in parallel with simulation and
     animation (:func:`plot_workers`).
 
-    Made with ``fork`` *before* JAX is imported in this process (forking after would be
-    unsafe), and warmed up at once (matplotlib imported in the worker while the main process
-    imports JAX). The workers end with this process, however it ends (:func:`_die_with_parent`;
-    a kill -9 included), and ignore Ctrl-C. Returns None where ``fork`` is unavailable or JAX
-    is already imported; the runs then plot in-process.
+    The first worker is forked *before* JAX is imported in this process (forking after would
+    be unsafe) and warms up at once (matplotlib imported and a first figure drawn while the
+    main process imports JAX); the others are forked from it once it is warm
+    (:class:`wmrsim._forkpool.WarmForkPool`), for ≈ 10 ms each instead of a second
+    matplotlib import. The workers end with this process, however it ends
+    (:func:`_die_with_parent`, each with the process that forked it; a kill -9 included), and
+    ignore Ctrl-C. Returns None where ``fork`` is unavailable or JAX is already imported; the
+    runs then plot in-process.
     """
-    import multiprocessing as mp
     import os
-    from concurrent.futures import ProcessPoolExecutor
 
-    if "jax" in sys.modules or "fork" not in mp.get_all_start_methods():
+    from ._forkpool import WarmForkPool
+
+    if "jax" in sys.modules or not hasattr(os, "fork"):
         return None
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"),
-                             initializer=_plot_worker_init, initargs=(os.getpid(),))
-    for _ in range(workers):
-        ex.submit(int)  # start the workers now (they import matplotlib while JAX loads here)
-    return ex
+    return WarmForkPool(workers, _plot_worker_init, (os.getpid(),), after_fork=_die_with_parent)
 
 
 def plot_workers(n_scenarios: int) -> int:
-    """How many plot workers :func:`plot_pool` starts for ``n_scenarios`` runs: 2, or 1 for a
-    single scenario on a machine with at most two usable cores. Each worker imports
-    matplotlib (≈ 0.4 s of CPU); with one scenario on two cores a second worker takes that
-    time from the main process and saves only ≈ 0.15 s of drawing (docs/performance.md)."""
+    """How many plot workers :func:`plot_pool` starts for ``n_scenarios`` runs: 2 where two
+    cores or more are usable, else 1. Only the first imports matplotlib (≈ 0.4 s of CPU); the
+    second is forked from it once warm, so a run's plots after its simulation are drawn two
+    at a time (docs/performance.md)."""
     import os
 
     try:
         cores = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         cores = os.cpu_count() or 1
-    return 1 if n_scenarios <= 1 and cores <= 2 else 2
+    return 1 if cores <= 1 else 2
 
 
 class _Terminated(KeyboardInterrupt):
