@@ -199,6 +199,22 @@ def _enable_cache() -> None:
         print(f"wmrsim: warning: {e}; running without the cache", file=sys.stderr)
 
 
+def _prefetch(files) -> None:
+    """Start loading the saved executables the last runs of ``files`` ran
+    (:func:`wmrsim.sim.cache.prefetch`), if the caches are on."""
+    from .sim.cache import cache_folder, prefetch
+
+    if cache_folder() is not None:
+        prefetch([str(Path(f).resolve()) for f in files])
+
+
+def _remember(source: str) -> None:
+    """Note the executables a scenario file's run ran, for the next run's :func:`_prefetch`."""
+    from .sim.cache import remember
+
+    remember(str(Path(source).resolve()))
+
+
 def _check_viewer(where: str) -> None:
     """The viewer needs plotly: bad input (exit 2) naming the extra, before any work."""
     try:
@@ -232,11 +248,12 @@ def cmd_run(args) -> int:
 
 
 def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
+    _enable_cache()  # imports JAX; then the programs the last runs of these files ran are
+    _prefetch([f for f in files if f not in sweep_files])  # loaded beside the next imports
     from .scenario.load import load_scenario
     from .scenario.run import check_animation, run_scenario
     from .scenario.sweep import load_sweep
 
-    _enable_cache()
     # Validate everything first: a typo in the last file should not cost the first runs.
     scenarios = [load_scenario(f) for f in files if f not in sweep_files]
     sweeps = [load_sweep(f) for f in sweep_files]
@@ -272,6 +289,7 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
         finally:
             if frames is not None:
                 frames.close()
+        _remember(scn.source)
         tr = res.trajectory
         status = "ok" if tr.status == "success" else tr.status.upper()
         if not args.quiet:

@@ -54,12 +54,20 @@ import numpy as np
 from .._files import atomic_write_bytes
 from ..errors import InputError
 
-__all__ = ["enable_cache", "cache_folder", "default_cache_folder", "run_saved", "host_key"]
+__all__ = ["enable_cache", "cache_folder", "default_cache_folder", "run_saved", "host_key",
+           "prefetch", "remember"]
 
 _FOLDER: Path | None = None
 #: Loaded programs by key (at most this many stay in memory).
 _MAX_LOADED = 32
 _LOADED: OrderedDict[str, object] = OrderedDict()
+#: Executables being loaded ahead by :func:`prefetch`: file name → future of
+#: ``(call or None, n_in, n_out)``.
+_AHEAD: dict = {}
+#: The saved executables of this process's programs by key: ``(file name, n_in, n_out)``.
+_FILES: dict[str, tuple[str, int, int]] = {}
+#: Those run since the last :func:`remember`, in order.
+_RAN: list[tuple[str, int, int]] = []
 
 
 def default_cache_folder() -> Path:
@@ -139,6 +147,8 @@ def run_saved(fn, name: str, key_parts: tuple, args: tuple, out_keys: tuple[str,
     call = _LOADED[key]
     if call is None:
         return fn(*args)
+    if key in _FILES and _FILES[key] not in _RAN:
+        _RAN.append(_FILES[key])
     try:
         out = jax.block_until_ready(call(*leaves))
     except jax.errors.JaxRuntimeError:
@@ -161,6 +171,7 @@ def _load_or_build(fn, folder: Path, stem: str, tdef, leaves, out_keys):
     exe_path = folder / "executables" / f"{stem}-{host_key()}.bin"
     call = _load_executable(exe_path, len(leaves), len(out_keys))
     if call is not None:
+        _FILES[stem.rsplit("-", 1)[-1]] = (exe_path.name, len(leaves), len(out_keys))
         return call
     exported = folder / "exported" / f"{stem}.bin"
     if exported.exists():             # a program with custom calls, traced by an earlier run
@@ -197,8 +208,8 @@ def _load_or_build(fn, folder: Path, stem: str, tdef, leaves, out_keys):
             lowered, compiled, hit = compile_as(f"{name}_{secrets.token_hex(4)}")
     except (ValueError, TypeError, NotImplementedError):
         return None
-    if not hit:
-        _save_executable(compiled, exe_path)
+    if not hit and _save_executable(compiled, exe_path):
+        _FILES[stem.rsplit("-", 1)[-1]] = (exe_path.name, len(leaves), len(out_keys))
     return compiled
 
 
@@ -241,7 +252,18 @@ def _save_executable(compiled, path: Path) -> bool:
 
 def _load_executable(path: Path, n_in: int, n_out: int):
     """The executable saved at ``path`` (a program of ``n_in`` arrays returning ``n_out``),
-    or None when there is none or it cannot be loaded."""
+    or None when there is none or it cannot be loaded. One that :func:`prefetch` is loading
+    is waited for and taken."""
+    ahead = _AHEAD.pop(path.name, None)
+    if ahead is not None:
+        call, i, o = ahead.result()
+        if call is not None and (i, o) == (n_in, n_out):
+            return call
+    return _read_executable(path, n_in, n_out)
+
+
+def _read_executable(path: Path, n_in: int, n_out: int):
+    """:func:`_load_executable` without :func:`prefetch`: read and load the file."""
     try:
         data = path.read_bytes()
     except OSError:
@@ -258,6 +280,84 @@ def _load_executable(path: Path, n_in: int, n_out: int):
             data, in_tree, out_tree, execution_devices=[_device()])
     except Exception:  # noqa: BLE001 - unpickling a stale or corrupt file raises anything
         return None
+
+
+def _note(folder: Path, source: str) -> Path:
+    return folder / "notes" / (hashlib.sha256(source.encode()).hexdigest()[:32] + ".txt")
+
+
+def remember(source: str) -> None:
+    """Note the saved executables that this process has run since the last note (or since
+    it started) as those of ``source`` — for the command line, a scenario file's resolved
+    path — so that the next process can load them ahead (:func:`prefetch`). One small text
+    file per source in ``<folder>/notes/``, written whole, and only when it changes. Nothing
+    with the caches off or when no saved executable ran; a note that cannot be written only
+    costs that head start."""
+    ran, folder = list(_RAN), _FOLDER
+    _RAN.clear()
+    if folder is None or not ran:
+        return
+    text = "".join(f"{name} {n_in} {n_out}\n" for name, n_in, n_out in ran)
+    p = _note(folder, source)
+    try:
+        if p.read_text(encoding="utf-8") == text:
+            return
+    except (OSError, UnicodeDecodeError):
+        pass
+    try:
+        p.parent.mkdir(exist_ok=True)
+        atomic_write_bytes(p, text.encode())
+    except OSError:
+        pass
+
+
+def prefetch(sources) -> int:
+    """Start loading, in a background thread, the saved executables that the last run of
+    each of ``sources`` ran (:func:`remember`); returns how many it will load.
+
+    XLA releases the interpreter for much of a load (≈ 0.1 s for the omni robot's program),
+    so started right after JAX is imported, the load overlaps with the caller's next imports
+    (equinox, the models, the scenario loader); a later :func:`run_saved` of the same
+    program takes the loaded one (:func:`_load_executable`) instead of loading it again. A
+    note only names files: the program is still chosen by its key, so a stale note (the
+    scenario edited since) only costs a load that is not used. Only files of this machine
+    (:func:`host_key`) are loaded. Nothing with the caches off or without a note."""
+    import threading
+    from concurrent.futures import Future
+
+    folder = _FOLDER
+    if folder is None:
+        return 0
+    todo: list[tuple[str, int, int]] = []
+    for source in sources:
+        try:
+            lines = _note(folder, str(source)).read_text(encoding="utf-8").splitlines()
+        except (OSError, UnicodeDecodeError):
+            continue
+        for line in lines:
+            parts = line.split()
+            if (len(parts) == 3 and parts[0].endswith(".bin") and Path(parts[0]).name ==
+                    parts[0] and parts[1].isdigit() and parts[2].isdigit()
+                    and parts[0] not in _AHEAD and parts[0] not in {t[0] for t in todo}):
+                todo.append((parts[0], int(parts[1]), int(parts[2])))
+    for name, _, _ in todo:
+        _AHEAD[name] = Future()
+
+    def load() -> None:
+        for name, n_in, n_out in todo:
+            call = None
+            try:
+                if name.endswith(f"-{host_key()}.bin"):
+                    call = _read_executable(folder / "executables" / name, n_in, n_out)
+            except Exception:  # noqa: BLE001 - then it is loaded (or built) as usual
+                call = None
+            fut = _AHEAD.get(name)
+            if fut is not None:
+                fut.set_result((call, n_in, n_out))
+
+    if todo:
+        threading.Thread(target=load, name="wmrsim-prefetch", daemon=True).start()
+    return len(todo)
 
 
 def _device():
