@@ -133,6 +133,10 @@ def plot_pool(workers: int = 2):
 
     if "jax" in sys.modules or not hasattr(os, "fork"):
         return None
+    # What both processes import (numpy, the plotting module without matplotlib, ≈ 0.1 s of
+    # CPU): once, here, for the workers to inherit.
+    from .viz import plots  # noqa: F401
+
     return WarmForkPool(workers, _plot_worker_init, (os.getpid(),), after_fork=_die_with_parent)
 
 
