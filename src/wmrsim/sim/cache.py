@@ -343,12 +343,15 @@ def prefetch(sources) -> int:
     for name, _, _ in todo:
         _AHEAD[name] = Future()
 
+    from .._float64 import float64
+
     def load() -> None:
         for name, n_in, n_out in todo:
             call = None
             try:
                 if name.endswith(f"-{host_key()}.bin"):
-                    call = _read_executable(folder / "executables" / name, n_in, n_out)
+                    with float64():  # as in simulate, which loads it otherwise
+                        call = _read_executable(folder / "executables" / name, n_in, n_out)
             except Exception:  # noqa: BLE001 - then it is loaded (or built) as usual
                 call = None
             fut = _AHEAD.get(name)
