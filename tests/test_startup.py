@@ -69,3 +69,55 @@ def test_preload_changes_no_setting_and_writes_nothing(tmp_path, monkeypatch):
     preload()
     assert dict(matplotlib.rcParams) == before
     assert list(tmp_path.iterdir()) == []
+
+
+def test_main_called_from_python_leaves_the_garbage_collector_as_it_was():
+    """``cli.main(argv)`` (a library call) neither pauses nor freezes the collector, and does
+    not end the process; :func:`cli.startup_done` does nothing where the collector is on."""
+    import gc
+
+    from wmrsim import cli
+
+    frozen = gc.get_freeze_count()
+    assert cli.main(["list"]) == 0
+    assert gc.isenabled() and gc.get_freeze_count() == frozen
+    cli.startup_done()
+    assert gc.isenabled() and gc.get_freeze_count() == frozen
+
+
+def test_startup_done_freezes_and_turns_the_paused_collector_back_on(monkeypatch):
+    import gc
+
+    from wmrsim import cli
+
+    calls = []
+    monkeypatch.setattr(gc, "isenabled", lambda: False)
+    monkeypatch.setattr(gc, "freeze", lambda: calls.append("freeze"))
+    monkeypatch.setattr(gc, "enable", lambda: calls.append("enable"))
+    cli.startup_done()
+    assert calls == ["freeze", "enable"]
+
+
+@pytest.mark.slow
+def test_the_program_ends_with_its_exit_code_and_all_of_its_output(tmp_path):
+    """The ``wmrsim`` program ends with ``os._exit`` once its work is done: everything it
+    printed still arrives through a pipe, and the exit code is the command's (2 for bad
+    input, with the message)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+    p = subprocess.run([sys.executable, "-m", "wmrsim.cli", "list", "--json"], env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "models" in json.loads(p.stdout)
+    p = subprocess.run([sys.executable, "-m", "wmrsim.cli", "run", str(tmp_path / "none.toml"),
+                        "--out", str(tmp_path / "out")], env=env, capture_output=True,
+                       text=True, timeout=300)
+    assert p.returncode == 2
+    assert "none.toml" in p.stderr and "Traceback" not in p.stderr
+    # bad input found after the plot pool has started (its first worker still warming up)
+    bad = tmp_path / "bad.toml"
+    bad.write_text('model = "unicycle"\nbogus_key = 1\n')
+    p = subprocess.run([sys.executable, "-m", "wmrsim.cli", "run", str(bad), "--out",
+                        str(tmp_path / "out")], env=env, capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 2, p.stderr
+    assert "bad.toml" in p.stderr and "bogus_key" in p.stderr and "Traceback" not in p.stderr
