@@ -173,7 +173,17 @@ class WarmForkPool(Executor):
         self._stop(range(len(self._conns)))  # the others end too, after their job
 
     def _read(self) -> None:
-        """The results thread: workers' ``ready`` and results, and their ends (EOF)."""
+        """The results thread (:meth:`_read_all`); should it fail, the pool is broken rather
+        than leaving futures that never complete."""
+        try:
+            self._read_all()
+        except BaseException as e:
+            with self._lock:
+                self._break(f"the plot pool's results thread failed: {e!r}")
+            raise
+
+    def _read_all(self) -> None:
+        """Workers' ``ready`` and results, and their ends (EOF), until every worker is gone."""
         from multiprocessing.connection import wait
 
         index = {c: i for i, c in enumerate(self._conns)}
