@@ -88,3 +88,67 @@ def test_without_the_caches_nothing_is_noted_or_loaded(tmp_path, monkeypatch):
     assert cache.prefetch(["anything"]) == 0
     cache.remember("anything")
     assert cache._RAN == [] and list(tmp_path.iterdir()) == []
+
+
+def _noted(tmp_path, monkeypatch, read):
+    """A cache folder whose note for "src" names one executable of this machine; the file
+    reads go to ``read(path, n_in, n_out)``. Returns the executable's path."""
+    from wmrsim.sim import cache
+
+    monkeypatch.setattr(cache, "_FOLDER", tmp_path)
+    monkeypatch.setattr(cache, "_AHEAD", {})
+    monkeypatch.setattr(cache, "_read_executable", read)
+    name = f"m-dopri5-0123-{cache.host_key()}.bin"
+    (tmp_path / "notes").mkdir()
+    cache._note(tmp_path, "src").write_text(f"{name} 3 2\n")
+    return tmp_path / "executables" / name
+
+
+def test_a_program_asked_for_while_it_is_loaded_ahead_waits_for_that_load(tmp_path,
+                                                                          monkeypatch):
+    """The simulation takes the future of a load still under way (here: 0.3 s) and gets its
+    result — once loaded, in the background thread, and without waiting for the time-out."""
+    import threading
+    import time
+
+    from wmrsim.sim import cache
+
+    reads, started = [], threading.Event()
+
+    def slow(path, n_in, n_out):
+        reads.append(threading.current_thread().name)
+        started.set()
+        time.sleep(0.3)
+        return ("loaded", path.name, n_in, n_out)
+
+    path = _noted(tmp_path, monkeypatch, slow)
+    monkeypatch.setattr(cache, "PREFETCH_WAIT_S", 20.0)
+    assert cache.prefetch(["src"]) == 1
+    assert started.wait(10)
+    t = time.monotonic()
+    assert cache._load_executable(path, 3, 2) == ("loaded", path.name, 3, 2)
+    assert time.monotonic() - t < 10
+    assert reads == ["wmrsim-prefetch"] and cache._AHEAD == {}
+
+
+def test_a_load_ahead_that_never_ends_is_not_waited_for_beyond_the_time_out(tmp_path,
+                                                                           monkeypatch):
+    import threading
+
+    from wmrsim.sim import cache
+
+    release = threading.Event()
+
+    def stuck_in_the_thread(path, n_in, n_out):
+        if threading.current_thread().name == "wmrsim-prefetch":
+            release.wait(30)
+            return None
+        return ("loaded here", n_in, n_out)
+
+    path = _noted(tmp_path, monkeypatch, stuck_in_the_thread)
+    monkeypatch.setattr(cache, "PREFETCH_WAIT_S", 0.2)
+    try:
+        assert cache.prefetch(["src"]) == 1
+        assert cache._load_executable(path, 3, 2) == ("loaded here", 3, 2)
+    finally:
+        release.set()

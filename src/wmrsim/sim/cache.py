@@ -61,6 +61,9 @@ _FOLDER: Path | None = None
 #: Loaded programs by key (at most this many stay in memory).
 _MAX_LOADED = 32
 _LOADED: OrderedDict[str, object] = OrderedDict()
+#: Seconds a simulation waits for :func:`prefetch`'s load of its program before loading it
+#: itself (a load takes ≈ 0.1 s; this only bounds a load that would never end).
+PREFETCH_WAIT_S = 60.0
 #: Executables being loaded ahead by :func:`prefetch`: file name → future of
 #: ``(call or None, n_in, n_out)``.
 _AHEAD: dict = {}
@@ -256,7 +259,10 @@ def _load_executable(path: Path, n_in: int, n_out: int):
     is waited for and taken."""
     ahead = _AHEAD.pop(path.name, None)
     if ahead is not None:
-        call, i, o = ahead.result()
+        try:
+            call, i, o = ahead.result(timeout=PREFETCH_WAIT_S)
+        except TimeoutError:  # a load that never ends: never wait for it again
+            call, i, o = None, -1, -1
         if call is not None and (i, o) == (n_in, n_out):
             return call
     return _read_executable(path, n_in, n_out)
@@ -340,22 +346,23 @@ def prefetch(sources) -> int:
                     parts[0] and parts[1].isdigit() and parts[2].isdigit()
                     and parts[0] not in _AHEAD and parts[0] not in {t[0] for t in todo}):
                 todo.append((parts[0], int(parts[1]), int(parts[2])))
-    for name, _, _ in todo:
-        _AHEAD[name] = Future()
+    # the thread keeps its own references: the caller may take a future out of _AHEAD first
+    jobs = [(name, n_in, n_out, Future()) for name, n_in, n_out in todo]
+    for name, _, _, fut in jobs:
+        _AHEAD[name] = fut
 
     from .._float64 import float64
 
     def load() -> None:
-        for name, n_in, n_out in todo:
+        for name, n_in, n_out, fut in jobs:
             call = None
             try:
                 if name.endswith(f"-{host_key()}.bin"):
                     with float64():  # as in simulate, which loads it otherwise
                         call = _read_executable(folder / "executables" / name, n_in, n_out)
-            except Exception:  # noqa: BLE001 - then it is loaded (or built) as usual
+            except BaseException:  # noqa: BLE001 - then it is loaded (or built) as usual
                 call = None
-            fut = _AHEAD.get(name)
-            if fut is not None:
+            finally:
                 fut.set_result((call, n_in, n_out))
 
     if todo:
