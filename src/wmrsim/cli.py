@@ -14,9 +14,13 @@ made here, before anything imports JAX:
   ``$XDG_CACHE_HOME/wmrsim/jax``; ``WMRSIM_CACHE_DIR=off`` turns them off;
 * for sweeps, one JAX device per host core (``XLA_FLAGS``), so a batch's blocks run on all
   of them;
-* a pool of one or two worker processes, forked before JAX is imported, that renders plots
-  while this process simulates, and that ends with this process however it ends (a kill -9
-  too);
+* a pool of one or two worker processes — the first forked before JAX is imported, the
+  second from the first once it is warm — that renders plots while this process simulates,
+  and that ends with this process however it ends (a kill -9 too);
+* for ``run``, the garbage collector paused during start-up (:func:`startup_done`), the
+  saved programs of the files' last runs loaded beside the imports
+  (:func:`wmrsim.sim.cache.prefetch`), and ``os._exit`` once the work is done
+  (:func:`_exit_quickly`);
 * SIGTERM unwinds ``run`` and ``sweep`` as Ctrl-C does (exit status 143 and 130): no worker
   left behind, the unfinished output folder removed, the previous results kept.
 """
