@@ -14,9 +14,13 @@ made here, before anything imports JAX:
   ``$XDG_CACHE_HOME/wmrsim/jax``; ``WMRSIM_CACHE_DIR=off`` turns them off;
 * for sweeps, one JAX device per host core (``XLA_FLAGS``), so a batch's blocks run on all
   of them;
-* a pool of one or two worker processes, forked before JAX is imported, that renders plots
-  while this process simulates, and that ends with this process however it ends (a kill -9
-  too);
+* a pool of one or two worker processes — the first forked before JAX is imported, the
+  second from the first once it is warm — that renders plots while this process simulates,
+  and that ends with this process however it ends (a kill -9 too);
+* for ``run``, the garbage collector paused during start-up (:func:`startup_done`), the
+  saved programs of the files' last runs loaded beside the imports
+  (:func:`wmrsim.sim.cache.prefetch`), and ``os._exit`` once the work is done
+  (:func:`_exit_quickly`);
 * SIGTERM unwinds ``run`` and ``sweep`` as Ctrl-C does (exit status 143 and 130): no worker
   left behind, the unfinished output folder removed, the previous results kept.
 """
@@ -101,52 +105,57 @@ def _die_with_parent(parent: int) -> None:
 
 
 def _plot_worker_init(parent: int) -> None:
-    """Initializer of a plot worker: dies with ``parent``, leaves Ctrl-C to it, warms up."""
+    """Initializer of the first plot worker: dies with ``parent``, leaves Ctrl-C to it, warms
+    up (matplotlib and a first figure), then turns the garbage collector back on."""
     import signal
 
     # Ctrl-C reaches the whole process group: the parent cancels the jobs and shuts the pool
-    # down; a worker interrupted on its own would only print a traceback. (SIGTERM keeps its
-    # default: the pool itself terminates workers with it when one has died.)
+    # down; a worker interrupted on its own would only print a traceback. (SIGTERM ends a
+    # worker: its default.)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent(parent)
     _warm_plot_worker()
+    startup_done()
 
 
 def plot_pool(workers: int = 2):
     """A pool of ``workers`` processes that renders plots in parallel with simulation and
     animation (:func:`plot_workers`).
 
-    Made with ``fork`` *before* JAX is imported in this process (forking after would be
-    unsafe), and warmed up at once (matplotlib imported in the worker while the main process
-    imports JAX). The workers end with this process, however it ends (:func:`_die_with_parent`;
-    a kill -9 included), and ignore Ctrl-C. Returns None where ``fork`` is unavailable or JAX
-    is already imported; the runs then plot in-process.
+    The first worker is forked *before* JAX is imported in this process (forking after would
+    be unsafe) and warms up at once (matplotlib imported and a first figure drawn while the
+    main process imports JAX); the others are forked from it once it is warm
+    (:class:`wmrsim._forkpool.WarmForkPool`), for ≈ 10 ms each instead of a second
+    matplotlib import. The workers end with this process, however it ends
+    (:func:`_die_with_parent`, each with the process that forked it; a kill -9 included), and
+    ignore Ctrl-C. Returns None where ``fork`` is unavailable or JAX is already imported; the
+    runs then plot in-process.
     """
-    import multiprocessing as mp
     import os
-    from concurrent.futures import ProcessPoolExecutor
 
-    if "jax" in sys.modules or "fork" not in mp.get_all_start_methods():
+    from ._forkpool import WarmForkPool
+
+    if "jax" in sys.modules or not hasattr(os, "fork"):
         return None
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"),
-                             initializer=_plot_worker_init, initargs=(os.getpid(),))
-    for _ in range(workers):
-        ex.submit(int)  # start the workers now (they import matplotlib while JAX loads here)
-    return ex
+    # What both processes import (numpy, the plotting module without matplotlib, ≈ 0.1 s of
+    # CPU): once, here, for the workers to inherit.
+    from .viz import plots  # noqa: F401
+
+    return WarmForkPool(workers, _plot_worker_init, (os.getpid(),), after_fork=_die_with_parent)
 
 
 def plot_workers(n_scenarios: int) -> int:
-    """How many plot workers :func:`plot_pool` starts for ``n_scenarios`` runs: 2, or 1 for a
-    single scenario on a machine with at most two usable cores. Each worker imports
-    matplotlib (≈ 0.4 s of CPU); with one scenario on two cores a second worker takes that
-    time from the main process and saves only ≈ 0.15 s of drawing (docs/performance.md)."""
+    """How many plot workers :func:`plot_pool` starts for ``n_scenarios`` runs: 2 where two
+    cores or more are usable, else 1. Only the first imports matplotlib (≈ 0.4 s of CPU); the
+    second is forked from it once warm, so a run's plots after its simulation are drawn two
+    at a time (docs/performance.md)."""
     import os
 
     try:
         cores = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         cores = os.cpu_count() or 1
-    return 1 if n_scenarios <= 1 and cores <= 2 else 2
+    return 1 if cores <= 1 else 2
 
 
 class _Terminated(KeyboardInterrupt):
@@ -198,6 +207,22 @@ def _enable_cache() -> None:
         print(f"wmrsim: warning: {e}; running without the cache", file=sys.stderr)
 
 
+def _prefetch(files) -> None:
+    """Start loading the saved executables the last runs of ``files`` ran
+    (:func:`wmrsim.sim.cache.prefetch`), if the caches are on."""
+    from .sim.cache import cache_folder, prefetch
+
+    if cache_folder() is not None:
+        prefetch([str(Path(f).resolve()) for f in files])
+
+
+def _remember(source: str) -> None:
+    """Note the executables a scenario file's run ran, for the next run's :func:`_prefetch`."""
+    from .sim.cache import remember
+
+    remember(str(Path(source).resolve()))
+
+
 def _check_viewer(where: str) -> None:
     """The viewer needs plotly: bad input (exit 2) naming the extra, before any work."""
     try:
@@ -231,14 +256,16 @@ def cmd_run(args) -> int:
 
 
 def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
+    _enable_cache()  # imports JAX; then the programs the last runs of these files ran are
+    _prefetch([f for f in files if f not in sweep_files])  # loaded beside the next imports
     from .scenario.load import load_scenario
     from .scenario.run import check_animation, run_scenario
     from .scenario.sweep import load_sweep
 
-    _enable_cache()
     # Validate everything first: a typo in the last file should not cost the first runs.
     scenarios = [load_scenario(f) for f in files if f not in sweep_files]
     sweeps = [load_sweep(f) for f in sweep_files]
+    startup_done()  # everything the runs need is imported
     names = [s.name for s in scenarios] + [s.name + "_sweep" for s, _ in sweeps]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -270,6 +297,7 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
         finally:
             if frames is not None:
                 frames.close()
+        _remember(scn.source)
         tr = res.trajectory
         status = "ok" if tr.status == "success" else tr.status.upper()
         if not args.quiet:
@@ -648,28 +676,41 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """Entry point of the ``wmrsim`` console script; returns the exit code."""
+    """Entry point of the ``wmrsim`` console script; returns the exit code.
+
+    Called without ``argv`` it is the program: ``run`` starts with the garbage collector
+    paused (:func:`_startup_without_collections`) and the process ends as soon as the work
+    is done (:func:`_exit_quickly`); given ``argv`` (from Python) it changes neither."""
     import os
 
     # Before equinox is imported (module docstring); a user's own setting wins.
     os.environ.setdefault("EQX_ON_ERROR", "nan")
     args = build_parser().parse_args(argv)
-    if argv is None:  # the program itself: its warnings as the rest of its messages
+    program = argv is None
+    if program:  # the program itself: its warnings as the rest of its messages
         _plain_warnings()
+    if program and args.fn is cmd_run:
+        _startup_without_collections()
     try:
-        return args.fn(args)
+        code = args.fn(args)
     except InputError as e:
         _err(str(e))
-        return EXIT_BAD_INPUT
+        code = EXIT_BAD_INPUT
     except WmrsimError as e:
         _err(str(e))
-        return EXIT_FAILED
+        code = EXIT_FAILED
     except KeyboardInterrupt:
         _err("interrupted")
-        return 130
-    finally:
-        if argv is None:  # the program itself, which ends now: see _exit_quickly
-            _exit_quickly()
+        code = 130
+    except BaseException:
+        if program:  # a bug: its traceback as usual, without the final collections
+            import gc
+
+            gc.freeze()
+        raise
+    if program:
+        _exit_quickly(code)
+    return code
 
 
 def _plain_warnings() -> None:
@@ -691,17 +732,46 @@ def _plain_warnings() -> None:
     warnings.showwarning = show
 
 
-def _exit_quickly() -> None:
-    """Before the process of the ``wmrsim`` command ends: move every object into the garbage
-    collector's permanent generation (:func:`gc.freeze`), so that the interpreter's final
-    collections neither walk nor tear down what JAX leaves (≈ 10⁵ objects, reference cycles
-    of traced programs and compiled executables): 0.25–0.34 s between :func:`main` returning
-    and the process ending after a warm run here, 0.03–0.06 s with it. Everything is written
-    and closed by then; the memory is the operating system's a moment later. Not done when
-    :func:`main` is given ``argv`` (called from Python, by a process that goes on)."""
+def _startup_without_collections() -> None:
+    """Pause the garbage collector while ``wmrsim run`` imports JAX, equinox, numpy and
+    wmrsim (and its plot worker matplotlib): imports make ≈ 10⁵ long-lived objects and no
+    garbage, and each full collection on the way walks all of them (≈ 0.05–0.1 s of CPU in
+    all here, docs/performance.md). :func:`startup_done` turns it back on."""
     import gc
 
-    gc.freeze()
+    gc.disable()
+
+
+def startup_done() -> None:
+    """The end of start-up (the scenarios are loaded; in a plot worker, matplotlib is warm):
+    if :func:`_startup_without_collections` paused the garbage collector, move everything
+    made so far into its permanent generation (:func:`gc.freeze`: never walked again) and
+    turn it back on, so that a long run collects its garbage as usual. Else nothing."""
+    import gc
+
+    if not gc.isenabled():
+        gc.freeze()
+        gc.enable()
+
+
+def _exit_quickly(code: int) -> None:
+    """End the process of the ``wmrsim`` command with ``code`` now that its work is done:
+    standard output and error flushed, then :func:`os._exit`. Everything is written and
+    closed by then (every output file whole and renamed into place, the plot workers shut
+    down); what is skipped is the interpreter's tear-down — its last garbage collections
+    over what JAX leaves (≈ 10⁵ objects, reference cycles of traced programs and compiled
+    executables), clearing every module, the XLA client's destructors: 0.25–0.34 s after a
+    warm run with all of it, ≈ 0.08 s with :func:`gc.freeze` alone, ≈ 0.01 s so
+    (docs/performance.md). Not done when :func:`main` is given ``argv`` (called from Python,
+    by a process that goes on), nor when the command raised an unexpected error."""
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (`wmrsim run … | head`), a closed file
+            pass
+    os._exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover
