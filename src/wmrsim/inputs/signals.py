@@ -43,6 +43,7 @@ from jax.typing import ArrayLike
 
 from ..errors import InputError, shown, suggest
 from ..expr import parse_quantity
+from ._search import interp, rows_at_or_before
 
 __all__ = ["Signal", "Table", "Sine", "constant", "table", "ramp", "parse_signal", "evaluate",
            "jump_times", "kink_times", "INTERPS", "KINDS", "TABLE_KEYS",
@@ -90,9 +91,10 @@ class Table(Signal):
         ts, vs = jnp.asarray(self.ts), jnp.asarray(self.values)
         if ts.shape[-1] == 1:
             return vs[..., 0]
+        # jnp.interp / jnp.searchsorted bit for bit, without a search loop for short tables
         if self.interp == "linear":
-            return jnp.interp(t, ts, vs)
-        k = jnp.clip(jnp.searchsorted(ts, t, side="right") - 1, 0, ts.shape[-1] - 1)
+            return interp(t, ts, vs)
+        k = jnp.clip(rows_at_or_before(ts, t) - 1, 0, ts.shape[-1] - 1)
         return vs[k]
 
     def jump_times(self) -> np.ndarray:
