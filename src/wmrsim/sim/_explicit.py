@@ -144,7 +144,6 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
 
     if reset is not None:
         x0 = reset(t0, x0)
-    # Hairer's initial step (as diffrax: error order 5)
     f0 = f(t0, x0)
     scale = atol + jnp.abs(x0) * rtol
     d0, d1 = _rms(x0 / scale), _rms(f0 / scale)
@@ -159,8 +158,10 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
     h_init = jax.lax.stop_gradient(jnp.minimum(100 * h0, h1))
 
     coef0 = jnp.zeros((5, n), dtype).at[4].set(x0)
-    xs0, i0 = _fill(jnp.full((m, n), jnp.inf, dtype), jnp.int32(0), ts, t0, t0, coef0,
-                    jnp.asarray(1.0, dtype))
+    # the samples at t0: the first one at most (the sample times increase from t0 on)
+    at_t0 = ts[0] <= t0
+    xs0 = jnp.full((m, n), jnp.inf, dtype).at[0].set(jnp.where(at_t0, x0, jnp.inf))
+    i0 = at_t0.astype(jnp.int32)
 
     # the break points, one row of each kind (jumps, kinks), so that the next of each is
     # found by one reduction
@@ -326,24 +327,23 @@ def _fill(xs, i, ts, ta, tb, coef, h):
 def _crossings(g, coef, t, h, cross, g0, g1):
     """(n_events,) θ ∈ [0, 1] of each crossing event's root in the step ``[t, t + h]`` on its
     dense output ``coef`` (Illinois regula falsi, :data:`_ROOT_ITERS` iterations); 1 for the
-    events that did not cross (never below a crossing's θ)."""
-    def root(i):
-        def it(_, st):
-            a, fa, b, fb, side = st
-            c = (a * fb - b * fa) / (fb - fa)
-            c = jnp.where(jnp.isfinite(c) & (c > a) & (c < b), c, 0.5 * (a + b))
-            fc = g(t + c * h, _at(coef, c))[i]
-            left = fc <= 0        # the crossing is in [a, c]
-            na, nfa = jnp.where(left, a, c), jnp.where(left, fa, fc)
-            nb, nfb = jnp.where(left, c, b), jnp.where(left, fc, fb)
-            # Illinois: halve the value kept twice on the same side
-            nfa = jnp.where(left & (side == 1), 0.5 * nfa, nfa)
-            nfb = jnp.where(~left & (side == -1), 0.5 * nfb, nfb)
-            return na, nfa, nb, nfb, jnp.where(left, jnp.int32(1), jnp.int32(-1))
+    events that did not cross (never below a crossing's θ). The events' searches run side by
+    side in one loop: each iteration evaluates ``g`` at every event's point (``jax.vmap``)
+    and keeps each event's own value, so that ``g`` is compiled once, not once per event."""
+    def it(_, st):
+        a, fa, b, fb, side = st
+        c = (a * fb - b * fa) / (fb - fa)
+        c = jnp.where(jnp.isfinite(c) & (c > a) & (c < b), c, 0.5 * (a + b))
+        fc = jnp.diagonal(jax.vmap(lambda ci: g(t + ci * h, _at(coef, ci)))(c))
+        left = fc <= 0        # the crossing is in [a, c]
+        na, nfa = jnp.where(left, a, c), jnp.where(left, fa, fc)
+        nb, nfb = jnp.where(left, c, b), jnp.where(left, fc, fb)
+        # Illinois: halve the value kept twice on the same side
+        nfa = jnp.where(left & (side == 1), 0.5 * nfa, nfa)
+        nfb = jnp.where(~left & (side == -1), 0.5 * nfb, nfb)
+        return na, nfa, nb, nfb, jnp.where(left, jnp.int32(1), jnp.int32(-1))
 
-        zero, one = jnp.zeros((), coef.dtype), jnp.ones((), coef.dtype)
-        *_, b, _fb, _side = jax.lax.fori_loop(0, _ROOT_ITERS, it,
-                                              (zero, g0[i], one, g1[i], jnp.int32(0)))
-        return b
-
-    return jnp.stack([jnp.where(cross[i], root(i), 1.0) for i in range(cross.shape[0])])
+    zero, one = jnp.zeros_like(g0, coef.dtype), jnp.ones_like(g0, coef.dtype)
+    *_, b, _fb, _side = jax.lax.fori_loop(
+        0, _ROOT_ITERS, it, (zero, g0, one, g1, jnp.zeros(g0.shape, jnp.int32)))
+    return jnp.where(cross, b, 1.0)

@@ -54,9 +54,11 @@ from .trajectory import Trajectory
 __all__ = ["simulate", "solve", "solve_dopri5", "prepare", "check_input_names", "Settings",
            "check_settings", "refuse_reset"]
 
-#: What a compiled solve returns (the saved programs' outputs, in this order).
-OUT_KEYS = ("d_end", "derived", "event", "num_accepted_steps", "num_rejected_steps",
-            "num_steps", "result", "t_end", "u", "u_end", "x", "x_end")
+#: What the compiled single-robot program returns (the saved programs' outputs, in this
+#: order): :func:`solve`'s dict with ``u_end``/``d_end`` as the last rows of ``u``/``derived``
+#: (:func:`split_end` makes the dict of :func:`solve` again on the host).
+OUT_KEYS = ("derived", "event", "num_accepted_steps", "num_rejected_steps", "num_steps",
+            "result", "t_end", "u", "x", "x_end")
 
 
 def check_input_names(model: Model, inputs) -> None:
@@ -362,12 +364,28 @@ def solve_dopri5(model: Model, x0, inputs, t_span, params, *, ts, rtol=1e-6, ato
 def _run(x0, inputs, params, t0, t1, ts, dt, rtol, atol, jumps, kinks, *, model, solver,
          max_steps, has_jumps, has_kinks):
     if solver == "dopri5":
-        return solve_dopri5(model, x0, inputs, (t0, t1), params, ts=ts, rtol=rtol, atol=atol,
-                            jump_ts=jumps if has_jumps else None,
-                            step_ts=kinks if has_kinks else None, max_steps=max_steps)
-    return solve(model, x0, inputs, (t0, t1), params, ts=ts, solver=solver, dt=dt, rtol=rtol,
-                 atol=atol, jump_ts=jumps if has_jumps else None,
-                 step_ts=kinks if has_kinks else None, max_steps=max_steps)
+        out = solve_dopri5(model, x0, inputs, (t0, t1), params, ts=ts, rtol=rtol, atol=atol,
+                           jump_ts=jumps if has_jumps else None,
+                           step_ts=kinks if has_kinks else None, max_steps=max_steps)
+    else:
+        out = solve(model, x0, inputs, (t0, t1), params, ts=ts, solver=solver, dt=dt,
+                    rtol=rtol, atol=atol, jump_ts=jumps if has_jumps else None,
+                    step_ts=kinks if has_kinks else None, max_steps=max_steps)
+    # The inputs and derived quantities at the samples and at the end point are one evaluation
+    # (_outputs); returned as one array each, its rows as they were computed. Returned as two
+    # slices, XLA computes the fused evaluation twice, once per slice (the five-trailer
+    # chain's program: 25 % less LLVM code without the copy).
+    u_end, d_end = out.pop("u_end"), out.pop("d_end")
+    return {**out, "u": jnp.concatenate([out["u"], u_end[None]]),
+            "derived": jnp.concatenate([out["derived"], d_end[None]])}
+
+
+def split_end(out: dict) -> dict:
+    """The compiled single-robot program's dict (:data:`OUT_KEYS`, host arrays) as
+    :func:`solve` returns it: the last rows of ``u`` (n_out + 1, n_u) and ``derived``
+    (n_out + 1, n_d) become ``u_end`` and ``d_end``."""
+    u, d = out["u"], out["derived"]
+    return {**out, "u": u[:-1], "u_end": u[-1], "derived": d[:-1], "d_end": d[-1]}
 
 
 #: The compiled single-robot solve: one executable per (model structure, solver, step budget,
@@ -495,6 +513,7 @@ def simulate(model: Model, x0, inputs, t_span, params=None, *, solver: str = "do
                                           (model.structure_key(), solver, steps), args,
                                           OUT_KEYS, type(model),
                                           traced=partial(_RUN_NESTED, **static)))
+    out = split_end(out)
     wall = time.perf_counter() - tic
     return trajectory_from_output(model, p, grid, out, info, s.rtol, s.atol, s.dt, wall, steps,
                                   solver_choice=choice)
@@ -568,4 +587,4 @@ def trajectory_from_output(model: Model, params, grid, out, info: SolverInfo, rt
 
 
 __all__ += ["trajectory_from_output", "output_grid", "pad_times", "break_times", "OUT_KEYS",
-            "EVENT", "check_output_size"]
+            "EVENT", "check_output_size", "split_end"]
