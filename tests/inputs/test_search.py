@@ -41,6 +41,11 @@ def test_bit_for_bit_jax_searchsorted_and_interp(k):
         # differently from eager evaluation); NaN propagates as in jnp.interp
         got_arr = np.asarray(jax.jit(_search.interp)(q_j, ts_j, vs_j))
         assert got_arr.tobytes() == want_v.tobytes()
+        # several columns with one search: each column is jnp.interp's
+        cols = (vs_j, 3.0 * vs_j - 1.0, jnp.cumsum(vs_j))
+        many = jax.jit(lambda t: _search.interp_many(t, ts_j, cols))(q_j)
+        for col, got in zip(cols, many):
+            assert np.asarray(got).tobytes() == np.asarray(jnp.interp(q_j, ts_j, col)).tobytes()
         assert np.isnan(float(_search.interp(jnp.nan, ts_j, vs_j)))
         assert int(_search.rows_at_or_before(ts_j, jnp.nan)) == k
 

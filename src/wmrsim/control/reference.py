@@ -41,6 +41,7 @@ import numpy as np
 from jax.typing import ArrayLike
 
 from ..errors import InputError
+from ..inputs._search import interp_many
 
 __all__ = ["RefSample", "Curve", "Line", "Circle", "SampledCurve", "TimeLaw", "ConstantSpeed",
            "Trapezoid", "TableLaw", "Reference", "track_errors", "reference_from_log"]
@@ -166,9 +167,8 @@ class SampledCurve(Curve):
         import jax.numpy as jnp
 
         sc = jnp.clip(s, self.s[0], self.s[-1])
-        x = jnp.interp(sc, self.s, self.xy[:, 0])
-        y = jnp.interp(sc, self.s, self.xy[:, 1])
-        return x, y, jnp.interp(sc, self.s, self.theta), jnp.interp(sc, self.s, self.kappa)
+        # jnp.interp of each column bit for bit, with one search for the row of sc
+        return interp_many(sc, self.s, (self.xy[:, 0], self.xy[:, 1], self.theta, self.kappa))
 
     def project(self, x, y, near=None):
         import jax.numpy as jnp
@@ -253,9 +253,8 @@ class TableLaw(TimeLaw):
     v: ArrayLike
 
     def __call__(self, t):
-        import jax.numpy as jnp
-
-        return jnp.interp(t, self.ts, self.s), jnp.interp(t, self.ts, self.v), 0.0 * t
+        s, v = interp_many(t, self.ts, (self.s, self.v))   # jnp.interp's bits, one search
+        return s, v, 0.0 * t
 
 
 class Reference(eqx.Module):

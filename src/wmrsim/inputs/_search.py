@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["COMPARE_ALL_ROWS", "rows_at_or_before", "interp"]
+__all__ = ["COMPARE_ALL_ROWS", "rows_at_or_before", "interp", "interp_many"]
 
 #: Tables of at most this many rows are searched by comparison with every row (module doc).
 COMPARE_ALL_ROWS = 32
@@ -41,14 +41,24 @@ def interp(t, ts, vs):
     increasing, k ≥ 2), the end values held outside ``[ts[0], ts[-1]]``: bit for bit
     ``jnp.interp(t, ts, vs)`` (its arithmetic, with the row found by
     :func:`rows_at_or_before`). ``t`` a scalar or an array; the result has its shape."""
+    return interp_many(t, ts, (vs,))[0]
+
+
+def interp_many(t, ts, columns):
+    """``tuple(interp(t, ts, vs) for vs in columns)`` with one search for the row of ``t``
+    (a path's x, y, heading and curvature at one arc length: one search, not four)."""
     import jax.numpy as jnp
 
-    t, ts, vs = jnp.asarray(t), jnp.asarray(ts), jnp.asarray(vs)
+    t, ts = jnp.asarray(t), jnp.asarray(ts)
     i = jnp.clip(rows_at_or_before(ts, t), 1, ts.shape[-1] - 1)
-    df = vs[i] - vs[i - 1]
     dx = ts[i] - ts[i - 1]
     delta = t - ts[i - 1]
     dx0 = jnp.abs(dx) <= np.spacing(np.finfo(dx.dtype).eps)
-    f = jnp.where(dx0, vs[i - 1], vs[i - 1] + (delta / jnp.where(dx0, 1, dx)) * df)
-    f = jnp.where(t < ts[0], vs[0], f)
-    return jnp.where(t > ts[-1], vs[-1], f)
+    out = []
+    for vs in columns:
+        vs = jnp.asarray(vs)
+        df = vs[i] - vs[i - 1]
+        f = jnp.where(dx0, vs[i - 1], vs[i - 1] + (delta / jnp.where(dx0, 1, dx)) * df)
+        f = jnp.where(t < ts[0], vs[0], f)
+        out.append(jnp.where(t > ts[-1], vs[-1], f))
+    return tuple(out)
