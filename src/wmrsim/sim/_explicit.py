@@ -33,7 +33,8 @@ it costs one step per robot and iteration):
 * **Events** (real-valued ``model.events``, firing when a value crosses from > 0 to ≤ 0): checked
   at the end of each accepted step, which then ends the loop; the crossing time is found once,
   after the loop, on that step's dense output by the Illinois variant of regula falsi
-  (:data:`_ROOT_ITERS` iterations, to rounding in practice), and the run stops there.
+  (:data:`_ROOT_ITERS` iterations, to rounding in practice; every event's search in one loop,
+  so that the event function is compiled once), and the run stops there.
 * **Blow-up**: a step whose candidate state is not finite is rejected and retried shorter (a
   run whose step shrinks to rounding fails with "step size underflow"); an accepted state at
   or beyond :data:`~wmrsim.sim.outcome.BLOW_UP` stops the run (the guard's event).
