@@ -289,7 +289,11 @@ def _outputs(derived, inputs, params, t0, ts, xs, t_end, x_end, rest: dict) -> d
     t_at = jnp.where(jnp.isfinite(t_end), t_end, t0)
     t_all = jnp.concatenate([ts, t_at[None]])
     x_all = jnp.concatenate([xs, x_end[None]])
-    us = jax.vmap(lambda t: evaluate(inputs, t))(t_all)
+    # each input over all times, stacked along the last axis: (n_out + 1, n_u) as the program
+    # returns it (vmap of the stacked inputs builds (n_u, n_out + 1) and transposes it, and
+    # XLA then computes the inputs once for the transpose and once for the derived quantities)
+    us = (jnp.stack([jax.vmap(sig)(t_all) for sig in inputs], axis=1) if inputs else
+          jnp.zeros((t_all.shape[0], 0), t_all.dtype))
     ds = jax.vmap(lambda t, x, u: derived(t, x, u, params))(t_all, x_all, us)
     return {"x": xs, "u": us[:-1], "derived": ds[:-1], "t_end": t_end, "x_end": x_end,
             "u_end": us[-1], "d_end": ds[-1], **rest}
