@@ -11,7 +11,7 @@ Why: an input table is evaluated in every copy of a model's right-hand side in a
 solve (each stage, the start derivative, the samples). Each binary search is a loop of its
 own there, with its own condition and body kernels: Guide 1's tricycle (two tables of 4 and 8
 rows) had 8 of the 13 loops of its single-robot program from its tables; with the comparisons
-the program has 5, compiles ≈ 0.1–0.3 s faster and runs ≈ 40 % faster (docs/performance.md,
+the program has 5, compiles ≈ 0.1–0.3 s faster and runs ≈ 30 % faster (docs/performance.md,
 "Time to the first result"). Past a few dozen rows the comparisons cost more per evaluation
 than the search (measured: 7 against 21 ns at 16 rows, 51 against 33 ns at 64).
 """
