@@ -294,6 +294,7 @@ def test_a_batch_checked_in_one_call_fails_exactly_when_a_robot_would(law):
 
     from wmrsim.friction import FRICTION_LAWS
     from wmrsim.models.skid_steer import SkidSteer
+    from wmrsim.sim.batch import _batch_params
     from wmrsim.sim.stacked import index_tree
 
     m = SkidSteer(friction=FRICTION_LAWS[law]())
@@ -322,20 +323,10 @@ def test_a_batch_checked_in_one_call_fails_exactly_when_a_robot_would(law):
         f = eqx.tree_at(lambda q, fr=fr: tuple(getattr(q, k) for k in fr), base.friction,
                         tuple(fr.values()))
         p = eqx.tree_at(lambda q: q.friction, p, f)
-        axes = jax_tree_axes(p, per_robot=("m",) + tuple(f"friction.{k}" for k in fr))
+        p, axes, _ = _batch_params(m, p, n)           # the per-robot leaves' axes
         alone = [verdict(index_tree(p, axes, i)) for i in range(n)]
         together = verdict(p)
         assert (together == "clean") == all(a == "clean" for a in alone), (trial, alone)
         seen.update(alone)
     assert {"clean", "error"} <= seen
 
-
-def jax_tree_axes(p, per_robot):
-    """The axes pytree of ``p``: 0 for the dotted paths ``per_robot``, None elsewhere."""
-    import jax
-
-    def ax(path, _):
-        name = ".".join(getattr(k, "name", str(k)) for k in path)
-        return 0 if name in per_robot else None
-
-    return jax.tree_util.tree_map_with_path(ax, p)
