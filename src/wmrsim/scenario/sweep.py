@@ -657,7 +657,7 @@ def _sample(scn, spec: SweepSpec, lo: int, hi: int):
                 cols.append(noise.std * z)
                 vals = vals + noise.std * z[:, None]
             else:
-                m = int(math.ceil((t1 - t0) / noise.dt - 1e-9))
+                m = z.shape[1]                       # the noise samples drawn above
                 grid = t0 + noise.dt * np.arange(m)
                 allt = np.union1d(grid, ts[ts < t1])
                 allt = allt[allt >= min(t0, ts[0])]
