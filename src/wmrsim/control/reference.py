@@ -53,7 +53,10 @@ class RefSample(NamedTuple):
     length ``s`` [m] (jax scalars), ``path``: the :class:`Reference` itself (its curve,
     for path followers' nearest-point projections), and ``tangent``: the direction of travel
     along the curve [rad] (equal to ``theta`` unless the reference spins, as an
-    omnidirectional robot may)."""
+    omnidirectional robot may). ``ds``: ṡ, the arc-length rate [m/s] (its sign the direction
+    of travel along the curve); ``gear``: +1, or −1 for a vehicle reversing along the curve
+    (``theta = tangent + π``, ``v = gear ṡ``, ``kappa = gear κ_τ``, ``omega = v kappa``,
+    ``a = gear s̈``)."""
 
     x: ArrayLike
     y: ArrayLike
@@ -65,6 +68,17 @@ class RefSample(NamedTuple):
     s: ArrayLike
     path: object = None
     tangent: ArrayLike = None
+    ds: ArrayLike = None
+    gear: ArrayLike = 1.0
+
+
+def _in_window(s, near, window):
+    """``s`` clamped to ``[near − window, near + window]`` when both are given."""
+    if window is None or near is None:
+        return s
+    import jax.numpy as jnp
+
+    return jnp.clip(s, near - window, near + window)
 
 
 class Curve(eqx.Module):
@@ -74,15 +88,29 @@ class Curve(eqx.Module):
     def at(self, s):
         """``(x, y, theta, kappa)`` at arc length ``s`` [m] (jax scalars)."""
 
+    #: True for a closed curve (its end point is its start point); host bool
+    closed = False
+
     @abc.abstractmethod
-    def project(self, x, y, near=None):
+    def project(self, x, y, near=None, window=None):
         """Arc length of the point of the curve nearest to ``(x, y)`` [m]; ``near``: an arc
         length to resolve periodic curves by (a circle's answer is the one within half a
-        turn of it; default: within half a turn of the start)."""
+        turn of it; default: within half a turn of the start). With ``window`` [m] (and
+        ``near``) only the part ``|s − near| ≤ window`` is searched: a local, in-order
+        projection."""
 
     def length(self) -> float:
         """Arc length of the curve [m] (``inf`` for unbounded curves)."""
         return math.inf
+
+    def max_curvature(self) -> float:
+        """Host-side ``max |κ|`` over the curve [1/m]."""
+        return 0.0
+
+    def clamp(self, s):
+        """``(s clamped to the curve, True where s was inside)``: a finite curve's ``[0, L]``;
+        unbounded curves return ``s`` unchanged."""
+        return s, True
 
 
 class Line(Curve):
@@ -98,10 +126,11 @@ class Line(Curve):
         c, sn = jnp.cos(self.heading), jnp.sin(self.heading)
         return (self.x0 + s * c, self.y0 + s * sn, self.heading + 0.0 * s, 0.0 * s)
 
-    def project(self, x, y, near=None):
+    def project(self, x, y, near=None, window=None):
         import jax.numpy as jnp
 
-        return (x - self.x0) * jnp.cos(self.heading) + (y - self.y0) * jnp.sin(self.heading)
+        s = (x - self.x0) * jnp.cos(self.heading) + (y - self.y0) * jnp.sin(self.heading)
+        return _in_window(s, near, window)
 
 
 class Circle(Curve):
@@ -121,14 +150,19 @@ class Circle(Curve):
         return (self.cx + self.radius * jnp.cos(a), self.cy + self.radius * jnp.sin(a),
                 a + self.direction * jnp.pi / 2, self.direction / self.radius + 0.0 * s)
 
-    def project(self, x, y, near=None):
+    def max_curvature(self) -> float:
+        return 1.0 / abs(float(self.radius))
+
+    def project(self, x, y, near=None, window=None):
         import jax.numpy as jnp
 
         s0 = 0.0 if near is None else near
         a0 = self.start_angle + self.direction * s0 / self.radius
         a = jnp.arctan2(y - self.cy, x - self.cx)
         da = jnp.pi - jnp.mod(jnp.pi - self.direction * (a - a0), 2 * jnp.pi)
-        return s0 + da * self.radius
+        # the distance grows with the angle from the nearest point: within the window the
+        # nearest is the clamp of the one within half a turn of ``near``
+        return _in_window(s0 + da * self.radius, near, window)
 
 
 class SampledCurve(Curve):
@@ -163,6 +197,9 @@ class SampledCurve(Curve):
     def length(self) -> float:
         return float(np.asarray(self.s)[-1])
 
+    def max_curvature(self) -> float:
+        return float(np.max(np.abs(np.asarray(self.kappa))))
+
     def at(self, s):
         import jax.numpy as jnp
 
@@ -170,10 +207,17 @@ class SampledCurve(Curve):
         # jnp.interp of each column bit for bit, with one search for the row of sc
         return interp_many(sc, self.s, (self.xy[:, 0], self.xy[:, 1], self.theta, self.kappa))
 
-    def project(self, x, y, near=None):
+    def clamp(self, s):
+        import jax.numpy as jnp
+
+        return jnp.clip(s, 0.0, self.s[-1]), (s >= 0.0) & (s <= self.s[-1])
+
+    def project(self, x, y, near=None, window=None):
         import jax.numpy as jnp
 
         d2 = (self.xy[:, 0] - x) ** 2 + (self.xy[:, 1] - y) ** 2
+        if window is not None and near is not None:
+            d2 = jnp.where(jnp.abs(self.s - near) <= window, d2, jnp.inf)
         i = jnp.clip(jnp.argmin(d2), 0, self.s.shape[0] - 2)
         p0, p1 = self.xy[i], self.xy[i + 1]
         seg = p1 - p0
@@ -189,7 +233,7 @@ class SampledCurve(Curve):
         fa = jnp.hypot(p0[0] + jnp.clip(lam, 0, 1) * seg[0] - x,
                        p0[1] + jnp.clip(lam, 0, 1) * seg[1] - y)
         fb = jnp.hypot(q0[0] + lam0 * seg0[0] - x, q0[1] + lam0 * seg0[1] - y)
-        return jnp.where(fa <= fb, s_a, s_b)
+        return _in_window(jnp.where(fa <= fb, s_a, s_b), near, window)
 
 
 class TimeLaw(eqx.Module):
@@ -198,6 +242,14 @@ class TimeLaw(eqx.Module):
     @abc.abstractmethod
     def __call__(self, t):
         """``(s, v, a)`` at time ``t`` [s]: arc length [m], speed [m/s], acceleration."""
+
+    def start(self) -> float:
+        """Host-side start time [s]."""
+        return float(self.t0)
+
+    @abc.abstractmethod
+    def direction(self) -> float:
+        """Host-side sign of the travel along ``s`` (+1, −1, 0 standing)."""
 
 
 class ConstantSpeed(TimeLaw):
@@ -209,6 +261,9 @@ class ConstantSpeed(TimeLaw):
 
     def __call__(self, t):
         return self.s0 + self.v * (t - self.t0), self.v + 0.0 * t, 0.0 * t
+
+    def direction(self) -> float:
+        return float(np.sign(float(self.v)))
 
 
 class Trapezoid(TimeLaw):
@@ -242,6 +297,9 @@ class Trapezoid(TimeLaw):
         a = jnp.where(done | (t < self.t0), 0.0, a)
         return self.sign * s, self.sign * v, self.sign * a
 
+    def direction(self) -> float:
+        return float(np.sign(float(self.sign)))
+
 
 class TableLaw(TimeLaw):
     """A time law from samples: ``s = interp(t; ts, s_k)``, ``ṡ = interp(t; ts, v_k)`` with
@@ -256,41 +314,80 @@ class TableLaw(TimeLaw):
         s, v = interp_many(t, self.ts, (self.s, self.v))   # jnp.interp's bits, one search
         return s, v, 0.0 * t
 
+    def start(self) -> float:
+        return float(np.asarray(self.ts)[0])
+
+    def direction(self) -> float:
+        s = np.asarray(self.s)
+        return float(np.sign(s[-1] - s[0]))
+
 
 class Reference(eqx.Module):
-    """A curve and a time law: :meth:`__call__` gives the :class:`RefSample` at ``t``.
+    """A curve, a time law and a gear: :meth:`__call__` gives the :class:`RefSample` at ``t``::
 
-    ``spin``: optional ``(θ_a, θ_b, length)`` — the reference heading is then
-    ``θ_a + (θ_b − θ_a) clip(s / length, 0, 1)`` instead of the tangent (an omnidirectional
-    robot turning while it moves along a line), with ``ω_r = ṡ (θ_b − θ_a) / length`` while
-    ``0 < s < length``."""
+        s = clamp(s_law(t), 0, L),   ṡ = ṡ_law(t) (0 once clamped),   (x, y, τ, κ_τ) = curve(s)
+        θ_r = τ + (1 − gear) π/2,   v_r = gear ṡ,   κ_r = gear κ_τ,   ω_r = v_r κ_r,
+        a_r = gear s̈
+
+    ``gear`` +1 (forward) or −1: the vehicle faces backwards along the curve's tangent (it
+    reverses along the points in the order given). A finite curve (length ``L``) stops the
+    reference at its ends. ``spin``: optional ``(θ_a, θ_b, length)`` — the reference heading
+    is then ``θ_a + (θ_b − θ_a) clip(s / length, 0, 1)`` instead of the tangent (an
+    omnidirectional robot turning while it moves along a line), with
+    ``ω_r = ṡ (θ_b − θ_a) / length`` while ``0 < s < length``."""
 
     curve: Curve
     law: TimeLaw
     spin: tuple | None = None
+    gear: ArrayLike = 1.0
 
-    def _heading(self, s, v, th, k):
+    def _sample(self, s, ds, sdd):
         import jax.numpy as jnp
 
+        s, inside = self.curve.clamp(s)
+        ds = jnp.where(inside, ds, 0.0 * ds)
+        sdd = jnp.where(inside, sdd, 0.0 * sdd)
+        x, y, tau, k = self.curve.at(s)
+        g = self.gear
+        v, kap = g * ds, g * k
         if self.spin is None:
-            return th, v * k
-        a, b, length = self.spin
-        inside = (s > 0) & (s < length)
-        return (a + (b - a) * jnp.clip(s / length, 0.0, 1.0),
-                jnp.where(inside, v * (b - a) / length, 0.0 * v))
+            head, w = tau + (1.0 - g) * (jnp.pi / 2), v * kap
+        else:
+            a, b, length = self.spin
+            on = (s > 0) & (s < length)
+            head = a + (b - a) * jnp.clip(s / length, 0.0, 1.0)
+            w = jnp.where(on, ds * (b - a) / length, 0.0 * ds)
+        return RefSample(x, y, head, v, w, kap, g * sdd, s, self, tau, ds, g + 0.0 * s)
 
     def __call__(self, t) -> RefSample:
-        s, v, a = self.law(t)
-        x, y, th, k = self.curve.at(s)
-        head, w = self._heading(s, v, th, k)
-        return RefSample(x, y, head, v, w, k, a, s, self, th)
+        s, ds, sdd = self.law(t)
+        return self._sample(s, ds, sdd)
 
-    def at_s(self, s, v=0.0) -> RefSample:
-        """The reference pose at arc length ``s`` (speed ``v``), for path following."""
-        x, y, th, k = self.curve.at(s)
-        v = v + 0.0 * s
-        head, w = self._heading(s, v, th, k)
-        return RefSample(x, y, head, v, w, k, 0.0 * s, s, self, th)
+    def at_s(self, s, ds=0.0) -> RefSample:
+        """The reference at arc length ``s`` [m] with arc-length rate ``ds`` [m/s] (gear
+        applied, ``a = 0``), for path following."""
+        return self._sample(s, ds + 0.0 * s, 0.0 * s)
+
+    def goal(self):
+        """Host-side ``(x, y, θ, s_goal)`` of the end a finite reference travels to: ``s = L``
+        when it travels forward along ``s``, ``0`` backwards (where it stands when its speed
+        is 0); ``None`` for an unbounded curve (line, circle)."""
+        length = self.curve.length()
+        if not math.isfinite(length):
+            return None
+        d = self.law.direction()
+        if d > 0:
+            sg = length
+        elif d < 0:
+            sg = 0.0
+        else:
+            sg = float(np.clip(float(self.law(self.law.start())[0]), 0.0, length))
+        r = self.at_s(sg)
+        return float(r.x), float(r.y), float(r.theta), float(sg)
+
+    def max_curvature(self) -> float:
+        """Host-side ``max |κ|`` over the curve [1/m] (finite for every curve here)."""
+        return self.curve.max_curvature()
 
 
 def track_errors(x, y, theta, ref: RefSample):

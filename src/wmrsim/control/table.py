@@ -20,11 +20,11 @@ __all__ = ["closed_loop_from_table", "reference_from_table", "CONTROLLER_KEYS",
 
 CONTROLLER_KEYS = ("type", "gains", "options", "rate", "limits", "rate_limits", "noise",
                    "noise_dt", "seed", "reference")
-_COMMON = ("type", "speed", "profile", "s0", "t0", "spin", "spin_length")
+_COMMON = ("type", "speed", "profile", "s0", "t0", "spin", "spin_length", "gear")
 REFERENCE_KEYS = {"line": _COMMON + ("start", "heading"),
                   "circle": _COMMON + ("center", "radius", "start_angle", "direction"),
                   "polyline": _COMMON + ("points",),
-                  "csv": ("type", "file", "time", "x", "y", "spin", "spin_length")}
+                  "csv": ("type", "file", "time", "x", "y", "spin", "spin_length", "gear")}
 PROFILE_KEYS = ("v", "a", "length")
 #: Highest sample rate [Hz] (every sample is a step of the solver).
 MAX_RATE_HZ = 1e6
@@ -79,12 +79,13 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
         raise InputError(f"type = {shown(kind)}{suggest(str(kind), REFERENCE_KEYS)}; expected "
                          f"one of {', '.join(REFERENCE_KEYS)}", f"{where}.type")
     check_keys(d, REFERENCE_KEYS[kind], where)
+    gear = _gear(d, where)
     if kind == "csv":
         ref = _from_csv(d, where, base)
         if "spin" in d:
             raise InputError("a CSV trajectory's heading is its tangent; spin is not "
                              "supported for it", f"{where}.spin")
-        return ref
+        return Reference(ref.curve, ref.law, None, gear)
     if kind == "line":
         x0, y0 = _pair(d.get("start", [0, 0]), f"{where}.start")
         curve = Line(x0, y0, _num(d.get("heading", 0), f"{where}.heading"))
@@ -145,7 +146,21 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
         spin = (_num(sp[0], f"{where}.spin[0]"), _num(sp[1], f"{where}.spin[1]"), length)
     elif "spin_length" in d:
         raise InputError("spin_length without spin", f"{where}.spin_length")
-    return Reference(curve, law, spin)
+    return Reference(curve, law, spin, gear)
+
+
+GEARS = {"forward": 1.0, "reverse": -1.0}
+
+
+def _gear(d: Mapping, where: str) -> float:
+    """``gear`` → +1.0 (``"forward"``, default) or −1.0 (``"reverse"``: the vehicle faces
+    backwards along the curve, driving the points in the order given)."""
+    g = d.get("gear", "forward")
+    if not isinstance(g, str) or g not in GEARS:
+        raise InputError(f"gear = {shown(g)}{suggest(str(g), GEARS)}; expected \"forward\" or "
+                         "\"reverse\" (the vehicle facing backwards along the points)",
+                         f"{where}.gear")
+    return GEARS[g]
 
 
 def _limits(d, names, where, rate=False):
