@@ -25,7 +25,7 @@ REFERENCE_KEYS = {"line": _COMMON + ("start", "heading"),
                   "circle": _COMMON + ("center", "radius", "start_angle", "direction"),
                   "polyline": _COMMON + ("points",),
                   "csv": ("type", "file", "time", "x", "y", "spin", "spin_length", "gear")}
-PROFILE_KEYS = ("v", "a", "length")
+PROFILE_KEYS = ("v", "a", "length", "a_lat")
 #: Highest sample rate [Hz] (every sample is a step of the solver).
 MAX_RATE_HZ = 1e6
 #: Most noise draws per state (span / interval).
@@ -69,8 +69,26 @@ def _from_csv(d: Mapping, where: str, base):
 
 def reference_from_table(d: Mapping, where: str = "controller.reference", base=None):
     """A :class:`~wmrsim.control.reference.Reference` from its table (docs/control.md);
-    ``base``: the folder a ``csv`` reference's file is relative to."""
-    from .reference import Circle, ConstantSpeed, Line, Reference, SampledCurve, Trapezoid
+    ``base``: the folder a ``csv`` reference's file is relative to.
+
+    Typed ``points`` become the smooth curve through them
+    (:class:`~wmrsim.control.reference.SampledCurve`). ``gear = "reverse"`` drives the curve
+    facing backwards (``θ_r = τ + π``, ``v_r = −ṡ``). On a finite curve (polyline, csv) a
+    time law that would leave the curve at once (a negative speed from its start) is refused,
+    as are ``s0`` off the curve and a ``profile.length`` longer than the curve ahead;
+    ``profile.length`` defaults to the rest of the curve there. ``profile.a_lat`` [m/s²]
+    limits the speed to ``√(a_lat / |κ|)``
+    (:meth:`~wmrsim.control.reference.ProfileLaw.curvature_limited`)."""
+    from .reference import (
+        MAX_POINTS,
+        Circle,
+        ConstantSpeed,
+        Line,
+        ProfileLaw,
+        Reference,
+        SampledCurve,
+        Trapezoid,
+    )
 
     if not isinstance(d, Mapping):
         raise InputError(f"expected a table, got {shown(d)}", where)
@@ -105,29 +123,60 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
         if not isinstance(pts, list):
             raise InputError(f"points = {shown(pts)}; expected a list of [x, y]",
                              f"{where}.points")
-        if len(pts) > 100_000:
-            raise InputError(f"{len(pts)} points; at most 100000", f"{where}.points")
+        if len(pts) > MAX_POINTS:
+            raise InputError(f"{len(pts)} points; at most {MAX_POINTS}", f"{where}.points")
         xy = np.array([_pair(p, f"{where}.points[{i}]") for i, p in enumerate(pts)])
         curve = SampledCurve.from_points(xy, f"{where}.points")
     if "speed" in d and "profile" in d:
         raise InputError("give speed (constant) or profile (trapezoid), not both", where)
     t0 = _num(d.get("t0", 0), f"{where}.t0")
+    s0 = _num(d.get("s0", 0), f"{where}.s0")
+    total = curve.length()
+    finite = math.isfinite(total)
+    if finite and not 0.0 <= s0 <= total:
+        raise InputError(f"s0 = {s0:g} m is off the {kind} (its arc length runs from 0 to "
+                         f"{total:.6g} m)", f"{where}.s0")
+    profile_length = None
     if "profile" in d:
         pr = d["profile"]
+        if not isinstance(pr, Mapping):
+            raise InputError(f"profile = {shown(pr)}; expected a table {{ v, a, length }}",
+                             f"{where}.profile")
         check_keys(pr, PROFILE_KEYS, f"{where}.profile")
-        for k in PROFILE_KEYS:
+        for k in ("v", "a"):
             if k not in pr:
                 raise InputError(f"missing key {k!r}", f"{where}.profile")
         v = _num(pr["v"], f"{where}.profile.v")
         if v == 0:
             raise InputError("v = 0; expected a non-zero cruise speed (m/s; negative: "
-                             "backwards)", f"{where}.profile.v")
-        law = Trapezoid(abs(v), _num(pr["a"], f"{where}.profile.a", True),
-                        _num(pr["length"], f"{where}.profile.length", True), t0,
-                        math.copysign(1.0, v))
+                             "backwards along the curve)", f"{where}.profile.v")
+        ahead = (total - s0 if v > 0 else s0) if finite else math.inf
+        if finite:
+            _refuse_standing(kind, v, s0, total, f"{where}.profile.v")
+        if "length" in pr:
+            length = _num(pr["length"], f"{where}.profile.length", True)
+            if length > ahead * (1 + 1e-12):
+                raise InputError(f"length = {length:g} m is longer than the {kind} ahead of "
+                                 f"s0 = {s0:g} m in the direction of travel ({ahead:.6g} m of "
+                                 f"a {total:.6g} m path)", f"{where}.profile.length")
+        elif finite:
+            length = ahead
+        else:
+            raise InputError(f"missing key 'length' (m): a {kind} has no end to stop at",
+                             f"{where}.profile")
+        profile_length = length
+        acc = _num(pr["a"], f"{where}.profile.a", True)
+        sign = math.copysign(1.0, v)
+        if "a_lat" in pr:
+            a_lat = _num(pr["a_lat"], f"{where}.profile.a_lat", True)
+            law = ProfileLaw.curvature_limited(curve, abs(v), acc, length, a_lat, t0, sign, s0)
+        else:
+            law = Trapezoid(abs(v), acc, length, t0, sign, s0)
     else:
-        law = ConstantSpeed(_num(d.get("speed", 0.5), f"{where}.speed"),
-                            _num(d.get("s0", 0), f"{where}.s0"), t0)
+        speed = _num(d.get("speed", 0.5), f"{where}.speed")
+        if finite:
+            _refuse_standing(kind, speed, s0, total, f"{where}.speed")
+        law = ConstantSpeed(speed, s0, t0)
     spin = None
     if "spin" in d:
         sp = d["spin"]
@@ -136,10 +185,10 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
                              f"{where}.spin")
         if "spin_length" in d:
             length = _num(d["spin_length"], f"{where}.spin_length", True)
-        elif "profile" in d:
-            length = _num(d["profile"]["length"], f"{where}.profile.length", True)
-        elif math.isfinite(curve.length()):
-            length = curve.length()
+        elif profile_length is not None:
+            length = profile_length
+        elif finite:
+            length = total
         else:
             raise InputError("a spinning reference on an unbounded curve needs spin_length "
                              "(m of arc over which the heading turns)", f"{where}.spin")
@@ -147,6 +196,22 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
     elif "spin_length" in d:
         raise InputError("spin_length without spin", f"{where}.spin_length")
     return Reference(curve, law, spin, gear)
+
+
+def _refuse_standing(kind: str, v: float, s0: float, total: float, where: str) -> None:
+    """InputError for a time law that leaves a finite curve at once: backwards from its start
+    or forwards from its end (the reference would stand there for the whole run)."""
+    key = where.rsplit(".", 1)[-1]
+    if v < 0 and s0 <= 0.0:
+        raise InputError(f"{key} = {v:g} runs the {kind} backwards from its start (s0 = 0), "
+                         "so the reference would stand there: to reverse along the points in "
+                         "their order give gear = \"reverse\" with a positive speed; to run "
+                         f"the {kind} backwards from its end give s0 = {total:.6g} (its "
+                         "length)", where)
+    if v > 0 and s0 >= total:
+        raise InputError(f"{key} = {v:g} runs the {kind} forwards from its end (s0 = "
+                         f"{s0:g} m), so the reference would stand there: give a negative "
+                         "speed to run it backwards, or a smaller s0", where)
 
 
 GEARS = {"forward": 1.0, "reverse": -1.0}
