@@ -272,13 +272,13 @@ class SampledCurve(Curve):
         return float(np.asarray(self.kmax))
 
     def kappa_grid(self, lo: float, hi: float):
-        """Host-side ``(s, κ_τ)``: the curve's own fine sampling in ``u`` (8 … 64 points per
-        segment, ≈ 4 :data:`GRID_MIN` over the curve; 4 per segment past 10,000 points)
+        """Host-side ``(s, κ_τ)``: the curve's own fine sampling in ``u`` (≈ 4 :data:`GRID_MIN`
+        points over the curve, at least 8 per segment; 4 per segment past 10,000 points)
         restricted to ``(lo, hi)``, with ``lo`` and ``hi``."""
         knots, c, S = (np.asarray(q, float) for q in (self.u, self.c, self.S))
         h = np.diff(knots)
         m = (np.full(h.shape, 4) if h.size > 10_000
-             else np.clip(np.ceil(4 * GRID_MIN * h / knots[-1]), 8, 64).astype(int))
+             else np.clip(np.ceil(4 * GRID_MIN * h / knots[-1]), 8, 4 * GRID_MIN).astype(int))
         seg = np.repeat(np.arange(h.size), m)
         frac = np.concatenate([np.arange(k) / k for k in m])
         w = frac * h[seg]
@@ -630,12 +630,13 @@ class TableLaw(TimeLaw):
     def __call__(self, t):
         import jax.numpy as jnp
 
-        n = self.ts.shape[0]
-        i = jnp.clip(rows_at_or_before(self.ts, t) - 1, 0, n - 2)
-        h = self.ts[i + 1] - self.ts[i]
-        tc = jnp.clip(t, self.ts[0], self.ts[-1])
-        q = (tc - self.ts[i]) / h
-        s0, s1, m0, m1 = self.s[i], self.s[i + 1], self.v[i] * h, self.v[i + 1] * h
+        ts, sk, vk = (jnp.asarray(q) for q in (self.ts, self.s, self.v))
+        n = ts.shape[0]
+        i = jnp.clip(rows_at_or_before(ts, t) - 1, 0, n - 2)
+        h = ts[i + 1] - ts[i]
+        tc = jnp.clip(t, ts[0], ts[-1])
+        q = (tc - ts[i]) / h
+        s0, s1, m0, m1 = sk[i], sk[i + 1], vk[i] * h, vk[i + 1] * h
         # Hermite basis in q ∈ [0, 1]
         s = (s0 + q * (m0 + q * (3.0 * (s1 - s0) - 2.0 * m0 - m1
                                  + q * (2.0 * (s0 - s1) + m0 + m1))))
@@ -643,7 +644,7 @@ class TableLaw(TimeLaw):
                         + 3.0 * q * (2.0 * (s0 - s1) + m0 + m1))) / h
         dds = (2.0 * (3.0 * (s1 - s0) - 2.0 * m0 - m1)
                + 6.0 * q * (2.0 * (s0 - s1) + m0 + m1)) / h**2
-        inside = (t >= self.ts[0]) & (t <= self.ts[-1])
+        inside = (t >= ts[0]) & (t <= ts[-1])
         return s, jnp.where(inside, ds, 0.0 * ds), jnp.where(inside, dds, 0.0 * dds)
 
     def start(self) -> float:

@@ -15,8 +15,8 @@ import numpy as np
 from ..errors import InputError, check_keys, shown, suggest
 from ..expr import parse_quantity
 
-__all__ = ["closed_loop_from_table", "reference_from_table", "CONTROLLER_KEYS",
-           "REFERENCE_KEYS", "MAX_RATE_HZ"]
+__all__ = ["closed_loop_from_table", "reference_from_table", "reference_warnings",
+           "CONTROLLER_KEYS", "REFERENCE_KEYS", "MAX_RATE_HZ"]
 
 CONTROLLER_KEYS = ("type", "gains", "options", "rate", "limits", "rate_limits", "noise",
                    "noise_dt", "seed", "reference")
@@ -228,6 +228,60 @@ def _gear(d: Mapping, where: str) -> float:
     return GEARS[g]
 
 
+def reference_warnings(plant, plant_params, ref, u_min, u_max, t_span) -> list[str]:
+    """What a reference asks that the plant cannot do, as one-line messages (empty: nothing),
+    from :func:`~wmrsim.control.reference.curvature_report` over the run ``t_span``:
+
+    * a car-like plant (``bicycle``, or a wheel table driven by body inputs ``v``,
+      ``beta_s``) with a steering limit ``β ∈ [β_lo, β_hi]``: body curvatures
+      ``κ_r = tan β / d`` within ``[tan β_lo / d, tan β_hi / d]`` (``d`` the wheelbase);
+    * a ``unicycle`` with a limit on ``omega``: the turn rate ``ω_r = v_r κ_r`` at the
+      reference's own speed;
+    * a limit on ``v`` (either): the reference's speed ``v_r``.
+
+    Other plants (trailer chains, skid steer, omnidirectional tables) are not checked."""
+    from .reference import curvature_report
+
+    names = tuple(plant.input_names)
+    lo, hi = np.asarray(u_min, float), np.asarray(u_max, float)
+
+    def rng(name):
+        i = names.index(name)
+        return float(lo[i]), float(hi[i])
+
+    kappa = omega = speed = None
+    car = names == ("v", "beta_s") and plant.name in ("bicycle", "wheeled")
+    if car:
+        b_lo, b_hi = rng("beta_s")
+        if math.isfinite(b_lo) or math.isfinite(b_hi):
+            if plant.name == "bicycle":
+                wb = float(plant_params.d)
+            else:
+                from .controllers._car import table_wheelbase
+
+                try:
+                    wb = table_wheelbase(plant)
+                except InputError:
+                    wb = 0.0
+            if wb > 0:
+                def k(b):
+                    return math.copysign(math.inf, b) if abs(b) >= math.pi / 2 \
+                        else math.tan(b) / wb
+                kappa = (k(b_lo), k(b_hi), f"beta_s within [{b_lo:g}, {b_hi:g}] rad with "
+                         f"wheelbase {wb:g} m")
+    elif plant.name == "unicycle" and names == ("v", "omega"):
+        w_lo, w_hi = rng("omega")
+        if math.isfinite(w_lo) or math.isfinite(w_hi):
+            omega = (w_lo, w_hi, "omega is limited")
+    if (car or plant.name == "unicycle") and "v" in names:
+        v_lo, v_hi = rng("v")
+        if math.isfinite(v_lo) or math.isfinite(v_hi):
+            speed = (v_lo, v_hi, "v is limited")
+    if kappa is None and omega is None and speed is None:
+        return []
+    return curvature_report(ref, t_span, kappa=kappa, omega=omega, speed=speed)
+
+
 def _limits(d, names, where, rate=False):
     lo, hi = np.full(len(names), -np.inf), np.full(len(names), np.inf)
     check_keys(d, names, where)
@@ -310,6 +364,15 @@ def closed_loop_from_table(plant, plant_params, d: Mapping, t_span, where="contr
             signals[f"noise_{s}"] = Table(ts, sd * rng.standard_normal(k), "previous")
     ref = (reference_from_table(d["reference"], f"{where}.reference", base) if "reference" in d
            else Reference(Line(), ConstantSpeed(0.0)))
+    # -- the reference against what the plant can do (refs branch; reported before the run)
+    if "reference" in d:
+        import warnings
+
+        from .reference import ReferenceWarning
+
+        for msg in reference_warnings(plant, plant_params, ref, lo, hi, t_span):
+            warnings.warn(f"{where}.reference: {msg}", ReferenceWarning, stacklevel=2)
+    # --
     params = ClosedLoopParams(plant_params, cparams, ref, lo, hi, rmax)
     ctrl.validate_params(cparams)          # before anything runs (wmrsim validate too)
     return ClosedLoop(plant, ctrl, period, tuple(stds), params), params, signals
