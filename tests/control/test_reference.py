@@ -339,9 +339,9 @@ def test_a_lateral_acceleration_profile_keeps_its_limits(pts, v, a, a_lat):
         assert float(end.s) == pytest.approx(ref.curve.length()) and float(end.v) == 0.0
     speed, k, acc = np.abs(np.asarray(r.v)), np.abs(np.asarray(r.kappa)), np.asarray(r.a)
     assert np.all(speed <= v * (1 + 1e-12))
-    assert np.all(speed <= np.sqrt(a_lat / k) * (1 + 1e-4))
+    assert np.all(speed <= np.sqrt(a_lat / k) * (1 + 1e-6))
     assert np.all(np.abs(acc) <= a * (1 + 1e-9))
-    assert np.all(speed**2 * k <= a_lat * (1 + 2e-4))            # the lateral acceleration
+    assert np.all(speed**2 * k <= a_lat * (1 + 2e-6))            # the lateral acceleration
     assert np.max(speed**2 * k) > 0.9 * a_lat                    # and it is used
     assert np.max(speed) > 0.9 * min(v, math.sqrt(a_lat / np.min(k[k > 0])))
 

@@ -257,12 +257,16 @@ class SampledCurve(Curve):
         m = np.clip(np.ceil(1000 * h / u[-1]), 2, 64).astype(int)
         if p.shape[0] > 20_000:
             m[:] = 2
-        ud = np.concatenate([u[i] + h[i] * np.arange(m[i]) / m[i] for i in range(len(h))]
-                            + [u[-1:]])
+        rep = np.repeat(np.arange(h.size), m)
+        start = np.concatenate([[0], np.cumsum(m)[:-1]])
+        ud = np.concatenate([u[rep] + h[rep] * (np.arange(rep.size) - start[rep]) / m[rep],
+                             u[-1:]])
         seg = np.clip(np.searchsorted(u, ud, side="right") - 1, 0, len(h) - 1)
         wd = ud - u[seg]
         xyd = _h_pos(c[seg], wd)
-        sd = S[seg] + _h_arc(c[seg], wd)
+        sd = S[seg].copy()
+        mid = wd > 0                                    # (the knots' arc lengths are S)
+        sd[mid] += _h_arc(c[seg[mid]], wd[mid])
         return cls(u, c, S, mid, sd, ud, xyd, float(np.max(np.abs(kap))), closed)
 
     def length(self) -> float:
@@ -273,14 +277,15 @@ class SampledCurve(Curve):
 
     def kappa_grid(self, lo: float, hi: float):
         """Host-side ``(s, κ_τ)``: the curve's own fine sampling in ``u`` (≈ 4 :data:`GRID_MIN`
-        points over the curve, at least 8 per segment; 4 per segment past 10,000 points)
+        points over the curve, at least 8 per segment; 4 per segment past 10,000 points, the
+        knots alone past 25,000)
         restricted to ``(lo, hi)``, with ``lo`` and ``hi``."""
         knots, c, S = (np.asarray(q, float) for q in (self.u, self.c, self.S))
         h = np.diff(knots)
-        m = (np.full(h.shape, 4) if h.size > 10_000
+        m = (np.full(h.shape, 1 if h.size > 25_000 else 4) if h.size > 10_000
              else np.clip(np.ceil(4 * GRID_MIN * h / knots[-1]), 8, 4 * GRID_MIN).astype(int))
         seg = np.repeat(np.arange(h.size), m)
-        frac = np.concatenate([np.arange(k) / k for k in m])
+        frac = (np.arange(seg.size) - np.concatenate([[0], np.cumsum(m)[:-1]])[seg]) / m[seg]
         w = frac * h[seg]
         s = S[seg] + _h_arc(c[seg], w)
         d1, d2 = _h_der(c[seg], w[:, None])
@@ -451,9 +456,13 @@ def _h_pos(c, w):
 def _h_der(c, w):
     """Host: ``r'``, ``r''`` at ``w`` (k segments, (k, m)) for coefficients ``c`` (k, 4, 2):
     (k, m, 2) each."""
-    a, b, cc = c[:, None, 0, :], c[:, None, 1, :], c[:, None, 2, :]
-    w = w[..., None]
-    return (3.0 * a * w + 2.0 * b) * w + cc, 6.0 * a * w + 2.0 * b
+    # per coordinate, on contiguous (k, 1) columns (strided broadcasts are many times slower)
+    d1, d2 = [], []
+    for j in (0, 1):
+        a, b, cc = (np.ascontiguousarray(c[:, q, j])[:, None] for q in (0, 1, 2))
+        d1.append((3.0 * a * w + 2.0 * b) * w + cc)
+        d2.append(6.0 * a * w + 2.0 * b)
+    return np.stack(d1, axis=-1), np.stack(d2, axis=-1)
 
 
 def _h_kappa(d1, d2):
@@ -578,13 +587,15 @@ class ProfileLaw(TimeLaw):
             cap_seg = np.minimum(v, np.sqrt(a_lat / kk))
         cap = np.minimum(np.concatenate([[v], cap_seg]), np.concatenate([cap_seg, [v]]))
         dd = np.diff(d)
-        w = np.minimum(cap, v)
-        w[0] = 0.0
-        for j in range(len(dd)):
-            w[j + 1] = min(w[j + 1], math.sqrt(w[j] ** 2 + 2 * a * dd[j]))
-        w[-1] = 0.0
-        for j in range(len(dd) - 1, -1, -1):
-            w[j] = min(w[j], math.sqrt(w[j + 1] ** 2 + 2 * a * dd[j]))
+        # the passes on E = w²: E_{j+1} = min(C_{j+1}, E_j + 2 a Δ_j) from E_0 = 0 is
+        # E_j = D_j + min_{k ≤ j} (C_k − D_k) with D_j = Σ 2 a Δ (and backwards alike)
+        c2 = np.minimum(cap, v) ** 2
+        c2[0] = c2[-1] = 0.0
+        D = np.concatenate([[0.0], np.cumsum(2 * a * dd)])
+        e = D + np.minimum.accumulate(c2 - D)
+        B = D[-1] - D                                   # Σ 2 a Δ from node j to the end
+        e = np.minimum(e, (B + np.minimum.accumulate((e - B)[::-1])[::-1]))
+        w = np.sqrt(np.maximum(e, 0.0))
         acc = (w[1:] ** 2 - w[:-1] ** 2) / (2 * dd)
         dt = 2 * dd / (w[:-1] + w[1:])
         return cls(np.concatenate([[0.0], np.cumsum(dt)]), d, w, acc, t0, sign, s0)
