@@ -107,6 +107,17 @@ class Controller(abc.ABC):
     def state_units(self, plant) -> tuple[str, ...]:
         return ()
 
+    def estimator_states(self, plant) -> tuple[str, ...]:
+        """The names among :meth:`state_names` of estimators that run in continuous time
+        even when the command is sampled (a path follower's progress point); the others
+        (integrators) make the controller continuous-only (default: none)."""
+        return ()
+
+    def check_reference(self, plant, p, reference, where: str = "controller.reference") -> None:
+        """Host-side check that the controller, with gains ``p``, can follow ``reference``
+        (its direction of travel, say); :class:`InputError` naming ``where`` otherwise
+        (default: any reference)."""
+
     @abc.abstractmethod
     def default_params(self, plant):
         """The controller's parameter pytree (gains) for ``plant``: an equinox module."""

@@ -19,6 +19,9 @@ added to the command before the limits; 0 when not given in a scenario), ``n`` o
 measurement noise: one more input ``noise_<state>`` per noisy state (a held table of seeded
 draws in scenario files). ``ρ`` the rate limits [unit/s] (sampled loops only).
 
+Controller states are integrated in continuous time; a sampled loop accepts only those the
+controller flags as estimators (:meth:`~wmrsim.control.base.Controller.estimator_states`: a
+path follower's progress point), an integrator makes the controller continuous-only.
 Sampled loops hold ``u_k`` in states ``held_<input>``, the raw command in ``cmd_<input>``, and
 count samples in ``samples``; the engine steps onto every sample instant
 (:meth:`ClosedLoop.next_reset`) and applies :meth:`ClosedLoop.reset` there, so no sample is
@@ -30,7 +33,9 @@ Derived columns: the plant's, then ``ref_x``, ``ref_y``, ``ref_theta``, ``ref_v`
 reference pose and speed), ``e_along``, ``e_cross``, ``e_heading`` (the errors of the
 controller's tracked pose, :meth:`~wmrsim.control.base.Controller.tracked_pose`, in the
 reference frame, :func:`~wmrsim.control.reference.track_errors`; for a path follower at the
-path's nearest point, ``e_along`` then the arc-length lag behind the time law),
+path's nearest point — the controller's own in-order, windowed one,
+:meth:`~wmrsim.control.controllers._path.PathFollower.nearest` — ``e_along`` then the
+arc-length lag behind the time law),
 ``<input>_cmd`` (the command before limits) and ``<input>_applied`` (what the plant gets).
 """
 
@@ -96,10 +101,12 @@ class ClosedLoop(Model):
             if not (math.isfinite(T) and T > 0):
                 raise InputError(f"period = {self.period!r}; expected T > 0 s", "rate")
             object.__setattr__(self, "period", T)
-            if self.controller.state_names(self.plant):
+            est = set(self.controller.estimator_states(self.plant))
+            held = [n for n in self.controller.state_names(self.plant) if n not in est]
+            if held:
                 raise InputError(f"the {self.controller.name!r} controller has states of its "
-                                 "own (an integrator); it runs in continuous time only: drop "
-                                 "rate", "controller.rate")
+                                 f"own ({', '.join(held)}: an integrator); it runs in "
+                                 "continuous time only: drop rate", "controller.rate")
         for s in self.noise_states:
             if s not in self.plant.state_names:
                 raise InputError(f"unknown state {s!r}; the {self.plant.name} model's states: "
@@ -226,6 +233,7 @@ class ClosedLoop(Model):
     def validate_params(self, params) -> None:
         self.plant.validate_params(params.plant)
         self.controller.validate_params(params.controller)
+        self.controller.check_reference(self.plant, params.controller, params.reference)
         lo, hi = np.asarray(params.u_min, float), np.asarray(params.u_max, float)
         if lo.shape[-1:] == (self._nu,) and np.any(lo > hi):
             i = int(np.flatnonzero(np.atleast_2d(lo > hi).any(axis=0))[0])
@@ -303,11 +311,13 @@ class ClosedLoop(Model):
         """The derived columns (:attr:`derived_names`, module docstring), (n_d,)."""
         import jax.numpy as jnp
 
-        x, _z, _xm, ref, cmd, ua = self._applied(t, xa, u, p)
+        x, z, _xm, ref, cmd, ua = self._applied(t, xa, u, p)
         px, py, pth = self.controller.tracked_pose(self.plant, x, p.plant)
         if self.controller.path_following:   # errors at the nearest point, e_along the lag
-            s_near = p.reference.curve.project(px, py, ref.s)
-            _ea, ec, eh = track_errors(px, py, pth, p.reference.at_s(s_near, ref.v))
+            # the controller's own in-order nearest point (its progress window), of the true
+            # state: the same point the controller steers onto
+            s_near = self.controller.nearest(self.plant, x, z, ref, p.controller, p.plant)
+            _ea, ec, eh = track_errors(px, py, pth, p.reference.at_s(s_near, ref.ds))
             ea = s_near - ref.s
         else:
             ea, ec, eh = track_errors(px, py, pth, ref)

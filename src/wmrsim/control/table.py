@@ -247,4 +247,5 @@ def closed_loop_from_table(plant, plant_params, d: Mapping, t_span, where="contr
            else Reference(Line(), ConstantSpeed(0.0)))
     params = ClosedLoopParams(plant_params, cparams, ref, lo, hi, rmax)
     ctrl.validate_params(cparams)          # before anything runs (wmrsim validate too)
+    ctrl.check_reference(plant, cparams, ref, f"{where}.reference")
     return ClosedLoop(plant, ctrl, period, tuple(stds), params), params, signals

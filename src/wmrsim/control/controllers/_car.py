@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import ClassVar
 
 from ...errors import InputError
-from ..base import Controller
+from ._path import PathFollower
 
 CAR_MODELS = ("bicycle", "wheeled")
 
@@ -42,12 +42,12 @@ def wheelbase(plant, p, pp):
     return pp.d if plant.name == "bicycle" else p.wheelbase
 
 
-class CarController(Controller):
+class CarController(PathFollower):
     """Base of the car-like path followers: car-like plants only (:func:`check_car`), gains
-    of class :attr:`gains_class` with the table's ``wheelbase`` filled in."""
+    of class :attr:`gains_class` with the table's ``wheelbase`` filled in; the progress state,
+    windowed nearest point and stopping speed of :class:`._path.PathFollower`."""
 
     models: ClassVar[tuple[str, ...]] = CAR_MODELS
-    path_following: ClassVar[bool] = True
     #: the gains' equinox module; it has a ``wheelbase`` field [m]
     gains_class: ClassVar[type]
 

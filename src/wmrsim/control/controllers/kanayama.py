@@ -1,4 +1,4 @@
-"""Kanayama's trajectory tracker for the unicycle / differential drive.
+"""Kanayama's trajectory tracker for the unicycle / differential drive, both directions of travel.
 
 Y. Kanayama, Y. Kimura, F. Miyazaki, T. Noguchi, "A stable tracking control method for an
 autonomous mobile robot", *Proc. IEEE ICRA* 1990, pp. 384–389. With the error of the reference
@@ -8,10 +8,24 @@ pose in the robot frame::
     e_y = −sin θ (x_r − x) + cos θ (y_r − y)
     e_θ = wrap(θ_r − θ)
 
-the command is ``v = v_r cos e_θ + k_x e_x``, ``ω = ω_r + v_r (k_y e_y + k_θ sin e_θ)``. For
-``v_r > 0`` and constant ``v_r``, ``ω_r``, the Lyapunov function
-``V = (e_x² + e_y²)/2 + (1 − cos e_θ)/k_y`` has ``V̇ = −k_x e_x² − v_r k_θ sin² e_θ / k_y ≤ 0``
-(tested along simulated closed loops). Gains ``kx`` [1/s], ``ky`` [1/m²], ``ktheta`` [1/m].
+the command is (:func:`kanayama_law`)::
+
+    v = v_r cos e_θ + k_x e_x,     ω = ω_r + v_r k_y e_y + |v_r| k_θ sin e_θ
+
+The paper writes ``v_r k_θ sin e_θ`` for forward driving; with ``|v_r|`` the Lyapunov function
+``V = (e_x² + e_y²)/2 + (1 − cos e_θ)/k_y`` has, for constant ``v_r``, ``ω_r`` of EITHER sign
+(ė_x = ω e_y − v + v_r cos e_θ, ė_y = −ω e_x + v_r sin e_θ, ė_θ = ω_r − ω)::
+
+    V̇ = −k_x e_x² − |v_r| k_θ sin² e_θ / k_y ≤ 0
+
+(the ``v_r e_y sin e_θ`` terms cancel whatever the sign of ``v_r``; with ``v_r k_θ`` the
+heading term would be destabilising when reversing). Tested along simulated closed loops,
+forward and reversing. Gains ``kx`` [1/s], ``ky`` [1/m²], ``ktheta`` [1/m], all > 0.
+
+Domain: any sign of ``v_r``, and references that reverse. At ``v_r = 0`` (a reference standing,
+or a finite reference past its end, where it stops) only ``e_x`` is corrected (``V̇ =
+−k_x e_x²``): the robot stops where the tracking errors had brought it. Plant: ``unicycle``.
+``skid_steer_pi`` and ``trailer_tractor`` use the same law.
 """
 
 from __future__ import annotations
@@ -23,7 +37,7 @@ import equinox as eqx
 
 from ..base import Controller
 
-__all__ = ["Kanayama", "KanayamaGains", "lyapunov"]
+__all__ = ["Kanayama", "KanayamaGains", "kanayama_law", "lyapunov"]
 
 
 class KanayamaGains(eqx.Module):
@@ -43,6 +57,17 @@ def robot_errors(x, ref):
     c, s = jnp.cos(th), jnp.sin(th)
     eth = jnp.pi - jnp.mod(jnp.pi - (ref.theta - th), 2 * jnp.pi)
     return c * dx + s * dy, -s * dx + c * dy, eth
+
+
+def kanayama_law(ex, ey, eth, ref, p):
+    """``(v, ω)`` of Kanayama's law with ``|v_r|`` on the heading term (module docstring) from
+    the robot-frame errors :func:`robot_errors`, the reference sample and gains ``p``
+    (``kx``, ``ky``, ``ktheta``) (jnp scalars, m/s and rad/s)."""
+    import jax.numpy as jnp
+
+    v = ref.v * jnp.cos(eth) + p.kx * ex
+    w = ref.omega + ref.v * p.ky * ey + jnp.abs(ref.v) * p.ktheta * jnp.sin(eth)
+    return v, w
 
 
 def lyapunov(x, ref, gains):
@@ -70,7 +95,5 @@ class Kanayama(Controller):
     def command(self, plant, t, x, z, ref, p, pp):
         import jax.numpy as jnp
 
-        ex, ey, eth = robot_errors(x, ref)
-        v = ref.v * jnp.cos(eth) + p.kx * ex
-        w = ref.omega + ref.v * (p.ky * ey + p.ktheta * jnp.sin(eth))
+        v, w = kanayama_law(*robot_errors(x, ref), ref, p)
         return jnp.stack([v, w])

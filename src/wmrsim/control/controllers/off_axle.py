@@ -10,8 +10,18 @@ reference pose) and its velocity ``Ḃ_r = v_r (cos θ_r, sin θ_r) + b ω_r (�
     w = Ḃ_r + k (B_r − B)                 (each error decays as e^{−k t})
     v = cos θ w_x + sin θ w_y,   ω = (−sin θ w_x + cos θ w_y) / b
 
-The heading is not controlled (it follows as the zero dynamics). Gains ``b`` [m] (≠ 0), ``k``
-[1/s].
+The heading is not controlled: it follows as the zero dynamics. With the point tracked
+exactly, the heading error ``φ = θ − θ_r`` obeys ``φ̇ = −(v_r/b) sin φ + ω_r (cos φ − 1)``:
+stable for ``v_r b > 0`` — the point must lie AHEAD in the direction of travel, or the robot
+turns round. So the physical offset is ``b_e = σ b`` with ``σ`` the sign of the body speed
+(``sgn v_r``, or ``gear`` × the law's direction while the reference stands,
+:func:`._path.travel_sign`): ``b`` ahead of the axle driving forward, behind it reversing.
+
+Domain: any sign of ``v_r`` (reversing with the point behind the axle), ``b > 0`` (the
+gain is the distance ahead in the direction of travel; a point trailing the axle has unstable
+zero dynamics). At ``v_r = 0`` (a finite reference past its end) the point converges to the
+reference's and the heading is held. Plant: ``unicycle``. Gains ``b`` [m] (> 0), ``k``
+[1/s] (> 0).
 """
 
 from __future__ import annotations
@@ -22,12 +32,14 @@ from typing import ClassVar
 import equinox as eqx
 
 from ..base import Controller
+from ._path import travel_sign
 
 __all__ = ["OffAxle", "OffAxleGains"]
 
 
 class OffAxleGains(eqx.Module):
-    """``b`` offset of the controlled point [m] (≠ 0), ``k`` [1/s] (> 0)."""
+    """``b`` distance of the controlled point ahead of the axle in the direction of travel
+    [m] (> 0), ``k`` [1/s] (> 0)."""
 
     b: float = 0.2
     k: float = 1.0
@@ -42,7 +54,8 @@ class OffAxle(Controller):
                                   "Oriolo & Samson 1998; unicycle)")
     models: ClassVar[tuple[str, ...]] = ("unicycle",)
 
-    gain_rules: ClassVar[tuple] = (("b", lambda v: v != 0, "an offset ≠ 0 m"),
+    gain_rules: ClassVar[tuple] = (("b", lambda v: v > 0, "an offset > 0 m (ahead in the "
+                                   "direction of travel: behind the axle when reversing)"),
                                   ("k", lambda v: v > 0, "k > 0"))
 
     def default_params(self, plant):
@@ -51,10 +64,11 @@ class OffAxle(Controller):
     def command(self, plant, t, x, z, ref, p, pp):
         import jax.numpy as jnp
 
+        b = travel_sign(ref) * p.b                       # ahead in the direction of travel
         c, s = jnp.cos(x[2]), jnp.sin(x[2])
         cr, sr = jnp.cos(ref.theta), jnp.sin(ref.theta)
-        bx, by = x[0] + p.b * c, x[1] + p.b * s
-        brx, bry = ref.x + p.b * cr, ref.y + p.b * sr
-        wx = ref.v * cr - p.b * ref.omega * sr + p.k * (brx - bx)
-        wy = ref.v * sr + p.b * ref.omega * cr + p.k * (bry - by)
-        return jnp.stack([c * wx + s * wy, (-s * wx + c * wy) / p.b])
+        bx, by = x[0] + b * c, x[1] + b * s
+        brx, bry = ref.x + b * cr, ref.y + b * sr
+        wx = ref.v * cr - b * ref.omega * sr + p.k * (brx - bx)
+        wy = ref.v * sr + b * ref.omega * cr + p.k * (bry - by)
+        return jnp.stack([c * wx + s * wy, (-s * wx + c * wy) / b])

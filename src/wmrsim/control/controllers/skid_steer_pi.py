@@ -1,7 +1,8 @@
 """Skid-steer cascade: a kinematic tracker outside, PI loops on the side speeds inside.
 
-Outer loop: Kanayama et al. (1990) on the robot's pose (:mod:`.kanayama`; exact for
-``x_ICR = 0``) gives the body speeds ``(v_d, ω_d)``. Inner loop, per side s ∈ {L, R}, on the
+Outer loop: Kanayama et al. (1990) on the robot's pose (:func:`.kanayama.kanayama_law`,
+with ``|v_r|`` on the heading term, so forward and reversing; exact for ``x_ICR = 0``) gives
+the body speeds ``(v_d, ω_d)``. Inner loop, per side s ∈ {L, R}, on the
 side speeds of the skid-steer model (Kozłowski & Pazderski 2004, ``v_L = v_x − c ω``,
 ``v_R = v_x + c ω``)::
 
@@ -14,6 +15,10 @@ side speeds of the skid-steer model (Kozłowski & Pazderski 2004, ``v_L = v_x �
 Gains: ``kx``, ``ky``, ``ktheta`` (outer), ``kp`` [N m s/m], ``ki`` [N m/m], ``tau_max``
 [N m] (the loop's own limit, used by the anti-windup; a ``[controller] limits`` table clips
 again after it).
+
+Domain: any sign of ``v_r`` (the outer law's); at ``v_r = 0`` (a finite reference past its
+end) the robot stops where the errors had brought it. Plants ``skid_steer``,
+``skid_steer_slip``. The integrators make it a continuous-time controller (no ``rate``).
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ from typing import ClassVar
 import equinox as eqx
 
 from ..base import Controller
-from .kanayama import robot_errors
+from .kanayama import kanayama_law, robot_errors
 
 __all__ = ["SkidSteerPI", "SkidSteerPIGains"]
 
@@ -66,9 +71,7 @@ class SkidSteerPI(Controller):
     def _parts(self, x, ref, p, pp):
         import jax.numpy as jnp
 
-        ex, ey, eth = robot_errors(x, ref)
-        vd = ref.v * jnp.cos(eth) + p.kx * ex
-        wd = ref.omega + ref.v * (p.ky * ey + p.ktheta * jnp.sin(eth))
+        vd, wd = kanayama_law(*robot_errors(x, ref), ref, p)
         vx, w = x[3], x[4]
         e = jnp.stack([(vd - pp.c * wd) - (vx - pp.c * w), (vd + pp.c * wd) - (vx + pp.c * w)])
         return e

@@ -17,11 +17,25 @@ On a curve the chain's steady turn (all segments rotating about one centre at ``
     β_i* = sgn κ · (atan(Lh_i ρ_{i−1}) + atan(L_i ρ_i)),   ψ_N* = 0,  ψ_{i−1}* = ψ_i* + β_i*
     ω_0* = v_N κ,   v_0* = v_N Π_i √(1 + (L_i² − Lh_i²) ρ_i²)
 
-gives the feedforward, and the command is ``ω_0 = ω_0* − K (ξ − ξ*)``, ``v_0 = v_0*`` with
-``v_N = v_r(t)`` the reference's speed (negative: reversing). Path following: the timing
-along the path is not corrected. Options: ``v`` the design speed [m/s] (required; its sign
-chooses forward or reversing gains), ``Q`` (N + 2 weights), ``R`` (one weight). Needs
-``L_i > |Lh_i|`` and a skid tractor's ``x_icr`` is taken as part of ``Lh_1``.
+gives the feedforward. The chain's kinematics are linear in its speed (``ξ̇ = v A₁ ξ + B ω_0``
+about the line: ``A = v A₁``, ``B`` the hitch's direct effect), so the feedback is scheduled on
+the speed, ``ω_0 = ω_0* − (v_N / v_d) K (ξ − ξ*)``: at the design speed ``v_d`` it is the
+design, at any speed of its sign the same path (the loop is the design's in arc length), and
+at rest (``v_N = 0``) the tractor does not turn. ``v_0 = v_0*``, with ``v_N = v_r(t)`` the
+reference's speed limited by the distance to the goal (:func:`._path.stop_speed`).
+
+The path frame: the in-order, windowed nearest point of :mod:`._path` (the last trailer's
+axle carries the progress state), ``θ_p`` the heading the chain should have there (``gear``
+applied: ``τ + π`` for a chain reversing along points given in driving order) and ``κ`` the
+body curvature. Path following: the timing along the path is not corrected.
+
+Domain: the direction of travel of the design speed ``v`` only — its sign chooses forward or
+reversing gains, and a reference whose body speed takes the other sign at any time is
+refused before the run (:meth:`TrailerPath.check_reference`); ``v_r = 0`` stops the chain.
+Options: ``v`` the design speed [m/s] (required, ≠ 0), ``Q`` (N + 2 weights), ``R`` (one
+weight). Needs ``L_i > |Lh_i|`` and a skid tractor's ``x_icr`` is taken as part of ``Lh_1``.
+Plant: ``trailers`` with at least one trailer. Gains (designed, not given): ``K``, ``v``;
+the path followers' ``window``, ``k_progress``, ``a_stop``, ``k_stop`` keep their defaults.
 """
 
 from __future__ import annotations
@@ -34,15 +48,22 @@ import numpy as np
 from jax.typing import ArrayLike
 
 from ...errors import InputError, shown, suggest
-from ..base import Controller
+from ._path import PATH_GAIN_RULES, PathFollower, body_signs, stop_speed
 
 __all__ = ["TrailerPath", "TrailerPathGains", "steady_chain"]
 
 
 class TrailerPathGains(eqx.Module):
-    """``K`` (1, N + 2): the LQR gain on ``(e, ψ_N, …, ψ_0)``."""
+    """``K`` (1, N + 2): the LQR gain on ``(e, ψ_N, …, ψ_0)``; ``v`` the design speed [m/s];
+    the path followers' ``window`` [m], ``k_progress`` [1/s], ``a_stop`` [m/s²], ``k_stop``
+    [1/s] (:mod:`._path`)."""
 
     K: ArrayLike
+    v: float = 1.0
+    window: float = 2.0
+    k_progress: float = 5.0
+    a_stop: float = 0.5
+    k_stop: float = 1.0
 
 
 def steady_chain(kappa, L, Lh):
@@ -64,14 +85,30 @@ def steady_chain(kappa, L, Lh):
 
 
 @dataclass(frozen=True)
-class TrailerPath(Controller):
+class TrailerPath(PathFollower):
     """Last-trailer path following (module docstring)."""
 
     name: ClassVar[str] = "trailer_path"
     description: ClassVar[str] = ("last-trailer path following, forward or reversing: LQR on "
                                   "path-frame errors + steady-turn feedforward (trailers)")
     models: ClassVar[tuple[str, ...]] = ("trailers",)
-    path_following: ClassVar[bool] = True
+    gain_rules: ClassVar[tuple] = (("v", lambda v: v != 0, "a design speed ≠ 0 m/s"),
+                                   *PATH_GAIN_RULES)
+
+    def check_reference(self, plant, p, reference, where="controller.reference"):
+        """Refuse a reference whose body speed takes the other sign than the design speed
+        (module docstring)."""
+        vd = np.asarray(p.v, float)
+        want = {float(v) for v in np.unique(np.sign(vd)) if v != 0}
+        other = body_signs(reference) - want
+        if other:
+            way = "forward" if 1.0 in want else "reversing"
+            raise InputError(f"the 'trailer_path' gains are designed for {way} driving "
+                             f"(options.v = {vd.ravel()[0]:g} m/s) but the reference "
+                             f"{'reverses' if -1.0 in other else 'drives forward'} (its speed "
+                             "sign, or gear): give options.v the sign of the reference's "
+                             "speed (negative for reversing), or a reference that keeps one "
+                             "direction", where)
 
     def default_params(self, plant):
         return TrailerPathGains(np.zeros((1, plant.n + 2)))
@@ -84,9 +121,10 @@ class TrailerPath(Controller):
     def command(self, plant, t, x, z, ref, p, pp):
         import jax.numpy as jnp
 
-        curve = ref.path.curve
-        rx, ry, rth, k = curve.at(curve.project(x[0], x[1]))
-        e = -jnp.sin(rth) * (x[0] - rx) + jnp.cos(rth) * (x[1] - ry)
+        s_near = self.nearest(plant, x, z, ref, p, pp)
+        r = ref.path.at_s(s_near)
+        rth, k = r.theta, r.kappa
+        e = -jnp.sin(rth) * (x[0] - r.x) + jnp.cos(rth) * (x[1] - r.y)
         psi = jnp.pi - jnp.mod(jnp.pi - (x[2:] - rth), 2 * jnp.pi)     # ψ_N … ψ_0
         L = jnp.asarray(pp.L)
         beta, ratio = steady_chain(k, L, self._lh(pp))
@@ -94,8 +132,9 @@ class TrailerPath(Controller):
         psi_star = jnp.concatenate([jnp.zeros(1), jnp.cumsum(beta[::-1])])
         xi = jnp.concatenate([e[None], psi])
         xi_star = jnp.concatenate([jnp.zeros(1), psi_star])
-        w = ref.v * k - (p.K @ (xi - xi_star))[0]
-        return jnp.stack([w, ref.v * ratio])
+        vn = stop_speed(ref, s_near, p)
+        w = vn * k - (vn / p.v) * (p.K @ (xi - xi_star))[0]
+        return jnp.stack([w, vn * ratio])
 
     @classmethod
     def build(cls, plant, plant_params, options, gains, where):
@@ -105,6 +144,7 @@ class TrailerPath(Controller):
                 raise InputError(f"unknown option {shown(k_)}{suggest(str(k_), allowed)} of "
                                  f"the 'trailer_path' controller; its options are: "
                                  f"{', '.join(allowed)}", f"{where}.{k_}")
+        cls().check(plant, where)          # a chain, before anything reads its structure
         if plant.n < 1:
             raise InputError("the 'trailer_path' controller needs at least one trailer",
                              f"{where}.type")
@@ -134,4 +174,4 @@ class TrailerPath(Controller):
         if not Rm[0, 0] > 0:
             raise InputError("R must be > 0", f"{where}.R")
         K = np.linalg.solve(Rm, B.T @ care_for(plant, A, B, Qm, Rm, f"{where}.Q"))
-        return cls(), TrailerPathGains(K)
+        return cls(), TrailerPathGains(K, v)

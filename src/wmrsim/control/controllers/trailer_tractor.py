@@ -7,10 +7,18 @@ formula giving ``P_0`` from the state::
 
     P_0 = P_N + Σ_{i=1…N} (L_i t(θ_i) + Lh_i t(θ_{i−1}))
 
-so Kanayama et al. (1990)'s law (:mod:`.kanayama`) on ``(Q, θ_0)`` commands ``(ω_0, v_0)``.
-Driving forward the trailers' joint dynamics are stable and the chain settles on the
-offtracking radii of the steady turn; reversing they are not (use the ``lqr`` stabiliser).
-The reported errors are the tractor's. Gains ``kx``, ``ky``, ``ktheta`` as Kanayama's.
+so Kanayama et al. (1990)'s law (:func:`.kanayama.kanayama_law`, ``|v_r|`` on the heading
+term) on ``(Q, θ_0)`` commands ``(ω_0, v_0)``. Driving forward the trailers' joint dynamics
+are stable and the chain settles on the offtracking radii of the steady turn. The reported
+errors are the tractor's. Gains ``kx``, ``ky``, ``ktheta`` as Kanayama's.
+
+Domain: forward driving only (``v_r ≥ 0``; ``v_r = 0`` past a finite reference's end, where
+the tractor stops). Reversing, the trailers' joint angles are unstable whatever the tractor
+does — a trailer pushed from its hitch jackknifes (the linearised joint ``β̇ = −(v/L) β`` for
+``v < 0``) — so a reference that reverses at any time is refused before the run
+(:meth:`TrailerTractor.check_reference`) with the controllers that can: ``trailer_path``
+(the last trailer on the path) and ``lqr`` (a stabiliser about straight reversing). Plant:
+``trailers``.
 """
 
 from __future__ import annotations
@@ -18,8 +26,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+from ...errors import InputError
 from ..base import Controller
-from .kanayama import KanayamaGains, robot_errors
+from ._path import body_signs
+from .kanayama import KanayamaGains, kanayama_law, robot_errors
 
 __all__ = ["TrailerTractor", "tractor_pose"]
 
@@ -58,7 +68,15 @@ class TrailerTractor(Controller):
         import jax.numpy as jnp
 
         q = jnp.stack(tractor_pose(plant, x, pp))
-        ex, ey, eth = robot_errors(q, ref)
-        v = ref.v * jnp.cos(eth) + p.kx * ex
-        w = ref.omega + ref.v * (p.ky * ey + p.ktheta * jnp.sin(eth))
+        v, w = kanayama_law(*robot_errors(q, ref), ref, p)
         return jnp.stack([w, v])        # the chain's input order: (omega_0, v_0)
+
+    def check_reference(self, plant, p, reference, where="controller.reference"):
+        """Refuse a reference that reverses (module docstring)."""
+        if plant.n and -1.0 in body_signs(reference):
+            raise InputError("the 'trailer_tractor' controller drives forward only: its "
+                             "reference reverses (negative speed, or gear = \"reverse\"), and "
+                             "reversing trailers jackknife behind a tracked tractor; use "
+                             "type = \"trailer_path\" (the last trailer follows the path, "
+                             "options.v < 0 for reversing) or \"lqr\" (a stabiliser about "
+                             "straight reversing)", where)
