@@ -113,7 +113,8 @@ class Controller(abc.ABC):
         (integrators) make the controller continuous-only (default: none)."""
         return ()
 
-    def check_reference(self, plant, p, reference, where: str = "controller.reference") -> None:
+    def check_reference(self, plant, p, reference,  # noqa: B027 - optional hook
+                        where: str = "controller.reference") -> None:
         """Host-side check that the controller, with gains ``p``, can follow ``reference``
         (its direction of travel, say); :class:`InputError` naming ``where`` otherwise
         (default: any reference)."""
