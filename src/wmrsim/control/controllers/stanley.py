@@ -21,9 +21,14 @@ Seen from a vehicle turned round — heading ``θ' = θ + π``, speed ``v' = |v|
 heading ``θ_p' = θ_p + π``, so ``ψ' = wrap(θ_p' − θ') = ψ`` and the rear axle's cross-track
 ``e' = −e_P`` — the rear axle P obeys ``ė' = −v' sin ψ'`` and the heading
 ``θ̇' = v tan β_s / d = v' tan(−β_s) / d``. Stanley's law applied to the rear axle of the
-turned-round vehicle, ``δ' = ψ' − atan2(k e', k_s + v')``, with ``β_s = −δ'``::
+turned-round vehicle, ``δ' = ψ' − atan2(k e', k_s + v')``, with ``β_s = −δ'``, plus the
+steering that holds the rear axle on the path's curvature::
 
-    β_s = −wrap(θ_p − θ) − atan2(k e_P, k_s + |v|)          (e_P, θ_p at the rear axle)
+    β_s = −wrap(θ_p − θ) − atan2(k e_P, k_s + |v|) + atan(d κ_P)   (e_P, θ_p, κ_P at the rear axle)
+
+(``κ_P`` the body curvature there; on the path with ``ψ = 0`` the heading then turns at
+``v tan β_s / d = v κ_P``, the path's rate, so ``e_P = 0`` is the steady state on a circle
+too — the forward form needs no such term, its front-axle geometry carries the curvature.)
 
 Linearised on a straight path (``k_s = 0``): ``ė' = −v' ψ'``, ``ψ̇' = −(v'/d) ψ' + (k/d) e'``,
 characteristic polynomial ``λ² + (v'/d) λ + k v'/d``: stable for every ``k, v' > 0``
@@ -109,6 +114,7 @@ class Stanley(CarController):
         fwd = psi_f - jnp.arctan2(p.k * e_f, p.k_soft + jnp.abs(v))
         # reversing: the rear axle, the vehicle turned round
         e_p, psi_p = _cross_and_heading(x[0], x[1], th, rp)
-        rev = -psi_p - jnp.arctan2(p.k * e_p, p.k_soft + jnp.abs(v))
+        rev = (-psi_p - jnp.arctan2(p.k * e_p, p.k_soft + jnp.abs(v))
+               + jnp.arctan(d * rp.kappa))
         beta = jnp.where(travel_sign(ref) < 0, rev, fwd)
         return jnp.stack([v, jnp.clip(beta, -p.max_steer, p.max_steer)])
