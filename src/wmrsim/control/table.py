@@ -15,8 +15,8 @@ import numpy as np
 from ..errors import InputError, check_keys, shown, suggest
 from ..expr import parse_quantity
 
-__all__ = ["closed_loop_from_table", "reference_from_table", "CONTROLLER_KEYS",
-           "REFERENCE_KEYS", "MAX_RATE_HZ"]
+__all__ = ["closed_loop_from_table", "reference_from_table", "reference_warnings",
+           "CONTROLLER_KEYS", "REFERENCE_KEYS", "MAX_RATE_HZ"]
 
 CONTROLLER_KEYS = ("type", "gains", "options", "rate", "limits", "rate_limits", "noise",
                    "noise_dt", "seed", "reference")
@@ -25,7 +25,7 @@ REFERENCE_KEYS = {"line": _COMMON + ("start", "heading"),
                   "circle": _COMMON + ("center", "radius", "start_angle", "direction"),
                   "polyline": _COMMON + ("points",),
                   "csv": ("type", "file", "time", "x", "y", "spin", "spin_length", "gear")}
-PROFILE_KEYS = ("v", "a", "length")
+PROFILE_KEYS = ("v", "a", "length", "a_lat")
 #: Highest sample rate [Hz] (every sample is a step of the solver).
 MAX_RATE_HZ = 1e6
 #: Most noise draws per state (span / interval).
@@ -69,8 +69,26 @@ def _from_csv(d: Mapping, where: str, base):
 
 def reference_from_table(d: Mapping, where: str = "controller.reference", base=None):
     """A :class:`~wmrsim.control.reference.Reference` from its table (docs/control.md);
-    ``base``: the folder a ``csv`` reference's file is relative to."""
-    from .reference import Circle, ConstantSpeed, Line, Reference, SampledCurve, Trapezoid
+    ``base``: the folder a ``csv`` reference's file is relative to.
+
+    Typed ``points`` become the smooth curve through them
+    (:class:`~wmrsim.control.reference.SampledCurve`). ``gear = "reverse"`` drives the curve
+    facing backwards (``θ_r = τ + π``, ``v_r = −ṡ``). On a finite curve (polyline, csv) a
+    time law that would leave the curve at once (a negative speed from its start) is refused,
+    as are ``s0`` off the curve and a ``profile.length`` longer than the curve ahead;
+    ``profile.length`` defaults to the rest of the curve there. ``profile.a_lat`` [m/s²]
+    limits the speed to ``√(a_lat / |κ|)``
+    (:meth:`~wmrsim.control.reference.ProfileLaw.curvature_limited`)."""
+    from .reference import (
+        MAX_POINTS,
+        Circle,
+        ConstantSpeed,
+        Line,
+        ProfileLaw,
+        Reference,
+        SampledCurve,
+        Trapezoid,
+    )
 
     if not isinstance(d, Mapping):
         raise InputError(f"expected a table, got {shown(d)}", where)
@@ -105,29 +123,60 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
         if not isinstance(pts, list):
             raise InputError(f"points = {shown(pts)}; expected a list of [x, y]",
                              f"{where}.points")
-        if len(pts) > 100_000:
-            raise InputError(f"{len(pts)} points; at most 100000", f"{where}.points")
+        if len(pts) > MAX_POINTS:
+            raise InputError(f"{len(pts)} points; at most {MAX_POINTS}", f"{where}.points")
         xy = np.array([_pair(p, f"{where}.points[{i}]") for i, p in enumerate(pts)])
         curve = SampledCurve.from_points(xy, f"{where}.points")
     if "speed" in d and "profile" in d:
         raise InputError("give speed (constant) or profile (trapezoid), not both", where)
     t0 = _num(d.get("t0", 0), f"{where}.t0")
+    s0 = _num(d.get("s0", 0), f"{where}.s0")
+    total = curve.length()
+    finite = math.isfinite(total)
+    if finite and not 0.0 <= s0 <= total:
+        raise InputError(f"s0 = {s0:g} m is off the {kind} (its arc length runs from 0 to "
+                         f"{total:.6g} m)", f"{where}.s0")
+    profile_length = None
     if "profile" in d:
         pr = d["profile"]
+        if not isinstance(pr, Mapping):
+            raise InputError(f"profile = {shown(pr)}; expected a table {{ v, a, length }}",
+                             f"{where}.profile")
         check_keys(pr, PROFILE_KEYS, f"{where}.profile")
-        for k in PROFILE_KEYS:
+        for k in ("v", "a"):
             if k not in pr:
                 raise InputError(f"missing key {k!r}", f"{where}.profile")
         v = _num(pr["v"], f"{where}.profile.v")
         if v == 0:
             raise InputError("v = 0; expected a non-zero cruise speed (m/s; negative: "
-                             "backwards)", f"{where}.profile.v")
-        law = Trapezoid(abs(v), _num(pr["a"], f"{where}.profile.a", True),
-                        _num(pr["length"], f"{where}.profile.length", True), t0,
-                        math.copysign(1.0, v))
+                             "backwards along the curve)", f"{where}.profile.v")
+        ahead = (total - s0 if v > 0 else s0) if finite else math.inf
+        if finite:
+            _refuse_standing(kind, v, s0, total, f"{where}.profile.v")
+        if "length" in pr:
+            length = _num(pr["length"], f"{where}.profile.length", True)
+            if length > ahead * (1 + 1e-12):
+                raise InputError(f"length = {length:g} m is longer than the {kind} ahead of "
+                                 f"s0 = {s0:g} m in the direction of travel ({ahead:.6g} m of "
+                                 f"a {total:.6g} m path)", f"{where}.profile.length")
+        elif finite:
+            length = ahead
+        else:
+            raise InputError(f"missing key 'length' (m): a {kind} has no end to stop at",
+                             f"{where}.profile")
+        profile_length = length
+        acc = _num(pr["a"], f"{where}.profile.a", True)
+        sign = math.copysign(1.0, v)
+        if "a_lat" in pr:
+            a_lat = _num(pr["a_lat"], f"{where}.profile.a_lat", True)
+            law = ProfileLaw.curvature_limited(curve, abs(v), acc, length, a_lat, t0, sign, s0)
+        else:
+            law = Trapezoid(abs(v), acc, length, t0, sign, s0)
     else:
-        law = ConstantSpeed(_num(d.get("speed", 0.5), f"{where}.speed"),
-                            _num(d.get("s0", 0), f"{where}.s0"), t0)
+        speed = _num(d.get("speed", 0.5), f"{where}.speed")
+        if finite:
+            _refuse_standing(kind, speed, s0, total, f"{where}.speed")
+        law = ConstantSpeed(speed, s0, t0)
     spin = None
     if "spin" in d:
         sp = d["spin"]
@@ -136,10 +185,10 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
                              f"{where}.spin")
         if "spin_length" in d:
             length = _num(d["spin_length"], f"{where}.spin_length", True)
-        elif "profile" in d:
-            length = _num(d["profile"]["length"], f"{where}.profile.length", True)
-        elif math.isfinite(curve.length()):
-            length = curve.length()
+        elif profile_length is not None:
+            length = profile_length
+        elif finite:
+            length = total
         else:
             raise InputError("a spinning reference on an unbounded curve needs spin_length "
                              "(m of arc over which the heading turns)", f"{where}.spin")
@@ -147,6 +196,22 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
     elif "spin_length" in d:
         raise InputError("spin_length without spin", f"{where}.spin_length")
     return Reference(curve, law, spin, gear)
+
+
+def _refuse_standing(kind: str, v: float, s0: float, total: float, where: str) -> None:
+    """InputError for a time law that leaves a finite curve at once: backwards from its start
+    or forwards from its end (the reference would stand there for the whole run)."""
+    key = where.rsplit(".", 1)[-1]
+    if v < 0 and s0 <= 0.0:
+        raise InputError(f"{key} = {v:g} runs the {kind} backwards from its start (s0 = 0), "
+                         "so the reference would stand there: to reverse along the points in "
+                         "their order give gear = \"reverse\" with a positive speed; to run "
+                         f"the {kind} backwards from its end give s0 = {total:.6g} (its "
+                         "length)", where)
+    if v > 0 and s0 >= total:
+        raise InputError(f"{key} = {v:g} runs the {kind} forwards from its end (s0 = "
+                         f"{s0:g} m), so the reference would stand there: give a negative "
+                         "speed to run it backwards, or a smaller s0", where)
 
 
 GEARS = {"forward": 1.0, "reverse": -1.0}
@@ -161,6 +226,60 @@ def _gear(d: Mapping, where: str) -> float:
                          "\"reverse\" (the vehicle facing backwards along the points)",
                          f"{where}.gear")
     return GEARS[g]
+
+
+def reference_warnings(plant, plant_params, ref, u_min, u_max, t_span) -> list[str]:
+    """What a reference asks that the plant cannot do, as one-line messages (empty: nothing),
+    from :func:`~wmrsim.control.reference.curvature_report` over the run ``t_span``:
+
+    * a car-like plant (``bicycle``, or a wheel table driven by body inputs ``v``,
+      ``beta_s``) with a steering limit ``β ∈ [β_lo, β_hi]``: body curvatures
+      ``κ_r = tan β / d`` within ``[tan β_lo / d, tan β_hi / d]`` (``d`` the wheelbase);
+    * a ``unicycle`` with a limit on ``omega``: the turn rate ``ω_r = v_r κ_r`` at the
+      reference's own speed;
+    * a limit on ``v`` (either): the reference's speed ``v_r``.
+
+    Other plants (trailer chains, skid steer, omnidirectional tables) are not checked."""
+    from .reference import curvature_report
+
+    names = tuple(plant.input_names)
+    lo, hi = np.asarray(u_min, float), np.asarray(u_max, float)
+
+    def rng(name):
+        i = names.index(name)
+        return float(lo[i]), float(hi[i])
+
+    kappa = omega = speed = None
+    car = names == ("v", "beta_s") and plant.name in ("bicycle", "wheeled")
+    if car:
+        b_lo, b_hi = rng("beta_s")
+        if math.isfinite(b_lo) or math.isfinite(b_hi):
+            if plant.name == "bicycle":
+                wb = float(plant_params.d)
+            else:
+                from .controllers._car import table_wheelbase
+
+                try:
+                    wb = table_wheelbase(plant)
+                except InputError:
+                    wb = 0.0
+            if wb > 0:
+                def k(b):
+                    return math.copysign(math.inf, b) if abs(b) >= math.pi / 2 \
+                        else math.tan(b) / wb
+                kappa = (k(b_lo), k(b_hi), f"beta_s within [{b_lo:g}, {b_hi:g}] rad with "
+                         f"wheelbase {wb:g} m")
+    elif plant.name == "unicycle" and names == ("v", "omega"):
+        w_lo, w_hi = rng("omega")
+        if math.isfinite(w_lo) or math.isfinite(w_hi):
+            omega = (w_lo, w_hi, "omega is limited")
+    if (car or plant.name == "unicycle") and "v" in names:
+        v_lo, v_hi = rng("v")
+        if math.isfinite(v_lo) or math.isfinite(v_hi):
+            speed = (v_lo, v_hi, "v is limited")
+    if kappa is None and omega is None and speed is None:
+        return []
+    return curvature_report(ref, t_span, kappa=kappa, omega=omega, speed=speed)
 
 
 def _limits(d, names, where, rate=False):
@@ -245,6 +364,15 @@ def closed_loop_from_table(plant, plant_params, d: Mapping, t_span, where="contr
             signals[f"noise_{s}"] = Table(ts, sd * rng.standard_normal(k), "previous")
     ref = (reference_from_table(d["reference"], f"{where}.reference", base) if "reference" in d
            else Reference(Line(), ConstantSpeed(0.0)))
+    # -- the reference against what the plant can do (refs branch; reported before the run)
+    if "reference" in d:
+        import warnings
+
+        from .reference import ReferenceWarning
+
+        for msg in reference_warnings(plant, plant_params, ref, lo, hi, t_span):
+            warnings.warn(f"{where}.reference: {msg}", ReferenceWarning, stacklevel=2)
+    # --
     params = ClosedLoopParams(plant_params, cparams, ref, lo, hi, rmax)
     ctrl.validate_params(cparams)          # before anything runs (wmrsim validate too)
     ctrl.check_reference(plant, cparams, ref, f"{where}.reference")
