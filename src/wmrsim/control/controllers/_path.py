@@ -162,21 +162,26 @@ class PathFollower(Controller):
 
 def body_signs(reference) -> set:
     """Host side: the signs (±1.0; 0 left out) of the body speed ``v = gear ṡ`` that
-    ``reference`` drives with over its time law (a batch of references: all of them). A law
-    of a kind not known here gives ``{+1, −1}`` (either may occur)."""
-    from ..reference import ConstantSpeed, TableLaw, Trapezoid
+    ``reference`` drives with over its time law (a batch of references: all of them). A table
+    law counts every step of its samples (a logged trajectory may go back and forth); other
+    laws their :meth:`~wmrsim.control.reference.TimeLaw.direction`, or for a batch the sign
+    of their ``v`` / ``sign`` fields. A law none of these reads gives ``{+1, −1}``."""
+    from ..reference import ConstantSpeed, TableLaw
 
     law = reference.law
     g = np.asarray(reference.gear, float)
-    if isinstance(law, ConstantSpeed):
-        d = np.sign(np.asarray(law.v, float))
-    elif isinstance(law, Trapezoid):
-        d = np.sign(np.asarray(law.sign, float)) * np.sign(np.abs(np.asarray(law.v, float)))
-    elif isinstance(law, TableLaw):
+    if isinstance(law, TableLaw):
         d = np.sign(np.diff(np.asarray(law.s, float), axis=-1))
     else:
-        return {1.0, -1.0}
-    d = np.asarray(d, float)
+        try:
+            d = np.asarray(law.direction(), float)
+        except (TypeError, ValueError):           # a batch: arrays where numbers were
+            if isinstance(law, ConstantSpeed):
+                d = np.sign(np.asarray(law.v, float))
+            elif hasattr(law, "sign"):
+                d = np.sign(np.asarray(law.sign, float))
+            else:
+                return {1.0, -1.0}
     if d.ndim > g.ndim:                   # a table law's (…, n − 1) steps
         g = g.reshape(g.shape + (1,) * (d.ndim - g.ndim))
     return {float(v) for v in np.unique(np.sign(g * d)) if v != 0}
