@@ -146,6 +146,23 @@ class Controller(abc.ABC):
         """What decides the compiled program (hashable); default ``repr(self)``."""
         return repr(self)
 
+    def limit(self, plant, cmd, u_min, u_max):
+        """The inputs (n_u,) applied for the command ``cmd`` (n_u,) within the limits
+        ``u_min``, ``u_max`` (n_u,): default each input clipped, ``clip(c, u_min, u_max)``;
+        a wheel-speed controller scales the whole command (:mod:`wmrsim.control.drive`)."""
+        import jax.numpy as jnp
+
+        return jnp.clip(cmd, u_min, u_max)
+
+    def rate_step(self, plant, held, target, step):
+        """A sampled loop's new held inputs (n_u,) moving from ``held`` towards ``target`` by
+        at most ``step`` = ρ T per input (inf: no limit): default each input separately,
+        ``held + clip(target − held, −step, step)``."""
+        import jax.numpy as jnp
+
+        new = held + jnp.clip(target - held, -step, step)
+        return jnp.where(jnp.isfinite(step), new, target)
+
     @classmethod
     def build(cls, plant, plant_params, options: Mapping, gains: Mapping, where: str):
         """``(controller, params)`` from a scenario's ``[controller]`` table: ``options``

@@ -14,6 +14,10 @@ new. With ``x`` the plant state, ``z`` the controller's states and ``r(t)`` the 
                  u(t) = u_k for t_k ≤ t < t_{k+1}           (zero-order hold)
     ẋ = plant.rhs(t, x, u, p_plant),   ż = controller.state_rate(t, x + n, z, r(t))
 
+(``clip`` and the rate step are the controller's :meth:`~wmrsim.control.base.Controller.limit`
+and :meth:`~wmrsim.control.base.Controller.rate_step`: a wheel-speed controller scales the whole
+command instead, :mod:`wmrsim.control.drive`.)
+
 ``u_ext`` are the closed loop's inputs, named like the plant's (feedforward or disturbance
 added to the command before the limits; 0 when not given in a scenario), ``n`` optional
 measurement noise: one more input ``noise_<state>`` per noisy state (a held table of seeded
@@ -267,8 +271,6 @@ class ClosedLoop(Model):
         return self.controller.command(self.plant, t, x_meas, z, ref, p.controller, p.plant) + u_ext
 
     def _applied(self, t, xa, u, p):
-        import jax.numpy as jnp
-
         x, z, x_meas, u_ext = self._split(xa, u)
         ref = p.reference(t)
         if self.sampled:
@@ -276,7 +278,7 @@ class ClosedLoop(Model):
             held, cmd = xa[off:off + self._nu], xa[off + self._nu:off + 2 * self._nu]
             return x, z, x_meas, ref, cmd, held
         cmd = self._command(t, x_meas, z, u_ext, p, ref)
-        return x, z, x_meas, ref, cmd, jnp.clip(cmd, p.u_min, p.u_max)
+        return x, z, x_meas, ref, cmd, self.controller.limit(self.plant, cmd, p.u_min, p.u_max)
 
     def rhs(self, t, xa, u, p):
         """``(ẋ, ż, 0…)`` (n_x,): the plant at the applied inputs, the controller's states,
@@ -339,10 +341,8 @@ class ClosedLoop(Model):
         off = self._n + self._nz
         held = xa[off:off + self._nu]
         cmd = self._command(t, x_meas, z, u_ext, p, p.reference(t))
-        sat = jnp.clip(cmd, p.u_min, p.u_max)
-        step = p.rate_max * self.period
-        new = held + jnp.clip(sat - held, -step, step)
-        new = jnp.where(jnp.isfinite(step), new, sat)
+        sat = self.controller.limit(self.plant, cmd, p.u_min, p.u_max)
+        new = self.controller.rate_step(self.plant, held, sat, p.rate_max * self.period)
         return jnp.concatenate([xa[:off], new, cmd, xa[-1:] + 1.0])
 
     # -- results --------------------------------------------------------------------------

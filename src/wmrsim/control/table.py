@@ -187,8 +187,13 @@ def closed_loop_from_table(plant, plant_params, d: Mapping, t_span, where="contr
     gains, options = d.get("gains", {}), d.get("options", {})
     check_keys(gains, set(gains) if isinstance(gains, Mapping) else (), f"{where}.gains")
     check_keys(options, set(options) if isinstance(options, Mapping) else (), f"{where}.options")
-    ctrl, cparams = cls.build(plant, plant_params, options, gains, f"{where}.options"
-                              if options else where)
+    # a unicycle controller on a wheel table is wrapped, its (v, ω) mapped to wheel speeds;
+    # limits = { wheels = b } expands to every driven wheel (wmrsim.control.drive)
+    from .drive import build_controller, wheel_limits
+
+    ctrl, cparams = build_controller(cls, plant, plant_params, options, gains,
+                                     f"{where}.options" if options else where)
+    limits, rate_limits = wheel_limits(plant, ctrl, d, where)
     period = None
     if "rate" in d:
         hz = _num(d["rate"], f"{where}.rate", True)
@@ -200,11 +205,11 @@ def closed_loop_from_table(plant, plant_params, d: Mapping, t_span, where="contr
                              "samples; at most 10⁶ (each is a solver step)", f"{where}.rate")
         period = 1.0 / hz
     ins = tuple(plant.input_names)
-    lo, hi = _limits(d.get("limits", {}), ins, f"{where}.limits")
+    lo, hi = _limits(limits, ins, f"{where}.limits")
     if "rate_limits" in d and period is None:
         raise InputError("rate limits act between samples: give rate (Hz) too",
                          f"{where}.rate_limits")
-    _, rmax = _limits(d.get("rate_limits", {}), ins, f"{where}.rate_limits", rate=True)
+    _, rmax = _limits(rate_limits, ins, f"{where}.rate_limits", rate=True)
     noise = d.get("noise", {})
     check_keys(noise, tuple(plant.state_names), f"{where}.noise")
     stds = {k: _num(v, f"{where}.noise.{k}", True) for k, v in noise.items()}

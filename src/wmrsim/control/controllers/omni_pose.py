@@ -15,8 +15,16 @@ proportional law with the reference's velocity as feedforward makes each error d
 
 with ``ξ̇_r = (v_r cos τ_r, v_r sin τ_r, ω_r)``, ``τ_r`` the path tangent and ``ω_r`` the
 reference heading's rate (a spinning reference, :class:`~wmrsim.control.Reference`). Gains
-``k_xy`` [1/s], ``k_theta`` [1/s]. Plant: the ``wheeled`` model driven by wheel speeds, with
-no steering groups.
+``k_xy`` [1/s], ``k_theta`` [1/s]. Plant: the ``wheeled`` model of a class (3, 0) table driven
+by wheel speeds, with no steering groups, whose driven wheels determine the twist
+(:func:`wmrsim.control.drive.drive_class`). Either sign of ``v_r`` and ``v_r = 0`` (the law
+does not divide by the speed).
+
+Wheel-speed limits scale the whole command (:class:`wmrsim.control.drive.WheelSpeedController`):
+the wheel speeds stay those of one twist ``s ξ̇_R`` (the wheels do not slip, the direction of
+motion is kept) with the fastest wheel at its limit, instead of each wheel clipped (which,
+with more driven wheels than the three degrees of freedom, gives speeds that no rigid motion
+has).
 """
 
 from __future__ import annotations
@@ -25,10 +33,9 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import equinox as eqx
-import numpy as np
 
 from ...errors import InputError
-from ..base import Controller
+from ..drive import WheelSpeedController, drive_class, wheel_speeds
 
 __all__ = ["OmniPose", "OmniPoseGains"]
 
@@ -41,7 +48,7 @@ class OmniPoseGains(eqx.Module):
 
 
 @dataclass(frozen=True)
-class OmniPose(Controller):
+class OmniPose(WheelSpeedController):
     """Omnidirectional pose feedback + inverse kinematics (module docstring)."""
 
     name: ClassVar[str] = "omni_pose"
@@ -51,16 +58,11 @@ class OmniPose(Controller):
 
     def check(self, plant, where: str = "controller") -> None:
         super().check(plant, where)
-        if plant.body or plant.robot.groups:
-            raise InputError("the 'omni_pose' controller drives wheel speeds of a robot "
-                             "without steering groups (an omnidirectional table)",
-                             f"{where}.type")
-        from ...kinematics.constraints import mobility
-
-        if mobility(plant.robot).delta_m != 3:
+        if drive_class(plant, self.name, f"{where}.type") != (3, 0):
             raise InputError(f"the robot {plant.robot.name!r} is not omnidirectional "
-                             "(degree of mobility < 3): use a controller for its class",
-                             f"{where}.type")
+                             "(degree of mobility < 3): use a controller for its class (a "
+                             "(2, 0) table takes the unicycle controllers: kanayama, "
+                             "off_axle, pure_pursuit)", f"{where}.type")
 
     def default_params(self, plant):
         return OmniPoseGains()
@@ -68,14 +70,10 @@ class OmniPose(Controller):
     def command(self, plant, t, x, z, ref, p, pp):
         import jax.numpy as jnp
 
-        from ...kinematics.constraints import constraint_matrices
-
         eth = jnp.pi - jnp.mod(jnp.pi - (ref.theta - x[2]), 2 * jnp.pi)
         xd = ref.v * jnp.cos(ref.tangent) + p.k_xy * (ref.x - x[0])
         yd = ref.v * jnp.sin(ref.tangent) + p.k_xy * (ref.y - x[1])
         wd = ref.omega + p.k_theta * eth
         c, s = jnp.cos(x[2]), jnp.sin(x[2])
         xi = jnp.stack([c * xd + s * yd, -s * xd + c * yd, wd])
-        m = constraint_matrices(plant.robot, [], xp=jnp, table=plant._table(pp))
-        idx = np.array([i for i, d in enumerate(m.driven) if d], dtype=int)
-        return (m.J1[idx] @ xi) / m.J2[idx]
+        return wheel_speeds(plant, pp, xi)
