@@ -325,12 +325,21 @@ def build_controller(cls, plant, plant_params, options: Mapping, gains: Mapping,
     by wheel speeds (:func:`wraps`), else the class's own :meth:`Controller.build`."""
     if wraps(cls, plant):
         return WheelDrive.around(cls, plant, plant_params, options, gains, where)
+    if (plant.name == "wheeled" and plant.body and "unicycle" in cls.models
+            and "wheeled" not in cls.models):
+        raise InputError(f"the {cls.name!r} controller drives the unicycle, or a (2, 0) / "
+                         "(3, 0) wheel table by its wheel speeds (drive = \"wheels\"); a "
+                         "car-like table driven by body inputs takes a car controller "
+                         "(pure_pursuit, stanley, rear_wheel)", f"{where}.type")
     return cls.build(plant, plant_params, options, gains, where)
 
 
 # -- limits ----------------------------------------------------------------------------------
-def _expand(table, plant, where):
-    """``table`` with its ``wheels`` key replaced by one entry per driven wheel's input."""
+def _expand(table, plant, where, rate=False):
+    """``table`` with its ``wheels`` key replaced by one entry per driven wheel's input (its
+    value checked first, so that an error names ``wheels``)."""
+    from .table import _limits
+
     if not isinstance(table, Mapping) or WHEELS_KEY not in table:
         return table
     if plant.name != "wheeled" or plant.body:
@@ -344,6 +353,7 @@ def _expand(table, plant, where):
         raise InputError(f"{WHEELS_KEY} sets every driven wheel ({', '.join(ins)}) and "
                          f"{', '.join(both)} is given too: give one or the other",
                          f"{where}.{both[0]}")
+    _limits({WHEELS_KEY: table[WHEELS_KEY]}, (WHEELS_KEY,), where, rate=rate)
     out = {k: v for k, v in table.items() if k != WHEELS_KEY}
     out.update({k: table[WHEELS_KEY] for k in ins})
     return out
@@ -359,7 +369,7 @@ def wheel_limits(plant, controller, d: Mapping, where: str = "controller"):
     from .table import _limits
 
     lim = _expand(d.get("limits", {}), plant, f"{where}.limits")
-    rate = _expand(d.get("rate_limits", {}), plant, f"{where}.rate_limits")
+    rate = _expand(d.get("rate_limits", {}), plant, f"{where}.rate_limits", rate=True)
     if getattr(controller, "uniform_limits", False) and isinstance(lim, Mapping):
         lo, hi = _limits(lim, tuple(plant.input_names), f"{where}.limits")
         for i, n in enumerate(plant.input_names):
