@@ -292,24 +292,37 @@ class WheelDrive(WheelSpeedController):
                                        self._virtual_params())
 
     @classmethod
+    def wrap(cls, inner: Controller, plant, where: str = "controller") -> WheelDrive:
+        """``inner`` (a unicycle controller instance) wrapped for the wheel table ``plant``
+        (a :class:`~wmrsim.models.wheeled.WheeledRobot` driven by wheel speeds), after
+        :func:`drive_class` accepted its table: the Python route, e.g.
+        ``ClosedLoop(plant, WheelDrive.wrap(Kanayama(), plant))`` (the gains are the inner
+        controller's, ``KanayamaGains``)."""
+        from ..kinematics.constraints import _fixed_axle_sign
+
+        if "unicycle" not in inner.models:
+            raise InputError(f"the {inner.name!r} controller does not drive the unicycle, so "
+                             "it cannot drive a wheel table through its unicycle point",
+                             f"{where}.type")
+        klass = drive_class(plant, inner.name, f"{where}.type")
+        if klass == (3, 0):
+            return cls(inner, omni=True)
+        robot = plant.robot
+        i = next(k for k, w in enumerate(robot.wheels) if w.kind == "fixed")
+        return cls(inner, omni=False, axle_wheel=i, axle_sign=float(_fixed_axle_sign(robot, i)))
+
+    @classmethod
     def around(cls, inner_cls, plant, plant_params, options: Mapping, gains: Mapping,
                where: str):
         """``(WheelDrive, gains)``: ``inner_cls`` built for the virtual unicycle (its options
-        and gains as in :meth:`Controller.build`), wrapped for ``plant`` after
-        :func:`drive_class` accepted its table."""
-        from ..kinematics.constraints import _fixed_axle_sign
+        and gains as in :meth:`Controller.build`), wrapped for ``plant`` (:meth:`wrap`)."""
         from ..models.unicycle import Unicycle
 
-        klass = drive_class(plant, inner_cls.name, f"{where}.type")
+        drive_class(plant, inner_cls.name, f"{where}.type")   # the table first
         virtual = Unicycle()
         inner, params = inner_cls.build(virtual, virtual.default_params(), options, gains,
                                         where)
-        robot = plant.robot
-        if klass == (3, 0):
-            return cls(inner, omni=True), params
-        i = next(k for k, w in enumerate(robot.wheels) if w.kind == "fixed")
-        return cls(inner, omni=False, axle_wheel=i,
-                   axle_sign=float(_fixed_axle_sign(robot, i))), params
+        return cls.wrap(inner, plant, where), params
 
 
 def wraps(cls, plant) -> bool:
