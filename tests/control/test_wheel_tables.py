@@ -60,16 +60,53 @@ r = 0.04
 d = 0.04
 """
 
+#: The on-axle AGV with its frame turned: body y forward (the wheels roll along +y), so the
+#: unicycle heading is θ + π/2.
+TURNED = """
+name = "agv_turned"
+[[wheels]]
+name = "left"
+type = "fixed"
+x = -0.21
+y = 0
+heading = "pi/2"
+r = 0.0752
+[[wheels]]
+name = "right"
+type = "fixed"
+x = 0.21
+y = 0
+heading = "pi/2"
+r = 0.0748
+[[wheels]]
+name = "castor_front"
+type = "castor"
+x = 0
+y = 0.45
+heading = "pi/2"
+r = 0.04
+d = 0.04
+"""
+
 TIGHT = {"rtol": 1e-10, "atol": 1e-12}
 CIRCLE = {"type": "circle", "center": [0, 0], "radius": 2, "speed": 0.5}
 GAINS = {"kx": 1.0, "ky": 4.0, "ktheta": 3.0}
 
 
 @pytest.fixture(scope="module")
-def on_axle(tmp_path_factory):
-    f = tmp_path_factory.mktemp("robots") / "agv_on_axle.toml"
-    f.write_text(ON_AXLE, encoding="utf-8")
-    return f
+def robots(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("robots")
+    out = {}
+    for name, text in (("on_axle", ON_AXLE), ("turned", TURNED)):
+        out[name] = folder / f"agv_{name}.toml"
+        out[name].write_text(text, encoding="utf-8")
+    out["off_axle"] = AGV
+    return out
+
+
+@pytest.fixture(scope="module")
+def on_axle(robots):
+    return robots["on_axle"]
 
 
 def scenario(robot, controller, initial, t_end=8.0, sim=None, **top):
@@ -81,9 +118,10 @@ def scenario(robot, controller, initial, t_end=8.0, sim=None, **top):
     return scenario_from_dict(d)
 
 
-def axle_pose(tr, a):
-    """The axle midpoint's pose (the unicycle point) of a table whose origin is ``a`` ahead."""
-    th = np.asarray(tr["theta"])
+def axle_pose(tr, a, psi=0.0):
+    """The axle midpoint's pose (the unicycle point) of a table whose origin is ``a`` ahead
+    of it and whose wheels roll at ``psi`` from the body x axis."""
+    th = np.asarray(tr["theta"]) + psi
     return np.column_stack([tr["x"] - a * np.cos(th), tr["y"] - a * np.sin(th), th])
 
 
@@ -102,23 +140,28 @@ def test_the_agv_table_is_the_robot_the_tests_assume():
 @pytest.mark.parametrize("controller, gains", [
     ("kanayama", GAINS), ("off_axle", {"b": 0.3, "k": 0.8}), ("pure_pursuit",
                                                               {"lookahead": 0.6})])
-@pytest.mark.parametrize("where", ["on_axle", "off_axle"])
-def test_wheel_table_under_a_unicycle_controller_is_the_unicycle_loop(where, controller, gains,
-                                                                     on_axle):
+@pytest.mark.parametrize("where, a, psi", [("on_axle", 0.0, 0.0), ("off_axle", A, 0.0),
+                                           ("turned", 0.0, np.pi / 2)])
+def test_wheel_table_under_a_unicycle_controller_is_the_unicycle_loop(where, a, psi,
+                                                                     controller, gains,
+                                                                     robots):
     """Same reference and gains, no limit: the table's axle midpoint follows the unicycle
     loop's pose to 1e-8 (both solved at rtol 1e-10, atol 1e-12), the errors are the same, the
-    wheel speeds are the textbook ones of the unicycle's (v, ω), and the wheels do not slip."""
-    robot, a = (on_axle, 0.0) if where == "on_axle" else (AGV, A)
-    p0 = {"x": 0.3, "y": -2.3, "theta": 0.3}
-    q0 = {"x": p0["x"] - a * np.cos(p0["theta"]), "y": p0["y"] - a * np.sin(p0["theta"]),
-          "theta": p0["theta"]}
+    wheel speeds are the textbook ones of the unicycle's (v, ω), and the wheels do not slip.
+    Tables: origin on the axle, 0.15 m ahead of it, and on it with the wheels rolling along
+    body y."""
+    robot = robots[where]
+    q0 = {"x": 0.3, "y": -2.3, "theta": 0.3}
+    th = q0["theta"] - psi
+    p0 = {"x": q0["x"] + a * np.cos(q0["theta"]), "y": q0["y"] + a * np.sin(q0["theta"]),
+          "theta": th}
     ctl = {"type": controller, "gains": gains, "reference": CIRCLE}
     uni, tab = scenario(None, ctl, q0), scenario(robot, ctl, p0)
     tu, tw = uni.simulate(), tab.simulate()
     assert tu.ok and tw.ok
     np.testing.assert_allclose(tw.t, tu.t, rtol=0, atol=1e-12)
     pose_u = np.column_stack([tu["x"], tu["y"], tu["theta"]])
-    assert np.abs(axle_pose(tw, a) - pose_u).max() < 1e-8
+    assert np.abs(axle_pose(tw, a, psi) - pose_u).max() < 1e-8
     for k in ("e_cross", "e_heading", "e_along"):
         assert np.abs(tw[k] - tu[k]).max() < 1e-8, k
     v, w = tu["v_applied"], tu["omega_applied"]
@@ -128,8 +171,11 @@ def test_wheel_table_under_a_unicycle_controller_is_the_unicycle_loop(where, con
                                atol=1e-7 * scale)
     np.testing.assert_allclose(tw["phi_dot_right_applied"], (v + B * w) / R_R, rtol=0,
                                atol=1e-7 * scale)
-    # the frame origin's lateral speed a ω, and rolling without slipping
-    np.testing.assert_allclose(tw["vy_R"], a * tw["omega"], rtol=0, atol=1e-12)
+    # the frame origin's velocity in its own frame: (v, a ω) turned by −ψ; no slip
+    vf, vl = np.cos(psi) * tw["vx_R"] + np.sin(psi) * tw["vy_R"], \
+        -np.sin(psi) * tw["vx_R"] + np.cos(psi) * tw["vy_R"]
+    np.testing.assert_allclose(vf, v, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(vl, a * tw["omega"], rtol=0, atol=1e-12)
     assert np.abs(tw["residual"]).max() < 1e-12
     assert set(tab.model.plant.input_names) == {"phi_dot_left", "phi_dot_right"}
     assert tab.model.controller.name == controller
