@@ -348,11 +348,26 @@ def build_controller(cls, plant, plant_params, options: Mapping, gains: Mapping,
 
 
 # -- limits ----------------------------------------------------------------------------------
+def _bounds(v, where, rate=False):
+    """``(min, max)`` of one limit value as :mod:`wmrsim.control.table` reads it: a bound
+    ``b`` > 0 for ±b (a rate limit: ``b`` only), or ``[min, max]`` with min < max."""
+    from ..expr import parse_quantity
+
+    if not rate and isinstance(v, list | tuple):
+        if len(v) != 2:
+            raise InputError(f"{shown(v)}; expected [min, max] or a bound b (for ±b)", where)
+        lo = parse_quantity(v[0], f"{where}[0]").value
+        hi = parse_quantity(v[1], f"{where}[1]").value
+        if not lo < hi:
+            raise InputError(f"{shown(v)}; expected min < max", where)
+        return lo, hi
+    b = parse_quantity(v, where, positive=True).value
+    return -b, b
+
+
 def _expand(table, plant, where, rate=False):
     """``table`` with its ``wheels`` key replaced by one entry per driven wheel's input (its
     value checked first, so that an error names ``wheels``)."""
-    from .table import _limits
-
     if not isinstance(table, Mapping) or WHEELS_KEY not in table:
         return table
     if plant.name != "wheeled" or plant.body:
@@ -366,7 +381,7 @@ def _expand(table, plant, where, rate=False):
         raise InputError(f"{WHEELS_KEY} sets every driven wheel ({', '.join(ins)}) and "
                          f"{', '.join(both)} is given too: give one or the other",
                          f"{where}.{both[0]}")
-    _limits({WHEELS_KEY: table[WHEELS_KEY]}, (WHEELS_KEY,), where, rate=rate)
+    _bounds(table[WHEELS_KEY], f"{where}.{WHEELS_KEY}", rate)
     out = {k: v for k, v in table.items() if k != WHEELS_KEY}
     out.update({k: table[WHEELS_KEY] for k in ins})
     return out
@@ -379,18 +394,17 @@ def wheel_limits(plant, controller, d: Mapping, where: str = "controller"):
     wheel's own key). For a controller whose limits scale the whole command
     (:class:`WheelSpeedController`) every limit must contain 0 strictly (``min < 0 < max``):
     :class:`InputError` otherwise."""
-    from .table import _limits
-
     lim = _expand(d.get("limits", {}), plant, f"{where}.limits")
     rate = _expand(d.get("rate_limits", {}), plant, f"{where}.rate_limits", rate=True)
     if getattr(controller, "uniform_limits", False) and isinstance(lim, Mapping):
-        lo, hi = _limits(lim, tuple(plant.input_names), f"{where}.limits")
-        for i, n in enumerate(plant.input_names):
-            if not (lo[i] < 0 < hi[i]):
-                key = WHEELS_KEY if (WHEELS_KEY in d.get("limits", {})) else n
+        for n in plant.input_names:
+            if n not in lim:
+                continue
+            key = WHEELS_KEY if WHEELS_KEY in d.get("limits", {}) else n
+            lo, hi = _bounds(lim[n], f"{where}.limits.{key}")
+            if not (lo < 0 < hi):
                 raise InputError(
-                    f"limits of {n}: [{lo[i]:g}, {hi[i]:g}]; the {controller.name!r} "
-                    "controller scales the whole wheel-speed command into the limits "
-                    "(keeping the curvature), which needs min < 0 < max", f"{where}.limits."
-                    f"{key}")
+                    f"limits of {n}: [{lo:g}, {hi:g}]; the {controller.name!r} controller "
+                    "scales the whole wheel-speed command into the limits (keeping the "
+                    "curvature), which needs min < 0 < max", f"{where}.limits.{key}")
     return lim, rate
