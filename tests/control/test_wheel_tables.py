@@ -347,6 +347,7 @@ def test_omni_table_under_kanayama_drives_its_origin_as_a_unicycle():
     ("ackermann_car.toml", {}, {"type": "pure_pursuit"}, "steering group"),
     ("ackermann_car.toml", {"drive": "body"}, {"type": "kanayama"}, "car controller"),
     ("agv_diffdrive.toml", {}, {"type": "omni_pose"}, "not omnidirectional"),
+    ("agv_diffdrive.toml", {}, {"type": "stanley"}, r"class \(2, 0\).*kanayama"),
     ("agv_diffdrive.toml", {}, {"type": "kanayama", "limits": {"wheels": [2, 8]}},
      r"controller\.limits\.wheels.*min < 0 < max"),
     ("agv_diffdrive.toml", {}, {"type": "kanayama", "limits": {"phi_dot_left": [-8, 0]}},

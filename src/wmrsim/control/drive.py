@@ -344,6 +344,17 @@ def build_controller(cls, plant, plant_params, options: Mapping, gains: Mapping,
                          "(3, 0) wheel table by its wheel speeds (drive = \"wheels\"); a "
                          "car-like table driven by body inputs takes a car controller "
                          "(pure_pursuit, stanley, rear_wheel)", f"{where}.type")
+    if (plant.name == "wheeled" and not plant.body and "wheeled" in cls.models
+            and "unicycle" not in cls.models and not issubclass(cls, WheelSpeedController)
+            and not plant.robot.groups):
+        from ..kinematics.constraints import mobility
+
+        klass = mobility(plant.robot).class_
+        if klass in ((2, 0), (3, 0)):
+            raise InputError(f"the {cls.name!r} controller drives car-like tables; robot "
+                             f"{plant.robot.name!r} is class {klass}: it takes a unicycle "
+                             "controller (kanayama, off_axle, pure_pursuit)"
+                             + (" or omni_pose" if klass == (3, 0) else ""), f"{where}.type")
     return cls.build(plant, plant_params, options, gains, where)
 
 
