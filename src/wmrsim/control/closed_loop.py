@@ -48,7 +48,8 @@ from ..models.base import Model
 from .base import Controller
 from .reference import Reference, track_errors
 
-__all__ = ["ClosedLoop", "ClosedLoopParams", "control_metrics", "summary_words"]
+__all__ = ["ClosedLoop", "ClosedLoopParams", "control_metrics", "summary_words",
+           "output_trajectory", "applied_columns", "report_options"]
 
 #: The reference and error columns every closed loop adds to the plant's derived columns.
 REF_COLUMNS = ("ref_x", "ref_y", "ref_theta", "ref_v", "e_along", "e_cross", "e_heading")
@@ -346,38 +347,147 @@ class ClosedLoop(Model):
         return jnp.concatenate([xa[:off], new, cmd, xa[-1:] + 1.0])
 
     # -- results --------------------------------------------------------------------------
+    def output_trajectory(self, traj):
+        """The trajectory as a run writes it: the plant's inputs as applied
+        (:func:`output_trajectory`)."""
+        return output_trajectory(traj)
+
     def plant_trajectory(self, traj):
         """The plant's view of a closed-loop :class:`~wmrsim.sim.trajectory.Trajectory`: its
-        own states and derived columns, and as inputs the applied ones (``<input>_applied``),
-        for the plant's report and figures."""
+        own states and derived columns, and as inputs the applied ones, for the plant's
+        report and figures (a raw or an :func:`output_trajectory`)."""
         return _plant_trajectory(self, traj)
 
-    def report(self, traj, params) -> dict:
-        """``{"control": control_metrics(...)}`` plus the plant's own report; an input held
-        at a limit is reported in the summary line."""
+    def report(self, traj, params, **checks) -> dict:
+        """``{"control": control_metrics(traj, self, params, **checks)}`` plus the plant's
+        own report (of :meth:`plant_trajectory`). ``checks``: the tolerances of
+        :func:`control_metrics`."""
         out = {}
         rep = self.plant.report(self.plant_trajectory(traj), params.plant) \
             if _plant_can_report(self.plant) else {}
         out.update(rep or {})
-        m = control_metrics(traj, self, params)
-        out["control"] = m
+        out["control"] = control_metrics(traj, self, params, **checks)
         return out
+
+
+# -- what a closed loop's run writes and reports -------------------------------------------
+
+#: Distance [m] from the tracked pose to the goal within which a finite reference's goal
+#: counts as reached (:func:`control_metrics`; ``[options] goal_tolerance``).
+GOAL_TOLERANCE = 0.05
+#: |heading error| [rad] at the goal within which it counts as reached
+#: (``[options] goal_heading_tolerance``).
+GOAL_HEADING_TOLERANCE = 0.1
+#: Share of the samples (with the reference moving) above which travelling against the
+#: reference, or a heading error beyond 3π/4, flags the run.
+WRONG_WAY_SHARE = 0.1
+#: Share of the samples above which an input at its limit flags the run.
+SATURATED_SHARE = 0.5
+#: A sample travels "against" the reference when the tracked point's speed along the
+#: reference's direction of travel is below −WRONG_WAY_SPEED · |ṡ|.
+WRONG_WAY_SPEED = 0.25
+#: ``[options]`` keys a closed-loop scenario takes besides its plant's (:func:`report_options`).
+REPORT_OPTIONS = ("strict", "goal_tolerance", "goal_heading_tolerance")
+
+
+def report_options(options, where: str = "options") -> dict:
+    """The closed loop's keys of a scenario's ``[options]`` table, checked: ``strict`` (bool,
+    default false: a flagged run (:func:`control_metrics`) becomes ``"failed"``),
+    ``goal_tolerance`` [m] (> 0, default :data:`GOAL_TOLERANCE`), ``goal_heading_tolerance``
+    [rad] (> 0, default :data:`GOAL_HEADING_TOLERANCE`). Returns ``{"strict",
+    "goal_tolerance", "heading_tolerance"}``; other keys are left to the plant's reader.
+    Raises :class:`InputError` naming the key for a wrong value."""
+    from ..expr import parse_quantity
+
+    options = options or {}
+    strict = options.get("strict", False)
+    if not isinstance(strict, bool):
+        raise InputError(f"strict = {strict!r}; expected true or false", f"{where}.strict")
+    out = {"strict": strict}
+    for key, name, default in (("goal_tolerance", "goal_tolerance", GOAL_TOLERANCE),
+                               ("goal_heading_tolerance", "heading_tolerance",
+                                GOAL_HEADING_TOLERANCE)):
+        v = options.get(key, default)
+        val = parse_quantity(v, f"{where}.{key}", positive=True).value
+        if not math.isfinite(val):
+            raise InputError(f"{key} = {v!r}; expected a finite number > 0", f"{where}.{key}")
+        out[name] = float(val)
+    return out
+
+
+def applied_columns(input_names, input_units, derived_names, derived_units):
+    """How a closed loop's columns become the columns a run writes, from the names alone:
+    ``None`` when no input ``<n>`` has an ``<n>_applied`` derived column (not a closed
+    loop's raw trajectory), else ``((names, units, sources) of the inputs, (names, units,
+    sources) of the derived)``, a source being ``("u" | "d", column index)``.
+
+    Inputs: each plant input ``<n>`` (those with ``<n>_applied``) from ``<n>_applied`` — what
+    the plant was driven with. Derived: the loop's derived columns but the ``_applied`` ones
+    (``<n>_cmd``, the command before the limits, stays), then ``<n>_ff`` (the loop's own input
+    ``<n>``: the feedforward added to the command) and the measurement-noise inputs
+    ``noise_<state>`` under their names."""
+    plant = [n for n in input_names if f"{n}_applied" in derived_names]
+    if not plant:
+        return None
+    iu, du = dict(zip(input_names, input_units)), dict(zip(derived_names, derived_units))
+    applied = {f"{n}_applied" for n in plant}
+    ins = ([n for n in plant], [iu[n] for n in plant],
+           [("d", derived_names.index(f"{n}_applied")) for n in plant])
+    keep = [c for c in derived_names if c not in applied]
+    rest = [n for n in input_names if n not in plant]
+    der = (keep + [f"{n}_ff" for n in plant] + rest,
+           [du[c] for c in keep] + [iu[n] for n in plant] + [iu[n] for n in rest],
+           [("d", derived_names.index(c)) for c in keep]
+           + [("u", input_names.index(n)) for n in plant + rest])
+    return ins, der
+
+
+def take_columns(sources, u, derived) -> np.ndarray:
+    """The columns ``sources`` (:func:`applied_columns`) of ``u`` and ``derived`` (…, n_u)
+    and (…, n_d), stacked along the last axis: (…, len(sources))."""
+    u, d = np.asarray(u), np.asarray(derived)
+    lead = d.shape[:-1]
+    if not sources:
+        return np.zeros(lead + (0,), dtype=d.dtype)
+    return np.stack([(u if g == "u" else d)[..., j] for g, j in sources], axis=-1)
+
+
+def output_trajectory(traj):
+    """A closed loop's :class:`~wmrsim.sim.trajectory.Trajectory` as a run writes it
+    (``trajectory.csv``, figures, viewer, exports): the plant's inputs hold the inputs AS
+    APPLIED (after limits, rate limits and hold), the feedforward and the raw command are the
+    derived columns ``<input>_ff`` and ``<input>_cmd``, measurement noise ``noise_<state>``
+    (:func:`applied_columns`). States and the other derived columns are unchanged. A
+    trajectory that is not a closed loop's raw one (no ``<input>_applied`` columns: an open
+    loop's, or one already converted) is returned as it is, so this is idempotent."""
+    import dataclasses
+
+    plan = applied_columns(traj.input_names, traj.input_units, traj.derived_names,
+                           traj.derived_units)
+    if plan is None:
+        return traj
+    (i_n, i_u, i_s), (d_n, d_u, d_s) = plan
+    return dataclasses.replace(
+        traj, u=take_columns(i_s, traj.u, traj.derived),
+        derived=take_columns(d_s, traj.u, traj.derived), input_names=tuple(i_n),
+        input_units=tuple(i_u), derived_names=tuple(d_n), derived_units=tuple(d_u))
 
 
 def _plant_trajectory(loop: ClosedLoop, traj):
     import dataclasses
 
+    traj = output_trajectory(traj)
     n, nu = loop._n, loop._nu
     nd = len(loop.plant.derived_names)
-    applied = np.column_stack([traj[f"{k}_applied"] for k in loop.plant.input_names]) \
-        if traj.t.size else np.zeros((0, nu))
+    ins = tuple(loop.plant.input_names)
+    applied = np.column_stack([traj[k] for k in ins]) if traj.t.size else np.zeros((0, nu))
     events = tuple({**e, "state": {k: v for k, v in e["state"].items()
                                    if k in loop.plant.state_names}} for e in traj.events)
     return dataclasses.replace(
         traj, x=np.asarray(traj.x)[:, :n], u=applied.reshape(-1, nu),
         derived=np.asarray(traj.derived)[:, :nd],
         state_names=tuple(loop.plant.state_names), state_units=tuple(loop.plant.state_units),
-        input_names=tuple(loop.plant.input_names), input_units=tuple(loop.plant.input_units),
+        input_names=ins, input_units=tuple(loop.plant.input_units),
         derived_names=tuple(loop.plant.derived_names),
         derived_units=tuple(loop.plant.derived_units), events=events)
 
@@ -386,11 +496,96 @@ def _plant_can_report(plant) -> bool:
     return type(plant).report is not Model.report
 
 
-def control_metrics(traj, loop: ClosedLoop, params) -> dict:
-    """Tracking metrics of a closed-loop trajectory (host side, from its samples): RMS and
-    max |cross-track| [m] and |heading| error [rad], final errors, control effort
-    ``∫ |u|² dt`` per input (trapezoid on the samples), and per input the share of samples
-    where the limits bind (|command − applied| > 1e-12 (1 + |command|))."""
+def _wrap(a):
+    return np.pi - np.mod(np.pi - np.asarray(a, float), 2 * np.pi)
+
+
+def _ref_arrays(ref, t) -> dict:
+    """The reference at the sample times (host arrays (n,)): ``x, y, theta, s, ds``
+    (ṡ: the ``ds`` field where the reference has one, else its speed) and ``tangent``."""
+    import jax
+    import jax.numpy as jnp
+
+    def one(ti):
+        r = ref(ti)
+        ds = getattr(r, "ds", None)
+        tan = r.tangent if r.tangent is not None else r.theta
+        return tuple(jnp.asarray(v, float) * jnp.ones(()) for v in
+                     (r.x, r.y, r.theta, r.s, r.v if ds is None else ds, tan))
+
+    vals = jax.vmap(one)(jnp.asarray(t, float))
+    return dict(zip(("x", "y", "theta", "s", "ds", "tangent"), (np.asarray(v) for v in vals)))
+
+
+def _goal(ref, rs: dict):
+    """``(x, y, θ, s)`` of the end a finite reference travels to (``ref.goal()`` where the
+    reference has it; else the curve's end at ``s = L`` when the time law's ``s`` grows over
+    the run, ``s = 0`` when it shrinks), None for an unbounded curve."""
+    g = getattr(ref, "goal", None)
+    if callable(g):
+        out = g()
+        return None if out is None else tuple(float(v) for v in out)
+    L = float(ref.curve.length())
+    if not math.isfinite(L):
+        return None
+    s, ds = rs["s"], rs["ds"]
+    direction = np.sign(s[-1] - s[0]) if s.size else 0.0
+    if direction == 0 and ds.size:
+        direction = np.sign(ds[0])
+    s_goal = 0.0 if direction < 0 else L
+    r = ref.at_s(s_goal)
+    return float(r.x), float(r.y), float(r.theta), s_goal
+
+
+def _device(tree):
+    """``tree`` with its numpy leaves as JAX arrays (host numbers index traced ones)."""
+    import jax
+    import jax.numpy as jnp
+
+    return jax.tree_util.tree_map(lambda a: jnp.asarray(a) if isinstance(a, np.ndarray)
+                                  else a, tree)
+
+
+def _tracked(loop: ClosedLoop, x, pp) -> np.ndarray:
+    """(n, 3) the tracked pose (:meth:`~wmrsim.control.base.Controller.tracked_pose`) at
+    every sample of the plant states ``x`` (n, n_x)."""
+    import jax
+    import jax.numpy as jnp
+
+    f = jax.vmap(lambda xi: jnp.stack(
+        [jnp.asarray(v, float) for v in loop.controller.tracked_pose(loop.plant, xi, pp)]))
+    return np.asarray(f(jnp.asarray(x, float))).reshape(-1, 3)
+
+
+def control_metrics(traj, loop: ClosedLoop, params, *, goal_tolerance: float = GOAL_TOLERANCE,
+                    heading_tolerance: float = GOAL_HEADING_TOLERANCE) -> dict:
+    """Tracking metrics and checks of a closed-loop trajectory (host side, from its samples;
+    a raw trajectory or an :func:`output_trajectory`).
+
+    Metrics: RMS and max |cross-track| [m] and |heading| error [rad], final errors, control
+    effort ``∫ |u|² dt`` per input (trapezoid on the samples, applied inputs), and per input
+    the share of samples where the limits bind (|command − applied| > 1e-12 (1 + |command|)).
+
+    Goal (``goal``): for a finite reference the end it travels to (``(x, y, θ, s)``,
+    :func:`_goal`), ``distance`` [m] and ``heading_error`` [rad] of the tracked pose at the
+    last sample from it, ``reached`` (distance ≤ ``goal_tolerance`` and |heading error| ≤
+    ``heading_tolerance``), ``reference_at_goal`` (the time law's own ``s`` at the goal by
+    the last sample) and the tolerances; None for an unbounded reference. ``final_lag``:
+    the tracked position minus the reference point at the last sample, in the reference's
+    frame (``along``, ``cross``, ``distance`` [m]) — the along-track lag.
+
+    Direction of travel: ``against_share``, the share of the samples with the reference
+    moving (|ṡ| > 1e-9) where the tracked point's velocity (finite differences of its
+    position) along ``sign(ṡ) τ`` is below −:data:`WRONG_WAY_SPEED` |ṡ| (``τ``: the curve's
+    tangent at the reference point for a trajectory tracker, at the nearest point for a path
+    follower); ``reversed_heading_share``, the share of those samples with |e_heading| >
+    3π/4.
+
+    ``flags`` (list of ``{"check", "message"}``) and ``verdict`` (``"ok"`` / ``"flagged"``):
+    flagged when ``against_share`` or ``reversed_heading_share`` > :data:`WRONG_WAY_SHARE`,
+    when the reference is at its goal by the end and the goal is not reached, or when an
+    input is at its limit in more than :data:`SATURATED_SHARE` of the samples."""
+    traj = output_trajectory(traj)
     t = np.asarray(traj.t, float)
     if t.size == 0:
         return {}
@@ -408,21 +603,104 @@ def control_metrics(traj, loop: ClosedLoop, params) -> dict:
            "final_along_track": float(np.asarray(traj["e_along"])[-1]),
            "effort": {}, "saturated_share": {}}
     for n in loop.plant.input_names:
-        a, c = np.asarray(traj[f"{n}_applied"]), np.asarray(traj[f"{n}_cmd"])
+        a, c = np.asarray(traj[n]), np.asarray(traj[f"{n}_cmd"])
         out["effort"][n] = float(np.trapezoid(a * a, t)) if t.size > 1 else 0.0
         sat = np.abs(c - a) > 1e-12 * (1.0 + np.abs(c))
         out["saturated_share"][n] = float(np.mean(sat))
     worst = max(out["saturated_share"].items(), key=lambda kv: kv[1])
     if worst[1] > 0:
         out["note"] = (f"{worst[0]} at its limit in {100 * worst[1]:.0f} % of the samples")
+
+    ref, pp = _device(params.reference), _device(params.plant)
+    pose = _tracked(loop, np.asarray(traj.x)[:, :loop._n], pp)
+    rs = _ref_arrays(ref, t)
+    flags = []
+    # the goal, or the lag behind the reference point at the end
+    dx, dy = pose[-1, 0] - rs["x"][-1], pose[-1, 1] - rs["y"][-1]
+    c, s = math.cos(rs["theta"][-1]), math.sin(rs["theta"][-1])
+    out["final_lag"] = {"along": float(c * dx + s * dy), "cross": float(-s * dx + c * dy),
+                        "distance": float(math.hypot(dx, dy))}
+    goal = _goal(ref, rs)
+    if goal is None:
+        out["goal"] = None
+    else:
+        gx, gy, gth, sg = goal
+        L = float(ref.curve.length())
+        dist = float(math.hypot(pose[-1, 0] - gx, pose[-1, 1] - gy))
+        herr = float(_wrap(pose[-1, 2] - gth))
+        at_goal = bool(abs(rs["s"][-1] - sg) <= 1e-6 * (1.0 + L)
+                       or (sg > 0 and rs["s"][-1] >= sg) or (sg == 0 and rs["s"][-1] <= 0))
+        reached = bool(dist <= goal_tolerance and abs(herr) <= heading_tolerance)
+        out["goal"] = {"x": gx, "y": gy, "theta": gth, "s": sg, "distance": dist,
+                       "heading_error": herr, "reached": reached,
+                       "reference_at_goal": at_goal,
+                       "reference_to_go": float(abs(sg - rs["s"][-1])),
+                       "tolerance": goal_tolerance, "heading_tolerance": heading_tolerance}
+        if at_goal and not reached:
+            what = (f"ends {dist:.3g} m from the goal (tolerance {goal_tolerance:g} m)"
+                    if dist > goal_tolerance else
+                    f"ends at the goal {abs(herr):.3g} rad off its heading (tolerance "
+                    f"{heading_tolerance:g} rad)")
+            flags.append({"check": "goal", "message": what})
+    # the direction of travel along the reference
+    moving = np.abs(rs["ds"]) > 1e-9
+    if t.size > 1 and np.any(moving):
+        vel = np.gradient(pose[:, :2], t, axis=0)
+        tau = rs["tangent"]
+        if loop.controller.path_following:
+            import jax
+            import jax.numpy as jnp
+
+            near = jax.vmap(lambda x_, y_, s_: ref.curve.project(x_, y_, s_))(
+                jnp.asarray(pose[:, 0]), jnp.asarray(pose[:, 1]), jnp.asarray(rs["s"]))
+            tau = np.asarray(jax.vmap(lambda s_: ref.curve.at(s_)[2])(near))
+        sg_ = np.sign(rs["ds"])
+        along = sg_ * (vel[:, 0] * np.cos(tau) + vel[:, 1] * np.sin(tau))
+        against = along < -WRONG_WAY_SPEED * np.abs(rs["ds"])
+        share = float(np.mean(against[moving]))
+        rev = float(np.mean(np.abs(eh[moving]) > 0.75 * np.pi))
+    else:
+        share = rev = 0.0
+    out["against_share"], out["reversed_heading_share"] = share, rev
+    if share > WRONG_WAY_SHARE:
+        flags.append({"check": "direction", "message": (
+            f"travels against its reference's direction in {100 * share:.0f} % of the "
+            "samples")})
+    if rev > WRONG_WAY_SHARE:
+        flags.append({"check": "heading", "message": (
+            f"heading error beyond 3π/4 in {100 * rev:.0f} % of the samples")})
+    for n, sh in out["saturated_share"].items():
+        if sh > SATURATED_SHARE:
+            flags.append({"check": "saturation", "message": (
+                f"{n} at its limit in {100 * sh:.0f} % of the samples")})
+    out["flags"] = flags
+    out["verdict"] = "flagged" if flags else "ok"
     return out
 
 
 def summary_words(m: dict) -> str:
-    """The summary line's words for :func:`control_metrics` ``m``."""
+    """The summary line's words for :func:`control_metrics` ``m``: the cross-track and
+    heading figures, a limit note, the goal (distance, reached or not, or how far the
+    reference itself still is from it) or the final lag behind the reference point, and
+    ``FLAGGED: …`` with every flag."""
     words = (f"{m['controller']}: cross-track RMS {m['rms_cross_track']:.3g} m, max "
              f"{m['max_cross_track']:.3g} m, final {abs(m['final_cross_track']):.3g} m; heading "
              f"RMS {m['rms_heading']:.3g} rad")
     if m.get("note"):
         words += f"; {m['note']}"
+    g = m.get("goal")
+    if g:
+        if g["reached"]:
+            words += f"; goal reached ({g['distance']:.3g} m from it)"
+        elif g["reference_at_goal"]:
+            words += (f"; goal NOT reached: {g['distance']:.3g} m from it, heading "
+                      f"{abs(g['heading_error']):.3g} rad off")
+        else:
+            words += (f"; goal not reached within the run: {g['distance']:.3g} m from it, "
+                      f"the reference itself {g['reference_to_go']:.3g} m short of it")
+    lag = m.get("final_lag")
+    if lag and (not g or not g["reference_at_goal"]):
+        words += f"; final along-track lag {lag['along']:.3g} m"
+    if m.get("flags"):
+        words += "; FLAGGED: " + "; ".join(f["message"] for f in m["flags"])
     return words

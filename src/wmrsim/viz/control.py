@@ -12,9 +12,13 @@ __all__ = ["figure_control"]
 
 def figure_control(traj, model, params, *, title: str | None = None, look=None):
     """Rows: the cross-track and along-track errors [m]; the heading error [rad]; one row
-    per plant input with ``<input>_cmd`` (dashed), ``<input>_applied`` (solid) and the limits
-    ``params.u_min`` / ``u_max`` (dotted, where finite). ``model``: the
-    :class:`~wmrsim.control.ClosedLoop`; returns a matplotlib ``Figure``."""
+    per plant input with ``<input>_cmd`` (dashed), the input as applied (solid) and the limits
+    ``params.u_min`` / ``u_max`` (dotted, where finite). ``traj``: the loop's trajectory, raw
+    or as a run writes it (:func:`~wmrsim.control.closed_loop.output_trajectory`);
+    ``model``: the :class:`~wmrsim.control.ClosedLoop`; returns a matplotlib ``Figure``."""
+    from ..control.closed_loop import output_trajectory
+
+    traj = output_trajectory(traj)
     ins = tuple(model.plant.input_names)
     units = tuple(model.plant.input_units)
     fig, axes = new_figure(figsize=(7.0, 2.0 * (2 + len(ins)) + 0.6), nrows=2 + len(ins))
@@ -32,7 +36,7 @@ def figure_control(traj, model, params, *, title: str | None = None, look=None):
     for i, (n, u) in enumerate(zip(ins, units)):
         a = axes[2 + i]
         a.plot(t, traj[f"{n}_cmd"], "--", color="C0", lw=1, label=f"{n} commanded")
-        a.plot(t, traj[f"{n}_applied"], color="C1", lw=1.5, label=f"{n} applied")
+        a.plot(t, traj[n], color="C1", lw=1.5, label=f"{n} applied")
         finite = [b for b in (lo[i], hi[i]) if np.isfinite(b)]
         for j, b in enumerate(finite):
             a.axhline(b, color="k", ls=":", lw=1, label="limits" if j == 0 else None)
