@@ -300,6 +300,8 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
         _remember(scn.source)
         tr = res.trajectory
         status = "ok" if tr.status == "success" else tr.status.upper()
+        if status == "ok" and res.meta.get("verdict") == "flagged":  # a closed loop's checks
+            status = "FLAGGED"
         if not args.quiet:
             tqdm.write(f"{scn.name}: {status} — {tr.message} → {res.folder}/ "
                        f"({len(res.files)} files)")

@@ -432,6 +432,12 @@ def _read_model(entry, robot: Robot | None, data: Mapping, robot_where: str = "r
         raise InputError("expected a table of parameter = value", "params")
     if not isinstance(odata, Mapping):
         raise InputError("expected a table of option = value", "options")
+    if "controller" in data:  # a closed loop's report options (strict, goal tolerances)
+        from ..control.closed_loop import REPORT_OPTIONS, report_options
+
+        report_options(odata)
+        own = ("strict",) if entry.name == "wheeled" else ()   # the wheeled model's own too
+        odata = {k: v for k, v in odata.items() if k not in REPORT_OPTIONS or k in own}
     return entry.read(entry.model, robot, pdata, odata, robot_where)
 
 

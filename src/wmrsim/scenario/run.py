@@ -155,6 +155,9 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
         if loader is not None:
             loader.join()
     timings["simulate_s"] = time.perf_counter() - tic
+    raw = traj
+    if _is_loop(scn):  # what the plant was driven with is what every output carries
+        traj = scn.model.output_trajectory(traj)
     files: list[Path] = []
     traj.to_csv(folder / "trajectory.csv")
     files.append(folder / "trajectory.csv")
@@ -180,7 +183,10 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
         meta["robot"] = {"name": scn.robot.name, "mobility": mobility(scn.robot).as_dict()}
     if scn.path is not None:
         meta["path"] = _path_report(scn, traj, folder, files)
-    report = scn.model.report(traj, scn.params)
+    checks = _loop_options(scn) if _is_loop(scn) else None
+    report = scn.model.report(raw, scn.params, **{k: v for k, v in checks.items()
+                                                 if k != "strict"}) \
+        if checks is not None else scn.model.report(traj, scn.params)
     if report:
         meta["report"] = report
     violation = (report or {}).get("violation")
@@ -193,12 +199,22 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
         meta.update(status=status, message=message)
     if traj.events:
         meta["events"] = list(traj.events)
-    if (report or {}).get("control"):  # closed loop: its tracking figures in the summary line
+    ctl = (report or {}).get("control")
+    if ctl:  # closed loop: its tracking figures and flags in the summary line
         from ..control.closed_loop import summary_words
 
-        traj = dataclasses.replace(traj, message=f"{traj.message}; "
-                                   f"{summary_words(report['control'])}")
+        traj = dataclasses.replace(traj, message=f"{traj.message}; {summary_words(ctl)}")
         meta["message"] = traj.message
+        meta["verdict"] = ctl.get("verdict", "ok")
+        if ctl.get("flags"):
+            meta["flags"] = [f["message"] for f in ctl["flags"]]
+            if checks["strict"]:  # a flagged run fails under [options] strict = true
+                from ..sim.outcome import with_violation
+
+                status, message = with_violation(traj.status, traj.message, "flagged: " + "; "
+                                                 .join(meta["flags"]), True)
+                traj = dataclasses.replace(traj, status=status, message=message)
+                meta.update(status=status, message=message)
 
     tic = time.perf_counter()
     robot_drawing = drawing(scn) if ("path" in scn.plots or anim_fmt is not None) else None
@@ -240,6 +256,19 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
     write_json(folder / "meta.json", meta)
     files.append(folder / "meta.json")
     return RunResult(scn, traj, folder, files, meta)
+
+
+def _is_loop(scn: Scenario) -> bool:
+    return hasattr(scn.model, "controller")
+
+
+def _loop_options(scn: Scenario) -> dict:
+    """A closed loop's ``[options]`` (strict, goal tolerances;
+    :func:`wmrsim.control.closed_loop.report_options`), from the scenario file."""
+    from ..control.closed_loop import report_options
+
+    opts = (scn.raw or {}).get("options")
+    return report_options(opts if isinstance(opts, dict) else {})
 
 
 def _preload_drawing(scn: Scenario, executor, anim_fmt):
@@ -297,8 +326,11 @@ _PATH_PLOTS = ("poses", "wheel_speeds")
 def _step_inputs(scn: Scenario) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The scenario's zero-order-hold inputs (tables with ``interp = "previous"``, the
     wheel-speed tables of a path scenario held so, constants): name → ``(ts, values)`` as
-    plain arrays, for the inputs plot to draw as steps on those breakpoints."""
+    plain arrays, for the inputs plot to draw as steps on those breakpoints. None for a
+    closed loop: its inputs plot shows the inputs as applied, not its feedforward tables."""
     out = {}
+    if _is_loop(scn):
+        return out
     for name, sig in scn.inputs.items():
         if getattr(sig, "interp", None) != "previous":
             continue
