@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["Layout", "Joint", "Wheel", "TWISTS", "layout_for", "with_drawing", "stamps_ns",
-           "parse_start",
+           "parse_start", "is_closed_loop", "as_applied", "command_twist", "reference_poses",
            "yaw_quaternion", "body_twist", "joint_values", "split_ns"]
 
 #: The body twist ``(v_x, v_y, ω)`` of each model, by column name (``None``: zero by the
@@ -99,11 +99,43 @@ class Layout:
     joints: tuple[Joint, ...] = ()
     wheels: tuple[Wheel, ...] = ()
     notes: tuple[str, ...] = field(default=())
+    #: A closed loop's: the columns of the commanded body twist ``(v_x, v_y, ω)`` (the inputs
+    #: as applied, or columns derived from them; ``None`` entries zero) for ``/cmd_vel``, the
+    #: reference pose's columns ``(ref_x, ref_y, ref_theta)``, and the twist's source.
+    command: tuple[str | None, str | None, str] | None = None
+    reference: tuple[str, str, str] | None = None
+    twist_from: str = ""
 
     @property
     def twist_source(self) -> str:
-        """``"model"`` (the model's own speeds) or ``"finite differences"``."""
+        """Where the twist comes from: ``"model"`` (the model's own speeds), ``"finite
+        differences"``, or for a closed loop ``"applied command (closed loop: <columns>)"``
+        (the inputs as applied, :func:`~wmrsim.control.closed_loop.output_trajectory`) or
+        ``"model states (closed loop: <columns>)"``."""
+        if self.twist_from:
+            return self.twist_from
         return "model" if self.twist is not None else "finite differences"
+
+
+def is_closed_loop(traj) -> bool:
+    """Whether ``traj`` is a closed loop's (its parameters name a ``controller_type``, or it
+    has the reference and error columns ``ref_x``, ``ref_y``, ``ref_theta``, ``e_cross``)."""
+    params = traj.params if isinstance(traj.params, dict) else {}
+    return "controller_type" in params or {"ref_x", "ref_y", "ref_theta", "e_cross"} <= set(
+        traj.names)
+
+
+def as_applied(traj):
+    """A closed loop's raw trajectory (inputs ``<n>`` its feedforward, ``<n>_applied`` what
+    the plant got) as a run writes it: the inputs as applied
+    (:func:`wmrsim.control.closed_loop.output_trajectory`); any other trajectory as it is.
+    Every exporter calls this first, so a trajectory straight from ``simulate`` exports the
+    same as its run folder."""
+    if any(f"{n}_applied" in traj.derived_names for n in traj.input_names):
+        from ..control.closed_loop import output_trajectory
+
+        return output_trajectory(traj)
+    return traj
 
 
 def _float(params: dict, key: str) -> float | None:
@@ -131,8 +163,12 @@ def layout_for(traj) -> Layout:
 
     Raises :class:`InputError` when no pose columns are found.
     """
+    traj = as_applied(traj)
     names = set(traj.names)
     model, params = traj.model, dict(traj.params or {})
+    loop = is_closed_loop(traj)
+    if loop and isinstance(params.get("plant"), dict):  # a closed loop's plant's numbers
+        params = dict(params["plant"])
     notes: list[str] = []
     links: list = []
     joints: list[Joint] = []
@@ -186,7 +222,21 @@ def layout_for(traj) -> Layout:
         if None not in (a, b, c):
             for i, (x, y) in enumerate(((a, c), (-b, c), (-b, -c), (a, -c)), start=1):
                 wheels.append(Wheel(str(i), x, y, f"wheel_{i}" if f"wheel_{i}" in jn else None))
-    return Layout(pose, tw, tuple(links), tuple(joints), tuple(wheels), tuple(notes))
+    command = reference = None
+    twist_from = ""
+    if loop:
+        if {"ref_x", "ref_y", "ref_theta"} <= names:
+            reference = ("ref_x", "ref_y", "ref_theta")
+        if tw is not None:
+            cols = ", ".join(c for c in tw if c is not None)
+            states = set(traj.state_names)
+            if any(c in states for c in tw if c is not None):
+                twist_from = f"model states (closed loop: {cols})"
+            else:
+                command = tw
+                twist_from = f"applied command (closed loop: {cols})"
+    return Layout(pose, tw, tuple(links), tuple(joints), tuple(wheels), tuple(notes),
+                  command, reference, twist_from)
 
 
 def with_drawing(layout: Layout, traj, drawing, steer_columns=None) -> Layout:
@@ -315,6 +365,7 @@ def body_twist(traj, layout: Layout) -> np.ndarray:
     ``v_x = cos θ ẋ + sin θ ẏ``, ``v_y = −sin θ ẋ + cos θ ẏ``, ``ω = θ̇``. With fewer than two
     samples the finite-difference twist is zero.
     """
+    traj = as_applied(traj)
     n = int(np.asarray(traj.t).shape[0])
     if layout.twist is not None:
         return np.column_stack([_col(traj, c, n) for c in layout.twist])
@@ -326,6 +377,29 @@ def body_twist(traj, layout: Layout) -> np.ndarray:
         dx, dy, dth = (np.gradient(v, t) for v in (x, y, np.unwrap(th)))
         c, s = np.cos(th), np.sin(th)
         return np.column_stack([c * dx + s * dy, -s * dx + c * dy, dth])
+
+
+def command_twist(traj, layout: Layout) -> np.ndarray | None:
+    """(n, 3) a closed loop's commanded body twist ``(v_x, v_y, ω)`` (:attr:`Layout.command`:
+    the inputs as applied, or columns derived from them) [m/s, m/s, rad/s]; None without
+    one."""
+    if layout.command is None:
+        return None
+    traj = as_applied(traj)
+    n = int(np.asarray(traj.t).shape[0])
+    return np.column_stack([_col(traj, c, n) for c in layout.command])
+
+
+def reference_poses(traj, layout: Layout) -> tuple[np.ndarray, np.ndarray] | None:
+    """A closed loop's reference as ``(t, pose)``: the sample times (m,) [s] and the
+    reference pose ``[ref_x, ref_y, ref_theta]`` (m, 3) at them (the samples where it is
+    finite); None without reference columns."""
+    if layout.reference is None:
+        return None
+    t = np.asarray(traj.t, dtype=float)
+    pose = np.column_stack([np.asarray(traj[c], dtype=float) for c in layout.reference])
+    ok = np.all(np.isfinite(pose), axis=1) & np.isfinite(t)
+    return t[ok], pose[ok].reshape(-1, 3)
 
 
 def joint_values(traj, joint: Joint) -> tuple[np.ndarray, np.ndarray]:

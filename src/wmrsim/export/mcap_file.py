@@ -10,12 +10,18 @@ topic      schema                    messages
                                      ``base_link → wheel_<w>`` (see :mod:`wmrsim.export.frames`)
 ``/path``  ``foxglove.PosesInFrame``   one message at the first stamp: the whole driven path of
                                      ``base_link`` in ``world`` (so that it shows from the start)
-``/reference`` ``foxglove.PosesInFrame`` the requested path of a path scenario, likewise (only
-                                     when given)
+``/reference`` ``foxglove.PosesInFrame`` the requested path of a path scenario, or a closed
+                                     loop's reference (its pose at every sample), likewise
+``/reference_pose`` ``foxglove.PoseInFrame`` a closed loop's reference pose at each sample
 ``/states`` ``wmrsim.Scalars``       per sample: ``timestamp``, ``t`` [s] and one number per
 ``/inputs``                          state / input / derived column (``null`` where not finite);
 ``/derived``                         the units are the schema's property descriptions
 ========== ========================= ===========================================================
+
+A closed loop's trajectory goes out with its inputs as applied
+(:func:`~wmrsim.export.frames.as_applied`): ``/inputs`` is what the plant was driven with,
+the feedforward and the raw command are the ``/derived`` columns ``<input>_ff`` and
+``<input>_cmd``.
 
 A metadata record ``wmrsim`` holds the model, status, message, twist source and the units.
 """
@@ -30,7 +36,9 @@ import numpy as np
 from ._atomic import atomic_path
 from .frames import (
     Layout,
+    as_applied,
     layout_for,
+    reference_poses,
     split_ns,
     stamps_ns,
     wheel_quaternion,
@@ -141,6 +149,7 @@ def to_mcap(traj, path, *, start=0, world_frame: str = "world", base_frame: str 
     from .frames import parse_start
 
     start_ns = parse_start(start)
+    traj = as_applied(traj)
     layout = layout or layout_for(traj)
     if drawing is not None:
         layout = with_drawing(layout, traj, drawing, steer_columns)
@@ -179,6 +188,7 @@ def to_mcap_robots(trajs, path, *, start=0, world_frame: str = "world",
     start_ns = parse_start(start)
     items = []
     for i, tr in enumerate(trajs):
+        tr = as_applied(tr)
         name = prefix.format(i=i)
         items.append((tr, layout_for(tr), f"{name}/", f"/{name}", None))
     return _write(path, items, start_ns, world_frame, base_frame)
@@ -252,6 +262,8 @@ def _write_robot(channel, emit, frames_seen, traj, layout, start_ns, world_frame
                  for k in range(len(stamps)) if fine[k]]
         emit(path_id, path_topic, stamps[0],
              {"timestamp": _time(stamps[0]), "frame_id": world_frame, "poses": poses})
+        if reference is None:        # a closed loop's reference, as its time law ran
+            reference = reference_poses(traj, layout)
         if reference is not None:
             rt = topic_prefix + "/reference"
             rid = channel(rt, "foxglove.PosesInFrame", schema("PosesInFrame"))
@@ -262,7 +274,19 @@ def _write_robot(channel, emit, frames_seen, traj, layout, start_ns, world_frame
                 "poses": [{"position": {"x": float(a[0]), "y": float(a[1]), "z": 0.0},
                            "orientation": dict(zip("xyzw", map(float, b)))}
                           for a, b in zip(rp, rq)]})
+    ref_now = reference_poses(traj, layout)
+    if ref_now is not None and stamps:
+        rp_topic = topic_prefix + "/reference_pose"
+        rp_id = channel(rp_topic, "foxglove.PoseInFrame", schema("PoseInFrame"))
+        rx, ry, rth = (np.asarray(traj[c], dtype=float) for c in layout.reference)
+        rq = yaw_quaternion(rth)
     for k, ns in enumerate(stamps):
+        if ref_now is not None and np.isfinite(rx[k]) and np.isfinite(ry[k]) \
+                and np.isfinite(rth[k]):
+            emit(rp_id, rp_topic, ns, {
+                "timestamp": _time(ns), "frame_id": world_frame,
+                "pose": {"position": {"x": float(rx[k]), "y": float(ry[k]), "z": 0.0},
+                         "orientation": dict(zip("xyzw", map(float, rq[k])))}})
         for m in tfs[k]:
             if m["child_frame_id"] not in frames_seen:
                 frames_seen.append(m["child_frame_id"])

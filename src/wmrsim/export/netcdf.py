@@ -39,8 +39,12 @@ def dataset(traj):
     variable per column of :attr:`~wmrsim.sim.Trajectory.names` with attributes ``units``
     and ``kind``; global attributes ``model``, ``status``, ``message``, ``params`` and
     ``stats`` (JSON text), ``wmrsim_version``. Needs xarray (``pip install
-    'wmrsim[tables]'``)."""
+    'wmrsim[tables]'``). A closed loop's raw trajectory goes in with its inputs as applied
+    (:func:`~wmrsim.export.frames.as_applied`)."""
+    from .frames import as_applied
+
     xr = need("xarray", "tables")
+    traj = as_applied(traj)
     data = {}
     for kind, names, units, arr in (("state", traj.state_names, traj.state_units, traj.x),
                                     ("input", traj.input_names, traj.input_units, traj.u),

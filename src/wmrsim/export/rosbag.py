@@ -18,9 +18,20 @@ topic            type                         content
                                               unknown); only when the model has joints
 ``/tf``          ``tf2_msgs/msg/TFMessage``   ``world → base_link``, ``world → trailer_<i>``,
                                               ``base_link → wheel_<w>``
-``/reference``   ``nav_msgs/msg/Path``        a path scenario's requested path, one message
-                                              (only when given)
+``/reference``   ``nav_msgs/msg/Path``        a path scenario's requested path, or a closed
+                                              loop's reference (its pose at every sample),
+                                              one message at the first stamp
+``/reference_    ``geometry_msgs/msg/         a closed loop's reference pose at each sample
+pose``           PoseStamped``
+``/cmd_vel``     ``geometry_msgs/msg/Twist``  a closed loop's command as applied, as a body
+                                              twist (:func:`~wmrsim.export.frames.
+                                              command_twist`; kinematic plants only: the
+                                              same numbers as ``/odom``'s twist)
 ================ ============================ =================================================
+
+A closed loop's trajectory is exported with its inputs as applied
+(:func:`~wmrsim.export.frames.as_applied`): ``/odom``'s twist is what the robot was driven
+with, and the report's ``twist`` says so (``"applied command (closed loop: …)"``).
 
 One message per sample on each topic, stamped (header and bag time) at
 :func:`~wmrsim.export.frames.stamps_ns`; samples whose pose is not finite are left out of
@@ -34,9 +45,12 @@ import numpy as np
 from ._atomic import atomic_path
 from .frames import (
     Layout,
+    as_applied,
     body_twist,
+    command_twist,
     joint_values,
     layout_for,
+    reference_poses,
     split_ns,
     stamps_ns,
     with_drawing,
@@ -78,6 +92,7 @@ def to_rosbag2(traj, path, *, storage: str = "sqlite3", start=0, world_frame: st
 
     _check(storage, distro)
     start_ns = parse_start(start)
+    traj = as_applied(traj)
     layout = layout or layout_for(traj)
     if drawing is not None:
         layout = with_drawing(layout, traj, drawing, steer_columns)
@@ -98,6 +113,7 @@ def to_rosbag2_robots(trajs, path, *, storage: str = "sqlite3", start=0,
 
     _check(storage, distro)
     start_ns = parse_start(start)
+    trajs = [as_applied(tr) for tr in trajs]
     items = [(tr, layout_for(tr), f"{prefix.format(i=i)}/", f"/{prefix.format(i=i)}", None)
              for i, tr in enumerate(trajs)]
     return _write(path, items, storage, start_ns, world_frame, base_frame, distro)
@@ -188,6 +204,18 @@ def _write_robot(conn, write, T, rep, traj, layout, start_ns, world_frame, base_
     c_js = conn(topic_prefix + "/joint_states", "sensor_msgs/msg/JointState") if joints \
         else None
     c_tf = conn(topic_prefix + "/tf", "tf2_msgs/msg/TFMessage")
+    cmd = command_twist(traj, layout)
+    c_cmd = conn(topic_prefix + "/cmd_vel", "geometry_msgs/msg/Twist") if cmd is not None \
+        else None
+    ref_now = reference_poses(traj, layout)
+    if ref is None:          # a closed loop's reference, as its time law ran
+        ref = ref_now
+    c_rp = None
+    if ref_now is not None:
+        c_rp = conn(topic_prefix + "/reference_pose", "geometry_msgs/msg/PoseStamped")
+        rx, ry, rth = (np.asarray(traj[c], dtype=float) for c in layout.reference)
+        rfine = np.isfinite(rx) & np.isfinite(ry) & np.isfinite(rth)
+        rq_now = _yaw(rth)
     if ref is not None and stamps:
         rt = stamps_ns(ref[0], start_ns)
         rq = _yaw(ref[1][:, 2])
@@ -211,6 +239,14 @@ def _write_robot(conn, write, T, rep, traj, layout, start_ns, world_frame, base_
                                                  vec(0.0, 0.0, tw[k, 2])), zeros36)))
             write(c_pose, ns, T["geometry_msgs/msg/PoseStamped"](
                 header=header(ns, world_frame), pose=pose(k)))
+        if c_cmd is not None and np.all(np.isfinite(cmd[k])):
+            write(c_cmd, ns, T["geometry_msgs/msg/Twist"](vec(cmd[k, 0], cmd[k, 1], 0.0),
+                                                          vec(0.0, 0.0, cmd[k, 2])))
+        if c_rp is not None and rfine[k]:
+            write(c_rp, ns, T["geometry_msgs/msg/PoseStamped"](
+                header=header(ns, world_frame), pose=T["geometry_msgs/msg/Pose"](
+                    position=T["geometry_msgs/msg/Point"](float(rx[k]), float(ry[k]), 0.0),
+                    orientation=T["geometry_msgs/msg/Quaternion"](*map(float, rq_now[k])))))
         if c_js is not None:
             write(c_js, ns, T["sensor_msgs/msg/JointState"](
                 header=header(ns, base), name=names,
@@ -224,6 +260,10 @@ def _write_robot(conn, write, T, rep, traj, layout, start_ns, world_frame, base_
                       if f not in rep["frames"]]
     rep["joints"] += [n for n in names if n not in rep["joints"]]
     rep["notes"] += [n for n in layout.notes if n not in rep["notes"]]
+    if cmd is None and layout.twist_from:
+        note = (f"no /cmd_vel: the {traj.model} model's inputs "
+                f"({', '.join(traj.input_names)}) are not a body velocity")
+        rep["notes"] += [note] if note not in rep["notes"] else []
     bad = int(np.sum(~fine))
     if bad:
         rep["skipped"].update({topic_prefix + "/odom": bad, topic_prefix + "/pose": bad})
