@@ -257,10 +257,12 @@ def _walk(d, prefix, where):
         raise InputError(f"expected a table, got {shown(d)}", where)
     for k, v in d.items():
         w = f"{where}.{k}"
+        # a quoted dotted key ("plant.L", "controller.kx") is the path it spells
+        parts = tuple(str(k).split(".")) if isinstance(k, str) and "." in k else (k,)
         if isinstance(v, Mapping) and "dist" not in v and "noise" not in v:
-            yield from _walk(v, prefix + (k,), w)
+            yield from _walk(v, prefix + parts, w)
         else:
-            yield prefix + (k,), v, w
+            yield prefix + parts, v, w
 
 
 _ELEMENT = re.compile(r"^(.+)\[(\d+)\]$")
@@ -384,9 +386,16 @@ def parse_sweep(data, scn, where: str = "sweep") -> SweepSpec:
             path = base_path
         if path not in leaves:
             known = [".".join(p) for p in leaves]
-            raise InputError(f"unknown parameter {shown('.'.join(path))}"
-                             f"{suggest('.'.join(path), known)}; the {model.name} model's "
-                             f"parameters: {', '.join(known)}", w)
+            hint = suggest('.'.join(path), known)
+            loop = hasattr(model, "controller")
+            if loop and not hint:      # a closed loop's plant parameter without its prefix
+                near = [k for k in known if k.split(".", 1)[-1] == ".".join(path)]
+                hint = f" (did you mean {near[0]!r}?)" if near else ""
+            what = (f"the closed loop's parameters (plant.<name>, controller.<gain>, "
+                    f"reference.…, u_min, u_max, rate_max)" if loop
+                    else f"the {model.name} model's parameters")
+            raise InputError(f"unknown parameter {shown('.'.join(path))}{hint}; {what}: "
+                             f"{', '.join(known)}", w)
         for entry in _param_entries(path, spec, w, leaves[path]):
             name = ".".join(entry[0])
             if name in seen:

@@ -50,7 +50,9 @@ def run_chunk(scn, spec: SweepSpec, lo: int, hi: int, solver: str,
     pose = tuple(scn.model.pose_names) if all(
         n in b.names for n in scn.model.pose_names) else tuple(scn.model.state_names[:2])
     cols = tuple(dict.fromkeys(pose + spec.quantities))
-    finals = np.stack([b.final(c) for c in cols], axis=1)
+    applied = {n for n in b.input_names if f"{n}_applied" in b.derived_names} \
+        if hasattr(scn.model, "controller") else set()   # a closed loop's: as applied
+    finals = np.stack([b.final(f"{c}_applied" if c in applied else c) for c in cols], axis=1)
     ok = b.ok
     # per-block sums of the pose over time (robots that did not fail, samples they reached)
     valid = b.valid & ok[:, None]
@@ -63,19 +65,92 @@ def run_chunk(scn, spec: SweepSpec, lo: int, hi: int, solver: str,
         cnt.append(valid[sl].sum(axis=0))
     keep = max(0, min(hi, spec.keep) - lo)
     dec = slice(None, None, spec.decimate)
+    names = (b.state_names, b.input_names, b.derived_names)
+    units = (b.state_units, b.input_units, b.derived_units)
+    keep_u, keep_d = b.u[:keep, dec], b.derived[:keep, dec]
+    plan = _applied_plan(scn, names, units)
+    if plan is not None:  # a closed loop's kept robots with their inputs as applied
+        from ..control.closed_loop import take_columns
+
+        (i_n, i_u, i_s), (d_n, d_u, d_s) = plan
+        keep_u, keep_d = take_columns(i_s, keep_u, keep_d), take_columns(d_s, keep_u, keep_d)
+        names, units = (names[0], tuple(i_n), tuple(d_n)), (units[0], tuple(i_u), tuple(d_u))
     return {"lo": lo, "hi": hi, "cols": cols, "finals": finals, "status": b.status,
             "event": b.event, "t_end": b.t_end, "sums": sums, "sqs": sqs, "cnt": cnt,
             "samples": np.ascontiguousarray(samples, float), "warnings": warned,
             # copies: a slice is a view that would keep the chunk's whole arrays alive (a
             # 1,000,000-robot sweep grew by ~4 kB per robot before this)
-            "t": b.t.copy(), "keep_x": b.x[:keep, dec].copy(), "keep_u": b.u[:keep, dec].copy(),
-            "keep_d": b.derived[:keep, dec].copy(), "keep_status": b.status[:keep].copy(),
-            "names": (b.state_names, b.input_names, b.derived_names),
-            "units": (b.state_units, b.input_units, b.derived_units), "pose": pose,
+            "t": b.t.copy(), "keep_x": b.x[:keep, dec].copy(), "keep_u": keep_u.copy(),
+            "keep_d": keep_d.copy(), "keep_status": b.status[:keep].copy(),
+            "names": names, "units": units, "pose": pose,
+            "tracking": _tracking(scn, spec, b, p),
             # the steps summed (integers: exact), so that the mean over robots is the same
             # whatever the chunking
             "steps": int(np.sum(np.asarray(b.num_steps, dtype=np.int64))),
             "method": b.stats["method"]}
+
+
+def _applied_plan(scn, names, units):
+    """:func:`~wmrsim.control.closed_loop.applied_columns` of a closed loop's batch columns;
+    None for any other model."""
+    if not hasattr(scn.model, "controller"):
+        return None
+    from ..control.closed_loop import applied_columns
+
+    return applied_columns(names[1], units[1], names[2], units[2])
+
+
+#: Per-robot tracking statistics of a closed-loop sweep: name → unit (:func:`_tracking`).
+TRACKING_UNITS = {"rms_cross_track": "m", "max_cross_track": "m", "goal_distance": "m",
+                  "final_lag": "m", "max_joint_angle": "rad", "jackknife_margin": "rad"}
+
+
+def _tracking(scn, spec: SweepSpec, b, p) -> dict:
+    """Per robot of a closed-loop batch ``b`` (parameters ``p``), each (k,) over the samples
+    it reached: ``rms_cross_track``, ``max_cross_track`` [m] (``e_cross``); ``goal_distance``
+    [m], the tracked pose's distance at its end from the goal of a finite reference
+    (:func:`~wmrsim.control.closed_loop.control_metrics`; only when no reference parameter
+    is swept), else ``final_lag`` [m], its distance from the reference point at its end; a
+    trailer chain's ``max_joint_angle`` max |β_i| [rad] and ``jackknife_margin`` (the
+    jackknife limit minus it) [rad]. Empty for other models."""
+    m = scn.model
+    if not hasattr(m, "controller") or "e_cross" not in b.names:
+        return {}
+    import jax
+    import jax.numpy as jnp
+
+    from ..control.closed_loop import _device, _goal, _ref_arrays
+    from ..sim.batch import _batch_params
+
+    valid = b.valid
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ec = np.where(valid, b["e_cross"], 0.0)
+        cnt = valid.sum(axis=1)
+        out = {"rms_cross_track": np.where(cnt > 0, np.sqrt((ec * ec).sum(axis=1) / cnt),
+                                           np.nan),
+               "max_cross_track": np.where(cnt > 0, np.abs(ec).max(axis=1), np.nan)}
+    k = b.x.shape[0]
+    xf = np.stack([b.final(s) for s in m.plant.state_names], axis=1)
+    pp, pax, _n = _batch_params(m, p, k)
+    pp = _device(pp)
+    pose = np.asarray(jax.vmap(lambda x_, pr: jnp.stack([jnp.asarray(v, float) for v in
+                                                         m.controller.tracked_pose(
+                                                             m.plant, x_, pr.plant)]),
+                               in_axes=(0, pax))(jnp.asarray(xf), pp))
+    swept_ref = any(path[0] == "reference" for path, _ in spec.params)
+    ref = _device(scn.params.reference)
+    goal = None if swept_ref else _goal(ref, _ref_arrays(ref, b.t))
+    if goal is not None:
+        out["goal_distance"] = np.hypot(pose[:, 0] - goal[0], pose[:, 1] - goal[1])
+    else:
+        out["final_lag"] = np.hypot(pose[:, 0] - b.final("ref_x"),
+                                    pose[:, 1] - b.final("ref_y"))
+    betas = [c for c in b.names if c.startswith("beta_") and c[5:].isdigit()]
+    if m.plant.name == "trailers" and betas:
+        bmax = np.max([np.where(valid, np.abs(b[c]), 0.0) for c in betas], axis=0).max(axis=1)
+        out["max_joint_angle"] = np.where(cnt > 0, bmax, np.nan)
+        out["jackknife_margin"] = float(m.plant.jackknife_limit) - out["max_joint_angle"]
+    return {key: np.asarray(v, float).copy() for key, v in out.items()}
 
 
 def chunked(scn, spec: SweepSpec) -> tuple[SweepSpec, list[tuple[int, int]]]:
@@ -295,6 +370,19 @@ def _sample_units(scn, names) -> list[str]:
     return out
 
 
+def _tracking_summary(results, ok, spec) -> dict:
+    """``{"tracking": name → {"unit", statistics over the robots that did not fail}}`` of a
+    closed-loop sweep (:func:`_tracking`); ``{}`` for other models."""
+    keys = list(results[0].get("tracking") or {})
+    if not keys:
+        return {}
+    out = {}
+    for key in keys:
+        v = np.concatenate([r["tracking"][key] for r in results])
+        out[key] = {"unit": TRACKING_UNITS.get(key, ""), **_stats(v[ok], spec.percentiles)}
+    return {"tracking": out}
+
+
 def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice,
                html: bool = False, checked: list | None = None) -> SweepResult:
     from ..sim.batch import merge_warnings
@@ -348,6 +436,7 @@ def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice,
         "final_position_covariance": cov, "position_columns": list(pose[:2]),
         "sampled": {nm: {"unit": u, **_stats(samples[:, j], ())}
                     for j, (nm, u) in enumerate(zip(snames, sunits))},
+        **_tracking_summary(results, ok, spec),
         "warnings": warned,
         "solver": solver, **({"solver_choice": choice} if choice is not None else {}),
         "method": r0["method"],
@@ -443,12 +532,13 @@ def sweep_figures(summary: dict, data) -> dict:
     fine = np.all(np.isfinite(xy), axis=1)
     xy, stopped = xy[fine], (status[status != "failed"] == "event")[fine]
     first = summary.get("first_stop_t")
+    ref, ref_label = _kept_reference(data)
     figs = {
         "fan.png": vb.plot_fan(
             t, np.asarray(data["x"])[ok_keep][:, :, kx], pose,
             mean=np.asarray(data["mean_xy"])[at], mean_count=np.asarray(data["mean_count"])[at],
             n_mean=int(np.sum(status != "failed")), running=np.asarray(data["running"])[at],
-            n_robots=n, t_first_stop=first,
+            n_robots=n, t_first_stop=first, reference=ref, reference_label=ref_label,
             title=f"{name} sweep: paths of {kept} kept robots of {n} (bands of the kept, "
                   "mean of all)"),
         "final_poses.png": vb.plot_final_poses(
@@ -474,6 +564,19 @@ def sweep_figures(summary: dict, data) -> dict:
             title=f"{name} sweep: event times\n{ev['robots_with_event']} of {n} robots "
                   f"stopped by an event ({ev['robots_without_event']} without one: not shown)")
     return figs
+
+
+def _kept_reference(data):
+    """A closed-loop sweep's reference in its fan: ``(ref, label)``, the kept robots'
+    ``ref_x, ref_y`` (n_t, 2) at the kept samples — "reference" when the same for every kept
+    robot, else robot 0's — or ``(None, "")``."""
+    dn = [str(v) for v in data["derived_names"]]
+    d = np.asarray(data["derived"])
+    if not ({"ref_x", "ref_y"} <= set(dn)) or d.shape[0] == 0:
+        return None, ""
+    r = d[:, :, [dn.index("ref_x"), dn.index("ref_y")]]
+    same = bool(np.all((r == r[:1]) | ~np.isfinite(r)))
+    return r[0], "reference" if same else "reference of robot 0"
 
 
 def kept_dataset(data):

@@ -84,7 +84,7 @@ def plane_limits(ax, xs, ys, names=("x", "y"), unit: str = "m",
 def plot_fan(t, paths, names=("x", "y"), mean=None, ax=None, n_lines: int = 20, *,
              mean_count=None, n_mean: int | None = None, running=None,
              n_robots: int | None = None, t_first_stop: float | None = None,
-             title: str | None = None):
+             title: str | None = None, reference=None, reference_label: str = "reference"):
     """Fan chart of a batch's paths (module docstring: what is drawn while robots stop).
 
     ``t`` (n_t,) [s]; ``paths`` (n_kept, n_t, 2) positions [m], NaN or inf after a robot stopped;
@@ -92,7 +92,9 @@ def plot_fan(t, paths, names=("x", "y"), mean=None, ax=None, n_lines: int = 20, 
     ``mean_count`` (n_t,) the number of robots averaged at each sample and ``n_mean`` their
     total (the mean is drawn where ``mean_count == n_mean``; without them, everywhere);
     ``running`` (n_t,) robots still running at each sample out of ``n_robots`` (default: the
-    kept ones); ``t_first_stop`` [s]: when the first robot stopped (event or failure).
+    kept ones); ``t_first_stop`` [s]: when the first robot stopped (event or failure);
+    ``reference`` (n_t, 2) optional: a closed loop's reference position at the times ``t``
+    [m], drawn dashed in every panel (``reference_label`` its legend).
 
     Panels: x(t) and y(t) with 5–95 %, 25–75 % bands and median; robots running over t; the
     first ``n_lines`` paths in the plane with the median path (:func:`plane_limits`).
@@ -103,6 +105,10 @@ def plot_fan(t, paths, names=("x", "y"), mean=None, ax=None, n_lines: int = 20, 
     paths = np.where(np.isfinite(paths), paths, np.nan)     # a stopped robot's inf samples
     t = np.asarray(t, float)
     kept = paths.shape[0]
+    ref = None
+    if reference is not None:
+        ref = np.asarray(reference, float).reshape(-1, 2)
+        ref = np.where(np.isfinite(ref), ref, np.nan)
     fig, axs = plt.subplots(2, 2, figsize=(13, 8), layout="constrained")
     alive = np.sum(np.all(np.isfinite(paths), axis=2), axis=0) if kept else np.zeros(t.size)
     band_ok = (alive >= min(MIN_BAND_ROBOTS, kept)) & (alive > 0)
@@ -134,6 +140,8 @@ def plot_fan(t, paths, names=("x", "y"), mean=None, ax=None, n_lines: int = 20, 
                 else:
                     lbl = "mean"
                 a.plot(t, m, "k--", lw=1, label=lbl)
+            if ref is not None:
+                a.plot(t, ref[:, j], "--", color="C2", lw=1.2, label=reference_label)
             a.set_xlabel("t [s]")
             a.set_ylabel(f"{names[j]} [m]")
             a.set_title(f"{names[j]}(t)", fontsize=10)
@@ -157,9 +165,15 @@ def plot_fan(t, paths, names=("x", "y"), mean=None, ax=None, n_lines: int = 20, 
         if kept:
             a.plot(np.nanmedian(paths[:, :, 0], axis=0), np.nanmedian(paths[:, :, 1], axis=0),
                    color="C0", label=f"median path{of}")
+        if ref is not None:
+            a.plot(ref[:, 0], ref[:, 1], "--", color="C2", lw=1.2, label=reference_label)
     a.set_xlabel(f"{names[0]} [m]")
     a.set_ylabel(f"{names[1]} [m]")
-    note = plane_limits(a, paths[:, :, 0], paths[:, :, 1], names)
+    px_, py_ = paths[:, :, 0], paths[:, :, 1]
+    if ref is not None:         # the limits take the reference in too
+        px_ = np.concatenate([px_, ref[None, :, 0]]) if px_.size else ref[None, :, 0]
+        py_ = np.concatenate([py_, ref[None, :, 1]]) if py_.size else ref[None, :, 1]
+    note = plane_limits(a, px_, py_, names)
     a.set_title("paths in the plane" + (f"\n({note})" if note else ""), fontsize=10)
     legend_outside(a, fontsize=8)
     fig.suptitle(title or f"paths of {kept} robots (percentile bands)")
