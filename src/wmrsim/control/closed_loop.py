@@ -352,11 +352,13 @@ class ClosedLoop(Model):
         (:func:`output_trajectory`)."""
         return output_trajectory(traj)
 
-    def plant_trajectory(self, traj):
+    def plant_trajectory(self, traj, reference: bool = False):
         """The plant's view of a closed-loop :class:`~wmrsim.sim.trajectory.Trajectory`: its
         own states and derived columns, and as inputs the applied ones, for the plant's
-        report and figures (a raw or an :func:`output_trajectory`)."""
-        return _plant_trajectory(self, traj)
+        report and figures (a raw or an :func:`output_trajectory`). ``reference``: keep the
+        reference pose columns ``ref_x``, ``ref_y``, ``ref_theta`` too (after the plant's
+        derived columns), for figures that draw it."""
+        return _plant_trajectory(self, traj, reference)
 
     def report(self, traj, params, **checks) -> dict:
         """``{"control": control_metrics(traj, self, params, **checks)}`` plus the plant's
@@ -473,23 +475,27 @@ def output_trajectory(traj):
         input_units=tuple(i_u), derived_names=tuple(d_n), derived_units=tuple(d_u))
 
 
-def _plant_trajectory(loop: ClosedLoop, traj):
+def _plant_trajectory(loop: ClosedLoop, traj, reference: bool = False):
     import dataclasses
 
     traj = output_trajectory(traj)
     n, nu = loop._n, loop._nu
     nd = len(loop.plant.derived_names)
     ins = tuple(loop.plant.input_names)
+    extra = [c for c in REF_COLUMNS[:3] if c in traj.derived_names] if reference else []
     applied = np.column_stack([traj[k] for k in ins]) if traj.t.size else np.zeros((0, nu))
     events = tuple({**e, "state": {k: v for k, v in e["state"].items()
                                    if k in loop.plant.state_names}} for e in traj.events)
+    cols = list(range(nd)) + [traj.derived_names.index(c) for c in extra]
+    du = dict(zip(traj.derived_names, traj.derived_units))
     return dataclasses.replace(
         traj, x=np.asarray(traj.x)[:, :n], u=applied.reshape(-1, nu),
-        derived=np.asarray(traj.derived)[:, :nd],
+        derived=np.asarray(traj.derived)[:, cols].reshape(-1, len(cols)),
         state_names=tuple(loop.plant.state_names), state_units=tuple(loop.plant.state_units),
         input_names=ins, input_units=tuple(loop.plant.input_units),
-        derived_names=tuple(loop.plant.derived_names),
-        derived_units=tuple(loop.plant.derived_units), events=events)
+        derived_names=tuple(loop.plant.derived_names) + tuple(extra),
+        derived_units=tuple(loop.plant.derived_units) + tuple(du[c] for c in extra),
+        events=events)
 
 
 def _plant_can_report(plant) -> bool:

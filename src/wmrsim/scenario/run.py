@@ -365,7 +365,7 @@ def _own_figure(scn: Scenario, traj: Trajectory, kind: str):
     if kind == "control":
         return _own_plots(scn)[kind](traj, scn.model, scn.params, title=scn.name)
     if hasattr(scn.model, "controller"):  # the plant's figures of the plant's columns
-        traj = scn.model.plant_trajectory(traj)
+        traj = scn.model.plant_trajectory(traj, reference=True)   # and the reference
     return get_model_entry(scn.model.name).plots[kind](traj, *plant_of(scn),
                                                        title=scn.name, look=scn.look)
 

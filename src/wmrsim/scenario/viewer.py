@@ -30,7 +30,10 @@ VIEWER_FILE = "viewer.html"
 def run_page(scn, traj: Trajectory, *, csv_name: str | None = "trajectory.csv",
              notes=(), max_frames: int | None = None) -> dict:
     """The page data (:func:`wmrsim.viz.html.run_page_data`) of a run of ``scn``: the robot
-    as its registry entry draws it, the planned path when the scenario has one."""
+    as its registry entry draws it, the planned path when the scenario has one. A closed
+    loop's page shows its inputs as applied
+    (:func:`~wmrsim.control.closed_loop.output_trajectory`) and leads with its tracking
+    errors, its controller's own states last."""
     from ..viz import html as H
 
     entry = get_model_entry(scn.model.name)
@@ -47,8 +50,13 @@ def run_page(scn, traj: Trajectory, *, csv_name: str | None = "trajectory.csv",
         layers = H.reference_layers(d, traj, idx) + H.drawing_layers(
             d, robot, idx, tuple(model.steer_columns) or None)
     planned = None if scn.path is None else scn.path.pose
+    internal = ()
+    if model is not scn.model:  # a closed loop: its own states (held inputs, integrators)
+        internal = tuple(scn.model.state_names[len(model.state_names):])
+        traj = scn.model.output_trajectory(traj)
     return H.run_page_data(traj, layers, idx, title=scn.name, trails=trails, planned=planned,
-                           csv_name=csv_name, notes=notes, pose=pose)
+                           csv_name=csv_name, notes=notes, pose=pose,
+                           controller_states=internal)
 
 
 def write_run_viewer(scn, traj: Trajectory, folder: str | Path, **kw) -> Path:
@@ -113,8 +121,8 @@ def write_sweep_viewer(summary: dict, data, folder: str | Path, scn=None) -> Pat
 
 def read_trajectory_csv(path: str | Path, meta: dict, model=None) -> Trajectory:
     """A :class:`Trajectory` from a run's ``trajectory.csv`` and ``meta.json`` (dict):
-    columns split into states and inputs by ``model`` (the rest derived; without a model,
-    every column is "derived"), units from ``meta["columns"]``, status and message from
+    columns split into states and inputs by ``meta["column_groups"]`` where it has them,
+    else by ``model`` (the rest derived; without a model, every column is "derived"), units from ``meta["columns"]``, status and message from
     meta. Raises :class:`InputError` naming the file for a malformed table."""
     p = Path(path)
     try:
@@ -137,8 +145,15 @@ def read_trajectory_csv(path: str | Path, meta: dict, model=None) -> Trajectory:
     units = meta.get("columns") or {}
     names = head[1:]
     col = {nm: table[:, j + 1] for j, nm in enumerate(names)}
-    sn = [n for n in (model.state_names if model is not None else ()) if n in col]
-    inn = [n for n in (model.input_names if model is not None else ()) if n in col]
+    groups = meta.get("column_groups")
+    if isinstance(groups, dict) and all(isinstance(groups.get(k), list)
+                                        for k in ("states", "inputs")):
+        # as the run wrote them (a closed loop's inputs as applied, its noise derived)
+        sn = [n for n in groups["states"] if n in col]
+        inn = [n for n in groups["inputs"] if n in col]
+    else:
+        sn = [n for n in (model.state_names if model is not None else ()) if n in col]
+        inn = [n for n in (model.input_names if model is not None else ()) if n in col]
     dn = [n for n in names if n not in sn and n not in inn]
 
     def block(ns):

@@ -330,6 +330,9 @@ SCRIPT = r"""
        line: {color: "#000", width: 1.5}, hoverinfo: "skip"},
       {x: [], y: [], mode: "lines", name: "selected robot", line: {color: "#d62728", width: 2.5},
        hoverinfo: "skip"}];
+    if (D.ref) pathTraces.push({x: D.ref.x, y: D.ref.y, mode: "lines", name: D.ref.name,
+                                line: {color: "#2ca02c", dash: "dash", width: 1.5},
+                                hoverinfo: "skip"});
     // the selected robot moves in a plane of its own (a restyle of the big paths plot
     // would redraw every kept path at each frame)
     const bodyTraces = () => (D.body || []).map(b => ({x: [], y: [], mode: "lines",

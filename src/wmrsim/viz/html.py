@@ -302,6 +302,26 @@ def _groups(names: Sequence[str], units: Sequence[str], kind: str) -> list[dict]
     return [{"title": f"{kind} [{u}]" if u else kind, "names": ns} for u, ns in out.items()]
 
 
+def _loop_groups(traj: Trajectory, controller_states: Sequence[str] = ()) -> list[dict]:
+    """A closed loop's time plots, in this order: the tracking errors (``e_along``,
+    ``e_cross`` [m]; ``e_heading`` [rad]), the inputs as applied (the trajectory's inputs,
+    :func:`~wmrsim.control.closed_loop.output_trajectory`), the plant's states, the derived
+    columns (reference, commands, feedforward), the controller's own states last."""
+    internal = set(controller_states)
+    err = [c for c in ("e_along", "e_cross") if c in traj.names]
+    out = [{"title": "tracking errors [m]", "names": err},
+           {"title": "heading error [rad]", "names": ["e_heading"]}]
+    out += _groups(traj.input_names, traj.input_units, "inputs as applied")
+    st = [(n, u) for n, u in zip(traj.state_names, traj.state_units) if n not in internal]
+    out += _groups([n for n, _ in st], [u for _, u in st], "states")
+    dr = [(n, u) for n, u in zip(traj.derived_names, traj.derived_units)
+          if n not in ("e_along", "e_cross", "e_heading")]
+    out += _groups([n for n, _ in dr], [u for _, u in dr], "derived")
+    cs = [(n, u) for n, u in zip(traj.state_names, traj.state_units) if n in internal]
+    out += _groups([n for n, _ in cs], [u for _, u in cs], "controller states")
+    return [g for g in out if g["names"]]
+
+
 def _extent(arrays) -> list[float]:
     if not arrays:
         return [-1.0, 1.0, -1.0, 1.0]
@@ -319,7 +339,8 @@ def run_page_data(traj: Trajectory, layers: Sequence[Layer], idx, *, title: str 
                   trails: Sequence[tuple[str, str, str]] | None = None,
                   planned=None, csv_name: str | None = None,
                   max_points: int = MAX_POINTS, max_values: int = MAX_VALUES,
-                  notes: Sequence[str] = (), pose: Sequence[str] | None = None) -> dict:
+                  notes: Sequence[str] = (), pose: Sequence[str] | None = None,
+                  controller_states: Sequence[str] = ()) -> dict:
     """The JSON block of a run page.
 
     ``layers``: the robot at the display frames ``idx`` (sample indices, (n_frames,));
@@ -328,7 +349,9 @@ def run_page_data(traj: Trajectory, layers: Sequence[Layer], idx, *, title: str 
     ``csv_name``: the data file next to the page (linked when the full data is not
     embedded); ``notes``: lines shown under the title (e.g. what was left out); ``pose``: the
     columns of the reference point P marked and read out (default ``x, y, theta`` when
-    present).
+    present). A closed loop's page (columns ``e_cross``, ``e_heading``) orders its time plots
+    by :func:`_loop_groups`; ``controller_states``: the loop's states that are the
+    controller's (held inputs, integrators), plotted last.
     """
     idx = np.asarray(idx, int)
     for ly in layers:
@@ -362,9 +385,12 @@ def run_page_data(traj: Trajectory, layers: Sequence[Layer], idx, *, title: str 
     if pose is None:
         pose = [p for p in ("x", "y", "theta") if p in names] if {"x", "y"} <= set(names) \
             else None
-    groups = (_groups(traj.state_names, traj.state_units, "states")
-              + _groups(traj.input_names, traj.input_units, "inputs")
-              + _groups(traj.derived_names, traj.derived_units, "derived"))
+    if {"e_cross", "e_heading"} <= set(names):
+        groups = _loop_groups(traj, controller_states)
+    else:
+        groups = (_groups(traj.state_names, traj.state_units, "states")
+                  + _groups(traj.input_names, traj.input_units, "inputs")
+                  + _groups(traj.derived_names, traj.derived_units, "derived"))
     return {
         "kind": "run", "title": title or traj.model, "model": traj.model,
         "status": traj.status, "message": traj.message, "notes": list(notes),
@@ -396,6 +422,19 @@ def _percentiles(v: np.ndarray, qs) -> np.ndarray:
 def _label(names, units, values) -> str:
     return "<br>".join(f"{n} = {v:.6g}{(' ' + u) if u else ''}"
                        for n, u, v in zip(names, units, values))
+
+
+def _sweep_reference(names, kept, tp) -> dict | None:
+    """A closed-loop sweep's reference in the paths plane: the kept robots' ``ref_x``,
+    ``ref_y`` at the path samples ``tp`` — one line when they are the same for every kept
+    robot ("reference"), else robot 0's ("reference of robot 0"); None without them."""
+    names = list(names)
+    if not ({"ref_x", "ref_y"} <= set(names)) or kept.shape[0] == 0:
+        return None
+    r = kept[:, :, [names.index("ref_x"), names.index("ref_y")]]
+    same = bool(np.all((r == r[:1]) | ~np.isfinite(r)))
+    return {"x": _finite_list(r[0, tp, 0]), "y": _finite_list(r[0, tp, 1]),
+            "name": "reference" if same else "reference of robot 0"}
 
 
 def sweep_page_data(*, title: str, t, names: Sequence[str], units: Sequence[str], kept,
@@ -479,6 +518,7 @@ def sweep_page_data(*, title: str, t, names: Sequence[str], units: Sequence[str]
         "samples": _b64(samples, "f4"), "labels": labels,
         "ellipses": ellipses, "mean": mean, "cov": cov,
         "body": None, "strides": {"path": int(sp), "series": int(ss)},
+        "ref": _sweep_reference(names, kept, tp),
     }
     if body is not None:
         fp = frame_polygons(body, np.zeros((1, 3)))

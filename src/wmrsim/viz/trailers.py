@@ -229,8 +229,9 @@ def plot_segment_paths(traj: Trajectory, ax=None, *, sizes=None, outlines: int =
     """Paths of every axle midpoint (tractor and trailers) in the plane, equal scale (Guide 1's
     figs. 6 and 7). ``outlines``: the chain is drawn at this many evenly spaced times from the
     start (≥ 2: start and end). ``sizes``: :class:`TrailerSizes`. ``title``: the axes title
-    (``None``: says how many trailers; ``""``: none). The legend sits right of the axes.
-    Returns the figure."""
+    (``None``: says how many trailers; ``""``: none). The legend sits right of the axes. A
+    closed loop's reference (columns ``ref_x``, ``ref_y``) is drawn dashed. Returns the
+    figure."""
     from matplotlib.collections import LineCollection, PolyCollection
 
     ca = chain_arrays(traj)
@@ -258,6 +259,13 @@ def plot_segment_paths(traj: Trajectory, ax=None, *, sizes=None, outlines: int =
         ax.update_datalim(pts + r)
         ax.update_datalim(pts - r)
         ax.autoscale_view()
+    if {"ref_x", "ref_y"} <= set(traj.names):   # a closed loop's reference
+        rx, ry = np.asarray(traj["ref_x"], float), np.asarray(traj["ref_y"], float)
+        ax.plot(rx, ry, "--", color="0.35", lw=1, label="reference", zorder=1)
+        ok = np.isfinite(rx) & np.isfinite(ry)
+        if ok.any():
+            ax.update_datalim(np.column_stack([rx[ok], ry[ok]]))
+            ax.autoscale_view()
     ax.plot(ca.X[0, 0], ca.Y[0, 0], "o", color="#2ca02c", ms=6, zorder=5,
             label="tractor start")
     ax.plot(ca.X[-1, 0], ca.Y[-1, 0], "s", color="#d62728", ms=6, zorder=5, label="tractor end")
