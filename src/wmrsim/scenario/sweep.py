@@ -391,8 +391,8 @@ def parse_sweep(data, scn, where: str = "sweep") -> SweepSpec:
             if loop and not hint:      # a closed loop's plant parameter without its prefix
                 near = [k for k in known if k.split(".", 1)[-1] == ".".join(path)]
                 hint = f" (did you mean {near[0]!r}?)" if near else ""
-            what = (f"the closed loop's parameters (plant.<name>, controller.<gain>, "
-                    f"reference.…, u_min, u_max, rate_max)" if loop
+            what = ("the closed loop's parameters (plant.<name>, controller.<gain>, "
+                    "reference.…, u_min, u_max, rate_max)" if loop
                     else f"the {model.name} model's parameters")
             raise InputError(f"unknown parameter {shown('.'.join(path))}{hint}; {what}: "
                              f"{', '.join(known)}", w)

@@ -122,8 +122,9 @@ def write_sweep_viewer(summary: dict, data, folder: str | Path, scn=None) -> Pat
 def read_trajectory_csv(path: str | Path, meta: dict, model=None) -> Trajectory:
     """A :class:`Trajectory` from a run's ``trajectory.csv`` and ``meta.json`` (dict):
     columns split into states and inputs by ``meta["column_groups"]`` where it has them,
-    else by ``model`` (the rest derived; without a model, every column is "derived"), units from ``meta["columns"]``, status and message from
-    meta. Raises :class:`InputError` naming the file for a malformed table."""
+    else by ``model`` (the rest derived; without a model, every column is "derived"),
+    units from ``meta["columns"]``, status and message from meta. Raises
+    :class:`InputError` naming the file for a malformed table."""
     p = Path(path)
     try:
         with p.open(newline="", encoding="utf-8") as f:
