@@ -490,7 +490,7 @@ def _plant_trajectory(loop: ClosedLoop, traj, reference: bool = False):
     du = dict(zip(traj.derived_names, traj.derived_units))
     return dataclasses.replace(
         traj, x=np.asarray(traj.x)[:, :n], u=applied.reshape(-1, nu),
-        derived=np.asarray(traj.derived)[:, cols].reshape(-1, len(cols)),
+        derived=np.asarray(traj.derived)[:, cols].reshape(len(traj.t), len(cols)),
         state_names=tuple(loop.plant.state_names), state_units=tuple(loop.plant.state_units),
         input_names=ins, input_units=tuple(loop.plant.input_units),
         derived_names=tuple(loop.plant.derived_names) + tuple(extra),

@@ -9,6 +9,12 @@ entry in :mod:`wmrsim.registry` plus the generic ones of :mod:`wmrsim.viz`; the 
 ``report`` and, for a robot table, its mobility and the path-following checks go into
 ``meta.json``. Every figure is titled ``"<scenario> — <quantity>"``; one that would be empty
 or undefined is not written, and ``meta.json`` says why (``plots_skipped``: plot → reason).
+
+A closed loop's outputs (CSV, figures, viewer, and so its exports) carry the plant's inputs
+as applied (:func:`wmrsim.control.closed_loop.output_trajectory`); its report's checks
+(:func:`~wmrsim.control.closed_loop.control_metrics`) go on the summary line and into
+``meta.json`` (``verdict``, ``flags``), and a flagged run fails under ``[options] strict =
+true``.
 """
 
 from __future__ import annotations
