@@ -667,8 +667,8 @@ def control_metrics(traj, loop: ClosedLoop, params, *, goal_tolerance: float = G
             import jax
             import jax.numpy as jnp
 
-            near = jax.vmap(lambda x_, y_, s_: ref.curve.project(x_, y_, s_))(
-                jnp.asarray(pose[:, 0]), jnp.asarray(pose[:, 1]), jnp.asarray(rs["s"]))
+            # the loop's own in-order nearest point: e_along = s_near − s_r (derived)
+            near = jnp.asarray(rs["s"] + np.asarray(traj["e_along"], float))
             tau = np.asarray(jax.vmap(lambda s_: ref.curve.at(s_)[2])(near))
         sg_ = np.sign(rs["ds"])
         along = sg_ * (vel[:, 0] * np.cos(tau) + vel[:, 1] * np.sin(tau))

@@ -285,6 +285,18 @@ class WheelDrive(WheelSpeedController):
         return self.inner.state_rate(self.virtual, t, self.unicycle_state(x, pp), z, ref, p,
                                      self._virtual_params())
 
+    def estimator_states(self, plant):
+        return self.inner.estimator_states(self.virtual)
+
+    def check_reference(self, plant, p, reference, where: str = "controller.reference"):
+        self.inner.check_reference(self.virtual, p, reference, where)
+
+    def nearest(self, plant, x, z, ref, p, pp):
+        """The inner path follower's in-order nearest point [m] of Q (the unicycle point):
+        :meth:`~wmrsim.control.controllers._path.PathFollower.nearest`."""
+        return self.inner.nearest(self.virtual, self.unicycle_state(x, pp), z, ref, p,
+                                  self._virtual_params())
+
     def tracked_pose(self, plant, x, pp):
         """The inner controller's tracked pose of the virtual unicycle: Q's (module
         docstring)."""
