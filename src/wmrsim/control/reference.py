@@ -265,8 +265,8 @@ class SampledCurve(Curve):
         wd = ud - u[seg]
         xyd = _h_pos(c[seg], wd)
         sd = S[seg].copy()
-        mid = wd > 0                                    # (the knots' arc lengths are S)
-        sd[mid] += _h_arc(c[seg[mid]], wd[mid])
+        off = wd > 0                                    # (the knots' arc lengths are S)
+        sd[off] += _h_arc(c[seg[off]], wd[off])
         return cls(u, c, S, mid, sd, ud, xyd, float(np.max(np.abs(kap))), closed)
 
     def length(self) -> float:
