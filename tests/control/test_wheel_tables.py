@@ -395,10 +395,13 @@ def test_agv_scenario_runs_through_the_cli_with_wheel_speeds_within_the_limit(tm
     assert "agv_wheel_table_kanayama: ok" in out and "at its limit" in out
     folder = tmp_path / "agv_wheel_table_kanayama"
     data = np.genfromtxt(folder / "trajectory.csv", delimiter=",", names=True)
+    # a run's input columns are the inputs as applied; the unscaled command is <input>_cmd
     for wheel in ("left", "right"):
-        assert np.abs(data[f"phi_dot_{wheel}_applied"]).max() <= 8.0
-    assert np.abs(np.column_stack([data["phi_dot_left_applied"],
-                                   data["phi_dot_right_applied"]])).max() == pytest.approx(8.0)
+        assert np.abs(data[f"phi_dot_{wheel}"]).max() <= 8.0
+    assert np.abs(np.column_stack([data["phi_dot_left"],
+                                   data["phi_dot_right"]])).max() == pytest.approx(8.0)
+    assert np.abs(np.column_stack([data["phi_dot_left_cmd"],
+                                   data["phi_dot_right_cmd"]])).max() > 8.0
     assert abs(data["e_cross"][-1]) < 1e-3
     meta = json.loads((folder / "meta.json").read_text(encoding="utf-8"))
     assert meta["report"]["control"]["saturated_share"]["phi_dot_left"] > 0
