@@ -54,7 +54,7 @@ def test_run_page_leads_with_errors_and_applied_inputs_controller_states_last(sa
     assert sorted(applied) == ["beta_s", "v"]
     internal = [n for g in d["groups"] if g["title"].startswith("controller states")
                 for n in g["names"]]
-    assert set(internal) == {"held_v", "held_beta_s", "cmd_v", "cmd_beta_s", "samples"}
+    assert set(internal) == {"s_lag", "held_v", "held_beta_s", "cmd_v", "cmd_beta_s", "samples"}
     assert titles[-1].startswith("controller states")
     rows = dec(d["rows"])
     assert np.array_equal(dec(d["cols"]["v"]), raw["v_applied"][rows])

@@ -226,7 +226,16 @@ class SampledCurve(Curve):
             i = int(np.flatnonzero(d <= 0)[0])
             raise InputError(f"points {i} and {i + 1} coincide; a reference needs distinct "
                              "consecutive points", where)
+        ext = float(np.abs(p).max())
+        if ext > MAX_EXTENT:
+            i = int(np.argmax(np.abs(p).max(axis=1)))
+            raise InputError(f"point {i} = {p[i].tolist()} m; coordinates within "
+                             f"±{MAX_EXTENT:g} m expected", where)
         u = np.concatenate([[0.0], np.cumsum(d)])
+        if not np.all(np.diff(u) > 0):      # a chord lost in the sum's round-off
+            i = int(np.flatnonzero(~(np.diff(u) > 0))[0])
+            raise InputError(f"points {i} and {i + 1} are {d[i]:.3g} m apart, too close for "
+                             f"a path {u[-1]:.3g} m long to tell apart", where)
         closed = bool(np.hypot(*(p[-1] - p[0])) <= 1e-9 * u[-1]) and p.shape[0] > 3
         if closed:
             p = p.copy()
@@ -434,6 +443,8 @@ class SampledCurve(Curve):
 
 #: Most points of a typed or logged reference.
 MAX_POINTS = 100_000
+#: Largest coordinate of a typed or logged point [m] (a path, not a typo of 1e19).
+MAX_EXTENT = 1e7
 #: Gauss–Legendre nodes of the arc-length quadrature per segment.
 GL_NODES = 16
 #: Newton steps of ``s → u`` and of the nearest-point foot.
