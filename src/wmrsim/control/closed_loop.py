@@ -63,6 +63,8 @@ __all__ = ["ClosedLoop", "ClosedLoopParams", "control_metrics", "summary_words",
 #: The reference and error columns every closed loop adds to the plant's derived columns.
 REF_COLUMNS = ("ref_x", "ref_y", "ref_theta", "ref_v", "e_along", "e_cross", "e_heading")
 REF_UNITS = ("m", "m", "rad", "m/s", "m", "m", "rad")
+#: Arrays of the reference or gains longer than this are summarised in meta.json.
+PARAMS_ARRAY_MAX = 64
 
 
 def _floats(a):
@@ -246,13 +248,22 @@ class ClosedLoop(Model):
                              f"{hi.flat[i]:g}", "controller.limits")
 
     def params_dict(self, params) -> dict:
+        """Plain numbers of ``params`` for ``meta.json``: the plant's, the gains, the limits
+        and the reference's fields — an array of more than :data:`PARAMS_ARRAY_MAX` numbers
+        (a smooth curve's tables, a profile's nodes) as ``{"shape", "min", "max"}`` instead
+        of its values, so that a long path does not make meta.json megabytes long."""
         def flat(m):
             out = {}
             for k, v in vars(m).items():
                 if isinstance(v, eqx.Module):
                     out[k] = flat(v)
+                    continue
+                a = np.asarray(v)
+                if a.size > PARAMS_ARRAY_MAX and a.dtype.kind in "fiub":
+                    af = a.astype(float)
+                    out[k] = {"shape": list(a.shape), "min": float(np.nanmin(af)),
+                              "max": float(np.nanmax(af))}
                 else:
-                    a = np.asarray(v)
                     out[k] = a.item() if a.ndim == 0 else a.tolist()
             return out
 
