@@ -61,8 +61,9 @@ __all__ = ["ClosedLoop", "ClosedLoopParams", "control_metrics", "summary_words",
            "output_trajectory", "applied_columns", "report_options"]
 
 #: The reference and error columns every closed loop adds to the plant's derived columns.
-REF_COLUMNS = ("ref_x", "ref_y", "ref_theta", "ref_v", "e_along", "e_cross", "e_heading")
-REF_UNITS = ("m", "m", "rad", "m/s", "m", "m", "rad")
+REF_COLUMNS = ("ref_x", "ref_y", "ref_theta", "ref_v", "e_along", "e_cross", "e_heading",
+               "ref_s", "ref_ds", "ref_tangent")
+REF_UNITS = ("m", "m", "rad", "m/s", "m", "m", "rad", "m", "m/s", "rad")
 #: Arrays of the reference or gains longer than this are summarised in meta.json.
 PARAMS_ARRAY_MAX = 64
 
@@ -335,7 +336,10 @@ class ClosedLoop(Model):
             ea = s_near - ref.s
         else:
             ea, ec, eh = track_errors(px, py, pth, ref)
-        row = jnp.stack([ref.x, ref.y, ref.theta, ref.v, ea, ec, eh]).astype(xa.dtype)
+        tan = ref.theta if ref.tangent is None else ref.tangent
+        ds = ref.v if ref.ds is None else ref.ds
+        row = jnp.stack([ref.x, ref.y, ref.theta, ref.v, ea, ec, eh, ref.s + 0.0 * ds, ds,
+                         tan + 0.0 * ds]).astype(xa.dtype)
         return jnp.concatenate([self.plant.derived(t, x, ua, p.plant), row, cmd, ua])
 
     def events(self, t, xa, u, p):
@@ -527,11 +531,18 @@ def _wrap(a):
     return np.pi - np.mod(np.pi - np.asarray(a, float), 2 * np.pi)
 
 
-def _ref_arrays(ref, t) -> dict:
+def _ref_arrays(ref, t, traj=None) -> dict:
     """The reference at the sample times (host arrays (n,)): ``x, y, theta, s, ds``
-    (ṡ: the ``ds`` field where the reference has one, else its speed) and ``tangent``."""
+    (ṡ: the ``ds`` field where the reference has one, else its speed) and ``tangent`` — read
+    from ``traj``'s own reference columns (computed in the simulation's program) where it has
+    them, else evaluated (one compiled call)."""
     import jax
     import jax.numpy as jnp
+
+    cols = ("ref_x", "ref_y", "ref_theta", "ref_s", "ref_ds", "ref_tangent")
+    if traj is not None and all(c in traj.names for c in cols):
+        return dict(zip(("x", "y", "theta", "s", "ds", "tangent"),
+                        (np.asarray(traj[c], float) for c in cols)))
 
     def one(ti):
         r = ref(ti)
@@ -540,7 +551,7 @@ def _ref_arrays(ref, t) -> dict:
         return tuple(jnp.asarray(v, float) * jnp.ones(()) for v in
                      (r.x, r.y, r.theta, r.s, r.v if ds is None else ds, tan))
 
-    vals = jax.vmap(one)(jnp.asarray(t, float))
+    vals = jax.jit(jax.vmap(one))(jnp.asarray(t, float))   # one compile, not op by op
     return dict(zip(("x", "y", "theta", "s", "ds", "tangent"), (np.asarray(v) for v in vals)))
 
 
@@ -575,12 +586,18 @@ def _device(tree):
 
 def _tracked(loop: ClosedLoop, x, pp) -> np.ndarray:
     """(n, 3) the tracked pose (:meth:`~wmrsim.control.base.Controller.tracked_pose`) at
-    every sample of the plant states ``x`` (n, n_x)."""
+    every sample of the plant states ``x`` (n, n_x): the plant's pose columns where the
+    controller tracks those (the default), else one compiled evaluation."""
     import jax
     import jax.numpy as jnp
 
-    f = jax.vmap(lambda xi: jnp.stack(
-        [jnp.asarray(v, float) for v in loop.controller.tracked_pose(loop.plant, xi, pp)]))
+    if type(loop.controller).tracked_pose is Controller.tracked_pose:
+        names = loop.plant.state_names
+        return np.column_stack([np.asarray(x, float)[:, names.index(n)]
+                                for n in loop.plant.pose_names])
+
+    f = jax.jit(jax.vmap(lambda xi: jnp.stack(
+        [jnp.asarray(v, float) for v in loop.controller.tracked_pose(loop.plant, xi, pp)])))
     return np.asarray(f(jnp.asarray(x, float))).reshape(-1, 3)
 
 
@@ -640,7 +657,7 @@ def control_metrics(traj, loop: ClosedLoop, params, *, goal_tolerance: float = G
 
     ref, pp = _device(params.reference), _device(params.plant)
     pose = _tracked(loop, np.asarray(traj.x)[:, :loop._n], pp)
-    rs = _ref_arrays(ref, t)
+    rs = _ref_arrays(ref, t, traj)
     flags = []
     # the goal, or the lag behind the reference point at the end
     dx, dy = pose[-1, 0] - rs["x"][-1], pose[-1, 1] - rs["y"][-1]
@@ -675,12 +692,9 @@ def control_metrics(traj, loop: ClosedLoop, params, *, goal_tolerance: float = G
         vel = np.gradient(pose[:, :2], t, axis=0)
         tau = rs["tangent"]
         if loop.controller.path_following:
-            import jax
-            import jax.numpy as jnp
-
-            # the loop's own in-order nearest point: e_along = s_near − s_r (derived)
-            near = jnp.asarray(rs["s"] + np.asarray(traj["e_along"], float))
-            tau = np.asarray(jax.vmap(lambda s_: ref.curve.at(s_)[2])(near))
+            # the tangent at the loop's own in-order nearest point, from the heading error
+            # there: e_heading = wrap(θ − θ_p), θ_p = τ + (1 − gear) π/2
+            tau = pose[:, 2] - eh - (1.0 - float(np.mean(ref.gear))) * np.pi / 2
         sg_ = np.sign(rs["ds"])
         along = sg_ * (vel[:, 0] * np.cos(tau) + vel[:, 1] * np.sin(tau))
         against = along < -WRONG_WAY_SPEED * np.abs(rs["ds"])

@@ -322,6 +322,15 @@ class SampledCurve(Curve):
                         0.0, h)
         return i, w
 
+    def pose_host(self, s: float):
+        """Host-side ``(x, y, τ)`` at arc length ``s`` [m] (τ in (−π, π]; the same Newton
+        steps as :meth:`at`, in numpy: no compile for a single host-side point)."""
+        i, w = self._h_u_of_s(np.asarray([s], float))
+        c = np.asarray(self.c, float)[i]
+        r = _h_pos(c, w)[0]
+        d1, _ = _h_der(c, w[:, None])
+        return float(r[0]), float(r[1]), float(np.arctan2(d1[0, 0, 1], d1[0, 0, 0]))
+
     def points(self):
         """The (n, 2) points the curve passes through (host, at the knots)."""
         c = np.asarray(self.c)
@@ -737,7 +746,18 @@ class Reference(eqx.Module):
             sg = 0.0
         else:
             sg = float(np.clip(float(self.law(self.law.start())[0]), 0.0, length))
-        r = self.at_s(sg)
+        host = getattr(self.curve, "pose_host", None)
+        if host is not None:          # numpy: an op-by-op jax evaluation of the Newton steps
+            x, y, tau = host(sg)      # took ~2 s, a compiled one ~0.4 s
+            if self.spin is None:
+                th = tau + (1.0 - float(self.gear)) * math.pi / 2
+            else:
+                a, b, ln = (float(q) for q in self.spin)
+                th = a + (b - a) * float(np.clip(sg / ln, 0.0, 1.0))
+            return x, y, th, float(sg)
+        import jax
+
+        r = jax.jit(lambda ref, s: ref.at_s(s))(self, sg)
         return float(r.x), float(r.y), float(r.theta), float(sg)
 
     def max_curvature(self) -> float:
