@@ -72,7 +72,7 @@ def test_run_file_with_out_and_no_animation(tmp_path, capsys):
     folder = tmp_path / "o" / "one"
     assert sorted(p.name for p in folder.iterdir()) == ["meta.json", "trajectory.csv"]
     assert meta(folder)["status"] == "success"
-    assert "one: ok" in out and "1/1 scenarios succeeded" in err
+    assert "one: ok" in out and "1/1 scenarios ran to their end" in err
 
 
 def test_run_folder_runs_every_scenario_and_skips_robot_files(tmp_path, capsys):
@@ -83,7 +83,7 @@ def test_run_folder_runs_every_scenario_and_skips_robot_files(tmp_path, capsys):
     code, out, err = run(capsys, "run", scn, "--out", tmp_path / "o", "--no-animation")
     assert code == 0, err
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["a", "b"]
-    assert "2/2 scenarios succeeded" in err
+    assert "2/2 scenarios ran to their end" in err
 
 
 def test_run_default_out_folder_and_quiet(tmp_path, capsys, monkeypatch):
@@ -109,7 +109,7 @@ def test_run_exit_1_when_a_simulation_fails(tmp_path, capsys):
     p1_copy(scn, "bad", diverge=True)
     code, out, err = run(capsys, "run", scn, "--out", tmp_path / "o", "--no-animation")
     assert code == 1
-    assert "bad.toml: simulation failed" in err and "1/2 scenarios succeeded" in err
+    assert "bad.toml: simulation failed" in err and "1/2 scenarios ran to their end" in err
     assert "bad: FAILED" in out
     # the failed run still wrote what it computed; the good one is unaffected
     assert meta(tmp_path / "o" / "bad")["status"] == "failed"

@@ -284,7 +284,7 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
     from tqdm import tqdm
 
     show = not args.quiet and (len(scenarios) > 1 or not args.no_animation) and sys.stderr.isatty()
-    failed = 0
+    failed = flagged = 0
     bar = tqdm(scenarios, desc="scenarios", unit="scn", disable=not show, leave=False)
     for scn in bar:
         bar.set_postfix_str(scn.name)
@@ -302,6 +302,7 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
         status = "ok" if tr.status == "success" else tr.status.upper()
         if status == "ok" and res.meta.get("verdict") == "flagged":  # a closed loop's checks
             status = "FLAGGED"
+            flagged += 1
         if not args.quiet:
             tqdm.write(f"{scn.name}: {status} — {tr.message} → {res.folder}/ "
                        f"({len(res.files)} files)")
@@ -321,7 +322,8 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
             _err(f"{scn.source}: some robots of the sweep failed (see its summary.json)")
     total = len(scenarios) + len(sweeps)
     if not args.quiet:
-        print(f"{total - failed}/{total} scenarios succeeded in "
+        note = f" ({flagged} of them FLAGGED by their checks)" if flagged else ""
+        print(f"{total - failed}/{total} scenarios ran to their end{note} in "
               f"{time.perf_counter() - t_start:.2f} s", file=sys.stderr)
     return EXIT_FAILED if failed else EXIT_OK
 

@@ -204,6 +204,12 @@ def cli(capsys, *argv):
     return rc, out.out + out.err
 
 
+def ctl_warned(folder) -> bool:
+    """meta.json names what the reference asks beyond the limits (the speed, here)."""
+    meta = json.loads((folder / "meta.json").read_text())
+    return any("v is limited" in w for w in meta["report"]["control"]["reference_warnings"])
+
+
 def test_a_robot_too_slow_for_its_goal_is_flagged_and_fails_under_strict(tmp_path, capsys):
     """Speed limited to 0.1 m/s behind a reference at 0.5 m/s on a 2.1 m path: at the end
     the reference is at its goal, the robot ~0.6 m along — far from the goal, the speed at
@@ -212,6 +218,8 @@ def test_a_robot_too_slow_for_its_goal_is_flagged_and_fails_under_strict(tmp_pat
     f.write_text(SLOW.format(name="slow", options=""))
     rc, out = cli(capsys, "run", f, "--out", tmp_path / "out")
     assert rc == 0 and "slow: FLAGGED" in out and "goal NOT reached" in out
+    assert "1/1 scenarios ran to their end (1 of them FLAGGED by their checks)" in out
+    assert ctl_warned(tmp_path / "out" / "slow")
     meta = json.loads((tmp_path / "out" / "slow" / "meta.json").read_text())
     assert meta["status"] == "success" and meta["verdict"] == "flagged"
     ctl = meta["report"]["control"]

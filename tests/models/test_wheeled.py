@@ -143,7 +143,7 @@ def test_strict_makes_a_slipping_run_a_failure_that_keeps_its_results(tmp_path, 
     assert "strict = true makes this a failure" in line
     lax = next(s for s in out.splitlines() if s.startswith("lax_slip:"))
     assert lax.startswith("lax_slip: ok — integrated") and "CONSTRAINTS VIOLATED" in lax
-    assert "1/2 scenarios succeeded" in err
+    assert "1/2 scenarios ran to their end" in err
     folder = tmp_path / "o" / "strict_slip"
     meta = json.loads((folder / "meta.json").read_text(encoding="utf-8"))
     assert meta["status"] == "failed" and meta["report"]["violation"]["strict"] is True

@@ -193,6 +193,14 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
     report = scn.model.report(raw, scn.params, **{k: v for k, v in checks.items()
                                                  if k != "strict"}) \
         if checks is not None else scn.model.report(traj, scn.params)
+    if report and report.get("control") and traj.t.size:
+        # what the reference asks beyond the plant's limits (warned before the run, too)
+        from ..control.table import reference_warnings
+
+        p = scn.params
+        report["control"]["reference_warnings"] = reference_warnings(
+            scn.model.plant, p.plant, p.reference, p.u_min, p.u_max,
+            (float(traj.t[0]), float(traj.t[-1])))
     if report:
         meta["report"] = report
     violation = (report or {}).get("violation")
