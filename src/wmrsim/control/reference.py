@@ -1,33 +1,38 @@
-"""References for closed-loop control: a curve in the plane and a time law along it.
+"""References for closed-loop control: a curve in the plane, a time law along it and a gear.
 
-A reference is a geometric curve parametrised by arc length ``s`` [m] — its pose
-``(x_r(s), y_r(s), θ_r(s))`` and curvature ``κ(s)`` [1/m] — and a time law ``s(t)`` with speed
-``ṡ(t)`` [m/s] and acceleration ``s̈(t)``. At time ``t`` the controller sees a
-:class:`RefSample`::
+A reference is a geometric curve parametrised by arc length ``s`` [m] — its point
+``(x(s), y(s))``, tangent direction ``τ(s)`` and curvature ``κ_τ(s) = dτ/ds`` [1/m] — a time
+law ``s(t)`` with rate ``ṡ(t)`` [m/s] and ``s̈(t)``, and a gear ``g = ±1``. At time ``t`` the
+controller sees a :class:`RefSample`::
 
-    x_r, y_r, θ_r = curve(s(t)),   v_r = ṡ(t),   ω_r = v_r κ(s(t)),   a_r = s̈(t)
+    x_r, y_r = curve(s(t)),  θ_r = τ + (1 − g) π/2,  v_r = g ṡ,  κ_r = g κ_τ,
+    ω_r = v_r κ_r,  a_r = g s̈
 
-A negative speed runs the curve backwards with the heading still the curve's tangent: a
-vehicle reversing along it (the trailer chain's case). Curves:
+so ``ẋ_r = v_r cos θ_r``, ``ẏ_r = v_r sin θ_r`` and ``θ̇_r = ω_r`` hold to round-off for
+every curve and law here (tests/control/test_reference.py). ``g = −1`` is a vehicle reversing
+along the curve in the direction of increasing ``s`` (facing backwards); a negative ``ṡ``
+runs the curve backwards along ``s``. A finite curve (length ``L``) stops the reference at
+its ends: ``s`` clamped to ``[0, L]``, ``v_r = ω_r = a_r = 0`` there. Curves:
 
 * :class:`Line` from ``start`` with heading ``heading``: ``(x0 + s cos φ, y0 + s sin φ, φ)``,
   ``κ = 0`` (defined for every ``s``);
 * :class:`Circle` of centre ``c``, radius ``R``, start angle ``α0`` and direction ``d = ±1``
   (counter-clockwise ``+1``): ``α = α0 + d s / R``, ``(c + R (cos α, sin α), α + d π/2)``,
   ``κ = d / R`` (every ``s``);
-* :class:`SampledCurve`: any pose path (:mod:`wmrsim.inputs.paths`) resampled by arc length,
-  interpolated linearly between samples, its heading the tangent and its curvature the
-  central difference of the heading; ``s`` is clamped to the path's length.
+* :class:`SampledCurve`: the smooth curve through typed points or a log's points — the
+  natural C² cubic spline in chord length, parametrised by arc length (its docstring).
 
 Time laws: :class:`ConstantSpeed` ``s = s0 + v t``, :class:`Trapezoid` (accelerate at ``a``
-to ``v``, cruise, decelerate to stop at ``length``) and :class:`TableLaw` (a logged
-trajectory, :func:`reference_from_log`). Every class is a frozen equinox module
-(a pytree): reference numbers are parameters (a sweep or ``jax.grad`` can vary them) and the
-closed loop compiles once per curve kind.
+to ``v``, cruise, decelerate to stop at ``length``), :class:`ProfileLaw` (segments of
+constant acceleration: a curvature-limited profile) and :class:`TableLaw` (a logged
+trajectory, :func:`reference_from_log`). Every class is a frozen equinox module (a pytree):
+reference numbers are parameters (a sweep or ``jax.grad`` can vary them) and the closed loop
+compiles once per curve kind.
 
-Closest-point projection (:meth:`Curve.project`), used by path-following controllers (pure
-pursuit, Stanley): closed form for lines and circles, nearest sample plus the foot on its
-segment for sampled curves.
+Closest-point projection (:meth:`Curve.project`), used by path-following controllers: closed
+form for lines and circles, nearest dense sample plus Newton steps on the smooth curve; with
+``near`` and ``window`` a local search within ``|s − near| ≤ window``.
+:func:`curvature_report` checks a reference against a plant's limits before a run.
 """
 
 from __future__ import annotations
