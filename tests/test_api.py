@@ -5,11 +5,13 @@ float64 inside their calls, leaving a float32 process float32."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
 import textwrap
 
+import numpy as np
 import pytest
 
 import wmrsim
@@ -83,3 +85,35 @@ def test_simulations_are_float64_and_leave_a_float32_process_alone():
     assert f32["cache_dir"] is None
     for k in ("x", "batch", "vx", "steady"):
         assert f32[k] == f64[k], k
+
+
+def test_a_closed_loops_report_is_float64_in_a_float32_process(tmp_path):
+    """The report of a closed loop on a logged reference whose robot stood still at the end
+    (consecutive points 1e-8 m apart): in a float32 process its goal and distances are the
+    float64 process's. In float32 the tiny last segments divided 0 by 0: the goal was NaN
+    and the run was flagged as 'nan m from the goal'."""
+    t = np.arange(0.0, 12.5, 0.5)
+    x = np.minimum(t, 8.0) * 0.5
+    y = 0.2 * np.sin(x) + np.where(t > 8.0, 1e-8 * (t - 8.0), 0.0)
+    (tmp_path / "log.csv").write_text("t [s],x [m],y [m]\n" + "".join(
+        f"{a!r},{b!r},{c!r}\n" for a, b, c in zip(t.tolist(), x.tolist(), y.tolist())))
+    code = f"""
+        import json, sys
+        import jax
+        if sys.argv[1] == "x64":
+            jax.config.update("jax_enable_x64", True)
+        import wmrsim
+        from wmrsim.scenario.load import scenario_from_dict
+        scn = scenario_from_dict({{"model": "unicycle", "initial": {{"y": 0.1}},
+            "controller": {{"type": "kanayama",
+                            "reference": {{"type": "csv", "file": "log.csv"}}}},
+            "simulation": {{"t_end": 14, "dt_out": 0.1}}}}, base={str(tmp_path)!r})
+        tr = scn.simulate()
+        m = scn.model.report(tr, scn.params)["control"]
+        print(json.dumps({{"goal": m["goal"]["distance"], "x": m["goal"]["x"],
+                           "verdict": m["verdict"], "flags": m["flags"]}}))
+    """
+    f32 = run_fresh(code.replace("sys.argv[1]", "'f32'"))
+    f64 = run_fresh(code.replace("sys.argv[1]", "'x64'"))
+    assert f32 == f64
+    assert math.isfinite(f32["goal"]) and f32["goal"] < 0.05 and f32["verdict"] == "ok", f32

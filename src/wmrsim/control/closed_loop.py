@@ -52,6 +52,7 @@ import equinox as eqx
 import numpy as np
 from jax.typing import ArrayLike
 
+from .._float64 import with_float64
 from ..errors import InputError
 from ..models.base import Model
 from .base import Controller
@@ -385,6 +386,7 @@ class ClosedLoop(Model):
         derived columns), for figures that draw it."""
         return _plant_trajectory(self, traj, reference)
 
+    @with_float64
     def report(self, traj, params, **checks) -> dict:
         """``{"control": control_metrics(traj, self, params, **checks)}`` plus the plant's
         own report (of :meth:`plant_trajectory`). ``checks``: the tolerances of
@@ -601,6 +603,7 @@ def _tracked(loop: ClosedLoop, x, pp) -> np.ndarray:
     return np.asarray(f(jnp.asarray(x, float))).reshape(-1, 3)
 
 
+@with_float64
 def control_metrics(traj, loop: ClosedLoop, params, *, goal_tolerance: float = GOAL_TOLERANCE,
                     heading_tolerance: float = GOAL_HEADING_TOLERANCE) -> dict:
     """Tracking metrics and checks of a closed-loop trajectory (host side, from its samples;

@@ -45,6 +45,7 @@ import equinox as eqx
 import numpy as np
 from jax.typing import ArrayLike
 
+from .._float64 import with_float64
 from ..errors import InputError
 from ..inputs._search import rows_at_or_before
 
@@ -737,6 +738,7 @@ class Reference(eqx.Module):
         applied, ``a = 0``), for path following."""
         return self._sample(s, ds + 0.0 * s, 0.0 * s)
 
+    @with_float64
     def goal(self):
         """Host-side ``(x, y, θ, s_goal)`` of the end a finite reference travels to: ``s = L``
         when it travels forward along ``s``, ``0`` backwards (where it stands when its speed
@@ -775,6 +777,7 @@ class ReferenceWarning(UserWarning):
     beyond the plant's limits): reported before the run (:func:`curvature_report`)."""
 
 
+@with_float64
 def curvature_report(ref: Reference, t_span, kappa=None, omega=None, speed=None,
                      n: int = 4001) -> list[str]:
     """Host-side check of a reference against what a plant can do, before a run: a list of
