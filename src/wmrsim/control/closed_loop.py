@@ -415,6 +415,11 @@ SATURATED_SHARE = 0.5
 #: A sample travels "against" the reference when the tracked point's speed along the
 #: reference's direction of travel is below −WRONG_WAY_SPEED · |ṡ|.
 WRONG_WAY_SPEED = 0.25
+#: The reference counts as moving for the direction check when |ṡ| exceeds MOVING_SPEED
+#: [m/s] and MOVING_SHARE of its largest |ṡ| (a logged robot standing still creeps by
+#: round-off: at 1e-8 m/s the sign of the robot's own standstill jitter flagged the run).
+MOVING_SPEED = 1e-6
+MOVING_SHARE = 1e-3
 #: ``[options]`` keys a closed-loop scenario takes besides its plant's (:func:`report_options`).
 REPORT_OPTIONS = ("strict", "goal_tolerance", "goal_heading_tolerance")
 
@@ -622,7 +627,7 @@ def control_metrics(traj, loop: ClosedLoop, params, *, goal_tolerance: float = G
     frame (``along``, ``cross``, ``distance`` [m]) — the along-track lag.
 
     Direction of travel: ``against_share``, the share of the samples with the reference
-    moving (|ṡ| > 1e-9) where the tracked point's velocity (finite differences of its
+    moving (|ṡ| above :data:`MOVING_SPEED` and :data:`MOVING_SHARE` of its largest) where the tracked point's velocity (finite differences of its
     position) along ``sign(ṡ) τ`` is below −:data:`WRONG_WAY_SPEED` |ṡ| (``τ``: the curve's
     tangent at the reference point for a trajectory tracker, at the nearest point for a path
     follower); ``reversed_heading_share``, the share of those samples with |e_heading| >
@@ -690,7 +695,8 @@ def control_metrics(traj, loop: ClosedLoop, params, *, goal_tolerance: float = G
                     f"{heading_tolerance:g} rad)")
             flags.append({"check": "goal", "message": what})
     # the direction of travel along the reference
-    moving = np.abs(rs["ds"]) > 1e-9
+    ads = np.abs(rs["ds"])
+    moving = ads > max(MOVING_SPEED, MOVING_SHARE * float(ads.max(initial=0.0)))
     if t.size > 1 and np.any(moving):
         vel = np.gradient(pose[:, :2], t, axis=0)
         tau = rs["tangent"]
