@@ -627,8 +627,9 @@ def control_metrics(traj, loop: ClosedLoop, params, *, goal_tolerance: float = G
     frame (``along``, ``cross``, ``distance`` [m]) — the along-track lag.
 
     Direction of travel: ``against_share``, the share of the samples with the reference
-    moving (|ṡ| above :data:`MOVING_SPEED` and :data:`MOVING_SHARE` of its largest) where the tracked point's velocity (finite differences of its
-    position) along ``sign(ṡ) τ`` is below −:data:`WRONG_WAY_SPEED` |ṡ| (``τ``: the curve's
+    moving (|ṡ| above :data:`MOVING_SPEED` and :data:`MOVING_SHARE` of its largest) where the
+    tracked point's velocity (finite differences of its position) along ``sign(ṡ) τ`` is
+    below −:data:`WRONG_WAY_SPEED` |ṡ| (``τ``: the curve's
     tangent at the reference point for a trajectory tracker, at the nearest point for a path
     follower); ``reversed_heading_share``, the share of those samples with |e_heading| >
     3π/4.
