@@ -348,8 +348,9 @@ def _select(lay: _Layout, out):
 
 def _all_rj(model, free, settings, lay: _Layout, base, theta, nuis, a, sigma_c):
     """Residuals (R,) and Jacobian ``∂r/∂(θ, nuisance)`` (R, p + q) of every log: the
-    measurement rows of all segments, then the continuity rows; and the predictions
-    (B, m, k) and whether every sample was reached."""
+    measurement rows of all segments, then the continuity rows; the same least-squares system
+    compressed, ``(Rc, cc)`` (:func:`_compress`); the predictions (B, m, k) and whether every
+    sample was reached."""
     import jax
     import jax.numpy as jnp
 
@@ -395,14 +396,17 @@ def _all_rj(model, free, settings, lay: _Layout, base, theta, nuis, a, sigma_c):
     r_meas = jnp.where(ok, diff * w, BIG_RESIDUAL * a["mask"][..., None])
     wj = jnp.where(ok, w, 0.0)[..., None]
     jm_th = j_th[:, :m * k].reshape(B, m, k, p) * wj
-    jm_th = jnp.where(jnp.isfinite(jm_th), jm_th, 0.0).reshape(B * m * k, p)
-    r, J_th, J_nu = [r_meas.reshape(-1)], [jm_th], []
-    if q:
-        jm_s = j_s[:, :m * k].reshape(B, m * k, n_x)
-        jm_nu = jnp.einsum("bln,bnc->blc", jm_s, M).reshape(B, m, k, q) * wj
-        J_nu.append(jnp.where(jnp.isfinite(jm_nu), jm_nu, 0.0).reshape(B * m * k, q))
-    else:
-        J_nu.append(jnp.zeros((B * m * k, 0)))
+    jm_th = jnp.where(jnp.isfinite(jm_th), jm_th, 0.0).reshape(B, m * k, p)
+    jm_s = (j_s[:, :m * k].reshape(B, m, k, n_x) * wj)
+    jm_s = jnp.where(jnp.isfinite(jm_s), jm_s, 0.0).reshape(B, m * k, n_x)
+    r_b = r_meas.reshape(B, m * k)
+    # the measurement rows, full (for the statistics) and compressed per segment (the steps)
+    r, J_th = [r_meas.reshape(-1)], [jm_th.reshape(B * m * k, p)]
+    J_nu = [jnp.einsum("bln,bnc->blc", jm_s, M).reshape(B * m * k, q)]
+    Rb, cb = _compress(jnp.concatenate([jm_th, jm_s], axis=2), r_b)   # (B, p+n_x, p+n_x)
+    nc = Rb.shape[0] * Rb.shape[1]
+    rc, Jc_th = [cb.reshape(-1)], [Rb[:, :, :p].reshape(nc, p)]
+    Jc_nu = [jnp.einsum("bln,bnc->blc", Rb[:, :, p:], M).reshape(nc, q)]
     if lay.joins:
         jb = np.array(lay.joins)
         nxt = starts[jb + 1]
@@ -414,12 +418,30 @@ def _all_rj(model, free, settings, lay: _Layout, base, theta, nuis, a, sigma_c):
         ce_nu = jnp.einsum("jab,jbc->jac", ce_s, M[jb]) - M[jb + 1] / sigma_c
         ce_th = jnp.where(okc[..., None] & jnp.isfinite(ce_th), ce_th, 0.0)
         ce_nu = jnp.where(okc[..., None] & jnp.isfinite(ce_nu), ce_nu, 0.0)
-        r.append(cont.reshape(-1))
-        J_th.append(ce_th.reshape(-1, p))
-        J_nu.append(ce_nu.reshape(-1, q))
+        for lst, v in ((r, cont.reshape(-1)), (rc, cont.reshape(-1))):
+            lst.append(v)
+        nr = jb.size * n_x
+        for lst, v in ((J_th, ce_th.reshape(nr, p)), (Jc_th, ce_th.reshape(nr, p))):
+            lst.append(v)
+        for lst, v in ((J_nu, ce_nu.reshape(nr, q)), (Jc_nu, ce_nu.reshape(nr, q))):
+            lst.append(v)
     J = jnp.concatenate([jnp.concatenate(J_th), jnp.concatenate(J_nu)], axis=1)
+    Jc = jnp.concatenate([jnp.concatenate(Jc_th), jnp.concatenate(Jc_nu)], axis=1)
     reached = jnp.all(ok | (a["mask"][..., None] == 0)) & jnp.all(jnp.isfinite(x_end))
-    return jnp.concatenate(r), J, pred, reached
+    return jnp.concatenate(r), J, (Jc, jnp.concatenate(rc)), pred, reached
+
+
+def _compress(Jb, rb):
+    """Each segment's measurement rows as a square system with the same least-squares
+    geometry: ``J_b = Q_b R_b`` (thin QR), ``(R_b, Q_bᵀ r_b)``. A segment's rows depend only
+    on θ and its own start state, so ``|J δ + r|² = Σ_b |R_b δ_b + Q_bᵀ r_b|² + const`` for
+    every step δ: the steps, predicted decreases and Gram matrix ``JᵀJ`` are those of the full
+    system, at the cost of a (p + n_x)-row block per segment instead of m·k rows. ``Jb`` (B,
+    m·k, c), ``rb`` (B, m·k) → ``(B, c', c)``, ``(B, c')`` with c' = min(m·k, c)."""
+    import jax.numpy as jnp
+
+    Q, R = jnp.linalg.qr(Jb)                  # reduced: Q (B, m·k, c'), R (B, c', c)
+    return R, jnp.einsum("blc,bl->bc", Q, rb)
 
 
 @lru_cache(maxsize=16)
@@ -436,9 +458,11 @@ def _programs(model, free: tuple, settings: Settings, lay: _Layout):
         theta = from_phi(free, phi, starts)
         dth = jax.jacfwd(lambda f: from_phi(free, f, starts))(phi) if p else \
             jnp.zeros((0, 0))
-        r, J, _, _ = _all_rj(model, free, settings, lay, base, theta, nuis, arrays, sigma_c)
+        r, J, (Jc, rc), _, _ = _all_rj(model, free, settings, lay, base, theta, nuis, arrays,
+                                       sigma_c)
         Jz = jnp.concatenate([J[:, :p] @ dth, J[:, p:]], axis=1)
-        return r, Jz
+        Jcz = jnp.concatenate([Jc[:, :p] @ dth, Jc[:, p:]], axis=1)
+        return r, Jz, Jcz, rc
 
     def run(z0, data):
         return _marquardt(lambda z: rj_z(z, data), z0, settings)
@@ -446,31 +470,50 @@ def _programs(model, free: tuple, settings: Settings, lay: _Layout):
     return jax.jit(run)
 
 
-#: Relative cost decrease of an accepted step below which the fit has converged: with noisy
-#: data the cost is about N/2 and a decrease of 10⁻⁶ of it moves the parameters by far less
-#: than their standard errors (a decrease of ½ is one standard error); without noise the cost
-#: falls by orders of magnitude per step until rounding stops it.
-FTOL = 1e-6
+#: Convergence: the Gauss–Newton step from the current point predicts a cost decrease below
+#: this fraction of the cost. With noisy data the cost is about N/2 and one standard error of
+#: any parameter is worth a decrease of ½: 10⁻⁹ of it (1.5·10⁻⁵ for N = 30 000) leaves every
+#: parameter within 0.01 standard errors of the minimum and the cost within 10⁻⁹ of it. The
+#: prediction is the undamped one, so a step shortened by a large damping after rejected
+#: trials cannot end the fit (the flaw of a rule on the last accepted decrease).
+FTOL = 1e-9
+#: ... unless no step decreases the cost any more (λ > 10¹⁶): the simulation's own error
+#: (``rtol``) then makes the cost a little rough at the scale of the remaining decrease, and a
+#: predicted decrease below 10⁻⁶ of the cost (parameters within 0.001 standard errors of a
+#: noisy log's minimum; rounding level for a noise-free one) is a minimum to the precision of
+#: the simulation. More than that, with no step accepted, is a failure.
+STUCK_FTOL = 1e-6
 
 
 def _marquardt(rj, z0, settings: Settings):
     """Levenberg–Marquardt with Marquardt's scaling, one residual-and-Jacobian evaluation per
-    iteration (``rj(z) -> (r, J)``), in one ``lax.while_loop``.
+    iteration (``rj(z) -> (r, J, Jc, rc)``: the full system and the compressed one of
+    :func:`_compress`), in one ``lax.while_loop``.
 
-    At the current point (r, J) the step solves ``min |J δ + r|² + λ |D δ|²`` with ``D =
-    diag(‖J_:j‖)`` (scale-free in each variable), as the least-squares problem ``[J; √λ D] δ =
-    [−r; 0]`` (no normal equations: the continuity rows make J badly conditioned). The trial
-    point is evaluated in the next iteration: a lower cost is accepted and λ divided by 3,
-    else λ is multiplied by 4 (rejected). It stops when an accepted step is small,
-    ``max_j |D_j δ_j| ≤ rtol (max_j |D_j z_j| + rtol)`` (MINPACK's ``xtol``) or the relative
-    cost decrease of an accepted step is below :data:`FTOL`, or when λ exceeds 10¹⁶ (no
-    decrease in any direction: a minimum to rounding), or after ``max_iter`` evaluations.
-    Returns ``(z, converged, evaluations, r, J)`` at the best point.
+    At the current point the compressed, column-scaled system ``Jc D⁻¹ = U S Vᵀ`` (SVD, ``D =
+    diag(‖Jc_:j‖)``: scale-free in each variable; ``g = Uᵀ rc``) gives every step without a
+    new factorisation: the damped step ``D δ = −V S/(S² + λ) g`` of ``min |J δ + r|² + λ |D
+    δ|²`` with its predicted decrease ``pred = ½ Σ g² (1 − (λ/(S² + λ))²)``, and the
+    Gauss–Newton step (λ = 0, directions with ``S ≤ 10⁻¹² n S_max`` left out) with its
+    predicted decrease ``pred_GN = ½ Σ g²``. The trial point is evaluated in the next
+    iteration; a lower cost is accepted, and λ is updated from the gain ratio ``ρ =
+    (actual decrease) / pred`` by Nielsen's rule (``λ ← λ max(⅓, 1 − (2ρ − 1)³)``; a
+    rejection multiplies λ by ν = 2, 4, 8, …).
+
+    It has **converged** when, at the current point, ``pred_GN ≤`` :data:`FTOL` · cost (no
+    first-order decrease left) or the Gauss–Newton step is small, ``max_j |D_j δ_j| ≤ rtol
+    (max_j |D_j z_j| + rtol)`` (MINPACK's ``xtol``): both are properties of the point, not of
+    the damping, so no sequence of rejected steps can end the fit early. It stops without
+    converging when λ exceeds 10¹⁶ (no step decreases the cost) with ``pred_GN`` above
+    :data:`STUCK_FTOL` · cost (a minimum to the simulation's precision when below), or after
+    ``max_iter`` evaluations. Returns ``(z, converged, evaluations, r, J,
+    info)`` at the best point, ``info`` the final ``pred_GN``, cost (with the continuity
+    rows), λ and the number of rejected trials.
 
     optimistix's ``LevenbergMarquardt`` (fed the same Jacobian through a ``custom_jvp``, on
-    the same residuals, continuity σ/10) was measured against it on the bundled fits: the
-    odometry log 7 iterations against 6 (the same cost); the reversing-trailer log 68 against
-    10 (a cost lower by 0.06, well under the ½ of one standard error); the 20-segment
+    the same residuals, continuity σ/10) was measured against this loop on the bundled fits:
+    the odometry log 7 iterations against 6 (the same cost); the reversing-trailer log 68
+    against 10 (a cost lower by 0.06, well under the ½ of one standard error); the 20-segment
     skid-steer pose log not converged in 300 s against 15 iterations in 12.5 s. Its damping
     ``λ I`` is not scale-free: the segment states (metres) and the friction parameters
     (newtons) differ by orders of magnitude in their Jacobian columns.
@@ -481,41 +524,71 @@ def _marquardt(rj, z0, settings: Settings):
     rtol = settings.lm_rtol
     n = z0.shape[0]
 
-    def step(z, r, J, lam):
-        d = jnp.sqrt(jnp.sum(J ** 2, axis=0))
+    def factor(Jc, rc):
+        d = jnp.sqrt(jnp.sum(Jc ** 2, axis=0))
         d = jnp.where(d > 0, d, 1.0)
-        A = jnp.concatenate([J, jnp.sqrt(lam) * jnp.diag(d)])
-        b = jnp.concatenate([-r, jnp.zeros(n)])
-        Q, R = jnp.linalg.qr(A)
-        delta = jax.scipy.linalg.solve_triangular(R, Q.T @ b)
-        small = jnp.max(jnp.abs(d * delta)) <= rtol * (jnp.max(jnp.abs(d * z)) + rtol)
-        return z + delta, small
+        U, S, Vt = jnp.linalg.svd(Jc / d, full_matrices=False)
+        if S.shape[0] < n:                     # fewer rows than unknowns: pad the spectrum
+            pad = n - S.shape[0]
+            S = jnp.concatenate([S, jnp.zeros(pad)])
+            Ufill = jnp.zeros((U.shape[0], pad))
+            U = jnp.concatenate([U, Ufill], axis=1)
+            Vt = jnp.concatenate([Vt, jnp.zeros((pad, n))], axis=0)
+        return d, U.T @ rc, S, Vt
+
+    def gauss_newton(z, d, g, S, Vt):
+        keep = S > 1e-12 * n * jnp.max(S)
+        pred = 0.5 * jnp.sum(jnp.where(keep, g ** 2, 0.0))
+        dz = -Vt.T @ jnp.where(keep, g / jnp.where(keep, S, 1.0), 0.0)
+        small = jnp.max(jnp.abs(dz)) <= rtol * (jnp.max(jnp.abs(d * z)) + rtol)
+        return pred, small
+
+    def damped(z, d, g, S, Vt, lam):
+        f = S / (S ** 2 + lam)
+        dz = -Vt.T @ (f * g) / d
+        rest = lam / (S ** 2 + lam)
+        pred = 0.5 * jnp.sum(g ** 2 * (1.0 - rest ** 2))
+        return z + dz, pred
 
     def body(s):
-        r_t, J_t = rj(s["z_t"])
+        r_t, J_t, Jc_t, rc_t = rj(s["z_t"])
         ok = jnp.all(jnp.isfinite(r_t)) & jnp.all(jnp.isfinite(J_t))
         c_t = jnp.where(ok, 0.5 * jnp.sum(r_t ** 2), jnp.inf)
         acc = c_t < s["cost"]
         first = ~jnp.isfinite(s["cost"])
-        gain = jnp.where(first, 1.0, (s["cost"] - c_t) / jnp.maximum(s["cost"], 1e-300))
+        rho = jnp.where(first, 1.0, (s["cost"] - c_t) / jnp.maximum(s["pred_t"], 1e-300))
+        fac = jax.lax.cond(acc, lambda: factor(Jc_t, rc_t),
+                           lambda: (s["d"], s["g"], s["S"], s["Vt"]))
+        d, g, S, Vt = fac
         z = jnp.where(acc, s["z_t"], s["z"])
         r = jnp.where(acc, r_t, s["r"])
         J = jnp.where(acc, J_t, s["J"])
         cost = jnp.where(acc, c_t, s["cost"])
-        lam = jnp.where(acc, jnp.maximum(s["lam"] / 3.0, 1e-12), s["lam"] * 4.0)
-        z_t, small = step(z, r, J, lam)
-        conv = acc & ~first & (small | (gain < FTOL))
-        stuck = lam > 1e16           # no decrease in any direction: a minimum, to rounding
-        return {"z": z, "r": r, "J": J, "cost": cost, "lam": lam, "z_t": z_t,
-                "it": s["it"] + 1, "done": conv | stuck,
-                "conv": conv | (stuck & jnp.isfinite(cost))}
+        shrink = jnp.maximum(1.0 / 3.0, 1.0 - (2.0 * jnp.clip(rho, 0.0, 1.0) - 1.0) ** 3)
+        lam = jnp.where(acc, jnp.where(first, s["lam"], jnp.maximum(s["lam"] * shrink, 1e-12)),
+                        s["lam"] * s["nu"])
+        nu = jnp.where(acc, 2.0, s["nu"] * 2.0)
+        pred_gn, small = gauss_newton(z, d, g, S, Vt)
+        z_t, pred_t = damped(z, d, g, S, Vt, lam)
+        stuck = lam > 1e16
+        conv = jnp.isfinite(cost) & ((pred_gn <= FTOL * cost) | small
+                                     | (stuck & (pred_gn <= STUCK_FTOL * cost)))
+        return {"z": z, "r": r, "J": J, "cost": cost, "lam": lam, "nu": nu, "z_t": z_t,
+                "pred_t": pred_t, "pred_gn": pred_gn, "d": d, "g": g, "S": S, "Vt": Vt,
+                "it": s["it"] + 1, "rejected": s["rejected"] + jnp.where(acc, 0, 1),
+                "done": conv | stuck, "conv": conv}
 
-    r_shape = jax.eval_shape(rj, z0)
-    s0 = {"z": z0, "r": jnp.zeros(r_shape[0].shape), "J": jnp.zeros(r_shape[1].shape),
-          "cost": jnp.asarray(jnp.inf), "lam": jnp.asarray(1e-3), "z_t": z0,
-          "it": jnp.int32(0), "done": jnp.asarray(False), "conv": jnp.asarray(False)}
+    shapes = jax.eval_shape(rj, z0)
+    s0 = {"z": z0, "r": jnp.zeros(shapes[0].shape), "J": jnp.zeros(shapes[1].shape),
+          "cost": jnp.asarray(jnp.inf), "lam": jnp.asarray(1e-3), "nu": jnp.asarray(2.0),
+          "z_t": z0, "pred_t": jnp.asarray(jnp.inf), "pred_gn": jnp.asarray(jnp.inf),
+          "d": jnp.ones(n), "g": jnp.zeros(n), "S": jnp.zeros(n), "Vt": jnp.zeros((n, n)),
+          "it": jnp.int32(0), "rejected": jnp.int32(0), "done": jnp.asarray(False),
+          "conv": jnp.asarray(False)}
     s = jax.lax.while_loop(lambda s: ~s["done"] & (s["it"] < settings.max_iter), body, s0)
-    return s["z"], s["conv"], s["it"], s["r"], s["J"]
+    info = {"pred_gn": s["pred_gn"], "cost_total": s["cost"], "lam": s["lam"],
+            "rejected": s["rejected"]}
+    return s["z"], s["conv"], s["it"], s["r"], s["J"], info
 
 
 #: Compiled fits by (static set-up, argument shapes): new data of the same shapes reuse them.
@@ -616,7 +689,10 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
     data = (params, jarrays, sigma_c, jnp.asarray(theta0))
     tic = time.perf_counter()
     exe, compile_s = _compiled(run, key, z0, data)
-    z, ok, steps, r, Jz = exe(z0, data)
+    z, ok, steps, r, Jz, info = exe(z0, data)
+    import os
+    if os.environ.get("WMRSIM_FIT_DEBUG"):
+        print({k: np.asarray(v) for k, v in info.items()})
     p = len(free)
     z, r, Jz = np.asarray(z), np.asarray(r), np.array(Jz)
     theta = np.asarray(from_phi(free, jnp.asarray(z[:p])))
