@@ -18,10 +18,18 @@ both                   ``lower + (upper − lower) · σ(φ)``          ``logit(
 
 (σ the logistic function). A positive parameter is ``lower = 0``: its logarithm is fitted,
 which also makes the fit scale-free. The start must lie strictly inside the bounds.
+
+A wheeled robot's parameters may also be named the way the robot was written
+(:mod:`.names`): by wheel name (``r[L]``, ``l[L,R]``, resolved to table indices) or by a
+symbol of the robot's ``[parameters]`` (``b``, ``r_L``). A symbol is not a field of the
+pytree: it sets every wheel-table entry whose expression uses it. Such a parameter carries a
+:class:`SymbolMap` (``FreeParam.link``), the map from the fit's symbols to those entries,
+which :func:`set_values` evaluates with ``jax.numpy`` (so the fit differentiates through it).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from collections.abc import Sequence
@@ -31,18 +39,101 @@ import numpy as np
 
 from ..errors import InputError, shown, suggest
 
-__all__ = ["FreeParam", "parse_name", "get_value", "set_values", "param_names", "to_phi",
-           "from_phi", "dtheta_dphi"]
+__all__ = ["FreeParam", "SymbolMap", "parse_name", "get_value", "set_values", "param_names",
+           "to_phi", "from_phi", "dtheta_dphi", "hold_symbols", "eval_expression"]
 
 _NAME = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*)"
                    r"(?:\[\s*(\d+(?:\s*,\s*\d+)*)\s*\])?$")
 
 
 @dataclass(frozen=True)
+class SymbolMap:
+    """The wheel-table entries that a fit's robot symbols set (hashable: part of a compiled
+    fit's cache key, with the values of the symbols that stay fixed).
+
+    ``symbols`` the free symbols of the fit, in its order; ``constants`` ``(name, value)`` of
+    every other symbol of the robot's ``[parameters]``; ``entries`` ``(column, wheel index,
+    expression)`` for every entry (columns ``alpha, beta, l, r, gamma`` of
+    :class:`~wmrsim.models.wheeled.WheeledParams`) whose expression uses a free symbol; the
+    expression is the text of the robot file's entry in the expression language of
+    :mod:`wmrsim.expr` (a Cartesian wheel's ``x, y, heading`` already combined into polar
+    ``alpha = atan2(y, x)``, ``l = hypot(x, y)``, ``beta = heading + pi/2 − atan2(y, x)``).
+    """
+
+    symbols: tuple[str, ...]
+    constants: tuple[tuple[str, float], ...]
+    entries: tuple[tuple[str, int, str], ...]
+
+    def columns(self, values: dict):
+        """``{column: (indices, values)}`` of the entries at the symbol values ``values``
+        (name → scalar; jax-traceable); the constants fill the other symbols."""
+        import jax.numpy as jnp
+
+        env = dict(self.constants)
+        env.update(values)
+        out: dict = {}
+        for col, i, text in self.entries:
+            idx, vals = out.setdefault(col, ([], []))
+            idx.append(i)
+            vals.append(jnp.asarray(eval_expression(text, env), dtype=jnp.result_type(float)))
+        return {c: (tuple(ix), jnp.stack(v)) for c, (ix, v) in out.items()}
+
+    def hold(self, name: str, value: float) -> SymbolMap:
+        """The map with symbol ``name`` no longer free but a constant ``value`` (a parameter
+        held out of a fit)."""
+        return SymbolMap(tuple(s for s in self.symbols if s != name),
+                         tuple(sorted(dict(self.constants, **{name: float(value)}).items())),
+                         self.entries)
+
+
+def eval_expression(text: str, env: dict):
+    """The value of an expression of :mod:`wmrsim.expr` (numbers, ``pi``, ``+ - * / **``,
+    ``sin cos tan asin acos atan atan2 sqrt hypot deg``) with the symbols ``env`` (name →
+    number or jax scalar), evaluated with ``jax.numpy`` (traceable, differentiable). The text
+    is one that :func:`wmrsim.expr.parse_quantity` accepted."""
+    import ast
+
+    import jax.numpy as jnp
+
+    funcs = {"sin": jnp.sin, "cos": jnp.cos, "tan": jnp.tan, "asin": jnp.arcsin,
+             "acos": jnp.arccos, "atan": jnp.arctan, "atan2": jnp.arctan2, "sqrt": jnp.sqrt,
+             "hypot": lambda a, b: jnp.sqrt(a * a + b * b), "deg": lambda a: a * (math.pi / 180)}
+    ops = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
+           ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
+           ast.Pow: lambda a, b: a ** b}
+
+    def ev(n):
+        if isinstance(n, ast.Constant):
+            return float(n.value)
+        if isinstance(n, ast.Name):
+            if n.id == "pi":
+                return math.pi
+            if n.id not in env:
+                raise KeyError(f"expression {text!r}: no value for {n.id!r}")
+            return env[n.id]
+        if isinstance(n, ast.BinOp):
+            return ops[type(n.op)](ev(n.left), ev(n.right))
+        if isinstance(n, ast.UnaryOp):
+            v = ev(n.operand)
+            return -v if isinstance(n.op, ast.USub) else v
+        if isinstance(n, ast.Call):
+            return funcs[n.func.id](*(ev(a) for a in n.args))
+        raise ValueError(f"expression {text!r}: {type(n).__name__} is not allowed")
+
+    return ev(ast.parse(text.strip().replace("^", "**"), mode="eval").body)
+
+
+@dataclass(frozen=True)
 class FreeParam:
     """One free parameter: ``name`` as written, ``path`` (field names), ``index`` (entries of
     an array field, or ``None`` for a scalar field), ``lower``/``upper`` bounds (±inf when
-    absent), ``start`` θ₀ and ``unit`` (for reports)."""
+    absent), ``start`` θ₀ and ``unit`` (for reports).
+
+    ``link``: for a robot's ``[parameters]`` symbol (``path = (symbol,)``, ``index = None``),
+    the :class:`SymbolMap` of the fit's symbols into the wheel table (shared by every symbol
+    of one fit); ``None`` for a field or entries of the pytree. Build a copy with another
+    start with :func:`dataclasses.replace` (the link stays); dropping a symbol from a fit
+    needs :func:`hold_symbols`."""
 
     name: str
     path: tuple[str, ...]
@@ -52,6 +143,7 @@ class FreeParam:
     lower: float = -math.inf
     upper: float = math.inf
     unit: str = ""
+    link: SymbolMap | None = None
 
     @property
     def scale(self) -> float:
@@ -120,13 +212,48 @@ def get_value(params, path, index, name: str, where: str) -> float:
     return float(vals[0])
 
 
+def hold_symbols(free: Sequence[FreeParam], held: dict) -> list[FreeParam]:
+    """``free`` with the robot symbols ``held`` (name → value) taken out of the fit: the
+    remaining symbols' :class:`SymbolMap` gets them as constants (entries of the pytree that
+    are held need nothing: they keep their value in the base pytree)."""
+    out = []
+    for fp in free:
+        if fp.name in held:
+            continue
+        if fp.link is not None:
+            link = fp.link
+            for n, v in held.items():
+                if n in link.symbols:
+                    link = link.hold(n, v)
+            fp = dataclasses.replace(fp, link=link)
+        out.append(fp)
+    return out
+
+
 def set_values(params, free: Sequence[FreeParam], theta):
     """``params`` with the free parameters set to ``theta`` (p,) (traceable: works on jax
-    arrays; tied entries all get the one value)."""
+    arrays; tied entries all get the one value). Robot symbols (``link`` set) set every
+    wheel-table entry that uses them, through their :class:`SymbolMap`."""
     import equinox as eqx
     import jax.numpy as jnp
 
+    links = {fp.link for fp in free if fp.link is not None}
+    if len(links) > 1:
+        raise ValueError("the robot symbols of one fit must share one SymbolMap")
+    if links:
+        link = links.pop()
+        vals = {fp.path[0]: theta[j] for j, fp in enumerate(free) if fp.link is not None}
+        missing = [s for s in link.symbols if s not in vals]
+        if missing:
+            raise ValueError(f"the robot symbols {missing} are in the SymbolMap but not free: "
+                             "take them out with hold_symbols")
+        for col, (idx, new) in link.columns(vals).items():
+            old = jnp.asarray(getattr(params, col), dtype=jnp.result_type(float))
+            params = eqx.tree_at(lambda p, _c=col: getattr(p, _c), params,
+                                 old.at[jnp.array(idx)].set(new))
     for j, fp in enumerate(free):
+        if fp.link is not None:
+            continue
         def get(p, _path=fp.path):
             for k in _path:
                 p = getattr(p, k)

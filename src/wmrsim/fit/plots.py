@@ -9,7 +9,9 @@ For each log ``e`` (files named ``<log>_...png``):
 * ``<log>_residual_acf.png`` — their sample autocorrelation ``ρ(k) = Σ_i r_i r_{i+k} /
   Σ_i r_i²`` for lags up to 50 samples, with the ``±1.96/√n`` band of white noise: bars far
   outside it mean structure the model does not explain (or correlated noise, which makes the
-  intervals too narrow).
+  intervals too narrow);
+* ``<log>_path.png`` — when the log measures both ``x`` and ``y``: the measured x–y path
+  (dots) against the fitted model's (line), equal axes, the start marked.
 """
 
 from __future__ import annotations
@@ -79,4 +81,19 @@ def write_plots(res, folder: Path) -> list[str]:
         finish_figure(fig, f"{e.name} — residual autocorrelation (band: white noise, 95 %)")
         save_figure(fig, folder / f"{e.name}_residual_acf.png")
         files.append(f"{e.name}_residual_acf.png")
+
+        if "x" in e.channels and "y" in e.channels:
+            ix, iy = e.channels.index("x"), e.channels.index("y")
+            fig, ax = new_figure(figsize=(6.0, 6.0))
+            ax = ax[0] if isinstance(ax, list) else ax
+            ax.plot(e.y[:, ix], e.y[:, iy], ".", ms=2, color="0.5", label="measured")
+            ax.plot(pred[:, ix], pred[:, iy], "-", lw=1.2, color="C0", label="fitted")
+            ax.plot(e.y[:1, ix], e.y[:1, iy], "o", color="C3", ms=5, label="start")
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_xlabel(f"x [{units.get('x', '')}]")
+            ax.set_ylabel(f"y [{units.get('y', '')}]")
+            ax.legend(loc="best", fontsize="small")
+            finish_figure(fig, f"{e.name} — measured and fitted path")
+            save_figure(fig, folder / f"{e.name}_path.png")
+            files.append(f"{e.name}_path.png")
     return files

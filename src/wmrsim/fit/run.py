@@ -34,7 +34,7 @@ import numpy as np
 
 from ..errors import InputError, shown
 from .estimator import Estimate, Experiment, Settings, estimate
-from .params import FreeParam, get_value, parse_name, set_values
+from .params import FreeParam, get_value, hold_symbols, parse_name, set_values
 from .spec import FitSpec, read_fit_table
 
 __all__ = ["fit", "FitResult", "prepare_fit"]
@@ -68,24 +68,59 @@ class FitResult:
         return list(self.report["identifiability"]["undetermined"])
 
 
+#: Units of the parameter classes that declare none (``units`` class attribute).
+_UNITS = {"BicycleParams": {"d": "m", "b": "m", "r": "m"},
+          "TrailerParams": {"L": "m", "Lh": "m", "x_icr": "m"}}
+
+
 def _unit_of(params, path) -> str:
+    """The unit of the pytree field ``path`` of ``params``: the parameter class's ``units``
+    (or :data:`_UNITS`), ``""`` where none is known."""
     obj = params
     for k in path[:-1]:
         obj = getattr(obj, k)
-    return getattr(type(obj), "units", {}).get(path[-1], "") if hasattr(type(obj), "units") \
-        else ""
+    cls = type(obj)
+    units = getattr(cls, "units", None) or _UNITS.get(cls.__name__, {})
+    return units.get(path[-1], "")
 
 
 def _free_params(scn, names: Sequence[str], spec: FitSpec, where: str) -> list[FreeParam]:
+    """The :class:`~.params.FreeParam` of ``names`` with their start values (from
+    ``[params]``, or the robot table: :func:`.names.wheeled_targets`), bounds and units."""
+    w = f"{where}.params"
+    if scn.model.name == "wheeled" and scn.robot is not None:
+        from .names import wheeled_targets
+
+        targets = wheeled_targets(scn, names, w)
+    else:
+        targets = []
+        for n in names:
+            path, idx = parse_name(n, w)
+            start = get_value(scn.params, path, idx, n, w)
+            targets.append({"name": n, "path": path, "index": idx, "start": start,
+                            "unit": _unit_of(scn.params, path), "link": None})
+        seen: dict = {}
+        for t in targets:                      # two names setting one entry: l[0] and l[0,1]
+            for i in (t["index"] or (None,)):
+                key = (t["path"], i)
+                clash = [k for k in seen if k[0] == t["path"] and (
+                    i is None or k[1] is None or k[1] == i)]
+                if clash:
+                    raise InputError(f"{seen[clash[0]]!r} and {t['name']!r} both set "
+                                     f"{'.'.join(t['path'])}"
+                                     + (f"[{i}]" if i is not None else "")
+                                     + "; free only one of them", w)
+                seen[key] = t["name"]
     out = []
-    for n in names:
-        path, idx = parse_name(n, f"{where}.params")
-        start = get_value(scn.params, path, idx, n, f"{where}.params")
+    for t in targets:
+        n, start = t["name"], float(t["start"])
         lo, hi = spec.bounds.get(n, (-math.inf, math.inf))
         if not lo < start < hi:
-            raise InputError(f"the start value {n} = {start:g} (from [params]) is not strictly "
-                             f"inside its bounds [{lo:g}, {hi:g}]", f"{where}.bounds.{n}")
-        out.append(FreeParam(n, path, idx, float(start), lo, hi, _unit_of(scn.params, path)))
+            raise InputError(f"the start value {n} = {start:g} (from "
+                             f"{'the robot table' if scn.model.name == 'wheeled' else '[params]'}"
+                             f") is not strictly inside its bounds [{lo:g}, {hi:g}]",
+                             f"{where}.bounds.{n}")
+        out.append(FreeParam(n, t["path"], t["index"], start, lo, hi, t["unit"], t["link"]))
     for n in spec.bounds:
         if n not in names:
             raise InputError(f"bounds for {n!r}, which is not a free parameter (free: "
@@ -93,21 +128,108 @@ def _free_params(scn, names: Sequence[str], spec: FitSpec, where: str) -> list[F
     return out
 
 
-def _experiment(scn, spec: FitSpec, file: Path, name: str, assumed: list) -> Experiment:
+#: Thresholds of the unit warnings (docs/calibration.md, "Units"): a time column without a
+#: unit whose median step is ≥ 1 and whose span exceeds 1000 looks like milliseconds; an
+#: angle (model unit rad) whose largest magnitude exceeds 1.5 turns (3π) or whose median
+#: non-zero step between samples exceeds 0.5 looks like degrees; a length (m) whose median
+#: rate |Δ/Δt| exceeds 20 (per second), or a speed (m/s) whose magnitude exceeds 20, looks
+#: like millimetres.
+MS_STEP, MS_SPAN = 1.0, 1000.0
+DEG_MAX, DEG_STEP = 3 * math.pi, 0.5
+MM_RATE, MM_SPEED = 20.0, 20.0
+
+
+def _time_unit(file: Path, time: str) -> str | None:
+    """The unit in the CSV header of the time column (``None``: none written)."""
+    from ..inputs import logs
+    from ..inputs._text import csv_rows
+
+    for _, row in csv_rows(logs._read_text(file).splitlines(), str(file)):
+        if row[0].lstrip().startswith("#"):
+            continue
+        for cell in row:
+            m = logs._HEADER.match(cell)
+            if m is not None and m.group(1) == time:
+                return m.group(2) or None
+        return None
+    return None
+
+
+def unit_warnings(where: str, values, unit: str, t) -> list[str]:
+    """Warnings for a column read without a unit and taken in the model's ``unit`` whose
+    values look like another unit (the thresholds above): ``values`` (n,), ``t`` (n,) [s as
+    assumed]. ``unit`` ``"s"`` checks ``values`` as the time column itself."""
+    v = np.asarray(values, float)
+    out = []
+    if v.size < 2:
+        return out
+    if unit == "s":
+        step, span = float(np.median(np.diff(v))), float(v[-1] - v[0])
+        if step >= MS_STEP and span > MS_SPAN:
+            out.append(f"{where}: the time column has no unit and its median step is {step:g} "
+                       f"over a span of {span:g}: this looks like milliseconds, not seconds; "
+                       "if so, write its header as 't [ms]'")
+        return out
+    d = np.abs(np.diff(v))
+    if unit == "rad":
+        big = float(np.max(np.abs(v)))
+        nz = d[d > 0]
+        med = float(np.median(nz)) if nz.size else 0.0
+        if big > DEG_MAX or med > DEG_STEP:
+            why = (f"values up to {big:g} (beyond 1.5 turns, 3π = {DEG_MAX:.3g} rad)"
+                   if big > DEG_MAX else f"a median step of {med:g} between samples")
+            out.append(f"{where}: no unit, taken as rad, but {why} look like degrees; if so, "
+                       "write its header as 'name [deg]' (an unwrapped angle of several turns "
+                       "is fine as it is)")
+    elif unit == "m":
+        dt = np.diff(np.asarray(t, float))
+        rate = float(np.median(d / dt)) if dt.size else 0.0
+        if rate > MM_RATE:
+            out.append(f"{where}: no unit, taken as m, but it changes at a median {rate:g} per "
+                       "second (a robot at that many m/s is unlikely): this looks like "
+                       "millimetres; if so, write its header as 'name [mm]'")
+    elif unit == "m/s":
+        big = float(np.max(np.abs(v)))
+        if big > MM_SPEED:
+            out.append(f"{where}: no unit, taken as m/s, but values up to {big:g} look like "
+                       "mm/s; if so, write its header as 'name [mm/s]'")
+    return out
+
+
+def _experiment(scn, spec: FitSpec, file: Path, name: str, assumed: list,
+                warnings: list | None = None) -> Experiment:
+    """One log as an :class:`~.estimator.Experiment` (module docstring). Every unit assumed
+    (a column, the time column included, read without a unit) is appended to ``assumed``;
+    every column whose values look like another unit (:func:`unit_warnings`) to
+    ``warnings``."""
     from ..inputs.logs import convert, read_log
     from ..inputs.signals import Table
 
+    warns = warnings if warnings is not None else []
     model = scn.model
     from ..inputs.bags import is_bag, read_bag
 
+    f = str(file)
     if is_bag(file):
         if not spec.topics:
             raise InputError("a rosbag2/MCAP log: name the topics to read in [fit] topics = "
                              "[\"/odom\", ...]", f"{scn.source}: fit.topics")
         log = read_bag(file, spec.topics)
+        t = np.asarray(log.t)                       # header stamps, in s
     else:
         log = read_log(file, time=spec.time)
-    f = str(file)
+        t = np.asarray(log.t)
+        tu = _time_unit(Path(file), spec.time)
+        given = spec.columns.get(spec.time, (spec.time, None))[1]
+        if tu is not None and given is not None and tu.replace(" ", "") != given.replace(" ",
+                                                                                        ""):
+            raise InputError(f"unit mismatch: the header says {tu!r}, [fit.columns] says "
+                             f"{given!r}", f"{f}: column {spec.time!r}")
+        if tu is None and given is not None:
+            t = convert(t, given, "s", f"{f}: column {spec.time!r} (time)")
+        elif tu is None:
+            assumed.append(f"{f}: time column {spec.time!r} has no unit; taken as 's'")
+            warns += unit_warnings(f"{f}: column {spec.time!r}", t, "s", t)
 
     def column(mname: str, munit: str, why: str):
         col, unit = spec.columns.get(mname, (mname, None))
@@ -120,6 +242,7 @@ def _experiment(scn, spec: FitSpec, file: Path, name: str, assumed: list) -> Exp
         u = hu or unit
         if u is None:
             assumed.append(f"{f}: column {col!r} has no unit; taken as {munit!r} ({why})")
+            warns.extend(unit_warnings(f"{f}: column {col!r} ({why})", log[col], munit, t))
             return log[col], col
         return convert(log[col], u, munit, f"{f}: column {col!r} ({why})"), col
 
@@ -132,7 +255,7 @@ def _experiment(scn, spec: FitSpec, file: Path, name: str, assumed: list) -> Exp
                                  "nor in the scenario's [inputs]", f)
             inputs.append(scn.inputs[n])
         else:
-            inputs.append(Table(np.asarray(log.t), np.asarray(vals), spec.interp))
+            inputs.append(Table(t, np.asarray(vals), spec.interp))
     names_all = list(model.state_names) + list(model.derived_names)
     units_all = list(model.state_units) + list(model.derived_units)
     channels, ys = [], []
@@ -159,16 +282,21 @@ def _experiment(scn, spec: FitSpec, file: Path, name: str, assumed: list) -> Exp
             x0[model.state_names.index(ch)] = y[0]
             free0.append(model.state_names.index(ch))
     sigma = np.array([spec.sigma[c] for c in channels])
-    return Experiment(x0=x0, inputs=tuple(inputs), t=np.asarray(log.t), channels=tuple(channels),
+    return Experiment(x0=x0, inputs=tuple(inputs), t=t, channels=tuple(channels),
                       y=np.column_stack(ys), sigma=sigma, segments=spec.segments, name=name,
                       x0_free=tuple(sorted(free0)))
 
 
-def prepare_fit(scenario, data=None, params=None, segments: int | None = None):
+def prepare_fit(scenario, data=None, params=None, segments: int | None = None,
+                warnings: list | None = None):
     """The scenario, its :class:`~.spec.FitSpec`, the free parameters and the experiments
     (what :func:`fit` fits), with everything checked: ``(scn, spec, free, experiments,
-    assumed_units)``."""
+    assumed_units)``. ``params`` a list of names or one string of them separated by commas
+    outside brackets (``"r[0],r[1],l[0,1]"``, :func:`.names.split_names`). ``warnings``: a
+    list that gets the unit warnings of the logs (:func:`unit_warnings`; for ``fit.json``
+    ``warnings`` and the command line's ``wmrsim: warning:`` lines)."""
     from ..scenario.load import Scenario, load_scenario
+    from .names import split_names
 
     scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     base = Path(scn.source).parent if scn.source != "<dict>" else Path.cwd()
@@ -180,8 +308,8 @@ def prepare_fit(scenario, data=None, params=None, segments: int | None = None):
                              "segments")
         spec = FitSpec(**{**spec.__dict__, "segments": segments})
     if params is not None:
-        names = tuple(s.strip() for s in params.split(",") if s.strip()) \
-            if isinstance(params, str) else tuple(params)
+        names = tuple(split_names(params, "--params")) if isinstance(params, str) \
+            else tuple(params)
         if not names:
             raise InputError("no parameter named", "--params")
     else:
@@ -197,7 +325,7 @@ def prepare_fit(scenario, data=None, params=None, segments: int | None = None):
     if not files:
         raise InputError("no log: give --data LOG or [fit] data = [\"log.csv\"]", where)
     assumed: list[str] = []
-    exps = [_experiment(scn, spec, f, f.stem, assumed) for f in files]
+    exps = [_experiment(scn, spec, f, f.stem, assumed, warnings) for f in files]
     return scn, spec, free, exps, assumed
 
 
@@ -217,7 +345,8 @@ def fit(scenario, data=None, params=None, out=None, *, segments: int | None = No
         res = fit("scenarios/fit/skid_steer.toml", out="out")
         res.values["m"], res.report["parameters"]["m"]["ci95"], res.undetermined
     """
-    scn, spec, free, exps, assumed = prepare_fit(scenario, data, params, segments)
+    warns: list[str] = []
+    scn, spec, free, exps, assumed = prepare_fit(scenario, data, params, segments, warns)
     settings = Settings(rtol=spec.rtol, atol=spec.atol, max_steps=spec.max_steps,
                         max_iter=spec.max_iter)
     from .uncertainty import summarise
@@ -233,8 +362,9 @@ def fit(scenario, data=None, params=None, out=None, *, segments: int | None = No
         # hold the undetermined at their start values and fit the others again from here
         keep = [fp for fp in free if fp.name not in held]
         th = {fp.name: t for fp, t in zip(free, est.theta)}
-        keep = [FreeParam(fp.name, fp.path, fp.index, float(np.clip(
-            th[fp.name], *_inside(fp))), fp.lower, fp.upper, fp.unit) for fp in keep]
+        keep = [dataclasses.replace(fp, start=float(np.clip(th[fp.name], *_inside(fp))))
+                for fp in hold_symbols(keep, {fp.name: fp.start for fp in free
+                                              if fp.name in held})]
         est_final = estimate(scn.model, scn.params, keep, exps, settings, f"{scn.source}: fit")
         summ_final = summarise([fp.name for fp in keep], est_final.theta, est_final.jac,
                                est_final.residuals, est_final.meas, [fp.scale for fp in keep],
@@ -251,6 +381,7 @@ def fit(scenario, data=None, params=None, out=None, *, segments: int | None = No
     values.update({fp.name: float(t) for fp, t in zip(final_free, est_final.theta)})
     report = _report(scn, spec, free, final_free, est, est_final, summ, summ_final, held,
                      values, exps, assumed, first)
+    report["warnings"] = warns
     res = FitResult(names=tuple(fp.name for fp in free), values=values, report=report,
                     estimate=est_final, params=fitted, status=est_final.status, scenario=scn,
                     experiments=exps)
@@ -336,9 +467,15 @@ def _report(scn, spec, free, final_free, est, est_final, summ, summ_final, held,
 
 
 # -- outputs ---------------------------------------------------------------------------------
-def _fitted_scenario(res: FitResult, final_free, folder: Path) -> dict:
+def _fitted_scenario(res: FitResult, final_free, folder: Path, extra: dict | None = None) -> dict:
     """The scenario's table with the fitted values written in and its file names made
-    relative to ``folder`` (where ``fitted.toml`` goes)."""
+    relative to ``folder`` (where ``fitted.toml`` goes).
+
+    The values go where the user's file has them: ``[params]`` (nested tables such as
+    ``[params.friction]``; an old name of a renamed key is replaced, not kept beside the new
+    one), or, for the wheeled model, the robot table (:func:`_wheeled_into_robot`). A robot
+    given as a file is written as a fitted robot file into ``folder``: ``extra`` (file name →
+    table) gets it, and ``fitted.toml`` names it."""
     scn = res.scenario
     raw = copy.deepcopy(scn.raw)
     base = Path(scn.source).parent
@@ -359,8 +496,11 @@ def _fitted_scenario(res: FitResult, final_free, folder: Path) -> dict:
         d = fitraw["data"]
         fitraw["data"] = rel(d) if isinstance(d, str) else [rel(x) for x in d]
     if scn.model.name == "wheeled":
-        _wheeled_into_robot(raw, res, final_free, base)
+        _wheeled_into_robot(raw, res, final_free, extra if extra is not None else {})
         return raw
+    from ..scenario.readers import RENAMED_PARAMS
+
+    renamed = {new: old for old, new in RENAMED_PARAMS.get(scn.model.name, {}).items()}
     params = raw.setdefault("params", {})
     for fp in final_free:
         tab = params
@@ -371,22 +511,85 @@ def _fitted_scenario(res: FitResult, final_free, folder: Path) -> dict:
             leaf = getattr(leaf, k)
         a = np.asarray(leaf, float)
         tab[fp.path[-1]] = a.item() if a.ndim == 0 else a.tolist()
+        if len(fp.path) == 1 and fp.path[0] in renamed:
+            tab.pop(renamed[fp.path[0]], None)
     return raw
 
 
-def _wheeled_into_robot(raw, res, final_free, base: Path) -> None:
-    """The wheeled model's numbers live in the robot table: inline it with the fitted wheel
-    columns (``r``, ``l``, ``alpha``, ``beta``, ``gamma``) written per wheel."""
-    from ..scenario.files import read_toml
+_EXPR_KEYS = ("alpha", "beta", "l", "r", "gamma", "d", "x", "y", "heading", "wheelbase")
+
+
+def _symbols_used(rob: dict) -> set[str]:
+    """The names used by the expressions of a robot table (wheels and steering groups)."""
+    import ast
+
+    out = set()
+    for tab in list(rob.get("wheels") or []) + list(rob.get("steering") or []):
+        for k, v in (tab.items() if isinstance(tab, dict) else ()):
+            if k in _EXPR_KEYS and isinstance(v, str):
+                try:
+                    node = ast.parse(v.strip().replace("^", "**"), mode="eval")
+                except SyntaxError:
+                    continue
+                out |= {n.id for n in ast.walk(node) if isinstance(n, ast.Name)}
+    return out
+
+
+def _wheeled_into_robot(raw, res, final_free, extra: dict) -> None:
+    """Write the fitted numbers of a wheeled model into its robot table as the user wrote it
+    (:func:`.names.raw_robot`):
+
+    * a ``[parameters]`` symbol: its fitted value under ``[parameters]`` (every expression
+      using it follows);
+    * an entry of a polar wheel (``alpha, l, beta``) or ``r``/``gamma``: the number in that
+      key of the wheel;
+    * an entry ``alpha``, ``l`` or ``beta`` of a Cartesian wheel (``x, y, heading``): the
+      wheel's ``x = l cos α``, ``y = l sin α`` (a new l moves the wheel along its ray; a new α
+      turns it about P) and ``heading = β − π/2 + α`` (the inverse of the loader's
+      ``β = heading + π/2 − atan2(y, x)``), only the keys the fitted entries change; never a
+      polar key beside the Cartesian ones.
+
+    Symbols of ``[parameters]`` that no expression uses any more (their wheels now have
+    numbers) are removed. An inline robot is replaced in ``raw``; a robot file becomes
+    ``<stem>_fitted.toml`` in ``extra`` and ``raw["robot"]`` names it."""
+    from .names import raw_robot
 
     scn = res.scenario
-    rob = scn.raw["robot"]
-    rob = copy.deepcopy(read_toml(base / rob) if isinstance(rob, str) else rob)
+    rob_raw, rfile = raw_robot(scn)
+    rob = copy.deepcopy(rob_raw)
+    before = _symbols_used(rob)
     for fp in final_free:
-        vals = np.asarray(getattr(res.params, fp.path[0]), float)
-        for i in (fp.index or ()):
-            rob["wheels"][i][fp.path[0]] = float(vals[i])
-    raw["robot"] = rob
+        if fp.link is not None:
+            rob.setdefault("parameters", {})[fp.path[0]] = float(res.values[fp.name])
+    touched: dict[int, set] = {}
+    for fp in final_free:
+        if fp.link is None:
+            for i in fp.index or ():
+                touched.setdefault(i, set()).add(fp.path[0])
+    P = res.params
+    for i, cols in sorted(touched.items()):
+        wd = rob["wheels"][i]
+        cart = any(k in wd for k in ("x", "y", "heading"))
+        for c in sorted(cols - {"alpha", "l", "beta"} if cart else cols):
+            wd[c] = float(np.asarray(getattr(P, c), float)[i])
+        if cart:
+            al, ll, be = (float(np.asarray(getattr(P, c), float)[i])
+                          for c in ("alpha", "l", "beta"))
+            if cols & {"alpha", "l"}:
+                wd["x"], wd["y"] = ll * math.cos(al), ll * math.sin(al)
+            if cols & {"alpha", "beta"}:
+                wd["heading"] = be - math.pi / 2 + al
+    pars = rob.get("parameters")
+    if isinstance(pars, dict):
+        for s in sorted(before - _symbols_used(rob)):
+            pars.pop(s, None)
+    if rfile is None:
+        raw["robot"] = rob
+    else:
+        rob.setdefault("name", rfile.stem)
+        fname = f"{rfile.stem}_fitted.toml"
+        extra[fname] = rob
+        raw["robot"] = fname
 
 
 def _write(res: FitResult, out: Path, spec: FitSpec, final_free, plots: bool) -> None:
@@ -398,9 +601,15 @@ def _write(res: FitResult, out: Path, spec: FitSpec, final_free, plots: bool) ->
     folder = out / name
     files = ["fit.json", "fitted.toml"]
     with OutputFolder(out, name, "fit.json") as staging:
+        extra: dict = {}
         atomic_write_text(staging / "fitted.toml",
                           "# written by wmrsim fit: the scenario with the fitted values\n"
-                          + dumps(_fitted_scenario(res, final_free, folder)))
+                          + dumps(_fitted_scenario(res, final_free, folder, extra)))
+        for fname, table in extra.items():      # a fitted robot file, named by fitted.toml
+            atomic_write_text(staging / fname, "# written by wmrsim fit: the robot file "
+                              f"{res.scenario.raw.get('robot')} with the fitted values\n"
+                              + dumps(table))
+            files.append(fname)
         if plots:
             from .plots import write_plots
 

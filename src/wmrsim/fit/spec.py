@@ -72,8 +72,10 @@ def _bound(v, where) -> float:
 
 
 def _names(v, where) -> tuple[str, ...]:
-    if isinstance(v, str):
-        v = [s.strip() for s in v.split(",") if s.strip()]
+    if isinstance(v, str):                    # commas outside brackets: "r[0],l[0,1]"
+        from .names import split_names
+
+        v = split_names(v, where)
     if not isinstance(v, list) or not all(isinstance(s, str) and s for s in v):
         raise InputError(f"{shown(v)}: expected a list of names", where)
     if len(set(v)) != len(v):
