@@ -180,6 +180,18 @@ def test_params_string_and_fit_table_string(tmp_path):
     assert free[3].start == pytest.approx(math.pi)
 
 
+def test_cli_params_bracket_syntax(tmp_path, capsys):
+    """``--params "r[Q],l[0,1]"``: split outside brackets, so the message names 'r[Q]' (the
+    check runs before anything is compiled)."""
+    from wmrsim.cli import main
+
+    make_log(tmp_path / "run.csv")
+    f = scenario(tmp_path, POLAR)
+    assert main(["fit", str(f), "--params", "r[Q],l[0,1]", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "'r[Q]'" in err and "no wheel named 'Q'" in err and "'l[0'" not in err, err
+
+
 @pytest.mark.parametrize("params, what", [
     ("r[Q]", "no wheel named 'Q'"),
     ("r[2]", "index 2 is out of range"),
@@ -268,6 +280,30 @@ def test_symbol_map_equals_the_loader_and_differentiates(tmp_path):
     np.testing.assert_allclose(np.asarray(dl)[:2, 0], [0.3 / math.hypot(a, 0.3)] * 2,
                                rtol=1e-12)
     assert np.all(np.asarray(dl)[2:] == 0) and np.all(np.asarray(dl)[:, 1] == 0)
+
+
+def test_held_symbol_becomes_a_constant_of_the_map(tmp_path):
+    """A symbol taken out of a fit (held: the refit of the undetermined) keeps setting its
+    entries at the held value; a map whose symbol is missing is refused, not guessed."""
+    import jax.numpy as jnp
+
+    from wmrsim._float64 import float64
+    from wmrsim.fit.params import hold_symbols, set_values
+    from wmrsim.fit.run import prepare_fit
+
+    make_log(tmp_path / "run.csv")
+    f = scenario(tmp_path, SYMBOLIC.replace("r0 = 0.08\n", "r0 = 0.08\nc = 0.2\n")
+                 + CASTOR.replace('x = "-b"', 'x = "-c"'))
+    scn, _, free, _, _ = prepare_fit(f, params="b, c, r0")
+    kept = hold_symbols(free, {"c": 0.35})
+    assert [fp.name for fp in kept] == ["b", "r0"] and kept[0].link.symbols == ("b", "r0")
+    assert ("c", 0.35) in kept[0].link.constants and hash(kept[0]) != hash(free[0])
+    with float64():
+        a = set_values(scn.params, kept, jnp.array([0.3, 0.07]))
+        b = set_values(scn.params, free, jnp.array([0.3, 0.35, 0.07]))
+        _same_params(a, b)
+        with pytest.raises(ValueError, match="hold_symbols"):
+            set_values(scn.params, [free[0], free[2]], jnp.array([0.3, 0.07]))
 
 
 # -- units of the log ---------------------------------------------------------------------
@@ -362,12 +398,14 @@ def two_forms(tmp_path_factory):
 @pytest.mark.slow
 @pytest.mark.parametrize("form", ["polar", "cartesian"])
 def test_polar_and_cartesian_fitted_toml_validates_runs_reproduces(two_forms, form, capsys):
+    import json
+
     res, d, t, P = two_forms[form]
     assert res.status == "converged", res.report["message"]
     assert res.values["r[L]"] == pytest.approx(TRUE["r_L"], rel=2e-3)
     assert res.values["r[R]"] == pytest.approx(TRUE["r_R"], rel=2e-3)
     assert res.values["l[L,R]"] == pytest.approx(TRUE["b"], rel=5e-3)
-    rep = tomllib.loads((res.folder / "fit.json").read_text()) if False else res.report
+    rep = json.loads((res.folder / "fit.json").read_text())
     assert {k: v["unit"] for k, v in rep["parameters"].items()} == {
         "r[L]": "m", "r[R]": "m", "l[L,R]": "m"}
     _check_fitted(res, d, t, P, capsys)
@@ -498,6 +536,6 @@ def test_non_wheeled_params_nested_and_renamed(tmp_path):
         assert "x_ICR" not in raw["params"] and raw["params"]["x_icr"] == 0.08
         _same_params(load_scenario(tmp_path / "o1" / "fitted.toml").params, res.params)
     sk = tmp_path / "skid_steer.toml"
-    res, raw, _ = _write_back(sk, "m, friction.Fc, x_icr", [41.0, 0.37, 0.02], tmp_path / "o2")
-    assert raw["params"]["friction"]["Fc"] == 0.37 and raw["params"]["m"] == 41.0
+    res, raw, _ = _write_back(sk, "m, friction.Fc, x_icr", [41.0, 3.7, 0.01], tmp_path / "o2")
+    assert raw["params"]["friction"]["Fc"] == 3.7 and raw["params"]["m"] == 41.0
     _same_params(load_scenario(tmp_path / "o2" / "fitted.toml").params, res.params)
