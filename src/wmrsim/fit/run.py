@@ -17,7 +17,13 @@ parameters the data do not determine (a direction of the scaled Jacobian with a 
 below 10⁻⁸ of the largest) are held at their start values and the others fitted again: they
 are reported as undetermined, with no estimate. With ``out``, the folder ``<out>/<name>_fit/``
 gets ``fit.json``, ``fitted.toml`` (the scenario with the fitted values, ready for ``wmrsim
-run``) and the figures (:mod:`.plots`).
+run``; for a robot given as a file also ``<robot>_fitted.toml``, which it names) and the
+figures (:mod:`.plots`).
+
+A wheeled robot's parameters are named by table index or wheel name (``r[L]``) or by its
+``[parameters]`` symbols (``b``): :mod:`.names`. Units assumed for columns without one (the
+time column's included) are listed; columns whose numbers look like another unit are warned
+(:func:`unit_warnings`).
 """
 
 from __future__ import annotations
