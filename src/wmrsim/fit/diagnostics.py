@@ -17,10 +17,17 @@ apart from the ``n_fitted`` degrees of freedom the fit itself took. Three tests 
   both present. The residuals are **not** demeaned: under the model their mean is 0, so a
   constant offset is a perfectly correlated component and counts as non-white. Logs are
   independent, so their statistics add: ``Q = Σ_e Q_e`` against χ² with ``Σ_e h_e`` degrees of
-  freedom. The pooled autocorrelations (sums over every log's pairs) measure how large the
-  correlation is; ``lag1_autocorrelation`` is the pooled ``ρ̂_1``.
+  freedom. That χ² law is asymptotic, and short logs' tails are heavier (measured here, white
+  Gaussian noise, h = min(20, n/5): at n = 100, 0.75 % of the draws below p = 0.001, 2.5 %
+  below 0.01): for a log of fewer than :data:`MC_SAMPLES` samples the null law of its
+  ``Q_e`` is a Monte-Carlo sample instead (:data:`MC_DRAWS` white Gaussian series of its
+  length, fixed seed, computed once per length; the same law whatever σ, since ``ρ̂`` is
+  scale-free), the sum over logs drawn by adding independent draws, and the p-value is
+  ``(1 + #{Q* ≥ Q}) / (1 + MC_DRAWS)``. The pooled autocorrelations (sums over every log's
+  pairs) measure how large the correlation is; ``lag1_autocorrelation`` is the pooled ``ρ̂_1``.
 * **bias** — the mean ``z̄_c`` against its standard error ``s/√N_c`` (``s`` the demeaned
-  sample standard deviation), two-sided normal p-value.
+  sample standard deviation), two-sided p-value of Student's t with N_c − 1 degrees of
+  freedom.
 
 A channel **fails** a test only when the departure is both *significant* (p-value below
 ``α/(3k)``: Bonferroni over the three tests of every channel, so a right model with right noise
@@ -33,6 +40,7 @@ neither makes the fit wrong. A noise level stated too large (``σ̂_c ≪ σ_c``
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -74,11 +82,67 @@ LAG_FRACTION = 5
 #: noise level stated a little low.
 LOCAL_MINIMUM_RATIO = 100.0
 
+#: Logs shorter than this get a Monte-Carlo null law for their Ljung–Box statistic (module
+#: docstring); longer ones the asymptotic χ² (at n = 1000: 0.15 % of white draws below 0.001).
+MC_SAMPLES = 1000
+#: Draws of that Monte-Carlo law (p-values resolved to 1/20001, below α/(3k) for k ≤ 100).
+MC_DRAWS = 20_000
+
+
+@functools.lru_cache(maxsize=64)
+def _q_null(n: int, h: int) -> np.ndarray:
+    """:data:`MC_DRAWS` Ljung–Box statistics of white Gaussian series of length ``n`` with
+    ``h`` lags (autocorrelations by FFT, not demeaned; seeded by ``(n, h)``)."""
+    rng = np.random.default_rng([n, h, 25])
+    out = np.empty(MC_DRAWS)
+    w = n * (n + 2) / (n - np.arange(1, h + 1))
+    step = max(1, min(MC_DRAWS, 4_000_000 // max(n, 1)))
+    for a in range(0, MC_DRAWS, step):
+        x = rng.standard_normal((min(step, MC_DRAWS - a), n))
+        f = np.fft.rfft(x, 2 * n, axis=1)
+        ac = np.fft.irfft(f.real**2 + f.imag**2, 2 * n, axis=1)[:, :h + 1]
+        rho = ac[:, 1:] / ac[:, :1]
+        out[a:a + x.shape[0]] = (rho**2) @ w
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _sum_null(nulls: tuple) -> np.ndarray:
+    """The sorted Monte-Carlo law of ``Σ_e Q_e`` for logs of ``(n_e, h_e)``: independent draws
+    of each log's law (:func:`_q_null`, permuted; χ²(h_e) draws for logs of at least
+    :data:`MC_SAMPLES` samples) added."""
+    rng = np.random.default_rng([len(nulls), 25])
+    tot = np.zeros(MC_DRAWS)
+    for n, h in nulls:
+        tot += (rng.permutation(_q_null(n, h)) if n < MC_SAMPLES else rng.chisquare(h, MC_DRAWS))
+    return np.sort(tot)
+
+
+class _Stats:
+    """The few distribution functions needed, from scipy.special (scipy.stats' objects cost
+    ~0.1 ms a call): χ² upper/lower tails, Student's t upper tail."""
+
+    @staticmethod
+    def chi2_sf(x, nu):
+        from scipy.special import chdtrc
+
+        return float(chdtrc(nu, x))
+
+    @staticmethod
+    def chi2_cdf(x, nu):
+        from scipy.special import chdtr
+
+        return float(chdtr(nu, x))
+
+    @staticmethod
+    def t_sf(x, nu):
+        from scipy.special import stdtr
+
+        return float(stdtr(nu, -x))
+
 
 def _stats():
-    from scipy import stats
-
-    return stats
+    return _Stats
 
 
 def _as_logs(residuals, k: int | None = None) -> list[np.ndarray]:
@@ -108,10 +172,11 @@ def _acf_sums(x: np.ndarray, h: int) -> tuple[np.ndarray, float]:
 def ljung_box(logs: Sequence[np.ndarray]) -> dict:
     """Ljung–Box test of one channel's residuals over several logs (module docstring):
     ``logs`` a list of (n_e,) arrays (NaN = no sample). Returns ``statistic`` (Σ Q_e),
-    ``lags`` (Σ h_e, the χ² degrees of freedom), ``lags_per_log``, ``p_value``, and the pooled
+    ``lags`` (Σ h_e, the χ² degrees of freedom), ``lags_per_log``, ``p_value``, ``null``
+    (``"chi2"`` or ``"monte_carlo"``: the law the p-value comes from), and the pooled
     autocorrelations ``rho`` (lags 1..max h_e)."""
     stats = _stats()
-    Q, lags, per = 0.0, 0, []
+    Q, lags, per, nulls = 0.0, 0, [], []
     H = 0
     hs = []
     for x in logs:
@@ -131,9 +196,18 @@ def ljung_box(logs: Sequence[np.ndarray]) -> dict:
         rho = ck[:h] / c0
         Q += n * (n + 2) * float(np.sum(rho**2 / (n - np.arange(1, h + 1))))
         lags += h
+        nulls.append((n, h))
     rho = num / den if den > 0 else np.full(H, math.nan)
-    p = float(stats.chi2.sf(Q, lags)) if lags else math.nan
-    return {"statistic": Q, "lags": lags, "lags_per_log": per, "p_value": p, "rho": rho}
+    if not lags:
+        p, how = math.nan, None
+    elif all(n >= MC_SAMPLES for n, _ in nulls):
+        p, how = float(stats.chi2_sf(Q, lags)), "chi2"
+    else:
+        null = _sum_null(tuple(nulls))
+        p = float((1 + null.size - np.searchsorted(null, Q, side="left")) / (1 + null.size))
+        how = "monte_carlo"
+    return {"statistic": Q, "lags": lags, "lags_per_log": per, "p_value": p, "null": how,
+            "rho": rho}
 
 
 def goodness_of_fit(residuals, channels: Sequence[str], n_fitted: int, *,
@@ -166,7 +240,7 @@ def goodness_of_fit(residuals, channels: Sequence[str], n_fitted: int, *,
     dof = N - int(n_fitted)
     a_test = alpha / (3 * max(k, 1))
     out = {"chi2": chi2, "dof": int(dof), "samples": N,
-           "p_value": _f(stats.chi2.sf(chi2, dof)) if dof > 0 else None,
+           "p_value": _f(stats.chi2_sf(chi2, dof)) if dof > 0 else None,
            "residual_variance": _f(chi2 / dof) if dof > 0 else None}
     chans, failed, advice = {}, [], []
     kinds = set()
@@ -177,8 +251,8 @@ def goodness_of_fit(residuals, channels: Sequence[str], n_fitted: int, *,
         problems, notes = [], []
         if nu > 0:
             s2 = chi2_c[c] / nu
-            p_hi = float(stats.chi2.sf(chi2_c[c], nu))
-            p_lo = float(stats.chi2.cdf(chi2_c[c], nu))
+            p_hi = float(stats.chi2_sf(chi2_c[c], nu))
+            p_lo = float(stats.chi2_cdf(chi2_c[c], nu))
         else:
             s2, p_hi, p_lo = math.nan, math.nan, math.nan
         ent.update(p_value=_f(p_hi), variance_ratio=_f(s2),
@@ -187,7 +261,8 @@ def goodness_of_fit(residuals, channels: Sequence[str], n_fitted: int, *,
         mean = float(allz.mean()) if allz.size else math.nan
         sd = float(allz.std(ddof=1)) if allz.size > 1 else math.nan
         if allz.size > 1 and sd > 0:
-            p_bias = float(2 * stats.norm.sf(abs(mean) / (sd / math.sqrt(allz.size))))
+            p_bias = float(2 * stats.t_sf(abs(mean) / (sd / math.sqrt(allz.size)),
+                                          allz.size - 1))
         else:
             p_bias = math.nan
         lb = ljung_box(col)
@@ -316,10 +391,11 @@ def validation_metrics(y, y_hat, sigma, channels: Sequence[str], *,
         ec, yc = e[ok, c], y[ok, c]
         n = int(ok.sum())
         den = float(np.linalg.norm(yc - yc.mean())) if n else 0.0
-        nrmse = float(np.linalg.norm(ec)) / den if den > 0 else math.nan
+        const = den <= 1e-12 * max(float(np.linalg.norm(yc)), 1e-300)
+        nrmse = math.nan if const else float(np.linalg.norm(ec)) / den
         chi2 = float(np.sum((ec / sig[c]) ** 2))
         cpn = chi2 / n if n else math.nan
-        p = float(stats.chi2.sf(chi2, n)) if n else math.nan
+        p = float(stats.chi2_sf(chi2, n)) if n else math.nan
         passed = bool(n) and not (p < a_test and cpn > MAX_VARIANCE_RATIO)
         chans[name] = {"samples": n, "nrmse": _f(nrmse),
                        "fit_percent": _f(100.0 * (1.0 - nrmse)),
