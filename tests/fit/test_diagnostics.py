@@ -157,7 +157,7 @@ def _mass(theta, t, coulomb=True, stretch=1.0):
         f = 2.0 * math.sin(0.5 * tt / stretch) + math.sin(1.3 * tt / stretch)
         return [(f - b * s[0] - fc * math.tanh(s[0] / 0.05)) / m, s[0]]
 
-    return odeint(rhs, [0.0, 0.0], t, rtol=1e-9, atol=1e-11)
+    return odeint(rhs, [0.0, 0.0], t, rtol=1e-9, atol=1e-11, mxstep=50_000)
 
 
 SIG = np.array([0.01, 0.02])                                       # v [m/s], x [m]
@@ -169,7 +169,7 @@ def _fit(t, y, coulomb, start, stretch=1.0):
     def res(th):
         return ((_mass(th, t, coulomb, stretch) - y) / SIG).ravel()
 
-    sol = least_squares(res, start, x_scale="jac")
+    sol = least_squares(res, start, x_scale="jac", bounds=(1e-2, 1e3))   # m, b, Fc > 0
     return res(sol.x).reshape(-1, 2), sol.x.size
 
 
