@@ -65,7 +65,7 @@ def integrate_held(rhs, x0, t, u, rtol: float = RTOL, atol: float = ATOL):
         while j < t.size - 1 and np.array_equal(u[j], u[k]):
             j += 1
         uk = u[k].copy()
-        sol = solve_ivp(lambda _t, s: rhs(s, uk), (t[k], t[j]), x, method="DOP853",
+        sol = solve_ivp(lambda _t, s, uk=uk: rhs(s, uk), (t[k], t[j]), x, method="DOP853",
                         t_eval=t[k + 1:j + 1], rtol=rtol, atol=atol)
         if sol.status != 0:
             raise RuntimeError(f"solve_ivp failed on [{t[k]}, {t[j]}]: {sol.message}")
@@ -187,7 +187,7 @@ def bicycle_commands(T: float, seed: int = 0):
     return phases
 
 
-def skid_commands(T: float, seed: int = 0):
+def skid_commands(T: float, seed: int = 0, scale: float = 1.0):
     """Torques [N m] for ``T`` s: speed changes, turns both ways, spins, stops (zero torque:
     the robot coasts to rest on its friction) and slow crawls (the Stribeck range)."""
     rng = np.random.default_rng(seed)
@@ -199,7 +199,7 @@ def skid_commands(T: float, seed: int = 0):
         tl, tr = menu[k % len(menu)]
         a = 1 + 0.15 * rng.uniform(-1, 1)
         dur = min(float(rng.uniform(1.5, 3.5)), T - t)
-        phases.append((dur, tl * a, tr * a))
+        phases.append((dur, tl * a * scale, tr * a * scale))
         t += dur
         k += 1
     return phases
@@ -222,6 +222,13 @@ class Log:
     clean: np.ndarray
     y: np.ndarray
     inputs: dict = field(default_factory=dict)
+    render: object = None
+
+    def with_start(self, start: dict, name: str) -> Path:
+        """The same scenario with other start values (``name``.toml beside the log)."""
+        f = self.scenario.with_name(f"{name}.toml")
+        f.write_text(self.render(start, name))
+        return f
 
 
 def _write_csv(path: Path, header: list[str], cols: dict) -> None:
@@ -309,26 +316,31 @@ def diffdrive_log(folder, *, truth=None, start=None, T: float = 16.0, hz: float 
                      f"true values: r_R = {tr['r_R']} m, r_L = {tr['r_L']} m, l = {tr['l']} m",
                      f"noise seed {seed}: " + ", ".join(f"{c} sigma {s}" for c, s in
                                                        zip(channels, sigma_v))], cols)
-    r0 = start.get("r[0,1]", start.get("r[0]"))
-    r1 = start.get("r[0,1]", start.get("r[1]"))
-    wheels = [{"name": "R", "type": "fixed", "alpha": "-pi/2", "beta": "pi",
-               "l": start["l[0,1]"], "r": r0},
-              {"name": "L", "type": "fixed", "alpha": "pi/2", "beta": 0,
-               "l": start["l[0,1]"], "r": r1}]
-    text = _toml({"name": name, "model": "wheeled",
-                  "inputs": {"phi_dot_R": {"log": csv.name}, "phi_dot_L": {"log": csv.name}},
-                  "simulation": {"t_end": float(t[-1]), "dt_out": 1.0 / hz},
-                  "output": {"animation": False},
-                  "fit": {"data": [csv.name], "params": list(names), "segments": segments,
-                          "sigma": {c: float(s) for c, s in zip(channels, sigma_v)}}})
-    text = text.replace("[inputs]", "[robot]\nname = \"oracle_diffdrive\"\n"
-                        + "".join("\n[[robot.wheels]]\n" + "".join(
-                            f"{k} = {_toml_value(v)}\n" for k, v in w.items())
-                            for w in wheels) + "\n[inputs]")
+
+    def render(start, name):
+        r0 = start.get("r[0,1]", start.get("r[0]"))
+        r1 = start.get("r[0,1]", start.get("r[1]"))
+        wheels = [{"name": "R", "type": "fixed", "alpha": "-pi/2", "beta": "pi",
+                   "l": start["l[0,1]"], "r": r0},
+                  {"name": "L", "type": "fixed", "alpha": "pi/2", "beta": 0,
+                   "l": start["l[0,1]"], "r": r1}]
+        text = _toml({"name": name, "model": "wheeled",
+                      "inputs": {"phi_dot_R": {"log": csv.name},
+                                 "phi_dot_L": {"log": csv.name}},
+                      "simulation": {"t_end": float(t[-1]), "dt_out": 1.0 / hz},
+                      "output": {"animation": False},
+                      "fit": {"data": [csv.name], "params": list(names),
+                              "segments": segments,
+                              "sigma": {c: float(s) for c, s in zip(channels, sigma_v)}}})
+        return text.replace("[inputs]", "[robot]\nname = \"oracle_diffdrive\"\n"
+                            + "".join("\n[[robot.wheels]]\n" + "".join(
+                                f"{k} = {_toml_value(v)}\n" for k, v in w.items())
+                                for w in wheels) + "\n[inputs]")
+
     scn = folder / f"{name}.toml"
-    scn.write_text(text)
+    scn.write_text(render(start, name))
     return Log(scn, csv, names, start, t, tuple(channels), sigma_v, clean, y,
-               {"phi_dot_R": u[:, 0], "phi_dot_L": u[:, 1]})
+               {"phi_dot_R": u[:, 0], "phi_dot_L": u[:, 1]}, render)
 
 
 BICYCLE_CHANNELS = ("x", "y", "theta", "phi_dot_L", "phi_dot_R", "phi_dot_F")
@@ -336,20 +348,26 @@ BICYCLE_CHANNELS = ("x", "y", "theta", "phi_dot_L", "phi_dot_R", "phi_dot_F")
 
 def bicycle_log(folder, *, truth=None, start=None, T: float = 15.0, hz: float = 10.0,
                 seed: int = 0, segments: int = 1, name: str = "bicycle",
-                cmd_seed: int = 1) -> Log:
+                cmd_seed: int = 1, sigma=None, bias=None) -> Log:
     """A bicycle log (speed and steering in; pose and the three wheel speeds out) and its
-    scenario; free ``d``, ``b``, ``r`` (default truth 1.1, 0.35, 0.16)."""
+    scenario; free ``d``, ``b``, ``r`` (default truth 1.1, 0.35, 0.16). ``sigma`` channel →
+    noise level over the defaults (0.01 m, 0.005 rad, 0.05 rad/s); ``bias`` channel →
+    constant offset added to the measurement."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     tr = dict(d=1.1, b=0.35, r=0.16) if truth is None else dict(truth)
     start = {k: v * 1.3 for k, v in tr.items()} if start is None else dict(start)
-    sigma = np.array([0.01, 0.01, 0.005, 0.05, 0.05, 0.05])
+    sig = dict(zip(BICYCLE_CHANNELS, (0.01, 0.01, 0.005, 0.05, 0.05, 0.05)))
+    sig.update(sigma or {})
+    sigma = np.array([sig[c] for c in BICYCLE_CHANNELS])
     t = _sample_times(T, hz)
     tc, vals = _phases(bicycle_commands(T, cmd_seed), hz)
     u = hold(tc, vals, t)
     X = integrate_held(bicycle_rhs(tr), np.zeros(3), t, u)
     clean = np.column_stack([X, bicycle_derived(tr, u)[:, 1:]])
     y = _noise(np.random.default_rng(seed), clean, sigma)
+    for c, off in (bias or {}).items():
+        y[:, BICYCLE_CHANNELS.index(c)] += off
     csv = folder / f"{name}.csv"
     cols = {"t [s]": t, "v [m/s]": u[:, 0], "beta_s [rad]": u[:, 1]}
     units = ("m", "m", "rad", "rad/s", "rad/s", "rad/s")
@@ -358,16 +376,21 @@ def bicycle_log(folder, *, truth=None, start=None, T: float = 15.0, hz: float = 
     _write_csv(csv, ["independent oracle (numpy/scipy): kinematic bicycle",
                      f"true values: d = {tr['d']} m, b = {tr['b']} m, r = {tr['r']} m",
                      f"noise seed {seed}"], cols)
+
+    def render(start, name):
+        return _toml({
+            "name": name, "model": "bicycle",
+            "params": {k: float(v) for k, v in start.items()},
+            "inputs": {"v": {"log": csv.name}, "beta_s": {"log": csv.name}},
+            "simulation": {"t_end": float(t[-1]), "dt_out": 1.0 / hz},
+            "output": {"animation": False},
+            "fit": {"data": [csv.name], "params": ["d", "b", "r"], "segments": segments,
+                    "sigma": dict(zip(BICYCLE_CHANNELS, sigma.tolist()))}})
+
     scn = folder / f"{name}.toml"
-    scn.write_text(_toml({
-        "name": name, "model": "bicycle", "params": {k: float(v) for k, v in start.items()},
-        "inputs": {"v": {"log": csv.name}, "beta_s": {"log": csv.name}},
-        "simulation": {"t_end": float(t[-1]), "dt_out": 1.0 / hz},
-        "output": {"animation": False},
-        "fit": {"data": [csv.name], "params": ["d", "b", "r"], "segments": segments,
-                "sigma": dict(zip(BICYCLE_CHANNELS, sigma.tolist()))}}))
+    scn.write_text(render(start, name))
     return Log(scn, csv, dict(tr), start, t, BICYCLE_CHANNELS, sigma, clean, y,
-               {"v": u[:, 0], "beta_s": u[:, 1]})
+               {"v": u[:, 0], "beta_s": u[:, 1]}, render)
 
 
 SKID_TRUTH = {"m": 50.0, "I": 2.0, "friction.sigma2": 20.0, "friction.Fc": 0.45,
@@ -394,7 +417,7 @@ def skid_simulate(values: dict, t, u, law: str = "lugre"):
 def skid_log(folder, *, truth=None, start=None, T: float = 20.0, hz: float = 20.0,
              seed: int = 0, segments: int = 1, channels=SKID_CHANNELS, name: str = "skid",
              free=None, cmd_seed: int = 2, cmd_rate: float = 10.0, bias=None,
-             fit_law: str = "lugre") -> Log:
+             fit_law: str = "lugre", torque_scale: float = 1.0, sigma=None) -> Log:
     """A skid-steer LuGre log (torques in; the ``channels`` out) and its scenario.
 
     ``truth`` wmrsim name → value over :data:`SKID_TRUTH` (fixed values :data:`SKID_FIXED`,
@@ -402,16 +425,19 @@ def skid_log(folder, *, truth=None, start=None, T: float = 20.0, hz: float = 20.
     SKID_TRUTH); ``start`` their start values (default 30 % off); torque commands updated at
     ``cmd_rate`` Hz (logged at ``hz``); ``bias`` channel → constant offset added to the
     measurement (a sensor bias no model has); ``fit_law`` the law the scenario fits with
-    (``"coulomb"`` for the wrong-structure test: ``Fc`` and ``v_eps`` 0.01)."""
+    (``"coulomb"`` for the wrong-structure test: ``Fc`` and ``v_eps`` 0.01); ``sigma``
+    channel → noise level over :data:`SKID_SIGMA`; ``torque_scale`` multiplies the torques."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     tr = dict(SKID_TRUTH)
     tr.update(truth or {})
     free = list(tr) if free is None else list(free)
     start = {k: tr[k] * 1.3 for k in free} if start is None else dict(start)
-    sigma = np.array([SKID_SIGMA[c] for c in channels])
+    sig = dict(SKID_SIGMA)
+    sig.update(sigma or {})
+    sigma = np.array([sig[c] for c in channels])
     t = _sample_times(T, hz)
-    tc, vals = _phases(skid_commands(T, cmd_seed), cmd_rate)
+    tc, vals = _phases(skid_commands(T, cmd_seed, torque_scale), cmd_rate)
     u = hold(tc, vals, t)
     X = skid_simulate(tr, t, u)
     clean = X[:, [SKID_CHANNELS.index(c) for c in channels]]
@@ -429,28 +455,32 @@ def skid_log(folder, *, truth=None, start=None, T: float = 20.0, hz: float = 20.
                      f"noise seed {seed}: " + ", ".join(f"{c} sigma {s}" for c, s in
                                                        zip(channels, sigma))
                      + (f"; bias {bias}" if bias else "")], cols)
-    vals0 = dict(tr)
-    vals0.update(start)
-    body = {k: SKID_FIXED[k] for k in ("r", "c", "a", "b", "x_icr")}
-    body.update({k: float(vals0[k]) for k in ("m", "I")})
-    if fit_law == "lugre":
-        fr = {k: SKID_FIXED[k] for k in ("sigma0", "sigma1", "vs")}
-        fr.update({k: float(vals0[f"friction.{k}"]) for k in ("sigma2", "Fc", "Fs")})
-    else:
-        fr = {"Fc": float(vals0.get("friction.Fc", tr["friction.Fc"])), "v_eps": 0.01}
-    body["friction"] = fr
+
+    def render(start, name):
+        vals0 = dict(tr)
+        vals0.update(start)
+        body = {k: SKID_FIXED[k] for k in ("r", "c", "a", "b", "x_icr")}
+        body.update({k: float(vals0[k]) for k in ("m", "I")})
+        if fit_law == "lugre":
+            fr = {k: SKID_FIXED[k] for k in ("sigma0", "sigma1", "vs")}
+            fr.update({k: float(vals0[f"friction.{k}"]) for k in ("sigma2", "Fc", "Fs")})
+        else:
+            fr = {"Fc": float(vals0["friction.Fc"]), "v_eps": 0.01}
+        body["friction"] = fr
+        return _toml({
+            "name": name, "model": "skid_steer", "options": {"friction": fit_law},
+            "params": body,
+            "inputs": {"tau_left": {"log": csv.name}, "tau_right": {"log": csv.name}},
+            "simulation": {"t_end": float(t[-1]), "dt_out": 1.0 / hz, "rtol": 1e-8,
+                           "atol": 1e-10},
+            "output": {"animation": False},
+            "fit": {"data": [csv.name], "params": free, "segments": segments,
+                    "sigma": {c: float(s) for c, s in zip(channels, sigma)}}})
+
     scn = folder / f"{name}.toml"
-    scn.write_text(_toml({
-        "name": name, "model": "skid_steer", "options": {"friction": fit_law},
-        "params": body,
-        "inputs": {"tau_left": {"log": csv.name}, "tau_right": {"log": csv.name}},
-        "simulation": {"t_end": float(t[-1]), "dt_out": 1.0 / hz, "rtol": 1e-8,
-                       "atol": 1e-10},
-        "output": {"animation": False},
-        "fit": {"data": [csv.name], "params": free, "segments": segments,
-                "sigma": {c: float(s) for c, s in zip(channels, sigma)}}}))
+    scn.write_text(render(start, name))
     return Log(scn, csv, {k: tr[k] for k in free}, start, t, tuple(channels), sigma, clean, y,
-               {"tau_left": u[:, 0], "tau_right": u[:, 1]})
+               {"tau_left": u[:, 0], "tau_right": u[:, 1]}, render)
 
 
 #: the start of the issue's failing case: 25–45 % off, both ways, valid (Fc < Fs)
