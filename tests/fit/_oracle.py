@@ -489,17 +489,18 @@ ISSUE25_FACTORS = {"m": 1.4, "I": 0.6, "friction.sigma2": 1.4, "friction.Fc": 0.
 
 
 def issue25_skid_steer_case(folder, *, segments: int = 12, seed: int = 25,
-                            factors=None) -> Log:
+                            factors=None, torque_scale: float = 1.0) -> Log:
     """The issue-25 case: 60 s of a skid-steer with LuGre friction at 100 Hz, pose, forward
     speed and turn rate measured (σ: x, y 0.01 m, θ 0.005 rad, vx 0.02 m/s, ω 0.02 rad/s),
     torques in; free m, I, friction.sigma2, friction.Fc, friction.Fs, started 40 % off
     (:data:`ISSUE25_FACTORS`), ``segments`` shooting segments. Writes
     ``skid_steer_rough.csv`` and ``skid_steer_rough.toml`` into ``folder``; returns the
-    :class:`Log` (``log.truth``, ``log.start``)."""
+    :class:`Log` (``log.truth``, ``log.start``). ``torque_scale`` multiplies the torques
+    (2: a faster, harder run — speeds to ≈ 1 m/s)."""
     f = ISSUE25_FACTORS if factors is None else factors
     start = {k: SKID_TRUTH[k] * f[k] for k in SKID_TRUTH}
     return skid_log(folder, T=60.0, hz=100.0, seed=seed, segments=segments,
-                    name="skid_steer_rough", start=start)
+                    name="skid_steer_rough", start=start, torque_scale=torque_scale)
 
 
 # -- random starts ----------------------------------------------------------------------------
