@@ -281,7 +281,7 @@ def _sample_times(T: float, hz: float):
 
 def diffdrive_log(folder, *, truth=None, start=None, T: float = 16.0, hz: float = 10.0,
                   seed: int = 0, channels=("x", "y", "theta"), sigma=None,
-                  segments: int = 1, product_only: bool = False, name: str = "diffdrive",
+                  segments: int | str = "auto", product_only: bool = False, name: str = "diffdrive",
                   cmd_seed: int = 0) -> Log:
     """A differential-drive log (wheel speeds in, pose out) and its scenario in ``folder``.
 
@@ -347,7 +347,7 @@ BICYCLE_CHANNELS = ("x", "y", "theta", "phi_dot_L", "phi_dot_R", "phi_dot_F")
 
 
 def bicycle_log(folder, *, truth=None, start=None, T: float = 15.0, hz: float = 10.0,
-                seed: int = 0, segments: int = 1, name: str = "bicycle",
+                seed: int = 0, segments: int | str = "auto", name: str = "bicycle",
                 cmd_seed: int = 1, sigma=None, bias=None) -> Log:
     """A bicycle log (speed and steering in; pose and the three wheel speeds out) and its
     scenario; free ``d``, ``b``, ``r`` (default truth 1.1, 0.35, 0.16). ``sigma`` channel →
@@ -415,7 +415,8 @@ def skid_simulate(values: dict, t, u, law: str = "lugre"):
 
 
 def skid_log(folder, *, truth=None, start=None, T: float = 20.0, hz: float = 20.0,
-             seed: int = 0, segments: int = 1, channels=SKID_CHANNELS, name: str = "skid",
+             seed: int = 0, segments: int | str = "auto", channels=SKID_CHANNELS,
+             name: str = "skid",
              free=None, cmd_seed: int = 2, cmd_rate: float = 10.0, bias=None,
              fit_law: str = "lugre", torque_scale: float = 1.0, sigma=None) -> Log:
     """A skid-steer LuGre log (torques in; the ``channels`` out) and its scenario.

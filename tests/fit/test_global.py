@@ -18,8 +18,6 @@ import pytest
 import wmrsim
 from wmrsim.cli import main
 
-NEEDS_25 = pytest.mark.xfail(reason="needs issue-25 estimator", strict=False)
-
 
 def _fit(scenario, **kw):
     return wmrsim.fit(scenario, plots=False, **kw)
@@ -57,7 +55,6 @@ GLOBAL = {
 }
 
 
-@NEEDS_25
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", list(GLOBAL))
 def test_twenty_rough_starts_reach_the_truths_cost(kind, tmp_path):
@@ -99,7 +96,6 @@ def _assert_misfit(code, rep, channels, must_name):
         assert entry.get("ci95") is None and entry.get("se") is None, (name, entry)
 
 
-@NEEDS_25
 @pytest.mark.slow
 def test_coulomb_law_fitted_to_a_lugre_log_is_a_misfit(tmp_path):
     """A LuGre log (viscous σ2 = 20 N s/m per wheel dominates) fitted with the Coulomb-only
@@ -118,7 +114,6 @@ def test_coulomb_law_fitted_to_a_lugre_log_is_a_misfit(tmp_path):
     assert rep["goodness_of_fit"]["passed"], rep["goodness_of_fit"]
 
 
-@NEEDS_25
 def test_a_sensor_bias_the_model_lacks_is_a_misfit_naming_the_channel(tmp_path):
     """A constant offset of 0.3 rad/s (6 σ) on the bicycle's front wheel speed: no value of
     d, b, r produces it (φ̇_F = v/(r cos β) is proportional to v, which varies 0.6–1.6 m/s),
@@ -137,7 +132,6 @@ def _combination(entry, values):
     return math.prod(values[k] ** e for k, e in entry["parameters"].items())
 
 
-@NEEDS_25
 @pytest.mark.slow
 def test_product_only_pair_is_held_and_its_ratio_reported_with_an_honest_se(tmp_path):
     """A differential drive (one radius r for both wheels, half track l) with only its
@@ -192,7 +186,6 @@ def _check_physical(res, model):
     model.validate_params(res.params)         # raises InputError for a refused value
 
 
-@NEEDS_25
 @pytest.mark.parametrize("seed", range(6))
 def test_no_fit_returns_a_value_the_bicycle_refuses(seed, tmp_path):
     """Random bicycle logs with a half track close to its bound (b = 0.005 m ≥ 0) seen
@@ -208,7 +201,6 @@ def test_no_fit_returns_a_value_the_bicycle_refuses(seed, tmp_path):
     _check_physical(res, res.scenario.model)
 
 
-@NEEDS_25
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", range(3))
 def test_no_fit_returns_a_value_the_skid_steer_refuses(seed, tmp_path):

@@ -35,6 +35,7 @@ start values reuse it.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -46,7 +47,7 @@ from .._float64 import with_float64
 from ..errors import InputError
 from .params import FreeParam, dtheta_dphi, from_phi, set_values, to_phi
 
-__all__ = ["Experiment", "Settings", "Estimate", "estimate", "BIG_RESIDUAL"]
+__all__ = ["Experiment", "Settings", "Estimate", "estimate", "auto_segments", "BIG_RESIDUAL"]
 
 #: The continuity tolerance σ_cont of multiple shooting, as a fraction of the smallest noise
 #: level (module docstring).
@@ -628,6 +629,105 @@ def _segment_program(model, settings: Settings, lay: _Layout):
     return jax.jit(one)
 
 
+#: Automatic segments: the drift a start-value simulation may accumulate over one segment —
+#: an angle channel (unit rad) 0.5 rad, a length channel (unit m) half the distance the
+#: measured point has moved (a heading off by 0.5 rad) plus 3σ — and the safety factor on
+#: the segment length.
+DRIFT_ANGLE = 0.5
+DRIFT_LENGTH = 0.5
+AUTO_SAFETY = 2.0
+#: Automatic segments: at least this many samples per segment, at most this many segments.
+MIN_SEGMENT_SAMPLES = 10
+MAX_AUTO_SEGMENTS = 60
+
+
+@lru_cache(maxsize=16)
+def _trajectory_program(model, settings: Settings, lay: _Layout):
+    import jax
+
+    from ..sim.integrate import solve_dopri5
+
+    def one(params, s, t0, t1, ts, inputs, jumps, kinks):
+        out = solve_dopri5(_observed(model, lay), s, inputs, (t0, t1), params, ts=ts,
+                           rtol=settings.rtol, atol=settings.atol, jump_ts=jumps,
+                           step_ts=kinks, max_steps=settings.max_steps)
+        return _select(lay, out)
+
+    return jax.jit(one)
+
+
+@with_float64
+def simulate_channels(model, params, experiment: Experiment, settings: Settings = Settings(),
+                      where: str = "fit") -> np.ndarray:
+    """The measured channels of ``experiment`` (n, k) simulated over its whole log from its
+    initial state ``x0`` with ``params`` (single shooting, nothing fitted); NaN where the
+    simulation did not reach a sample."""
+    import jax
+    import jax.numpy as jnp
+
+    e = experiment
+    one = Experiment(e.x0, e.inputs, e.t, e.channels, e.y, e.sigma, 1, e.name, e.x0_free)
+    lay, arrays, _, _ = _pack(model, [one], where)
+    a = jax.tree_util.tree_map(lambda v: jnp.asarray(v)[0], arrays)
+    run = _trajectory_program(model, settings, lay)
+    pred = np.array(run(params, a["x0"], a["t0"], a["t1"], a["ts"], a["inputs"],
+                        a["jumps"], a["kinks"]))[:e.t.size]
+    return pred
+
+
+@with_float64
+def auto_segments(model, params, experiment: Experiment, settings: Settings = Settings(),
+                  where: str = "fit") -> tuple[int, dict]:
+    """The number of shooting segments for a log, from the model's own divergence at the
+    start values: ``(S, info)``.
+
+    One simulation of the whole log from its first state with the start parameters gives the
+    drift ``e(t) = ŷ(t) − y(t)``; the **drift time** ``T_d`` is the first time an angle channel
+    drifts by more than :data:`DRIFT_ANGLE` or a length channel by more than
+    :data:`DRIFT_LENGTH` times the distance the measured point (all length channels
+    together) has moved from its start, plus 3σ
+    (where a simulation that stops or blows up counts as drifted). Within ``T_d`` the
+    predictions stay close to the data and depend on the parameters almost linearly — the
+    least-squares problem of such a segment has no spurious minimum (a heading off by more
+    than a quarter turn makes the position residuals fold back); beyond it a wrong start can
+    lock onto one. The segments are ``T_d /`` :data:`AUTO_SAFETY` long: ``S = ⌈AUTO_SAFETY ·
+    T / T_d⌉``, between 1 and :data:`MAX_AUTO_SEGMENTS`, with at least
+    :data:`MIN_SEGMENT_SAMPLES` samples each. A log that never drifts gets ``S = 1`` (single
+    shooting). ``info`` holds ``drift_time_s``, the channel that drifted first and ``S``.
+    """
+    e = experiment
+    pred = simulate_channels(model, params, e, settings, where)
+    model_units = dict(zip(list(model.state_names) + list(model.derived_names),
+                           list(model.state_units) + list(model.derived_units)))
+    t = np.asarray(e.t, float)
+    lengths = [c for c, name in enumerate(e.channels) if model_units.get(name) == "m"]
+    # how far the measured point has moved from its start (all length channels together)
+    moved = np.maximum.accumulate(np.sqrt(np.sum((e.y[:, lengths] - e.y[0, lengths]) ** 2,
+                                                 axis=1))) if lengths else np.zeros(t.size)
+    drift_at, first = np.full(len(e.channels), np.inf), None
+    for c, name in enumerate(e.channels):
+        unit = model_units.get(name, "")
+        d = pred[:, c] - e.y[:, c]
+        if unit == "rad":
+            d = np.arctan2(np.sin(d), np.cos(d))
+            tol = np.full(t.size, DRIFT_ANGLE)
+        elif unit == "m":
+            tol = DRIFT_LENGTH * moved + 3.0 * e.sigma[c]
+        else:
+            continue
+        bad = ~np.isfinite(d) | (np.abs(d) > tol)
+        if bad.any():
+            drift_at[c] = t[int(np.argmax(bad))] - t[0]
+    T = float(t[-1] - t[0])
+    T_d = float(np.min(drift_at))
+    if np.isfinite(T_d):
+        first = e.channels[int(np.argmin(drift_at))]
+    S = 1 if not np.isfinite(T_d) else int(math.ceil(AUTO_SAFETY * T / max(T_d, 1e-12)))
+    S = max(1, min(S, MAX_AUTO_SEGMENTS, (e.t.size - 1) // MIN_SEGMENT_SAMPLES))
+    return S, {"segments": S, "drift_time_s": T_d if np.isfinite(T_d) else None,
+               "drifted_first": first, "log_duration_s": T}
+
+
 def _initial_nuisance(model, settings, lay: _Layout, a, params, experiments, cuts):
     """Start values of the nuisance parameters: the free initial states from the log's first
     row (they start there), the segment states from the measured channels at the segment
@@ -701,8 +801,14 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
     at_bound = np.array([bool(abs(d) <= 1e-9 * max(abs(t), 1.0)) for d, t in zip(dth, theta)],
                         bool)
     J = Jz.copy()
-    J[:, :p] = Jz[:, :p] / np.where(at_bound, 1.0, dth)
-    J[:, np.flatnonzero(at_bound)] = 0.0
+    # ∂r/∂θ = ∂r/∂φ (dθ/dφ)⁻¹: diagonal, but for a parameter kept above another (triangular)
+    T = np.diag(np.where(at_bound, 1.0, dth))
+    if any(fp.above is not None for fp in free):
+        T = np.array(jax.jacfwd(lambda f: from_phi(free, f))(jnp.asarray(z[:p])))
+    ok_ = ~at_bound
+    J[:, :p] = 0.0
+    if ok_.any():
+        J[:, np.flatnonzero(ok_)] = Jz[:, :p][:, ok_] @ np.linalg.inv(T[np.ix_(ok_, ok_)])
     wall = time.perf_counter() - tic
     k = len(lay.kinds)
     n_meas_rows = lay.B * lay.m * k

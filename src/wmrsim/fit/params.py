@@ -144,6 +144,9 @@ class FreeParam:
     upper: float = math.inf
     unit: str = ""
     link: SymbolMap | None = None
+    #: the name of another free parameter this one stays above (a model's ordering rule such
+    #: as ``Fc ≤ Fs`` with both free): ``θ = θ_other + exp(φ)``; its own bounds are then unused
+    above: str | None = None
 
     @property
     def scale(self) -> float:
@@ -270,6 +273,8 @@ def set_values(params, free: Sequence[FreeParam], theta):
 
 
 def _kind(fp: FreeParam) -> str:
+    if fp.above is not None:
+        return "above"
     lo, hi = math.isfinite(fp.lower), math.isfinite(fp.upper)
     return "both" if lo and hi else "lower" if lo else "upper" if hi else "none"
 
@@ -277,6 +282,7 @@ def _kind(fp: FreeParam) -> str:
 def to_phi(free: Sequence[FreeParam], theta) -> np.ndarray:
     """Unconstrained ``φ`` (p,) of the values ``theta`` (module docstring); numpy."""
     out = np.empty(len(free))
+    names = [fp.name for fp in free]
     for j, fp in enumerate(free):
         th, k = float(theta[j]), _kind(fp)
         if k == "none":
@@ -285,6 +291,8 @@ def to_phi(free: Sequence[FreeParam], theta) -> np.ndarray:
             out[j] = math.log(th - fp.lower)
         elif k == "upper":
             out[j] = math.log(fp.upper - th)
+        elif k == "above":
+            out[j] = math.log(th - float(theta[names.index(fp.above)]))
         else:
             q = (th - fp.lower) / (fp.upper - fp.lower)
             out[j] = math.log(q / (1 - q))
@@ -294,7 +302,8 @@ def to_phi(free: Sequence[FreeParam], theta) -> np.ndarray:
 def from_phi(free: Sequence[FreeParam], phi, starts=None):
     """Values ``θ`` (p,) of ``φ`` (module docstring); traceable (jax in, jax out).
     ``starts`` (p,) the start values as an array (inside a compiled fit, where they are data;
-    default: the parameters' own)."""
+    default: the parameters' own). A parameter kept above another (``above``) is that one's
+    value plus ``exp(φ)``."""
     import jax
     import jax.numpy as jnp
 
@@ -311,8 +320,14 @@ def from_phi(free: Sequence[FreeParam], phi, starts=None):
             vals.append(fp.lower + jnp.exp(f))
         elif k == "upper":
             vals.append(fp.upper - jnp.exp(f))
+        elif k == "above":
+            vals.append(None)
         else:
             vals.append(fp.lower + (fp.upper - fp.lower) * jax.nn.sigmoid(f))
+    names = [fp.name for fp in free]
+    for j, fp in enumerate(free):
+        if vals[j] is None:
+            vals[j] = vals[names.index(fp.above)] + jnp.exp(phi[j])
     return jnp.stack(vals) if vals else jnp.zeros((0,))
 
 
@@ -320,8 +335,12 @@ def dtheta_dphi(free: Sequence[FreeParam], theta) -> np.ndarray:
     """``dθ/dφ`` (p,) at the values ``theta`` (numpy): 0 at a bound (negative for an upper
     bound alone: θ = upper − exp(φ))."""
     out = np.empty(len(free))
+    names = [fp.name for fp in free]
     for j, fp in enumerate(free):
         th, k = float(theta[j]), _kind(fp)
+        if k == "above":                       # the diagonal of a triangular dθ/dφ
+            out[j] = th - float(theta[names.index(fp.above)])
+            continue
         out[j] = (fp.scale if k == "none" else th - fp.lower if k == "lower" else
                   th - fp.upper if k == "upper" else
                   (th - fp.lower) * (fp.upper - th) / (fp.upper - fp.lower))

@@ -289,7 +289,7 @@ def _experiment(scn, spec: FitSpec, file: Path, name: str, assumed: list,
             free0.append(model.state_names.index(ch))
     sigma = np.array([spec.sigma[c] for c in channels])
     return Experiment(x0=x0, inputs=tuple(inputs), t=t, channels=tuple(channels),
-                      y=np.column_stack(ys), sigma=sigma, segments=spec.segments, name=name,
+                      y=np.column_stack(ys), sigma=sigma, segments=spec.segments or 1, name=name,
                       x0_free=tuple(sorted(free0)))
 
 
@@ -308,11 +308,13 @@ def prepare_fit(scenario, data=None, params=None, segments: int | None = None,
     base = Path(scn.source).parent if scn.source != "<dict>" else Path.cwd()
     where = f"{scn.source}: fit"
     spec = read_fit_table(scn.raw.get("fit"), base, where)
-    if segments is not None:
+    if segments is not None and segments != "auto":
         if isinstance(segments, bool) or not isinstance(segments, int) or segments < 1:
-            raise InputError(f"segments = {shown(segments)}; expected an integer ≥ 1",
-                             "segments")
+            raise InputError(f"segments = {shown(segments)}; expected an integer ≥ 1 or "
+                             "\"auto\"", "segments")
         spec = FitSpec(**{**spec.__dict__, "segments": segments})
+    elif segments == "auto":
+        spec = FitSpec(**{**spec.__dict__, "segments": None})
     if params is not None:
         names = tuple(split_names(params, "--params")) if isinstance(params, str) \
             else tuple(params)
@@ -335,15 +337,19 @@ def prepare_fit(scenario, data=None, params=None, segments: int | None = None,
     return scn, spec, free, exps, assumed
 
 
-def fit(scenario, data=None, params=None, out=None, *, segments: int | None = None,
-        plots: bool = True) -> FitResult:
+def fit(scenario, data=None, params=None, out=None, *, segments: int | str | None = None,
+        plots: bool = True, validate=None) -> FitResult:
     """Fit a scenario's free parameters to logs (module docstring).
 
     ``scenario`` a scenario file (or a loaded :class:`~wmrsim.scenario.load.Scenario`) with a
     ``[fit]`` table; ``data`` a log file or a list of them (default: ``[fit] data``);
     ``params`` the free parameters, a list or ``"m,I,friction.sigma2"`` (default: ``[fit]
     params``); ``out`` an output root (``<out>/<name>_fit/`` is written), or ``None``;
-    ``segments`` overrides ``[fit] segments``. Returns a :class:`FitResult`; bad input raises
+    ``segments`` overrides ``[fit] segments`` (an integer, or ``"auto"``); ``validate``
+    held-out logs (default ``[fit] validate``): the fitted model is simulated on them and
+    compared. Returns a :class:`FitResult` whose ``status`` is ``"converged"`` (the solver
+    converged and the residuals match the stated noise), ``"misfit"`` (they do not: the
+    report names the channels and what to try) or ``"failed"``; bad input raises
     :class:`~wmrsim.errors.InputError` naming the file, the key or the column.
 
     Example (from the repository root; compiles a fit, so not run as a doctest)::
@@ -353,47 +359,297 @@ def fit(scenario, data=None, params=None, out=None, *, segments: int | None = No
     """
     warns: list[str] = []
     scn, spec, free, exps, assumed = prepare_fit(scenario, data, params, segments, warns)
+    where = f"{scn.source}: fit"
     settings = Settings(rtol=spec.rtol, atol=spec.atol, max_steps=spec.max_steps,
                         max_iter=spec.max_iter)
-    from .uncertainty import summarise
+    free, bound_notes = _physical_bounds(scn, free, where)
+    checks = _validation_experiments(scn, spec, validate, assumed, warns)
+    auto = spec.segments is None
+    seg_info = []
+    if auto:
+        exps = [_auto(scn, e, settings, where, seg_info) for e in exps]
+    attempts = []
+    while True:
+        out_ = _fit_once(scn, spec, free, exps, settings, where)
+        attempts.append(out_)
+        gof = out_["gof"]
+        # a local minimum (residuals far above the noise) with automatic segments: shorter
+        # segments, from the start values again
+        if not (auto and out_["est"].reached and gof is not None and not gof["passed"]
+                and gof["residual_variance"] > _RETRY_VARIANCE and len(attempts) <= _RETRIES
+                and any(e.segments * 2 <= (e.t.size - 1) // 2 for e in exps)):
+            break
+        exps = [dataclasses.replace(e, segments=min(2 * e.segments, (e.t.size - 1) // 2))
+                for e in exps]
+    res = _result(scn, spec, free, exps, out_, attempts, assumed, warns, bound_notes, seg_info,
+                  checks, settings)
+    if out is not None:
+        _write(res, Path(out), spec, out_["final_free"], plots)
+    return res
 
-    est = estimate(scn.model, scn.params, free, exps, settings, f"{scn.source}: fit")
-    summ = summarise([fp.name for fp in free], est.theta, est.jac, est.residuals, est.meas,
-                     [fp.scale for fp in free], est.at_bound, spec.level)
-    first = {"iterations": est.iterations, "cost": est.cost, "status": est.status,
-             "wall_s": est.wall_s, "compile_s": est.compile_s}
-    held = list(summ["undetermined"])
-    final_free, est_final, summ_final = free, est, summ
+
+#: Automatic segments: a fit whose residual variance is above this (a local minimum rather
+#: than a model that misses an effect) is tried again with twice the segments, at most
+#: :data:`_RETRIES` times.
+_RETRY_VARIANCE = 10.0
+_RETRIES = 2
+
+
+def _auto(scn, e: Experiment, settings, where, info: list) -> Experiment:
+    from .estimator import auto_segments
+
+    S, i = auto_segments(scn.model, scn.params, e, settings, where)
+    info.append({"log": e.name, **i})
+    return dataclasses.replace(e, segments=S)
+
+
+def _physical_bounds(scn, free, where):
+    """The free parameters with their bounds narrowed to what the model accepts
+    (:func:`~.bounds.model_bounds`), and a note per narrowed parameter."""
+    from .bounds import model_bounds
+
+    out, notes = [], {}
+    probed = model_bounds(scn.model, scn.params, free)
+    # ordering rules with both free (Fc ≤ Fs): the upper one is fitted as the lower one plus a
+    # positive amount; the lower one is then bounded by its own rules only (the probe held
+    # the upper at its start, which would cap it there)
+    by_path = {(fp.path, fp.index): fp.name for fp in free}
+    above, freed = {}, set()
+    for lo_path, hi_path in getattr(scn.model, "parameter_order", lambda: [])():
+        a, b = by_path.get((tuple(lo_path), None)), by_path.get((tuple(hi_path), None))
+        if a is not None and b is not None:
+            above[b], freed = a, freed | {a}
+    for fp, (lo, hi) in zip(free, probed):
+        if fp.name in freed:
+            hi = math.inf
+        nlo, nhi = max(fp.lower, lo), min(fp.upper, hi)
+        if fp.name in above:
+            if math.isfinite(fp.upper):      # a bound of the user's own: keep the box
+                above.pop(fp.name)
+            else:
+                nlo, nhi = -math.inf, math.inf
+        if (nlo, nhi) != (fp.lower, fp.upper):
+            notes[fp.name] = [_f(nlo), _f(nhi)]
+        if fp.name in above:
+            notes[fp.name] = f"above {above[fp.name]}"
+        if not nlo < fp.start < nhi:
+            raise InputError(f"the start value {fp.name} = {fp.start:g} is on the edge of what "
+                             f"the model accepts [{nlo:g}, {nhi:g}]", f"{where}.params")
+        out.append(dataclasses.replace(fp, lower=nlo, upper=nhi, above=above.get(fp.name)))
+    return out, notes
+
+
+def _validation_experiments(scn, spec, validate, assumed, warns):
+    files = ([Path(validate)] if isinstance(validate, (str, os.PathLike)) else
+             [Path(v) for v in validate] if validate is not None else list(spec.validate))
+    return [_experiment(scn, dataclasses.replace(spec, segments=1), f, f.stem, assumed,
+                        warns) for f in files]
+
+
+def _normalised(model, exps, predictions):
+    """Per log ``(ŷ − y)/σ`` with angle differences wrapped (NaN where not simulated)."""
+    units = dict(zip(list(model.state_names) + list(model.derived_names),
+                     list(model.state_units) + list(model.derived_units)))
+    out = []
+    for e, pred in zip(exps, predictions):
+        d = np.asarray(pred, float) - e.y
+        for k, c in enumerate(e.channels):
+            if units.get(c) == "rad":
+                d[:, k] = np.arctan2(np.sin(d[:, k]), np.cos(d[:, k]))
+        out.append(d / e.sigma)
+    return out
+
+
+#: A parameter within this fraction of its scale from a bound has ended "at" it.
+_NEAR_BOUND = 1e-3
+#: Restarts from the interior after a fit that ended at a bound.
+_BOUND_RESTARTS = 2
+
+
+def _near_bounds(free, theta) -> list[str]:
+    """The parameters within :data:`_NEAR_BOUND` of their scale from a bound (for one kept
+    above another: of that one)."""
+    vals = {fp.name: float(t) for fp, t in zip(free, theta)}
+    out = []
+    for fp in free:
+        th, sc = vals[fp.name], max(abs(vals[fp.name]), fp.scale)
+        edges = [vals[fp.above]] if fp.above is not None else [fp.lower, fp.upper]
+        if any(math.isfinite(b) and abs(th - b) <= _NEAR_BOUND * sc for b in edges):
+            out.append(fp.name)
+    return out
+
+
+def _away_from_bounds(scn, free, exps, settings, where, est):
+    """A fit that ends with parameters at a bound may sit on a false stationary point of the
+    bound transformation (``θ = lower + exp(φ)`` has no slope as φ → −∞, so the fit cannot
+    come back even where the cost falls inwards, e.g. a static friction level collapsed onto
+    the Coulomb level): fit again from the fitted values with those parameters back at their
+    start values (the same compiled program), at most :data:`_BOUND_RESTARTS` times, and keep
+    the lower cost."""
+    for _ in range(_BOUND_RESTARTS):
+        if not est.reached:
+            return est
+        near = _near_bounds(free, est.theta)
+        if not near:
+            return est
+        fitted = {fp.name: float(t) for fp, t in zip(free, est.theta)}
+        start = {fp.name: (fp.start if fp.name in near else
+                           float(np.clip(fitted[fp.name], *_inside(fp)))) for fp in free}
+        for fp in free:                       # keep an ordered pair's gap of the start
+            if fp.above is not None and fp.name in near:
+                other = next(f for f in free if f.name == fp.above)
+                start[fp.name] = start[fp.above] + (fp.start - other.start)
+        trial = [dataclasses.replace(fp, start=start[fp.name]) for fp in free]
+        est2 = estimate(scn.model, scn.params, trial, exps, settings, where)
+        if not (est2.reached and est2.cost < est.cost * (1 - 1e-9)):
+            return est
+        est = dataclasses.replace(est2, wall_s=est.wall_s + est2.wall_s,
+                                  compile_s=est.compile_s + est2.compile_s)
+    return est
+
+
+def _fit_once(scn, spec, free, exps, settings, where) -> dict:
+    """One fit at the given segments: estimate, hold one parameter per unseen direction and
+    fit the rest again, the goodness of fit of the final one."""
+    from .diagnostics import goodness_of_fit
+    from .uncertainty import choose_held, combinations, summarise
+
+    n0 = sum(len(e.x0_free) for e in exps)
+    est = estimate(scn.model, scn.params, free, exps, settings, where)
+    est = _away_from_bounds(scn, free, exps, settings, where, est)
+    names = [fp.name for fp in free]
+    summ = summarise(names, est.theta, est.jac, est.residuals, est.meas,
+                     [fp.scale for fp in free], est.at_bound, spec.level, n_nuisance_free=n0)
+    V = np.asarray(summ.get("null_directions", np.zeros((len(free), 0))), float)
+    held: list[str] = []
+    if V.size and V.shape[1]:
+        for h in spec.hold:
+            if h not in names:
+                raise InputError(f"hold = {h!r} is not a free parameter (free: "
+                                 f"{', '.join(names)})", f"{where}.hold")
+        held = list(choose_held(names, V, preferred=spec.hold))
+    final_free, est_final, summ_final, combos = free, est, summ, []
     if held and len(held) < len(free) and est.reached:
-        # hold the undetermined at their start values and fit the others again from here
         keep = [fp for fp in free if fp.name not in held]
         th = {fp.name: t for fp, t in zip(free, est.theta)}
         keep = [dataclasses.replace(fp, start=float(np.clip(th[fp.name], *_inside(fp))))
                 for fp in hold_symbols(keep, {fp.name: fp.start for fp in free
                                               if fp.name in held})]
-        est_final = estimate(scn.model, scn.params, keep, exps, settings, f"{scn.source}: fit")
+        est_final = estimate(scn.model, scn.params, keep, exps, settings, where)
         summ_final = summarise([fp.name for fp in keep], est_final.theta, est_final.jac,
                                est_final.residuals, est_final.meas, [fp.scale for fp in keep],
-                               est_final.at_bound, spec.level)
+                               est_final.at_bound, spec.level, n_nuisance_free=n0)
         final_free = keep
+        vals = {fp.name: fp.start for fp in free}
+        ses = {fp.name: math.nan for fp in free}
+        for j, fp in enumerate(keep):
+            vals[fp.name], ses[fp.name] = float(est_final.theta[j]), float(summ_final["se"][j])
+        try:
+            combos = combinations(names, np.array([vals[n] for n in names]),
+                                  np.array([ses[n] for n in names]), held, V)
+        except ValueError:
+            combos = []
     elif held:                    # nothing the data determine: every parameter stays at its start
+        held = list(names)
         final_free = []
         est_final = dataclasses.replace(est, theta=np.zeros(0))
-    from .._float64 import float64
+    gof = None
+    if est_final.reached:
+        gof = goodness_of_fit(_normalised(scn.model, exps, est_final.predictions),
+                              exps[0].channels, len(final_free) + n0)
+    return {"est": est, "summ": summ, "held": held, "final_free": final_free,
+            "est_final": est_final, "summ_final": summ_final, "combinations": combos,
+            "gof": gof, "n0": n0, "segments": [e.segments for e in exps]}
 
+
+def _result(scn, spec, free, exps, o, attempts, assumed, warns, bound_notes, seg_info, checks,
+            settings) -> FitResult:
+    from .._float64 import float64
+    from .bounds import refusal
+    from .diagnostics import information_criteria
+
+    est, est_final, final_free = o["est"], o["est_final"], o["final_free"]
     with float64():
         fitted = set_values(scn.params, final_free, np.asarray(est_final.theta, float))
     values = {fp.name: fp.start for fp in free}
     values.update({fp.name: float(t) for fp, t in zip(final_free, est_final.theta)})
-    report = _report(scn, spec, free, final_free, est, est_final, summ, summ_final, held,
-                     values, exps, assumed, first)
+    why = refusal(scn.model, fitted)
+    gof = o["gof"]
+    if est_final.status != "converged":
+        status, msg = "failed", est_final.message
+    elif why is not None:
+        status = "failed"
+        msg = (f"the fit ended at values the model refuses ({why}); bound the parameters in "
+               "[fit.bounds] or start closer")
+    elif gof is not None and not gof["passed"]:
+        status = "misfit"
+        msg = (f"the solver converged ({est_final.message}) but the residuals do not match the "
+               f"stated noise in {', '.join(gof['failed_channels'])}: "
+               + "; ".join(gof.get("advice", [])[:2]))
+    else:
+        status, msg = "converged", est_final.message
+    held = o["held"]
+    if status == "converged" and held:
+        msg += f"; held at their start values (the data cannot see them apart): {', '.join(held)}"
+    report = _report(scn, spec, free, final_free, est, est_final, o["summ"], o["summ_final"],
+                     held, values, exps, assumed, status, msg)
+    report["goodness_of_fit"] = gof
+    report["combinations"] = o["combinations"]
+    report["identifiability"]["held"] = held
+    k = len(final_free) + o["n0"] + sum((e.segments - 1) * len(scn.model.state_names)
+                                        for e in exps)
+    n_meas = int(np.sum(est_final.meas))
+    chi2 = float(np.sum(est_final.residuals[est_final.meas] ** 2))
+    report["n_fitted"] = k
+    report.update(information_criteria(chi2, n_meas, len(final_free) + o["n0"]))
+    report["timing"] = {
+        "wall_s": sum(a["est"].wall_s + (a["est_final"].wall_s if a["est_final"] is not a["est"]
+                                         else 0.0) for a in attempts),
+        "compile_s": sum(a["est"].compile_s + (a["est_final"].compile_s
+                                               if a["est_final"] is not a["est"] else 0.0)
+                         for a in attempts)}
+    report["bounds_from_model"] = bound_notes
+    report["segments"] = {"automatic": spec.segments is None, "chosen": seg_info,
+                          "used": o["segments"],
+                          "attempts": [{"segments": a["segments"],
+                                        "status": a["est_final"].status,
+                                        "residual_variance": (a["gof"] or {}).get(
+                                            "residual_variance")} for a in attempts]}
+    if status != "converged":
+        for entry in report["parameters"].values():
+            if entry.get("estimate") is not None:
+                entry["se"], entry["ci95"] = None, None
+                entry["note"] = (f"no interval: the fit is a {status}, and intervals hold only "
+                                 "for a model that matches the data")
+    for a, b, rho in o["summ_final"].get("high_correlations", []):
+        warns.append(f"{a} and {b} are correlated by {rho:+.3f}: the log hardly tells them "
+                     "apart (their intervals are wide together)")
     report["warnings"] = warns
-    res = FitResult(names=tuple(fp.name for fp in free), values=values, report=report,
-                    estimate=est_final, params=fitted, status=est_final.status, scenario=scn,
-                    experiments=exps)
-    if out is not None:
-        _write(res, Path(out), spec, final_free, plots)
-    return res
+    report["validation"] = [_validate_on(scn, fitted, e, settings) for e in checks]
+    if status == "converged" and any(not v["passed"] for v in report["validation"]):
+        bad = [v["log"] for v in report["validation"] if not v["passed"]]
+        status = "misfit"
+        msg = (f"fitted, but the model does not predict the held-out log(s) {', '.join(bad)} "
+               "within their noise (see validation in fit.json)")
+        report["status"], report["message"] = status, msg
+    return FitResult(names=tuple(fp.name for fp in free), values=values, report=report,
+                     estimate=est_final, params=fitted, status=status, scenario=scn,
+                     experiments=list(exps))
+
+
+def _validate_on(scn, params, e: Experiment, settings) -> dict:
+    """The fitted model simulated on a held-out log ``e`` (from its first measured state, the
+    unmeasured ones from ``[initial]``; nothing fitted) and compared
+    (:func:`~.diagnostics.validation_metrics`)."""
+    from .diagnostics import validation_metrics
+    from .estimator import simulate_channels
+
+    pred = simulate_channels(scn.model, params, e, settings)
+    units = dict(zip(list(scn.model.state_names) + list(scn.model.derived_names),
+                     list(scn.model.state_units) + list(scn.model.derived_units)))
+    m = validation_metrics(e.y, pred, e.sigma, e.channels,
+                           angles=[units.get(c) == "rad" for c in e.channels])
+    return {"log": e.name, **m}
 
 
 def _inside(fp: FreeParam):
@@ -409,15 +665,15 @@ def _f(x):
 
 
 def _report(scn, spec, free, final_free, est, est_final, summ, summ_final, held, values, exps,
-            assumed, first) -> dict:
+            assumed, status, msg) -> dict:
     names_final = [fp.name for fp in final_free]
     pars = {}
     for fp in free:
         entry = {"start": fp.start, "unit": fp.unit, "bounds": [_f(fp.lower), _f(fp.upper)]}
         if fp.name in held:
             entry.update(estimate=None, determined=False, held_at=fp.start,
-                         note="the data do not determine it (identifiability): held at its "
-                              "start value, no estimate")
+                         note="the data cannot see it apart from others (identifiability): "
+                              "held at its start value; see combinations")
         else:
             j = names_final.index(fp.name)
             se = summ_final["se"][j]
@@ -434,20 +690,14 @@ def _report(scn, spec, free, final_free, est, est_final, summ, summ_final, held,
     corr = {a: {b: _f(summ_final["corr"][i, j]) for j, b in enumerate(names_final)}
             for i, a in enumerate(names_final)}
     logs = []
-    off = 0
-    for e, pred in zip(exps, est_final.predictions):
-        res = (pred - e.y) / e.sigma
+    for e, z in zip(exps, _normalised(scn.model, exps, est_final.predictions)):
         logs.append({"name": e.name, "samples": int(e.t.size), "channels": list(e.channels),
                      "sigma": e.sigma.tolist(), "segments": e.segments,
-                     "rms_residual": {c: _f(np.sqrt(np.nanmean((pred[:, k] - e.y[:, k]) ** 2)))
+                     "rms_residual": {c: _f(np.sqrt(np.nanmean((z[:, k] * e.sigma[k]) ** 2)))
                                       for k, c in enumerate(e.channels)},
-                     "rms_normalised_residual": _f(np.sqrt(np.nanmean(res ** 2)))})
-        off += 1
-    msg = est_final.message
-    if est_final.status == "converged" and held:
-        msg += f"; held at their start values (not determined by the data): {', '.join(held)}"
+                     "rms_normalised_residual": _f(np.sqrt(np.nanmean(z ** 2)))})
     return {
-        "scenario": scn.source, "model": scn.model.name, "status": est_final.status,
+        "scenario": scn.source, "model": scn.model.name, "status": status,
         "message": msg, "parameters": pars,
         "correlation": corr,
         "cost": est_final.cost, "iterations": est_final.iterations,
@@ -459,15 +709,18 @@ def _report(scn, spec, free, final_free, est, est_final, summ, summ_final, held,
             "relative_singular_values": summ["singular_values"],
             "directions": summ["directions"],
             "criterion": "a direction of the scaled Jacobian J·diag(|θ|) with singular value "
-                         "< 1e-8 of the largest is not determined; a relative standard error "
-                         "> 0.5 is poorly determined"},
-        "first_fit": first if held else None,
+                         "< 1e-8 of the largest is not seen by the data: one parameter of it "
+                         "is held (hold = [...] or the largest weight) and the combinations "
+                         "the data do see are reported; a relative standard error > 0.5 is "
+                         "poorly determined"},
+        "first_fit": ({"iterations": est.iterations, "cost": est.cost, "status": est.status}
+                      if held else None),
         "logs": logs, "assumed_units": assumed,
         "timing": {"wall_s": est.wall_s + (est_final.wall_s if est_final is not est else 0),
                    "compile_s": est.compile_s + (est_final.compile_s if est_final is not est
                                                  else 0)},
         "settings": {"rtol": spec.rtol, "atol": spec.atol, "max_iter": spec.max_iter,
-                     "segments": spec.segments, "interp": spec.interp},
+                     "segments": [e.segments for e in exps], "interp": spec.interp},
         "values": values,
     }
 

@@ -4,7 +4,9 @@
 [fit]
 params = ["m", "I", "friction.sigma2"]      # free parameters (or --params on the command line)
 data = ["run1.csv", "run2.csv"]              # logs (or --data); relative to the scenario
-segments = 4                                 # multiple-shooting segments per log (default 1)
+segments = 4                                 # shooting segments per log (default "auto")
+hold = ["l[0,1]"]                            # held first where the data cannot see a direction
+validate = ["run3.csv"]                      # held-out logs: simulated and compared, not fitted
 time = "t"                                   # the logs' time column (default "t")
 interp = "previous"                          # inputs read from the logs: previous | linear
 
@@ -36,7 +38,8 @@ from ..expr import parse_quantity
 __all__ = ["FitSpec", "read_fit_table", "FIT_KEYS"]
 
 FIT_KEYS = ("params", "data", "segments", "time", "interp", "sigma", "weights", "columns",
-            "bounds", "rtol", "atol", "max_iter", "max_steps", "level", "topics")
+            "bounds", "rtol", "atol", "max_iter", "max_steps", "level", "topics", "hold",
+            "validate")
 _COLUMN_KEYS = ("column", "unit")
 
 
@@ -48,7 +51,12 @@ class FitSpec:
 
     params: tuple[str, ...] = ()
     data: tuple[Path, ...] = ()
-    segments: int = 1
+    #: shooting segments per log; None: automatic (:func:`~.estimator.auto_segments`)
+    segments: int | None = None
+    #: parameters to hold, by preference, when the data cannot see a direction
+    hold: tuple[str, ...] = ()
+    #: held-out logs: the fitted model is simulated on them and compared (not fitted)
+    validate: tuple[Path, ...] = ()
     time: str = "t"
     interp: str = "previous"
     sigma: dict = field(default_factory=dict)
@@ -105,8 +113,17 @@ def read_fit_table(data: Mapping | None, base: Path, where: str = "fit") -> FitS
             raise InputError(f"{shown(data['data'])}: expected a log file name or a list of "
                              "them", f"{where}.data")
         kw["data"] = tuple(base / s for s in d)
-    if "segments" in data:
+    if "segments" in data and data["segments"] != "auto":
         kw["segments"] = _int(data["segments"], 1, 1000, f"{where}.segments")
+    if "hold" in data:
+        kw["hold"] = _names(data["hold"], f"{where}.hold")
+    if "validate" in data:
+        d = data["validate"]
+        d = [d] if isinstance(d, str) else d
+        if not isinstance(d, list) or not d or not all(isinstance(s, str) and s for s in d):
+            raise InputError(f"{shown(data['validate'])}: expected a log file name or a list "
+                             "of them", f"{where}.validate")
+        kw["validate"] = tuple(base / s for s in d)
     for k in ("time", "interp"):
         if k in data:
             if not isinstance(data[k], str) or not data[k]:

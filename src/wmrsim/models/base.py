@@ -155,5 +155,11 @@ class Model(abc.ABC):
     #: call raises or warns (for the robot's index and message). Default False: robot by robot.
     validates_batches: ClassVar[bool] = False
 
+    def parameter_order(self) -> list[tuple[tuple[str, ...], tuple[str, ...]]]:
+        """Ordering rules among the parameters that :meth:`validate_params` enforces, as
+        ``(lower path, upper path)`` pairs (``(("friction", "Fc"), ("friction", "Fs"))``): a
+        fit with both free keeps them in order. Default: none."""
+        return []
+
     def validate_params(self, params) -> None:  # noqa: B027 - optional hook, default: no checks
         """Host-side checks of parameter values; raise InputError naming the parameter."""

@@ -381,6 +381,20 @@ class AbstractSkidSteer(Model):
         return all(law.checks_batches for law in (self.friction, self.lateral)
                    if law is not None)
 
+    def parameter_order(self) -> list[tuple[tuple[str, ...], tuple[str, ...]]]:
+        """The ordering rules among the parameters, ``(lower, upper)`` paths: a LuGre-like
+        law's Coulomb level below its static level (``friction.Fc ≤ friction.Fs``; the tyre
+        law's ``mu_c ≤ mu_s``), as :meth:`validate_params` checks them. A fit with both free
+        keeps the order by fitting the upper one as the lower one plus a positive amount
+        (:mod:`wmrsim.fit.bounds`)."""
+        out = []
+        for key, law in (("friction", self.friction), ("lateral", self.lateral)):
+            pc = getattr(law, "params_class", None)
+            lo, hi = getattr(pc, "low", None), getattr(pc, "high", None)
+            if isinstance(lo, str) and isinstance(hi, str):
+                out.append(((key, lo), (key, hi)))
+        return out
+
     def validate_params(self, p) -> None:
         """Host-side checks (InputError naming ``params.<key>``) and friction warnings."""
         if not isinstance(p, self.params_class):

@@ -234,6 +234,25 @@ class WheeledRobot(Model):
         return WheeledParams(*(np.array(t[k], dtype=float) for k in
                                ("alpha", "beta", "l", "r", "gamma")))
 
+    def validate_params(self, p) -> None:
+        """The wheel table's columns (n_wheels,) finite, every wheel radius ``r > 0`` (the rule
+        the robot table's loader applies); InputError naming ``params.<column>``."""
+        n = len(self.robot.wheels)
+        for k in ("alpha", "beta", "l", "r", "gamma"):
+            a = np.asarray(getattr(p, k), dtype=float)
+            if a.shape != (n,):
+                raise InputError(f"{k} has shape {a.shape}; expected ({n},), one value per "
+                                 "wheel", f"params.{k}")
+            bad = np.flatnonzero(~np.isfinite(a))
+            if bad.size:
+                raise InputError(f"{k}[{bad[0]}] = {a[bad[0]]}; expected a finite number",
+                                 f"params.{k}")
+        r = np.asarray(p.r, dtype=float)
+        if np.any(r <= 0):
+            i = int(np.flatnonzero(r <= 0)[0])
+            raise InputError(f"r[{i}] = {r[i]:g} m (wheel {self.robot.wheels[i].name!r}); a "
+                             "wheel radius must be > 0", "params.r")
+
     @staticmethod
     def _table(p) -> dict:
         return {"alpha": p.alpha, "beta": p.beta, "l": p.l, "r": p.r, "gamma": p.gamma}
