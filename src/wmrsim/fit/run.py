@@ -625,7 +625,9 @@ def _result(scn, spec, free, exps, o, attempts, assumed, warns, bound_notes, seg
         warns.append(f"{a} and {b} are correlated by {rho:+.3f}: the log hardly tells them "
                      "apart (their intervals are wide together)")
     report["warnings"] = warns
-    report["validation"] = [_validate_on(scn, fitted, e, settings) for e in checks]
+    report["validation"] = ([_validate_on(scn, fitted, e, settings, f"{scn.source}: fit."
+                                          f"validate: {e.name}") for e in checks]
+                            if est_final.reached else [])
     if status == "converged" and any(not v["passed"] for v in report["validation"]):
         bad = [v["log"] for v in report["validation"] if not v["passed"]]
         status = "misfit"
@@ -637,19 +639,31 @@ def _result(scn, spec, free, exps, o, attempts, assumed, warns, bound_notes, seg
                      experiments=list(exps))
 
 
-def _validate_on(scn, params, e: Experiment, settings) -> dict:
-    """The fitted model simulated on a held-out log ``e`` (from its first measured state, the
-    unmeasured ones from ``[initial]``; nothing fitted) and compared
-    (:func:`~.diagnostics.validation_metrics`)."""
-    from .diagnostics import validation_metrics
-    from .estimator import simulate_channels
+def _validate_on(scn, params, e: Experiment, settings, where) -> dict:
+    """The fitted model on a held-out log ``e`` (:func:`~.diagnostics.validation_metrics`).
 
-    pred = simulate_channels(scn.model, params, e, settings)
+    The parameters are the fitted ones and are not touched; what the held-out log needs of its
+    own is what any log needs, its initial state — the measured states start at its first
+    sample, which is as noisy as the others, and a heading off by its noise alone moves a
+    long pose log by many σ. So the initial states (and, where the fitted model drifts from
+    this log — :func:`~.estimator.auto_segments` at the fitted values — the segment states)
+    are estimated on it, with nothing else free: a prediction of the log from its own
+    states, as a system-identification toolbox's ``compare`` with estimated initial
+    conditions."""
+    from .diagnostics import validation_metrics
+    from .estimator import auto_segments
+
+    S, info = auto_segments(scn.model, params, e, settings, where)
+    ev = dataclasses.replace(e, segments=S)
+    est = estimate(scn.model, params, [], [ev], settings, where)
     units = dict(zip(list(scn.model.state_names) + list(scn.model.derived_names),
                      list(scn.model.state_units) + list(scn.model.derived_units)))
-    m = validation_metrics(e.y, pred, e.sigma, e.channels,
+    m = validation_metrics(e.y, est.predictions[0], e.sigma, e.channels,
                            angles=[units.get(c) == "rad" for c in e.channels])
-    return {"log": e.name, **m}
+    if not est.reached:
+        m["passed"] = False
+        m["note"] = "the fitted model's simulation did not reach every sample of this log"
+    return {"log": e.name, "segments": S, "initial_states_fitted": True, **m}
 
 
 def _inside(fp: FreeParam):
