@@ -177,7 +177,7 @@ def skid_steer_rough(scipy_max_s: float = 240.0, scipy_max_nfev: int = 300) -> d
     from scipy.optimize import least_squares
 
     tmp = Path(tempfile.mkdtemp(prefix="wmrsim-bench-fit-"))
-    log = orc.issue25_skid_steer_case(tmp)
+    log = orc.issue25_skid_steer_case(tmp, segments="auto")
     names = list(orc.SKID_TRUTH)
     env = dict(os.environ, WMRSIM_CACHE_DIR=str(tmp / "cache"))
     exe = Path(sys.executable).with_name("wmrsim")

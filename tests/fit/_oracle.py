@@ -281,7 +281,8 @@ def _sample_times(T: float, hz: float):
 
 def diffdrive_log(folder, *, truth=None, start=None, T: float = 16.0, hz: float = 10.0,
                   seed: int = 0, channels=("x", "y", "theta"), sigma=None,
-                  segments: int | str = "auto", product_only: bool = False, name: str = "diffdrive",
+                  segments: int | str = "auto", product_only: bool = False,
+                  name: str = "diffdrive",
                   cmd_seed: int = 0) -> Log:
     """A differential-drive log (wheel speeds in, pose out) and its scenario in ``folder``.
 

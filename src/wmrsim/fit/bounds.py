@@ -50,9 +50,23 @@ def refusal(model, params) -> str | None:
     return None
 
 
-def _with(params, fp, value: float):
-    """``params`` with the one free parameter ``fp`` set to ``value`` (numpy, host)."""
+def _with(params, free, j: int, value: float):
+    """``params`` with the free parameter ``free[j]`` set to ``value``, the others at their
+    start values (host; a robot symbol through its map into the wheel table)."""
     import equinox as eqx
+
+    fp = free[j]
+    if fp.link is not None:
+        from .._float64 import float64
+        from .params import set_values
+
+        theta = [f.start for f in free]
+        theta[j] = value
+        with float64():
+            out = set_values(params, free, np.asarray(theta, float))
+        import jax
+
+        return jax.tree_util.tree_map(np.asarray, out)
 
     def get(p, _path=fp.path):
         for k in _path:
@@ -105,9 +119,9 @@ def model_bounds(model, params, free: Sequence) -> list[tuple[float, float]]:
     if why is not None:
         raise InputError(f"the start values are refused by the model: {why}", "params")
     out = []
-    for fp in free:
-        def ok(v, _fp=fp):
-            return refusal(model, _with(params, _fp, v)) is None
+    for j, fp in enumerate(free):
+        def ok(v, _j=j):
+            return refusal(model, _with(params, free, _j, v)) is None
 
         s = fp.scale
         out.append((_edge(ok, fp.start, -1.0, s), _edge(ok, fp.start, 1.0, s)))

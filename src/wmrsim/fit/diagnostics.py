@@ -65,7 +65,10 @@ MAX_VARIANCE_RATIO = 1.5
 #: Material correlation of a channel's residuals: the largest |ρ̂_k| over the Ljung–Box lags.
 #: AR(1) noise with ρ = 0.3 makes a Wald interval √((1+ρ)/(1−ρ)) = 1.36× too narrow; slower
 #: structure (a missing friction term, a drift) has ρ̂_1 near 1; a constant offset b (in σ)
-#: has ρ̂_k ≈ b²/(1+b²), 0.3 at b = 0.65.
+#: has ρ̂_k ≈ b²/(1+b²), 0.3 at b = 0.65. The correlated part of the residuals, ≈ ρ̂ s² in
+#: units of the stated variance, must exceed it too: residuals far below the stated noise
+#: (a noise-free log fitted to the integrator's precision) are smooth, perfectly correlated
+#: and immaterial.
 MAX_AUTOCORRELATION = 0.3
 
 #: Material mean of a channel's normalised residuals: half the stated noise level (a sensor
@@ -289,7 +292,11 @@ def goodness_of_fit(residuals, channels: Sequence[str], n_fitted: int, *,
                               f"{math.sqrt(s2):.3g}); state σ ≈ {math.sqrt(s2):.3g}× the "
                               "present value (the intervals are scaled by the residual "
                               "variance, so they are honest either way)")
-        if lb["lags"] and lb["p_value"] < a_test and rmax > MAX_AUTOCORRELATION:
+        # material: the correlated part of the residuals, ≈ ρ s² in units of σ², is not far
+        # below the stated noise (a noise-free log's tiny, smooth integration residuals are
+        # perfectly correlated and immaterial)
+        if lb["lags"] and lb["p_value"] < a_test and rmax > MAX_AUTOCORRELATION \
+                and rmax * s2 > MAX_AUTOCORRELATION:
             problems.append(f"residuals not white (Ljung–Box Q = {lb['statistic']:.4g} over "
                             f"{lb['lags']} lags, p = {lb['p_value']:.2g}; largest "
                             f"autocorrelation {rmax:.2f}, lag 1 {rho[0]:.2f})")

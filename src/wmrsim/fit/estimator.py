@@ -90,7 +90,8 @@ class Settings:
 
     rtol: float = 1e-10
     atol: float = 1e-12
-    max_steps: int = 100_000
+    #: None: :func:`step_budget` (64 steps per sample of a segment, at least 4096)
+    max_steps: int | None = None
     lm_rtol: float = 1e-8
     lm_atol: float = 1e-12
     max_iter: int = 200
@@ -282,6 +283,16 @@ def _pack(model, experiments: Sequence[Experiment], where: str):
     return lay, arrays, cuts, counts
 
 
+def step_budget(settings: Settings, lay: _Layout) -> int:
+    """Integration steps allowed per segment: ``settings.max_steps``, or by default 64 per
+    sample of the segment (at least 4096). A model that needs more — a stiff region the fit
+    wandered into, such as a LuGre law whose Coulomb level went to 0 — does not reach its
+    samples: the trial is rejected at a bounded cost instead of integrating for minutes."""
+    if settings.max_steps is not None:
+        return int(settings.max_steps)
+    return max(4096, 64 * int(lay.m))
+
+
 # -- the compiled residuals and Jacobian -----------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class _Observed:
@@ -375,7 +386,7 @@ def _all_rj(model, free, settings, lay: _Layout, base, theta, nuis, a, sigma_c):
         params = set_values(base, free, th)
         out = solve_dopri5(obs, s, inputs, (t0, t1), params, ts=ts, rtol=settings.rtol,
                            atol=settings.atol, jump_ts=jumps, step_ts=kinks,
-                           max_steps=settings.max_steps, batched=B > 1)
+                           max_steps=step_budget(settings, lay), batched=B > 1)
         pred = _select(lay, out)
         vec = jnp.concatenate([pred.reshape(-1), out["x_end"]])
         return vec, (pred, out["x_end"])
@@ -623,7 +634,7 @@ def _segment_program(model, settings: Settings, lay: _Layout):
     def one(params, s, t0, t1, ts, inputs, jumps, kinks):
         out = solve_dopri5(_Observed(model, ()), s, inputs, (t0, t1), params, ts=ts,
                            rtol=settings.rtol, atol=settings.atol, jump_ts=jumps,
-                           step_ts=kinks, max_steps=settings.max_steps)
+                           step_ts=kinks, max_steps=step_budget(settings, lay))
         return out["x_end"]
 
     return jax.jit(one)
@@ -638,7 +649,7 @@ DRIFT_LENGTH = 0.5
 AUTO_SAFETY = 2.0
 #: Automatic segments: at least this many samples per segment, at most this many segments.
 MIN_SEGMENT_SAMPLES = 10
-MAX_AUTO_SEGMENTS = 60
+MAX_AUTO_SEGMENTS = 64
 
 
 @lru_cache(maxsize=16)
@@ -650,7 +661,7 @@ def _trajectory_program(model, settings: Settings, lay: _Layout):
     def one(params, s, t0, t1, ts, inputs, jumps, kinks):
         out = solve_dopri5(_observed(model, lay), s, inputs, (t0, t1), params, ts=ts,
                            rtol=settings.rtol, atol=settings.atol, jump_ts=jumps,
-                           step_ts=kinks, max_steps=settings.max_steps)
+                           step_ts=kinks, max_steps=step_budget(settings, lay))
         return _select(lay, out)
 
     return jax.jit(one)
@@ -690,8 +701,10 @@ def auto_segments(model, params, experiment: Experiment, settings: Settings = Se
     predictions stay close to the data and depend on the parameters almost linearly — the
     least-squares problem of such a segment has no spurious minimum (a heading off by more
     than a quarter turn makes the position residuals fold back); beyond it a wrong start can
-    lock onto one. The segments are ``T_d /`` :data:`AUTO_SAFETY` long: ``S = ⌈AUTO_SAFETY ·
-    T / T_d⌉``, between 1 and :data:`MAX_AUTO_SEGMENTS`, with at least
+    lock onto one. The segments are at most ``T_d /`` :data:`AUTO_SAFETY` long: ``S = ⌈AUTO_SAFETY
+    · T / T_d⌉`` rounded up to a power of two (so that the start values of one log, and logs
+    of one length, mostly share a compiled program), between 1 and
+    :data:`MAX_AUTO_SEGMENTS`, with at least
     :data:`MIN_SEGMENT_SAMPLES` samples each. A log that never drifts gets ``S = 1`` (single
     shooting). ``info`` holds ``drift_time_s``, the channel that drifted first and ``S``.
     """
@@ -723,6 +736,7 @@ def auto_segments(model, params, experiment: Experiment, settings: Settings = Se
     if np.isfinite(T_d):
         first = e.channels[int(np.argmin(drift_at))]
     S = 1 if not np.isfinite(T_d) else int(math.ceil(AUTO_SAFETY * T / max(T_d, 1e-12)))
+    S = 1 << max(S - 1, 0).bit_length()         # a power of two: one compiled program serves
     S = max(1, min(S, MAX_AUTO_SEGMENTS, (e.t.size - 1) // MIN_SEGMENT_SAMPLES))
     return S, {"segments": S, "drift_time_s": T_d if np.isfinite(T_d) else None,
                "drifted_first": first, "log_duration_s": T}
@@ -818,7 +832,8 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
     status = "converged" if bool(ok) and reached else "failed"
     if not reached:
         msg = ("the simulation did not reach every sample at the final values (it stopped: "
-               "an event or a blow-up); the fit is not valid")
+               "an event, a blow-up, or more integration steps than [fit] max_steps = "
+               f"{step_budget(settings, lay)} per segment); the fit is not valid")
     elif not bool(ok):
         msg = f"Levenberg–Marquardt did not converge in {int(steps)} iterations"
     else:

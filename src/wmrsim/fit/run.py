@@ -375,7 +375,8 @@ def fit(scenario, data=None, params=None, out=None, *, segments: int | str | Non
         gof = out_["gof"]
         # a local minimum (residuals far above the noise) with automatic segments: shorter
         # segments, from the start values again
-        if not (auto and out_["est"].reached and gof is not None and not gof["passed"]
+        if not (auto and out_["est_final"].status == "converged" and gof is not None
+                and not gof["passed"]
                 and gof["residual_variance"] > _RETRY_VARIANCE and len(attempts) <= _RETRIES
                 and any(e.segments * 2 <= (e.t.size - 1) // 2 for e in exps)):
             break
@@ -487,7 +488,7 @@ def _away_from_bounds(scn, free, exps, settings, where, est):
     start values (the same compiled program), at most :data:`_BOUND_RESTARTS` times, and keep
     the lower cost."""
     for _ in range(_BOUND_RESTARTS):
-        if not est.reached:
+        if est.status != "converged":        # a failed fit is reported as such, not retried
             return est
         near = _near_bounds(free, est.theta)
         if not near:
@@ -501,7 +502,7 @@ def _away_from_bounds(scn, free, exps, settings, where, est):
                 start[fp.name] = start[fp.above] + (fp.start - other.start)
         trial = [dataclasses.replace(fp, start=start[fp.name]) for fp in free]
         est2 = estimate(scn.model, scn.params, trial, exps, settings, where)
-        if not (est2.reached and est2.cost < est.cost * (1 - 1e-9)):
+        if not (est2.status == "converged" and est2.cost < est.cost * (1 - 1e-9)):
             return est
         est = dataclasses.replace(est2, wall_s=est.wall_s + est2.wall_s,
                                   compile_s=est.compile_s + est2.compile_s)

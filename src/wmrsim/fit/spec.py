@@ -65,7 +65,7 @@ class FitSpec:
     rtol: float = 1e-10
     atol: float = 1e-12
     max_iter: int = 200
-    max_steps: int = 100_000
+    max_steps: int | None = None
     level: float = 0.95
     topics: dict = field(default_factory=dict)
 
