@@ -26,7 +26,12 @@ drift ±20 % on a shared machine; ratios measured in one run are the reliable fi
   Dormand–Prince on XLA's CPU backend for that model (bench/step_floor.py).
 * ``fit``: a fit against ``scipy.optimize.least_squares`` (finite differences over
   ``solve_ivp``) on the same log, target ≥ 20× faster, compile time apart; a 60 s, 100 Hz,
-  5-parameter skid-steer fit, target ≤ 5 s compile included (bench/fit.py).
+  5-parameter skid-steer fit of vx and ω, target ≤ 5 s compile included; the 60 s / 100 Hz
+  pose-and-speed skid-steer fit from 40 % off with automatic segments against scipy
+  (target ≤ 10 s compile included, the same or a lower cost); success rates over 20 random
+  starts within ±50 % per bundled and oracle fit (bench/fit.py).
+* ``fit_solver``: the own Levenberg–Marquardt loop against optimistix's on the bundled fits,
+  same residuals, same start (bench/fit_solver.py).
 * ``omni_gif_100``: a 100-frame 640×480 GIF of the omni robot, in-process after one warm-up.
   Target ≤ 2 s.
 """
@@ -201,11 +206,20 @@ def bench_fit() -> dict:
     return run()
 
 
+def bench_fit_solver() -> dict:
+    """The fit's own Levenberg–Marquardt against optimistix's (bench/fit_solver.py)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from fit_solver import run
+
+    return {"fits": run()}
+
+
 BENCHES = {"cold": bench_cold, "numba_peer": bench_numba_peer,
            "numba_trailers": bench_numba_trailers, "step_floor": bench_step_floor,
            "omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
            "trailers": bench_trailers, "skid_steer": bench_skid_steer, "batch": bench_batch,
-           "derive": bench_derive, "closed_loop": bench_closed_loop, "fit": bench_fit}
+           "derive": bench_derive, "closed_loop": bench_closed_loop, "fit": bench_fit,
+           "fit_solver": bench_fit_solver}
 
 
 def main(argv=None) -> int:

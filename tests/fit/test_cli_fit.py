@@ -74,3 +74,20 @@ def test_fit_scenarios_are_also_runnable_scenarios():
     for f in sorted(FIT.glob("*.toml")):
         scn = load_scenario(f)
         assert "fit" in scn.raw and scn.inputs, f
+
+
+@pytest.mark.parametrize("value, what", [("0", "expected an integer ≥ 1"),
+                                         ("many", "expected an integer ≥ 1 or auto")])
+def test_bad_segments_on_the_command_line_exit_2(scenario, tmp_path, capsys, value, what):
+    code = main(["fit", str(scenario), "--segments", value, "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and what in err and "segments" in err, err
+    assert "Traceback" not in err
+
+
+def test_hold_must_name_a_free_parameter(scenario, tmp_path, capsys):
+    text = scenario.read_text().replace('segments = 8', 'segments = 8\nhold = ["Q"]')
+    scenario.write_text(text)
+    code = main(["fit", str(scenario), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and "hold = 'Q' is not a free parameter" in err, err

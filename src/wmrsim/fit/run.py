@@ -362,6 +362,10 @@ def fit(scenario, data=None, params=None, out=None, *, segments: int | str | Non
     where = f"{scn.source}: fit"
     settings = Settings(rtol=spec.rtol, atol=spec.atol, max_steps=spec.max_steps,
                         max_iter=spec.max_iter)
+    for h in spec.hold:
+        if h not in [fp.name for fp in free]:
+            raise InputError(f"hold = {h!r} is not a free parameter (free: "
+                             f"{', '.join(fp.name for fp in free)})", f"{where}.hold")
     free, bound_notes = _physical_bounds(scn, free, where)
     checks = _validation_experiments(scn, spec, validate, assumed, warns)
     auto = spec.segments is None
@@ -524,10 +528,6 @@ def _fit_once(scn, spec, free, exps, settings, where) -> dict:
     V = np.asarray(summ.get("null_directions", np.zeros((len(free), 0))), float)
     held: list[str] = []
     if V.size and V.shape[1]:
-        for h in spec.hold:
-            if h not in names:
-                raise InputError(f"hold = {h!r} is not a free parameter (free: "
-                                 f"{', '.join(names)})", f"{where}.hold")
         held = list(choose_held(names, V, preferred=spec.hold))
     final_free, est_final, summ_final, combos = free, est, summ, []
     if held and len(held) < len(free) and est.reached:
@@ -550,7 +550,7 @@ def _fit_once(scn, spec, free, exps, settings, where) -> dict:
                                   np.array([ses[n] for n in names]), held, V)
         except ValueError:
             combos = []
-    elif held:                    # nothing the data determine: every parameter stays at its start
+    elif held and len(held) >= len(free):  # nothing determined: every parameter at its start
         held = list(names)
         final_free = []
         est_final = dataclasses.replace(est, theta=np.zeros(0))
