@@ -99,8 +99,12 @@ def run(names=None) -> list:
     files = sorted((ROOT / "scenarios" / "fit").glob("*.toml"))
     if names:
         files = [f for f in files if f.stem in names]
+    out = []
     with float64():
-        return [compare(f) for f in files]
+        for f in files:
+            out.append(compare(f))
+            print(json.dumps(out[-1]), file=sys.stderr, flush=True)
+    return out
 
 
 if __name__ == "__main__":

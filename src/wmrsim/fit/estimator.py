@@ -522,13 +522,14 @@ def _marquardt(rj, z0, settings: Settings):
     info)`` at the best point, ``info`` the final ``pred_GN``, cost (with the continuity
     rows), λ and the number of rejected trials.
 
-    optimistix's ``LevenbergMarquardt`` (fed the same Jacobian through a ``custom_jvp``, on
-    the same residuals, continuity σ/10) was measured against this loop on the bundled fits:
-    the odometry log 7 iterations against 6 (the same cost); the reversing-trailer log 68
-    against 10 (a cost lower by 0.06, well under the ½ of one standard error); the 20-segment
-    skid-steer pose log not converged in 300 s against 15 iterations in 12.5 s. Its damping
-    ``λ I`` is not scale-free: the segment states (metres) and the friction parameters
-    (newtons) differ by orders of magnitude in their Jacobian columns.
+    Kept against optimistix's ``LevenbergMarquardt`` on the problem rescaled by the start
+    Jacobian's column norms (Marquardt's scaling fixed at the start), same residuals, same
+    start (``python bench/fit_solver.py``): the odometry fit 6 iterations in 0.31 s against
+    13 steps in 3.2 s (equal costs); the 8-segment reversing-trailer fit 36 iterations in
+    2.2 s against no result within the bench's 400 s cap; before that, with ``λ I``
+    damping, the 20-segment skid-steer pose log had not converged in 300 s against 15
+    iterations. A scaling fixed at the start does not follow the Jacobian's columns as they
+    change, and its steps solve the full system rather than the compressed one.
     """
     import jax
     import jax.numpy as jnp
@@ -737,7 +738,8 @@ def auto_segments(model, params, experiment: Experiment, settings: Settings = Se
         first = e.channels[int(np.argmin(drift_at))]
     S = 1 if not np.isfinite(T_d) else int(math.ceil(AUTO_SAFETY * T / max(T_d, 1e-12)))
     S = 1 << max(S - 1, 0).bit_length()         # a power of two: one compiled program serves
-    S = max(1, min(S, MAX_AUTO_SEGMENTS, (e.t.size - 1) // MIN_SEGMENT_SAMPLES))
+    cap = max(1, min(MAX_AUTO_SEGMENTS, (e.t.size - 1) // MIN_SEGMENT_SAMPLES))
+    S = min(S, 1 << (cap.bit_length() - 1))     # the largest power of two within the caps
     return S, {"segments": S, "drift_time_s": T_d if np.isfinite(T_d) else None,
                "drifted_first": first, "log_duration_s": T}
 
