@@ -52,34 +52,17 @@ def refusal(model, params) -> str | None:
 
 def _with(params, free, j: int, value: float):
     """``params`` with the free parameter ``free[j]`` set to ``value``, the others at their
-    start values (host; a robot symbol through its map into the wheel table)."""
-    import equinox as eqx
+    start values (:func:`~.params.set_values`, which also maps a robot symbol into the
+    wheel table), as host numpy arrays."""
+    import jax
 
-    fp = free[j]
-    if fp.link is not None:
-        from .._float64 import float64
-        from .params import set_values
+    from .._float64 import float64
+    from .params import set_values
 
-        theta = [f.start for f in free]
-        theta[j] = value
-        with float64():
-            out = set_values(params, free, np.asarray(theta, float))
-        import jax
-
-        return jax.tree_util.tree_map(np.asarray, out)
-
-    def get(p, _path=fp.path):
-        for k in _path:
-            p = getattr(p, k)
-        return p
-
-    old = get(params)
-    if fp.index is None:
-        new = np.float64(value)
-    else:
-        new = np.array(old, dtype=float, copy=True)
-        new[list(fp.index)] = value
-    return eqx.tree_at(get, params, new)
+    theta = np.array([f.start for f in free], dtype=float)
+    theta[j] = value
+    with float64():
+        return jax.tree_util.tree_map(np.asarray, set_values(params, free, theta))
 
 
 def _edge(ok, start: float, direction: float, scale: float) -> float:

@@ -91,6 +91,14 @@ def _names(v, where) -> tuple[str, ...]:
     return tuple(v)
 
 
+def _files(v, base: Path, where) -> tuple[Path, ...]:
+    """A log file name or a non-empty list of them, resolved against ``base``."""
+    d = [v] if isinstance(v, str) else v
+    if not isinstance(d, list) or not d or not all(isinstance(s, str) and s for s in d):
+        raise InputError(f"{shown(v)}: expected a log file name or a list of them", where)
+    return tuple(base / s for s in d)
+
+
 def _int(v, lo, hi, where) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
         raise InputError(f"{shown(v)}: expected an integer from {lo} to {hi}", where)
@@ -106,24 +114,13 @@ def read_fit_table(data: Mapping | None, base: Path, where: str = "fit") -> FitS
     kw: dict = {}
     if "params" in data:
         kw["params"] = _names(data["params"], f"{where}.params")
-    if "data" in data:
-        d = data["data"]
-        d = [d] if isinstance(d, str) else d
-        if not isinstance(d, list) or not d or not all(isinstance(s, str) and s for s in d):
-            raise InputError(f"{shown(data['data'])}: expected a log file name or a list of "
-                             "them", f"{where}.data")
-        kw["data"] = tuple(base / s for s in d)
+    for key in ("data", "validate"):
+        if key in data:
+            kw[key] = _files(data[key], base, f"{where}.{key}")
     if "segments" in data and data["segments"] != "auto":
         kw["segments"] = _int(data["segments"], 1, 1000, f"{where}.segments")
     if "hold" in data:
         kw["hold"] = _names(data["hold"], f"{where}.hold")
-    if "validate" in data:
-        d = data["validate"]
-        d = [d] if isinstance(d, str) else d
-        if not isinstance(d, list) or not d or not all(isinstance(s, str) and s for s in d):
-            raise InputError(f"{shown(data['validate'])}: expected a log file name or a list "
-                             "of them", f"{where}.validate")
-        kw["validate"] = tuple(base / s for s in d)
     for k in ("time", "interp"):
         if k in data:
             if not isinstance(data[k], str) or not data[k]:
