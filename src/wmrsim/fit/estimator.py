@@ -805,10 +805,7 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
     data = (params, jarrays, sigma_c, jnp.asarray(theta0))
     tic = time.perf_counter()
     exe, compile_s = _compiled(run, key, z0, data)
-    z, ok, steps, r, Jz, info = exe(z0, data)
-    import os
-    if os.environ.get("WMRSIM_FIT_DEBUG"):
-        print({k: np.asarray(v) for k, v in info.items()})
+    z, ok, steps, r, Jz, _solver_info = exe(z0, data)
     p = len(free)
     z, r, Jz = np.asarray(z), np.asarray(r), np.array(Jz)
     theta = np.asarray(from_phi(free, jnp.asarray(z[:p])))
