@@ -33,6 +33,9 @@ __all__ = ["model_bounds", "refusal"]
 
 _EXPAND = 40
 _BISECT = 60
+#: The bisection stops when the boundary is bracketed to this fraction of its magnitude (the
+#: value kept is the last accepted one, so every value inside is valid either way).
+_RESOLUTION = 1e-9
 
 
 def refusal(model, params) -> str | None:
@@ -80,7 +83,7 @@ def _edge(ok, start: float, direction: float, scale: float) -> float:
         return direction * math.inf
     for _ in range(_BISECT):
         mid = 0.5 * (good + bad)
-        if mid in (good, bad):
+        if mid in (good, bad) or abs(bad - good) <= _RESOLUTION * max(abs(good), scale):
             break
         if ok(mid):
             good = mid

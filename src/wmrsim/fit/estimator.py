@@ -27,8 +27,9 @@ with the start values run segment by segment from those measured states.
 **Solver**: Levenberg–Marquardt with Marquardt's scaling (:func:`_marquardt`) on ``z = (φ,
 s_1, …)`` with ``θ = θ(φ)`` the bound transformations of :mod:`.params`. The Jacobian is
 computed in forward mode, ``jax.jacfwd`` of each segment's samples with respect to ``(θ,
-s_k)`` (few parameters, many samples), vmapped over the segments (all logs' segments in one
-batch), so each iteration costs one forward-mode solve per segment. Everything runs inside
+s_k)`` (few parameters, many samples), segment after segment on the CPU (vectorised over the
+segments on an accelerator: :func:`_vmap_segments`), so each iteration costs one forward-mode
+solve per segment. Everything runs inside
 one compiled program per (model structure, free parameters, array shapes); new data and new
 start values reuse it.
 """
@@ -38,7 +39,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
@@ -107,7 +108,10 @@ class Estimate:
     measurements; ``jac`` (R, p + q) ``∂r/∂(θ, s)`` at the optimum; ``cost`` ``½ Σ r²`` over
     the measurement rows; ``iterations``; ``status`` ``"converged"`` | ``"failed"``;
     ``message``; ``predictions`` one (n, k) array per experiment (the model's channels at the
-    samples); ``reached`` whether every sample was simulated; ``wall_s``, ``compile_s``.
+    samples); ``reached`` whether every sample was simulated; ``wall_s``, ``compile_s``;
+    ``solver`` the Levenberg–Marquardt loop's last state: ``rejected`` (trial points not
+    accepted), ``predicted_decrease`` (the Gauss–Newton step's, at the end), ``damping`` (λ)
+    and ``cost_with_continuity`` (with the shooting-continuity rows).
     """
 
     theta: np.ndarray
@@ -125,6 +129,7 @@ class Estimate:
     compile_s: float = 0.0
     n_params: int = 0
     at_bound: tuple[bool, ...] = ()
+    solver: dict = field(default_factory=dict)
 
 
 # -- static description of the problem's layout ---------------------------------------------------
@@ -373,6 +378,7 @@ def _all_rj(model, free, settings, lay: _Layout, base, theta, nuis, a, sigma_c):
     p = len(free)
     q = len(lay.nuis)
     obs = _observed(model, lay)
+    vmapped = B > 1 and _vmap_segments()
     seg_of = np.array([b for b, _ in lay.nuis], dtype=int)
     st_of = np.array([i for _, i in lay.nuis], dtype=int)
     M = np.zeros((B, n_x, q))                  # M[b, i, c] = 1: state i of segment b is c
@@ -386,16 +392,18 @@ def _all_rj(model, free, settings, lay: _Layout, base, theta, nuis, a, sigma_c):
         params = set_values(base, free, th)
         out = solve_dopri5(obs, s, inputs, (t0, t1), params, ts=ts, rtol=settings.rtol,
                            atol=settings.atol, jump_ts=jumps, step_ts=kinks,
-                           max_steps=step_budget(settings, lay), batched=B > 1)
+                           max_steps=step_budget(settings, lay), batched=vmapped)
         pred = _select(lay, out)
         vec = jnp.concatenate([pred.reshape(-1), out["x_end"]])
         return vec, (pred, out["x_end"])
 
     jac = jax.jacfwd(seg, argnums=(0, 1), has_aux=True)
     args = (starts, a["t0"], a["t1"], a["ts"], a["inputs"], a["jumps"], a["kinks"])
-    if B > 1:
+    if B > 1 and vmapped:
         (j_th, j_s), (pred, x_end) = jax.vmap(jac, in_axes=(None, 0, 0, 0, 0, 0, 0, 0))(
             theta, *args)
+    elif B > 1:
+        (j_th, j_s), (pred, x_end) = jax.lax.map(lambda one: jac(theta, *one), args)
     else:
         one = jax.tree_util.tree_map(lambda v: v[0], args)
         (j_th, j_s), (pred, x_end) = jac(theta, *one)
@@ -443,6 +451,18 @@ def _all_rj(model, free, settings, lay: _Layout, base, theta, nuis, a, sigma_c):
     return jnp.concatenate(r), J, (Jc, jnp.concatenate(rc)), pred, reached
 
 
+def _vmap_segments() -> bool:
+    """Whether the segments are integrated as one vectorised batch (``jax.vmap``: every
+    lane steps until the slowest segment is done) or one after another (``lax.map``: each
+    segment takes only its own steps). On the CPU one after another is faster and compiles
+    to a smaller program — on the 60 s, 100 Hz skid-steer log with 8 segments (``python
+    bench/fit.py rough``) the iterations took 2.5× less time and the compile 20 % less; a
+    vectorised batch is kept for accelerators, where the lanes run in parallel."""
+    import jax
+
+    return jax.default_backend() != "cpu"
+
+
 def _compress(Jb, rb):
     """Each segment's measurement rows as a square system with the same least-squares
     geometry: ``J_b = Q_b R_b`` (thin QR), ``(R_b, Q_bᵀ r_b)``. A segment's rows depend only
@@ -477,7 +497,7 @@ def _programs(model, free: tuple, settings: Settings, lay: _Layout):
         return r, Jz, Jcz, rc
 
     def run(z0, data):
-        return _marquardt(lambda z: rj_z(z, data), z0, settings)
+        return _marquardt(lambda z: rj_z(z, data), z0, settings, _sizes(lay, p))
 
     return jax.jit(run)
 
@@ -497,7 +517,15 @@ FTOL = 1e-9
 STUCK_FTOL = 1e-6
 
 
-def _marquardt(rj, z0, settings: Settings):
+def _sizes(lay: _Layout, p: int) -> tuple[int, int]:
+    """The rows of :func:`_all_rj`'s full system and of its compressed one, for ``p`` free
+    parameters: ``(R, Rc)``."""
+    k = len(lay.kinds)
+    cont = len(lay.joins) * lay.n_x
+    return lay.B * lay.m * k + cont, lay.B * min(lay.m * k, p + lay.n_x) + cont
+
+
+def _marquardt(rj, z0, settings: Settings, rows: tuple[int, int] | None = None):
     """Levenberg–Marquardt with Marquardt's scaling, one residual-and-Jacobian evaluation per
     iteration (``rj(z) -> (r, J, Jc, rc)``: the full system and the compressed one of
     :func:`_compress`), in one ``lax.while_loop``.
@@ -520,7 +548,8 @@ def _marquardt(rj, z0, settings: Settings):
     :data:`STUCK_FTOL` · cost (a minimum to the simulation's precision when below), or after
     ``max_iter`` evaluations. Returns ``(z, converged, evaluations, r, J,
     info)`` at the best point, ``info`` the final ``pred_GN``, cost (with the continuity
-    rows), λ and the number of rejected trials.
+    rows), λ and the number of rejected trials. ``rows`` ``(R, Rc)``: the lengths of ``r`` and
+    ``rc`` where the caller knows them (otherwise ``rj`` is traced once more to find them).
 
     Kept against optimistix's ``LevenbergMarquardt`` on the problem rescaled by the start
     Jacobian's column norms (Marquardt's scaling fixed at the start), same residuals, same
@@ -591,8 +620,9 @@ def _marquardt(rj, z0, settings: Settings):
                 "it": s["it"] + 1, "rejected": s["rejected"] + jnp.where(acc, 0, 1),
                 "done": conv | stuck, "conv": conv}
 
-    shapes = jax.eval_shape(rj, z0)
-    s0 = {"z": z0, "r": jnp.zeros(shapes[0].shape), "J": jnp.zeros(shapes[1].shape),
+    if rows is None:                    # (tracing ``rj`` once more only for its shapes)
+        rows = jax.eval_shape(rj, z0)[0].shape[0], jax.eval_shape(rj, z0)[3].shape[0]
+    s0 = {"z": z0, "r": jnp.zeros(rows[0]), "J": jnp.zeros((rows[0], n)),
           "cost": jnp.asarray(jnp.inf), "lam": jnp.asarray(1e-3), "nu": jnp.asarray(2.0),
           "z_t": z0, "pred_t": jnp.asarray(jnp.inf), "pred_gn": jnp.asarray(jnp.inf),
           "d": jnp.ones(n), "g": jnp.zeros(n), "S": jnp.zeros(n), "Vt": jnp.zeros((n, n)),
@@ -626,21 +656,6 @@ def _compiled(run, key, z0, data):
     return exe, time.perf_counter() - tic
 
 
-@lru_cache(maxsize=16)
-def _segment_program(model, settings: Settings, lay: _Layout):
-    import jax
-
-    from ..sim.integrate import solve_dopri5
-
-    def one(params, s, t0, t1, ts, inputs, jumps, kinks):
-        out = solve_dopri5(_Observed(model, ()), s, inputs, (t0, t1), params, ts=ts,
-                           rtol=settings.rtol, atol=settings.atol, jump_ts=jumps,
-                           step_ts=kinks, max_steps=step_budget(settings, lay))
-        return out["x_end"]
-
-    return jax.jit(one)
-
-
 #: Automatic segments: the drift a start-value simulation may accumulate over one segment —
 #: an angle channel (unit rad) 0.5 rad, a length channel (unit m) half the distance the
 #: measured point has moved (a heading off by 0.5 rad) plus 3σ — and the safety factor on
@@ -654,7 +669,9 @@ MAX_AUTO_SEGMENTS = 64
 
 
 @lru_cache(maxsize=16)
-def _trajectory_program(model, settings: Settings, lay: _Layout):
+def _chunk_program(model, settings: Settings, lay: _Layout):
+    """One piece of a log simulated from a given state (nothing differentiated), compiled:
+    ``(params, s, t0, t1, ts, inputs, jumps, kinks) -> (channels at ts (m, k), x(t1))``."""
     import jax
 
     from ..sim.integrate import solve_dopri5
@@ -663,28 +680,66 @@ def _trajectory_program(model, settings: Settings, lay: _Layout):
         out = solve_dopri5(_observed(model, lay), s, inputs, (t0, t1), params, ts=ts,
                            rtol=settings.rtol, atol=settings.atol, jump_ts=jumps,
                            step_ts=kinks, max_steps=step_budget(settings, lay))
-        return _select(lay, out)
+        return _select(lay, out), out["x_end"]
 
     return jax.jit(one)
+
+
+def _chunks(n: int) -> int:
+    """The pieces a log of ``n`` samples is simulated in before the fit: the largest power
+    of two within the automatic segments' caps (:data:`MAX_AUTO_SEGMENTS`,
+    :data:`MIN_SEGMENT_SAMPLES`), so that every automatic segment count divides it."""
+    cap = max(1, min(MAX_AUTO_SEGMENTS, (n - 1) // MIN_SEGMENT_SAMPLES))
+    return 1 << (cap.bit_length() - 1)
+
+
+def _chained(model, params, e: Experiment, settings: Settings, where: str,
+             segments: int = 1):
+    """``e`` simulated over its whole log with ``params``, piece after piece with one
+    compiled program (:func:`_chunk_program`; the pieces of :func:`_chunks`, or the segments
+    themselves where their count does not divide it), from ``e.x0`` and, where ``segments``
+    > 1, from the segment starts: the end state of the previous segment (its start, where
+    the simulation did not reach the end) with the measured states replaced by the log's.
+    Returns the channels ``(n, k)`` (NaN where not reached) and the segment start states
+    ``(segments, n_x)``. The start-value simulation of :func:`auto_segments` (one segment)
+    and the segment states of :func:`estimate` share the program: a fit compiles one
+    primal simulation per log shape."""
+    import jax
+    import jax.numpy as jnp
+
+    C = _chunks(e.t.size)
+    if segments > C or C % segments:
+        C = segments
+    one = Experiment(e.x0, e.inputs, e.t, e.channels, e.y, e.sigma, C, e.name, e.x0_free)
+    lay, arrays, cuts, counts = _pack(model, [one], where)
+    run = _chunk_program(model, settings, lay)
+    a = jax.tree_util.tree_map(jnp.asarray, arrays)
+    meas = {i: c for c, (kind, i) in enumerate(lay.kinds) if kind == "x"}
+    per = C // segments
+    s = np.asarray(e.x0, float).copy()
+    start, starts, preds = s.copy(), [s.copy()], []
+    for c in range(C):
+        if c and c % per == 0:
+            nxt = np.where(np.isfinite(s), s, start)
+            for i, col in meas.items():
+                nxt[i] = e.y[cuts[0][c], col]
+            start = s = nxt
+            starts.append(nxt.copy())
+        piece = jax.tree_util.tree_map(lambda v, _c=c: v[_c], (
+            a["t0"], a["t1"], a["ts"], a["inputs"], a["jumps"], a["kinks"]))
+        pred, end = run(params, jnp.asarray(s), *piece)
+        preds.append(np.asarray(pred)[:counts[0][c]])
+        s = np.array(end)
+    return np.concatenate(preds), np.array(starts)
 
 
 @with_float64
 def simulate_channels(model, params, experiment: Experiment, settings: Settings = Settings(),
                       where: str = "fit") -> np.ndarray:
     """The measured channels of ``experiment`` (n, k) simulated over its whole log from its
-    initial state ``x0`` with ``params`` (single shooting, nothing fitted); NaN where the
-    simulation did not reach a sample."""
-    import jax
-    import jax.numpy as jnp
-
-    e = experiment
-    one = Experiment(e.x0, e.inputs, e.t, e.channels, e.y, e.sigma, 1, e.name, e.x0_free)
-    lay, arrays, _, _ = _pack(model, [one], where)
-    a = jax.tree_util.tree_map(lambda v: jnp.asarray(v)[0], arrays)
-    run = _trajectory_program(model, settings, lay)
-    pred = np.array(run(params, a["x0"], a["t0"], a["t1"], a["ts"], a["inputs"],
-                        a["jumps"], a["kinks"]))[:e.t.size]
-    return pred
+    initial state ``x0`` with ``params`` (nothing fitted, no segment restarts: a prediction of
+    the whole log); NaN where the simulation did not reach a sample."""
+    return _chained(model, params, experiment, settings, where)[0]
 
 
 @with_float64
@@ -744,31 +799,18 @@ def auto_segments(model, params, experiment: Experiment, settings: Settings = Se
                "drifted_first": first, "log_duration_s": T}
 
 
-def _initial_nuisance(model, settings, lay: _Layout, a, params, experiments, cuts):
+def _initial_nuisance(model, settings, lay: _Layout, params, experiments, where):
     """Start values of the nuisance parameters: the free initial states from the log's first
     row (they start there), the segment states from the measured channels at the segment
     starts and, for states the log does not measure, from a start-value simulation run
-    segment by segment from those measured states (module docstring)."""
-    import jax
-
-    meas = {i: c for c, (kind, i) in enumerate(lay.kinds) if kind == "x"}
-    run = _segment_program(model, settings, lay)
+    segment by segment from those measured states (module docstring; :func:`_chained`)."""
     start = {}
     b = 0
-    for e, idx in zip(experiments, cuts):
-        s = np.asarray(e.x0, float).copy()
-        start[b] = s.copy()
-        for k in range(e.segments - 1):
-            one = jax.tree_util.tree_map(lambda v, _b=b: v[_b], (
-                a["t0"], a["t1"], a["ts"], a["inputs"], a["jumps"], a["kinks"]))
-            end = np.asarray(run(params, s, *one))
-            nxt = np.where(np.isfinite(end), end, s)
-            for i, c in meas.items():
-                nxt[i] = e.y[idx[k + 1], c]
-            b += 1
-            start[b] = nxt.copy()
-            s = nxt
-        b += 1
+    for e in experiments:
+        _, starts = _chained(model, params, e, settings, where, e.segments)
+        for k in range(e.segments):
+            start[b + k] = starts[k]
+        b += e.segments
     return np.array([start[bb][i] for bb, i in lay.nuis])
 
 
@@ -799,13 +841,16 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
     key = (model, free, settings, lay)
     run = _programs(*key)
     jarrays = jax.tree_util.tree_map(jnp.asarray, arrays)
-    nuis0 = _initial_nuisance(model, settings, lay, jarrays, params, experiments, cuts)
+    nuis0 = _initial_nuisance(model, settings, lay, params, experiments, where)
     theta0 = np.array([fp.start for fp in free])
     z0 = jnp.asarray(np.concatenate([to_phi(free, theta0), nuis0]))
     data = (params, jarrays, sigma_c, jnp.asarray(theta0))
     tic = time.perf_counter()
     exe, compile_s = _compiled(run, key, z0, data)
-    z, ok, steps, r, Jz, _solver_info = exe(z0, data)
+    z, ok, steps, r, Jz, info = exe(z0, data)
+    solver = {"rejected": int(info["rejected"]),
+              "predicted_decrease": float(info["pred_gn"]), "damping": float(info["lam"]),
+              "cost_with_continuity": float(info["cost_total"])}
     p = len(free)
     z, r, Jz = np.asarray(z), np.asarray(r), np.array(Jz)
     theta = np.asarray(from_phi(free, jnp.asarray(z[:p])))
@@ -848,4 +893,4 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
                     iterations=int(steps), status=status, message=msg,
                     predictions=predictions, reached=reached, wall_s=wall,
                     compile_s=compile_s, n_params=p,
-                    at_bound=tuple(bool(x) for x in at_bound))
+                    at_bound=tuple(bool(x) for x in at_bound), solver=solver)

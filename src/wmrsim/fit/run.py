@@ -372,20 +372,25 @@ def fit(scenario, data=None, params=None, out=None, *, segments: int | str | Non
     seg_info = []
     if auto:
         exps = [_auto(scn, e, settings, where, seg_info) for e in exps]
-    attempts = []
+    attempts, tried = [], []
     while True:
         out_ = _fit_once(scn, spec, free, exps, settings, where)
         attempts.append(out_)
+        tried.append(exps)
         gof = out_["gof"]
-        # a local minimum (residuals far above the noise) with automatic segments: shorter
-        # segments, from the start values again
-        if not (auto and out_["est_final"].status == "converged" and gof is not None
-                and not gof["passed"]
-                and gof["residual_variance"] > _RETRY_VARIANCE and len(attempts) <= _RETRIES
+        # a local minimum (residuals far above the noise; or a retry that failed) with
+        # automatic segments: shorter segments, from the start values again
+        converged = out_["est_final"].status == "converged"
+        if not (auto and len(attempts) <= _RETRIES
+                and (len(attempts) > 1 or converged)
+                and (not converged or (gof is not None and not gof["passed"]
+                                       and gof["residual_variance"] > _RETRY_VARIANCE))
                 and any(e.segments * 2 <= (e.t.size - 1) // 2 for e in exps)):
             break
         exps = [dataclasses.replace(e, segments=min(2 * e.segments, (e.t.size - 1) // 2))
                 for e in exps]
+    best = _best_attempt(attempts)
+    out_, exps = attempts[best], tried[best]
     res = _result(scn, spec, free, exps, out_, attempts, assumed, warns, bound_notes, seg_info,
                   checks, settings)
     if out is not None:
@@ -395,9 +400,20 @@ def fit(scenario, data=None, params=None, out=None, *, segments: int | str | Non
 
 #: Automatic segments: a fit whose residual variance is above this (a local minimum rather
 #: than a model that misses an effect) is tried again with twice the segments, at most
-#: :data:`_RETRIES` times.
+#: :data:`_RETRIES` times (a retry that fails is retried too: the first attempt's verdict
+#: stands only if it was not a wrong basin).
 _RETRY_VARIANCE = 10.0
 _RETRIES = 2
+
+
+def _best_attempt(attempts) -> int:
+    """The attempt a fit reports: of those whose solver converged with every sample
+    reached, the one with the lowest measurement cost (a retry with more segments that lands
+    in a worse basin, or fails, does not replace a better result); the last attempt when none
+    converged."""
+    ok = [i for i, a in enumerate(attempts) if a["est_final"].status == "converged"
+          and a["est_final"].reached]
+    return min(ok, key=lambda i: attempts[i]["est_final"].cost) if ok else len(attempts) - 1
 
 
 def _auto(scn, e: Experiment, settings, where, info: list) -> Experiment:
@@ -716,6 +732,8 @@ def _report(scn, spec, free, final_free, est, est_final, summ, summ_final, held,
         "message": msg, "parameters": pars,
         "correlation": corr,
         "cost": est_final.cost, "iterations": est_final.iterations,
+        "solver": {k: _f(v) if isinstance(v, float) else v
+                   for k, v in est_final.solver.items()},
         "residual_variance": _f(summ_final["residual_variance"]), "dof": summ_final["dof"],
         "confidence_level": spec.level, "t_quantile": summ_final["t_quantile"],
         "identifiability": {
