@@ -8,15 +8,72 @@ half-written file.
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import json
 import os
+import shutil
+import stat
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "write_csv", "write_json"]
+__all__ = ["atomic_write_bytes", "atomic_write_text", "write_csv", "write_json",
+           "WRITE_ERRNOS", "write_error", "remove_entry", "pid_alive"]
+
+#: The ``errno`` values of a write that failed for want of room or of a writable disk.
+WRITE_ERRNOS = frozenset(getattr(errno, n) for n in ("ENOSPC", "EDQUOT", "EFBIG", "EROFS",
+                                                     "EIO") if hasattr(errno, n))
+
+
+def write_error(exc, target) -> Exception | None:
+    """A :class:`~wmrsim.errors.WriteError` naming ``target`` for ``exc`` when it is an
+    :class:`OSError` whose ``errno`` is in :data:`WRITE_ERRNOS` (a full disk while writing
+    the output ``target``); None for any other exception (left as it is). The message names
+    the target and the reason, not the hidden temporary file the write went to."""
+    from .errors import WriteError
+
+    if isinstance(exc, WriteError) or not isinstance(exc, OSError) \
+            or exc.errno not in WRITE_ERRNOS:
+        return None
+    why = exc.strerror or os.strerror(exc.errno)
+    return WriteError(f"{target}: cannot write the results: {why} (errno {exc.errno}); "
+                      "nothing of this write was kept and what was there before is as it was",
+                      exc.errno)
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` may still be running (the owner of a hidden staging or
+    temporary entry named after it): False only when the system says there is no such
+    process; this process, someone else's, or a pid that cannot be asked about count as
+    alive (their entries are left alone)."""
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (OSError, OverflowError):   # PermissionError: someone else's process
+        return True
+    return True
+
+
+def remove_entry(p: str | Path) -> None:
+    """Remove the directory entry ``p`` without following a symbolic link: a link or a file
+    is unlinked, a real folder removed with its contents (:func:`shutil.rmtree` removes links
+    inside as links). Nothing when ``p`` is not there; errors ignored (best effort)."""
+    try:
+        mode = os.lstat(p).st_mode
+    except OSError:
+        return
+    try:
+        if stat.S_ISDIR(mode):
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            os.unlink(p)
+    except OSError:
+        pass
 
 
 def write_csv(path: str | Path, header, rows: np.ndarray) -> None:

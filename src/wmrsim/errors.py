@@ -11,8 +11,8 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable, Mapping
 
-__all__ = ["WmrsimError", "InputError", "LayoutError", "DeprecatedKeyWarning", "suggest",
-           "check_keys", "shown"]
+__all__ = ["WmrsimError", "InputError", "WriteError", "LayoutError", "DeprecatedKeyWarning",
+           "suggest", "check_keys", "shown"]
 
 
 class WmrsimError(Exception):
@@ -51,6 +51,20 @@ def _cut(text: str, limit: int) -> str:
     left = f" … ({len(text) - limit} characters left out) … "
     keep = limit - len(left)
     return text[:keep - keep // 4] + left + text[len(text) - keep // 4:]
+
+
+class WriteError(WmrsimError, OSError):
+    """Results that could not be written for want of room or a writable disk (``ENOSPC``,
+    ``EDQUOT``, ``EFBIG``, ``EROFS``, ``EIO``): the message names the output and the reason;
+    what was written before stays as it was. An :class:`OSError` too (``errno`` kept), and
+    not an :class:`InputError`: the command line's exit status 1."""
+
+    def __init__(self, message: str, errno_: int | None = None):
+        super().__init__(message)
+        self.errno = errno_
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
 
 
 class LayoutError(InputError):

@@ -265,7 +265,8 @@ def test_sigterm_during_an_export_leaves_the_previous_file_and_no_temporary(tmp_
 
     pytest.importorskip("mcap")
     f = run_folder(tmp_path, make_bicycle(n=30_000, t1=300.0))
-    (f / "trajectory.mcap").write_bytes(b"previous")
+    previous = b"\x89MCAP0\r\n previous"    # an earlier MCAP (only those are replaced)
+    (f / "trajectory.mcap").write_bytes(previous)
     p = subprocess.Popen([sys.executable, "-m", "wmrsim.cli", "export", str(f), "--to", "mcap"],
                          cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT / "src")},
                          stderr=subprocess.PIPE, text=True)
@@ -277,7 +278,7 @@ def test_sigterm_during_an_export_leaves_the_previous_file_and_no_temporary(tmp_
     assert p.wait(60) == 143 and "terminated" in p.stderr.read()
     assert sorted(x.name for x in f.iterdir()) == ["meta.json", "trajectory.csv",
                                                     "trajectory.mcap"]
-    assert (f / "trajectory.mcap").read_bytes() == b"previous"
+    assert (f / "trajectory.mcap").read_bytes() == previous
 
 
 def test_a_failed_run_exports_what_it_computed_and_says_so(tmp_path, capsys, bicycle):

@@ -46,7 +46,10 @@ from .frames import (
     yaw_quaternion,
 )
 
-__all__ = ["to_mcap", "to_mcap_robots", "schema"]
+__all__ = ["to_mcap", "to_mcap_robots", "schema", "MCAP_MAGIC"]
+
+#: The first bytes of every MCAP file (an existing file is replaced only when it starts so).
+MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 def schema(name: str) -> dict:
@@ -202,7 +205,7 @@ def _write(path, items, start_ns: int, world_frame: str, base_frame: str) -> dic
     frames_seen: list[str] = []
     skipped: dict[str, int] = {}
     notes: list[str] = []
-    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+    with atomic_path(path, magic=(MCAP_MAGIC,), what="MCAP") as tmp, open(tmp, "wb") as f:
         w = mw.Writer(f)
         w.start(profile="", library="wmrsim")
         sids: dict[str, int] = {}

@@ -22,7 +22,11 @@ import numpy as np
 from ._atomic import atomic_path
 from .mcap_file import need
 
-__all__ = ["dataset", "to_netcdf", "to_zarr", "NETCDF_FORMATS"]
+__all__ = ["dataset", "to_netcdf", "to_zarr", "NETCDF_FORMATS", "NETCDF_MAGIC"]
+
+#: The first bytes of a NetCDF file: NetCDF-4 (HDF5) and the classic formats. An existing file
+#: is replaced only when it starts with one of them (:mod:`._atomic`).
+NETCDF_MAGIC = (b"\x89HDF\r\n\x1a\n", b"CDF\x01", b"CDF\x02", b"CDF\x05")
 
 
 def _version() -> str:
@@ -125,7 +129,7 @@ def to_netcdf(obj, path, *, format: str = "NETCDF4") -> dict:
     ds = _as_dataset(obj)
     for m in mods:
         need(m, "netcdf")
-    with atomic_path(path) as tmp:
+    with atomic_path(path, magic=NETCDF_MAGIC, what="NetCDF") as tmp:
         ds.to_netcdf(tmp, engine=engine, format=format)
     return {"file": str(path), "format": f"netcdf ({format})",
             "dims": {str(k): int(v) for k, v in ds.sizes.items()},
@@ -142,7 +146,8 @@ def to_zarr(obj, path) -> dict:
     except ImportError as e:
         raise ImportError("Zarr output needs the zarr package, which is not installed: "
                           "pip install zarr (or write NetCDF-4: --to netcdf)") from e
-    with atomic_path(path, folder=True, marker=(".zattrs", ".zgroup", "zarr.json")) as tmp:
+    with atomic_path(path, folder=True, marker=(".zattrs", ".zgroup", "zarr.json"),
+                     what="Zarr") as tmp:
         ds.to_zarr(tmp, mode="w-")
     return {"file": str(path), "format": "zarr",
             "dims": {str(k): int(v) for k, v in ds.sizes.items()},

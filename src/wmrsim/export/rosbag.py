@@ -146,7 +146,7 @@ def _write(path, items, storage, start_ns, world_frame, base_frame, distro) -> d
     plugin = r2.StoragePlugin.MCAP if storage == "mcap" else r2.StoragePlugin.SQLITE3
     counts: dict[str, int] = {}
     rep = {"joints": [], "frames": [], "notes": [], "skipped": {}}
-    with atomic_path(path, folder=True, marker=("metadata.yaml",)) as tmp:
+    with atomic_path(path, folder=True, marker=("metadata.yaml",), what="rosbag2") as tmp:
         with r2.Writer(tmp, version=8, storage_plugin=plugin) as bag:
             def conn(topic, typ):
                 counts[topic] = 0

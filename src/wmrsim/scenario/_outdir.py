@@ -10,6 +10,14 @@ killed or raises leaves the previous results as they were; what it leaves behind
 (``.``-prefixed), never taken for a result, and cleaned up by the next run into the same folder
 once the process that made it is gone (an ``old`` folder whose swap was cut short is put back,
 or merged, first).
+
+Symbolic links are never followed (every entry is looked at with ``lstat``): ``<name>`` that
+is a link is refused (:class:`~wmrsim.errors.InputError`; wmrsim never writes through a link
+in an output folder); a hidden staging or ``old`` entry that is a link is removed as a link
+(its target untouched, nothing moved out of it); a link inside an ``old`` folder is removed
+with it, never carried over. A write that fails for lack of room (``ENOSPC`` and its kin,
+:data:`~wmrsim._files.WRITE_ERRNOS`) raises :class:`~wmrsim.errors.WriteError` (the command
+line's exit 1) after the staging folder is removed: the previous results stay.
 """
 
 from __future__ import annotations
@@ -17,11 +25,13 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
+import stat
 import tempfile
 import uuid
 from pathlib import Path
 
+from .._files import pid_alive as _alive
+from .._files import remove_entry, write_error
 from ..errors import InputError
 
 __all__ = ["OutputFolder"]
@@ -29,36 +39,48 @@ __all__ = ["OutputFolder"]
 _STAGING = re.compile(r"^\.(?P<name>.+)\.(?P<kind>partial|old)-(?P<pid>\d+)-[0-9a-z_]+$")
 
 
-def _alive(pid: int) -> bool:
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:   # someone else's process
-        return True
-    except (OSError, OverflowError):   # no such call here, or no such pid: assume alive
-        return True
-    return True
-
-
 def _rmtree(p: Path) -> None:
-    shutil.rmtree(p, ignore_errors=True)
+    """Remove ``p`` without following a link: a link or file is unlinked, a folder removed
+    with its contents (links inside removed as links: :func:`shutil.rmtree` never follows)."""
+    remove_entry(p)
+
+
+def _is_dir(p: Path) -> bool:
+    """``p`` is a real folder (not a link to one); False when it is not there."""
+    try:
+        return stat.S_ISDIR(os.lstat(p).st_mode)
+    except OSError:
+        return False
+
+
+def _is_link(p: Path) -> bool:
+    try:
+        return stat.S_ISLNK(os.lstat(p).st_mode)
+    except OSError:
+        return False
 
 
 def _listed(folder: Path, manifest: str) -> set[str] | None:
-    """The file names ``folder``'s manifest says a run wrote; None without a readable one."""
+    """The file names ``folder``'s manifest says a run wrote; None without a readable one (a
+    manifest that is a link, not a plain file, or over 16 MiB is not read)."""
+    m = folder / manifest
     try:
-        names = json.loads((folder / manifest).read_text(encoding="utf-8")).get("files")
-    except (OSError, ValueError, AttributeError):
+        st = os.lstat(m)
+        if not stat.S_ISREG(st.st_mode) or st.st_size > 16 << 20:
+            return None
+        names = json.loads(m.read_text(encoding="utf-8")).get("files")
+    except (OSError, ValueError, AttributeError, RecursionError):
         return None
     return {n for n in names if isinstance(n, str)} if isinstance(names, list) else None
 
 
 def _carry_foreign(old: Path, new: Path, manifest: str) -> None:
     """Move what a previous run did not write (not in its manifest; no temporary files of an
-    interrupted write) from ``old`` into ``new`` where ``new`` has no entry of that name."""
+    interrupted write) from ``old`` into ``new`` where ``new`` has no entry of that name.
+    Only plain files and real folders move: a link (in ``old``, or ``old`` itself) is left to
+    be removed as a link, never followed."""
+    if not _is_dir(old) or not _is_dir(new):
+        return
     listed = _listed(old, manifest) or set()
     try:
         entries = list(old.iterdir())
@@ -67,6 +89,12 @@ def _carry_foreign(old: Path, new: Path, manifest: str) -> None:
     for e in entries:
         if e.name in listed or e.name == manifest or (e.name.startswith(".")
                                                       and e.name.endswith(".tmp")):
+            continue
+        try:
+            mode = os.lstat(e).st_mode
+        except OSError:
+            continue
+        if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
             continue
         if not os.path.lexists(new / e.name):
             try:
@@ -83,8 +111,11 @@ class OutputFolder:
     one) the staging folder is removed and the previous results stay as they were. ``manifest``
     is the file (``meta.json``, ``summary.json``) whose ``files`` list names what a run wrote.
     Raises :class:`InputError` — when made, so before any work where possible, and again on
-    entering — when the folder cannot be made (``out_root`` is a file, no permission) or
-    ``<name>`` is something other than a folder.
+    entering and before the swap — when the folder cannot be made (``out_root`` is a file, no
+    permission) or ``<name>`` is something other than a folder (a file, a symbolic link: a
+    link is never written through). A write into the staging folder that fails for lack of
+    room (:data:`~wmrsim._files.WRITE_ERRNOS`) becomes a :class:`~wmrsim.errors.WriteError`
+    naming the target, once the staging folder is removed.
     """
 
     def __init__(self, out_root: str | Path, name: str, manifest: str):
@@ -92,14 +123,16 @@ class OutputFolder:
             raise InputError(f"name = {name!r} looks like the hidden staging folder of another "
                              "run; choose another name", "name")
         self.target = Path(out_root) / name
-        if self.target.is_symlink():  # keep the link: rebuild where it points
-            self.target = self.target.resolve()
         self.parent, self.name, self.manifest = self.target.parent, self.target.name, manifest
         self.staging: Path | None = None
         self._check()
 
     def _check(self) -> None:
-        if os.path.lexists(self.target) and not self.target.is_dir():
+        if _is_link(self.target):
+            raise InputError("is a symbolic link; wmrsim never writes through a link in an "
+                             "output folder: remove the link or choose another --out",
+                             str(self.target))
+        if os.path.lexists(self.target) and not _is_dir(self.target):
             raise InputError("exists and is not a folder; remove it or choose another --out",
                              str(self.target))
         for p in (self.parent, *self.parent.parents):
@@ -135,11 +168,18 @@ class OutputFolder:
             return False
         if exc_type is not None:
             _rmtree(staging)
+            err = write_error(exc, self.target)
+            if err is not None:
+                raise err from None
             return False
         try:
+            self._check()
             self._swap(staging)
         except OSError as e:
             _rmtree(staging)
+            err = write_error(e, self.target)
+            if err is not None:
+                raise err from None
             raise InputError(f"cannot replace the previous results: {e.strerror or e}",
                              str(self.target)) from None
         except BaseException:
@@ -166,14 +206,20 @@ class OutputFolder:
         """Clean up after earlier runs into this folder that were killed: staging folders of
         processes that are gone are removed; an ``old`` folder whose swap was cut short is put
         back when ``<name>`` is missing (it holds the last complete results), else merged and
-        removed. Folders of runs still going are left alone."""
+        removed. Folders of runs still going are left alone; an entry of such a name that is a
+        symbolic link is removed as a link (never followed, its target untouched)."""
         try:
             entries = sorted(self.parent.iterdir())
         except OSError:
             return
         for e in entries:
             m = _STAGING.match(e.name)
-            if not m or m["name"] != self.name or _alive(int(m["pid"])) or not e.is_dir():
+            if not m or m["name"] != self.name:
+                continue
+            if _is_link(e):   # never one of ours: removed as a link, its target untouched
+                _rmtree(e)
+                continue
+            if _alive(int(m["pid"])) or not _is_dir(e):
                 continue
             if m["kind"] == "partial":
                 _rmtree(e)
