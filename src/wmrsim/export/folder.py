@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, shown
 from ..sim.trajectory import Trajectory
 
 __all__ = ["read_run", "read_sweep", "sweep_robots", "folder_kind", "export_folder",
@@ -33,18 +33,151 @@ SWEEP_FILES = {"mcap": "robots.mcap", "rosbag2": "rosbag2", "netcdf": "sweep.nc"
                "zarr": "sweep.zarr"}
 
 
-def _json(p: Path) -> dict:
+#: The largest ``meta.json`` / ``summary.json`` read back [bytes] (a run's is a few kB).
+MAX_JSON_BYTES = 64 << 20
+#: The largest ``trajectory.csv`` / ``trajectories.npz`` read back [bytes].
+MAX_TABLE_BYTES = 4 << 30
+
+
+def _quote(v: str, limit: int = 20) -> str:
+    """At most ``limit`` characters of a value read from a file, as a ``repr``: what a
+    message may quote of a file's content (never a whole line: the file may be anything)."""
+    v = str(v)
+    return repr(v[:limit]) + ("…" if len(v) > limit else "")
+
+
+def plain_file(p: Path, limit: int) -> None:
+    """Check that ``p`` is a plain file of at most ``limit`` bytes, looked at with ``lstat``:
+    :class:`InputError` naming it when it is missing, a symbolic link (an output folder's
+    files are read as plain files only, never through a link), a FIFO, a device or a folder,
+    or too large. Nothing is opened, so a FIFO cannot block the reader."""
+    import os
+    import stat
+
     try:
-        d = json.loads(p.read_text(encoding="utf-8"))
+        st = os.lstat(p)
     except FileNotFoundError:
         raise InputError("not found", str(p)) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(f"cannot read: {getattr(e, 'strerror', None) or e}", str(p)) from None
-    except ValueError as e:
-        raise InputError(f"not valid JSON: {e}", str(p)) from None
+    except OSError as e:
+        raise InputError(f"cannot read: {e.strerror or e}", str(p)) from None
+    if stat.S_ISLNK(st.st_mode):
+        raise InputError("is a symbolic link; the files of an output folder are read only as "
+                         "plain files, never through a link", str(p))
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError("not a plain file (a folder, FIFO, socket or device); expected the "
+                         "file wmrsim wrote", str(p))
+    if st.st_size > limit:
+        raise InputError(f"{st.st_size} bytes, over the {limit} bytes read back from an "
+                         "output folder", str(p))
+
+
+def read_json(p) -> dict:
+    """An output folder's JSON file (``meta.json``, ``summary.json``) as a dict, checked as
+    :func:`plain_file` (at most :data:`MAX_JSON_BYTES`); :class:`InputError` naming the file
+    for a file that is not UTF-8, not JSON (the position, none of its text), nested too deep
+    or not a JSON object."""
+    p = Path(p)
+    plain_file(p, MAX_JSON_BYTES)
+    try:
+        text = p.read_bytes().decode("utf-8")
+    except OSError as e:
+        raise InputError(f"cannot read: {e.strerror or e}", str(p)) from None
+    except UnicodeDecodeError as e:
+        raise InputError(f"not UTF-8 text (byte {e.start})", str(p)) from None
+    try:
+        d = json.loads(text)
+    except RecursionError:
+        raise InputError("nested too deeply to be a file wmrsim wrote", str(p)) from None
+    except json.JSONDecodeError as e:
+        raise InputError(f"not valid JSON: {e.msg} at line {e.lineno} column {e.colno}",
+                         str(p)) from None
+    except ValueError as e:   # e.g. an integer of more digits than Python converts
+        raise InputError(f"not valid JSON: {str(e)[:80]}", str(p)) from None
     if not isinstance(d, dict):
         raise InputError(f"a JSON {type(d).__name__}; expected an object", str(p))
     return d
+
+
+_json = read_json
+
+
+def read_table(p) -> tuple[list[str], np.ndarray]:
+    """A run's ``trajectory.csv``: its header (``t`` first, names unique) and its (n, m)
+    values, checked as :func:`plain_file`. Every row must have a value per column, every value
+    be a number, ``t`` finite and never decreasing; blank lines are skipped. Other values may
+    be anything a float is (``nan``, ``inf``, ``1e308``: a failed run writes them).
+    :class:`InputError` naming the file, line and column, quoting at most 20 characters of
+    the offending value."""
+    p = Path(p)
+    plain_file(p, MAX_TABLE_BYTES)
+    try:
+        with open(p, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except OSError as e:
+        raise InputError(f"cannot read: {e.strerror or e}", str(p)) from None
+    except UnicodeDecodeError as e:
+        raise InputError(f"cannot read: not UTF-8 text (byte {e.start})", str(p)) from None
+    except csv.Error as e:
+        raise InputError(f"not a CSV table: {str(e)[:80]}", str(p)) from None
+    if not rows or not rows[0] or rows[0][0] != "t":
+        first = _quote(rows[0][0]) if rows and rows[0] else "nothing"
+        raise InputError(f"expected a header line starting with 't' (it starts with {first})",
+                         str(p))
+    header = rows[0]
+    seen: set[str] = set()
+    for c in header:
+        if c in seen:
+            raise InputError(f"column {_quote(c)} appears twice in the header", str(p))
+        seen.add(c)
+    out = []
+    for line, r in enumerate(rows[1:], start=2):
+        if not r:
+            continue
+        if len(r) != len(header):
+            raise InputError(f"line {line}: {len(r)} values; the header has {len(header)} "
+                             "columns", str(p))
+        try:
+            out.append([float(v) for v in r])
+        except ValueError:
+            j = next(j for j, v in enumerate(r) if not _is_float(v))
+            raise InputError(f"line {line}, column {_quote(header[j])}: {_quote(r[j])} is not "
+                             "a number (not a table of numbers)", str(p)) from None
+    table = np.array(out, dtype=float).reshape(-1, len(header))
+    t = table[:, 0]
+    lines = [i for i, r in enumerate(rows[1:], start=2) if r]
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        raise InputError(f"line {lines[bad[0]]}: t = {float(t[bad[0]])!r}; expected finite times",
+                         str(p))
+    back = np.flatnonzero(np.diff(t) < 0)
+    if back.size:
+        k = back[0] + 1
+        raise InputError(f"line {lines[k]}: t = {float(t[k])!r} after "
+                         f"{float(t[k - 1])!r}; times must not decrease", str(p))
+    return header, table
+
+
+def _is_float(v: str) -> bool:
+    try:
+        float(v)
+    except ValueError:
+        return False
+    return True
+
+
+def column_units(meta: dict, where: str, required: bool = True) -> dict[str, str]:
+    """``meta["columns"]`` (column → unit) checked: an object of strings (:class:`InputError`
+    naming ``where``'s key otherwise); ``{}`` when absent and not ``required``."""
+    cols = meta.get("columns")
+    if cols is None and not required:
+        return {}
+    if not isinstance(cols, dict) or (required and not cols):
+        raise InputError(f"columns = {shown(cols)}; expected an object column → unit",
+                         f"{where}: columns")
+    for k, v in cols.items():
+        if not isinstance(v, str):
+            raise InputError(f"{shown(v)}; expected a unit (a string)", f"{where}: columns.{k}")
+    return cols
 
 
 def folder_kind(folder) -> str:
@@ -54,9 +187,12 @@ def folder_kind(folder) -> str:
     if not f.is_dir():
         raise InputError("not found or not a folder; expected an output folder of "
                          "`wmrsim run` or `wmrsim sweep`", str(f))
-    if (f / "meta.json").is_file() and (f / "trajectory.csv").is_file():
+    import os
+
+    there = os.path.lexists    # a link or FIFO is "there": its reader says what is wrong
+    if there(f / "meta.json") and there(f / "trajectory.csv"):
         return "run"
-    if (f / "summary.json").is_file() and (f / "trajectories.npz").is_file():
+    if there(f / "summary.json") and there(f / "trajectories.npz"):
         return "sweep"
     raise InputError("holds neither meta.json + trajectory.csv (a run) nor summary.json + "
                      "trajectories.npz (a sweep)", str(f))
@@ -71,40 +207,24 @@ def read_run(folder) -> tuple[Trajectory, list[str]]:
     is not a number)."""
     f = Path(folder)
     folder_kind(f)
-    meta = _json(f / "meta.json")
-    cols = meta.get("columns")
-    if not isinstance(cols, dict) or not cols:
-        raise InputError(f"columns = {cols!r}; expected an object column → unit",
-                         f"{f / 'meta.json'}: columns")
+    meta = read_json(f / "meta.json")
+    cols = column_units(meta, str(f / "meta.json"))
     csv_path = f / "trajectory.csv"
-    try:
-        with open(csv_path, newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(f"cannot read: {getattr(e, 'strerror', None) or e}",
-                         str(csv_path)) from None
-    if not rows:
-        raise InputError("empty; expected a header line t,<columns>", str(csv_path))
-    header = rows[0]
-    if header[:1] != ["t"]:
-        raise InputError(f"header starts with {header[:1]}; expected 't'", str(csv_path))
+    header, table = read_table(csv_path)
     missing = [c for c in cols if c not in header]
     if missing:
-        raise InputError(f"columns {missing} of meta.json are not in the header", str(csv_path))
-    try:
-        table = np.array([[float(v) for v in r] for r in rows[1:]], dtype=float)
-    except ValueError as e:
-        raise InputError(f"a value is not a number: {e}", str(csv_path)) from None
-    if table.size and table.shape[1] != len(header):
-        raise InputError(f"rows of {table.shape[1]} values for {len(header)} columns",
+        raise InputError(f"columns {shown(missing)} of meta.json are not in the header",
                          str(csv_path))
-    table = table.reshape(-1, len(header))
     at = {c: i for i, c in enumerate(header)}
     notes = []
     groups = meta.get("column_groups")
     if isinstance(groups, dict) and all(isinstance(groups.get(k), list)
                                         for k in ("states", "inputs", "derived")):
-        g = {k: [str(c) for c in groups[k]] for k in ("states", "inputs", "derived")}
+        g = {k: [c for c in groups[k]] for k in ("states", "inputs", "derived")}
+        for k, names in g.items():
+            if not all(isinstance(c, str) for c in names):
+                raise InputError(f"{shown(names)}; expected a list of column names",
+                                 f"{f / 'meta.json'}: column_groups.{k}")
     else:
         g = {"states": [c for c in header[1:]], "inputs": [], "derived": []}
         notes.append("meta.json has no column_groups (an earlier wmrsim wrote it): every "
@@ -112,7 +232,7 @@ def read_run(folder) -> tuple[Trajectory, list[str]]:
     for k, names in g.items():
         bad = [c for c in names if c not in at]
         if bad:
-            raise InputError(f"columns {bad} are not in {csv_path.name}",
+            raise InputError(f"columns {shown(bad)} are not in {csv_path.name}",
                              f"{f / 'meta.json'}: column_groups.{k}")
 
     def block(names):
@@ -130,7 +250,8 @@ def read_run(folder) -> tuple[Trajectory, list[str]]:
         input_units=units(g["inputs"]), derived_names=tuple(g["derived"]),
         derived_units=units(g["derived"]), model=str(meta.get("model", "")), params=params,
         stats=stats, status=str(meta.get("status", "success")),
-        message=str(meta.get("message", "")), events=tuple(meta.get("events") or ()))
+        message=str(meta.get("message", "")),
+        events=tuple(meta["events"]) if isinstance(meta.get("events"), list) else ())
     return traj, notes
 
 
@@ -148,6 +269,11 @@ def read_sweep(folder):
     if folder_kind(f) != "sweep":
         raise InputError("is a run folder, not a sweep; expected summary.json + "
                          "trajectories.npz", str(f))
+    with corrupt(f, "summary.json and trajectories.npz"):
+        return _read_sweep(f, xr)
+
+
+def _read_sweep(f: Path, xr):
     summary = _json(f / "summary.json")
     data = _npz(f / "trajectories.npz")
     try:
@@ -205,6 +331,11 @@ def sweep_robots(folder) -> list[Trajectory]:
     saved (decimated) samples; samples after a robot stopped are ``inf``/NaN as saved (the
     exporters leave them out of the frames). Units from the sweep where it recorded them."""
     ds = read_sweep(folder)
+    with corrupt(folder, "summary.json and trajectories.npz"):
+        return _sweep_robots(folder, ds)
+
+
+def _sweep_robots(folder, ds) -> list[Trajectory]:
     summary = _json(Path(folder) / "summary.json")
     data = _npz(Path(folder) / "trajectories.npz")
     names = [[str(v) for v in np.asarray(data[k]).tolist()]
@@ -224,11 +355,32 @@ def sweep_robots(folder) -> list[Trajectory]:
 
 
 def _npz(p: Path):
+    plain_file(p, MAX_TABLE_BYTES)
     try:
         with np.load(p, allow_pickle=False) as z:
             return {k: z[k] for k in z.files}
-    except (OSError, ValueError) as e:
-        raise InputError(f"cannot read: {e}", str(p)) from None
+    except Exception as e:  # noqa: BLE001 (zipfile, numpy and OS errors of a corrupt file)
+        raise InputError(f"cannot read: not an .npz wmrsim wrote ({type(e).__name__}: "
+                         f"{str(e)[:80]})", str(p)) from None
+
+
+def corrupt(folder, files: str):
+    """A context manager turning the errors of a sweep folder's contents that do not hold
+    what ``wmrsim sweep`` writes (a missing key, a value of the wrong type or shape) into an
+    :class:`InputError` naming the folder and ``files``; an InputError passes as it is."""
+    import contextlib
+
+    @contextlib.contextmanager
+    def guard():
+        try:
+            yield
+        except InputError:
+            raise
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as e:
+            raise InputError(f"{files} do not hold what `wmrsim sweep` writes "
+                             f"({type(e).__name__}: {str(e)[:80]})", str(folder)) from None
+
+    return guard()
 
 
 def export_folder(folder, to: str, out=None, **options) -> dict:

@@ -29,8 +29,8 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["Layout", "Joint", "Wheel", "TWISTS", "layout_for", "with_drawing", "stamps_ns",
-           "parse_start", "is_closed_loop", "as_applied", "command_twist", "reference_poses",
-           "yaw_quaternion", "body_twist", "joint_values", "split_ns"]
+           "check_times", "parse_start", "is_closed_loop", "as_applied", "command_twist",
+           "reference_poses", "yaw_quaternion", "body_twist", "joint_values", "split_ns"]
 
 #: The body twist ``(v_x, v_y, ω)`` of each model, by column name (``None``: zero by the
 #: model's constraint). A model not listed here gets finite differences of its pose.
@@ -300,15 +300,33 @@ def stamps_ns(t, start_ns: int = 0, max_sec: int = 2**31 - 1) -> list[int]:
     [1700000000000000001, 1700000000050000001, 1700000001100000001]
     """
     out = []
-    for tk in np.asarray(t, dtype=float).tolist():
+    for k, tk in enumerate(np.asarray(t, dtype=float).tolist()):
         if not math.isfinite(tk) or tk < 0:
-            raise InputError(f"sample time {tk!r}; expected finite times ≥ 0 s", "column t")
+            raise InputError(f"sample {k}: t = {tk!r}; expected finite times ≥ 0 s",
+                             "column t")
+        if tk > max_sec:
+            raise InputError(f"sample {k}: t = {tk!r} s, past the largest time the format "
+                             f"holds ({max_sec} s)", "column t")
         out.append(start_ns + int((Decimal(tk) * _NS).to_integral_value(ROUND_HALF_EVEN)))
     if out and out[-1] // 1_000_000_000 > max_sec:
         raise InputError(f"the last sample would be stamped {out[-1] // 1_000_000_000} s, past "
                          f"the largest time the format holds ({max_sec} s); choose an earlier "
                          "start", "argument start")
     return out
+
+
+def check_times(t, where: str = "column t") -> None:
+    """The one rule for sample times in every export: each finite and ≥ 0 s
+    (:class:`InputError` naming ``where`` and the first sample that is not). Values of the
+    other columns may be anything a float is: each format writes a non-finite value as its
+    own missing value (MCAP JSON ``null``, NaN in CDR and NetCDF) and leaves a sample whose
+    pose is not finite out of the pose messages (counted in the report's ``skipped``)."""
+    a = np.asarray(t, dtype=float).reshape(-1)
+    bad = np.flatnonzero(~np.isfinite(a) | (a < 0))
+    if bad.size:
+        k = int(bad[0])
+        raise InputError(f"sample {k}: t = {float(a[k])!r}; expected finite times ≥ 0 s",
+                         where)
 
 
 def split_ns(ns: int) -> tuple[int, int]:

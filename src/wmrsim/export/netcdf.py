@@ -98,6 +98,10 @@ def _as_dataset(obj):
 
         raise InputError(f"{type(obj).__name__}; expected a Trajectory, a BatchTrajectory or "
                          "an xarray.Dataset", "argument obj")
+    if "time" in ds.coords:   # the one rule of every exporter (frames.check_times)
+        from .frames import check_times
+
+        check_times(ds["time"].values)
     ds.attrs = _safe_attrs(ds.attrs)
     for v in ds.variables.values():
         v.attrs = _safe_attrs(v.attrs)

@@ -26,11 +26,13 @@ def scenario_extras(folder) -> tuple[dict | None, str | None]:
     ``(None, None)`` for other models (the bicycle's and skid-steer's wheels come from their
     parameters) and for folders without a readable ``meta.json``. The file is found at the
     ``scenario.source`` the run recorded (relative to the current folder when relative)."""
+    from ..export.folder import read_json
+
     folder = Path(folder)
     try:
-        meta = json.loads((folder / "meta.json").read_text(encoding="utf-8"))
+        meta = read_json(folder / "meta.json")
         src, raw = meta["scenario"]["source"], meta["scenario"]["file"]
-    except (OSError, ValueError, KeyError, TypeError):
+    except (InputError, KeyError, TypeError):   # the export itself says what is wrong
         return None, None
     if meta.get("model") != "wheeled":
         return None, None
@@ -42,8 +44,9 @@ def scenario_extras(folder) -> tuple[dict | None, str | None]:
 
     try:
         scn = load_scenario(src)
-    except InputError as e:
-        return None, f"{no}the scenario no longer reads ({e})"
+    except InputError:
+        return None, (f"{no}the scenario {src} no longer reads (`wmrsim validate {src}` says "
+                      "why)")
     if json.loads(json.dumps(scn.raw, default=str)) != raw:
         return None, f"{no}{src} changed since the run"
     out = {"drawing": drawing(scn), "steer_columns": tuple(scn.model.steer_columns) or None}

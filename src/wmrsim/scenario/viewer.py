@@ -9,8 +9,6 @@ from ``trajectory.csv`` (or a sweep's ``trajectories.npz`` and ``summary.json``)
 
 from __future__ import annotations
 
-import csv
-import json
 from pathlib import Path
 
 import numpy as np
@@ -125,33 +123,19 @@ def read_trajectory_csv(path: str | Path, meta: dict, model=None) -> Trajectory:
     else by ``model`` (the rest derived; without a model, every column is "derived"),
     units from ``meta["columns"]``, status and message from meta. Raises
     :class:`InputError` naming the file for a malformed table."""
+    from ..export.folder import column_units, read_table
+
     p = Path(path)
-    try:
-        with p.open(newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
-    except OSError as e:
-        raise InputError(f"cannot read: {e.strerror or e}", str(p)) from None
-    if not rows or not rows[0] or rows[0][0] != "t":
-        raise InputError("expected a header line starting with 't'", str(p))
-    head = rows[0]
-    try:
-        table = np.array([[float(v) for v in r] for r in rows[1:] if r], dtype=float)
-    except ValueError as e:
-        raise InputError(f"not a table of numbers: {e}", str(p)) from None
-    if table.size == 0:
-        table = np.zeros((0, len(head)))
-    if table.shape[1] != len(head):
-        raise InputError(f"rows have {table.shape[1]} values; the header has {len(head)}",
-                         str(p))
-    units = meta.get("columns") or {}
+    head, table = read_table(p)
+    units = column_units(meta, str(p.parent / "meta.json"), required=False)
     names = head[1:]
     col = {nm: table[:, j + 1] for j, nm in enumerate(names)}
     groups = meta.get("column_groups")
     if isinstance(groups, dict) and all(isinstance(groups.get(k), list)
                                         for k in ("states", "inputs")):
         # as the run wrote them (a closed loop's inputs as applied, its noise derived)
-        sn = [n for n in groups["states"] if n in col]
-        inn = [n for n in groups["inputs"] if n in col]
+        sn = [n for n in groups["states"] if isinstance(n, str) and n in col]
+        inn = [n for n in groups["inputs"] if isinstance(n, str) and n in col]
     else:
         sn = [n for n in (model.state_names if model is not None else ()) if n in col]
         inn = [n for n in (model.input_names if model is not None else ()) if n in col]
@@ -165,23 +149,23 @@ def read_trajectory_csv(path: str | Path, meta: dict, model=None) -> Trajectory:
         state_units=tuple(units.get(n, "") for n in sn), input_names=tuple(inn),
         input_units=tuple(units.get(n, "") for n in inn), derived_names=tuple(dn),
         derived_units=tuple(units.get(n, "") for n in dn), model=str(meta.get("model", "")),
-        params=meta.get("params") or {}, stats=meta.get("stats") or {},
+        params=meta["params"] if isinstance(meta.get("params"), dict) else {},
+        stats=meta["stats"] if isinstance(meta.get("stats"), dict) else {},
         status=str(meta.get("status", "success")), message=str(meta.get("message", "")))
 
 
 def _read_json(p: Path) -> dict:
-    try:
-        return json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(f"cannot read: {getattr(e, 'strerror', None) or e}", str(p)) from None
-    except json.JSONDecodeError as e:
-        raise InputError(f"not valid JSON: {e}", str(p)) from None
+    """An output folder's JSON file as a dict (:func:`wmrsim.export.folder.read_json`: a plain
+    file, valid JSON, an object; :class:`InputError` naming it otherwise)."""
+    from ..export.folder import read_json
+
+    return read_json(p)
 
 
 def _scenario_of(source: str | None, sweep: bool):
     """The scenario a folder was written from, if its file is still where it was; else
     ``(None, note)``."""
-    if not source or not Path(source).is_file():
+    if not isinstance(source, str) or not source or not Path(source).is_file():
         return None, (f"the scenario file {source!r} was not found: the robot is drawn as a "
                       "generic disc and no planned path is shown")
     try:
@@ -208,28 +192,34 @@ def view_folder(folder: str | Path, out: str | Path | None = None) -> Path:
         raise InputError("not a folder; expected an output folder of wmrsim run or sweep",
                          str(f))
     target = Path(out) if out is not None else f / VIEWER_FILE
-    if (f / "summary.json").is_file():
+    import os
+
+    from ..export.folder import _npz, corrupt
+
+    if os.path.lexists(f / "summary.json"):
         summary = _read_json(f / "summary.json")
         npz = f / "trajectories.npz"
-        if not npz.is_file():
+        if not os.path.lexists(npz):
             raise InputError("missing trajectories.npz (a sweep folder holds summary.json "
                              "and trajectories.npz)", str(f))
         scn, note = _scenario_of(summary.get("source"), sweep=True)
-        with np.load(npz, allow_pickle=False) as data:
-            page = sweep_page(summary, {k: data[k] for k in data.files}, scn)
+        data = _npz(npz)
+        with corrupt(f, "summary.json and trajectories.npz"):
+            page = sweep_page(summary, data, scn)
         if note:
             page["notes"].append(note.replace("drawn as a generic disc and no planned path "
                                               "is shown", "not drawn"))
-    elif (f / "meta.json").is_file():
+    elif os.path.lexists(f / "meta.json"):
         meta = _read_json(f / "meta.json")
         csv_path = f / "trajectory.csv"
-        if not csv_path.is_file():
+        if not os.path.lexists(csv_path):
             raise InputError("missing trajectory.csv", str(f))
-        sc = meta.get("scenario") or {}
+        sc = meta.get("scenario") if isinstance(meta.get("scenario"), dict) else {}
         scn, note = _scenario_of(sc.get("source"), sweep=False)
         traj = read_trajectory_csv(csv_path, meta, None if scn is None else scn.model)
         if scn is not None:
-            page = run_page(scn, traj)
+            with corrupt(f, "meta.json and trajectory.csv (for the scenario they name)"):
+                page = run_page(scn, traj)
         else:
             from ..viz import html as H
             from ..viz.draw import unicycle_drawing
