@@ -117,11 +117,11 @@ def _leftover(name: str) -> re.Pattern:
     return re.compile(rf"^\.{re.escape(name)}\.(?P<old>old-)?(?P<pid>\d+)-[0-9A-Za-z_]+\.tmp$")
 
 
-def cleanup_leftovers(path) -> list[str]:
+def cleanup_leftovers(path, folder: bool = False) -> list[str]:
     """Remove what exports to ``path`` that were killed left beside it: the hidden entries
     ``.<name>.<pid>-<random>.tmp`` and ``.<name>.old-<pid>-<random>.tmp`` whose process is gone
-    (a folder target's ``old`` entry is put back first when ``path`` is missing: it holds the
-    last complete export). An entry of that pattern that is a symbolic link is removed as a
+    (for a ``folder`` target, its ``old`` entry is put back when ``path`` is missing: it holds
+    the last complete export). An entry of that pattern that is a symbolic link is removed as a
     link, whatever its pid (an export never makes one); entries of exports still going are
     left alone. Returns the names removed or put back."""
     p = Path(path)
@@ -140,7 +140,7 @@ def cleanup_leftovers(path) -> list[str]:
             continue
         if not stat.S_ISLNK(mode) and pid_alive(int(m["pid"])):
             continue
-        if m["old"] and stat.S_ISDIR(mode) and _lmode(p) is None:
+        if folder and m["old"] and stat.S_ISDIR(mode) and _lmode(p) is None:
             with contextlib.suppress(OSError):
                 os.rename(e, p)
                 done.append(e.name)
@@ -171,7 +171,7 @@ def atomic_path(path, *, folder: bool = False, marker: tuple[str, ...] = (),
     except OSError as e:
         raise InputError(f"cannot create the output folder: {e.strerror or e}",
                          str(p.parent)) from None
-    cleanup_leftovers(p)
+    cleanup_leftovers(p, folder)
     prefix = f".{p.name}.{os.getpid()}-"
     # SIGINT/SIGTERM are held while the temporary path is created, so that an interrupt can
     # only arrive once the path is known, and the handler below removes it

@@ -134,8 +134,12 @@ def read_trajectory_csv(path: str | Path, meta: dict, model=None) -> Trajectory:
     if isinstance(groups, dict) and all(isinstance(groups.get(k), list)
                                         for k in ("states", "inputs")):
         # as the run wrote them (a closed loop's inputs as applied, its noise derived)
-        sn = [n for n in groups["states"] if isinstance(n, str) and n in col]
-        inn = [n for n in groups["inputs"] if isinstance(n, str) and n in col]
+        for k in ("states", "inputs"):
+            if not all(isinstance(n, str) for n in groups[k]):
+                raise InputError(f"{groups[k]!r:.60}; expected a list of column names",
+                                 f"{p.parent / 'meta.json'}: column_groups.{k}")
+        sn = [n for n in groups["states"] if n in col]
+        inn = [n for n in groups["inputs"] if n in col]
     else:
         sn = [n for n in (model.state_names if model is not None else ()) if n in col]
         inn = [n for n in (model.input_names if model is not None else ()) if n in col]
