@@ -335,3 +335,19 @@ def test_a_corrupted_run_folder_is_a_clear_error_never_a_traceback(tmp_path, cap
             assert re.search(match, err), (argv, err)
             assert err.count("\n") == 1 and err.startswith(f"wmrsim: error: {f}") or \
                 case == "t past the format", err
+
+
+def test_a_run_exported_as_an_mcap_bag_reads_back_as_a_fit_log(tmp_path, capsys, bicycle):
+    """docs/export.md, "As a fit log": ``--to rosbag2 --storage mcap`` gives a bag that the fit
+    reader loads (``/odom``: the run's pose, exactly, at its times)."""
+    from wmrsim.inputs.bags import read_bag
+
+    f = run_folder(tmp_path, bicycle)
+    rc, _, err = cli(capsys, "export", f, "--to", "rosbag2", "--storage", "mcap", "--out",
+                     tmp_path / "bag")
+    assert rc == 0, err
+    log = read_bag(tmp_path / "bag", ["/odom"])
+    assert log.names[:3] == ("x", "y", "theta")
+    np.testing.assert_allclose(log.t, bicycle.t, rtol=0, atol=1e-9)
+    assert np.array_equal(log["x"], bicycle["x"]) and np.array_equal(log["y"], bicycle["y"])
+    np.testing.assert_allclose(log["theta"], bicycle["theta"], rtol=0, atol=1e-12)
