@@ -20,20 +20,33 @@ clock: the others are interpolated linearly onto its times (their first and last
 outside their own span) — say so in a report, since interpolating a measured stream adds
 error. Column names clash between topics of one type: give each topic a prefix,
 ``{"/odom": "", "/cmd_vel": "cmd_"}``.
+
+What is read: a rosbag2 folder (``metadata.yaml`` and its ``.db3`` or ``.mcap`` files, sqlite3
+or mcap storage) or a single ROS 2 ``.mcap`` / ``.db3`` file — an MCAP file of profile
+``ros2`` with CDR messages. An MCAP of another profile, such as the JSON channels ``wmrsim
+export --to mcap`` writes for Foxglove, is refused with a message saying so (``wmrsim export
+--to rosbag2`` writes a recording this module reads). As for CSV logs
+(:mod:`wmrsim.inputs.logs`): the file, and every file of a folder, must be a regular file (a
+FIFO, a device or a socket is refused before anything opens it); a topic has at most
+:data:`~wmrsim.inputs.logs.MAX_LOG_ROWS` messages (more are refused as soon as counted); a
+topic named twice is an error; and messages quote the recording's topic names only when plain
+(:mod:`wmrsim.inputs._text`), never more than the first line of the reader's own error.
 """
 
 from __future__ import annotations
 
 import math
+import stat
 from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, shown
-from .logs import Log
+from ..errors import InputError, shown, suggest
+from ._text import check_regular, names_shown, plain_names, quoted
+from .logs import MAX_LOG_BYTES, MAX_LOG_ROWS, Log
 
-__all__ = ["read_bag", "BAG_TYPES", "is_bag"]
+__all__ = ["read_bag", "BAG_TYPES", "is_bag", "check_recording", "mcap_profile"]
 
 #: The message types read, and their columns' units.
 BAG_TYPES = {
@@ -46,9 +59,67 @@ BAG_TYPES = {
 
 
 def is_bag(path: str | Path) -> bool:
-    """A rosbag2 folder (with ``metadata.yaml``) or an ``.mcap`` / ``.db3`` file."""
+    """A rosbag2 folder (with ``metadata.yaml``) or an ``.mcap`` / ``.db3`` file (by its name:
+    nothing is opened)."""
     p = Path(path)
     return (p.is_dir() and (p / "metadata.yaml").exists()) or p.suffix in (".mcap", ".db3")
+
+
+def check_recording(path: str | Path) -> None:
+    """:class:`~wmrsim.errors.InputError` naming ``path`` unless it is a regular ``.mcap`` /
+    ``.db3`` file or a folder whose entries are all regular files or folders (a rosbag2
+    folder): FIFOs, devices and sockets — which a reader opening them could wait on for ever
+    — are refused before anything is opened (links are followed to what they name)."""
+    p = Path(path)
+    st = check_regular(p, "a rosbag2 folder or an .mcap / .db3 recording", folder=True)
+    if stat.S_ISDIR(st.st_mode):
+        try:
+            entries = sorted(p.iterdir())[:10_000]
+        except OSError as e:
+            raise InputError(f"cannot list the recording folder: {e.strerror or e}",
+                             str(p)) from None
+        for q in entries:
+            st = check_regular(q, "a file of a rosbag2 recording", folder=True)
+            if q.name == "metadata.yaml" and st.st_size > MAX_LOG_BYTES:
+                raise InputError(f"is {st.st_size} bytes; a recording's metadata of over "
+                                 f"{MAX_LOG_BYTES} bytes is not read", str(q))
+
+
+#: The first bytes of an MCAP file.
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def mcap_profile(path: str | Path) -> str | None:
+    """The profile of an MCAP file's header record (``"ros2"`` for a ROS 2 recording, ``""``
+    for the JSON channels of ``wmrsim export --to mcap``), ``None`` if it is no MCAP file."""
+    import struct
+
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return None
+    if not head.startswith(_MCAP_MAGIC) or len(head) < 22 or head[8] != 0x01:
+        return None
+    (n,) = struct.unpack_from("<I", head, 17)
+    if n > 256 or 21 + n > len(head):
+        return None
+    return head[21:21 + n].decode("utf-8", "replace")
+
+
+def _reader_error(e: Exception, p: Path) -> InputError:
+    """rosbags' error as an :class:`InputError`: the first line of its message only (a YAML
+    error goes on to quote the file), and what ``fit`` reads for an MCAP of another profile."""
+    first = (str(e).strip().splitlines() or [type(e).__name__])[0]
+    if p.suffix == ".mcap" and p.is_file():
+        prof = mcap_profile(p)
+        if prof is not None and prof != "ros2":
+            what = ("no profile (JSON channels, as `wmrsim export --to mcap` writes them for "
+                    "Foxglove)" if prof == "" else f"profile {quoted(prof)}")
+            return InputError(f"an MCAP file of {what}; fit reads ROS 2 recordings: MCAP "
+                              "files of profile 'ros2' (CDR messages) or rosbag2 folders — "
+                              "`wmrsim export --to rosbag2` writes one", str(p))
+    return InputError(f"cannot read the recording: {first[:160]}", str(p))
 
 
 def _twist(t) -> dict:
@@ -93,9 +164,15 @@ def read_bag(path: str | Path, topics: Mapping[str, str] | list[str]) -> Log:
                          "pip install 'wmrsim[ros]'", str(path)) from None
     p = Path(path)
     f = str(p)
+    if not isinstance(topics, Mapping):
+        topics = list(topics)
+        dup = next((t for t in topics if topics.count(t) > 1), None)
+        if dup is not None:
+            raise InputError(f"topic {shown(dup)} is named twice; name each topic once", f)
     prefixes = dict(topics) if isinstance(topics, Mapping) else {t: "" for t in topics}
     if not prefixes:
         raise InputError("no topic named; give the topics to read", f)
+    check_recording(p)
     store = get_typestore(Stores.LATEST)
     series: dict[str, tuple[list, list, dict]] = {}
     try:
@@ -103,17 +180,22 @@ def read_bag(path: str | Path, topics: Mapping[str, str] | list[str]) -> Log:
             have = {c.topic: c.msgtype for c in reader.connections}
             for top in prefixes:
                 if top not in have:
-                    raise InputError(f"no topic {top!r} in the recording; it has "
-                                     f"{', '.join(sorted(have)) or 'none'}", f)
+                    raise InputError(f"no topic {shown(top)}"
+                                     f"{suggest(str(top), plain_names(have))} in the "
+                                     f"recording; it has {names_shown(sorted(have), 'topics')}",
+                                     f)
                 if have[top] not in BAG_TYPES:
-                    raise InputError(f"topic {top!r} is {have[top]}; readable types: "
-                                     f"{', '.join(BAG_TYPES)}", f)
+                    raise InputError(f"topic {shown(top)} is {quoted(have[top], 60)}; readable "
+                                     f"types: {', '.join(BAG_TYPES)}", f)
             conns = [c for c in reader.connections if c.topic in prefixes]
             for conn, stamp, raw in reader.messages(connections=conns):
                 msg = reader.deserialize(raw, conn.msgtype)
                 h = getattr(msg, "header", None)
                 t = (h.stamp.sec + 1e-9 * h.stamp.nanosec) if h is not None else 1e-9 * stamp
                 ts, rows, units = series.setdefault(conn.topic, ([], [], {}))
+                if len(ts) >= MAX_LOG_ROWS:
+                    raise InputError(f"topic {shown(conn.topic)} has more than {MAX_LOG_ROWS} "
+                                     f"messages; a log has at most {MAX_LOG_ROWS} rows", f)
                 row = _row(msg, conn.msgtype)
                 ts.append(t)
                 rows.append(row)
@@ -122,7 +204,7 @@ def read_bag(path: str | Path, topics: Mapping[str, str] | list[str]) -> Log:
     except InputError:
         raise
     except Exception as e:  # rosbags' own errors: a folder that is no bag, a broken file
-        raise InputError(f"cannot read the recording: {e}", f) from None
+        raise _reader_error(e, p) from None
     clock = next(iter(prefixes))
     if clock not in series or len(series[clock][0]) < 2:
         raise InputError(f"topic {clock!r} has fewer than 2 messages", f)

@@ -18,7 +18,11 @@ unit mismatch. Units are compared after removing spaces and ``*`` (``N m`` = ``N
 The checks are strict and every error is an :class:`~wmrsim.errors.InputError` naming the file,
 the line, the column and the value: a missing or repeated column, a row of the wrong length, a
 cell that is not a finite number (``nan``, ``inf``, empty, text), time that does not strictly
-increase (a repeated time or a step back), a unit mismatch.
+increase (a repeated time or a step back), a unit mismatch, more than :data:`MAX_LOG_ROWS` data
+rows or :data:`MAX_LOG_BYTES` bytes. A log file may be any file the scenario names, so a
+message shows only the file's plain column names and quotes no more than a few characters of
+its text (:mod:`._text`): a file that is not a log — ``/etc/passwd``, ``/proc/self/environ`` —
+is refused without showing what it holds.
 
 >>> import os, tempfile
 >>> f = os.path.join(tempfile.mkdtemp(), "log.csv")
@@ -41,12 +45,25 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, shown, suggest
-from ._text import csv_rows, finite_number, read_text_file
+from ._text import (
+    csv_rows,
+    finite_number,
+    is_plain,
+    names_shown,
+    plain_names,
+    quoted,
+    read_text_file,
+)
 
-__all__ = ["Log", "read_log", "convert", "log_signal", "UNIT_SCALES", "LOG_KEYS", "MAX_LOG_BYTES"]
+__all__ = ["Log", "read_log", "convert", "log_signal", "UNIT_SCALES", "LOG_KEYS", "MAX_LOG_BYTES",
+           "MAX_LOG_ROWS"]
 
 #: Largest log file read [bytes] (64 MiB).
 MAX_LOG_BYTES = 64 * 2**20
+#: Most data rows of a log (the rows of an input table, :data:`~.signals.MAX_TABLE_ROWS`): a
+#: longer file is refused as soon as its reader has counted that many, before its numbers are
+#: read.
+MAX_LOG_ROWS = 100_000
 
 #: Units that convert into one another: unit → (SI unit, factor), value_SI = factor · value.
 UNIT_SCALES: dict[str, tuple[str, float]] = {
@@ -68,6 +85,12 @@ UNIT_SCALES: dict[str, tuple[str, float]] = {
 _HEADER = re.compile(r"^\s*([^\[\]]*?)\s*(?:\[\s*([^\[\]]*?)\s*\])?\s*$")
 
 
+def _label(name: str, j: int) -> str:
+    """A column of a file for a message: its name when plain (:func:`._text.is_plain`), else
+    its position (``"number 3"``) — a header name is the file's text."""
+    return repr(name) if is_plain(name) else f"number {j + 1}"
+
+
 def _norm(unit: str) -> str:
     """A unit with spaces and ``*`` removed (``"N m"`` → ``"Nm"``)."""
     return re.sub(r"[\s*·]", "", str(unit))
@@ -82,8 +105,8 @@ def convert(values: np.ndarray, unit: str, to: str, where: str) -> np.ndarray:
     sa, sb = UNIT_SCALES.get(a), UNIT_SCALES.get(b)
     if sa is None or sb is None or sa[0] != sb[0]:
         why = "" if sa is None or sb is None else f" (a unit of {sa[0]}, not of {sb[0]})"
-        raise InputError(f"unit mismatch: the column is in {unit!r}{why}; expected {to!r}",
-                         where)
+        raise InputError(f"unit mismatch: the column is in {quoted(unit)}{why}; expected "
+                         f"{to!r}", where)
     return values * (sa[1] / sb[1])
 
 
@@ -121,8 +144,8 @@ class Log:
         try:
             return self.names.index(name)
         except ValueError:
-            raise InputError(f"no column {name!r}{suggest(name, self.names)}; the log has "
-                             f"{', '.join(self.names) or 'no data columns'}",
+            raise InputError(f"no column {quoted(name)}{suggest(name, plain_names(self.names))}"
+                             f"; the log has {names_shown(self.names, 'data columns')}",
                              self.file) from None
 
     def unit(self, name: str) -> str | None:
@@ -148,7 +171,7 @@ def _read_text(p: Path) -> str:
 
 def read_log(file: str | Path, columns: Sequence[str] | None = None, *,
              units: Mapping[str, str] | None = None, expect: Mapping[str, str] | None = None,
-             time: str = "t") -> Log:
+             time: str = "t", max_rows: int = MAX_LOG_ROWS) -> Log:
     """Read a CSV log (module docstring): the time column ``time`` [s] and data columns.
 
     Parameters
@@ -161,6 +184,8 @@ def read_log(file: str | Path, columns: Sequence[str] | None = None, *,
     expect: the units the caller needs (``{"theta": "rad"}``); columns are converted to them
         (:func:`convert`), a column without any unit is an error.
     time: the name of the time column.
+    max_rows: the most data rows read; a file with more is an :class:`InputError` naming the
+        limit, raised once that many are counted (a huge file never costs its parse).
 
     Returns
     -------
@@ -175,6 +200,9 @@ def read_log(file: str | Path, columns: Sequence[str] | None = None, *,
             comments.append(",".join(r).lstrip()[1:].strip())
         else:
             rows.append((line, r))
+            if len(rows) > max_rows + 1:          # the header and max_rows data rows
+                raise InputError(f"more than {max_rows} data rows (line {line} is row "
+                                 f"{len(rows) - 1}); a log has at most {max_rows} rows", f)
     if not rows:
         raise InputError(f"empty file; expected a header line with a time column {time!r} "
                          "and named columns", f)
@@ -183,35 +211,40 @@ def read_log(file: str | Path, columns: Sequence[str] | None = None, *,
     for j, cell in enumerate(header):
         m = _HEADER.match(cell)
         if m is None or not m.group(1):
-            raise InputError(f"header cell {shown(cell.strip())} is not 'name' or "
+            raise InputError(f"header cell {quoted(cell.strip())} is not 'name' or "
                              "'name [unit]'", f"{f}: line {hline}, column {j + 1}")
         nm = m.group(1)
         if nm in names:
-            raise InputError(f"repeated column {nm!r}", f"{f}: line {hline}, column {j + 1}")
+            raise InputError(f"repeated column {quoted(nm)}",
+                             f"{f}: line {hline}, column {j + 1}")
         names.append(nm)
         hunits.append(m.group(2) or None)
+    plain = plain_names(names)
     if time not in names:
-        raise InputError(f"missing time column {time!r}{suggest(time, names)}; the header has "
-                         f"{', '.join(names)}", f"{f}: line {hline}")
+        has = (names_shown(names) if len(names) > 1 else
+               "a single cell: this is not a log header (a time column and data columns, "
+               "comma-separated)")
+        raise InputError(f"missing time column {time!r}{suggest(time, plain)}; the header has "
+                         f"{has}", f"{f}: line {hline}")
     given = dict(units or {})
     for k in list(given) + list(expect or {}):
         if k not in names:
-            raise InputError(f"missing column {k!r}{suggest(k, names)}; the header has "
-                             f"{', '.join(names)}", f"{f}: line {hline}")
+            raise InputError(f"missing column {k!r}{suggest(k, plain)}; the header has "
+                             f"{names_shown(names)}", f"{f}: line {hline}")
     fu = []
     for nm, hu in zip(names, hunits):
         gu = given.get(nm)
         if hu is not None and gu is not None and _norm(hu) != _norm(gu):
-            raise InputError(f"unit mismatch: the header says {hu!r}, the units given say "
-                             f"{gu!r}", f"{f}: line {hline}, column {nm!r}")
+            raise InputError(f"unit mismatch: the header says {quoted(hu)}, the units given "
+                             f"say {gu!r}", f"{f}: line {hline}, column {nm!r}")
         fu.append(hu if hu is not None else gu)
     keep = [nm for nm in names if nm != time] if columns is None else list(columns)
     for nm in keep:
         if nm == time:
             raise InputError(f"{time!r} is the time column; list only data columns", f)
         if nm not in names:
-            raise InputError(f"missing column {nm!r}{suggest(nm, names)}; the header has "
-                             f"{', '.join(names)}", f"{f}: line {hline}")
+            raise InputError(f"missing column {nm!r}{suggest(nm, plain)}; the header has "
+                             f"{names_shown(names)}", f"{f}: line {hline}")
     if len(set(keep)) != len(keep):
         dup = next(nm for nm in keep if keep.count(nm) > 1)
         raise InputError(f"column {dup!r} asked for twice", f)
@@ -231,8 +264,9 @@ def read_log(file: str | Path, columns: Sequence[str] | None = None, *,
             cell = row[j].strip()
             v = finite_number(cell)
             if v is None:
-                raise InputError(f"{shown(cell) if cell else 'an empty cell'} is not a finite "
-                                 "number", f"{f}: line {ln} (row {r + 1}), column {want[k]!r}")
+                raise InputError(f"{quoted(cell) if cell else 'an empty cell'} is not a finite "
+                                 "number", f"{f}: line {ln} (row {r + 1}), column "
+                                 f"{_label(want[k], col[k])}")
             data[r, k] = v
     out_units = [fu[j] for j in col]
     tu = out_units[0]

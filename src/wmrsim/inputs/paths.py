@@ -26,7 +26,7 @@ import numpy as np
 from .._files import write_csv
 from ..errors import InputError, shown, suggest
 from ..expr import parse_quantity
-from ._text import csv_rows, finite_number, read_text_file
+from ._text import csv_rows, finite_number, quoted, read_text_file
 
 __all__ = ["PosePath", "Heading", "line", "circle", "polyline", "path_from_dict",
            "load_path_csv", "HEADING_KINDS", "MAX_PATH_POINTS", "MIN_TS"]
@@ -463,8 +463,8 @@ def load_path_csv(file: str | Path, ts: float | None = None, t0: float = 0.0) ->
     for j, nm in enumerate(names):
         if nm not in allowed or names.index(nm) != j:
             what = "repeated column" if nm in allowed else f"unknown column{suggest(nm, allowed)}"
-            raise InputError(f"{what} {shown(header[j].strip())}; expected a header t,x,y,theta or "
-                             "x,y,theta", f"{p}: line {hline}, column {j + 1}")
+            raise InputError(f"{what} {quoted(header[j].strip())}; expected a header "
+                             "t,x,y,theta or x,y,theta", f"{p}: line {hline}, column {j + 1}")
     missing = [c for c in ("x", "y", "theta") if c not in names]
     if missing:
         raise InputError(f"missing column(s) {', '.join(missing)}; expected a header "
@@ -487,7 +487,7 @@ def load_path_csv(file: str | Path, ts: float | None = None, t0: float = 0.0) ->
             cell = row[j].strip()
             v = finite_number(cell)
             if v is None:
-                raise InputError(f"{shown(cell)} is not a finite number",
+                raise InputError(f"{quoted(cell)} is not a finite number",
                                  f"{p}: line {ln}, column {j + 1} ({nm})")
             data[r, k] = v
     if data.shape[0] < 2:
