@@ -32,15 +32,17 @@ import copy
 import dataclasses
 import math
 import os
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError, shown
+from .data import DEG_MAX, DEG_STEP, MM_RATE, MM_SPEED, MS_SPAN, MS_STEP, unit_warnings  # noqa: F401
+from .data import experiment as _experiment
+from .data import free_params as _free_params
 from .estimator import Estimate, Experiment, Settings, estimate
-from .params import FreeParam, get_value, hold_symbols, parse_name, set_values
+from .params import FreeParam, hold_symbols, set_values
 from .spec import FitSpec, read_fit_table
 
 __all__ = ["fit", "FitResult", "prepare_fit"]
@@ -72,225 +74,6 @@ class FitResult:
     def undetermined(self) -> list[str]:
         """Parameters the data do not determine (held at their start values)."""
         return list(self.report["identifiability"]["undetermined"])
-
-
-#: Units of the parameter classes that declare none (``units`` class attribute).
-_UNITS = {"BicycleParams": {"d": "m", "b": "m", "r": "m"},
-          "TrailerParams": {"L": "m", "Lh": "m", "x_icr": "m"}}
-
-
-def _unit_of(params, path) -> str:
-    """The unit of the pytree field ``path`` of ``params``: the parameter class's ``units``
-    (or :data:`_UNITS`), ``""`` where none is known."""
-    obj = params
-    for k in path[:-1]:
-        obj = getattr(obj, k)
-    cls = type(obj)
-    units = getattr(cls, "units", None) or _UNITS.get(cls.__name__, {})
-    return units.get(path[-1], "")
-
-
-def _free_params(scn, names: Sequence[str], spec: FitSpec, where: str) -> list[FreeParam]:
-    """The :class:`~.params.FreeParam` of ``names`` with their start values (from
-    ``[params]``, or the robot table: :func:`.names.wheeled_targets`), bounds and units."""
-    w = f"{where}.params"
-    if scn.model.name == "wheeled" and scn.robot is not None:
-        from .names import wheeled_targets
-
-        targets = wheeled_targets(scn, names, w)
-    else:
-        targets = []
-        for n in names:
-            path, idx = parse_name(n, w)
-            start = get_value(scn.params, path, idx, n, w)
-            targets.append({"name": n, "path": path, "index": idx, "start": start,
-                            "unit": _unit_of(scn.params, path), "link": None})
-        seen: dict = {}
-        for t in targets:                      # two names setting one entry: l[0] and l[0,1]
-            for i in (t["index"] or (None,)):
-                key = (t["path"], i)
-                clash = [k for k in seen if k[0] == t["path"] and (
-                    i is None or k[1] is None or k[1] == i)]
-                if clash:
-                    raise InputError(f"{seen[clash[0]]!r} and {t['name']!r} both set "
-                                     f"{'.'.join(t['path'])}"
-                                     + (f"[{i}]" if i is not None else "")
-                                     + "; free only one of them", w)
-                seen[key] = t["name"]
-    out = []
-    for t in targets:
-        n, start = t["name"], float(t["start"])
-        lo, hi = spec.bounds.get(n, (-math.inf, math.inf))
-        if not lo < start < hi:
-            raise InputError(f"the start value {n} = {start:g} (from "
-                             f"{'the robot table' if scn.model.name == 'wheeled' else '[params]'}"
-                             f") is not strictly inside its bounds [{lo:g}, {hi:g}]",
-                             f"{where}.bounds.{n}")
-        out.append(FreeParam(n, t["path"], t["index"], start, lo, hi, t["unit"], t["link"]))
-    for n in spec.bounds:
-        if n not in names:
-            raise InputError(f"bounds for {n!r}, which is not a free parameter (free: "
-                             f"{', '.join(names)})", f"{where}.bounds.{n}")
-    return out
-
-
-#: Thresholds of the unit warnings (docs/calibration.md, "Units"): a time column without a
-#: unit whose median step is ≥ 1 and whose span exceeds 1000 looks like milliseconds; an
-#: angle (model unit rad) whose largest magnitude exceeds 1.5 turns (3π) or whose median
-#: non-zero step between samples exceeds 0.5 looks like degrees; a length (m) whose median
-#: rate |Δ/Δt| exceeds 20 (per second), or a speed (m/s) whose magnitude exceeds 20, looks
-#: like millimetres.
-MS_STEP, MS_SPAN = 1.0, 1000.0
-DEG_MAX, DEG_STEP = 3 * math.pi, 0.5
-MM_RATE, MM_SPEED = 20.0, 20.0
-
-
-def _time_unit(file: Path, time: str) -> str | None:
-    """The unit in the CSV header of the time column (``None``: none written)."""
-    from ..inputs import logs
-    from ..inputs._text import csv_rows
-
-    for _, row in csv_rows(logs._read_text(file).splitlines(), str(file)):
-        if row[0].lstrip().startswith("#"):
-            continue
-        for cell in row:
-            m = logs._HEADER.match(cell)
-            if m is not None and m.group(1) == time:
-                return m.group(2) or None
-        return None
-    return None
-
-
-def unit_warnings(where: str, values, unit: str, t) -> list[str]:
-    """Warnings for a column read without a unit and taken in the model's ``unit`` whose
-    values look like another unit (the thresholds above): ``values`` (n,), ``t`` (n,) [s as
-    assumed]. ``unit`` ``"s"`` checks ``values`` as the time column itself."""
-    v = np.asarray(values, float)
-    out = []
-    if v.size < 2:
-        return out
-    if unit == "s":
-        step, span = float(np.median(np.diff(v))), float(v[-1] - v[0])
-        if step >= MS_STEP and span > MS_SPAN:
-            out.append(f"{where}: the time column has no unit and its median step is {step:g} "
-                       f"over a span of {span:g}: this looks like milliseconds, not seconds; "
-                       "if so, write its header as 't [ms]'")
-        return out
-    d = np.abs(np.diff(v))
-    if unit == "rad":
-        big = float(np.max(np.abs(v)))
-        nz = d[d > 0]
-        med = float(np.median(nz)) if nz.size else 0.0
-        if big > DEG_MAX or med > DEG_STEP:
-            why = (f"values up to {big:g} (beyond 1.5 turns, 3π = {DEG_MAX:.3g} rad)"
-                   if big > DEG_MAX else f"a median step of {med:g} between samples")
-            out.append(f"{where}: no unit, taken as rad, but {why} look like degrees; if so, "
-                       "write its header as 'name [deg]' (an unwrapped angle of several turns "
-                       "is fine as it is)")
-    elif unit == "m":
-        dt = np.diff(np.asarray(t, float))
-        rate = float(np.median(d / dt)) if dt.size else 0.0
-        if rate > MM_RATE:
-            out.append(f"{where}: no unit, taken as m, but it changes at a median {rate:g} per "
-                       "second (a robot at that many m/s is unlikely): this looks like "
-                       "millimetres; if so, write its header as 'name [mm]'")
-    elif unit == "m/s":
-        big = float(np.max(np.abs(v)))
-        if big > MM_SPEED:
-            out.append(f"{where}: no unit, taken as m/s, but values up to {big:g} look like "
-                       "mm/s; if so, write its header as 'name [mm/s]'")
-    return out
-
-
-def _experiment(scn, spec: FitSpec, file: Path, name: str, assumed: list,
-                warnings: list | None = None) -> Experiment:
-    """One log as an :class:`~.estimator.Experiment` (module docstring). Every unit assumed
-    (a column, the time column included, read without a unit) is appended to ``assumed``;
-    every column whose values look like another unit (:func:`unit_warnings`) to
-    ``warnings``."""
-    from ..inputs.logs import convert, read_log
-    from ..inputs.signals import Table
-
-    warns = warnings if warnings is not None else []
-    model = scn.model
-    from ..inputs.bags import is_bag, read_bag
-
-    f = str(file)
-    if is_bag(file):
-        if not spec.topics:
-            raise InputError("a rosbag2/MCAP log: name the topics to read in [fit] topics = "
-                             "[\"/odom\", ...]", f"{scn.source}: fit.topics")
-        log = read_bag(file, spec.topics)
-        t = np.asarray(log.t)                       # header stamps, in s
-    else:
-        log = read_log(file, time=spec.time)
-        t = np.asarray(log.t)
-        tu = _time_unit(Path(file), spec.time)
-        given = spec.columns.get(spec.time, (spec.time, None))[1]
-        if tu is not None and given is not None and tu.replace(" ", "") != given.replace(" ",
-                                                                                        ""):
-            raise InputError(f"unit mismatch: the header says {tu!r}, [fit.columns] says "
-                             f"{given!r}", f"{f}: column {spec.time!r}")
-        if tu is None and given is not None:
-            t = convert(t, given, "s", f"{f}: column {spec.time!r} (time)")
-        elif tu is None:
-            assumed.append(f"{f}: time column {spec.time!r} has no unit; taken as 's'")
-            warns += unit_warnings(f"{f}: column {spec.time!r}", t, "s", t)
-
-    def column(mname: str, munit: str, why: str):
-        col, unit = spec.columns.get(mname, (mname, None))
-        if col not in log.names:
-            return None, col
-        hu = log.unit(col)
-        if hu is not None and unit is not None and hu.replace(" ", "") != unit.replace(" ", ""):
-            raise InputError(f"unit mismatch: the header says {hu!r}, [fit.columns] says "
-                             f"{unit!r}", f"{f}: column {col!r}")
-        u = hu or unit
-        if u is None:
-            assumed.append(f"{f}: column {col!r} has no unit; taken as {munit!r} ({why})")
-            warns.extend(unit_warnings(f"{f}: column {col!r} ({why})", log[col], munit, t))
-            return log[col], col
-        return convert(log[col], u, munit, f"{f}: column {col!r} ({why})"), col
-
-    inputs = []
-    for n, u in zip(model.input_names, model.input_units):
-        vals, col = column(n, u, f"input {n}")
-        if vals is None:
-            if n not in scn.inputs:
-                raise InputError(f"missing column {col!r}: the input {n} is neither in the log "
-                                 "nor in the scenario's [inputs]", f)
-            inputs.append(scn.inputs[n])
-        else:
-            inputs.append(Table(t, np.asarray(vals), spec.interp))
-    names_all = list(model.state_names) + list(model.derived_names)
-    units_all = list(model.state_units) + list(model.derived_units)
-    channels, ys = [], []
-    for ch in spec.sigma:
-        if ch not in names_all:
-            from ..errors import suggest
-
-            raise InputError(f"{ch!r} is neither a state nor a derived quantity of the "
-                             f"{model.name} model{suggest(ch, names_all)}",
-                             f"{scn.source}: fit.sigma.{ch}")
-        vals, col = column(ch, units_all[names_all.index(ch)], f"measured {ch}")
-        if vals is None:
-            raise InputError(f"missing column {col!r} (the measured channel {ch}, "
-                             f"[fit.sigma]); the log has {', '.join(log.names)}", f)
-        channels.append(ch)
-        ys.append(vals)
-    if not channels:
-        raise InputError("no measured channel: name them with their noise levels in "
-                         "[fit.sigma] (e.g. x = 0.01)", f"{scn.source}: fit.sigma")
-    x0 = np.array([float(scn.x0.get(n, 0.0)) for n in model.state_names])
-    free0 = []
-    for ch, y in zip(channels, ys):
-        if ch in model.state_names:
-            x0[model.state_names.index(ch)] = y[0]
-            free0.append(model.state_names.index(ch))
-    sigma = np.array([spec.sigma[c] for c in channels])
-    return Experiment(x0=x0, inputs=tuple(inputs), t=t, channels=tuple(channels),
-                      y=np.column_stack(ys), sigma=sigma, segments=spec.segments or 1, name=name,
-                      x0_free=tuple(sorted(free0)))
 
 
 def prepare_fit(scenario, data=None, params=None, segments: int | None = None,

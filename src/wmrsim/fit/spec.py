@@ -22,7 +22,12 @@ x_icr = [-0.5, 0.5]                          # numbers, or "-inf" / "inf"
 For rosbag2 / MCAP logs, ``topics = ["/odom", "/cmd_vel"]`` (or a table topic = column
 prefix) says which topics to read (:mod:`wmrsim.inputs.bags`; the first is the clock).
 
-Every key is checked (unknown keys are errors with a suggestion). See docs/calibration.md.
+Every key is checked (unknown keys are errors with a suggestion). Loading a scenario checks
+its ``[fit]`` table whole (:func:`check_fit`, called by
+:func:`~wmrsim.scenario.load.scenario_from_dict`, so ``wmrsim validate`` does): the keys and
+types, the free parameters (names, start values, bounds, ``hold``), the measured channels, the
+``[fit.columns]`` names, and every log of ``data`` and ``validate`` read as ``wmrsim fit`` reads
+it (the columns it needs, their units). See docs/calibration.md.
 """
 
 from __future__ import annotations
@@ -34,8 +39,9 @@ from pathlib import Path
 
 from ..errors import InputError, check_keys, shown
 from ..expr import parse_quantity
+from .data import MAX_FIT_VALUE
 
-__all__ = ["FitSpec", "read_fit_table", "FIT_KEYS"]
+__all__ = ["FitSpec", "read_fit_table", "check_fit", "FIT_KEYS", "MAX_FIT_VALUE"]
 
 FIT_KEYS = ("params", "data", "segments", "time", "interp", "sigma", "weights", "columns",
             "bounds", "rtol", "atol", "max_iter", "max_steps", "level", "topics", "hold",
@@ -76,6 +82,9 @@ def _bound(v, where) -> float:
     x = parse_quantity(v, where).value
     if not math.isfinite(x):
         raise InputError(f"{shown(v)}: expected a number, or \"-inf\" / \"inf\"", where)
+    if abs(x) > MAX_FIT_VALUE:
+        raise InputError(f"{x:g}: a finite bound is at most {MAX_FIT_VALUE:g} in magnitude; "
+                         "write \"-inf\" / \"inf\" for none", where)
     return x
 
 
@@ -197,6 +206,10 @@ def read_fit_table(data: Mapping | None, base: Path, where: str = "fit") -> FitS
     if "topics" in data:                      # rosbag2 / MCAP logs: topic → column prefix
         tp = data["topics"]
         if isinstance(tp, list) and tp and all(isinstance(x, str) and x for x in tp):
+            dup = next((x for x in tp if tp.count(x) > 1), None)
+            if dup is not None:
+                raise InputError(f"topic {shown(dup)} is named twice; name each topic once",
+                                 f"{where}.topics")
             kw["topics"] = {x: "" for x in tp}
         elif isinstance(tp, Mapping) and tp and all(isinstance(v, str) for v in tp.values()):
             kw["topics"] = dict(tp)
@@ -204,3 +217,76 @@ def read_fit_table(data: Mapping | None, base: Path, where: str = "fit") -> FitS
             raise InputError(f"{shown(tp)}: expected a list of topics or a table topic = "
                              "\"column prefix\"", f"{where}.topics")
     return FitSpec(**kw)
+
+
+def check_fit(scn, base: Path, where: str = "fit") -> FitSpec:
+    """Check the ``[fit]`` table of a loaded scenario ``scn`` as ``wmrsim fit`` will use it
+    (module docstring); ``base`` is the folder its file names are relative to. Returns the
+    :class:`FitSpec`; every problem is an :class:`InputError` naming the key at ``where``
+    (``fit.columns.theta``) or the log and the key that names it (``fit.data = 'run.csv':
+    run.csv: line 4 …``).
+
+    Checked: :func:`read_fit_table`; the free parameters ``params`` (when given here rather
+    than on the command line) resolve, with start values inside their bounds and at most
+    :data:`MAX_FIT_VALUE`, and ``hold`` names some of them; ``[fit.sigma]`` names states or
+    derived quantities; each ``[fit.columns]`` name is a model input, a measured channel or
+    the time column; and each log of ``data`` and ``validate`` reads into an experiment (the
+    file a regular file within the size limits, its time column, the measured channels and
+    mapped inputs present, units that convert)."""
+    from ..inputs.bags import check_recording, is_bag
+    from .data import experiment, free_params
+
+    spec = read_fit_table(scn.raw.get("fit"), base, where)
+    model = scn.model
+    if spec.params:
+        free_params(scn, spec.params, spec, where)
+        for h in spec.hold:
+            if h not in spec.params:
+                raise InputError(f"hold = {h!r} is not a free parameter (free: "
+                                 f"{', '.join(spec.params)})", f"{where}.hold")
+    names_all = list(model.state_names) + list(model.derived_names)
+    for ch in spec.sigma:
+        if ch not in names_all:
+            from ..errors import suggest
+
+            raise InputError(f"{ch!r} is neither a state nor a derived quantity of the "
+                             f"{model.name} model{suggest(ch, names_all)}",
+                             f"{where}.{'weights' if 'weights' in scn.raw['fit'] else 'sigma'}"
+                             f".{ch}")
+    if not spec.sigma:
+        raise InputError("no measured channel: name them with their noise levels in "
+                         "[fit.sigma] (e.g. x = 0.01)", f"{where}.sigma")
+    usable = list(model.input_names) + list(spec.sigma) + [spec.time]
+    for name in spec.columns:
+        if name not in usable:
+            from ..errors import suggest
+
+            raise InputError(f"{name!r} is neither an input of the {model.name} model, nor a "
+                             "channel measured in [fit.sigma], nor the time column "
+                             f"{spec.time!r}{suggest(name, usable)}: the mapping would be "
+                             "ignored", f"{where}.columns.{name}")
+    raw = scn.raw["fit"]
+    for key, files in (("data", spec.data), ("validate", spec.validate)):
+        given = raw.get(key)
+        given = [given] if isinstance(given, str) else list(given or [])
+        for g, file in zip(given, files):
+            try:
+                if is_bag(file) and not _have_rosbags():   # the file itself, and the topics
+                    check_recording(file)
+                    if not spec.topics:
+                        raise InputError("a rosbag2/MCAP log: name the topics to read in "
+                                         "[fit] topics = [\"/odom\", ...]", f"{where}.topics")
+                    continue
+                experiment(scn, spec, file, file.stem, [], [], where=where)
+            except InputError as e:
+                if e.where and e.where.startswith(str(file)):
+                    raise e.within(f"{where}.{key} = {shown(g)}") from None
+                raise
+    return spec
+
+
+def _have_rosbags() -> bool:
+    """Whether the optional package that reads recordings is installed."""
+    import importlib.util
+
+    return importlib.util.find_spec("rosbags") is not None
