@@ -509,6 +509,10 @@ def cmd_fit(args) -> int:
     if rep["status"] != "converged":
         _err(f"{rep['scenario']}: fit {rep['status']}: {rep['message']}")
         return EXIT_FAILED
+    if rep.get("figures_failed"):            # the results are written; a figure is not
+        _err(f"{rep['scenario']}: fit converged, but {len(rep['figures_failed'])} figure(s) "
+             "could not be drawn (figures_failed in fit.json)")
+        return EXIT_FAILED
     return EXIT_OK
 
 

@@ -12,6 +12,10 @@ For each log ``e`` (files named ``<log>_...png``):
   intervals too narrow);
 * ``<log>_path.png`` — when the log measures both ``x`` and ``y``: the measured x–y path
   (dots) against the fitted model's (line), equal axes, the start marked.
+
+A figure that cannot be drawn is skipped and reported (:func:`write_plots`): ``fit`` keeps
+``fit.json`` and ``fitted.toml``, lists the figure under ``figures_failed`` in ``fit.json``
+with a warning, and the command exits 1.
 """
 
 from __future__ import annotations
@@ -35,54 +39,76 @@ def autocorrelation(r: np.ndarray, max_lag: int) -> np.ndarray:
     return np.array([float(np.sum(r[: r.size - k] * r[k:])) / den for k in range(lags + 1)])
 
 
-def write_plots(res, folder: Path) -> list[str]:
-    """Write the figures of a :class:`~.run.FitResult` into ``folder``; returns the names."""
+def write_plots(res, folder: Path, failed: list | None = None) -> list[str]:
+    """Write the figures of a :class:`~.run.FitResult` into ``folder``; returns the names of
+    those written.
+
+    Each figure is drawn and saved on its own (:func:`~wmrsim.viz.plots.save_figure` writes a
+    file whole or not at all). With a list ``failed``, a figure that cannot be drawn — a log
+    of magnitudes the axes cannot scale (x = 1e308), a fit whose predictions are not finite —
+    is skipped and ``"<file>: <error>"`` appended to ``failed``, the other figures still
+    written: the figures never cost the fit's result. Without it, the first error is
+    raised."""
     from ..viz.plots import finish_figure, new_figure, save_figure
 
     model = res.scenario.model
     units = dict(zip(model.state_names, model.state_units))
     units.update(zip(model.derived_names, model.derived_units))
     files = []
+
+    def draw(fname: str, make) -> None:
+        try:
+            with np.errstate(all="ignore"):
+                fig = make()
+                save_figure(fig, folder / fname)
+        except Exception as e:                  # matplotlib's own errors, an overflow …
+            if failed is None:
+                raise
+            text = (str(e).strip().splitlines() or [""])[0][:200]
+            failed.append(f"{fname}: {type(e).__name__}" + (f": {text}" if text else ""))
+            return
+        files.append(fname)
+
     for e, pred in zip(res.experiments, res.estimate.predictions):
         k = len(e.channels)
-        fig, axes = new_figure(figsize=(7.0, 1.6 * k + 1.0), nrows=k)
-        axes = axes if isinstance(axes, list) else [axes]
-        for j, (ax, ch) in enumerate(zip(axes, e.channels)):
-            ax.plot(e.t, e.y[:, j], ".", ms=2, color="0.5", label="measured")
-            ax.plot(e.t, pred[:, j], "-", lw=1.2, color="C0", label="fitted")
-            ax.set_ylabel(f"{ch} [{units.get(ch, '')}]")
-        axes[0].legend(loc="best", fontsize="small")
-        axes[-1].set_xlabel("t [s]")
-        finish_figure(fig, f"{e.name} — measured and fitted")
-        save_figure(fig, folder / f"{e.name}_fit.png")
-        files.append(f"{e.name}_fit.png")
+        with np.errstate(all="ignore"):
+            res_n = (np.asarray(pred, float) - e.y) / e.sigma
 
-        res_n = (pred - e.y) / e.sigma
-        fig, axes = new_figure(figsize=(7.0, 1.4 * k + 1.0), nrows=k)
-        axes = axes if isinstance(axes, list) else [axes]
-        for j, (ax, ch) in enumerate(zip(axes, e.channels)):
-            ax.plot(e.t, res_n[:, j], ".", ms=2, color="C3")
-            ax.axhline(0, color="0.3", lw=0.8)
-            ax.set_ylabel(f"{ch} / σ")
-        axes[-1].set_xlabel("t [s]")
-        finish_figure(fig, f"{e.name} — normalised residuals (ŷ − y)/σ")
-        save_figure(fig, folder / f"{e.name}_residuals.png")
-        files.append(f"{e.name}_residuals.png")
+        def fit_fig(e=e, pred=pred, k=k):
+            fig, axes = new_figure(figsize=(7.0, 1.6 * k + 1.0), nrows=k)
+            axes = axes if isinstance(axes, list) else [axes]
+            for j, (ax, ch) in enumerate(zip(axes, e.channels)):
+                ax.plot(e.t, e.y[:, j], ".", ms=2, color="0.5", label="measured")
+                ax.plot(e.t, pred[:, j], "-", lw=1.2, color="C0", label="fitted")
+                ax.set_ylabel(f"{ch} [{units.get(ch, '')}]")
+            axes[0].legend(loc="best", fontsize="small")
+            axes[-1].set_xlabel("t [s]")
+            return finish_figure(fig, f"{e.name} — measured and fitted")
 
-        fig, axes = new_figure(figsize=(7.0, 1.4 * k + 1.0), nrows=k)
-        axes = axes if isinstance(axes, list) else [axes]
-        for j, (ax, ch) in enumerate(zip(axes, e.channels)):
-            rho = autocorrelation(res_n[:, j], 50)
-            band = 1.96 / np.sqrt(max(np.isfinite(res_n[:, j]).sum(), 1))
-            ax.bar(np.arange(rho.size), rho, width=0.6, color="C2")
-            ax.axhspan(-band, band, color="0.85", zorder=0)
-            ax.set_ylabel(f"ρ({ch})")
-        axes[-1].set_xlabel("lag [samples]")
-        finish_figure(fig, f"{e.name} — residual autocorrelation (band: white noise, 95 %)")
-        save_figure(fig, folder / f"{e.name}_residual_acf.png")
-        files.append(f"{e.name}_residual_acf.png")
+        def residual_fig(e=e, res_n=res_n, k=k):
+            fig, axes = new_figure(figsize=(7.0, 1.4 * k + 1.0), nrows=k)
+            axes = axes if isinstance(axes, list) else [axes]
+            for j, (ax, ch) in enumerate(zip(axes, e.channels)):
+                ax.plot(e.t, res_n[:, j], ".", ms=2, color="C3")
+                ax.axhline(0, color="0.3", lw=0.8)
+                ax.set_ylabel(f"{ch} / σ")
+            axes[-1].set_xlabel("t [s]")
+            return finish_figure(fig, f"{e.name} — normalised residuals (ŷ − y)/σ")
 
-        if "x" in e.channels and "y" in e.channels:
+        def acf_fig(e=e, res_n=res_n, k=k):
+            fig, axes = new_figure(figsize=(7.0, 1.4 * k + 1.0), nrows=k)
+            axes = axes if isinstance(axes, list) else [axes]
+            for j, (ax, ch) in enumerate(zip(axes, e.channels)):
+                rho = autocorrelation(res_n[:, j], 50)
+                band = 1.96 / np.sqrt(max(np.isfinite(res_n[:, j]).sum(), 1))
+                ax.bar(np.arange(rho.size), rho, width=0.6, color="C2")
+                ax.axhspan(-band, band, color="0.85", zorder=0)
+                ax.set_ylabel(f"ρ({ch})")
+            axes[-1].set_xlabel("lag [samples]")
+            return finish_figure(fig, f"{e.name} — residual autocorrelation (band: white "
+                                 "noise, 95 %)")
+
+        def path_fig(e=e, pred=pred):
             ix, iy = e.channels.index("x"), e.channels.index("y")
             fig, ax = new_figure(figsize=(6.0, 6.0))
             ax = ax[0] if isinstance(ax, list) else ax
@@ -93,7 +119,11 @@ def write_plots(res, folder: Path) -> list[str]:
             ax.set_xlabel(f"x [{units.get('x', '')}]")
             ax.set_ylabel(f"y [{units.get('y', '')}]")
             ax.legend(loc="best", fontsize="small")
-            finish_figure(fig, f"{e.name} — measured and fitted path")
-            save_figure(fig, folder / f"{e.name}_path.png")
-            files.append(f"{e.name}_path.png")
+            return finish_figure(fig, f"{e.name} — measured and fitted path")
+
+        draw(f"{e.name}_fit.png", fit_fig)
+        draw(f"{e.name}_residuals.png", residual_fig)
+        draw(f"{e.name}_residual_acf.png", acf_fig)
+        if "x" in e.channels and "y" in e.channels:
+            draw(f"{e.name}_path.png", path_fig)
     return files

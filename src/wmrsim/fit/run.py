@@ -667,10 +667,16 @@ def _write(res: FitResult, out: Path, spec: FitSpec, final_free, plots: bool) ->
                               f"{res.scenario.raw.get('robot')} with the fitted values\n"
                               + dumps(table))
             files.append(fname)
-        if plots:
+        if plots:                               # a figure never costs the result
             from .plots import write_plots
 
-            files += write_plots(res, staging)
+            failed: list[str] = []
+            files += write_plots(res, staging, failed)
+            if failed:
+                res.report["figures_failed"] = failed
+                res.report.setdefault("warnings", []).append(
+                    f"{len(failed)} figure(s) could not be drawn ({'; '.join(failed)}); "
+                    "the fit's results are written")
         res.report["files"] = files
         write_json(staging / "fit.json", res.report)
     res.folder, res.files = folder, files

@@ -5,9 +5,9 @@ A file named in a scenario may be any file the process can read (``/etc/passwd``
 ``/proc/self/environ``), and a message goes to whoever supplied the scenario. So a message
 describes such a file by its name, line and column numbers and the names it parsed — only
 *plain* names (:func:`is_plain`: letters, digits, ``_ . - ( )`` and inner spaces, at most
-:data:`MAX_QUOTED` characters), at most :data:`MAX_NAMES_SHOWN` of them — and quotes any other
-piece of its text only when it is at most :data:`MAX_QUOTED` characters long, escaped
-(:func:`quoted`).
+:data:`MAX_NAME` characters), at most :data:`MAX_NAMES_SHOWN` of them — and quotes any other
+piece of its text (a cell, a unit) only when it is at most :data:`MAX_QUOTED` characters long,
+escaped (:func:`quoted`): enough for ``'nan'`` or ``'1,5'``, too little for a password.
 """
 
 from __future__ import annotations
@@ -23,10 +23,12 @@ from pathlib import Path
 from ..errors import InputError
 
 __all__ = ["read_text_file", "csv_rows", "finite_number", "check_regular", "quoted", "is_plain",
-           "names_shown", "plain_names", "MAX_QUOTED", "MAX_NAMES_SHOWN"]
+           "names_shown", "plain_names", "MAX_QUOTED", "MAX_NAME", "MAX_NAMES_SHOWN"]
 
-#: Most characters of a file's own text a message quotes (a cell, a unit, a name).
-MAX_QUOTED = 20
+#: Most characters of a file's own text a message quotes (a cell, a unit).
+MAX_QUOTED = 12
+#: Longest name of a file (a column, a topic) a message shows.
+MAX_NAME = 32
 #: Most column (or topic) names of a file a message lists.
 MAX_NAMES_SHOWN = 12
 _PLAIN = re.compile(r"[A-Za-z_][A-Za-z0-9_.()\-]*(?: [A-Za-z0-9_.()\-]+)*")
@@ -45,11 +47,11 @@ def quoted(text: str, limit: int = MAX_QUOTED) -> str:
 
 def is_plain(name: str) -> bool:
     """A name as a log's header or a recording's topic list would have it: at most
-    :data:`MAX_QUOTED` characters, a letter or ``_`` first, then letters, digits, ``_ . - ( )``
+    :data:`MAX_NAME` characters, a letter or ``_`` first, then letters, digits, ``_ . - ( )``
     and single inner spaces (``"x"``, ``"tau_left"``, ``"yaw (deg)"``), or a topic of such
     names separated by ``/`` (``"/odom"``). Only plain names are quoted in messages."""
     s = str(name)
-    if len(s) > MAX_QUOTED:
+    if len(s) > MAX_NAME:
         return False
     parts = s.split("/")
     if len(parts) > 1:
