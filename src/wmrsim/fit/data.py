@@ -187,10 +187,11 @@ def experiment(scn, spec, file: Path, name: str, assumed: list,
 
     warns = warnings if warnings is not None else []
     model = scn.model
-    from ..inputs.bags import is_bag, read_bag
+    from ..inputs.bags import check_recording, is_bag, read_bag
 
     f = str(file)
     if is_bag(file):
+        check_recording(file)                       # a FIFO refused before the topics
         if not spec.topics:
             raise InputError("a rosbag2/MCAP log: name the topics to read in [fit] topics = "
                              "[\"/odom\", ...]", f"{where}.topics")
