@@ -52,6 +52,10 @@ BAD = [
     ('[fit.sigma]\nx_2 = 0.02\ny_2 = 0.02\ntheta_2 = 0.01\ntheta_0 = 0.005', '', "fit.sigma",
      "no measured channel"),
     ('x_2 = 0.02', 'x_2 = "0.02 +"', "fit.sigma.x_2", ""),
+    ('x_2 = 0.02', 'x_2 = 1e-300', "fit.sigma.x_2", "expected a number from 1e-100 to 1e+100"),
+    ('segments = 8', 'segments = 1000', "fit.segments", "each segment needs at least 2 samples"),
+    ('data = ["trailers_reverse.csv"]', 'data = ["trailers_reverse.csv"]\nvalidate = ['
+     + '"v.csv", ' * 101 + ']', "fit.validate", "101 logs; at most 100"),
 ]
 
 
@@ -148,4 +152,29 @@ x = 0.01
 
     with pytest.raises(InputError, match=r"s\.toml: fit\.params: the start value d = 1e\+300 "
                                          r".*at most " + re.escape(f"{MAX_FIT_VALUE:g}")):
+        load_scenario(f)
+
+
+def test_an_input_the_fit_cannot_batch_is_refused_at_load(tmp_path):
+    """A steering sine from [inputs] (the fit batches tables only): refused when loading,
+    naming the input, rather than after validate passed."""
+    from wmrsim.scenario.load import load_scenario
+
+    (tmp_path / "log.csv").write_text("t [s], v [m/s], x [m]\n0, 1, 0\n1, 1, 1\n2, 1, 2\n")
+    f = tmp_path / "s.toml"
+    f.write_text('''
+model = "bicycle"
+[inputs]
+v = { log = "log.csv" }
+beta_s = { sine = { amplitude = 0.1, frequency = 0.5 } }
+[simulation]
+t_end = 2
+[fit]
+data = "log.csv"
+params = ["d"]
+[fit.sigma]
+x = 0.01
+''')
+    with pytest.raises(InputError, match=r"s\.toml: inputs\.beta_s: the input beta_s is not in "
+                                         r"the log .* a sine"):
         load_scenario(f)

@@ -238,6 +238,11 @@ def experiment(scn, spec, file: Path, name: str, assumed: list,
             if n not in scn.inputs:
                 raise InputError(f"missing column {col!r}: the input {n} is neither in the log "
                                  "nor in the scenario's [inputs]", f)
+            if not isinstance(scn.inputs[n], Table):
+                raise InputError(f"the input {n} is not in the log and the scenario gives it as "
+                                 f"a {type(scn.inputs[n]).__name__.lower()}; a fit takes an "
+                                 "input from the log, or from [inputs] as a number or a table",
+                                 f"{scn.source}: inputs.{n}")
             inputs.append(scn.inputs[n])
         else:
             inputs.append(Table(t, np.asarray(vals), spec.interp))
@@ -260,6 +265,11 @@ def experiment(scn, spec, file: Path, name: str, assumed: list,
     if not channels:
         raise InputError("no measured channel: name them with their noise levels in "
                          "[fit.sigma] (e.g. x = 0.01)", f"{where}.sigma")
+    if t.size < 3:
+        raise InputError(f"{t.size} samples; a fitted log needs at least 3", f)
+    if spec.segments is not None and t.size - 1 < 2 * spec.segments:
+        raise InputError(f"segments = {spec.segments} over the {t.size} samples of {f}; each "
+                         "segment needs at least 2 samples", f"{where}.segments")
     x0 = np.array([float(scn.x0.get(n, 0.0)) for n in model.state_names])
     free0 = []
     for ch, y in zip(channels, ys):

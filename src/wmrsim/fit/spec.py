@@ -41,7 +41,14 @@ from ..errors import InputError, check_keys, shown
 from ..expr import parse_quantity
 from .data import MAX_FIT_VALUE
 
-__all__ = ["FitSpec", "read_fit_table", "check_fit", "FIT_KEYS", "MAX_FIT_VALUE"]
+__all__ = ["FitSpec", "read_fit_table", "check_fit", "FIT_KEYS", "MAX_FIT_VALUE", "MAX_FIT_LOGS",
+           "SIGMA_RANGE"]
+
+#: Most logs of ``data`` (and of ``validate``): each may hold 64 MiB.
+MAX_FIT_LOGS = 100
+#: Allowed noise levels σ (and 1/weights), in the channel's unit: the residuals are divided
+#: by σ and squared, which must not overflow.
+SIGMA_RANGE = (1e-100, 1e100)
 
 FIT_KEYS = ("params", "data", "segments", "time", "interp", "sigma", "weights", "columns",
             "bounds", "rtol", "atol", "max_iter", "max_steps", "level", "topics", "hold",
@@ -105,6 +112,8 @@ def _files(v, base: Path, where) -> tuple[Path, ...]:
     d = [v] if isinstance(v, str) else v
     if not isinstance(d, list) or not d or not all(isinstance(s, str) and s for s in d):
         raise InputError(f"{shown(v)}: expected a log file name or a list of them", where)
+    if len(d) > MAX_FIT_LOGS:
+        raise InputError(f"{len(d)} logs; at most {MAX_FIT_LOGS}", where)
     return tuple(base / s for s in d)
 
 
@@ -150,8 +159,9 @@ def read_fit_table(data: Mapping | None, base: Path, where: str = "fit") -> FitS
                                  f"{where}.{key}")
             for ch, v in tab.items():
                 x = parse_quantity(v, f"{where}.{key}.{ch}", positive=True).value
-                if not (math.isfinite(x) and x > 0):
-                    raise InputError(f"{ch} = {shown(v)}; expected a finite number > 0",
+                if not (math.isfinite(x) and SIGMA_RANGE[0] <= x <= SIGMA_RANGE[1]):
+                    raise InputError(f"{ch} = {shown(v)}; expected a number from "
+                                     f"{SIGMA_RANGE[0]:g} to {SIGMA_RANGE[1]:g}",
                                      f"{where}.{key}.{ch}")
                 sig[ch] = x if key == "sigma" else 1.0 / x
     kw["sigma"] = sig
