@@ -178,7 +178,7 @@ def experiment(scn, spec, file: Path, name: str, assumed: list,
     every column whose values look like another unit (:func:`unit_warnings`) to
     ``warnings``. Errors name the log (its file, line and column) or the ``[fit]`` key at
     ``where`` (default ``"<scenario file>: fit"``)."""
-    from ..inputs._text import names_shown
+    from ..inputs._text import names_shown, quoted
     from ..inputs.logs import convert, read_log
     from ..inputs.signals import Table
     from .estimator import Experiment
@@ -204,7 +204,7 @@ def experiment(scn, spec, file: Path, name: str, assumed: list,
         given = spec.columns.get(spec.time, (spec.time, None))[1]
         if tu is not None and given is not None and tu.replace(" ", "") != given.replace(" ",
                                                                                         ""):
-            raise InputError(f"unit mismatch: the header says {tu!r}, [fit.columns] says "
+            raise InputError(f"unit mismatch: the header says {quoted(tu)}, [fit.columns] says "
                              f"{given!r}", f"{f}: column {spec.time!r}")
         if tu is None and given is not None:
             t = convert(t, given, "s", f"{f}: column {spec.time!r} (time)")
@@ -218,7 +218,7 @@ def experiment(scn, spec, file: Path, name: str, assumed: list,
             return None, col
         hu = log.unit(col)
         if hu is not None and unit is not None and hu.replace(" ", "") != unit.replace(" ", ""):
-            raise InputError(f"unit mismatch: the header says {hu!r}, [fit.columns] says "
+            raise InputError(f"unit mismatch: the header says {quoted(hu)}, [fit.columns] says "
                              f"{unit!r}", f"{f}: column {col!r}")
         u = hu or unit
         if u is None:
