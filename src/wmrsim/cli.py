@@ -158,35 +158,37 @@ def plot_workers(n_scenarios: int) -> int:
     return 1 if cores <= 1 else 2
 
 
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread so that a run unwinds as on Ctrl-C: plot jobs
-    cancelled, workers shut down, the unfinished output folder removed (the previous results
-    stay), exit status 143."""
-
-
 def _sigterm_unwinds(fn):
-    """``fn(args)`` with SIGTERM turned into :class:`_Terminated` (exit status 128 + 15)."""
+    """``fn(args)`` with SIGTERM turned into :class:`wmrsim._signals.Terminated` (exit status
+    128 + 15) and Ctrl-C into :class:`KeyboardInterrupt` (130), both recorded so that a raise
+    Python drops (inside a garbage-collection callback, a ``__del__``) is raised again at the
+    work's next safe point (:func:`wmrsim._signals.checkpoint`) and, should the command still
+    return, makes it exit with that status all the same (:mod:`wmrsim._signals`)."""
     import functools
 
     @functools.wraps(fn)
     def wrapped(args) -> int:
         import signal
-        import threading
 
-        if threading.current_thread() is not threading.main_thread():
-            return fn(args)
+        from . import _signals
 
-        def on_sigterm(signum, frame):
-            raise _Terminated()
-
-        previous = signal.signal(signal.SIGTERM, on_sigterm)
+        restore = _signals.install()
         try:
-            return fn(args)
-        except _Terminated:
-            _err("terminated")
-            return 128 + int(signal.SIGTERM)
+            code = fn(args)
+        except KeyboardInterrupt as e:
+            got = _signals.pending()
+            if isinstance(e, _signals.Terminated) or got == signal.SIGTERM:
+                _err("terminated")
+                return 128 + int(signal.SIGTERM)
+            raise
         finally:
-            signal.signal(signal.SIGTERM, previous)
+            got = _signals.pending()
+            _signals.clear()
+            restore()
+        if got is not None:  # received, its raise dropped, and no checkpoint since
+            _err("terminated" if got == signal.SIGTERM else "interrupted")
+            return 128 + int(got)
+        return code
 
     return wrapped
 
@@ -258,6 +260,7 @@ def cmd_run(args) -> int:
 def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
     _enable_cache()  # imports JAX; then the programs the last runs of these files ran are
     _prefetch([f for f in files if f not in sweep_files])  # loaded beside the next imports
+    from ._signals import checkpoint
     from .scenario.load import load_scenario
     from .scenario.run import check_animation, run_scenario
     from .scenario.sweep import load_sweep
@@ -287,6 +290,7 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
     failed = flagged = 0
     bar = tqdm(scenarios, desc="scenarios", unit="scn", disable=not show, leave=False)
     for scn in bar:
+        checkpoint()  # a signal whose raise was dropped stops the command here
         bar.set_postfix_str(scn.name)
         frames = _FrameBar(scn.name) if show else None
         try:
@@ -313,6 +317,7 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
             _err(f"{scn.source}: simulation failed: {tr.message}")
     bar.close()
     for scn, spec in sweeps:
+        checkpoint()
         try:
             ok = _sweep(scn, spec, args.out, quiet=args.quiet, html=args.html)
         except InputError as e:
@@ -445,6 +450,7 @@ def cmd_sweep(args) -> int:
     return EXIT_OK if ok else EXIT_FAILED
 
 
+@_sigterm_unwinds
 def cmd_view(args) -> int:
     """``wmrsim view OUT_DIR``: write the interactive viewer of a run or sweep folder."""
     _check_viewer("wmrsim view")
@@ -456,6 +462,7 @@ def cmd_view(args) -> int:
     return EXIT_OK
 
 
+@_sigterm_unwinds
 def cmd_fit(args) -> int:
     """``wmrsim fit SCENARIO --data LOG``: a thin shell over :func:`wmrsim.fit.run.fit`; one
     summary line per parameter and combination, the verdict. Exit 0 converged (and the

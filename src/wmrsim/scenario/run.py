@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .._files import write_json
+from .._signals import checkpoint
 from ..errors import InputError
 from ..registry import get_model_entry
 from ..sim.trajectory import Trajectory
@@ -129,6 +130,7 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
     with out as staging:
         try:
             res = _run_into(scn, staging, anim_fmt, progress, executor, pending, html)
+            checkpoint()  # a signal whose raise was dropped: the folder is not swapped in
         except BaseException:
             # before the staging folder goes: no worker may still write into it (a cancelled
             # job never starts; a running one is waited for)
@@ -161,6 +163,7 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
         if loader is not None:
             loader.join()
     timings["simulate_s"] = time.perf_counter() - tic
+    checkpoint()
     raw = traj
     if _is_loop(scn):  # what the plant was driven with is what every output carries
         traj = scn.model.output_trajectory(traj)

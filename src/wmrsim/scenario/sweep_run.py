@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._signals import checkpoint
 from ..errors import InputError
 from ._outdir import OutputFolder
 from .sweep import SweepSpec, _sample, sample_names
@@ -293,6 +294,7 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
             client.close()
     else:
         for lo, hi in bounds:
+            checkpoint()  # a signal whose raise was dropped stops the sweep here
             results.append(run_chunk(scn, spec, lo, hi, solver, validate=False))
             bar.update(hi - lo)
     bar.close()
@@ -456,6 +458,7 @@ def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice,
     with out_folder as staging:
         _write_sweep(staging, scn, spec, results, res, summary, mean_xy, std_xy, xy, fin_ok,
                      cols, pose, names, unit, plots, fan, html)
+        checkpoint()  # a signal whose raise was dropped: the folder is not swapped in
     res.files = [out_folder.target / f.name for f in res.files]
     return res
 
