@@ -65,7 +65,7 @@ def gains_from(default, gains: Mapping, where: str):
         else:
             try:
                 new = np.asarray(v, float)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise InputError(f"{k} = {shown(v)}; expected an array of shape {old.shape}",
                                  f"{where}.{k}") from None
             if new.shape != old.shape or not np.isfinite(new).all():

@@ -63,7 +63,8 @@ from ..errors import InputError, shown
 from .base import Controller
 
 __all__ = ["WheelSpeedController", "WheelDrive", "wheel_speeds", "scale_into", "scale_step",
-           "build_controller", "wheel_limits", "drive_class", "WHEELS_KEY"]
+           "build_controller", "wheel_limits", "drive_class", "WHEELS_KEY", "LIMIT_RANGE",
+           "in_limit_range"]
 
 #: The ``limits`` / ``rate_limits`` key that sets every driven wheel of a wheel table at once.
 WHEELS_KEY = "wheels"
@@ -371,6 +372,23 @@ def build_controller(cls, plant, plant_params, options: Mapping, gains: Mapping,
 
 
 # -- limits ----------------------------------------------------------------------------------
+#: Magnitudes a limit or rate limit may have (besides 0 as one end of ``[min, max]``), in the
+#: input's units: a bound of 1e-300 rad/s is no bound a robot has, and the reports that
+#: divide by one (a steady turn's radius v/ω) would overflow; 1e9 is past any drive.
+LIMIT_RANGE = (1e-9, 1e9)
+
+
+def in_limit_range(b: float, v, where: str, zero: bool = False) -> float:
+    """``b`` (the value of the TOML ``v`` at ``where``) if its magnitude is within
+    :data:`LIMIT_RANGE` (or it is 0 and ``zero``); else an :class:`InputError` naming
+    ``where``, the value and the range."""
+    lo, hi = LIMIT_RANGE
+    if not ((zero and b == 0) or lo <= abs(b) <= hi):
+        raise InputError(f"{shown(v)}; expected a bound of magnitude {lo:g} to {hi:g}"
+                         + (" (or 0)" if zero else ""), where)
+    return b
+
+
 def _bounds(v, where, rate=False):
     """``(min, max)`` of one limit value as :mod:`wmrsim.control.table` reads it: a bound
     ``b`` > 0 for ±b (a rate limit: ``b`` only), or ``[min, max]`` with min < max."""
@@ -379,12 +397,12 @@ def _bounds(v, where, rate=False):
     if not rate and isinstance(v, list | tuple):
         if len(v) != 2:
             raise InputError(f"{shown(v)}; expected [min, max] or a bound b (for ±b)", where)
-        lo = parse_quantity(v[0], f"{where}[0]").value
-        hi = parse_quantity(v[1], f"{where}[1]").value
+        lo = in_limit_range(parse_quantity(v[0], f"{where}[0]").value, v[0], f"{where}[0]", True)
+        hi = in_limit_range(parse_quantity(v[1], f"{where}[1]").value, v[1], f"{where}[1]", True)
         if not lo < hi:
             raise InputError(f"{shown(v)}; expected min < max", where)
         return lo, hi
-    b = parse_quantity(v, where, positive=True).value
+    b = in_limit_range(parse_quantity(v, where, positive=True).value, v, where)
     return -b, b
 
 

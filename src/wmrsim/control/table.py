@@ -28,6 +28,8 @@ REFERENCE_KEYS = {"line": _COMMON + ("start", "heading"),
 PROFILE_KEYS = ("v", "a", "length", "a_lat")
 #: Highest sample rate [Hz] (every sample is a step of the solver).
 MAX_RATE_HZ = 1e6
+#: Largest speed [m/s] or acceleration [m/s²] of a reference's time law.
+MAX_REFERENCE_RATE = 1e6
 #: Most noise draws per state (span / interval).
 MAX_NOISE_DRAWS = 100_000
 
@@ -36,10 +38,24 @@ def _num(v, where, positive=False):
     return parse_quantity(v, where, positive=positive).value
 
 
+def _geo(v, where, unit, positive=False):
+    """A number of a reference's geometry or time law, bounded: lengths and coordinates by
+    :data:`wmrsim.inputs.paths.MAX_COORD` [m], angles by :data:`~wmrsim.inputs.paths.MAX_ANGLE`
+    [rad], speeds and accelerations by :data:`MAX_REFERENCE_RATE` — past any robot, and
+    small enough that the reports' squares and products of them stay finite."""
+    from ..inputs.paths import MAX_ANGLE, MAX_COORD
+
+    x = _num(v, where, positive)
+    lim = {"m": MAX_COORD, "rad": MAX_ANGLE}.get(unit, MAX_REFERENCE_RATE)
+    if abs(x) > lim:
+        raise InputError(f"{shown(v)}; expected a magnitude of at most {lim:g} {unit}", where)
+    return x
+
+
 def _pair(v, where):
     if not isinstance(v, list | tuple) or len(v) != 2:
         raise InputError(f"{shown(v)}; expected [x, y] in m", where)
-    return _num(v[0], f"{where}[0]"), _num(v[1], f"{where}[1]")
+    return _geo(v[0], f"{where}[0]", "m"), _geo(v[1], f"{where}[1]", "m")
 
 
 def _from_csv(d: Mapping, where: str, base):
@@ -106,7 +122,7 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
         return Reference(ref.curve, ref.law, None, gear)
     if kind == "line":
         x0, y0 = _pair(d.get("start", [0, 0]), f"{where}.start")
-        curve = Line(x0, y0, _num(d.get("heading", 0), f"{where}.heading"))
+        curve = Line(x0, y0, _geo(d.get("heading", 0), f"{where}.heading", "rad"))
     elif kind == "circle":
         if "radius" not in d:
             raise InputError("missing key 'radius' (m)", where)
@@ -115,8 +131,8 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
         if direction not in (1, -1):
             raise InputError(f"direction = {shown(direction)}; expected 1 (counter-clockwise) "
                              "or -1 (clockwise)", f"{where}.direction")
-        curve = Circle(cx, cy, _num(d["radius"], f"{where}.radius", True),
-                       _num(d.get("start_angle", "-pi/2"), f"{where}.start_angle"),
+        curve = Circle(cx, cy, _geo(d["radius"], f"{where}.radius", "m", True),
+                       _geo(d.get("start_angle", "-pi/2"), f"{where}.start_angle", "rad"),
                        float(direction))
     else:
         pts = d.get("points")
@@ -130,7 +146,7 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
     if "speed" in d and "profile" in d:
         raise InputError("give speed (constant) or profile (trapezoid), not both", where)
     t0 = _num(d.get("t0", 0), f"{where}.t0")
-    s0 = _num(d.get("s0", 0), f"{where}.s0")
+    s0 = _geo(d.get("s0", 0), f"{where}.s0", "m")
     total = curve.length()
     finite = math.isfinite(total)
     if finite and not 0.0 <= s0 <= total:
@@ -146,7 +162,7 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
         for k in ("v", "a"):
             if k not in pr:
                 raise InputError(f"missing key {k!r}", f"{where}.profile")
-        v = _num(pr["v"], f"{where}.profile.v")
+        v = _geo(pr["v"], f"{where}.profile.v", "m/s")
         if v == 0:
             raise InputError("v = 0; expected a non-zero cruise speed (m/s; negative: "
                              "backwards along the curve)", f"{where}.profile.v")
@@ -154,7 +170,7 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
         if finite:
             _refuse_standing(kind, v, s0, total, f"{where}.profile.v")
         if "length" in pr:
-            length = _num(pr["length"], f"{where}.profile.length", True)
+            length = _geo(pr["length"], f"{where}.profile.length", "m", True)
             if length > ahead * (1 + 1e-12):
                 raise InputError(f"length = {length:g} m is longer than the {kind} ahead of "
                                  f"s0 = {s0:g} m in the direction of travel ({ahead:.6g} m of "
@@ -165,15 +181,15 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
             raise InputError(f"missing key 'length' (m): a {kind} has no end to stop at",
                              f"{where}.profile")
         profile_length = length
-        acc = _num(pr["a"], f"{where}.profile.a", True)
+        acc = _geo(pr["a"], f"{where}.profile.a", "m/s²", True)
         sign = math.copysign(1.0, v)
         if "a_lat" in pr:
-            a_lat = _num(pr["a_lat"], f"{where}.profile.a_lat", True)
+            a_lat = _geo(pr["a_lat"], f"{where}.profile.a_lat", "m/s²", True)
             law = ProfileLaw.curvature_limited(curve, abs(v), acc, length, a_lat, t0, sign, s0)
         else:
             law = Trapezoid(abs(v), acc, length, t0, sign, s0)
     else:
-        speed = _num(d.get("speed", 0.5), f"{where}.speed")
+        speed = _geo(d.get("speed", 0.5), f"{where}.speed", "m/s")
         if finite:
             _refuse_standing(kind, speed, s0, total, f"{where}.speed")
         law = ConstantSpeed(speed, s0, t0)
@@ -184,7 +200,7 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
             raise InputError(f"spin = {shown(sp)}; expected [from, to] headings in rad",
                              f"{where}.spin")
         if "spin_length" in d:
-            length = _num(d["spin_length"], f"{where}.spin_length", True)
+            length = _geo(d["spin_length"], f"{where}.spin_length", "m", True)
         elif profile_length is not None:
             length = profile_length
         elif finite:
@@ -192,7 +208,8 @@ def reference_from_table(d: Mapping, where: str = "controller.reference", base=N
         else:
             raise InputError("a spinning reference on an unbounded curve needs spin_length "
                              "(m of arc over which the heading turns)", f"{where}.spin")
-        spin = (_num(sp[0], f"{where}.spin[0]"), _num(sp[1], f"{where}.spin[1]"), length)
+        spin = (_geo(sp[0], f"{where}.spin[0]", "rad"), _geo(sp[1], f"{where}.spin[1]", "rad"),
+                length)
     elif "spin_length" in d:
         raise InputError("spin_length without spin", f"{where}.spin_length")
     return Reference(curve, law, spin, gear)
@@ -282,23 +299,33 @@ def reference_warnings(plant, plant_params, ref, u_min, u_max, t_span) -> list[s
     return curvature_report(ref, t_span, kappa=kappa, omega=omega, speed=speed)
 
 
+def _bound(v, where, positive=False):
+    from .drive import in_limit_range
+
+    return in_limit_range(_num(v, where, positive), v, where, zero=not positive)
+
+
 def _limits(d, names, where, rate=False):
+    """``(lo, hi)`` (n,) from a ``limits`` (``name = b`` for ±b, or ``[min, max]``) or
+    ``rate_limits`` (``name = b`` [unit/s]) table; every bound's magnitude within
+    :data:`wmrsim.control.drive.LIMIT_RANGE` (0 allowed as one end of ``[min, max]``), ±inf
+    where none is given."""
     lo, hi = np.full(len(names), -np.inf), np.full(len(names), np.inf)
     check_keys(d, names, where)
     for k, v in d.items():
         i = names.index(k)
         if rate:
-            lo[i], hi[i] = -np.inf, _num(v, f"{where}.{k}", True)
+            lo[i], hi[i] = -np.inf, _bound(v, f"{where}.{k}", True)
             continue
         if isinstance(v, list | tuple):
             if len(v) != 2:
                 raise InputError(f"{shown(v)}; expected [min, max] or a bound b (for ±b)",
                                  f"{where}.{k}")
-            lo[i], hi[i] = _num(v[0], f"{where}.{k}[0]"), _num(v[1], f"{where}.{k}[1]")
+            lo[i], hi[i] = _bound(v[0], f"{where}.{k}[0]"), _bound(v[1], f"{where}.{k}[1]")
             if not lo[i] < hi[i]:
                 raise InputError(f"{shown(v)}; expected min < max", f"{where}.{k}")
         else:
-            b = _num(v, f"{where}.{k}", True)
+            b = _bound(v, f"{where}.{k}", True)
             lo[i], hi[i] = -b, b
     return lo, hi
 

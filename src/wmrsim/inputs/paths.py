@@ -29,12 +29,19 @@ from ..expr import parse_quantity
 from ._text import csv_rows, finite_number, read_text_file
 
 __all__ = ["PosePath", "Heading", "line", "circle", "polyline", "path_from_dict",
-           "load_path_csv", "HEADING_KINDS", "MAX_PATH_POINTS", "MIN_TS"]
+           "load_path_csv", "HEADING_KINDS", "MAX_PATH_POINTS", "MIN_TS", "MAX_COORD",
+           "MAX_ANGLE"]
 
 HEADING_KINDS = ("fixed", "tangent", "spin")
 #: Most samples of a path (generated, listed or read from a file): a path of 10⁵ poses takes
 #: about half a second to turn into wheel speeds.
 MAX_PATH_POINTS = 100_000
+#: Largest coordinate or length of a path [m] (points, centres, radii, CSV x and y): past a
+#: planet's size, and well inside what the engine lets a state reach (10¹²).
+MAX_COORD = 1e9
+#: Largest heading angle of a path [rad] (fixed and spin angles, start_angle, sweep, CSV
+#: theta): 10⁵ turns.
+MAX_ANGLE = 1e6
 #: Shortest sample interval ``ts`` of a path [s] (1 µs).
 MIN_TS = 1e-6
 
@@ -53,6 +60,23 @@ def _num(value, where: str) -> float:
     if not math.isfinite(v):
         raise InputError(f"got {shown(value)}; expected a finite number", where)
     return v
+
+
+def _bounded(value, where: str, limit: float, unit: str) -> float:
+    """:func:`_num` with ``|v| ≤ limit`` (:data:`MAX_COORD` [m], :data:`MAX_ANGLE` [rad])."""
+    v = _num(value, where)
+    if abs(v) > limit:
+        raise InputError(f"got {shown(value)}; expected a magnitude of at most {limit:g} {unit}",
+                         where)
+    return v
+
+
+def _coord(value, where: str) -> float:
+    return _bounded(value, where, MAX_COORD, "m")
+
+
+def _angle(value, where: str) -> float:
+    return _bounded(value, where, MAX_ANGLE, "rad")
 
 
 def _positive(value, where: str) -> float:
@@ -75,7 +99,7 @@ def _count(n, where: str) -> int:
 def _point(p, where: str) -> np.ndarray:
     if isinstance(p, str) or not isinstance(p, (Sequence, np.ndarray)) or len(p) != 2:
         raise InputError(f"got {shown(p)}; expected a point [x, y] in m", where)
-    return np.array([_num(v, f"{where}[{i}]") for i, v in enumerate(p)])
+    return np.array([_coord(v, f"{where}[{i}]") for i, v in enumerate(p)])
 
 
 # -- the path --------------------------------------------------------------------------------
@@ -123,6 +147,12 @@ class PosePath:
         if bad.size:
             i = int(bad[0])
             raise InputError(f"pose[{i}] = {pose[i].tolist()}; poses must be finite", "pose")
+        far = np.flatnonzero((np.abs(pose[:, :2]) > MAX_COORD).any(axis=1)
+                             | (np.abs(pose[:, 2]) > MAX_ANGLE))
+        if far.size:
+            i = int(far[0])
+            raise InputError(f"pose[{i}] = {pose[i].tolist()}; expected |X|, |Y| ≤ "
+                             f"{MAX_COORD:g} m and |theta| ≤ {MAX_ANGLE:g} rad", "pose")
         dt = np.diff(t)
         if (dt <= 0).any():
             i = int(np.flatnonzero(dt <= 0)[0])
@@ -213,12 +243,13 @@ class Heading:
             if spec.strip() == "tangent":
                 return cls("tangent")
             try:
-                return cls("fixed", parse_quantity(spec, where).value)
+                v = parse_quantity(spec, where).value
             except InputError:
                 raise InputError(f"unknown heading {shown(spec)}{suggest(spec, HEADING_KINDS)}; "
                                  f"expected {expected}", where) from None
+            return cls("fixed", _angle(v, where))
         if isinstance(spec, numbers.Real) and not isinstance(spec, bool):
-            return cls("fixed", _num(spec, where))
+            return cls("fixed", _angle(spec, where))
         if isinstance(spec, Mapping):
             if len(spec) != 1:
                 raise InputError(f"expected one key of {', '.join(HEADING_KINDS)}, got "
@@ -236,12 +267,12 @@ class Heading:
         if key == "spin":
             if isinstance(args, str) or not isinstance(args, Sequence) or len(args) != 2:
                 raise InputError(f"got {shown(args)}; expected [theta0, theta1] in rad", kw)
-            return cls("spin", _num(args[0], f"{kw}[0]"), _num(args[1], f"{kw}[1]"))
+            return cls("spin", _angle(args[0], f"{kw}[0]"), _angle(args[1], f"{kw}[1]"))
         if key == "tangent" and len(args) == 0:
             return cls("tangent")
         if len(args) != 1:
             raise InputError(f"got {shown(args)}; expected one angle in rad", kw)
-        return cls(key, _num(args[0], kw))
+        return cls(key, _angle(args[0], kw))
 
     def values(self, s: np.ndarray, tangent: np.ndarray | None = None) -> np.ndarray:
         """θ (n,) [rad] at normalised arc lengths ``s`` ∈ [0, 1] given tangent angles (n,)."""
@@ -321,8 +352,10 @@ def circle(center, radius: float, n: int | None = None, ts: float = 1.0,
     """
     c = _point(center, "center")
     rad = _positive(radius, "radius")
-    a0 = _num(start_angle, "start_angle")
-    sw = _num(sweep, "sweep")
+    if rad > MAX_COORD:
+        raise InputError(f"got {rad:g}; expected a radius of at most {MAX_COORD:g} m", "radius")
+    a0 = _angle(start_angle, "start_angle")
+    sw = _angle(sweep, "sweep")
     if sw == 0.0:
         raise InputError("got 0; expected a non-zero sweep angle in rad", "sweep")
     hd = Heading.parse(heading)
@@ -488,6 +521,11 @@ def load_path_csv(file: str | Path, ts: float | None = None, t0: float = 0.0) ->
             v = finite_number(cell)
             if v is None:
                 raise InputError(f"{shown(cell)} is not a finite number",
+                                 f"{p}: line {ln}, column {j + 1} ({nm})")
+            lim, unit = (MAX_ANGLE, "rad") if nm == "theta" else (MAX_COORD, "m") \
+                if nm in ("x", "y") else (math.inf, "s")
+            if abs(v) > lim:
+                raise InputError(f"{v:g}; expected a magnitude of at most {lim:g} {unit}",
                                  f"{p}: line {ln}, column {j + 1} ({nm})")
             data[r, k] = v
     if data.shape[0] < 2:

@@ -232,7 +232,7 @@ def _steady_turn(L, lh, w0: float, v0: float) -> SteadyTurn:
         return SteadyTurn("rest", w0, v0, (0.0,) * (n + 1), (math.nan,) * n, (0.0,) * (n + 1),
                           (0.0,) * n, True, None, None, r0min,
                           "no motion: every configuration stays where it is")
-    if w0 == 0:
+    if w0 == 0 or not math.isfinite(v0 / w0):  # |R_0| beyond a float: a straight line
         lam = tuple(float(-v0 / li) for li in L)
         stable = bool(v0 > 0) if n else None
         msg = ("straight line: steady joint angles 0, every segment at v0; "
@@ -244,21 +244,25 @@ def _steady_turn(L, lh, w0: float, v0: float) -> SteadyTurn:
     beta, first, why = [], None, ""
     for i in range(n):
         r_prev = R[-1]
-        sq = r_prev**2 + lh[i] ** 2 - L[i] ** 2
-        if not (math.isfinite(r_prev) and sq > 0):
+        # in units of the largest length, so that a huge radius (a tiny ω0) cannot overflow:
+        # R_i²/s² = (R_{i−1}/s)² + (Lh_i/s)² − (L_i/s)²
+        s = max(abs(r_prev), abs(float(lh[i])), float(L[i])) if math.isfinite(r_prev) else 1.0
+        r_s, lh_s, l_s = r_prev / s, lh[i] / s, L[i] / s
+        sq_s = (r_s - l_s) * (r_s + l_s) + lh_s * lh_s
+        if not (math.isfinite(r_prev) and sq_s > 0):
             if first is None and math.isfinite(r_prev):
                 first = i + 1
                 why = (f"trailer {first} has no steady turn: R_{i}² + Lh_{i + 1}² − L_{i + 1}² "
-                       f"= {sq:.4g} m² ≤ 0")
+                       f"= {sq_s * s * s:.4g} m² ≤ 0")
             R.append(math.nan)
             beta.append(math.nan)
             continue
         sgn = math.copysign(1.0, r_prev) if r_prev != 0 else math.copysign(1.0, w0)
-        ri = sgn * math.sqrt(sq)
-        den = r_prev**2 + lh[i] ** 2
-        beta.append(math.atan2((r_prev * L[i] + lh[i] * ri) / den,
-                               (r_prev * ri - lh[i] * L[i]) / den))
-        R.append(ri)
+        ri_s = sgn * math.sqrt(sq_s)
+        den = r_s * r_s + lh_s * lh_s
+        beta.append(math.atan2((r_s * l_s + lh_s * ri_s) / den,
+                               (r_s * ri_s - lh_s * l_s) / den))
+        R.append(ri_s * s)
     v = tuple(w0 * r for r in R)
     lam = tuple(float(-v[i + 1] / L[i]) for i in range(n))
     exists = first is None

@@ -77,6 +77,29 @@ def _too_deep(data) -> str | None:
     return None
 
 
+def _huge_int(data) -> str | None:
+    """The key path of the first integer beyond the range of a float (|n| ≥ 2¹⁰²⁴, e.g. 401
+    digits), or None: every number of a scenario becomes a float somewhere, and such an
+    integer cannot (TOML itself only promises 64-bit integers)."""
+    stack = [(data, None)]
+    while stack:
+        v, link = stack.pop()
+        if isinstance(v, int) and not isinstance(v, bool):
+            try:
+                float(v)
+                continue
+            except OverflowError:
+                keys = []
+                while link is not None:
+                    link, k = link
+                    keys.append(f"[{k}]" if isinstance(k, int) else f".{k}")
+                return "".join(reversed(keys)).lstrip(".") or "(top level)"
+        if isinstance(v, (Mapping, list)):
+            items = v.items() if isinstance(v, Mapping) else enumerate(v)
+            stack.extend((w, (link, k)) for k, w in items)
+    return None
+
+
 def _deep_line(text: str) -> str:
     """``line N (key)`` where brackets first nest deeper than :data:`MAX_DEPTH` (strings and
     comments skipped; for a message only)."""
@@ -127,6 +150,10 @@ def read_toml(path: str | Path) -> dict:
     if deep is not None:
         raise InputError(f"nested more than {MAX_DEPTH} tables or lists deep (the format "
                          "needs a few)", f"{p}: {deep}")
+    huge = _huge_int(data)
+    if huge is not None:
+        raise InputError("an integer beyond the range of a float (about ±1.8e308); expected "
+                         "a number of sensible magnitude", f"{p}: {huge}")
     return data
 
 

@@ -64,7 +64,7 @@ from ..errors import InputError, shown, suggest
 __all__ = ["Dist", "Noise", "SweepSpec", "load_sweep", "parse_sweep", "sample_batch", "DISTS",
            "sample_names", "sample_values",
            "check_limits", "with_overrides", "MAX_SAMPLES", "MAX_SEED", "MAX_CHUNK_VALUES",
-           "MAX_NOISE_SAMPLES",
+           "MAX_NOISE_SAMPLES", "MAX_DRAW",
            "PERCENTILES", "DIST_KEYS", "NOISE_KEYS"]
 
 DISTS = ("normal", "uniform", "truncnormal", "choice", "grid")
@@ -128,6 +128,10 @@ MAX_SEED = 2**32 - 1
 MAX_CHUNK_VALUES = 100_000_000
 #: Most draws of a ``per = "sample"`` noise per robot (span / dt).
 MAX_NOISE_SAMPLES = 10_000
+#: Largest magnitude of a distribution's numbers (mean, std, low, high, values) and of a
+#: noise's std: the engine stops a robot whose state passes 10¹², and the statistics of
+#: draws past that (a uniform's width, a variance) would overflow.
+MAX_DRAW = 1e12
 
 
 def check_limits(scn, spec: SweepSpec, where: str = "sweep") -> None:
@@ -193,6 +197,14 @@ def _int(v, where, lo=1, hi=None):
     return v
 
 
+def _draw_num(v, where) -> float:
+    """A distribution's number, ``|v| ≤`` :data:`MAX_DRAW`."""
+    x = _num(v, where)
+    if abs(x) > MAX_DRAW:
+        raise InputError(f"{shown(v)}; expected a magnitude of at most {MAX_DRAW:g}", where)
+    return x
+
+
 def _dist(d, where, base: float | None) -> Dist:
     if not isinstance(d, Mapping):
         raise InputError(f"expected a table {{ dist = ... }}, got {shown(d)}", where)
@@ -209,17 +221,21 @@ def _dist(d, where, base: float | None) -> Dist:
         vals = d.get("values")
         if not isinstance(vals, list) or not vals:
             raise InputError("expected a non-empty list of values", f"{where}.values")
-        return Dist(kind, values=tuple(_num(v, f"{where}.values[{i}]")
+        return Dist(kind, values=tuple(_draw_num(v, f"{where}.values[{i}]")
                                        for i, v in enumerate(vals)))
     out = {}
     for k in allowed - {"dist"}:
         if k in d:
-            out[k] = _num(d[k], f"{where}.{k}")
+            out[k] = _draw_num(d[k], f"{where}.{k}")
         elif k == "mean":
             if base is None:
                 raise InputError("missing key 'mean' (this value has no scenario default)",
                                  f"{where}.mean")
             out[k] = float(base)
+            if not abs(out[k]) <= MAX_DRAW:
+                raise InputError(f"mean = the scenario's value {out[k]:g}; a distribution's "
+                                 f"numbers must be at most {MAX_DRAW:g} in magnitude",
+                                 f"{where}.mean")
         else:
             raise InputError(f"missing key {shown(k)}", f"{where}.{k}")
     if "std" in out and not (out["std"] >= 0 and math.isfinite(out["std"])):
@@ -447,7 +463,7 @@ def _noise(d, where, base, span=(0.0, 1.0)) -> Noise:
             raise InputError(f"unknown key {shown(k)}; allowed: dt, per, std", f"{where}.{k}")
     if "std" not in d:
         raise InputError("missing key 'std'", f"{where}.std")
-    std = _num(d["std"], f"{where}.std")
+    std = _draw_num(d["std"], f"{where}.std")
     if not (std >= 0 and math.isfinite(std)):
         raise InputError(f"std = {shown(std)}; expected a finite number ≥ 0", f"{where}.std")
     per = d.get("per", "robot")

@@ -106,7 +106,7 @@ def linearise(plant, pp, x_op, u_op, idx):
 def _matrix(v, k: int, where: str) -> np.ndarray:
     try:
         a = np.asarray(v, float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"{shown(v)}; expected {k} diagonal weights or a {k}×{k} matrix",
                          where) from None
     if a.ndim == 0:
