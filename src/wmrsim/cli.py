@@ -314,7 +314,11 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
                 tqdm.write(f"{scn.name}: NOTE — {note}")
         if not res.ok:
             failed += 1
-            _err(f"{scn.source}: simulation failed: {tr.message}")
+            if res.meta.get("report_failures"):  # the simulation's files are kept
+                _err(f"{scn.source}: the run's report or figures failed: " + "; ".join(
+                    f"{f['stage']}: {f['error']}" for f in res.meta["report_failures"]))
+            else:
+                _err(f"{scn.source}: simulation failed: {tr.message}")
     bar.close()
     for scn, spec in sweeps:
         checkpoint()
@@ -324,7 +328,8 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
             raise e if str(e).startswith(scn.source) else e.within(scn.source) from None
         if not ok:
             failed += 1
-            _err(f"{scn.source}: some robots of the sweep failed (see its summary.json)")
+            _err(f"{scn.source}: some robots of the sweep failed, or its figures did (see its "
+                 "summary.json)")
     total = len(scenarios) + len(sweeps)
     if not args.quiet:
         note = f" ({flagged} of them FLAGGED by their checks)" if flagged else ""
@@ -356,6 +361,8 @@ def _sweep(scn, spec, out, *, quiet: bool, samples=None, seed=None, chunk=None,
     res = run_sweep(scn, spec, out, samples=samples, seed=seed, chunk=chunk, cluster=cluster,
                     progress=not quiet and sys.stderr.isatty(), warn=False, html=html)
     c = res.summary["counts"]
+    for f in res.summary.get("report_failures") or []:  # the sweep's data is kept
+        _err(f"{scn.source}: {f['stage']} failed: {f['error']}")
     for w in res.summary["warnings"]:       # one line per kind, with its count of robots
         print(f"{scn.name}: warning: {warning_line(w, res.summary['samples'])}",
               file=sys.stderr)

@@ -186,24 +186,33 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
     }
     if "solver_choice" in traj.stats:
         meta["solver_choice"] = traj.stats["solver_choice"]
+    # From here on the simulation's result is on disk: a report or a figure that fails is
+    # recorded (meta.json: status "failed", report_failures) and costs only itself.
+    failures: list[dict] = []
+    guard = _Guard(failures)
     if scn.robot is not None:
-        from ..kinematics.constraints import mobility
+        with guard("the robot's mobility"):
+            from ..kinematics.constraints import mobility
 
-        meta["robot"] = {"name": scn.robot.name, "mobility": mobility(scn.robot).as_dict()}
+            meta["robot"] = {"name": scn.robot.name, "mobility": mobility(scn.robot).as_dict()}
     if scn.path is not None:
-        meta["path"] = _path_report(scn, traj, folder, files)
+        with guard("the path report"):
+            meta["path"] = _path_report(scn, traj, folder, files)
     checks = _loop_options(scn) if _is_loop(scn) else None
-    report = scn.model.report(raw, scn.params, **{k: v for k, v in checks.items()
-                                                 if k != "strict"}) \
-        if checks is not None else scn.model.report(traj, scn.params)
+    report = None
+    with guard("the model's report"):
+        report = scn.model.report(raw, scn.params, **{k: v for k, v in checks.items()
+                                                     if k != "strict"}) \
+            if checks is not None else scn.model.report(traj, scn.params)
     if report and report.get("control") and traj.t.size:
-        # what the reference asks beyond the plant's limits (warned before the run, too)
-        from ..control.table import reference_warnings
+        with guard("the reference warnings"):
+            # what the reference asks beyond the plant's limits (warned before the run, too)
+            from ..control.table import reference_warnings
 
-        p = scn.params
-        report["control"]["reference_warnings"] = reference_warnings(
-            scn.model.plant, p.plant, p.reference, p.u_min, p.u_max,
-            (float(traj.t[0]), float(traj.t[-1])))
+            p = scn.params
+            report["control"]["reference_warnings"] = reference_warnings(
+                scn.model.plant, p.plant, p.reference, p.u_min, p.u_max,
+                (float(traj.t[0]), float(traj.t[-1])))
     if report:
         meta["report"] = report
     violation = (report or {}).get("violation")
@@ -234,9 +243,13 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
                 meta.update(status=status, message=message)
 
     tic = time.perf_counter()
-    robot_drawing = drawing(scn) if ("path" in scn.plots or anim_fmt is not None) else None
+    robot_drawing = None
+    if "path" in scn.plots or anim_fmt is not None:
+        with guard("the robot's drawing"):
+            robot_drawing = drawing(scn)
     _write_plots(scn, traj, folder, files, robot_drawing, executor,
-                 skip=_PATH_PLOTS if early else (), futures=pending, skipped=skipped)
+                 skip=_PATH_PLOTS if early else (), futures=pending, skipped=skipped,
+                 guard=guard)
     if skipped:
         meta["plots_skipped"] = dict(sorted(skipped.items()))
     timings["plots_s"] = time.perf_counter() - tic
@@ -245,28 +258,41 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
 
         tic = time.perf_counter()
         f = folder / f"animation.{anim_fmt}"
-        own = get_model_entry(scn.model.name).animation
-        if own is not None:
-            own(scn.model.plant_trajectory(traj) if hasattr(scn.model, "controller")
-                else traj, *plant_of(scn), f, title=scn.name, look=scn.look, fps=scn.fps,
-                max_frames=scn.max_frames, fmt=anim_fmt, progress=progress)
-        else:
-            animate(traj, robot_drawing, f, fps=scn.fps, max_frames=scn.max_frames,
-                    steer_columns=_steer_columns(scn) or None, fmt=anim_fmt,
-                    progress=progress, title=scn.name)
-        files.append(f)
+        with guard(f"the animation ({f.name})", f):
+            own = get_model_entry(scn.model.name).animation
+            if own is not None:
+                own(scn.model.plant_trajectory(traj) if hasattr(scn.model, "controller")
+                    else traj, *plant_of(scn), f, title=scn.name, look=scn.look, fps=scn.fps,
+                    max_frames=scn.max_frames, fmt=anim_fmt, progress=progress)
+            else:
+                animate(traj, robot_drawing, f, fps=scn.fps, max_frames=scn.max_frames,
+                        steer_columns=_steer_columns(scn) or None, fmt=anim_fmt,
+                        progress=progress, title=scn.name)
+            files.append(f)
         timings["animation_s"] = time.perf_counter() - tic
     if html:
         from .viewer import write_run_viewer
 
         tic = time.perf_counter()
-        files.append(write_run_viewer(scn, traj, folder))
+        with guard("the viewer (viewer.html)", folder / "viewer.html"):
+            files.append(write_run_viewer(scn, traj, folder))
         timings["viewer_s"] = time.perf_counter() - tic
     if pending:
         tic = time.perf_counter()
         for fu in pending:
-            fu.result()  # re-raises a plotting error here
+            name = getattr(fu, "wmrsim_file", None)
+            with guard(f"the plot {name.name}" if name else "a plot", name):
+                fu.result()  # a plotting error in a worker is raised here
         timings["plots_wait_s"] = time.perf_counter() - tic
+    # a failed figure is not among the files (nor on disk: the guard removed what it left)
+    gone = {f.get("file") for f in failures}
+    files[:] = [f for f in files if f.name not in gone]
+    if failures:
+        status = "failed"
+        words = "; ".join(f"{f['stage']} failed: {f['error']}" for f in failures)
+        message = (f"{traj.message}; {words} (the simulation's files are kept)")
+        traj = dataclasses.replace(traj, status=status, message=message)
+        meta.update(status=status, message=message, report_failures=failures)
     meta["timings"] = timings
     meta["versions"] = _versions()
     meta["files"] = [f.name for f in files] + ["meta.json"]
@@ -408,7 +434,7 @@ def figures(scn: Scenario, traj: Trajectory, robot_drawing=None) -> dict:
 
 def _write_plots(scn: Scenario, traj: Trajectory | None, folder: Path, files: list[Path],
                  robot_drawing, executor=None, only=None, skip=(), futures=None,
-                 skipped=None) -> list:
+                 skipped=None, guard=None) -> list:
     """Write the scenario's plots; returns futures when ``executor`` renders the generic ones
     (appended to ``futures`` when given, as each is submitted). A plot that would be empty
     or undefined is not written; its reason goes into ``skipped`` (plot → reason).
@@ -416,7 +442,9 @@ def _write_plots(scn: Scenario, traj: Trajectory | None, folder: Path, files: li
     Generic plots need only plain data (the trajectory, the drawing, the path, the step
     inputs), so with an ``executor`` (worker processes) they are rendered in parallel with
     the rest of the run; the model's own figures (:mod:`wmrsim.registry`) take the model and
-    are drawn here.
+    are drawn here. ``guard`` (a :class:`_Guard`): a figure that fails to be drawn here is
+    recorded there and left out, the others are drawn; without one, the error is raised. Each
+    future has the plot's path as ``wmrsim_file``.
     """
     if not scn.plots:
         return []
@@ -429,23 +457,61 @@ def _write_plots(scn: Scenario, traj: Trajectory | None, folder: Path, files: li
             if kind in skip and kind not in skipped:
                 files.append(f)
             continue
-        if kind in own:
-            from ..viz import plots as P
+        with (guard(f"the plot {f.name}", f) if guard is not None else _no_guard()):
+            if kind in own:
+                from ..viz import plots as P
 
-            fig = _own_figure(scn, traj, kind)
-            if isinstance(fig, Skipped):
-                skipped[kind] = fig.reason
-                continue
-            P.save_figure(fig, f)
-        else:
-            args, kw = _generic_job(scn, traj, kind, robot_drawing)
-            why = generic_skip_reason(kind, traj, args[3], args[4])
-            if why is not None:
-                skipped[kind] = why
-                continue
-            if executor is None:
-                render_generic(kind, f, *args, **kw)
+                fig = _own_figure(scn, traj, kind)
+                if isinstance(fig, Skipped):
+                    skipped[kind] = fig.reason
+                    continue
+                P.save_figure(fig, f)
             else:
-                futures.append(executor.submit(render_generic, kind, f, *args, **kw))
-        files.append(f)
+                args, kw = _generic_job(scn, traj, kind, robot_drawing)
+                why = generic_skip_reason(kind, traj, args[3], args[4])
+                if why is not None:
+                    skipped[kind] = why
+                    continue
+                if executor is None:
+                    render_generic(kind, f, *args, **kw)
+                else:
+                    fu = executor.submit(render_generic, kind, f, *args, **kw)
+                    fu.wmrsim_file = f
+                    futures.append(fu)
+            files.append(f)
     return futures
+
+
+def _no_guard():
+    import contextlib
+
+    return contextlib.nullcontext()
+
+
+class _Guard:
+    """``with guard(stage, file=None):`` — an :class:`Exception` inside (not a signal's
+    :class:`KeyboardInterrupt`, which unwinds the run) is recorded in ``failures`` as
+    ``{"stage", "error"[, "file"]}`` and swallowed; ``file`` (the path the stage writes), if
+    given, is removed should the stage have left it. For the stages after a simulation (its
+    report, figures, animation, viewer): their failure keeps the simulation's result."""
+
+    def __init__(self, failures: list[dict]):
+        self.failures = failures
+
+    def __call__(self, stage: str, file: Path | None = None):
+        import contextlib
+
+        @contextlib.contextmanager
+        def ctx():
+            try:
+                yield
+            except Exception as e:  # noqa: BLE001 - recorded; the result is kept
+                text = str(e).strip().splitlines()
+                rec = {"stage": stage, "error": f"{type(e).__name__}: "
+                       f"{text[0][:300] if text else ''}".rstrip(": ")}
+                if file is not None:
+                    rec["file"] = Path(file).name
+                    Path(file).unlink(missing_ok=True)
+                self.failures.append(rec)
+
+        return ctx()

@@ -217,7 +217,10 @@ class SweepResult:
 
     @property
     def ok(self) -> bool:
-        return not bool(np.any(self.status == "failed"))
+        """No robot failed, and every figure and the viewer were written (a failure there
+        keeps the sweep's data and is in ``summary["report_failures"]``)."""
+        return not (bool(np.any(self.status == "failed"))
+                    or bool(self.summary.get("report_failures")))
 
 
 def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
@@ -492,19 +495,43 @@ def _write_sweep(folder: Path, scn, spec, results, res: SweepResult, summary: di
     np.savez_compressed(buf, **data)
     atomic_write_bytes(folder / "trajectories.npz", buf.getvalue())
     res.files.append(folder / "trajectories.npz")
+    # the data is on disk: a figure or the viewer that fails costs only itself (recorded in
+    # summary["report_failures"]; the sweep's exit status is then 1)
+    failures = []
+
+    def failed(stage: str, e: Exception) -> None:
+        text = str(e).strip().splitlines()
+        failures.append({"stage": stage, "error": f"{type(e).__name__}: "
+                         f"{text[0][:300] if text else ''}".rstrip(": ")})
+
     if plots:
         import matplotlib.pyplot as plt
 
-        for fname, fig in sweep_figures(summary, data).items():
-            b2 = io.BytesIO()
-            fig.savefig(b2, format="png", dpi=100)
-            atomic_write_bytes(folder / fname, b2.getvalue())
-            res.files.append(folder / fname)
-            plt.close(fig)
+        try:
+            figs = sweep_figures(summary, data)
+        except Exception as e:  # noqa: BLE001 - recorded; the data is kept
+            failed("the figures", e)
+            figs = {}
+        for fname, fig in figs.items():
+            try:
+                b2 = io.BytesIO()
+                fig.savefig(b2, format="png", dpi=100)
+                atomic_write_bytes(folder / fname, b2.getvalue())
+                res.files.append(folder / fname)
+            except Exception as e:  # noqa: BLE001 - recorded; the data is kept
+                failed(f"the figure {fname}", e)
+            finally:
+                plt.close(fig)
     if html:
         from .viewer import write_sweep_viewer
 
-        res.files.append(write_sweep_viewer(summary, data, folder, scn))
+        try:
+            res.files.append(write_sweep_viewer(summary, data, folder, scn))
+        except Exception as e:  # noqa: BLE001 - recorded; the data is kept
+            failed("the viewer (viewer.html)", e)
+            (folder / "viewer.html").unlink(missing_ok=True)
+    if failures:
+        summary["report_failures"] = failures
     summary["files"] = [f.name for f in res.files] + ["summary.json"]
     write_json(folder / "summary.json", summary)
     res.files.append(folder / "summary.json")
