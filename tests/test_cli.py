@@ -452,3 +452,99 @@ def test_the_programs_own_warnings_are_one_line(capsys):
     assert "wmrsim: warning: sigma1 = 200 ≥ 93.33\n" in err
     assert "FrictionWarning" not in err and "from elsewhere" not in err
     assert seen == [UserWarning]                    # shown as before
+
+
+def _signal_inside_a_gc_callback(signum: int) -> list:
+    """Register a garbage-collection callback that, at the next collection, sends ``signum``
+    to this process and runs on long enough for the handler to run inside the callback —
+    where Python drops whatever the handler raises ("Exception ignored in …"), as it did with
+    JAX's ``_xla_gc_callback``. Returns the list the callback appends to when it fired."""
+    import gc
+    import signal
+
+    fired: list = []
+
+    def callback(phase, info):
+        if phase == "start" and not fired:
+            fired.append(signum)
+            os.kill(os.getpid(), signum)
+            for _ in range(10_000):  # the eval loop runs the Python-level handler here
+                pass
+            gc.callbacks.remove(callback)
+
+    gc.callbacks.append(callback)
+    assert signal.getsignal(signum) is not None
+    return fired
+
+
+@pytest.mark.parametrize(("sig", "code"), [("SIGTERM", 143), ("SIGINT", 130)])
+def test_a_signal_dropped_inside_a_gc_callback_still_ends_the_command(capfd, sig, code):
+    """The handler's raise is dropped by the collector; the command still exits 128 + signal
+    (it used to finish with exit 0), and the dropped exception prints nothing."""
+    import gc
+    import signal
+
+    seen = []
+    before = (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT))
+
+    @cli._sigterm_unwinds
+    def command(args):
+        fired = _signal_inside_a_gc_callback(getattr(signal, sig))
+        gc.collect()
+        seen.append(fired)
+        return cli.EXIT_OK  # the work went on to its end
+
+    assert command(None) == code
+    assert seen == [[getattr(signal, sig)]]       # the signal came, and its raise was dropped
+    err = capfd.readouterr().err
+    assert "Exception ignored" not in err and "Traceback" not in err
+    assert err.strip() == ("wmrsim: error: terminated" if sig == "SIGTERM"
+                           else "wmrsim: error: interrupted")
+    assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == before
+
+
+def test_a_dropped_sigterm_is_raised_again_at_the_next_checkpoint():
+    import gc
+    import signal
+
+    from wmrsim import _signals
+
+    after = []
+
+    @cli._sigterm_unwinds
+    def command(args):
+        _signal_inside_a_gc_callback(signal.SIGTERM)
+        gc.collect()
+        _signals.checkpoint()   # the next unit of work does not start
+        after.append(True)
+        return cli.EXIT_OK
+
+    assert command(None) == 143
+    assert after == []
+    assert _signals.pending() is None   # handled: a later command starts clean
+
+
+def test_a_sweep_told_to_stop_during_a_collection_writes_nothing_and_exits_143(
+        tmp_path, monkeypatch):
+    """The regression of issue 26: SIGTERM arriving while a collection's callback runs was
+    dropped and the sweep finished with exit 0 (1 in 4 tries). Now the sweep stops at its next
+    checkpoint, before its folder is swapped in: exit 143, no output folder, no staging
+    folder."""
+    import gc
+    import signal
+
+    import wmrsim.scenario.sweep_run as SR
+
+    real = SR.run_chunk
+
+    def chunk_with_a_collection(*a, **k):
+        _signal_inside_a_gc_callback(signal.SIGTERM)
+        gc.collect()
+        return real(*a, **k)
+
+    monkeypatch.setattr(SR, "run_chunk", chunk_with_a_collection)
+    out = tmp_path / "out"
+    sweep = ROOT / "scenarios" / "sweeps" / "unicycle_motion_model.toml"
+    code = cli.main(["sweep", str(sweep), "--samples", "4", "--out", str(out), "-q"])
+    assert code == 143
+    assert not out.exists() or list(out.iterdir()) == []
