@@ -47,6 +47,9 @@ LINE = "guide1/p2_omni5_line.toml"
 SLALOM = "examples/unicycle_slalom.toml"
 JACK = "guide1/p3_reverse_jackknife.toml"
 SWEEP = "sweeps/unicycle_motion_model.toml"
+TRAILER_LOOP = "control/p3_reverse_circle.toml"
+KANAYAMA = "control/unicycle_circle_kanayama.toml"
+WHEELS = "control/agv_wheel_table_kanayama.toml"
 
 CASES = {
     # name: (base file, old text, new text, key named, fragment of the message)
@@ -105,6 +108,42 @@ CASES = {
                              "sweep.samples", "≤ 1000000"),
     "sweep noise dt 1e-9": (SWEEP, "dt = 0.1 } }\nomega", "dt = 1e-9 } }\nomega",
                             "sweep.inputs.v.noise.dt", "draws per robot; at most 10000"),
+    # validate ⇒ run (issue 26): magnitudes that passed validate and broke the run's report
+    "a limit of 1e-300 on a trailer loop": (TRAILER_LOOP, "omega_0 = 1.5", "omega_0 = 1e-300",
+                                            "controller.limits.omega_0",
+                                            "expected a bound of magnitude 1e-09 to 1e+09"),
+    "a limit of 1e300": (TRAILER_LOOP, "omega_0 = 1.5", "omega_0 = 1e300",
+                         "controller.limits.omega_0", "magnitude 1e-09 to 1e+09"),
+    "a [min, max] limit ending at 1e-300": (
+        KANAYAMA, "v = [-1, 1]", "v = [0, 1e-300]", "controller.limits.v[1]",
+        "magnitude 1e-09 to 1e+09 (or 0)"),
+    "a rate limit of 1e-300": (KANAYAMA, "limits = { v = [-1, 1], omega = 2 }",
+                               "limits = { v = [-1, 1], omega = 2 }\nrate = 20\n"
+                               "rate_limits = { v = 1e-300 }",
+                               "controller.rate_limits.v", "magnitude 1e-09 to 1e+09"),
+    "a 401-digit integer in an LQR's Q": (TRAILER_LOOP, "Q = [1, 1, 1, 1]",
+                                          f"Q = [1, 1, 1, {'1' * 401}]",
+                                          "controller.options.Q[3]",
+                                          "an integer beyond the range of a float"),
+    "a 401-digit integer in an LQR's R": (TRAILER_LOOP, "R = 1 }", f"R = {'9' * 401} }}",
+                                          "controller.options.R", "beyond the range of a float"),
+    "a reference centre at 1e308": (KANAYAMA, "center = [0, 0]", "center = [1e308, 0]",
+                                    "controller.reference.center[0]",
+                                    "a magnitude of at most 1e+09 m"),
+    "a reference radius of 1e300": (KANAYAMA, "radius = 2", "radius = 1e300",
+                                    "controller.reference.radius", "at most 1e+09 m"),
+    "path start at -1e308": (LINE, "start = [0, 0]", "start = [0, -1e308]", "path.start[1]",
+                             "a magnitude of at most 1e+09 m"),
+    "a path spin of 1e300 rad": (LINE, 'heading = { spin = [0, "2*pi"] }',
+                                 'heading = { spin = [0, 1e300] }', "path.heading.spin[1]",
+                                 "at most 1e+06 rad"),
+    "a sweep's uniform over ±1e308": (
+        SWEEP, "v = { noise = { std = 0.1, per = \"sample\", dt = 0.1 } }",
+        "v = { dist = \"uniform\", low = -1e308, high = 1e308 }", "sweep.inputs.v.",
+        "a magnitude of at most 1e+12"),
+    "a sweep noise std of 1e300": (SWEEP, "v = { noise = { std = 0.1,",
+                                   "v = { noise = { std = 1e300,", "sweep.inputs.v.noise.std",
+                                   "at most 1e+12"),
     "sweep chunk too large": (SWEEP, "samples = 5000", "samples = 1000000\nchunk = 1000000",
                               "sweep.chunk", "exceeds 100000000 numbers"),
 }
