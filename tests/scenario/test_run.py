@@ -319,9 +319,18 @@ def test_png_writer_failing_midway_leaves_no_partial_file(bundled, tmp_path, mon
         raise RuntimeError("renderer crashed midway")
 
     monkeypatch.setattr(Figure, "savefig", broken_savefig)
-    with pytest.raises(RuntimeError, match="midway"):
-        run_scenario(scn, tmp_path / "out")
+    # a figure that fails costs only itself (issue 26): the run's other files replace the
+    # previous ones, meta.json says what failed, and no partial PNG is anywhere
+    res = run_scenario(scn, tmp_path / "out")
+    assert not res.ok
+    meta = json.loads((folder / "meta.json").read_text())
+    assert meta["status"] == "failed"
+    assert [(f["stage"], f["error"]) for f in meta["report_failures"]] == [
+        ("the plot path.png", "RuntimeError: renderer crashed midway")]
+    # path.png was no run's file (no manifest listed it): carried over as it was, untouched
     assert (folder / "path.png").read_bytes() == b"old"
+    assert "path.png" not in meta["files"]
+    assert {"trajectory.csv", "meta.json"} <= {p.name for p in folder.iterdir()}
     assert leftovers(folder) == []
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["p1_png"]
 
@@ -339,12 +348,18 @@ def test_gif_writer_failing_midway_leaves_no_partial_file(bundled, tmp_path, mon
     folder.mkdir(parents=True)
     (folder / "trajectory.csv").write_bytes(b"previous")  # a previous run's results
     (folder / "meta.json").write_text('{"files": ["trajectory.csv", "meta.json"]}')
-    before = snapshot(tmp_path / "out")
     monkeypatch.setattr(Image.Image, "save", broken_save)
-    with pytest.raises(OSError, match="midway"):
-        run_scenario(scn, tmp_path / "out")
-    # the run did not complete: the previous results stay whole, nothing of this run is left
-    assert snapshot(tmp_path / "out") == before
+    # the animation that fails costs only itself (issue 26): the simulation's files replace
+    # the previous ones, meta.json says what failed, and no partial GIF is anywhere
+    res = run_scenario(scn, tmp_path / "out")
+    assert not res.ok
+    meta = json.loads((folder / "meta.json").read_text())
+    assert [(f["stage"], f["error"]) for f in meta["report_failures"]] == [
+        ("the animation (animation.gif)", "OSError: encoder crashed midway")]
+    assert sorted(p.name for p in folder.iterdir()) == ["meta.json", "trajectory.csv"]
+    assert (folder / "trajectory.csv").read_bytes() != b"previous"
+    assert leftovers(folder) == []
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["p1_gif"]
 
 
 def test_disk_full_while_writing_leaves_no_partial_file(bundled, tmp_path, monkeypatch):
