@@ -417,6 +417,8 @@ def test_open_folder_cases(run_folder, tmp_path, case, reader):
     from wmrsim._float64 import float64
 
     pytest.importorskip({"view": "plotly", "mcap": "mcap"}[reader])
+    if case.endswith("(view)") and reader != "view":
+        pytest.skip("open in the viewer only")
     d = tmp_path / "u_fuzz"
     shutil.copytree(run_folder, d)
     OPEN_FOLDER_CASES[case](d)
