@@ -21,8 +21,11 @@ made here, before anything imports JAX:
   saved programs of the files' last runs loaded beside the imports
   (:func:`wmrsim.sim.cache.prefetch`), and ``os._exit`` once the work is done
   (:func:`_exit_quickly`);
-* SIGTERM unwinds ``run`` and ``sweep`` as Ctrl-C does (exit status 143 and 130): no worker
-  left behind, the unfinished output folder removed, the previous results kept.
+* SIGTERM unwinds ``run``, ``sweep``, ``fit``, ``export`` and ``view`` as Ctrl-C does (exit
+  status 143 and 130): no worker left behind, the unfinished output folder removed, the
+  previous results kept — every time, also when Python drops the handler's raise (inside a
+  garbage-collection callback): the signal is recorded and raised again at the next
+  checkpoint (:mod:`wmrsim._signals`).
 """
 
 from __future__ import annotations
