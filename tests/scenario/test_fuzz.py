@@ -339,19 +339,14 @@ FOLDER_CASES = {
     "trajectory.csv other header": (_write_in("trajectory.csv", "a,b,c\n1,2,3\n"), True),
     "trajectory.csv a FIFO": (_replace_by("trajectory.csv", "fifo"), True),
     "trajectory.csv /dev/zero": (_replace_by("trajectory.csv", "zero"), True),
+    "meta.json nested 100000 deep": (_write_in("meta.json", "[" * 100_000 + "]" * 100_000),
+                                     True),
+    "meta.json scenario a list": (_meta_with(scenario=[1]), False),
+    "meta.json a list": (_write_in("meta.json", "[]"), True),
+    "meta.json columns a number": (_meta_with(columns=5), True),
+    "trajectory.csv a 300000-character cell": (_csv_rows(lambda rows: ["1" * 300_000 + "\n"]
+                                                          + rows), True),
 }
-
-#: Found by this fuzz and open in the output-folder readers (branch rob-folders, issue 26):
-#: a traceback instead of an InputError. Kept out of FOLDER_CASES until fixed.
-OPEN_FOLDER_CASES = {
-    "meta.json nested 100000 deep": _write_in("meta.json", "[" * 100_000 + "]" * 100_000),
-    "meta.json scenario a list (view)": _meta_with(scenario=[1]),
-    "meta.json a list (view)": _write_in("meta.json", "[]"),
-    "meta.json columns a number (view)": _meta_with(columns=5),
-    "trajectory.csv a 300000-character cell": _csv_rows(lambda rows: ["1" * 300_000 + "\n"]
-                                                         + rows),
-}
-
 
 #: The cases also given to the NetCDF exporter (it shares the run-folder reader with MCAP).
 NETCDF_CASES = {"meta.json not JSON", "trajectory.csv x = 1e308", "trajectory.csv cut",
@@ -402,28 +397,3 @@ def test_a_corrupted_output_folder_is_refused_or_read_by_view_and_export(
         assert len(str(e)) < fuzz.MAX_MESSAGE
     else:
         assert not must_refuse, f"{case}: accepted by {reader}"
-
-
-@pytest.mark.xfail(reason="open in the output-folder readers (rob-folders, issue 26): a "
-                   "traceback instead of an InputError", raises=(AssertionError, Exception),
-                   strict=False)
-@pytest.mark.parametrize("reader", ["view", "mcap"])
-@pytest.mark.parametrize("case", list(OPEN_FOLDER_CASES))
-def test_open_folder_cases(run_folder, tmp_path, case, reader):
-    """The cases of :data:`OPEN_FOLDER_CASES`, run as the others are (expected to fail until
-    the readers refuse them: then move them into :data:`FOLDER_CASES`)."""
-    import shutil
-
-    from wmrsim._float64 import float64
-
-    pytest.importorskip({"view": "plotly", "mcap": "mcap"}[reader])
-    if case.endswith("(view)") and reader != "view":
-        pytest.skip("open in the viewer only")
-    d = tmp_path / "u_fuzz"
-    shutil.copytree(run_folder, d)
-    OPEN_FOLDER_CASES[case](d)
-    try:
-        with float64():
-            _within(20, READERS[reader], d, tmp_path)
-    except InputError as e:
-        assert str(e).startswith(str(d)), str(e)

@@ -38,6 +38,7 @@ import uuid
 from pathlib import Path
 
 from .._files import _umask, pid_alive, remove_entry, write_error
+from .._signals import checkpoint
 from ..errors import InputError
 
 __all__ = ["atomic_path", "cleanup_leftovers"]
@@ -196,6 +197,7 @@ def atomic_path(path, *, folder: bool = False, marker: tuple[str, ...] = (),
         finally:
             _release_interrupts(held)
         yield tmp
+        checkpoint()    # a signal whose raise was dropped: the export is not put in place
         _check_target(p, folder, marker, magic, what)   # again: nothing swapped in meanwhile
         if folder:
             old = None

@@ -32,6 +32,7 @@ from pathlib import Path
 
 from .._files import pid_alive as _alive
 from .._files import remove_entry, write_error
+from .._signals import checkpoint
 from ..errors import InputError
 
 __all__ = ["OutputFolder"]
@@ -173,6 +174,7 @@ class OutputFolder:
                 raise err from None
             return False
         try:
+            checkpoint()    # a signal whose raise was dropped: nothing is swapped in
             self._check()
             self._swap(staging)
         except OSError as e:
