@@ -103,8 +103,13 @@ def test_model_bounds_are_the_documented_rules_of_the_skid_steer():
     Fc, Fs = float(p.friction.Fc), float(p.friction.Fs)
     assert b["m"] == (0.0, math.inf) and b["I"] == (0.0, math.inf)
     assert b["friction.sigma2"] == (0.0, math.inf)
-    assert b["friction.Fc"][0] == 0.0 and b["friction.Fc"][1] == pytest.approx(Fs, rel=1e-12)
-    assert b["friction.Fs"][0] == pytest.approx(Fc, rel=1e-12)
+    # the probe brackets a boundary to bounds._RESOLUTION of its size and keeps the inner end
+    from wmrsim.fit.bounds import _RESOLUTION
+
+    assert b["friction.Fc"][0] == 0.0 and b["friction.Fc"][1] == pytest.approx(
+        Fs, rel=2 * _RESOLUTION) and b["friction.Fc"][1] <= Fs
+    assert b["friction.Fs"][0] == pytest.approx(Fc, rel=2 * _RESOLUTION) and \
+        b["friction.Fs"][0] >= Fc
     assert b["friction.Fs"][1] == math.inf
     assert b["x_icr"] == (-math.inf, math.inf)
 

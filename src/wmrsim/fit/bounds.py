@@ -9,8 +9,9 @@ model for a second, declarative copy.
 For each free parameter ``θ_j``, with the others at their start values, :func:`model_bounds`
 walks away from the start in both directions, ``θ₀ ± s·2^k`` (``s`` the parameter's scale,
 ``k = 0, 1, …, 40``), until the model refuses the value, then bisects between the last accepted
-and the first refused value to the boundary (60 halvings: to rounding). A boundary within
-``10⁻¹²·s`` of 0 is taken as 0. The result is the largest interval around the start, along
+and the first refused value to the boundary, until it is bracketed to ``10⁻⁹`` of its size
+(:data:`_RESOLUTION`; the accepted end is kept). A boundary within ``2·10⁻⁹·s`` of 0 is taken
+as 0. The result is the largest interval around the start, along
 that axis, inside the model's valid set: for rules on one parameter (``m > 0``, ``Fc > 0``) it
 is the rule itself; for a rule between two parameters (``Fc ≤ Fs``) it holds the other at its
 start (``Fc ≤ Fs₀`` when only Fc is free). When both of such a pair are free the box of the two
@@ -90,7 +91,7 @@ def _edge(ok, start: float, direction: float, scale: float) -> float:
         else:
             bad = mid
     edge = good                         # the last accepted value: every value inside is valid
-    if abs(edge) <= 1e-12 * scale:
+    if abs(edge) <= 2.0 * _RESOLUTION * scale:    # a boundary at 0, to the probe's resolution
         edge = 0.0
     return edge
 
