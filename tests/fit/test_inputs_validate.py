@@ -17,7 +17,7 @@ FIT = Path(__file__).resolve().parents[2] / "scenarios" / "fit"
 
 #: (old, new, the key or file named, what is said): one mutation of trailers_reverse.toml each.
 BAD = [
-    ('segments = 8', 'segments = "abc"', "fit.segments", "expected an integer from 1"),
+    ('segments = 8', 'segments = "abc"', "fit.segments", "expected \"auto\" or an integer from 1"),
     ('segments = 8', 'segmnets = 8', "fit", "unknown key 'segmnets'"),
     ('"L[0]", ', '"Q[0]", ', "fit.params", "Q"),
     ('segments = 8', 'segments = 8\nhold = ["Lh[9]"]', "fit.hold", "not a free parameter"),

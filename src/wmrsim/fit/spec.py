@@ -136,7 +136,11 @@ def read_fit_table(data: Mapping | None, base: Path, where: str = "fit") -> FitS
         if key in data:
             kw[key] = _files(data[key], base, f"{where}.{key}")
     if "segments" in data and data["segments"] != "auto":
-        kw["segments"] = _int(data["segments"], 1, 1000, f"{where}.segments")
+        v = data["segments"]
+        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 1000:
+            raise InputError(f"{shown(v)}: expected \"auto\" or an integer from 1 to 1000",
+                             f"{where}.segments")
+        kw["segments"] = v
     if "hold" in data:
         kw["hold"] = _names(data["hold"], f"{where}.hold")
     for k in ("time", "interp"):
