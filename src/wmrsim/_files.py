@@ -86,11 +86,34 @@ def write_csv(path: str | Path, header, rows: np.ndarray) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
+def _leftovers(p: Path) -> None:
+    """Remove the temporary files of writes to ``p`` cut short by a kill
+    (``.<name>.<pid>-*.tmp`` of a process that is gone; a link is removed as a link)."""
+    head = f".{p.name}."
+    try:
+        entries = list(os.scandir(p.parent))
+    except OSError:
+        return
+    for e in entries:
+        if not (e.name.startswith(head) and e.name.endswith(".tmp")):
+            continue
+        pid = e.name[len(head):].split("-", 1)[0]
+        if pid.isdigit() and not pid_alive(int(pid)):
+            try:
+                if not e.is_dir(follow_symlinks=False):
+                    os.unlink(e.path)
+            except OSError:
+                pass
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` whole or not at all (temporary file in the same folder)."""
+    """Write ``data`` to ``path`` whole or not at all (temporary file
+    ``.<name>.<pid>-<random>.tmp`` in the same folder; those left by killed writes to the same
+    file are removed first)."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    _leftovers(p)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.{os.getpid()}-", suffix=".tmp", dir=p.parent)
     try:
         # mkstemp creates the file 0600; give it the permissions a plain open() would.
         os.fchmod(fd, 0o666 & ~_umask())

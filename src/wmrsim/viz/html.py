@@ -94,9 +94,11 @@ def _need_plotly():
 # -- encoding --------------------------------------------------------------------------------
 def _b64(a, dtype: str = "f8") -> dict:
     """An array as ``{"b64", "dtype", "shape"}``: little-endian ``f8``/``f4``/``i4`` bytes in
-    base64 (NaN and ±inf kept), decoded in the page into a typed array."""
+    base64 (NaN and ±inf kept; a value beyond float32's range, ~3.4e38, is ±inf in ``f4``),
+    decoded in the page into a typed array."""
     np_t = {"f8": "<f8", "f4": "<f4", "i4": "<i4"}[dtype]
-    arr = np.ascontiguousarray(np.asarray(a), dtype=np_t)
+    with np.errstate(over="ignore"):            # beyond float32: ±inf, as documented
+        arr = np.ascontiguousarray(np.asarray(a), dtype=np_t)
     return {"b64": base64.b64encode(arr.tobytes()).decode("ascii"), "dtype": dtype,
             "shape": list(arr.shape)}
 
