@@ -86,10 +86,20 @@ def write_csv(path: str | Path, header, rows: np.ndarray) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
+#: A temporary file of an atomic write is taken for a killed write's leftover only when its
+#: process is gone *and* it is older than this: a folder shared between machines (the on-disk
+#: cache) may hold a write in progress by a process this machine cannot see.
+LEFTOVER_AGE_S = 60.0
+
+
 def _leftovers(p: Path) -> None:
     """Remove the temporary files of writes to ``p`` cut short by a kill
-    (``.<name>.<pid>-*.tmp`` of a process that is gone; a link is removed as a link)."""
+    (``.<name>.<pid>-*.tmp`` of a process that is gone, last modified more than
+    :data:`LEFTOVER_AGE_S` ago; a link is removed as a link)."""
+    import time
+
     head = f".{p.name}."
+    now = time.time()
     try:
         entries = list(os.scandir(p.parent))
     except OSError:
@@ -98,12 +108,13 @@ def _leftovers(p: Path) -> None:
         if not (e.name.startswith(head) and e.name.endswith(".tmp")):
             continue
         pid = e.name[len(head):].split("-", 1)[0]
-        if pid.isdigit() and not pid_alive(int(pid)):
-            try:
-                if not e.is_dir(follow_symlinks=False):
-                    os.unlink(e.path)
-            except OSError:
-                pass
+        try:
+            if (pid.isdigit() and not pid_alive(int(pid))
+                    and now - e.stat(follow_symlinks=False).st_mtime > LEFTOVER_AGE_S
+                    and not e.is_dir(follow_symlinks=False)):
+                os.unlink(e.path)
+        except OSError:
+            pass
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
