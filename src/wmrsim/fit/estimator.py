@@ -456,8 +456,9 @@ def _vmap_segments() -> bool:
     lane steps until the slowest segment is done) or one after another (``lax.map``: each
     segment takes only its own steps). On the CPU one after another is faster and compiles
     to a smaller program — on the 60 s, 100 Hz skid-steer log with 8 segments (``python
-    bench/fit.py rough``) the iterations took 2.5× less time and the compile 20 % less; a
-    vectorised batch is kept for accelerators, where the lanes run in parallel."""
+    bench/fit.py rough``), measured back to back, the 6 iterations took 2.8 s of CPU instead
+    of 7.8 s and the compile 5.3 s instead of 6.6 s; a vectorised batch is kept for
+    accelerators, where the lanes run in parallel."""
     import jax
 
     return jax.default_backend() != "cpu"
