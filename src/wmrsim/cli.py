@@ -338,7 +338,9 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
         note = f" ({flagged} of them FLAGGED by their checks)" if flagged else ""
         print(f"{total - failed}/{total} scenarios ran to their end{note} in "
               f"{time.perf_counter() - t_start:.2f} s", file=sys.stderr)
-    return EXIT_FAILED if failed else EXIT_OK
+    # a flagged closed loop ran to its end but did not do what it was asked (goal not reached,
+    # inputs saturated, running against its reference): not a success of the command
+    return EXIT_FAILED if failed or flagged else EXIT_OK
 
 
 def _use_every_core() -> None:

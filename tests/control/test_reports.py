@@ -217,7 +217,7 @@ def test_a_robot_too_slow_for_its_goal_is_flagged_and_fails_under_strict(tmp_pat
     f = tmp_path / "slow.toml"
     f.write_text(SLOW.format(name="slow", options=""))
     rc, out = cli(capsys, "run", f, "--out", tmp_path / "out")
-    assert rc == 0 and "slow: FLAGGED" in out and "goal NOT reached" in out
+    assert rc == 1 and "slow: FLAGGED" in out and "goal NOT reached" in out
     assert "1/1 scenarios ran to their end (1 of them FLAGGED by their checks)" in out
     assert ctl_warned(tmp_path / "out" / "slow")
     meta = json.loads((tmp_path / "out" / "slow" / "meta.json").read_text())
