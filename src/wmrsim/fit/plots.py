@@ -56,6 +56,11 @@ def write_plots(res, folder: Path, failed: list | None = None) -> list[str]:
     units.update(zip(model.derived_names, model.derived_units))
     files = []
 
+    def channel_axes(k: int, height: float):
+        """A figure of ``k`` stacked axes, ``height`` inches each, as a list."""
+        fig, axes = new_figure(figsize=(7.0, height * k + 1.0), nrows=k)
+        return fig, (axes if isinstance(axes, list) else [axes])
+
     def draw(fname: str, make) -> None:
         try:
             with np.errstate(all="ignore"):
@@ -75,8 +80,7 @@ def write_plots(res, folder: Path, failed: list | None = None) -> list[str]:
             res_n = (np.asarray(pred, float) - e.y) / e.sigma
 
         def fit_fig(e=e, pred=pred, k=k):
-            fig, axes = new_figure(figsize=(7.0, 1.6 * k + 1.0), nrows=k)
-            axes = axes if isinstance(axes, list) else [axes]
+            fig, axes = channel_axes(k, 1.6)
             for j, (ax, ch) in enumerate(zip(axes, e.channels)):
                 ax.plot(e.t, e.y[:, j], ".", ms=2, color="0.5", label="measured")
                 ax.plot(e.t, pred[:, j], "-", lw=1.2, color="C0", label="fitted")
@@ -86,8 +90,7 @@ def write_plots(res, folder: Path, failed: list | None = None) -> list[str]:
             return finish_figure(fig, f"{e.name} — measured and fitted")
 
         def residual_fig(e=e, res_n=res_n, k=k):
-            fig, axes = new_figure(figsize=(7.0, 1.4 * k + 1.0), nrows=k)
-            axes = axes if isinstance(axes, list) else [axes]
+            fig, axes = channel_axes(k, 1.4)
             for j, (ax, ch) in enumerate(zip(axes, e.channels)):
                 ax.plot(e.t, res_n[:, j], ".", ms=2, color="C3")
                 ax.axhline(0, color="0.3", lw=0.8)
@@ -96,8 +99,7 @@ def write_plots(res, folder: Path, failed: list | None = None) -> list[str]:
             return finish_figure(fig, f"{e.name} — normalised residuals (ŷ − y)/σ")
 
         def acf_fig(e=e, res_n=res_n, k=k):
-            fig, axes = new_figure(figsize=(7.0, 1.4 * k + 1.0), nrows=k)
-            axes = axes if isinstance(axes, list) else [axes]
+            fig, axes = channel_axes(k, 1.4)
             for j, (ax, ch) in enumerate(zip(axes, e.channels)):
                 rho = autocorrelation(res_n[:, j], 50)
                 band = 1.96 / np.sqrt(max(np.isfinite(res_n[:, j]).sum(), 1))

@@ -161,14 +161,14 @@ def fit(scenario, data=None, params=None, out=None, *, segments: int | str | Non
         attempts.append(out_)
         tried.append(exps)
         gof = out_["gof"]
-        # a local minimum (residuals far above the noise; or a retry that failed) with
-        # automatic segments: shorter segments, from the start values again
+        # with automatic segments, a local minimum (residuals far above the noise) or a retry
+        # that failed is tried again with shorter segments, from the start values
         converged = out_["est_final"].status == "converged"
-        if not (auto and len(attempts) <= _RETRIES
-                and (len(attempts) > 1 or converged)
-                and (not converged or (gof is not None and not gof["passed"]
-                                       and gof["residual_variance"] > _RETRY_VARIANCE))
-                and any(e.segments * 2 <= (e.t.size - 1) // 2 for e in exps)):
+        wrong_basin = (converged and gof is not None and not gof["passed"]
+                       and gof["residual_variance"] > _RETRY_VARIANCE)
+        failed_retry = not converged and len(attempts) > 1
+        room = any(e.segments * 2 <= (e.t.size - 1) // 2 for e in exps)
+        if not (auto and len(attempts) <= _RETRIES and (wrong_basin or failed_retry) and room):
             break
         exps = [dataclasses.replace(e, segments=min(2 * e.segments, (e.t.size - 1) // 2))
                 for e in exps]
