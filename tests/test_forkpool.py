@@ -118,7 +118,12 @@ def test_a_killed_worker_breaks_the_pool_instead_of_hanging():
         pool = WarmForkPool(2, init, ("warm",))
         first = pool.submit(who, 0).result(timeout=30)
         t = time.monotonic()
-        futs = [pool.submit(die)] + [pool.submit(who, i) for i in range(1, 6)]
+        futs = [pool.submit(die)]
+        for i in range(1, 6):         # the worker may die before these are all queued
+            try:
+                futs.append(pool.submit(who, i))
+            except BrokenProcessPool:
+                break
         done, not_done = wait(futs, timeout=20)
         kinds = sorted({type(f.exception()).__name__ for f in done if f.exception()})
         try:
