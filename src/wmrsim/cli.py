@@ -479,6 +479,17 @@ def cmd_fit(args) -> int:
     """``wmrsim fit SCENARIO --data LOG``: a thin shell over :func:`wmrsim.fit.run.fit`; one
     summary line per parameter and combination, the verdict. Exit 0 converged (and the
     residuals match the stated noise), 1 a misfit or a failed fit, 2 bad input."""
+    # Before anything imports JAX: forked workers draw the figures (matplotlib imported there
+    # while this process imports JAX and compiles the fit)
+    pool = plot_pool(plot_workers(1))
+    try:
+        return _fit_command(args, pool)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _fit_command(args, pool) -> int:
     from .fit.run import fit
 
     _enable_cache()
@@ -491,7 +502,8 @@ def cmd_fit(args) -> int:
         except ValueError:
             raise InputError(f"--segments {seg!r}: expected an integer ≥ 1 or auto",
                              "--segments") from None
-    res = fit(args.scenario, data, args.params, args.out, segments=seg, validate=check)
+    res = fit(args.scenario, data, args.params, args.out, segments=seg, validate=check,
+              executor=pool)
     rep = res.report
     for w in rep.get("warnings") or []:
         print(f"wmrsim: warning: {w}", file=sys.stderr)

@@ -130,6 +130,30 @@ def test_ordered_pair_transformation_round_trips_and_keeps_the_order():
             assert th[1] > th[0] > 0
 
 
+def test_numpy_transformation_and_its_jacobian_equal_the_traced_ones():
+    """Outside the compiled fit, from_phi runs on numpy (no program compiled) and
+    jacobian_phi gives ∂θ/∂φ exactly: both equal the jax versions (jax.jacfwd), for every
+    kind of bound and a parameter kept above another."""
+    import jax
+    import jax.numpy as jnp
+
+    from wmrsim.fit.params import FreeParam, from_phi, jacobian_phi
+
+    free = [FreeParam("a", ("a",), None, 2.0),
+            FreeParam("b", ("b",), None, 2.0, 0.0),
+            FreeParam("c", ("c",), None, -1.0, -math.inf, 0.0),
+            FreeParam("d", ("d",), None, 0.5, 0.0, 1.0),
+            FreeParam("e", ("e",), None, 3.0, above="b")]
+    with float64():
+        for f in np.random.default_rng(2).normal(scale=2.0, size=(20, 5)):
+            th = from_phi(free, f)
+            assert isinstance(th, np.ndarray)
+            np.testing.assert_allclose(th, np.asarray(from_phi(free, jnp.asarray(f))),
+                                       rtol=1e-14)
+            want = np.asarray(jax.jacfwd(lambda g: from_phi(free, g))(jnp.asarray(f)))
+            np.testing.assert_allclose(jacobian_phi(free, f), want, rtol=1e-12, atol=1e-300)
+
+
 # -- automatic segments ---------------------------------------------------------------------------
 def test_auto_segments_single_shooting_at_the_truth_more_segments_from_a_rough_start(tmp_path):
     """The drift rule: at the true values the simulation stays with the log (S = 1); radii and

@@ -46,7 +46,7 @@ import numpy as np
 
 from .._float64 import with_float64
 from ..errors import InputError
-from .params import FreeParam, dtheta_dphi, from_phi, set_values, to_phi
+from .params import FreeParam, dtheta_dphi, from_phi, jacobian_phi, set_values, to_phi
 
 __all__ = ["Experiment", "Settings", "Estimate", "estimate", "auto_segments", "BIG_RESIDUAL"]
 
@@ -639,6 +639,18 @@ def _marquardt(rj, z0, settings: Settings, rows: tuple[int, int] | None = None):
 _EXECUTABLES: dict = {}
 
 
+def _compiler_options() -> dict:
+    """XLA options of the compiled fit. On the CPU, LLVM's optimisation level 1 instead of
+    the default 3: measured back to back on the 60 s, 100 Hz skid-steer log with 8 segments
+    (three runs each), the fit compiled in 2.3–2.7 s instead of 3.3–3.5 s and its 6
+    iterations ran in the same time (1.5–1.7 s against 1.8 s), to the same cost; level 0
+    compiles in 2.0–2.8 s but runs 3× slower (5.3–6.0 s). The primal simulation of
+    :func:`_chunk_program` gains nothing (0.8 s either way) and keeps the default."""
+    import jax
+
+    return {"xla_backend_optimization_level": 1} if jax.default_backend() == "cpu" else {}
+
+
 def _compiled(run, key, z0, data):
     """``(executable, compile seconds)``: 0 s when this set-up and these shapes were compiled
     before in this process."""
@@ -650,7 +662,7 @@ def _compiled(run, key, z0, data):
     if k in _EXECUTABLES:
         return _EXECUTABLES[k], 0.0
     tic = time.perf_counter()
-    exe = run.lower(z0, data).compile()
+    exe = run.lower(z0, data).compile(_compiler_options())
     if len(_EXECUTABLES) > 32:
         _EXECUTABLES.clear()
     _EXECUTABLES[k] = exe
@@ -706,7 +718,6 @@ def _chained(model, params, e: Experiment, settings: Settings, where: str,
     and the segment states of :func:`estimate` share the program: a fit compiles one
     primal simulation per log shape."""
     import jax
-    import jax.numpy as jnp
 
     C = _chunks(e.t.size)
     if segments > C or C % segments:
@@ -714,7 +725,7 @@ def _chained(model, params, e: Experiment, settings: Settings, where: str,
     one = Experiment(e.x0, e.inputs, e.t, e.channels, e.y, e.sigma, C, e.name, e.x0_free)
     lay, arrays, cuts, counts = _pack(model, [one], where)
     run = _chunk_program(model, settings, lay)
-    a = jax.tree_util.tree_map(jnp.asarray, arrays)
+    a = arrays                         # numpy: slicing it compiles nothing (a jax array would)
     meas = {i: c for c, (kind, i) in enumerate(lay.kinds) if kind == "x"}
     per = C // segments
     s = np.asarray(e.x0, float).copy()
@@ -726,9 +737,9 @@ def _chained(model, params, e: Experiment, settings: Settings, where: str,
                 nxt[i] = e.y[cuts[0][c], col]
             start = s = nxt
             starts.append(nxt.copy())
-        piece = jax.tree_util.tree_map(lambda v, _c=c: v[_c], (
+        piece = jax.tree_util.tree_map(lambda v, _c=c: np.asarray(v[_c]), (
             a["t0"], a["t1"], a["ts"], a["inputs"], a["jumps"], a["kinks"]))
-        pred, end = run(params, jnp.asarray(s), *piece)
+        pred, end = run(params, s, *piece)
         preds.append(np.asarray(pred)[:counts[0][c]])
         s = np.array(end)
     return np.concatenate(preds), np.array(starts)
@@ -827,7 +838,6 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
     :class:`~wmrsim.errors.InputError`).
     """
     import jax
-    import jax.numpy as jnp
 
     free = tuple(free)
     if not experiments:
@@ -841,11 +851,12 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
     model.validate_params(params)
     key = (model, free, settings, lay)
     run = _programs(*key)
-    jarrays = jax.tree_util.tree_map(jnp.asarray, arrays)
+    # device_put, not jnp.asarray: the latter compiles a small program per array shape
+    jarrays = jax.device_put(arrays)
     nuis0 = _initial_nuisance(model, settings, lay, params, experiments, where)
     theta0 = np.array([fp.start for fp in free])
-    z0 = jnp.asarray(np.concatenate([to_phi(free, theta0), nuis0]))
-    data = (params, jarrays, sigma_c, jnp.asarray(theta0))
+    z0 = jax.device_put(np.concatenate([to_phi(free, theta0), nuis0]))
+    data = (params, jarrays, sigma_c, jax.device_put(theta0))
     tic = time.perf_counter()
     exe, compile_s = _compiled(run, key, z0, data)
     z, ok, steps, r, Jz, info = exe(z0, data)
@@ -854,7 +865,7 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
               "cost_with_continuity": float(info["cost_total"])}
     p = len(free)
     z, r, Jz = np.asarray(z), np.asarray(r), np.array(Jz)
-    theta = np.asarray(from_phi(free, jnp.asarray(z[:p])))
+    theta = from_phi(free, z[:p])                       # numpy: no program compiled
     nuis = z[p:]
     dth = dtheta_dphi(free, theta)
     at_bound = np.array([bool(abs(d) <= 1e-9 * max(abs(t), 1.0)) for d, t in zip(dth, theta)],
@@ -863,7 +874,7 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
     # ∂r/∂θ = ∂r/∂φ (dθ/dφ)⁻¹: diagonal, but for a parameter kept above another (triangular)
     T = np.diag(np.where(at_bound, 1.0, dth))
     if any(fp.above is not None for fp in free):
-        T = np.array(jax.jacfwd(lambda f: from_phi(free, f))(jnp.asarray(z[:p])))
+        T = jacobian_phi(free, z[:p])
     ok_ = ~at_bound
     J[:, :p] = 0.0
     if ok_.any():

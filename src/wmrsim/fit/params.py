@@ -40,7 +40,7 @@ import numpy as np
 from ..errors import InputError, shown, suggest
 
 __all__ = ["FreeParam", "SymbolMap", "parse_name", "get_value", "set_values", "param_names",
-           "to_phi", "from_phi", "dtheta_dphi", "hold_symbols", "eval_expression"]
+           "to_phi", "from_phi", "jacobian_phi", "dtheta_dphi", "hold_symbols", "eval_expression"]
 
 _NAME = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*)"
                    r"(?:\[\s*(\d+(?:\s*,\s*\d+)*)\s*\])?$")
@@ -300,13 +300,20 @@ def to_phi(free: Sequence[FreeParam], theta) -> np.ndarray:
 
 
 def from_phi(free: Sequence[FreeParam], phi, starts=None):
-    """Values ``θ`` (p,) of ``φ`` (module docstring); traceable (jax in, jax out).
-    ``starts`` (p,) the start values as an array (inside a compiled fit, where they are data;
-    default: the parameters' own). A parameter kept above another (``above``) is that one's
-    value plus ``exp(φ)``."""
-    import jax
-    import jax.numpy as jnp
+    """Values ``θ`` (p,) of ``φ`` (module docstring); traceable (jax in, jax out), or numpy in
+    and numpy out (the fit's own bookkeeping outside the compiled program, where a jax call
+    would compile a program per operation). ``starts`` (p,) the start values as an array
+    (inside a compiled fit, where they are data; default: the parameters' own). A parameter
+    kept above another (``above``) is that one's value plus ``exp(φ)``."""
+    if isinstance(phi, np.ndarray):
+        from scipy.special import expit as sigmoid
 
+        xp = np
+    else:
+        import jax
+        import jax.numpy as xp
+
+        sigmoid = jax.nn.sigmoid
     vals = []
     for j, fp in enumerate(free):
         f, k = phi[j], _kind(fp)
@@ -315,20 +322,33 @@ def from_phi(free: Sequence[FreeParam], phi, starts=None):
                 vals.append(fp.start + fp.scale * f)
             else:
                 s0 = starts[j]
-                vals.append(s0 + jnp.where(s0 != 0, jnp.abs(s0), 1.0) * f)
+                vals.append(s0 + xp.where(s0 != 0, xp.abs(s0), 1.0) * f)
         elif k == "lower":
-            vals.append(fp.lower + jnp.exp(f))
+            vals.append(fp.lower + xp.exp(f))
         elif k == "upper":
-            vals.append(fp.upper - jnp.exp(f))
+            vals.append(fp.upper - xp.exp(f))
         elif k == "above":
             vals.append(None)
         else:
-            vals.append(fp.lower + (fp.upper - fp.lower) * jax.nn.sigmoid(f))
+            vals.append(fp.lower + (fp.upper - fp.lower) * sigmoid(f))
     names = [fp.name for fp in free]
     for j, fp in enumerate(free):
         if vals[j] is None:
-            vals[j] = vals[names.index(fp.above)] + jnp.exp(phi[j])
-    return jnp.stack(vals) if vals else jnp.zeros((0,))
+            vals[j] = vals[names.index(fp.above)] + xp.exp(phi[j])
+    return xp.stack(vals) if vals else xp.zeros((0,))
+
+
+def jacobian_phi(free: Sequence[FreeParam], phi: np.ndarray) -> np.ndarray:
+    """``∂θ/∂φ`` (p, p) of :func:`from_phi` at ``phi`` (numpy, exact): diagonal (``dθ_j/dφ_j``
+    of :func:`dtheta_dphi`), except that a parameter kept above another also moves with that
+    one (``θ_j = θ_a + exp(φ_j)``: row j is row a plus ``exp(φ_j)`` on the diagonal)."""
+    theta = from_phi(free, np.asarray(phi, float))
+    T = np.diag(dtheta_dphi(free, theta))
+    names = [fp.name for fp in free]
+    for j, fp in enumerate(free):
+        if fp.above is not None:
+            T[j] += T[names.index(fp.above)]
+    return T
 
 
 def dtheta_dphi(free: Sequence[FreeParam], theta) -> np.ndarray:

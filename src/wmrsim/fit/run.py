@@ -121,7 +121,7 @@ def prepare_fit(scenario, data=None, params=None, segments: int | None = None,
 
 
 def fit(scenario, data=None, params=None, out=None, *, segments: int | str | None = None,
-        plots: bool = True, validate=None) -> FitResult:
+        plots: bool = True, validate=None, executor=None) -> FitResult:
     """Fit a scenario's free parameters to logs (module docstring).
 
     ``scenario`` a scenario file (or a loaded :class:`~wmrsim.scenario.load.Scenario`) with a
@@ -130,8 +130,10 @@ def fit(scenario, data=None, params=None, out=None, *, segments: int | str | Non
     params``); ``out`` an output root (``<out>/<name>_fit/`` is written), or ``None``;
     ``segments`` overrides ``[fit] segments`` (an integer, or ``"auto"``); ``validate``
     held-out logs (default ``[fit] validate``): the fitted model is simulated on them and
-    compared. Returns a :class:`FitResult` whose ``status`` is ``"converged"`` (the solver
-    converged and the residuals match the stated noise), ``"misfit"`` (they do not: the
+    compared; ``executor`` (optional, a ``concurrent.futures`` executor of worker processes,
+    e.g. the command line's plot pool) draws the figures (:func:`~.plots.write_plots`).
+    Returns a :class:`FitResult` whose ``status`` is ``"converged"`` (the solver converged
+    and the residuals match the stated noise), ``"misfit"`` (they do not: the
     report names the channels and what to try) or ``"failed"``; bad input raises
     :class:`~wmrsim.errors.InputError` naming the file, the key or the column.
 
@@ -177,7 +179,7 @@ def fit(scenario, data=None, params=None, out=None, *, segments: int | str | Non
     res = _result(scn, spec, free, exps, out_, attempts, assumed, warns, bound_notes, seg_info,
                   checks, settings)
     if out is not None:
-        _write(res, Path(out), spec, out_["final_free"], plots)
+        _write(res, Path(out), spec, out_["final_free"], plots, executor)
     return res
 
 
@@ -667,7 +669,8 @@ def _wheeled_into_robot(raw, res, final_free, extra: dict) -> None:
         raw["robot"] = fname
 
 
-def _write(res: FitResult, out: Path, spec: FitSpec, final_free, plots: bool) -> None:
+def _write(res: FitResult, out: Path, spec: FitSpec, final_free, plots: bool,
+           executor=None) -> None:
     from .._files import atomic_write_text, write_json
     from ..scenario._outdir import OutputFolder
     from .toml_out import dumps
@@ -689,7 +692,7 @@ def _write(res: FitResult, out: Path, spec: FitSpec, final_free, plots: bool) ->
             from .plots import write_plots
 
             failed: list[str] = []
-            files += write_plots(res, staging, failed)
+            files += write_plots(res, staging, failed, executor)
             if failed:
                 res.report["figures_failed"] = failed
                 res.report.setdefault("warnings", []).append(

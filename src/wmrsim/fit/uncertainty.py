@@ -32,13 +32,10 @@ parameter whose relative standard error ``SE_j / |θ̂_j|`` exceeds :data:`MAX_R
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Sequence
 
 import numpy as np
-
-from .._float64 import float64
 
 __all__ = ["summarise", "choose_held", "combinations", "t_quantile", "SV_RATIO", "MAX_REL_SE",
            "COMBINATION_WEIGHT", "HIGH_CORRELATION", "HOLD_MIN_WEIGHT", "NUISANCE_RANK_TOL"]
@@ -58,46 +55,14 @@ NUISANCE_RANK_TOL = 1.0
 
 
 def t_quantile(q: float, dof: int) -> float:
-    """Quantile of Student's t distribution with ``dof`` degrees of freedom: the root of
-    ``F(t) = q``, ``F(t) = 1 − ½ I_x(ν/2, ½)`` with ``x = ν/(ν + t²)`` (the regularised
-    incomplete beta of ``jax.scipy.special.betainc``), by bisection to rounding in float64;
-    the normal quantile (``jax.scipy.special.ndtri``) for ν ≥ 10⁷. ``q`` in (0.5, 1)."""
+    """Quantile of Student's t distribution with ``dof`` degrees of freedom, ``F⁻¹(q)``
+    (``scipy.special.stdtrit``: the inverse of ``F(t) = 1 − ½ I_x(ν/2, ½)``, ``x = ν/(ν +
+    t²)``); ``inf`` for ``dof ≤ 0``. ``q`` in (0.5, 1)."""
     if dof <= 0:
         return math.inf
-    with float64():
-        import jax.numpy as jnp
+    from scipy.special import stdtrit
 
-        if dof >= 10**7:
-            from jax.scipy.special import ndtri
-
-            return float(ndtri(jnp.float64(q)))
-        return float(_t_ppf()(jnp.float64(q), jnp.float64(dof)))
-
-
-@functools.cache
-def _t_ppf():
-    """The compiled bisection of :func:`t_quantile`: ``ppf(q, ν)``."""
-    import jax
-    import jax.numpy as jnp
-    from jax.scipy.special import betainc
-
-    def ppf(q, nu):
-        def below(t):  # F(t) < q
-            return 1.0 - 0.5 * betainc(nu / 2, 0.5, nu / (nu + t * t)) < q
-
-        hi = jax.lax.while_loop(lambda h: below(h) & (h < 1e12), lambda h: 2.0 * h,
-                                jnp.asarray(1.0, q.dtype))
-
-        def halve(_, lh):
-            lo, hi = lh
-            mid = 0.5 * (lo + hi)
-            b = below(mid)
-            return jnp.where(b, mid, lo), jnp.where(b, hi, mid)
-
-        lo, hi = jax.lax.fori_loop(0, 200, halve, (jnp.zeros_like(hi), hi))
-        return jnp.where(hi >= 1e12, jnp.inf, 0.5 * (lo + hi))
-
-    return jax.jit(ppf)
+    return float(stdtrit(float(dof), float(q)))
 
 
 def _nuisance_basis(Jn: np.ndarray) -> np.ndarray:
