@@ -61,15 +61,23 @@ def test_kanayama_lyapunov_is_non_increasing(ref):
 
 
 def test_lqr_eigenvalues_match_an_independent_riccati_solution():
-    scipy_linalg = pytest.importorskip("scipy.linalg")
     plant = Trailers(n=2)
     pp = plant.default_params()
     states = ["y_2", "theta_2", "theta_1", "theta_0"]
     Q, R = np.diag([1.0, 2.0, 3.0, 4.0]), np.diag([1.0, 50.0])
     idx, gains, info = design(plant, pp, states, {}, {"v_0": -0.3}, Q, R)
     A, B = info["A"], info["B"]
-    P = scipy_linalg.solve_continuous_are(A, B, Q, R)
+    # the independent solution: eigenvectors of the Hamiltonian's stable eigenvalues,
+    # P = U₂ U₁⁻¹ (care itself uses an ordered Schur form)
+    n = A.shape[0]
+    H = np.block([[A, -B @ np.linalg.solve(R, B.T)], [-Q, -A.T]])
+    w, V = np.linalg.eig(H)
+    U = V[:, np.real(w) < 0]
+    assert U.shape[1] == n
+    P = np.real(U[n:] @ np.linalg.inv(U[:n]))
     K = np.linalg.solve(R, B.T @ P)
+    res = A.T @ P + P @ A - P @ B @ np.linalg.solve(R, B.T @ P) + Q
+    assert np.abs(res).max() < 1e-9 * np.abs(Q).max()
     np.testing.assert_allclose(np.asarray(gains.K), K, rtol=1e-8, atol=1e-10)
     np.testing.assert_allclose(care(A, B, Q, R), P, rtol=1e-8, atol=1e-10)
     # the simulated closed loop's own linearisation (jacfwd of ClosedLoop.rhs)

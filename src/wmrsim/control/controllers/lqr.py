@@ -7,9 +7,8 @@ states (a subset of the plant's, named in ``states``) and
     A = ∂f_ξ/∂ξ (x*, u*),   B = ∂f_ξ/∂u (x*, u*)        (jax.jacfwd of plant.rhs)
 
 the gain minimising ``∫ ξᵀQξ + uᵀRu dt`` is ``K = R⁻¹BᵀP`` with ``P`` the stabilising solution
-of the continuous algebraic Riccati equation ``AᵀP + PA − PBR⁻¹BᵀP + Q = 0``, computed from
-the stable invariant subspace of the Hamiltonian ``[[A, −BR⁻¹Bᵀ], [−Q, −Aᵀ]]``
-(:func:`care`). The command is
+of the continuous algebraic Riccati equation ``AᵀP + PA − PBR⁻¹BᵀP + Q = 0``, by the Schur
+method (:func:`care`). The command is
 
     u = u* − K (ξ − ξ*)
 
@@ -47,28 +46,29 @@ class LQRGains(eqx.Module):
 
 
 def care(A, B, Q, R):
-    """Stabilising solution ``P`` of ``AᵀP + PA − PBR⁻¹BᵀP + Q = 0`` (numpy, host side), from
-    the eigenvectors of the Hamiltonian's n stable eigenvalues: ``P = U₂ U₁⁻¹``. Raises
-    :class:`InputError` when (A, B) is not stabilisable (no n stable eigenvalues)."""
+    """Stabilising solution ``P`` of ``AᵀP + PA − PBR⁻¹BᵀP + Q = 0`` (numpy, host side) by
+    the Schur method (A. J. Laub, *A Schur method for solving algebraic Riccati equations*,
+    IEEE TAC 24(6), 1979; ``scipy.linalg.solve_continuous_are``): an ordered Schur form of
+    the Hamiltonian ``[[A, −BR⁻¹Bᵀ], [−Q, −Aᵀ]]``, whose orthonormal basis of the stable
+    invariant subspace stays well conditioned where eigenvectors would not (repeated or
+    close eigenvalues). Raises :class:`InputError` when (A, B) is not stabilisable: no
+    solution, or ``A − BR⁻¹BᵀP`` not stable."""
+    from scipy.linalg import solve_continuous_are
+
     A, B, Q, R = (np.atleast_2d(np.asarray(m, float)) for m in (A, B, Q, R))
-    n = A.shape[0]
-    Ri = np.linalg.inv(R)
-    H = np.block([[A, -B @ Ri @ B.T], [-Q, -A.T]])
-    w, V = np.linalg.eig(H)
-    st = np.real(w) < 0
-    if st.sum() != n:
-        raise InputError(f"the linearisation is not stabilisable: the Hamiltonian has "
-                         f"{int(st.sum())} stable eigenvalues, {n} needed", "controller.states")
-    U = V[:, st]
-    P = np.real(U[n:] @ np.linalg.solve(U[:n].T, np.eye(n)).T) if np.linalg.cond(U[:n]) < 1e12 \
-        else np.full((n, n), np.nan)
-    P = 0.5 * (P + P.T)
-    K = Ri @ B.T @ P
-    scale = max(1.0, float(np.abs(H).max()))
-    if not np.isfinite(P).all() or np.linalg.eigvals(A - B @ K).real.max() > -1e-8 * scale:
-        raise InputError("the linearisation is not stabilisable (a mode that the inputs "
+    refused = InputError("the linearisation is not stabilisable (a mode that the inputs "
                          "cannot move is not stable): regulate other states, or choose "
                          "another operating point", "controller.states")
+    try:
+        P = solve_continuous_are(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError):
+        raise refused from None
+    P = 0.5 * (P + P.T)
+    K = np.linalg.solve(R, B.T @ P)
+    H = np.block([[A, -B @ np.linalg.solve(R, B.T)], [-Q, -A.T]])
+    scale = max(1.0, float(np.abs(H).max()))
+    if not np.isfinite(P).all() or np.linalg.eigvals(A - B @ K).real.max() > -1e-8 * scale:
+        raise refused
     return P
 
 
