@@ -44,7 +44,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .._float64 import with_float64
+from .._float64 import float64, with_float64
 from ..errors import InputError
 from .params import FreeParam, dtheta_dphi, from_phi, jacobian_phi, set_values, to_phi
 
@@ -651,22 +651,63 @@ def _compiler_options() -> dict:
     return {"xla_backend_optimization_level": 1} if jax.default_backend() == "cpu" else {}
 
 
-def _compiled(run, key, z0, data):
-    """``(executable, compile seconds)``: 0 s when this set-up and these shapes were compiled
-    before in this process."""
+def _arg_key(args) -> tuple:
+    """The structure, shapes and dtypes of a call's arguments: what an executable is for."""
     import jax
 
-    leaves, tree = jax.tree_util.tree_flatten((z0, data))
-    k = (key, tree, tuple((getattr(x, "shape", ()), str(getattr(x, "dtype", type(x))))
-                          for x in leaves))
+    leaves, tree = jax.tree_util.tree_flatten(args)
+    return tree, tuple((getattr(x, "shape", ()), str(getattr(x, "dtype", type(x))))
+                       for x in leaves)
+
+
+class _Pending:
+    """An executable being compiled in a background thread (XLA compiles without holding
+    Python's lock, so the caller's own work goes on meanwhile): :meth:`result` waits for it
+    and gives ``(executable, seconds of tracing, lowering and compiling)``; a compile that
+    failed raises there."""
+
+    def __init__(self, key, lowered=None, exe=None, lower_s: float = 0.0):
+        import threading
+
+        self._key, self._exe, self._error = key, exe, None
+        self._seconds = lower_s
+        self._thread = None
+        if exe is None:
+            def work(low=lowered):
+                tic = time.perf_counter()
+                try:
+                    self._exe = low.compile(_compiler_options())
+                except BaseException as e:   # noqa: BLE001 - raised again in result()
+                    self._error = e
+                self._seconds += time.perf_counter() - tic
+
+            self._thread = threading.Thread(target=work, name="wmrsim-fit-compile",
+                                            daemon=True)
+            self._thread.start()
+
+    def result(self):
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+            if self._error is not None:
+                raise self._error
+            if len(_EXECUTABLES) > 32:
+                _EXECUTABLES.clear()
+            _EXECUTABLES[self._key] = self._exe
+        return self._exe, self._seconds
+
+
+def _compiled(run, key, z0, data) -> _Pending:
+    """The executable of the fit for this set-up and these argument shapes (``z0`` may be a
+    ``jax.ShapeDtypeStruct``: only its shape is needed), as a :class:`_Pending`: traced and
+    lowered here, compiled in a background thread; at once (0 s) when compiled before in
+    this process."""
+    k = (key, *_arg_key((z0, data)))
     if k in _EXECUTABLES:
-        return _EXECUTABLES[k], 0.0
+        return _Pending(k, exe=_EXECUTABLES[k])
     tic = time.perf_counter()
-    exe = run.lower(z0, data).compile(_compiler_options())
-    if len(_EXECUTABLES) > 32:
-        _EXECUTABLES.clear()
-    _EXECUTABLES[k] = exe
-    return exe, time.perf_counter() - tic
+    low = run.lower(z0, data)
+    return _Pending(k, low, lower_s=time.perf_counter() - tic)
 
 
 #: Automatic segments: the drift a start-value simulation may accumulate over one segment —
@@ -681,12 +722,31 @@ MIN_SEGMENT_SAMPLES = 10
 MAX_AUTO_SEGMENTS = 64
 
 
+class _Program:
+    """A jitted function's executables by argument shapes, each compiled once — also ahead
+    of use from another thread (:func:`precompile_simulations`): a call that needs one being
+    compiled waits for it."""
+
+    def __init__(self, fn):
+        import threading
+
+        import jax
+
+        self._jit, self._exes, self._lock = jax.jit(fn), {}, threading.Lock()
+
+    def executable(self, *args):
+        k = _arg_key(args)
+        with self._lock:
+            exe = self._exes.get(k)
+            if exe is None:
+                exe = self._exes[k] = self._jit.lower(*args).compile()
+        return exe
+
+
 @lru_cache(maxsize=16)
-def _chunk_program(model, settings: Settings, lay: _Layout):
+def _chunk_program(model, settings: Settings, lay: _Layout) -> _Program:
     """One piece of a log simulated from a given state (nothing differentiated), compiled:
     ``(params, s, t0, t1, ts, inputs, jumps, kinks) -> (channels at ts (m, k), x(t1))``."""
-    import jax
-
     from ..sim.integrate import solve_dopri5
 
     def one(params, s, t0, t1, ts, inputs, jumps, kinks):
@@ -695,7 +755,7 @@ def _chunk_program(model, settings: Settings, lay: _Layout):
                            step_ts=kinks, max_steps=step_budget(settings, lay))
         return _select(lay, out), out["x_end"]
 
-    return jax.jit(one)
+    return _Program(one)
 
 
 def _chunks(n: int) -> int:
@@ -717,19 +777,12 @@ def _chained(model, params, e: Experiment, settings: Settings, where: str,
     ``(segments, n_x)``. The start-value simulation of :func:`auto_segments` (one segment)
     and the segment states of :func:`estimate` share the program: a fit compiles one
     primal simulation per log shape."""
-    import jax
-
-    C = _chunks(e.t.size)
-    if segments > C or C % segments:
-        C = segments
-    one = Experiment(e.x0, e.inputs, e.t, e.channels, e.y, e.sigma, C, e.name, e.x0_free)
-    lay, arrays, cuts, counts = _pack(model, [one], where)
-    run = _chunk_program(model, settings, lay)
-    a = arrays                         # numpy: slicing it compiles nothing (a jax array would)
+    C, lay, a, cuts, counts, run = _pieces(model, e, settings, where, segments)
     meas = {i: c for c, (kind, i) in enumerate(lay.kinds) if kind == "x"}
     per = C // segments
     s = np.asarray(e.x0, float).copy()
     start, starts, preds = s.copy(), [s.copy()], []
+    exe = run.executable(params, s, *_piece(a, 0))
     for c in range(C):
         if c and c % per == 0:
             nxt = np.where(np.isfinite(s), s, start)
@@ -737,12 +790,54 @@ def _chained(model, params, e: Experiment, settings: Settings, where: str,
                 nxt[i] = e.y[cuts[0][c], col]
             start = s = nxt
             starts.append(nxt.copy())
-        piece = jax.tree_util.tree_map(lambda v, _c=c: np.asarray(v[_c]), (
-            a["t0"], a["t1"], a["ts"], a["inputs"], a["jumps"], a["kinks"]))
-        pred, end = run(params, s, *piece)
+        pred, end = exe(params, s, *_piece(a, c))
         preds.append(np.asarray(pred)[:counts[0][c]])
         s = np.array(end)
     return np.concatenate(preds), np.array(starts)
+
+
+def _pieces(model, e: Experiment, settings: Settings, where: str, segments: int):
+    """The pieces :func:`_chained` simulates ``e`` in: ``(C, layout, arrays, cuts, counts,
+    program)``."""
+    C = _chunks(e.t.size)
+    if segments > C or C % segments:
+        C = segments
+    one = Experiment(e.x0, e.inputs, e.t, e.channels, e.y, e.sigma, C, e.name, e.x0_free)
+    lay, arrays, cuts, counts = _pack(model, [one], where)
+    return C, lay, arrays, cuts, counts, _chunk_program(model, settings, lay)
+
+
+def _piece(a: dict, c: int) -> tuple:
+    """Piece ``c`` of the packed arrays ``a`` (numpy: slicing it compiles nothing, where a
+    jax array's would)."""
+    import jax
+
+    return jax.tree_util.tree_map(lambda v: np.asarray(v[c]), (
+        a["t0"], a["t1"], a["ts"], a["inputs"], a["jumps"], a["kinks"]))
+
+
+def precompile_simulations(model, params, experiments: Sequence[Experiment],
+                           settings: Settings = Settings(), where: str = "fit"):
+    """Start compiling the start-value simulation of each log (:func:`_chained`, one
+    segment: what :func:`auto_segments` runs) in a background thread, and return the thread
+    (a daemon): XLA compiles without holding Python's lock, so the caller's own work — the
+    bounds probed, the held-out logs read — goes on meanwhile, and the simulation finds its
+    program compiled (or waits for it). Any error is left to the call that needs the
+    program."""
+    import threading
+
+    def work():
+        try:
+            with float64():
+                for e in experiments:
+                    _, _, a, _, _, run = _pieces(model, e, settings, where, 1)
+                    run.executable(params, np.asarray(e.x0, float), *_piece(a, 0))
+        except Exception:          # noqa: BLE001 - the simulation itself reports it
+            pass
+
+    t = threading.Thread(target=work, name="wmrsim-fit-precompile", daemon=True)
+    t.start()
+    return t
 
 
 @with_float64
@@ -853,12 +948,15 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
     run = _programs(*key)
     # device_put, not jnp.asarray: the latter compiles a small program per array shape
     jarrays = jax.device_put(arrays)
-    nuis0 = _initial_nuisance(model, settings, lay, params, experiments, where)
     theta0 = np.array([fp.start for fp in free])
-    z0 = jax.device_put(np.concatenate([to_phi(free, theta0), nuis0]))
     data = (params, jarrays, sigma_c, jax.device_put(theta0))
     tic = time.perf_counter()
-    exe, compile_s = _compiled(run, key, z0, data)
+    # the fit compiles (in a thread) while the segments' start states are simulated
+    pending = _compiled(run, key, jax.ShapeDtypeStruct((len(free) + len(lay.nuis),),
+                                                       np.float64), data)
+    nuis0 = _initial_nuisance(model, settings, lay, params, experiments, where)
+    z0 = jax.device_put(np.concatenate([to_phi(free, theta0), nuis0]))
+    exe, compile_s = pending.result()
     z, ok, steps, r, Jz, info = exe(z0, data)
     solver = {"rejected": int(info["rejected"]),
               "predicted_decrease": float(info["pred_gn"]), "damping": float(info["lam"]),

@@ -151,9 +151,13 @@ def fit(scenario, data=None, params=None, out=None, *, segments: int | str | Non
         if h not in [fp.name for fp in free]:
             raise InputError(f"hold = {h!r} is not a free parameter (free: "
                              f"{', '.join(fp.name for fp in free)})", f"{where}.hold")
+    auto = spec.segments is None
+    if auto:          # the start-value simulation compiles while the bounds are probed
+        from .estimator import precompile_simulations
+
+        precompile_simulations(scn.model, scn.params, exps, settings, where)
     free, bound_notes = _physical_bounds(scn, free, where)
     checks = _validation_experiments(scn, spec, validate, assumed, warns)
-    auto = spec.segments is None
     seg_info = []
     if auto:
         exps = [_auto(scn, e, settings, where, seg_info) for e in exps]
