@@ -1,6 +1,6 @@
 """Fast GIF/MP4 animations of a planar trajectory.
 
-:func:`animate` follows the recipe of ``performance-notes.md`` ("Animations"): the static
+:func:`animate` uses matplotlib's blitting: the static
 background (axes, grid, the whole path drawn faintly, the start marker, the title) is rendered
 once with ``canvas.draw()`` and saved with ``copy_from_bbox``. Each frame restores it, moves the
 few animated artists (one polygon collection holding body, heading arrow and wheels, and the
@@ -156,7 +156,7 @@ def _resolve_fmt(path: Path, fmt: str | None) -> str:
 class _TimeLabel:
     """The per-frame ``t = …  s`` label, pasted from pre-rendered character cells.
 
-    Text is the costliest artist to draw (≈ 1.4 ms a frame, performance-notes.md), so the
+    Text is the costliest artist to draw (≈ 1.4 ms a frame, measured), so the
     label is drawn by matplotlib only while building: ``t =`` and ``s`` are static text in
     the background; each character of ``" 0123456789.-"`` is rendered once, centred in a
     cell of whole pixels, and copied. Per frame the number's characters are pasted into the
