@@ -190,9 +190,32 @@ def test_the_page_is_self_contained_and_the_data_cannot_close_its_script():
     v = H.view(tr, title="</script><script>alert(1)</script>")
     html = v.html
     assert "<script src=" not in html                  # nothing loaded from elsewhere
-    assert html.count("</script>") == 3               # plotly, data, viewer
+    assert html.count("</script>") == 4               # data, viewer, preview, plotly
+    assert "<script type='text/plain' id='wmrsim-plotly'>" in html     # plotly inline
     assert page_json(html)["title"] == "</script><script>alert(1)</script>"
     assert len(html) < 5.5e6
+
+
+def test_pages_can_share_one_copy_of_plotly(tmp_path):
+    """With shared_plotly, the library is written once beside the run folders and each page
+    names it (no copy inside): a page of kilobytes instead of ≈ 5 MB."""
+    import plotly
+
+    tr = circle_traj(n=50)
+    name = H.shared_plotly(tmp_path)
+    assert name == f"plotly-{plotly.__version__}.min.js"
+    lib = tmp_path / name
+    assert lib.stat().st_size > 1e6
+    mtime = lib.stat().st_mtime_ns
+    assert H.shared_plotly(tmp_path) == name and lib.stat().st_mtime_ns == mtime  # kept
+    (tmp_path / "run").mkdir()
+    page = H.write_page(tmp_path / "run" / "viewer.html", H.view(tr).data, "../" + name)
+    html = page.read_text()
+    assert f"data-src='../{name}'" in html and len(html) < 2e5
+    assert page_json(html)["kind"] == "run"
+    lib.write_text("truncated")                        # a broken copy is written again
+    H.shared_plotly(tmp_path)
+    assert lib.stat().st_size > 1e6
 
 
 def test_viewer_repr_is_an_isolated_iframe():

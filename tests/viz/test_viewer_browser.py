@@ -390,3 +390,55 @@ def test_full_resolution_draws_every_sample(browser, tmp_path):
     browser.find_element("id", "full").click()
     assert browser.execute_script(count) == n
     assert not errors(browser.get_log("browser"))
+
+
+def test_the_paths_are_painted_before_plotly_and_the_preview_leaves_when_ready(browser,
+                                                                                slalom_run):
+    """The preview draws the run's path on a canvas before plotly's JavaScript is compiled
+    (its time stamp precedes the viewer script's start) and is gone once the page is ready;
+    its canvas is not blank while it is there."""
+    path = slalom_run.folder / "viewer.html"
+    log = open_page(browser, path)
+    assert not errors(log), errors(log)
+    tm = browser.execute_script("return [window.wmrsimPreview, wmrsim.timing]")
+    pv, timing = tm
+    assert pv["drawn_ms"] < pv["painted_ms"] <= timing["script_start_ms"] < timing["ready_ms"]
+    assert timing["preview_ms"] == pv["drawn_ms"]
+    assert browser.execute_script("return document.getElementById('preview')") is None
+    # the preview alone: the same page with plotly's block emptied never leaves it
+    html = path.read_text()
+    i = html.index("<script type='text/plain' id='wmrsim-plotly'>")
+    j = html.index("</script>", i)
+    only = path.with_name("preview_only.html")
+    only.write_text(html[:i] + "<script type='text/plain' id='wmrsim-plotly' "
+                    "data-src='missing-plotly.js'>" + html[j:])
+    browser.get(only.resolve().as_uri())
+    t0 = time.monotonic()
+    note = "return (document.getElementById('preview-note') || {}).textContent || ''"
+    while "not found" not in browser.execute_script(note):
+        assert time.monotonic() - t0 < 20, browser.execute_script(note)
+        time.sleep(0.05)
+    img = screenshot(browser, "preview-canvas")
+    assert img.std() > 5                                   # the path is drawn
+    assert not browser.execute_script("return !!(window.wmrsim && window.wmrsim.ready)")
+
+
+def test_a_page_with_a_shared_plotly_opens_beside_it(browser, tmp_path):
+    """write_page with shared_plotly's file: the page loads the library from beside its
+    folder and becomes ready without errors."""
+    from wmrsim.sim.trajectory import Trajectory
+    from wmrsim.viz.html import shared_plotly, view, write_page
+
+    t = np.linspace(0, 5, 200)
+    x = np.column_stack([np.cos(t), np.sin(t), t + np.pi / 2])
+    tr = Trajectory(t=t, x=x, u=np.zeros((200, 0)), derived=np.zeros((200, 0)),
+                    state_names=("x", "y", "theta"), state_units=("m", "m", "rad"),
+                    input_names=(), input_units=())
+    name = shared_plotly(tmp_path)
+    (tmp_path / "run").mkdir()
+    page = write_page(tmp_path / "run" / "viewer.html", view(tr).data, "../" + name)
+    log = open_page(browser, page)
+    assert not errors(log), errors(log)
+    inline = write_page(tmp_path / "alone.html", view(tr).data)
+    lib = (tmp_path / name).stat().st_size
+    assert abs(page.stat().st_size + lib - inline.stat().st_size) < 1000   # no copy inside

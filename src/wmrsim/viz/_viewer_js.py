@@ -1,9 +1,15 @@
 """The viewer page's own style and script (:mod:`wmrsim.viz.html`), as text.
 
-The script reads the page's JSON block (``#wmrsim-data``), draws with plotly and moves the
-robot with ``Plotly.restyle`` (one call per displayed frame) and the time cursors with
-``Plotly.relayout``. It exposes ``window.wmrsim`` (``data``, ``frame``, ``setFrame(i)``,
-``select(i)``, ``time()``, ``ready``, ``timing``) for scripting and for the browser tests.
+Two scripts. :data:`PREVIEW` runs first, before plotly's JavaScript is even compiled: it
+parses the page's JSON block (``#wmrsim-data``), draws the paths on a canvas at once (the
+title, the run's trails and reference, or a sweep's kept paths), lets the browser paint, and
+only then loads plotly — inline from the page (``#wmrsim-plotly``, a non-executed script
+block) or from a shared file beside the pages (``data-src``) — and calls :data:`SCRIPT`'s
+``wmrsimMain``. :data:`SCRIPT` draws with plotly and moves the robot with ``Plotly.restyle``
+(one call per displayed frame) and the time cursors with ``Plotly.relayout``; the preview is
+removed once the first plot is drawn. It exposes ``window.wmrsim`` (``data``, ``frame``,
+``setFrame(i)``, ``select(i)``, ``time()``, ``ready``, ``timing`` — with ``preview_ms``,
+the preview painted) for scripting and for the browser tests.
 """
 
 CSS = """
@@ -22,15 +28,116 @@ h1{font-size:1.25em;margin:4px 0}
 .plane{height:560px}
 table.info{border-collapse:collapse;font-size:.85em}
 table.info td,table.info th{border-bottom:1px solid #ddd;padding:2px 8px;text-align:left}
+#preview{position:absolute;left:0;top:0;right:0;min-height:100%;background:#fff;z-index:10;
+ padding:8px 14px}
+#preview canvas{border:1px solid #eee}
+"""
+
+PREVIEW = r"""
+"use strict";
+(function () {
+  const T0 = performance.now();
+  const box = document.getElementById("preview");
+  let D = null;
+  try { D = JSON.parse(document.getElementById("wmrsim-data").textContent); }
+  catch (err) { box.textContent = "viewer error: the page's data cannot be read: " + err; return; }
+  window.wmrsimParsed = D;
+  function dec(a) {
+    if (a === null || a === undefined) return null;
+    if (Array.isArray(a)) return a;
+    const s = atob(a.b64), n = s.length, buf = new ArrayBuffer(n), u8 = new Uint8Array(buf);
+    for (let i = 0; i < n; i++) u8[i] = s.charCodeAt(i);
+    const T = {f8: Float64Array, f4: Float32Array, i4: Int32Array}[a.dtype];
+    return new T(buf);
+  }
+  const h = document.createElement("h1"); h.textContent = D.title || "wmrsim"; box.appendChild(h);
+  const msg = document.createElement("div"); msg.className = "notes"; msg.id = "preview-note";
+  msg.textContent = "the paths; the interactive plots are loading…"; box.appendChild(msg);
+  // polylines [xs, ys, colour] in world coordinates
+  const lines = [];
+  try {
+    if (D.kind === "run") {
+      const col = k => dec(D.cols[k]);
+      if (D.ref) lines.push([col(D.ref.x), col(D.ref.y), "#2ca02c"]);
+      (D.trails || []).forEach(tl => lines.push([col(tl.x), col(tl.y), "#1f77b4"]));
+      if (D.planned) lines.push([D.planned.x, D.planned.y, "#7f7f7f"]);
+    } else {
+      const px = dec(D.px), py = dec(D.py), ntp = dec(D.tp).length;
+      for (let i = 0; i < D.kept; i++)
+        lines.push([px.subarray(i * ntp, (i + 1) * ntp), py.subarray(i * ntp, (i + 1) * ntp),
+                    "rgba(31,119,180,0.35)"]);
+    }
+  } catch (err) { lines.length = 0; }
+  let x0 = Infinity, x1 = -Infinity, y0 = Infinity, y1 = -Infinity;
+  for (const [xs, ys] of lines) for (let i = 0; i < xs.length; i++) {
+    const x = xs[i], y = ys[i];
+    if (x === null || y === null || !Number.isFinite(x) || !Number.isFinite(y)) continue;
+    x0 = Math.min(x0, x); x1 = Math.max(x1, x); y0 = Math.min(y0, y); y1 = Math.max(y1, y);
+  }
+  if (Number.isFinite(x0)) {
+    const W = 560, H = 560, pad = 20, cv = document.createElement("canvas");
+    cv.width = W; cv.height = H; cv.id = "preview-canvas"; box.appendChild(cv);
+    const g = cv.getContext("2d"), span = Math.max(x1 - x0, y1 - y0, 1e-9);
+    const k = (W - 2 * pad) / span, cx = (x0 + x1) / 2, cy = (y0 + y1) / 2;
+    g.lineWidth = 1.5;
+    for (const [xs, ys, c] of lines) {
+      g.strokeStyle = c; g.beginPath(); let pen = false;
+      for (let i = 0; i < xs.length; i++) {
+        const x = xs[i], y = ys[i];
+        if (x === null || y === null || !Number.isFinite(x) || !Number.isFinite(y)) {
+          pen = false; continue;
+        }
+        const u = W / 2 + (x - cx) * k, v = H / 2 - (y - cy) * k;
+        if (pen) g.lineTo(u, v); else g.moveTo(u, v);
+        pen = true;
+      }
+      g.stroke();
+    }
+  }
+  window.wmrsimPreview = {start_ms: T0, drawn_ms: performance.now()};
+  function failed(text) { msg.textContent = text; msg.style.color = "#b00020"; }
+  function load() {
+    window.wmrsimPreview.painted_ms = performance.now();
+    const src = document.getElementById("wmrsim-plotly"), sc = document.createElement("script");
+    const url = src.getAttribute("data-src");
+    if (url) {
+      sc.src = url;
+      sc.onload = () => window.wmrsimMain();
+      sc.onerror = () => failed("plotly's JavaScript was not found at " + url + " (the pages " +
+        "of this folder share one copy: keep the page beside it)");
+      document.head.appendChild(sc);
+    } else {
+      sc.textContent = src.textContent;
+      document.head.appendChild(sc);
+      window.wmrsimMain();
+    }
+  }
+  // the preview painted first: plotly (≈ 5 MB of script, the block after this one, read
+  // whole only once the document is parsed) is compiled only after that frame (or after
+  // 200 ms where no frame comes: a page not shown, e.g. a hidden tab)
+  function afterPaint() {
+    let started = false;
+    const go = () => { if (!started) { started = true; load(); } };
+    requestAnimationFrame(() => setTimeout(go, 0));
+    setTimeout(go, 200);
+  }
+  if (document.readyState === "loading") {
+    document.addEventListener("DOMContentLoaded", afterPaint);
+  } else {
+    afterPaint();
+  }
+})();
 """
 
 SCRIPT = r"""
 "use strict";
-(function () {
+window.wmrsimMain = function () {
   const T0 = performance.now();
-  const D = JSON.parse(document.getElementById("wmrsim-data").textContent);
+  const D = window.wmrsimParsed || JSON.parse(document.getElementById("wmrsim-data").textContent);
   const W = window.wmrsim = {data: D, ready: false, frame: 0,
                              timing: {script_start_ms: T0, parsed_ms: performance.now()}};
+  if (window.wmrsimPreview) W.timing.preview_ms = window.wmrsimPreview.drawn_ms;
+  function unveil() { const p = document.getElementById("preview"); if (p) p.remove(); }
   function done() { W.timing.ready_ms = performance.now(); W.ready = true; }
   const PALETTE = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
                    "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"];
@@ -261,6 +368,7 @@ SCRIPT = r"""
     W.timing.built_ms = performance.now();
     Plotly.newPlot(plane, tr, planeLayout, CONFIG).then(() => {
       W.timing.plane_ms = performance.now();
+      unveil();
       return Plotly.newPlot(plots, ttr, tlay, CONFIG);
     }).then(() => {
       W.timing.plots_ms = performance.now();
@@ -550,7 +658,9 @@ SCRIPT = r"""
     const yieldToBrowser = () => new Promise(r => setTimeout(r, 0));
     mark("built_ms");
     Plotly.newPlot(paths, pathTraces, lp, CONFIG)
-      .then(() => { mark("paths_ms"); return Plotly.newPlot(fin, finTraces, lf, CONFIG); })
+      .then(() => {
+        mark("paths_ms"); unveil(); return Plotly.newPlot(fin, finTraces, lf, CONFIG);
+      })
       .then(() => { mark("shown_ms"); return yieldToBrowser(); })
       .then(() => Plotly.newPlot(fan, fanTr, lfan, CONFIG))
       .then(() => { mark("fan_ms"); return yieldToBrowser(); })
@@ -571,8 +681,9 @@ SCRIPT = r"""
   try {
     if (D.kind === "run") runPage(); else sweepPage();
   } catch (err) {
+    unveil();
     document.getElementById("app").appendChild(el("pre", {}, "viewer error: " + err));
     throw err;
   }
-})();
+};
 """

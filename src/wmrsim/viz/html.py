@@ -589,27 +589,58 @@ def batch_sweep_data(batch: BatchTrajectory, *, title: str = "", keep: int = 500
 
 
 # -- the page --------------------------------------------------------------------------------
-def page_html(data: Mapping) -> str:
-    """The whole self-contained page for a run or sweep JSON block (plotly's JavaScript, the
-    data and the viewer's script inline)."""
-    from ._viewer_js import CSS, SCRIPT
+def page_html(data: Mapping, plotly_src: str | None = None) -> str:
+    """The viewer page for a run or sweep JSON block: the data, the preview script (the
+    paths drawn on a canvas at once, before plotly's JavaScript is compiled) and the viewer's
+    script inline; plotly's JavaScript inline too (a self-contained page: the default) or,
+    with ``plotly_src`` (a URL relative to the page, e.g. ``"../plotly-2.35.2.min.js"`` from
+    :func:`shared_plotly`), loaded from that file: a folder of pages then shares one copy
+    (≈ 4.8 MB) instead of one per page."""
+    from ._viewer_js import CSS, PREVIEW, SCRIPT
 
     po = _need_plotly()
     title = _html.escape(str(data.get("title", "wmrsim")))
+    if plotly_src is None:
+        lib = f"<script type='text/plain' id='wmrsim-plotly'>{po.get_plotlyjs()}</script>"
+    else:
+        lib = (f"<script type='text/plain' id='wmrsim-plotly' "
+               f"data-src='{_html.escape(str(plotly_src), quote=True)}'></script>")
     return ("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
             f"<title>{title} — wmrsim viewer</title>"
-            f"<meta name='generator' content='wmrsim'><style>{CSS}</style>"
-            f"<script>{po.get_plotlyjs()}</script></head><body>"
+            f"<meta name='generator' content='wmrsim'><style>{CSS}</style></head><body>"
             f"<script type='application/json' id='wmrsim-data'>{_json_script(data)}</script>"
-            f"<div id='app'></div><script>{SCRIPT}</script></body></html>\n")
+            f"<div id='preview'></div><div id='app'></div><script>{SCRIPT}</script>"
+            f"<script>{PREVIEW}</script>{lib}</body></html>\n")
 
 
-def write_page(path: str | Path, data: Mapping) -> Path:
+def shared_plotly(folder: str | Path) -> str:
+    """Write plotly's JavaScript once into ``folder`` as ``plotly-<version>.min.js`` (kept
+    when already there whole: same size) and return that file's name, for the
+    ``plotly_src`` of the pages of the folders inside ``folder`` (``"../" + name``)."""
+    from .._files import atomic_write_text
+
+    po = _need_plotly()
+    import plotly
+
+    name = f"plotly-{plotly.__version__}.min.js"
+    text = po.get_plotlyjs()
+    target = Path(folder) / name
+    size = len(text.encode("utf-8"))
+    try:
+        whole = target.is_file() and not target.is_symlink() and target.stat().st_size == size
+    except OSError:
+        whole = False
+    if not whole:
+        atomic_write_text(target, text)
+    return name
+
+
+def write_page(path: str | Path, data: Mapping, plotly_src: str | None = None) -> Path:
     """Write :func:`page_html` of ``data`` to ``path`` atomically; returns the path."""
     from .._files import atomic_write_text
 
     p = Path(path)
-    atomic_write_text(p, page_html(data))
+    atomic_write_text(p, page_html(data, plotly_src))
     return p
 
 
