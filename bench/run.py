@@ -214,12 +214,47 @@ def bench_fit_solver() -> dict:
     return {"fits": run()}
 
 
+def bench_viewer(repeat: int = 3) -> dict:
+    """The viewer page of a bundled run, self-contained and sharing one copy of plotly:
+    bytes, and in headless chromium the time to the first paint (the preview's paths) and to
+    ready, cold and warm (bench/viewer_open.py); only the sizes where chromium is missing."""
+    import tempfile
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run(_wmrsim() + ["run", str(ROOT / "scenarios" / "examples" /
+                                               "unicycle_slalom.toml"), "--out", tmp,
+                                    "--html", "--no-animation", "-q"], check=True)
+        page = Path(tmp) / "unicycle_slalom" / "viewer.html"
+        import re
+
+        from wmrsim.viz.html import shared_plotly, write_page
+
+        block = re.search(r"<script type='application/json' id='wmrsim-data'>(.*?)</script>",
+                          page.read_text(), re.S).group(1)
+        name = shared_plotly(tmp)
+        shared = write_page(Path(tmp) / "unicycle_slalom" / "viewer_shared.html",
+                            json.loads(block), "../" + name)
+        out = {"page_bytes": page.stat().st_size, "shared_page_bytes": shared.stat().st_size,
+               "shared_plotly_bytes": (Path(tmp) / name).stat().st_size}
+        if not (Path("/usr/bin/chromium").exists() and Path("/usr/bin/chromedriver").exists()):
+            out["browser"] = "not measured: no /usr/bin/chromium and chromedriver"
+            return out
+        from viewer_open import measure
+
+        got = measure([str(page), str(shared)], repeat)
+        out["browser"] = {"plotly.js only": got["plotly.js only"],
+                          "self-contained page": got[str(page)],
+                          "page sharing plotly": got[str(shared)]}
+    return out
+
+
 BENCHES = {"cold": bench_cold, "numba_peer": bench_numba_peer,
            "numba_trailers": bench_numba_trailers, "step_floor": bench_step_floor,
            "omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
            "trailers": bench_trailers, "skid_steer": bench_skid_steer, "batch": bench_batch,
            "derive": bench_derive, "closed_loop": bench_closed_loop, "fit": bench_fit,
-           "fit_solver": bench_fit_solver}
+           "fit_solver": bench_fit_solver, "viewer": bench_viewer}
 
 
 def main(argv=None) -> int:

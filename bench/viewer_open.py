@@ -5,9 +5,10 @@
 
 For each page: its size, and the time from navigation start to the page's ``wmrsim.ready``
 (every plot drawn, a run's robot at frame 0; ``performance.now()`` in the page, so the
-browser's own start-up is not counted): "cold", the first load in a fresh browser and
-profile (median and best of ``--repeat`` fresh browsers), and "warm", further loads in one
-of them (median and best of ``--repeat``); with each, the median time to
+browser's own start-up is not counted), and to the first paint (``timing.preview_ms``: the
+paths drawn by the preview, before plotly is compiled): "cold", the first load in a fresh
+browser and profile (median and best of ``--repeat`` fresh browsers), and "warm", further
+loads in one of them (median and best of ``--repeat``); with each, the median time to
 ``timing.shown_ms`` (a sweep's paths and final positions drawn, the top of the page). For
 cold loads also the CPU seconds the browser's processes spent on the load (all threads; less
 sensitive than wall time to other work on the machine, read from /proc: Linux only). Also
@@ -91,7 +92,8 @@ def _load(d, path: Path) -> float:
     if errs:
         raise RuntimeError(f"{path}: console errors {errs}")
     tm = d.execute_script("return wmrsim.timing")
-    return tm["ready_ms"] / 1e3, tm.get("shown_ms", tm["ready_ms"]) / 1e3
+    first = tm.get("preview_ms", tm.get("shown_ms", tm["ready_ms"]))
+    return tm["ready_ms"] / 1e3, tm.get("shown_ms", tm["ready_ms"]) / 1e3, first / 1e3
 
 
 def measure(pages, repeat: int = 5) -> dict:
@@ -117,7 +119,8 @@ def measure(pages, repeat: int = 5) -> dict:
                 finally:
                     d.quit()
             cold_shown = statistics.median(c[1] for c in colds)
-            cold_cpu = statistics.median(c[2] for c in colds)
+            cold_first = statistics.median(c[2] for c in colds)
+            cold_cpu = statistics.median(c[3] for c in colds)
             colds = [c[0] for c in colds]
             cold = statistics.median(colds)
             warm, shown = [b[0] for b in both], [b[1] for b in both]
@@ -125,6 +128,7 @@ def measure(pages, repeat: int = 5) -> dict:
             out[key] = {"bytes": p.stat().st_size, "cold_median_s": round(cold, 3),
                         "cold_best_s": round(min(colds), 3),
                         "cold_shown_median_s": round(cold_shown, 3),
+                        "cold_first_paint_median_s": round(cold_first, 3),
                         "cold_cpu_median_s": round(cold_cpu, 3),
                         "warm_median_s": round(statistics.median(warm), 3),
                         "warm_best_s": round(min(warm), 3),
