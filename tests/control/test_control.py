@@ -175,14 +175,17 @@ def test_a_batch_of_sampled_loops_holds_like_single_runs():
     p = loop_params(ClosedLoop(Unicycle(), Kanayama(), 0.05))
     loop = ClosedLoop(Unicycle(), Kanayama(), 0.05, defaults=p)   # the batch's structure
     x0s = np.array([[0.3, -2.3, 0.2, 0, 0, 0, 0, 0], [-0.2, -1.8, -0.4, 0, 0, 0, 0, 0]])
-    b = simulate_batch(loop, x0s, U0, (0.0, 3.0), p, dt_out=0.1)
-    assert b.stats["method"] == "vmap"
+    b = simulate_batch(loop, x0s, U0, (0.0, 3.0), p, dt_out=0.1, method="vmap")
+    tight = simulate_batch(loop, x0s, U0, (0.0, 3.0), p, dt_out=0.1, rtol=1e-10, atol=1e-12)
+    assert tight.stats["method"] == "stacked"      # the stacked block applies the holds too
     for i in range(2):
         tr = simulate(loop, x0s[i], U0, (0.0, 3.0), p, dt_out=0.1)
         np.testing.assert_allclose(b.robot(i).x, tr.x, rtol=1e-12, atol=1e-12)
-    assert np.all(b.final("samples") == 60)
+        ref = simulate(loop, x0s[i], U0, (0.0, 3.0), p, dt_out=0.1, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(tight.robot(i).x, ref.x, rtol=0, atol=1e-8)
+    assert np.all(b.final("samples") == 60) and np.all(tight.final("samples") == 60)
     with pytest.raises(InputError, match="dopri5"):
-        simulate_batch(loop, x0s, U0, (0.0, 3.0), p, method="stacked")
+        simulate_batch(loop, x0s, U0, (0.0, 3.0), p, method="stacked", solver="tsit5")
 
 
 @pytest.mark.parametrize("name,plant,gain,bad", [

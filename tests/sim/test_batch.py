@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 from typing import ClassVar
 
 import equinox as eqx
@@ -264,7 +266,8 @@ def test_staged_dopri5_takes_diffrax_dopri5_steps():
     import jax
     import jax.numpy as jnp
 
-    from wmrsim.sim._dopri5 import StagedDopri5
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from _staged_dopri5 import StagedDopri5
     lam = jnp.array([[3.0], [40.0]])
 
     def f(t, y, a):

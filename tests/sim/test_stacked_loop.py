@@ -18,7 +18,15 @@ from wmrsim.sim import stacked as S
 from wmrsim.sim.batch import _batch_inputs, _batch_params
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _staged_dopri5 import StagedDopri5  # noqa: E402
 from test_batch import Growth, GrowthParams  # noqa: E402
+
+from wmrsim.sim.outcome import BLOW_UP  # noqa: E402
+
+
+def _method(dl):
+    """The reference: diffrax's loop with the unrolled Dopri5 (tests/sim/_staged_dopri5.py)."""
+    return StagedDopri5(freeze_above=BLOW_UP) if dl else None
 
 
 @with_float64
@@ -29,7 +37,8 @@ def _both(model, x0, inputs, params, t1, ts, endpoints, max_steps=100_000):
     for dl in (True, False):
         def run(x0, u, p, dl=dl):
             return S.solve_stacked(model, x0.T, u, uax, (0.0, t1), p, pax, ts=jnp.asarray(ts),
-                                   rtol=1e-8, atol=1e-10, endpoints=endpoints, diffrax_loop=dl,
+                                   rtol=1e-8, atol=1e-10, endpoints=endpoints,
+                                   diffrax_method=_method(dl),
                                    max_steps=max_steps)
         out[dl] = {k: np.asarray(v) for k, v in jax.jit(run)(x0, u, p).items()}
     return out[True], out[False]
@@ -95,7 +104,8 @@ def test_own_loop_steps_onto_break_points_like_diffrax(interp):
     for dl in (True, False):
         def run(x0, u, p, dl=dl):
             return S.solve_stacked(m, x0.T, u, uax, (0.0, 3.0), p, pax, ts=ts, rtol=1e-8,
-                                   atol=1e-10, jump_ts=jumps, step_ts=kinks, diffrax_loop=dl)
+                                   atol=1e-10, jump_ts=jumps, step_ts=kinks,
+                                   diffrax_method=_method(dl))
         out[dl] = {k: np.asarray(v) for k, v in
                    with_float64(jax.jit(run))(np.zeros((n, 3)), u, p).items()}
     ref, own = out[True], out[False]

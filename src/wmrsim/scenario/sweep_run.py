@@ -166,7 +166,7 @@ def chunked(scn, spec: SweepSpec) -> tuple[SweepSpec, list[tuple[int, int]]]:
     ch = max(group, (spec.chunk // group) * group)     # a whole number of groups
     n = spec.samples
     method = spec.method if spec.method != "auto" else (
-        "vmap" if n == 1 or scn.model.has_reset else "stacked")
+        "vmap" if n == 1 else "stacked")
     spec = dataclasses.replace(spec, block=block, chunk=ch, method=method)
     return spec, [(lo, min(lo + ch, n)) for lo in range(0, n, ch)]
 

@@ -16,6 +16,12 @@ replacement is the same arithmetic a model would get by calling ``sincos`` itsel
 author never needs to know about it: it is a detail of the engine, like the choice of
 integrator. It reads jaxprs through :mod:`jax.extend.core`; should a JAX version change that
 interface, the functions run as written (a one-time warning says so).
+
+Where: the figures above are XLA's CPU backend, so the lowering applies where the computation
+runs on the CPU (``jax.default_backend() == "cpu"``) and functions run as written elsewhere
+(no measurement says it helps a GPU's ``sin``). The environment variable ``WMRSIM_SINCOS``
+(:data:`SINCOS_ENV`) overrides that: ``off`` never lowers, ``on`` always does, ``auto`` (or
+unset) is the CPU rule (it is part of the key of the saved programs, :mod:`wmrsim.sim.cache`).
 """
 
 from __future__ import annotations
@@ -30,7 +36,10 @@ from jax.extend import core as jcore
 
 from ._sincos import sincos
 
-__all__ = ["lowered", "SCALAR_MIN_SIZE"]
+__all__ = ["lowered", "lowering_enabled", "SCALAR_MIN_SIZE", "SINCOS_ENV"]
+
+#: Environment variable that turns the lowering on, off or to the CPU rule (module docstring).
+SINCOS_ENV = "WMRSIM_SINCOS"
 
 #: In a single robot's solve only ``sin``/``cos`` of arrays of at least this many elements are
 #: lowered (e.g. the joint angles of a chain of trailers). A scalar's polynomial has ≈ 40
@@ -43,12 +52,28 @@ SCALAR_MIN_SIZE = 8
 _CALLS = ("jit", "pjit", "closed_call", "core_call")
 
 
+def lowering_enabled() -> bool:
+    """Whether :func:`lowered` replaces ``sin``/``cos`` now: :data:`SINCOS_ENV` ``on``/``off``,
+    else (``auto``, unset) when JAX's default backend is the CPU, where it was measured.
+    :class:`~wmrsim.errors.InputError` for another value."""
+    import os
+
+    v = os.environ.get(SINCOS_ENV, "auto").strip().lower() or "auto"
+    if v not in ("auto", "on", "off"):
+        from ..errors import InputError
+
+        raise InputError(f"{SINCOS_ENV} = {v!r}; expected auto, on or off", SINCOS_ENV)
+    return v == "on" or (v == "auto" and jax.default_backend() == "cpu")
+
+
 def lowered(fn, min_size: int = 1):
     """``fn`` (a function of arrays and pytrees of arrays, returning the same) with its
     ``sin``/``cos`` of operands of at least ``min_size`` elements evaluated by
     :func:`~wmrsim.sim._sincos.sincos` (module docstring; :data:`SCALAR_MIN_SIZE`).
     Same values up to the last bit of each ``sin``/``cos``; works under ``jit``, ``vmap`` and
-    automatic differentiation like ``fn`` itself. ``fn`` is traced once per argument
+    automatic differentiation like ``fn`` itself; ``fn`` itself where
+    :func:`lowering_enabled` says no (decided at each call, i.e. when a solve is traced).
+    ``fn`` is traced once per argument
     structure and abstract values (diffrax calls a right-hand side several times while it
     traces a solve); every call then evaluates that jaxpr on its own arguments."""
 
@@ -56,6 +81,8 @@ def lowered(fn, min_size: int = 1):
 
     @functools.wraps(fn)
     def wrapper(*args):
+        if not lowering_enabled():
+            return fn(*args)
         leaves, tree = jax.tree_util.tree_flatten(args)
         key = (tree, tuple(jax.typeof(x) for x in leaves))
         hit = traced.get(key)

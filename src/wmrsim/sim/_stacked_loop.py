@@ -13,10 +13,10 @@ Exactly:
   checked against diffrax bit for bit), first same as last. The seven stages are one loop
   over a ``(7, n_x, B)`` buffer of derivatives, each stage's state summed over its row's
   nonzero coefficients in a branch of its own (the same sums, in the same order, as
-  :class:`wmrsim.sim._dopri5.StagedDopri5` writes out: the same bits); the first stage, the
-  derivative at the start, is evaluated only on the first step and after a jump, otherwise it
-  is the last stage of the step before. A new state component that is not finite or has
-  ``|y| ≥ BLOW_UP`` becomes NaN (the robot is frozen).
+  the tests' unrolled Dopri5 writes out, ``tests/sim/_staged_dopri5.py``: the same bits);
+  the first stage, the derivative at the start, is evaluated only on the first step and
+  after a jump, otherwise it is the last stage of the step before. A new state component
+  that is not finite or has ``|y| ≥ BLOW_UP`` becomes NaN (the robot is frozen).
 * **First step**: ``0.01`` (in the units of ``t``), as diffrax's loop takes it (its
   ``PIDController`` applies Hairer's estimate only to a bare ``ODETerm``, and ``diffeqsolve``
   wraps the term).
@@ -31,6 +31,8 @@ Exactly:
   rounding unit before a jump, and the step after a jump starts on it with the derivative
   evaluated again (the new input) — the single-robot loop's rule (``_explicit.py``), not
   diffrax's clipping controller: not the same steps as diffrax there, the same accuracy.
+* **Resets** (a sampled controller's hold): the sample instants are jumps; at each one every
+  robot's state is reset, as in the single-robot loop.
 * **Output**: ``ts`` interpolated with diffrax's 4th-order dense output of Dormand–Prince, or
   with ``endpoints`` only ``y(t0)`` and ``y(t1)``; samples never reached are inf.
 
@@ -64,7 +66,8 @@ def _dot(coeffs, fs):
 
 
 def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff: float,
-                   max_steps: int, endpoints: bool, jumps=None, kinks=None):
+                   max_steps: int, endpoints: bool, jumps=None, kinks=None, reset=None,
+                   next_reset=None):
     """Integrate ``ẏ = f(t, y)`` for a block ``y0`` (n_x, B) from ``t0`` to ``t1`` (module doc).
 
     ``f(t, y) -> (n_x, B)``; ``ts`` (m,) increasing output times in ``[t0, t1]`` (ignored when
@@ -75,6 +78,11 @@ def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff
     step ends exactly on the next kink, or one rounding unit before the next jump, after which
     the next step starts on the jump with the derivative evaluated again (the new input); the
     step size proposed before the clipping is kept for the step after it.
+    ``reset(t, y) -> y`` and ``next_reset(t) -> t_k`` (optional, together; a sampled
+    controller's hold, the same instants for every robot of the block): the block's state is
+    replaced by ``reset(t0, y0)`` at the start and by ``reset(t_k, y(t_k))`` at each reset time
+    ``t_k < t1``, which is a jump — the rule of the single-robot loop
+    (:func:`wmrsim.sim._explicit.dopri5_solve`).
     """
     dtype = y0.dtype
     t0 = jnp.asarray(t0, dtype)
@@ -96,7 +104,9 @@ def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff
     ys0 = jnp.full((0 if endpoints else m,) + y0.shape, jnp.inf, dtype)
     one = jnp.ones((), dtype)
 
-    breaks = jumps is not None or kinks is not None
+    if reset is not None:
+        y0 = reset(t0, y0)
+    breaks = jumps is not None or kinks is not None or reset is not None
     far = jnp.full((1,), jnp.inf, dtype)
     jumps = far if jumps is None else jnp.asarray(jumps, dtype)
     kinks = far if kinks is None else jnp.asarray(kinks, dtype)
@@ -129,6 +139,10 @@ def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff
             hp = tnext - tprev                           # the controller's proposal
             jn = jnp.min(jnp.where(jumps > tprev, jumps, jnp.inf))
             kn = jnp.min(jnp.where(kinks > tprev, kinks, jnp.inf))
+            if reset is not None:
+                rn = next_reset(tprev)
+                rn = jnp.where(rn < t1, rn, jnp.inf)
+                jn = jnp.minimum(jn, rn)
             to_jump = tnext >= jn
             tnext = jnp.where(to_jump, jnp.nextafter(jn, -jnp.inf), tnext)
             to_kink = ~to_jump & (tnext >= kn)
@@ -159,7 +173,10 @@ def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff
         ys, i = s["ys"], s["i"]
         if not endpoints:
             ys, i = _save(ys, i, ts, keep, tprev, tnext, y, y1, h, fs)
-        out = {"tprev": tp, "tnext": tn, "y": jnp.where(keep, y1, y),
+        y_next = jnp.where(keep, y1, y)
+        if reset is not None:  # a sample instant: the state after the hold's update
+            y_next = jnp.where(keep & to_jump & (jn == rn), reset(jn, y1), y_next)
+        out = {"tprev": tp, "tnext": tn, "y": y_next,
                "f": jnp.where(keep, fs[-1], f_start),
                "inv": jnp.where(keep, inv, s["inv"]),
                "steps": s["steps"] + 1, "acc": s["acc"] + keep.astype(jnp.int32),

@@ -517,6 +517,8 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
         n = 1, else ``stacked`` (explicit and implicit solvers alike; with robots whose
         right-hand sides have kinks at different times, e.g. stuck wheels under stiff
         friction, a stacked block steps through all of them and ``vmap`` can be as fast).
+        A sampled controller's resets run on both with ``dopri5`` (refused otherwise:
+        :mod:`wmrsim.sim.capabilities`).
     solver, rtol, atol, dt, dt_out, ts, max_steps: as :func:`~wmrsim.sim.simulate` (every robot
         is held to rtol/atol in its own RMS norm). ``solver="auto"`` is decided once for the
         batch, on robot 0 (:func:`~wmrsim.sim.stiffness.choose_solver`).
@@ -586,12 +588,12 @@ def simulate_batch(model: Model, x0s, inputs, t_span, params=None, *, method: st
         solver, choice = choose_solver(model, x0[0], index_tree(u, u_axes, 0), (t0, t1),
                                        index_tree(p, p_axes, 0))
     info = get_solver(solver)
-    if method == "auto":  # a sampled controller's resets run on the vmapped dopri5 loop
-        method = "vmap" if n == 1 or model.has_reset else "stacked"
-    if model.has_reset and (method == "stacked" or solver != "dopri5"):
-        from .integrate import refuse_reset
+    if method == "auto":
+        method = "vmap" if n == 1 else "stacked"
+    if model.has_reset:
+        from .capabilities import path_of, require
 
-        refuse_reset(model, f"{solver}, method {method}", "method")
+        require(path_of(solver, method), "resets", solver, "method")
     grid = output_grid(t0, t1, s.dt_out, ts)
     steps = s.max_steps
     if not info.adaptive:

@@ -128,6 +128,8 @@ def run_saved(fn, name: str, key_parts: tuple, args: tuple, out_keys: tuple[str,
     """
     import jax
 
+    from ._lowering import SINCOS_ENV
+
     folder = _FOLDER
     code = _code_fingerprint(model_class) if folder is not None else None
     if code is None:
@@ -138,7 +140,8 @@ def run_saved(fn, name: str, key_parts: tuple, args: tuple, out_keys: tuple[str,
     shapes = [(tuple(np.shape(v)), str(getattr(v, "dtype", np.asarray(v).dtype)),
                isinstance(v, (bool, int, float, complex))) for v in leaves]
     key_src = repr((model_class.__qualname__, key_parts, str(tdef), shapes, _versions(), code,
-                    jax.default_backend(), os.environ.get("EQX_ON_ERROR", "")))
+                    jax.default_backend(), os.environ.get("EQX_ON_ERROR", ""),
+                    os.environ.get(SINCOS_ENV, "")))
     key = hashlib.sha256(key_src.encode()).hexdigest()[:32]
     if key in _LOADED:
         _LOADED.move_to_end(key)

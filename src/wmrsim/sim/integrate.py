@@ -37,6 +37,7 @@ from ..inputs.signals import evaluate, jump_times, kink_times, parse_signal
 from ..models.base import Model
 from . import cache as _cache
 from ._lowering import SCALAR_MIN_SIZE, lowered
+from .capabilities import path_of, require
 from .outcome import BLOW_UP, EVENT, classify, result_code, solver_message
 from .solvers import (
     COMPILER_OPTIONS,
@@ -52,7 +53,7 @@ from .solvers import (
 from .trajectory import Trajectory
 
 __all__ = ["simulate", "solve", "solve_dopri5", "prepare", "check_input_names", "Settings",
-           "check_settings", "refuse_reset"]
+           "check_settings"]
 
 #: What the compiled single-robot program returns (the saved programs' outputs, in this
 #: order): :func:`solve`'s dict with ``u_end``/``d_end`` as the last rows of ``u``/``derived``
@@ -163,16 +164,6 @@ def check_settings(solver, t_span, rtol, atol, dt, dt_out, max_steps) -> Setting
                     float(dt_out), max_steps)
 
 
-def refuse_reset(model: Model, solver: str, where: str = "solver") -> None:
-    """:class:`InputError` for a model with resets (a sampled controller) on a path that does
-    not apply them: only ``dopri5``'s compact loop does (:func:`solve_dopri5`)."""
-    if model.has_reset:
-        raise InputError(f"solver {solver!r}: a sampled controller (resets at its sample "
-                         "instants) runs on solver 'dopri5' only (the compact loop applies "
-                         "the resets; diffrax's solve and the stacked batch do not); use "
-                         "dopri5, or a continuous controller (no rate) for jax.grad", where)
-
-
 def _rms_norm(y):
     return jnp.sqrt(jnp.mean(y**2))
 
@@ -213,7 +204,8 @@ def solve(model: Model, x0, inputs, t_span, params, *, ts, solver="dopri5", dt=N
     """
     import diffrax as dfx
 
-    refuse_reset(model, solver)
+    if model.has_reset:
+        require("diffrax", "resets", solver)
     info = get_solver(solver)
     t0, t1 = t_span
     # every sin/cos lowered in a batch, only those of arrays for a single robot (_lowering)
@@ -489,8 +481,8 @@ def simulate(model: Model, x0, inputs, t_span, params=None, *, solver: str = "do
     """
     s = check_settings(solver, t_span, rtol, atol, dt, dt_out, max_steps)
     x, u, p = prepare(model, x0, inputs, params)
-    if model.has_reset and s.solver != "dopri5":
-        refuse_reset(model, s.solver)
+    if model.has_reset:
+        require(path_of(s.solver), "resets", s.solver)
     choice = None
     if s.solver == "auto":  # explicit unless a stiffness estimate says it would crawl
         from .stiffness import choose_solver

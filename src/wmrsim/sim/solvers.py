@@ -1,4 +1,10 @@
-"""Integrators by name, all from diffrax (physics is never integrated by hand-written loops).
+"""Integrators by name.
+
+``dopri5`` runs on wmrsim's own Dormand–Prince loops (diffrax's tableau and step-size rules,
+a smaller program): :mod:`wmrsim.sim._explicit` for one robot (``simulate``, ``method =
+"vmap"``) and :mod:`wmrsim.sim._stacked_loop` for a stacked block; the tests compare both with
+diffrax's ``diffeqsolve``. Every other solver, and :func:`wmrsim.sim.solve` (reverse-mode
+differentiable), runs diffrax's. What each path supports: :mod:`wmrsim.sim.capabilities`.
 
 ========== =========================================================== ==========
 name       method                                                      step size

@@ -32,6 +32,7 @@ from .._float64 import with_float64
 from ._block import block_rhs
 from ._block import has_batch as _has_batch
 from ._lowering import lowered
+from ._stacked_loop import stacked_dopri5
 from .integrate import solve, solve_dopri5
 from .outcome import BLOW_UP, SUCCESS, result_code
 from .solvers import get_solver, make_solver
@@ -72,7 +73,7 @@ def max_rms_norm(r):
 
 def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, ts,
                   solver="dopri5", dt=None, rtol=1e-6, atol=1e-9, jump_ts=None, step_ts=None,
-                  max_steps=100_000, endpoints=False, diffrax_loop=False):
+                  max_steps=100_000, endpoints=False, diffrax_method=None):
     """Pure JAX solve of a block of robots as ONE system (traceable; module docstring).
 
     ``x0``: (n_x, B) initial states (robots along the last axis); ``inputs``/``params``:
@@ -82,17 +83,21 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
     ``"event": (B, 1 + n_events)`` (the blow-up guard, then the model's events as seen at the
     output samples); ``"num_steps"`` and the result are the block's.
 
-    ``dopri5`` is integrated by :class:`wmrsim.sim._dopri5.StagedDopri5` (diffrax's Dopri5 with
-    the stages written out: same steps, less work per step on a large block).
-    ``endpoints=True`` (static) declares ``ts == [t0, t1]``: the ends are saved directly, with
-    no dense output computed at every step. ``dopri5`` runs on
-    :func:`wmrsim.sim._stacked_loop.stacked_dopri5` (diffrax's rules in a smaller program; with
-    ``jump_ts``/``step_ts`` None, diffrax's steps bit for bit) unless ``diffrax_loop`` (static;
-    for comparisons: diffrax's loop with :class:`~wmrsim.sim._dopri5.StagedDopri5`).
+    ``dopri5`` runs on :func:`wmrsim.sim._stacked_loop.stacked_dopri5` (diffrax's rules in a
+    smaller program; with ``jump_ts``/``step_ts`` None, diffrax's steps bit for bit), with a
+    sampled controller's resets at its sample instants (the same for every robot: the period
+    is part of the model's structure); the other solvers on diffrax's ``diffeqsolve``
+    (:mod:`wmrsim.sim.capabilities`: no resets there). ``endpoints=True`` (static) declares
+    ``ts == [t0, t1]``: the ends are saved directly, with no dense output computed at every
+    step. ``diffrax_method`` (static; for comparisons, e.g. the tests' unrolled Dopri5): a
+    diffrax solver that integrates the ``dopri5`` block on diffrax's loop instead of
+    wmrsim's (its steps must freeze what blows up: the right-hand side does not).
     """
-    from .integrate import refuse_reset
+    from .capabilities import require
 
-    refuse_reset(model, solver, "method")
+    loop = solver == "dopri5" and diffrax_method is None
+    if model.has_reset:
+        require("stacked" if loop else "diffrax", "resets", solver, "method")
     info = get_solver(solver)
     t0, t1 = t_span
     shared_u = not _has_batch(input_axes)
@@ -103,46 +108,49 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
     def f(t, y, args):
         u, p = args
         fx = rhs_b(t, y, inputs_at(u, t), p)
-        if staged:          # the solver freezes the new state once per step (below)
+        if staged:          # the solver freezes the new state once per step
             return fx
         # Freeze what left the finite range (NaN compares False): a NaN component makes its
         # robot's error norm non-finite, which the norm ignores; the robot is then marked
         # failed at the samples and re-run alone.
         return jnp.where(jnp.abs(y) < BLOW_UP, fx, jnp.nan)
 
-    if info.adaptive:
-        # PI control (diffrax's suggested pcoeff 0.4, icoeff 0.3): a block's steps are often
-        # set by its stiffest robot's stability bound, where the plain integral controller
-        # keeps overshooting — fewer rejected and fewer steps in all at the same error norm
-        # (docs/batch.md).
-        ctrl = dfx.PIDController(rtol=rtol, atol=atol, norm=max_rms_norm,
-                                 pcoeff=PI_COEFFS[0], icoeff=PI_COEFFS[1])
-        if jump_ts is not None or step_ts is not None:
-            ctrl = dfx.ClipStepSizeController(ctrl, jump_ts=jump_ts, step_ts=step_ts)
-        dt0 = None
-    else:
-        ctrl, dt0 = dfx.ConstantStepSize(), dt
     y0 = jnp.asarray(x0)
-    if staged:
-        from ._dopri5 import StagedDopri5
+    if loop:
+        reset = next_reset = None
+        if model.has_reset:  # a sampled controller's hold (wmrsim.control)
+            rst = jax.vmap(lowered(model.reset), in_axes=(None, 1, None if shared_u else 1,
+                                                         param_axes), out_axes=1)
 
-        # the blow-up guard once per step on the new state, not in every stage: inside the
-        # stages it changes how XLA fuses the rhs
-        method = StagedDopri5(freeze_above=BLOW_UP)
-    else:
-        # kvaerno5: its Newton iteration takes the controller's tolerances and norm and solves
-        # the block's systems robot by robot (wmrsim.sim._blockdiag), not one dense (n_x B)²
-        # system
-        method = make_solver(solver, batched=True)
-    if staged and not diffrax_loop:
-        # wmrsim's own loop: diffrax's rules, a smaller program (above)
-        from ._stacked_loop import stacked_dopri5
+            def reset(t, y):
+                return rst(t, y, inputs_at(inputs, t), params)
+
+            def next_reset(t):
+                return model.next_reset(t, jnp.asarray(t0, y0.dtype))
 
         ys, code, n_steps, n_acc, n_rej = stacked_dopri5(
             lambda t, y: f(t, y, (inputs, params)), y0, t0, t1, ts, rtol, atol,
             norm=max_rms_norm, pcoeff=PI_COEFFS[0], icoeff=PI_COEFFS[1],
-            max_steps=max_steps, endpoints=endpoints, jumps=jump_ts, kinks=step_ts)
+            max_steps=max_steps, endpoints=endpoints, jumps=jump_ts, kinks=step_ts,
+            reset=reset, next_reset=next_reset)
     else:
+        if info.adaptive:
+            # PI control (diffrax's suggested pcoeff 0.4, icoeff 0.3): a block's steps are
+            # often set by its stiffest robot's stability bound, where the plain integral
+            # controller keeps overshooting — fewer rejected and fewer steps in all at the
+            # same error norm (docs/batch.md).
+            ctrl = dfx.PIDController(rtol=rtol, atol=atol, norm=max_rms_norm,
+                                     pcoeff=PI_COEFFS[0], icoeff=PI_COEFFS[1])
+            if jump_ts is not None or step_ts is not None:
+                ctrl = dfx.ClipStepSizeController(ctrl, jump_ts=jump_ts, step_ts=step_ts)
+            dt0 = None
+        else:
+            ctrl, dt0 = dfx.ConstantStepSize(), dt
+        # kvaerno5: its Newton iteration takes the controller's tolerances and norm and
+        # solves the block's systems robot by robot (wmrsim.sim._blockdiag), not one dense
+        # (n_x B)² system
+        method = diffrax_method if diffrax_method is not None else make_solver(
+            solver, batched=True)
         saveat = dfx.SaveAt(t0=True, t1=True) if endpoints else dfx.SaveAt(ts=ts)
         sol = dfx.diffeqsolve(dfx.ODETerm(f), method, t0, t1, dt0, y0, args=(inputs, params),
                               saveat=saveat, stepsize_controller=ctrl, max_steps=max_steps,

@@ -1,8 +1,9 @@
-"""Dormand–Prince 5(4) with its stages written out, for diffrax's loop on a stacked block.
+"""Test-only: Dormand–Prince 5(4) with its stages written out, for diffrax's loop on a block.
 
 The stacked batch runs ``dopri5`` on wmrsim's own loop (:mod:`wmrsim.sim._stacked_loop`, the
-same stages and diffrax's rules); this solver is what :func:`wmrsim.sim.stacked.solve_stacked`
-gives diffrax's loop with ``diffrax_loop=True``, the reference the tests compare that loop with.
+same stages and diffrax's rules); the tests give this solver to
+:func:`wmrsim.sim.stacked.solve_stacked` (``diffrax_method=StagedDopri5(freeze_above=BLOW_UP)``)
+to run the same block on diffrax's loop, the reference that loop is compared with.
 
 Same method as :class:`diffrax.Dopri5` — its Butcher tableau and its dense-output class are
 diffrax's own objects (``Dopri5.tableau``, ``Dopri5.interpolation_cls``) — and the same step
@@ -27,7 +28,7 @@ import diffrax as dfx
 import jax
 import jax.numpy as jnp
 
-from ._stacked_loop import _dot
+from wmrsim.sim._stacked_loop import _dot
 
 __all__ = ["StagedDopri5"]
 
