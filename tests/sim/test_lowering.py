@@ -138,3 +138,32 @@ def test_an_unreadable_jaxpr_falls_back_to_the_function_as_written(monkeypatch):
     with pytest.warns(RuntimeWarning, match="lowering is not available"):
         y = f(jnp.asarray(0.3))
     assert float(y) == pytest.approx(2 * np.sin(0.3), rel=1e-15)
+
+
+def test_the_lowering_follows_the_cpu_rule_and_can_be_turned_off(monkeypatch):
+    """``WMRSIM_SINCOS``: ``off`` leaves XLA's sin in the program, ``on`` replaces it, unset
+    (``auto``) replaces it on the CPU backend only; another value is refused by name."""
+    import jax
+    import jax.numpy as jnp
+
+    from wmrsim.errors import InputError
+    from wmrsim.sim._lowering import SINCOS_ENV, lowered, lowering_enabled
+
+    def f(x):
+        return jnp.sin(x) * 2.0
+
+    x = jnp.linspace(0.0, 1.0, 16)
+
+    def has_sin():
+        return " sin " in f" {jax.make_jaxpr(lowered(f))(x)} "
+
+    monkeypatch.setenv(SINCOS_ENV, "off")
+    assert not lowering_enabled() and has_sin()
+    monkeypatch.setenv(SINCOS_ENV, "on")
+    assert lowering_enabled() and not has_sin()
+    monkeypatch.delenv(SINCOS_ENV)
+    assert lowering_enabled() == (jax.default_backend() == "cpu")
+    assert has_sin() != (jax.default_backend() == "cpu")
+    monkeypatch.setenv(SINCOS_ENV, "maybe")
+    with pytest.raises(InputError, match="WMRSIM_SINCOS = 'maybe'; expected auto, on or off"):
+        lowering_enabled()
