@@ -76,10 +76,15 @@ def test_circle_matches_the_closed_form_and_diffrax_steps():
     assert err_lean <= 1.5 * err_dfx + 10, (err_lean, err_dfx)
 
 
-@pytest.mark.parametrize("name", ["p4_forward", "p3_reverse_jackknife"])
+@pytest.mark.parametrize("name", ["p4_forward", "p3_reverse_jackknife", "p1_tricycle",
+                                  "p4_tire_slip", "../examples/ackermann_body_inputs",
+                                  "../examples/unicycle_slalom",
+                                  "../control/unicycle_circle_kanayama"])
 def test_agrees_with_diffrax_on_guide_scenarios(name):
-    """Skid-steer with LuGre friction (a stiff-ish, nonlinear robot) and the reversing
-    two-trailer chain that ends on its jackknife event."""
+    """Every model against diffrax's ``diffeqsolve``: skid-steer with LuGre friction (a
+    stiff-ish, nonlinear robot), the reversing two-trailer chain that ends on its jackknife
+    event, the bicycle (tricycle), the skid-steer with tyre slip, a wheel-table car
+    (``wheeled``), the unicycle, and a closed loop (unicycle under Kanayama's controller)."""
     scn = wmrsim.load_scenario(ROOT / "scenarios" / "guide1" / f"{name}.toml")
     rtol, atol = 1e-8, 1e-10
     tr = scn.simulate(rtol=rtol, atol=atol, solver="dopri5")
