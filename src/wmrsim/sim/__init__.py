@@ -11,9 +11,9 @@
 * :mod:`.cache` — the opt-in on-disk caches (:func:`enable_cache`)
 
 The engine's private machinery (``_explicit`` and ``_stacked_loop``, the Dormand–Prince loops
-of one robot and of a block; ``_sensitivity``, ``_rk4``, ``_blockdiag``, ``_block``,
-``_lowering``, ``_sincos``) lives here too and is nobody else's business: models are plain
-``jax.numpy``.
+of one robot and of a block, and ``_dopri5``, the method they share; ``_sensitivity``,
+``_rk4``, ``_blockdiag``, ``_block``, ``_lowering``, ``_sincos``) lives here too and is
+nobody else's business: models are plain ``jax.numpy``.
 
 The names below are imported on first use: a warm ``wmrsim run``, which calls a saved program,
 never imports diffrax.

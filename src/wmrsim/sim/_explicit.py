@@ -11,8 +11,9 @@ it costs one step per robot and iteration):
 
 * **Method**: diffrax's Dormand–Prince tableau and its dense output coefficients (the public
   class attributes ``diffrax.Dopri5.tableau`` and ``diffrax.Dopri5.interpolation_cls.c_mid``,
-  written out below), the stages in a rolled ``fori_loop`` (the right-hand side is traced and
-  compiled once).
+  written out in :mod:`wmrsim.sim._dopri5`, with the dense output, the break points and the
+  resets this loop shares with the stacked block's), the stages in a rolled ``fori_loop``
+  (the right-hand side is traced and compiled once).
 * **Step size**: diffrax's ``PIDController`` defaults as an I controller — error ``e`` the RMS
   over states of ``err / (atol + rtol · max(|y0|, |y1|))``; accept when ``e < 1``; the next step
   ``h · clip(0.9 e^(−1/5), 1, 10)`` after an accepted step and ``h · clip(0.9 e^(−1/5), 0.2,
@@ -53,29 +54,20 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._dopri5 import (
+    A_LOWER,
+    B_ERROR,
+    C_MID,
+    C,
+    after_step,
+    dense_at,
+    dense_terms,
+    next_breaks,
+    stack_breaks,
+)
 from .outcome import BLOW_UP, EVENT, RESULTS, SUCCESS
 
 __all__ = ["dopri5_solve", "A_LOWER", "C", "B_ERROR", "C_MID"]
-
-#: Dormand–Prince 5(4) as diffrax writes it (``diffrax.Dopri5.tableau``, Shampine's variant,
-#: and its dense output ``Dopri5.interpolation_cls.c_mid``), as float64 literals so that a run
-#: need not import diffrax (≈ 0.5 s); ``tests/sim/test_explicit.py`` checks them against
-#: diffrax's, bit for bit.
-A_LOWER = (
-    (0.2,),
-    (0.075, 0.225),
-    (0.9777777777777777, -3.7333333333333334, 3.5555555555555554),
-    (2.9525986892242035, -11.595793324188385, 9.822892851699436, -0.2908093278463649),
-    (2.8462752525252526, -10.757575757575758, 8.906422717743473, 0.2784090909090909,
-     -0.2735313036020583),
-    (0.09114583333333333, 0.0, 0.44923629829290207, 0.6510416666666666, -0.322376179245283,
-     0.13095238095238096),
-)
-C = (0.2, 0.3, 0.8, 0.8888888888888888, 1.0, 1.0)
-B_ERROR = (0.0008217592592592582, 0.0, -0.002835180193670739, 0.024652777777777746,
-           -0.03390919811320753, 0.02793650793650794, -0.016666666666666666)
-C_MID = (0.10013431883002395, 0.0, 0.3918321794184259, -0.02982460176594817,
-         0.05893268337240795, -0.04497888809104361, 0.023904308236133973)
 
 #: (7, 7) stage coefficients: row i gives stage i's increment from stages 0 … i−1
 _A = np.zeros((7, 7))
@@ -107,16 +99,12 @@ def _dense(y0, y1, k):
     """Coefficients (5, n) of y(θ) = (((a θ + b) θ + c) θ + k₀) θ + y0, θ ∈ [0, 1]; ``k`` the
     stage increments h·f (7, n)."""
     ymid = y0 + _comb(_CMID, k)
-    f0, f1 = k[0], k[-1]
-    a = 2 * (f1 - f0) - 8 * (y1 + y0) + 16 * ymid
-    b = 5 * f0 - 3 * f1 + 18 * y0 + 14 * y1 - 32 * ymid
-    c = f1 - 4 * f0 - 11 * y0 - 5 * y1 + 16 * ymid
+    f0 = k[0]
+    a, b, c = dense_terms(y0, y1, ymid, f0, k[-1])
     return jnp.stack([a, b, c, f0, y0])
 
 
-def _at(coef, th):
-    a, b, c, d, e = coef
-    return (((a * th + b) * th + c) * th + d) * th + e
+_at = dense_at
 
 
 def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
@@ -166,19 +154,13 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
 
     # the break points, one row of each kind (jumps, kinks), so that the next of each is
     # found by one reduction
-    size = max(jumps.shape[0], kinks.shape[0])
-    breaks = jnp.stack([jnp.pad(b.astype(dtype), (0, size - b.shape[0]),
-                                constant_values=jnp.inf) for b in (jumps, kinks)])
+    breaks = stack_breaks(jumps, kinks, dtype)
 
     def body(s):
         t, y, h = s["t"], s["y"], s["h"]
         h = jnp.minimum(h, t1 - t)
         # the next break points after t: step onto a kink, to just before a jump
-        jn, kn = jnp.min(jnp.where(breaks > t, breaks, jnp.inf), axis=1)
-        if reset is not None:
-            rn = next_reset(t)
-            rn = jnp.where(rn < t1, rn, jnp.inf)
-            jn = jnp.minimum(jn, rn)
+        jn, kn, rn = next_breaks(t, breaks, t1, next_reset)
         to_jump = t + h >= jn
         h = jnp.where(to_jump, jnp.nextafter(jn, -jnp.inf) - t, h)
         to_kink = ~to_jump & (t + h >= kn)
@@ -226,8 +208,7 @@ def dopri5_solve(f, g, x0, t0, t1, ts, rtol, atol, jumps, kinks, max_steps: int,
             tiny, _DT_MIN, jnp.where(out_of_steps, _MAX_STEPS, SUCCESS))).astype(jnp.int32)
         adv = keep & ~any_ev
         y_next = jnp.where(adv, y1, y)
-        if reset is not None:  # a sample instant: the state after the hold's update
-            y_next = jnp.where(adv & to_jump & (jn == rn), reset(jn, y1), y_next)
+        y_next = after_step(y_next, adv, to_jump, jn, rn, reset, y1)  # a sample instant
         return {"t": jnp.where(adv, jnp.where(to_jump, jn, end), t).astype(dtype),
                 "y": y_next, "f": jnp.where(adv, k[6], s["f"]),
                 "stale": jnp.where(adv, to_jump, s["stale"]),

@@ -9,10 +9,12 @@ so the program traces in half the time of the stages written out (a sixth of dif
 and XLA compiles it in half the time (docs/batch.md).
 Exactly:
 
-* **Method**: Dormand–Prince 5(4) with diffrax's tableau (``wmrsim.sim._explicit``'s literals,
-  checked against diffrax bit for bit), first same as last. The seven stages are one loop
-  over a ``(7, n_x, B)`` buffer of derivatives, each stage's state summed over its row's
-  nonzero coefficients in a branch of its own (the same sums, in the same order, as
+* **Method**: Dormand–Prince 5(4) with diffrax's tableau (:mod:`wmrsim.sim._dopri5`'s
+  literals, checked against diffrax bit for bit; the dense output, break points and resets
+  are that module's too, shared with the single-robot loop), first same as last. The seven
+  stages are one loop over a ``(7, n_x, B)`` buffer of derivatives, each stage's state
+  summed over its row's nonzero coefficients in a branch of its own (the same sums, in the
+  same order, as
   the tests' unrolled Dopri5 writes out, ``tests/sim/_staged_dopri5.py``: the same bits);
   the first stage, the derivative at the start, is evaluated only on the first step and
   after a jump, otherwise it is the last stage of the step before. A new state component
@@ -46,7 +48,17 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from ._explicit import A_LOWER, B_ERROR, C_MID, C
+from ._dopri5 import (
+    A_LOWER,
+    B_ERROR,
+    C_MID,
+    C,
+    after_step,
+    dense_at,
+    dense_terms,
+    next_breaks,
+    stack_breaks,
+)
 from .outcome import BLOW_UP, RESULTS, SUCCESS
 
 __all__ = ["stacked_dopri5", "ulps_below"]
@@ -108,8 +120,8 @@ def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff
         y0 = reset(t0, y0)
     breaks = jumps is not None or kinks is not None or reset is not None
     far = jnp.full((1,), jnp.inf, dtype)
-    jumps = far if jumps is None else jnp.asarray(jumps, dtype)
-    kinks = far if kinks is None else jnp.asarray(kinks, dtype)
+    bks = stack_breaks(far if jumps is None else jnp.asarray(jumps, dtype),
+                       far if kinks is None else jnp.asarray(kinks, dtype), dtype)
 
     def stages(tprev, tnext, y, f_start, stale):
         """The seven derivatives of one step, ``(7, n_x, B)``, and the last stage's state
@@ -137,12 +149,7 @@ def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff
         tprev, tnext, y = s["tprev"], s["tnext"], s["y"]
         if breaks:
             hp = tnext - tprev                           # the controller's proposal
-            jn = jnp.min(jnp.where(jumps > tprev, jumps, jnp.inf))
-            kn = jnp.min(jnp.where(kinks > tprev, kinks, jnp.inf))
-            if reset is not None:
-                rn = next_reset(tprev)
-                rn = jnp.where(rn < t1, rn, jnp.inf)
-                jn = jnp.minimum(jn, rn)
+            jn, kn, rn = next_breaks(tprev, bks, t1, next_reset)
             to_jump = tnext >= jn
             tnext = jnp.where(to_jump, jnp.nextafter(jn, -jnp.inf), tnext)
             to_kink = ~to_jump & (tnext >= kn)
@@ -174,8 +181,8 @@ def stacked_dopri5(f, y0, t0, t1, ts, rtol, atol, *, norm, pcoeff: float, icoeff
         if not endpoints:
             ys, i = _save(ys, i, ts, keep, tprev, tnext, y, y1, h, fs)
         y_next = jnp.where(keep, y1, y)
-        if reset is not None:  # a sample instant: the state after the hold's update
-            y_next = jnp.where(keep & to_jump & (jn == rn), reset(jn, y1), y_next)
+        if breaks:  # a sample instant: the state after the hold's update
+            y_next = after_step(y_next, keep, to_jump, jn, rn, reset, y1)
         out = {"tprev": tp, "tnext": tn, "y": y_next,
                "f": jnp.where(keep, fs[-1], f_start),
                "inv": jnp.where(keep, inv, s["inv"]),
@@ -223,11 +230,8 @@ def _save(ys, i, ts, keep, ta, tb, y0, y1, h, fs):
     dense output of Dormand–Prince (``Dopri5.interpolation_cls``)."""
     m = ts.shape[0]
     k = [h * fj for fj in fs]
-    ymid = y0 + _dot(C_MID, k)
-    f0, f1 = k[0], k[-1]
-    a = 2 * (f1 - f0) - 8 * (y1 + y0) + 16 * ymid
-    b = 5 * f0 - 3 * f1 + 18 * y0 + 14 * y1 - 32 * ymid
-    c = f1 - 4 * f0 - 11 * y0 - 5 * y1 + 16 * ymid
+    f0 = k[0]
+    a, b, c = dense_terms(y0, y1, y0 + _dot(C_MID, k), f0, k[-1])
 
     def more(st):
         j, _ = st
@@ -236,7 +240,7 @@ def _save(ys, i, ts, keep, ta, tb, y0, y1, h, fs):
     def write(st):
         j, out = st
         th = (ts[j] - ta) / jnp.where(tb == ta, 1.0, tb - ta)
-        val = (((a * th + b) * th + c) * th + f0) * th + y0
+        val = dense_at((a, b, c, f0, y0), th)
         return j + 1, jax.lax.dynamic_update_index_in_dim(out, val, j, 0)
 
     i, ys = jax.lax.while_loop(more, write, (i, ys))
