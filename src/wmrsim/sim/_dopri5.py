@@ -1,83 +1,113 @@
-"""Dormand–Prince 5(4) with its stages written out, for diffrax's loop on a stacked block.
+"""Dormand–Prince 5(4): the method both of wmrsim's loops step with.
 
-The stacked batch runs ``dopri5`` on wmrsim's own loop (:mod:`wmrsim.sim._stacked_loop`, the
-same stages and diffrax's rules); this solver is what :func:`wmrsim.sim.stacked.solve_stacked`
-gives diffrax's loop with ``diffrax_loop=True``, the reference the tests compare that loop with.
+wmrsim integrates ``dopri5`` in one of two loops, which differ only in what a block of robots
+needs (the list in :mod:`wmrsim.sim.capabilities`): :func:`wmrsim.sim._explicit.dopri5_solve`
+for one robot (events, the two-loop output) and :func:`wmrsim.sim._stacked_loop.stacked_dopri5`
+for a stacked block (the max-over-robots error norm, frozen robots, diffrax's PI controller).
+What they share is here, written once:
 
-Same method as :class:`diffrax.Dopri5` — its Butcher tableau and its dense-output class are
-diffrax's own objects (``Dopri5.tableau``, ``Dopri5.interpolation_cls``) — and the same step
-loop, step-size controller, saving and statistics (diffrax's, unchanged). Only the evaluation
-of one step differs. diffrax evaluates the stages of every explicit Runge–Kutta method in a
-loop over a ``(7, *y)`` stage buffer: each stage writes into the buffer and forms its increment
-as a dot product with a whole tableau row, zeros included. For a small state that costs
-nothing; for a stacked block of a thousand robots (a state ``(n_x, 1024)``) that memory traffic
-dominated the step (figures in docs/batch.md). Here each stage increment is the sum over the
-nonzero coefficients only, which XLA fuses into one pass per stage.
+* the **tableau** (diffrax's ``Dopri5.tableau``, Shampine's variant) and its dense output
+  coefficients (``Dopri5.interpolation_cls.c_mid``), as float64 literals so that a run need
+  not import diffrax (≈ 0.5 s); ``tests/sim/test_explicit.py`` checks them bit for bit;
+* the **dense output**, a quartic in θ ∈ [0, 1] per step (:func:`dense_terms`,
+  :func:`dense_at`);
+* the **break points**: the next jump, kink and reset instant after ``t``
+  (:func:`next_breaks`); a step ends exactly on a kink, or one rounding unit before a jump
+  (or a reset instant), and the step after a jump starts on it with the derivative evaluated
+  again;
+* the **reset** of a sampled controller's hold at its instants (:func:`after_step`).
 
-``tests/sim/test_batch.py`` checks that it takes the same steps as :class:`diffrax.Dopri5` and
-agrees with it to rounding.
+What still differs between the loops, and why (each is its loop's reference, diffrax with
+the same settings, which the tests compare it with):
+
+============== ================================== ==========================================
+rule           one robot (``_explicit``)          block (``_stacked_loop``)
+============== ================================== ==========================================
+error norm     RMS over the states                max over robots of each one's RMS (every
+                                                  robot keeps its own tolerance)
+controller     I: ``0.9 e^(−1/5)``, diffrax's     PI (pcoeff 0.4, icoeff 0.3): fewer steps
+               ``PIDController`` defaults         on blocks paced by their stiffest robot
+                                                  (docs/batch.md)
+first step     Hairer's estimate                  0.01, as diffrax's loop takes it there
+last step      clipped to ``t1`` exactly          diffrax's: within 100 ulp ends on ``t1``
+blow-up        non-finite step rejected; a state  the robot's components become NaN, the
+               beyond ``BLOW_UP`` stops the run   others go on (re-run alone later)
+events         located by root search, run stops  checked at the samples (re-run alone)
+output         two loops (steps, then samples);   one loop; or the end points only
+               one loop under ``jax.vmap``
+stages         a rolled loop, traced row weights  a rolled loop, each row's sum written out
+============== ================================== ==========================================
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import ClassVar
-
-import diffrax as dfx
-import jax
 import jax.numpy as jnp
 
-from ._stacked_loop import _dot
+__all__ = ["A_LOWER", "C", "B_ERROR", "C_MID", "dense_terms", "dense_at", "stack_breaks",
+           "next_breaks", "after_step"]
 
-__all__ = ["StagedDopri5"]
+#: Stage coefficients: row i gives stage i + 1's increment from stages 0 … i (the last row is
+#: the 5th-order solution: first same as last).
+A_LOWER = (
+    (0.2,),
+    (0.075, 0.225),
+    (0.9777777777777777, -3.7333333333333334, 3.5555555555555554),
+    (2.9525986892242035, -11.595793324188385, 9.822892851699436, -0.2908093278463649),
+    (2.8462752525252526, -10.757575757575758, 8.906422717743473, 0.2784090909090909,
+     -0.2735313036020583),
+    (0.09114583333333333, 0.0, 0.44923629829290207, 0.6510416666666666, -0.322376179245283,
+     0.13095238095238096),
+)
+#: Stage times (fractions of the step) of stages 1 … 6.
+C = (0.2, 0.3, 0.8, 0.8888888888888888, 1.0, 1.0)
+#: Error estimate: the 5th- minus the 4th-order weights.
+B_ERROR = (0.0008217592592592582, 0.0, -0.002835180193670739, 0.024652777777777746,
+           -0.03390919811320753, 0.02793650793650794, -0.016666666666666666)
+#: Weights of the dense output's middle point ``y(½)``.
+C_MID = (0.10013431883002395, 0.0, 0.3918321794184259, -0.02982460176594817,
+         0.05893268337240795, -0.04497888809104361, 0.023904308236133973)
 
-#: diffrax's own Dormand–Prince tableau and dense output (public class attributes)
-_TABLEAU = dfx.Dopri5.tableau
-_A = tuple(tuple(float(a) for a in row) for row in _TABLEAU.a_lower)
-_C = tuple(float(c) for c in _TABLEAU.c)
-_E = tuple(float(e) for e in _TABLEAU.b_error)
-# the last stage is evaluated at the new point: its row is b_sol (first same as last)
-assert _A[-1] == tuple(float(b) for b in _TABLEAU.b_sol[:6]) and _C[-1] == 1.0
+
+def dense_terms(y0, y1, ymid, f0, f1):
+    """``(a, b, c)`` of the step's dense output y(θ) = (((a θ + b) θ + c) θ + f0) θ + y0,
+    θ ∈ [0, 1]: ``y0``, ``y1`` the states at the ends, ``ymid = y0 + Σ C_MID_j k_j`` the
+    middle point, ``f0``, ``f1`` the first and last stage increments ``h·f`` (any shape)."""
+    a = 2 * (f1 - f0) - 8 * (y1 + y0) + 16 * ymid
+    b = 5 * f0 - 3 * f1 + 18 * y0 + 14 * y1 - 32 * ymid
+    c = f1 - 4 * f0 - 11 * y0 - 5 * y1 + 16 * ymid
+    return a, b, c
 
 
-class StagedDopri5(dfx.AbstractAdaptiveSolver):
-    """:class:`diffrax.Dopri5` for ODE terms with the seven stages unrolled (module doc).
+def dense_at(coef, th):
+    """y(θ) from ``coef = (a, b, c, f0, y0)`` (a tuple or a stacked (5, …) array)."""
+    a, b, c, d, e = coef
+    return (((a * th + b) * th + c) * th + d) * th + e
 
-    ``freeze_above``: if set, every component of the new state that is not finite or has
-    ``|y| ≥ freeze_above`` becomes NaN (once per step, elementwise) — the stacked batch's way of
-    freezing a robot that blew up without touching the others (``stacked.py``).
-    """
 
-    freeze_above: float | None = None
-    term_structure: ClassVar = dfx.ODETerm
-    interpolation_cls: ClassVar[Callable] = dfx.Dopri5.interpolation_cls
+def stack_breaks(jumps, kinks, dtype):
+    """The break times, one row of each kind ``(2, size)`` (jumps, kinks; padded with inf), so
+    that the next of each is one reduction (:func:`next_breaks`)."""
+    size = max(jumps.shape[0], kinks.shape[0])
+    return jnp.stack([jnp.pad(b.astype(dtype), (0, size - b.shape[0]),
+                              constant_values=jnp.inf) for b in (jumps, kinks)])
 
-    def order(self, terms):
-        return 5
 
-    def error_order(self, terms):
-        return 5
+def next_breaks(t, breaks, t1, next_reset=None):
+    """``(jn, kn, rn)``: the first jump, kink and reset instant after ``t`` (inf: none before
+    ``t1`` for a reset, none at all for the others); ``jn`` includes ``rn`` (a reset is a
+    jump). ``breaks`` from :func:`stack_breaks`; ``next_reset(t)`` or None (``rn`` None)."""
+    jn, kn = jnp.min(jnp.where(breaks > t, breaks, jnp.inf), axis=1)
+    rn = None
+    if next_reset is not None:
+        rn = next_reset(t)
+        rn = jnp.where(rn < t1, rn, jnp.inf)
+        jn = jnp.minimum(jn, rn)
+    return jn, kn, rn
 
-    def init(self, terms, t0, t1, y0, args):
-        """FSAL state: the derivative at the start of the next step."""
-        return terms.vf(t0, y0, args)
 
-    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
-        """One step ``t0 → t1``: ``(y1, y_error, dense_info, f(t1, y1), result)``."""
-        # after a jump in the inputs the stored derivative belongs to the old input
-        f0 = jax.lax.cond(made_jump, lambda: terms.vf(t0, y0, args), lambda: solver_state)
-        h = t1 - t0
-        fs = [f0]
-        for i, row in enumerate(_A):
-            yi = y0 + h * _dot(row, fs)
-            fs.append(terms.vf(t1 if i == len(_A) - 1 else t0 + _C[i] * h, yi, args))
-        y1 = yi
-        if self.freeze_above is not None:
-            y1 = jnp.where(jnp.abs(y1) < self.freeze_above, y1, jnp.nan)
-        y_error = h * _dot(_E, fs)
-        # diffrax's dense output takes the stage increments k_i = h f_i
-        dense_info = dict(y0=y0, y1=y1, k=h * jnp.stack(fs))
-        return y1, y_error, dense_info, fs[-1], dfx.RESULTS.successful
-
-    def func(self, terms, t0, y0, args):
-        return terms.vf(t0, y0, args)
+def after_step(y_next, adv, to_jump, jn, rn, reset, y1):
+    """The state a loop carries on with: ``y_next``, or ``reset(jn, y1)`` when the step that
+    ``adv``\\ anced ended on the reset instant ``jn == rn`` (``reset`` None: no resets)."""
+    if reset is None:
+        return y_next
+    return jnp.where(adv & to_jump & (jn == rn), reset(jn, y1), y_next)
