@@ -1,4 +1,4 @@
-"""``wmrsim._forkpool.WarmForkPool``: the plot workers of ``wmrsim run``, the second forked from
+"""``wmrsim.cli._forkpool.WarmForkPool``: the plot workers of ``wmrsim run``, the second forked from
 the first once warm. Each test runs the pool in a fresh Python process (the test process has
 JAX's threads, which a fork must not copy) and checks what it reports: who ran which job, what
 the futures hold, that nothing hangs and no worker is left behind."""
@@ -20,7 +20,7 @@ PRELUDE = textwrap.dedent("""
     import json, os, signal, sys, time
     from concurrent.futures import wait
     from concurrent.futures.process import BrokenProcessPool
-    from wmrsim._forkpool import WarmForkPool
+    from wmrsim.cli._forkpool import WarmForkPool
 
     WARM = []
 
