@@ -59,8 +59,8 @@ def _accepted_keys() -> dict[str, set[str]]:
 
     from wmrsim.inputs import logs, paths, signals
     from wmrsim.kinematics import robot
-    from wmrsim.registry import MODELS
-    from wmrsim.scenario import load, readers, sweep
+    from wmrsim.registry import MODELS, readers
+    from wmrsim.scenario import load, sweep
 
     generic: set[str] = set()
     for entry in MODELS.values():

@@ -10,7 +10,7 @@ from wmrsim.friction import FRICTION_LAWS
 from wmrsim.kinematics.wheels import WHEEL_TYPES
 from wmrsim.models.base import Model
 from wmrsim.registry import GENERIC_PLOTS, MODELS, SOLVERS, get_model_entry, listing
-from wmrsim.scenario.readers import ModelSetup
+from wmrsim.registry.readers import ModelSetup
 from wmrsim.viz.draw import RobotDrawing
 
 EXPECTED_MODELS = {"unicycle", "bicycle", "wheeled", "trailers", "skid_steer", "skid_steer_slip"}

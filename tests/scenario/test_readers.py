@@ -1,4 +1,4 @@
-"""wmrsim.scenario.readers: a scenario's robot, [params] and [options] → the model, its
+"""wmrsim.registry.readers: a scenario's robot, [params] and [options] → the model, its
 parameters and its look; every error names the key."""
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from wmrsim.models.skid_steer import SkidSteer, SkidSteerSlip
 from wmrsim.models.trailers import Trailers
 from wmrsim.models.unicycle import Unicycle
 from wmrsim.registry import MODELS
+from wmrsim.registry.readers import ModelSetup, read_generic, read_skid_steer
 from wmrsim.scenario.load import scenario_from_dict
-from wmrsim.scenario.readers import ModelSetup, read_generic, read_skid_steer
 
 ROOT = Path(__file__).resolve().parents[2]
 GUIDE = ROOT / "scenarios" / "guide1"

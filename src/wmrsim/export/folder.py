@@ -391,7 +391,9 @@ def export_folder(folder, to: str, out=None, **options) -> dict:
     :func:`~wmrsim.export.rosbag.to_rosbag2_robots`). ``options`` go to the writer
     (:func:`~wmrsim.export.to_mcap` etc.). Returns the writer's report with ``notes``
     extended by what :func:`read_run` could not restore."""
-    from . import to_mcap, to_netcdf, to_rosbag2, to_zarr
+    from .mcap_file import to_mcap
+    from .netcdf import to_netcdf, to_zarr
+    from .rosbag import to_rosbag2
 
     if to not in FORMATS:
         from ..errors import suggest

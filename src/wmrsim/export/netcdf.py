@@ -142,14 +142,15 @@ def to_netcdf(obj, path, *, format: str = "NETCDF4") -> dict:
 
 def to_zarr(obj, path) -> dict:
     """Write a Trajectory, BatchTrajectory or Dataset as a Zarr store (a folder) at ``path``,
-    built beside it and renamed over it when complete. Needs the ``zarr`` package, which no
-    wmrsim extra installs (``pip install zarr``): ImportError naming it otherwise."""
+    built beside it and renamed over it when complete. Needs the ``zarr`` package (the ``zarr``
+    extra: ``pip install 'wmrsim[zarr]'``): ImportError naming it otherwise."""
     ds = _as_dataset(obj)
     try:
         import zarr  # noqa: F401
     except ImportError as e:
         raise ImportError("Zarr output needs the zarr package, which is not installed: "
-                          "pip install zarr (or write NetCDF-4: --to netcdf)") from e
+                          "pip install zarr, or the wmrsim[zarr] extra (or write NetCDF-4: "
+                          "--to netcdf)") from e
     with atomic_path(path, folder=True, marker=(".zattrs", ".zgroup", "zarr.json"),
                      what="Zarr") as tmp:
         ds.to_zarr(tmp, mode="w-")

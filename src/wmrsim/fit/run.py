@@ -579,7 +579,7 @@ def _fitted_scenario(res: FitResult, final_free, folder: Path, extra: dict | Non
     if scn.model.name == "wheeled":
         _wheeled_into_robot(raw, res, final_free, extra if extra is not None else {})
         return raw
-    from ..scenario.readers import RENAMED_PARAMS
+    from ..registry.readers import RENAMED_PARAMS
 
     renamed = {new: old for old, new in RENAMED_PARAMS.get(scn.model.name, {}).items()}
     params = raw.setdefault("params", {})

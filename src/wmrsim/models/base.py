@@ -12,7 +12,7 @@ the static part, simulations compile once per model structure; new parameter val
 compiled code. Parameters are frozen pytrees (equinox modules) of floats/arrays.
 
 A model knows physics only: scenario files are read into models and parameters by the scenario
-layer (:mod:`wmrsim.scenario.readers`), and its figures are drawn by :mod:`wmrsim.viz`. The
+layer (:mod:`wmrsim.registry.readers`), and its figures are drawn by :mod:`wmrsim.viz`. The
 engine evaluates ``rhs``/``derived``/``events`` in its own way (e.g. it lowers ``sin`` and
 ``cos`` to fused polynomials, :mod:`wmrsim.sim._lowering`): write them in plain
 ``jax.numpy``.

@@ -2,13 +2,12 @@
 
 * :mod:`.load` — the schema and strict loading: :func:`~.load.load_scenario` →
   :class:`~.load.Scenario`
-* :mod:`.readers` — a model's ``[params]``/``[options]`` → the model and its parameters
 * :mod:`.run` — :func:`~.run.run_scenario`: simulate and write ``<out>/<name>/``
 * :mod:`.sweep` — ``[sweep]`` tables: distributions and per-robot draws
 * :mod:`.sweep_run` — running a sweep: chunks, statistics, figures, files
 
-The submodules are imported on first use (``wmrsim.scenario.readers`` is imported by
-:mod:`wmrsim.registry`, which the loader imports in turn).
+The submodules are imported on first use. A model's ``[params]``/``[options]`` become the
+model through its reader, which the registry holds (:mod:`wmrsim.registry.readers`).
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ model. Loading is strict: an unknown key, an unknown name or a value of the wron
 :class:`~wmrsim.errors.InputError` naming the file, the key and what was expected (with a
 suggestion for near misses). Nothing in a file is evaluated: numbers may be written as
 arithmetic of numbers and ``pi`` (:mod:`wmrsim.expr`). The model's own tables (``[params]``,
-``[options]``) are read by its reader (:mod:`wmrsim.scenario.readers`, named in
+``[options]``) are read by its reader (:mod:`wmrsim.registry.readers`, named in
 :mod:`wmrsim.registry`). Running a scenario is :func:`wmrsim.scenario.run.run_scenario`.
 """
 
@@ -67,7 +67,7 @@ class Scenario:
     """A validated scenario, ready to run (see module docstring).
 
     ``model``, ``params``: the model and its parameter pytree; ``look``: its drawing options
-    (:class:`~wmrsim.scenario.readers.ModelSetup`); ``x0``: initial state by name; ``inputs``:
+    (:class:`~wmrsim.registry.readers.ModelSetup`); ``x0``: initial state by name; ``inputs``:
     signals by input name; ``plots``: the figures to draw; ``raw``: the file's table as read.
     """
 

@@ -389,7 +389,7 @@ def parse_sweep(data, scn, where: str = "sweep") -> SweepSpec:
         kw["percentiles"] = tuple(float(v) for v in pc)
     leaves = _param_leaves(scn.params)
     params = []
-    from .readers import renamed
+    from ..registry.readers import renamed
 
     ptable = data.get("params", {})
     if isinstance(ptable, Mapping):

@@ -26,8 +26,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._float64 import with_float64
-from .errors import InputError
+from .._float64 import with_float64
+from ..errors import InputError
 
 __all__ = ["tracking_cost", "tune_gains"]
 
@@ -41,8 +41,8 @@ def tracking_cost(loop, params, x0s, t_span, *, n_out: int = 41, w_heading: floa
     import jax
     import jax.numpy as jnp
 
-    from .inputs.signals import Table
-    from .sim.integrate import solve_dopri5
+    from ..inputs.signals import Table
+    from ..sim.integrate import solve_dopri5
 
     ts = jnp.linspace(t_span[0], t_span[1], n_out)
     zero = tuple(Table(jnp.zeros(1), jnp.zeros(1)) for _ in loop.input_names)

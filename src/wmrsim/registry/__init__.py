@@ -17,7 +17,7 @@ they meet, with the models, for scenario files, the command line, the docs and t
 
 A :class:`ModelEntry` says everything the file and output layers need about a model besides
 its physics: how a scenario's ``[params]``/``[options]`` become the model
-(:mod:`wmrsim.scenario.readers`), whether it needs a robot table, its own figures and
+(:mod:`wmrsim.registry.readers`), whether it needs a robot table, its own figures and
 animation (:mod:`wmrsim.viz`), and how to draw it in the generic plots. To add a model, write
 its file in ``wmrsim/models/`` and add one entry to :data:`MODELS` (docs/extending.md).
 """
@@ -28,22 +28,22 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
-from .control import CONTROLLERS, get_controller
-from .errors import InputError, suggest
-from .friction import FRICTION_LAWS, get_friction_law
-from .kinematics.wheels import WHEEL_TYPES
-from .models.base import Model
-from .models.bicycle import Bicycle
-from .models.skid_steer import SkidSteer, SkidSteerSlip
-from .models.trailers import Trailers
-from .models.unicycle import Unicycle
-from .models.wheeled import WheeledRobot
-from .scenario import readers
-from .sim.solvers import SOLVERS, get_solver
-from .viz import draw
-from .viz import html as viz_html
-from .viz import skid_steer as viz_skid_steer
-from .viz import trailers as viz_trailers
+from ..control import CONTROLLERS, get_controller
+from ..errors import InputError, suggest
+from ..friction import FRICTION_LAWS, get_friction_law
+from ..kinematics.wheels import WHEEL_TYPES
+from ..models.base import Model
+from ..models.bicycle import Bicycle
+from ..models.skid_steer import SkidSteer, SkidSteerSlip
+from ..models.trailers import Trailers
+from ..models.unicycle import Unicycle
+from ..models.wheeled import WheeledRobot
+from ..sim.solvers import SOLVERS, get_solver
+from ..viz import draw
+from ..viz import html as viz_html
+from ..viz import skid_steer as viz_skid_steer
+from ..viz import trailers as viz_trailers
+from . import readers
 
 __all__ = ["ModelEntry", "MODELS", "FRICTION_LAWS", "SOLVERS", "WHEEL_TYPES", "GENERIC_PLOTS",
            "get_model_entry", "get_friction_law", "get_solver", "listing", "CONTROLLERS",
