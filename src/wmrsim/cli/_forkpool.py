@@ -15,6 +15,18 @@ running ones. A worker that dies (killed, crashed) breaks the pool like
 :class:`~concurrent.futures.ProcessPoolExecutor`'s: its job and every queued one fail with
 :class:`~concurrent.futures.process.BrokenProcessPool`, never a hang.
 
+Why not the standard library's forkserver (a ``ProcessPoolExecutor`` on a ``forkserver``
+context whose ``set_forkserver_preload`` imports matplotlib and draws the first figure)? It
+was measured against this pool on ``wmrsim run`` (three bundled scenarios, three rounds back
+to back, CPU time of the whole process tree, a shared two-core machine under load 10–15): the
+forkserver cost 0.38–1.3 s more CPU per run in 8 of 9 pairs (median +0.55 s, +10–24 % of a
+2.3–4.2 s run) — it is a fresh interpreter, importing numpy and wmrsim again where this pool's
+first worker inherits them — and its first figure came later in the medians (by 0.4–1.3 s,
+within the noise of the wall times); on ``wmrsim fit`` (43–47 s of CPU here) the two were
+alike. Nor does it keep the guarantee for free: after a kill -9 of the main process its
+workers and the server stay alive (each worker holds the server's liveness pipe, so the
+server never sees its client go), so the workers would need a watch of their own all the same.
+
 POSIX only (``os.fork``), and only safe before the calling process has started threads
 (e.g. before JAX is imported). The further workers run ``after_fork(parent_pid)`` first,
 with the first worker's pid: the command line makes each worker die with its parent, so a

@@ -96,7 +96,8 @@ def plot_pool(workers: int = 2):
     matplotlib import. The workers end with this process, however it ends
     (:func:`_die_with_parent`, each with the process that forked it; a kill -9 included), and
     ignore Ctrl-C. Returns None where ``fork`` is unavailable or JAX is already imported; the
-    runs then plot in-process.
+    runs then plot in-process. (The standard library's forkserver with a preload was measured
+    against it: ≈ 0.55 s more CPU per ``wmrsim run``, :mod:`wmrsim.cli._forkpool`.)
     """
     import os
 
