@@ -70,7 +70,9 @@ def test_run_file_with_out_and_no_animation(tmp_path, capsys):
     code, out, err = run(capsys, "run", f, "--out", tmp_path / "o", "--no-animation")
     assert code == 0, err
     folder = tmp_path / "o" / "one"
-    assert sorted(p.name for p in folder.iterdir()) == ["meta.json", "trajectory.csv"]
+    # scenario/: the copies of the scenario file (and its robot file) as run
+    assert sorted(p.name for p in folder.iterdir()) == ["meta.json", "scenario",
+                                                        "trajectory.csv"]
     assert meta(folder)["status"] == "success"
     assert "one: ok" in out and "1/1 scenarios ran to their end" in err
 

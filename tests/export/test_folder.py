@@ -193,8 +193,8 @@ def test_wmrsim_run_then_export_every_format(tmp_path):
 def test_wheel_frames_of_a_wheel_table_robot_turn_with_its_steering(tmp_path, capsys):
     """Ackermann car driven by body inputs: the front-left wheel frame's heading changes by
     exactly the model's own steer_FL column (mod π: the spin about the axle flips the
-    projected x axis), and a scenario edited after the run gives no wheel frames, with a
-    note."""
+    projected x axis), and a scenario edited after the run changes nothing: the folder's
+    own data (meta.json's drawing, the copies under scenario/) give the same file."""
     mcap_reader = pytest.importorskip("mcap.reader")
     src = tmp_path / "car.toml"
     text = (ROOT / "scenarios/examples/ackermann_body_inputs.toml").read_text()
@@ -215,11 +215,12 @@ def test_wheel_frames_of_a_wheel_table_robot_turn_with_its_steering(tmp_path, ca
     d = (psi - psi[0]) - (st - st[0])
     assert np.max(np.abs((d + np.pi / 2) % np.pi - np.pi / 2)) < 1e-12
     assert np.ptp(st) > 0.3                        # it does steer
+    before = (f / "trajectory.mcap").read_bytes()
     src.write_text(src.read_text().replace('description = "', 'description = "edited: '))
     rc, out, _ = cli(capsys, "export", f, "--to", "mcap", "--json")
     rep = json.loads(out)
-    assert rc == 0 and "wheel_FL" not in rep["frames"]
-    assert any("changed since the run" in n for n in rep["notes"])
+    assert rc == 0 and "wheel_FL" in rep["frames"] and rep["notes"] == []
+    assert (f / "trajectory.mcap").read_bytes() == before
 
 
 @pytest.mark.slow

@@ -61,8 +61,8 @@ def test_a_failing_report_keeps_the_trajectory_and_says_why(scenario, tmp_path, 
     x, y = rows[-1, header.index("x")], rows[-1, header.index("y")]
     assert x == pytest.approx(math.sin(0.3) / 0.6, rel=1e-6)
     assert y == pytest.approx((1 - math.cos(0.3)) / 0.6, rel=1e-6)
-    assert {"states.png", "inputs.png", "trajectory.csv", "meta.json"} == \
-        {p.name for p in folder.iterdir()}
+    assert {"states.png", "inputs.png", "trajectory.csv", "meta.json", "scenario"} == \
+        {p.name for p in folder.iterdir()}    # scenario/: the copies of the scenario as run
     assert meta["files"] == sorted(meta["files"], key=meta["files"].index)  # listed as written
     assert set(meta["files"]) == {p.name for p in folder.iterdir()}
 
@@ -85,8 +85,9 @@ def test_a_failing_figure_is_left_out_and_the_others_written(scenario, tmp_path,
     assert meta["report_failures"] == [{"stage": "the plot states.png",
                                         "error": "ValueError: cannot draw 1e308",
                                         "file": "states.png"}]
-    assert {p.name for p in folder.iterdir()} == {"inputs.png", "trajectory.csv", "meta.json"}
-    assert set(meta["files"]) == {"inputs.png", "trajectory.csv", "meta.json"}
+    assert {p.name for p in folder.iterdir()} == {"inputs.png", "trajectory.csv", "meta.json",
+                                                  "scenario"}
+    assert set(meta["files"]) == {"inputs.png", "trajectory.csv", "meta.json", "scenario"}
 
 
 def test_the_command_exits_1_without_a_traceback(scenario, tmp_path, monkeypatch, capsys):

@@ -356,7 +356,8 @@ def test_gif_writer_failing_midway_leaves_no_partial_file(bundled, tmp_path, mon
     meta = json.loads((folder / "meta.json").read_text())
     assert [(f["stage"], f["error"]) for f in meta["report_failures"]] == [
         ("the animation (animation.gif)", "OSError: encoder crashed midway")]
-    assert sorted(p.name for p in folder.iterdir()) == ["meta.json", "trajectory.csv"]
+    assert sorted(p.name for p in folder.iterdir()) == ["meta.json", "scenario",
+                                                        "trajectory.csv"]
     assert (folder / "trajectory.csv").read_bytes() != b"previous"
     assert leftovers(folder) == []
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["p1_gif"]
@@ -437,9 +438,10 @@ def test_rerun_replaces_the_previous_results_and_cleans_up_killed_runs(bundled, 
     assert res.ok and res.folder == folder
     assert sorted(p.name for p in out.iterdir()) == sorted([live.name, other.name, "p1_re"])
     assert sorted(json.loads((folder / "meta.json").read_text())["files"]) == [
-        "meta.json", "trajectory.csv"]
+        "meta.json", "scenario", "trajectory.csv"]
     assert sorted(p.name for p in folder.iterdir()) == ["meta.json", "notes.txt",
-                                                        "older_notes.txt", "trajectory.csv"]
+                                                        "older_notes.txt", "scenario",
+                                                        "trajectory.csv"]
     assert (folder / "notes.txt").read_text() == "mine"
     assert (folder / "trajectory.csv").read_text() != "previous"
     assert all(f.parent == folder and f.exists() for f in res.files)
@@ -459,6 +461,7 @@ def test_a_killed_swap_is_put_back_before_the_next_run(bundled, tmp_path):
     run_scenario(scn, out)
     assert sorted(p.name for p in out.iterdir()) == ["p1_swap"]
     assert sorted(p.name for p in (out / "p1_swap").iterdir()) == ["meta.json", "notes.txt",
+                                                                  "scenario",
                                                                   "trajectory.csv"]
 
 
@@ -495,7 +498,7 @@ def test_diverging_simulation_writes_what_it_computed(bundled, tmp_path):
     # the solver either steps into the blow-up (non-finite state) or stalls at the tan
     # singularity (too many steps); both are failures with a message
     assert meta["message"] and meta["message"] == res.trajectory.message
-    assert sorted(meta["files"]) == ["meta.json", "trajectory.csv"]
+    assert sorted(meta["files"]) == ["meta.json", "scenario", "trajectory.csv"]
     header, data = read_csv(folder / "trajectory.csv")
     t = column(header, data, "t")
     assert np.all(np.isfinite(data[:, : 1 + 3]))  # t and the states kept are finite

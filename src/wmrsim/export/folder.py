@@ -2,17 +2,24 @@
 
 A run folder holds ``trajectory.csv`` (header ``t,<columns>``) and ``meta.json`` (model,
 params, status, message, stats, ``columns``: name → unit, and ``column_groups``: which
-columns are states, inputs and derived); :func:`read_run` rebuilds the
-:class:`~wmrsim.sim.Trajectory`. A sweep folder holds ``summary.json`` and
-``trajectories.npz``; :func:`read_sweep` gives its kept robots as an :class:`xarray.Dataset`
-(:func:`wmrsim.scenario.sweep_run.kept_dataset`'s layout) plus the final values and sampled
-values of every robot along ``all_robots``.
+columns are states, inputs and derived), and describes itself (docs/scenarios.md): ``meta.json``
+keeps the robot's drawing, the pose and steering columns and a path scenario's requested path
+as data, and ``scenario/`` holds copies of the scenario file and the files it names.
+:func:`read_run_folder` is the one reader of a run folder — for ``wmrsim export`` here and
+``wmrsim view`` (:mod:`wmrsim.scenario.viewer`) alike — with one set of column rules
+(:func:`trajectory_of`); it reads nothing outside the folder. A sweep folder holds
+``summary.json`` and ``trajectories.npz``; :func:`read_sweep` gives its kept robots as an
+:class:`xarray.Dataset` (:func:`wmrsim.scenario.sweep_run.kept_dataset`'s layout) plus the
+final values and sampled values of every robot along ``all_robots``.
 """
 
 from __future__ import annotations
 
 import csv
 import json
+import os
+import stat
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -20,8 +27,8 @@ import numpy as np
 from ..errors import InputError, shown
 from ..sim.trajectory import Trajectory
 
-__all__ = ["read_run", "read_sweep", "sweep_robots", "folder_kind", "export_folder",
-           "FORMATS"]
+__all__ = ["read_run", "read_run_folder", "RunFolder", "trajectory_of", "scenario_copy",
+           "read_sweep", "sweep_robots", "folder_kind", "export_folder", "FORMATS"]
 
 #: ``--to`` formats: name → (what it is, default file name in the folder).
 FORMATS = {"mcap": ("MCAP for Foxglove", "trajectory.mcap"),
@@ -51,9 +58,6 @@ def plain_file(p: Path, limit: int) -> None:
     :class:`InputError` naming it when it is missing, a symbolic link (an output folder's
     files are read as plain files only, never through a link), a FIFO, a device or a folder,
     or too large. Nothing is opened, so a FIFO cannot block the reader."""
-    import os
-    import stat
-
     try:
         st = os.lstat(p)
     except FileNotFoundError:
@@ -187,8 +191,6 @@ def folder_kind(folder) -> str:
     if not f.is_dir():
         raise InputError("not found or not a folder; expected an output folder of "
                          "`wmrsim run` or `wmrsim sweep`", str(f))
-    import os
-
     there = os.path.lexists    # a link or FIFO is "there": its reader says what is wrong
     if there(f / "meta.json") and there(f / "trajectory.csv"):
         return "run"
@@ -198,25 +200,94 @@ def folder_kind(folder) -> str:
                      "trajectories.npz (a sweep)", str(f))
 
 
+@dataclass(frozen=True)
+class RunFolder:
+    """A run folder as :func:`read_run_folder` reads it — everything its viewer and its
+    exports need, from the folder alone.
+
+    Attributes
+    ----------
+    path: the folder.
+    meta: ``meta.json`` as read (a dict).
+    trajectory: the :class:`~wmrsim.sim.Trajectory` of ``trajectory.csv`` (the column rules
+        of :func:`trajectory_of`).
+    drawing: the robot's :class:`~wmrsim.viz.draw.RobotDrawing` from ``meta.json``'s
+        ``drawing.geometry`` (data), or None where the folder has none.
+    drawing_source: ``"robot"`` (drawn from the scenario's robot table: its wheels are the
+        exports' wheel frames), ``"model"`` (from the model's parameters) or None.
+    pose_columns, steer_columns: the columns of the drawn pose ``(x, y, θ)`` and of the
+        steering groups (empty when the folder does not say).
+    planned_path: a path scenario's requested path ``(t (m,) [s], pose (m, 3) [m, m, rad])``,
+        or None.
+    scenario_copy: the copy of the scenario file as run, inside the folder, checked
+        (:func:`scenario_copy`), or None.
+    scenario_files: every copied file (the scenario first), inside the folder.
+    missing: what the folder lacks or could not give (an earlier wmrsim's folder), in
+        words, by what: ``"column_groups"``, ``"drawing"``, ``"scenario_copy"``.
+    """
+
+    path: Path
+    meta: dict
+    trajectory: Trajectory
+    drawing: object | None
+    drawing_source: str | None
+    pose_columns: tuple[str, ...]
+    steer_columns: tuple[str, ...]
+    planned_path: tuple[np.ndarray, np.ndarray] | None
+    scenario_copy: Path | None
+    scenario_files: tuple[Path, ...]
+    missing: dict
+
+    @property
+    def notes(self) -> tuple[str, ...]:
+        """Every entry of ``missing``, in words."""
+        return tuple(self.missing.values())
+
+    @property
+    def described(self) -> bool:
+        """True for a folder that describes itself (written since ``meta.json`` holds
+        ``drawing``); False for an earlier wmrsim's folder."""
+        return "drawing" in self.meta
+
+
 def read_run(folder) -> tuple[Trajectory, list[str]]:
     """The :class:`~wmrsim.sim.Trajectory` of a run folder, and notes on what could not be
-    restored. The values are the CSV's (``repr`` of each float: exact). Without
-    ``column_groups`` in ``meta.json`` (folders of an earlier wmrsim) every column is taken as
-    a state, and a note says so. Raises :class:`InputError` naming the file and what is wrong
-    (a column of ``meta.json`` missing from the CSV, a row of the wrong length, a value that
-    is not a number)."""
+    restored (:func:`read_run_folder`'s ``trajectory`` and the notes on its columns). The
+    values are the CSV's (``repr`` of each float: exact). Raises :class:`InputError` naming
+    the file and what is wrong (a column of ``meta.json`` missing from the CSV, a row of the
+    wrong length, a value that is not a number)."""
     f = Path(folder)
     folder_kind(f)
     meta = read_json(f / "meta.json")
-    cols = column_units(meta, str(f / "meta.json"))
-    csv_path = f / "trajectory.csv"
+    notes: list[str] = []
+    traj = trajectory_of(f / "trajectory.csv", meta, notes=notes)
+    return traj, notes
+
+
+def trajectory_of(csv_path, meta: dict, model=None, notes: list | None = None) -> Trajectory:
+    """The :class:`~wmrsim.sim.Trajectory` of a run's ``trajectory.csv`` (:func:`read_table`)
+    and its ``meta.json`` (``meta``, a dict) — the one set of column rules of a run folder:
+
+    * ``meta["columns"]`` (column → unit) names columns that must all be in the CSV;
+    * with ``meta["column_groups"]`` (``states``, ``inputs``, ``derived``: lists of columns,
+      each in the CSV), the columns are split as the run wrote them (a closed loop's inputs
+      as applied, its noise derived); columns in no group are left out;
+    * without it (a folder of an earlier wmrsim): by ``model``'s ``state_names`` and
+      ``input_names`` where a model is given (the other columns derived), else every column
+      is a state; a note (appended to ``notes``) says so.
+
+    Units from ``meta["columns"]`` ("" where absent); model, params, stats, status, message
+    and events from ``meta``. :class:`InputError` naming the file and key otherwise."""
+    csv_path = Path(csv_path)
+    where = str(csv_path.parent / "meta.json")
     header, table = read_table(csv_path)
+    cols = column_units(meta, where)
     missing = [c for c in cols if c not in header]
     if missing:
         raise InputError(f"columns {shown(missing)} of meta.json are not in the header",
                          str(csv_path))
     at = {c: i for i, c in enumerate(header)}
-    notes = []
+    notes = [] if notes is None else notes
     groups = meta.get("column_groups")
     if isinstance(groups, dict) and all(isinstance(groups.get(k), list)
                                         for k in ("states", "inputs", "derived")):
@@ -224,16 +295,23 @@ def read_run(folder) -> tuple[Trajectory, list[str]]:
         for k, names in g.items():
             if not all(isinstance(c, str) for c in names):
                 raise InputError(f"{shown(names)}; expected a list of column names",
-                                 f"{f / 'meta.json'}: column_groups.{k}")
+                                 f"{where}: column_groups.{k}")
+    elif model is not None:
+        sn = [c for c in model.state_names if c in at]
+        inn = [c for c in model.input_names if c in at]
+        g = {"states": sn, "inputs": inn,
+             "derived": [c for c in header[1:] if c not in sn and c not in inn]}
+        notes.append("meta.json has no column_groups (an earlier wmrsim wrote it): the "
+                     "columns are split by the model's state and input names")
     else:
         g = {"states": [c for c in header[1:]], "inputs": [], "derived": []}
         notes.append("meta.json has no column_groups (an earlier wmrsim wrote it): every "
-                     "column is exported as a state")
+                     "column is taken as a state")
     for k, names in g.items():
         bad = [c for c in names if c not in at]
         if bad:
             raise InputError(f"columns {shown(bad)} are not in {csv_path.name}",
-                             f"{f / 'meta.json'}: column_groups.{k}")
+                             f"{where}: column_groups.{k}")
 
     def block(names):
         return table[:, [at[c] for c in names]] if names else np.zeros((table.shape[0], 0))
@@ -252,7 +330,119 @@ def read_run(folder) -> tuple[Trajectory, list[str]]:
         stats=stats, status=str(meta.get("status", "success")),
         message=str(meta.get("message", "")),
         events=tuple(meta["events"]) if isinstance(meta.get("events"), list) else ())
-    return traj, notes
+    return traj
+
+
+#: The largest copied scenario or robot file read back [bytes] (the scenario reader's limit).
+MAX_COPY_BYTES = 16 << 20
+
+
+def scenario_copy(folder, meta: dict) -> tuple[Path | None, tuple[Path, ...], str | None]:
+    """The copy of the scenario file a run folder holds (``meta["scenario"]["copy"]``) and
+    every copied file (``meta["scenario"]["files"]``, the scenario first), checked: each a
+    relative name inside ``folder/scenario/`` (no ``..``, not absolute), every folder on the
+    way and the file itself no symbolic link, a plain file of at most
+    :data:`MAX_COPY_BYTES`. Returns ``(copy, files, None)``, or ``(None, (), why)`` for a
+    folder without a copy (an earlier wmrsim's, or a scenario not read from a file) or whose
+    copy fails a check (``why`` in words)."""
+    f = Path(folder)
+    sc = meta.get("scenario") if isinstance(meta.get("scenario"), dict) else {}
+    copy, files = sc.get("copy"), sc.get("files")
+    if copy is None:
+        return None, (), ("meta.json names no copy of the scenario file" if "copy" in sc
+                          else "meta.json has no copy of the scenario file (a folder of an "
+                          "earlier wmrsim)")
+    if not isinstance(files, list) or not files or files[0] != copy:
+        return None, (), (f"meta.json: scenario.files = {_quote(files, 60)} does not list the "
+                          f"copy {_quote(copy, 60)} first")
+    out = []
+    for name in files:
+        if not isinstance(name, str) or not name or "\0" in name:
+            return None, (), f"meta.json: scenario.files holds {_quote(name)}; expected names"
+        rel = Path(name)
+        if rel.is_absolute() or ".." in rel.parts or rel.parts[0] != "scenario":
+            return None, (), (f"meta.json: scenario.files holds {_quote(name, 60)}; expected "
+                              "a name inside the folder's scenario/")
+        p = f
+        for part in rel.parts:
+            p = p / part
+            try:
+                if stat.S_ISLNK(os.lstat(p).st_mode):
+                    return None, (), f"{p} is a symbolic link; the copies are read as plain " \
+                        "files only"
+            except OSError:
+                return None, (), f"the copied file {p} is missing"
+        try:
+            plain_file(p, MAX_COPY_BYTES)
+        except InputError as e:
+            return None, (), str(e)
+        out.append(p)
+    return out[0], tuple(out), None
+
+
+def read_run_folder(folder, model=None) -> RunFolder:
+    """Read a run folder (``meta.json`` + ``trajectory.csv``) into a :class:`RunFolder`: its
+    trajectory (:func:`trajectory_of`; ``model`` splits the columns of an earlier wmrsim's
+    folder without ``column_groups``), the robot's drawing, pose and steering columns and
+    planned path (data in ``meta.json``), and the checked copy of the scenario file
+    (:func:`scenario_copy`). What the folder lacks is in ``notes``; nothing here reads a file
+    outside the folder. :class:`InputError` naming the file and key for a malformed
+    ``meta.json`` or ``trajectory.csv`` (as :func:`read_json`, :func:`read_table`)."""
+    f = Path(folder)
+    if folder_kind(f) != "run":
+        raise InputError("is a sweep folder, not a run; expected meta.json + trajectory.csv",
+                         str(f))
+    mpath = f / "meta.json"
+    meta = read_json(mpath)
+    notes: list[str] = []
+    traj = trajectory_of(f / "trajectory.csv", meta, model, notes)
+    missing = {"column_groups": notes[0]} if notes else {}
+    drawing = source = None
+    dd = meta.get("drawing")
+    if dd is None:
+        missing["drawing"] = ("meta.json has no drawing (a folder of an earlier wmrsim): the "
+                              "robot's geometry is not in the folder")
+    elif not isinstance(dd, dict):
+        raise InputError(f"{_quote(dd, 60)}; expected an object", f"{mpath}: drawing")
+    elif dd.get("geometry") is None:
+        missing["drawing"] = f"the run recorded no drawing ({_quote(dd.get('why', ''), 200)})"
+    else:
+        from ..viz.draw import drawing_from_dict
+
+        drawing = drawing_from_dict(dd["geometry"], f"{mpath}: drawing.geometry")
+        source = dd.get("source")
+        if source not in ("robot", "model"):
+            raise InputError(f"{_quote(source)}; expected 'robot' or 'model'",
+                             f"{mpath}: drawing.source")
+
+    def names(key):
+        v = meta.get(key, [])
+        if not isinstance(v, list) or not all(isinstance(c, str) for c in v):
+            raise InputError(f"{_quote(v, 60)}; expected a list of column names",
+                             f"{mpath}: {key}")
+        return tuple(v)
+
+    planned = None
+    pp = meta.get("planned_path")
+    if pp is not None:
+        try:
+            t = np.asarray(pp["t"], dtype=float)
+            pose = np.asarray(pp["pose"], dtype=float)
+        except (TypeError, KeyError, ValueError):
+            raise InputError("expected {t: [...], pose: [[x, y, theta], ...]} of numbers",
+                             f"{mpath}: planned_path") from None
+        if t.ndim != 1 or pose.shape != (t.size, 3) or not np.all(np.isfinite(pose)) \
+                or not np.all(np.isfinite(t)):
+            raise InputError(f"t of shape {t.shape}, pose of shape {pose.shape}; expected "
+                             "(m,) and (m, 3), finite", f"{mpath}: planned_path")
+        planned = (t, pose)
+    copy, files, why = scenario_copy(f, meta)
+    if why:
+        missing["scenario_copy"] = why
+    return RunFolder(path=f, meta=meta, trajectory=traj, drawing=drawing, drawing_source=source,
+                     pose_columns=names("pose_columns"), steer_columns=names("steer_columns"),
+                     planned_path=planned, scenario_copy=copy, scenario_files=files,
+                     missing=missing)
 
 
 def read_sweep(folder):
@@ -428,7 +618,20 @@ def export_folder(folder, to: str, out=None, **options) -> dict:
                              f"of {to}", "argument options")
         ds = read_sweep(f)
         return (to_netcdf if to == "netcdf" else to_zarr)(ds, target)
-    traj, notes = read_run(f)
+    run = read_run_folder(f)
+    traj = run.trajectory
+    notes = [run.missing["column_groups"]] if "column_groups" in run.missing else []
+    if to in ("mcap", "rosbag2") and run.meta.get("model") == "wheeled":
+        # a wheel table's wheels (and a path scenario's request) are in the folder's data;
+        # the other models' wheel frames come from their parameters (layout_for)
+        if "drawing" not in options and run.drawing is not None:
+            options = dict(options, drawing=run.drawing,
+                           steer_columns=run.steer_columns or None)
+            if run.planned_path is not None and "reference" not in options:
+                options["reference"] = run.planned_path
+        elif "drawing" not in options:
+            notes.append(f"no wheel frames or requested path: {run.missing['drawing']}; "
+                         "rerun the scenario with this wmrsim to have them")
     if traj.status == "failed":
         notes.append(f"the run failed ({traj.message}); the file holds the samples it computed")
     if to == "mcap":

@@ -35,7 +35,7 @@ from .._files import remove_entry, write_error
 from .._signals import checkpoint
 from ..errors import InputError
 
-__all__ = ["OutputFolder"]
+__all__ = ["OutputFolder", "INPUTS_DIR", "named_files", "copy_inputs"]
 
 _STAGING = re.compile(r"^\.(?P<name>.+)\.(?P<kind>partial|old)-(?P<pid>\d+)-[0-9a-z_]+$")
 
@@ -239,3 +239,62 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+#: The folder of a run folder that holds the copies of the scenario and the files it names.
+INPUTS_DIR = "scenario"
+
+
+def named_files(raw, base: Path) -> list[Path]:
+    """The regular files that string values of the scenario table ``raw`` name, relative to
+    ``base`` (the robot file, a path CSV, a log, a reference table), as absolute paths with
+    ``..`` folded into the name (not through links: the layout as the names give it), in
+    order."""
+    out: list[Path] = []
+
+    def walk(v):
+        if isinstance(v, dict):
+            for w in v.values():
+                walk(w)
+        elif isinstance(v, list):
+            for w in v:
+                walk(w)
+        elif isinstance(v, str) and 0 < len(v) < 4096 and "\0" not in v:
+            p = base / v
+            try:
+                if p.is_file():
+                    r = Path(os.path.normpath(os.path.abspath(p)))
+                    if r not in out:
+                        out.append(r)
+            except (OSError, ValueError):
+                pass
+
+    walk(raw)
+    return out
+
+
+def copy_inputs(source: str, raw: dict, folder: Path) -> tuple[str | None, list[str], list[str]]:
+    """Copy the scenario file ``source`` and the files its table ``raw`` names
+    (:func:`named_files`) into ``folder/scenario/`` (:data:`INPUTS_DIR`), keeping their
+    layout relative to one another (a robot file ``../robots/r.toml`` is copied to
+    ``scenario/robots/r.toml`` beside ``scenario/control/s.toml``), so that the copy loads as
+    the run did. Returns the copy's path relative to ``folder`` (None for a scenario not read
+    from a file), the copied files (relative to ``folder``, the scenario first) and the
+    files not copied (over :data:`wmrsim.scenario.files.MAX_FILE_BYTES`), by source."""
+    from .._files import atomic_write_bytes
+    from .files import MAX_FILE_BYTES
+
+    if not source or source == "<dict>" or not Path(source).is_file():
+        return None, [], []
+    src = Path(os.path.normpath(os.path.abspath(source)))
+    named = [p for p in named_files(raw, src.parent) if p != src]
+    big = [str(p) for p in named if p.stat().st_size > MAX_FILE_BYTES]
+    named = [p for p in named if str(p) not in big]
+    root = Path(os.path.commonpath([src.parent, *(p.parent for p in named)]))
+    copied = []
+    for p in [src, *named]:
+        rel = Path(INPUTS_DIR) / p.relative_to(root)
+        (folder / rel).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(folder / rel, p.read_bytes())
+        copied.append(rel.as_posix())
+    return copied[0], copied, big

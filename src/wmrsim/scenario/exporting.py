@@ -1,10 +1,13 @@
-"""What an export of a run takes from the run's scenario file: the robot drawing and steering
-columns of a wheel-table robot (its wheel frames) and a path scenario's requested path.
+"""What an export of an *earlier wmrsim's* run folder takes from the run's scenario file: the
+robot drawing and steering columns of a wheel-table robot (its wheel frames) and a path
+scenario's requested path.
 
-The exporters (:mod:`wmrsim.export`) read results only; the wheel layout of a ``wheeled`` robot
-and its requested path are in the scenario, not in ``trajectory.csv``. They are taken from
-the scenario file only while it still describes the run: its table read now must equal the
-one the run recorded (``meta.json`` → ``scenario.file``).
+A run folder written now describes itself: ``meta.json`` holds the drawing, the steering
+columns and the planned path as data, and :func:`wmrsim.export.export_folder` reads them from
+the folder alone (:func:`wmrsim.export.folder.read_run_folder`). Folders written before that
+lack them; for those, they are taken from the scenario file only while it still describes the
+run: its table read now must equal the one the run recorded (``meta.json`` →
+``scenario.file``).
 """
 
 from __future__ import annotations
@@ -24,8 +27,10 @@ def scenario_extras(folder) -> tuple[dict | None, str | None]:
     ``steer_columns`` the model's, ``reference`` ``(t, pose)`` of a path scenario; ``(None,
     why)`` when the scenario file is gone, no longer reads, or changed since the run;
     ``(None, None)`` for other models (the bicycle's and skid-steer's wheels come from their
-    parameters) and for folders without a readable ``meta.json``. The file is found at the
-    ``scenario.source`` the run recorded (relative to the current folder when relative)."""
+    parameters), for folders without a readable ``meta.json``, and for folders that describe
+    themselves (``drawing`` in ``meta.json``: the export reads it from the folder). The file
+    is found at the ``scenario.source`` the run recorded (relative to the current folder when
+    relative)."""
     from ..export.folder import read_json
 
     folder = Path(folder)
@@ -34,7 +39,7 @@ def scenario_extras(folder) -> tuple[dict | None, str | None]:
         src, raw = meta["scenario"]["source"], meta["scenario"]["file"]
     except (InputError, KeyError, TypeError):   # the export itself says what is wrong
         return None, None
-    if meta.get("model") != "wheeled":
+    if meta.get("model") != "wheeled" or "drawing" in meta:
         return None, None
     no = "no wheel frames or reference path: "
     if not isinstance(src, str) or not Path(src).is_file():

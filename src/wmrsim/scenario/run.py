@@ -35,10 +35,11 @@ from ..errors import InputError
 from ..registry import get_model_entry
 from ..sim.trajectory import Trajectory
 from ..viz.plots import Skipped, generic_figure, generic_skip_reason, render_generic
-from ._outdir import OutputFolder
+from ._outdir import INPUTS_DIR, OutputFolder, copy_inputs
 from .load import Scenario, plant_of
 
-__all__ = ["RunResult", "run_scenario", "check_animation", "drawing", "figures"]
+__all__ = ["RunResult", "run_scenario", "check_animation", "drawing", "drawing_data", "figures",
+           "INPUTS_DIR"]
 
 
 @dataclass
@@ -186,6 +187,18 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
     }
     if "solver_choice" in traj.stats:
         meta["solver_choice"] = traj.stats["solver_choice"]
+    # the folder describes itself: what its viewer and exporters need, as data and copies
+    copy, copied, not_copied = copy_inputs(scn.source, scn.raw, folder)
+    meta["scenario"].update(copy=copy, files=copied)
+    if copy is not None:
+        files.append(folder / INPUTS_DIR)
+    if not_copied:
+        meta["scenario"]["not_copied"] = not_copied
+    meta["pose_columns"] = list(plant_of(scn)[0].pose_names)
+    meta["steer_columns"] = list(_steer_columns(scn))
+    if scn.path is not None:
+        meta["planned_path"] = {"t": np.asarray(scn.path.t, dtype=float).tolist(),
+                                "pose": np.asarray(scn.path.pose, dtype=float).tolist()}
     # From here on the simulation's result is on disk: a report or a figure that fails is
     # recorded (meta.json: status "failed", report_failures) and costs only itself.
     failures: list[dict] = []
@@ -247,6 +260,10 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
     if "path" in scn.plots or anim_fmt is not None:
         with guard("the robot's drawing"):
             robot_drawing = drawing(scn)
+    try:    # for the viewer and the exports; a model without one is drawn from its columns
+        meta["drawing"] = drawing_data(scn, robot_drawing)
+    except Exception as e:  # noqa: BLE001 - the folder says why it has no drawing
+        meta["drawing"] = {"geometry": None, "why": f"{type(e).__name__}: {str(e)[:200]}"}
     _write_plots(scn, traj, folder, files, robot_drawing, executor,
                  skip=_PATH_PLOTS if early else (), futures=pending, skipped=skipped,
                  guard=guard)
@@ -299,6 +316,36 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
     write_json(folder / "meta.json", meta)
     files.append(folder / "meta.json")
     return RunResult(scn, traj, folder, files, meta)
+
+
+def drawing_data(scn: Scenario, robot_drawing=None) -> dict:
+    """What ``meta.json`` keeps of the robot's drawing (``drawing``): ``geometry``, the
+    drawing (default :func:`drawing`) as data (:func:`wmrsim.viz.draw.drawing_as_dict`, with
+    the robot's wheel table where the wheels steer through it), and ``source``: ``"robot"``
+    when it is drawn from the scenario's robot table (its wheels are then the exports' wheel
+    frames), ``"model"`` when from the model's parameters."""
+    from ..viz.draw import drawing_as_dict
+
+    d = drawing(scn) if robot_drawing is None else robot_drawing
+    table = _robot_table(scn) if d.coupling is not None else None
+    return {"geometry": drawing_as_dict(d, table),
+            "source": "robot" if scn.robot is not None else "model"}
+
+
+def _robot_table(scn: Scenario) -> dict | None:
+    """The scenario's robot table as read (an inline ``[robot]`` table, or the robot file's
+    table with its default name), or None without a robot."""
+    rd = (scn.raw or {}).get("robot")
+    if isinstance(rd, dict):
+        return dict(rd)
+    if isinstance(rd, str) and scn.source not in ("", "<dict>"):
+        from .files import read_toml
+
+        p = Path(scn.source).parent / rd
+        data = dict(read_toml(p))
+        data.setdefault("name", p.stem)
+        return data
+    return None
 
 
 def _is_loop(scn: Scenario) -> bool:

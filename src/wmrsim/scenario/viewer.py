@@ -19,7 +19,7 @@ from ..sim.trajectory import Trajectory
 from .load import plant_of
 
 __all__ = ["VIEWER_FILE", "run_page", "write_run_viewer", "sweep_page", "write_sweep_viewer",
-           "read_trajectory_csv", "view_folder"]
+           "read_trajectory_csv", "scenario_of_folder", "run_folder_page", "view_folder"]
 
 #: The viewer's file name in an output folder.
 VIEWER_FILE = "viewer.html"
@@ -118,44 +118,14 @@ def write_sweep_viewer(summary: dict, data, folder: str | Path, scn=None) -> Pat
 
 
 def read_trajectory_csv(path: str | Path, meta: dict, model=None) -> Trajectory:
-    """A :class:`Trajectory` from a run's ``trajectory.csv`` and ``meta.json`` (dict):
-    columns split into states and inputs by ``meta["column_groups"]`` where it has them,
-    else by ``model`` (the rest derived; without a model, every column is "derived"),
-    units from ``meta["columns"]``, status and message from meta. Raises
-    :class:`InputError` naming the file for a malformed table."""
-    from ..export.folder import column_units, read_table
+    """A :class:`Trajectory` from a run's ``trajectory.csv`` and ``meta.json`` (dict), by the
+    one set of column rules of a run folder (:func:`wmrsim.export.folder.trajectory_of`):
+    split into states, inputs and derived by ``meta["column_groups"]``, else (an earlier
+    wmrsim's folder) by ``model``'s names, else every column a state; units, status, message
+    and events from meta. Raises :class:`InputError` naming the file for a malformed table."""
+    from ..export.folder import trajectory_of
 
-    p = Path(path)
-    head, table = read_table(p)
-    units = column_units(meta, str(p.parent / "meta.json"), required=False)
-    names = head[1:]
-    col = {nm: table[:, j + 1] for j, nm in enumerate(names)}
-    groups = meta.get("column_groups")
-    if isinstance(groups, dict) and all(isinstance(groups.get(k), list)
-                                        for k in ("states", "inputs")):
-        # as the run wrote them (a closed loop's inputs as applied, its noise derived)
-        for k in ("states", "inputs"):
-            if not all(isinstance(n, str) for n in groups[k]):
-                raise InputError(f"{groups[k]!r:.60}; expected a list of column names",
-                                 f"{p.parent / 'meta.json'}: column_groups.{k}")
-        sn = [n for n in groups["states"] if n in col]
-        inn = [n for n in groups["inputs"] if n in col]
-    else:
-        sn = [n for n in (model.state_names if model is not None else ()) if n in col]
-        inn = [n for n in (model.input_names if model is not None else ()) if n in col]
-    dn = [n for n in names if n not in sn and n not in inn]
-
-    def block(ns):
-        return np.column_stack([col[n] for n in ns]) if ns else np.zeros((table.shape[0], 0))
-
-    return Trajectory(
-        t=table[:, 0], x=block(sn), u=block(inn), derived=block(dn), state_names=tuple(sn),
-        state_units=tuple(units.get(n, "") for n in sn), input_names=tuple(inn),
-        input_units=tuple(units.get(n, "") for n in inn), derived_names=tuple(dn),
-        derived_units=tuple(units.get(n, "") for n in dn), model=str(meta.get("model", "")),
-        params=meta["params"] if isinstance(meta.get("params"), dict) else {},
-        stats=meta["stats"] if isinstance(meta.get("stats"), dict) else {},
-        status=str(meta.get("status", "success")), message=str(meta.get("message", "")))
+    return trajectory_of(path, meta, model)
 
 
 def _read_json(p: Path) -> dict:
@@ -167,8 +137,8 @@ def _read_json(p: Path) -> dict:
 
 
 def _scenario_of(source: str | None, sweep: bool):
-    """The scenario a folder was written from, if its file is still where it was; else
-    ``(None, note)``."""
+    """The scenario an earlier wmrsim's folder was written from, if its file is still where
+    it was (relative names: from the current folder); else ``(None, note)``."""
     if not isinstance(source, str) or not source or not Path(source).is_file():
         return None, (f"the scenario file {source!r} was not found: the robot is drawn as a "
                       "generic disc and no planned path is shown")
@@ -185,12 +155,114 @@ def _scenario_of(source: str | None, sweep: bool):
                       "generic disc and no planned path is shown")
 
 
+def scenario_of_folder(run):
+    """The scenario of a run folder (a :class:`wmrsim.export.folder.RunFolder`) loaded from
+    the folder's own copy of its scenario file, as run: ``(scenario, None)``, or ``(None,
+    why)`` when the folder has no copy, the copy names a file that is not among the folder's
+    copies (a file outside the folder, a link), no longer loads, or differs from the table
+    the run recorded (``meta.json`` → ``scenario.file``). Reads nothing outside the folder."""
+    import json
+    import os
+
+    from ._outdir import named_files
+    from .files import read_toml
+    from .load import load_scenario
+
+    if run.scenario_copy is None:
+        return None, run.missing.get("scenario_copy", "the folder holds no scenario copy")
+    copy = run.scenario_copy
+    try:
+        raw = read_toml(copy)
+    except InputError as e:
+        return None, f"the folder's copy of the scenario does not read ({e})"
+    ours = {Path(os.path.normpath(os.path.abspath(p))) for p in run.scenario_files}
+    outside = [p for p in named_files(raw, copy.parent) if p not in ours]
+    if outside:
+        return None, (f"the folder's copy of the scenario names {str(outside[0])[:80]!r}, "
+                      "which is not one of the folder's copies; it is not loaded")
+    try:
+        scn = load_scenario(copy)
+    except InputError as e:
+        return None, f"the folder's copy of the scenario no longer loads ({e})"
+    recorded = (run.meta.get("scenario") or {}).get("file")
+    if json.loads(json.dumps(scn.raw, default=str)) != recorded:
+        return None, "the folder's copy of the scenario differs from the table the run recorded"
+    return scn, None
+
+
+def _data_page(run, title: str, why: str):
+    """The page of a run folder drawn from its data alone (no scenario): the robot as the
+    drawing in ``meta.json`` at the pose columns, the planned path, the reference outline of
+    a closed loop; a generic disc, said in the notes, for a folder without a drawing."""
+    from ..viz import html as H
+    from ..viz.draw import unicycle_drawing
+
+    traj = run.trajectory
+    pose = run.pose_columns or ("x", "y", "theta")
+    notes = [why]
+    d = run.drawing
+    if d is None:
+        d = unicycle_drawing()
+        notes.append(f"{run.missing.get('drawing', 'the folder holds no drawing')}: the robot "
+                     "is drawn as a generic disc")
+    elif tuple(pose) != ("x", "y", "theta"):
+        notes.append("drawn from the folder's data: the model's own layers (its trailers, its "
+                     "forces) need the scenario")
+    have = set(pose) <= set(traj.names)
+    idx = H.frame_indices(traj.t, H.MAX_FRAMES, H.finite_rows(traj, pose) if have else None)
+    layers = []
+    if have:
+        layers = H.reference_layers(d, traj, idx) + H.drawing_layers(
+            d, traj, idx, run.steer_columns or None, pose_names=tuple(pose))
+    else:
+        notes.append(f"no pose columns {', '.join(pose)} in trajectory.csv: no robot drawn")
+    planned = None if run.planned_path is None else run.planned_path[1]
+    return H.run_page_data(traj, layers, idx, title=title, planned=planned,
+                           csv_name="trajectory.csv", notes=notes)
+
+
+def run_folder_page(folder) -> dict:
+    """The page data of a run folder (``meta.json`` + ``trajectory.csv``), from the folder
+    alone: the scenario loaded from the folder's copy (:func:`scenario_of_folder`) draws
+    the page as the run did (:func:`run_page`); without a usable copy, the drawing and
+    planned path kept in ``meta.json`` (:func:`_data_page`); a folder of an earlier wmrsim
+    (no ``drawing`` in ``meta.json``) is drawn from the scenario file it names while that is
+    still there, else as a generic disc — the notes say which."""
+    import os
+
+    from ..export.folder import corrupt, read_json, read_run_folder
+
+    f = Path(folder)
+    meta = read_json(f / "meta.json")
+    if not os.path.lexists(f / "trajectory.csv"):
+        raise InputError("missing trajectory.csv", str(f))
+    sc = meta.get("scenario") if isinstance(meta.get("scenario"), dict) else {}
+    title = str(sc.get("name", f.name))
+    if "drawing" in meta:
+        run = read_run_folder(f)
+        scn, why = scenario_of_folder(run)
+    else:   # an earlier wmrsim's folder: its scenario file, if it is still where it was
+        scn, why = _scenario_of(sc.get("source"), sweep=False)
+        run = read_run_folder(f, None if scn is None else scn.model)
+        if scn is None:
+            why = f"a folder of an earlier wmrsim, without the robot's drawing: {why}"
+            return _data_page(run, title, why)
+    if scn is None:
+        return _data_page(run, title, f"drawn from the folder's data ({why})")
+    notes = [] if run.described else [
+        f"a folder of an earlier wmrsim: the robot is drawn from the scenario file "
+        f"{sc.get('source')} as it reads now"]
+    with corrupt(f, "meta.json and trajectory.csv (for the scenario they name)"):
+        return run_page(scn, run.trajectory, notes=notes)
+
+
 def view_folder(folder: str | Path, out: str | Path | None = None) -> Path:
     """Write the viewer of an output folder that ``wmrsim run`` or ``wmrsim sweep`` wrote
     (``meta.json`` + ``trajectory.csv``, or ``summary.json`` + ``trajectories.npz``) to
-    ``out`` (default ``folder/viewer.html``), atomically; returns its path. The scenario is
-    read again from the file named in the folder (relative names: from the current folder);
-    when it is gone, the page says so and draws a generic robot."""
+    ``out`` (default ``folder/viewer.html``), atomically; returns its path. A run folder is
+    read from the folder alone, from any current folder (:func:`run_folder_page`); a sweep's
+    scenario is read again from the file named in ``summary.json`` (relative names: from the
+    current folder), and when it is gone the page says so and draws no robot."""
     f = Path(folder)
     if not f.is_dir():
         raise InputError("not a folder; expected an output folder of wmrsim run or sweep",
@@ -214,26 +286,7 @@ def view_folder(folder: str | Path, out: str | Path | None = None) -> Path:
             page["notes"].append(note.replace("drawn as a generic disc and no planned path "
                                               "is shown", "not drawn"))
     elif os.path.lexists(f / "meta.json"):
-        meta = _read_json(f / "meta.json")
-        csv_path = f / "trajectory.csv"
-        if not os.path.lexists(csv_path):
-            raise InputError("missing trajectory.csv", str(f))
-        sc = meta.get("scenario") if isinstance(meta.get("scenario"), dict) else {}
-        scn, note = _scenario_of(sc.get("source"), sweep=False)
-        traj = read_trajectory_csv(csv_path, meta, None if scn is None else scn.model)
-        if scn is not None:
-            with corrupt(f, "meta.json and trajectory.csv (for the scenario they name)"):
-                page = run_page(scn, traj)
-        else:
-            from ..viz import html as H
-            from ..viz.draw import unicycle_drawing
-
-            idx = H.frame_indices(traj.t)
-            d = unicycle_drawing()
-            layers = H.drawing_layers(d, traj, idx) if {"x", "y", "theta"} <= set(
-                traj.names) else []
-            page = H.run_page_data(traj, layers, idx, title=str(sc.get("name", f.name)),
-                                   csv_name="trajectory.csv", notes=[note])
+        page = run_folder_page(f)
     else:
         raise InputError("neither meta.json (a run) nor summary.json (a sweep) is here; "
                          "expected an output folder of wmrsim run or sweep", str(f))

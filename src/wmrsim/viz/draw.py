@@ -45,6 +45,8 @@ __all__ = [
     "RobotDrawing",
     "FramePolygons",
     "drawing_from_robot",
+    "drawing_as_dict",
+    "drawing_from_dict",
     "unicycle_drawing",
     "wheel_steering_from_trajectory",
     "sample_poses",
@@ -223,6 +225,90 @@ def _robot_headings(robot: Robot, steer: np.ndarray) -> np.ndarray:
     cols = [np.broadcast_to(np.asarray(a + b - np.pi / 2, dtype=float), (n,))
             for a, b in zip(tab["alpha"], betas)]
     return np.column_stack(cols) if cols else np.zeros((n, 0))
+
+
+#: The keys of a wheel in :func:`drawing_as_dict`.
+_WHEEL_KEYS = ("x", "y", "psi0", "length", "width", "kind", "group", "offset", "name")
+
+
+def drawing_as_dict(d: RobotDrawing, robot_table: dict | None = None) -> dict:
+    """A :class:`RobotDrawing` as plain JSON data (what a run folder's ``meta.json`` keeps
+    under ``drawing.geometry``): ``body`` (k, 2) [m], ``wheels`` (one object per wheel with
+    the :class:`WheelDrawing` fields, lengths [m], angles [rad]), ``arrow`` [m],
+    ``steering_names``, ``name``, and ``robot``: the robot's wheel table (the robot file's
+    table, data) when the drawing steers its wheels through a coupling — the coupling is
+    rebuilt from it by :func:`drawing_from_dict` — else None. A drawing with a coupling and
+    no ``robot_table`` is an :class:`InputError` (the coupling is code, not data)."""
+    if d.coupling is not None and robot_table is None:
+        raise InputError("the drawing steers its wheels through a coupling function; give "
+                         "the robot's table to rebuild it", "argument robot_table")
+    return {"body": np.asarray(d.body, dtype=float).tolist(),
+            "wheels": [{k: getattr(w, k) for k in _WHEEL_KEYS} for w in d.wheels],
+            "arrow": float(d.arrow), "steering_names": list(d.steering_names),
+            "name": d.name, "robot": robot_table if d.coupling is not None else None}
+
+
+def drawing_from_dict(data, where: str = "drawing") -> RobotDrawing:
+    """The :class:`RobotDrawing` of :func:`drawing_as_dict`'s data (read from a file: every
+    field checked). A ``robot`` table gives the coupling of :func:`drawing_from_robot`
+    (:func:`wmrsim.kinematics.robot_from_dict`). :class:`InputError` naming ``where``'s key
+    for a missing or malformed field."""
+    from ..errors import shown
+
+    if not isinstance(data, dict):
+        raise InputError(f"{shown(data)}; expected an object (a robot drawing)", where)
+
+    def num(v, key):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise InputError(f"{shown(v)}; expected a finite number", f"{where}: {key}")
+        return float(v)
+
+    body = data.get("body")
+    if not isinstance(body, list) or not all(isinstance(r, list) and len(r) == 2 for r in body):
+        raise InputError(f"{shown(body)}; expected a list of [x, y] vertices [m]",
+                         f"{where}: body")
+    body = [[num(a, "body"), num(b, "body")] for a, b in body]
+    ws = data.get("wheels", [])
+    if not isinstance(ws, list):
+        raise InputError(f"{shown(ws)}; expected a list of wheels", f"{where}: wheels")
+    wheels = []
+    for i, w in enumerate(ws):
+        at = f"wheels[{i}]"
+        if not isinstance(w, dict) or set(w) != set(_WHEEL_KEYS):
+            raise InputError(f"{shown(w)}; expected an object with keys "
+                             f"{', '.join(_WHEEL_KEYS)}", f"{where}: {at}")
+        g = w["group"]
+        if g is not None and (isinstance(g, bool) or not isinstance(g, int) or g < 0):
+            raise InputError(f"{shown(g)}; expected a steering group index or null",
+                             f"{where}: {at}.group")
+        if w["kind"] not in WHEEL_KINDS or not isinstance(w["name"], str):
+            raise InputError(f"kind = {shown(w['kind'])}, name = {shown(w['name'])}; expected "
+                             "a wheel kind and a name", f"{where}: {at}")
+        wheels.append(WheelDrawing(
+            **{k: num(w[k], f"{at}.{k}") for k in ("x", "y", "psi0", "length", "width",
+                                                   "offset")},
+            kind=w["kind"], group=g, name=w["name"]))
+    names = data.get("steering_names", [])
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise InputError(f"{shown(names)}; expected a list of names", f"{where}: steering_names")
+    name = data.get("name", "")
+    if not isinstance(name, str):
+        raise InputError(f"{shown(name)}; expected a string", f"{where}: name")
+    coupling = None
+    if data.get("robot") is not None:
+        from ..kinematics.robot import robot_from_dict
+
+        if not isinstance(data["robot"], dict):
+            raise InputError(f"{shown(data['robot'])}; expected a robot table",
+                             f"{where}: robot")
+        robot = robot_from_dict(data["robot"], f"{where}: robot")
+        if len(robot.wheels) != len(wheels) or tuple(robot.steering_names) != tuple(names):
+            raise InputError("the robot table does not match the drawing's wheels and "
+                             "steering", f"{where}: robot")
+        coupling = partial(_robot_headings, robot)
+    return RobotDrawing(body=np.array(body, dtype=float).reshape(-1, 2), wheels=tuple(wheels),
+                        arrow=num(data.get("arrow", 0.0), "arrow"), steering_names=names,
+                        coupling=coupling, name=name)
 
 
 def _disc(radius: float, sides: int = 64) -> np.ndarray:
