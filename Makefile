@@ -21,7 +21,7 @@ pyc: $(STAMP)
 	$(PY) -m compileall -q src
 
 demo: $(STAMP) pyc
-	$(VENV)/bin/wmrsim run scenarios --out out --html
+	$(VENV)/bin/wmrsim run scenarios --out out --html --shared-plotly
 	$(VENV)/bin/wmrsim export out/unicycle_slalom --to mcap -q
 	$(VENV)/bin/wmrsim export out/unicycle_slalom --to rosbag2 -q
 	for f in scenarios/fit/*.toml; do $(VENV)/bin/wmrsim fit "$$f" --out out || exit $$?; done

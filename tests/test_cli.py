@@ -77,6 +77,25 @@ def test_run_file_with_out_and_no_animation(tmp_path, capsys):
     assert "one: ok" in out and "1/1 scenarios ran to their end" in err
 
 
+def test_shared_plotly_writes_one_copy_beside_the_folders_and_needs_html(tmp_path, capsys):
+    pytest.importorskip("plotly")
+    import plotly
+
+    a, b = p1_copy(tmp_path / "scn", "one"), p1_copy(tmp_path / "scn", "two")
+    out = tmp_path / "o"
+    code, _, err = run(capsys, "run", a, b, "--out", out, "--no-animation", "--html",
+                       "--shared-plotly")
+    assert code == 0, err
+    lib = f"plotly-{plotly.__version__}.min.js"
+    assert sorted(p.name for p in out.iterdir()) == sorted([lib, "one", "two"])
+    for name in ("one", "two"):
+        page = (out / name / "viewer.html").read_text()
+        assert f"data-src='../{lib}'" in page and len(page) < 1e6   # no copy inside
+    code, _, err = run(capsys, "run", a, "--out", tmp_path / "p", "--shared-plotly")
+    assert code == 2 and "--shared-plotly" in err and "needs --html" in err
+    assert not (tmp_path / "p").exists()
+
+
 def test_run_folder_runs_every_scenario_and_skips_robot_files(tmp_path, capsys):
     scn = tmp_path / "scn"
     p1_copy(scn, "a")

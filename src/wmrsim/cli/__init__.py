@@ -79,6 +79,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="animation format (mp4 needs ffmpeg); default: the scenario's, gif")
     r.add_argument("--html", action="store_true",
                    help="also write viewer.html, the interactive viewer (needs plotly)")
+    r.add_argument("--shared-plotly", action="store_true",
+                   help="with --html: the pages share one copy of plotly's JavaScript, "
+                   "written once as OUT/plotly-<version>.min.js (keep them beside it); default: "
+                   "every page self-contained")
     r.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     r.set_defaults(fn=cmd_run)
 
@@ -110,6 +114,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "none: in-process)")
     sw.add_argument("--html", action="store_true",
                     help="also write viewer.html, the interactive viewer (needs plotly)")
+    sw.add_argument("--shared-plotly", action="store_true",
+                    help="with --html: the pages share one copy of plotly's JavaScript, "
+                    "written once as OUT/plotly-<version>.min.js (keep them beside it); default: "
+                    "every page self-contained")
     sw.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     sw.set_defaults(fn=cmd_sweep)
 
@@ -135,6 +143,9 @@ def build_parser() -> argparse.ArgumentParser:
     vw.add_argument("folder", metavar="OUT_DIR", help="a folder written by wmrsim run or sweep")
     vw.add_argument("-o", "--output", default=None, metavar="FILE",
                     help="where to write the page (default: OUT_DIR/viewer.html)")
+    vw.add_argument("--shared-plotly", action="store_true",
+                    help="load plotly's JavaScript from one copy written beside OUT_DIR "
+                    "(plotly-<version>.min.js in its parent) instead of embedding it")
     vw.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     vw.set_defaults(fn=cmd_view)
     ft = sub.add_parser("fit", help="fit a scenario's parameters to robot logs (its [fit] "

@@ -16,7 +16,7 @@ def cmd_view(args) -> int:
     _check_viewer("wmrsim view")
     from ..scenario.viewer import view_folder
 
-    p = view_folder(args.folder, args.output)
+    p = view_folder(args.folder, args.output, shared_plotly=args.shared_plotly)
     if not args.quiet:
         print(f"{p} ({p.stat().st_size / 1e6:.1f} MB)")
     return EXIT_OK

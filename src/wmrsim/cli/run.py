@@ -25,6 +25,7 @@ def cmd_run(args) -> int:
     t_start = time.perf_counter()
     if args.html:
         _check_viewer("--html")
+    _shared_needs_html(args)
     from ..scenario.files import find_scenarios, is_sweep_file
 
     files = find_scenarios(args.paths)
@@ -80,7 +81,8 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
         frames = _FrameBar(scn.name) if show else None
         try:
             res = run_scenario(scn, args.out, animation=anim, fmt=args.format,
-                               progress=frames, executor=pool, html=args.html)
+                               progress=frames, executor=pool, html=args.html,
+                               plotly_src=_plotly_src(args))
         except InputError as e:  # found only when running: still name the file
             raise e if str(e).startswith(scn.source) else e.within(scn.source) from None
         finally:
@@ -108,7 +110,8 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
     for scn, spec in sweeps:
         checkpoint()
         try:
-            ok = _sweep(scn, spec, args.out, quiet=args.quiet, html=args.html)
+            ok = _sweep(scn, spec, args.out, quiet=args.quiet, html=args.html,
+                        plotly_src=_plotly_src(args))
         except InputError as e:
             raise e if str(e).startswith(scn.source) else e.within(scn.source) from None
         if not ok:
@@ -126,7 +129,7 @@ def _run_all(args, t_start: float, pool, files, sweep_files) -> int:
 
 
 def _sweep(scn, spec, out, *, quiet: bool, samples=None, seed=None, chunk=None,
-           cluster=None, html: bool = False) -> bool:
+           cluster=None, html: bool = False, plotly_src: str | None = None) -> bool:
     """Run one sweep, print its line; True when no robot failed."""
     import os
 
@@ -136,7 +139,8 @@ def _sweep(scn, spec, out, *, quiet: bool, samples=None, seed=None, chunk=None,
     from ..scenario.sweep_run import warning_line
 
     res = run_sweep(scn, spec, out, samples=samples, seed=seed, chunk=chunk, cluster=cluster,
-                    progress=not quiet and sys.stderr.isatty(), warn=False, html=html)
+                    progress=not quiet and sys.stderr.isatty(), warn=False, html=html,
+                    plotly_src=plotly_src)
     c = res.summary["counts"]
     for f in res.summary.get("report_failures") or []:  # the sweep's data is kept
         _err(f"{scn.source}: {f['stage']} failed: {f['error']}")
@@ -148,6 +152,24 @@ def _sweep(scn, spec, out, *, quiet: bool, samples=None, seed=None, chunk=None,
               f"stopped by an event, {c['failed']} failed in {res.summary['wall_s']:.2f} s → "
               f"{Path(out) / (scn.name + '_sweep')}/", file=sys.stderr)
     return res.ok
+
+
+def _shared_needs_html(args) -> None:
+    if args.shared_plotly and not args.html:
+        raise InputError("needs --html (it shares the viewer pages' copy of plotly)",
+                         "--shared-plotly")
+
+
+def _plotly_src(args) -> str | None:
+    """With ``--html --shared-plotly``: plotly's JavaScript written once into ``--out``
+    (:func:`wmrsim.viz.html.shared_plotly`) and its URL from a page in ``OUT/<name>/``."""
+    if not (args.html and args.shared_plotly):
+        return None
+    from ..viz.html import shared_plotly
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    return "../" + shared_plotly(out)
 
 
 class _FrameBar:
@@ -174,6 +196,7 @@ def cmd_sweep(args) -> int:
     _use_every_core()
     if args.html:
         _check_viewer("--html")
+    _shared_needs_html(args)
     from ..scenario.sweep import load_sweep
 
     _enable_cache()
@@ -182,5 +205,6 @@ def cmd_sweep(args) -> int:
 
     spec = with_overrides(scn, spec, args.samples, args.seed, args.chunk)
     ok = _sweep(scn, spec, args.out, quiet=args.quiet, samples=args.samples, seed=args.seed,
-                chunk=args.chunk, cluster=args.cluster, html=args.html)
+                chunk=args.chunk, cluster=args.cluster, html=args.html,
+                plotly_src=_plotly_src(args))
     return EXIT_OK if ok else EXIT_FAILED

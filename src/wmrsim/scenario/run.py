@@ -103,7 +103,8 @@ def check_animation(scn: Scenario, animation: bool | None = None,
 def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool | None = None,
                  fmt: str | None = None,
                  progress: Callable[[int, int], object] | None = None,
-                 executor=None, html: bool = False) -> RunResult:
+                 executor=None, html: bool = False,
+                 plotly_src: str | None = None) -> RunResult:
     """Simulate a scenario and write its output folder ``out_root/<name>/``.
 
     The files are written into a hidden staging folder beside it, which replaces the previous
@@ -115,7 +116,9 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
     before writing ``meta.json``.
 
     ``html``: also write ``viewer.html``, the interactive viewer (:mod:`.viewer`; needs
-    plotly, ``pip install 'wmrsim[viewer]'``, checked before simulating).
+    plotly, ``pip install 'wmrsim[viewer]'``, checked before simulating); ``plotly_src``: the
+    page loads plotly from that URL (relative to the page; a copy shared by the folders of
+    ``out_root``, :func:`wmrsim.viz.html.shared_plotly`) instead of embedding it.
 
     Returns a :class:`RunResult`; ``result.ok`` is False when the simulation failed (the
     files then hold what was computed, and ``meta.json`` says why). An animation that cannot
@@ -130,7 +133,8 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
     pending: list = []  # plot jobs in the worker processes, writing into the staging folder
     with out as staging:
         try:
-            res = _run_into(scn, staging, anim_fmt, progress, executor, pending, html)
+            res = _run_into(scn, staging, anim_fmt, progress, executor, pending, html,
+                            plotly_src)
             checkpoint()  # a signal whose raise was dropped: the folder is not swapped in
         except BaseException:
             # before the staging folder goes: no worker may still write into it (a cancelled
@@ -148,7 +152,8 @@ def run_scenario(scn: Scenario, out_root: str | Path = "out", *, animation: bool
 
 
 def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
-              pending: list, html: bool = False) -> RunResult:
+              pending: list, html: bool = False,
+              plotly_src: str | None = None) -> RunResult:
     """The run proper, every file written into ``folder`` (the staging folder)."""
     timings: dict[str, float] = {}
     skipped: dict[str, str] = {}
@@ -292,7 +297,7 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
 
         tic = time.perf_counter()
         with guard("the viewer (viewer.html)", folder / "viewer.html"):
-            files.append(write_run_viewer(scn, traj, folder))
+            files.append(write_run_viewer(scn, traj, folder, plotly_src=plotly_src))
         timings["viewer_s"] = time.perf_counter() - tic
     if pending:
         tic = time.perf_counter()

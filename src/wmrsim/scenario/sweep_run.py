@@ -226,7 +226,8 @@ class SweepResult:
 def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
               samples: int | None = None, seed: int | None = None, chunk: int | None = None,
               cluster: str | None = None, progress: bool = False,
-              plots: bool = True, warn: bool = True, html: bool = False) -> SweepResult:
+              plots: bool = True, warn: bool = True, html: bool = False,
+              plotly_src: str | None = None) -> SweepResult:
     """Run a sweep in chunks and write ``<out>/<name>_sweep/`` (``out=None``: write nothing).
 
     Files: ``summary.json`` (counts of statuses and events, the event times per event,
@@ -242,7 +243,9 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
     end time, status and event name.
 
     ``html``: also write ``viewer.html``, the interactive viewer (:mod:`.viewer`; needs
-    plotly, ``pip install 'wmrsim[viewer]'``, checked before any robot runs).
+    plotly, ``pip install 'wmrsim[viewer]'``, checked before any robot runs); ``plotly_src``:
+    the page loads plotly from that URL (a shared copy, as for
+    :func:`~wmrsim.scenario.run.run_scenario`) instead of embedding it.
 
     ``warn``: issue each kind of parameter warning of the robots (e.g. a LuGre
     :class:`~wmrsim.friction.FrictionWarning`) once, as ``"<kind> ×<count> of <N> robots
@@ -303,7 +306,7 @@ def run_sweep(scn, spec: SweepSpec, out: str | Path | None = "out", *,
     bar.close()
     wall = time.perf_counter() - tic
     res = _summarise(scn, spec, results, out_folder, wall, plots, solver, choice, html,
-                     checked)
+                     checked, plotly_src)
     if warn:
         import warnings
 
@@ -389,7 +392,8 @@ def _tracking_summary(results, ok, spec) -> dict:
 
 
 def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice,
-               html: bool = False, checked: list | None = None) -> SweepResult:
+               html: bool = False, checked: list | None = None,
+               plotly_src: str | None = None) -> SweepResult:
     from ..sim.batch import merge_warnings
 
     r0 = results[0]
@@ -460,7 +464,7 @@ def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice,
            "event": event, "t_end": t_end}
     with out_folder as staging:
         _write_sweep(staging, scn, spec, results, res, summary, mean_xy, std_xy, xy, fin_ok,
-                     cols, pose, names, unit, plots, fan, html)
+                     cols, pose, names, unit, plots, fan, html, plotly_src)
         checkpoint()  # a signal whose raise was dropped: the folder is not swapped in
     res.files = [out_folder.target / f.name for f in res.files]
     return res
@@ -468,7 +472,7 @@ def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice,
 
 def _write_sweep(folder: Path, scn, spec, results, res: SweepResult, summary: dict, mean_xy,
                  std_xy, xy, fin_ok, cols, pose, names, unit, plots: bool, fan: dict,
-                 html: bool = False) -> None:
+                 html: bool = False, plotly_src: str | None = None) -> None:
     """The files of a sweep, written into ``folder`` (the staging folder)."""
     from .._files import atomic_write_bytes, write_json
 
@@ -526,7 +530,7 @@ def _write_sweep(folder: Path, scn, spec, results, res: SweepResult, summary: di
         from .viewer import write_sweep_viewer
 
         try:
-            res.files.append(write_sweep_viewer(summary, data, folder, scn))
+            res.files.append(write_sweep_viewer(summary, data, folder, scn, plotly_src))
         except Exception as e:  # noqa: BLE001 - recorded; the data is kept
             failed("the viewer (viewer.html)", e)
             (folder / "viewer.html").unlink(missing_ok=True)

@@ -57,11 +57,14 @@ def run_page(scn, traj: Trajectory, *, csv_name: str | None = "trajectory.csv",
                            controller_states=internal)
 
 
-def write_run_viewer(scn, traj: Trajectory, folder: str | Path, **kw) -> Path:
-    """Write ``folder/viewer.html`` (atomically) for a run of ``scn``; returns its path."""
+def write_run_viewer(scn, traj: Trajectory, folder: str | Path, *,
+                     plotly_src: str | None = None, **kw) -> Path:
+    """Write ``folder/viewer.html`` (atomically) for a run of ``scn``; returns its path.
+    ``plotly_src``: load plotly from that URL (a copy shared by a folder of pages,
+    :func:`wmrsim.viz.html.shared_plotly`) instead of embedding it."""
     from ..viz.html import write_page
 
-    return write_page(Path(folder) / VIEWER_FILE, run_page(scn, traj, **kw))
+    return write_page(Path(folder) / VIEWER_FILE, run_page(scn, traj, **kw), plotly_src)
 
 
 def _sweep_body(scn):
@@ -110,11 +113,13 @@ def sweep_page(summary: dict, data, scn=None) -> dict:
         samples=data["samples"], body=None if scn is None else _sweep_body(scn), notes=notes)
 
 
-def write_sweep_viewer(summary: dict, data, folder: str | Path, scn=None) -> Path:
-    """Write ``folder/viewer.html`` (atomically) for a sweep; returns its path."""
+def write_sweep_viewer(summary: dict, data, folder: str | Path, scn=None,
+                       plotly_src: str | None = None) -> Path:
+    """Write ``folder/viewer.html`` (atomically) for a sweep; returns its path
+    (``plotly_src``: as for :func:`write_run_viewer`)."""
     from ..viz.html import write_page
 
-    return write_page(Path(folder) / VIEWER_FILE, sweep_page(summary, data, scn))
+    return write_page(Path(folder) / VIEWER_FILE, sweep_page(summary, data, scn), plotly_src)
 
 
 def read_trajectory_csv(path: str | Path, meta: dict, model=None) -> Trajectory:
@@ -256,13 +261,16 @@ def run_folder_page(folder) -> dict:
         return run_page(scn, run.trajectory, notes=notes)
 
 
-def view_folder(folder: str | Path, out: str | Path | None = None) -> Path:
+def view_folder(folder: str | Path, out: str | Path | None = None, *,
+                shared_plotly: bool = False) -> Path:
     """Write the viewer of an output folder that ``wmrsim run`` or ``wmrsim sweep`` wrote
     (``meta.json`` + ``trajectory.csv``, or ``summary.json`` + ``trajectories.npz``) to
     ``out`` (default ``folder/viewer.html``), atomically; returns its path. A run folder is
     read from the folder alone, from any current folder (:func:`run_folder_page`); a sweep's
     scenario is read again from the file named in ``summary.json`` (relative names: from the
-    current folder), and when it is gone the page says so and draws no robot."""
+    current folder), and when it is gone the page says so and draws no robot.
+    ``shared_plotly``: the page loads plotly from one copy written beside ``folder``
+    (:func:`wmrsim.viz.html.shared_plotly` in its parent) instead of embedding it."""
     f = Path(folder)
     if not f.is_dir():
         raise InputError("not a folder; expected an output folder of wmrsim run or sweep",
@@ -290,6 +298,12 @@ def view_folder(folder: str | Path, out: str | Path | None = None) -> Path:
     else:
         raise InputError("neither meta.json (a run) nor summary.json (a sweep) is here; "
                          "expected an output folder of wmrsim run or sweep", str(f))
+    from ..viz.html import shared_plotly as shared
     from ..viz.html import write_page
 
-    return write_page(target, page)
+    src = None
+    if shared_plotly:
+        lib = f.resolve().parent
+        name = shared(lib)
+        src = Path(os.path.relpath(lib / name, target.resolve().parent)).as_posix()
+    return write_page(target, page, src)
