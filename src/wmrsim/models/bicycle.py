@@ -45,6 +45,8 @@ class Bicycle(Model):
     """Bicycle model (see module docstring)."""
 
     name: ClassVar[str] = "bicycle"
+    #: car-like controllers read the wheelbase from ``params.d``
+    wheelbase_param: ClassVar[str] = "d"
     description: ClassVar[str] = ("bicycle / rear-drive tricycle kinematics; inputs v [m/s], "
                                   "beta_s [rad]")
     default: BicycleParams = BicycleParams()
