@@ -122,17 +122,17 @@ class ClosedLoop(Model):
                                  f"{', '.join(self.plant.state_names)}", "controller.noise")
         object.__setattr__(self, "noise_states", tuple(self.noise_states))
 
-    def __getattr__(self, attr):
-        """Structure of the plant (a trailer chain's ``n``, a skid-steer's ``friction``) read
-        through the loop, for the plant's own figures and readers."""
-        if attr.startswith("_") or attr in ("plant", "controller", "period", "noise_states",
-                                             "defaults"):
-            raise AttributeError(attr)
-        return getattr(self.plant, attr)
+    #: A closed loop wraps its plant (:attr:`~wmrsim.models.base.Model.is_closed_loop`): the
+    #: robot's own structure (a trailer chain's ``n``, a skid-steer's ``friction``) is read
+    #: from :attr:`plant`, never through the loop.
+    is_closed_loop = True
 
     # -- names ----------------------------------------------------------------------------
     @property
-    def name(self):  # the plant's name: the registry entry (figures, reader) is the plant's
+    def name(self):
+        """The plant's registry name: a run's ``model`` field (``meta.json``, the exports)
+        and the registry entry of its figures and viewer are the plant's. Everything else
+        of the plant is read from :attr:`plant`: the loop forwards no attribute."""
         return self.plant.name
 
     @property
@@ -290,7 +290,8 @@ class ClosedLoop(Model):
         return x, z, x_meas, u[:nu]
 
     def _command(self, t, x_meas, z, u_ext, p, ref):
-        return self.controller.command(self.plant, t, x_meas, z, ref, p.controller, p.plant) + u_ext
+        return self.controller.command(self.plant, t=t, x=x_meas, z=z, ref=ref,
+                                       gains=p.controller, plant_params=p.plant) + u_ext
 
     def _applied(self, t, xa, u, p):
         x, z, x_meas, u_ext = self._split(xa, u)
@@ -317,8 +318,8 @@ class ClosedLoop(Model):
         x, z, x_meas, ref, _cmd, ua = self._applied(t, xa, u, p)
         parts = [plant_rhs(t, x, ua, p.plant)]
         if self._nz:
-            parts.append(self.controller.state_rate(self.plant, t, x_meas, z, ref,
-                                                    p.controller, p.plant))
+            parts.append(self.controller.state_rate(self.plant, t=t, x=x_meas, z=z, ref=ref,
+                                                    gains=p.controller, plant_params=p.plant))
         if self.sampled:
             parts.append(jnp.zeros((2 * self._nu + 1,), xa.dtype))
         return jnp.concatenate(parts)
@@ -332,7 +333,8 @@ class ClosedLoop(Model):
         if self.controller.path_following:   # errors at the nearest point, e_along the lag
             # the controller's own in-order nearest point (its progress window), of the true
             # state: the same point the controller steers onto
-            s_near = self.controller.nearest(self.plant, x, z, ref, p.controller, p.plant)
+            s_near = self.controller.nearest(self.plant, x=x, z=z, ref=ref,
+                                             gains=p.controller, plant_params=p.plant)
             _ea, ec, eh = track_errors(px, py, pth, p.reference.at_s(s_near, ref.ds))
             ea = s_near - ref.s
         else:

@@ -321,7 +321,8 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
     extra = dict(entry.plots)
     if "controller" in data:  # the closed loop's errors and inputs (viz.control)
         extra["control"] = None
-    default_plots = [k for k in entry.generic_plots(model)
+    robot_model = model.plant if model.is_closed_loop else model   # the entry's own model
+    default_plots = [k for k in entry.generic_plots(robot_model)
                      if k != "derived" or model.derived_names] + list(extra)
     if path_obj is not None:
         default_plots += ["poses", "wheel_speeds"]
@@ -484,6 +485,6 @@ def _path_inputs(pd, robot: Robot, base: Path):
 def plant_of(scn: Scenario):
     """``(model, params)`` of the robot itself: the plant of a closed loop (its figures,
     drawing and viewer are the plant's), else the scenario's model and parameters."""
-    if hasattr(scn.model, "controller"):
+    if scn.model.is_closed_loop:
         return scn.model.plant, scn.params.plant
     return scn.model, scn.params

@@ -261,7 +261,7 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
         with guard(f"the animation ({f.name})", f):
             own = get_model_entry(scn.model.name).animation
             if own is not None:
-                own(scn.model.plant_trajectory(traj) if hasattr(scn.model, "controller")
+                own(scn.model.plant_trajectory(traj) if scn.model.is_closed_loop
                     else traj, *plant_of(scn), f, title=scn.name, look=scn.look, fps=scn.fps,
                     max_frames=scn.max_frames, fmt=anim_fmt, progress=progress)
             else:
@@ -302,7 +302,7 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
 
 
 def _is_loop(scn: Scenario) -> bool:
-    return hasattr(scn.model, "controller")
+    return scn.model.is_closed_loop
 
 
 def _loop_options(scn: Scenario) -> dict:
@@ -397,7 +397,7 @@ def _generic_job(scn: Scenario, traj: Trajectory | None, kind: str, robot_drawin
 def _own_plots(scn: Scenario) -> dict:
     """The model's own figures by name (a closed loop adds ``control``)."""
     own = dict(get_model_entry(scn.model.name).plots)
-    if hasattr(scn.model, "controller"):
+    if scn.model.is_closed_loop:
         from ..viz.control import figure_control
 
         own["control"] = figure_control
@@ -407,7 +407,7 @@ def _own_plots(scn: Scenario) -> dict:
 def _own_figure(scn: Scenario, traj: Trajectory, kind: str):
     if kind == "control":
         return _own_plots(scn)[kind](traj, scn.model, scn.params, title=scn.name)
-    if hasattr(scn.model, "controller"):  # the plant's figures of the plant's columns
+    if scn.model.is_closed_loop:  # the plant's figures of the plant's columns
         traj = scn.model.plant_trajectory(traj, reference=True)   # and the reference
     return get_model_entry(scn.model.name).plots[kind](traj, *plant_of(scn),
                                                        title=scn.name, look=scn.look)

@@ -403,7 +403,7 @@ def parse_sweep(data, scn, where: str = "sweep") -> SweepSpec:
         if path not in leaves:
             known = [".".join(p) for p in leaves]
             hint = suggest('.'.join(path), known)
-            loop = hasattr(model, "controller")
+            loop = model.is_closed_loop
             if loop and not hint:      # a closed loop's plant parameter without its prefix
                 near = [k for k in known if k.split(".", 1)[-1] == ".".join(path)]
                 hint = f" (did you mean {near[0]!r}?)" if near else ""

@@ -52,7 +52,7 @@ def run_chunk(scn, spec: SweepSpec, lo: int, hi: int, solver: str,
         n in b.names for n in scn.model.pose_names) else tuple(scn.model.state_names[:2])
     cols = tuple(dict.fromkeys(pose + spec.quantities))
     applied = {n for n in b.input_names if f"{n}_applied" in b.derived_names} \
-        if hasattr(scn.model, "controller") else set()   # a closed loop's: as applied
+        if scn.model.is_closed_loop else set()   # a closed loop's: as applied
     finals = np.stack([b.final(f"{c}_applied" if c in applied else c) for c in cols], axis=1)
     ok = b.ok
     # per-block sums of the pose over time (robots that did not fail, samples they reached)
@@ -94,7 +94,7 @@ def run_chunk(scn, spec: SweepSpec, lo: int, hi: int, solver: str,
 def _applied_plan(scn, names, units):
     """:func:`~wmrsim.control.closed_loop.applied_columns` of a closed loop's batch columns;
     None for any other model."""
-    if not hasattr(scn.model, "controller"):
+    if not scn.model.is_closed_loop:
         return None
     from ..control.closed_loop import applied_columns
 
@@ -115,7 +115,7 @@ def _tracking(scn, spec: SweepSpec, b, p) -> dict:
     trailer chain's ``max_joint_angle`` max |β_i| [rad] and ``jackknife_margin`` (the
     jackknife limit minus it) [rad]. Empty for other models."""
     m = scn.model
-    if not hasattr(m, "controller") or "e_cross" not in b.names:
+    if not m.is_closed_loop or "e_cross" not in b.names:
         return {}
     import jax
     import jax.numpy as jnp
