@@ -3,24 +3,48 @@ parameters, returning the plant model's inputs.
 
 A controller is a small frozen dataclass (its *structure*: options that change the program,
 e.g. which states an LQR regulates) plus pure functions over a separate parameter pytree (its
-gains, an equinox module), in the argument order used everywhere in wmrsim::
+gains, an equinox module). The closed loop (:class:`wmrsim.control.ClosedLoop`) calls, with
+these argument names (so an override keeps them)::
 
-    u = controller.command(plant, t, x, z, ref, p, pp)    x: (n_x,) measured plant state
-                                                          z: (n_z,) controller states
-                                                          ref: RefSample at t
-                                                          p: the controller's parameters
-                                                          pp: the plant's parameters
-                                                          returns (n_u,), the plant's inputs
-    ż = controller.state_rate(plant, t, x, z, ref, p, pp) (n_z,), e.g. an integrator's error
+    u = controller.command(plant, t=t, x=x, z=z, ref=ref, gains=gains,
+                           plant_params=plant_params)                   returns (n_u,)
+    ż = controller.state_rate(plant, t=t, x=x, z=z, ref=ref, gains=gains,
+                              plant_params=plant_params)                returns (n_z,)
+
+============  =========================================================================
+argument      meaning
+============  =========================================================================
+plant         the plant :class:`~wmrsim.models.base.Model`: structure only (static under
+              ``jit``), for its state and input names and declared parameters
+              (:func:`plant_pose`, a car's ``wheelbase_param``), never for its name
+t             time [s], a jax scalar
+x             the measured plant state (n_x,), in ``plant.state_names`` order (with the
+              measurement noise added, when the loop has some)
+z             the controller's own states (n_z,), :meth:`Controller.state_names` (an
+              integrator, a path follower's progress point); (0,) when it has none
+ref           the reference at ``t``, a :class:`~wmrsim.control.reference.RefSample`
+              (pose, speed, curvature, arc length, the curve itself)
+gains         the controller's parameter pytree, as :meth:`Controller.default_params`
+              returns it (its gains; a sweep or ``jax.grad`` varies these)
+plant_params  the plant's parameter pytree, ``plant.default_params()``'s structure: the
+              plant's geometry (a bicycle's wheelbase, a trailer chain's lengths)
+returns       the plant's inputs (n_u,) in ``plant.input_names`` order, before the limits
+              (:meth:`Controller.limit`)
+============  =========================================================================
 
 ``command`` and ``state_rate`` are plain ``jax.numpy`` with no Python branching on traced
-values, so a closed loop (:class:`wmrsim.control.ClosedLoop`) is an ordinary model: the engine
-compiles, batches and differentiates it like any other. Controller states become extra states
-of the closed loop, named by :meth:`Controller.state_names`.
+values, so a closed loop is an ordinary model: the engine compiles, batches and
+differentiates it like any other. Controller states become extra states of the closed loop,
+named by :meth:`Controller.state_names`. A law reads what it needs of the plant from
+``plant_params`` (through a declared parameter such as the bicycle's ``wheelbase_param``) and
+from the plant's names, not by testing which model it is.
 
 To add a controller: one file in ``wmrsim/control/controllers/`` with a subclass of
 :class:`Controller` (its literature reference and equations in the docstring), one entry in
-:data:`wmrsim.control.CONTROLLERS` (docs/control.md).
+:data:`wmrsim.control.CONTROLLERS` (docs/control.md; the minimal one is in
+docs/extending.md). Required: :attr:`~Controller.name`, :attr:`~Controller.description`,
+:meth:`~Controller.default_params` and :meth:`~Controller.command`; everything else has a
+default.
 """
 
 from __future__ import annotations
@@ -113,9 +137,9 @@ class Controller(abc.ABC):
         (integrators) make the controller continuous-only (default: none)."""
         return ()
 
-    def check_reference(self, plant, p, reference,  # noqa: B027 - optional hook
+    def check_reference(self, plant, gains, reference,  # noqa: B027 - optional hook
                         where: str = "controller.reference") -> None:
-        """Host-side check that the controller, with gains ``p``, can follow ``reference``
+        """Host-side check that the controller, with ``gains``, can follow ``reference``
         (its direction of travel, say); :class:`InputError` naming ``where`` otherwise
         (default: any reference)."""
 
@@ -124,11 +148,14 @@ class Controller(abc.ABC):
         """The controller's parameter pytree (gains) for ``plant``: an equinox module."""
 
     @abc.abstractmethod
-    def command(self, plant, t, x, z, ref, p, pp):
-        """The plant's inputs (n_u,) (module docstring)."""
+    def command(self, plant, t, x, z, ref, gains, plant_params):
+        """The plant's inputs (n_u,) at time ``t`` [s] from the measured plant state ``x``
+        (n_x,), the controller's states ``z`` (n_z,), the reference sample ``ref``, the
+        controller's ``gains`` and the plant's ``plant_params`` (module docstring's table)."""
 
-    def state_rate(self, plant, t, x, z, ref, p, pp):
-        """``ż`` (n_z,) of the controller's states (default: none)."""
+    def state_rate(self, plant, t, x, z, ref, gains, plant_params):
+        """``ż`` (n_z,) of the controller's states, same arguments as :meth:`command`
+        (default: none)."""
         import jax.numpy as jnp
 
         return jnp.zeros((0,), dtype=x.dtype)
@@ -148,10 +175,11 @@ class Controller(abc.ABC):
             if not np.all(ok(v)):
                 raise InputError(f"{k} = {v.tolist()}; expected {want}", f"controller.gains.{k}")
 
-    def tracked_pose(self, plant, x, pp):
-        """The pose ``(x, y, θ)`` the controller steers onto the reference, whose errors the
-        closed loop reports (default: the plant's ``pose_names`` states, :func:`plant_pose`;
-        a controller of a trailer chain's tractor returns the tractor's)."""
+    def tracked_pose(self, plant, x, plant_params):
+        """The pose ``(x, y, θ)`` ([m], [m], [rad] jax scalars) of the plant state ``x``
+        (n_x,) that the controller steers onto the reference, whose errors the closed loop
+        reports (default: the plant's ``pose_names`` states, :func:`plant_pose`; a controller
+        of a trailer chain's tractor returns the tractor's, from ``plant_params``)."""
         return plant_pose(plant, x)
 
     def structure_key(self):

@@ -275,33 +275,33 @@ class WheelDrive(WheelSpeedController):
     def validate_params(self, p) -> None:
         self.inner.validate_params(p)
 
-    def command(self, plant, t, x, z, ref, p, pp):
+    def command(self, plant, t, x, z, ref, gains, plant_params):
         """The driven wheels' speeds (n_driven,) [rad/s] for the inner controller's ``(v, ω)``
         at the unicycle point (module docstring)."""
-        u = self.inner.command(self.virtual, t, self.unicycle_state(x, pp), z, ref, p,
-                               self._virtual_params())
-        return wheel_speeds(plant, pp, self.twist(u, pp))
+        u = self.inner.command(self.virtual, t, self.unicycle_state(x, plant_params), z, ref,
+                               gains, self._virtual_params())
+        return wheel_speeds(plant, plant_params, self.twist(u, plant_params))
 
-    def state_rate(self, plant, t, x, z, ref, p, pp):
-        return self.inner.state_rate(self.virtual, t, self.unicycle_state(x, pp), z, ref, p,
-                                     self._virtual_params())
+    def state_rate(self, plant, t, x, z, ref, gains, plant_params):
+        return self.inner.state_rate(self.virtual, t, self.unicycle_state(x, plant_params), z,
+                                     ref, gains, self._virtual_params())
 
     def estimator_states(self, plant):
         return self.inner.estimator_states(self.virtual)
 
-    def check_reference(self, plant, p, reference, where: str = "controller.reference"):
-        self.inner.check_reference(self.virtual, p, reference, where)
+    def check_reference(self, plant, gains, reference, where: str = "controller.reference"):
+        self.inner.check_reference(self.virtual, gains, reference, where)
 
-    def nearest(self, plant, x, z, ref, p, pp):
+    def nearest(self, plant, x, z, ref, gains, plant_params):
         """The inner path follower's in-order nearest point [m] of Q (the unicycle point):
         :meth:`~wmrsim.control.controllers._path.PathFollower.nearest`."""
-        return self.inner.nearest(self.virtual, self.unicycle_state(x, pp), z, ref, p,
-                                  self._virtual_params())
+        return self.inner.nearest(self.virtual, self.unicycle_state(x, plant_params), z, ref,
+                                  gains, self._virtual_params())
 
-    def tracked_pose(self, plant, x, pp):
+    def tracked_pose(self, plant, x, plant_params):
         """The inner controller's tracked pose of the virtual unicycle: Q's (module
         docstring)."""
-        return self.inner.tracked_pose(self.virtual, self.unicycle_state(x, pp),
+        return self.inner.tracked_pose(self.virtual, self.unicycle_state(x, plant_params),
                                        self._virtual_params())
 
     @classmethod

@@ -271,8 +271,8 @@ def reference_warnings(plant, plant_params, ref, u_min, u_max, t_span) -> list[s
     if car:
         b_lo, b_hi = rng("beta_s")
         if math.isfinite(b_lo) or math.isfinite(b_hi):
-            if plant.name == "bicycle":
-                wb = float(plant_params.d)
+            if plant.wheelbase_param is not None:     # the bicycle's d
+                wb = float(getattr(plant_params, plant.wheelbase_param))
             else:
                 from .controllers._car import table_wheelbase
 

@@ -1,9 +1,12 @@
 """What the car-like controllers share: the plants they drive and their wheelbase.
 
-A car-like plant is the ``bicycle`` model (wheelbase ``params.d``) or the ``wheeled`` model of
-a car-like table driven by body inputs (``drive = "body"``, ``steering = "angle"``: inputs
-``v``, ``beta_s``), whose wheelbase :meth:`wmrsim.models.Bicycle.from_robot` reads from the
-table (checking that the table behaves as the bicycle).
+A car-like plant is the ``bicycle`` model or the ``wheeled`` model of a car-like table driven
+by body inputs (``drive = "body"``, ``steering = "angle"``: inputs ``v``, ``beta_s``). The
+wheelbase ``d`` the laws read is the plant's declared wheelbase parameter where it has one
+(:attr:`~wmrsim.models.base.Model.wheelbase_param`: the bicycle's ``params.d``, so a sweep
+over it reaches the controller), else the table's, which
+:meth:`wmrsim.models.Bicycle.from_robot` reads from the table (checking that the table behaves
+as the bicycle) into the gains' ``wheelbase`` field.
 """
 
 from __future__ import annotations
@@ -25,9 +28,10 @@ def check_car(plant, name: str, where: str) -> None:
 
 
 def table_wheelbase(plant) -> float:
-    """The wheelbase [m] of a ``wheeled`` car-like plant (0 for the bicycle: its ``d`` is a
-    parameter)."""
-    if plant.name != "wheeled":
+    """The wheelbase [m] of a car-like wheel table (a plant steered by ``beta_s`` with no
+    wheelbase parameter), stored in the gains; 0 for a plant that declares a wheelbase
+    parameter (the bicycle: :func:`wheelbase` reads that) or does not steer (a unicycle)."""
+    if plant.wheelbase_param is not None or "beta_s" not in plant.input_names:
         return 0.0
     from ...models.bicycle import Bicycle
 
@@ -38,8 +42,11 @@ def table_wheelbase(plant) -> float:
 
 
 def wheelbase(plant, p, pp):
-    """``d`` [m]: the bicycle's parameter, or the table's (stored in the gains)."""
-    return pp.d if plant.name == "bicycle" else p.wheelbase
+    """``d`` [m] for a car-like law, from the controller's gains ``p`` and the plant's
+    parameters ``pp``: the plant's parameter named by its ``wheelbase_param`` (the bicycle's
+    ``pp.d``), or the wheel table's, stored in the gains ``p.wheelbase``."""
+    key = plant.wheelbase_param
+    return p.wheelbase if key is None else getattr(pp, key)
 
 
 class CarController(PathFollower):

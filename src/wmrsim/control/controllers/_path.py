@@ -147,17 +147,17 @@ class PathFollower(Controller):
         """The progress point's arc length ``s_r + s_lag`` [m]."""
         return ref.s + z[0]
 
-    def nearest(self, plant, x, z, ref, p, pp):
+    def nearest(self, plant, x, z, ref, gains, plant_params):
         """Arc length [m] of the curve's point nearest to the tracked point, searched in the
         window around the progress point (module docstring)."""
-        px, py, _th = self.tracked_pose(plant, x, pp)
-        return ref.path.curve.project(px, py, near=self.s_path(z, ref), window=p.window)
+        px, py, _th = self.tracked_pose(plant, x, plant_params)
+        return ref.path.curve.project(px, py, near=self.s_path(z, ref), window=gains.window)
 
-    def state_rate(self, plant, t, x, z, ref, p, pp):
+    def state_rate(self, plant, t, x, z, ref, gains, plant_params):
         import jax.numpy as jnp
 
-        s_near = self.nearest(plant, x, z, ref, p, pp)
-        return jnp.stack([p.k_progress * (s_near - self.s_path(z, ref))])
+        s_near = self.nearest(plant, x, z, ref, gains, plant_params)
+        return jnp.stack([gains.k_progress * (s_near - self.s_path(z, ref))])
 
 
 def body_signs(reference) -> set:

@@ -92,8 +92,8 @@ class Kanayama(Controller):
     def default_params(self, plant):
         return KanayamaGains()
 
-    def command(self, plant, t, x, z, ref, p, pp):
+    def command(self, plant, t, x, z, ref, gains, plant_params):
         import jax.numpy as jnp
 
-        v, w = kanayama_law(*robot_errors(x, ref), ref, p)
+        v, w = kanayama_law(*robot_errors(x, ref), ref, gains)
         return jnp.stack([v, w])

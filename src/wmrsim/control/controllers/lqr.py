@@ -174,11 +174,11 @@ class LQR(Controller):
         nu = len(plant.input_names)
         return LQRGains(np.zeros((nu, len(self.idx))), np.zeros(len(self.idx)), np.zeros(nu))
 
-    def command(self, plant, t, x, z, ref, p, pp):
+    def command(self, plant, t, x, z, ref, gains, plant_params):
         import jax.numpy as jnp
 
         xi = x[jnp.asarray(self.idx)]
-        return p.u_ref - p.K @ (xi - p.x_ref)
+        return gains.u_ref - gains.K @ (xi - gains.x_ref)
 
     @classmethod
     def build(cls, plant, plant_params, options, gains, where):

@@ -61,14 +61,14 @@ class OffAxle(Controller):
     def default_params(self, plant):
         return OffAxleGains()
 
-    def command(self, plant, t, x, z, ref, p, pp):
+    def command(self, plant, t, x, z, ref, gains, plant_params):
         import jax.numpy as jnp
 
-        b = travel_sign(ref) * p.b                       # ahead in the direction of travel
+        b = travel_sign(ref) * gains.b                   # ahead in the direction of travel
         c, s = jnp.cos(x[2]), jnp.sin(x[2])
         cr, sr = jnp.cos(ref.theta), jnp.sin(ref.theta)
         bx, by = x[0] + b * c, x[1] + b * s
         brx, bry = ref.x + b * cr, ref.y + b * sr
-        wx = ref.v * cr - b * ref.omega * sr + p.k * (brx - bx)
-        wy = ref.v * sr + b * ref.omega * cr + p.k * (bry - by)
+        wx = ref.v * cr - b * ref.omega * sr + gains.k * (brx - bx)
+        wy = ref.v * sr + b * ref.omega * cr + gains.k * (bry - by)
         return jnp.stack([c * wx + s * wy, (-s * wx + c * wy) / b])

@@ -67,13 +67,13 @@ class OmniPose(WheelSpeedController):
     def default_params(self, plant):
         return OmniPoseGains()
 
-    def command(self, plant, t, x, z, ref, p, pp):
+    def command(self, plant, t, x, z, ref, gains, plant_params):
         import jax.numpy as jnp
 
         eth = jnp.pi - jnp.mod(jnp.pi - (ref.theta - x[2]), 2 * jnp.pi)
-        xd = ref.v * jnp.cos(ref.tangent) + p.k_xy * (ref.x - x[0])
-        yd = ref.v * jnp.sin(ref.tangent) + p.k_xy * (ref.y - x[1])
-        wd = ref.omega + p.k_theta * eth
+        xd = ref.v * jnp.cos(ref.tangent) + gains.k_xy * (ref.x - x[0])
+        yd = ref.v * jnp.sin(ref.tangent) + gains.k_xy * (ref.y - x[1])
+        wd = ref.omega + gains.k_theta * eth
         c, s = jnp.cos(x[2]), jnp.sin(x[2])
         xi = jnp.stack([c * xd + s * yd, -s * xd + c * yd, wd])
-        return wheel_speeds(plant, pp, xi)
+        return wheel_speeds(plant, plant_params, xi)

@@ -84,13 +84,13 @@ class PurePursuit(CarController):
     gain_rules: ClassVar[tuple] = (("lookahead", lambda v: v > 0, "a look-ahead > 0 m"),
                                    *PATH_GAIN_RULES)
 
-    def command(self, plant, t, x, z, ref, p, pp):
+    def command(self, plant, t, x, z, ref, gains, plant_params):
         import jax.numpy as jnp
 
-        s_near = self.nearest(plant, x, z, ref, p, pp)
-        gx, gy = extended_at(ref.path.curve, s_near + arc_sign(ref) * p.lookahead)
+        s_near = self.nearest(plant, x, z, ref, gains, plant_params)
+        gx, gy = extended_at(ref.path.curve, s_near + arc_sign(ref) * gains.lookahead)
         kappa = goal_curvature(x[0], x[1], x[2], gx, gy)
-        v = stop_speed(ref, s_near, p)
-        if plant.name != "unicycle":
-            return jnp.stack([v, jnp.arctan(wheelbase(plant, p, pp) * kappa)])
-        return jnp.stack([v, v * kappa])
+        v = stop_speed(ref, s_near, gains)
+        if "beta_s" in plant.input_names:   # a car: the steering angle of the curvature
+            return jnp.stack([v, jnp.arctan(wheelbase(plant, gains, plant_params) * kappa)])
+        return jnp.stack([v, v * kappa])        # a unicycle: the turn rate

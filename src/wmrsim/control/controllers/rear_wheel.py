@@ -77,13 +77,13 @@ class RearWheel(CarController):
                                    ("k_theta", lambda v: v > 0, "k_theta > 0 1/m"),
                                    *PATH_GAIN_RULES)
 
-    def command(self, plant, t, x, z, ref, p, pp):
+    def command(self, plant, t, x, z, ref, gains, plant_params):
         import jax.numpy as jnp
 
-        s_near = self.nearest(plant, x, z, ref, p, pp)
+        s_near = self.nearest(plant, x, z, ref, gains, plant_params)
         r = ref.path.at_s(s_near)
         e = -jnp.sin(r.theta) * (x[0] - r.x) + jnp.cos(r.theta) * (x[1] - r.y)
         te = jnp.pi - jnp.mod(jnp.pi - (x[2] - r.theta), 2 * jnp.pi)
-        kc = rear_wheel_curvature(e, te, r.kappa, travel_sign(ref), p)
-        v = stop_speed(ref, s_near, p)
-        return jnp.stack([v, jnp.arctan(wheelbase(plant, p, pp) * kc)])
+        kc = rear_wheel_curvature(e, te, r.kappa, travel_sign(ref), gains)
+        v = stop_speed(ref, s_near, gains)
+        return jnp.stack([v, jnp.arctan(wheelbase(plant, gains, plant_params) * kc)])

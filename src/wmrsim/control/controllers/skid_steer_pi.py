@@ -76,15 +76,15 @@ class SkidSteerPI(Controller):
         e = jnp.stack([(vd - pp.c * wd) - (vx - pp.c * w), (vd + pp.c * wd) - (vx + pp.c * w)])
         return e
 
-    def command(self, plant, t, x, z, ref, p, pp):
+    def command(self, plant, t, x, z, ref, gains, plant_params):
         import jax.numpy as jnp
 
-        e = self._parts(x, ref, p, pp)
-        return jnp.clip(p.kp * e + p.ki * z, -p.tau_max, p.tau_max)
+        e = self._parts(x, ref, gains, plant_params)
+        return jnp.clip(gains.kp * e + gains.ki * z, -gains.tau_max, gains.tau_max)
 
-    def state_rate(self, plant, t, x, z, ref, p, pp):
+    def state_rate(self, plant, t, x, z, ref, gains, plant_params):
         import jax.numpy as jnp
 
-        e = self._parts(x, ref, p, pp)
-        raw = p.kp * e + p.ki * z
-        return e + (jnp.clip(raw, -p.tau_max, p.tau_max) - raw) / p.kp
+        e = self._parts(x, ref, gains, plant_params)
+        raw = gains.kp * e + gains.ki * z
+        return e + (jnp.clip(raw, -gains.tau_max, gains.tau_max) - raw) / gains.kp

@@ -97,24 +97,24 @@ class Stanley(CarController):
                                     "0 < max_steer ≤ π/2 rad"),
                                    *PATH_GAIN_RULES)
 
-    def command(self, plant, t, x, z, ref, p, pp):
+    def command(self, plant, t, x, z, ref, gains, plant_params):
         import jax.numpy as jnp
 
         th = x[2]
-        d = wheelbase(plant, p, pp)
+        d = wheelbase(plant, gains, plant_params)
         path = ref.path
-        s_p = self.nearest(plant, x, z, ref, p, pp)          # the rear axle's, in order
-        v = stop_speed(ref, s_p, p)
+        s_p = self.nearest(plant, x, z, ref, gains, plant_params)   # the rear axle's, in order
+        v = stop_speed(ref, s_p, gains)
         rp = path.at_s(s_p)
         # forward: the front axle's nearest point, searched around where it should be
         fx, fy = x[0] + d * jnp.cos(th), x[1] + d * jnp.sin(th)
         s_f = path.curve.project(fx, fy, near=s_p + d * jnp.cos(th - rp.tangent),
-                                 window=p.window)
+                                 window=gains.window)
         e_f, psi_f = _cross_and_heading(fx, fy, th, path.at_s(s_f))
-        fwd = psi_f - jnp.arctan2(p.k * e_f, p.k_soft + jnp.abs(v))
+        fwd = psi_f - jnp.arctan2(gains.k * e_f, gains.k_soft + jnp.abs(v))
         # reversing: the rear axle, the vehicle turned round
         e_p, psi_p = _cross_and_heading(x[0], x[1], th, rp)
-        rev = (-psi_p - jnp.arctan2(p.k * e_p, p.k_soft + jnp.abs(v))
+        rev = (-psi_p - jnp.arctan2(gains.k * e_p, gains.k_soft + jnp.abs(v))
                + jnp.arctan(d * rp.kappa))
         beta = jnp.where(travel_sign(ref) < 0, rev, fwd)
-        return jnp.stack([v, jnp.clip(beta, -p.max_steer, p.max_steer)])
+        return jnp.stack([v, jnp.clip(beta, -gains.max_steer, gains.max_steer)])

@@ -95,10 +95,10 @@ class TrailerPath(PathFollower):
     gain_rules: ClassVar[tuple] = (("v", lambda v: v != 0, "a design speed ≠ 0 m/s"),
                                    *PATH_GAIN_RULES)
 
-    def check_reference(self, plant, p, reference, where="controller.reference"):
+    def check_reference(self, plant, gains, reference, where="controller.reference"):
         """Refuse a reference whose body speed takes the other sign than the design speed
         (module docstring)."""
-        vd = np.asarray(p.v, float)
+        vd = np.asarray(gains.v, float)
         want = {float(v) for v in np.unique(np.sign(vd)) if v != 0}
         other = body_signs(reference) - want
         if other:
@@ -118,22 +118,22 @@ class TrailerPath(PathFollower):
 
         return jnp.asarray(pp.Lh).at[0].add(pp.x_icr)
 
-    def command(self, plant, t, x, z, ref, p, pp):
+    def command(self, plant, t, x, z, ref, gains, plant_params):
         import jax.numpy as jnp
 
-        s_near = self.nearest(plant, x, z, ref, p, pp)
+        s_near = self.nearest(plant, x, z, ref, gains, plant_params)
         r = ref.path.at_s(s_near)
         rth, k = r.theta, r.kappa
         e = -jnp.sin(rth) * (x[0] - r.x) + jnp.cos(rth) * (x[1] - r.y)
         psi = jnp.pi - jnp.mod(jnp.pi - (x[2:] - rth), 2 * jnp.pi)     # ψ_N … ψ_0
-        L = jnp.asarray(pp.L)
-        beta, ratio = steady_chain(k, L, self._lh(pp))
+        L = jnp.asarray(plant_params.L)
+        beta, ratio = steady_chain(k, L, self._lh(plant_params))
         # ψ*_N = 0, ψ*_{i−1} = ψ*_i + β*_i: cumulative sums from the last joint
         psi_star = jnp.concatenate([jnp.zeros(1), jnp.cumsum(beta[::-1])])
         xi = jnp.concatenate([e[None], psi])
         xi_star = jnp.concatenate([jnp.zeros(1), psi_star])
-        vn = stop_speed(ref, s_near, p)
-        w = vn * k - (vn / p.v) * (p.K @ (xi - xi_star))[0]
+        vn = stop_speed(ref, s_near, gains)
+        w = vn * k - (vn / gains.v) * (gains.K @ (xi - xi_star))[0]
         return jnp.stack([w, vn * ratio])
 
     @classmethod

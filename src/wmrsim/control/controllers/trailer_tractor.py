@@ -61,17 +61,17 @@ class TrailerTractor(Controller):
     def default_params(self, plant):
         return KanayamaGains()
 
-    def tracked_pose(self, plant, x, pp):
-        return tractor_pose(plant, x, pp)
+    def tracked_pose(self, plant, x, plant_params):
+        return tractor_pose(plant, x, plant_params)
 
-    def command(self, plant, t, x, z, ref, p, pp):
+    def command(self, plant, t, x, z, ref, gains, plant_params):
         import jax.numpy as jnp
 
-        q = jnp.stack(tractor_pose(plant, x, pp))
-        v, w = kanayama_law(*robot_errors(q, ref), ref, p)
+        q = jnp.stack(tractor_pose(plant, x, plant_params))
+        v, w = kanayama_law(*robot_errors(q, ref), ref, gains)
         return jnp.stack([w, v])        # the chain's input order: (omega_0, v_0)
 
-    def check_reference(self, plant, p, reference, where="controller.reference"):
+    def check_reference(self, plant, gains, reference, where="controller.reference"):
         """Refuse a reference that reverses (module docstring)."""
         if plant.n and -1.0 in body_signs(reference):
             raise InputError("the 'trailer_tractor' controller drives forward only: its "
