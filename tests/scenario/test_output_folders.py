@@ -283,3 +283,45 @@ def test_a_drawing_goes_through_its_data_unchanged():
     assert back.steering_names == d.steering_names
     steer = np.linspace(-0.5, 0.5, 7)[:, None] * np.ones((1, d.n_groups))
     np.testing.assert_array_equal(back.wheel_headings(steer), d.wheel_headings(steer))
+
+
+def _page_of(html_path: Path) -> dict:
+    import re
+
+    m = re.search(r"<script type='application/json' id='wmrsim-data'>(.*?)</script>",
+                  html_path.read_text(), re.S)
+    return json.loads(m.group(1))
+
+
+def test_a_sweep_folder_moved_without_its_scenario_views_as_beside_it(tmp_path, monkeypatch):
+    """A sweep folder holds its scenario's copy too (summary.json → inputs): moved elsewhere,
+    the file deleted and the current folder changed, its page draws the same robot as the
+    page made beside the scenario; a copy turned into a link is not read (said, no robot)."""
+    pytest.importorskip("plotly")
+    src = tmp_path / "work" / "motion.toml"
+    src.parent.mkdir()
+    shutil.copy(ROOT / "scenarios" / "sweeps" / "unicycle_motion_model.toml", src)
+    monkeypatch.chdir(src.parent)
+    assert cli.main(["sweep", "motion.toml", "--samples", "12", "--out", "out", "-q"]) == 0
+    folder = src.parent / "out" / "unicycle_motion_model_sweep"
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["inputs"]["copy"] == "scenario/motion.toml" and "scenario" in summary["files"]
+    assert cli.main(["view", str(folder), "-q"]) == 0
+    before = _page_of(folder / "viewer.html")
+    assert before["body"] is not None
+    moved = tmp_path / "elsewhere" / folder.name
+    moved.parent.mkdir()
+    shutil.move(str(folder), moved)
+    src.unlink()
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["view", str(moved), "-q"]) == 0
+    after = _page_of(moved / "viewer.html")
+    assert same(after["body"], before["body"]) and after["notes"] == before["notes"]
+    copy = moved / "scenario" / "motion.toml"
+    real = tmp_path / "real.toml"
+    shutil.move(str(copy), real)
+    copy.symlink_to(real)
+    assert cli.main(["view", str(moved), "-q"]) == 0
+    linked = _page_of(moved / "viewer.html")
+    assert linked["body"] is None
+    assert any("symbolic link" in n for n in linked["notes"]), linked["notes"]

@@ -276,8 +276,10 @@ def test_a_sweep_rerun_replaces_its_folder_whole(tmp_path):
     (folder / "summary.json").write_text('{"files": ["fan.png", "summary.json"]}')
     res = run_sweep(scn, spec, tmp_path / "o", plots=False)
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["uni_sweep"]
-    assert sorted(p.name for p in folder.iterdir()) == ["notes.txt", "summary.json",
-                                                         "trajectories.npz"]
+    # scenario/: the copy of the scenario file as run (the folder describes itself)
+    assert sorted(p.name for p in folder.iterdir()) == ["notes.txt", "scenario",
+                                                         "summary.json", "trajectories.npz"]
     assert (folder / "notes.txt").read_text() == "mine"
-    assert [f.parent for f in res.files] == [folder, folder]
+    assert [f.relative_to(folder).as_posix() for f in res.files] == [
+        "trajectories.npz", "scenario", "summary.json"]
     assert json.loads((folder / "summary.json").read_text())["samples"] == 16

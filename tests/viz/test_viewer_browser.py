@@ -421,6 +421,8 @@ def test_the_paths_are_painted_before_plotly_and_the_preview_leaves_when_ready(b
     img = screenshot(browser, "preview-canvas")
     assert img.std() > 5                                   # the path is drawn
     assert not browser.execute_script("return !!(window.wmrsim && window.wmrsim.ready)")
+    # the one error on the console: the missing file (read here, so the next test starts clean)
+    assert all("missing-plotly.js" in e["message"] for e in errors(browser.get_log("browser")))
 
 
 def test_a_page_with_a_shared_plotly_opens_beside_it(browser, tmp_path):

@@ -19,7 +19,7 @@ import numpy as np
 
 from .._signals import checkpoint
 from ..errors import InputError
-from ._outdir import OutputFolder
+from ._outdir import INPUTS_DIR, OutputFolder, copy_inputs
 from .sweep import SweepSpec, _sample, sample_names
 
 __all__ = ["run_chunk", "run_sweep", "SweepResult", "sweep_figures", "warning_line",
@@ -536,6 +536,13 @@ def _write_sweep(folder: Path, scn, spec, results, res: SweepResult, summary: di
             (folder / "viewer.html").unlink(missing_ok=True)
     if failures:
         summary["report_failures"] = failures
+    # the folder describes itself: the scenario file and the files it names, as run
+    copy, copied, not_copied = copy_inputs(scn.source, scn.raw, folder)
+    summary["inputs"] = {"copy": copy, "files": copied}
+    if not_copied:
+        summary["inputs"]["not_copied"] = not_copied
+    if copy is not None:
+        res.files.append(folder / INPUTS_DIR)
     summary["files"] = [f.name for f in res.files] + ["summary.json"]
     write_json(folder / "summary.json", summary)
     res.files.append(folder / "summary.json")

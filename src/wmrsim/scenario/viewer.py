@@ -195,6 +195,38 @@ def scenario_of_folder(run):
     return scn, None
 
 
+def _sweep_of_folder(folder: Path, summary: dict):
+    """The scenario of a sweep folder: loaded from the folder's own copy
+    (``summary.json`` → ``inputs``, checked as a run folder's copy is:
+    :func:`wmrsim.export.folder.scenario_copy`; every file it names among the copies);
+    for a folder of an earlier wmrsim, from the file named in ``source`` while it is still
+    there. ``(scenario, None)`` or ``(None, why)``."""
+    import os
+
+    from ..export.folder import scenario_copy
+    from ._outdir import named_files
+    from .files import read_toml
+    from .sweep import load_sweep
+
+    inputs = summary.get("inputs")
+    if not isinstance(inputs, dict):       # an earlier wmrsim's folder
+        return _scenario_of(summary.get("source"), sweep=True)
+    copy, files, why = scenario_copy(folder, {"scenario": inputs})
+    if copy is None:
+        return None, f"{why.replace('meta.json', 'summary.json')}: the robot is not drawn"
+    try:
+        raw = read_toml(copy)
+        ours = {Path(os.path.normpath(os.path.abspath(p))) for p in files}
+        outside = [p for p in named_files(raw, copy.parent) if p not in ours]
+        if outside:
+            return None, (f"the folder's copy of the scenario names {str(outside[0])[:80]!r}, "
+                          "which is not one of the folder's copies; the robot is not drawn")
+        return load_sweep(copy)[0], None
+    except InputError as e:
+        return None, f"the folder's copy of the scenario no longer loads ({e}): the robot " \
+            "is not drawn"
+
+
 def _data_page(run, title: str, why: str):
     """The page of a run folder drawn from its data alone (no scenario): the robot as the
     drawing in ``meta.json`` at the pose columns, the planned path, the reference outline of
@@ -286,7 +318,7 @@ def view_folder(folder: str | Path, out: str | Path | None = None, *,
         if not os.path.lexists(npz):
             raise InputError("missing trajectories.npz (a sweep folder holds summary.json "
                              "and trajectories.npz)", str(f))
-        scn, note = _scenario_of(summary.get("source"), sweep=True)
+        scn, note = _sweep_of_folder(f, summary)
         data = _npz(npz)
         with corrupt(f, "summary.json and trajectories.npz"):
             page = sweep_page(summary, data, scn)
