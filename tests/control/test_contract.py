@@ -1,30 +1,26 @@
 """The controller contract: every controller takes the documented argument names, no law
 tests which plant it drives, the plant's geometry comes through its parameters, the closed
-loop wraps its plant without forwarding its attributes, and the minimal controller of
-docs/extending.md runs as written."""
+loop wraps its plant without forwarding its attributes (the minimal controller of
+docs/extending.md: tests/models/test_extending_docs.py)."""
 
 from __future__ import annotations
 
 import inspect
 import re
-from pathlib import Path
 
-import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from wmrsim import simulate
 from wmrsim.control import CONTROLLERS, Circle, ClosedLoop, ConstantSpeed, Reference
 from wmrsim.control.base import Controller
 from wmrsim.control.controllers.pure_pursuit import PurePursuit
 from wmrsim.control.controllers.rear_wheel import RearWheel
 from wmrsim.control.drive import WheelDrive
-from wmrsim.models import Bicycle, BicycleParams, Unicycle
+from wmrsim.models import Bicycle, BicycleParams
 from wmrsim.models.trailers import Trailers
 from wmrsim.registry import MODELS
 
-DOC = Path(__file__).resolve().parents[2] / "docs" / "extending.md"
 #: The contract's methods and the argument names the closed loop passes them by.
 SIGNATURES = {
     "command": ("plant", "t", "x", "z", "ref", "gains", "plant_params"),
@@ -91,31 +87,3 @@ def test_the_closed_loop_wraps_its_plant_without_forwarding():
     assert hasattr(plant, "n")
     with pytest.raises(AttributeError):
         _ = loop.n   # the plant's structure is read from loop.plant, not the loop
-
-
-def _doc_snippet(marker: str) -> str:
-    m = re.search(rf"<!-- {marker} -->\n```python\n(.*?)\n```", DOC.read_text(encoding="utf-8"),
-                  re.S)
-    assert m, f"docs/extending.md has no python block after <!-- {marker} -->"
-    return m.group(1)
-
-
-def test_minimal_controller_runs_as_written_and_matches_the_closed_form():
-    """On the default reference (the line y = 0 at 0.5 m/s) the unicycle's heading under
-    ω = ω_r + k (θ_r − θ) is θ0 e^(−k t), k = 2 /s; the speed is the reference's."""
-    ns: dict = {}
-    exec(compile(_doc_snippet("minimal-controller"), str(DOC), "exec"), ns)
-    loop = ClosedLoop(Unicycle(), ns["HeadingHold"]())
-    tr = simulate(loop, {"theta": 0.3}, {"v": 0.0, "omega": 0.0}, (0.0, 5.0))
-    assert tr.ok, tr.message
-    tr = simulate(loop, {"theta": 0.3}, {"v": 0.0, "omega": 0.0}, (0.0, 5.0), rtol=1e-11,
-                  atol=1e-12)
-    decay = 0.3 * np.exp(-2.0 * tr.t)
-    np.testing.assert_allclose(tr["theta"], decay, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(tr["e_heading"], decay, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(tr["v_applied"], 0.5, rtol=0, atol=1e-12)
-    # other gains, the same compiled structure: k = 0.5
-    p = eqx.tree_at(lambda q: q.controller, loop.default_params(), ns["HeadingGains"](k=0.5))
-    tr = simulate(loop, {"theta": 0.3}, {"v": 0.0, "omega": 0.0}, (0.0, 5.0), p, rtol=1e-11,
-                  atol=1e-12)
-    np.testing.assert_allclose(tr["theta"], 0.3 * np.exp(-0.5 * tr.t), rtol=0, atol=1e-9)

@@ -1,14 +1,17 @@
-"""The minimal model of docs/extending.md runs as written, matches its closed form, and needs
-no more than the members `Model` declares required."""
+"""The minimal model and the minimal controller of docs/extending.md run as written and match
+their closed forms; the model needs no more than the members `Model` declares required."""
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
 
+import equinox as eqx
 import numpy as np
 
 from wmrsim import simulate
+from wmrsim.control import ClosedLoop
+from wmrsim.models import Unicycle
 from wmrsim.models.base import Model
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "extending.md"
@@ -58,3 +61,24 @@ def test_minimal_model_runs_as_written_and_matches_the_closed_form():
                   atol=1e-12)
     np.testing.assert_allclose(tr["v"], 1.0 - np.exp(-tr.t / 2.0), rtol=0, atol=1e-9)
     np.testing.assert_allclose(tr["theta"], 0.3 * tr.t, rtol=0, atol=1e-9)
+
+
+def test_minimal_controller_runs_as_written_and_matches_the_closed_form():
+    """On the default reference (the line y = 0 at 0.5 m/s) the unicycle's heading under
+    ω = ω_r + k (θ_r − θ) is θ0 e^(−k t), k = 2 /s; the speed is the reference's."""
+    ns: dict = {}
+    exec(compile(doc_snippet("minimal-controller"), str(DOC), "exec"), ns)
+    loop = ClosedLoop(Unicycle(), ns["HeadingHold"]())
+    tr = simulate(loop, {"theta": 0.3}, {"v": 0.0, "omega": 0.0}, (0.0, 5.0))
+    assert tr.ok, tr.message
+    tr = simulate(loop, {"theta": 0.3}, {"v": 0.0, "omega": 0.0}, (0.0, 5.0), rtol=1e-11,
+                  atol=1e-12)
+    decay = 0.3 * np.exp(-2.0 * tr.t)
+    np.testing.assert_allclose(tr["theta"], decay, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(tr["e_heading"], decay, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(tr["v_applied"], 0.5, rtol=0, atol=1e-12)
+    # other gains, the same compiled structure: k = 0.5
+    p = eqx.tree_at(lambda q: q.controller, loop.default_params(), ns["HeadingGains"](k=0.5))
+    tr = simulate(loop, {"theta": 0.3}, {"v": 0.0, "omega": 0.0}, (0.0, 5.0), p, rtol=1e-11,
+                  atol=1e-12)
+    np.testing.assert_allclose(tr["theta"], 0.3 * np.exp(-0.5 * tr.t), rtol=0, atol=1e-9)

@@ -62,6 +62,16 @@ from .folders import cmd_export, cmd_view
 from .run import cmd_run, cmd_sweep
 
 
+def _viewer_options(p) -> None:
+    """``--html`` and ``--shared-plotly`` of ``run`` and ``sweep``."""
+    p.add_argument("--html", action="store_true",
+                   help="also write viewer.html, the interactive viewer (needs plotly)")
+    p.add_argument("--shared-plotly", action="store_true",
+                   help="with --html: the pages share one copy of plotly's JavaScript, "
+                   "written once as OUT/plotly-<version>.min.js (keep them beside it); default: "
+                   "every page self-contained")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
 
@@ -77,12 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-animation", action="store_true", help="skip the animation")
     r.add_argument("--format", choices=("gif", "mp4"), default=None,
                    help="animation format (mp4 needs ffmpeg); default: the scenario's, gif")
-    r.add_argument("--html", action="store_true",
-                   help="also write viewer.html, the interactive viewer (needs plotly)")
-    r.add_argument("--shared-plotly", action="store_true",
-                   help="with --html: the pages share one copy of plotly's JavaScript, "
-                   "written once as OUT/plotly-<version>.min.js (keep them beside it); default: "
-                   "every page self-contained")
+    _viewer_options(r)
     r.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     r.set_defaults(fn=cmd_run)
 
@@ -112,12 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--cluster", default=None, metavar="ADDR",
                     help="Dask scheduler tcp://HOST:PORT (default: $WMRSIM_CLUSTER; "
                     "none: in-process)")
-    sw.add_argument("--html", action="store_true",
-                    help="also write viewer.html, the interactive viewer (needs plotly)")
-    sw.add_argument("--shared-plotly", action="store_true",
-                    help="with --html: the pages share one copy of plotly's JavaScript, "
-                    "written once as OUT/plotly-<version>.min.js (keep them beside it); default: "
-                    "every page self-contained")
+    _viewer_options(sw)
     sw.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     sw.set_defaults(fn=cmd_sweep)
 

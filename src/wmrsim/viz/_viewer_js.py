@@ -50,6 +50,7 @@ PREVIEW = r"""
     const T = {f8: Float64Array, f4: Float32Array, i4: Int32Array}[a.dtype];
     return new T(buf);
   }
+  window.wmrsimDecode = dec;              // the viewer script decodes with it too
   const h = document.createElement("h1"); h.textContent = D.title || "wmrsim"; box.appendChild(h);
   const msg = document.createElement("div"); msg.className = "notes"; msg.id = "preview-note";
   msg.textContent = "the paths; the interactive plots are loading…"; box.appendChild(msg);
@@ -143,14 +144,7 @@ window.wmrsimMain = function () {
                    "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"];
   const CONFIG = {responsive: true, displaylogo: false};
 
-  function dec(a) {
-    if (a === null || a === undefined) return null;
-    if (Array.isArray(a)) return a;
-    const s = atob(a.b64), n = s.length, buf = new ArrayBuffer(n), u8 = new Uint8Array(buf);
-    for (let i = 0; i < n; i++) u8[i] = s.charCodeAt(i);
-    const T = {f8: Float64Array, f4: Float32Array, i4: Int32Array}[a.dtype];
-    return new T(buf);
-  }
+  const dec = window.wmrsimDecode;       // the preview's decoder (base64 → typed array)
   function plain(ta, step, upto) {  // typed array -> Array (NaN, inf -> null: gaps)
     step = step || 1;
     const end = upto === undefined ? ta.length : Math.min(upto, ta.length);
