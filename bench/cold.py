@@ -9,7 +9,7 @@ with five trailers and a three-wheeled omnidirectional robot with its own wheel 
 
 In-process, for the skid-steer robot (Guide 1 problem 4) and the five-trailer chain: the
 trace and XLA compile times of the single-robot program that ``simulate`` runs (wmrsim's own
-Dormand–Prince loop, :mod:`wmrsim.sim._explicit`) beside diffrax's loop (``wmrsim.sim.solve``,
+Dormand–Prince loop, :mod:`wmrsim.sim._loop`) beside diffrax's loop (``wmrsim.sim.solve``,
 the same method) compiled with the same options and with XLA's defaults — the ratio shows what
 the loop and the compiler options each remove. And the compile time of a derivative of a final
 state through the skid-steer simulation with respect to the mass and the inertia:

@@ -37,7 +37,7 @@ def run() -> dict:
     from wmrsim.inputs.signals import evaluate
     from wmrsim.scenario import load_scenario
     from wmrsim.sim import integrate as sim
-    from wmrsim.sim._explicit import A_LOWER, C
+    from wmrsim.sim._dopri5 import A_LOWER, C
     from wmrsim.sim._lowering import lowered
 
     scn = load_scenario(SCENARIO)

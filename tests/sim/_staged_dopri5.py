@@ -1,7 +1,7 @@
 """Test-only: Dormand–Prince 5(4) with its stages written out, for diffrax's loop on a block.
 
-The stacked batch runs ``dopri5`` on wmrsim's own loop (:mod:`wmrsim.sim._stacked_loop`, the
-same stages and diffrax's rules); the tests give this solver to
+The stacked batch runs ``dopri5`` on wmrsim's loop (:mod:`wmrsim.sim._loop`, a block's rules:
+the same stages and diffrax's rules); the tests give this solver to
 :func:`wmrsim.sim.stacked.solve_stacked` (``diffrax_method=StagedDopri5(freeze_above=BLOW_UP)``)
 to run the same block on diffrax's loop, the reference that loop is compared with.
 
@@ -28,7 +28,7 @@ import diffrax as dfx
 import jax
 import jax.numpy as jnp
 
-from wmrsim.sim._stacked_loop import _dot
+from wmrsim.sim._loop import _dot
 
 __all__ = ["StagedDopri5"]
 

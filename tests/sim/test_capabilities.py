@@ -23,16 +23,17 @@ from wmrsim.sim.capabilities import CAPABILITIES, PATHS, path_of, refusal, requi
 
 #: Where the honoured cells other than resets are run (path, capability) → test.
 _RUN_BY = {
-    ("loop", "events"): "test_explicit.py::test_agrees_with_diffrax_on_guide_scenarios",
-    ("loop", "dense"): "test_explicit.py::test_circle_matches_the_closed_form_and_diffrax_steps",
-    ("loop", "jumps"): "test_explicit.py::test_kinks_and_jumps_are_stepped_onto",
+    ("loop", "events"): "test_loop_one_robot.py::test_agrees_with_diffrax_on_guide_scenarios",
+    ("loop", "dense"):
+        "test_loop_one_robot.py::test_circle_matches_the_closed_form_and_diffrax_steps",
+    ("loop", "jumps"): "test_loop_one_robot.py::test_kinks_and_jumps_are_stepped_onto",
     ("loop", "gradients"): "test_sensitivity.py",
     ("stacked", "events"): "test_batch.py (events re-run alone)",
-    ("stacked", "dense"): "test_stacked_loop.py::test_own_loop_takes_diffrax_steps_to_the_bit",
-    ("stacked", "jumps"): "test_stacked_loop.py::test_own_loop_steps_onto_break_points_like_...",
-    ("diffrax", "events"): "test_explicit.py (diffrax_run on the jackknife)",
+    ("stacked", "dense"): "test_loop_block.py::test_own_loop_takes_diffrax_steps_to_the_bit",
+    ("stacked", "jumps"): "test_loop_block.py::test_own_loop_steps_onto_break_points_like_...",
+    ("diffrax", "events"): "test_loop_one_robot.py (diffrax_run on the jackknife)",
     ("diffrax", "dense"): "test_integrate.py",
-    ("diffrax", "jumps"): "test_explicit.py (diffrax_run with jump_ts, step_ts)",
+    ("diffrax", "jumps"): "test_loop_one_robot.py (diffrax_run with jump_ts, step_ts)",
     ("diffrax", "gradients"): "tests/control/test_control.py::test_gradient_of_tracking_cost_...",
 }
 

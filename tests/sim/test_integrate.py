@@ -211,7 +211,7 @@ def test_vmap_over_states_and_params_equals_individual_runs(batched_bicycle):
     import jax.numpy as jnp
 
     # the same solve (diffrax's loop) robot by robot: simulate() runs wmrsim's own
-    # Dormand–Prince loop, which agrees to the tolerance, not to rounding (test_explicit.py)
+    # Dormand–Prince loop, which agrees to the tolerance, not to rounding (test_loop_one_robot.py)
     @jax.jit
     def one(d, x0):
         return sim.solve(Bicycle(), x0, sig, (0.0, T), BicycleParams(d=d, b=0.2, r=0.1),

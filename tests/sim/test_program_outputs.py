@@ -24,9 +24,10 @@ def test_program_rows_split_into_the_solve_dict():
         static = dict(model=model, solver="dopri5", max_steps=10_000, has_jumps=True,
                       has_kinks=True)
         raw = jax.device_get(sim._RUN(*args, **static))
+        # compiled with the program's own options: the same computation, the same bits
         alone = jax.device_get(jax.jit(lambda x: sim.solve_dopri5(
             model, x, u, (0.0, 3.0), p, ts=grid, rtol=1e-8, atol=1e-10, jump_ts=jumps,
-            step_ts=kinks, max_steps=10_000))(x))
+            step_ts=kinks, max_steps=10_000), compiler_options=sim.COMPILER_OPTIONS)(x))
     assert set(raw) == set(sim.OUT_KEYS)
     n = grid.size
     assert raw["u"].shape == (n + 1, 2) and raw["derived"].shape[0] == n + 1

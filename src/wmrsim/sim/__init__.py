@@ -4,14 +4,14 @@
 * :mod:`.batch` — :func:`simulate_batch` and :class:`BatchTrajectory`
 * :mod:`.trajectory` — :class:`Trajectory`, one robot's labelled result
 * :mod:`.outcome` — result codes, the status rules and their messages
-* :mod:`.solvers` — integrators by name (``dopri5`` on wmrsim's loops, the rest diffrax)
+* :mod:`.solvers` — integrators by name (``dopri5`` on wmrsim's loop, the rest diffrax)
 * :mod:`.capabilities` — what each integration path supports, and the one check
 * :mod:`.stiffness` — ``solver = "auto"`` and the spectral radius of a robot
 * :mod:`.stacked` — a block of robots as one system
 * :mod:`.cache` — the opt-in on-disk caches (:func:`enable_cache`)
 
-The engine's private machinery (``_explicit`` and ``_stacked_loop``, the Dormand–Prince loops
-of one robot and of a block, and ``_dopri5``, the method they share; ``_sensitivity``,
+The engine's private machinery (``_loop``, the one Dormand–Prince loop, for one robot and
+for a block, and ``_dopri5``, its method; ``_sensitivity``,
 ``_rk4``, ``_blockdiag``, ``_block``, ``_lowering``, ``_sincos``) lives here too and is
 nobody else's business: models are plain ``jax.numpy``.
 

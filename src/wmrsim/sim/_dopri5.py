@@ -1,14 +1,11 @@
-"""Dormand–Prince 5(4): the method both of wmrsim's loops step with.
+"""Dormand–Prince 5(4): the method wmrsim's integration loop steps with.
 
-wmrsim integrates ``dopri5`` in one of two loops, which differ only in what a block of robots
-needs (the list in :mod:`wmrsim.sim.capabilities`): :func:`wmrsim.sim._explicit.dopri5_solve`
-for one robot (events, the two-loop output) and :func:`wmrsim.sim._stacked_loop.stacked_dopri5`
-for a stacked block (the max-over-robots error norm, frozen robots, diffrax's PI controller).
-What they share is here, written once:
+The loop itself (one robot or a stacked block) is :func:`wmrsim.sim._loop.dopri5_loop`; what
+it computes with is here, written once:
 
 * the **tableau** (diffrax's ``Dopri5.tableau``, Shampine's variant) and its dense output
   coefficients (``Dopri5.interpolation_cls.c_mid``), as float64 literals so that a run need
-  not import diffrax (≈ 0.5 s); ``tests/sim/test_explicit.py`` checks them bit for bit;
+  not import diffrax (≈ 0.5 s); ``tests/sim/test_loop_one_robot.py`` checks them bit for bit;
 * the **dense output**, a quartic in θ ∈ [0, 1] per step (:func:`dense_terms`,
   :func:`dense_at`);
 * the **break points**: the next jump, kink and reset instant after ``t``
@@ -16,27 +13,6 @@ What they share is here, written once:
   (or a reset instant), and the step after a jump starts on it with the derivative evaluated
   again;
 * the **reset** of a sampled controller's hold at its instants (:func:`after_step`).
-
-What still differs between the loops, and why (each is its loop's reference, diffrax with
-the same settings, which the tests compare it with):
-
-============== ================================== ==========================================
-rule           one robot (``_explicit``)          block (``_stacked_loop``)
-============== ================================== ==========================================
-error norm     RMS over the states                max over robots of each one's RMS (every
-                                                  robot keeps its own tolerance)
-controller     I: ``0.9 e^(−1/5)``, diffrax's     PI (pcoeff 0.4, icoeff 0.3): fewer steps
-               ``PIDController`` defaults         on blocks paced by their stiffest robot
-                                                  (docs/batch.md)
-first step     Hairer's estimate                  0.01, as diffrax's loop takes it there
-last step      clipped to ``t1`` exactly          diffrax's: within 100 ulp ends on ``t1``
-blow-up        non-finite step rejected; a state  the robot's components become NaN, the
-               beyond ``BLOW_UP`` stops the run   others go on (re-run alone later)
-events         located by root search, run stops  checked at the samples (re-run alone)
-output         two loops (steps, then samples);   one loop; or the end points only
-               one loop under ``jax.vmap``
-stages         a rolled loop, traced row weights  a rolled loop, each row's sum written out
-============== ================================== ==========================================
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Reverse-mode derivatives by forward sensitivities: :func:`forward_vjp`.
 
-wmrsim's Dormand–Prince loop (:mod:`wmrsim.sim._explicit`) is a ``lax.while_loop``, which JAX
+wmrsim's Dormand–Prince loop (:mod:`wmrsim.sim._loop`) is a ``lax.while_loop``, which JAX
 differentiates in forward mode only. :func:`forward_vjp` gives such a function a custom VJP
 (``jax.custom_vjp``) computed from forward-mode sensitivities: the forward pass pushes one
 tangent per scalar of the differentiated arguments through the solve — all of them in one

@@ -2,12 +2,12 @@
 
 A solve runs on one of three paths:
 
-* ``"loop"`` — wmrsim's Dormand–Prince loop for one robot (:func:`wmrsim.sim.integrate.
-  solve_dopri5`, :mod:`wmrsim.sim._explicit`): what :func:`~wmrsim.sim.simulate` runs for
+* ``"loop"`` — wmrsim's Dormand–Prince loop (:mod:`wmrsim.sim._loop`) with one robot's rules
+  (:func:`wmrsim.sim.integrate.solve_dopri5`): what :func:`~wmrsim.sim.simulate` runs for
   ``dopri5``, and, under ``jax.vmap``, a batch's ``method = "vmap"``.
-* ``"stacked"`` — the same method for a block of robots as one system
-  (:mod:`wmrsim.sim._stacked_loop`, :func:`wmrsim.sim.stacked.solve_stacked` with ``dopri5``):
-  a batch's ``method = "stacked"``.
+* ``"stacked"`` — the same loop with a block's rules, a block of robots as one system
+  (:func:`wmrsim.sim.stacked.solve_stacked` with ``dopri5``): a batch's
+  ``method = "stacked"``.
 * ``"diffrax"`` — diffrax's ``diffeqsolve`` (:func:`wmrsim.sim.integrate.solve`, and the
   stacked block of the other solvers): every solver of :data:`wmrsim.sim.solvers.SOLVERS`.
 

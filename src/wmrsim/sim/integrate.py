@@ -1,7 +1,7 @@
 """One robot: :func:`simulate`, and :func:`solve` / :func:`solve_dopri5`, its pure JAX cores.
 
 :func:`solve` runs diffrax (every solver; differentiable in reverse mode); :func:`solve_dopri5`
-runs ``dopri5`` on wmrsim's compact loop (:mod:`wmrsim.sim._explicit`: same method, about half
+runs ``dopri5`` on wmrsim's compact loop (:mod:`wmrsim.sim._loop`: same method, about half
 the compile time; forward mode only). :func:`simulate` uses the latter for ``dopri5``.
 
 ``simulate(model, x0, inputs, t_span, params)`` integrates ``ẋ = model.rhs(t, x, u(t), params)``
@@ -298,9 +298,9 @@ _COUNTS = ("result", "event", "num_steps", "num_accepted_steps", "num_rejected_s
 def solve_dopri5(model: Model, x0, inputs, t_span, params, *, ts, rtol=1e-6, atol=1e-9,
                  jump_ts=None, step_ts=None, max_steps=100_000, batched=False, grad=False):
     """:func:`solve` with ``solver="dopri5"`` on wmrsim's compact Dormand–Prince loop
-    (:mod:`wmrsim.sim._explicit`) instead of diffrax's: the same dict, the same method and
-    step-size rules, a program several times smaller (compiled in a fraction of the time,
-    ≈ 1 µs of overhead per step). Traceable and vmappable; forward-mode differentiable
+    (:mod:`wmrsim.sim._loop`, one robot's rules) instead of diffrax's: the same dict, the
+    same method and step-size rules, a program several times smaller (compiled in a fraction
+    of the time, ≈ 1 µs of overhead per step). Traceable and vmappable; forward-mode differentiable
     (``jax.jvp``/``jax.jacfwd``). ``batched`` (static): the call is under ``jax.vmap``
     (every ``sin``/``cos`` lowered, as in :func:`solve`, and the loop written as one loop
     instead of two: same results).
@@ -325,7 +325,7 @@ def solve_dopri5(model: Model, x0, inputs, t_span, params, *, ts, rtol=1e-6, ato
 
         y, counts = forward_vjp(core, (x0, inputs, params))
         return {**y, **counts}
-    from ._explicit import dopri5_solve
+    from ._loop import ROBOT, ROBOT_VMAP, dopri5_loop
 
     t0, t1 = t_span
     size = 1 if batched else SCALAR_MIN_SIZE
@@ -347,11 +347,13 @@ def solve_dopri5(model: Model, x0, inputs, t_span, params, *, ts, rtol=1e-6, ato
         def next_reset(t):
             return model.next_reset(t, jnp.asarray(t0, dtype))
 
-    xs, t_end, x_end, code, fired, steps, acc, rej = dopri5_solve(
-        lambda t, y: rhs(t, y, evaluate(inputs, t), params),
-        lambda t, y: events(t, y, evaluate(inputs, t), params), x0, jnp.asarray(t0, dtype),
-        jnp.asarray(t1, dtype), jnp.asarray(ts, dtype), rtol, atol, jumps, kinks, max_steps,
-        n_ev, reset, next_reset, batched)
+    r = dopri5_loop(lambda t, y: rhs(t, y, evaluate(inputs, t), params), x0, t0, t1, ts,
+                    rtol, atol, ROBOT_VMAP if batched else ROBOT, max_steps=max_steps,
+                    jumps=jumps, kinks=kinks, reset=reset, next_reset=next_reset,
+                    g=lambda t, y: events(t, y, evaluate(inputs, t), params), n_events=n_ev)
+    xs, t_end, x_end = r["ys"], r["t_end"], r["y_end"]
+    code, fired, steps, acc, rej = (r[k] for k in ("code", "fired", "steps", "accepted",
+                                                   "rejected"))
     return _outputs(derived, inputs, params, t0, ts, xs, t_end, x_end, {
         "result": code, "event": fired, "num_steps": steps, "num_accepted_steps": acc,
         "num_rejected_steps": rej})

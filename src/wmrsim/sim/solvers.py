@@ -1,9 +1,9 @@
 """Integrators by name.
 
-``dopri5`` runs on wmrsim's own Dormand–Prince loops (diffrax's tableau and step-size rules,
-a smaller program): :mod:`wmrsim.sim._explicit` for one robot (``simulate``, ``method =
-"vmap"``) and :mod:`wmrsim.sim._stacked_loop` for a stacked block; the tests compare both with
-diffrax's ``diffeqsolve``. Every other solver, and :func:`wmrsim.sim.solve` (reverse-mode
+``dopri5`` runs on wmrsim's own Dormand–Prince loop (diffrax's tableau and step-size rules,
+a smaller program; :mod:`wmrsim.sim._loop`) for one robot (``simulate``, ``method =
+"vmap"``) and for a stacked block alike; the tests compare it with diffrax's
+``diffeqsolve`` on every model. Every other solver, and :func:`wmrsim.sim.solve` (reverse-mode
 differentiable), runs diffrax's. What each path supports: :mod:`wmrsim.sim.capabilities`.
 
 ========== =========================================================== ==========

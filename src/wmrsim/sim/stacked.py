@@ -31,8 +31,8 @@ import numpy as np
 from .._float64 import with_float64
 from ._block import block_rhs
 from ._block import has_batch as _has_batch
+from ._loop import block_rules, dopri5_loop
 from ._lowering import lowered
-from ._stacked_loop import stacked_dopri5
 from .integrate import solve, solve_dopri5
 from .outcome import BLOW_UP, SUCCESS, result_code
 from .solvers import get_solver, make_solver
@@ -83,7 +83,7 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
     ``"event": (B, 1 + n_events)`` (the blow-up guard, then the model's events as seen at the
     output samples); ``"num_steps"`` and the result are the block's.
 
-    ``dopri5`` runs on :func:`wmrsim.sim._stacked_loop.stacked_dopri5` (diffrax's rules in a
+    ``dopri5`` runs on :func:`wmrsim.sim._loop.dopri5_loop` with a block's rules (diffrax's in a
     smaller program; with ``jump_ts``/``step_ts`` None, diffrax's steps bit for bit), with a
     sampled controller's resets at its sample instants (the same for every robot: the period
     is part of the model's structure); the other solvers on diffrax's ``diffeqsolve``
@@ -128,11 +128,12 @@ def solve_stacked(model, x0, inputs, input_axes, t_span, params, param_axes, *, 
             def next_reset(t):
                 return model.next_reset(t, jnp.asarray(t0, y0.dtype))
 
-        ys, code, n_steps, n_acc, n_rej = stacked_dopri5(
-            lambda t, y: f(t, y, (inputs, params)), y0, t0, t1, ts, rtol, atol,
-            norm=max_rms_norm, pcoeff=PI_COEFFS[0], icoeff=PI_COEFFS[1],
-            max_steps=max_steps, endpoints=endpoints, jumps=jump_ts, kinks=step_ts,
-            reset=reset, next_reset=next_reset)
+        r = dopri5_loop(lambda t, y: f(t, y, (inputs, params)), y0, t0, t1, ts, rtol, atol,
+                        block_rules(max_rms_norm, *PI_COEFFS, endpoints),
+                        max_steps=max_steps, jumps=jump_ts, kinks=step_ts, reset=reset,
+                        next_reset=next_reset)
+        ys, code, n_steps, n_acc, n_rej = (r[k] for k in ("ys", "code", "steps", "accepted",
+                                                          "rejected"))
     else:
         if info.adaptive:
             # PI control (diffrax's suggested pcoeff 0.4, icoeff 0.3): a block's steps are

@@ -1,6 +1,6 @@
-"""The stacked block's own Dormand–Prince loop against diffrax's loop on the same block: the
-same steps and the same states (bit for bit at the end points, to rounding in between), frozen
-robots included."""
+"""wmrsim's Dormand–Prince loop with a block's rules (wmrsim.sim._loop, what a stacked batch
+runs for ``dopri5``) against diffrax's loop on the same block: the same steps and the same
+states (bit for bit at the end points, to rounding in between), frozen robots included."""
 
 from __future__ import annotations
 
@@ -83,8 +83,8 @@ def test_own_loop_reports_max_steps():
 def test_own_loop_steps_onto_break_points_like_diffrax(interp):
     """Inputs with jumps (a step table) or kinks (a linear one): both loops end steps on the
     break points; the same accuracy against tight single-robot solves, and no more steps (+5 %)
-    (after a clipped step this loop takes back the step proposed before the clip, as the
-    single-robot loop does; it took fewer steps than diffrax's here)."""
+    (after a clipped step wmrsim's loop takes back the step proposed before the clip, for a
+    block as for one robot; it took fewer steps than diffrax's here)."""
     from wmrsim import simulate
     from wmrsim.inputs.signals import Table
     from wmrsim.sim.integrate import break_times
@@ -122,7 +122,7 @@ def test_own_loop_steps_onto_break_points_like_diffrax(interp):
 def test_ulps_below_is_prevbefore_k_times():
     """The end-of-span floor in a few integer operations against equinox's rule written out
     (``nextafter`` towards −inf, −tiny after 0), on normal numbers of every scale and sign."""
-    from wmrsim.sim._stacked_loop import ulps_below
+    from wmrsim.sim._loop import ulps_below
 
     def written_out(t):
         for _ in range(100):

@@ -1,5 +1,5 @@
-"""wmrsim's compact Dormand–Prince loop (wmrsim.sim._explicit, what ``simulate`` runs for
-``dopri5``) against diffrax's solve of the same method and against exact solutions.
+"""wmrsim's Dormand–Prince loop with one robot's rules (wmrsim.sim._loop, what ``simulate``
+runs for ``dopri5``) against diffrax's solve of the same method and against exact solutions.
 
 The two loops use the same tableau, dense output, step-size rules and break-point handling,
 so they take the same number of steps to within a few and agree to the integration tolerance
@@ -41,7 +41,7 @@ def diffrax_run(scn, rtol, atol, ts=None):
 def test_tableau_is_diffrax_dopri5_bit_for_bit():
     import diffrax as dfx
 
-    from wmrsim.sim import _explicit as ex
+    from wmrsim.sim import _dopri5 as ex
 
     tab = dfx.Dopri5.tableau
     assert [tuple(map(float, r)) for r in tab.a_lower] == list(ex.A_LOWER)
