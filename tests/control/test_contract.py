@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import inspect
 import re
+from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
@@ -29,6 +30,7 @@ SIGNATURES = {
     "tracked_pose": ("plant", "x", "plant_params"),
 }
 ALL = [*CONTROLLERS.values(), WheelDrive]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _names(fn) -> tuple[str, ...]:
@@ -87,3 +89,67 @@ def test_the_closed_loop_wraps_its_plant_without_forwarding():
     assert hasattr(plant, "n")
     with pytest.raises(AttributeError):
         _ = loop.n   # the plant's structure is read from loop.plant, not the loop
+
+CONTROLLED = sorted((ROOT / "scenarios" / "control").glob("*.toml"))
+
+
+def test_the_closed_loop_has_its_own_name_and_answers_its_plant():
+    """``<plant>+<controller>``; ``plant`` and ``plant_params`` are the declared way to the
+    robot's model, and a plain model is its own plant."""
+    plant = Trailers()
+    loop = ClosedLoop(plant, CONTROLLERS["trailer_tractor"]())
+    assert loop.name == "trailers+trailer_tractor" and plant.name == "trailers"
+    assert loop.plant is plant and plant.plant is plant
+    p = loop.default_params()
+    assert loop.plant_params(p) is p.plant and plant.plant_params(p.plant) is p.plant
+    assert "plant" not in vars(plant)     # a plain model stores no reference to itself
+
+
+def test_a_wheel_drive_forwards_nothing_to_its_inner_controller():
+    """Every member of the controller contract is the wrapper's own (or its base's); what
+    only the inner controller has (a path follower's ``s_path``, a car law's
+    ``gains_class``) is read from ``inner``, not through the wrapper."""
+    assert "__getattr__" not in vars(WheelDrive)
+    contract = [a for a in dir(Controller) if not a.startswith("_")]
+    assert {"command", "state_rate", "tracked_pose", "path_following"} <= set(contract)
+    for member in contract:
+        assert hasattr(WheelDrive, member), member
+    drive = WheelDrive(PurePursuit())
+    assert drive.name == "pure_pursuit" and drive.path_following
+    for own in ("s_path", "gains_class"):
+        assert hasattr(drive.inner, own)
+        with pytest.raises(AttributeError):
+            getattr(drive, own)
+
+
+@pytest.mark.parametrize("path", CONTROLLED, ids=lambda p: p.stem)
+def test_every_bundled_closed_loop_finds_its_robots_registry_entry(path):
+    """A run's ``model`` (meta.json, the exports), its figures, drawing and viewer are the
+    plant's: reached through ``model.plant``, never the loop's own name."""
+    from wmrsim.cli.files import validate_file
+    from wmrsim.registry import get_model_entry
+    from wmrsim.scenario.files import is_sweep_file
+    from wmrsim.scenario.load import load_scenario, plant_of
+    from wmrsim.scenario.run import drawing
+    from wmrsim.scenario.sweep import load_sweep
+
+    scn = load_sweep(path)[0] if is_sweep_file(path) else load_scenario(path)
+    loop = scn.model
+    assert loop.is_closed_loop and loop.name == f"{loop.plant.name}+{loop.controller.name}"
+    assert loop.plant.name in MODELS and loop.name not in MODELS
+    assert get_model_entry(loop.plant.name).model is type(loop.plant)
+    model, params = plant_of(scn)
+    assert model is loop.plant and params is scn.params.plant
+    assert drawing(scn) is not None
+    assert f"model {loop.plant.name}," in validate_file(path)
+
+
+def test_a_closed_loops_trajectory_names_the_robots_model():
+    """``Trajectory.model`` (a run's meta.json ``model``, the exports' layout) is the
+    plant's registry name, not the loop's."""
+    from wmrsim import simulate
+    from wmrsim.models import Unicycle
+
+    loop = ClosedLoop(Unicycle(), CONTROLLERS["kanayama"]())
+    tr = simulate(loop, {"y": 0.1}, dict.fromkeys(loop.input_names, 0.0), (0.0, 0.5))
+    assert tr.ok and tr.model == "unicycle" != loop.name

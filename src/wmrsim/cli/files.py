@@ -27,12 +27,12 @@ def validate_file(f: Path) -> str:
 
             s, spec = load_sweep(f)
             check_robots(s, spec)          # every drawn robot through the model's checks
-            return (f"{f}: sweep ok — model {s.model.name}, {spec.samples} robots, "
+            return (f"{f}: sweep ok — model {s.model.plant.name}, {spec.samples} robots, "
                     f"t = {s.t_span[0]:g}…{s.t_span[1]:g} s")
         from ..scenario.load import load_scenario
 
         s = load_scenario(f)
-        return (f"{f}: scenario ok — model {s.model.name}, {len(s.inputs)} inputs, "
+        return (f"{f}: scenario ok — model {s.model.plant.name}, {len(s.inputs)} inputs, "
                 f"t = {s.t_span[0]:g}…{s.t_span[1]:g} s")
     except InputError as e:
         if str(e).startswith(str(f)):

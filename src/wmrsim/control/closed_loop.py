@@ -46,7 +46,7 @@ arc-length lag behind the time law),
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import equinox as eqx
 import numpy as np
@@ -98,7 +98,9 @@ class ClosedLoop(Model):
     The kind of reference (curve, time law, sample count) is structure: it is in
     :meth:`structure_key`, its numbers are not."""
 
-    plant: Model
+    #: The robot's own model (a field without default: it overrides
+    #: :attr:`~wmrsim.models.base.Model.plant`, the model itself for a plain model).
+    plant: Model = field()
     controller: Controller
     period: float | None = None
     noise_states: tuple[str, ...] = ()
@@ -123,17 +125,23 @@ class ClosedLoop(Model):
         object.__setattr__(self, "noise_states", tuple(self.noise_states))
 
     #: A closed loop wraps its plant (:attr:`~wmrsim.models.base.Model.is_closed_loop`): the
-    #: robot's own structure (a trailer chain's ``n``, a skid-steer's ``friction``) is read
-    #: from :attr:`plant`, never through the loop.
+    #: robot's own structure (a trailer chain's ``n``, a skid-steer's ``friction``) and its
+    #: registry entry are read from :attr:`plant`, never through the loop.
     is_closed_loop = True
+
+    def plant_params(self, params):
+        """The plant's parameters ``params.plant`` of the loop's ``params``."""
+        return params.plant
 
     # -- names ----------------------------------------------------------------------------
     @property
     def name(self):
-        """The plant's registry name: a run's ``model`` field (``meta.json``, the exports)
-        and the registry entry of its figures and viewer are the plant's. Everything else
-        of the plant is read from :attr:`plant`: the loop forwards no attribute."""
-        return self.plant.name
+        """The loop's own name, ``<plant>+<controller>`` (``unicycle+kanayama``): what its
+        messages and its compiled programs are called. It is no registry key: the robot's
+        entry, and a run's ``model`` field (``meta.json``, the exports), is
+        ``plant.name`` (:attr:`~wmrsim.models.base.Model.plant`). The loop forwards no
+        attribute of its plant."""
+        return f"{self.plant.name}+{self.controller.name}"
 
     @property
     def description(self):

@@ -26,9 +26,10 @@ along body x). P moves with Q's velocity plus the rotation about Q::
     ξ̇_R = (v d_x + ω q_y,  v d_y − ω q_x,  ω)
 
 so a table whose origin is 0.15 m ahead of the axle gets the origin's lateral speed
-``0.15 ω``. For a (3, 0) table Q = P and ``ξ̇_R = (v, 0, ω)``. The inner controller's states
-(``state_names``, ``state_rate``), its tracked pose (Q's, which the loop reports) and
-``path_following`` are forwarded.
+``0.15 ω``. For a (3, 0) table Q = P and ``ξ̇_R = (v, 0, ω)``. The wrapper answers every member
+of the controller contract for the inner controller, one explicit member each (no attribute
+forwarding): its states (``state_names``, ``state_rate``), its tracked pose (Q's, which the
+loop reports), ``path_following``, ``nearest``, its gains and their rules.
 
 Limits on the wheel speeds (:class:`WheelSpeedController`): clipping each wheel at its limit
 would change the ratio of the wheel speeds, i.e. the curvature of the path (and, for a robot
@@ -186,7 +187,9 @@ class WheelDrive(WheelSpeedController):
 
     models: ClassVar[tuple[str, ...]] = ("wheeled",)
 
-    # what the loop reads of a controller: the inner one's
+    # what the loop reads of a controller (the contract of wmrsim.control.base), answered
+    # for the inner one: every member explicit, nothing forwarded (an option of the inner
+    # controller is read from ``inner``)
     @property
     def name(self):
         return self.inner.name
@@ -219,12 +222,6 @@ class WheelDrive(WheelSpeedController):
     def structure_key(self):
         return ("wheel_drive", type(self.inner).__name__, self.inner.structure_key(),
                 self.omni, self.axle_wheel, self.axle_sign)
-
-    def __getattr__(self, attr):
-        """Attributes the wrapper does not define are the inner controller's."""
-        if attr.startswith("_") or attr in ("inner", "omni", "axle_wheel", "axle_sign"):
-            raise AttributeError(attr)
-        return getattr(self.inner, attr)
 
     # -- geometry ---------------------------------------------------------------------------
     def axle(self, pp):

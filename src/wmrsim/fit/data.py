@@ -58,7 +58,8 @@ def free_params(scn, names: Sequence[str], spec, where: str) -> list[FreeParam]:
     """The :class:`~.params.FreeParam` of ``names`` with their start values (from
     ``[params]``, or the robot table: :func:`.names.wheeled_targets`), bounds and units."""
     w = f"{where}.params"
-    if scn.model.name == "wheeled" and scn.robot is not None:
+    origin = "the robot table" if scn.model.plant.name == "wheeled" else "[params]"
+    if scn.model.plant.name == "wheeled" and scn.robot is not None:
         from .names import wheeled_targets
 
         targets = wheeled_targets(scn, names, w)
@@ -85,15 +86,13 @@ def free_params(scn, names: Sequence[str], spec, where: str) -> list[FreeParam]:
     for t in targets:
         n, start = t["name"], float(t["start"])
         if not abs(start) <= MAX_FIT_VALUE:
-            raise InputError(f"the start value {n} = {start:g} (from "
-                             f"{'the robot table' if scn.model.name == 'wheeled' else '[params]'}"
-                             f"); a free parameter's start value is at most {MAX_FIT_VALUE:g} in "
+            raise InputError(f"the start value {n} = {start:g} (from {origin}); a free "
+                             f"parameter's start value is at most {MAX_FIT_VALUE:g} in "
                              "magnitude", f"{where}.params")
         lo, hi = spec.bounds.get(n, (-math.inf, math.inf))
         if not lo < start < hi:
-            raise InputError(f"the start value {n} = {start:g} (from "
-                             f"{'the robot table' if scn.model.name == 'wheeled' else '[params]'}"
-                             f") is not strictly inside its bounds [{lo:g}, {hi:g}]",
+            raise InputError(f"the start value {n} = {start:g} (from {origin}) is not "
+                             f"strictly inside its bounds [{lo:g}, {hi:g}]",
                              f"{where}.bounds.{n}")
         out.append(FreeParam(n, t["path"], t["index"], start, lo, hi, t["unit"], t["link"]))
     for n in spec.bounds:
@@ -254,7 +253,7 @@ def experiment(scn, spec, file: Path, name: str, assumed: list,
             from ..errors import suggest
 
             raise InputError(f"{ch!r} is neither a state nor a derived quantity of the "
-                             f"{model.name} model{suggest(ch, names_all)}",
+                             f"{model.plant.name} model{suggest(ch, names_all)}",
                              f"{where}.sigma.{ch}")
         vals, col = column(ch, units_all[names_all.index(ch)], f"measured {ch}")
         if vals is None:

@@ -165,7 +165,7 @@ def _channels(model, names: Sequence[str], where: str):
             from ..errors import suggest
 
             raise InputError(f"{c!r} is neither a state nor a derived quantity of the "
-                             f"{model.name} model{suggest(c, sn + dn)}; states: "
+                             f"{model.plant.name} model{suggest(c, sn + dn)}; states: "
                              f"{', '.join(sn)}", where)
     return tuple(kinds), tuple(angle)
 

@@ -517,7 +517,7 @@ def _report(scn, spec, free, final_free, est, est_final, summ, summ_final, held,
                                       for k, c in enumerate(e.channels)},
                      "rms_normalised_residual": _f(np.sqrt(np.nanmean(z ** 2)))})
     return {
-        "scenario": scn.source, "model": scn.model.name, "status": status,
+        "scenario": scn.source, "model": scn.model.plant.name, "status": status,
         "message": msg, "parameters": pars,
         "correlation": corr,
         "cost": est_final.cost, "iterations": est_final.iterations,
@@ -576,12 +576,12 @@ def _fitted_scenario(res: FitResult, final_free, folder: Path, extra: dict | Non
     if isinstance(fitraw, dict) and "data" in fitraw:
         d = fitraw["data"]
         fitraw["data"] = rel(d) if isinstance(d, str) else [rel(x) for x in d]
-    if scn.model.name == "wheeled":
+    if scn.model.plant.name == "wheeled":
         _wheeled_into_robot(raw, res, final_free, extra if extra is not None else {})
         return raw
     from ..registry.readers import RENAMED_PARAMS
 
-    renamed = {new: old for old, new in RENAMED_PARAMS.get(scn.model.name, {}).items()}
+    renamed = {new: old for old, new in RENAMED_PARAMS.get(scn.model.plant.name, {}).items()}
     params = raw.setdefault("params", {})
     for fp in final_free:
         tab = params

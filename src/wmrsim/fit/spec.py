@@ -264,7 +264,7 @@ def check_fit(scn, base: Path, where: str = "fit") -> FitSpec:
             from ..errors import suggest
 
             raise InputError(f"{ch!r} is neither a state nor a derived quantity of the "
-                             f"{model.name} model{suggest(ch, names_all)}",
+                             f"{model.plant.name} model{suggest(ch, names_all)}",
                              f"{where}.{'weights' if 'weights' in scn.raw['fit'] else 'sigma'}"
                              f".{ch}")
     if not spec.sigma:
@@ -275,7 +275,7 @@ def check_fit(scn, base: Path, where: str = "fit") -> FitSpec:
         if name not in usable:
             from ..errors import suggest
 
-            raise InputError(f"{name!r} is neither an input of the {model.name} model, nor a "
+            raise InputError(f"{name!r} is neither an input of the {model.plant.name} model, nor a "
                              "channel measured in [fit.sigma], nor the time column "
                              f"{spec.time!r}{suggest(name, usable)}: the mapping would be "
                              "ignored", f"{where}.columns.{name}")

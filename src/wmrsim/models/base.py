@@ -30,8 +30,9 @@ engine hints      ``structure_key`` (default ``repr(self)``), ``stiffness_probes
 report hooks      ``pose_names`` (default ``x, y, theta``), ``steer_columns`` (default
                   none), ``event_message`` (default "the run stopped"), ``report``
                   (default ``{}``), ``params_dict`` (default: the pytree's fields)
-wrapping          ``is_closed_loop`` (False; :class:`wmrsim.control.ClosedLoop`: True, with
-                  its ``plant``)
+wrapping          ``plant`` (the robot's own model: the model itself), ``plant_params``
+                  (its parameters: ``params``), ``is_closed_loop`` (False);
+                  :class:`wmrsim.control.ClosedLoop` answers its wrapped plant and True
 ================  =====================================================================
 
 The engine (:mod:`wmrsim.sim`) calls the physics and the engine hints; the scenario layer and
@@ -54,6 +55,15 @@ from typing import ClassVar
 import numpy as np
 
 __all__ = ["Model"]
+
+
+class _ItsOwnPlant:
+    """:attr:`Model.plant` of a model that wraps nothing: the model itself. Only ``__get__``
+    (a non-data descriptor), so that a wrapper's dataclass field ``plant``
+    (:class:`wmrsim.control.ClosedLoop`'s) stores the wrapped model in its instance instead."""
+
+    def __get__(self, obj, owner=None):
+        return self if obj is None else obj
 
 
 class Model(abc.ABC):
@@ -209,6 +219,17 @@ class Model(abc.ABC):
         return out
 
     # == wrapping =============================================================================
-    #: True for a model that wraps a plant (:class:`wmrsim.control.ClosedLoop`, whose
-    #: ``plant`` is the robot's own model): the scenario layer asks this, not the members.
+    #: The robot's own model: a plain model is its own plant; a wrapper
+    #: (:class:`wmrsim.control.ClosedLoop`) holds the model it wraps here. ``model.plant.name``
+    #: is the robot's registry key (its figures, drawing, viewer and exports, a run's
+    #: ``model`` field) for every model, where ``model.name`` is the wrapper's own.
+    plant = _ItsOwnPlant()
+
+    def plant_params(self, params):
+        """The parameters of :attr:`plant` within ``params`` (this model's pytree): ``params``
+        itself; a closed loop's ``params.plant``."""
+        return params
+
+    #: True for a model that wraps a plant under control (:class:`wmrsim.control.ClosedLoop`):
+    #: the scenario layer asks this (its metrics, its control figure), not the members.
     is_closed_loop: ClassVar[bool] = False

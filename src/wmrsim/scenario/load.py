@@ -321,8 +321,7 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
     extra = dict(entry.plots)
     if "controller" in data:  # the closed loop's errors and inputs (viz.control)
         extra["control"] = None
-    robot_model = model.plant if model.is_closed_loop else model   # the entry's own model
-    default_plots = [k for k in entry.generic_plots(robot_model)
+    default_plots = [k for k in entry.generic_plots(model.plant)   # the entry's own model
                      if k != "derived" or model.derived_names] + list(extra)
     if path_obj is not None:
         default_plots += ["poses", "wheel_speeds"]
@@ -484,7 +483,6 @@ def _path_inputs(pd, robot: Robot, base: Path):
 
 def plant_of(scn: Scenario):
     """``(model, params)`` of the robot itself: the plant of a closed loop (its figures,
-    drawing and viewer are the plant's), else the scenario's model and parameters."""
-    if scn.model.is_closed_loop:
-        return scn.model.plant, scn.params.plant
-    return scn.model, scn.params
+    drawing and viewer are the plant's), else the scenario's model and parameters
+    (:attr:`~wmrsim.models.base.Model.plant`, :meth:`~wmrsim.models.base.Model.plant_params`)."""
+    return scn.model.plant, scn.model.plant_params(scn.params)

@@ -76,7 +76,7 @@ def _steer_columns(scn: Scenario) -> tuple[str, ...]:
 def drawing(scn: Scenario):
     """The robot drawn in the scenario's generic ``path`` plot and animation (the model's
     entry in :mod:`wmrsim.registry`)."""
-    return get_model_entry(scn.model.name).drawing(*plant_of(scn), scn.robot)
+    return get_model_entry(scn.model.plant.name).drawing(*plant_of(scn), scn.robot)
 
 
 def check_animation(scn: Scenario, animation: bool | None = None,
@@ -281,7 +281,7 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
         tic = time.perf_counter()
         f = folder / f"animation.{anim_fmt}"
         with guard(f"the animation ({f.name})", f):
-            own = get_model_entry(scn.model.name).animation
+            own = get_model_entry(scn.model.plant.name).animation
             if own is not None:
                 own(scn.model.plant_trajectory(traj) if scn.model.is_closed_loop
                     else traj, *plant_of(scn), f, title=scn.name, look=scn.look, fps=scn.fps,
@@ -448,7 +448,7 @@ def _generic_job(scn: Scenario, traj: Trajectory | None, kind: str, robot_drawin
 
 def _own_plots(scn: Scenario) -> dict:
     """The model's own figures by name (a closed loop adds ``control``)."""
-    own = dict(get_model_entry(scn.model.name).plots)
+    own = dict(get_model_entry(scn.model.plant.name).plots)
     if scn.model.is_closed_loop:
         from ..viz.control import figure_control
 
@@ -461,7 +461,7 @@ def _own_figure(scn: Scenario, traj: Trajectory, kind: str):
         return _own_plots(scn)[kind](traj, scn.model, scn.params, title=scn.name)
     if scn.model.is_closed_loop:  # the plant's figures of the plant's columns
         traj = scn.model.plant_trajectory(traj, reference=True)   # and the reference
-    return get_model_entry(scn.model.name).plots[kind](traj, *plant_of(scn),
+    return get_model_entry(scn.model.plant.name).plots[kind](traj, *plant_of(scn),
                                                        title=scn.name, look=scn.look)
 
 

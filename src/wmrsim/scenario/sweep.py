@@ -393,7 +393,7 @@ def parse_sweep(data, scn, where: str = "sweep") -> SweepSpec:
 
     ptable = data.get("params", {})
     if isinstance(ptable, Mapping):
-        ptable = renamed(model.name, ptable, f"{where}.params")
+        ptable = renamed(model.plant.name, ptable, f"{where}.params")
     seen: set[str] = set()
     for path, spec, w in _walk(ptable, (), f"{where}.params"):
         base_path, index = _split_index(path)

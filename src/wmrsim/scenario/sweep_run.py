@@ -428,7 +428,7 @@ def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice,
     n_event = int(np.sum(event != ""))
     warned = merge_warnings((checked or []) + [w for r in results for w in r["warnings"]])
     summary = {
-        "scenario": scn.name, "source": scn.source, "model": scn.model.name,
+        "scenario": scn.name, "source": scn.source, "model": scn.model.plant.name,
         "samples": spec.samples, "seed": spec.seed, "chunk": spec.chunk, "block": spec.block,
         "sort_blocks": spec.sort_blocks,
         "counts": {k: int(np.sum(status == k)) for k in ("success", "event", "failed")},

@@ -34,7 +34,7 @@ def run_page(scn, traj: Trajectory, *, csv_name: str | None = "trajectory.csv",
     errors, its controller's own states last."""
     from ..viz import html as H
 
-    entry = get_model_entry(scn.model.name)
+    entry = get_model_entry(scn.model.plant.name)
     model, params = plant_of(scn)       # a closed loop draws its plant, at the applied inputs
     robot = traj if model is scn.model else scn.model.plant_trajectory(traj)
     pose_cols = ("x_0", "y_0", "theta_0") if entry.viewer is not None and \
@@ -72,7 +72,7 @@ def _sweep_body(scn):
     the plain ``x, y, theta`` (trailers: their chain is drawn from columns)."""
     if tuple(scn.model.pose_names) != ("x", "y", "theta"):
         return None
-    entry = get_model_entry(scn.model.name)
+    entry = get_model_entry(scn.model.plant.name)
     return entry.drawing(*plant_of(scn), scn.robot)
 
 

@@ -669,5 +669,5 @@ def _assemble(model: Model, grid, out: dict, p, p_axes, stats: dict) -> BatchTra
         num_steps=np.asarray(out["num_steps"]), state_names=tuple(model.state_names),
         state_units=tuple(model.state_units), input_names=tuple(model.input_names),
         input_units=tuple(model.input_units), derived_names=tuple(model.derived_names),
-        derived_units=tuple(model.derived_units), model=model.name, stats=stats, params=p,
+        derived_units=tuple(model.derived_units), model=model.plant.name, stats=stats, params=p,
         param_axes=p_axes, _solver_out=solver_out, _model=model)

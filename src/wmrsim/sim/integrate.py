@@ -577,7 +577,7 @@ def trajectory_from_output(model: Model, params, grid, out, info: SolverInfo, rt
         state_names=tuple(model.state_names), state_units=tuple(model.state_units),
         input_names=tuple(model.input_names), input_units=tuple(model.input_units),
         derived_names=tuple(model.derived_names), derived_units=tuple(model.derived_units),
-        model=model.name, params=model.params_dict(params), stats=stats, status=status,
+        model=model.plant.name, params=model.params_dict(params), stats=stats, status=status,
         message=message, events=tuple(events),
     )
 

@@ -29,7 +29,8 @@ class Trajectory:
     x: (n, n_x) states; columns named by ``state_names`` with ``state_units``.
     u: (n, n_u) inputs evaluated at ``t``.
     derived: (n, n_d) derived quantities (e.g. twist, wheel speeds).
-    model: name of the model; ``params``: its parameter values (plain floats/lists).
+    model: the registry name of the robot's model (``model.plant.name``: a closed loop's is its
+        plant's); ``params``: its parameter values (plain floats/lists).
     stats: solver statistics (``num_steps``, ``num_accepted_steps``, ``num_rejected_steps``,
         ``num_rhs_evals``, ``solver``, ``rtol``, ``atol``).
     status: ``"success"``, ``"event"`` (stopped by an event, a valid outcome) or ``"failed"``.
