@@ -45,12 +45,7 @@ KNOWN_UPWARD: dict[tuple[str, str], str] = {
 
 #: Modules that import their own package's ``__init__`` today, each with why. Likewise, a
 #: module leaves this table when it is fixed.
-KNOWN_SELF_IMPORTS: dict[str, str] = {
-    "wmrsim.control.table":
-        "reads the controller table (CONTROLLERS, get_controller) from control/__init__.py; "
-        "to be fixed with the controllers' contract (issue 27): the table in a module of its "
-        "own",
-}
+KNOWN_SELF_IMPORTS: dict[str, str] = {}
 
 #: Import names that are not their distribution's name.
 DISTRIBUTION = {"PIL": "pillow", "distributed": "dask"}

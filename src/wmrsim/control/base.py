@@ -41,7 +41,7 @@ from the plant's names, not by testing which model it is.
 
 To add a controller: one file in ``wmrsim/control/controllers/`` with a subclass of
 :class:`Controller` (its literature reference and equations in the docstring), one entry in
-:data:`wmrsim.control.CONTROLLERS` (docs/control.md; the minimal one is in
+:data:`wmrsim.control.controllers.CONTROLLERS` (docs/control.md; the minimal one is in
 docs/extending.md). Required: :attr:`~Controller.name`, :attr:`~Controller.description`,
 :meth:`~Controller.default_params` and :meth:`~Controller.command`; everything else has a
 default.

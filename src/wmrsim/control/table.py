@@ -337,8 +337,8 @@ def closed_loop_from_table(plant, plant_params, d: Mapping, t_span, where="contr
     of seeded Gaussian draws (one per sample, or per ``noise_dt`` for a continuous loop).
     ``base``: the scenario's folder (for a CSV reference)."""
     from ..inputs.signals import Table
-    from . import get_controller
     from .closed_loop import ClosedLoop, ClosedLoopParams
+    from .controllers import get_controller
     from .reference import ConstantSpeed, Line, Reference
 
     check_keys(d, CONTROLLER_KEYS, where)

@@ -7,7 +7,7 @@ models          :data:`MODELS` (here: class, reader, figures)    :func:`get_mode
 friction laws   :data:`wmrsim.friction.FRICTION_LAWS`            :func:`get_friction_law`
 solvers         :data:`wmrsim.sim.solvers.SOLVERS`               :func:`get_solver`
 wheel types     :data:`wmrsim.kinematics.wheels.WHEEL_TYPES`     (robot files)
-controllers     :data:`wmrsim.control.CONTROLLERS`               :func:`get_controller`
+controllers     :data:`wmrsim.control.controllers.CONTROLLERS`   :func:`get_controller`
 =============== ================================================ ===========================
 
 Each entry holds real references — classes and functions, not strings — so a reader or a
