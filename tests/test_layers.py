@@ -36,12 +36,7 @@ MAX_TOP_MODULES = 8
 
 #: Imports that go against the layers today, each with why it is still there. A pair leaves
 #: this table when it is fixed (a test fails while a listed pair is no longer imported).
-KNOWN_UPWARD: dict[tuple[str, str], str] = {
-    ("wmrsim.scenario.load", "wmrsim.fit.spec"):
-        "loading a scenario checks its [fit] table as `wmrsim fit` reads it (issue 26), "
-        "while the fit itself loads its scenario (fit.run); to be split: the [fit] table's "
-        "reading below scenario, the fit's run above it",
-}
+KNOWN_UPWARD: dict[tuple[str, str], str] = {}
 
 #: Modules that import their own package's ``__init__`` today, each with why. Likewise, a
 #: module leaves this table when it is fixed.
@@ -291,3 +286,18 @@ def test_the_checker_refuses_the_back_edges_this_layout_removed():
         "line 1: import wmrsim.export"]
     assert self_imports("from .. import __version__\n", "wmrsim.cli.files") == []
     assert DISTRIBUTION.get("zarr", "zarr") in _declared()
+
+
+def test_the_fit_modules_moved_below_keep_their_import_paths():
+    """The ``[fit]`` table, its logs and free parameters are read in the scenario layer (the
+    loader checks them without importing the fit); ``wmrsim.fit.spec``, ``.data``,
+    ``.params`` and ``.names`` name the same objects."""
+    import importlib
+
+    for old, new in (("spec", "fit_table"), ("data", "fit_data"), ("params", "fit_params"),
+                     ("names", "fit_names")):
+        a = importlib.import_module(f"wmrsim.fit.{old}")
+        b = importlib.import_module(f"wmrsim.scenario.{new}")
+        assert a.__all__ == b.__all__ and all(getattr(a, n) is getattr(b, n) for n in b.__all__)
+    assert not any(t.startswith("wmrsim.fit") for t in GRAPH["wmrsim.scenario.load"])
+    assert "wmrsim.scenario.fit_table" in GRAPH["wmrsim.scenario.load"]

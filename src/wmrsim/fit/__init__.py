@@ -1,10 +1,12 @@
 """Calibration: fitting a model's parameters to a robot's logs, with honest uncertainty.
 
-* :mod:`.params` — free parameters: names into the parameter pytree, bounds, transformations
+* :mod:`wmrsim.scenario.fit_params` — free parameters: names into the parameter pytree,
+  bounds, transformations (with the ``[fit]`` table, :mod:`wmrsim.scenario.fit_table`, and the
+  logs, :mod:`wmrsim.scenario.fit_data`, in the scenario layer, which checks them on loading;
+  :mod:`.params`, :mod:`.spec`, :mod:`.data` and :mod:`.names` are their old import paths)
 * :mod:`.estimator` — weighted nonlinear least squares (Levenberg–Marquardt, forward-mode
   Jacobians, multiple shooting, several logs)
 * :mod:`.uncertainty` — standard errors, confidence intervals, correlations, identifiability
-* :mod:`.spec` — the ``[fit]`` table of a scenario
 * :mod:`.run` — :func:`~.run.fit`, the whole job, and its output files; :mod:`.plots`
 
 ``wmrsim.fit(scenario, data, ...)`` is :func:`wmrsim.fit.run.fit` (see docs/calibration.md).

@@ -56,12 +56,12 @@ def refusal(model, params) -> str | None:
 
 def _with(params, free, j: int, value: float):
     """``params`` with the free parameter ``free[j]`` set to ``value``, the others at their
-    start values (:func:`~.params.set_values`, which also maps a robot symbol into the
-    wheel table), as host numpy arrays."""
+    start values (:func:`~wmrsim.scenario.fit_params.set_values`, which also maps a robot
+    symbol into the wheel table), as host numpy arrays."""
     import jax
 
     from .._float64 import float64
-    from .params import set_values
+    from ..scenario.fit_params import set_values
 
     theta = np.array([f.start for f in free], dtype=float)
     theta[j] = value
@@ -100,8 +100,8 @@ def model_bounds(model, params, free: Sequence) -> list[tuple[float, float]]:
     """``(lower, upper)`` per free parameter: the interval around its start value, with the
     other parameters at theirs, that ``model.validate_params`` accepts (module docstring);
     ``±inf`` where it accepts everything up to ``2⁴⁰`` scales away. ``free`` are
-    :class:`~.params.FreeParam`. Raises :class:`InputError` when the start itself is
-    refused."""
+    :class:`~wmrsim.scenario.fit_params.FreeParam`. Raises :class:`InputError` when the start
+    itself is refused."""
     why = refusal(model, params)
     if why is not None:
         raise InputError(f"the start values are refused by the model: {why}", "params")

@@ -46,7 +46,8 @@ import numpy as np
 
 from .._float64 import float64, with_float64
 from ..errors import InputError
-from .params import FreeParam, dtheta_dphi, from_phi, jacobian_phi, set_values, to_phi
+from ..scenario.fit_data import Experiment
+from ..scenario.fit_params import FreeParam, dtheta_dphi, from_phi, jacobian_phi, set_values, to_phi
 
 __all__ = ["Experiment", "Settings", "Estimate", "estimate", "auto_segments", "BIG_RESIDUAL"]
 
@@ -57,30 +58,6 @@ CONTINUITY = 0.1
 #: The residual of a sample the simulation did not reach (it stopped: event, blow-up); its
 #: derivative is 0. A fit that ends with such samples has status "failed".
 BIG_RESIDUAL = 1e4
-
-
-@dataclass(frozen=True)
-class Experiment:
-    """One log, ready for the estimator.
-
-    ``x0`` (n_x,) initial state at ``t[0]``; ``inputs`` the model's input signals in its input
-    order; ``t`` (n,) sample times [s], strictly increasing; ``channels`` the k measured names
-    (states or derived quantities); ``y`` (n, k) measured values in the model's units;
-    ``sigma`` (k,) noise levels (standard deviations) in the same units; ``segments`` the
-    number of shooting segments S ≥ 1; ``name`` for reports; ``x0_free`` the indices of the
-    initial states fitted too (nuisance parameters starting at ``x0``; e.g. the measured
-    ones, whose first sample is as noisy as the others).
-    """
-
-    x0: np.ndarray
-    inputs: tuple
-    t: np.ndarray
-    channels: tuple[str, ...]
-    y: np.ndarray
-    sigma: np.ndarray
-    segments: int = 1
-    name: str = "log"
-    x0_free: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -927,9 +904,9 @@ def estimate(model, params, free: Sequence[FreeParam], experiments: Sequence[Exp
     """Fit the free parameters to the experiments (module docstring).
 
     ``model`` and ``params`` (its parameter pytree, holding the start values and every fixed
-    value); ``free`` the free parameters (:class:`~.params.FreeParam`, starts inside their
-    bounds); ``experiments`` one or more :class:`Experiment`. Returns an :class:`Estimate`
-    (failures are a status, not an exception; bad set-ups raise
+    value); ``free`` the free parameters (:class:`~wmrsim.scenario.fit_params.FreeParam`,
+    starts inside their bounds); ``experiments`` one or more :class:`Experiment`. Returns an
+    :class:`Estimate` (failures are a status, not an exception; bad set-ups raise
     :class:`~wmrsim.errors.InputError`).
     """
     import jax

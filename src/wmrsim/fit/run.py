@@ -38,12 +38,20 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, shown
-from .data import DEG_MAX, DEG_STEP, MM_RATE, MM_SPEED, MS_SPAN, MS_STEP, unit_warnings  # noqa: F401
-from .data import experiment as _experiment
-from .data import free_params as _free_params
+from ..scenario.fit_data import (  # noqa: F401
+    DEG_MAX,
+    DEG_STEP,
+    MM_RATE,
+    MM_SPEED,
+    MS_SPAN,
+    MS_STEP,
+    unit_warnings,
+)
+from ..scenario.fit_data import experiment as _experiment
+from ..scenario.fit_data import free_params as _free_params
+from ..scenario.fit_params import FreeParam, hold_symbols, set_values
+from ..scenario.fit_table import FitSpec, read_fit_table
 from .estimator import Estimate, Experiment, Settings, estimate
-from .params import FreeParam, hold_symbols, set_values
-from .spec import FitSpec, read_fit_table
 
 __all__ = ["fit", "FitResult", "prepare_fit"]
 
@@ -78,14 +86,15 @@ class FitResult:
 
 def prepare_fit(scenario, data=None, params=None, segments: int | None = None,
                 warnings: list | None = None):
-    """The scenario, its :class:`~.spec.FitSpec`, the free parameters and the experiments
-    (what :func:`fit` fits), with everything checked: ``(scn, spec, free, experiments,
-    assumed_units)``. ``params`` a list of names or one string of them separated by commas
-    outside brackets (``"r[0],r[1],l[0,1]"``, :func:`.names.split_names`). ``warnings``: a
-    list that gets the unit warnings of the logs (:func:`unit_warnings`; for ``fit.json``
-    ``warnings`` and the command line's ``wmrsim: warning:`` lines)."""
+    """The scenario, its :class:`~wmrsim.scenario.fit_table.FitSpec`, the free parameters and
+    the experiments (what :func:`fit` fits), with everything checked: ``(scn, spec, free,
+    experiments, assumed_units)``. ``params`` a list of names or one string of them separated
+    by commas outside brackets (``"r[0],r[1],l[0,1]"``,
+    :func:`~wmrsim.scenario.fit_names.split_names`). ``warnings``: a list that gets the unit
+    warnings of the logs (:func:`unit_warnings`; for ``fit.json`` ``warnings`` and the command
+    line's ``wmrsim: warning:`` lines)."""
+    from ..scenario.fit_names import split_names
     from ..scenario.load import Scenario, load_scenario
-    from .names import split_names
 
     scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     base = Path(scn.source).parent if scn.source != "<dict>" else Path.cwd()
@@ -618,7 +627,7 @@ def _symbols_used(rob: dict) -> set[str]:
 
 def _wheeled_into_robot(raw, res, final_free, extra: dict) -> None:
     """Write the fitted numbers of a wheeled model into its robot table as the user wrote it
-    (:func:`.names.raw_robot`):
+    (:func:`~wmrsim.scenario.fit_names.raw_robot`):
 
     * a ``[parameters]`` symbol: its fitted value under ``[parameters]`` (every expression
       using it follows);
@@ -633,7 +642,7 @@ def _wheeled_into_robot(raw, res, final_free, extra: dict) -> None:
     Symbols of ``[parameters]`` that no expression uses any more (their wheels now have
     numbers) are removed. An inline robot is replaced in ``raw``; a robot file becomes
     ``<stem>_fitted.toml`` in ``extra`` and ``raw["robot"]`` names it."""
-    from .names import raw_robot
+    from ..scenario.fit_names import raw_robot
 
     scn = res.scenario
     rob_raw, rfile = raw_robot(scn)

@@ -5,6 +5,9 @@
 * :mod:`.run` — :func:`~.run.run_scenario`: simulate and write ``<out>/<name>/``
 * :mod:`.sweep` — ``[sweep]`` tables: distributions and per-robot draws
 * :mod:`.sweep_run` — running a sweep: chunks, statistics, figures, files
+* :mod:`.fit_table`, :mod:`.fit_data`, :mod:`.fit_params`, :mod:`.fit_names` — the ``[fit]``
+  table, its logs and free parameters, read and checked on loading as ``wmrsim fit``
+  (:mod:`wmrsim.fit`, the layer above) reads them
 
 The submodules are imported on first use. A model's ``[params]``/``[options]`` become the
 model through its reader, which the registry holds (:mod:`wmrsim.registry.readers`).

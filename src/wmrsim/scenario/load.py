@@ -55,7 +55,7 @@ MAX_FRAMES = 2000
 
 _TOP = {"name", "description", "model", "robot", "options", "params", "initial", "inputs",
         "path", "simulation", "output", "controller",
-        "fit"}  # read by wmrsim fit (wmrsim/fit/spec.py), checked here; a run ignores it
+        "fit"}  # read by wmrsim fit (scenario/fit_table.py), checked here; a run ignores it
 _SIM = {"t_end", "t_span", "solver", "rtol", "atol", "dt", "dt_out", "max_steps"}
 _OUT = {"plots", "animation", "fps", "max_frames", "format"}
 
@@ -363,8 +363,8 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
         plots=tuple(plots), animation=anim, fps=fps, max_frames=max_frames, fmt=fmt,
         path=path_obj, wheel_speeds=speeds, raw=dict(data), look=setup.look,
     )
-    if "fit" in data:  # checked whole, its logs read as `wmrsim fit` reads them (fit/spec.py)
-        from ..fit.spec import check_fit
+    if "fit" in data:  # checked whole, its logs read as `wmrsim fit` reads them
+        from .fit_table import check_fit
 
         check_fit(scn, base)
     return scn
