@@ -55,7 +55,7 @@ MAX_FRAMES = 2000
 
 _TOP = {"name", "description", "model", "robot", "options", "params", "initial", "inputs",
         "path", "simulation", "output", "controller",
-        "fit"}  # read by wmrsim fit (wmrsim/fit/spec.py), checked here; a run ignores it
+        "fit"}  # read by wmrsim fit (scenario/fit_table.py), checked here; a run ignores it
 _SIM = {"t_end", "t_span", "solver", "rtol", "atol", "dt", "dt_out", "max_steps"}
 _OUT = {"plots", "animation", "fps", "max_frames", "format"}
 
@@ -321,8 +321,7 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
     extra = dict(entry.plots)
     if "controller" in data:  # the closed loop's errors and inputs (viz.control)
         extra["control"] = None
-    robot_model = model.plant if model.is_closed_loop else model   # the entry's own model
-    default_plots = [k for k in entry.generic_plots(robot_model)
+    default_plots = [k for k in entry.generic_plots(model.plant)   # the entry's own model
                      if k != "derived" or model.derived_names] + list(extra)
     if path_obj is not None:
         default_plots += ["poses", "wheel_speeds"]
@@ -364,8 +363,8 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
         plots=tuple(plots), animation=anim, fps=fps, max_frames=max_frames, fmt=fmt,
         path=path_obj, wheel_speeds=speeds, raw=dict(data), look=setup.look,
     )
-    if "fit" in data:  # checked whole, its logs read as `wmrsim fit` reads them (fit/spec.py)
-        from ..fit.spec import check_fit
+    if "fit" in data:  # checked whole, its logs read as `wmrsim fit` reads them
+        from .fit_table import check_fit
 
         check_fit(scn, base)
     return scn
@@ -484,7 +483,6 @@ def _path_inputs(pd, robot: Robot, base: Path):
 
 def plant_of(scn: Scenario):
     """``(model, params)`` of the robot itself: the plant of a closed loop (its figures,
-    drawing and viewer are the plant's), else the scenario's model and parameters."""
-    if scn.model.is_closed_loop:
-        return scn.model.plant, scn.params.plant
-    return scn.model, scn.params
+    drawing and viewer are the plant's), else the scenario's model and parameters
+    (:attr:`~wmrsim.models.base.Model.plant`, :meth:`~wmrsim.models.base.Model.plant_params`)."""
+    return scn.model.plant, scn.model.plant_params(scn.params)
