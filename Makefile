@@ -1,10 +1,11 @@
-# wmrsim: `make demo` runs every bundled scenario into out/, `make test` runs the test suite.
+# wmrsim: `make demo` runs every bundled scenario into out/, `make test` runs the test suite
+# but its slow end-to-end tests, `make test-all` all of it.
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test test-quick bench lint clean pyc browser
+.PHONY: install demo test test-all bench lint clean pyc browser
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -28,8 +29,15 @@ demo: $(STAMP) pyc
 
 # Tests run in parallel processes (pytest-xdist), one per core up to 4: most of the suite's
 # time is single-threaded JAX compilation. `PYTEST_WORKERS=0 make test` runs in one process.
+# `make test` skips the tests marked slow (bundled scenarios one by one, subprocesses of the
+# command, the statistical acceptance tests of fit, the browser tests), so that install and
+# tests take ≲ 10 minutes on two cores; every command keeps an end-to-end test in it.
+# `make test-all` runs the whole suite, the browser tests included (before a merge, in CI).
 PYTEST_WORKERS ?= auto
-test: $(STAMP) pyc browser
+test: $(STAMP) pyc
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --maxprocesses=4 -m "not slow"
+
+test-all: $(STAMP) pyc browser
 	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --maxprocesses=4
 
 # Debian's chromium + chromedriver for the viewer's browser tests, installed only when missing
@@ -43,10 +51,6 @@ browser:
 	   chromium-driver >/dev/null 2>&1)) || \
 	  echo "make browser: could not install chromium; the browser tests will skip"; \
 	else echo "make browser: no chromium and no root apt-get; the browser tests will skip"; fi
-
-# Everything but the tests marked slow (subprocesses, bundled scenarios, sweeps).
-test-quick: $(STAMP) pyc
-	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --maxprocesses=4 -m "not slow"
 
 # The benchmarks' peers (numba, scipy) are a benchmark-only extra.
 bench: $(STAMP) pyc
