@@ -33,12 +33,15 @@ demo: $(STAMP) pyc
 # command, the statistical acceptance tests of fit, the browser tests), so that install and
 # tests take ≲ 10 minutes on two cores; every command keeps an end-to-end test in it.
 # `make test-all` runs the whole suite, the browser tests included (before a merge, in CI).
+# --dist loadfile keeps a test file on one worker, so that a module's shared set-up (a fixture
+# that compiles and runs scenarios once) is built once, not once per worker.
 PYTEST_WORKERS ?= auto
+PYTEST := $(PY) -m pytest -q -n $(PYTEST_WORKERS) --maxprocesses=4 --dist loadfile
 test: $(STAMP) pyc
-	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --maxprocesses=4 -m "not slow"
+	$(PYTEST) -m "not slow"
 
 test-all: $(STAMP) pyc browser
-	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --maxprocesses=4
+	$(PYTEST)
 
 # Debian's chromium + chromedriver for the viewer's browser tests, installed only when missing
 # and apt-get is usable (root); never fails the build (the browser tests then skip, saying why).
