@@ -94,7 +94,6 @@ def runs(tmp_path_factory):
     return out
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_a_moved_folder_exports_what_it_did_beside_its_scenario(runs, name, tmp_path,
                                                                  monkeypatch, capsys):
@@ -124,7 +123,6 @@ def test_a_moved_folder_exports_what_it_did_beside_its_scenario(runs, name, tmp_
     assert files_of(out) == before["mcap"]
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_a_moved_folder_views_as_the_run_drew_it(runs, name, tmp_path, monkeypatch):
     """The page of the moved folder is the live scenario's page (the robot's own body and
@@ -158,7 +156,6 @@ def strip_to_old(folder: Path, dest: Path, groups: bool = True) -> Path:
     return dest
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("groups", [True, False])
 def test_an_earlier_wmrsims_folder_works_and_says_what_is_missing(runs, tmp_path, monkeypatch,
                                                                   capsys, groups):
@@ -184,7 +181,6 @@ def test_an_earlier_wmrsims_folder_works_and_says_what_is_missing(runs, tmp_path
     assert "no wheel frames" in capsys.readouterr().out
 
 
-@pytest.mark.slow
 def test_an_earlier_wmrsims_folder_beside_its_scenario_still_gets_it(tmp_path, monkeypatch,
                                                                    capsys):
     """An earlier folder whose scenario file is where the run was started from (relative
@@ -207,7 +203,6 @@ def test_an_earlier_wmrsims_folder_beside_its_scenario_still_gets_it(tmp_path, m
     assert any(f.startswith("wheel_") for f in rep["frames"]) and rep["notes"] == []
 
 
-@pytest.mark.slow
 def test_a_copy_turned_into_a_link_or_pointing_outside_is_not_loaded(runs, tmp_path,
                                                                     monkeypatch):
     """The scenario copy a symbolic link, or edited to name a robot file outside the folder:
@@ -241,7 +236,6 @@ def test_a_copy_turned_into_a_link_or_pointing_outside_is_not_loaded(runs, tmp_p
     assert same(got["layers"], page["layers"])
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("edit, where", [
     (lambda m: m["drawing"]["geometry"].update(body="square"), "drawing.geometry: body"),
     (lambda m: m["drawing"]["geometry"]["wheels"][0].update(x=None), "wheels[0].x"),

@@ -379,7 +379,6 @@ def test_a_1000_robot_sweep_page_with_every_robot_kept_stays_under_10_mb():
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
 
 
-@pytest.mark.slow
 def test_run_html_and_view_of_the_folder_write_the_same_page(tmp_path, capsys):
     """``wmrsim run --html`` (from the trajectory in memory) and ``wmrsim view`` (from
     trajectory.csv and meta.json read back) give the same page data, bit for bit."""
