@@ -51,11 +51,14 @@ def test_own_loop_takes_diffrax_steps_to_the_bit(endpoints):
     x0[:, 2] = np.linspace(-1.0, 1.0, 6)
     ts = [0.0, 4.0] if endpoints else np.linspace(0.0, 4.0, 9)
     ref, own = _both(Unicycle(), x0, {"v": v, "omega": 0.7}, None, 4.0, ts, endpoints)
-    for k in ("num_steps", "num_accepted_steps", "num_rejected_steps", "result", "x_end",
-              "t_end"):
+    for k in ("num_steps", "num_accepted_steps", "num_rejected_steps", "result", "t_end"):
         np.testing.assert_array_equal(own[k], ref[k], err_msg=k)
     assert own["num_rejected_steps"][0] >= 0 and own["num_steps"][0] > 5
-    # samples inside steps: diffrax's dense output, its middle point summed in another order
+    # the state at t1 is diffrax's last state bit for bit; a sample at t1 is that state
+    # itself (diffrax's SaveAt(ts) evaluates its dense output there, a few ulp off it)
+    ref_end, _ = _both(Unicycle(), x0, {"v": v, "omega": 0.7}, None, 4.0, [0.0, 4.0], True)
+    np.testing.assert_array_equal(own["x_end"], ref_end["x_end"])
+    # samples inside steps: the same quartic as diffrax's dense output, in increments
     np.testing.assert_allclose(own["x"], ref["x"], rtol=1e-13, atol=1e-14)
 
 

@@ -158,3 +158,23 @@ def test_one_loop_and_two_loops_give_the_same_run(name, n_ts):
         np.testing.assert_allclose(two[key], one[key], rtol=1e-12, atol=1e-12, err_msg=key)
     if name == "p3_reverse_jackknife":
         assert np.any(two["event"]) and np.isinf(two["x"][-1]).all()
+
+
+def test_dense_output_is_the_quartic_through_the_steps_values_and_slopes():
+    """y(θ) = (((aθ + b)θ + c)θ + f0)θ + y0 takes the step's end value at θ = 1, its middle
+    point at θ = ½ and the stage slopes f0, f1 at the ends (the conditions that define
+    Dormand–Prince's dense output); a component that does not move in the step stays
+    constant to the bit (a sampled controller's hold between its samples)."""
+    from wmrsim.sim._dopri5 import dense_at, dense_terms
+
+    rng = np.random.default_rng(5)
+    y0, d1, dm, f0, f1 = rng.normal(size=(5, 50))
+    a, b, c = dense_terms(d1, dm, f0, f1)
+    np.testing.assert_allclose(a + b + c + f0, d1, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(4 * a + 3 * b + 2 * c + f0, f1, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(a / 16 + b / 8 + c / 4 + f0 / 2, dm, rtol=0, atol=1e-13)
+    hold = rng.normal(size=50) * 10.0 ** rng.integers(-3, 4, 50)
+    z = np.zeros(50)
+    coef = (*dense_terms(z, z, z, z), z, hold)
+    for th in np.linspace(0.0, 1.0, 17):
+        assert np.array_equal(dense_at(coef, th), hold)

@@ -44,19 +44,23 @@ C_MID = (0.10013431883002395, 0.0, 0.3918321794184259, -0.02982460176594817,
          0.05893268337240795, -0.04497888809104361, 0.023904308236133973)
 
 
-def dense_terms(y0, y1, ymid, f0, f1):
+def dense_terms(d1, dm, f0, f1):
     """``(a, b, c)`` of the step's dense output y(θ) = (((a θ + b) θ + c) θ + f0) θ + y0,
-    θ ∈ [0, 1]: ``y0``, ``y1`` the states at the ends, ``ymid = y0 + Σ C_MID_j k_j`` the
-    middle point, ``f0``, ``f1`` the first and last stage increments ``h·f`` (any shape)."""
-    a = 2 * (f1 - f0) - 8 * (y1 + y0) + 16 * ymid
-    b = 5 * f0 - 3 * f1 + 18 * y0 + 14 * y1 - 32 * ymid
-    c = f1 - 4 * f0 - 11 * y0 - 5 * y1 + 16 * ymid
+    θ ∈ [0, 1] (diffrax's ``Dopri5`` interpolation): ``d1 = y1 − y0`` the step's increment,
+    ``dm = Σ C_MID_j k_j`` the middle point's (``y(½) = y0 + dm``), ``f0``, ``f1`` the first
+    and last stage increments ``h·f`` (any shape). Written in increments, so that a component
+    that does not change in the step (a sampled controller's hold) has ``a = b = c = 0``
+    exactly and stays constant to the bit between its samples."""
+    a = 2 * (f1 - f0) - 8 * d1 + 16 * dm
+    b = 5 * f0 - 3 * f1 + 14 * d1 - 32 * dm
+    c = f1 - 4 * f0 - 5 * d1 + 16 * dm
     return a, b, c
 
 
 def dense_at(coef, th):
-    """y(θ) from ``coef = (a, b, c, f0, y0)`` (a tuple or a stacked (5, …) array)."""
-    a, b, c, d, e = coef
+    """y(θ) from ``coef = (a, b, c, f0, y0, …)`` (a tuple or a stacked (5 or more, …)
+    array; rows after the fifth are ignored)."""
+    a, b, c, d, e = coef[:5]
     return (((a * th + b) * th + c) * th + d) * th + e
 
 

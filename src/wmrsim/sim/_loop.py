@@ -49,8 +49,10 @@ A step, in order (:func:`dopri5_loop`'s ``body``):
    each accepted step, which then ends the loop; the crossing is located once, after the loop,
    on that step's dense output (Illinois regula falsi, :data:`_ROOT_ITERS` iterations).
 5. **Output**: the samples inside the accepted step, from the method's 4th-order dense output
-   (diffrax's ``Dopri5`` interpolation), written :data:`_WINDOW` at a time (one at a time in a
-   block, where a sample is a whole ``(n_x, B)`` slice). ``"split"`` runs the steps in an inner
+   (diffrax's ``Dopri5`` interpolation, in increments so that a component that does not move
+   stays constant to the bit; a sample at the step's end is its end state itself), written
+   :data:`_WINDOW` at a time (one at a time in a block, where a sample is a whole
+   ``(n_x, B)`` slice). ``"split"`` runs the steps in an inner
    loop that ends at each step holding a sample: a loop body that touches no output buffer runs
    on XLA's CPU runtime as a plain sequence of kernels, ≈ 30 % faster per step
    (bench/NOTES.md) — not under ``jax.vmap``, where the robots would wait for each other at
@@ -330,7 +332,7 @@ def dopri5_loop(f, y0, t0, t1, ts, rtol, atol, rules: Rules, *, max_steps: int, 
     i0 = at_t0.astype(jnp.int32)
     if dense:
         s0.update(ta=t0, tb=jnp.asarray(-jnp.inf, dtype), h=one, covers=jnp.asarray(False),
-                  coef=jnp.zeros((5,) + y0.shape, dtype).at[4].set(y0),
+                  coef=jnp.zeros((6,) + y0.shape, dtype).at[4:].set(y0),
                   ts_next=_next_sample(ts, i0))
     ys0 = (jnp.full((0 if ends else m,) + y0.shape, jnp.inf, dtype) if ends else
            jnp.full((m,) + y0.shape, jnp.inf, dtype).at[0].set(
@@ -365,7 +367,8 @@ def dopri5_loop(f, y0, t0, t1, ts, rtol, atol, rules: Rules, *, max_steps: int, 
         any_ev = jnp.any(cross)
         t_ev = s["tprev"] + th * s["h"]
         if not ends:
-            ys_ev, _ = _fill(ys, i, ts, s["tprev"], t_ev, s["coef"], s["h"], window)
+            ys_ev, _ = _fill(ys, i, ts, s["tprev"], t_ev, s["coef"], s["h"], window,
+                             at_end=False)
             ys = jnp.where(any_ev, ys_ev, ys)
         t_end = jnp.where(any_ev, t_ev, t_end)
         y_end = jnp.where(any_ev, dense_at(s["coef"], th), y_end)
@@ -375,10 +378,11 @@ def dopri5_loop(f, y0, t0, t1, ts, rtol, atol, rules: Rules, *, max_steps: int, 
 
 
 def _dense(y0, y1, k):
-    """Coefficients ``(5, *y.shape)`` of the step's dense output (:func:`~wmrsim.sim._dopri5.
-    dense_terms`), ``k`` the seven stage increments ``h·f``."""
-    a, b, c = dense_terms(y0, y1, y0 + _dot(C_MID, k), k[0], k[-1])
-    return jnp.stack([a, b, c, k[0], y0])
+    """``(6, *y.shape)``: the coefficients ``a, b, c, f0, y0`` of the step's dense output
+    (:func:`~wmrsim.sim._dopri5.dense_terms`) and its end state ``y1`` (a sample at the
+    step's end is ``y1`` itself); ``k`` the seven stage increments ``h·f``."""
+    a, b, c = dense_terms(y1 - y0, _dot(C_MID, k), k[0], k[-1])
+    return jnp.stack([a, b, c, k[0], y0, y1])
 
 
 def _next_sample(ts, i):
@@ -387,10 +391,12 @@ def _next_sample(ts, i):
     return jnp.where(i < m, ts[jnp.minimum(i, m - 1)], jnp.inf)
 
 
-def _fill(ys, i, ts, ta, tb, coef, h, window: int):
+def _fill(ys, i, ts, ta, tb, coef, h, window: int, at_end: bool = True):
     """``(ys, i)`` with the samples ``ts[i:]`` up to ``tb`` written from the dense output
     ``coef`` of the step that starts at ``ta`` with length ``h``; ``i``: the first sample not
-    yet written. ``window`` samples per pass, so a step costs O(window), not O(m)."""
+    yet written; ``at_end``: ``tb`` is the step's end, where a sample is its end state
+    ``coef[5]`` (not when ``tb`` is an event's root). ``window`` samples per pass, so a step
+    costs O(window), not O(m)."""
     m = ys.shape[0]
     w = window
     idx = jnp.arange(w)
@@ -409,6 +415,8 @@ def _fill(ys, i, ts, ta, tb, coef, h, window: int):
         new = (j0 + idx >= j) & (tw <= tb)
         th = jnp.clip((tw - ta) / h, 0.0, 1.0)
         vals = dense_at(coef[:, None], th.reshape(bcast))
+        if at_end:   # a sample at the step's end is the step's state itself
+            vals = jnp.where((tw == tb).reshape(bcast), coef[5][None], vals)
         old = jax.lax.dynamic_slice(x, (j0,) + zeros, (w,) + x.shape[1:])
         x = jax.lax.dynamic_update_slice(x, jnp.where(new.reshape(bcast), vals, old),
                                          (j0,) + zeros)
