@@ -201,3 +201,17 @@ def test_a_run_that_stops_early_keeps_the_messages_up_to_its_end():
     assert s.info["until"] == pytest.approx(float(tr.t[-1]))
     assert s.t[-1] <= s.info["until"] < 60.0
     assert s.t.size == np.sum(g.sample_times(0.0, 60.0) <= s.info["until"])
+
+
+def test_the_docs_example_runs_as_written():
+    """docs/sensors.md's first Python block, run as a user would paste it."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "sensors.md").read_text("utf-8")
+    code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    scope: dict = {}
+    exec(compile(code, "docs/sensors.md", "exec"), scope)
+    streams = scope["streams"]
+    assert set(streams) == {"gyro", "gps", "camera"}
+    assert streams["gps"].t.size + streams["gps"].info["dropped"] == 150
