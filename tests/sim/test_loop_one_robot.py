@@ -178,3 +178,13 @@ def test_dense_output_is_the_quartic_through_the_steps_values_and_slopes():
     coef = (*dense_terms(z, z, z, z), z, hold)
     for th in np.linspace(0.0, 1.0, 17):
         assert np.array_equal(dense_at(coef, th), hold)
+
+
+def test_the_loops_rules_refuse_what_they_do_not_know():
+    """A misspelt rule is an error, never another rule silently."""
+    from wmrsim.sim._loop import ROBOT, Rules, block_rules
+
+    for bad in ({"output": "once"}, {"sums": "exact"}, {"end_ulps": -1}, {"first_step": 0.0}):
+        with pytest.raises(ValueError, match="Rules"):
+            Rules(**bad)
+    assert ROBOT.output == "split" and block_rules(np.max, 0.4, 0.3, True).output == "ends"

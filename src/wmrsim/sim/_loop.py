@@ -130,6 +130,15 @@ class Rules:
     output: str = "split"
     sums: str = "traced"
 
+    def __post_init__(self):
+        for key, value, allowed in (("output", self.output, ("split", "one", "ends")),
+                                    ("sums", self.sums, ("traced", "diffrax"))):
+            if value not in allowed:
+                raise ValueError(f"Rules.{key} = {value!r}; expected one of {allowed}")
+        if self.end_ulps < 0 or (self.first_step is not None and not self.first_step > 0):
+            raise ValueError(f"Rules: end_ulps = {self.end_ulps!r} must be ≥ 0 and "
+                             f"first_step = {self.first_step!r} None or > 0")
+
 
 #: One robot's rules (:func:`~wmrsim.sim.simulate`).
 ROBOT = Rules()
