@@ -343,9 +343,10 @@ def dopri5_loop(f, y0, t0, t1, ts, rtol, atol, rules: Rules, *, max_steps: int, 
         s0.update(ta=t0, tb=jnp.asarray(-jnp.inf, dtype), h=one, covers=jnp.asarray(False),
                   coef=jnp.zeros((6,) + y0.shape, dtype).at[4:].set(y0),
                   ts_next=_next_sample(ts, i0))
-    ys0 = (jnp.full((0 if ends else m,) + y0.shape, jnp.inf, dtype) if ends else
-           jnp.full((m,) + y0.shape, jnp.inf, dtype).at[0].set(
-               jnp.where(at_t0, y0, jnp.inf)))
+    # the samples, inf until written (none with "ends": the output is y(t0), y(t1))
+    ys0 = jnp.full(((0 if ends else m),) + y0.shape, jnp.inf, dtype)
+    if not ends:
+        ys0 = ys0.at[0].set(jnp.where(at_t0, y0, jnp.inf))
 
     def write(s, ys, i):
         ys, i = _fill(ys, i, ts, s["ta"], s["tb"], s["coef"], s["h"], window)
