@@ -288,16 +288,8 @@ def test_the_checker_refuses_the_back_edges_this_layout_removed():
     assert DISTRIBUTION.get("zarr", "zarr") in _declared()
 
 
-def test_the_fit_modules_moved_below_keep_their_import_paths():
-    """The ``[fit]`` table, its logs and free parameters are read in the scenario layer (the
-    loader checks them without importing the fit); ``wmrsim.fit.spec``, ``.data``,
-    ``.params`` and ``.names`` name the same objects."""
-    import importlib
-
-    for old, new in (("spec", "fit_table"), ("data", "fit_data"), ("params", "fit_params"),
-                     ("names", "fit_names")):
-        a = importlib.import_module(f"wmrsim.fit.{old}")
-        b = importlib.import_module(f"wmrsim.scenario.{new}")
-        assert a.__all__ == b.__all__ and all(getattr(a, n) is getattr(b, n) for n in b.__all__)
+def test_the_loader_reads_the_fit_table_without_importing_the_fit():
+    """The ``[fit]`` table, its logs and free parameters are read in the scenario layer
+    (``scenario/fit_*.py``): the loader checks them without importing the fit."""
     assert not any(t.startswith("wmrsim.fit") for t in GRAPH["wmrsim.scenario.load"])
     assert "wmrsim.scenario.fit_table" in GRAPH["wmrsim.scenario.load"]

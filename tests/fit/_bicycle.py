@@ -34,6 +34,6 @@ def clean_log(n: int = 121):
 
 
 def free(scale: float = 1.3):
-    from wmrsim.fit.params import FreeParam
+    from wmrsim.scenario.fit_params import FreeParam
 
     return [FreeParam(k, (k,), None, v * scale) for k, v in TRUE.items()]

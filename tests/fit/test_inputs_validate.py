@@ -128,7 +128,7 @@ def test_a_mapped_input_column_missing_from_a_log_given_on_the_command_line(scen
 
 def test_a_start_value_beyond_the_limit_is_refused(tmp_path):
     """A bicycle whose wheelbase is 1e300 m (the model accepts it; the fit cannot scale it)."""
-    from wmrsim.fit.data import MAX_FIT_VALUE
+    from wmrsim.scenario.fit_data import MAX_FIT_VALUE
 
     log = tmp_path / "log.csv"
     log.write_text("t [s], x [m]\n0, 0\n1, 1\n2, 2\n")

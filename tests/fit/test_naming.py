@@ -154,7 +154,7 @@ def scenario(tmp_path: Path, robot: str, log: str = "run.csv", params=None, name
 
 # -- names -----------------------------------------------------------------------------------
 def test_split_names_at_commas_outside_brackets():
-    from wmrsim.fit.names import split_names
+    from wmrsim.scenario.fit_names import split_names
 
     assert split_names("r[0],r[1],l[0,1]", "w") == ["r[0]", "r[1]", "l[0,1]"]
     assert split_names(" m , friction.sigma2,", "w") == ["m", "friction.sigma2"]
@@ -237,7 +237,7 @@ d = "b/10"
 """, name="dd2")
     with pytest.raises(InputError, match="castor offset d of wheel 'C'"):
         prepare_fit(f2, params="b")
-    from wmrsim.fit.names import symbol_unit
+    from wmrsim.scenario.fit_names import symbol_unit
 
     raw = {"wheels": [{"x": "c*c", "heading": "k"}, {"alpha": "2*k + pi"}]}
     assert symbol_unit(raw, "c") == "as written" and symbol_unit(raw, "k") == "rad"
@@ -263,8 +263,8 @@ def test_symbol_map_equals_the_loader_and_differentiates(tmp_path):
     import jax.numpy as jnp
 
     from wmrsim._float64 import float64
-    from wmrsim.fit.params import set_values
     from wmrsim.fit.run import prepare_fit
+    from wmrsim.scenario.fit_params import set_values
 
     make_log(tmp_path / "run.csv", names=("left", "right"))
     f = scenario(tmp_path, str(ROBOTS / "agv_diffdrive.toml"), inputs=("left", "right"))
@@ -288,8 +288,8 @@ def test_held_symbol_becomes_a_constant_of_the_map(tmp_path):
     import jax.numpy as jnp
 
     from wmrsim._float64 import float64
-    from wmrsim.fit.params import hold_symbols, set_values
     from wmrsim.fit.run import prepare_fit
+    from wmrsim.scenario.fit_params import hold_symbols, set_values
 
     make_log(tmp_path / "run.csv")
     f = scenario(tmp_path, SYMBOLIC.replace("r0 = 0.08\n", "r0 = 0.08\nc = 0.2\n")
@@ -461,7 +461,7 @@ def test_robot_file_symbols_fitted_into_a_fitted_robot_file(tmp_path, capsys):
 class _Res:
     def __init__(self, scn, free, theta):
         from wmrsim._float64 import float64
-        from wmrsim.fit.params import set_values
+        from wmrsim.scenario.fit_params import set_values
 
         self.scenario = scn
         with float64():

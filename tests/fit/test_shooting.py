@@ -43,7 +43,7 @@ def test_multiple_shooting_fits_a_pose_log_where_single_shooting_does_not():
     import equinox as eqx
 
     from wmrsim.fit.estimator import Experiment, estimate
-    from wmrsim.fit.params import FreeParam
+    from wmrsim.scenario.fit_params import FreeParam
 
     m, p, t, u, traj = _skid_log()
     ch = ("x", "y", "theta", "vx", "omega")

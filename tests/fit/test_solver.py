@@ -80,8 +80,8 @@ def test_marquardt_noisy_linear_problem_stops_at_the_least_squares_solution():
 
 # -- bounds from the model's rules ----------------------------------------------------------------
 def _skid_free(names):
-    from wmrsim.fit.params import FreeParam, get_value, parse_name
     from wmrsim.models.skid_steer import SkidSteer
+    from wmrsim.scenario.fit_params import FreeParam, get_value, parse_name
 
     m = SkidSteer()
     p = m.default_params()
@@ -117,7 +117,7 @@ def test_model_bounds_are_the_documented_rules_of_the_skid_steer():
 def test_ordered_pair_transformation_round_trips_and_keeps_the_order():
     """Fs fitted above Fc (``Fs = Fc + exp(φ)``): to_phi inverts from_phi, and every φ gives
     Fs > Fc."""
-    from wmrsim.fit.params import FreeParam, from_phi, to_phi
+    from wmrsim.scenario.fit_params import FreeParam, from_phi, to_phi
 
     fc = FreeParam("friction.Fc", ("friction", "Fc"), None, 0.3, 0.0, math.inf)
     fs = FreeParam("friction.Fs", ("friction", "Fs"), None, 0.5, above="friction.Fc")
@@ -137,7 +137,7 @@ def test_numpy_transformation_and_its_jacobian_equal_the_traced_ones():
     import jax
     import jax.numpy as jnp
 
-    from wmrsim.fit.params import FreeParam, from_phi, jacobian_phi
+    from wmrsim.scenario.fit_params import FreeParam, from_phi, jacobian_phi
 
     free = [FreeParam("a", ("a",), None, 2.0),
             FreeParam("b", ("b",), None, 2.0, 0.0),

@@ -1,5 +1,5 @@
-"""wmrsim.fit.uncertainty and wmrsim.fit.params: against closed forms (linear least squares),
-scipy's t quantiles, and the transformations' round trips."""
+"""wmrsim.fit.uncertainty and wmrsim.scenario.fit_params: against closed forms (linear least
+squares), scipy's t quantiles, and the transformations' round trips."""
 
 from __future__ import annotations
 
@@ -9,8 +9,15 @@ import numpy as np
 import pytest
 
 from wmrsim.errors import InputError
-from wmrsim.fit.params import FreeParam, dtheta_dphi, from_phi, get_value, parse_name, to_phi
 from wmrsim.fit.uncertainty import summarise, t_quantile
+from wmrsim.scenario.fit_params import (
+    FreeParam,
+    dtheta_dphi,
+    from_phi,
+    get_value,
+    parse_name,
+    to_phi,
+)
 
 
 def test_linear_regression_matches_the_textbook_formulas():

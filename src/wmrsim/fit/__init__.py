@@ -2,8 +2,7 @@
 
 * :mod:`wmrsim.scenario.fit_params` — free parameters: names into the parameter pytree,
   bounds, transformations (with the ``[fit]`` table, :mod:`wmrsim.scenario.fit_table`, and the
-  logs, :mod:`wmrsim.scenario.fit_data`, in the scenario layer, which checks them on loading;
-  :mod:`.params`, :mod:`.spec`, :mod:`.data` and :mod:`.names` are their old import paths)
+  logs, :mod:`wmrsim.scenario.fit_data`, in the scenario layer, which checks them on loading)
 * :mod:`.estimator` — weighted nonlinear least squares (Levenberg–Marquardt, forward-mode
   Jacobians, multiple shooting, several logs)
 * :mod:`.uncertainty` — standard errors, confidence intervals, correlations, identifiability
