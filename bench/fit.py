@@ -100,9 +100,9 @@ def skid_steer_60s() -> dict:
 
     from wmrsim import simulate
     from wmrsim.fit.estimator import Experiment, estimate
-    from wmrsim.fit.params import FreeParam
     from wmrsim.inputs.signals import Table
     from wmrsim.models.skid_steer import SkidSteer
+    from wmrsim.scenario.fit_params import FreeParam
 
     m = SkidSteer()
     true = {"m": 50.0, "I": 2.0, "friction.sigma2": 20.0, "friction.Fc": 5.0, "x_icr": 0.05}
@@ -251,7 +251,7 @@ def _truth_start(scn, names, values):
     import dataclasses
 
     from wmrsim._float64 import float64
-    from wmrsim.fit.params import FreeParam, get_value, parse_name, set_values
+    from wmrsim.scenario.fit_params import FreeParam, get_value, parse_name, set_values
 
     free = []
     for n in names:

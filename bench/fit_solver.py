@@ -33,8 +33,8 @@ def compare(scenario: Path) -> dict:
     import optimistix as optx
 
     from wmrsim.fit import estimator as E
-    from wmrsim.fit.params import from_phi, to_phi
     from wmrsim.fit.run import _auto, _physical_bounds, prepare_fit
+    from wmrsim.scenario.fit_params import from_phi, to_phi
 
     scn, spec, free, exps, _ = prepare_fit(scenario)
     where = "bench"
