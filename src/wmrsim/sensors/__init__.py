@@ -5,6 +5,9 @@
   :func:`allan_deviation`
 * :mod:`.devices` — :class:`Gyro`, :class:`Accelerometer`, :class:`Gnss`,
   :class:`RangeBearing`
+* :mod:`.encoders` — :class:`Encoders`: wheel ticks from the wheel angles integrated with the
+  robot
+* :mod:`.lidar` — :class:`Lidar` and :func:`ray_cast`: a 2D scanner against a polygon map
 * :mod:`.stream` — :class:`Stream`, a sensor's messages
 * :mod:`.run` — :func:`simulate_sensors`: a run measured by its sensors
 
@@ -14,11 +17,12 @@ See docs/sensors.md.
 from __future__ import annotations
 
 from .devices import STANDARD_GRAVITY, Accelerometer, Gnss, Gyro, RangeBearing
+from .encoders import Encoders, WithWheelAngles, spin_sources
 from .motion import Motion, motion_at
 from .noise import allan_deviation, fit_allan, imu_noise
 from .run import simulate_sensors
 from .stream import Stream
 
-__all__ = ["Accelerometer", "Gnss", "Gyro", "RangeBearing", "STANDARD_GRAVITY", "Motion",
-           "motion_at", "allan_deviation", "fit_allan", "imu_noise", "simulate_sensors",
-           "Stream"]
+__all__ = ["Encoders", "WithWheelAngles", "spin_sources", "Accelerometer", "Gnss", "Gyro",
+           "RangeBearing", "STANDARD_GRAVITY", "Motion", "motion_at", "allan_deviation",
+           "fit_allan", "imu_noise", "simulate_sensors", "Stream"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from .encoders import Encoders, WithWheelAngles
 from .motion import motion_at
 from .stream import Stream
 
@@ -13,12 +14,16 @@ __all__ = ["simulate_sensors"]
 
 def simulate_sensors(model, x0, inputs, t_span, params=None, *, sensors, **simulate_kw):
     """Simulate ``model`` (:func:`wmrsim.simulate`'s arguments) and measure it with
-    ``sensors`` (a sequence of :mod:`wmrsim.sensors.devices` sensors with distinct names, or
-    a mapping name → sensor).
+    ``sensors`` (a sequence of :mod:`wmrsim.sensors.devices` sensors,
+    :class:`~wmrsim.sensors.encoders.Encoders` or :class:`~wmrsim.sensors.lidar.Lidar`, with
+    distinct names, or a mapping name → sensor).
 
     The trajectory is sampled at the union of the sensors' instants (the method's dense
     output: no interpolation of coarser samples), and each sensor measures the exact
-    :func:`~wmrsim.sensors.motion.motion_at` of its mount there. Returns ``(trajectory,
+    :func:`~wmrsim.sensors.motion.motion_at` of its mount there. With encoders, the model is
+    integrated with its wheel angles as extra states
+    (:class:`~wmrsim.sensors.encoders.WithWheelAngles`: the trajectory then has the columns
+    ``angle_<w>`` after the model's states). Returns ``(trajectory,
     streams)``: the :class:`~wmrsim.sim.trajectory.Trajectory` on that grid and a dict name →
     :class:`~wmrsim.sensors.stream.Stream`. A run that ended early (an event, a failure)
     gives the sensors' messages up to where it ended, and each stream's ``info["until"]``
@@ -42,20 +47,34 @@ def simulate_sensors(model, x0, inputs, t_span, params=None, *, sensors, **simul
     times = {k: np.asarray(s.sample_times(t0, t1), float) for k, s in named.items()}
     grid = np.unique(np.concatenate([[t0], *times.values()]))
     grid = grid[(grid >= t0) & (grid <= t1)]
-    tr = simulate(model, x0, inputs, (t0, t1), params, ts=grid, **simulate_kw)
-    _, u, p = prepare(model, x0, inputs, params)
+    x_start, u, p = prepare(model, x0, inputs, params)
+    # encoders: the wheel angles integrated with the robot (sensors/encoders.py)
+    wheels: dict[str, tuple] = {}
+    for s in named.values():
+        if isinstance(s, Encoders):
+            wheels.update(s.sources(model))
+    run_model, run_x0 = model, x_start
+    if wheels:
+        run_model = WithWheelAngles(model, tuple(wheels.items()))
+        run_x0 = np.concatenate([x_start, np.zeros(len(wheels))])
+    tr = simulate(run_model, run_x0, inputs, (t0, t1), params, ts=grid, **simulate_kw)
     reached = tr.t.size
     until = float(tr.t[-1]) if reached else t0
     motions = {}
     streams: dict[str, Stream] = {}
     for k, s in named.items():
-        mount = tuple(getattr(s, "mount", (0.0, 0.0)))
-        if mount not in motions:
-            motions[mount] = motion_at(model, p, u, tr.t, tr.x, mount)
-        m = motions[mount]
         idx = np.searchsorted(grid[:reached], times[k][times[k] <= until])
-        sub = type(m)(**{f: getattr(m, f)[idx] for f in m.__dataclass_fields__})
-        out = s.measure(sub)
+        if isinstance(s, Encoders):
+            ws = [w for w, _ in s.sources(model)]
+            cols = [run_model.state_names.index(f"angle_{w}") for w in ws]
+            out = s.measure_angles(tr.t[idx], tr.x[idx][:, cols], ws)
+        else:
+            mount = tuple(getattr(s, "mount", (0.0, 0.0)))
+            if mount not in motions:
+                motions[mount] = motion_at(run_model, p, u, tr.t, tr.x, mount)
+            m = motions[mount]
+            sub = type(m)(**{f: getattr(m, f)[idx] for f in m.__dataclass_fields__})
+            out = s.measure(sub)
         streams[k] = Stream(k, out.kind, out.t, out.values, out.columns, out.units,
                             out.truth, {**out.info, "until": until})
     return tr, streams
