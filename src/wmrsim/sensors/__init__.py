@@ -18,11 +18,13 @@ from __future__ import annotations
 
 from .devices import STANDARD_GRAVITY, Accelerometer, Gnss, Gyro, RangeBearing
 from .encoders import Encoders, WithWheelAngles, spin_sources
+from .lidar import Lidar, ray_cast, segments_of
 from .motion import Motion, motion_at
 from .noise import allan_deviation, fit_allan, imu_noise
 from .run import simulate_sensors
 from .stream import Stream
 
-__all__ = ["Encoders", "WithWheelAngles", "spin_sources", "Accelerometer", "Gnss", "Gyro",
-           "RangeBearing", "STANDARD_GRAVITY", "Motion", "motion_at", "allan_deviation",
-           "fit_allan", "imu_noise", "simulate_sensors", "Stream"]
+__all__ = ["Encoders", "WithWheelAngles", "spin_sources", "Lidar", "ray_cast", "segments_of",
+           "Accelerometer", "Gnss", "Gyro", "RangeBearing", "STANDARD_GRAVITY", "Motion",
+           "motion_at", "allan_deviation", "fit_allan", "imu_noise", "simulate_sensors",
+           "Stream"]
