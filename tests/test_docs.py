@@ -60,7 +60,7 @@ def _accepted_keys() -> dict[str, set[str]]:
     from wmrsim.inputs import logs, paths, signals
     from wmrsim.kinematics import robot
     from wmrsim.registry import MODELS, readers
-    from wmrsim.scenario import load, sweep
+    from wmrsim.scenario import load, sensors_table, sweep
 
     generic: set[str] = set()
     for entry in MODELS.values():
@@ -86,6 +86,8 @@ def _accepted_keys() -> dict[str, set[str]]:
         | set(readers.TRAILER_OPTIONS) | set(readers.SKID_STEER_OPTIONS)
         | set(readers.SKID_STEER_PARAMS) | set(readers.SLIP_PARAMS)
         | set(readers.FRICTION_TABLES) | generic,
+        "Sensors": set(sensors_table.COMMON) | {k for ks in sensors_table.KEYS.values()
+                                                for k in ks},
         "Sweep keys": set(sweep._SWEEP_KEYS) | set(sweep.DISTS) | set(sweep.NOISE_KEYS)
         | {"dist", "noise"} | {k for ks in sweep.DIST_KEYS.values() for k in ks},
     }

@@ -54,7 +54,7 @@ FPS_RANGE = (0.1, 100.0)
 MAX_FRAMES = 2000
 
 _TOP = {"name", "description", "model", "robot", "options", "params", "initial", "inputs",
-        "path", "simulation", "output", "controller",
+        "path", "simulation", "output", "controller", "sensors",
         "fit"}  # read by wmrsim fit (scenario/fit_table.py), checked here; a run ignores it
 _SIM = {"t_end", "t_span", "solver", "rtol", "atol", "dt", "dt_out", "max_steps"}
 _OUT = {"plots", "animation", "fps", "max_frames", "format"}
@@ -95,6 +95,8 @@ class Scenario:
     wheel_speeds: WheelSpeeds | None = None
     raw: dict = field(default_factory=dict)
     look: object = None  # drawing options of the model (e.g. trailer sizes), for viz
+    #: ``[sensors]``: name → device of :mod:`wmrsim.sensors` (scenario/sensors_table.py)
+    sensors: dict = field(default_factory=dict)
 
     def simulate(self, **overrides) -> Trajectory:
         """Simulate this scenario and return its :class:`~wmrsim.sim.trajectory.Trajectory`.
@@ -356,12 +358,18 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
     if not isinstance(fmt, str) or fmt not in ("gif", "mp4"):
         raise InputError(f"format = {shown(fmt)}; expected 'gif' or 'mp4'", "output.format")
 
+    sensors = {}
+    if "sensors" in data:  # the sensors a run measures the robot with (sensors_table.py)
+        from .sensors_table import sensors_from_table
+
+        sensors = sensors_from_table(data["sensors"], model, t_span)
     scn = Scenario(
         name=name, source=source, model=model, params=params, x0=x0, inputs=inputs,
         t_span=t_span, solver=solver, rtol=rtol, atol=atol, dt=dt, dt_out=dt_out,
         max_steps=max_steps, robot=robot, description=desc,
         plots=tuple(plots), animation=anim, fps=fps, max_frames=max_frames, fmt=fmt,
         path=path_obj, wheel_speeds=speeds, raw=dict(data), look=setup.look,
+        sensors=sensors,
     )
     if "fit" in data:  # checked whole, its logs read as `wmrsim fit` reads them
         from .fit_table import check_fit

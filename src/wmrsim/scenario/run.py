@@ -4,10 +4,12 @@
 ``animation.gif`` (or ``.mp4``), and for path scenarios ``wheel_speeds.csv``. Every file is
 written whole or not at all, and so is the folder: a run builds it beside the previous one and
 swaps it in when complete (:mod:`wmrsim.scenario._outdir`). A failed simulation still writes
-what it computed, with ``status = "failed"`` in ``meta.json``. The figures are the model's
-entry in :mod:`wmrsim.registry` plus the generic ones of :mod:`wmrsim.viz`; the model's
-``report`` and, for a robot table, its mobility and the path-following checks go into
-``meta.json``. Every figure is titled ``"<scenario> — <quantity>"``; one that would be empty
+what it computed, with ``status = "failed"`` in ``meta.json``. A scenario with ``[sensors]``
+also writes ``sensors/<name>.csv``, one stream per sensor (:func:`write_sensor_streams`).
+The figures are the model's entry in :mod:`wmrsim.registry` plus the generic ones of
+:mod:`wmrsim.viz`; the model's ``report`` and, for a robot table, its mobility and the
+path-following checks go into ``meta.json``. Every figure is titled ``"<scenario> —
+<quantity>"``; one that would be empty
 or undefined is not written, and ``meta.json`` says why (``plots_skipped``: plot → reason).
 
 A closed loop's outputs (CSV, figures, viewer, and so its exports) carry the plant's inputs
@@ -39,7 +41,7 @@ from ._outdir import INPUTS_DIR, OutputFolder, copy_inputs
 from .load import Scenario, plant_of
 
 __all__ = ["RunResult", "run_scenario", "check_animation", "drawing", "drawing_data", "figures",
-           "INPUTS_DIR"]
+           "INPUTS_DIR", "SENSORS_DIR", "write_sensor_streams"]
 
 
 @dataclass
@@ -208,6 +210,12 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
     # recorded (meta.json: status "failed", report_failures) and costs only itself.
     failures: list[dict] = []
     guard = _Guard(failures)
+    if scn.sensors:  # [sensors]: their streams in sensors/<name>.csv (docs/sensors.md)
+        tic = time.perf_counter()
+        with guard("the sensor streams (sensors/)"):
+            meta["sensors"] = write_sensor_streams(scn, folder)
+            files.append(folder / SENSORS_DIR)
+        timings["sensors_s"] = time.perf_counter() - tic
     if scn.robot is not None:
         with guard("the robot's mobility"):
             from ..kinematics.constraints import mobility
@@ -321,6 +329,51 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
     write_json(folder / "meta.json", meta)
     files.append(folder / "meta.json")
     return RunResult(scn, traj, folder, files, meta)
+
+
+#: The folder of a run's sensor streams (``<run>/sensors/<name>.csv``).
+SENSORS_DIR = "sensors"
+
+
+def write_sensor_streams(scn: Scenario, folder: Path) -> dict:
+    """Simulate ``scn`` with its sensors (:func:`wmrsim.sensors.simulate_sensors`, the
+    scenario's solver and tolerances, on the sensors' own instants) and write each stream to
+    ``folder/sensors/<name>.csv`` (:func:`wmrsim.sensors.stream.write_stream_csv`). Returns
+    what ``meta.json`` keeps under ``sensors``: name → ``{"kind", "file", "rows", "rate_hz",
+    "columns"`` (column → unit), ``"settings"`` (the device's, as in the file),
+    ``"info"`` (what the sensor did: fixes dropped, the bias it ended at, where the run
+    ended — ``until`` [s]), and ``"status"`` of that simulation}. ``trajectory.csv`` is not
+    this simulation's: it is the scenario's own run, on its own output grid."""
+    from ..sensors import simulate_sensors
+    from ..sensors.stream import write_stream_csv
+
+    kw = {"solver": scn.solver, "rtol": scn.rtol, "atol": scn.atol, "dt": scn.dt,
+          "max_steps": scn.max_steps}
+    tr, streams = simulate_sensors(scn.model, scn.x0, scn.inputs, scn.t_span, scn.params,
+                                   sensors=scn.sensors, **kw)
+    out_dir = folder / SENSORS_DIR
+    out_dir.mkdir(exist_ok=True)
+    meta = {}
+    for name, s in streams.items():
+        write_stream_csv(out_dir / f"{name}.csv", s)
+        dev = scn.sensors[name]
+        meta[name] = {"kind": s.kind, "file": f"{SENSORS_DIR}/{name}.csv",
+                      "rows": int(s.t.size), "rate_hz": float(dev.rate_hz),
+                      "columns": {"t": "s", **dict(zip(s.columns, s.units))},
+                      "settings": _plain(dataclasses.asdict(dev)), "info": _plain(s.info),
+                      "status": tr.status}
+    return meta
+
+
+def _plain(obj):
+    """Tuples as lists, numpy numbers as floats: JSON-ready."""
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
 
 
 def drawing_data(scn: Scenario, robot_drawing=None) -> dict:

@@ -56,7 +56,7 @@ def spin_sources(model: Model, wheels=(), where: str = "encoders.wheels"
     if not found:
         raise InputError(f"the {model.name} model has no wheel spin rates (no state, input or "
                          "derived column phi_dot_<wheel>): wheel encoders need a model with "
-                         "wheels, e.g. 'wheeled' or the skid-steer with slip = true", where)
+                         "wheels, e.g. 'wheeled' or 'skid_steer_slip'", where)
     wheels = tuple(wheels) or tuple(found)
     for w in wheels:
         if w not in found:
