@@ -636,6 +636,10 @@ def export_folder(folder, to: str, out=None, **options) -> dict:
                          "rerun the scenario with this wmrsim to have them")
     if traj.status == "failed":
         notes.append(f"the run failed ({traj.message}); the file holds the samples it computed")
+    if to in ("mcap", "rosbag2") and run.meta.get("sensors") and "streams" not in options:
+        from .sensor_streams import read_sensor_streams
+
+        options = dict(options, streams=read_sensor_streams(f, run.meta))
     if to == "mcap":
         rep = to_mcap(traj, target, **options)
     elif to == "rosbag2":

@@ -127,7 +127,7 @@ def frame_transforms(traj, layout: Layout, stamps: list[int], *, world_frame: st
 
 def to_mcap(traj, path, *, start=0, world_frame: str = "world", base_frame: str = "base_link",
             frame_prefix: str = "", topic_prefix: str = "", layout: Layout | None = None,
-            drawing=None, steer_columns=None, reference=None) -> dict:
+            drawing=None, steer_columns=None, reference=None, streams=()) -> dict:
     """Write ``traj`` (a :class:`~wmrsim.sim.Trajectory`) as an MCAP file for Foxglove at
     ``path``, atomically (a temporary file beside it, renamed when complete).
 
@@ -142,7 +142,10 @@ def to_mcap(traj, path, *, start=0, world_frame: str = "world", base_frame: str 
     steered by the trajectory's ``steer_columns`` (one per steering group). ``reference``:
     ``(t, pose)`` — (m,) [s] and (m, 3) ``[X, Y, θ]`` — a requested path (a path scenario's
     ``scn.path.t, scn.path.pose``), written as one ``foxglove.PosesInFrame`` on
-    ``/reference`` at the first stamp.
+    ``/reference`` at the first stamp. ``streams``: a run's sensor streams
+    (:func:`~wmrsim.export.sensor_streams.read_sensor_streams`), each on
+    ``/sensors/<name>`` (:mod:`wmrsim.export.sensor_streams`), the mounted sensors' frames
+    on ``/tf_static``.
 
     Returns a report: ``{"file", "format", "messages": {topic: count}, "frames", "twist",
     "notes", "skipped": {topic: samples left out as not finite}}``. Needs the ``mcap`` package
@@ -158,7 +161,7 @@ def to_mcap(traj, path, *, start=0, world_frame: str = "world", base_frame: str 
         layout = with_drawing(layout, traj, drawing, steer_columns)
     ref = _reference(reference)
     return _write(path, [(traj, layout, frame_prefix, topic_prefix, ref)], start_ns,
-                  world_frame, base_frame)
+                  world_frame, base_frame, streams)
 
 
 def _reference(reference):
@@ -197,7 +200,8 @@ def to_mcap_robots(trajs, path, *, start=0, world_frame: str = "world",
     return _write(path, items, start_ns, world_frame, base_frame)
 
 
-def _write(path, items, start_ns: int, world_frame: str, base_frame: str) -> dict:
+def _write(path, items, start_ns: int, world_frame: str, base_frame: str,
+           streams=()) -> dict:
     """Write the robots ``items`` — ``(traj, layout, frame_prefix, topic_prefix, reference)``
     each — into one MCAP file at ``path``, atomically; the report of :func:`to_mcap`."""
     mw = need("mcap.writer", "ros")
@@ -229,6 +233,9 @@ def _write(path, items, start_ns: int, world_frame: str, base_frame: str) -> dic
             if n_bad:
                 skipped[topic_prefix + "/tf"] = n_bad
             notes += [nt for nt in layout.notes if nt not in notes]
+        if streams:
+            _write_streams(channel, emit, streams, start_ns, world_frame, base_frame,
+                           items[0][2], items[0][3])
         traj, layout = items[0][0], items[0][1]
         w.add_metadata("wmrsim", {
             "model": str(traj.model), "status": str(traj.status), "message": str(traj.message),
@@ -238,6 +245,32 @@ def _write(path, items, start_ns: int, world_frame: str, base_frame: str) -> dic
         w.finish()
     return {"file": str(path), "format": "mcap", "messages": counts, "frames": frames_seen,
             "twist": items[0][1].twist_source, "notes": notes, "skipped": skipped}
+
+
+def _write_streams(channel, emit, streams, start_ns, world_frame, base_frame, frame_prefix,
+                   topic_prefix) -> None:
+    """The sensor streams on ``<topic_prefix>/sensors/<name>`` and the mounted sensors'
+    frames ``base_link → <name>`` on ``/tf_static`` at the first stamp of any stream
+    (:mod:`wmrsim.export.sensor_streams`)."""
+    from .sensor_streams import mcap_channel, mcap_messages, mounted
+
+    first = None
+    for rec in streams:
+        stamps = stamps_ns(rec.t, start_ns, max_sec=2**32 - 1)
+        topic = f"{topic_prefix}/sensors/{rec.name}"
+        cid = channel(topic, *mcap_channel(rec))
+        for ns, m in mcap_messages(rec, stamps, _time, world_frame=world_frame,
+                                   frame_prefix=frame_prefix):
+            emit(cid, topic, ns, m)
+        if stamps:
+            first = stamps[0] if first is None else min(first, stamps[0])
+    mounts = mounted(streams)
+    if mounts and first is not None:
+        topic = f"{topic_prefix}/tf_static"
+        cid = channel(topic, "foxglove.FrameTransform", schema("FrameTransform"))
+        for name, rx, ry in mounts:
+            emit(cid, topic, first, _tf(first, frame_prefix + base_frame, frame_prefix + name,
+                                        rx, ry, (0.0, 0.0, 0.0, 1.0)))
 
 
 def _write_robot(channel, emit, frames_seen, traj, layout, start_ns, world_frame, base_frame,

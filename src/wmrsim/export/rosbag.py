@@ -69,7 +69,7 @@ DISTROS = ("humble", "jazzy", "kilted")
 def to_rosbag2(traj, path, *, storage: str = "sqlite3", start=0, world_frame: str = "world",
                base_frame: str = "base_link", frame_prefix: str = "", topic_prefix: str = "",
                distro: str = "jazzy", layout: Layout | None = None, drawing=None,
-               steer_columns=None, reference=None) -> dict:
+               steer_columns=None, reference=None, streams=()) -> dict:
     """Write ``traj`` as a rosbag2 bag, the folder ``path`` (``metadata.yaml`` and one
     ``.db3`` or ``.mcap`` file), atomically: built in a hidden folder beside ``path`` and
     renamed over it (a previous bag there is replaced) when complete.
@@ -80,8 +80,11 @@ def to_rosbag2(traj, path, *, storage: str = "sqlite3", start=0, world_frame: st
     :func:`~wmrsim.export.to_mcap`; ``reference``: ``(t, pose)``, a requested path, written
     as one ``nav_msgs/msg/Path`` on ``/reference`` at the first stamp, each pose stamped at
     its own time; ``distro``: the message definitions (and their type
-    hashes) written into the bag, from ``rosbags``' type store for that ROS 2 distribution.
-    Bag format version 8.
+    hashes) written into the bag, from ``rosbags``' type store for that ROS 2 distribution;
+    ``streams``: a run's sensor streams
+    (:func:`~wmrsim.export.sensor_streams.read_sensor_streams`), each on
+    ``/sensors/<name>`` with its standard message (:mod:`wmrsim.export.sensor_streams`),
+    and the mounted sensors' frames on ``/tf_static``. Bag format version 8.
 
     Returns a report ``{"file", "format", "storage", "messages": {topic: count}, "joints",
     "frames", "twist", "notes", "skipped"}``. Needs ``rosbags`` (``pip install
@@ -99,7 +102,7 @@ def to_rosbag2(traj, path, *, storage: str = "sqlite3", start=0, world_frame: st
     from .mcap_file import _reference
 
     return _write(path, [(traj, layout, frame_prefix, topic_prefix, _reference(reference))],
-                  storage, start_ns, world_frame, base_frame, distro)
+                  storage, start_ns, world_frame, base_frame, distro, streams)
 
 
 def to_rosbag2_robots(trajs, path, *, storage: str = "sqlite3", start=0,
@@ -130,7 +133,8 @@ def _check(storage: str, distro: str) -> None:
                          f"of {', '.join(DISTROS)}", "argument distro")
 
 
-def _write(path, items, storage, start_ns, world_frame, base_frame, distro) -> dict:
+def _write(path, items, storage, start_ns, world_frame, base_frame, distro,
+           streams=()) -> dict:
     """Write the robots ``items`` — ``(traj, layout, frame_prefix, topic_prefix, reference)``
     each — into one bag at ``path``, atomically; the report of :func:`to_rosbag2`."""
     r2 = need("rosbags.rosbag2", "ros")
@@ -159,9 +163,49 @@ def _write(path, items, storage, start_ns, world_frame, base_frame, distro) -> d
             for traj, layout, frame_prefix, topic_prefix, ref in items:
                 _write_robot(conn, write, ts.types, rep, traj, layout, start_ns, world_frame,
                              base_frame, frame_prefix, topic_prefix, ref)
+            if streams:
+                _write_streams(conn, write, ts.types, streams, start_ns, world_frame,
+                               base_frame, items[0][2], items[0][3])
     return {"file": str(path), "format": "rosbag2", "storage": storage, "messages": counts,
             "joints": rep["joints"], "frames": rep["frames"],
             "twist": items[0][1].twist_source, "notes": rep["notes"], "skipped": rep["skipped"]}
+
+
+def _header(T, ns: int, frame: str):
+    sec, nsec = split_ns(ns)
+    return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec, nsec),
+                                    frame_id=frame)
+
+
+def _write_streams(conn, write, T, streams, start_ns, world_frame, base_frame, frame_prefix,
+                   topic_prefix) -> None:
+    """The sensor streams, each on ``<topic_prefix>/sensors/<name>``, and the mounted
+    sensors' frames ``base_link → <name>`` as one ``/tf_static`` message at the first stamp
+    of any stream (:mod:`wmrsim.export.sensor_streams`)."""
+    from .sensor_streams import mounted, ros_messages
+
+    first = None
+    for rec in streams:
+        stamps = stamps_ns(rec.t, start_ns)
+        typ, msgs = ros_messages(rec, T, lambda ns, f: _header(T, ns, f), stamps,
+                                 world_frame=world_frame, base_frame=base_frame,
+                                 frame_prefix=frame_prefix)
+        c = conn(f"{topic_prefix}/sensors/{rec.name}", typ)
+        for ns, m in msgs:
+            write(c, ns, m)
+        if stamps:
+            first = stamps[0] if first is None else min(first, stamps[0])
+    mounts = mounted(streams)
+    if mounts and first is not None:
+        base = frame_prefix + base_frame
+        c = conn(f"{topic_prefix}/tf_static", "tf2_msgs/msg/TFMessage")
+        write(c, first, T["tf2_msgs/msg/TFMessage"](transforms=[
+            T["geometry_msgs/msg/TransformStamped"](
+                header=_header(T, first, base), child_frame_id=frame_prefix + name,
+                transform=T["geometry_msgs/msg/Transform"](
+                    translation=T["geometry_msgs/msg/Vector3"](rx, ry, 0.0),
+                    rotation=T["geometry_msgs/msg/Quaternion"](0.0, 0.0, 0.0, 1.0)))
+            for name, rx, ry in mounts]))
 
 
 def _write_robot(conn, write, T, rep, traj, layout, start_ns, world_frame, base_frame,
