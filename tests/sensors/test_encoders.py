@@ -39,9 +39,9 @@ def _diffdrive():
 
 def test_wheel_angles_are_the_integral_of_the_spin_rates_and_ticks_their_floor():
     """The wheel-table differential drive driven by piecewise-linear spin rates: the angles
-    integrated with the robot match the closed form to 1e-7 rad over 8 s (the solver's
-    tolerance, rtol 1e-6), the ticks are floor(φ N / 2π) of the angle and ``phi_<w>``
-    reads them back in rad."""
+    integrated with the robot match the closed form to rounding (the solver steps onto the
+    kinks, and Dormand–Prince with its dense output is exact on a quadratic), the ticks are
+    floor(φ N / 2π) of the angle and ``phi_<w>`` reads them back in rad."""
     scn = _diffdrive()
     enc = Encoders(rate_hz=50.0, ticks_per_rev=1024, name="enc")
     tr, streams = simulate_sensors(scn.model, scn.x0, scn.inputs, scn.t_span, scn.params,
@@ -52,7 +52,7 @@ def test_wheel_angles_are_the_integral_of_the_spin_rates_and_ticks_their_floor()
     tables = {w: scn.raw["inputs"][f"phi_dot_{w}"]["table"] for w in ("R", "L")}
     for j, w in enumerate(("R", "L")):
         exact = _ramp_integral(tables[w], s.t)
-        np.testing.assert_allclose(s.truth[:, 2 + j], exact, rtol=0, atol=1e-7)
+        np.testing.assert_allclose(s.truth[:, 2 + j], exact, rtol=0, atol=1e-12)
         n = 1024 / (2 * math.pi)
         np.testing.assert_array_equal(s[f"ticks_{w}"], np.floor(s.truth[:, 2 + j] * n))
         np.testing.assert_allclose(s.truth[:, j], s.truth[:, 2 + j] * n, rtol=1e-15)
@@ -60,11 +60,33 @@ def test_wheel_angles_are_the_integral_of_the_spin_rates_and_ticks_their_floor()
         # a quantisation error in [0, one tick)
         err = s.truth[:, 2 + j] - s[f"phi_{w}"]
         assert np.all(err >= 0) and np.all(err < 1 / n)
-    assert s.truth[-1, 2] == pytest.approx(49.0, abs=1e-7)      # 6.5·3 + 6.5·3 + 5·2
-    assert s.truth[-1, 3] == pytest.approx(34.0, abs=1e-7)      # 4·3 + 4·3 + 5·2
+    assert s.truth[-1, 2] == pytest.approx(49.0, abs=1e-12)     # 6.5·3 + 6.5·3 + 5·2
+    assert s.truth[-1, 3] == pytest.approx(34.0, abs=1e-12)     # 4·3 + 4·3 + 5·2
     # the augmented run's pose is the plain run's (within the solver's tolerance)
     plain = scn.simulate(rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(np.interp(8.0, tr.t, tr["x"]), plain["x"][-1], atol=1e-5)
+
+
+def test_a_smooth_spin_rate_is_integrated_within_the_solvers_tolerance():
+    """φ̇_R = 5 + 2 sin(2π 0.3 t) over 20 s: φ_R = 5t + 2(1 − cos ωt)/ω. The angle's error
+    is the solver's, within 5 rtol |φ| (measured: 2.6e-4 rad of 100 rad at rtol 1e-6, 0.04 of
+    a tick of 1024 per turn), and falls with the tolerance."""
+    scn = _diffdrive()
+    inputs = {"phi_dot_R": {"sine": {"amplitude": 2.0, "frequency": 0.3, "offset": 5.0}},
+              "phi_dot_L": 4.0}
+    w = 2 * math.pi * 0.3
+    errs = []
+    for rtol in (1e-6, 1e-8):
+        _, st = simulate_sensors(scn.model, scn.x0, inputs, (0.0, 20.0), scn.params,
+                                 sensors=[Encoders(rate_hz=20.0, ticks_per_rev=1024, name="e")],
+                                 rtol=rtol, atol=rtol * 1e-3)
+        s = st["e"]
+        exact = 5 * s.t + 2 * (1 - np.cos(w * s.t)) / w
+        err = float(np.abs(s.truth[:, 2] - exact).max())
+        assert err < 5 * rtol * float(np.abs(exact).max())
+        np.testing.assert_allclose(s.truth[:, 3], 4.0 * s.t, rtol=0, atol=1e-12)
+        errs.append(err)
+    assert errs[1] < errs[0] / 30
 
 
 @pytest.mark.filterwarnings("ignore::wmrsim.friction.FrictionWarning")
