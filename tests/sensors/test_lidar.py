@@ -153,3 +153,17 @@ def test_bad_lidar_settings_name_the_key(kw, key):
     with pytest.raises(InputError) as e:
         Lidar(**{**base, **kw})
     assert key in str(e.value)
+
+
+def test_the_docs_batch_example_runs_as_written():
+    """docs/sensors.md's ray-casting block: 10,000 poses × 61 beams in one call."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "sensors.md").read_text("utf-8")
+    (code,) = [c for c in re.findall(r"```python\n(.*?)```", text, re.S) if "ray_cast" in c]
+    scope: dict = {}
+    exec(compile(code, "docs/sensors.md", "exec"), scope)
+    ranges = np.asarray(scope["ranges"])
+    assert ranges.shape == (10_000, 61) and ranges.dtype == np.float64
+    assert np.all((ranges > 0) & (ranges <= 12.0))

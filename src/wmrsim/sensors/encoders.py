@@ -6,9 +6,10 @@ closed loop's ``phi_dot_<w>_applied``) or an input (the wheel-table model driven
 wheels). Its angle ``φ_w(t) = ∫_{t0}^{t} φ̇_w dt`` is integrated *with* the robot: the model
 is augmented (:class:`WithWheelAngles`) by one state ``angle_<w>`` per wheel whose derivative
 is that spin rate, so the solver's error control and its steps onto the inputs' kinks cover
-the angles too (their error is the solver's: ``rtol·|φ| + atol`` per step, about 1e-9 rad
-over a minute at the default tolerances; ``tests/sensors/test_encoders.py`` checks it
-against the closed form of piecewise-linear wheel speeds).
+the angles too. Their error is the solver's: exact to rounding for piecewise-linear spin
+rates (the steps end on the kinks, and Dormand–Prince is exact on a quadratic), else of the
+order of ``rtol·|φ|`` (a sine-modulated rate: 2.6e-4 rad after 100 rad at ``rtol = 1e-6``,
+2.5e-6 rad at 1e-8; ``tests/sensors/test_encoders.py`` checks both against closed forms).
 
 An encoder of ``ticks_per_rev`` N counts ``floor(φ̃_w N / 2π)`` ticks (a count that starts at
 0 at ``t0`` and goes negative when the wheel turns backwards), where ``φ̃_w`` is the angle it
