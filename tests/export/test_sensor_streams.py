@@ -171,3 +171,17 @@ def test_a_run_without_sensors_exports_no_sensor_topics(tmp_path):
     res = run_scenario(scenario_from_dict(data), tmp_path / "o", animation=False)
     rep = export_folder(res.folder, "rosbag2", tmp_path / "bag")
     assert not any(t.startswith("/sensors") or t == "/tf_static" for t in rep["messages"])
+
+
+@pytest.mark.parametrize("listing, words", [
+    ({"x": {"kind": "sonar", "file": "sensors/gyro.csv"}}, "expected {kind"),
+    ({"x": {"kind": "gyro", "file": "../../elsewhere.csv"}}, "outside the folder"),
+    ({"x": {"kind": "gyro", "file": "trajectory.csv"}}, "true_<values>"),
+])
+def test_a_listing_that_does_not_match_the_folder_is_refused(run, listing, words):
+    from wmrsim.errors import InputError
+    from wmrsim.export.folder import read_sensor_streams
+
+    with pytest.raises(InputError) as e:
+        read_sensor_streams(run, {"sensors": listing})
+    assert words in str(e.value)

@@ -28,7 +28,8 @@ from ..errors import InputError, shown
 from ..sim.trajectory import Trajectory
 
 __all__ = ["read_run", "read_run_folder", "RunFolder", "trajectory_of", "scenario_copy",
-           "read_sweep", "sweep_robots", "folder_kind", "export_folder", "FORMATS"]
+           "read_sweep", "sweep_robots", "folder_kind", "export_folder", "FORMATS",
+           "read_sensor_streams"]
 
 #: ``--to`` formats: name → (what it is, default file name in the folder).
 FORMATS = {"mcap": ("MCAP for Foxglove", "trajectory.mcap"),
@@ -573,6 +574,39 @@ def corrupt(folder, files: str):
     return guard()
 
 
+def read_sensor_streams(folder, meta: dict) -> list:
+    """The :class:`~wmrsim.export.sensor_streams.SensorRecord` of each stream ``meta["sensors"]``
+    lists, read from ``folder`` (each file checked as
+    :func:`~wmrsim.export.folder.read_table`: a header, numbers, times that never decrease).
+    ``[]`` for a run without sensors. :class:`InputError` naming ``meta.json``'s key or the
+    file for a listing that does not match the folder."""
+    from .sensor_streams import KINDS, SensorRecord
+
+    f = Path(folder)
+    listed = meta.get("sensors") or {}
+    where = f"{f / 'meta.json'}: sensors"
+    if not isinstance(listed, dict):
+        raise InputError("expected an object name → stream", where)
+    out = []
+    for name, m in listed.items():
+        if not isinstance(m, dict) or m.get("kind") not in KINDS \
+                or not isinstance(m.get("file"), str):
+            raise InputError(f"expected {{kind: one of {', '.join(KINDS)}, file, ...}}",
+                             f"{where}.{name}")
+        p = (f / m["file"]).resolve()
+        if f.resolve() not in p.parents:
+            raise InputError(f"file {m['file']!r} is outside the folder", f"{where}.{name}")
+        header, table = read_table(p)
+        cols = header[1:]
+        m_ = len(cols) // 2
+        if len(cols) != 2 * m_ or cols[m_:] != [f"true_{c}" for c in cols[:m_]]:
+            raise InputError("expected the columns t, <values>, true_<values>", str(p))
+        out.append(SensorRecord(name, m["kind"], table[:, 0], tuple(cols[:m_]),
+                                table[:, 1:1 + m_], dict(m.get("settings") or {}),
+                                dict(m.get("info") or {}), dict(m.get("columns") or {})))
+    return out
+
+
 def export_folder(folder, to: str, out=None, **options) -> dict:
     """Export a run or sweep folder (:func:`folder_kind`) to ``to`` (a key of
     :data:`FORMATS`), into ``out`` (default: the format's file name inside ``folder``).
@@ -637,8 +671,6 @@ def export_folder(folder, to: str, out=None, **options) -> dict:
     if traj.status == "failed":
         notes.append(f"the run failed ({traj.message}); the file holds the samples it computed")
     if to in ("mcap", "rosbag2") and run.meta.get("sensors") and "streams" not in options:
-        from .sensor_streams import read_sensor_streams
-
         options = dict(options, streams=read_sensor_streams(f, run.meta))
     if to == "mcap":
         rep = to_mcap(traj, target, **options)

@@ -23,6 +23,10 @@ A closed loop's trajectory goes out with its inputs as applied
 the feedforward and the raw command are the ``/derived`` columns ``<input>_ff`` and
 ``<input>_cmd``.
 
+A run's sensor streams (``streams``) go on ``/sensors/<name>`` (``foxglove.LaserScan``,
+``foxglove.PoseInFrame`` or ``wmrsim.Scalars``), the mounted sensors' frames on
+``/tf_static`` (:mod:`wmrsim.export.sensor_streams`).
+
 A metadata record ``wmrsim`` holds the model, status, message, twist source and the units.
 """
 
@@ -143,7 +147,7 @@ def to_mcap(traj, path, *, start=0, world_frame: str = "world", base_frame: str 
     ``(t, pose)`` — (m,) [s] and (m, 3) ``[X, Y, θ]`` — a requested path (a path scenario's
     ``scn.path.t, scn.path.pose``), written as one ``foxglove.PosesInFrame`` on
     ``/reference`` at the first stamp. ``streams``: a run's sensor streams
-    (:func:`~wmrsim.export.sensor_streams.read_sensor_streams`), each on
+    (:func:`~wmrsim.export.folder.read_sensor_streams`), each on
     ``/sensors/<name>`` (:mod:`wmrsim.export.sensor_streams`), the mounted sensors' frames
     on ``/tf_static``.
 
@@ -252,13 +256,16 @@ def _write_streams(channel, emit, streams, start_ns, world_frame, base_frame, fr
     """The sensor streams on ``<topic_prefix>/sensors/<name>`` and the mounted sensors'
     frames ``base_link → <name>`` on ``/tf_static`` at the first stamp of any stream
     (:mod:`wmrsim.export.sensor_streams`)."""
-    from .sensor_streams import mcap_channel, mcap_messages, mounted
+    from .sensor_streams import mcap_channel_kind, mcap_messages, mounted
 
     first = None
     for rec in streams:
         stamps = stamps_ns(rec.t, start_ns, max_sec=2**32 - 1)
         topic = f"{topic_prefix}/sensors/{rec.name}"
-        cid = channel(topic, *mcap_channel(rec))
+        kind = mcap_channel_kind(rec)
+        sch = schema(kind.split(".")[1]) if kind.startswith("foxglove.") else \
+            _scalars_schema(rec.columns, [str(rec.units.get(c, "")) for c in rec.columns])
+        cid = channel(topic, kind, sch)
         for ns, m in mcap_messages(rec, stamps, _time, world_frame=world_frame,
                                    frame_prefix=frame_prefix):
             emit(cid, topic, ns, m)

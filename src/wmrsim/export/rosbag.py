@@ -29,6 +29,10 @@ pose``           PoseStamped``
                                               same numbers as ``/odom``'s twist)
 ================ ============================ =================================================
 
+A run's sensor streams (``streams``) go on ``/sensors/<name>`` with their standard
+messages, and the mounted sensors' frames on ``/tf_static``
+(:mod:`wmrsim.export.sensor_streams`).
+
 A closed loop's trajectory is exported with its inputs as applied
 (:func:`~wmrsim.export.frames.as_applied`): ``/odom``'s twist is what the robot was driven
 with, and the report's ``twist`` says so (``"applied command (closed loop: …)"``).
@@ -82,7 +86,7 @@ def to_rosbag2(traj, path, *, storage: str = "sqlite3", start=0, world_frame: st
     its own time; ``distro``: the message definitions (and their type
     hashes) written into the bag, from ``rosbags``' type store for that ROS 2 distribution;
     ``streams``: a run's sensor streams
-    (:func:`~wmrsim.export.sensor_streams.read_sensor_streams`), each on
+    (:func:`~wmrsim.export.folder.read_sensor_streams`), each on
     ``/sensors/<name>`` with its standard message (:mod:`wmrsim.export.sensor_streams`),
     and the mounted sensors' frames on ``/tf_static``. Bag format version 8.
 

@@ -50,13 +50,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-
-__all__ = ["SensorRecord", "read_sensor_streams", "KINDS", "UNMEASURED_VARIANCE"]
+__all__ = ["SensorRecord", "KINDS", "UNMEASURED_VARIANCE", "mounted", "ros_messages",
+           "mcap_channel_kind", "mcap_messages"]
 
 #: The kinds of stream the exporters know.
 KINDS = ("gyro", "accelerometer", "encoders", "gnss", "range_bearing", "lidar")
@@ -81,38 +79,6 @@ class SensorRecord:
 
     def __getitem__(self, column: str) -> np.ndarray:
         return self.values[:, self.columns.index(column)]
-
-
-def read_sensor_streams(folder, meta: dict) -> list[SensorRecord]:
-    """The streams ``meta["sensors"]`` lists, read from ``folder`` (each file checked as
-    :func:`~wmrsim.export.folder.read_table`: a header, numbers, times that never decrease).
-    ``[]`` for a run without sensors. :class:`InputError` naming ``meta.json``'s key or the
-    file for a listing that does not match the folder."""
-    from .folder import read_table
-
-    f = Path(folder)
-    listed = meta.get("sensors") or {}
-    where = f"{f / 'meta.json'}: sensors"
-    if not isinstance(listed, dict):
-        raise InputError("expected an object name → stream", where)
-    out = []
-    for name, m in listed.items():
-        if not isinstance(m, dict) or m.get("kind") not in KINDS \
-                or not isinstance(m.get("file"), str):
-            raise InputError(f"expected {{kind: one of {', '.join(KINDS)}, file, ...}}",
-                             f"{where}.{name}")
-        p = (f / m["file"]).resolve()
-        if f.resolve() not in p.parents:
-            raise InputError(f"file {m['file']!r} is outside the folder", f"{where}.{name}")
-        header, table = read_table(p)
-        cols = header[1:]
-        m_ = len(cols) // 2
-        if len(cols) != 2 * m_ or cols[m_:] != [f"true_{c}" for c in cols[:m_]]:
-            raise InputError("expected the columns t, <values>, true_<values>", str(p))
-        out.append(SensorRecord(name, m["kind"], table[:, 0], tuple(cols[:m_]),
-                                table[:, 1:1 + m_], dict(m.get("settings") or {}),
-                                dict(m.get("info") or {}), dict(m.get("columns") or {})))
-    return out
 
 
 def mounted(records) -> list[tuple[str, float, float]]:
@@ -228,21 +194,16 @@ def ros_messages(rec: SensorRecord, T, header, stamps, *, world_frame: str, base
         for k, ns in enumerate(stamps)]
 
 
-def mcap_channel(rec: SensorRecord):
-    """``(schema name, JSON schema)`` of one stream's MCAP channel (module docstring)."""
-    from .mcap_file import _scalars_schema, schema
-
-    if rec.kind == "lidar":
-        return "foxglove.LaserScan", schema("LaserScan")
-    if rec.kind == "gnss":
-        return "foxglove.PoseInFrame", schema("PoseInFrame")
-    return "wmrsim.Scalars", _scalars_schema(rec.columns, [str(rec.units.get(c, ""))
-                                                           for c in rec.columns])
+def mcap_channel_kind(rec: SensorRecord) -> str:
+    """The schema of one stream's MCAP channel (module docstring): ``"foxglove.LaserScan"``,
+    ``"foxglove.PoseInFrame"`` or ``"wmrsim.Scalars"`` (its columns, with their units)."""
+    return {"lidar": "foxglove.LaserScan", "gnss": "foxglove.PoseInFrame"}.get(
+        rec.kind, "wmrsim.Scalars")
 
 
 def mcap_messages(rec: SensorRecord, stamps, time_of, *, world_frame: str,
                   frame_prefix: str) -> list[tuple[int, dict]]:
-    """``[(ns, message dict), ...]`` of one stream on its MCAP channel (:func:`mcap_channel`):
+    """``[(ns, message dict), ...]`` of one stream on its MCAP channel (:func:`mcap_channel_kind`):
     ``time_of(ns)`` the ``{sec, nsec}`` of a stamp."""
     out = []
     if rec.kind == "lidar":
