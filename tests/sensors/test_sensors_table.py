@@ -132,3 +132,23 @@ def test_a_run_that_stops_early_keeps_its_streams_up_to_its_end(tmp_path):
     t, *_ = read_stream_csv(res.folder / "sensors" / "gyro.csv")
     assert t[-1] <= until and t.size == math.floor(until * 20 + 1e-9) + 1
     assert m["status"] == "event"
+
+
+def test_a_failed_sensor_simulation_fails_the_run(tmp_path, monkeypatch):
+    """Should the sensors' own simulation fail where the run's did not, the run is not a
+    success: meta.json says failed, with the stage and where the streams end."""
+    import wmrsim.sensors as sensors
+
+    real = sensors.simulate_sensors
+
+    def failing(*a, **kw):
+        tr, streams = real(*a, **kw)
+        return dataclasses.replace(tr, status="failed", message="max_steps reached"), streams
+
+    monkeypatch.setattr(sensors, "simulate_sensors", failing)
+    scn = scenario_from_dict(_unicycle({"g": {"type": "gyro", "rate_hz": 10}}))
+    res = run_scenario(scn, tmp_path, animation=False)
+    assert res.meta["status"] == "failed" and not res.ok
+    (f,) = res.meta["report_failures"]
+    assert f["stage"] == "the sensor streams (sensors/)" and "max_steps reached" in f["error"]
+    assert (res.folder / "sensors" / "g.csv").exists()          # what it computed is kept

@@ -215,6 +215,12 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
         with guard("the sensor streams (sensors/)"):
             meta["sensors"] = write_sensor_streams(scn, folder)
             files.append(folder / SENSORS_DIR)
+            first = next(iter(meta["sensors"].values()))
+            if first["status"] == "failed" and traj.status != "failed":
+                # their own simulation failed where the run's did not: never a success
+                failures.append({"stage": "the sensor streams (sensors/)", "error":
+                                 f"their simulation failed: {first['message']}; the streams "
+                                 f"end at t = {first['info']['until']:g} s"})
         timings["sensors_s"] = time.perf_counter() - tic
     if scn.robot is not None:
         with guard("the robot's mobility"):
@@ -342,8 +348,9 @@ def write_sensor_streams(scn: Scenario, folder: Path) -> dict:
     what ``meta.json`` keeps under ``sensors``: name → ``{"kind", "file", "rows", "rate_hz",
     "columns"`` (column → unit), ``"settings"`` (the device's, as in the file),
     ``"info"`` (what the sensor did: fixes dropped, the bias it ended at, where the run
-    ended — ``until`` [s]), and ``"status"`` of that simulation}. ``trajectory.csv`` is not
-    this simulation's: it is the scenario's own run, on its own output grid."""
+    ended — ``until`` [s]), and ``"status"`` and ``"message"`` of that simulation}.
+    ``trajectory.csv`` is not this simulation's: it is the scenario's own run, on its own
+    output grid (the run fails when the sensors' simulation fails and its own did not)."""
     from ..sensors import simulate_sensors
     from ..sensors.stream import write_stream_csv
 
@@ -361,7 +368,7 @@ def write_sensor_streams(scn: Scenario, folder: Path) -> dict:
                       "rows": int(s.t.size), "rate_hz": float(dev.rate_hz),
                       "columns": {"t": "s", **dict(zip(s.columns, s.units))},
                       "settings": _plain(dataclasses.asdict(dev)), "info": _plain(s.info),
-                      "status": tr.status}
+                      "status": tr.status, "message": tr.message}
     return meta
 
 
