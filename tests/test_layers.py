@@ -28,8 +28,9 @@ SRC = ROOT / "src" / "wmrsim"
 #: The layers, lowest first (README: Layout): ``wmrsim`` is the modules at the top of
 #: ``src/wmrsim``; each other layer is one folder.
 LAYERS = ("wmrsim", "wmrsim.kinematics", "wmrsim.friction", "wmrsim.models", "wmrsim.inputs",
-          "wmrsim.control", "wmrsim.sim", "wmrsim.sensors", "wmrsim.viz", "wmrsim.export",
-          "wmrsim.registry", "wmrsim.scenario", "wmrsim.fit", "wmrsim.tune", "wmrsim.cli")
+          "wmrsim.control", "wmrsim.sim", "wmrsim.sensors", "wmrsim.estimation", "wmrsim.viz",
+          "wmrsim.export", "wmrsim.registry", "wmrsim.scenario", "wmrsim.fit", "wmrsim.tune",
+          "wmrsim.cli")
 
 #: The modules at the top of ``src/wmrsim`` at most (``__init__`` included).
 MAX_TOP_MODULES = 8

@@ -1,0 +1,30 @@
+"""State estimation on the robot's own model: where is the robot, given its sensors?
+
+* :mod:`.model` — :class:`StateSpace`, :func:`state_space`: a wmrsim model discretised over
+  one filter interval (RK4), with process noise on its states and inputs
+* :mod:`.measurements` — :class:`Measurement` and its builders from :mod:`wmrsim.sensors`
+  devices (GNSS, gyro, range–bearing)
+* :mod:`.epochs` — :class:`Epochs`, :func:`epochs_from_streams`: the filter's time grid and
+  the samples on it
+* :mod:`.result` — :class:`Estimate`, :class:`Innovations`
+
+The filter library (cuthbertlib, the ``estimation`` extra) is imported inside the filters
+only: importing this package does not load it. See docs/estimation.md.
+"""
+
+from __future__ import annotations
+
+from .epochs import Epochs, epochs_from_streams
+from .measurements import (
+    Measurement,
+    gnss_measurement,
+    gyro_measurement,
+    measurement_for,
+    range_bearing_measurement,
+)
+from .model import StateSpace, state_space
+from .result import Estimate, Innovations
+
+__all__ = ["Epochs", "epochs_from_streams", "Measurement", "gnss_measurement",
+           "gyro_measurement", "measurement_for", "range_bearing_measurement", "StateSpace",
+           "state_space", "Estimate", "Innovations"]
