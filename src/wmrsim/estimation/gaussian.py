@@ -172,8 +172,17 @@ def _block_updates(meas: Measurement, threshold, linearise, tk, m, L, y, sigma):
                jnp.where(present, cS @ cS.T, nan), jnp.where(use, ell, 0.0))
         return (m2, L2), out
 
-    (m, L), out = jax.lax.scan(one, (m, L), (y, jnp.arange(meas.blocks)))
-    return m, L, out
+    def run(m, L):
+        (m, L), out = jax.lax.scan(one, (m, L), (y, jnp.arange(meas.blocks)))
+        return m, L, out
+
+    def skip(m, L):                                  # no sample at this epoch: no work
+        B, d = meas.blocks, meas.dof
+        no = jnp.zeros(B, bool)
+        return m, L, (jnp.full((B, d), jnp.nan, m.dtype), jnp.full(B, jnp.nan, m.dtype), no,
+                      no, jnp.full((B, d, d), jnp.nan, m.dtype), jnp.zeros(B, m.dtype))
+
+    return jax.lax.cond(jnp.any(jnp.all(jnp.isfinite(y), axis=1)), run, skip, m, L)
 
 
 def _run(ss, measurements, thresholds, make, t, ys, x0, P0, noise):
