@@ -184,3 +184,14 @@ def test_a_measurement_checks_its_own_shape():
         Measurement("m", lambda t, x: x[None, :2], np.array([1.0, 1.0]), ("x",))
     with pytest.raises(InputError, match="block_column"):
         Measurement("m", lambda t, x: x[None, :2], np.array([1.0]), ("x",), blocks=3)
+
+
+def test_importing_the_layer_does_not_load_the_filter_library():
+    import subprocess
+    import sys
+
+    code = ("import sys, wmrsim.estimation; "
+            "print(any(m.split('.')[0] in ('cuthbertlib', 'numba') for m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"

@@ -7,6 +7,10 @@
 * :mod:`.epochs` — :class:`Epochs`, :func:`epochs_from_streams`: the filter's time grid and
   the samples on it
 * :mod:`.result` — :class:`Estimate`, :class:`Innovations`
+* :mod:`.gaussian` — :func:`ekf`, :func:`ukf` (square-root), :func:`rts`, and their array
+  cores for ``jax.vmap``/``jax.grad``
+* :mod:`.consistency` — :func:`consistency`: NIS, NEES and whiteness against their χ² bands
+* :mod:`.augment` — model parameters as states
 
 The filter library (cuthbertlib, the ``estimation`` extra) is imported inside the filters
 only: importing this package does not load it. See docs/estimation.md.
@@ -14,7 +18,9 @@ only: importing this package does not load it. See docs/estimation.md.
 
 from __future__ import annotations
 
+from .consistency import consistency
 from .epochs import Epochs, epochs_from_streams
+from .gaussian import ekf, rts, ukf
 from .measurements import (
     Measurement,
     gnss_measurement,
@@ -27,4 +33,4 @@ from .result import Estimate, Innovations
 
 __all__ = ["Epochs", "epochs_from_streams", "Measurement", "gnss_measurement",
            "gyro_measurement", "measurement_for", "range_bearing_measurement", "StateSpace",
-           "state_space", "Estimate", "Innovations"]
+           "state_space", "Estimate", "Innovations", "ekf", "ukf", "rts", "consistency"]
