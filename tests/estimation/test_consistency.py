@@ -133,3 +133,27 @@ def test_twenty_monte_carlo_runs_are_consistent(method):
 @pytest.mark.parametrize("method", ["ekf", "ukf"])
 def test_a_hundred_monte_carlo_runs_are_consistent(method):
     _check(100, method)
+
+
+def test_consistency_reads_a_filters_estimate():
+    """On one run: the report's mean NIS and NEES are those of the estimate, with their
+    bands, and the gate's count and threshold come through."""
+    from wmrsim.estimation import ekf
+
+    ss, gnss, ep, m0, P0, ys, truth = _simulate(20, 0)
+    from wmrsim.estimation import Epochs
+
+    g = gnss_measurement(Gnss(2.0, 0.5, name="gnss"), Unicycle(), gate=0.999)
+    est = ekf(ss, [g], Epochs(ep.t, {"gnss": ys[0]}), m0, P0)
+    c = consistency(est, truth[0])
+    s = c["sensors"]["gnss"]
+    inn = est.innovations["gnss"]
+    assert s["updates"] == inn.used.sum() == 41 - s["gated"]
+    assert s["mean_nis"] == pytest.approx(np.mean(inn.nis[inn.used]), rel=1e-12)
+    assert s["band"] == pytest.approx(list(chi2_band(s["updates"], 2)))
+    assert s["threshold"] == pytest.approx(13.8155, rel=1e-5)
+    assert c["nees"]["mean"] == pytest.approx(est.nees(truth[0]).mean(), rel=1e-12)
+    assert c["nees"]["epochs"] == ep.t.size and c["nees"]["dof"] == 3
+    assert s["whiteness"]["white"] is not None
+    assert c["consistent"] == (s["inside"] and s["whiteness"]["white"]
+                               and c["nees"]["inside"])

@@ -108,7 +108,7 @@ def augmented_step(model, params, inputs, names: Sequence[str], substeps: int = 
     import jax.numpy as jnp
 
     from ..inputs.signals import evaluate
-    from .model import rk4
+    from .rk4 import rk4
 
     names = tuple(names)
     if len(set(names)) != len(names):

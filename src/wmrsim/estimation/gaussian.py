@@ -269,8 +269,9 @@ def ukf_arrays(ss: StateSpace, measurements: Sequence[Measurement], t, ys, x0, P
     """The square-root UKF (module docstring) as a pure array function: the arguments and
     the result of :func:`ekf_arrays`, with the unscented transform's ``alpha``, ``beta`` and
     ``kappa`` (default ``3 + dim``, dim = n plus the number of perturbed inputs, those with
-    ``input_sigma > 0`` in the StateSpace). The prior's ``P0`` and every ``P`` must be
-    positive definite (the regression solves with ``L``)."""
+    ``input_sigma > 0`` in the StateSpace: a ``noise`` override changes their σ, it does not
+    perturb another input). The prior's ``P0`` and every ``P`` must be positive definite (the
+    regression solves with ``L``)."""
     from cuthbertlib.quadrature import unscented
 
     ms = tuple(measurements)

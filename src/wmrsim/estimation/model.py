@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from .rk4 import rk4
 
 __all__ = ["StateSpace", "state_space", "rk4", "noise_sqrt"]
 
@@ -54,22 +55,6 @@ class StateSpace:
     def n(self) -> int:
         """The number of states."""
         return len(self.names)
-
-
-def rk4(f: Callable, t, x, dt, substeps: int = 1):
-    """``substeps`` classic RK4 steps of ``ẋ = f(t, x)`` from ``(t, x)`` over ``dt``, each
-    of ``h = dt / substeps``: ``x + h/6 (k₁ + 2k₂ + 2k₃ + k₄)`` with ``k₁ = f(t, x)``, ``k₂ =
-    f(t + h/2, x + h/2 k₁)``, ``k₃ = f(t + h/2, x + h/2 k₂)``, ``k₄ = f(t + h, x + h k₃)``.
-    Pure JAX (``t``, ``dt`` may be traced)."""
-    h = dt / substeps
-    for i in range(substeps):
-        s = t + i * h
-        k1 = f(s, x)
-        k2 = f(s + h / 2, x + h / 2 * k1)
-        k3 = f(s + h / 2, x + h / 2 * k2)
-        k4 = f(s + h, x + h * k3)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
 
 
 def noise_sqrt(ss: StateSpace, t, x, dt, state_density=None, input_sigma=None):
