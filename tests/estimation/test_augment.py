@@ -43,20 +43,21 @@ def test_the_augmented_step_is_the_models_step_with_those_parameters():
     assert ss.names == ("x", "y", "theta", "r[0,1]", "l[0]") and ss.angles == (2,)
     np.testing.assert_allclose(param_values(p, ss.names[3:]), [0.08, 0.25])
     x, dt = np.array([0.3, -0.2, 0.4]), 0.1
+    w0 = jnp.zeros(2)
+
+    def plain(r):
+        return jax.jit(state_space(model, _set_r(p, r), u).step)(0.5, jnp.asarray(x), dt, w0)
+
     with float64():
+        step = jax.jit(ss.step)
         for r in (0.08, 0.07):
-            plain = state_space(model, _set_r(p, r), u)
-            z1 = np.asarray(ss.step(0.5, jnp.array([*x, r, 0.25]), dt, jnp.zeros(2)))
-            np.testing.assert_allclose(z1[:3], plain.step(0.5, jnp.asarray(x), dt, jnp.zeros(2)),
-                                       rtol=0, atol=1e-15)
+            z1 = np.asarray(step(0.5, jnp.array([*x, r, 0.25]), dt, w0))
+            np.testing.assert_allclose(z1[:3], plain(r), rtol=0, atol=1e-15)
             np.testing.assert_array_equal(z1[3:], [r, 0.25])
-        J = np.asarray(jax.jacfwd(lambda z: ss.step(0.5, z, dt, jnp.zeros(2)))(
+        J = np.asarray(jax.jit(jax.jacfwd(lambda z: ss.step(0.5, z, dt, w0)))(
             jnp.array([*x, 0.08, 0.25])))
         h = 1e-7
-        fd = (np.asarray(state_space(model, _set_r(p, 0.08 + h), u).step(0.5, jnp.asarray(x), dt,
-                                                                            jnp.zeros(2)))
-              - np.asarray(state_space(model, _set_r(p, 0.08 - h), u).step(0.5, jnp.asarray(x),
-                                                                             dt, jnp.zeros(2))))
+        fd = np.asarray(plain(0.08 + h)) - np.asarray(plain(0.08 - h))
     np.testing.assert_allclose(J[:3, 3], fd / (2 * h), rtol=1e-6, atol=1e-9)
     np.testing.assert_array_equal(J[3:, 3:], np.eye(2))
 
