@@ -136,12 +136,15 @@ def test_on_a_linear_model_the_filters_are_the_kalman_filter(method):
     assert est.innovations["pos"].updates == np.sum(np.isfinite(nis["pos"]))
 
 
-def test_the_smoother_is_the_rts_smoother():
+@pytest.mark.parametrize("method", ["ekf", "ukf"])
+def test_the_smoother_is_the_rts_smoother(method):
+    """Over the EKF (its Jacobians) and over the UKF (the unscented regression of each
+    interval): on a linear model both are the plain RTS smoother."""
     ss, meas, ep, m0, P0 = _linear()
     *_, msm, Psm = _kf(ss, meas, ep, m0, P0)
-    est = ekf(ss, meas, ep, m0, P0)
+    est = (ekf if method == "ekf" else ukf)(ss, meas, ep, m0, P0)
     sm = rts(ss, est, ep)
-    assert sm.method == "ekf+rts" and sm.loglik == est.loglik
+    assert sm.method == f"{method}+rts" and sm.loglik == est.loglik
     np.testing.assert_allclose(sm.mean, msm, rtol=0, atol=1e-10)
     np.testing.assert_allclose(sm.cov, Psm, rtol=0, atol=1e-10)
     np.testing.assert_array_equal(sm.mean[-1], est.mean[-1])
@@ -284,6 +287,10 @@ def test_ten_thousand_epochs_of_dropouts_outliers_and_pauses_stay_positive_defin
     assert out.sum() > 50 and est.innovations[g.name].gated[out, 0].mean() > 0.95
     err = np.hypot(*(est.mean[:, :2] - X[:, :2]).T)
     assert np.median(err) < 0.5 and math.isfinite(est.loglik)
+    sm = rts(ss, est, ep)                                       # and so does the smoother
+    assert np.all(np.isfinite(sm.mean)) and np.min(np.linalg.eigvalsh(sm.cov)) > 0
+    np.testing.assert_allclose(sm.cov, np.swapaxes(sm.cov, 1, 2), rtol=0, atol=1e-12)
+    assert np.median(np.hypot(*(sm.mean[:, :2] - X[:, :2]).T)) < np.median(err)
 
 
 def test_bad_priors_and_epochs_are_refused():

@@ -28,8 +28,9 @@ so on a linear-Gaussian model both filters are the Kalman filter (tests/estimati
 
 The smoother (:func:`rts`) runs the square-root Rauch–Tung–Striebel recursion
 (``cuthbertlib.kalman.smoothing.update``) backwards over the filter's linearisation of each
-interval: ``G_k = P_k Fᵀ (P⁻_{k+1})⁻¹``, ``m^s_k = m_k + G_k (m^s_{k+1} − m⁻_{k+1})``,
-``P^s_k = P_k + G_k (P^s_{k+1} − P⁻_{k+1}) G_kᵀ`` (in square-root form).
+interval (the EKF's Jacobian ``F``; for a UKF the sigma points' regression ``F = Cᵀ P⁻¹``):
+``G_k = P_k Fᵀ (P⁻_{k+1})⁻¹``, ``m^s_k = m_k + G_k (m^s_{k+1} − m⁻_{k+1})``, ``P^s_k = P_k +
+G_k (P^s_{k+1} − P⁻_{k+1}) G_kᵀ`` (in square-root form).
 
 Each filter has a pure array core (:func:`ekf_arrays`, :func:`ukf_arrays`,
 :func:`rts_arrays`), which ``jax.jit``, ``jax.vmap`` (Monte-Carlo runs) and ``jax.grad`` (the
@@ -112,6 +113,42 @@ def _ukf_predict(ss: StateSpace, q, s, active, alpha, beta, kappa):
         fp = SigmaPoints(jax.vmap(f)(pts.points), pts.wm, pts.wc)
         mp = fp.mean
         return mp, tria(jnp.concatenate([fp.sqrt, jnp.diag(jnp.sqrt(q * dt))], axis=1))
+
+    return run
+
+
+def _ukf_interval(ss: StateSpace, q, s, active, alpha, beta, kappa):
+    """The unscented linearisation of one interval for the smoother: ``(A, c, L_Q)`` with
+    ``A = C_{x,x⁻}ᵀ P⁻¹`` (C the sigma points' cross-covariance of the state and the
+    prediction), ``c = m⁻ − A m`` and ``L_Q`` a root of ``P⁻ − A P Aᵀ`` (symmetric
+    eigen-decomposition, negative rounding clipped to 0): so that ``A P Aᵀ + Q = P⁻`` and
+    ``P Aᵀ = C``, the unscented RTS gain ``C (P⁻)⁻¹``."""
+    import jax
+    import jax.numpy as jnp
+    from cuthbertlib.quadrature import unscented
+    from cuthbertlib.quadrature.common import SigmaPoints
+
+    n, n_w, na = ss.n, ss.input_sigma.shape[0], len(active)
+    quad = unscented.weights(n + na, alpha, beta, kappa)
+    act = jnp.asarray(active, dtype=int)
+
+    def run(t, dt, m, L):
+        mz = jnp.concatenate([m, jnp.zeros(na, m.dtype)])
+        Lz = jax.scipy.linalg.block_diag(L, jnp.diag(jnp.asarray(s)[act])) if na else L
+        pts = quad.get_sigma_points(mz, Lz)
+
+        def f(z):
+            w = jnp.zeros(n_w, m.dtype).at[act].set(z[n:]) if na else jnp.zeros(n_w, m.dtype)
+            return ss.step(t, z[:n], dt, w)
+
+        fp = SigmaPoints(jax.vmap(f)(pts.points), pts.wm, pts.wc)
+        xp = SigmaPoints(pts.points[:, :n], pts.wm, pts.wc)
+        C = xp.covariance(fp)                                    # (n, n)
+        A = jax.scipy.linalg.cho_solve((L, True), C).T
+        Pp = fp.covariance() + jnp.diag(q * dt)
+        Qe = Pp - A @ (L @ L.T) @ A.T
+        lam, V = jnp.linalg.eigh(0.5 * (Qe + Qe.T))
+        return A, fp.mean - A @ m, V * jnp.sqrt(jnp.maximum(lam, 0.0))[None, :]
 
     return run
 
@@ -284,11 +321,14 @@ def ukf_arrays(ss: StateSpace, measurements: Sequence[Measurement], t, ys, x0, P
     return _run(ss, ms, _thresholds(ms), make, t, ys, x0, P0, noise)
 
 
-def rts_arrays(ss: StateSpace, t, mean, chol, noise: dict | None = None) -> dict:
+def rts_arrays(ss: StateSpace, t, mean, chol, noise: dict | None = None, *,
+               unscented: tuple | None = None) -> dict:
     """The square-root RTS smoother (module docstring) over a filter's ``mean`` (K, n) and
     ``chol`` (K, n, n) at the epochs ``t`` (K,), each interval linearised as the EKF does
-    (``F = ∂step/∂x`` at the filtered mean, the process noise's root there). Returns a dict:
-    ``mean`` (K, n), ``chol`` and ``cov`` (K, n, n) smoothed. Pure and traceable."""
+    (``F = ∂step/∂x`` at the filtered mean, the process noise's root there) or, with
+    ``unscented = (alpha, beta, kappa)``, as the UKF predicts (the unscented RTS: the sigma
+    points' regression of the step). Returns a dict: ``mean`` (K, n), ``chol`` and ``cov``
+    (K, n, n) smoothed. Pure and traceable."""
     import jax
     import jax.numpy as jnp
     from cuthbertlib.kalman.smoothing import update
@@ -298,16 +338,22 @@ def rts_arrays(ss: StateSpace, t, mean, chol, noise: dict | None = None) -> dict
     q = jnp.asarray(noise.get("state_density", ss.state_density))
     s = jnp.asarray(noise.get("input_sigma", ss.input_sigma))
     t, mean, chol = jnp.asarray(t), jnp.asarray(mean), jnp.asarray(chol)
+    if unscented is not None:
+        active = tuple(int(i) for i in np.nonzero(np.asarray(ss.input_sigma) > 0)[0])
+        interval = _ukf_interval(ss, q, s, active, *unscented)
 
     def body(carry, inp):
         ms, Ls = carry
         tk, tn, m, L = inp
         dt = tn - tk
-        w0 = jnp.zeros(ss.input_sigma.shape[0], m.dtype)
-        f = lambda x: ss.step(tk, x, dt, w0)  # noqa: E731
-        mp, F = f(m), jax.jacfwd(f)(m)
-        cQ = tria(noise_sqrt(ss, tk, m, dt, q, s))            # square: (n, n)
-        (ms, Ls), _ = update(m, L, ms, Ls, F, mp - F @ m, cQ)
+        if unscented is None:
+            w0 = jnp.zeros(ss.input_sigma.shape[0], m.dtype)
+            f = lambda x: ss.step(tk, x, dt, w0)  # noqa: E731
+            mp, F = f(m), jax.jacfwd(f)(m)
+            F, c, cQ = F, mp - F @ m, tria(noise_sqrt(ss, tk, m, dt, q, s))   # cQ: (n, n)
+        else:
+            F, c, cQ = interval(tk, dt, m, L)
+        (ms, Ls), _ = update(m, L, ms, Ls, F, c, cQ)
         return (ms, Ls), (ms, Ls)
 
     _, (mss, Lss) = jax.lax.scan(body, (mean[-1], chol[-1]),
@@ -394,14 +440,17 @@ def ukf(ss: StateSpace, measurements: Sequence[Measurement], epochs: Epochs, x0,
     out = jax.jit(lambda t, ys, x0, P0: ukf_arrays(ss, measurements, t, ys, x0, P0,
                                                    alpha=alpha, beta=beta, kappa=kappa))(
         epochs.t, ys, x0, P0)
-    return _estimate("ukf", ss, measurements, epochs, out)
+    est = _estimate("ukf", ss, measurements, epochs, out)
+    est.info["unscented"] = (alpha, beta, kappa)
+    return est
 
 
 @with_float64
 def rts(ss: StateSpace, estimate: Estimate, epochs: Epochs) -> Estimate:
     """The RTS-smoothed :class:`~wmrsim.estimation.result.Estimate` of a filter's
     ``estimate`` on ``ss`` at ``epochs`` (module docstring): method ``"<filter>+rts"``, the
-    filter's innovations and log-likelihood kept."""
+    filter's innovations and log-likelihood kept. A UKF's estimate (``info["unscented"]``,
+    its weights) is smoothed with the unscented linearisation, any other with the EKF's."""
     import jax
 
     if not isinstance(estimate, Estimate) or estimate.t.shape != epochs.t.shape \
@@ -411,7 +460,9 @@ def rts(ss: StateSpace, estimate: Estimate, epochs: Epochs) -> Estimate:
     if chol is None:
         P = 0.5 * (estimate.cov + np.swapaxes(estimate.cov, 1, 2))
         chol = np.linalg.cholesky(P)
-    out = jax.jit(lambda t, m, L: rts_arrays(ss, t, m, L))(epochs.t, estimate.mean, chol)
+    uns = estimate.info.get("unscented")
+    out = jax.jit(lambda t, m, L: rts_arrays(ss, t, m, L, unscented=uns))(
+        epochs.t, estimate.mean, chol)
     return Estimate(f"{estimate.method}+rts", estimate.names, estimate.t, np.asarray(out["mean"]),
                     np.asarray(out["cov"]), estimate.innovations, estimate.loglik,
                     {**estimate.info, "chol": np.asarray(out["chol"])})
