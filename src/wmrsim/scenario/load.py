@@ -55,7 +55,8 @@ MAX_FRAMES = 2000
 
 _TOP = {"name", "description", "model", "robot", "options", "params", "initial", "inputs",
         "path", "simulation", "output", "controller",
-        "fit"}  # read by wmrsim fit (scenario/fit_table.py), checked here; a run ignores it
+        "fit",  # read by wmrsim fit (scenario/fit_table.py), checked here; a run ignores it
+        "estimator"}  # read by wmrsim estimate (scenario/estimator_table.py), checked here
 _SIM = {"t_end", "t_span", "solver", "rtol", "atol", "dt", "dt_out", "max_steps"}
 _OUT = {"plots", "animation", "fps", "max_frames", "format"}
 
@@ -367,6 +368,10 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
         from .fit_table import check_fit
 
         check_fit(scn, base)
+    if "estimator" in data:  # checked against the model and [sensors]; a run ignores it
+        from .estimator_table import check_estimator
+
+        check_estimator(scn)
     return scn
 
 
