@@ -1,13 +1,14 @@
-"""Command line: ``wmrsim run | derive | validate | list | sweep | view | export | fit``. A
-thin shell over the library.
+"""Command line: ``wmrsim run | derive | validate | list | sweep | view | export | fit |
+estimate``. A thin shell over the library.
 
 The commands are thin — parse, call the library, print, return the exit code — one module
 per group: :mod:`.run` (``run``, ``sweep``), :mod:`.files` (``validate``, ``derive``,
-``list``), :mod:`.folders` (``view``, ``export``), :mod:`.fit`. What acts on the process
-itself is apart, in :mod:`._process` (with its plot workers' pool, :mod:`._forkpool`); here
-are only the parser and :func:`main`, the console entry point.
+``list``), :mod:`.folders` (``view``, ``export``), :mod:`.fit`, :mod:`.estimate`. What acts
+on the process itself is apart, in :mod:`._process` (with its plot workers' pool,
+:mod:`._forkpool`); here are only the parser and :func:`main`, the console entry point.
 
-Exit codes: 0 success, 1 a simulation failed, 2 bad input (the message names the file and key).
+Exit codes: 0 success, 1 a simulation failed (``estimate``: or the filter is inconsistent), 2
+bad input (the message names the file and key).
 ``derive`` and ``validate`` of robot files never import jax; ``list`` and validating a
 scenario import the models (and so jax) but compile nothing.
 
@@ -27,10 +28,10 @@ made here, before anything imports JAX:
   (:func:`._process.startup_done`), the saved programs of the files' last runs loaded beside
   the imports (:func:`wmrsim.sim.cache.prefetch`), and ``os._exit`` once the work is done
   (:func:`._process._exit_quickly`);
-* SIGTERM unwinds ``run``, ``sweep``, ``fit``, ``export`` and ``view`` as Ctrl-C does (exit
-  status 143 and 130): no worker left behind, the unfinished output folder removed, the
-  previous results kept — every time, also when Python drops the handler's raise (inside a
-  garbage-collection callback): the signal is recorded and raised again at the next
+* SIGTERM unwinds ``run``, ``sweep``, ``fit``, ``estimate``, ``export`` and ``view`` as
+  Ctrl-C does (exit status 143 and 130): no worker left behind, the unfinished output folder
+  removed, the previous results kept — every time, also when Python drops the handler's raise
+  (inside a garbage-collection callback): the signal is recorded and raised again at the next
   checkpoint (:mod:`wmrsim._signals`).
 """
 
@@ -56,6 +57,7 @@ from ._process import (  # noqa: F401 - likewise
     plot_workers,
     startup_done,
 )
+from .estimate import cmd_estimate
 from .files import cmd_derive, cmd_list, cmd_validate, validate_file  # noqa: F401
 from .fit import cmd_fit
 from .folders import cmd_export, cmd_view
@@ -163,6 +165,16 @@ def build_parser() -> argparse.ArgumentParser:
     ft.add_argument("--out", default="out", help="output folder (default: out)")
     ft.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     ft.set_defaults(fn=cmd_fit)
+    es = sub.add_parser("estimate", help="a scenario's [estimator] on its [sensors], simulated "
+                        "or from a log: estimate, NIS/NEES checks, verdict")
+    es.add_argument("scenario", metavar="SCENARIO",
+                    help="a scenario file with [sensors] and [estimator] tables")
+    es.add_argument("--data", default=None, metavar="LOG",
+                    help="a folder of <sensor>.csv files (a run's sensors/ folder); default: "
+                    "simulate the scenario (the truth known: NEES)")
+    es.add_argument("--out", default="out", help="output folder (default: out)")
+    es.add_argument("-q", "--quiet", action="store_true", help="print errors only")
+    es.set_defaults(fn=cmd_estimate)
     return ap
 
 
