@@ -26,6 +26,9 @@ demo: $(STAMP) pyc
 	$(VENV)/bin/wmrsim export out/unicycle_slalom --to mcap -q
 	$(VENV)/bin/wmrsim export out/unicycle_slalom --to rosbag2 -q
 	for f in scenarios/fit/*.toml; do $(VENV)/bin/wmrsim fit "$$f" --out out || exit $$?; done
+	for f in scenarios/estimation/*.toml; do $(VENV)/bin/wmrsim estimate "$$f" --out out || exit $$?; done
+	$(VENV)/bin/wmrsim estimate scenarios/estimation/diffdrive_encoders_gnss.toml \
+	  --data scenarios/estimation/diffdrive_log --out out/from_log
 
 # Tests run in parallel processes (pytest-xdist), one per core up to 4: most of the suite's
 # time is single-threaded JAX compilation. `PYTEST_WORKERS=0 make test` runs in one process.

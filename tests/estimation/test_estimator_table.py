@@ -55,9 +55,10 @@ def test_defaults_and_a_full_table():
     assert spec.x0 == {"x": 0.5}
 
 
-def test_every_key_is_documented():
-    text = (ROOT / "docs" / "estimation.md").read_text(encoding="utf-8")
-    missing = [k for k in ESTIMATOR_KEYS if f"`{k}`" not in text]
+@pytest.mark.parametrize("doc", ["estimation.md", "scenarios.md"])
+def test_every_key_is_documented(doc):
+    text = (ROOT / "docs" / doc).read_text(encoding="utf-8")
+    missing = [k for k in ESTIMATOR_KEYS if f"`{k}`" not in text and f"`[{k}]`" not in text]
     assert not missing, missing
 
 
@@ -66,10 +67,11 @@ def test_every_key_is_documented():
     ({"metod": "ekf"}, "estimator", ["unknown key 'metod'", "did you mean 'method'"]),
     ({"smoother": "urts"}, "estimator.smoother", ["'urts'", "\"rts\""]),
     ({"method": "pf", "smoother": "rts"}, "estimator.smoother", ["Gaussian filter"]),
-    ({"sensors": ["gps"]}, "estimator.sensors", ["no sensor 'gps'", "did you mean 'gnss'"]),
+    ({"sensors": ["gnns"]}, "estimator.sensors", ["no sensor 'gnns'", "did you mean 'gnss'",
+                                                  "it has gnss, gyro"]),
     ({"sensors": ["gnss", "gnss"]}, "estimator.sensors", ["named twice"]),
     ({"sensors": []}, "estimator.sensors", ["expected a list of sensor names"]),
-    ({"dt_max": 0}, "estimator.dt_max", ["positive"]),
+    ({"dt_max": 0}, "estimator.dt_max", ["0", "expected a value > 0"]),
     ({"dt_max": 1e6}, "estimator.dt_max", ["1e+06", "expected 1e-06 to 1000 s"]),
     ({"substeps": 0}, "estimator.substeps", ["expected an integer from 1 to 1000"]),
     ({"substeps": 1.5}, "estimator.substeps", ["1.5", "expected an integer"]),

@@ -10,8 +10,9 @@ from ._process import _enable_cache, _sigterm_unwinds, plot_pool, plot_workers
 def cmd_estimate(args) -> int:
     """``wmrsim estimate SCENARIO [--data LOG] [--out DIR]``: a thin shell over
     :func:`wmrsim.scenario.estimate.estimate`; one line per sensor's NIS check (and the NEES
-    with the truth, reported), the verdict. Exit 0 when the filter is consistent, 1 when a check says it is
-    not (the line names the check) or a figure could not be drawn, 2 bad input."""
+    with the truth, reported), the verdict. Exit 0 when the filter is consistent, 1 when a
+    check says it is not (the line names the check) or a figure could not be drawn, 2 bad
+    input."""
     # Before anything imports JAX: forked workers draw the figures
     pool = plot_pool(plot_workers(1))
     try:
@@ -48,6 +49,8 @@ def _estimate_command(args, pool) -> int:
                   f"{n['effective']:.3g} independent), {pct} band [{lo:.4g}, {hi:.4g}]"
                   + ("" if n["inside"] else ", outside") + " (one run: reported, not part of "
                   "the verdict)")
+        for note in meta.get("assumed_units") or []:
+            print(f"  note: {note}")
         print(f"{meta['scenario']}: {meta['method']} {meta['verdict']}, log-likelihood "
               f"{meta['loglik']:.6g}, {meta['timing']['wall_s']:.2f} s"
               + (f" -> {res.folder}/" if res.folder else ""))

@@ -15,9 +15,11 @@ of its own noise model (a model mismatch is set with ``[estimator.params]``). Wi
 
 * a **folder of CSV files**, one per sensor, named ``<sensor>.csv`` — the ``sensors/`` folder
   ``wmrsim run`` writes is one: each file has the time column ``t`` [s] and the sensor's
-  columns (:data:`STREAM_COLUMNS`; units in the header, converted as :mod:`wmrsim.inputs.logs`
-  does, other columns ignored). The sensors' noise, rates, mounts and latencies are those
-  of the ``[sensors]`` table; the log gives the values.
+  columns (:data:`STREAM_COLUMNS`; units in the header, converted as
+  :mod:`wmrsim.inputs.logs` does; a column without a unit is read in the sensor's, and
+  ``meta.json`` says so under ``assumed_units``; other columns ignored). The sensors'
+  noise, rates, mounts and latencies are those of the ``[sensors]`` table; the log gives the
+  values.
 
 The folder ``<out>/<name>_estimate/`` (``_estimate`` so that it sits beside the run folder
 ``wmrsim run`` writes for the same scenario) gets ``estimate.csv``, ``innovations.csv``,
@@ -70,13 +72,15 @@ def _kind(device) -> str:
             "Lidar": "lidar"}.get(type(device).__name__, type(device).__name__.lower())
 
 
-def read_streams(folder: Path, devices: dict, names) -> dict:
+def read_streams(folder: Path, devices: dict, names, assumed: list | None = None) -> dict:
     """The streams ``names`` of the sensors ``devices`` read from ``folder``'s
     ``<name>.csv`` files (module docstring): name → :class:`~wmrsim.sensors.Stream` with no
     truth. An encoders file's ``ticks_<wheel>`` become the angles ``phi_<wheel> = ticks · 2π /
-    N`` [rad]. :class:`InputError` naming the file (and its line and column) for anything
-    that cannot be read."""
-    from ..inputs.logs import read_log
+    N`` [rad]. A column with a unit is converted to the sensor's (``mm`` → ``m``, ``deg/s`` →
+    ``rad/s``); one without is read in the sensor's unit, and ``assumed`` (a list) gets a
+    note saying so — the files ``wmrsim run`` writes have plain headers. :class:`InputError`
+    naming the file (and its line and column) for anything that cannot be read."""
+    from ..inputs.logs import convert, read_log
     from ..sensors.stream import Stream
 
     p = Path(folder)
@@ -109,10 +113,17 @@ def read_streams(folder: Path, devices: dict, names) -> dict:
                              f"{', '.join(STREAM_COLUMNS)} sensors and encoders",
                              f"sensors.{n}")
         cols = tuple(c for c, _ in STREAM_COLUMNS[kind])
-        log = read_log(f, cols, expect=dict(STREAM_COLUMNS[kind]))
+        log = read_log(f, cols)
+        data = np.array(log.data, float)
+        for j, (c, unit) in enumerate(STREAM_COLUMNS[kind]):
+            if log.units[j] is None:
+                if assumed is not None:
+                    assumed.append(f"{f}: column {c!r} has no unit; read as {unit}")
+            else:
+                data[:, j] = convert(data[:, j], log.units[j], unit, log.where(c))
         info = {"latency": float(getattr(dev, "latency", 0.0))}
-        out[n] = Stream(n, kind, log.t, log.data, cols, tuple(u for _, u in STREAM_COLUMNS[kind]),
-                        np.full(log.data.shape, np.nan), info)
+        out[n] = Stream(n, kind, log.t, data, cols, tuple(u for _, u in STREAM_COLUMNS[kind]),
+                        np.full(data.shape, np.nan), info)
     return out
 
 
@@ -202,7 +213,8 @@ def estimate(scenario, data=None, out=None, *, plots: bool = True,
             return np.asarray(ref.x, float)[:, :n_x]
         source = "simulated"
     else:
-        streams = read_streams(Path(data), devices, needed)
+        assumed: list[str] = []
+        streams = read_streams(Path(data), devices, needed, assumed)
         firsts = [float(s.t[0]) for s in streams.values() if np.asarray(s.t).size]
         lasts = [float(s.t[-1]) for s in streams.values() if np.asarray(s.t).size]
         if not firsts:
@@ -219,6 +231,8 @@ def estimate(scenario, data=None, out=None, *, plots: bool = True,
             "streams": {n: {"kind": s.kind, "rows": int(np.asarray(s.t).size)}
                         for n, s in streams.items()},
             "t_span": [float(t_span[0]), float(t_span[1])]}
+    if data is not None and assumed:
+        meta["assumed_units"] = assumed
     res = EstimateResult(scn, run, meta)
     if folder is not None:
         from ..estimation.run import write_outputs

@@ -1,0 +1,207 @@
+"""``wmrsim estimate`` end to end: a simulated run (truth known), a CSV log (no truth), a filter
+whose model is wrong and whose process noise is far too small (exit 1, the check named), and
+bad logs (exit 2, the file named)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wmrsim.cli import main
+from wmrsim.inputs.logs import read_log
+
+ROOT = Path(__file__).resolve().parents[2]
+EST = ROOT / "scenarios" / "estimation"
+
+UNICYCLE = """
+name = "uni"
+model = "unicycle"
+[inputs]
+v = 1.0
+omega = { table = [[0, 0.3], [2, -0.3], [4, 0.3]], interp = "linear" }
+[simulation]
+t_end = 4
+rtol = 1e-9
+atol = 1e-11
+[sensors.gnss]
+type = "gnss"
+rate_hz = 10
+sigma = 0.1
+dropout = 0.2
+seed = 1
+[sensors.gyro]
+type = "gyro"
+rate_hz = 50
+noise_density = 0.005
+seed = 2
+[estimator]
+method = "ekf"
+dt_max = 0.02
+gate = 0.999
+seed = 3
+[estimator.P0]
+x = 0.1
+y = 0.1
+theta = 0.05
+[estimator.input_sigma]
+v = 0.02
+omega = 0.01
+"""
+
+
+@pytest.fixture(scope="module")
+def unicycle_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("uni")
+    f = d / "uni.toml"
+    f.write_text(UNICYCLE)
+    code = main(["estimate", str(f), "--out", str(d / "out"), "-q"])
+    return code, d / "out" / "uni_estimate"
+
+
+def test_a_simulated_run_is_consistent_and_writes_its_files(unicycle_run):
+    code, folder = unicycle_run
+    assert code == 0
+    meta = json.loads((folder / "meta.json").read_text())
+    assert meta["verdict"] == "consistent" and meta["reasons"] == []
+    assert meta["method"] == "ekf" and meta["data"] == "simulated" and meta["truth_known"]
+    assert set(meta["files"]) == {"estimate.csv", "innovations.csv", "estimate.png",
+                                  "error.png", "nis.png", "nees.png", "meta.json"}
+    for f in meta["files"]:
+        assert (folder / f).stat().st_size > 0, f
+    c = meta["consistency"]
+    for name in ("gnss", "gyro"):
+        s = c["sensors"][name]
+        lo, hi = s["band"]
+        assert lo <= s["mean_nis"] <= hi and s["inside"] is True
+    assert meta["gate"]["gnss"]["dof"] == 2 and meta["gate"]["gyro"]["dof"] == 1
+    assert meta["gate"]["gnss"]["threshold"] == pytest.approx(13.815510557964274)
+    assert c["nees"]["mean"] > 0 and c["nees"]["effective"] <= c["nees"]["epochs"]
+    # the GNSS stream lost about a fifth of its 41 fixes; every fix kept is an update or gated
+    assert meta["streams"]["gnss"]["rows"] == c["sensors"]["gnss"]["updates"] + \
+        c["sensors"]["gnss"]["gated"] < 41
+
+
+def test_the_estimate_file_holds_mean_std_truth_and_error(unicycle_run):
+    _, folder = unicycle_run
+    log = read_log(folder / "estimate.csv")
+    assert log.names[:6] == ("x", "y", "theta", "std_x", "std_y", "std_theta")
+    assert log.units[:3] == ("m", "m", "rad")
+    assert log.t[0] == 0 and log.t[-1] == pytest.approx(4.0) and np.all(np.diff(log.t) <= 0.02
+                                                                          + 1e-12)
+    for n in ("x", "y", "theta"):
+        err = log[n] - log[f"true_{n}"]
+        if n == "theta":
+            err = np.pi - np.mod(np.pi - err, 2 * np.pi)
+        assert np.allclose(err, log[f"err_{n}"], atol=1e-12)
+        assert np.all(log[f"std_{n}"] > 0)
+    # the truth at t = 0 is the scenario's initial state; the filter started from a draw
+    assert log["true_x"][0] == 0 and log["x"][0] != 0
+
+
+def test_innovations_file_has_one_row_per_sample(unicycle_run):
+    _, folder = unicycle_run
+    meta = json.loads((folder / "meta.json").read_text())
+    with open(folder / "innovations.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0]) == ["t [s]", "sensor", "block", "nis", "gated", "nu_x", "nu_y",
+                             "nu_omega_z"]
+    for name in ("gnss", "gyro"):
+        mine = [r for r in rows if r["sensor"] == name]
+        s = meta["consistency"]["sensors"][name]
+        assert len(mine) == s["updates"] + s["gated"]
+        used = [float(r["nis"]) for r in mine if r["gated"] == "0"]
+        assert np.mean(used) == pytest.approx(s["mean_nis"], rel=1e-12)
+    times = [float(r["t [s]"]) for r in rows]
+    assert times == sorted(times)
+
+
+def test_a_csv_log_is_filtered_and_smoothed(tmp_path, capsys):
+    code = main(["estimate", str(EST / "diffdrive_encoders_gnss.toml"), "--data",
+                 str(EST / "diffdrive_log"), "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    folder = tmp_path / "diffdrive_encoders_gnss_estimate"
+    meta = json.loads((folder / "meta.json").read_text())
+    assert meta["method"] == "ekf+rts" and meta["verdict"] == "consistent"
+    assert meta["data"] == str(EST / "diffdrive_log") and not meta["truth_known"]
+    assert "nees" not in meta["consistency"] and not (folder / "nees.png").exists()
+    assert meta["odometry"]["inputs"] == ["phi_dot_R", "phi_dot_L"]
+    assert meta["streams"] == {"gnss": {"kind": "gnss", "rows": 95},
+                               "wheels": {"kind": "encoders", "rows": 1001}}
+    log = read_log(folder / "estimate.csv")
+    assert "true_x" not in log.names
+    assert "gnss: mean NIS" in out and "ekf+rts consistent" in out
+
+
+def test_a_wrong_model_with_too_little_process_noise_exits_1_naming_the_check(tmp_path,
+                                                                               capsys):
+    text = (EST / "diffdrive_encoders_gnss.toml").read_text()
+    text = text.replace('robot = "../robots/diffdrive.toml"',
+                        f'robot = "{EST.parent / "robots" / "diffdrive.toml"}"')
+    text = text.replace("phi_dot_R = 0.2\nphi_dot_L = 0.2", "phi_dot_R = 0.005\n"
+                        "phi_dot_L = 0.005")
+    text += '\n[estimator.params]\n"r[R]" = 0.084\n'   # the filter's right wheel 5 % large
+    f = tmp_path / "wrong.toml"
+    f.write_text(text)
+    code = main(["estimate", str(f), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "the ekf+rts is inconsistent: gnss: mean NIS" in err and "is above its 95 % band" \
+        in err, err
+    meta = json.loads((tmp_path / "out" / "diffdrive_encoders_gnss_estimate" / "meta.json")
+                      .read_text())
+    assert meta["verdict"] == "inconsistent" and meta["reasons"][0].startswith("gnss: ")
+
+
+def test_a_log_folder_without_a_sensor_file_exits_2(tmp_path, capsys):
+    logs = tmp_path / "log"
+    logs.mkdir()
+    shutil.copy(EST / "diffdrive_log" / "wheels.csv", logs / "wheels.csv")
+    code = main(["estimate", str(EST / "diffdrive_encoders_gnss.toml"), "--data", str(logs),
+                 "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert f"{logs}: no file gnss.csv for the sensor 'gnss' (the folder has wheels.csv)" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_bad_log_names_the_file_line_and_column(tmp_path, capsys):
+    logs = tmp_path / "log"
+    shutil.copytree(EST / "diffdrive_log", logs)
+    lines = (logs / "gnss.csv").read_text().splitlines()
+    lines[5] = lines[5].split(",")[0] + ", nan, 0.1"
+    (logs / "gnss.csv").write_text("\n".join(lines) + "\n")
+    code = main(["estimate", str(EST / "diffdrive_encoders_gnss.toml"), "--data", str(logs),
+                 "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert f"{logs / 'gnss.csv'}: line 6 (row 3), column 'x'" in err and "not a finite" in err
+
+
+def test_a_scenario_without_an_estimator_exits_2(tmp_path, capsys):
+    f = tmp_path / "plain.toml"
+    f.write_text(UNICYCLE.split("[estimator]")[0])
+    assert main(["estimate", str(f), "--out", str(tmp_path / "out")]) == 2
+    assert "no [estimator] table" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_runs_sensor_folder_is_a_log(tmp_path, capsys):
+    """``wmrsim run`` writes sensors/<name>.csv; ``wmrsim estimate --data`` reads that folder
+    (its plain headers read in the sensors' units, and said so)."""
+    scn = EST / "skid_steer_gyro_gnss.toml"
+    assert main(["run", str(scn), "--out", str(tmp_path), "--no-animation", "-q"]) == 0
+    folder = tmp_path / "skid_steer_gyro_gnss" / "sensors"
+    code = main(["estimate", str(scn), "--data", str(folder), "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    meta = json.loads((tmp_path / "skid_steer_gyro_gnss_estimate" / "meta.json").read_text())
+    assert meta["verdict"] == "consistent" and not meta["truth_known"]
+    assert any("column 'omega_z' has no unit; read as rad/s" in n
+               for n in meta["assumed_units"])
+    assert "note: " in out
