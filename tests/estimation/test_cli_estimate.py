@@ -81,6 +81,7 @@ def test_a_simulated_run_is_consistent_and_writes_its_files(unicycle_run):
     assert meta["gate"]["gnss"]["dof"] == 2 and meta["gate"]["gyro"]["dof"] == 1
     assert meta["gate"]["gnss"]["threshold"] == pytest.approx(13.815510557964274)
     assert c["nees"]["mean"] > 0 and c["nees"]["effective"] <= c["nees"]["epochs"]
+    assert c["nees"]["verdict_inside"] is True and c["nees"]["dof"] == 3
     # the GNSS stream lost about a fifth of its 41 fixes; every fix kept is an update or gated
     assert meta["streams"]["gnss"]["rows"] == c["sensors"]["gnss"]["updates"] + \
         c["sensors"]["gnss"]["gated"] < 41
@@ -205,3 +206,22 @@ def test_a_runs_sensor_folder_is_a_log(tmp_path, capsys):
     assert any("column 'omega_z' has no unit; read as rad/s" in n
                for n in meta["assumed_units"])
     assert "note: " in out
+
+
+def test_a_collapsed_particle_cloud_fails_on_its_nees(tmp_path, capsys):
+    """A particle filter with little input noise: resampling leaves copies of few particles,
+    the cloud's covariance is far too small — the NIS (dominated by the sensors' own noise)
+    stays in its bands, the NEES is far above even one epoch's χ²₃ band: exit 1, named."""
+    f = tmp_path / "uni.toml"
+    f.write_text(UNICYCLE.replace('method = "ekf"', 'method = "pf"\nparticles = 2000'))
+    code = main(["estimate", str(f), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    meta = json.loads((tmp_path / "out" / "uni_estimate" / "meta.json").read_text())
+    n = meta["consistency"]["nees"]
+    assert meta["method"] == "pf" and n["verdict_inside"] is False
+    assert n["verdict_band"] == pytest.approx([0.2157952826, 9.3484036045])
+    assert n["mean"] > n["verdict_band"][1]
+    assert all(s["inside"] for s in meta["consistency"]["sensors"].values())
+    assert "the pf is inconsistent: NEES: mean" in err and "above even one epoch's 95 % band" \
+        in err, err

@@ -45,10 +45,11 @@ def _estimate_command(args, pool) -> int:
         n = c.get("nees")
         if n is not None and n.get("mean") is not None:
             lo, hi = n["band"]
+            vlo, vhi = n["verdict_band"]
             print(f"  NEES: mean {n['mean']:.4g} over {n['epochs']} epochs (≈ "
-                  f"{n['effective']:.3g} independent), {pct} band [{lo:.4g}, {hi:.4g}]"
-                  + ("" if n["inside"] else ", outside") + " (one run: reported, not part of "
-                  "the verdict)")
+                  f"{n['effective']:.3g} independent: {pct} band [{lo:.4g}, {hi:.4g}]"
+                  + ("" if n["inside"] else ", outside") + f"); one epoch's band [{vlo:.4g}, "
+                  f"{vhi:.4g}]" + ("" if n["verdict_inside"] else "  (OUTSIDE)"))
         for note in meta.get("assumed_units") or []:
             print(f"  note: {note}")
         print(f"{meta['scenario']}: {meta['method']} {meta['verdict']}, log-likelihood "

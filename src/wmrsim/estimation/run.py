@@ -292,8 +292,15 @@ def _checks(filtered, est, truth, level) -> dict:
     checks.pop("consistent", None)          # the verdict is :func:`_failed`'s
     if nees is not None:
         plain = checks.pop("nees", None) or {}
-        checks["nees"] = {**nees_over_run(nees, len(est.names), level),
-                          "band_if_independent": plain.get("band")}
+        from scipy.stats import chi2
+
+        n = len(est.names)
+        rep = nees_over_run(nees, n, level)
+        wide = [float(chi2.ppf((1 - level) / 2, n)), float(chi2.ppf((1 + level) / 2, n))]
+        rep.update(band_if_independent=plain.get("band"), verdict_band=wide,
+                   verdict_inside=None if rep["mean"] is None else
+                   bool(wide[0] <= rep["mean"] <= wide[1]))
+        checks["nees"] = rep
     elif truth is not None:
         checks["nees"] = {"mean": None, "note": "not computed: the covariance is singular at "
                           "some epoch (a direction the filter knows exactly)"}
@@ -340,12 +347,15 @@ def _failed(checks: dict, level: float) -> list[str]:
     """One sentence per failed check of the verdict: a sensor's mean NIS outside its band, its
     innovations not white; a run with no update at all fails too (nothing was checked).
 
-    The NEES of one run is reported (``checks["nees"]``) but is no part of the verdict: a
-    run's errors are correlated over times comparable to the run itself (a filter's error is
-    mostly the error of the epoch before, and in a weakly observed direction it persists for
-    seconds), so one run's mean NEES says little — on the bundled trailer chain, four seeds
-    of a consistent filter gave 5.1, 7.1, 3.6 and 3.0 for n = 5 — while the NIS of a
-    consistent filter is white, and its band exact."""
+    With the truth, the run's mean NEES fails the verdict only outside the band of a single
+    epoch's χ²_n (``verdict_band``): a run's errors are correlated over times comparable to
+    the run itself (a filter's error is mostly the error of the epoch before, and in a weakly
+    observed direction it persists for seconds), so the mean of one run's epochs varies
+    nearly as much as one epoch — on the bundled trailer chain four seeds of a consistent
+    filter gave 5.1, 7.1, 3.6 and 3.0 for n = 5, outside the bands :func:`nees_over_run`
+    estimates from the run (reported as ``band``) three times of four. The wide band never
+    fails a consistent filter and still catches a gross error (a particle cloud collapsed to
+    a point); the NIS of a consistent filter is white, and its band exact."""
     out = []
     pct = f"{100 * level:g} %"
     made = 0
@@ -363,6 +373,12 @@ def _failed(checks: dict, level: float) -> list[str]:
             out.append(f"{name}: innovations not white (Ljung–Box Q = {q} over lags 1–"
                        f"{len(w['lags'])}, limit {w['limit']:.3g}; {w['outside']} "
                        f"autocorrelations outside ±{w['bound']:.3g})")
+    n = checks.get("nees") or {}
+    if n.get("verdict_inside") is False:
+        lo, hi = n["verdict_band"]
+        side = "above" if n["mean"] > hi else "below"
+        out.append(f"NEES: mean {n['mean']:.4g} over {n['epochs']} epochs is {side} even one "
+                   f"epoch's {pct} band [{lo:.4g}, {hi:.4g}] (χ²_{n['dof']})")
     if not made:
         out.append("no check was made: no sensor updated the estimate")
     return out

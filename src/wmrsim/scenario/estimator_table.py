@@ -275,10 +275,16 @@ def check_estimator(scn, where: str = "estimator") -> EstimatorSpec:
     for key in ("augment", "params"):
         if getattr(spec, key):
             filter_params(scn, tuple(getattr(spec, key)), f"{where}.{key}")
-        for n in spec.augment:
-            if n in spec.P0:
-                raise InputError(f"{n!r}: an augmented parameter's prior std is its augment "
-                                 "value; leave it out of P0", f"{where}.P0.{n}")
+    for n in spec.augment:
+        if n in spec.P0:
+            raise InputError(f"{n!r}: an augmented parameter's prior std is its augment "
+                             "value; leave it out of P0", f"{where}.P0.{n}")
+    for key, module, what in (("method", "particle", "the particle filter"),
+                              ("augment", "augment", "augmented parameters")):
+        wanted = spec.method == "pf" if key == "method" else bool(spec.augment)
+        if wanted and not _have(f"wmrsim.estimation.{module}"):
+            raise InputError(f"{what} are not in this build of wmrsim (no "
+                             f"wmrsim.estimation.{module})", f"{where}.{key}")
     missing = [n for n in states if n not in spec.P0]
     if missing:
         raise InputError(f"no initial standard deviation for {', '.join(missing)}: give every "
@@ -298,6 +304,12 @@ def filter_params(scn, names, where: str) -> list:
     except InputError as e:                 # free_params names its table's `params` key
         detail = e.detail
         raise InputError(detail, where) from None
+
+
+def _have(module: str) -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec(module) is not None
 
 
 def odometry_inputs(model, device, where: str) -> tuple[str, ...]:
