@@ -225,3 +225,37 @@ def test_a_collapsed_particle_cloud_fails_on_its_nees(tmp_path, capsys):
     assert all(s["inside"] for s in meta["consistency"]["sensors"].values())
     assert "the pf is inconsistent: NEES: mean" in err and "above even one epoch's 95 % band" \
         in err, err
+
+
+@pytest.mark.slow
+def test_a_rosbag2_recording_gives_the_estimate_its_csv_files_give(tmp_path, capsys):
+    """``wmrsim run`` → ``wmrsim export --to rosbag2`` → ``wmrsim estimate --data BAG``: the
+    sensors' topics (PoseWithCovarianceStamped, JointState), each at its own stamps, give the
+    estimate the run's sensors/*.csv give."""
+    pytest.importorskip("rosbags")
+    scn = EST / "diffdrive_encoders_gnss.toml"
+    assert main(["run", str(scn), "--out", str(tmp_path), "--no-animation", "-q"]) == 0
+    run = tmp_path / "diffdrive_encoders_gnss"
+    assert main(["export", str(run), "--to", "rosbag2", "--out", str(tmp_path / "bag"),
+                 "-q"]) == 0
+    est = {}
+    for name, data in (("bag", tmp_path / "bag"), ("csv", run / "sensors")):
+        assert main(["estimate", str(scn), "--data", str(data), "--out",
+                     str(tmp_path / name), "-q"]) == 0, capsys.readouterr().err
+        folder = tmp_path / name / "diffdrive_encoders_gnss_estimate"
+        est[name] = read_log(folder / "estimate.csv")
+        meta = json.loads((folder / "meta.json").read_text())
+        assert meta["verdict"] == "consistent" and meta["data"] == str(data)
+        assert meta["streams"]["gnss"]["rows"] > 80 and meta["streams"]["wheels"]["rows"] == 1001
+    assert np.array_equal(est["bag"].t, est["csv"].t)
+    assert np.allclose(est["bag"].data, est["csv"].data, rtol=0, atol=1e-9)
+
+
+def test_a_recording_without_the_sensors_topic_exits_2(tmp_path, capsys):
+    pytest.importorskip("rosbags")
+    bag = tmp_path / "empty.mcap"
+    bag.write_bytes(b"")
+    code = main(["estimate", str(EST / "diffdrive_encoders_gnss.toml"), "--data", str(bag),
+                 "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and str(bag) in err, err

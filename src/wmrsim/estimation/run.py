@@ -8,9 +8,10 @@ simulates or reads the streams and calls it: :mod:`wmrsim.scenario.estimate`):
    parameters (the robot's, or ``[estimator.params]``), the process noise of the table
    (``state_density`` per state, ``input_sigma`` per input) and the augmented parameters;
    with ``odometry``, the model's wheel inputs ``phi_dot_<w>`` are the encoders' rates,
-   ``(φ_w(t_{j+1}) − φ_w(t_j)) / (t_{j+1} − t_j)`` held over ``[t_j, t_{j+1})`` from the
-   stream's angle columns ``phi_<w>`` (the ticks read as angles): the motion over each
-   encoder interval is the one the ticks counted, within their quantisation ``2π/N``;
+   ``(φ_w(t_{j+1}) − φ_w(t_j)) / (t_{j+1} − t_j)`` at each interval's middle and linear in
+   between (:func:`odometry_signals`), from the stream's angle columns ``phi_<w>`` (the
+   ticks read as angles): the motion over each encoder interval is, to second order in the
+   rates' change, the one the ticks counted, within their quantisation ``2π/N``;
 2. the **measurements** — one :class:`~.measurements.Measurement` per used sensor
    (:func:`~.measurements.measurement_for`), each with the table's gate;
 3. the **epochs** — :func:`~.epochs.epochs_from_streams`: the streams' instants, and a grid
@@ -80,11 +81,14 @@ def used_sensors(spec, devices: Mapping) -> tuple[str, ...]:
 
 
 def odometry_signals(stream, inputs: tuple[str, ...], wheels: tuple[str, ...]) -> dict:
-    """The wheel-rate inputs from an encoders ``stream``: input name → a zero-order-hold
-    :class:`~wmrsim.inputs.signals.Table` of ``(φ(t_{j+1}) − φ(t_j)) / Δt_j`` [rad/s] on
-    ``[t_j, t_{j+1})`` (module docstring), for ``inputs[i]`` from the column ``phi_<wheels[i]>``
-    [rad] (the last rate holds after the last sample). :class:`InputError` for a stream with
-    fewer than two samples or without the column."""
+    """The wheel-rate inputs from an encoders ``stream``: input name → a linear
+    :class:`~wmrsim.inputs.signals.Table` through the mean rates ``(φ(t_{j+1}) − φ(t_j)) /
+    Δt_j`` [rad/s] placed at the intervals' middles (module docstring), for ``inputs[i]``
+    from the column ``phi_<wheels[i]>`` [rad]; the first and last rates hold before and after
+    them. Continuous, not held: a rate that jumped at each sample — the filter's epochs —
+    would be read on either side of the jump by the RK4 stages at the interval's ends (by
+    the rounding of the times), mixing neighbouring intervals' rates. :class:`InputError` for
+    a stream with fewer than two samples or without the column."""
     from ..inputs.signals import Table
 
     t = np.asarray(stream.t, float)
@@ -99,7 +103,7 @@ def odometry_signals(stream, inputs: tuple[str, ...], wheels: tuple[str, ...]) -
                              f"(columns: {', '.join(stream.columns)})", "estimator.odometry")
         phi = np.asarray(stream[col], float)
         rate = np.diff(phi) / np.diff(t)
-        out[name] = Table(ts=t, values=np.concatenate([rate, rate[-1:]]), interp="previous")
+        out[name] = Table(ts=0.5 * (t[1:] + t[:-1]), values=rate, interp="linear")
     return out
 
 

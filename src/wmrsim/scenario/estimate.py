@@ -21,6 +21,10 @@ of its own noise model (a model mismatch is set with ``[estimator.params]``). Wi
   noise, rates, mounts and latencies are those of the ``[sensors]`` table; the log gives the
   values.
 
+* a **rosbag2** folder or ROS 2 ``.mcap`` / ``.db3`` file with each sensor on
+  ``/sensors/<name>`` (:func:`read_bag_streams`; what ``wmrsim export --to rosbag2`` writes
+  of a run with sensors).
+
 The folder ``<out>/<name>_estimate/`` (``_estimate`` so that it sits beside the run folder
 ``wmrsim run`` writes for the same scenario) gets ``estimate.csv``, ``innovations.csv``,
 ``meta.json`` and the figures (:mod:`wmrsim.estimation.run`, :mod:`wmrsim.estimation.plots`),
@@ -42,7 +46,11 @@ from ._outdir import OutputFolder
 from .estimator_table import check_estimator, filter_params, sensor_devices
 from .load import Scenario, load_scenario
 
-__all__ = ["EstimateResult", "estimate", "read_streams", "STREAM_COLUMNS"]
+__all__ = ["EstimateResult", "estimate", "read_streams", "read_bag_streams", "STREAM_COLUMNS",
+           "BAG_TYPES"]
+
+#: Most messages read from one topic of a recording (as a CSV log's rows).
+MAX_BAG_ROWS = 100_000
 
 #: The columns read from a sensor's CSV file, by its kind, with their units (encoders:
 #: ``ticks_<wheel>`` for each of its wheels).
@@ -143,6 +151,116 @@ def _drawn_start(scn, spec, a_start):
     return x0, a_start
 
 
+#: The ROS 2 message types read from a recording, by sensor kind.
+BAG_TYPES = {"gnss": ("geometry_msgs/msg/PoseWithCovarianceStamped",),
+             "gyro": ("sensor_msgs/msg/Imu",), "encoders": ("sensor_msgs/msg/JointState",)}
+
+
+def _bag_row(kind: str, msg, wheels):
+    if kind == "gnss":
+        p = msg.pose.pose.position
+        return [p.x, p.y]
+    if kind == "gyro":
+        return [msg.angular_velocity.z]
+    names = list(msg.name)
+    pos = list(msg.position)
+    out = []
+    for w in wheels:
+        for joint in (f"wheel_{w}", w):
+            if joint in names and names.index(joint) < len(pos):
+                out.append(pos[names.index(joint)])
+                break
+        else:
+            out.append(math.nan)
+    return out
+
+
+def read_bag_streams(path: Path, devices: dict, names) -> dict:
+    """The streams ``names`` read from a rosbag2 folder or ROS 2 ``.mcap`` / ``.db3`` file:
+    each sensor from the topic ``/sensors/<name>`` (as ``wmrsim export --to rosbag2`` writes
+    them) with its standard message (:data:`BAG_TYPES`): GNSS ``PoseWithCovarianceStamped``
+    (``pose.position.x, y`` [m], world frame), gyro ``Imu`` (``angular_velocity.z``
+    [rad/s]), encoders ``JointState`` (the angle of each wheel's joint ``wheel_<w>`` (or
+    ``<w>``) [rad]). A message's time is its ``header.stamp``, each topic at its own times
+    (nothing interpolated), all of them less the earliest stamp read. :class:`InputError`
+    naming the recording and the topic for anything missing."""
+    from ..inputs.bags import check_recording
+    from ..sensors.stream import Stream
+
+    try:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        raise InputError("reading rosbag2/MCAP logs needs the optional package rosbags: "
+                         "pip install 'wmrsim[ros]'", str(path)) from None
+    p = Path(path)
+    check_recording(p)
+    topics = {f"/sensors/{n}": n for n in names}
+    kinds, wheels = {}, {}
+    for n in names:
+        kinds[n] = _kind(devices[n])
+        if kinds[n] not in BAG_TYPES:
+            raise InputError(f"sensor {n!r} is {kinds[n]}; estimate reads recordings of "
+                             f"{', '.join(BAG_TYPES)} sensors", f"sensors.{n}")
+        if kinds[n] == "encoders":
+            wheels[n] = tuple(getattr(devices[n], "wheels", ()) or ())
+            if not wheels[n]:
+                raise InputError(f"sensor {n!r}: name its wheels (wheels = [...]) to read them "
+                                 "from a recording", f"sensors.{n}.wheels")
+    rows: dict = {n: ([], []) for n in names}
+    try:
+        with AnyReader([p], default_typestore=get_typestore(Stores.LATEST)) as reader:
+            have = {c.topic: c.msgtype for c in reader.connections}
+            for top, n in topics.items():
+                if top not in have:
+                    raise InputError(f"no topic {top} for the sensor {n!r} in the recording",
+                                     str(p))
+                if have[top] not in BAG_TYPES[kinds[n]]:
+                    raise InputError(f"topic {top} is {have[top]}; a {kinds[n]} is read from "
+                                     f"{' or '.join(BAG_TYPES[kinds[n]])}", str(p))
+            conns = [c for c in reader.connections if c.topic in topics]
+            for conn, _, raw in reader.messages(connections=conns):
+                n = topics[conn.topic]
+                msg = reader.deserialize(raw, conn.msgtype)
+                ts, vals = rows[n]
+                if len(ts) >= MAX_BAG_ROWS:
+                    raise InputError(f"topic {conn.topic} has more than {MAX_BAG_ROWS} "
+                                     "messages", str(p))
+                ts.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+                vals.append(_bag_row(kinds[n], msg, wheels.get(n, ())))
+    except InputError:
+        raise
+    except Exception as e:  # rosbags' own errors: a folder that is no bag, a broken file
+        first = (str(e).strip().splitlines() or [type(e).__name__])[0]
+        raise InputError(f"cannot read the recording: {first[:160]}", str(p)) from None
+    starts = [min(ts) for ts, _ in rows.values() if ts]
+    if not starts:
+        raise InputError("the recording has no message on the sensors' topics", str(p))
+    t0 = min(starts)
+    out = {}
+    for n, (ts, vals) in rows.items():
+        t = np.asarray(ts, float) - t0
+        v = np.asarray(vals, float).reshape(len(ts), -1)
+        order = np.argsort(t, kind="stable")
+        t, v = t[order], v[order]
+        if t.size > 1 and np.any(np.diff(t) <= 0):
+            raise InputError(f"topic /sensors/{n}: two messages share a stamp; times must be "
+                             "strictly increasing", str(p))
+        if not np.all(np.isfinite(v)):
+            raise InputError(f"topic /sensors/{n}: {int(np.sum(~np.isfinite(v)))} values "
+                             "missing or not finite", str(p))
+        kind = kinds[n]
+        if kind == "encoders":
+            cols, units = tuple(f"phi_{w}" for w in wheels[n]), ("rad",) * len(wheels[n])
+            info = {"wheels": list(wheels[n])}
+        else:
+            cols = tuple(c for c, _ in STREAM_COLUMNS[kind])
+            units = tuple(u for _, u in STREAM_COLUMNS[kind])
+            info = {"latency": float(getattr(devices[n], "latency", 0.0))}
+        out[n] = Stream(n, kind, t, v, cols, units, np.full(v.shape, np.nan), info)
+    return out
+
+
 def estimate(scenario, data=None, out=None, *, plots: bool = True,
              executor=None) -> EstimateResult:
     """Run the ``[estimator]`` of ``scenario`` (a file or a loaded :class:`~.load.Scenario`)
@@ -213,8 +331,11 @@ def estimate(scenario, data=None, out=None, *, plots: bool = True,
             return np.asarray(ref.x, float)[:, :n_x]
         source = "simulated"
     else:
+        from ..inputs.bags import is_bag
+
         assumed: list[str] = []
-        streams = read_streams(Path(data), devices, needed, assumed)
+        streams = read_bag_streams(Path(data), devices, needed) if is_bag(data) else \
+            read_streams(Path(data), devices, needed, assumed)
         firsts = [float(s.t[0]) for s in streams.values() if np.asarray(s.t).size]
         lasts = [float(s.t[-1]) for s in streams.values() if np.asarray(s.t).size]
         if not firsts:
