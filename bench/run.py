@@ -34,6 +34,10 @@ drift ±20 % on a shared machine; ratios measured in one run are the reliable fi
   same residuals, same start (bench/fit_solver.py).
 * ``omni_gif_100``: a 100-frame 640×480 GIF of the omni robot, in-process after one warm-up.
   Target ≤ 2 s.
+* ``estimation``: the particle filter (10,000 particles, 20 landmarks, a whole log) against a
+  vectorised NumPy PF (target ≥ 10×), the PF with a 61-beam lidar (target ≥ 40 Hz), the EKF
+  step against FilterPy's (target ≥ 20×) and 1,000 Monte-Carlo EKF runs in one vmap
+  (bench/estimation.py).
 """
 
 from __future__ import annotations
@@ -249,12 +253,23 @@ def bench_viewer(repeat: int = 3) -> dict:
     return out
 
 
+def bench_estimation() -> dict:
+    """State estimation: the PF against a NumPy PF, the PF with a lidar, the EKF against
+    FilterPy, 1,000 batched EKF runs (bench/estimation.py; a subprocess: it compares the
+    resamplers under different float64 settings)."""
+    r = subprocess.run([sys.executable, str(Path(__file__).resolve().parent / "estimation.py"),
+                        "--json"], capture_output=True, text=True, check=True)
+    sys.stderr.write(r.stderr)
+    return json.loads(r.stdout)
+
+
 BENCHES = {"cold": bench_cold, "numba_peer": bench_numba_peer,
            "numba_trailers": bench_numba_trailers, "step_floor": bench_step_floor,
            "omni_warm_run": bench_omni_warm_run, "omni_gif_100": bench_omni_gif,
            "trailers": bench_trailers, "skid_steer": bench_skid_steer, "batch": bench_batch,
            "derive": bench_derive, "closed_loop": bench_closed_loop, "fit": bench_fit,
-           "fit_solver": bench_fit_solver, "viewer": bench_viewer}
+           "fit_solver": bench_fit_solver, "viewer": bench_viewer,
+           "estimation": bench_estimation}
 
 
 def main(argv=None) -> int:

@@ -190,10 +190,10 @@ def pf_arrays(ss, measurements, t, ys, x0, P0, key, *, particles: int,
 
     Returns
     -------
-    dict of arrays: ``mean`` (K, n), ``cov`` (K, n, n), ``ess`` (K,), ``resampled`` (K,) bool,
-    ``loglik`` (), and per measurement (tuples in the order of ``measurements``): ``nu``
-    (K, B, d), ``nis`` (K, B) and ``S`` (K, B, d, d), NaN where no sample; ``used`` and
-    ``gated`` (K, B) bool.
+    dict of arrays (as :func:`~wmrsim.estimation.gaussian.ekf_arrays`): ``mean`` (K, n),
+    ``cov`` (K, n, n), ``ess`` (K,), ``resampled`` (K,) bool, ``loglik`` (), and per
+    measurement name a dict of ``nu`` (K, B, d), ``nis`` (K, B) and ``S`` (K, B, d, d), NaN
+    where no sample, and ``used``, ``gated`` (K, B) bool.
 
     The particles are held as (n, N) — a row per state — and a measurement's predicted
     values as one (B, N) row per component: the layout XLA's CPU backend runs fastest.
@@ -268,10 +268,10 @@ def pf_arrays(ss, measurements, t, ys, x0, P0, key, *, particles: int,
     ys = tuple(jnp.asarray(y, dtype=float) for y in ys)
     _, (mean, cov, ess, do, ll, outs) = jax.lax.scan(
         epoch, (X, lw), (jnp.arange(K), t, tprev, ys, jax.random.split(k_run, K)))
-    return {"mean": mean, "cov": cov, "ess": ess, "resampled": do, "loglik": jnp.sum(ll),
-            "nu": tuple(o[0] for o in outs), "nis": tuple(o[1] for o in outs),
-            "used": tuple(o[2] for o in outs), "gated": tuple(o[3] for o in outs),
-            "S": tuple(o[4] for o in outs)}
+    result = {"mean": mean, "cov": cov, "ess": ess, "resampled": do, "loglik": jnp.sum(ll)}
+    for m, o in zip(measurements, outs):
+        result[m.name] = dict(zip(("nu", "nis", "used", "gated", "S"), o))
+    return result
 
 
 def _check_args(ss, measurements, epochs, x0, P0, particles, seed, ess_threshold):
@@ -296,6 +296,13 @@ def _check_args(ss, measurements, epochs, x0, P0, particles, seed, ess_threshold
         raise InputError(f"expected a symmetric positive semi-definite {n}×{n} matrix, got "
                          f"{P0.tolist() if P0.size <= 36 else f'shape {P0.shape}'}",
                          "argument P0")
+    names = [m.name for m in measurements]
+    if len(set(names)) != len(names):
+        raise InputError(f"two measurements share a name in {names}", "measurements")
+    clash = sorted(set(names) & {"mean", "cov", "ess", "resampled", "loglik"})
+    if clash:
+        raise InputError(f"a measurement may not be named {clash[0]!r} (a result's own "
+                         "field)", "measurements")
     t = np.asarray(epochs.t, dtype=float)
     ys = []
     for m in measurements:
@@ -358,11 +365,12 @@ def pf(ss, measurements, epochs, x0, P0, *, particles: int = 1000, seed: int = 0
             ess_threshold=float(ess_threshold)))
         out = jax.device_get(run(t, tuple(ys), x0, P0, jax.random.PRNGKey(int(seed))))
     innovations = {}
-    for j, m in enumerate(measurements):
+    for m in measurements:
+        o = out[m.name]
         innovations[m.name] = Innovations(
-            nu=np.asarray(out["nu"][j]), nis=np.asarray(out["nis"][j]),
-            used=np.asarray(out["used"][j]), gated=np.asarray(out["gated"][j]),
-            dof=int(np.asarray(m.sigma).size), threshold=m.threshold, S=np.asarray(out["S"][j]))
+            nu=np.asarray(o["nu"]), nis=np.asarray(o["nis"]), used=np.asarray(o["used"]),
+            gated=np.asarray(o["gated"]), dof=int(np.asarray(m.sigma).size),
+            threshold=m.threshold, S=np.asarray(o["S"]))
     resampled = np.asarray(out["resampled"])
     return Estimate(method="pf", names=tuple(ss.names), t=t, mean=np.asarray(out["mean"]),
                     cov=np.asarray(out["cov"]), innovations=innovations,
