@@ -129,10 +129,10 @@ def _state_moments(X, w, angles):
     return ref + md, S
 
 
-def _block_update(lw, H, y, sigma, angles, const, thr):
-    """One block's update: ``H`` (d rows (N,)) the particles' predicted ``h``, ``y`` (d,)
-    (NaN: no sample). Returns the new normalised lw, the log-likelihood increment and
-    (ν (d,), NIS, used, gated, S (d, d))."""
+def _block_update(lw, w, H, y, sigma, angles, const, thr):
+    """One block's update: ``lw`` the normalised log-weights and ``w = exp(lw)`` (N,), ``H``
+    (d rows (N,)) the particles' predicted ``h``, ``y`` (d,) (NaN: no sample). Returns the
+    new lw and w, the log-likelihood increment and (ν (d,), NIS, used, gated, S (d, d))."""
     import jax
     import jax.numpy as jnp
 
@@ -142,7 +142,7 @@ def _block_update(lw, H, y, sigma, angles, const, thr):
     D = [H[i] - ys[i] for i in range(d)]
     for i in angles:
         D[i] = _wrap(D[i])
-    md, S = _weighted_moments(jnp.exp(lw), D)
+    md, S = _weighted_moments(w, D)
     S = S + jnp.diag(sigma ** 2)
     z = jax.scipy.linalg.solve_triangular(jnp.linalg.cholesky(S), -md, lower=True)
     nis = z @ z
@@ -150,9 +150,13 @@ def _block_update(lw, H, y, sigma, angles, const, thr):
     used = have & ~gated
     lp = const - 0.5 * sum((D[i] * (1.0 / sigma[i]) ** 2) * D[i] for i in range(d))
     lwn = lw + lp
-    lse = jax.nn.logsumexp(lwn)
+    top = jnp.max(lwn)
+    e = jnp.exp(lwn - top)                # one exp per particle: the weights and their sum
+    total = jnp.sum(e)
+    lse = top + jnp.log(total)
     lw = jnp.where(used, lwn - lse, lw)
-    return lw, jnp.where(used, lse, 0.0), (jnp.where(have, -md, jnp.nan),
+    w = jnp.where(used, e / total, w)
+    return lw, w, jnp.where(used, lse, 0.0), (jnp.where(have, -md, jnp.nan),
                                            jnp.where(have, nis, jnp.nan), used, gated,
                                            jnp.where(have, S, jnp.nan))
 
@@ -231,13 +235,13 @@ def pf_arrays(ss, measurements, t, ys, x0, P0, key, *, particles: int,
         d = Hx.shape[1]
 
         def body(carry, xs):
-            lw, ll = carry
+            lw, w, ll = carry
             Hb, yb = xs
-            lw, dll, o = _block_update(lw, [Hb[i] for i in range(d)], yb, sigma, angles,
-                                       const, thr)
-            return (lw, ll + dll), o
+            lw, w, dll, o = _block_update(lw, w, [Hb[i] for i in range(d)], yb, sigma,
+                                          angles, const, thr)
+            return (lw, w, ll + dll), o
 
-        (lw, ll), o = jax.lax.scan(body, (lw, jnp.zeros(())), (Hx, y))
+        (lw, _, ll), o = jax.lax.scan(body, (lw, jnp.exp(lw), jnp.zeros(())), (Hx, y))
         return lw, ll, o
 
     def epoch(carry, inp):
