@@ -259,3 +259,33 @@ def test_a_recording_without_the_sensors_topic_exits_2(tmp_path, capsys):
                  "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert code == 2 and str(bag) in err, err
+
+
+def test_an_augmented_wheel_radius_is_recovered_from_the_log(tmp_path):
+    """The bundled log's robot has a right wheel of 0.0802 m (make_logs.py), its table says
+    0.08 m: with ``r[0]`` augmented (prior std 2 mm) the smoothed estimate finds 0.0802 m
+    within three of its standard deviations, and knows it to better than 0.5 mm."""
+    text = (EST / "diffdrive_encoders_gnss.toml").read_text().replace(
+        'robot = "../robots/diffdrive.toml"', f'robot = "{ROOT / "scenarios" / "robots"}'
+        '/diffdrive.toml"')
+    f = tmp_path / "aug.toml"
+    f.write_text(text + '\n[estimator.augment]\n"r[0]" = 0.002\n')
+    code = main(["estimate", str(f), "--data", str(EST / "diffdrive_log"), "--out",
+                 str(tmp_path / "out"), "-q"])
+    assert code == 0
+    log = read_log(tmp_path / "out" / "diffdrive_encoders_gnss_estimate" / "estimate.csv")
+    assert log.unit("r(0)") == "m"                     # r[0]: brackets hold a header's unit
+    r, s = log["r(0)"][-1], log["std_r(0)"][-1]
+    assert s < 5e-4 and abs(r - 0.0802) < 3 * s, (r, s)
+
+
+def test_an_augmented_parameter_named_by_its_wheel_is_refused_at_load(tmp_path, capsys):
+    text = (EST / "diffdrive_encoders_gnss.toml").read_text().replace(
+        'robot = "../robots/diffdrive.toml"', f'robot = "{ROOT / "scenarios" / "robots"}'
+        '/diffdrive.toml"')
+    f = tmp_path / "aug.toml"
+    f.write_text(text + '\n[estimator.augment]\n"r[R]" = 0.002\n')
+    assert main(["validate", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert f"{f}: estimator.augment: 'r[R]' is not a parameter name" in err
+    assert "a wheel by its row in the table: \"r[0]\"" in err

@@ -165,7 +165,8 @@ def _vector(table: Mapping, names, default: float = 0.0) -> np.ndarray:
 
 def run_filter(model, params, inputs: Mapping, x0: Mapping, t_span, devices: Mapping,
                streams: Mapping, spec, *, filter_params=None, augment_start=None,
-               truth: Callable | None = None, augment_truth=None) -> EstimationRun:
+               truth: Callable | None = None, augment_truth=None,
+               augment_units=None) -> EstimationRun:
     """Filter ``streams`` (name → :class:`~wmrsim.sensors.stream.Stream`) of the sensors
     ``devices`` (name → device) with the ``[estimator]`` table ``spec``
     (:class:`~wmrsim.scenario.estimator_table.EstimatorSpec`) on ``model`` (module
@@ -175,7 +176,8 @@ def run_filter(model, params, inputs: Mapping, x0: Mapping, t_span, devices: Map
     same); ``inputs`` input name → signal (the scenario's), ``x0`` state name → value (the
     scenario's initial state), ``t_span`` (t0, t1) [s]. ``augment_start`` (p,) the augmented
     parameters' start values (their values in ``filter_params``) and ``augment_truth`` (p,)
-    their true values. ``truth``: a function of the epochs' times (K,) → the true states
+    their true values, ``augment_units`` their units (default the state space's). ``truth``:
+    a function of the epochs' times (K,) → the true states
     (K, n_x), when known (a simulation) — then NEES is computed. Returns an
     :class:`EstimationRun`."""
     from .._float64 import float64
@@ -195,6 +197,7 @@ def run_filter(model, params, inputs: Mapping, x0: Mapping, t_span, devices: Map
             info["odometry"] = {"sensor": spec.odometry, "inputs": list(names_in),
                                 "samples": int(np.asarray(enc.t).size)}
         x_start, u, p = prepare(model, dict(x0) | dict(spec.x0), inputs, fparams)
+        info["augment_units"] = augment_units
         return _filter(model, p, u, x_start, t_span, devices, streams, spec, used, info,
                        augment_start, truth, augment_truth)
 
@@ -236,7 +239,9 @@ def _filter(model, p, u, x_start, t_span, devices, streams, spec, used, info, au
                                                       (tr.shape[0], len(aug)))])
     checks = _checks(filtered, est, tr, spec.level)
     reasons = tuple(_failed(checks, spec.level))
-    units = tuple(model.state_units) + tuple(_aug_units(ss, model, aug))
+    a_units = info.pop("augment_units", None)
+    units = tuple(model.state_units) + (tuple(a_units) if a_units is not None
+                                        else tuple(_aug_units(ss, model, aug)))
     info["gate"] = {m.name: _gate(m) for m in meas} if spec.gate is not None else None
     info["epochs"] = int(np.asarray(epochs.t).size)
     return EstimationRun(spec=spec, estimate=est, filtered=filtered, names=tuple(ss.names),
@@ -392,7 +397,14 @@ def _wrap(a):
     return np.pi - np.mod(np.pi - a, 2 * np.pi)
 
 
+def column_name(name: str) -> str:
+    """A state's name as a CSV column: brackets (an augmented parameter's index, ``r[0]``)
+    become parentheses (``r(0)``), since brackets in a header hold the column's unit."""
+    return name.replace("[", "(").replace("]", ")")
+
+
 def _header(name: str, unit: str) -> str:
+    name = column_name(name)
     return f"{name} [{unit}]" if unit else name
 
 
@@ -403,7 +415,8 @@ def _fmt(v: float) -> str:
 def estimate_table(run: EstimationRun) -> tuple[list[str], np.ndarray]:
     """The columns of ``estimate.csv`` and its rows (K, ·): ``t``, the mean of each state,
     ``std_<state>`` (√ of the covariance's diagonal), and with the truth ``true_<state>`` and
-    ``err_<state>`` (estimate − truth, angles wrapped to (−π, π])."""
+    ``err_<state>`` (estimate − truth, angles wrapped to (−π, π]); names as
+    :func:`column_name` writes them."""
     est = run.estimate
     t = np.asarray(est.t, float)
     mean = np.asarray(est.mean, float)

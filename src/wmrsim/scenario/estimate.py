@@ -281,7 +281,7 @@ def estimate(scenario, data=None, out=None, *, plots: bool = True,
     devices = sensor_devices(scn)
     used = used_sensors(spec, devices)
     needed = used + ((spec.odometry,) if spec.odometry else ())
-    fparams, a_start, a_true = scn.params, None, None
+    fparams, a_start, a_true, a_units = scn.params, None, None, None
     if spec.params:
         from .fit_params import set_values
 
@@ -292,6 +292,7 @@ def estimate(scenario, data=None, out=None, *, plots: bool = True,
 
         aug = filter_params(scn, tuple(spec.augment), f"{where}.augment")
         a_true = np.array([f.start for f in aug])
+        a_units = tuple(f.unit or "" for f in aug)
         if spec.params:
             a_start = np.array([get_value(fparams, f.path, f.index, f.name, where)
                                 if f.link is None else spec.params.get(f.name, f.start)
@@ -347,7 +348,7 @@ def estimate(scenario, data=None, out=None, *, plots: bool = True,
         x0, a_start = _drawn_start(scn, spec, a_start)
     run = run_filter(scn.model, scn.params, scn.inputs, x0, t_span, devices, streams, spec,
                      filter_params=fparams, augment_start=a_start, truth=truth,
-                     augment_truth=a_true)
+                     augment_truth=a_true, augment_units=a_units)
     meta = {"scenario": scn.name, "source": scn.source, "data": source, **meta_of(run),
             "streams": {n: {"kind": s.kind, "rows": int(np.asarray(s.t).size)}
                         for n, s in streams.items()},

@@ -275,7 +275,15 @@ def check_estimator(scn, where: str = "estimator") -> EstimatorSpec:
     for key in ("augment", "params"):
         if getattr(spec, key):
             filter_params(scn, tuple(getattr(spec, key)), f"{where}.{key}")
-    for n in spec.augment:
+    from .fit_params import parse_name
+
+    for n in spec.augment:                  # the filter sets them by field and index
+        try:
+            parse_name(n, f"{where}.augment")
+        except InputError as e:
+            raise InputError(f"{e.detail}; an augmented parameter is named by its field and "
+                             "index (a wheel by its row in the table: \"r[0]\")",
+                             f"{where}.augment") from None
         if n in spec.P0:
             raise InputError(f"{n!r}: an augmented parameter's prior std is its augment "
                              "value; leave it out of P0", f"{where}.P0.{n}")
