@@ -276,47 +276,11 @@ def lidar_problem(t1=10.0, beams=61, rate_hz=10.0, sigma_model=0.3):
     ep = epochs_from_streams(streams, [meas], 0.0, t1, dt_max=1.0 / rate_hz)
     truth = np.column_stack([np.interp(ep.t, tr.t, tr.x[:, i]) for i in range(3)])
     return dict(ss=ss, meas=meas, epochs=ep, truth=truth, segments=segs.shape[0],
-                lidar_geometry=(mount, angles, segs),
                 x0=np.array([-12.0, 0.0, 0.2]), P0=np.diag([0.09, 0.09, 0.003]))
 
 
-def ray_cast_by_segment(pose, mount, angles, segments, max_range):
-    """A candidate for :func:`wmrsim.sensors.lidar.ray_cast` (the same formulas, the same
-    ranges): the map's segments (a NumPy constant) unrolled into a running minimum per beam,
-    so that XLA fuses all of it into one elementwise loop over (particles, beams) instead of
-    materialising (beams, segments) arrays for every particle; one division per beam."""
-    import jax.numpy as jnp
-
-    from wmrsim.sensors.lidar import END_TOLERANCE
-
-    c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
-    ox = pose[0] + c * mount[0] - s * mount[1]
-    oy = pose[1] + s * mount[0] + c * mount[1]
-    a = pose[2] + jnp.asarray(angles)
-    dx, dy = jnp.cos(a), jnp.sin(a)
-    num, den_best = jnp.full(a.shape, float(max_range)), jnp.ones(a.shape)
-    for x1, y1, x2, y2 in np.asarray(segments, dtype=float):
-        ax, ay, ex, ey = x1 - ox, y1 - oy, x2 - x1, y2 - y1
-        den = dx * ey - dy * ex
-        sign = jnp.where(den < 0, -1.0, 1.0)
-        mag = den * sign
-        tn = (ax * ey - ay * ex) * sign
-        sn = (ax * dy - ay * dx) * sign
-        tol = END_TOLERANCE * mag
-        hit = (mag > 1e-300) & (tn >= 0) & (sn >= -tol) & (sn <= mag + tol) \
-            & (tn * den_best < num * mag)
-        num, den_best = jnp.where(hit, tn, num), jnp.where(hit, mag, den_best)
-    return num / den_best
-
-
 def bench_pf_lidar(particles=10_000, repeats=3) -> dict:
-    import dataclasses
-
-    import jax
-    import jax.numpy as jnp
-
     from wmrsim._float64 import float64
-    from wmrsim.sensors.lidar import ray_cast
 
     pr = lidar_problem()
     y = pr["epochs"].y["lidar"]
@@ -324,23 +288,8 @@ def bench_pf_lidar(particles=10_000, repeats=3) -> dict:
            "epochs": int(y.shape[0]), "updates_per_s_target": 40.0,
            "anchor": "CDDT: 2,500 particles × 61 rays at 40 Hz on one core"}
     with float64():
-        out["ray_cast"] = _time_pf(pr, particles, repeats, "jax")
-        out["met"] = bool(out["ray_cast"]["updates_per_s"] >= 40.0)
-        # the candidate caster: the same ranges on 10,000 poses, then the same filter
-        m = pr["meas"]
-        mount, angles, segs = pr["lidar_geometry"]
-        poses = jnp.asarray(pr["x0"]) + jax.random.normal(jax.random.PRNGKey(1),
-                                                          (particles, 3)) * 2.0
-        cast = [jax.jit(jax.vmap(lambda x, f=f: f(x, mount, angles, segs, 30.0)))(poses)
-                for f in (ray_cast, ray_cast_by_segment)]
-        diff = float(jnp.max(jnp.abs(cast[0] - cast[1])))
-
-        def h(t, x):
-            return ray_cast_by_segment(x[:3], mount, angles, segs, 30.0)[None, :]
-
-        pr2 = dict(pr, meas=dataclasses.replace(m, h=h))
-        out["ray_cast_by_segment"] = _time_pf(pr2, particles, repeats, "jax")
-        out["ray_cast_by_segment"]["max_range_difference_m"] = diff
+        out.update(_time_pf(pr, particles, repeats, "jax"))
+    out["met"] = bool(out["updates_per_s"] >= 40.0)
     return out
 
 

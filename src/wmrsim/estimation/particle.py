@@ -13,7 +13,7 @@ update; then the summaries, and systematic resampling when the effective sample 
   the innovation is ``ν = −Σ wᵢ Dᵢ`` (``y_b`` minus the particles' predicted mean), its
   covariance ``S = Σ wᵢ (Dᵢ + ν)(Dᵢ + ν)ᵀ + R`` (the spread of ``h`` over the weighted cloud plus
   the sensor's), ``NIS = νᵀ S⁻¹ ν``. A block whose NIS exceeds its gate's χ² threshold is
-  rejected (counted, not used); otherwise each log-weight gains
+  rejected (counted, its ν and NIS kept, not used); otherwise each log-weight gains
   ``log 𝒩(Dᵢ; 0, R) = −½ Σ_c (D_ic/σ_c)² − Σ_c log σ_c − (d/2) log 2π``. A block with any NaN
   component has no sample (not used, NaN innovation and NIS).
 * **Log-likelihood** (the particle estimate of ``log p(y_{0:K})``): the sum over used blocks of
@@ -211,6 +211,9 @@ def pf_arrays(ss, measurements, t, ys, x0, P0, key, *, particles: int,
     density = jnp.asarray(ss.state_density, dtype=float)
     input_sigma = jnp.asarray(ss.input_sigma, dtype=float).reshape(-1)
     n_w = int(input_sigma.shape[0])
+    if resampler not in _RESAMPLERS:
+        raise InputError(f"expected one of {', '.join(_RESAMPLERS)}, got {resampler!r}",
+                         "argument resampler")
     resample = {"jax": systematic_indices, "cuthbertlib": _cuthbert_indices}[resampler]
     specs = []
     for m in measurements:
@@ -322,6 +325,28 @@ def _check_args(ss, measurements, epochs, x0, P0, particles, seed, ess_threshold
     return x0, P0, t, ys
 
 
+#: The last few compiled filters: (StateSpace, measurements, N, ess_threshold, function),
+#: matched by identity (the same objects, so another seed or log reuses the program).
+_CACHE: list = []
+
+
+def _compiled(ss, measurements, particles, ess_threshold):
+    """``jax.jit`` of :func:`pf_arrays` for these (identical) objects, from :data:`_CACHE`."""
+    import jax
+
+    for c in _CACHE:
+        if c[0] is ss and len(c[1]) == len(measurements) \
+                and all(a is b for a, b in zip(c[1], measurements)) \
+                and c[2:4] == (particles, ess_threshold):
+            return c[4]
+    run = jax.jit(lambda t, ys, x0, P0, key: pf_arrays(
+        ss, measurements, t, ys, x0, P0, key, particles=particles,
+        ess_threshold=ess_threshold))
+    _CACHE.insert(0, (ss, measurements, particles, ess_threshold, run))
+    del _CACHE[4:]
+    return run
+
+
 def pf(ss, measurements, epochs, x0, P0, *, particles: int = 1000, seed: int = 0,
        ess_threshold: float = 0.5):
     """The bootstrap particle filter over ``epochs`` (the module's docstring gives the
@@ -364,9 +389,7 @@ def pf(ss, measurements, epochs, x0, P0, *, particles: int = 1000, seed: int = 0
     x0, P0, t, ys = _check_args(ss, measurements, epochs, x0, P0, particles, seed,
                                 ess_threshold)
     with float64():
-        run = jax.jit(lambda t, ys, x0, P0, key: pf_arrays(
-            ss, measurements, t, ys, x0, P0, key, particles=int(particles),
-            ess_threshold=float(ess_threshold)))
+        run = _compiled(ss, measurements, int(particles), float(ess_threshold))
         out = jax.device_get(run(t, tuple(ys), x0, P0, jax.random.PRNGKey(int(seed))))
     innovations = {}
     for m in measurements:
