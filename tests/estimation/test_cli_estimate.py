@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.stats import chi2
 
 from wmrsim.cli import main
 from wmrsim.inputs.logs import read_log
@@ -74,6 +75,7 @@ def test_a_simulated_run_is_consistent_and_writes_its_files(unicycle_run):
     for f in meta["files"]:
         assert (folder / f).stat().st_size > 0, f
     c = meta["consistency"]
+    assert c["level"] == 0.95 and c["check_level"] == pytest.approx(1 - 0.05 / 5)
     for name in ("gnss", "gyro"):
         s = c["sensors"][name]
         lo, hi = s["band"]
@@ -152,8 +154,9 @@ def test_a_wrong_model_with_too_little_process_noise_exits_1_naming_the_check(tm
     code = main(["estimate", str(f), "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert code == 1, err
-    assert "the ekf+rts is inconsistent: gnss: mean NIS" in err and "is above its 95 % band" \
-        in err, err
+    # one sensor (NIS, whiteness) and the NEES: each check at 1 − 0.05/3
+    assert "the ekf+rts is inconsistent: gnss: mean NIS" in err and "is above its 98.33 % " \
+        "band" in err, err
     meta = json.loads((tmp_path / "out" / "diffdrive_encoders_gnss_estimate" / "meta.json")
                       .read_text())
     assert meta["verdict"] == "inconsistent" and meta["reasons"][0].startswith("gnss: ")
@@ -220,10 +223,12 @@ def test_a_collapsed_particle_cloud_fails_on_its_nees(tmp_path, capsys):
     meta = json.loads((tmp_path / "out" / "uni_estimate" / "meta.json").read_text())
     n = meta["consistency"]["nees"]
     assert meta["method"] == "pf" and n["verdict_inside"] is False
-    assert n["verdict_band"] == pytest.approx([0.2157952826, 9.3484036045])
+    # two sensors (NIS, whiteness each) and the NEES: each check at 1 − 0.05/5 = 99 %
+    assert meta["consistency"]["check_level"] == pytest.approx(0.99)
+    assert n["verdict_band"] == pytest.approx([chi2.ppf(0.005, 3), chi2.ppf(0.995, 3)])
     assert n["mean"] > n["verdict_band"][1]
     assert all(s["inside"] for s in meta["consistency"]["sensors"].values())
-    assert "the pf is inconsistent: NEES: mean" in err and "above even one epoch's 95 % band" \
+    assert "the pf is inconsistent: NEES: mean" in err and "above even one epoch's 99 % band" \
         in err, err
 
 

@@ -30,7 +30,7 @@ def _estimate_command(args, pool) -> int:
     meta = res.meta
     c = meta["consistency"]
     if not args.quiet:
-        pct = f"{100 * meta['level']:g} %"
+        pct = f"{100 * c['check_level']:.4g} %"
         for name, s in (c.get("sensors") or {}).items():
             if not s.get("updates"):
                 print(f"  {name}: no update")
@@ -52,7 +52,8 @@ def _estimate_command(args, pool) -> int:
                   f"{vhi:.4g}]" + ("" if n["verdict_inside"] else "  (OUTSIDE)"))
         for note in meta.get("assumed_units") or []:
             print(f"  note: {note}")
-        print(f"{meta['scenario']}: {meta['method']} {meta['verdict']}, log-likelihood "
+        print(f"{meta['scenario']}: {meta['method']} {meta['verdict']} (at "
+              f"{100 * meta['level']:g} %: each check at {pct}), log-likelihood "
               f"{meta['loglik']:.6g}, {meta['timing']['wall_s']:.2f} s"
               + (f" -> {res.folder}/" if res.folder else ""))
     if res.verdict != "consistent":

@@ -7,7 +7,8 @@
   ±2σ band: the same check where the states' scales would hide the band;
 * ``nis.png`` — per sensor, the normalised innovation squared ``νᵀ S⁻¹ ν`` of every update
   (dots; gated blocks as crosses) with the two-sided χ²(d) bounds of one sample at the run's
-  level, and the mean NIS (line) with its band for that many updates
+  level of each check (:func:`~.run.check_level`), and the mean NIS (line) with its band for
+  that many updates
   (``χ²((1∓level)/2, N d) / N``): the consistency check on the innovations;
 * ``nees.png`` — with the truth, the normalised estimation error squared
   ``(x̂ − x)ᵀ P⁻¹ (x̂ − x)`` per epoch, its χ²(n) bounds and the mean NEES with its band.
@@ -33,7 +34,7 @@ def figure_data(run) -> list[tuple[str, str, dict]]:
     from scipy.stats import chi2
 
     est = run.estimate
-    level = float(run.spec.level)
+    level = float(run.checks.get("check_level", run.spec.level))
     lo_q, hi_q = (1 - level) / 2, (1 + level) / 2
     t = np.asarray(est.t, float)
     cov = np.asarray(est.cov, float)
@@ -196,7 +197,7 @@ def _nis(Figure, d: dict):
     ss = d["sensors"]
     fig = Figure(figsize=(7.2, 2.3 * max(len(ss), 1) + 0.6), layout="constrained")
     axes = fig.subplots(max(len(ss), 1), 1, squeeze=False).ravel()
-    pct = f"{100 * d['level']:g} %"
+    pct = f"{100 * d['level']:.4g} %"
     for ax, s in zip(axes, ss):
         t, nis, g = s["t"], s["nis"], s["gated"]
         ax.plot(t[~g], nis[~g], ".", ms=3, color="C0", label="NIS")
@@ -232,5 +233,5 @@ def _nees(Figure, d: dict):
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small", loc="upper right")
     fig.suptitle(f"normalised estimation error squared; dotted: one epoch's "
-                 f"{100 * d['level']:g} % bounds")
+                 f"{100 * d['level']:.4g} % bounds")
     return fig

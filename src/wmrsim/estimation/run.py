@@ -238,7 +238,7 @@ def _filter(model, p, u, x_start, t_span, devices, streams, spec, used, info, au
             tr = np.column_stack([tr, np.broadcast_to(np.asarray(augment_truth, float),
                                                       (tr.shape[0], len(aug)))])
     checks = _checks(filtered, est, tr, spec.level)
-    reasons = tuple(_failed(checks, spec.level))
+    reasons = tuple(_failed(checks, checks["check_level"]))
     a_units = info.pop("augment_units", None)
     units = tuple(model.state_units) + (tuple(a_units) if a_units is not None
                                         else tuple(_aug_units(ss, model, aug)))
@@ -284,11 +284,23 @@ def _aug_units(ss, model, aug) -> tuple[str, ...]:
     return units[n:n + len(aug)] if len(units) == n + len(aug) else ("",) * len(aug)
 
 
+def check_level(level: float, sensors: int, nees: bool) -> float:
+    """The level of each check of a verdict at the family ``level``: ``1 − (1 − level) / m``
+    for its ``m = 2 · sensors (+ 1 with the NEES)`` checks (each sensor's NIS band and
+    whiteness test). By the union bound a consistent filter then fails the verdict with
+    probability at most ``1 − level`` — at 95 % for each of m = 4 checks it would fail up to
+    one run in five."""
+    m = 2 * sensors + (1 if nees else 0)
+    return 1.0 - (1.0 - level) / max(m, 1)
+
+
 def _checks(filtered, est, truth, level) -> dict:
-    """:func:`~.consistency.consistency` of the final estimate at ``level`` (its innovations
-    are the filter's: a smoother keeps them); with the truth, ``nees`` is
-    :func:`nees_over_run`'s check, which allows for a run's errors being correlated in time
-    (``band_if_independent``: the band K independent epochs would have)."""
+    """:func:`~.consistency.consistency` of the final estimate (its innovations are the
+    filter's: a smoother keeps them) at each check's level (:func:`check_level` of the family
+    ``level``); with the truth, ``nees`` is :func:`nees_over_run`'s check, which allows for a
+    run's errors being correlated in time (``band_if_independent``: the band K independent
+    epochs would have), and ``verdict_band`` one epoch's. ``level`` and ``check_level`` are
+    in the dict."""
     from .consistency import consistency
 
     nees = None
@@ -297,8 +309,12 @@ def _checks(filtered, est, truth, level) -> dict:
             nees = est.nees(truth)
         except np.linalg.LinAlgError:       # a covariance singular at some epoch
             nees = None
-    checks = consistency(est, truth if nees is not None else None, level)
+    used = sum(1 for inn in est.innovations.values() if np.any(np.asarray(inn.used)))
+    each = check_level(level, used, nees is not None)
+    checks = consistency(est, truth if nees is not None else None, each)
     checks.pop("consistent", None)          # the verdict is :func:`_failed`'s
+    checks["level"], checks["check_level"] = level, each
+    level = each
     if nees is not None:
         plain = checks.pop("nees", None) or {}
         from scipy.stats import chi2
@@ -366,7 +382,7 @@ def _failed(checks: dict, level: float) -> list[str]:
     fails a consistent filter and still catches a gross error (a particle cloud collapsed to
     a point); the NIS of a consistent filter is white, and its band exact."""
     out = []
-    pct = f"{100 * level:g} %"
+    pct = f"{100 * level:.4g} %"
     made = 0
     for name, c in (checks.get("sensors") or {}).items():
         if c.get("inside") is not None:
