@@ -236,6 +236,24 @@ def test_angles_are_wrapped_a_heading_across_pi_is_a_shifted_heading_near_zero()
     assert np.mean(a.nees(truth[:, None])) < 2.0
 
 
+def test_a_particle_the_model_cannot_step_gets_weight_zero():
+    """A model that fails (NaN) where v > 1.5 m/s — about 13 % of the prior's particles: they
+    are counted as lost at the first predict, the estimate stays finite, and its velocity
+    is that of the particles kept (below 1.5 at the epoch they were dropped)."""
+    def step(t, x, dt, w):
+        return jnp.where(x[1] > 1.5, jnp.nan, _cv_step(t, x, dt, w))
+
+    ss = StateSpace(("p", "v"), ("m", "m/s"), (), step, DENSITY, np.array([SA]))
+    t, Y = _cv_data()
+    N = 4000
+    e = pf(ss, (POS,), Epochs(t, {"pos": Y}), X0, P0, particles=N, seed=2)
+    lost = e.info["lost"]
+    assert lost[0] == 0 and 0.10 * N < lost[1] < 0.16 * N
+    assert np.all(np.isfinite(e.mean)) and np.all(np.isfinite(e.cov))
+    assert np.all(np.isfinite(e.innovations["pos"].nis) == np.isfinite(Y[:, :, 0]))
+    assert e.mean[1, 1] < 1.5 and np.linalg.eigvalsh(e.cov).min() > 0
+
+
 @pytest.mark.parametrize("N", [1, 7, 1000])
 def test_systematic_indices_are_cuthbertlibs_and_keep_each_weights_share(N):
     """The pure-JAX systematic resampler gives cuthbertlib's indices for the same key, and

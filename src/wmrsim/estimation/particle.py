@@ -23,7 +23,8 @@ update; then the summaries, and systematic resampling when the effective sample 
   sample size ``ESS = 1 / Σ wᵢ²``. Only these are kept — never the particles of every epoch.
 * **Resampling**: systematic (one uniform ``U``, the positions ``(U + m)/N``, m = 0…N−1,
   through the inverse CDF of the weights) when ``ESS < ess_threshold · N``; the weights then
-  become equal.
+  become equal. A particle whose predicted state is not finite (the model failed on it) gets
+  weight 0 and is counted.
 
 :func:`pf_arrays` is the pure array core (``jax.jit`` / ``jax.vmap``-able over the data, the
 prior and the key: 1,000 Monte-Carlo runs in one ``vmap``); :func:`pf` wraps it into an
@@ -195,7 +196,8 @@ def pf_arrays(ss, measurements, t, ys, x0, P0, key, *, particles: int,
     Returns
     -------
     dict of arrays (as :func:`~wmrsim.estimation.gaussian.ekf_arrays`): ``mean`` (K, n),
-    ``cov`` (K, n, n), ``ess`` (K,), ``resampled`` (K,) bool, ``loglik`` (), and per
+    ``cov`` (K, n, n), ``ess`` (K,), ``resampled`` (K,) bool, ``lost`` (K,) the particles
+    whose predicted state was not finite (given weight 0), ``loglik`` (), and per
     measurement name a dict of ``nu`` (K, B, d), ``nis`` (K, B) and ``S`` (K, B, d, d), NaN
     where no sample, and ``used``, ``gated`` (K, B) bool.
 
@@ -254,7 +256,13 @@ def pf_arrays(ss, measurements, t, ys, x0, P0, key, *, particles: int,
         dt = tk - tprev
         W = jax.random.normal(kw, (n_w, N)) * input_sigma[:, None]
         E = jax.random.normal(ke, (n, N)) * jnp.sqrt(density * dt)[:, None]
-        X = jnp.where(k > 0, vstep(tprev, X, dt, W) + E, X)
+        Xp = jnp.where(k > 0, vstep(tprev, X, dt, W) + E, X)
+        # a particle the model could not step (a non-finite state) gets weight 0 and keeps
+        # its last state as a finite placeholder until resampling drops it
+        lost = ~jnp.all(jnp.isfinite(Xp), axis=0)
+        X = jnp.where(lost[None, :], X, Xp)
+        lw_kept = jnp.where(lost, -jnp.inf, lw)
+        lw = jnp.where(jnp.any(lost), lw_kept - jax.nn.logsumexp(lw_kept), lw)
         ll = jnp.zeros(())
         outs = []
         for spec, y in zip(specs, yk):
@@ -269,13 +277,14 @@ def pf_arrays(ss, measurements, t, ys, x0, P0, key, *, particles: int,
                            lambda: jnp.arange(N, dtype=jnp.int32))
         X = X[:, idx]
         lw = jnp.where(do, jnp.full(N, -math.log(N)), lw)
-        return (X, lw), (mean, cov, ess, do, ll, tuple(outs))
+        return (X, lw), (mean, cov, ess, do, jnp.sum(lost), ll, tuple(outs))
 
     tprev = jnp.concatenate([t[:1], t[:-1]])
     ys = tuple(jnp.asarray(y, dtype=float) for y in ys)
-    _, (mean, cov, ess, do, ll, outs) = jax.lax.scan(
+    _, (mean, cov, ess, do, lost, ll, outs) = jax.lax.scan(
         epoch, (X, lw), (jnp.arange(K), t, tprev, ys, jax.random.split(k_run, K)))
-    result = {"mean": mean, "cov": cov, "ess": ess, "resampled": do, "loglik": jnp.sum(ll)}
+    result = {"mean": mean, "cov": cov, "ess": ess, "resampled": do, "lost": lost,
+              "loglik": jnp.sum(ll)}
     for m, o in zip(measurements, outs):
         result[m.name] = dict(zip(("nu", "nis", "used", "gated", "S"), o))
     return result
@@ -306,7 +315,7 @@ def _check_args(ss, measurements, epochs, x0, P0, particles, seed, ess_threshold
     names = [m.name for m in measurements]
     if len(set(names)) != len(names):
         raise InputError(f"two measurements share a name in {names}", "measurements")
-    clash = sorted(set(names) & {"mean", "cov", "ess", "resampled", "loglik"})
+    clash = sorted(set(names) & {"mean", "cov", "ess", "resampled", "lost", "loglik"})
     if clash:
         raise InputError(f"a measurement may not be named {clash[0]!r} (a result's own "
                          "field)", "measurements")
@@ -379,7 +388,9 @@ def pf(ss, measurements, epochs, x0, P0, *, particles: int = 1000, seed: int = 0
     spread of ``h`` plus ``R``, and that ``S``; the innovation and NIS of a gated block too);
     ``loglik`` the particle estimate of the log-likelihood;
     ``info``: ``angles`` (the angle states), ``ess`` (K,), ``resampled`` (K,) bool,
-    ``resampled_count``, ``particles``, ``seed``, ``ess_threshold``.
+    ``resampled_count``, ``lost`` (K,) the particles the model could not step at each epoch
+    (a non-finite state: weight 0, dropped at the next resampling; all of them lost makes the
+    estimate NaN), ``particles``, ``seed``, ``ess_threshold``.
     """
     import jax
 
@@ -404,5 +415,6 @@ def pf(ss, measurements, epochs, x0, P0, *, particles: int = 1000, seed: int = 0
                     loglik=float(out["loglik"]),
                     info={"angles": tuple(ss.angles), "ess": np.asarray(out["ess"]),
                           "resampled": resampled, "resampled_count": int(resampled.sum()),
+                          "lost": np.asarray(out["lost"]),
                           "particles": int(particles), "seed": int(seed),
                           "ess_threshold": float(ess_threshold)})
