@@ -141,7 +141,8 @@ def _evaluate(jaxpr, consts, args, min_size: int = 1) -> list:
     for eqn in jaxpr.eqns:
         ins = [read(v) for v in eqn.invars]
         prim = eqn.primitive
-        plain = eqn.params.get("accuracy") is None and \
+        # (only sin and cos have the one operand this reads; an equation may have none)
+        plain = prim in (lax.sin_p, lax.cos_p) and eqn.params.get("accuracy") is None and \
             math.prod(getattr(eqn.invars[0].aval, "shape", ())) >= min_size
         if prim is lax.sin_p and plain:
             outs = [sin_cos(eqn.invars[0], ins[0])[0]]
