@@ -380,7 +380,8 @@ class ClosedLoop(Model):
         cmd = self._command(t, x_meas, z, u_ext, p, p.reference(t))
         sat = self.controller.limit(self.plant, cmd, p.u_min, p.u_max)
         new = self.controller.rate_step(self.plant, held, sat, p.rate_max * self.period)
-        return jnp.concatenate([xa[:off], new, cmd, xa[-1:] + 1.0])
+        k = off + 2 * self._nu            # the sample counter; a subclass's states follow it
+        return jnp.concatenate([xa[:off], new, cmd, xa[k:k + 1] + 1.0, xa[k + 1:]])
 
     # -- results --------------------------------------------------------------------------
     def output_trajectory(self, traj):
