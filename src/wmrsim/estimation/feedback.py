@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -53,6 +54,9 @@ class EstimatedLoop(ClosedLoop):
     process noise (:class:`~wmrsim.estimation.model.StateSpace`); ``gate``: the χ² gates'
     confidence level (None: no gate); ``seed``: the sensors' noise; ``substeps``: RK4 steps
     per sample period of the filter's motion model."""
+
+    #: The loop measures and filters inside itself (a run writes no separate sensor streams).
+    estimates_in_loop: ClassVar[bool] = True
 
     sensors: tuple = field(default=())
     state_density: tuple = ()
@@ -273,6 +277,53 @@ class EstimatedLoop(ClosedLoop):
         o, n = self._off_est, self._n
         xa = jnp.concatenate([xa[:o], m, L.reshape(-1), xa[o + n + n * n:]])
         return super().reset(t, xa, u, p)
+
+    def report(self, traj, params, **checks) -> dict:
+        """The closed loop's report plus ``"estimator"``: at the output samples that are
+        sample instants (``t0 + kT < t1``), each plant state's RMS estimation error and mean
+        reported standard deviation, and the mean NEES over them (n degrees of freedom per
+        instant; the instants of one run are correlated, so this is a figure, not a test).
+        The summary line's note gives the position error and its σ."""
+        out = super().report(traj, params, **checks)
+        t = np.asarray(traj.t, float)
+        X = np.asarray(traj.x, float)
+        if t.size == 0:
+            return out
+        k = (t - t[0]) / self.period
+        at = (np.abs(k - np.round(k)) < 1e-6) & (t < t[-1] - 1e-9 if t.size > 1 else True)
+        if not np.any(at):
+            return out
+        ps = list(self.plant.state_names)
+        units = list(self.plant.state_units)
+        n = len(ps)
+        o = self._off_est
+        err = X[at][:, o:o + n] - X[at][:, :n]
+        ang = [i for i, un in enumerate(units) if un == "rad"]
+        err[:, ang] = np.angle(np.exp(1j * err[:, ang]))
+        L = X[at][:, o + n:o + n + n * n].reshape(-1, n, n)
+        P = L @ np.swapaxes(L, 1, 2)
+        try:
+            nees = np.einsum("ki,ki->k", err, np.linalg.solve(P, err[..., None])[..., 0])
+            mean_nees = float(np.mean(nees))
+        except np.linalg.LinAlgError:
+            mean_nees = float("nan")
+        std = np.sqrt(np.einsum("kii->ki", P))
+        est = {"filter": "square-root EKF", "sensors": [self._sensor_name(s)
+                                                         for s in self.sensors],
+               "instants": int(at.sum()), "mean_nees": mean_nees, "dof": n,
+               "rms_error": dict(zip(ps, np.sqrt(np.mean(err**2, axis=0)).tolist())),
+               "mean_std": dict(zip(ps, np.mean(std, axis=0).tolist()))}
+        out["estimator"] = est
+        px, py = self.plant.pose_names[:2]
+        if px in ps and py in ps and "control" in out:
+            i, j = ps.index(px), ps.index(py)
+            pos = float(np.sqrt(np.mean(err[:, i] ** 2 + err[:, j] ** 2)))
+            sig = float(np.sqrt(np.mean(std[:, i] ** 2 + std[:, j] ** 2)))
+            note = (f"on an EKF's estimate ({', '.join(est['sensors'])}): position error RMS "
+                    f"{pos:.3g} m, its σ {sig:.3g} m, mean NEES {mean_nees:.3g} ({n} states)")
+            c = out["control"]
+            c["note"] = f"{c['note']}; {note}" if c.get("note") else note
+        return out
 
     def derived(self, t, xa, u, p):
         """The closed loop's derived columns, then ``std_<state>`` (module docstring)."""

@@ -49,12 +49,15 @@ from dataclasses import dataclass, field
 from ..errors import InputError, check_keys, shown, suggest
 from ..expr import parse_quantity
 
-__all__ = ["EstimatorSpec", "read_estimator_table", "check_estimator", "ESTIMATOR_KEYS",
-           "METHODS", "MAX_PARTICLES", "MAX_SUBSTEPS"]
+__all__ = ["EstimatorSpec", "read_estimator_table", "check_estimator", "feedback_loop",
+           "ESTIMATOR_KEYS", "METHODS", "MAX_PARTICLES", "MAX_SUBSTEPS"]
 
 ESTIMATOR_KEYS = ("method", "smoother", "sensors", "odometry", "dt_max", "substeps", "x0", "P0",
                   "state_density", "input_sigma", "augment", "augment_density", "gate",
-                  "particles", "seed", "level", "params")
+                  "particles", "seed", "level", "params", "feedback")
+#: Keys an estimator in the loop (``feedback = true``) has no use for.
+NOT_IN_LOOP = ("smoother", "odometry", "dt_max", "augment", "augment_density", "particles",
+               "params")
 #: The filters ``method`` names.
 METHODS = ("ekf", "ukf", "pf")
 #: Most particles of ``pf`` (the cloud is (particles, n) floats per interval).
@@ -91,6 +94,7 @@ class EstimatorSpec:
     particles: int = 1000
     seed: int = 0
     level: float = 0.95
+    feedback: bool = False
 
     @property
     def label(self) -> str:
@@ -214,6 +218,24 @@ def read_estimator_table(data: Mapping | None, where: str = "estimator") -> Esti
         kw["particles"] = _int(data["particles"], 10, MAX_PARTICLES, f"{where}.particles")
     if "seed" in data:
         kw["seed"] = _int(data["seed"], 0, 2**32 - 1, f"{where}.seed")
+    if "feedback" in data:
+        fb = data["feedback"]
+        if not isinstance(fb, bool):
+            raise InputError(f"feedback = {shown(fb)}; expected true (the controller acts on "
+                             "the estimate) or false", f"{where}.feedback")
+        if fb:
+            for k in NOT_IN_LOOP:
+                if k in data:
+                    raise InputError(f"{k} is not a key of an estimator in the loop "
+                                     "(feedback = true: a square-root EKF at the controller's "
+                                     "samples); drop it", f"{where}.{k}")
+            if kw.get("seed", 0) >= 2**31:
+                raise InputError(f"seed = {kw['seed']}; in the loop a seed is below 2³¹",
+                                 f"{where}.seed")
+            if kw.get("method", "ekf") != "ekf":
+                raise InputError(f"method = {kw['method']!r}: the estimator in the loop is the "
+                                 "EKF (method = \"ekf\")", f"{where}.method")
+        kw["feedback"] = fb
     return EstimatorSpec(**kw)
 
 
@@ -238,6 +260,12 @@ def check_estimator(scn, where: str = "estimator") -> EstimatorSpec:
     gives every state and augmented parameter a standard deviation."""
     spec = read_estimator_table(scn.raw.get("estimator"), where)
     model = scn.model
+    if spec.feedback:  # the filter runs on the plant, inside the sampled loop
+        if not getattr(model, "is_closed_loop", False) or not getattr(model, "sampled", False):
+            raise InputError("feedback = true puts the estimator between the sensors and a "
+                             "sampled controller: the scenario needs a [controller] with a "
+                             "rate [Hz]", f"{where}.feedback")
+        model = model.plant
     devices = sensor_devices(scn)
     if not devices:
         raise InputError("an estimator needs sensors: add a [sensors] table (docs/sensors.md)",
@@ -327,3 +355,29 @@ def odometry_inputs(model, device, where: str) -> tuple[str, ...]:
                          f"; odometry drives a model by its wheel spin rates (inputs: "
                          f"{', '.join(names)})", where)
     return out
+
+
+def feedback_loop(scn, spec: EstimatorSpec, where: str = "estimator"):
+    """``(model, x0)`` of a scenario whose ``[estimator]`` has ``feedback = true``: its sampled
+    closed loop with the controller on a square-root EKF's estimate
+    (:class:`~wmrsim.estimation.feedback.EstimatedLoop`) from the ``sensors`` it names (all of
+    them by default), the filter's process noise ``state_density`` and ``input_sigma``, the
+    χ² ``gate``, ``substeps``; and the loop's full initial state by name — the scenario's
+    ``x0``, the estimate's mean (``[estimator.x0]``, default the true ``x0``), the Cholesky
+    factor of ``diag(P0²)`` and ``noise_seed = seed``."""
+    from ..estimation.feedback import estimated_loop
+
+    loop = scn.model
+    plant = loop.plant
+    devices = sensor_devices(scn)
+    used = spec.sensors or tuple(devices)
+    states, inputs = tuple(plant.state_names), tuple(plant.input_names)
+    el = estimated_loop(loop, [devices[n] for n in used],
+                        state_density=[spec.state_density.get(n, 0.0) for n in states],
+                        input_sigma=[spec.input_sigma.get(n, 0.0) for n in inputs],
+                        gate=spec.gate, substeps=spec.substeps)
+    x0p = {n: float(scn.x0.get(n, 0.0)) for n in states}
+    mean = [spec.x0.get(n, x0p[n]) for n in states]
+    full = el.initial_state(x0p, [spec.P0[n] for n in states], mean=mean,
+                            noise_seed=int(spec.seed))
+    return el, dict(zip(el.state_names, (float(v) for v in full), strict=True))

@@ -12,6 +12,7 @@ arithmetic of numbers and ``pi`` (:mod:`wmrsim.expr`). The model's own tables (`
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -379,7 +380,12 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, default_name: st
     if "estimator" in data:  # checked against the model and [sensors]; a run ignores it
         from .estimator_table import check_estimator
 
-        check_estimator(scn)
+        spec = check_estimator(scn)
+        if spec.feedback:  # the controller on the estimate: the loop and its full x0
+            from .estimator_table import feedback_loop
+
+            model, x0 = feedback_loop(scn, spec)
+            scn = dataclasses.replace(scn, model=model, x0=x0)
     return scn
 
 

@@ -210,7 +210,12 @@ def _run_into(scn: Scenario, folder: Path, anim_fmt, progress, executor,
     # recorded (meta.json: status "failed", report_failures) and costs only itself.
     failures: list[dict] = []
     guard = _Guard(failures)
-    if scn.sensors:  # [sensors]: their streams in sensors/<name>.csv (docs/sensors.md)
+    if scn.sensors and getattr(scn.model, "estimates_in_loop", False):
+        # the loop drew its own measurements at its samples; a second draw would not be them
+        meta["sensors"] = {"in_loop": sorted(scn.sensors), "note": (
+            "the sensors measure inside the closed loop (estimator feedback = true): their "
+            "samples are not written; the estimate is in trajectory.csv (est_*, std_*)")}
+    elif scn.sensors:  # [sensors]: their streams in sensors/<name>.csv (docs/sensors.md)
         tic = time.perf_counter()
         with guard("the sensor streams (sensors/)"):
             meta["sensors"] = write_sensor_streams(scn, folder)
