@@ -75,3 +75,21 @@ def test_wmrsim_run_reports_the_estimate(tmp_path):
         head = next(csv.reader(f))
     assert {"est_x", "std_x", "chol_0_0"} <= set(head)
     assert np.isfinite(est["mean_nees"])
+
+
+def test_a_sweep_says_it_does_not_simulate_the_sensors():
+    """A sweep of a scenario with [sensors] but no estimator in the loop warns (never a
+    silently ignored table)."""
+    from wmrsim.scenario.sweep import parse_sweep
+    from wmrsim.scenario.sweep_run import run_sweep
+
+    d = _base()
+    d.pop("estimator")
+    d["controller"].pop("rate")
+    d["simulation"]["t_end"] = 1
+    scn = scenario_from_dict(d, SCN.parent)
+    spec = parse_sweep({"samples": 2, "initial": {"x": {"dist": "normal", "mean": 0.3,
+                                                       "std": 0.01}}}, scn)
+    res = run_sweep(scn, spec, None, warn=False)
+    kinds = [w["kind"] for w in res.summary["warnings"]]
+    assert "SensorsNotSimulated" in kinds

@@ -427,6 +427,14 @@ def _summarise(scn, spec, results, out_folder, wall, plots, solver, choice,
     kinds = [str(e) for e in np.unique(event) if e]
     n_event = int(np.sum(event != ""))
     warned = merge_warnings((checked or []) + [w for r in results for w in r["warnings"]])
+    if scn.sensors and not getattr(scn.model, "estimates_in_loop", False):
+        # never silently: a sweep simulates the robots, not their [sensors] streams
+        warned.append({"kind": "SensorsNotSimulated", "robots": spec.samples,
+                       "first_robots": [], "message": (
+                           f"[sensors] ({', '.join(sorted(scn.sensors))}) are not simulated "
+                           "in a sweep (a run of the scenario without [sweep] writes "
+                           "its streams); with [estimator] feedback = true the loop "
+                           "measures inside each robot")})
     summary = {
         "scenario": scn.name, "source": scn.source, "model": scn.model.plant.name,
         "samples": spec.samples, "seed": spec.seed, "chunk": spec.chunk, "block": spec.block,
