@@ -50,6 +50,17 @@ def _estimate_command(args, pool) -> int:
                   f"{n['effective']:.3g} independent: {pct} band [{lo:.4g}, {hi:.4g}]"
                   + ("" if n["inside"] else ", outside") + f"); one epoch's band [{vlo:.4g}, "
                   f"{vhi:.4g}]" + ("" if n["verdict_inside"] else "  (OUTSIDE)"))
+        tn = meta.get("tuning")
+        if tn:
+            print(f"  tuning ({tn['message']}; log-likelihood {tn['loglik_start']:.6g} → "
+                  f"{tn['loglik']:.6g}):")
+            def num(x):
+                return "—" if x is None else f"{x:.4g}"
+
+            for q, v in tn["values"].items():
+                print(f"    {q}: {num(v['start'])} → {num(v['value'])}, "
+                      f"{100 * tn['level']:g} % [{num(v['low'])}, {num(v['high'])}]"
+                      + ("" if v["determined"] else "  (NOT DETERMINED by this log)"))
         for note in meta.get("assumed_units") or []:
             print(f"  note: {note}")
         print(f"{meta['scenario']}: {meta['method']} {meta['verdict']} (at "

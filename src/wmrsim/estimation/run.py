@@ -225,6 +225,14 @@ def _filter(model, p, u, x_start, t_span, devices, streams, spec, used, info, au
     std = np.concatenate([_vector(spec.P0, model.state_names),
                           _vector(spec.augment, aug)])
     P0 = np.diag(std**2)
+    tuning = None
+    if spec.tune:  # the noise that makes this log most likely, then the filter with it
+        from .tune import tune_noise
+
+        tuning = tune_noise(ss, meas, [(epochs, m0, P0)], spec.tune, level=spec.level)
+        info["tuning"] = tuning.as_dict()
+        if tuning.converged:
+            ss, meas = tuning.apply(ss, meas)
     est = _run_method(spec, ss, meas, epochs, m0, P0)
     filtered = est
     if spec.smoother == "rts":
@@ -239,6 +247,9 @@ def _filter(model, p, u, x_start, t_span, devices, streams, spec, used, info, au
                                                       (tr.shape[0], len(aug)))])
     checks = _checks(filtered, est, tr, spec.level)
     reasons = tuple(_failed(checks, checks["check_level"]))
+    if tuning is not None and not tuning.converged:
+        reasons += (f"the noise tuning did not converge ({tuning.message}); the filter ran "
+                    "with the table's noise",)
     a_units = info.pop("augment_units", None)
     units = tuple(model.state_units) + (tuple(a_units) if a_units is not None
                                         else tuple(_aug_units(ss, model, aug)))
@@ -545,6 +556,7 @@ def meta_of(run: EstimationRun) -> dict:
         "verdict": run.verdict,
         "reasons": list(run.reasons),
         "loglik": float(run.filtered.loglik),
+        "tuning": run.info.get("tuning"),
         "filter_info": {k: v for k, v in (getattr(run.filtered, "info", {}) or {}).items()
                         if np.ndim(v) == 0},
     })

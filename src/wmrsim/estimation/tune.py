@@ -240,7 +240,8 @@ def tune_noise(ss: StateSpace, measurements: Sequence[Measurement],
     if converged:
         message = f"converged in {int(sol.stats['num_steps'])} steps"
     elif not ok_solver:
-        message = f"the solver stopped: {optx.RESULTS[sol.result]}".strip()
+        why = str(optx.RESULTS[sol.result]).strip().split(". ")[0].rstrip(".")
+        message = f"the solver stopped after {int(sol.stats['num_steps'])} steps: {why}"
     else:
         message = f"the gradient at the end is {gmax:.2g} (> {GRAD_TOL:g})"
     z = float(norm.ppf(0.5 + level / 2))

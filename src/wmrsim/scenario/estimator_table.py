@@ -54,10 +54,13 @@ __all__ = ["EstimatorSpec", "read_estimator_table", "check_estimator", "feedback
 
 ESTIMATOR_KEYS = ("method", "smoother", "sensors", "odometry", "dt_max", "substeps", "x0", "P0",
                   "state_density", "input_sigma", "augment", "augment_density", "gate",
-                  "particles", "seed", "level", "params", "feedback")
+                  "particles", "seed", "level", "params", "feedback", "tune")
 #: Keys an estimator in the loop (``feedback = true``) has no use for.
 NOT_IN_LOOP = ("smoother", "odometry", "dt_max", "augment", "augment_density", "particles",
-               "params")
+               "params", "tune")
+#: What ``tune`` can free: ``state_density.<state>``, ``input_sigma.<input>``,
+#: ``sigma.<sensor>`` (all its components as one) or ``sigma.<sensor>.<column>``.
+TUNE_KINDS = ("state_density", "input_sigma", "sigma")
 #: The filters ``method`` names.
 METHODS = ("ekf", "ukf", "pf")
 #: Most particles of ``pf`` (the cloud is (particles, n) floats per interval).
@@ -95,6 +98,7 @@ class EstimatorSpec:
     seed: int = 0
     level: float = 0.95
     feedback: bool = False
+    tune: tuple[str, ...] = ()
 
     @property
     def label(self) -> str:
@@ -218,6 +222,22 @@ def read_estimator_table(data: Mapping | None, where: str = "estimator") -> Esti
         kw["particles"] = _int(data["particles"], 10, MAX_PARTICLES, f"{where}.particles")
     if "seed" in data:
         kw["seed"] = _int(data["seed"], 0, 2**32 - 1, f"{where}.seed")
+    if "tune" in data:
+        tn = data["tune"]
+        if isinstance(tn, str):
+            tn = [tn]
+        if not isinstance(tn, list) or not tn or not all(isinstance(v, str) for v in tn):
+            raise InputError(f"tune = {shown(tn)}; expected a list of noise quantities such as "
+                             "\"input_sigma.v\", \"sigma.gnss\"", f"{where}.tune")
+        for v in tn:
+            kind = v.split(".", 1)[0]
+            if kind not in TUNE_KINDS or "." not in v:
+                raise InputError(f"{v!r} is not a noise quantity; expected "
+                                 "state_density.<state>, input_sigma.<input>, sigma.<sensor> "
+                                 "or sigma.<sensor>.<column>", f"{where}.tune")
+            if tn.count(v) > 1:
+                raise InputError(f"{v!r} is named twice", f"{where}.tune")
+        kw["tune"] = tuple(tn)
     if "feedback" in data:
         fb = data["feedback"]
         if not isinstance(fb, bool):
@@ -321,6 +341,25 @@ def check_estimator(scn, where: str = "estimator") -> EstimatorSpec:
         if wanted and not _have(f"wmrsim.estimation.{module}"):
             raise InputError(f"{what} are not in this build of wmrsim (no "
                              f"wmrsim.estimation.{module})", f"{where}.{key}")
+    for v in spec.tune:
+        kind, _, rest = v.partition(".")
+        if kind == "sigma":
+            sensor = rest.split(".", 1)[0]
+            if sensor not in used:
+                raise InputError(f"{v!r}: {sensor!r} is not a sensor the filter updates on "
+                                 f"({', '.join(used)})", f"{where}.tune")
+            continue
+        names, table = (states, spec.state_density) if kind == "state_density" \
+            else (inputs, spec.input_sigma)
+        if rest not in names:
+            what = "an input" if kind == "input_sigma" else "a state"
+            raise InputError(f"{v!r}: {rest!r} is not {what} of the {model.name} model"
+                             f"{suggest(rest, names)}; expected one of {', '.join(names)}",
+                             f"{where}.tune")
+        if not table.get(rest, 0.0) > 0:
+            raise InputError(f"{v!r} is tuned from its start value, which must be > 0 (tuning "
+                             f"is in logarithms): give [{where}.{kind}] {rest} a value",
+                             f"{where}.tune")
     missing = [n for n in states if n not in spec.P0]
     if missing:
         raise InputError(f"no initial standard deviation for {', '.join(missing)}: give every "
