@@ -234,20 +234,31 @@ def pf_arrays(ss, measurements, t, ys, x0, P0, key, *, particles: int,
     lw = jnp.full(N, -math.log(N))
 
     def update(lw, tk, X, y, spec):
-        """A measurement's blocks in turn (a scan: each block's arrays stay in cache)."""
+        """A measurement's blocks in turn (a scan: each block's arrays stay in cache); an
+        epoch where it has no sample skips ``h`` and the scan (``lax.cond``)."""
         h, sigma, angles, thr, const = spec
-        Hx = jax.vmap(lambda x: h(tk, x), in_axes=1, out_axes=-1)(X)   # (B, d, N)
-        d = Hx.shape[1]
+        B, d = y.shape
 
-        def body(carry, xs):
-            lw, w, ll = carry
-            Hb, yb = xs
-            lw, w, dll, o = _block_update(lw, w, [Hb[i] for i in range(d)], yb, sigma,
-                                          angles, const, thr)
-            return (lw, w, ll + dll), o
+        def run(lw):
+            Hx = jax.vmap(lambda x: h(tk, x), in_axes=1, out_axes=-1)(X)   # (B, d, N)
 
-        (lw, _, ll), o = jax.lax.scan(body, (lw, jnp.exp(lw), jnp.zeros(())), (Hx, y))
-        return lw, ll, o
+            def body(carry, xs):
+                lw, w, ll = carry
+                Hb, yb = xs
+                lw, w, dll, o = _block_update(lw, w, [Hb[i] for i in range(d)], yb, sigma,
+                                              angles, const, thr)
+                return (lw, w, ll + dll), o
+
+            (lw, _, ll), o = jax.lax.scan(body, (lw, jnp.exp(lw), jnp.zeros(())), (Hx, y))
+            return lw, ll, o
+
+        def skip(lw):
+            nan = jnp.full((B,), jnp.nan)
+            no = jnp.zeros((B,), bool)
+            return lw, jnp.zeros(()), (jnp.full((B, d), jnp.nan), nan, no, no,
+                                       jnp.full((B, d, d), jnp.nan))
+
+        return jax.lax.cond(jnp.any(jnp.isfinite(y)), run, skip, lw)
 
     def epoch(carry, inp):
         X, lw = carry
