@@ -21,7 +21,7 @@ from wmrsim.estimation import (
     range_bearing_measurement,
     state_space,
 )
-from wmrsim.estimation.particle import pf, pf_arrays, systematic_indices
+from wmrsim.estimation.particle import pf, pf_arrays, standard_normal, systematic_indices
 from wmrsim.models import Unicycle
 from wmrsim.sensors import Gnss, RangeBearing
 from wmrsim.sim import prepare
@@ -252,6 +252,24 @@ def test_a_particle_the_model_cannot_step_gets_weight_zero():
     assert np.all(np.isfinite(e.mean)) and np.all(np.isfinite(e.cov))
     assert np.all(np.isfinite(e.innovations["pos"].nis) == np.isfinite(Y[:, :, 0]))
     assert e.mean[1, 1] < 1.5 and np.linalg.eigvalsh(e.cov).min() > 0
+
+
+def test_the_box_muller_draws_are_standard_normal():
+    """200,001 draws (an odd count: the last pair cut): Kolmogorov–Smirnov against 𝒩(0, 1),
+    mean, variance and kurtosis within four standard errors, the two halves of each pair
+    uncorrelated."""
+    from scipy.stats import kstest
+
+    n = 200_001
+    z = np.asarray(standard_normal(jax.random.PRNGKey(7), (n,)))
+    assert z.shape == (n,) and np.all(np.isfinite(z))
+    assert kstest(z, "norm").pvalue > 1e-3
+    se = 1 / math.sqrt(n)
+    assert abs(z.mean()) < 4 * se and abs(z.var() - 1) < 4 * math.sqrt(2) * se
+    assert abs(np.mean(z ** 4) - 3) < 4 * math.sqrt(96) * se
+    m = (n + 1) // 2
+    assert abs(np.corrcoef(z[: n - m], z[m:])[0, 1]) < 4 / math.sqrt(n - m)
+    assert np.asarray(standard_normal(jax.random.PRNGKey(7), (3, 5))).shape == (3, 5)
 
 
 @pytest.mark.parametrize("N", [1, 7, 1000])

@@ -41,7 +41,7 @@ import numpy as np
 from .._float64 import float64
 from ..errors import InputError
 
-__all__ = ["pf", "pf_arrays", "systematic_indices"]
+__all__ = ["pf", "pf_arrays", "systematic_indices", "standard_normal"]
 
 _RESAMPLERS = ("jax", "cuthbertlib")
 
@@ -80,6 +80,26 @@ def _cuthbert_indices(key, logw, n: int):
     from cuthbertlib.resampling import systematic
 
     return systematic.resampling(key, logw, logw, n)[0]
+
+
+def standard_normal(key, shape):
+    """Standard normal draws of ``shape`` by the Box–Muller transform: from uniforms
+    ``u₁ ∈ (0, 1]``, ``u₂ ∈ [0, 1)``, the pair ``√(−2 ln u₁) (cos 2πu₂, sin 2πu₂)`` is two
+    independent 𝒩(0, 1) draws (exact in distribution). Why not ``jax.random.normal``: its
+    float64 inverse error function costs ≈ 22 ns a draw on XLA's CPU backend, this ≈ 12 ns
+    (``sincos`` as fused polynomials, :mod:`wmrsim.sim._sincos`) — a particle filter draws
+    (n + n_w)·N of them at every epoch."""
+    import jax
+    import jax.numpy as jnp
+
+    from ..sim._sincos import sincos
+
+    n = int(np.prod(shape))
+    m = (n + 1) // 2
+    u = jax.random.uniform(key, (2, m))
+    r = jnp.sqrt(-2.0 * jnp.log1p(-u[0]))          # 1 − u₁ ∈ (0, 1]: no log 0
+    s, c = sincos(2.0 * jnp.pi * u[1])
+    return jnp.concatenate([r * c, r * s])[:n].reshape(shape)
 
 
 def _sqrt_psd(P):
@@ -263,10 +283,11 @@ def pf_arrays(ss, measurements, t, ys, x0, P0, key, *, particles: int,
     def epoch(carry, inp):
         X, lw = carry
         k, tk, tprev, yk, kk = inp
-        kw, ke, kr = jax.random.split(kk, 3)
+        kz, kr = jax.random.split(kk)
         dt = tk - tprev
-        W = jax.random.normal(kw, (n_w, N)) * input_sigma[:, None]
-        E = jax.random.normal(ke, (n, N)) * jnp.sqrt(density * dt)[:, None]
+        Z = standard_normal(kz, (n_w + n, N))
+        W = Z[:n_w] * input_sigma[:, None]
+        E = Z[n_w:] * jnp.sqrt(density * dt)[:, None]
         Xp = jnp.where(k > 0, vstep(tprev, X, dt, W) + E, X)
         # a particle the model could not step (a non-finite state) gets weight 0 and keeps
         # its last state as a finite placeholder until resampling drops it
