@@ -276,8 +276,7 @@ def test_the_box_muller_draws_are_standard_normal():
 def test_systematic_indices_are_cuthbertlibs_and_keep_each_weights_share(N):
     """The pure-JAX systematic resampler gives cuthbertlib's indices for the same key, and
     (systematic's defining property) particle j has ⌊N w_j⌋ or ⌈N w_j⌉ offspring."""
-    from cuthbertlib.resampling import systematic
-
+    systematic = pytest.importorskip("cuthbertlib.resampling.systematic")
     for s in range(5):
         k1, k2 = jax.random.split(jax.random.PRNGKey(s))
         logw = 3.0 * jax.random.normal(k1, (N,))
