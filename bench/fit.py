@@ -251,7 +251,8 @@ def _truth_start(scn, names, values):
     import dataclasses
 
     from wmrsim._float64 import float64
-    from wmrsim.scenario.fit_params import FreeParam, get_value, parse_name, set_values
+    from wmrsim.models.param_names import parse_name
+    from wmrsim.scenario.fit_params import FreeParam, get_value, set_values
 
     free = []
     for n in names:

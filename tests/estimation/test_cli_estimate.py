@@ -294,3 +294,45 @@ def test_an_augmented_parameter_named_by_its_wheel_is_refused_at_load(tmp_path, 
     err = capsys.readouterr().err
     assert f"{f}: estimator.augment: 'r[R]' is not a parameter name" in err
     assert "a wheel by its row in the table: \"r[0]\"" in err
+
+
+def _dd_with(tmp_path, extra_estimator: str) -> Path:
+    text = (EST / "diffdrive_encoders_gnss.toml").read_text()
+    text = text.replace('robot = "../robots/diffdrive.toml"',
+                        f'robot = "{EST.parent / "robots" / "diffdrive.toml"}"')
+    text = text.replace("[estimator]\n", "[estimator]\n" + extra_estimator + "\n", 1)
+    f = tmp_path / "tuned.toml"
+    f.write_text(text)
+    return f
+
+
+def test_a_tuned_gnss_sigma_comes_with_its_interval(tmp_path, capsys):
+    """tune = ["sigma.gnss"] on the bundled log: the likelihood rises, the tuned σ (the log's
+    GNSS is σ = 0.2 m, make_logs.py) is inside its interval, which excludes a value half as
+    large; the filter runs with it."""
+    f = _dd_with(tmp_path, 'tune = ["sigma.gnss"]')
+    code = main(["estimate", str(f), "--data", str(EST / "diffdrive_log"), "--out",
+                 str(tmp_path / "out")])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    meta = json.loads((tmp_path / "out" / "diffdrive_encoders_gnss_estimate" / "meta.json")
+                      .read_text())
+    tn = meta["tuning"]
+    assert tn["converged"] and tn["loglik"] > tn["loglik_start"]
+    g = tn["values"]["sigma.gnss"]
+    assert g["determined"] and g["low"] < 0.2 < g["high"] and g["low"] > 0.1
+    assert meta["loglik"] == pytest.approx(tn["loglik"], rel=1e-9)
+    assert "sigma.gnss: 0.2 →" in out
+
+
+@pytest.mark.parametrize("tune, words", [
+    ('tune = ["sigma.gps"]', "'gps' is not a sensor the filter updates on"),
+    ('tune = ["input_sigma.phi_dot_X"]', "is not an input of the wheeled model"),
+    ('tune = ["state_density.theta"]', "must be > 0"),
+    ('tune = ["noise.gnss"]', "is not a noise quantity"),
+])
+def test_a_bad_tune_entry_is_refused_at_load(tmp_path, capsys, tune, words):
+    f = _dd_with(tmp_path, tune)
+    code = main(["validate", str(f)])
+    err = capsys.readouterr().err
+    assert code == 2 and words in err and "estimator.tune" in err, err

@@ -80,8 +80,9 @@ def test_marquardt_noisy_linear_problem_stops_at_the_least_squares_solution():
 
 # -- bounds from the model's rules ----------------------------------------------------------------
 def _skid_free(names):
+    from wmrsim.models.param_names import parse_name
     from wmrsim.models.skid_steer import SkidSteer
-    from wmrsim.scenario.fit_params import FreeParam, get_value, parse_name
+    from wmrsim.scenario.fit_params import FreeParam, get_value
 
     m = SkidSteer()
     p = m.default_params()

@@ -10,14 +10,8 @@ import pytest
 
 from wmrsim.errors import InputError
 from wmrsim.fit.uncertainty import summarise, t_quantile
-from wmrsim.scenario.fit_params import (
-    FreeParam,
-    dtheta_dphi,
-    from_phi,
-    get_value,
-    parse_name,
-    to_phi,
-)
+from wmrsim.models.param_names import parse_name
+from wmrsim.scenario.fit_params import FreeParam, dtheta_dphi, from_phi, get_value, to_phi
 
 
 def test_linear_regression_matches_the_textbook_formulas():

@@ -9,8 +9,12 @@
 * :mod:`.result` — :class:`Estimate`, :class:`Innovations`
 * :mod:`.gaussian` — :func:`ekf`, :func:`ukf` (square-root), :func:`rts`, and their array
   cores for ``jax.vmap``/``jax.grad``
+* :mod:`.particle` — :func:`pf`: the particle filter (systematic resampling when the effective
+  sample size drops), and its array core
 * :mod:`.consistency` — :func:`consistency`: NIS, NEES and whiteness against their χ² bands
 * :mod:`.augment` — model parameters as states
+* :mod:`.tune` — :func:`tune_noise`: process and sensor noise by the innovations' likelihood
+* :mod:`.feedback` — :class:`EstimatedLoop`: a sampled controller on an EKF's estimate
 
 The filter library (cuthbertlib, the ``estimation`` extra) is imported inside the filters
 only: importing this package does not load it. See docs/estimation.md.
@@ -29,8 +33,11 @@ from .measurements import (
     range_bearing_measurement,
 )
 from .model import StateSpace, state_space
+from .particle import pf
 from .result import Estimate, Innovations
+from .tune import NoiseFit, tune_noise
 
 __all__ = ["Epochs", "epochs_from_streams", "Measurement", "gnss_measurement",
            "gyro_measurement", "measurement_for", "range_bearing_measurement", "StateSpace",
-           "state_space", "Estimate", "Innovations", "ekf", "ukf", "rts", "consistency"]
+           "state_space", "Estimate", "Innovations", "ekf", "ukf", "rts", "pf", "consistency",
+           "tune_noise", "NoiseFit"]

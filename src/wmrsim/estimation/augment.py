@@ -10,14 +10,13 @@ the augmented state ``z = (x, θ)`` is
 
 where ``step_θ`` is the model's RK4 step with the parameters set to ``θ`` (``equinox.tree_at``,
 traceable), so ``jax.jacfwd`` gives the exact ``∂x_{k+1}/∂θ`` too. The names follow the fit's
-grammar (:mod:`wmrsim.scenario.fit_params`); a robot's ``[parameters]`` symbols (which set
+grammar (:mod:`wmrsim.models.param_names`); a robot's ``[parameters]`` symbols (which set
 several wheel-table entries through the scenario's expressions) are the scenario layer's to
 resolve into entries — name the entries here.
 """
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
 
 import numpy as np
@@ -26,23 +25,14 @@ from ..errors import InputError
 
 __all__ = ["parse_param", "param_values", "with_params", "augmented_step", "augmented_rates"]
 
-#: The fit's parameter-name grammar: ``name``, ``table.name``, ``name[i]``, ``name[i,j]``.
-_NAME = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*)"
-                   r"(?:\[\s*(\d+(?:\s*,\s*\d+)*)\s*\])?$")
-
-
 def parse_param(name: str, where: str = "augment") -> tuple[tuple[str, ...],
                                                             tuple[int, ...] | None]:
     """``"friction.sigma2"`` → ``(("friction", "sigma2"), None)``; ``"r[0,1]"`` →
-    ``(("r",), (0, 1))``; an :class:`InputError` naming ``where`` for anything else."""
-    m = _NAME.match(name.strip()) if isinstance(name, str) else None
-    if m is None:
-        raise InputError(f"{name!r} is not a parameter name: expected 'name', 'table.name' or "
-                         "'name[i]' / 'name[i,j]'", where)
-    idx = None if m.group(2) is None else tuple(int(i) for i in m.group(2).split(","))
-    if idx is not None and len(set(idx)) != len(idx):
-        raise InputError(f"{name!r} repeats an index", where)
-    return tuple(m.group(1).split(".")), idx
+    ``(("r",), (0, 1))`` (:func:`wmrsim.models.param_names.parse_name`, the fit's grammar);
+    an :class:`InputError` naming ``where`` for anything else."""
+    from ..models.param_names import parse_name
+
+    return parse_name(name, where)
 
 
 def _get(params, path, name, where):

@@ -323,7 +323,7 @@ def check_estimator(scn, where: str = "estimator") -> EstimatorSpec:
     for key in ("augment", "params"):
         if getattr(spec, key):
             filter_params(scn, tuple(getattr(spec, key)), f"{where}.{key}")
-    from .fit_params import parse_name
+    from ..models.param_names import parse_name
 
     for n in spec.augment:                  # the filter sets them by field and index
         try:

@@ -32,7 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, shown
-from .fit_params import FreeParam, get_value, parse_name
+from ..models.param_names import parse_name
+from .fit_params import FreeParam, get_value
 
 __all__ = ["Experiment", "free_params", "experiment", "unit_warnings", "unit_of", "time_unit",
            "MS_STEP", "MS_SPAN", "DEG_MAX", "DEG_STEP", "MM_RATE", "MM_SPEED", "MAX_FIT_VALUE"]

@@ -31,20 +31,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError, shown, suggest
+from ..errors import InputError, suggest
 
-__all__ = ["FreeParam", "SymbolMap", "parse_name", "get_value", "set_values", "param_names",
+__all__ = ["FreeParam", "SymbolMap", "get_value", "set_values", "param_names",
            "to_phi", "from_phi", "jacobian_phi", "dtheta_dphi", "hold_symbols", "eval_expression"]
-
-_NAME = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*)"
-                   r"(?:\[\s*(\d+(?:\s*,\s*\d+)*)\s*\])?$")
-
 
 @dataclass(frozen=True)
 class SymbolMap:
@@ -152,23 +147,6 @@ class FreeParam:
     def scale(self) -> float:
         """The linear scale ``s`` of an unbounded parameter."""
         return abs(self.start) if self.start != 0 else 1.0
-
-
-def parse_name(name: str, where: str) -> tuple[tuple[str, ...], tuple[int, ...] | None]:
-    """``"friction.sigma2"`` → ``(("friction", "sigma2"), None)``; ``"l[0,1]"`` → ``(("l",),
-    (0, 1))``. :class:`InputError` naming ``where`` for anything else."""
-    if not isinstance(name, str):
-        raise InputError(f"{shown(name)} is not a parameter name (a string such as 'm', "
-                         "'friction.sigma2' or 'L[0]')", where)
-    m = _NAME.match(name.strip())
-    if m is None:
-        raise InputError(f"{shown(name)} is not a parameter name: expected 'name', "
-                         "'table.name' or 'name[i]' / 'name[i,j]'", where)
-    path = tuple(m.group(1).split("."))
-    idx = None if m.group(2) is None else tuple(int(i) for i in m.group(2).split(","))
-    if idx is not None and len(set(idx)) != len(idx):
-        raise InputError(f"{name!r} repeats an index", where)
-    return path, idx
 
 
 def param_names(params, prefix: str = "") -> list[str]:
