@@ -135,7 +135,9 @@ def test_every_bundled_closed_loop_finds_its_robots_registry_entry(path):
 
     scn = load_sweep(path)[0] if is_sweep_file(path) else load_scenario(path)
     loop = scn.model
-    assert loop.is_closed_loop and loop.name == f"{loop.plant.name}+{loop.controller.name}"
+    # an estimator in the loop names itself too: <plant>+<controller>+ekf
+    own = "+ekf" if getattr(loop, "estimates_in_loop", False) else ""
+    assert loop.is_closed_loop and loop.name == f"{loop.plant.name}+{loop.controller.name}{own}"
     assert loop.plant.name in MODELS and loop.name not in MODELS
     assert get_model_entry(loop.plant.name).model is type(loop.plant)
     model, params = plant_of(scn)

@@ -211,6 +211,7 @@ def test_a_runs_sensor_folder_is_a_log(tmp_path, capsys):
     assert "note: " in out
 
 
+@pytest.mark.slow
 def test_a_collapsed_particle_cloud_fails_on_its_nees(tmp_path, capsys):
     """A particle filter with little input noise: resampling leaves copies of few particles,
     the cloud's covariance is far too small — the NIS (dominated by the sensors' own noise)
@@ -266,6 +267,7 @@ def test_a_recording_without_the_sensors_topic_exits_2(tmp_path, capsys):
     assert code == 2 and str(bag) in err, err
 
 
+@pytest.mark.slow
 def test_an_augmented_wheel_radius_is_recovered_from_the_log(tmp_path):
     """The bundled log's robot has a right wheel of 0.0802 m (make_logs.py), its table says
     0.08 m: with ``r[0]`` augmented (prior std 2 mm) the smoothed estimate finds 0.0802 m
@@ -306,6 +308,7 @@ def _dd_with(tmp_path, extra_estimator: str) -> Path:
     return f
 
 
+@pytest.mark.slow
 def test_a_tuned_gnss_sigma_comes_with_its_interval(tmp_path, capsys):
     """tune = ["sigma.gnss"] on the bundled log: the likelihood rises, the tuned σ (the log's
     GNSS is σ = 0.2 m, make_logs.py) is inside its interval, which excludes a value half as

@@ -124,7 +124,7 @@ def _check(runs, method, seed=0):
     assert lo <= nis.mean() <= hi, (nis.mean(), lo, hi)
 
 
-@pytest.mark.parametrize("method", ["ekf", "ukf"])
+@pytest.mark.parametrize("method", ["ekf", pytest.param("ukf", marks=pytest.mark.slow)])
 def test_twenty_monte_carlo_runs_are_consistent(method):
     _check(20, method)
 

@@ -116,6 +116,7 @@ def test_the_loop_refuses_what_it_cannot_run():
         el.initial_state(X0, [[1.0, 2.0, 0], [2.0, 1.0, 0], [0, 0, 1]])
 
 
+@pytest.mark.slow
 def test_range_bearing_in_the_loop_sees_only_what_is_in_range():
     """Landmarks out of range give no update: with all of them beyond max_range the estimate
     is the prior's prediction (its covariance only grows)."""

@@ -241,7 +241,7 @@ def test_the_gate_rejects_outliers_at_its_threshold(method):
     assert np.sqrt(np.mean(err_u[200:] ** 2)) > 3 * np.sqrt(np.mean(err[200:] ** 2))
 
 
-@pytest.mark.parametrize("method", ["ekf", "ukf"])
+@pytest.mark.parametrize("method", ["ekf", pytest.param("ukf", marks=pytest.mark.slow)])
 def test_ten_thousand_epochs_of_dropouts_outliers_and_pauses_stay_positive_definite(method):
     """GNSS with 30 % dropouts, 2 % outliers of 50 m and pauses of 60 s with no fix, and
     range–bearing to three landmarks (bearings across ±π): the estimate has no NaN and every
@@ -305,6 +305,7 @@ def test_bad_priors_and_epochs_are_refused():
         ukf(ss, meas, ep, m0, P0, kappa=-5.0)
 
 
+@pytest.mark.slow
 def test_the_core_vmaps_and_differentiates():
     """One jax.vmap over data sets gives each run's filter; jax.grad of the log-likelihood
     with respect to a measurement's σ matches central differences."""

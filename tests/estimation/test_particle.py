@@ -76,6 +76,7 @@ def _kalman(Y):
     return np.array(ms), np.array(Ps), ll
 
 
+@pytest.mark.slow
 def test_the_pf_converges_to_the_kalman_filter_at_the_monte_carlo_rate():
     """On a linear-Gaussian model the filtering distribution is the Kalman filter's, so the
     PF's mean and covariance errors are Monte-Carlo errors ∝ 1/√N: ×4 particles, ÷2 error.
@@ -190,6 +191,7 @@ def test_dropouts_and_outliers_leave_no_nan_and_a_positive_definite_covariance()
     assert np.sqrt(np.mean(np.sum((e.mean[:, :2] - X[:, :2]) ** 2, axis=1))) < 0.3
 
 
+@pytest.mark.slow
 def test_a_gated_block_is_as_if_it_had_no_sample():
     """Under the same seed, a block rejected by the gate leaves the estimate exactly as that
     block's absence does (its weights untouched, no log-likelihood)."""
@@ -254,6 +256,7 @@ def test_a_particle_the_model_cannot_step_gets_weight_zero():
     assert e.mean[1, 1] < 1.5 and np.linalg.eigvalsh(e.cov).min() > 0
 
 
+@pytest.mark.slow
 def test_the_box_muller_draws_are_standard_normal():
     """200,001 draws (an odd count: the last pair cut): Kolmogorov–Smirnov against 𝒩(0, 1),
     mean, variance and kurtosis within four standard errors, the two halves of each pair

@@ -109,6 +109,8 @@ class EstimatedLoop(ClosedLoop):
 
     @property
     def name(self):
+        """``<plant>+<controller>+ekf``: the closed loop's name and its estimator (what its
+        compiled programs are called; no registry key, as the closed loop's)."""
         return f"{super().name}+ekf"
 
     @property
