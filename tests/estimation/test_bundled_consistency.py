@@ -14,7 +14,10 @@ consistent filter:
   every tenth of the run, from the first second's transient to the end, and far enough apart
   (1.2 s to 2.5 s, 60 to 125 filter steps) that they sample different stretches of the run.
   (The filter's NEES, not the RTS pass's: the NIS is the filter's, and both test one
-  filter; the smoothed NEES is reported for the scenario with a smoother.)
+  filter.) Where a scenario's states include some whose errors are not random
+  (:data:`NEES_STATES`), the NEES is that of the others' marginal, ``e_sᵀ P_ss⁻¹ e_s`` with
+  ``P_ss`` their block of P (``Estimate.nees`` of the leading states): χ²_{n_s} for a
+  consistent filter.
 * **NIS** — each sensor's ``νᵀ S⁻¹ ν`` of a consistent filter is χ²_d and white in time, so
   the mean of all its N innovations over all runs lies in ``[χ²_{Nd}⁻¹(α'/2),
   χ²_{Nd}⁻¹(1 − α'/2)] / N``. The mean is over every innovation the filter evaluated, those
@@ -47,6 +50,11 @@ from wmrsim.estimation.consistency import chi2_band
 ROOT = Path(__file__).resolve().parents[2]
 FOLDER = ROOT / "scenarios" / "estimation"
 SCENARIOS = ("diffdrive_encoders_gnss", "skid_steer_gyro_gnss", "trailers_gnss_gyro")
+#: The states whose NEES is checked, where not all of them (module docstring): the
+#: skid-steer's bristle deflections z_1 … z_4 are saturated in full sliding (z = F_s/σ0 =
+#: 0.017 all run long), so their errors are the integrators' (~1e-8), not random, and their
+#: variance is the floor state_density sets (σ ≈ 2e-5): e²/P ≈ 0.03 each, whatever the noise.
+NEES_STATES = {"skid_steer_gyro_gnss": ("x", "y", "theta", "vx", "omega")}
 RUNS = 100
 EPOCHS = 10
 LEVEL = 0.95
@@ -116,14 +124,15 @@ def test_the_monte_carlo_checks_hold_their_level_and_fail_inflated_or_deflated_d
 def _runs(name: str, runs: int = RUNS) -> dict:
     """``runs`` simulated estimation runs of the bundled scenario ``name``, the r-th with
     every sensor's and the estimator's seed offset by r: the filter's epochs ``t`` (R, K),
-    NEES ``nees`` (R, K), the smoothed NEES ``nees_smoothed`` (with a smoother), and for each
-    sensor every NIS it evaluated (used or gated) ``nis`` and its ``dof``; ``n`` the states."""
+    its NEES ``nees`` (R, K) (of the :data:`NEES_STATES`, the leading ones), and for each
+    sensor every NIS it evaluated (used or gated) ``nis`` and its ``dof``; ``n`` the states
+    checked (:data:`NEES_STATES`)."""
     from wmrsim.scenario.estimate import estimate
     from wmrsim.scenario.load import scenario_from_dict
 
     path = FOLDER / f"{name}.toml"
     raw = tomllib.loads(path.read_text())
-    t, nees, smooth, nis, dof = [], [], [], {}, {}
+    t, nees, nis, dof, m = [], [], {}, {}, None
     for r in range(runs):
         d = copy.deepcopy(raw)
         for s in d["sensors"].values():
@@ -131,18 +140,19 @@ def _runs(name: str, runs: int = RUNS) -> dict:
         d["estimator"]["seed"] = int(d["estimator"]["seed"]) + r
         scn = scenario_from_dict(d, path.parent, default_name=path.stem, source=str(path))
         run = estimate(scn, plots=False).run
+        if m is None:
+            keep = NEES_STATES.get(name, run.names)
+            m = len(keep)
+            assert tuple(run.names[:m]) == tuple(keep), (run.names, keep)
         t.append(np.asarray(run.filtered.t, float))
-        nees.append(run.filtered.nees(run.truth))
-        if run.estimate is not run.filtered:
-            smooth.append(run.estimate.nees(run.truth))
+        nees.append(run.filtered.nees(run.truth[:, :m]))     # the first m states' block
         for k, inn in run.filtered.innovations.items():
             seen = np.asarray(inn.used, bool) | np.asarray(inn.gated, bool)
             nis.setdefault(k, []).append(np.asarray(inn.nis, float)[seen])
             dof[k] = inn.dof
     return {"t": np.array(t), "nees": np.array(nees),
-            "nees_smoothed": np.array(smooth) if smooth else None,
             "nis": {k: np.concatenate(v) for k, v in nis.items()}, "dof": dof,
-            "n": len(run.names)}
+            "n": m}
 
 
 def _report(c: dict) -> str:
