@@ -32,8 +32,10 @@ union bound), so a consistent filter fails a scenario with probability at most 5
 each, twelve checks would fail one up to 46 % of the time). The plain 95 % band of each check
 is reported beside it.
 
-Cost: each run compiles its filter anew (the filter's inputs are constants of the compiled
-program), ~5–10 s a run: the three scenarios take ~20–30 min of CPU (``make test-all``).
+Cost: each run compiles its filter anew (``gaussian.ekf``/``ukf`` jit a fresh closure whose
+constants are the run's inputs: ~6 of a warm run's 5.5–7 s of CPU), so the three scenarios
+take ~33 min of CPU (``make test-all``; 24 min wall for the trailer chain's 100 runs on the
+shared 2-core machine).
 """
 
 from __future__ import annotations
