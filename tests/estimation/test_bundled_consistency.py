@@ -55,7 +55,8 @@ SCENARIOS = ("diffdrive_encoders_gnss", "skid_steer_gyro_gnss", "trailers_gnss_g
 #: The states whose NEES is checked, where not all of them (module docstring): the
 #: skid-steer's bristle deflections z_1 … z_4 are saturated in full sliding (z = F_s/σ0 =
 #: 0.017 all run long), so their errors are the integrators' (~1e-8), not random, and their
-#: variance is the floor state_density sets (σ ≈ 2e-5): e²/P ≈ 0.03 each, whatever the noise.
+#: variance is the floor state_density sets (σ ≈ 2e-5): e²/P ≈ 0.03 each (also with a
+#: state_density 10⁴ times smaller). The test still fails them if e²/P exceeds 1.
 NEES_STATES = {"skid_steer_gyro_gnss": ("x", "y", "theta", "vx", "omega")}
 RUNS = 100
 EPOCHS = 10
@@ -128,13 +129,14 @@ def _runs(name: str, runs: int = RUNS) -> dict:
     every sensor's and the estimator's seed offset by r: the filter's epochs ``t`` (R, K),
     its NEES ``nees`` (R, K) (of the :data:`NEES_STATES`, the leading ones), and for each
     sensor every NIS it evaluated (used or gated) ``nis`` and its ``dof``; ``n`` the states
-    checked (:data:`NEES_STATES`)."""
+    checked (:data:`NEES_STATES`), ``rest`` each other state's mean ``e_i² / P_ii`` over all
+    epochs and runs."""
     from wmrsim.scenario.estimate import estimate
     from wmrsim.scenario.load import scenario_from_dict
 
     path = FOLDER / f"{name}.toml"
     raw = tomllib.loads(path.read_text())
-    t, nees, nis, dof, m = [], [], {}, {}, None
+    t, nees, rest, nis, dof, m = [], [], [], {}, {}, None
     for r in range(runs):
         d = copy.deepcopy(raw)
         for s in d["sensors"].values():
@@ -148,13 +150,15 @@ def _runs(name: str, runs: int = RUNS) -> dict:
             assert tuple(run.names[:m]) == tuple(keep), (run.names, keep)
         t.append(np.asarray(run.filtered.t, float))
         nees.append(run.filtered.nees(run.truth[:, :m]))     # the first m states' block
+        e = run.truth[:, m:] - run.filtered.mean[:, m:]      # the others: no angles
+        rest.append(e**2 / np.diagonal(run.filtered.cov, axis1=1, axis2=2)[:, m:])
         for k, inn in run.filtered.innovations.items():
             seen = np.asarray(inn.used, bool) | np.asarray(inn.gated, bool)
             nis.setdefault(k, []).append(np.asarray(inn.nis, float)[seen])
             dof[k] = inn.dof
     return {"t": np.array(t), "nees": np.array(nees),
             "nis": {k: np.concatenate(v) for k, v in nis.items()}, "dof": dof,
-            "n": m}
+            "n": m, "rest": dict(zip(run.names[m:], np.mean(rest, axis=(0, 1))))}
 
 
 def _report(c: dict) -> str:
@@ -177,3 +181,5 @@ def test_bundled_scenario_is_consistent_over_100_runs(name):
     c = mc_checks(mc["t"], mc["nees"], mc["nis"], mc["dof"], mc["n"])
     assert mc["nees"].shape[0] == RUNS and np.all(np.isfinite(mc["nees"]))
     assert c["ok"], f"{name} is not consistent over {RUNS} runs:\n{_report(c)}"
+    # the states left out of the NEES: cautious (their variance a floor), never overconfident
+    assert all(v <= 1.0 for v in mc["rest"].values()), mc["rest"]
