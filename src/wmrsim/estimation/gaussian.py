@@ -90,10 +90,12 @@ def _ekf_linearise(h, m, L, chol_R):
     return H, h(m) - H @ m, chol_R
 
 
-def _ukf_predict(ss: StateSpace, q, s, active, alpha, beta, kappa):
+def _unscented_step(ss: StateSpace, s, active, alpha, beta, kappa):
+    """``run(t, dt, m, L) -> (points, propagated)``: the unscented sigma points of the state
+    and the ``active`` input perturbations ``[x; w]`` (mean ``[m; 0]``, root
+    ``blockdiag(L, diag σ_w)``) and the same points pushed through ``ss.step``."""
     import jax
     import jax.numpy as jnp
-    from cuthbertlib.linalg import tria
     from cuthbertlib.quadrature import unscented
     from cuthbertlib.quadrature.common import SigmaPoints
 
@@ -110,9 +112,20 @@ def _ukf_predict(ss: StateSpace, q, s, active, alpha, beta, kappa):
             w = jnp.zeros(n_w, m.dtype).at[act].set(z[n:]) if na else jnp.zeros(n_w, m.dtype)
             return ss.step(t, z[:n], dt, w)
 
-        fp = SigmaPoints(jax.vmap(f)(pts.points), pts.wm, pts.wc)
-        mp = fp.mean
-        return mp, tria(jnp.concatenate([fp.sqrt, jnp.diag(jnp.sqrt(q * dt))], axis=1))
+        return pts, SigmaPoints(jax.vmap(f)(pts.points), pts.wm, pts.wc)
+
+    return run
+
+
+def _ukf_predict(ss: StateSpace, q, s, active, alpha, beta, kappa):
+    import jax.numpy as jnp
+    from cuthbertlib.linalg import tria
+
+    points = _unscented_step(ss, s, active, alpha, beta, kappa)
+
+    def run(t, dt, m, L):
+        _pts, fp = points(t, dt, m, L)
+        return fp.mean, tria(jnp.concatenate([fp.sqrt, jnp.diag(jnp.sqrt(q * dt))], axis=1))
 
     return run
 
@@ -125,23 +138,13 @@ def _ukf_interval(ss: StateSpace, q, s, active, alpha, beta, kappa):
     ``P Aᵀ = C``, the unscented RTS gain ``C (P⁻)⁻¹``."""
     import jax
     import jax.numpy as jnp
-    from cuthbertlib.quadrature import unscented
     from cuthbertlib.quadrature.common import SigmaPoints
 
-    n, n_w, na = ss.n, ss.input_sigma.shape[0], len(active)
-    quad = unscented.weights(n + na, alpha, beta, kappa)
-    act = jnp.asarray(active, dtype=int)
+    n = ss.n
+    points = _unscented_step(ss, s, active, alpha, beta, kappa)
 
     def run(t, dt, m, L):
-        mz = jnp.concatenate([m, jnp.zeros(na, m.dtype)])
-        Lz = jax.scipy.linalg.block_diag(L, jnp.diag(jnp.asarray(s)[act])) if na else L
-        pts = quad.get_sigma_points(mz, Lz)
-
-        def f(z):
-            w = jnp.zeros(n_w, m.dtype).at[act].set(z[n:]) if na else jnp.zeros(n_w, m.dtype)
-            return ss.step(t, z[:n], dt, w)
-
-        fp = SigmaPoints(jax.vmap(f)(pts.points), pts.wm, pts.wc)
+        pts, fp = points(t, dt, m, L)
         xp = SigmaPoints(pts.points[:, :n], pts.wm, pts.wc)
         C = xp.covariance(fp)                                    # (n, n)
         A = jax.scipy.linalg.cho_solve((L, True), C).T
