@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .._figures import draw_figures
+
 __all__ = ["write_plots", "render", "figure_data"]
 
 
@@ -81,33 +83,7 @@ def write_plots(run, folder: Path, failed: list | None = None, executor=None) ->
     ``failed``, a figure that cannot be drawn is skipped and ``"<file>: <error>"`` appended;
     without it, the first error is raised."""
     jobs = figure_data(run)
-    files: list[str] = []
-
-    def failure(fname: str, e: BaseException) -> None:
-        if failed is None:
-            raise e
-        text = (str(e).strip().splitlines() or [""])[0][:200]
-        failed.append(f"{fname}: {type(e).__name__}" + (f": {text}" if text else ""))
-
-    if executor is not None:
-        futures = [(f, executor.submit(render, kind, Path(folder) / f, data))
-                   for f, kind, data in jobs]
-        for fname, fu in futures:
-            try:
-                fu.result()
-            except Exception as e:          # matplotlib's own errors, a broken worker …
-                failure(fname, e)
-            else:
-                files.append(fname)
-        return files
-    for fname, kind, data in jobs:
-        try:
-            render(kind, Path(folder) / fname, data)
-        except Exception as e:              # matplotlib's own errors, an overflow …
-            failure(fname, e)
-        else:
-            files.append(fname)
-    return files
+    return draw_figures(jobs, folder, render, failed=failed, executor=executor)
 
 
 def render(kind: str, path: Path, data: dict) -> None:
