@@ -108,17 +108,23 @@ def _label(name: str, unit: str) -> str:
     return f"{name} [{unit}]" if unit else name
 
 
-def _estimate(Figure, d: dict):
-    n = len(d["names"])
+def _state_axes(Figure, n: int):
+    """A figure with one axis per state (one column up to four states, else two), the
+    axes in column order; those past ``n`` hidden."""
     cols = 1 if n <= 4 else 2
     rows = -(-n // cols)
     fig = Figure(figsize=(6.4 * cols, 1.9 * rows + 0.8), layout="constrained")
     axes = fig.subplots(rows, cols, sharex=True, squeeze=False).ravel(order="F")
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    return fig, axes
+
+
+def _estimate(Figure, d: dict):
+    n = len(d["names"])
+    fig, axes = _state_axes(Figure, n)
     t = d["t"]
-    for i, ax in enumerate(axes):
-        if i >= n:
-            ax.set_visible(False)
-            continue
+    for i, ax in enumerate(axes[:n]):
         m, s = d["mean"][:, i], d["std"][:, i]
         ax.fill_between(t, m - 2 * s, m + 2 * s, color="C0", alpha=0.25, lw=0, label="±2σ")
         ax.plot(t, m, color="C0", lw=1.2, label="estimate")
@@ -137,15 +143,9 @@ def _estimate(Figure, d: dict):
 
 def _error(Figure, d: dict):
     n = len(d["names"])
-    cols = 1 if n <= 4 else 2
-    rows = -(-n // cols)
-    fig = Figure(figsize=(6.4 * cols, 1.9 * rows + 0.8), layout="constrained")
-    axes = fig.subplots(rows, cols, sharex=True, squeeze=False).ravel(order="F")
+    fig, axes = _state_axes(Figure, n)
     t = d["t"]
-    for i, ax in enumerate(axes):
-        if i >= n:
-            ax.set_visible(False)
-            continue
+    for i, ax in enumerate(axes[:n]):
         e, s = d["err"][:, i], d["std"][:, i]
         ax.fill_between(t, -2 * s, 2 * s, color="C0", alpha=0.25, lw=0, label="±2σ")
         ax.plot(t, e, color="C3", lw=1.0, label="error")
